@@ -2,8 +2,11 @@
 //!
 //! The in-process runner, the iceoryx2 agent process and the rover binary all drive the same
 //! [`machine::Agent`] state machine; they differ only in how observations and peer messages reach
-//! it. Nothing in this crate touches files, sockets, clocks or threads: callers hand in bytes and
-//! values and get values back.
+//! it. Nothing in this crate touches sockets, clocks or threads; the only file access is
+//! [`map::files`], used by binaries to read a user's map.
 
+pub mod estimate;
 pub mod map;
+pub mod metrics;
+pub mod patrol;
 pub mod rng;

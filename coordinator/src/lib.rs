@@ -1,1 +1,3 @@
-//! placeholder
+//! The `swarmrank` command: runs swarms, sweeps experiments and draws figures.
+
+pub mod figures;
