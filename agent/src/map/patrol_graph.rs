@@ -6,6 +6,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::map_meta::MapMeta;
+
 /// Index of a patrol node, `0..n` in file order.
 pub type NodeId = usize;
 /// Index of an undirected edge in [`PatrolGraph::edges`].
@@ -185,6 +187,15 @@ impl PatrolGraph {
     pub fn distance_m(&self, a: NodeId, b: NodeId) -> f64 {
         let (p, q) = (&self.nodes[a], &self.nodes[b]);
         (p.x - q.x).hypot(p.y - q.y)
+    }
+    /// The image pixel of node `id` as (column, row counted from the TOP) for an image of
+    /// `image_height` rows described by `meta`; see [`MapMeta::pixel_of`] for the formula
+    /// (metres first, then `col = (x − origin_x)/res`, `row = H − 1 − (y − origin_y)/res`).
+    /// Going through metres matters: `move_base_arena`'s graph offset differs from its image
+    /// origin. The pixel may lie outside the image; [`super::OccupancyImage::get`] checks.
+    pub fn pixel_of(&self, id: NodeId, meta: &MapMeta, image_height: u32) -> (i64, i64) {
+        let n = &self.nodes[id];
+        meta.pixel_of(n.x, n.y, image_height)
     }
     /// The node nearest to a point (ties to the lower id).
     pub fn nearest_node(&self, x: f64, y: f64) -> Option<NodeId> {
