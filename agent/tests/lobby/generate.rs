@@ -1,7 +1,8 @@
 //! Deterministic generator of the `lobby` map (`agent/maps/lobby/lobby.{graph,yaml,pgm}`).
 //!
-//! The committed files must equal this generator's output (test `lobby_files_match_generator`
-//! in `tests/maps.rs`). To change the lobby, edit the tables below and run
+//! The committed files must equal this generator's output (test
+//! `lobby_files_match_generator` in `tests/lobby/checks.rs`, run by `tests/maps.rs`). To change
+//! the lobby, edit the tables below and run
 //! `SWARMRANK_WRITE_LOBBY=1 cargo test -p swarmrank-agent --test maps lobby_files_match_generator`
 //! twice (the second run checks the freshly embedded files). Layout: see
 //! `agent/maps/lobby/README.md`.
