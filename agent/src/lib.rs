@@ -6,7 +6,9 @@
 //! [`map::files`], used by binaries to read a user's map.
 
 pub mod estimate;
+pub mod machine;
 pub mod map;
 pub mod metrics;
 pub mod patrol;
 pub mod rng;
+pub mod wire;

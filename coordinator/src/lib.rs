@@ -1,3 +1,8 @@
 //! The `swarmrank` command: runs swarms, sweeps experiments and draws figures.
 
+pub mod cli;
+pub mod commands;
+pub mod config;
 pub mod figures;
+pub mod output;
+pub mod run;

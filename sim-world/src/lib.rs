@@ -3,3 +3,4 @@
 
 pub mod field;
 pub mod grid;
+pub mod world;

@@ -1,0 +1,372 @@
+//! One robot: patrol decisions, its replica of the swarm's statistics table, and the three
+//! estimators computed side by side on that one replica.
+
+use std::sync::Arc;
+
+use serde::Serialize;
+
+use super::params::AgentParams;
+use crate::estimate::{Entry, Estimate, GbpState, Schedule, StatsTable, means};
+use crate::map::NodeId;
+use crate::patrol::{PatrolContext, PatrolStrategy, make_strategy};
+use crate::rng::{SimRng, Stream, rng_for};
+use crate::wire::{DropCounters, Envelope, Header, PROTOCOL_VERSION, Payload, WireEntry, decode};
+
+/// The estimators every agent computes on the same data.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum EstimatorKind {
+    /// Mean of the robots' own estimates, each robot weighted equally.
+    Simple,
+    /// Robots' estimates weighted by their visit counts (the paper's Eq. 1).
+    Weighted,
+    /// Gaussian belief propagation on the patrol graph.
+    Gbp,
+}
+
+impl EstimatorKind {
+    pub const ALL: [EstimatorKind; 3] = [
+        EstimatorKind::Simple,
+        EstimatorKind::Weighted,
+        EstimatorKind::Gbp,
+    ];
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            EstimatorKind::Simple => "simple",
+            EstimatorKind::Weighted => "weighted",
+            EstimatorKind::Gbp => "gbp",
+        }
+    }
+}
+
+/// What an agent did and refused, for the run summary.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct AgentCounters {
+    pub measurements_taken: u64,
+    pub messages_sent: u64,
+    pub messages_received: u64,
+    /// Measurements of other robots this replica learned from messages.
+    pub measurements_learned: u64,
+    pub gbp_iterations: u64,
+    /// Messages dropped before reaching the state machine (bad bytes, other run or version).
+    pub dropped: DropCounters,
+    /// Entries inside well-formed messages that were refused (out of range, invalid sums,
+    /// or claiming to be this robot's own row).
+    pub entries_refused: u64,
+}
+
+#[derive(Debug)]
+pub struct Agent {
+    params: AgentParams,
+    strategy: Box<dyn PatrolStrategy>,
+    rng: SimRng,
+    table: StatsTable,
+    gbp: GbpState,
+    simple: Vec<Estimate>,
+    weighted: Vec<Estimate>,
+    gbp_estimates: Vec<Estimate>,
+    /// Entries of other robots learned since this robot's last message: (robot, node), in
+    /// arrival order without duplicates.
+    relay_queue: Vec<(u16, u16)>,
+    relay_queued: Vec<bool>,
+    seq: u64,
+    counters: AgentCounters,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum AgentError {
+    #[error("agent id {id} is outside a team of {team}")]
+    BadId { id: u16, team: usize },
+    #[error("patrol: {0}")]
+    Patrol(#[from] crate::patrol::PatrolError),
+    #[error("model: {0}")]
+    Model(#[from] crate::estimate::ModelError),
+    #[error("statistics table: {0}")]
+    Stats(#[from] crate::estimate::StatsError),
+    #[error("graph has {0} nodes; the wire protocol addresses at most 65535")]
+    TooManyNodes(usize),
+}
+
+impl Agent {
+    pub fn new(ctx: &Arc<PatrolContext>, params: AgentParams) -> Result<Agent, AgentError> {
+        let graph = ctx.graph();
+        let n = graph.node_count();
+        if usize::from(params.id) >= params.team_size {
+            return Err(AgentError::BadId {
+                id: params.id,
+                team: params.team_size,
+            });
+        }
+        if n > usize::from(u16::MAX) {
+            return Err(AgentError::TooManyNodes(n));
+        }
+        let strategy = make_strategy(
+            params.patrol,
+            ctx,
+            u32::from(params.id),
+            &params.patrol_params,
+        )?;
+        let rng = rng_for(
+            params.seed,
+            Stream::Patrol {
+                agent: u32::from(params.id),
+            },
+        );
+        let table = StatsTable::for_robot(params.team_size, n, usize::from(params.id))?;
+        let gbp = GbpState::new(graph, params.gbp)?;
+        Ok(Agent {
+            strategy,
+            rng,
+            table,
+            gbp,
+            simple: vec![Estimate::Unknown; n],
+            weighted: vec![Estimate::Unknown; n],
+            gbp_estimates: vec![Estimate::Unknown; n],
+            relay_queue: Vec::new(),
+            relay_queued: vec![false; params.team_size * n],
+            seq: 0,
+            counters: AgentCounters::default(),
+            params,
+        })
+    }
+
+    pub fn id(&self) -> u16 {
+        self.params.id
+    }
+    pub fn params(&self) -> &AgentParams {
+        &self.params
+    }
+    pub fn table(&self) -> &StatsTable {
+        &self.table
+    }
+    pub fn counters(&self) -> &AgentCounters {
+        &self.counters
+    }
+    pub fn estimates(&self, kind: EstimatorKind) -> &[Estimate] {
+        match kind {
+            EstimatorKind::Simple => &self.simple,
+            EstimatorKind::Weighted => &self.weighted,
+            EstimatorKind::Gbp => &self.gbp_estimates,
+        }
+    }
+
+    /// The robot stands on `node` at `step` and may already have measured there. Returns the
+    /// first target and queues the announcement (and the measurement) in `out`.
+    pub fn start(
+        &mut self,
+        step: u64,
+        node: NodeId,
+        value: Option<f64>,
+        out: &mut Vec<Envelope>,
+    ) -> NodeId {
+        if let Some(v) = value {
+            self.record(node, v);
+        }
+        let next = self.strategy.first_target(node, step, &mut self.rng);
+        self.announce(step, node, next, value.is_some(), out);
+        next
+    }
+
+    /// The robot reached its target `node` at `step` and measured `value`. Returns the next
+    /// target and queues the messages to broadcast in `out`.
+    pub fn on_arrival(
+        &mut self,
+        step: u64,
+        node: NodeId,
+        value: f64,
+        out: &mut Vec<Envelope>,
+    ) -> NodeId {
+        self.record(node, value);
+        let next = self.strategy.on_arrival(node, step, &mut self.rng);
+        self.announce(step, node, next, true, out);
+        next
+    }
+
+    /// Decodes a peer's bytes; a message that does not decode, or belongs to another run or
+    /// protocol version, is dropped and counted — never an error for the caller.
+    pub fn on_bytes(&mut self, step: u64, bytes: &[u8]) {
+        match decode(bytes, self.params.run_id) {
+            Ok(env) => self.on_message(step, &env),
+            Err(e) => self.counters.dropped.count(&e),
+        }
+    }
+
+    /// Handles a decoded peer message (own messages echoed back are ignored).
+    pub fn on_message(&mut self, step: u64, env: &Envelope) {
+        if env.header.run_id != self.params.run_id || env.header.version != PROTOCOL_VERSION {
+            self.counters.dropped.count(&match env.header.version {
+                PROTOCOL_VERSION => crate::wire::DecodeError::WrongRun {
+                    found: env.header.run_id,
+                    expected: self.params.run_id,
+                },
+                found => crate::wire::DecodeError::WrongVersion { found },
+            });
+            return;
+        }
+        let sender = env.header.sender;
+        if sender == self.params.id {
+            return;
+        }
+        self.counters.messages_received += 1;
+        match &env.payload {
+            Payload::Visit { node, next } => {
+                let (node, next) = (usize::from(*node), usize::from(*next));
+                let n = self.table.nodes();
+                if node < n && next < n {
+                    self.strategy
+                        .on_peer_visit(u32::from(sender), node, next, step);
+                } else {
+                    self.counters.entries_refused += 1;
+                }
+            }
+            Payload::Stats { entries } => self.merge_entries(entries),
+        }
+    }
+
+    fn merge_entries(&mut self, entries: &[WireEntry]) {
+        let mut learned = 0u64;
+        for w in entries {
+            let (robot, node) = (usize::from(w.robot), usize::from(w.node));
+            if robot == usize::from(self.params.id) {
+                // Our own row: we are its only writer, so an echo carries nothing new.
+                continue;
+            }
+            let entry = Entry {
+                count: w.count,
+                prec_sum: w.prec_sum,
+                weighted_sum: w.weighted_sum,
+                sq_sum: w.sq_sum,
+                stamp: w.stamp,
+            };
+            match self.table.merge_one(robot, node, &entry) {
+                Ok(stats) if stats.new_measurements > 0 => {
+                    learned += stats.new_measurements;
+                    self.refresh_node(node);
+                    self.queue_relay(w.robot, w.node);
+                }
+                Ok(_) => {}
+                Err(_) => self.counters.entries_refused += 1,
+            }
+        }
+        if learned > 0 {
+            self.counters.measurements_learned += learned;
+            self.run_gbp(learned);
+        }
+    }
+
+    fn record(&mut self, node: NodeId, value: f64) {
+        let me = usize::from(self.params.id);
+        if self
+            .table
+            .record_own(me, node, value, self.params.measurement_precision)
+            .is_err()
+        {
+            // Only a non-finite value reaches here (node and precision are checked at start):
+            // a broken sensor reading is not data.
+            return;
+        }
+        self.counters.measurements_taken += 1;
+        self.refresh_node(node);
+        self.run_gbp(1);
+    }
+
+    /// Recomputes the baselines at `node` and hands GBP the node's new unary factor.
+    fn refresh_node(&mut self, node: NodeId) {
+        self.simple[node] = means::simple_mean_at(&self.table, node);
+        self.weighted[node] = means::visit_weighted_mean_at(&self.table, node);
+        let t = self.table.node_totals(node);
+        // The table only holds validated entries, so the totals are a valid unary factor.
+        let _ = self.gbp.set_unary(node, t.prec_sum, t.weighted_sum);
+    }
+
+    fn run_gbp(&mut self, new_measurements: u64) {
+        let report = match self.params.schedule {
+            Schedule::PerMeasurement(k) => {
+                let n = u64::from(k)
+                    .saturating_mul(new_measurements)
+                    .min(u64::from(u32::MAX));
+                self.gbp.run(Schedule::PerMeasurement(n as u32))
+            }
+            s @ Schedule::UntilConverged { .. } => self.gbp.run(s),
+        };
+        self.counters.gbp_iterations += u64::from(report.iterations);
+        self.gbp.estimates_into(&mut self.gbp_estimates);
+    }
+
+    fn queue_relay(&mut self, robot: u16, node: u16) {
+        if !self.params.relay {
+            return;
+        }
+        let k = usize::from(robot) * self.table.nodes() + usize::from(node);
+        if !self.relay_queued[k] {
+            self.relay_queued[k] = true;
+            self.relay_queue.push((robot, node));
+        }
+    }
+
+    fn header(&mut self, step: u64) -> Header {
+        let h = Header {
+            version: PROTOCOL_VERSION,
+            run_id: self.params.run_id,
+            sender: self.params.id,
+            seq: self.seq,
+            step,
+        };
+        self.seq += 1;
+        h
+    }
+
+    fn wire_entry(&self, robot: u16, node: u16) -> WireEntry {
+        let e = self.table.entry(usize::from(robot), usize::from(node));
+        WireEntry {
+            robot,
+            node,
+            count: e.count,
+            prec_sum: e.prec_sum,
+            weighted_sum: e.weighted_sum,
+            sq_sum: e.sq_sum,
+            stamp: e.stamp,
+        }
+    }
+
+    /// Queues "(node reached, next)" and, after a measurement, the robot's new entry plus the
+    /// relayed entries ("upon new data").
+    fn announce(
+        &mut self,
+        step: u64,
+        node: NodeId,
+        next: NodeId,
+        measured: bool,
+        out: &mut Vec<Envelope>,
+    ) {
+        let header = self.header(step);
+        // Node ids fit u16: checked in `new`.
+        out.push(Envelope {
+            header,
+            payload: Payload::Visit {
+                node: node as u16,
+                next: next as u16,
+            },
+        });
+        self.counters.messages_sent += 1;
+        if !measured {
+            return;
+        }
+        let mut entries = Vec::with_capacity(1 + self.relay_queue.len().min(self.params.relay_cap));
+        entries.push(self.wire_entry(self.params.id, node as u16));
+        let take = self.relay_queue.len().min(self.params.relay_cap);
+        for i in 0..take {
+            let (r, n) = self.relay_queue[i];
+            entries.push(self.wire_entry(r, n));
+            self.relay_queued[usize::from(r) * self.table.nodes() + usize::from(n)] = false;
+        }
+        self.relay_queue.drain(..take);
+        let header = self.header(step);
+        out.push(Envelope {
+            header,
+            payload: Payload::Stats { entries },
+        });
+        self.counters.messages_sent += 1;
+    }
+}

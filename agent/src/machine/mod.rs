@@ -1,0 +1,12 @@
+//! The agent state machine: one robot's whole behaviour, sans I/O.
+//!
+//! Callers feed it what happened (the robot reached a node and measured; a peer's message
+//! arrived) and get back what to do (the next target node, messages to broadcast). The
+//! in-process runner, the iceoryx2 agent process and the rover binary drive this same type,
+//! which is what makes "the process split changed nothing" testable byte for byte.
+
+pub mod agent;
+pub mod params;
+
+pub use agent::{Agent, AgentCounters, EstimatorKind};
+pub use params::AgentParams;

@@ -1,0 +1,49 @@
+//! Message types exchanged between agents.
+
+use serde::{Deserialize, Serialize};
+
+/// Bumped whenever the encoding of [`Envelope`] changes; receivers drop other versions.
+pub const PROTOCOL_VERSION: u16 = 1;
+
+/// Fixed header on every message.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Header {
+    pub version: u16,
+    /// Identifies one run (one launch); a message from a stale swarm sharing the bus is dropped.
+    pub run_id: u64,
+    pub sender: u16,
+    /// Per-sender sequence number, starting at 0 and growing by one per message sent.
+    pub seq: u64,
+    /// The sender's simulation step when it sent the message.
+    pub step: u64,
+}
+
+/// One (robot, node) entry of the sufficient-statistics table as sent on the wire.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct WireEntry {
+    /// Owner of the row (the robot that took these measurements).
+    pub robot: u16,
+    pub node: u16,
+    pub count: u32,
+    pub prec_sum: f64,
+    pub weighted_sum: f64,
+    pub sq_sum: f64,
+    /// The owner's row version when this entry last changed (see the statistics table).
+    pub stamp: u64,
+}
+
+/// What a message says.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Payload {
+    /// "I reached `node` and will go to `next`" (SEBS intentions and shared idleness).
+    Visit { node: u16, next: u16 },
+    /// Table entries: the sender's own new entry first, then entries of other robots it
+    /// learned since its last message (relay). Receivers merge by max count.
+    Stats { entries: Vec<WireEntry> },
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Envelope {
+    pub header: Header,
+    pub payload: Payload,
+}

@@ -1,0 +1,11 @@
+//! The wire protocol: what robots say to each other, as bytes.
+//!
+//! The same encoded bytes travel through the in-process channel, iceoryx2 shared memory and
+//! zenoh, so a message is a versioned, size-bounded value with a header that lets a receiver
+//! drop anything from another protocol version, another run, or a corrupt buffer, and count it.
+
+pub mod codec;
+pub mod message;
+
+pub use codec::{DecodeError, DropCounters, MAX_MESSAGE_BYTES, decode, encode};
+pub use message::{Envelope, Header, PROTOCOL_VERSION, Payload, WireEntry};

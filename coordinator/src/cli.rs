@@ -1,0 +1,39 @@
+//! Command-line interface: parses arguments and dispatches to one command module per verb.
+
+use crate::commands;
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+#[derive(Parser, Debug)]
+#[command(name = "swarmrank", version, about = "Collective ranking of environmental signals by a patrolling robot swarm")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// List the embedded patrol maps with node and edge counts.
+    Maps(commands::maps::MapsArgs),
+    /// Print the mis-ordering → σ calibration table and draw the curve (paper Figure 2).
+    Calibrate(commands::calibrate::CalibrateArgs),
+    /// Run one swarm in this process (deterministic for a seed).
+    Run(commands::run::RunArgs),
+}
+
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let _ = tracing_subscriber::fmt().with_writer(std::io::stderr).with_target(false).try_init();
+    let result = match cli.command {
+        Command::Maps(a) => commands::maps::run(a),
+        Command::Calibrate(a) => commands::calibrate::run(a),
+        Command::Run(a) => commands::run::run(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

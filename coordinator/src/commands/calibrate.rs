@@ -1,0 +1,70 @@
+//! `swarmrank calibrate`: the mis-ordering → σ table and the paper's Figure 2.
+
+use anyhow::{Context, Result};
+use std::path::PathBuf;
+use swarmrank_agent::rng::{Stream, rng_for};
+use swarmrank_sim_world::field::{Calibration, MisorderDefinition, PAPER_LEVELS};
+
+use crate::figures::calibration_plot::draw_calibration;
+use crate::run::setup::{CALIBRATION_DRAWS, CALIBRATION_SEED};
+
+#[derive(clap::Args, Debug)]
+pub struct CalibrateArgs {
+    /// Number of nodes (default: the node count of --map).
+    #[arg(long)]
+    pub nodes: Option<usize>,
+    /// Map whose node count is used.
+    #[arg(long, default_value = "cumberland")]
+    pub map: String,
+    #[arg(long, default_value_t = 5.0)]
+    pub alpha: f64,
+    #[arg(long, default_value_t = 5.0)]
+    pub beta: f64,
+    /// Monte Carlo field draws.
+    #[arg(long, default_value_t = CALIBRATION_DRAWS)]
+    pub draws: usize,
+    /// `bayes-error` (Φ(−|Δ|/2σ), default) or `reading-swap` (Φ(−|Δ|/(σ√2))).
+    #[arg(long, default_value = "bayes-error")]
+    pub definition: String,
+    /// Directory for calibration.png and calibration.csv.
+    #[arg(long, default_value = "out/calibration")]
+    pub out: PathBuf,
+}
+
+pub fn run(args: CalibrateArgs) -> Result<()> {
+    let definition = match args.definition.as_str() {
+        "bayes-error" => MisorderDefinition::BayesError,
+        "reading-swap" => MisorderDefinition::ReadingSwap,
+        other => anyhow::bail!("--definition: expected bayes-error or reading-swap, got `{other}`"),
+    };
+    let nodes = match args.nodes {
+        Some(n) => n,
+        None => swarmrank_agent::map::files::resolve(&args.map)?.graph.node_count(),
+    };
+    let mut rng = rng_for(CALIBRATION_SEED, Stream::Calibration);
+    let cal = Calibration::new(nodes, args.alpha, args.beta, args.draws, definition, &mut rng)?;
+    let table = cal.table(&PAPER_LEVELS)?;
+    println!(
+        "mis-ordering calibration: {nodes} nodes, Beta({}, {}), {} fields, {:?}",
+        args.alpha, args.beta, args.draws, definition
+    );
+    println!("{:>12} {:>10}", "mis-order %", "sigma");
+    for (p, s) in &table {
+        println!("{:>12.0} {:>10.5}", p * 100.0, s);
+    }
+    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    let max_sigma = table.last().map_or(1.0, |t| t.1) * 1.5;
+    let sigmas: Vec<f64> = (0..=300).map(|i| max_sigma * f64::from(i) / 300.0).collect();
+    let curve = cal.curve(&sigmas);
+    let png = args.out.join("calibration.png");
+    draw_calibration(&png, &curve, &table)?;
+    let csv_path = args.out.join("calibration.csv");
+    let mut w = csv::Writer::from_path(&csv_path).with_context(|| format!("creating {}", csv_path.display()))?;
+    w.write_record(["misorder", "sigma"])?;
+    for (p, s) in &table {
+        w.write_record([p.to_string(), s.to_string()])?;
+    }
+    w.flush()?;
+    println!("wrote {} and {}", png.display(), csv_path.display());
+    Ok(())
+}

@@ -1,0 +1,5 @@
+//! One module per `swarmrank` verb.
+
+pub mod calibrate;
+pub mod maps;
+pub mod run;

@@ -1,0 +1,227 @@
+//! `swarmrank run`: one swarm in this process.
+
+use anyhow::{Context, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::io::IsTerminal;
+use std::path::PathBuf;
+
+use crate::config::{GbpIterations, RunConfig, StartPlacement};
+use crate::figures::map_picture::{ImagePlacement, MapPicture, draw_map};
+use crate::output::{CsvTrace, RunSummary, runs_rows, write_run_json, write_runs_csv, write_series_csv};
+use crate::run::setup::SetupSummary;
+use crate::run::{RunReport, Swarm, resolve};
+
+/// Flags shared by `run` and `launch`: each overrides the same key of the TOML file.
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct SwarmFlags {
+    /// TOML file with the run configuration (flags override it).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Embedded map name (see `swarmrank maps`) or a path to a .graph file or map folder.
+    #[arg(long)]
+    pub map: Option<String>,
+    #[arg(long)]
+    pub agents: Option<usize>,
+    /// Patrol strategy: cgg, sebs, gbs, rand, cr, hcr.
+    #[arg(long)]
+    pub patrol: Option<String>,
+    /// Mis-ordering level as a fraction (0.35 is 35 %); calibrated to σ.
+    #[arg(long, conflicts_with = "sigma")]
+    pub misorder: Option<f64>,
+    /// Sensor noise standard deviation (severity units).
+    #[arg(long)]
+    pub sigma: Option<f64>,
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Step limit.
+    #[arg(long)]
+    pub steps: Option<u64>,
+    /// Grid cell size in metres.
+    #[arg(long)]
+    pub cell_size: Option<f64>,
+    /// Start placement: auto, even, poses.
+    #[arg(long, value_parser = parse_start)]
+    pub start: Option<StartPlacement>,
+    /// κ of the smoothness factors (w = κ / d, d in metres).
+    #[arg(long)]
+    pub smoothness_kappa: Option<f64>,
+    /// GBP iterations per new measurement, or `until-converged`.
+    #[arg(long)]
+    pub gbp_iterations: Option<GbpIterations>,
+    /// Consensus threshold ε on the across-agent standard deviation.
+    #[arg(long)]
+    pub epsilon: Option<f64>,
+    /// Keep running to the step limit after consensus.
+    #[arg(long)]
+    pub no_stop_at_consensus: bool,
+}
+
+fn parse_start(s: &str) -> Result<StartPlacement, String> {
+    match s {
+        "auto" => Ok(StartPlacement::Auto),
+        "even" => Ok(StartPlacement::Even),
+        "poses" => Ok(StartPlacement::Poses),
+        _ => Err(format!("expected auto, even or poses, got `{s}`")),
+    }
+}
+
+impl SwarmFlags {
+    /// The TOML file (if any) with these flags applied on top.
+    pub fn to_config(&self) -> Result<RunConfig> {
+        let mut c = match &self.config {
+            Some(p) => RunConfig::from_toml_file(p)?,
+            None => RunConfig::default(),
+        };
+        if let Some(v) = &self.map {
+            c.map = v.clone();
+        }
+        if let Some(v) = self.agents {
+            c.agents = v;
+        }
+        if let Some(v) = &self.patrol {
+            c.patrol = v.clone();
+        }
+        if let Some(v) = self.misorder {
+            c.noise.misorder = Some(v);
+            c.noise.sigma = None;
+        }
+        if let Some(v) = self.sigma {
+            c.noise.sigma = Some(v);
+            c.noise.misorder = None;
+        }
+        if let Some(v) = self.seed {
+            c.seed = v;
+        }
+        if let Some(v) = self.steps {
+            c.steps = v;
+        }
+        if let Some(v) = self.cell_size {
+            c.cell_size = Some(v);
+        }
+        if let Some(v) = self.start {
+            c.start = v;
+        }
+        if let Some(v) = self.smoothness_kappa {
+            c.estimators.smoothness_kappa = v;
+        }
+        if let Some(v) = self.gbp_iterations {
+            c.estimators.gbp_iterations = v;
+        }
+        if let Some(v) = self.epsilon {
+            c.consensus.epsilon = v;
+        }
+        if self.no_stop_at_consensus {
+            c.consensus.stop_at_consensus = false;
+        }
+        c.validate()?;
+        Ok(c)
+    }
+}
+
+#[derive(clap::Args, Debug)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub swarm: SwarmFlags,
+    /// Output directory (created; files of the same names are replaced).
+    #[arg(long, default_value = "out/run")]
+    pub out: PathBuf,
+    /// Do not draw map.png.
+    #[arg(long)]
+    pub no_picture: bool,
+}
+
+pub fn run(args: RunArgs) -> Result<()> {
+    let cfg = args.swarm.to_config()?;
+    let started = std::time::Instant::now();
+    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    let outcome = run_in_process(&cfg, &args.out, !args.no_picture)?;
+    print_summary(&outcome.setup, &outcome.report, &cfg);
+    println!("wall time {:.2} s; wrote {}", started.elapsed().as_secs_f64(), args.out.display());
+    Ok(())
+}
+
+pub struct RunOutcome {
+    pub setup: SetupSummary,
+    pub report: RunReport,
+}
+
+/// Runs `cfg` in this process and writes every output file into `out`.
+pub fn run_in_process(cfg: &RunConfig, out: &std::path::Path, picture: bool) -> Result<RunOutcome> {
+    let resolved = resolve(cfg)?;
+    let setup = resolved.summary();
+    let mut swarm = Swarm::new(resolved)?;
+    let mut trace = CsvTrace::create(out, cfg.agents)?;
+    let bar = if std::io::stderr().is_terminal() {
+        let b = ProgressBar::new(cfg.steps);
+        b.set_style(
+            ProgressStyle::with_template("{bar:40} {pos}/{len} steps {elapsed_precise}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        b
+    } else {
+        ProgressBar::hidden()
+    };
+    let report = swarm.run_to_end(&mut trace, |s| {
+        if s % 256 == 0 {
+            bar.set_position(s)
+        }
+    })?;
+    bar.finish_and_clear();
+    let paths = trace.finish()?;
+    write_run_json(
+        &out.join("run.json"),
+        &RunSummary {
+            runtime: "in-process",
+            versions: crate::output::run_json::Versions::current(),
+            seed: cfg.seed,
+            config: cfg,
+            setup: &setup,
+            report: &report,
+        },
+    )?;
+    write_runs_csv(&out.join("runs.csv"), &runs_rows(cfg, &setup, &report))?;
+    write_series_csv(&out.join("series.csv"), &report)?;
+    if picture {
+        let b = &swarm.run.bundle;
+        let title = format!("{} · {} · {} agents · seed {}", setup.map, cfg.patrol, cfg.agents, cfg.seed);
+        let mut pic = MapPicture::new(&b.graph, swarm.truth());
+        pic.image = b.image.as_ref();
+        pic.placement = Some(ImagePlacement::from_meta(&b.meta));
+        pic.paths = &paths;
+        pic.title = Some(&title);
+        draw_map(&out.join("map.png"), &pic)?;
+    }
+    Ok(RunOutcome { setup, report })
+}
+
+pub fn print_summary(setup: &SetupSummary, report: &RunReport, cfg: &RunConfig) {
+    println!(
+        "{} · {} agents · {} · σ = {:.4}{} · seed {} · {} steps run",
+        setup.map,
+        cfg.agents,
+        cfg.patrol,
+        setup.sigma,
+        setup.misorder.map(|m| format!(" (mis-ordering {:.0} %)", m * 100.0)).unwrap_or_default(),
+        cfg.seed,
+        report.steps_run
+    );
+    println!("{:<9} {:>10} {:>10} {:>9} {:>9} {:>6}", "estimator", "consensus", "MSE sum", "spearman", "kendall", "top-k");
+    let opt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3}"));
+    for e in &report.estimators {
+        println!(
+            "{:<9} {:>10} {:>10.4} {:>9} {:>9} {:>6}",
+            e.estimator,
+            e.consensus_step.map_or_else(|| if e.estimator == "exact" { "n/a".into() } else { "censored".into() }, |s| s.to_string()),
+            e.mse_sum,
+            opt(e.spearman),
+            opt(e.kendall),
+            opt(e.topk_precision)
+        );
+    }
+    println!(
+        "patrol: {} visits, graph avg idleness {} steps, worst {} steps",
+        report.patrol.total_visits,
+        opt(report.patrol.graph_avg_idleness),
+        opt(report.patrol.graph_worst_avg_idleness)
+    );
+}

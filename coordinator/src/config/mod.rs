@@ -1,0 +1,9 @@
+//! Run configuration: one TOML schema shared by `swarmrank run`, `launch` and `sweep`, with
+//! command-line flags layered on top.
+
+pub mod run_config;
+
+pub use run_config::{
+    ConsensusConfig, EstimatorConfig, FieldConfig, GbpIterations, MeasurementPrecision, NoiseSpec,
+    RunConfig, StartPlacement,
+};

@@ -1,0 +1,346 @@
+//! The configuration of one swarm run.
+//!
+//! Every field has a default so that an empty file (or no file) is the paper's default
+//! condition: cumberland, 8 agents, SEBS, 10 000 steps. Unknown keys are refused rather than
+//! ignored: a typo in an experiment file must not silently run the default condition.
+
+use anyhow::{Context, Result, bail};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunConfig {
+    /// Embedded map name or a path to a `.graph` file / map folder.
+    pub map: String,
+    pub agents: usize,
+    /// Patrol strategy: cgg, sebs, rand, cr.
+    pub patrol: String,
+    pub seed: u64,
+    /// Step limit.
+    pub steps: u64,
+    /// Grid cell size in metres (`None`: the grid world's documented default).
+    pub cell_size: Option<f64>,
+    pub start: StartPlacement,
+    pub noise: NoiseSpec,
+    pub field: FieldConfig,
+    pub estimators: EstimatorConfig,
+    pub consensus: ConsensusConfig,
+    /// SEBS's G2 threshold in steps of idleness per step of edge cost; `None` = automatic.
+    pub sebs_g2: Option<f64>,
+    /// Write a trace row every this many steps (positions of all agents).
+    pub trace_every: u64,
+}
+
+impl Default for RunConfig {
+    fn default() -> Self {
+        RunConfig {
+            map: "cumberland".into(),
+            agents: 8,
+            patrol: "sebs".into(),
+            seed: 1,
+            steps: 10_000,
+            cell_size: None,
+            start: StartPlacement::Auto,
+            noise: NoiseSpec::default(),
+            field: FieldConfig::default(),
+            estimators: EstimatorConfig::default(),
+            consensus: ConsensusConfig::default(),
+            sebs_g2: None,
+            trace_every: 10,
+        }
+    }
+}
+
+/// Where robots start.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum StartPlacement {
+    /// CGG: evenly along the walk; other strategies: patrolling_sim's `initial_poses.txt` when
+    /// it has the map and team size, else spread over the graph.
+    Auto,
+    /// Evenly spread (along the CGG walk, or by farthest-point sampling of nodes).
+    Even,
+    /// patrolling_sim's `initial_poses.txt` (error if the table has no entry).
+    Poses,
+}
+
+/// Sensor noise, as a mis-ordering level (calibrated to σ) or σ directly.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NoiseSpec {
+    /// Fraction of node pairs mis-ordered by noise, 0 ≤ misorder < 0.5.
+    pub misorder: Option<f64>,
+    /// Standard deviation of the additive Gaussian noise (severity units).
+    pub sigma: Option<f64>,
+}
+
+impl Default for NoiseSpec {
+    fn default() -> Self {
+        NoiseSpec {
+            misorder: Some(0.35),
+            sigma: None,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FieldConfig {
+    pub alpha: f64,
+    pub beta: f64,
+    /// Signal centre in metres; `None` draws it from the seed.
+    pub centre: Option<[f64; 2]>,
+}
+
+impl Default for FieldConfig {
+    fn default() -> Self {
+        FieldConfig {
+            alpha: 5.0,
+            beta: 5.0,
+            centre: None,
+        }
+    }
+}
+
+/// How many GBP iterations follow each new measurement.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum GbpIterations {
+    Fixed(u32),
+    Named(GbpIterationsName),
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum GbpIterationsName {
+    UntilConverged,
+}
+
+impl std::str::FromStr for GbpIterations {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        if s == "until-converged" {
+            return Ok(GbpIterations::Named(GbpIterationsName::UntilConverged));
+        }
+        s.parse::<u32>()
+            .map(GbpIterations::Fixed)
+            .map_err(|_| format!("expected a number of iterations or `until-converged`, got `{s}`"))
+    }
+}
+
+/// The unary precision given to one measurement.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum MeasurementPrecision {
+    /// A fixed precision for every measurement (the paper may have used 1).
+    Constant(f64),
+    /// `inverse-variance`: 1/σ² of the sensor model.
+    Named(PrecisionName),
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PrecisionName {
+    InverseVariance,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EstimatorConfig {
+    /// κ in w_ij = κ / d_ij (d in metres).
+    pub smoothness_kappa: f64,
+    pub damping: f64,
+    pub gbp_iterations: GbpIterations,
+    /// Tolerance and cap of the until-converged mode.
+    pub gbp_tolerance: f64,
+    pub gbp_max_iterations: u32,
+    pub measurement_precision: MeasurementPrecision,
+    /// Forward other robots' newly learned entries on one's own messages.
+    pub relay: bool,
+}
+
+impl Default for EstimatorConfig {
+    fn default() -> Self {
+        EstimatorConfig {
+            smoothness_kappa: 1.0,
+            damping: 0.25,
+            gbp_iterations: GbpIterations::Fixed(3),
+            gbp_tolerance: 1e-10,
+            gbp_max_iterations: 1000,
+            measurement_precision: MeasurementPrecision::Named(PrecisionName::InverseVariance),
+            relay: true,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ConsensusConfig {
+    /// Across-agent standard deviation below which a node counts as agreed (severity units).
+    pub epsilon: f64,
+    /// Consensus must hold for this many consecutive steps.
+    pub hold: u64,
+    /// End the run once every estimator has reached consensus.
+    pub stop_at_consensus: bool,
+    /// Metrics time series every this many steps (0 = off).
+    pub series_every: u64,
+    /// k of the top-k precision.
+    pub top_k: usize,
+}
+
+impl Default for ConsensusConfig {
+    fn default() -> Self {
+        ConsensusConfig {
+            epsilon: 0.01,
+            hold: 1,
+            stop_at_consensus: true,
+            series_every: 100,
+            top_k: 5,
+        }
+    }
+}
+
+impl RunConfig {
+    /// Reads a TOML file; errors name the file and, from the TOML parser, line and key.
+    pub fn from_toml_file(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("cannot read config file {}", path.display()))?;
+        Self::from_toml_str(&text).with_context(|| format!("in config file {}", path.display()))
+    }
+
+    pub fn from_toml_str(text: &str) -> Result<Self> {
+        let cfg: RunConfig = toml::from_str(text).map_err(|e| anyhow::anyhow!("{e}"))?;
+        Ok(cfg)
+    }
+
+    /// Refuses out-of-range values before anything starts; the message names the field.
+    pub fn validate(&self) -> Result<()> {
+        if self.agents == 0 {
+            bail!("`agents` must be at least 1");
+        }
+        if self.agents > u16::MAX as usize {
+            bail!(
+                "`agents` = {} is more than the wire protocol can address",
+                self.agents
+            );
+        }
+        if self.steps == 0 {
+            bail!("`steps` must be at least 1");
+        }
+        if let Some(c) = self.cell_size
+            && !(c.is_finite() && c > 0.0)
+        {
+            bail!("`cell_size` must be a positive number of metres, got {c}");
+        }
+        match (self.noise.misorder, self.noise.sigma) {
+            (Some(_), Some(_)) => bail!("give either `noise.misorder` or `noise.sigma`, not both"),
+            (None, None) => bail!("give `noise.misorder` or `noise.sigma`"),
+            (Some(m), None) if !(0.0..0.5).contains(&m) => {
+                bail!("`noise.misorder` must be a fraction in [0, 0.5), got {m} (0.35 means 35 %)")
+            }
+            (None, Some(s)) if !(s.is_finite() && s >= 0.0) => {
+                bail!("`noise.sigma` must be ≥ 0, got {s}")
+            }
+            _ => {}
+        }
+        if !(self.field.alpha > 0.0 && self.field.beta > 0.0) {
+            bail!("`field.alpha` and `field.beta` must be positive");
+        }
+        let e = &self.estimators;
+        if !(e.smoothness_kappa.is_finite() && e.smoothness_kappa > 0.0) {
+            bail!(
+                "`estimators.smoothness_kappa` must be positive, got {}",
+                e.smoothness_kappa
+            );
+        }
+        if !(0.0..1.0).contains(&e.damping) {
+            bail!("`estimators.damping` must be in [0, 1), got {}", e.damping);
+        }
+        if let MeasurementPrecision::Constant(p) = e.measurement_precision
+            && !(p.is_finite() && p > 0.0)
+        {
+            bail!("`estimators.measurement_precision` must be positive, got {p}");
+        }
+        if !(self.consensus.epsilon > 0.0) {
+            bail!("`consensus.epsilon` must be positive");
+        }
+        if self.consensus.top_k == 0 {
+            bail!("`consensus.top_k` must be at least 1");
+        }
+        if self.trace_every == 0 {
+            bail!("`trace_every` must be at least 1");
+        }
+        if let Some(g) = self.sebs_g2
+            && !(g.is_finite() && g > 0.0)
+        {
+            bail!("`sebs_g2` must be positive, got {g}");
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn empty_file_is_the_default() {
+        assert_eq!(RunConfig::from_toml_str("").unwrap(), RunConfig::default());
+        RunConfig::default().validate().unwrap();
+    }
+
+    #[test]
+    fn nested_tables_and_named_values_parse() {
+        let cfg = RunConfig::from_toml_str(
+            "map = \"grid\"\nagents = 4\n[noise]\nsigma = 0.1\n[estimators]\ngbp_iterations = \"until-converged\"\nmeasurement_precision = 1.0\n",
+        )
+        .unwrap();
+        assert_eq!(cfg.map, "grid");
+        assert_eq!(cfg.noise.sigma, Some(0.1));
+        assert_eq!(cfg.noise.misorder, None);
+        assert_eq!(
+            cfg.estimators.gbp_iterations,
+            GbpIterations::Named(GbpIterationsName::UntilConverged)
+        );
+        assert_eq!(
+            cfg.estimators.measurement_precision,
+            MeasurementPrecision::Constant(1.0)
+        );
+    }
+
+    #[test]
+    fn unknown_key_names_line_and_key() {
+        let err = RunConfig::from_toml_str("agents = 8\nagnets = 3\n")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("agnets"), "{err}");
+        assert!(err.contains("line 2"), "{err}");
+    }
+
+    #[test]
+    fn wrong_type_names_the_field() {
+        let err = RunConfig::from_toml_str("[consensus]\nepsilon = \"small\"\n")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("epsilon"), "{err}");
+    }
+
+    #[test]
+    fn out_of_range_values_are_refused() {
+        let mut c = RunConfig::default();
+        c.noise.misorder = Some(0.5);
+        assert!(
+            c.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("noise.misorder")
+        );
+        let mut c = RunConfig::default();
+        c.estimators.damping = 1.0;
+        assert!(c.validate().unwrap_err().to_string().contains("damping"));
+        let mut c = RunConfig::default();
+        c.agents = 0;
+        assert!(c.validate().is_err());
+    }
+}

@@ -1,0 +1,101 @@
+//! The figures a run reports per estimator: consensus time, summed MSE, rank correlations.
+
+use serde::Serialize;
+use swarmrank_agent::estimate::Estimate;
+use swarmrank_agent::metrics::{rank_estimates, swarm_error};
+
+/// One estimator's outcome in one run.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct EstimatorResult {
+    pub estimator: &'static str,
+    /// First step of consensus; `None` = censored at the step limit (or not tracked: exact).
+    pub consensus_step: Option<u64>,
+    /// Step at which the figures below were taken (consensus confirmation, or the run's end).
+    pub evaluated_at: u64,
+    /// Σ over agents and nodes of (estimate − truth)², Known entries only.
+    pub mse_sum: f64,
+    pub unknown_entries: usize,
+    /// Of the collective ranking (mean of the agents' estimates) against ground truth.
+    pub spearman: Option<f64>,
+    pub kendall: Option<f64>,
+    pub topk_precision: Option<f64>,
+    /// Nodes no agent knows (collective ranking), > 0 means the ranking figures are partial.
+    pub unknown_nodes: usize,
+}
+
+/// Metrics over time (every `series_every` steps), one row per estimator.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct SeriesPoint {
+    pub step: u64,
+    pub estimator: &'static str,
+    /// Largest across-agent std over nodes every agent knows.
+    pub max_std: Option<f64>,
+    pub unknown_entries: usize,
+    pub mse_sum: f64,
+    pub spearman: Option<f64>,
+    pub kendall: Option<f64>,
+    pub topk_precision: Option<f64>,
+}
+
+/// The collective estimate: per node, the mean of the agents' Known means (Unknown if no agent
+/// knows the node), summed in agent order so equal inputs give equal bits. Its variance is the
+/// mean of the agents' variances: the agents share data, so averaging them adds no information.
+pub fn collective<A: AsRef<[Estimate]>>(agents: &[A], n: usize) -> Vec<Estimate> {
+    (0..n)
+        .map(|i| {
+            let (mut sum, mut var, mut k) = (0.0, 0.0, 0usize);
+            for a in agents {
+                if let Estimate::Known { mean, var: v } = a.as_ref()[i] {
+                    sum += mean;
+                    var += v;
+                    k += 1;
+                }
+            }
+            if k == 0 {
+                Estimate::Unknown
+            } else {
+                Estimate::Known { mean: sum / k as f64, var: var / k as f64 }
+            }
+        })
+        .collect()
+}
+
+pub fn evaluate<A: AsRef<[Estimate]>>(
+    estimator: &'static str,
+    agents: &[A],
+    truth: &[f64],
+    top_k: usize,
+    consensus_step: Option<u64>,
+    evaluated_at: u64,
+) -> EstimatorResult {
+    let err = swarm_error(agents, truth);
+    let coll = collective(agents, truth.len());
+    let rank = rank_estimates(truth, &coll, top_k.min(truth.len()));
+    EstimatorResult {
+        estimator,
+        consensus_step,
+        evaluated_at,
+        mse_sum: err.sum_sq,
+        unknown_entries: err.unknown_entries,
+        spearman: rank.spearman,
+        kendall: rank.kendall_tau_b,
+        topk_precision: rank.top_k_precision,
+        unknown_nodes: rank.unknown,
+    }
+}
+
+/// Everything a finished run reports.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunReport {
+    pub steps_run: u64,
+    pub estimators: Vec<EstimatorResult>,
+    pub patrol: swarmrank_agent::patrol::PatrolMetrics,
+    pub measurements_taken: u64,
+    pub messages_sent: u64,
+    pub messages_dropped: u64,
+    pub entries_refused: u64,
+    pub gbp_iterations: u64,
+    /// Largest |GBP − exact| over agents and nodes at the end (GBP lag of the schedule).
+    pub gbp_max_abs_error_vs_exact: Option<f64>,
+    pub series: Vec<SeriesPoint>,
+}

@@ -1,0 +1,12 @@
+//! The in-process swarm: one world and N agent state machines stepped in one thread.
+//!
+//! This is the reference execution. `swarmrank run` and the sweep use it directly; the
+//! multi-process launcher must reproduce its outputs byte for byte in lockstep mode.
+
+pub mod evaluation;
+pub mod setup;
+pub mod swarm;
+
+pub use evaluation::{EstimatorResult, RunReport, SeriesPoint};
+pub use setup::{ResolvedRun, resolve};
+pub use swarm::{Swarm, TraceSink};
