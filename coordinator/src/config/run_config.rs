@@ -47,7 +47,7 @@ impl Default for RunConfig {
             estimators: EstimatorConfig::default(),
             consensus: ConsensusConfig::default(),
             sebs_g2: None,
-            trace_every: 10,
+            trace_every: 1,
         }
     }
 }

@@ -6,7 +6,9 @@
 pub mod evaluation;
 pub mod setup;
 pub mod swarm;
+pub mod tracking;
 
 pub use evaluation::{EstimatorResult, RunReport, SeriesPoint};
 pub use setup::{ResolvedRun, resolve};
-pub use swarm::{Swarm, TraceSink};
+pub use swarm::{NoTrace, Swarm, TraceSink};
+pub use tracking::MetricsTracker;

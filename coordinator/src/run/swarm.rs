@@ -9,14 +9,13 @@
 //! 4. consensus is checked for every estimator.
 
 use anyhow::Result;
-use swarmrank_agent::estimate::{Estimate, exact_solve};
 use swarmrank_agent::machine::{Agent, EstimatorKind};
-use swarmrank_agent::metrics::{ConsensusParams, ConsensusTracker};
 use swarmrank_agent::patrol::IdlenessMonitor;
 use swarmrank_agent::wire::Envelope;
 use swarmrank_sim_world::world::Measurement;
 
-use super::evaluation::{EstimatorResult, RunReport, SeriesPoint, evaluate};
+use super::evaluation::RunReport;
+use super::tracking::MetricsTracker;
 use super::setup::ResolvedRun;
 
 /// Receives the per-step trace (positions) and every visit; the CSV writer implements it, the
@@ -37,13 +36,6 @@ impl TraceSink for NoTrace {
     }
 }
 
-struct Tracked {
-    kind: EstimatorKind,
-    tracker: ConsensusTracker,
-    /// Figures captured when consensus was confirmed.
-    at_consensus: Option<EstimatorResult>,
-}
-
 pub struct Swarm {
     pub run: ResolvedRun,
     agents: Vec<Agent>,
@@ -52,8 +44,7 @@ pub struct Swarm {
     in_flight: Vec<Envelope>,
     outbox: Vec<Envelope>,
     monitor: IdlenessMonitor,
-    tracked: Vec<Tracked>,
-    series: Vec<SeriesPoint>,
+    metrics: MetricsTracker,
     step: u64,
 }
 
@@ -65,14 +56,7 @@ impl Swarm {
             .map(|p| Agent::new(&run.ctx, p.clone()))
             .collect::<Result<Vec<_>, _>>()?;
         let truth = run.world.truth().to_vec();
-        let params = ConsensusParams {
-            epsilon: run.config.consensus.epsilon,
-            hold: u32::try_from(run.config.consensus.hold).unwrap_or(u32::MAX),
-        };
-        let tracked = EstimatorKind::ALL
-            .iter()
-            .map(|&kind| Tracked { kind, tracker: ConsensusTracker::new(params), at_consensus: None })
-            .collect();
+        let metrics = MetricsTracker::new(run.config.consensus, truth.clone());
         let n = run.bundle.graph.node_count();
         Ok(Swarm {
             agents,
@@ -80,8 +64,7 @@ impl Swarm {
             in_flight: Vec::new(),
             outbox: Vec::new(),
             monitor: IdlenessMonitor::new(n),
-            tracked,
-            series: Vec::new(),
+            metrics,
             step: 0,
             run,
         })
@@ -148,37 +131,14 @@ impl Swarm {
     }
 
     fn check_consensus(&mut self, step: u64) -> bool {
-        let every = self.run.config.consensus.series_every;
-        let top_k = self.run.config.consensus.top_k;
-        for t in &mut self.tracked {
-            let views: Vec<&[Estimate]> = self.agents.iter().map(|a| a.estimates(t.kind)).collect();
-            let was = t.tracker.first_consensus_step();
-            let check = t.tracker.observe(step, &views);
-            if was.is_none() && t.tracker.first_consensus_step().is_some() {
-                t.at_consensus = Some(evaluate(
-                    t.kind.as_str(),
-                    &views,
-                    &self.truth,
-                    top_k,
-                    t.tracker.first_consensus_step(),
-                    step,
-                ));
-            }
-            if every > 0 && step % every == 0 {
-                let r = evaluate(t.kind.as_str(), &views, &self.truth, top_k, None, step);
-                self.series.push(SeriesPoint {
-                    step,
-                    estimator: r.estimator,
-                    max_std: check.max_std,
-                    unknown_entries: check.unknown_entries,
-                    mse_sum: r.mse_sum,
-                    spearman: r.spearman,
-                    kendall: r.kendall,
-                    topk_precision: r.topk_precision,
-                });
-            }
-        }
-        self.run.config.consensus.stop_at_consensus && self.tracked.iter().all(|t| t.at_consensus.is_some())
+        let agents = &self.agents;
+        let all = self.metrics.observe(step, |k| agents.iter().map(|a| a.estimates(k)).collect());
+        self.run.config.consensus.stop_at_consensus && all
+    }
+
+    /// Per-estimator consensus status (for progress displays).
+    pub fn consensus_status(&self) -> Vec<(EstimatorKind, Option<u64>)> {
+        self.metrics.status()
     }
 
     /// Runs to consensus or the step limit.
@@ -195,38 +155,18 @@ impl Swarm {
 
     /// The run's figures as of now.
     pub fn report(&self) -> RunReport {
-        let top_k = self.run.config.consensus.top_k;
-        let mut estimators: Vec<EstimatorResult> = self
-            .tracked
-            .iter()
-            .map(|t| {
-                t.at_consensus.clone().unwrap_or_else(|| {
-                    let views: Vec<&[Estimate]> = self.agents.iter().map(|a| a.estimates(t.kind)).collect();
-                    evaluate(t.kind.as_str(), &views, &self.truth, top_k, None, self.step)
-                })
-            })
-            .collect();
-        // The oracle: the exact posterior of each agent's own table at the end of the run.
-        let exact: Vec<Vec<Estimate>> = self
-            .agents
-            .iter()
-            .map(|a| {
-                let unaries = a.table().unaries();
-                exact_solve(&self.run.bundle.graph, &a.params().gbp, &unaries)
-                    .unwrap_or_else(|_| vec![Estimate::Unknown; unaries.len()])
-            })
-            .collect();
-        let gbp_err = self
-            .agents
-            .iter()
-            .zip(&exact)
-            .flat_map(|(a, ex)| {
-                a.estimates(EstimatorKind::Gbp).iter().zip(ex).filter_map(|(g, e)| Some((g.mean()? - e.mean()?).abs()))
-            })
-            .fold(None, |m: Option<f64>, e| Some(m.map_or(e, |m| m.max(e))));
-        estimators.push(evaluate("exact", &exact, &self.truth, top_k, None, self.step));
+        let agents = &self.agents;
+        let unaries: Vec<Vec<(f64, f64)>> = agents.iter().map(|a| a.table().unaries()).collect();
+        let gbp = self.run.agent_params.first().map(|p| p.gbp).unwrap_or_default();
+        let (estimators, gbp_err) = self.metrics.finish(
+            self.step,
+            |k| agents.iter().map(|a| a.estimates(k)).collect(),
+            &self.run.bundle.graph,
+            &gbp,
+            &unaries,
+        );
         let total = |f: fn(&swarmrank_agent::machine::AgentCounters) -> u64| -> u64 {
-            self.agents.iter().map(|a| f(a.counters())).sum()
+            agents.iter().map(|a| f(a.counters())).sum()
         };
         RunReport {
             steps_run: self.step,
@@ -238,7 +178,7 @@ impl Swarm {
             entries_refused: total(|c| c.entries_refused),
             gbp_iterations: total(|c| c.gbp_iterations),
             gbp_max_abs_error_vs_exact: gbp_err,
-            series: self.series.clone(),
+            series: self.metrics.series().to_vec(),
         }
     }
 }

@@ -1,0 +1,123 @@
+//! Consensus and accuracy tracking over a run, fed with every agent's estimates each step.
+//!
+//! Kept apart from the step loop so the in-process swarm and the multi-process coordinator
+//! (which receives the agents' estimates as telemetry) compute figures with the same code.
+
+use swarmrank_agent::estimate::{Estimate, GbpParams, exact_solve};
+use swarmrank_agent::machine::EstimatorKind;
+use swarmrank_agent::map::PatrolGraph;
+use swarmrank_agent::metrics::{ConsensusParams, ConsensusTracker};
+
+use super::evaluation::{EstimatorResult, SeriesPoint, evaluate};
+use crate::config::ConsensusConfig;
+
+struct Tracked {
+    kind: EstimatorKind,
+    tracker: ConsensusTracker,
+    /// Figures captured when consensus was confirmed.
+    at_consensus: Option<EstimatorResult>,
+}
+
+pub struct MetricsTracker {
+    cfg: ConsensusConfig,
+    truth: Vec<f64>,
+    tracked: Vec<Tracked>,
+    series: Vec<SeriesPoint>,
+}
+
+impl MetricsTracker {
+    pub fn new(cfg: ConsensusConfig, truth: Vec<f64>) -> Self {
+        let params = ConsensusParams { epsilon: cfg.epsilon, hold: u32::try_from(cfg.hold).unwrap_or(u32::MAX) };
+        let tracked = EstimatorKind::ALL
+            .iter()
+            .map(|&kind| Tracked { kind, tracker: ConsensusTracker::new(params), at_consensus: None })
+            .collect();
+        MetricsTracker { cfg, truth, tracked, series: Vec::new() }
+    }
+
+    pub fn truth(&self) -> &[f64] {
+        &self.truth
+    }
+
+    /// Checks every estimator at `step`; `views(kind)` gives each live agent's estimates in agent
+    /// order. Returns true once every estimator has reached consensus.
+    pub fn observe<'a>(&mut self, step: u64, mut views: impl FnMut(EstimatorKind) -> Vec<&'a [Estimate]>) -> bool {
+        let every = self.cfg.series_every;
+        for t in &mut self.tracked {
+            let v = views(t.kind);
+            let was = t.tracker.first_consensus_step();
+            let check = t.tracker.observe(step, &v);
+            if was.is_none() && t.tracker.first_consensus_step().is_some() {
+                t.at_consensus = Some(evaluate(
+                    t.kind.as_str(),
+                    &v,
+                    &self.truth,
+                    self.cfg.top_k,
+                    t.tracker.first_consensus_step(),
+                    step,
+                ));
+            }
+            if every > 0 && step % every == 0 {
+                let r = evaluate(t.kind.as_str(), &v, &self.truth, self.cfg.top_k, None, step);
+                self.series.push(SeriesPoint {
+                    step,
+                    estimator: r.estimator,
+                    max_std: check.max_std,
+                    unknown_entries: check.unknown_entries,
+                    mse_sum: r.mse_sum,
+                    spearman: r.spearman,
+                    kendall: r.kendall,
+                    topk_precision: r.topk_precision,
+                });
+            }
+        }
+        self.all_reached()
+    }
+
+    pub fn all_reached(&self) -> bool {
+        self.tracked.iter().all(|t| t.at_consensus.is_some())
+    }
+
+    /// Per-estimator consensus status, for live progress displays.
+    pub fn status(&self) -> Vec<(EstimatorKind, Option<u64>)> {
+        self.tracked.iter().map(|t| (t.kind, t.tracker.first_consensus_step())).collect()
+    }
+
+    pub fn series(&self) -> &[SeriesPoint] {
+        &self.series
+    }
+
+    /// Final figures: each estimator at consensus (or at `step` if censored), then the exact
+    /// solve of every agent's own data (`unaries[a]` = agent a's per-node (P, S)).
+    /// Also returns the largest |GBP − exact| over agents and nodes.
+    pub fn finish<'a>(
+        &self,
+        step: u64,
+        mut views: impl FnMut(EstimatorKind) -> Vec<&'a [Estimate]>,
+        graph: &PatrolGraph,
+        gbp: &GbpParams,
+        unaries: &[Vec<(f64, f64)>],
+    ) -> (Vec<EstimatorResult>, Option<f64>) {
+        let mut out: Vec<EstimatorResult> = self
+            .tracked
+            .iter()
+            .map(|t| {
+                t.at_consensus
+                    .clone()
+                    .unwrap_or_else(|| evaluate(t.kind.as_str(), &views(t.kind), &self.truth, self.cfg.top_k, None, step))
+            })
+            .collect();
+        let exact: Vec<Vec<Estimate>> = unaries
+            .iter()
+            .map(|u| exact_solve(graph, gbp, u).unwrap_or_else(|_| vec![Estimate::Unknown; u.len()]))
+            .collect();
+        let gbp_now = views(EstimatorKind::Gbp);
+        let gbp_err = gbp_now
+            .iter()
+            .zip(&exact)
+            .flat_map(|(g, ex)| g.iter().zip(ex).filter_map(|(g, e)| Some((g.mean()? - e.mean()?).abs())))
+            .fold(None, |m: Option<f64>, e| Some(m.map_or(e, |m| m.max(e))));
+        out.push(evaluate("exact", &exact, &self.truth, self.cfg.top_k, None, step));
+        (out, gbp_err)
+    }
+}
