@@ -1,1 +1,29 @@
-//! (being written)
+//! Estimators of the per-node signal level and the swarm's shared data.
+//!
+//! * [`stats_table`]: the per-(robot, node) sufficient-statistics CRDT every robot replicates
+//!   (gbp.md §10(b)); its node totals are the unary factors of the model.
+//! * [`model`]: the scalar patrol-graph model's parameters (κ, damping, edge precision).
+//! * [`gbp`]: Gaussian belief propagation on the patrol graph (the paper's estimator).
+//! * [`exact`]: the exact posterior by a direct solve (test oracle).
+//! * [`means`]: the non-spatial baselines (simple and visit-weighted means).
+//! * [`kappa`]: data-driven calibration of κ.
+//! * [`precision`]: how a measurement's σ becomes its precision (the caller's choice).
+//! * [`value`]: [`Estimate`], Unknown or Known { mean, var }.
+
+pub mod exact;
+pub mod gbp;
+pub mod kappa;
+pub mod means;
+pub mod model;
+pub mod precision;
+pub mod stats_table;
+pub mod value;
+
+pub use exact::exact_solve;
+pub use gbp::{ConvergenceReport, GbpState, Schedule, StopReason};
+pub use kappa::{KappaEstimate, variogram_kappa};
+pub use means::{simple_means, simple_means_into, visit_weighted_means, visit_weighted_means_into};
+pub use model::{EdgePrecision, GbpParams, ModelError};
+pub use precision::MeasurementPrecision;
+pub use stats_table::{Entry, MergeStats, NodeTotals, RobotId, RowDelta, StatsError, StatsTable};
+pub use value::Estimate;
