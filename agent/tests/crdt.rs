@@ -58,6 +58,38 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(64))]
 
     #[test]
+    fn entrywise_merges_in_any_order_reach_the_join(
+        ops in ops_strategy(),
+        ta in times_strategy(),
+        tb in times_strategy(),
+        seed in any::<u64>(),
+    ) {
+        let h = histories(&ops);
+        let (a, b) = (replica(&h, &ta), replica(&h, &tb));
+        let mut items: Vec<(usize, usize)> = (0..ROBOTS)
+            .flat_map(|r| (0..NODES).map(move |i| (r, i)))
+            .collect();
+        let mut rng: SimRng = rng_for(seed, Stream::Channel);
+        rand::seq::SliceRandom::shuffle(&mut items[..], &mut rng);
+        let mut x = a.clone();
+        for (k, &(r, i)) in items.iter().enumerate() {
+            x.merge_one(r, i, b.entry(r, i)).unwrap();
+            if k % 3 == 0 {
+                x.merge_one(r, i, b.entry(r, i)).unwrap(); // duplicate
+            }
+            // Whatever the order, the delta base is safe: a prefix version or 0.
+            for rr in 0..ROBOTS {
+                let base = x.delta_base(rr);
+                prop_assert!(base == 0 || base == x.row_version(rr));
+            }
+        }
+        prop_assert_eq!(content(&x), content(&merged(&a, &b)));
+        for r in 0..ROBOTS {
+            prop_assert_eq!(x.delta_base(r), x.row_version(r));
+        }
+    }
+
+    #[test]
     fn merge_is_a_semilattice(
         ops in ops_strategy(),
         ta in times_strategy(),
@@ -165,7 +197,7 @@ fn replicas_converge_under_loss_duplication_and_reordering() {
             // A meeting: `a` sends to `b` using the version vector `b` advertised.
             let (a, b) = (rng.random_range(0..robots), rng.random_range(0..robots));
             if a != b {
-                let adv = tables[b].versions().to_vec();
+                let adv = tables[b].delta_bases();
                 send(&tables[a], &adv, b, &mut rng, true, &mut in_flight);
             }
             // Deliver some messages in random order, sometimes keeping a duplicate.
@@ -180,6 +212,16 @@ fn replicas_converge_under_loss_duplication_and_reordering() {
                     in_flight.swap_remove(k)
                 };
                 let before = tables[to].clone();
+                if rng.random_bool(0.3) {
+                    // Entry-wise delivery (the agents' "new data" messages), possibly only a
+                    // later entry of the row: leaves holes that only full rows may fill.
+                    for &(node, ref e) in msg.entries.iter().rev().take(1) {
+                        tables[to]
+                            .merge_one(msg.robot as usize, node as usize, e)
+                            .unwrap();
+                    }
+                    continue;
+                }
                 match tables[to].apply_delta(&msg) {
                     Ok(_) => {}
                     Err(StatsError::DeltaGap { .. }) => assert_eq!(tables[to], before),
@@ -193,7 +235,7 @@ fn replicas_converge_under_loss_duplication_and_reordering() {
             for a in 0..robots {
                 for b in 0..robots {
                     if a != b {
-                        let adv = tables[b].versions().to_vec();
+                        let adv = tables[b].delta_bases();
                         let mut q = Vec::new();
                         send(&tables[a], &adv, b, &mut rng, false, &mut q);
                         for (to, msg) in q {
@@ -309,4 +351,24 @@ fn bad_rows_and_shapes_are_rejected() {
         Err(StatsError::NodeOutOfRange { .. })
     ));
     assert!(StatsTable::for_robot(2, 3, 2).is_err());
+}
+
+#[test]
+fn a_hole_from_single_entries_forces_a_full_row() {
+    // Owner: node 0 at t = 1, node 1 at t = 2, node 2 at t = 3.
+    let mut owner = StatsTable::for_robot(1, 3, 0).unwrap();
+    for node in 0..3 {
+        owner.record_own(0, node, 0.5, 10.0).unwrap();
+    }
+    let mut x = StatsTable::new(1, 3);
+    x.merge_one(0, 2, owner.entry(0, 2)).unwrap();
+    assert_eq!((x.row_version(0), x.delta_base(0)), (1, 0));
+    // A delta computed against the version (1) would miss node 0 for ever: refused.
+    assert!(matches!(
+        x.apply_delta(&owner.row_delta(0, 1)),
+        Err(StatsError::DeltaGap { .. })
+    ));
+    x.apply_delta(&owner.row_delta(0, x.delta_base(0))).unwrap();
+    assert_eq!(x.row(0), owner.row(0));
+    assert_eq!(x.delta_base(0), 3);
 }

@@ -22,10 +22,16 @@
 //! measurements of robot `r` this replica knows, which only grows. Each entry carries a
 //! `stamp`: the owner's row version right after that entry last changed. A replica that holds
 //! the owner's row as of version `v` can be brought to version `V` with only the entries whose
-//! stamp is in `(v, V]` ([`StatsTable::row_delta`] / [`StatsTable::apply_delta`]). A delta is
-//! refused when the receiver's version is below the delta's base (`since`), because applying
-//! it would leave a hole that later deltas would never fill; the receiver then asks for a full
-//! row (`since = 0`), which always applies.
+//! stamp is in `(v, V]` ([`StatsTable::row_delta`] / [`StatsTable::apply_delta`]).
+//!
+//! Single entries ([`StatsTable::merge_one`], the agents' "new data" messages) are joins too,
+//! but they can leave a row that is *not* a prefix of the owner's history (a later entry known,
+//! an earlier one not). [`StatsTable::delta_base`] is therefore the row version only when the
+//! row is a prefix — its sum of counts equals its newest stamp, which happens exactly then —
+//! and 0 otherwise. Peers should advertise [`StatsTable::delta_bases`]; a delta whose `since` is
+//! above the receiver's delta base is refused ([`StatsError::DeltaGap`]), because applying it
+//! would leave a hole that later deltas would never fill. A full row (`since = 0`) always
+//! applies and heals a non-prefix row.
 //!
 //! **Restarts.** The single-writer guarantee assumes a robot never reuses counts: a robot that
 //! lost its state must first recover its own row from peers (a merge with a higher count than
@@ -149,7 +155,9 @@ pub enum StatsError {
     BadEntry { robot: RobotId, node: usize },
     #[error("tables differ in shape: {0}x{1} vs {2}x{3}")]
     Shape(usize, usize, usize, usize),
-    #[error("delta for robot {robot} starts at version {since} but this replica has {have}")]
+    #[error(
+        "delta for robot {robot} starts at version {since} but this replica's delta base is {have}"
+    )]
     DeltaGap {
         robot: RobotId,
         since: u64,
@@ -167,6 +175,9 @@ pub struct StatsTable {
     owner: Option<RobotId>,
     entries: Vec<Entry>,
     versions: Vec<u64>,
+    /// Newest entry stamp per row (the row is a prefix of its owner's history iff this equals
+    /// `versions[r]`).
+    max_stamp: Vec<u64>,
 }
 
 impl StatsTable {
@@ -179,6 +190,7 @@ impl StatsTable {
             owner: None,
             entries: vec![Entry::default(); robots * nodes],
             versions: vec![0; robots],
+            max_stamp: vec![0; robots],
         }
     }
 
@@ -253,6 +265,7 @@ impl StatsTable {
         e.sq_sum += precision * value * value;
         e.stamp = version;
         self.versions[me] = version;
+        self.max_stamp[me] = self.max_stamp[me].max(version);
         Ok(())
     }
 
@@ -277,9 +290,25 @@ impl StatsTable {
         &self.versions
     }
 
+    /// The version from which this replica can take deltas of row `robot`: its row version if
+    /// the row is a prefix of the owner's history, else 0 (only a full row is safe).
+    pub fn delta_base(&self, robot: RobotId) -> u64 {
+        if self.versions[robot] == self.max_stamp[robot] {
+            self.versions[robot]
+        } else {
+            0
+        }
+    }
+
+    /// `delta_base` of every robot: the vector to advertise in an anti-entropy exchange.
+    pub fn delta_bases(&self) -> Vec<u64> {
+        (0..self.robots).map(|r| self.delta_base(r)).collect()
+    }
+
     /// Robots whose rows this replica knows better than a peer advertising `peer_versions`
-    /// (what to send in an anti-entropy exchange). Robots missing from `peer_versions` count
-    /// as version 0.
+    /// (what to send in an anti-entropy exchange, as `row_delta(r, peer_versions[r])`; the
+    /// peer should advertise its [`StatsTable::delta_bases`]). Robots missing from
+    /// `peer_versions` count as version 0.
     pub fn rows_ahead_of<'a>(
         &'a self,
         peer_versions: &'a [u64],
@@ -323,6 +352,7 @@ impl StatsTable {
             let gained = u64::from(incoming.count - slot.count);
             *slot = *incoming;
             self.versions[robot] += gained;
+            self.max_stamp[robot] = self.max_stamp[robot].max(incoming.stamp);
             MergeStats {
                 entries_changed: 1,
                 new_measurements: gained,
@@ -404,11 +434,12 @@ impl StatsTable {
     }
 
     /// Applies a delta from a peer. Refused with [`StatsError::DeltaGap`] if this replica's
-    /// version of the row is below `delta.since`; validated completely before any change.
+    /// [`StatsTable::delta_base`] of the row is below `delta.since`; validated completely
+    /// before any change.
     pub fn apply_delta(&mut self, delta: &RowDelta) -> Result<MergeStats, StatsError> {
         let robot = delta.robot as usize;
         self.check_robot(robot)?;
-        let have = self.versions[robot];
+        let have = self.delta_base(robot);
         if have < delta.since {
             return Err(StatsError::DeltaGap {
                 robot,
