@@ -19,6 +19,8 @@ pub enum Command {
     Calibrate(commands::calibrate::CalibrateArgs),
     /// Run one swarm in this process (deterministic for a seed).
     Run(commands::run::RunArgs),
+    /// Run an experiment grid (conditions × seeds) in parallel; resumable.
+    Sweep(commands::sweep::SweepArgs),
 }
 
 pub fn main() -> ExitCode {
@@ -28,6 +30,7 @@ pub fn main() -> ExitCode {
         Command::Maps(a) => commands::maps::run(a),
         Command::Calibrate(a) => commands::calibrate::run(a),
         Command::Run(a) => commands::run::run(a),
+        Command::Sweep(a) => commands::sweep::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

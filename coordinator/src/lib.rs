@@ -6,3 +6,4 @@ pub mod config;
 pub mod figures;
 pub mod output;
 pub mod run;
+pub mod sweep;

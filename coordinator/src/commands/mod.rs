@@ -3,3 +3,4 @@
 pub mod calibrate;
 pub mod maps;
 pub mod run;
+pub mod sweep;

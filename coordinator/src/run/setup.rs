@@ -22,6 +22,8 @@ use crate::config::{
 /// condition sees the same noise level.
 pub const CALIBRATION_DRAWS: usize = 2000;
 pub const CALIBRATION_SEED: u64 = 0x5157_4152_4d52_4e4b;
+/// Smallest σ used for the inverse-variance precision (see [`resolve_with_sigma`]).
+pub const SIGMA_FLOOR: f64 = 1e-3;
 
 /// A run ready to start.
 pub struct ResolvedRun {
@@ -87,7 +89,9 @@ pub fn resolve_with_sigma(config: &RunConfig, sigma: Option<f64>) -> Result<Reso
         MeasurementPrecision::Constant(p) => Precision::Constant(p),
         MeasurementPrecision::Named(_) => Precision::InverseVariance,
     };
-    let p = precision.precision(sigma).with_context(|| {
+    // σ = 0 (0 % mis-ordering) would give infinite precision: exact readings are weighted as
+    // readings with σ = SIGMA_FLOOR instead, which changes no mean (all readings are equal).
+    let p = precision.precision(sigma.max(SIGMA_FLOOR)).with_context(|| {
         format!("measurement precision 1/σ² is undefined for σ = {sigma}; set `estimators.measurement_precision` to a number")
     })?;
     let field = BetaFieldParams {

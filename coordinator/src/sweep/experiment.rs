@@ -1,0 +1,203 @@
+//! The experiment file: a base run configuration, axes to vary, and seeds per condition.
+//!
+//! ```toml
+//! name = "paper"
+//! runs = 20            # seeds per condition: seed_base, seed_base + 1, …
+//! seed_base = 1
+//! [base]               # any `swarmrank run` TOML key
+//! map = "cumberland"
+//! [axes]               # the cartesian product of these lists is the set of conditions
+//! patrol = ["cgg", "sebs"]
+//! misorder = [0.0, 0.05, 0.10]
+//! ```
+//!
+//! Supported axes: `patrol`, `misorder`, `sigma`, `agents`, `smoothness_kappa`,
+//! `gbp_iterations` (numbers or "until-converged"), `epsilon`, `measurement_precision`
+//! (numbers or "inverse-variance"), `map`. Conditions are ordered by the axes in that order,
+//! values in file order, so output order never depends on scheduling.
+
+use anyhow::{Context, Result, bail};
+use serde::Deserialize;
+use std::path::Path;
+
+use crate::config::{GbpIterations, MeasurementPrecision, RunConfig};
+
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Axes {
+    pub patrol: Vec<String>,
+    pub misorder: Vec<f64>,
+    pub sigma: Vec<f64>,
+    pub agents: Vec<usize>,
+    pub smoothness_kappa: Vec<f64>,
+    pub gbp_iterations: Vec<GbpIterations>,
+    pub epsilon: Vec<f64>,
+    pub measurement_precision: Vec<MeasurementPrecision>,
+    pub map: Vec<String>,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Experiment {
+    pub name: String,
+    #[serde(default = "default_runs")]
+    pub runs: u64,
+    #[serde(default = "default_seed_base")]
+    pub seed_base: u64,
+    #[serde(default)]
+    pub base: RunConfig,
+    #[serde(default)]
+    pub axes: Axes,
+}
+
+fn default_runs() -> u64 {
+    20
+}
+fn default_seed_base() -> u64 {
+    1
+}
+
+/// One point of the grid: its label (`patrol=sebs misorder=0.05`) and its configuration
+/// (seed not yet set).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Condition {
+    pub label: Vec<(String, String)>,
+    pub config: RunConfig,
+}
+
+impl Condition {
+    /// A file-name-safe key of the condition and seed.
+    pub fn key(&self, seed: u64) -> String {
+        let mut k: String = self
+            .label
+            .iter()
+            .map(|(a, v)| format!("{a}={v}"))
+            .collect::<Vec<_>>()
+            .join(",");
+        if !k.is_empty() {
+            k.push(',');
+        }
+        k.push_str(&format!("seed={seed}"));
+        k.chars().map(|c| if c.is_ascii_alphanumeric() || "=,.-_".contains(c) { c } else { '_' }).collect()
+    }
+}
+
+impl Experiment {
+    pub fn from_file(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+        Self::from_toml_str(&text).with_context(|| format!("in experiment file {}", path.display()))
+    }
+
+    pub fn from_toml_str(text: &str) -> Result<Self> {
+        let e: Experiment = toml::from_str(text).map_err(|e| anyhow::anyhow!("{e}"))?;
+        if e.runs == 0 {
+            bail!("`runs` must be at least 1");
+        }
+        if !e.axes.misorder.is_empty() && !e.axes.sigma.is_empty() {
+            bail!("`axes.misorder` and `axes.sigma` cannot both be given");
+        }
+        let conditions = e.conditions();
+        for c in &conditions {
+            c.config.validate().with_context(|| format!("condition {}", c.key(0)))?;
+        }
+        Ok(e)
+    }
+
+    pub fn seeds(&self) -> impl Iterator<Item = u64> + '_ {
+        (0..self.runs).map(|i| self.seed_base + i)
+    }
+
+    /// Every condition, in the documented order.
+    pub fn conditions(&self) -> Vec<Condition> {
+        let mut out = vec![Condition { label: Vec::new(), config: self.base.clone() }];
+        let a = &self.axes;
+        expand(&mut out, "map", &a.map, |c, v| c.map = v.clone(), |v| v.clone());
+        expand(&mut out, "patrol", &a.patrol, |c, v| c.patrol = v.clone(), |v| v.clone());
+        expand(&mut out, "agents", &a.agents, |c, v| c.agents = *v, |v| v.to_string());
+        expand(
+            &mut out,
+            "misorder",
+            &a.misorder,
+            |c, v| {
+                c.noise.misorder = Some(*v);
+                c.noise.sigma = None;
+            },
+            |v| v.to_string(),
+        );
+        expand(
+            &mut out,
+            "sigma",
+            &a.sigma,
+            |c, v| {
+                c.noise.sigma = Some(*v);
+                c.noise.misorder = None;
+            },
+            |v| v.to_string(),
+        );
+        expand(&mut out, "kappa", &a.smoothness_kappa, |c, v| c.estimators.smoothness_kappa = *v, |v| v.to_string());
+        expand(&mut out, "gbp_iterations", &a.gbp_iterations, |c, v| c.estimators.gbp_iterations = *v, |v| match v {
+            GbpIterations::Fixed(k) => k.to_string(),
+            GbpIterations::Named(_) => "until-converged".into(),
+        });
+        expand(&mut out, "epsilon", &a.epsilon, |c, v| c.consensus.epsilon = *v, |v| v.to_string());
+        expand(
+            &mut out,
+            "precision",
+            &a.measurement_precision,
+            |c, v| c.estimators.measurement_precision = *v,
+            |v| match v {
+                MeasurementPrecision::Constant(p) => p.to_string(),
+                MeasurementPrecision::Named(_) => "inverse-variance".into(),
+            },
+        );
+        out
+    }
+}
+
+fn expand<T>(
+    out: &mut Vec<Condition>,
+    name: &str,
+    values: &[T],
+    apply: impl Fn(&mut RunConfig, &T),
+    show: impl Fn(&T) -> String,
+) {
+    if values.is_empty() {
+        return;
+    }
+    let mut next = Vec::with_capacity(out.len() * values.len());
+    for c in out.iter() {
+        for v in values {
+            let mut n = c.clone();
+            apply(&mut n.config, v);
+            n.label.push((name.to_string(), show(v)));
+            next.push(n);
+        }
+    }
+    *out = next;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grid_expands_in_axis_order() {
+        let e = Experiment::from_toml_str(
+            "name = \"t\"\nruns = 2\n[axes]\npatrol = [\"cgg\", \"sebs\"]\nmisorder = [0.0, 0.1]\n",
+        )
+        .unwrap();
+        let c = e.conditions();
+        assert_eq!(c.len(), 4);
+        assert_eq!(c[1].key(3), "patrol=cgg,misorder=0.1,seed=3");
+        assert_eq!(c[2].config.patrol, "sebs");
+        assert_eq!(e.seeds().collect::<Vec<_>>(), vec![1, 2]);
+    }
+
+    #[test]
+    fn bad_values_name_the_condition_and_field() {
+        let err = format!("{:#}", Experiment::from_toml_str("name = \"t\"\n[axes]\nmisorder = [0.7]\n").unwrap_err());
+        assert!(err.contains("misorder"), "{err}");
+        let err = format!("{:#}", Experiment::from_toml_str("name = \"t\"\n[axes]\nmisordr = [0.1]\n").unwrap_err());
+        assert!(err.contains("misordr") && err.contains("line 3"), "{err}");
+    }
+}

@@ -1,0 +1,200 @@
+//! Median and inter-quartile range per condition × estimator, and the Figure 3 panels.
+
+use anyhow::{Context, Result};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use crate::figures::{Panel, Series, draw_panels};
+use crate::output::RunsRow;
+
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct SummaryRow {
+    pub map: String,
+    pub patrol: String,
+    pub estimator: String,
+    pub agents: usize,
+    pub kappa: f64,
+    pub gbp_iterations: String,
+    pub epsilon: f64,
+    pub misorder: Option<f64>,
+    pub sigma: f64,
+    pub runs: usize,
+    /// Runs without consensus by the step limit; their consensus time counts as the limit, so
+    /// the consensus quantiles are lower bounds when this is > 0.
+    pub censored: usize,
+    pub consensus_median: Option<f64>,
+    pub consensus_q1: Option<f64>,
+    pub consensus_q3: Option<f64>,
+    pub mse_median: Option<f64>,
+    pub mse_q1: Option<f64>,
+    pub mse_q3: Option<f64>,
+    pub spearman_median: Option<f64>,
+    pub spearman_q1: Option<f64>,
+    pub spearman_q3: Option<f64>,
+    pub kendall_median: Option<f64>,
+    pub topk_median: Option<f64>,
+}
+
+/// Linear-interpolation quantile (numpy's default) of finite values.
+pub fn quantile(values: &[f64], q: f64) -> Option<f64> {
+    let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let pos = q * (v.len() - 1) as f64;
+    let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
+    Some(v[lo] + (v[hi] - v[lo]) * (pos - lo as f64))
+}
+
+type Key = (String, String, String, usize, u64, String, u64, Option<u64>, u64);
+
+fn key(r: &RunsRow) -> Key {
+    (
+        r.map.clone(),
+        r.patrol.clone(),
+        r.estimator.clone(),
+        r.agents,
+        r.kappa.to_bits(),
+        r.gbp_iterations.clone(),
+        r.epsilon.to_bits(),
+        r.misorder.map(f64::to_bits),
+        r.sigma.to_bits(),
+    )
+}
+
+pub fn summarise(rows: &[RunsRow]) -> Vec<SummaryRow> {
+    let mut groups: BTreeMap<Key, Vec<&RunsRow>> = BTreeMap::new();
+    for r in rows {
+        groups.entry(key(r)).or_default().push(r);
+    }
+    let mut out: Vec<SummaryRow> = groups
+        .into_values()
+        .map(|g| {
+            let f = g[0];
+            let col = |get: &dyn Fn(&RunsRow) -> Option<f64>| -> Vec<f64> { g.iter().filter_map(|r| get(r)).collect() };
+            let cons = col(&|r| {
+                if r.estimator == "exact" {
+                    None
+                } else {
+                    Some(r.consensus_step.map_or(r.steps_run as f64, |s| s as f64))
+                }
+            });
+            let mse = col(&|r| Some(r.mse_sum));
+            let sp = col(&|r| r.spearman);
+            SummaryRow {
+                map: f.map.clone(),
+                patrol: f.patrol.clone(),
+                estimator: f.estimator.clone(),
+                agents: f.agents,
+                kappa: f.kappa,
+                gbp_iterations: f.gbp_iterations.clone(),
+                epsilon: f.epsilon,
+                misorder: f.misorder,
+                sigma: f.sigma,
+                runs: g.len(),
+                censored: g.iter().filter(|r| r.censored).count(),
+                consensus_median: quantile(&cons, 0.5),
+                consensus_q1: quantile(&cons, 0.25),
+                consensus_q3: quantile(&cons, 0.75),
+                mse_median: quantile(&mse, 0.5),
+                mse_q1: quantile(&mse, 0.25),
+                mse_q3: quantile(&mse, 0.75),
+                spearman_median: quantile(&sp, 0.5),
+                spearman_q1: quantile(&sp, 0.25),
+                spearman_q3: quantile(&sp, 0.75),
+                kendall_median: quantile(&col(&|r| r.kendall), 0.5),
+                topk_median: quantile(&col(&|r| r.topk_precision), 0.5),
+            }
+        })
+        .collect();
+    // Present by mis-ordering level within each series.
+    out.sort_by(|a, b| {
+        (&a.map, &a.patrol, &a.estimator, a.agents, a.gbp_iterations.as_str())
+            .cmp(&(&b.map, &b.patrol, &b.estimator, b.agents, b.gbp_iterations.as_str()))
+            .then(a.kappa.total_cmp(&b.kappa))
+            .then(a.epsilon.total_cmp(&b.epsilon))
+            .then(a.misorder.unwrap_or(a.sigma).total_cmp(&b.misorder.unwrap_or(b.sigma)))
+    });
+    out
+}
+
+pub fn write_summary_csv(path: &Path, rows: &[SummaryRow]) -> Result<()> {
+    let mut w = csv::Writer::from_path(path).with_context(|| format!("creating {}", path.display()))?;
+    for r in rows {
+        w.serialize(r)?;
+    }
+    w.flush()?;
+    Ok(())
+}
+
+/// The paper's Figure 3 layout: consensus time, summed MSE and Spearman against the
+/// mis-ordering level (σ when no level was given), one series per everything-but-x.
+pub fn draw_figure3(path: &Path, rows: &[SummaryRow], include_exact: bool) -> Result<()> {
+    let mut by_series: BTreeMap<String, Vec<&SummaryRow>> = BTreeMap::new();
+    let varying_kappa = rows.iter().any(|r| r.kappa != rows[0].kappa);
+    let varying_iters = rows.iter().any(|r| r.gbp_iterations != rows[0].gbp_iterations);
+    let varying_eps = rows.iter().any(|r| r.epsilon != rows[0].epsilon);
+    let varying_map = rows.iter().any(|r| r.map != rows[0].map);
+    for r in rows {
+        if r.estimator == "exact" && !include_exact {
+            continue;
+        }
+        let mut name = format!("{} · {}", r.patrol.to_uppercase(), r.estimator);
+        if varying_map {
+            name = format!("{} · {name}", r.map);
+        }
+        if varying_kappa {
+            name.push_str(&format!(" κ={}", r.kappa));
+        }
+        if varying_iters {
+            name.push_str(&format!(" it={}", r.gbp_iterations));
+        }
+        if varying_eps {
+            name.push_str(&format!(" ε={}", r.epsilon));
+        }
+        by_series.entry(name).or_default().push(r);
+    }
+    let x = |r: &SummaryRow| r.misorder.map_or(r.sigma, |m| 100.0 * m);
+    let x_label = if rows.iter().all(|r| r.misorder.is_some()) { "mis-ordering (%)" } else { "σ" };
+    let panel = |title: &str, y: &str, get: &dyn Fn(&SummaryRow) -> (Option<f64>, Option<f64>, Option<f64>), skip_exact: bool| Panel {
+        title: title.into(),
+        y_label: y.into(),
+        series: by_series
+            .iter()
+            .filter(|(_, v)| !(skip_exact && v[0].estimator == "exact"))
+            .map(|(name, v)| Series {
+                name: name.clone(),
+                points: v
+                    .iter()
+                    .filter_map(|r| {
+                        let (m, a, b) = get(r);
+                        Some((x(r), m?, a?, b?))
+                    })
+                    .collect(),
+            })
+            .collect(),
+    };
+    let panels = [
+        panel("time to consensus", "steps", &|r| (r.consensus_median, r.consensus_q1, r.consensus_q3), true),
+        panel("summed MSE at consensus", "Σ over agents and nodes", &|r| (r.mse_median, r.mse_q1, r.mse_q3), false),
+        panel("Spearman ρ of the collective ranking", "ρ", &|r| (r.spearman_median, r.spearman_q1, r.spearman_q3), false),
+    ];
+    draw_panels(path, &panels, x_label)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quantiles_match_numpy() {
+        let v = [1.0, 2.0, 3.0, 4.0];
+        assert_eq!(quantile(&v, 0.5), Some(2.5));
+        assert_eq!(quantile(&v, 0.25), Some(1.75));
+        assert_eq!(quantile(&v, 0.75), Some(3.25));
+        assert_eq!(quantile(&[], 0.5), None);
+        assert_eq!(quantile(&[f64::NAN, 5.0], 0.5), Some(5.0));
+    }
+}
