@@ -1,0 +1,50 @@
+//! Errors of the grid world: rasterising, snapping patrol nodes, placing and driving agents.
+
+use swarmrank_agent::map::NodeId;
+
+use super::cell::Cell;
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum GridError {
+    #[error("cell size must be a positive finite number of metres, got {0}")]
+    InvalidCellSize(f64),
+    #[error("invalid map metadata: {0}")]
+    InvalidMeta(String),
+    #[error("grid of {width} x {height} cells is empty or too large")]
+    BadDimensions { width: u64, height: u64 },
+    #[error("row {line} of the ASCII grid: {reason}")]
+    BadAscii { line: usize, reason: String },
+    #[error("the patrol graph has no nodes")]
+    NoNodes,
+    #[error("node {node} at ({x:.3}, {y:.3}) m lies outside the grid")]
+    NodeOutsideGrid { node: NodeId, x: f64, y: f64 },
+    #[error("node {node}: no free cell within {max_snap_m} m of ({x:.3}, {y:.3}) m")]
+    NoFreeCellNear {
+        node: NodeId,
+        x: f64,
+        y: f64,
+        max_snap_m: f64,
+    },
+    #[error("nodes {a} and {b} fall on the same cell {cell} (cell size too coarse)")]
+    NodesShareCell { a: NodeId, b: NodeId, cell: Cell },
+    #[error("nodes {unreachable:?} cannot be reached on the grid from node {from}")]
+    Unreachable {
+        from: NodeId,
+        unreachable: Vec<NodeId>,
+    },
+    #[error("a grid distance exceeds {max} steps")]
+    DistanceOverflow { max: u32 },
+    #[error("no cell size among {tried:?} m works for this map; last error: {last}")]
+    NoWorkingCellSize {
+        tried: Vec<f64>,
+        last: Box<GridError>,
+    },
+    #[error("unknown node {node} (graph has {count})")]
+    UnknownNode { node: NodeId, count: usize },
+    #[error("unknown agent {agent} ({count} placed)")]
+    UnknownAgent { agent: usize, count: usize },
+    #[error("{cells} agent cells but {targets} targets")]
+    AgentCountMismatch { cells: usize, targets: usize },
+    #[error("cannot place agent {agent}: no free unoccupied cell reachable from node {node}")]
+    NoRoomForAgent { agent: usize, node: NodeId },
+}
