@@ -19,6 +19,8 @@ pub enum Command {
     Calibrate(commands::calibrate::CalibrateArgs),
     /// Run one swarm in this process (deterministic for a seed).
     Run(commands::run::RunArgs),
+    /// Estimate every node from recorded measurements (robot,node,value[,step] CSV).
+    Estimate(commands::estimate::EstimateArgs),
     /// Run an experiment grid (conditions × seeds) in parallel; resumable.
     Sweep(commands::sweep::SweepArgs),
 }
@@ -31,6 +33,7 @@ pub fn main() -> ExitCode {
         Command::Calibrate(a) => commands::calibrate::run(a),
         Command::Run(a) => commands::run::run(a),
         Command::Sweep(a) => commands::sweep::run(a),
+        Command::Estimate(a) => commands::estimate::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

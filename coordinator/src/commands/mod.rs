@@ -1,6 +1,7 @@
 //! One module per `swarmrank` verb.
 
 pub mod calibrate;
+pub mod estimate;
 pub mod maps;
 pub mod run;
 pub mod sweep;

@@ -1,0 +1,101 @@
+//! `swarmrank estimate`: the three estimators and the exact solve on recorded measurements —
+//! how a user analyses a real trial.
+//!
+//! All measurements go into one statistics table (one row per robot, as the swarm would hold
+//! once every message arrived), in file order (by step when given). GBP replays them one at a
+//! time with the chosen schedule, like an agent that heard every measurement.
+
+use anyhow::{Context, Result};
+use std::path::PathBuf;
+use swarmrank_agent::estimate::{
+    Estimate, GbpParams, GbpState, Schedule, StatsTable, exact_solve, simple_means, visit_weighted_means,
+};
+use swarmrank_agent::map::files;
+
+use crate::config::GbpIterations;
+use crate::measurements::{pooled_sigma, read_measurements};
+
+#[derive(clap::Args, Debug)]
+pub struct EstimateArgs {
+    /// Embedded map name or path to a .graph file / map folder.
+    #[arg(long)]
+    pub map: String,
+    /// CSV with columns robot, node, value (and optionally step).
+    #[arg(long)]
+    pub measurements: PathBuf,
+    #[arg(long, default_value_t = 1.0)]
+    pub smoothness_kappa: f64,
+    /// Sensor noise σ giving each measurement precision 1/σ²; default: the pooled std of repeat
+    /// measurements of one node by one robot (1 if there are none).
+    #[arg(long)]
+    pub measurement_sigma: Option<f64>,
+    /// GBP iterations after each measurement, or `until-converged`.
+    #[arg(long, default_value = "3")]
+    pub gbp_iterations: GbpIterations,
+    #[arg(long, default_value_t = 0.25)]
+    pub damping: f64,
+}
+
+/// The per-node table `estimate` prints.
+pub struct EstimateTable {
+    pub sigma: f64,
+    pub columns: [Vec<Estimate>; 4],
+}
+
+pub fn estimate(args: &EstimateArgs) -> Result<EstimateTable> {
+    let bundle = files::resolve(&args.map).with_context(|| format!("loading map `{}`", args.map))?;
+    let graph = &bundle.graph;
+    let ms = read_measurements(&args.measurements, graph.node_count())?;
+    let sigma = match args.measurement_sigma {
+        Some(s) if s.is_finite() && s > 0.0 => s,
+        Some(s) => anyhow::bail!("--measurement-sigma must be positive, got {s}"),
+        None => pooled_sigma(&ms).unwrap_or(1.0),
+    };
+    let p = 1.0 / (sigma * sigma);
+    let robots = ms.iter().map(|m| m.robot + 1).max().unwrap_or(1);
+    let mut table = StatsTable::new(robots, graph.node_count());
+    let params = GbpParams { kappa: args.smoothness_kappa, damping: args.damping, ..GbpParams::default() };
+    let mut gbp = GbpState::new(graph, params)?;
+    let schedule = match args.gbp_iterations {
+        GbpIterations::Fixed(k) => Schedule::PerMeasurement(k),
+        GbpIterations::Named(_) => Schedule::UntilConverged { tol: 1e-12, max_iters: 100_000 },
+    };
+    for m in &ms {
+        table.record_own(m.robot, m.node, m.value, p)?;
+        let t = table.node_totals(m.node);
+        gbp.set_unary(m.node, t.prec_sum, t.weighted_sum)?;
+        gbp.run(schedule);
+    }
+    let exact = exact_solve(graph, &params, &table.unaries())?;
+    Ok(EstimateTable { sigma, columns: [simple_means(&table), visit_weighted_means(&table), gbp.estimates(), exact] })
+}
+
+/// Rank 1 = highest estimate; Unknown nodes get no rank; ties by node id.
+pub fn ranks(est: &[Estimate]) -> Vec<Option<usize>> {
+    let mut known: Vec<(usize, f64)> = est.iter().enumerate().filter_map(|(i, e)| Some((i, e.mean()?))).collect();
+    known.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+    let mut out = vec![None; est.len()];
+    for (r, (i, _)) in known.into_iter().enumerate() {
+        out[i] = Some(r + 1);
+    }
+    out
+}
+
+pub fn run(args: EstimateArgs) -> Result<()> {
+    let t = estimate(&args)?;
+    eprintln!("measurement σ = {:.5} (precision {:.3})", t.sigma, 1.0 / (t.sigma * t.sigma));
+    let ranks: Vec<Vec<Option<usize>>> = t.columns.iter().map(|c| ranks(c)).collect();
+    let mut w = csv::Writer::from_writer(std::io::stdout());
+    w.write_record([
+        "node", "simple", "weighted", "gbp", "exact", "rank_simple", "rank_weighted", "rank_gbp", "rank_exact",
+    ])?;
+    let n = t.columns[0].len();
+    for i in 0..n {
+        let mut rec = vec![i.to_string()];
+        rec.extend(t.columns.iter().map(|c| c[i].mean().map_or(String::new(), |m| format!("{m}"))));
+        rec.extend(ranks.iter().map(|r| r[i].map_or(String::new(), |r| r.to_string())));
+        w.write_record(&rec)?;
+    }
+    w.flush()?;
+    Ok(())
+}
