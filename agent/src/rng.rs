@@ -25,6 +25,10 @@ pub enum Stream {
     Faults,
     /// Calibration Monte Carlo draws.
     Calibration,
+    /// The static part of the simulated RSSI field (transmitter position, shadowing).
+    RssiField,
+    /// One robot's RSSI receiver: fast fading, temporal wobble and receiver error.
+    RssiReceiver { agent: u32 },
 }
 
 impl Stream {
@@ -37,6 +41,8 @@ impl Stream {
             Stream::Channel => 4,
             Stream::Faults => 5,
             Stream::Calibration => 6,
+            Stream::RssiField => 7,
+            Stream::RssiReceiver { agent } => 0x2000_0000 + u64::from(agent),
         }
     }
 }

@@ -8,6 +8,7 @@ pub mod calibration;
 pub mod error;
 pub mod noise;
 pub mod normal;
+pub mod rssi_field;
 pub mod signal_field;
 
 pub use beta_field::{BetaField, BetaFieldParams, Centre, draw_severities};
@@ -15,4 +16,5 @@ pub use calibration::{Calibration, CalibrationError, MisorderDefinition, PAPER_L
 pub use error::FieldError;
 pub use noise::GaussianSensor;
 pub use normal::{erfc, normal_cdf};
+pub use rssi_field::{RssiField, RssiFieldError, RssiFieldParams, RssiReceiver, TxPosition};
 pub use signal_field::{SignalField, Units, true_ranking};
