@@ -6,27 +6,33 @@ use crate::map::NodeId;
 use crate::rng::SimRng;
 
 /// The node with the largest score; exact ties are broken uniformly at random (one draw, only
-/// when there is a tie, like patrolling_sim). `None` for no candidates.
-pub(crate) fn argmax_random_ties(
-    candidates: impl IntoIterator<Item = (NodeId, f64)>,
-    rng: &mut SimRng,
-) -> Option<NodeId> {
+/// when there is a tie, like patrolling_sim). `None` for no candidates. Two passes over the
+/// (cloned) iterator, so a decision allocates nothing.
+pub(crate) fn argmax_random_ties<I>(candidates: I, rng: &mut SimRng) -> Option<NodeId>
+where
+    I: IntoIterator<Item = (NodeId, f64)>,
+    I::IntoIter: Clone,
+{
+    let it = candidates.into_iter();
     let mut best = f64::NEG_INFINITY;
-    let mut hits: Vec<NodeId> = Vec::new();
-    for (node, score) in candidates {
-        if hits.is_empty() || score > best {
+    let mut hits = 0usize;
+    let mut first = None;
+    for (node, score) in it.clone() {
+        if first.is_none() || score > best {
             best = score;
-            hits.clear();
-            hits.push(node);
+            hits = 1;
+            first = Some(node);
         } else if score == best {
-            hits.push(node);
+            hits += 1;
         }
     }
-    match hits.len() {
-        0 => None,
-        1 => Some(hits[0]),
-        k => Some(hits[rng.random_range(0..k)]),
+    if hits <= 1 {
+        return first;
     }
+    let k = rng.random_range(0..hits);
+    it.filter(|&(_, score)| score == best)
+        .nth(k)
+        .map(|(node, _)| node)
 }
 
 #[cfg(test)]
