@@ -11,4 +11,5 @@ pub mod map;
 pub mod metrics;
 pub mod patrol;
 pub mod rng;
+pub mod transport;
 pub mod wire;

@@ -1,0 +1,506 @@
+//! The iceoryx2 0.10 transport.
+//!
+//! Each link is a pub-sub service with payload `[u8]` (the frame's postcard bytes) and a
+//! `u64` user header (the sender's `CLOCK_MONOTONIC` in ns, for latency figures), paired with
+//! an event service of the **same name** for wake-ups. A receiving endpoint attaches every
+//! link's listener to one `WaitSet` and blocks in it: no busy loop anywhere.
+//!
+//! QoS is explicit ([`LinkQos`], sized by [`SwarmQos`] from the team size): every limit is
+//! per service and the defaults (2 publishers, 8 subscribers, buffer 2) are far too small.
+//! Services are lossy (`enable_safe_overflow(true)`): a dead or stalled receiver never blocks
+//! a sender. The protocol keeps every buffer below its size in normal operation (lockstep
+//! round trips, the coordinator's acks), so nothing is overwritten unless a process is stuck.
+//!
+//! Isolation: every run uses its own `config.global.prefix` ([`make_config`]), built on
+//! `Config::default()` so no config file is read; two swarms never see each other.
+//!
+//! Signals: this module never lets iceoryx2 install signal handlers
+//! ([`SignalHandlingMode::Disabled`]); [`super::supervise::install_stop_handler`] owns
+//! SIGINT/SIGTERM, and [`IoxTransport::wait`] reports [`Wake::Stop`] once it fired.
+
+use std::time::Duration;
+
+use iceoryx2::node::NodeView;
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::{event, publish_subscribe};
+use iceoryx2::waitset::WaitSetRunResult;
+
+use super::memory::LinkRole;
+use super::supervise::{clock_monotonic_ns, stop_requested};
+use super::{LinkId, Received, Transport, Wake};
+
+pub type Svc = ipc::Service;
+type PubSub = publish_subscribe::PortFactory<Svc, [u8], u64>;
+type Events = event::PortFactory<Svc>;
+
+/// Event id emitted to every listener of a link when a dead node's ports are cleaned up.
+pub const DEAD_NODE_EVENT: usize = 254;
+
+#[derive(Debug, thiserror::Error)]
+pub enum IoxError {
+    #[error("iceoryx2: {what}: {detail}")]
+    Iox { what: String, detail: String },
+    #[error("frame of {len} bytes exceeds link `{link}`'s {max}-byte slots")]
+    TooLarge {
+        link: String,
+        len: usize,
+        max: usize,
+    },
+    #[error("no link {0}")]
+    NoLink(usize),
+    #[error("link `{0}` is receive-only on this endpoint")]
+    ReceiveOnly(String),
+}
+
+fn iox<E: std::fmt::Debug>(what: impl Into<String>) -> impl FnOnce(E) -> IoxError {
+    move |e| IoxError::Iox {
+        what: what.into(),
+        detail: format!("{e:?}"),
+    }
+}
+
+/// Compiled-in defaults (no config file is read) with a per-run prefix.
+pub fn make_config(prefix: &str) -> Result<Config, IoxError> {
+    let mut cfg = Config::default();
+    cfg.global.prefix =
+        FileName::new(prefix.as_bytes()).map_err(iox(format!("prefix `{prefix}`")))?;
+    Ok(cfg)
+}
+
+/// Limits of one link's services.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LinkQos {
+    pub max_publishers: usize,
+    pub max_subscribers: usize,
+    pub max_nodes: usize,
+    /// Samples a subscriber holds per publisher connection before the oldest is overwritten.
+    pub buffer: usize,
+    /// Largest frame in bytes (publishers pre-allocate slots of this size: static allocation,
+    /// since growing slices can lose the last samples at shutdown).
+    pub max_frame: usize,
+}
+
+/// Every link of a swarm of `agents` agents on a graph of `nodes` nodes.
+///
+/// Slots are N + spare: `SPARE` extra publishers/subscribers/nodes per service leave room for
+/// a respawned process whose dead predecessor is not cleaned yet, and for diagnostics
+/// (`iox2`, a test's rogue publisher).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SwarmQos {
+    /// world → agent i (one service per agent).
+    pub down: LinkQos,
+    /// agents → world.
+    pub up: LinkQos,
+    /// agents ↔ agents (realtime).
+    pub gbp: LinkQos,
+    /// world → coordinator.
+    pub report: LinkQos,
+    /// coordinator → world.
+    pub control: LinkQos,
+}
+
+impl SwarmQos {
+    pub const SPARE: usize = 2;
+
+    /// `report_window`: how many step records the world may send ahead of the coordinator's
+    /// ack; the report buffer holds it with room to spare.
+    pub fn for_swarm(agents: usize, nodes: usize, report_window: usize) -> SwarmQos {
+        use crate::wire::MAX_MESSAGE_BYTES;
+        let s = Self::SPARE;
+        // world + coordinator + agents, plus spare.
+        let nodes_all = agents + 2 + s;
+        let telemetry = super::frames::telemetry_bound(nodes);
+        // A step batch holds at most two envelopes per agent (visit + stats).
+        let batch = agents * 2 * (MAX_MESSAGE_BYTES + 8) + 256;
+        let reply = 2 * (MAX_MESSAGE_BYTES + 8) + telemetry + 256;
+        let record = agents * (telemetry + 64) + agents * 64 + 256;
+        SwarmQos {
+            // One frame per step, answered before the next: 16 is ample.
+            down: LinkQos {
+                max_publishers: 1 + s,
+                max_subscribers: 1 + s,
+                max_nodes: 2 + 2 * s,
+                buffer: 16,
+                max_frame: batch,
+            },
+            // At most one reply (+ one telemetry frame in realtime) per agent per step.
+            up: LinkQos {
+                max_publishers: agents + s,
+                max_subscribers: 1 + s,
+                max_nodes: nodes_all,
+                buffer: 32,
+                max_frame: reply,
+            },
+            // Realtime: two envelopes per arrival; peers drain at every wake-up.
+            gbp: LinkQos {
+                max_publishers: agents + s,
+                max_subscribers: agents + s,
+                max_nodes: nodes_all,
+                buffer: 64,
+                max_frame: MAX_MESSAGE_BYTES + 8,
+            },
+            report: LinkQos {
+                max_publishers: 1 + s,
+                max_subscribers: 1 + s,
+                max_nodes: 2 + 2 * s,
+                buffer: report_window + report_window / 2 + agents + 8,
+                max_frame: record,
+            },
+            control: LinkQos {
+                max_publishers: 1 + s,
+                max_subscribers: 1 + s,
+                max_nodes: 2 + 2 * s,
+                buffer: 64,
+                max_frame: 256,
+            },
+        }
+    }
+}
+
+/// Service names of a swarm (the prefix isolates swarms; names are fixed).
+pub mod names {
+    pub fn down(agent: usize) -> String {
+        format!("swarmrank/down/{agent}")
+    }
+    pub const UP: &str = "swarmrank/up";
+    pub const GBP: &str = "swarmrank/gbp";
+    pub const REPORT: &str = "swarmrank/report";
+    pub const CONTROL: &str = "swarmrank/control";
+}
+
+struct IoxLink {
+    name: String,
+    qos: LinkQos,
+    publisher: Option<iceoryx2::port::publisher::Publisher<Svc, [u8], u64>>,
+    notifier: Option<iceoryx2::port::notifier::Notifier<Svc>>,
+    subscriber: Option<iceoryx2::port::subscriber::Subscriber<Svc, [u8], u64>>,
+    listener: Option<iceoryx2::port::listener::Listener<Svc>>,
+    _services: (PubSub, Events),
+}
+
+/// One process's iceoryx2 node and ports. [`IoxEndpoint::transport`] borrows it to wait.
+pub struct IoxEndpoint {
+    node: Node<Svc>,
+    links: Vec<IoxLink>,
+    waitset: WaitSet<Svc>,
+}
+
+impl IoxEndpoint {
+    /// A node named `name` (not unique; for `iox2 node list`) in `cfg`'s domain.
+    pub fn new(cfg: &Config, name: &str) -> Result<IoxEndpoint, IoxError> {
+        let node = NodeBuilder::new()
+            .name(&NodeName::new(name).map_err(iox(format!("node name `{name}`")))?)
+            .config(cfg)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<Svc>()
+            .map_err(iox("creating the node"))?;
+        let waitset = WaitSetBuilder::new()
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<Svc>()
+            .map_err(iox("creating the waitset"))?;
+        Ok(IoxEndpoint {
+            node,
+            links: Vec::new(),
+            waitset,
+        })
+    }
+
+    pub fn node(&self) -> &Node<Svc> {
+        &self.node
+    }
+
+    /// Opens (or creates) the services of link `name` with `qos` and the ports for `role`.
+    /// Transient failures while a dead node's leftovers are cleaned concurrently are retried.
+    pub fn add_link(
+        &mut self,
+        name: &str,
+        role: LinkRole,
+        qos: &LinkQos,
+    ) -> Result<LinkId, IoxError> {
+        let mut attempt = 0;
+        loop {
+            match self.try_add_link(name, role, qos) {
+                Ok(id) => return Ok(id),
+                Err(e) if attempt < 20 => {
+                    attempt += 1;
+                    tracing::debug!("opening `{name}` (attempt {attempt}): {e}");
+                    let _ = self.node.try_cleanup_dead_nodes();
+                    std::thread::sleep(Duration::from_millis(10));
+                }
+                Err(e) => return Err(e),
+            }
+        }
+    }
+
+    fn try_add_link(
+        &mut self,
+        name: &str,
+        role: LinkRole,
+        qos: &LinkQos,
+    ) -> Result<LinkId, IoxError> {
+        let sname = ServiceName::new(name).map_err(iox(format!("service name `{name}`")))?;
+        let ps = self
+            .node
+            .service_builder(&sname)
+            .publish_subscribe::<[u8]>()
+            .user_header::<u64>()
+            .max_publishers(qos.max_publishers)
+            .max_subscribers(qos.max_subscribers)
+            .max_nodes(qos.max_nodes)
+            .subscriber_max_buffer_size(qos.buffer)
+            .subscriber_max_borrowed_samples(2)
+            .history_size(0)
+            .enable_safe_overflow(true)
+            .open_or_create()
+            .map_err(iox(format!("opening pub-sub `{name}`")))?;
+        let ev = self
+            .node
+            .service_builder(&sname)
+            .event()
+            .max_notifiers(qos.max_publishers)
+            .max_listeners(qos.max_subscribers)
+            .max_nodes(qos.max_nodes)
+            .notifier_dead_event(EventId::new(DEAD_NODE_EVENT))
+            .open_or_create()
+            .map_err(iox(format!("opening event `{name}`")))?;
+        let (publisher, notifier) = if role.sends() {
+            let p = ps
+                .publisher_builder()
+                .initial_max_slice_len(qos.max_frame)
+                .allocation_strategy(AllocationStrategy::Static)
+                .max_loaned_samples(2)
+                .create()
+                .map_err(iox(format!("publisher on `{name}`")))?;
+            let n = ev
+                .notifier_builder()
+                .create()
+                .map_err(iox(format!("notifier on `{name}`")))?;
+            (Some(p), Some(n))
+        } else {
+            (None, None)
+        };
+        let (subscriber, listener) = if role.receives() {
+            let s = ps
+                .subscriber_builder()
+                .buffer_size(qos.buffer)
+                .create()
+                .map_err(iox(format!("subscriber on `{name}`")))?;
+            let l = ev
+                .listener_builder()
+                .create()
+                .map_err(iox(format!("listener on `{name}`")))?;
+            (Some(s), Some(l))
+        } else {
+            (None, None)
+        };
+        self.links.push(IoxLink {
+            name: name.to_string(),
+            qos: *qos,
+            publisher,
+            notifier,
+            subscriber,
+            listener,
+            _services: (ps, ev),
+        });
+        Ok(LinkId(self.links.len() - 1))
+    }
+
+    /// Number of publishers currently connected to link `link`'s service (for start-up checks).
+    pub fn publishers(&self, link: LinkId) -> Result<usize, IoxError> {
+        let l = self.links.get(link.0).ok_or(IoxError::NoLink(link.0))?;
+        Ok(l._services.0.dynamic_config().number_of_publishers())
+    }
+
+    /// The transport over these ports: attaches every listener to the waitset.
+    pub fn transport(&self) -> Result<IoxTransport<'_>, IoxError> {
+        let mut guards = Vec::new();
+        for (i, l) in self.links.iter().enumerate() {
+            if let Some(listener) = &l.listener {
+                let g = self
+                    .waitset
+                    .attach_notification(listener)
+                    .map_err(iox(format!("attaching `{}`", l.name)))?;
+                guards.push((i, g));
+            }
+        }
+        Ok(IoxTransport {
+            ep: self,
+            guards,
+            stopped: false,
+        })
+    }
+}
+
+/// [`Transport`] over an [`IoxEndpoint`]'s ports.
+pub struct IoxTransport<'a> {
+    ep: &'a IoxEndpoint,
+    guards: Vec<(usize, WaitSetGuard<'a, 'a, Svc>)>,
+    stopped: bool,
+}
+
+impl IoxTransport<'_> {
+    pub fn node(&self) -> &Node<Svc> {
+        &self.ep.node
+    }
+
+    fn link(&self, link: LinkId) -> Result<&IoxLink, IoxError> {
+        self.ep.links.get(link.0).ok_or(IoxError::NoLink(link.0))
+    }
+}
+
+impl Transport for IoxTransport<'_> {
+    type Error = IoxError;
+
+    fn send(&mut self, link: LinkId, bytes: &[u8], wake: bool) -> Result<(), IoxError> {
+        let l = self.link(link)?;
+        let Some(p) = &l.publisher else {
+            return Err(IoxError::ReceiveOnly(l.name.clone()));
+        };
+        if bytes.len() > l.qos.max_frame {
+            return Err(IoxError::TooLarge {
+                link: l.name.clone(),
+                len: bytes.len(),
+                max: l.qos.max_frame,
+            });
+        }
+        let mut sample = p
+            .loan_slice_uninit(bytes.len())
+            .map_err(iox(format!("loan on `{}`", l.name)))?;
+        *sample.user_header_mut() = clock_monotonic_ns();
+        sample
+            .write_from_slice(bytes)
+            .send()
+            .map_err(iox(format!("send on `{}`", l.name)))?;
+        if wake && let Some(n) = &l.notifier {
+            n.notify().map_err(iox(format!("notify on `{}`", l.name)))?;
+        }
+        Ok(())
+    }
+
+    fn wake(&mut self, link: LinkId) -> Result<(), IoxError> {
+        let l = self.link(link)?;
+        if let Some(n) = &l.notifier {
+            n.notify().map_err(iox(format!("notify on `{}`", l.name)))?;
+        }
+        Ok(())
+    }
+
+    fn receive(&mut self, f: &mut dyn FnMut(Received<'_>)) -> Result<usize, IoxError> {
+        let mut count = 0;
+        for (i, l) in self.ep.links.iter().enumerate() {
+            let Some(sub) = &l.subscriber else { continue };
+            while let Some(sample) = sub
+                .receive()
+                .map_err(iox(format!("receive on `{}`", l.name)))?
+            {
+                count += 1;
+                f(Received {
+                    link: LinkId(i),
+                    bytes: sample.payload(),
+                    sent_at_ns: *sample.user_header(),
+                });
+            }
+        }
+        Ok(count)
+    }
+
+    fn wait(&mut self, timeout: Duration) -> Result<Wake, IoxError> {
+        if self.stopped || stop_requested() {
+            self.stopped = true;
+            return Ok(Wake::Stop);
+        }
+        let mut woke = false;
+        let ep = self.ep;
+        let guards = &self.guards;
+        let res = ep
+            .waitset
+            .wait_and_process_once_with_timeout(
+                |id| {
+                    for (i, g) in guards {
+                        if id.has_event_from(g)
+                            && let Some(l) = &ep.links[*i].listener
+                        {
+                            // Consume the events, or the waitset fires again at once.
+                            let _ = l.try_wait(|_| {});
+                            woke = true;
+                        }
+                    }
+                    CallbackProgression::Continue
+                },
+                timeout,
+            )
+            .map_err(iox("waiting"))?;
+        if stop_requested() {
+            self.stopped = true;
+            return Ok(Wake::Stop);
+        }
+        Ok(match res {
+            WaitSetRunResult::TerminationRequest | WaitSetRunResult::StopRequest => {
+                self.stopped = true;
+                Wake::Stop
+            }
+            // Some other signal interrupted epoll: let the caller look around.
+            WaitSetRunResult::Interrupt => Wake::Activity,
+            WaitSetRunResult::AllEventsHandled if woke => Wake::Activity,
+            WaitSetRunResult::AllEventsHandled => Wake::Timeout,
+        })
+    }
+}
+
+/// What [`cleanup_dead_nodes`] found and did.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct NodeCensus {
+    pub alive: usize,
+    pub dead: usize,
+    pub cleaned: usize,
+}
+
+/// Lists the nodes of `cfg`'s domain and removes the stale resources of dead ones.
+pub fn cleanup_dead_nodes(cfg: &Config) -> Result<NodeCensus, IoxError> {
+    let mut census = NodeCensus::default();
+    Node::<Svc>::list(cfg, |state| {
+        match state {
+            NodeState::Alive(_) => census.alive += 1,
+            NodeState::Dead(view) => {
+                census.dead += 1;
+                let name = view
+                    .details()
+                    .as_ref()
+                    .map(|d| d.name().as_str().to_string());
+                match view.try_remove_stale_resources() {
+                    Ok(()) => census.cleaned += 1,
+                    Err(e) => tracing::debug!("stale node {name:?} not cleaned: {e:?}"),
+                }
+            }
+            NodeState::Inaccessible(_) | NodeState::Undefined(_) => {}
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(iox("listing nodes"))?;
+    Ok(census)
+}
+
+/// `(alive, dead)` node counts of `cfg`'s domain, with the process id of every alive node.
+pub fn node_pids(cfg: &Config) -> Result<(Vec<u32>, usize), IoxError> {
+    let mut alive = Vec::new();
+    let mut dead = 0;
+    Node::<Svc>::list(cfg, |state| {
+        match state {
+            NodeState::Alive(v) => {
+                if let Some(d) = v.details() {
+                    alive.push(d.process_id().value() as u32);
+                }
+            }
+            NodeState::Dead(_) => dead += 1,
+            NodeState::Inaccessible(_) | NodeState::Undefined(_) => {}
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(iox("listing nodes"))?;
+    Ok((alive, dead))
+}
+
+/// iceoryx2 logs at `Warn` unless `IOX2_LOG_LEVEL` says otherwise.
+pub fn quiet_logs() {
+    set_log_level_from_env_or(LogLevel::Warn);
+}

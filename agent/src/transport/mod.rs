@@ -1,0 +1,91 @@
+//! How an agent's bytes leave and reach the process: a small [`Transport`] trait, with no I/O of
+//! its own, plus the frames the multi-process runtime exchanges over it.
+//!
+//! A transport is a set of *links*, each a named, one-directional-or-both broadcast channel:
+//! [`Transport::send`] puts one frame on a link for every receiver on the far side,
+//! [`Transport::receive`] hands over every pending frame, [`Transport::wait`] blocks until
+//! something may be pending (never a busy loop). Frames are opaque bytes (postcard), so every
+//! backend carries the same bytes:
+//!
+//! * [`memory`]: in-process queues (tests of the agent shell, single-process experiments);
+//! * [`iox`] (feature `ipc`): iceoryx2 0.10 shared memory, one pub-sub `[u8]` service plus an
+//!   event service of the same name per link, waited on with a `WaitSet`;
+//! * zenoh for rovers later, behind the same trait.
+//!
+//! [`frames`] defines what the world, the agents and the coordinator say to each other,
+//! [`spec`] what a spawned process is told at start-up, and [`shell`] the agent process's loop:
+//! a thin shell that feeds frames to the sans-IO [`crate::machine::Agent`].
+
+pub mod frames;
+pub mod memory;
+pub mod shell;
+pub mod spec;
+
+#[cfg(feature = "ipc")]
+pub mod iox;
+#[cfg(feature = "ipc")]
+pub mod supervise;
+
+use std::time::Duration;
+
+/// One link of a transport, numbered in the order the transport was built with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct LinkId(pub usize);
+
+/// Why [`Transport::wait`] returned.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Wake {
+    /// A receiving link was notified: frames may be pending (or were already drained).
+    Activity,
+    /// The timeout passed without a notification.
+    Timeout,
+    /// The process was asked to stop (SIGINT/SIGTERM on the iceoryx2 backend).
+    Stop,
+}
+
+/// One received frame.
+#[derive(Debug, Clone, Copy)]
+pub struct Received<'a> {
+    pub link: LinkId,
+    pub bytes: &'a [u8],
+    /// Sender's monotonic clock (ns) when it sent the frame; 0 if the backend has none.
+    /// Processes on one host share the clock, so `now - sent_at_ns` is the one-way latency.
+    pub sent_at_ns: u64,
+}
+
+/// A set of links carrying opaque frames. Implementations do no interpretation of the bytes.
+pub trait Transport {
+    type Error: std::error::Error + Send + Sync + 'static;
+
+    /// Sends one frame on `link` to every receiver on the far side. `wake` notifies the
+    /// receivers; a sender of many frames can leave it off and wake them once with [`Transport::wake`].
+    fn send(&mut self, link: LinkId, bytes: &[u8], wake: bool) -> Result<(), Self::Error>;
+
+    /// Wakes the receivers of `link` without sending.
+    fn wake(&mut self, link: LinkId) -> Result<(), Self::Error>;
+
+    /// Hands every pending frame of every receiving link to `f` (per link in send order);
+    /// returns how many.
+    fn receive(&mut self, f: &mut dyn FnMut(Received<'_>)) -> Result<usize, Self::Error>;
+
+    /// Blocks until a receiving link is notified, `timeout` passes, or a stop is requested.
+    fn wait(&mut self, timeout: Duration) -> Result<Wake, Self::Error>;
+}
+
+/// Nanoseconds of `CLOCK_MONOTONIC`, one clock for every process of a host, so a receiver
+/// can subtract a sender's timestamp. Without the `ipc` feature (no libc) it counts from the
+/// first call in this process, which serves in-process use.
+pub fn monotonic_ns() -> u64 {
+    #[cfg(feature = "ipc")]
+    {
+        supervise::clock_monotonic_ns()
+    }
+    #[cfg(not(feature = "ipc"))]
+    {
+        use std::sync::OnceLock;
+        use std::time::Instant;
+        static ORIGIN: OnceLock<Instant> = OnceLock::new();
+        let origin = ORIGIN.get_or_init(Instant::now);
+        u64::try_from(origin.elapsed().as_nanos()).unwrap_or(u64::MAX)
+    }
+}

@@ -1,0 +1,154 @@
+//! Process supervision helpers shared by the coordinator, the world and the agents (Linux).
+//!
+//! * [`install_stop_handler`]: SIGINT/SIGTERM set a flag that [`stop_requested`] reads and
+//!   that makes [`super::iox::IoxTransport::wait`] return `Wake::Stop`.
+//! * [`die_with_parent`]: `PR_SET_PDEATHSIG` so a child gets SIGTERM when its parent dies, plus
+//!   [`parent_alive`] for the periodic check that covers the race before the prctl.
+//! * [`resource_usage`]: CPU time, peak RSS and context switches of this process.
+//! * [`shm_files`] / [`remove_shm_files`]: the `/dev/shm` files of an iceoryx2 prefix.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use super::frames::ProcessStats;
+
+static STOP: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_stop_signal(_: libc::c_int) {
+    STOP.store(true, Ordering::SeqCst);
+}
+
+/// Routes SIGINT and SIGTERM to the stop flag (no `SA_RESTART`: blocking waits return).
+pub fn install_stop_handler() -> std::io::Result<()> {
+    for sig in [libc::SIGINT, libc::SIGTERM] {
+        // SAFETY: a zeroed sigaction is a valid starting value; the handler only stores an
+        // atomic, which is async-signal-safe.
+        unsafe {
+            let mut sa: libc::sigaction = std::mem::zeroed();
+            sa.sa_sigaction = on_stop_signal as *const () as libc::sighandler_t;
+            libc::sigemptyset(&mut sa.sa_mask);
+            sa.sa_flags = 0;
+            if libc::sigaction(sig, &sa, std::ptr::null_mut()) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+        }
+    }
+    Ok(())
+}
+
+/// True once SIGINT or SIGTERM arrived (or [`request_stop`] was called).
+pub fn stop_requested() -> bool {
+    STOP.load(Ordering::SeqCst)
+}
+
+pub fn request_stop() {
+    STOP.store(true, Ordering::SeqCst);
+}
+
+/// `CLOCK_MONOTONIC` in nanoseconds: one clock for every process of the host.
+pub fn clock_monotonic_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid out-pointer; CLOCK_MONOTONIC always exists on Linux.
+    unsafe {
+        libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts);
+    }
+    (ts.tv_sec as u64)
+        .saturating_mul(1_000_000_000)
+        .saturating_add(ts.tv_nsec as u64)
+}
+
+/// Asks the kernel to send SIGTERM to this process when its parent dies, then checks that
+/// the parent is still `expected_parent` (it may have died before the prctl). Returns false
+/// if it already died.
+pub fn die_with_parent(expected_parent: u32) -> bool {
+    // SAFETY: plain prctl with integer arguments.
+    unsafe {
+        libc::prctl(
+            libc::PR_SET_PDEATHSIG,
+            libc::SIGTERM as libc::c_ulong,
+            0,
+            0,
+            0,
+        );
+    }
+    parent_alive(expected_parent)
+}
+
+/// True while this process's parent is `expected_parent` (an orphan is re-parented).
+pub fn parent_alive(expected_parent: u32) -> bool {
+    // SAFETY: getppid cannot fail.
+    let ppid = unsafe { libc::getppid() };
+    ppid as u32 == expected_parent
+}
+
+/// True if a process `pid` exists (it may be a zombie).
+pub fn process_exists(pid: u32) -> bool {
+    let Ok(pid) = libc::pid_t::try_from(pid) else {
+        return false;
+    };
+    // SAFETY: signal 0 only checks for existence and permission.
+    let r = unsafe { libc::kill(pid, 0) };
+    r == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
+}
+
+/// Sends `sig` to `pid`; false if it does not exist.
+pub fn signal(pid: u32, sig: libc::c_int) -> bool {
+    let Ok(pid) = libc::pid_t::try_from(pid) else {
+        return false;
+    };
+    // SAFETY: plain kill(2).
+    unsafe { libc::kill(pid, sig) == 0 }
+}
+
+/// This process's CPU time, peak RSS and context switches (the rest of the fields zero).
+pub fn resource_usage() -> ProcessStats {
+    // SAFETY: a zeroed rusage is a valid out-value for getrusage.
+    let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
+    // SAFETY: valid pointer, RUSAGE_SELF.
+    unsafe {
+        libc::getrusage(libc::RUSAGE_SELF, &mut ru);
+    }
+    let secs = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 / 1e6;
+    ProcessStats {
+        pid: std::process::id(),
+        user_cpu_s: secs(ru.ru_utime),
+        sys_cpu_s: secs(ru.ru_stime),
+        max_rss_kib: ru.ru_maxrss as u64,
+        voluntary_switches: ru.ru_nvcsw as u64,
+        involuntary_switches: ru.ru_nivcsw as u64,
+        ..ProcessStats::default()
+    }
+}
+
+/// Names of the files in `/dev/shm` that start with `prefix`, sorted.
+pub fn shm_files(prefix: &str) -> Vec<String> {
+    let mut out: Vec<String> = std::fs::read_dir("/dev/shm")
+        .map(|rd| {
+            rd.filter_map(|e| e.ok())
+                .filter_map(|e| e.file_name().into_string().ok())
+                .filter(|n| n.starts_with(prefix))
+                .collect()
+        })
+        .unwrap_or_default();
+    out.sort();
+    out
+}
+
+/// True for iceoryx2's per-prefix management file (the domain's node-id counter), which stays
+/// in `/dev/shm` by design after every node of the prefix is gone.
+pub fn is_management_file(name: &str) -> bool {
+    name.ends_with(".global_mgmt") || name.contains("global_mgmt")
+}
+
+/// Removes every `/dev/shm` file of `prefix`. Only safe when no process of the prefix is alive.
+pub fn remove_shm_files(prefix: &str) -> usize {
+    let mut n = 0;
+    for f in shm_files(prefix) {
+        if std::fs::remove_file(std::path::Path::new("/dev/shm").join(&f)).is_ok() {
+            n += 1;
+        }
+    }
+    n
+}

@@ -1,0 +1,136 @@
+//! `swarmrank-world`: the grid world and signal field as their own process.
+//!
+//! It owns ground truth, the robots' positions, the measurements, and (in lockstep) the channel
+//! between agents: every envelope an agent sends during step t−1 comes to the world inside the
+//! agent's reply and goes out to every agent at the start of step t, in global send order
+//! (agent id, then sequence number). Per step it reports visits, positions and the agents'
+//! telemetry to the coordinator, which computes the metrics and writes the outputs.
+//!
+//! ```text
+//! swarmrank-world --spec <run dir>/launch.spec --prefix <iceoryx2 prefix> [--parent <pid>]
+//! ```
+//! Started by `swarmrank launch`; see `stepper.rs` for the step order.
+
+mod stepper;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Context, Result, bail};
+use swarmrank_agent::map::files;
+use swarmrank_agent::transport::iox::{IoxEndpoint, SwarmQos, make_config, names, quiet_logs};
+use swarmrank_agent::transport::memory::LinkRole;
+use swarmrank_agent::transport::spec::LaunchSpec;
+use swarmrank_agent::transport::supervise;
+use swarmrank_sim_world::field::{BetaFieldParams, Centre};
+use swarmrank_sim_world::world::{World, WorldParams};
+
+use stepper::{Stepper, WorldLinks};
+
+struct Args {
+    spec: PathBuf,
+    prefix: String,
+    parent: Option<u32>,
+}
+
+fn parse_args() -> Result<Args> {
+    let mut spec = None;
+    let mut prefix = None;
+    let mut parent = None;
+    let mut it = std::env::args().skip(1);
+    while let Some(flag) = it.next() {
+        let mut value = || it.next().with_context(|| format!("{flag} needs a value"));
+        match flag.as_str() {
+            "--spec" => spec = Some(PathBuf::from(value()?)),
+            "--prefix" => prefix = Some(value()?),
+            "--parent" => parent = Some(value()?.parse().context("--parent")?),
+            "--help" | "-h" => {
+                println!("swarmrank-world --spec FILE --prefix PREFIX [--parent PID]");
+                std::process::exit(0);
+            }
+            other => bail!("unknown argument `{other}`"),
+        }
+    }
+    Ok(Args {
+        spec: spec.context("--spec is required")?,
+        prefix: prefix.context("--prefix is required")?,
+        parent,
+    })
+}
+
+/// Rebuilds the coordinator's world from the spec and checks it agrees on ground truth.
+fn build_world(spec: &LaunchSpec) -> Result<World> {
+    let bundle =
+        files::resolve(&spec.map).with_context(|| format!("loading map `{}`", spec.map))?;
+    let w = &spec.world;
+    let mut world = World::new(
+        &bundle,
+        WorldParams {
+            cell_size_m: w.cell_size_m,
+            agents: spec.agents,
+            seed: w.seed,
+            sigma: w.sigma,
+            field: BetaFieldParams {
+                alpha: w.field_alpha,
+                beta: w.field_beta,
+                centre: match w.field_centre {
+                    Some([x, y]) => Centre::At { x, y },
+                    None => Centre::UniformInBounds,
+                },
+            },
+        },
+    )
+    .context("building the world")?;
+    world
+        .place_agents(&w.start_nodes)
+        .context("placing the robots")?;
+    if world.truth() != w.truth.as_slice() {
+        bail!("this world's ground truth differs from the coordinator's: refusing to run");
+    }
+    Ok(world)
+}
+
+fn run() -> Result<()> {
+    let args = parse_args()?;
+    supervise::install_stop_handler().context("installing signal handlers")?;
+    let parent = args
+        .parent
+        .unwrap_or_else(std::os::unix::process::parent_id);
+    if !supervise::die_with_parent(parent) {
+        bail!("parent gone before start");
+    }
+    quiet_logs();
+    let spec = LaunchSpec::read(&args.spec)?;
+    let world = build_world(&spec)?;
+    let nodes = spec.world.truth.len();
+
+    let cfg = make_config(&args.prefix)?;
+    let qos = SwarmQos::for_swarm(spec.agents, nodes, spec.report_window as usize);
+    let mut ep = IoxEndpoint::new(&cfg, "world")?;
+    let mut down = Vec::with_capacity(spec.agents);
+    for a in 0..spec.agents {
+        down.push(ep.add_link(&names::down(a), LinkRole::Send, &qos.down)?);
+    }
+    let up = ep.add_link(names::UP, LinkRole::Receive, &qos.up)?;
+    let report = ep.add_link(names::REPORT, LinkRole::Send, &qos.report)?;
+    let control = ep.add_link(names::CONTROL, LinkRole::Receive, &qos.control)?;
+    let mut transport = ep.transport()?;
+    let links = WorldLinks {
+        down,
+        up,
+        report,
+        control,
+    };
+    let mut stepper = Stepper::new(spec, world, links, parent);
+    stepper.run(&mut transport)
+}
+
+fn main() -> ExitCode {
+    match run() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("swarmrank-world: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
