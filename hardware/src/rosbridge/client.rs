@@ -1,0 +1,509 @@
+//! The rosbridge v2 client: one thread that connects (plain `ws://`, no TLS), advertises the
+//! goal topic, subscribes to the pose topic, forwards poses and status messages, publishes goals,
+//! reports a stale pose, and reconnects with exponential backoff when the socket closes —
+//! re-advertising, re-subscribing and re-sending the latest goal. The message logic lives in
+//! [`super::msg`] and the timing in [`super::timing`]; this file only does the I/O.
+
+use std::io;
+use std::net::{TcpStream, ToSocketAddrs};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{self, Receiver, Sender};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+use tungstenite::{Message, WebSocket};
+
+use super::msg::{
+    self, Goal, MsgError, PoseMsgType, PoseSample, RosDistro, ServerMessage, parse_pose,
+    parse_server_message,
+};
+use super::timing::{Backoff, Freshness, StaleMonitor};
+
+/// Client settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RosbridgeConfig {
+    /// `ws://host:port[/path]`; rosbridge listens on 9090 on every Leo Rover.
+    pub url: String,
+    pub pose_topic: String,
+    pub pose_type: PoseMsgType,
+    pub distro: RosDistro,
+    /// Put the type in the subscribe request (otherwise rosbridge infers it, which fails if
+    /// the topic does not exist yet).
+    pub send_type: bool,
+    pub goal_topic: String,
+    /// Minimum time between pose messages, ms (0 = every message).
+    pub throttle_ms: u32,
+    /// A pose older than this is stale.
+    pub stale_after: Duration,
+    pub backoff_initial: Duration,
+    pub backoff_max: Duration,
+    /// Socket read timeout: how often the thread looks at its command queue and the clock.
+    pub poll_interval: Duration,
+    pub connect_timeout: Duration,
+}
+
+impl RosbridgeConfig {
+    pub fn new(
+        url: impl Into<String>,
+        pose_topic: impl Into<String>,
+        pose_type: PoseMsgType,
+    ) -> Self {
+        RosbridgeConfig {
+            url: url.into(),
+            pose_topic: pose_topic.into(),
+            pose_type,
+            distro: RosDistro::Ros2,
+            send_type: true,
+            goal_topic: "/goal_pose".into(),
+            throttle_ms: 0,
+            stale_after: Duration::from_secs(1),
+            backoff_initial: Duration::from_millis(100),
+            backoff_max: Duration::from_secs(5),
+            poll_interval: Duration::from_millis(20),
+            connect_timeout: Duration::from_secs(2),
+        }
+    }
+}
+
+/// Why the client could not start.
+#[derive(Debug, Clone, PartialEq, Eq, Error)]
+pub enum RosbridgeError {
+    #[error("bad rosbridge URL {url:?}: {why}")]
+    BadUrl { url: String, why: &'static str },
+    #[error("cannot start the rosbridge thread: {0}")]
+    Thread(String),
+}
+
+/// Host, port and path of a `ws://` URL.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct WsUrl {
+    pub host: String,
+    pub port: u16,
+    pub path: String,
+}
+
+/// Parses `ws://host[:port][/path]` (port 80 by default; IPv6 hosts in brackets). `wss://` is
+/// refused: this build carries no TLS, and rosbridge on a rover serves plain `ws`.
+pub fn parse_ws_url(url: &str) -> Result<WsUrl, RosbridgeError> {
+    let bad = |why| RosbridgeError::BadUrl {
+        url: url.to_owned(),
+        why,
+    };
+    if url.starts_with("wss://") {
+        return Err(bad(
+            "wss:// (TLS) is not supported; use ws:// (rosbridge's default)",
+        ));
+    }
+    let rest = url
+        .strip_prefix("ws://")
+        .ok_or_else(|| bad("must start with ws://"))?;
+    let (authority, path) = match rest.find('/') {
+        Some(i) => (&rest[..i], &rest[i..]),
+        None => (rest, "/"),
+    };
+    if authority.is_empty() {
+        return Err(bad("no host"));
+    }
+    let (host, port) = if let Some(h) = authority.strip_prefix('[') {
+        let end = h.find(']').ok_or_else(|| bad("unclosed [ in IPv6 host"))?;
+        let port = &h[end + 1..];
+        let port = match port.strip_prefix(':') {
+            Some(p) => p.parse().map_err(|_| bad("port is not a number 0-65535"))?,
+            None if port.is_empty() => 80,
+            None => return Err(bad("junk after IPv6 host")),
+        };
+        (h[..end].to_owned(), port)
+    } else {
+        match authority.rsplit_once(':') {
+            Some((h, p)) => (
+                h.to_owned(),
+                p.parse().map_err(|_| bad("port is not a number 0-65535"))?,
+            ),
+            None => (authority.to_owned(), 80),
+        }
+    };
+    if host.is_empty() {
+        return Err(bad("no host"));
+    }
+    Ok(WsUrl {
+        host,
+        port,
+        path: path.to_owned(),
+    })
+}
+
+/// A pose with the host time it arrived (ms since the client started).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PoseUpdate {
+    pub t_ms: u64,
+    pub pose: PoseSample,
+}
+
+/// What the client reports.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ClientEvent {
+    /// Connected (and subscribed). `attempt` counts connection attempts so far.
+    Connected {
+        attempt: u64,
+    },
+    /// The connection failed or dropped; the next attempt comes after `retry_in`.
+    Disconnected {
+        reason: String,
+        retry_in: Duration,
+    },
+    Pose(PoseUpdate),
+    /// No pose for longer than [`RosbridgeConfig::stale_after`].
+    PoseStale {
+        age_ms: u64,
+    },
+    PoseFresh,
+    /// A rosbridge status message (also logged).
+    Status {
+        level: String,
+        msg: String,
+        id: Option<String>,
+    },
+    /// A message that could not be read (logged and skipped; the connection stays up).
+    BadMessage(String),
+}
+
+enum Command {
+    Goal(Goal),
+}
+
+/// A running client.
+pub struct RosbridgeClient {
+    commands: Sender<Command>,
+    events: Receiver<ClientEvent>,
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+    started: Instant,
+}
+
+impl RosbridgeClient {
+    /// Validates the URL and starts the client thread (which connects in the background).
+    pub fn spawn(config: RosbridgeConfig) -> Result<RosbridgeClient, RosbridgeError> {
+        let url = parse_ws_url(&config.url)?;
+        let (ctx, crx) = mpsc::channel();
+        let (etx, erx) = mpsc::channel();
+        let stop = Arc::new(AtomicBool::new(false));
+        let started = Instant::now();
+        let worker = Worker {
+            backoff: Backoff::new(config.backoff_initial, config.backoff_max, 2.0),
+            stale: StaleMonitor::new(config.stale_after.as_millis() as u64, 0),
+            config,
+            url,
+            commands: crx,
+            events: etx,
+            stop: stop.clone(),
+            started,
+            latest_goal: None,
+            attempts: 0,
+        };
+        let thread = std::thread::Builder::new()
+            .name("rosbridge-client".into())
+            .spawn(move || worker.run())
+            .map_err(|e| RosbridgeError::Thread(e.to_string()))?;
+        Ok(RosbridgeClient {
+            commands: ctx,
+            events: erx,
+            stop,
+            thread: Some(thread),
+            started,
+        })
+    }
+
+    /// Milliseconds since start (the clock of [`PoseUpdate::t_ms`]).
+    pub fn now_ms(&self) -> u64 {
+        self.started.elapsed().as_millis() as u64
+    }
+
+    /// Publishes a navigation goal (now if connected, else on connection). The latest goal is
+    /// re-sent after every reconnect.
+    pub fn send_goal(&self, goal: Goal) {
+        let _ = self.commands.send(Command::Goal(goal));
+    }
+
+    pub fn events(&self) -> &Receiver<ClientEvent> {
+        &self.events
+    }
+
+    pub fn recv_timeout(&self, timeout: Duration) -> Option<ClientEvent> {
+        self.events.recv_timeout(timeout).ok()
+    }
+
+    pub fn stop(mut self) {
+        self.shutdown();
+    }
+
+    fn shutdown(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+impl Drop for RosbridgeClient {
+    fn drop(&mut self) {
+        self.shutdown();
+    }
+}
+
+struct Worker {
+    config: RosbridgeConfig,
+    url: WsUrl,
+    commands: Receiver<Command>,
+    events: Sender<ClientEvent>,
+    stop: Arc<AtomicBool>,
+    started: Instant,
+    backoff: Backoff,
+    stale: StaleMonitor,
+    latest_goal: Option<Goal>,
+    attempts: u64,
+}
+
+const SUB_ID: &str = "swarmrank:pose";
+const ADV_ID: &str = "swarmrank:goal";
+
+fn is_timeout(e: &tungstenite::Error) -> bool {
+    matches!(e, tungstenite::Error::Io(io) if matches!(io.kind(), io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut | io::ErrorKind::Interrupted))
+}
+
+impl Worker {
+    fn now_ms(&self) -> u64 {
+        self.started.elapsed().as_millis() as u64
+    }
+
+    fn emit(&self, e: ClientEvent) {
+        let _ = self.events.send(e);
+    }
+
+    fn run(mut self) {
+        while !self.stop.load(Ordering::Relaxed) {
+            self.attempts += 1;
+            let reason = match self.connect() {
+                Ok(ws) => self.session(ws),
+                Err(e) => e,
+            };
+            if self.stop.load(Ordering::Relaxed) {
+                break;
+            }
+            let retry_in = self.backoff.next_delay();
+            tracing::warn!(
+                "rosbridge {}: {reason}; retrying in {retry_in:?}",
+                self.config.url
+            );
+            self.emit(ClientEvent::Disconnected { reason, retry_in });
+            self.wait(retry_in);
+        }
+    }
+
+    /// Sleeps `d` in small steps, keeping the stale monitor and the goal queue current.
+    fn wait(&mut self, d: Duration) {
+        let end = Instant::now() + d;
+        while !self.stop.load(Ordering::Relaxed) && Instant::now() < end {
+            std::thread::sleep(self.config.poll_interval.min(Duration::from_millis(20)));
+            self.take_commands();
+            self.check_stale();
+        }
+    }
+
+    fn take_commands(&mut self) -> Vec<Goal> {
+        let mut goals = Vec::new();
+        while let Ok(Command::Goal(g)) = self.commands.try_recv() {
+            self.latest_goal = Some(g.clone());
+            goals.push(g);
+        }
+        goals
+    }
+
+    fn check_stale(&mut self) {
+        let now = self.now_ms();
+        if let Some(Freshness::Stale { age_ms }) = self.stale.check(now) {
+            tracing::warn!("pose on {} is stale ({age_ms} ms)", self.config.pose_topic);
+            self.emit(ClientEvent::PoseStale { age_ms });
+        }
+    }
+
+    fn connect(&mut self) -> Result<WebSocket<TcpStream>, String> {
+        let addrs: Vec<_> = (self.url.host.as_str(), self.url.port)
+            .to_socket_addrs()
+            .map_err(|e| format!("cannot resolve {}: {e}", self.url.host))?
+            .collect();
+        let mut last = format!("{} resolved to no address", self.url.host);
+        for addr in addrs {
+            match TcpStream::connect_timeout(&addr, self.config.connect_timeout) {
+                Ok(stream) => {
+                    let _ = stream.set_nodelay(true);
+                    stream
+                        .set_read_timeout(Some(self.config.connect_timeout))
+                        .map_err(|e| e.to_string())?;
+                    stream
+                        .set_write_timeout(Some(self.config.connect_timeout))
+                        .map_err(|e| e.to_string())?;
+                    let (ws, _) = tungstenite::client(self.config.url.as_str(), stream)
+                        .map_err(|e| format!("WebSocket handshake failed: {e}"))?;
+                    ws.get_ref()
+                        .set_read_timeout(Some(self.config.poll_interval))
+                        .map_err(|e| e.to_string())?;
+                    return Ok(ws);
+                }
+                Err(e) => last = format!("cannot connect to {addr}: {e}"),
+            }
+        }
+        Err(last)
+    }
+
+    fn send(ws: &mut WebSocket<TcpStream>, text: String) -> Result<(), String> {
+        ws.send(Message::text(text))
+            .map_err(|e| format!("send failed: {e}"))
+    }
+
+    fn goal_text(&self, g: &Goal) -> String {
+        msg::publish(
+            Some(ADV_ID),
+            &self.config.goal_topic,
+            msg::pose_stamped(g, None, self.config.distro),
+        )
+    }
+
+    /// One connected session; returns why it ended.
+    fn session(&mut self, mut ws: WebSocket<TcpStream>) -> String {
+        let c = &self.config;
+        let type_name = c.pose_type.type_name(c.distro);
+        let setup = [
+            msg::advertise(ADV_ID, &c.goal_topic, &msg::pose_stamped_type(c.distro)),
+            msg::subscribe(
+                SUB_ID,
+                &c.pose_topic,
+                c.send_type.then_some(type_name.as_str()),
+                c.throttle_ms,
+            ),
+        ];
+        for t in setup {
+            if let Err(e) = Self::send(&mut ws, t) {
+                return e;
+            }
+        }
+        self.take_commands();
+        if let Some(g) = self.latest_goal.clone()
+            && let Err(e) = Self::send(&mut ws, self.goal_text(&g))
+        {
+            return e;
+        }
+        tracing::info!(
+            "rosbridge connected to {} (attempt {})",
+            self.config.url,
+            self.attempts
+        );
+        self.emit(ClientEvent::Connected {
+            attempt: self.attempts,
+        });
+        let mut healthy = false;
+        loop {
+            if self.stop.load(Ordering::Relaxed) {
+                let _ = ws.close(None);
+                let _ = ws.flush();
+                return "stopped".into();
+            }
+            for g in self.take_commands() {
+                let text = self.goal_text(&g);
+                if let Err(e) = Self::send(&mut ws, text) {
+                    return e;
+                }
+            }
+            match ws.read() {
+                Ok(Message::Text(t)) => {
+                    if !healthy {
+                        healthy = true;
+                        self.backoff.reset();
+                    }
+                    self.on_text(t.as_str());
+                }
+                Ok(Message::Close(_)) => return "server closed the connection".into(),
+                Ok(_) => {} // ping/pong/binary: tungstenite answers pings itself
+                Err(e) if is_timeout(&e) => {
+                    // flush a queued pong, if any
+                    match ws.flush() {
+                        Ok(()) => {}
+                        Err(e) if is_timeout(&e) => {}
+                        Err(e) => return format!("connection lost: {e}"),
+                    }
+                }
+                Err(tungstenite::Error::ConnectionClosed | tungstenite::Error::AlreadyClosed) => {
+                    return "connection closed".into();
+                }
+                Err(e) => return format!("connection lost: {e}"),
+            }
+            self.check_stale();
+        }
+    }
+
+    fn on_text(&mut self, text: &str) {
+        match parse_server_message(text) {
+            Ok(ServerMessage::Publish { topic, msg }) if topic == self.config.pose_topic => {
+                match parse_pose(&msg) {
+                    Ok(pose) => {
+                        let t_ms = self.now_ms();
+                        if let Some(Freshness::Fresh) = self.stale.on_pose(t_ms) {
+                            self.emit(ClientEvent::PoseFresh);
+                        }
+                        self.emit(ClientEvent::Pose(PoseUpdate { t_ms, pose }));
+                    }
+                    Err(e) => self.bad(&e),
+                }
+            }
+            Ok(ServerMessage::Publish { .. }) => {}
+            Ok(ServerMessage::Status { level, msg, id }) => {
+                match level.as_str() {
+                    "error" => tracing::error!("rosbridge status: {msg} ({id:?})"),
+                    "warning" => tracing::warn!("rosbridge status: {msg} ({id:?})"),
+                    _ => tracing::info!("rosbridge status: {msg} ({id:?})"),
+                }
+                self.emit(ClientEvent::Status { level, msg, id });
+            }
+            Ok(ServerMessage::Other { op, .. }) => {
+                tracing::debug!("rosbridge op {op:?} ignored");
+            }
+            Err(e) => self.bad(&e),
+        }
+    }
+
+    fn bad(&self, e: &MsgError) {
+        tracing::warn!("rosbridge message skipped: {e}");
+        self.emit(ClientEvent::BadMessage(e.to_string()));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn url_parsing() {
+        assert_eq!(
+            parse_ws_url("ws://127.0.0.1:9090").unwrap(),
+            WsUrl {
+                host: "127.0.0.1".into(),
+                port: 9090,
+                path: "/".into()
+            }
+        );
+        assert_eq!(parse_ws_url("ws://leo/rb").unwrap().port, 80);
+        assert_eq!(parse_ws_url("ws://[::1]:9090/").unwrap().host, "::1");
+        assert!(
+            parse_ws_url("wss://leo:9090")
+                .unwrap_err()
+                .to_string()
+                .contains("TLS")
+        );
+        assert!(parse_ws_url("http://leo:9090").is_err());
+        assert!(parse_ws_url("ws://leo:port").is_err());
+        assert!(parse_ws_url("ws://:9090").is_err());
+        assert!(parse_ws_url("ws://").is_err());
+    }
+}
