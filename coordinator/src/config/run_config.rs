@@ -187,6 +187,17 @@ pub struct ConsensusConfig {
     pub series_every: u64,
     /// k of the top-k precision.
     pub top_k: usize,
+    /// When the figures of runs.csv are taken: at each estimator's consensus (the paper), or at
+    /// the end of the run for every estimator (equal-time comparison).
+    pub evaluate_at: EvaluateAt,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum EvaluateAt {
+    #[default]
+    Consensus,
+    End,
 }
 
 impl Default for ConsensusConfig {
@@ -197,6 +208,7 @@ impl Default for ConsensusConfig {
             stop_at_consensus: true,
             series_every: 100,
             top_k: 5,
+            evaluate_at: EvaluateAt::Consensus,
         }
     }
 }

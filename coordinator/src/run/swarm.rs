@@ -9,6 +9,7 @@
 //! 4. consensus is checked for every estimator.
 
 use anyhow::Result;
+use swarmrank_agent::estimate::variogram_kappa;
 use swarmrank_agent::machine::{Agent, EstimatorKind};
 use swarmrank_agent::patrol::IdlenessMonitor;
 use swarmrank_agent::wire::Envelope;
@@ -165,6 +166,8 @@ impl Swarm {
             &gbp,
             &unaries,
         );
+        // Agent 0's replica stands for the pool (every replica converges to the same table).
+        let kappa = unaries.first().and_then(|u| variogram_kappa(&self.run.bundle.graph, u));
         let total = |f: fn(&swarmrank_agent::machine::AgentCounters) -> u64| -> u64 {
             agents.iter().map(|a| f(a.counters())).sum()
         };
@@ -178,6 +181,8 @@ impl Swarm {
             entries_refused: total(|c| c.entries_refused),
             gbp_iterations: total(|c| c.gbp_iterations),
             gbp_max_abs_error_vs_exact: gbp_err,
+            kappa_variogram: kappa.map(|k| k.kappa),
+            kappa_variogram_edges: kappa.map_or(0, |k| k.edges_used),
             series: self.metrics.series().to_vec(),
         }
     }

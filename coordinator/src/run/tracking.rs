@@ -9,7 +9,7 @@ use swarmrank_agent::map::PatrolGraph;
 use swarmrank_agent::metrics::{ConsensusParams, ConsensusTracker};
 
 use super::evaluation::{EstimatorResult, SeriesPoint, evaluate};
-use crate::config::ConsensusConfig;
+use crate::config::{ConsensusConfig, EvaluateAt};
 
 struct Tracked {
     kind: EstimatorKind,
@@ -101,10 +101,16 @@ impl MetricsTracker {
         let mut out: Vec<EstimatorResult> = self
             .tracked
             .iter()
-            .map(|t| {
-                t.at_consensus
-                    .clone()
-                    .unwrap_or_else(|| evaluate(t.kind.as_str(), &views(t.kind), &self.truth, self.cfg.top_k, None, step))
+            .map(|t| match (&t.at_consensus, self.cfg.evaluate_at) {
+                (Some(r), EvaluateAt::Consensus) => r.clone(),
+                _ => evaluate(
+                    t.kind.as_str(),
+                    &views(t.kind),
+                    &self.truth,
+                    self.cfg.top_k,
+                    t.tracker.first_consensus_step(),
+                    step,
+                ),
             })
             .collect();
         let exact: Vec<Vec<Estimate>> = unaries
