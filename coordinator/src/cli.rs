@@ -23,6 +23,8 @@ pub enum Command {
     Estimate(commands::estimate::EstimateArgs),
     /// Run an experiment grid (conditions × seeds) in parallel; resumable.
     Sweep(commands::sweep::SweepArgs),
+    /// Run the swarm as processes: a world and one process per agent over iceoryx2.
+    Launch(commands::launch::LaunchArgs),
 }
 
 pub fn main() -> ExitCode {
@@ -32,6 +34,7 @@ pub fn main() -> ExitCode {
         Command::Maps(a) => commands::maps::run(a),
         Command::Calibrate(a) => commands::calibrate::run(a),
         Command::Run(a) => commands::run::run(a),
+        Command::Launch(a) => commands::launch::run(a),
         Command::Sweep(a) => commands::sweep::run(a),
         Command::Estimate(a) => commands::estimate::run(a),
     };

@@ -4,6 +4,7 @@ pub mod cli;
 pub mod commands;
 pub mod config;
 pub mod figures;
+pub mod launch;
 pub mod measurements;
 pub mod output;
 pub mod run;

@@ -16,6 +16,8 @@ pub enum LinkRole {
     Send,
     Receive,
     Both,
+    /// Neither: only keep the link's services open (a creator that sets the QoS).
+    Hold,
 }
 
 impl LinkRole {

@@ -102,6 +102,20 @@ pub fn signal(pid: u32, sig: libc::c_int) -> bool {
     unsafe { libc::kill(pid, sig) == 0 }
 }
 
+/// Peak resident set size in KiB from `/proc/self/status` (`VmHWM`). `getrusage`'s
+/// `ru_maxrss` is not used: it keeps the parent's figure across `execve`.
+fn peak_rss_kib() -> u64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .and_then(|l| l.split_whitespace().nth(1))
+                .and_then(|v| v.parse().ok())
+        })
+        .unwrap_or(0)
+}
+
 /// This process's CPU time, peak RSS and context switches (the rest of the fields zero).
 pub fn resource_usage() -> ProcessStats {
     // SAFETY: a zeroed rusage is a valid out-value for getrusage.
@@ -115,7 +129,7 @@ pub fn resource_usage() -> ProcessStats {
         pid: std::process::id(),
         user_cpu_s: secs(ru.ru_utime),
         sys_cpu_s: secs(ru.ru_stime),
-        max_rss_kib: ru.ru_maxrss as u64,
+        max_rss_kib: peak_rss_kib(),
         voluntary_switches: ru.ru_nvcsw as u64,
         involuntary_switches: ru.ru_nivcsw as u64,
         ..ProcessStats::default()

@@ -1,0 +1,89 @@
+//! `swarmrank launch`: the swarm as real processes (world + one process per agent).
+
+use anyhow::{Context, Result, bail};
+use std::path::PathBuf;
+
+use super::run::{SwarmFlags, print_summary};
+use crate::launch::{LaunchOptions, launch};
+use swarmrank_agent::transport::spec::ClockMode;
+use swarmrank_agent::transport::supervise;
+
+#[derive(clap::Args, Debug)]
+pub struct LaunchArgs {
+    #[command(flatten)]
+    pub swarm: SwarmFlags,
+    /// Output directory (created; files of the same names are replaced).
+    #[arg(long, default_value = "out/launch")]
+    pub out: PathBuf,
+    /// Do not draw map.png.
+    #[arg(long)]
+    pub no_picture: bool,
+    /// The world advances when every live agent answered (deterministic; the default).
+    #[arg(long, conflicts_with = "realtime")]
+    pub lockstep: bool,
+    /// The world ticks at HZ steps per second and agents run free (what rovers experience).
+    #[arg(long, value_name = "HZ")]
+    pub realtime: Option<f64>,
+    /// Lockstep only: at most HZ steps per second (to watch a run; results unchanged).
+    #[arg(long, value_name = "HZ", conflicts_with = "realtime")]
+    pub pace: Option<f64>,
+    /// Lockstep: close a step after this long even if an agent has not answered.
+    #[arg(long, default_value_t = 2000)]
+    pub step_timeout_ms: u64,
+    /// iceoryx2 prefix of this run (default: a fresh `swarmrank_<pid>_<n>_`).
+    #[arg(long)]
+    pub iox_prefix: Option<String>,
+    /// Directory of `swarmrank-agent` and `swarmrank-world` (default: `$SWARMRANK_BIN_DIR`,
+    /// else next to this executable).
+    #[arg(long)]
+    pub bin_dir: Option<PathBuf>,
+}
+
+pub fn run(args: LaunchArgs) -> Result<()> {
+    let cfg = args.swarm.to_config()?;
+    let clock = match args.realtime {
+        Some(hz) if hz > 0.0 && hz.is_finite() => ClockMode::Realtime { hz },
+        Some(hz) => bail!("--realtime needs a positive rate, got {hz}"),
+        None => ClockMode::Lockstep {
+            step_timeout_ms: args.step_timeout_ms.max(1),
+            pace_hz: args.pace,
+        },
+    };
+    supervise::install_stop_handler().context("installing signal handlers")?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    let opts = LaunchOptions {
+        clock,
+        prefix: args.iox_prefix,
+        bin_dir: args.bin_dir,
+        ..LaunchOptions::default()
+    };
+    let outcome = launch(&cfg, &opts, &args.out, !args.no_picture)?;
+    print_summary(&outcome.setup, &outcome.report, &cfg);
+    let info = &outcome.info;
+    let dropped = outcome.report.messages_dropped
+        + info.world.summary.map_or(0, |s| s.frames_dropped)
+        + info
+            .agents
+            .iter()
+            .filter_map(|a| a.stats)
+            .map(|s| s.frames_dropped)
+            .sum::<u64>();
+    println!(
+        "processes: world + {} agents ({}), stop: {}, {} dead, {} messages/frames dropped{}",
+        info.agents.len(),
+        info.clock,
+        info.stop,
+        info.dead_agents.len(),
+        dropped,
+        info.steps_per_s
+            .map(|s| format!(", {s:.0} steps/s"))
+            .unwrap_or_default()
+    );
+    println!(
+        "wall time {:.2} s; wrote {}",
+        info.wall_s,
+        args.out.display()
+    );
+    Ok(())
+}

@@ -1,0 +1,98 @@
+//! iceoryx2 prefixes of launches, and the cleanup of what dead launches left behind.
+//!
+//! Every launch gets its own `config.global.prefix`, `swarmrank_<pid>_<n>_` by default, so two
+//! swarms on one machine never see each other. When a launch dies hard (everything SIGKILLed),
+//! its nodes stay registered and its shared memory stays in `/dev/shm`. The next launch:
+//! * in its own prefix (reused with `--iox-prefix`), removes the stale resources of dead nodes
+//!   before creating its services;
+//! * for every other `swarmrank_<pid>_…` prefix whose process is gone, does the same and then
+//!   removes the prefix's management file once nothing else of the prefix is left.
+
+use std::sync::atomic::{AtomicU32, Ordering};
+
+use anyhow::Result;
+use serde::Serialize;
+use swarmrank_agent::transport::iox::{cleanup_dead_nodes, make_config};
+use swarmrank_agent::transport::supervise::{is_management_file, process_exists, shm_files};
+
+pub const PREFIX_STEM: &str = "swarmrank_";
+
+static COUNTER: AtomicU32 = AtomicU32::new(0);
+
+/// A prefix unique to this process and call.
+pub fn fresh_prefix() -> String {
+    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+    format!("{PREFIX_STEM}{}_{n}_", std::process::id())
+}
+
+/// The owner pid of a `swarmrank_<pid>_<n>_…` file name or prefix, if it has that shape.
+fn owner_pid(name: &str) -> Option<(u32, String)> {
+    let rest = name.strip_prefix(PREFIX_STEM)?;
+    let mut parts = rest.splitn(3, '_');
+    let pid: u32 = parts.next()?.parse().ok()?;
+    let n = parts.next()?;
+    if n.is_empty() || !n.bytes().all(|b| b.is_ascii_alphanumeric()) {
+        return None;
+    }
+    Some((pid, format!("{PREFIX_STEM}{pid}_{n}_")))
+}
+
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct CleanupReport {
+    /// Dead nodes whose resources were removed in this launch's own prefix.
+    pub own_dead_nodes_cleaned: usize,
+    /// Prefixes of dead launches that were cleaned.
+    pub stale_prefixes_cleaned: Vec<String>,
+    pub stale_dead_nodes_cleaned: usize,
+}
+
+/// Cleans dead nodes in `own_prefix` and whatever dead launches left in other prefixes.
+pub fn clean_stale(own_prefix: &str) -> Result<CleanupReport> {
+    let mut report = CleanupReport::default();
+    let own = cleanup_dead_nodes(&make_config(own_prefix)?)?;
+    report.own_dead_nodes_cleaned = own.cleaned;
+    let me = std::process::id();
+    let mut prefixes: Vec<String> = shm_files(PREFIX_STEM)
+        .iter()
+        .filter_map(|f| owner_pid(f))
+        .filter(|(pid, p)| *pid != me && p != own_prefix && !process_exists(*pid))
+        .map(|(_, p)| p)
+        .collect();
+    prefixes.sort();
+    prefixes.dedup();
+    for p in prefixes {
+        let Ok(cfg) = make_config(&p) else { continue };
+        let census = cleanup_dead_nodes(&cfg)?;
+        report.stale_dead_nodes_cleaned += census.cleaned;
+        if census.alive > 0 {
+            continue;
+        }
+        let left = shm_files(&p);
+        if left.iter().all(|f| is_management_file(f)) {
+            for f in &left {
+                let _ = std::fs::remove_file(std::path::Path::new("/dev/shm").join(f));
+            }
+            report.stale_prefixes_cleaned.push(p);
+        }
+    }
+    Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn owner_pids_are_parsed_only_from_our_shape() {
+        assert_eq!(
+            owner_pid("swarmrank_123_4_9204ddab.global_mgmt"),
+            Some((123, "swarmrank_123_4_".to_string()))
+        );
+        assert_eq!(
+            owner_pid("swarmrank_123_t7_x"),
+            Some((123, "swarmrank_123_t7_".to_string()))
+        );
+        assert_eq!(owner_pid("swarmrank_abc_4_x"), None);
+        assert_eq!(owner_pid("iox2_123_4_x"), None);
+    }
+}

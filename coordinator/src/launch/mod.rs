@@ -1,0 +1,512 @@
+//! `swarmrank launch`: the swarm as real processes.
+//!
+//! The coordinator resolves the configuration exactly as `swarmrank run` does, writes a launch
+//! spec, creates every iceoryx2 service with QoS sized for the swarm, spawns `swarmrank-world`
+//! and N `swarmrank-agent` processes, and then only listens: the world reports each step
+//! (visits, positions, the telemetry of every agent that acted), the [`collector`] feeds the
+//! same [`crate::run::MetricsTracker`] and trace writers as the in-process run, and the same
+//! output files are written. In lockstep mode the outputs are byte-identical to `swarmrank run`
+//! (except `runtime` and the `launch` section of run.json).
+//!
+//! Supervision: children are watched (`try_wait`) every poll; an agent that dies is reported
+//! to the world (which stops waiting for it), its dead iceoryx2 node is cleaned at once, and it
+//! is left out of the metrics from then on. SIGINT/SIGTERM stop the world and every agent
+//! within a second, then the outputs are written from what was collected.
+
+pub mod children;
+pub mod collector;
+pub mod janitor;
+pub mod report;
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use indicatif::{ProgressBar, ProgressStyle};
+use swarmrank_agent::transport::frames::{ToCoordinator, ToWorld, decode_frame, encode_frame};
+use swarmrank_agent::transport::iox::{
+    IoxEndpoint, SwarmQos, cleanup_dead_nodes, make_config, names, quiet_logs,
+};
+use swarmrank_agent::transport::memory::LinkRole;
+use swarmrank_agent::transport::spec::{ClockMode, LaunchSpec, WorldSpec};
+use swarmrank_agent::transport::{Received, Transport, Wake, supervise};
+
+use crate::config::RunConfig;
+use crate::figures::map_picture::{ImagePlacement, MapPicture, draw_map};
+use crate::output::run_json::Versions;
+use crate::output::{CsvTrace, RunSummary, runs_rows, write_runs_csv, write_series_csv};
+use crate::run::setup::{ResolvedRun, SetupSummary};
+use crate::run::{RunReport, resolve};
+use children::{Children, Role, describe, locate};
+use collector::{Collector, Finish};
+use report::{AgentProcess, LaunchInfo, WorldProcess};
+
+/// How a launch runs.
+#[derive(Debug, Clone)]
+pub struct LaunchOptions {
+    pub clock: ClockMode,
+    /// iceoryx2 prefix; `None`: a fresh `swarmrank_<pid>_<n>_`.
+    pub prefix: Option<String>,
+    /// Where `swarmrank-agent` and `swarmrank-world` are (see [`children::locate`]).
+    pub bin_dir: Option<PathBuf>,
+    /// Live progress on stderr (only if it is a terminal).
+    pub progress: bool,
+    /// Steps the world may run ahead of the coordinator.
+    pub report_window: u64,
+}
+
+impl Default for LaunchOptions {
+    fn default() -> Self {
+        LaunchOptions {
+            clock: ClockMode::Lockstep {
+                step_timeout_ms: 2000,
+                pace_hz: None,
+            },
+            prefix: None,
+            bin_dir: None,
+            progress: true,
+            report_window: 128,
+        }
+    }
+}
+
+pub struct LaunchOutcome {
+    pub setup: SetupSummary,
+    pub report: RunReport,
+    pub info: LaunchInfo,
+}
+
+/// How long the coordinator blocks in one wait (children are checked between waits).
+const POLL: Duration = Duration::from_millis(20);
+/// Ack every this many records (flow control for the world).
+const ACK_EVERY: u64 = 16;
+/// After a stop request: how long the world gets to stop the agents and say `Done`.
+const STOP_GRACE: Duration = Duration::from_millis(700);
+/// After `Done`: how long the children get to exit before SIGTERM, then SIGKILL.
+const EXIT_GRACE: Duration = Duration::from_millis(250);
+/// Start-up: every agent must have said hello by then.
+const READY_TIMEOUT: Duration = Duration::from_secs(60);
+
+fn spec_for(run: &ResolvedRun, clock: ClockMode, report_window: u64) -> LaunchSpec {
+    let cfg = &run.config;
+    LaunchSpec {
+        run_id: run.run_id,
+        map: cfg.map.clone(),
+        agents: cfg.agents,
+        steps: cfg.steps,
+        trace_every: cfg.trace_every,
+        clock,
+        edge_cost_steps: run.world.edge_cost_steps(&run.bundle.graph),
+        world: WorldSpec {
+            cell_size_m: cfg.cell_size,
+            seed: cfg.seed,
+            sigma: run.sigma,
+            field_alpha: cfg.field.alpha,
+            field_beta: cfg.field.beta,
+            field_centre: cfg.field.centre,
+            start_nodes: run.start_nodes.clone(),
+            truth: run.world.truth().to_vec(),
+        },
+        agent_params: run.agent_params.clone(),
+        report_window,
+    }
+}
+
+/// Removes the per-run directory (the spec) on every path out of [`launch`].
+struct RunDir(PathBuf);
+
+impl Drop for RunDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// Runs `cfg` as processes and writes every output file into `out`.
+pub fn launch(
+    cfg: &RunConfig,
+    opts: &LaunchOptions,
+    out: &Path,
+    picture: bool,
+) -> Result<LaunchOutcome> {
+    let started = Instant::now();
+    let cpu_started = supervise::resource_usage();
+    quiet_logs();
+    let run = resolve(cfg)?;
+    let setup = run.summary();
+    let n = cfg.agents;
+    let world_bin = locate("swarmrank-world", opts.bin_dir.as_deref())?;
+    let agent_bin = locate("swarmrank-agent", opts.bin_dir.as_deref())?;
+    let prefix = opts.prefix.clone().unwrap_or_else(janitor::fresh_prefix);
+    let cleanup = janitor::clean_stale(&prefix).context("cleaning stale iceoryx2 resources")?;
+
+    let run_dir = RunDir(std::env::temp_dir().join(format!("{prefix}run")));
+    std::fs::create_dir_all(&run_dir.0)
+        .with_context(|| format!("creating {}", run_dir.0.display()))?;
+    let spec = spec_for(&run, opts.clock, opts.report_window);
+    let spec_path = run_dir.0.join("launch.spec");
+    std::fs::write(&spec_path, spec.to_bytes()?)
+        .with_context(|| format!("writing {}", spec_path.display()))?;
+
+    // Create every service first, with the final QoS; children open them with the same values.
+    let iox_cfg = make_config(&prefix)?;
+    let qos = SwarmQos::for_swarm(
+        n,
+        run.bundle.graph.node_count(),
+        opts.report_window as usize,
+    );
+    let mut ep = IoxEndpoint::new(&iox_cfg, "coordinator")?;
+    for a in 0..n {
+        ep.add_link(&names::down(a), LinkRole::Hold, &qos.down)?;
+    }
+    ep.add_link(names::UP, LinkRole::Hold, &qos.up)?;
+    if spec.realtime() {
+        ep.add_link(names::GBP, LinkRole::Hold, &qos.gbp)?;
+    }
+    ep.add_link(names::REPORT, LinkRole::Receive, &qos.report)?;
+    let control_link = ep.add_link(names::CONTROL, LinkRole::Send, &qos.control)?;
+
+    let mut kids = Children::default();
+    let me = std::process::id().to_string();
+    let common = |extra: &[String]| -> Vec<String> {
+        let mut v = vec![
+            "--spec".to_string(),
+            spec_path.display().to_string(),
+            "--prefix".to_string(),
+            prefix.clone(),
+            "--parent".to_string(),
+            me.clone(),
+        ];
+        v.extend_from_slice(extra);
+        v
+    };
+    kids.spawn(Role::World, &world_bin, &common(&[]))?;
+    for a in 0..n {
+        kids.spawn(
+            Role::Agent(a as u16),
+            &agent_bin,
+            &common(&["--id".into(), a.to_string()]),
+        )?;
+    }
+
+    let mut trace = CsvTrace::create(out, n)?;
+    let mut collector = Collector::new(&run);
+    let progress = Progress::new(opts.progress, cfg.steps);
+    let mut t = ep.transport()?;
+    let mut state = Supervisor {
+        run_id: run.run_id,
+        control_link,
+        buf: Vec::new(),
+        ready: false,
+        done: None,
+        finals: vec![None; n],
+        died: vec![None; n],
+        stop_sent: false,
+        stop_reason: None,
+        world_failed: None,
+        processed: 0,
+        frames_dropped: 0,
+        wakeups: 0,
+    };
+    let mut stop_deadline: Option<Instant> = None;
+    let spawn_time = Instant::now();
+    let mut ready_at: Option<Instant> = None;
+    let mut last_draw = Instant::now();
+    loop {
+        match t.wait(POLL)? {
+            Wake::Stop => {
+                if !state.stop_sent {
+                    state.stop_reason.get_or_insert("interrupted");
+                    state.request_stop(&mut t)?;
+                }
+            }
+            Wake::Activity => state.wakeups += 1,
+            Wake::Timeout => {}
+        }
+        if supervise::stop_requested() && !state.stop_sent {
+            state.stop_reason.get_or_insert("interrupted");
+            state.request_stop(&mut t)?;
+        }
+        state.drain(&mut t, &mut collector, &mut trace)?;
+        if state.ready && ready_at.is_none() {
+            ready_at = Some(Instant::now());
+        }
+        if let Some(f) = collector.finished()
+            && !state.stop_sent
+        {
+            if let Finish::Consensus(_) = f {
+                state.stop_reason.get_or_insert("consensus");
+                state.request_stop(&mut t)?;
+            } else {
+                state.stop_reason.get_or_insert("step-limit");
+                state.stop_sent = true; // the world stops by itself at its step limit
+            }
+        }
+        // Supervision.
+        for role in kids.poll(state.done.is_some() || state.stop_sent) {
+            match role {
+                Role::Agent(a) => {
+                    let a = usize::from(a);
+                    if state.done.is_none() {
+                        state.died[a] = collector.last_step().or(Some(0));
+                        collector.mark_dead(a);
+                        state.send_control(&mut t, &ToWorld::AgentDead { agent: a as u16 })?;
+                        // Clean the dead node now: the services are lossy, but its slots and
+                        // shared memory should not linger.
+                        let _ = t.node().try_cleanup_dead_nodes();
+                    }
+                }
+                Role::World => {
+                    if state.done.is_none() {
+                        state.world_failed =
+                            Some(describe(kids.get(Role::World).and_then(|p| p.status)));
+                        state.stop_reason.get_or_insert("world-failed");
+                    }
+                }
+            }
+        }
+        if state.world_failed.is_some() {
+            break;
+        }
+        if state.done.is_some() {
+            break;
+        }
+        if !state.ready && spawn_time.elapsed() > READY_TIMEOUT {
+            state.stop_reason.get_or_insert("start-timeout");
+            break;
+        }
+        if state.stop_sent && state.stop_reason != Some("step-limit") {
+            let d = *stop_deadline.get_or_insert_with(|| Instant::now() + STOP_GRACE);
+            if Instant::now() > d {
+                break;
+            }
+        }
+        if last_draw.elapsed() > Duration::from_millis(200) {
+            progress.draw(&collector);
+            last_draw = Instant::now();
+        }
+    }
+    progress.finish();
+    // Whatever is still in the report buffer (records, finals, done) is taken in.
+    state.drain(&mut t, &mut collector, &mut trace)?;
+    kids.stop_all(EXIT_GRACE);
+    state.drain(&mut t, &mut collector, &mut trace)?;
+    drop(t);
+    let _ = cleanup_dead_nodes(&iox_cfg);
+    drop(ep);
+    let _ = cleanup_dead_nodes(&iox_cfg);
+    let leftover: Vec<String> = supervise::shm_files(&prefix)
+        .into_iter()
+        .filter(|f| !supervise::is_management_file(f))
+        .collect();
+
+    let report = collector.report(&run);
+    let paths = trace.finish()?;
+    let wall = started.elapsed().as_secs_f64();
+    let stepping_s = ready_at.map(|r| r.elapsed().as_secs_f64());
+    let mut coordinator = supervise::resource_usage();
+    coordinator.user_cpu_s -= cpu_started.user_cpu_s;
+    coordinator.sys_cpu_s -= cpu_started.sys_cpu_s;
+    coordinator.wall_s = wall;
+    coordinator.wakeups = state.wakeups;
+    coordinator.frames_dropped = state.frames_dropped;
+    let info = LaunchInfo {
+        clock: report::clock_name(&opts.clock),
+        clock_mode: opts.clock,
+        iox_prefix: prefix.clone(),
+        stop: state.stop_reason.unwrap_or("unknown").to_string(),
+        wall_s: wall,
+        steps_per_s: stepping_s
+            .filter(|s| *s > 0.0)
+            .map(|s| report.steps_run as f64 / s),
+        world: WorldProcess {
+            pid: kids.get(Role::World).map_or(0, |p| p.pid),
+            exit: describe(kids.get(Role::World).and_then(|p| p.status)),
+            failed: state.world_failed.clone(),
+            summary: state.done,
+        },
+        agents: (0..n)
+            .map(|a| {
+                let p = kids.get(Role::Agent(a as u16));
+                AgentProcess {
+                    id: a as u16,
+                    pid: p.map_or(0, |p| p.pid),
+                    exit: describe(p.and_then(|p| p.status)),
+                    died_after_step: state.died[a],
+                    stats: state.finals[a],
+                    counters: collector.counters(a),
+                }
+            })
+            .collect(),
+        dead_agents: (0..n)
+            .filter(|&a| state.died[a].is_some())
+            .map(|a| a as u16)
+            .collect(),
+        coordinator,
+        records_missing: collector.records_missing,
+        telemetry_malformed: collector.telemetry_malformed,
+        steps_with_missing_replies: collector.steps_with_missing_replies,
+        cleanup,
+        leftover_shm_files: leftover,
+    };
+    write_outputs(cfg, &run, &setup, &report, &info, out, picture, &paths)?;
+    if let Some(f) = &state.world_failed {
+        bail!("the world process failed ({f}); outputs hold what was collected");
+    }
+    Ok(LaunchOutcome {
+        setup,
+        report,
+        info,
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn write_outputs(
+    cfg: &RunConfig,
+    run: &ResolvedRun,
+    setup: &SetupSummary,
+    report: &RunReport,
+    info: &LaunchInfo,
+    out: &Path,
+    picture: bool,
+    paths: &[Vec<(f64, f64)>],
+) -> Result<()> {
+    let summary = RunSummary {
+        runtime: "multi-process",
+        versions: Versions::current(),
+        seed: cfg.seed,
+        config: cfg,
+        setup,
+        report,
+    };
+    report::write_run_json(&out.join("run.json"), &summary, info)?;
+    write_runs_csv(&out.join("runs.csv"), &runs_rows(cfg, setup, report))?;
+    write_series_csv(&out.join("series.csv"), report)?;
+    if picture {
+        let b = &run.bundle;
+        let title = format!(
+            "{} · {} · {} agents · seed {} · processes",
+            setup.map, cfg.patrol, cfg.agents, cfg.seed
+        );
+        let mut pic = MapPicture::new(&b.graph, run.world.truth());
+        pic.image = b.image.as_ref();
+        pic.placement = Some(ImagePlacement::from_meta(&b.meta));
+        pic.paths = paths;
+        pic.title = Some(&title);
+        draw_map(&out.join("map.png"), &pic)?;
+    }
+    Ok(())
+}
+
+/// The coordinator's side of the protocol.
+struct Supervisor {
+    run_id: u64,
+    control_link: swarmrank_agent::transport::LinkId,
+    buf: Vec<u8>,
+    ready: bool,
+    done: Option<swarmrank_agent::transport::frames::WorldSummary>,
+    finals: Vec<Option<swarmrank_agent::transport::frames::ProcessStats>>,
+    died: Vec<Option<u64>>,
+    stop_sent: bool,
+    stop_reason: Option<&'static str>,
+    world_failed: Option<String>,
+    processed: u64,
+    frames_dropped: u64,
+    wakeups: u64,
+}
+
+impl Supervisor {
+    fn send_control<T: Transport>(&mut self, t: &mut T, msg: &ToWorld) -> Result<()> {
+        encode_frame(self.run_id, msg, &mut self.buf)?;
+        t.send(self.control_link, &self.buf, true)
+            .context("sending to the world")
+    }
+
+    fn request_stop<T: Transport>(&mut self, t: &mut T) -> Result<()> {
+        self.stop_sent = true;
+        self.send_control(t, &ToWorld::Stop)
+    }
+
+    fn drain<T: Transport>(
+        &mut self,
+        t: &mut T,
+        collector: &mut Collector,
+        trace: &mut CsvTrace,
+    ) -> Result<()> {
+        let mut frames: Vec<Vec<u8>> = Vec::new();
+        t.receive(&mut |r: Received<'_>| frames.push(r.bytes.to_vec()))
+            .context("receiving reports")?;
+        let mut ack = None;
+        for bytes in &frames {
+            match decode_frame::<ToCoordinator<'_>>(bytes, self.run_id) {
+                Ok(ToCoordinator::Ready { .. }) => self.ready = true,
+                Ok(ToCoordinator::Step(rec)) => {
+                    collector.on_record(&rec, trace)?;
+                    self.processed += 1;
+                    if self.processed.is_multiple_of(ACK_EVERY) {
+                        ack = Some(rec.step);
+                    }
+                }
+                Ok(ToCoordinator::Final { agent, stats }) => {
+                    if let Some(f) = self.finals.get_mut(usize::from(agent)) {
+                        *f = Some(stats);
+                    }
+                }
+                Ok(ToCoordinator::Done(summary)) => self.done = Some(summary),
+                Err(_) => self.frames_dropped += 1,
+            }
+        }
+        // Ack what was processed (the last record of the batch, so the world never waits on a
+        // partially drained buffer).
+        if let Some(step) = ack.or_else(|| {
+            (!frames.is_empty())
+                .then_some(collector.last_step())
+                .flatten()
+        }) && self.done.is_none()
+        {
+            self.send_control(t, &ToWorld::Ack { step })?;
+        }
+        Ok(())
+    }
+}
+
+/// Live progress on a terminal: step and consensus per estimator.
+struct Progress {
+    bar: ProgressBar,
+}
+
+impl Progress {
+    fn new(enabled: bool, steps: u64) -> Progress {
+        let bar = if enabled && std::io::stderr().is_terminal() {
+            let b = ProgressBar::new(steps);
+            b.set_style(
+                ProgressStyle::with_template("{bar:30} {pos}/{len} steps {elapsed_precise}  {msg}")
+                    .unwrap_or_else(|_| ProgressStyle::default_bar()),
+            );
+            b
+        } else {
+            ProgressBar::hidden()
+        };
+        Progress { bar }
+    }
+
+    fn draw(&self, c: &Collector) {
+        if self.bar.is_hidden() {
+            return;
+        }
+        self.bar.set_position(c.last_step().unwrap_or(0));
+        let status: Vec<String> = c
+            .consensus_status()
+            .iter()
+            .map(|(k, s)| match s {
+                Some(s) => format!("{} ✓{s}", k.as_str()),
+                None => format!("{} …", k.as_str()),
+            })
+            .collect();
+        self.bar.set_message(status.join("  "));
+    }
+
+    fn finish(&self) {
+        self.bar.finish_and_clear();
+    }
+}

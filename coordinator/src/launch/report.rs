@@ -1,0 +1,85 @@
+//! The `launch` section of a multi-process run.json: how the processes ran and ended.
+
+use anyhow::{Context, Result};
+use serde::Serialize;
+use std::path::Path;
+use swarmrank_agent::machine::AgentCounters;
+use swarmrank_agent::transport::frames::{ProcessStats, WorldSummary};
+use swarmrank_agent::transport::spec::ClockMode;
+
+use super::janitor::CleanupReport;
+use crate::output::RunSummary;
+
+#[derive(Debug, Clone, Serialize)]
+pub struct WorldProcess {
+    pub pid: u32,
+    /// `exit 0`, `signal 9`, ...
+    pub exit: String,
+    /// Set when the world exited before reporting `Done`.
+    pub failed: Option<String>,
+    /// The world's own account (frames dropped, late replies, step timeouts, resources).
+    pub summary: Option<WorldSummary>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct AgentProcess {
+    pub id: u16,
+    pub pid: u32,
+    pub exit: String,
+    /// Set when the process died during the run: the last step processed before the death
+    /// was noticed; the agent is left out of the metrics after it.
+    pub died_after_step: Option<u64>,
+    /// The agent's final account (missing if it died).
+    pub stats: Option<ProcessStats>,
+    /// Its last known counters (messages dropped by reason included).
+    pub counters: Option<AgentCounters>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct LaunchInfo {
+    /// `lockstep` or `realtime`.
+    pub clock: String,
+    pub clock_mode: ClockMode,
+    pub iox_prefix: String,
+    /// `step-limit`, `consensus`, `interrupted`, `world-failed`, `start-timeout`.
+    pub stop: String,
+    pub wall_s: f64,
+    /// Steps per second from the world's start of stepping to the end.
+    pub steps_per_s: Option<f64>,
+    pub world: WorldProcess,
+    pub agents: Vec<AgentProcess>,
+    pub dead_agents: Vec<u16>,
+    pub coordinator: ProcessStats,
+    pub records_missing: u64,
+    pub telemetry_malformed: u64,
+    pub steps_with_missing_replies: u64,
+    pub cleanup: CleanupReport,
+    /// Shared-memory files of this run's prefix still present after the run, besides
+    /// iceoryx2's per-prefix management file (should be empty).
+    pub leftover_shm_files: Vec<String>,
+}
+
+pub fn clock_name(c: &ClockMode) -> String {
+    match c {
+        ClockMode::Lockstep { .. } => "lockstep".into(),
+        ClockMode::Realtime { .. } => "realtime".into(),
+    }
+}
+
+#[derive(Serialize)]
+struct LaunchRunJson<'a> {
+    #[serde(flatten)]
+    summary: &'a RunSummary<'a>,
+    launch: &'a LaunchInfo,
+}
+
+/// run.json: exactly `swarmrank run`'s document (`runtime` = `multi-process`) plus `launch`.
+pub fn write_run_json(path: &Path, summary: &RunSummary<'_>, info: &LaunchInfo) -> Result<()> {
+    let doc = LaunchRunJson {
+        summary,
+        launch: info,
+    };
+    let mut text = serde_json::to_string_pretty(&doc).context("serialising run.json")?;
+    text.push('\n');
+    std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
+}
