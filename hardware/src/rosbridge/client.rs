@@ -43,6 +43,10 @@ pub struct RosbridgeConfig {
     /// Socket read timeout: how often the thread looks at its command queue and the clock.
     pub poll_interval: Duration,
     pub connect_timeout: Duration,
+    /// The instant `t_ms` counts from; `None`: when the client starts (see
+    /// [`crate::serial::SerialConfig::epoch`]).
+    #[serde(skip)]
+    pub epoch: Option<Instant>,
 }
 
 impl RosbridgeConfig {
@@ -64,6 +68,7 @@ impl RosbridgeConfig {
             backoff_max: Duration::from_secs(5),
             poll_interval: Duration::from_millis(20),
             connect_timeout: Duration::from_secs(2),
+            epoch: None,
         }
     }
 }
@@ -190,10 +195,13 @@ impl RosbridgeClient {
         let (ctx, crx) = mpsc::channel();
         let (etx, erx) = mpsc::channel();
         let stop = Arc::new(AtomicBool::new(false));
-        let started = Instant::now();
+        let started = config.epoch.unwrap_or_else(Instant::now);
         let worker = Worker {
             backoff: Backoff::new(config.backoff_initial, config.backoff_max, 2.0),
-            stale: StaleMonitor::new(config.stale_after.as_millis() as u64, 0),
+            stale: StaleMonitor::new(
+                config.stale_after.as_millis() as u64,
+                started.elapsed().as_millis() as u64,
+            ),
             config,
             url,
             commands: crx,

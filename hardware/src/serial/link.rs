@@ -41,6 +41,9 @@ pub struct SerialConfig {
     /// Also forward every decoded frame as [`LinkEvent::Frame`] (for raw recording). Off by
     /// default: nobody may drain them.
     pub forward_frames: bool,
+    /// The instant `t_ms` counts from; `None`: when the link starts. Give the link and the
+    /// rosbridge client the same epoch so readings and poses share one clock.
+    pub epoch: Option<Instant>,
 }
 
 impl SerialConfig {
@@ -54,6 +57,7 @@ impl SerialConfig {
             first_frame_timeout: Duration::from_secs(5),
             probe: true,
             forward_frames: false,
+            epoch: None,
         }
     }
 }
@@ -212,7 +216,7 @@ impl XbeeLink {
         let writer: SharedPort = Arc::new(Mutex::new(port.try_clone().map_err(io_err)?));
         let (tx, rx) = mpsc::channel();
         let stop = Arc::new(AtomicBool::new(false));
-        let started = Instant::now();
+        let started = config.epoch.unwrap_or_else(Instant::now);
         let reader = Reader {
             config: config.clone(),
             port,
@@ -220,6 +224,7 @@ impl XbeeLink {
             tx,
             stop: stop.clone(),
             started,
+            opened: Instant::now(),
         };
         let thread = std::thread::Builder::new()
             .name("xbee-reader".into())
@@ -300,7 +305,10 @@ struct Reader {
     writer: SharedPort,
     tx: Sender<LinkEvent>,
     stop: Arc<AtomicBool>,
+    /// Epoch of `t_ms`.
     started: Instant,
+    /// When this link was opened (the first-frame timeout counts from here).
+    opened: Instant,
 }
 
 impl Reader {
@@ -404,7 +412,7 @@ impl Reader {
                 }
                 let _ = self.tx.send(LinkEvent::Radio(radio));
             }
-            let waited = self.started.elapsed();
+            let waited = self.opened.elapsed();
             if !got_frame && waited > self.config.first_frame_timeout {
                 let s = decoder.stats();
                 return Err(SerialError::NoApiFrames {
