@@ -1,6 +1,6 @@
 //! Human- and machine-readable descriptions of frames and drops as JSON values (used by
 //! `swarmrank-bridge decode` and by logs). Byte strings are upper-case hex without separators;
-//! payloads that are printable ASCII are also given as text.
+//! payloads of two or more bytes that are all printable ASCII are also given as text.
 
 use serde_json::{Map, Value, json};
 
@@ -14,7 +14,7 @@ pub fn hex(bytes: &[u8]) -> String {
 
 fn payload(obj: &mut Map<String, Value>, key: &str, bytes: &[u8]) {
     obj.insert(key.into(), Value::String(hex(bytes)));
-    if !bytes.is_empty() && bytes.iter().all(|b| b.is_ascii_graphic() || *b == b' ') {
+    if bytes.len() >= 2 && bytes.iter().all(|b| b.is_ascii_graphic() || *b == b' ') {
         obj.insert(
             format!("{key}_text"),
             Value::String(String::from_utf8_lossy(bytes).into_owned()),

@@ -1,0 +1,172 @@
+//! `swarmrank-bridge`: the rover-side bridge's command line.
+//!
+//! * `decode [FILE|-] [--ap 1|2|auto]`: decodes a raw serial capture of an XBee (bytes as read
+//!   from the port, e.g. `cat /dev/ttyUSB0 > cap.bin` or a logic-analyser export) and prints
+//!   one JSON line per frame (offset, type, name, checksum status, fields, RSSI in dBm when
+//!   present) or per dropped run of bytes (reason, length), then one summary line with the
+//!   drops by reason. The first tool to reach for when a radio "sends nothing".
+//! * `check-config FILE`: validates a bridge configuration and loads its patrol map.
+//! * `example-config`: prints a complete configuration with every default.
+//!
+//! The bridge's run mode (agent wiring) comes with the multi-process runtime.
+
+use std::io::{self, BufWriter, Read, Write};
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use clap::{Parser, Subcommand, ValueEnum};
+use swarmrank_hardware::bridge::BridgeConfig;
+use swarmrank_hardware::serial::no_frames_advice;
+use swarmrank_hardware::xbee::{ApiMode, Decoder, describe, guess_mode};
+
+#[derive(Parser)]
+#[command(
+    name = "swarmrank-bridge",
+    version,
+    about = "swarmrank's rover bridge: XBee RSSI and ROS poses"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum ApArg {
+    #[value(name = "1")]
+    One,
+    #[value(name = "2")]
+    Two,
+    /// Try both and keep the one that decodes more frames.
+    Auto,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Decode a raw serial capture into JSON lines.
+    Decode {
+        /// Capture file, or `-` for standard input.
+        #[arg(default_value = "-")]
+        file: String,
+        /// The radio's API mode (its AP register).
+        #[arg(long, value_enum, default_value = "2")]
+        ap: ApArg,
+        /// Print only the summary line.
+        #[arg(long)]
+        summary_only: bool,
+    },
+    /// Validate a bridge configuration file (TOML) and load its patrol map.
+    CheckConfig { file: PathBuf },
+    /// Print an example configuration with every default.
+    ExampleConfig,
+}
+
+fn read_input(file: &str) -> Result<Vec<u8>> {
+    let mut bytes = Vec::new();
+    if file == "-" {
+        io::stdin()
+            .lock()
+            .read_to_end(&mut bytes)
+            .context("reading standard input")?;
+    } else {
+        bytes = std::fs::read(file).with_context(|| format!("reading capture {file}"))?;
+    }
+    Ok(bytes)
+}
+
+/// Writes a line; a closed pipe (`| head`) ends the program quietly.
+fn emit(out: &mut impl Write, v: &serde_json::Value) -> Result<bool> {
+    match writeln!(out, "{v}") {
+        Ok(()) => Ok(true),
+        Err(e) if e.kind() == io::ErrorKind::BrokenPipe => Ok(false),
+        Err(e) => Err(e).context("writing output"),
+    }
+}
+
+fn decode(file: &str, ap: ApArg, summary_only: bool) -> Result<()> {
+    let bytes = read_input(file)?;
+    let mode = match ap {
+        ApArg::One => ApiMode::Ap1,
+        ApArg::Two => ApiMode::Ap2,
+        ApArg::Auto => {
+            let m = guess_mode(&bytes).unwrap_or(ApiMode::Ap2);
+            eprintln!("decode: --ap auto chose {m}");
+            m
+        }
+    };
+    let stdout = io::stdout();
+    let mut out = BufWriter::new(stdout.lock());
+    let mut decoder = Decoder::with_mode(mode);
+    let mut open = true;
+    for chunk in bytes.chunks(4096) {
+        decoder.push(chunk);
+        while let Some(ev) = decoder.next_event() {
+            if open && !summary_only {
+                open = emit(&mut out, &describe::event_json(&ev))?;
+            }
+        }
+    }
+    for ev in decoder.flush() {
+        if open && !summary_only {
+            open = emit(&mut out, &describe::event_json(&ev))?;
+        }
+    }
+    let stats = *decoder.stats();
+    if open {
+        emit(&mut out, &describe::summary_json(&stats, mode))?;
+    }
+    match out.flush() {
+        Ok(()) => {}
+        Err(e) if e.kind() == io::ErrorKind::BrokenPipe => {}
+        Err(e) => return Err(e).context("writing output"),
+    }
+    if stats.frames == 0 && stats.bytes_in > 0 {
+        eprintln!(
+            "decode: no valid frame in {} bytes. {}",
+            stats.bytes_in,
+            no_frames_advice(mode, 115_200, &stats)
+        );
+    }
+    Ok(())
+}
+
+fn check_config(file: &Path) -> Result<()> {
+    let config = BridgeConfig::load(file)?;
+    let map = config.load_map()?;
+    for w in &map.warnings {
+        eprintln!("warning: {w}");
+    }
+    println!(
+        "{}: ok (serial {} at {} baud, {}, rssi {:?}; rosbridge {} pose {} -> goals {}; map {} with {} nodes)",
+        file.display(),
+        config.serial.port,
+        config.serial.baud,
+        config.api_mode(),
+        config.serial.rssi,
+        config.rosbridge.url,
+        config.rosbridge.pose_topic,
+        config.rosbridge.goal_topic,
+        map.name,
+        map.graph.node_count()
+    );
+    Ok(())
+}
+
+fn main() -> Result<()> {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Decode {
+            file,
+            ap,
+            summary_only,
+        } => decode(&file, ap, summary_only),
+        Command::CheckConfig { file } => check_config(&file),
+        Command::ExampleConfig => {
+            let text = BridgeConfig::example_toml();
+            if text.is_empty() {
+                bail!("could not render the example configuration");
+            }
+            print!("{text}");
+            Ok(())
+        }
+    }
+}
