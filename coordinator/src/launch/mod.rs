@@ -247,7 +247,13 @@ pub fn launch(
             match role {
                 Role::Agent(a) => {
                     let a = usize::from(a);
-                    if state.done.is_none() {
+                    // A clean exit is an agent the world told to stop (the end of the run
+                    // can reach an agent before its last record reaches us): not a death.
+                    let clean = kids
+                        .get(Role::Agent(a as u16))
+                        .and_then(|p| p.status)
+                        .is_some_and(|s| s.success());
+                    if state.done.is_none() && !clean {
                         state.died[a] = collector.last_step().or(Some(0));
                         collector.mark_dead(a);
                         state.send_control(&mut t, &ToWorld::AgentDead { agent: a as u16 })?;

@@ -1,0 +1,185 @@
+//! The swarm as real processes (`swarmrank launch`): the equivalence oracle, isolation of two
+//! swarms, and malformed bytes from a peer. Fault tests are in `multiprocess_faults.rs`.
+
+mod multiprocess_support;
+
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+use multiprocess_support::{
+    SAME_BYTES, Swarm, comparable_run_json, launcher, leftover_shm, prefix,
+};
+use swarmrank_agent::transport::Transport;
+use swarmrank_agent::transport::iox::{IoxEndpoint, SwarmQos, make_config, names};
+use swarmrank_agent::transport::memory::LinkRole;
+use swarmrank_agent::wire::{Envelope, Header, PROTOCOL_VERSION, Payload, encode};
+
+const LIMIT: Duration = Duration::from_secs(120);
+
+/// `swarmrank run` with `args` into a fresh directory.
+fn reference(args: &[&str]) -> tempfile::TempDir {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let status = Command::new(launcher())
+        .arg("run")
+        .arg("--out")
+        .arg(dir.path())
+        .arg("--no-picture")
+        .args(args)
+        .stdout(Stdio::null())
+        .status()
+        .expect("running swarmrank run");
+    assert!(status.success(), "swarmrank run {args:?} failed");
+    dir
+}
+
+fn assert_same_as_reference(swarm: &Swarm, reference: &tempfile::TempDir, what: &str) {
+    for f in SAME_BYTES {
+        let a = std::fs::read(reference.path().join(f)).expect("reference file");
+        let b = swarm.file(f);
+        assert!(
+            a == b,
+            "{what}: {f} differs between `run` and `launch --lockstep`"
+        );
+    }
+    let a = comparable_run_json(&reference.path().join("run.json"));
+    let b = comparable_run_json(&swarm.out.path().join("run.json"));
+    assert_eq!(
+        a, b,
+        "{what}: run.json differs beyond `runtime` and `launch`"
+    );
+    let rj = swarm.run_json();
+    assert_eq!(rj["runtime"], "multi-process");
+    assert_eq!(rj["launch"]["clock"], "lockstep");
+    assert_eq!(rj["launch"]["records_missing"], 0);
+    assert_eq!(rj["launch"]["world"]["summary"]["step_timeouts"], 0);
+    assert_eq!(rj["launch"]["leftover_shm_files"], serde_json::json!([]));
+}
+
+#[test]
+fn lockstep_launch_reproduces_the_in_process_run_byte_for_byte() {
+    let conditions: [&[&str]; 3] = [
+        // The default condition (cumberland, 8 agents, SEBS), to the step limit.
+        &["--steps", "300", "--no-stop-at-consensus"],
+        // Stopping at consensus (the coordinator decides, the world has run ahead).
+        &["--steps", "600"],
+        // Another strategy and team size.
+        &[
+            "--patrol",
+            "cgg",
+            "--agents",
+            "5",
+            "--steps",
+            "250",
+            "--no-stop-at-consensus",
+        ],
+    ];
+    for args in conditions {
+        let want = reference(args);
+        let p = prefix();
+        let mut swarm = Swarm::launch(&p, &[&["--lockstep"], args].concat());
+        let status = swarm.wait(LIMIT);
+        assert!(status.success(), "launch {args:?} failed: {status:?}");
+        assert_same_as_reference(&swarm, &want, &format!("{args:?}"));
+        assert!(swarm.await_no_survivors(Duration::from_secs(5)).is_empty());
+        assert_eq!(leftover_shm(&p), Vec::<String>::new());
+    }
+}
+
+#[test]
+fn two_swarms_at_once_do_not_see_each_other() {
+    // Same configuration, so the same run id and service names: only the prefix separates
+    // them. Any cross-talk would change the outputs (or fail the start-up).
+    let args = ["--steps", "400", "--no-stop-at-consensus"];
+    let want = reference(&args);
+    let (pa, pb) = (prefix(), prefix());
+    let mut a = Swarm::launch(&pa, &args);
+    let mut b = Swarm::launch(&pb, &args);
+    assert!(a.wait(LIMIT).success());
+    assert!(b.wait(LIMIT).success());
+    for (swarm, name) in [(&a, "swarm A"), (&b, "swarm B")] {
+        assert_same_as_reference(swarm, &want, name);
+        let rj = swarm.run_json();
+        assert_eq!(
+            rj["launch"]["world"]["summary"]["frames_dropped"], 0,
+            "{name}"
+        );
+        assert_eq!(rj["report"]["messages_dropped"], 0, "{name}");
+    }
+    assert_ne!(
+        a.run_json()["launch"]["iox_prefix"],
+        b.run_json()["launch"]["iox_prefix"]
+    );
+}
+
+/// A rogue process in the swarm's prefix publishes garbage on the agents' bus, the world's
+/// input and agent 0's input while a realtime run goes on.
+#[test]
+fn malformed_bytes_from_a_peer_are_dropped_and_counted() {
+    let p = prefix();
+    let steps = 300;
+    let mut swarm = Swarm::launch(
+        &p,
+        &[
+            "--realtime",
+            "100",
+            "--steps",
+            "300",
+            "--no-stop-at-consensus",
+        ],
+    );
+    // Join once the coordinator has created the services and the swarm runs: creating a
+    // service while another process creates it is a race inside iceoryx2 (not under test).
+    swarm.wait_for_children(9, Duration::from_secs(30));
+    std::thread::sleep(Duration::from_millis(300));
+    {
+        let cfg = make_config(&p).expect("config");
+        let qos = SwarmQos::for_swarm(8, 40, 128);
+        let mut ep = IoxEndpoint::new(&cfg, "rogue").expect("rogue node");
+        let gbp = ep
+            .add_link(names::GBP, LinkRole::Send, &qos.gbp)
+            .expect("gbp");
+        let up = ep.add_link(names::UP, LinkRole::Send, &qos.up).expect("up");
+        let down0 = ep
+            .add_link(&names::down(0), LinkRole::Send, &qos.down)
+            .expect("down/0");
+        let mut t = ep.transport().expect("transport");
+        let foreign = encode(&Envelope {
+            header: Header {
+                version: PROTOCOL_VERSION,
+                run_id: 0xdead,
+                sender: 1,
+                seq: 0,
+                step: 0,
+            },
+            payload: Payload::Visit { node: 1, next: 2 },
+        })
+        .expect("encode");
+        let mut i = 0u32;
+        while swarm.child.try_wait().expect("try_wait").is_none() {
+            let garbage = [0xffu8, 0x13, 0x37, (i % 251) as u8];
+            for link in [gbp, up, down0] {
+                t.send(link, &garbage, true).expect("rogue send");
+            }
+            t.send(gbp, &foreign, true).expect("rogue send");
+            i += 1;
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+    let status = swarm.wait(LIMIT);
+    assert!(status.success(), "launch failed: {status:?}");
+    let rj = swarm.run_json();
+    assert_eq!(rj["launch"]["stop"], "step-limit");
+    assert_eq!(rj["report"]["steps_run"], steps);
+    let dropped = rj["report"]["messages_dropped"].as_u64().expect("count");
+    assert!(dropped > 0, "agents counted no dropped messages");
+    let agent0 = &rj["launch"]["agents"][0];
+    assert!(agent0["counters"]["dropped"]["malformed"].as_u64() > Some(0));
+    assert!(agent0["counters"]["dropped"]["wrong_run"].as_u64() > Some(0));
+    assert!(
+        agent0["stats"]["frames_dropped"].as_u64() > Some(0),
+        "agent 0 counted no bad frames"
+    );
+    assert!(rj["launch"]["world"]["summary"]["frames_dropped"].as_u64() > Some(0));
+    assert!(swarm.await_no_survivors(Duration::from_secs(5)).is_empty());
+    assert_eq!(leftover_shm(&p), Vec::<String>::new());
+}

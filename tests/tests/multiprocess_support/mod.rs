@@ -1,0 +1,277 @@
+//! Helpers of the multi-process tests: launch a swarm as real processes, find its children,
+//! and clean up every process and shared-memory file a test started, even when it fails.
+//!
+//! Binaries: `swarmrank-launcher` (this crate's copy of the `swarmrank` CLI) is located with
+//! `CARGO_BIN_EXE_…`, which cargo guarantees to have built. It finds `swarmrank-agent` and
+//! `swarmrank-world` next to itself in the target directory; cargo builds those for the
+//! integration tests of `swarmrank-agent` and `swarmrank-sim-world`, so `cargo test
+//! --workspace` always has them (`cargo build --release --workspace --bins` otherwise).
+#![allow(dead_code)]
+
+use std::cell::RefCell;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::time::{Duration, Instant};
+
+use swarmrank_agent::transport::supervise::{is_management_file, remove_shm_files, shm_files};
+
+pub fn launcher() -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_swarmrank-launcher"))
+}
+
+/// The directory with every binary of the workspace (the launcher's).
+pub fn bin_dir() -> PathBuf {
+    let dir = launcher()
+        .parent()
+        .expect("launcher has a directory")
+        .to_path_buf();
+    for name in ["swarmrank-agent", "swarmrank-world"] {
+        assert!(
+            dir.join(name).is_file(),
+            "{} missing: run `cargo build --release --workspace --bins` (cargo test builds it \
+             for the agent and sim-world integration tests)",
+            dir.join(name).display()
+        );
+    }
+    dir
+}
+
+static COUNTER: AtomicU32 = AtomicU32::new(0);
+
+/// A prefix of this test process (`swarmrank_<pid>_t<n>_`), unique per call.
+pub fn prefix() -> String {
+    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+    format!("swarmrank_{}_t{n}_", std::process::id())
+}
+
+/// A process that exists and is not a zombie.
+pub fn alive(pid: u32) -> bool {
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        Ok(stat) => stat
+            .rsplit_once(')')
+            .and_then(|(_, rest)| rest.split_whitespace().next())
+            .is_some_and(|state| state != "Z" && state != "X"),
+        Err(_) => false,
+    }
+}
+
+/// `(pid, cmdline)` of every process whose parent is `parent`.
+pub fn children_of(parent: u32) -> Vec<(u32, String)> {
+    let mut out = Vec::new();
+    let Ok(rd) = std::fs::read_dir("/proc") else {
+        return out;
+    };
+    for e in rd.flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
+            continue;
+        };
+        let Some((_, rest)) = stat.rsplit_once(')') else {
+            continue;
+        };
+        let ppid: Option<u32> = rest.split_whitespace().nth(1).and_then(|p| p.parse().ok());
+        if ppid == Some(parent) && alive(pid) {
+            let cmd = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default();
+            let cmd = String::from_utf8_lossy(&cmd).replace('\0', " ");
+            out.push((pid, cmd));
+        }
+    }
+    out.sort();
+    out
+}
+
+pub fn kill(pid: u32, sig: i32) {
+    swarmrank_agent::transport::supervise::signal(pid, sig);
+}
+
+pub const SIGINT: i32 = 2;
+pub const SIGKILL: i32 = 9;
+pub const SIGTERM: i32 = 15;
+
+/// One `swarmrank launch` as a child process of the test, with its output directory.
+pub struct Swarm {
+    pub child: Child,
+    pub prefix: String,
+    pub out: tempfile::TempDir,
+    /// Every child of the coordinator ever seen (killed on drop if still alive).
+    seen: RefCell<Vec<u32>>,
+    status: Option<ExitStatus>,
+}
+
+impl Swarm {
+    /// Starts `launch` with `args` in its own prefix and output directory.
+    pub fn launch(prefix: &str, args: &[&str]) -> Swarm {
+        let out = tempfile::tempdir().expect("temp dir");
+        let child = Command::new(launcher())
+            .arg("launch")
+            .arg("--out")
+            .arg(out.path())
+            .args(["--iox-prefix", prefix, "--no-picture"])
+            .arg("--bin-dir")
+            .arg(bin_dir())
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .spawn()
+            .expect("starting swarmrank-launcher");
+        Swarm {
+            child,
+            prefix: prefix.to_string(),
+            out,
+            seen: RefCell::new(Vec::new()),
+            status: None,
+        }
+    }
+
+    pub fn pid(&self) -> u32 {
+        self.child.id()
+    }
+
+    /// The coordinator's current children (remembered for cleanup).
+    pub fn children(&self) -> Vec<(u32, String)> {
+        let c = children_of(self.pid());
+        let mut seen = self.seen.borrow_mut();
+        for (pid, _) in &c {
+            if !seen.contains(pid) {
+                seen.push(*pid);
+            }
+        }
+        c
+    }
+
+    /// Waits until `n` children run (world + agents); panics after `limit`.
+    pub fn wait_for_children(&self, n: usize, limit: Duration) -> Vec<(u32, String)> {
+        let deadline = Instant::now() + limit;
+        loop {
+            let c = self.children();
+            if c.len() >= n {
+                return c;
+            }
+            assert!(
+                Instant::now() < deadline,
+                "only {} of {n} children after {limit:?}",
+                c.len()
+            );
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
+    /// The pid of agent `id` among the children.
+    pub fn agent_pid(&self, id: usize) -> Option<u32> {
+        let tag = format!("--id {id}");
+        self.children()
+            .into_iter()
+            .find(|(_, cmd)| cmd.contains("swarmrank-agent") && cmd.trim_end().ends_with(&tag))
+            .map(|(p, _)| p)
+    }
+
+    /// Waits for the coordinator to exit; kills it and panics after `limit` (a hang).
+    pub fn wait(&mut self, limit: Duration) -> ExitStatus {
+        let deadline = Instant::now() + limit;
+        loop {
+            if let Some(s) = self.child.try_wait().expect("try_wait") {
+                self.status = Some(s);
+                return s;
+            }
+            if Instant::now() > deadline {
+                let _ = self.child.kill();
+                let _ = self.child.wait();
+                panic!("swarmrank launch did not finish within {limit:?}");
+            }
+            self.children();
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
+    /// Everything the coordinator printed on stdout (after it exited).
+    pub fn stdout(&mut self) -> String {
+        use std::io::Read;
+        let mut s = String::new();
+        if let Some(o) = self.child.stdout.as_mut() {
+            let _ = o.read_to_string(&mut s);
+        }
+        s
+    }
+
+    pub fn file(&self, name: &str) -> Vec<u8> {
+        let p = self.out.path().join(name);
+        std::fs::read(&p).unwrap_or_else(|e| panic!("reading {}: {e}", p.display()))
+    }
+
+    pub fn run_json(&self) -> serde_json::Value {
+        serde_json::from_slice(&self.file("run.json")).expect("run.json parses")
+    }
+
+    /// Every process this swarm started that is still alive.
+    pub fn survivors(&self) -> Vec<u32> {
+        self.children();
+        self.seen
+            .borrow()
+            .iter()
+            .copied()
+            .filter(|p| alive(*p))
+            .collect()
+    }
+
+    /// Waits (bounded) until no process of the swarm is alive; returns the survivors.
+    pub fn await_no_survivors(&self, limit: Duration) -> Vec<u32> {
+        let deadline = Instant::now() + limit;
+        loop {
+            let s: Vec<u32> = self
+                .seen
+                .borrow()
+                .iter()
+                .copied()
+                .filter(|p| alive(*p))
+                .collect();
+            if s.is_empty() || Instant::now() > deadline {
+                return s;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+}
+
+impl Drop for Swarm {
+    fn drop(&mut self) {
+        if self.status.is_none() {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+        for pid in self.seen.borrow().iter() {
+            if alive(*pid) {
+                kill(*pid, SIGKILL);
+            }
+        }
+        let deadline = Instant::now() + Duration::from_secs(5);
+        while self.seen.borrow().iter().any(|p| alive(*p)) && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        remove_shm_files(&self.prefix);
+        let _ = std::fs::remove_dir_all(std::env::temp_dir().join(format!("{}run", self.prefix)));
+    }
+}
+
+/// Shared-memory files of `prefix` other than iceoryx2's per-prefix management file.
+pub fn leftover_shm(prefix: &str) -> Vec<String> {
+    shm_files(prefix)
+        .into_iter()
+        .filter(|f| !is_management_file(f))
+        .collect()
+}
+
+/// The output files that must match `swarmrank run` byte for byte.
+pub const SAME_BYTES: [&str; 4] = ["runs.csv", "series.csv", "trace.csv", "visits.csv"];
+
+/// run.json minus the fields that say how the run was executed.
+pub fn comparable_run_json(path: &Path) -> serde_json::Value {
+    let text = std::fs::read(path).unwrap_or_else(|e| panic!("reading {}: {e}", path.display()));
+    let mut v: serde_json::Value = serde_json::from_slice(&text).expect("run.json parses");
+    let obj = v.as_object_mut().expect("run.json is an object");
+    obj.remove("runtime");
+    obj.remove("launch");
+    v
+}
