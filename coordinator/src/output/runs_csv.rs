@@ -22,6 +22,8 @@ pub struct RunsRow {
     pub agents: usize,
     pub kappa: f64,
     pub gbp_iterations: String,
+    /// Measurement precision model: `inverse-variance` or the constant used.
+    pub precision: String,
     pub epsilon: f64,
     /// Empty when censored (no consensus by the step limit) or not tracked (exact).
     pub consensus_step: Option<u64>,
@@ -56,6 +58,10 @@ pub fn runs_rows(cfg: &crate::config::RunConfig, setup: &SetupSummary, report: &
             agents: cfg.agents,
             kappa: cfg.estimators.smoothness_kappa,
             gbp_iterations: iters.clone(),
+            precision: match cfg.estimators.measurement_precision {
+                crate::config::MeasurementPrecision::Constant(p) => p.to_string(),
+                crate::config::MeasurementPrecision::Named(_) => "inverse-variance".to_string(),
+            },
             epsilon: cfg.consensus.epsilon,
             consensus_step: e.consensus_step,
             censored: e.consensus_step.is_none() && e.estimator != "exact",

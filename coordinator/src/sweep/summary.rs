@@ -16,6 +16,7 @@ pub struct SummaryRow {
     pub agents: usize,
     pub kappa: f64,
     pub gbp_iterations: String,
+    pub precision: String,
     pub epsilon: f64,
     pub misorder: Option<f64>,
     pub sigma: f64,
@@ -48,7 +49,7 @@ pub fn quantile(values: &[f64], q: f64) -> Option<f64> {
     Some(v[lo] + (v[hi] - v[lo]) * (pos - lo as f64))
 }
 
-type Key = (String, String, String, usize, u64, String, u64, Option<u64>, u64);
+type Key = (String, String, String, usize, u64, String, String, u64, Option<u64>, u64);
 
 fn key(r: &RunsRow) -> Key {
     (
@@ -58,6 +59,7 @@ fn key(r: &RunsRow) -> Key {
         r.agents,
         r.kappa.to_bits(),
         r.gbp_iterations.clone(),
+        r.precision.clone(),
         r.epsilon.to_bits(),
         r.misorder.map(f64::to_bits),
         r.sigma.to_bits(),
@@ -90,6 +92,7 @@ pub fn summarise(rows: &[RunsRow]) -> Vec<SummaryRow> {
                 agents: f.agents,
                 kappa: f.kappa,
                 gbp_iterations: f.gbp_iterations.clone(),
+                precision: f.precision.clone(),
                 epsilon: f.epsilon,
                 misorder: f.misorder,
                 sigma: f.sigma,
@@ -111,8 +114,8 @@ pub fn summarise(rows: &[RunsRow]) -> Vec<SummaryRow> {
         .collect();
     // Present by mis-ordering level within each series.
     out.sort_by(|a, b| {
-        (&a.map, &a.patrol, &a.estimator, a.agents, a.gbp_iterations.as_str())
-            .cmp(&(&b.map, &b.patrol, &b.estimator, b.agents, b.gbp_iterations.as_str()))
+        (&a.map, &a.patrol, &a.estimator, a.agents, a.gbp_iterations.as_str(), a.precision.as_str())
+            .cmp(&(&b.map, &b.patrol, &b.estimator, b.agents, b.gbp_iterations.as_str(), b.precision.as_str()))
             .then(a.kappa.total_cmp(&b.kappa))
             .then(a.epsilon.total_cmp(&b.epsilon))
             .then(a.misorder.unwrap_or(a.sigma).total_cmp(&b.misorder.unwrap_or(b.sigma)))
@@ -137,6 +140,7 @@ pub fn draw_figure3(path: &Path, rows: &[SummaryRow], include_exact: bool) -> Re
     let varying_iters = rows.iter().any(|r| r.gbp_iterations != rows[0].gbp_iterations);
     let varying_eps = rows.iter().any(|r| r.epsilon != rows[0].epsilon);
     let varying_map = rows.iter().any(|r| r.map != rows[0].map);
+    let varying_precision = rows.iter().any(|r| r.precision != rows[0].precision);
     for r in rows {
         if r.estimator == "exact" && !include_exact {
             continue;
@@ -145,16 +149,27 @@ pub fn draw_figure3(path: &Path, rows: &[SummaryRow], include_exact: bool) -> Re
         if varying_map {
             name = format!("{} · {name}", r.map);
         }
-        if varying_kappa {
+        // The baselines ignore κ, the GBP schedule and the precision model (each robot's own
+        // mean is the same whatever constant precision it uses): one series each, not copies.
+        let baseline = r.estimator == "simple" || r.estimator == "weighted";
+        if varying_kappa && !baseline {
             name.push_str(&format!(" κ={}", r.kappa));
         }
-        if varying_iters {
+        if varying_iters && !baseline {
             name.push_str(&format!(" it={}", r.gbp_iterations));
+        }
+        if varying_precision && !baseline {
+            let p = if r.precision == "inverse-variance" { "1/σ²" } else { r.precision.as_str() };
+            name.push_str(&format!(" p={p}"));
         }
         if varying_eps {
             name.push_str(&format!(" ε={}", r.epsilon));
         }
-        by_series.entry(name).or_default().push(r);
+        let entry = by_series.entry(name).or_default();
+        if entry.iter().any(|e| e.misorder == r.misorder && e.sigma == r.sigma) {
+            continue;
+        }
+        entry.push(r);
     }
     let x = |r: &SummaryRow| r.misorder.map_or(r.sigma, |m| 100.0 * m);
     let x_label = if rows.iter().all(|r| r.misorder.is_some()) { "mis-ordering (%)" } else { "σ" };
@@ -178,8 +193,8 @@ pub fn draw_figure3(path: &Path, rows: &[SummaryRow], include_exact: bool) -> Re
     };
     let panels = [
         panel("time to consensus", "steps", &|r| (r.consensus_median, r.consensus_q1, r.consensus_q3), true),
-        panel("summed MSE at consensus", "Σ over agents and nodes", &|r| (r.mse_median, r.mse_q1, r.mse_q3), false),
-        panel("Spearman ρ of the collective ranking", "ρ", &|r| (r.spearman_median, r.spearman_q1, r.spearman_q3), false),
+        panel("summed MSE (at consensus or step limit)", "Σ over agents and nodes", &|r| (r.mse_median, r.mse_q1, r.mse_q3), false),
+        panel("Spearman ρ of the collective ranking", "ρ (same moment)", &|r| (r.spearman_median, r.spearman_q1, r.spearman_q3), false),
     ];
     draw_panels(path, &panels, x_label)
 }
