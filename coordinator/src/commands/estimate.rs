@@ -3,17 +3,17 @@
 //!
 //! All measurements go into one statistics table (one row per robot, as the swarm would hold
 //! once every message arrived), in file order (by step when given). GBP replays them one at a
-//! time with the chosen schedule, like an agent that heard every measurement.
+//! time with the chosen schedule, like an agent that heard every measurement. The loop is
+//! [`crate::replay::EstimatorSet`], shared with `swarmrank replay`.
 
 use anyhow::{Context, Result};
 use std::path::PathBuf;
-use swarmrank_agent::estimate::{
-    Estimate, GbpParams, GbpState, Schedule, StatsTable, exact_solve, simple_means, visit_weighted_means,
-};
+use swarmrank_agent::estimate::{Estimate, GbpParams};
 use swarmrank_agent::map::files;
 
 use crate::config::GbpIterations;
 use crate::measurements::{pooled_sigma, read_measurements};
+use crate::replay::{EstimatorSet, resolve_sigma};
 
 #[derive(clap::Args, Debug)]
 pub struct EstimateArgs {
@@ -39,6 +39,8 @@ pub struct EstimateArgs {
 /// The per-node table `estimate` prints.
 pub struct EstimateTable {
     pub sigma: f64,
+    /// Variogram estimate of κ from the same data (a suggestion for --smoothness-kappa).
+    pub kappa_variogram: Option<f64>,
     pub columns: [Vec<Estimate>; 4],
 }
 
@@ -46,28 +48,14 @@ pub fn estimate(args: &EstimateArgs) -> Result<EstimateTable> {
     let bundle = files::resolve(&args.map).with_context(|| format!("loading map `{}`", args.map))?;
     let graph = &bundle.graph;
     let ms = read_measurements(&args.measurements, graph.node_count())?;
-    let sigma = match args.measurement_sigma {
-        Some(s) if s.is_finite() && s > 0.0 => s,
-        Some(s) => anyhow::bail!("--measurement-sigma must be positive, got {s}"),
-        None => pooled_sigma(&ms).unwrap_or(1.0),
-    };
-    let p = 1.0 / (sigma * sigma);
+    let sigma = resolve_sigma(args.measurement_sigma, pooled_sigma(&ms))?;
     let robots = ms.iter().map(|m| m.robot + 1).max().unwrap_or(1);
-    let mut table = StatsTable::new(robots, graph.node_count());
     let params = GbpParams { kappa: args.smoothness_kappa, damping: args.damping, ..GbpParams::default() };
-    let mut gbp = GbpState::new(graph, params)?;
-    let schedule = match args.gbp_iterations {
-        GbpIterations::Fixed(k) => Schedule::PerMeasurement(k),
-        GbpIterations::Named(_) => Schedule::UntilConverged { tol: 1e-12, max_iters: 100_000 },
-    };
+    let mut set = EstimatorSet::new(graph, robots, params, args.gbp_iterations, sigma)?;
     for m in &ms {
-        table.record_own(m.robot, m.node, m.value, p)?;
-        let t = table.node_totals(m.node);
-        gbp.set_unary(m.node, t.prec_sum, t.weighted_sum)?;
-        gbp.run(schedule);
+        set.add(m.robot, m.node, m.value)?;
     }
-    let exact = exact_solve(graph, &params, &table.unaries())?;
-    Ok(EstimateTable { sigma, columns: [simple_means(&table), visit_weighted_means(&table), gbp.estimates(), exact] })
+    Ok(EstimateTable { sigma, columns: set.current()? })
 }
 
 /// Rank 1 = highest estimate; Unknown nodes get no rank; ties by node id.
@@ -84,6 +72,10 @@ pub fn ranks(est: &[Estimate]) -> Vec<Option<usize>> {
 pub fn run(args: EstimateArgs) -> Result<()> {
     let t = estimate(&args)?;
     eprintln!("measurement σ = {:.5} (precision {:.3})", t.sigma, 1.0 / (t.sigma * t.sigma));
+    match t.kappa_variogram {
+        Some(k) => eprintln!("variogram κ̂ = {k:.1} (κ used: {}); try --smoothness-kappa {k:.0}", args.smoothness_kappa),
+        None => eprintln!("variogram κ̂: not estimable from these data"),
+    }
     let ranks: Vec<Vec<Option<usize>>> = t.columns.iter().map(|c| ranks(c)).collect();
     let mut w = csv::Writer::from_writer(std::io::stdout());
     w.write_record([
