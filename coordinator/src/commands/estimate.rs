@@ -55,7 +55,9 @@ pub fn estimate(args: &EstimateArgs) -> Result<EstimateTable> {
     for m in &ms {
         set.add(m.robot, m.node, m.value)?;
     }
-    Ok(EstimateTable { sigma, columns: set.current()? })
+    let kappa_variogram =
+        swarmrank_agent::estimate::variogram_kappa(graph, &set.table().unaries()).map(|k| k.kappa);
+    Ok(EstimateTable { sigma, kappa_variogram, columns: set.current()? })
 }
 
 /// Rank 1 = highest estimate; Unknown nodes get no rank; ties by node id.
