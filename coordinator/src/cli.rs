@@ -25,6 +25,11 @@ pub enum Command {
     Sweep(commands::sweep::SweepArgs),
     /// Run the swarm as processes: a world and one process per agent over iceoryx2.
     Launch(commands::launch::LaunchArgs),
+    /// Replay recorded trials through the estimators against a survey's ground truth (Figure 5).
+    Replay(commands::replay::ReplayArgs),
+    /// Write a synthetic trial folder (lobby, simulated RSSI field, CGG patrol) for tests.
+    #[command(hide = true)]
+    SynthTrial(commands::replay::SynthTrialArgs),
 }
 
 pub fn main() -> ExitCode {
@@ -37,6 +42,8 @@ pub fn main() -> ExitCode {
         Command::Launch(a) => commands::launch::run(a),
         Command::Sweep(a) => commands::sweep::run(a),
         Command::Estimate(a) => commands::estimate::run(a),
+        Command::Replay(a) => commands::replay::run(a),
+        Command::SynthTrial(a) => commands::replay::run_synth(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

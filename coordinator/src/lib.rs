@@ -7,5 +7,6 @@ pub mod figures;
 pub mod launch;
 pub mod measurements;
 pub mod output;
+pub mod replay;
 pub mod run;
 pub mod sweep;

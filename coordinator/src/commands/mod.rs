@@ -4,5 +4,6 @@ pub mod calibrate;
 pub mod estimate;
 pub mod launch;
 pub mod maps;
+pub mod replay;
 pub mod run;
 pub mod sweep;

@@ -1,6 +1,7 @@
 //! PNG figures, drawn with plotters' bitmap backend and an embedded font: the calibration
 //! curve (the paper's Figure 2), a picture of a map with its patrol graph, field and robot
-//! paths, and the multi-panel median/IQR chart used by the sweep (Figure 3 layout).
+//! paths, the multi-panel median/IQR chart used by the sweep (Figure 3 layout), and the
+//! per-trial strip chart used by replay (Figure 5 layout).
 //!
 //! Every function takes plain data (no simulator types beyond the map) so figures can be
 //! redrawn from saved results.
@@ -11,10 +12,12 @@ pub mod font;
 pub mod map_picture;
 pub mod palette;
 pub mod series_plot;
+pub mod strip_plot;
 
 pub use calibration_plot::draw_calibration;
 pub use map_picture::{ImagePlacement, MapPicture, draw_map};
 pub use series_plot::{Panel, Series, draw_panels};
+pub use strip_plot::{StripGroup, StripPanel, draw_strips};
 
 #[cfg(test)]
 pub(crate) mod test_util {

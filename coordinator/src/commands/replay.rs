@@ -1,0 +1,232 @@
+//! `swarmrank replay TRIAL...`: the three estimators and the exact solve replayed on recorded
+//! trials against a survey's ground truth, with `replay.csv`, `replay_series.csv` and the
+//! Figure-5-style `replay.png` (definitions in [`crate::replay`]). Also the hidden
+//! `swarmrank synth-trial`, which writes a synthetic trial folder for tests and demos.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use swarmrank_agent::map::files;
+use swarmrank_hardware::trial::{TrialReader, read_ground_truth};
+
+use crate::config::GbpIterations;
+use crate::replay::synthetic::{SynthParams, generate};
+use crate::replay::{KappaChoice, ReplayParams, TrialReplay, output, replay_trial};
+
+#[derive(clap::Args, Debug, Clone)]
+pub struct ReplayArgs {
+    /// Trial folders (with trial.toml), or folders of per-rover trial folders (merged).
+    #[arg(required = true)]
+    pub trials: Vec<PathBuf>,
+    /// Ground truth: CSV `node,rssi_dbm[,std,samples]` (mean RSSI per node from a survey).
+    /// Default: each trial's own ground_truth.csv.
+    #[arg(long)]
+    pub truth: Option<PathBuf>,
+    /// Output folder for replay.csv, replay_series.csv and replay.png.
+    #[arg(long, default_value = "out/replay")]
+    pub out: PathBuf,
+    /// Patrol map (embedded name or path); default: each trial's `map` in trial.toml.
+    #[arg(long)]
+    pub map: Option<String>,
+    /// κ in w = κ / d (d in m), in dBm⁻²·m: a number, or `variogram` (estimated per trial).
+    /// κ = 1 in dBm² is a much stronger prior than the paper's κ = 1 on [0, 1] severities.
+    #[arg(long, default_value = "1")]
+    pub smoothness_kappa: KappaChoice,
+    /// Measurement σ in dB (precision 1/σ²); default: each trial's pooled std of repeat
+    /// visits of one node by one robot (1 if there are none).
+    #[arg(long)]
+    pub measurement_sigma: Option<f64>,
+    /// GBP iterations after each measurement, or `until-converged`.
+    #[arg(long, default_value = "3")]
+    pub gbp_iterations: GbpIterations,
+    #[arg(long, default_value_t = 0.25)]
+    pub damping: f64,
+    /// k of the top-k precision.
+    #[arg(long, default_value_t = 5)]
+    pub top_k: usize,
+    /// Convergence: Spearman ρ within this of its final value from then on.
+    #[arg(long, default_value_t = 0.05)]
+    pub convergence_band: f64,
+    /// Skip the PNG.
+    #[arg(long)]
+    pub no_figure: bool,
+}
+
+impl ReplayArgs {
+    /// Defaults for `trials` (as clap would fill them).
+    pub fn new(trials: Vec<PathBuf>, out: PathBuf) -> Self {
+        ReplayArgs {
+            trials,
+            truth: None,
+            out,
+            map: None,
+            smoothness_kappa: KappaChoice::Fixed(1.0),
+            measurement_sigma: None,
+            gbp_iterations: GbpIterations::Fixed(3),
+            damping: 0.25,
+            top_k: 5,
+            convergence_band: 0.05,
+            no_figure: false,
+        }
+    }
+
+    fn params(&self) -> ReplayParams {
+        ReplayParams {
+            kappa: self.smoothness_kappa,
+            damping: self.damping,
+            iterations: self.gbp_iterations,
+            sigma: self.measurement_sigma,
+            top_k: self.top_k,
+            band: self.convergence_band,
+        }
+    }
+}
+
+fn iterations_label(i: GbpIterations) -> String {
+    match i {
+        GbpIterations::Fixed(k) => k.to_string(),
+        GbpIterations::Named(_) => "until-converged".into(),
+    }
+}
+
+/// Replays one trial folder.
+fn replay_one(dir: &Path, args: &ReplayArgs) -> Result<TrialReplay> {
+    let meta = TrialReader::read_meta_any(dir)?;
+    let map_name = args.map.clone().unwrap_or(meta.map.clone());
+    let bundle = files::resolve(&map_name)
+        .with_context(|| format!("{}: loading map `{map_name}`", dir.display()))?;
+    let graph = &bundle.graph;
+    let trial = TrialReader::new()
+        .node_count(graph.node_count())
+        .measurements_only(true)
+        .load_any(dir)?;
+    let truth_path = match (&args.truth, trial.ground_truth_path()) {
+        (Some(p), _) => p.clone(),
+        (None, Some(p)) => p,
+        (None, None) => bail!(
+            "{}: no ground truth; give --truth FILE (node,rssi_dbm per node from a survey)",
+            dir.display()
+        ),
+    };
+    let truth = read_ground_truth(&truth_path, graph.node_count())?;
+    replay_trial(
+        &trial.name(),
+        graph,
+        &trial.measurements,
+        &truth.rssi_dbm,
+        &args.params(),
+    )
+}
+
+/// Replays every trial and writes the outputs; returns the replays.
+pub fn replay(args: &ReplayArgs) -> Result<Vec<TrialReplay>> {
+    let mut replays = Vec::with_capacity(args.trials.len());
+    for dir in &args.trials {
+        replays
+            .push(replay_one(dir, args).with_context(|| format!("replaying {}", dir.display()))?);
+    }
+    let mut names = std::collections::BTreeSet::new();
+    for r in &mut replays {
+        // Keep trial names unique in the outputs.
+        let base = r.trial.clone();
+        let mut k = 2;
+        while !names.insert(r.trial.clone()) {
+            r.trial = format!("{base}#{k}");
+            k += 1;
+        }
+    }
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    output::write_replay_csv(&args.out.join("replay.csv"), &replays, args.top_k)?;
+    output::write_series_csv(&args.out.join("replay_series.csv"), &replays)?;
+    if !args.no_figure {
+        let kappa = match args.smoothness_kappa {
+            KappaChoice::Fixed(k) => format!("κ = {k}"),
+            KappaChoice::Variogram => "κ: variogram per trial".into(),
+        };
+        let footer = format!(
+            "{} trial(s); {kappa}; GBP iterations {}; convergence band {}",
+            replays.len(),
+            iterations_label(args.gbp_iterations),
+            args.convergence_band
+        );
+        output::draw_replay_figure(&args.out.join("replay.png"), &replays, &footer)?;
+    }
+    Ok(replays)
+}
+
+fn fmt(v: Option<f64>, prec: usize) -> String {
+    v.map_or("–".into(), |x| format!("{x:.prec$}"))
+}
+
+pub fn run(args: ReplayArgs) -> Result<()> {
+    let replays = replay(&args)?;
+    for r in &replays {
+        println!(
+            "{}: {} measurements from {} robot(s), σ = {:.3} dB, κ = {}{}",
+            r.trial,
+            r.measurements,
+            r.robots,
+            r.sigma,
+            r.kappa,
+            r.kappa_edges
+                .map_or(String::new(), |e| format!(" (variogram, {e} edges)"))
+        );
+        println!(
+            "  {:<9} {:>10} {:>9} {:>9} {:>7} {:>14} {:>6}",
+            "estimator", "MSE dBm²", "spearman", "kendall", "top-k", "convergence s", "known"
+        );
+        for e in &r.estimators {
+            println!(
+                "  {:<9} {:>10} {:>9} {:>9} {:>7} {:>14} {:>6}",
+                e.name,
+                fmt(e.last.mse, 3),
+                fmt(e.last.spearman, 3),
+                fmt(e.last.kendall_tau_b, 3),
+                fmt(e.last.top_k_precision, 2),
+                fmt(e.convergence_s, 1),
+                format!("{}/{}", e.last.known, e.last.known + e.last.unknown),
+            );
+        }
+    }
+    eprintln!("wrote {}", args.out.join("replay.csv").display());
+    Ok(())
+}
+
+#[derive(clap::Args, Debug, Clone)]
+pub struct SynthTrialArgs {
+    /// Folder to create (must not hold a trial yet).
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long, default_value = "lobby")]
+    pub map: String,
+    #[arg(long, default_value_t = 4)]
+    pub robots: u32,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    #[arg(long, default_value_t = 600.0)]
+    pub duration_s: f64,
+    /// One folder per robot (rover-K/), as real rovers record.
+    #[arg(long)]
+    pub per_rover: bool,
+}
+
+pub fn run_synth(args: SynthTrialArgs) -> Result<()> {
+    let p = SynthParams {
+        map: args.map,
+        robots: args.robots,
+        seed: args.seed,
+        duration_s: args.duration_s,
+        per_rover: args.per_rover,
+        ..SynthParams::default()
+    };
+    let o = generate(&args.out, &p)?;
+    println!(
+        "{}: {} readings, {} measurements, ground_truth.csv with {} nodes",
+        o.dir.display(),
+        o.readings,
+        o.measurements,
+        o.truth.len()
+    );
+    Ok(())
+}

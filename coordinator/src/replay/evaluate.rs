@@ -1,0 +1,295 @@
+//! The replay of one trial (module docs of [`crate::replay`]): estimates after every
+//! measurement time, scored against the truth, and the convergence time.
+
+use anyhow::{Context, Result, bail};
+use swarmrank_agent::estimate::{Estimate, GbpParams, StatsTable, variogram_kappa};
+use swarmrank_agent::map::PatrolGraph;
+use swarmrank_agent::metrics::{RankingReport, rank_estimates};
+use swarmrank_hardware::trial::MeasurementRow;
+
+use super::estimators::{ESTIMATORS, EstimatorSet, resolve_sigma};
+use crate::config::GbpIterations;
+use crate::measurements::{Recorded, pooled_sigma};
+
+/// How κ is chosen.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum KappaChoice {
+    Fixed(f64),
+    /// The variogram estimate from the trial's final data.
+    Variogram,
+}
+
+impl std::str::FromStr for KappaChoice {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        if s == "variogram" {
+            return Ok(KappaChoice::Variogram);
+        }
+        match s.parse::<f64>() {
+            Ok(k) if k.is_finite() && k > 0.0 => Ok(KappaChoice::Fixed(k)),
+            _ => Err(format!(
+                "expected a positive number or `variogram`, got `{s}`"
+            )),
+        }
+    }
+}
+
+/// Replay settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReplayParams {
+    pub kappa: KappaChoice,
+    pub damping: f64,
+    pub iterations: GbpIterations,
+    /// Measurement σ (dB); `None`: the trial's pooled repeat-visit std.
+    pub sigma: Option<f64>,
+    pub top_k: usize,
+    /// Convergence band on Spearman ρ.
+    pub band: f64,
+}
+
+impl Default for ReplayParams {
+    fn default() -> Self {
+        ReplayParams {
+            kappa: KappaChoice::Fixed(1.0),
+            damping: 0.25,
+            iterations: GbpIterations::Fixed(3),
+            sigma: None,
+            top_k: 5,
+            band: 0.05,
+        }
+    }
+}
+
+/// Figures of one estimator at one evaluation time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SeriesPoint {
+    /// Seconds since the trial start.
+    pub t_s: f64,
+    /// Measurements replayed so far.
+    pub measurements: usize,
+    pub known: usize,
+    pub mse: Option<f64>,
+    pub spearman: Option<f64>,
+    pub kendall: Option<f64>,
+    pub topk: Option<f64>,
+}
+
+impl SeriesPoint {
+    fn new(t_s: f64, measurements: usize, r: &RankingReport) -> Self {
+        SeriesPoint {
+            t_s,
+            measurements,
+            known: r.known,
+            mse: r.mse,
+            spearman: r.spearman,
+            kendall: r.kendall_tau_b,
+            topk: r.top_k_precision,
+        }
+    }
+}
+
+/// One estimator over one trial.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EstimatorResult {
+    pub name: &'static str,
+    pub series: Vec<SeriesPoint>,
+    /// Figures after the last measurement.
+    pub last: RankingReport,
+    pub convergence_s: Option<f64>,
+    pub final_estimates: Vec<Estimate>,
+}
+
+/// A replayed trial.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrialReplay {
+    pub trial: String,
+    pub measurements: usize,
+    pub robots: usize,
+    pub sigma: f64,
+    pub kappa: f64,
+    /// Edges the variogram used, when κ came from it.
+    pub kappa_edges: Option<usize>,
+    /// In [`ESTIMATORS`] order.
+    pub estimators: Vec<EstimatorResult>,
+}
+
+impl TrialReplay {
+    pub fn estimator(&self, name: &str) -> Option<&EstimatorResult> {
+        self.estimators.iter().find(|e| e.name == name)
+    }
+}
+
+/// The convergence time of a series (module docs of [`crate::replay`]): the first evaluation
+/// time from which on every node is known and ρ stays within `band` of its final value.
+pub fn convergence_time(series: &[SeriesPoint], nodes: usize, band: f64) -> Option<f64> {
+    let last = series.last()?;
+    let final_rho = last.spearman?;
+    if last.known < nodes {
+        return None;
+    }
+    let mut start = None;
+    for (i, p) in series.iter().enumerate().rev() {
+        let ok = p.known == nodes && p.spearman.is_some_and(|r| (r - final_rho).abs() <= band);
+        if !ok {
+            break;
+        }
+        start = Some(i);
+    }
+    start.map(|i| series[i].t_s)
+}
+
+/// Replays `measurements` (sorted by `t_s`) of trial `name` on `graph` against `truth`
+/// (one value per node).
+pub fn replay_trial(
+    name: &str,
+    graph: &PatrolGraph,
+    measurements: &[MeasurementRow],
+    truth: &[f64],
+    p: &ReplayParams,
+) -> Result<TrialReplay> {
+    let n = graph.node_count();
+    if truth.len() != n {
+        bail!(
+            "trial {name}: the ground truth has {} nodes, the map {n}",
+            truth.len()
+        );
+    }
+    if measurements.is_empty() {
+        bail!("trial {name}: no measurements to replay");
+    }
+    if p.top_k == 0 || p.top_k > n {
+        bail!("--top-k must be 1..={n}, got {}", p.top_k);
+    }
+    if !(p.band.is_finite() && p.band >= 0.0) {
+        bail!("the convergence band must be >= 0, got {}", p.band);
+    }
+    let recorded: Vec<Recorded> = measurements
+        .iter()
+        .map(|m| Recorded {
+            robot: m.robot as usize,
+            node: m.node,
+            value: m.value,
+            step: m.step,
+        })
+        .collect();
+    let sigma = resolve_sigma(p.sigma, pooled_sigma(&recorded))?;
+    let robots = recorded.iter().map(|m| m.robot + 1).max().unwrap_or(1);
+    let (kappa, kappa_edges) = match p.kappa {
+        KappaChoice::Fixed(k) => (k, None),
+        KappaChoice::Variogram => {
+            let mut table = StatsTable::new(robots, n);
+            let prec = 1.0 / (sigma * sigma);
+            for m in &recorded {
+                table.record_own(m.robot, m.node, m.value, prec)?;
+            }
+            let Some(k) = variogram_kappa(graph, &table.unaries()) else {
+                bail!(
+                    "trial {name}: κ cannot be estimated by the variogram (no edge with both ends \
+                     measured, or the data vary no more than the noise σ = {sigma:.3} explains); \
+                     give --smoothness-kappa a number"
+                );
+            };
+            (k.kappa, Some(k.edges_used))
+        }
+    };
+    let params = GbpParams {
+        kappa,
+        damping: p.damping,
+        ..GbpParams::default()
+    };
+    let mut set = EstimatorSet::new(graph, robots, params, p.iterations, sigma)
+        .with_context(|| format!("trial {name}"))?;
+    let mut series: Vec<Vec<SeriesPoint>> = vec![Vec::new(); ESTIMATORS.len()];
+    let mut i = 0;
+    while i < recorded.len() {
+        let t = measurements[i].t_s;
+        while i < recorded.len() && measurements[i].t_s == t {
+            let m = &recorded[i];
+            set.add(m.robot, m.node, m.value).with_context(|| {
+                format!(
+                    "trial {name}, measurement at t = {t} s (line {})",
+                    measurements[i].line
+                )
+            })?;
+            i += 1;
+        }
+        for (s, est) in series.iter_mut().zip(set.current()?) {
+            s.push(SeriesPoint::new(
+                t,
+                i,
+                &rank_estimates(truth, &est, p.top_k),
+            ));
+        }
+    }
+    let finals = set.current()?;
+    let estimators = ESTIMATORS
+        .iter()
+        .zip(series)
+        .zip(finals)
+        .map(|((&name, series), est)| EstimatorResult {
+            name,
+            last: rank_estimates(truth, &est, p.top_k),
+            convergence_s: convergence_time(&series, n, p.band),
+            series,
+            final_estimates: est,
+        })
+        .collect();
+    Ok(TrialReplay {
+        trial: name.to_owned(),
+        measurements: recorded.len(),
+        robots: measurements
+            .iter()
+            .map(|m| m.robot)
+            .collect::<std::collections::BTreeSet<_>>()
+            .len(),
+        sigma,
+        kappa,
+        kappa_edges,
+        estimators,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pt(t_s: f64, known: usize, rho: f64) -> SeriesPoint {
+        SeriesPoint {
+            t_s,
+            measurements: 0,
+            known,
+            mse: None,
+            spearman: Some(rho),
+            kendall: None,
+            topk: None,
+        }
+    }
+
+    #[test]
+    fn convergence_is_the_start_of_the_final_stretch() {
+        let s = [
+            pt(1.0, 2, 0.9),
+            pt(2.0, 3, 0.2),
+            pt(3.0, 3, 0.76),
+            pt(4.0, 3, 0.78),
+            pt(5.0, 3, 0.8),
+        ];
+        assert_eq!(convergence_time(&s, 3, 0.05), Some(3.0));
+        assert_eq!(convergence_time(&s, 3, 0.03), Some(4.0));
+        assert_eq!(convergence_time(&s, 3, 0.0), Some(5.0));
+        assert_eq!(convergence_time(&s, 3, 1.0), Some(2.0));
+        // Node unknown at t = 1 keeps it out even inside the band.
+        assert_eq!(convergence_time(&s, 3, 2.0), Some(2.0));
+        // Not every node known at the end: no convergence.
+        assert_eq!(convergence_time(&s, 4, 1.0), None);
+        assert_eq!(convergence_time(&[], 3, 1.0), None);
+    }
+
+    #[test]
+    fn kappa_choice_parses() {
+        assert_eq!("variogram".parse(), Ok(KappaChoice::Variogram));
+        assert_eq!("0.001".parse(), Ok(KappaChoice::Fixed(0.001)));
+        assert!("0".parse::<KappaChoice>().is_err());
+        assert!("-1".parse::<KappaChoice>().is_err());
+    }
+}
