@@ -8,8 +8,8 @@
 
 use anyhow::{Context, Result, bail};
 use swarmrank_agent::estimate::{
-    ConvergenceReport, Estimate, GbpParams, GbpState, Schedule, StatsTable, exact_solve,
-    simple_means, visit_weighted_means,
+    ConvergenceReport, Estimate, GbpParams, GbpState, Schedule, StatsTable, StopReason,
+    exact_solve, simple_means, visit_weighted_means,
 };
 use swarmrank_agent::map::PatrolGraph;
 
@@ -18,12 +18,14 @@ use crate::config::GbpIterations;
 /// Column names of the four estimates, in [`EstimatorSet::current`] order.
 pub const ESTIMATORS: [&str; 4] = ["simple", "weighted", "gbp", "exact"];
 
-/// Tolerance of `until-converged`, relative to the largest unary `|S_i|` (or `P_i`) once that
-/// exceeds 1. The residual is absolute in the units of η = Σ p·z, so with dBm data (|z| ≈ 60,
-/// η in the hundreds) an absolute 1e-12 is below the rounding noise of η and GBP would run to
-/// its iteration cap after every measurement; data of order 1 (the paper's severities) keep
-/// exactly 1e-12.
-pub const UNTIL_CONVERGED_TOL: f64 = 1e-12;
+/// Tolerance of `until-converged`, relative to the largest unary `|S_i|` or `P_i` seen (at
+/// least 1): the residual is absolute, in the units of η = Σ p·z, so with dBm data (|z| ≈ 60,
+/// η in the hundreds) a fixed absolute tolerance would sit at or below the rounding noise of η
+/// and GBP would run to its iteration cap after every measurement. 1e-14 is about 45 ulps of
+/// the largest unary: tight enough that GBP's means match the exact solve to 1e-9 even at nodes
+/// that are only weakly determined (far from any measurement, small κ), above the rounding
+/// floor of the fixed-point iteration.
+pub const UNTIL_CONVERGED_TOL: f64 = 1e-14;
 /// Iteration cap of `until-converged`.
 pub const UNTIL_CONVERGED_MAX_ITERS: u32 = 100_000;
 
@@ -48,6 +50,8 @@ pub struct EstimatorSet<'g> {
     gbp: GbpState,
     /// Largest |S_i| and P_i so far, for the relative tolerance.
     scale: f64,
+    /// Times `until-converged` stopped at its iteration cap.
+    cap_hits: usize,
 }
 
 impl<'g> EstimatorSet<'g> {
@@ -71,6 +75,7 @@ impl<'g> EstimatorSet<'g> {
             table: StatsTable::new(robots.max(1), graph.node_count()),
             gbp,
             scale: 1.0,
+            cap_hits: 0,
         })
     }
 
@@ -100,7 +105,16 @@ impl<'g> EstimatorSet<'g> {
         let t = self.table.node_totals(node);
         self.scale = self.scale.max(t.weighted_sum.abs()).max(t.prec_sum.abs());
         self.gbp.set_unary(node, t.prec_sum, t.weighted_sum)?;
-        Ok(self.gbp.run(self.schedule()))
+        let report = self.gbp.run(self.schedule());
+        if report.stopped_by == StopReason::IterationCap {
+            self.cap_hits += 1;
+        }
+        Ok(report)
+    }
+
+    /// Times `until-converged` stopped at its iteration cap instead of the tolerance.
+    pub fn cap_hits(&self) -> usize {
+        self.cap_hits
     }
 
     /// GBP's current estimates.

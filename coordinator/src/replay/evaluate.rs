@@ -109,6 +109,8 @@ pub struct TrialReplay {
     pub kappa: f64,
     /// Edges the variogram used, when κ came from it.
     pub kappa_edges: Option<usize>,
+    /// Measurements after which `until-converged` GBP stopped at its iteration cap.
+    pub gbp_cap_hits: usize,
     /// In [`ESTIMATORS`] order.
     pub estimators: Vec<EstimatorResult>,
 }
@@ -245,6 +247,7 @@ pub fn replay_trial(
         sigma,
         kappa,
         kappa_edges,
+        gbp_cap_hits: set.cap_hits(),
         estimators,
     })
 }
