@@ -1,6 +1,7 @@
 //! `swarmrank calibrate`: the mis-ordering → σ table and the paper's Figure 2.
 
 use anyhow::{Context, Result};
+use rayon::prelude::*;
 use std::path::PathBuf;
 use swarmrank_agent::rng::{Stream, rng_for};
 use swarmrank_sim_world::field::{Calibration, MisorderDefinition, PAPER_LEVELS};
@@ -43,7 +44,11 @@ pub fn run(args: CalibrateArgs) -> Result<()> {
     };
     let mut rng = rng_for(CALIBRATION_SEED, Stream::Calibration);
     let cal = Calibration::new(nodes, args.alpha, args.beta, args.draws, definition, &mut rng)?;
-    let table = cal.table(&PAPER_LEVELS)?;
+    // Levels and curve points are independent: spread them over the cores.
+    let table = PAPER_LEVELS
+        .par_iter()
+        .map(|&p| cal.sigma_for(p).map(|s| (p, s)))
+        .collect::<Result<Vec<_>, _>>()?;
     println!(
         "mis-ordering calibration: {nodes} nodes, Beta({}, {}), {} fields, {:?}",
         args.alpha, args.beta, args.draws, definition
@@ -54,8 +59,10 @@ pub fn run(args: CalibrateArgs) -> Result<()> {
     }
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     let max_sigma = table.last().map_or(1.0, |t| t.1) * 1.5;
-    let sigmas: Vec<f64> = (0..=300).map(|i| max_sigma * f64::from(i) / 300.0).collect();
-    let curve = cal.curve(&sigmas);
+    // Each point averages over every pair of every Monte Carlo field (1.6 M erfc calls at the
+    // defaults), so the curve is drawn from 80 points.
+    let sigmas: Vec<f64> = (0..=80).map(|i| max_sigma * f64::from(i) / 80.0).collect();
+    let curve: Vec<(f64, f64)> = sigmas.par_iter().map(|&s| (s, cal.misorder_at(s))).collect();
     let png = args.out.join("calibration.png");
     draw_calibration(&png, &curve, &table)?;
     let csv_path = args.out.join("calibration.csv");
