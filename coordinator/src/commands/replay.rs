@@ -172,6 +172,12 @@ pub fn run(args: ReplayArgs) -> Result<()> {
             r.kappa_edges
                 .map_or(String::new(), |e| format!(" (variogram, {e} edges)"))
         );
+        if r.gbp_cap_hits > 0 {
+            eprintln!(
+                "warning: {}: until-converged GBP stopped at its iteration cap after {} measurement(s)",
+                r.trial, r.gbp_cap_hits
+            );
+        }
         println!(
             "  {:<9} {:>10} {:>9} {:>9} {:>7} {:>14} {:>6}",
             "estimator", "MSE dBm²", "spearman", "kendall", "top-k", "convergence s", "known"
