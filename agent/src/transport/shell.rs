@@ -129,6 +129,15 @@ impl AgentShell {
                 Wake::Activity => self.wakeups += 1,
             }
             t.receive(&mut |r| self.on_frame(r))?;
+            // Several frames handled in one go: wake the world once, with the last reply.
+            let up = self.links.up;
+            if let Some(last) = self.pending.iter().rposition(|(l, _, w)| *l == up && *w) {
+                for (i, p) in self.pending.iter_mut().enumerate() {
+                    if p.0 == up && i != last {
+                        p.2 = false;
+                    }
+                }
+            }
             for (link, bytes, wake) in self.pending.drain(..) {
                 t.send(link, &bytes, wake)?;
             }

@@ -5,15 +5,22 @@
 //! 2. every live agent that has something to do gets one `Step` frame: the envelopes sent in
 //!    step t−1 (all agents, whenever there are any) and its measurement (arrivals only);
 //!    an agent handles the batch in order, then its visit, exactly as in-process;
-//! 3. the world waits until every contacted live agent replied (or the per-step timeout);
+//! 3. the world waits until every contacted live agent that *arrived* replied (or the
+//!    per-step timeout): only their answers (next target, new envelopes) shape step t+1;
 //! 4. arrivals, by agent id: set the next target, record the visit; the replies' envelopes,
 //!    by agent id, become the batch of step t+1;
-//! 5. the step's record (visits, positions, telemetry) goes to the coordinator.
+//! 5. once every contacted live agent has replied (or the timeout passed), the step's record
+//!    (visits, positions, every contacted agent's telemetry) goes to the coordinator, in step
+//!    order.
 //!
 //! Agents that have neither messages nor a measurement in a step are not contacted: their
-//! state cannot change, so their last telemetry still holds. Flow control: the world stays at
-//! most `report_window` steps ahead of the coordinator's last ack, so the lossy report
-//! service never overwrites a record.
+//! state cannot change, so their last telemetry still holds. Agents that only receive a batch
+//! are not waited for in step 3: they work through their frames in order while the world
+//! goes on (at most [`PIPELINE`] steps of open records), which turns a round trip per agent
+//! per step into a few coalesced wake-ups. Nothing an agent computes depends on when it
+//! computes it, so the outputs do not change. Flow control: the world stays at most
+//! `report_window` steps ahead of the coordinator's last ack, so the lossy report service
+//! never overwrites a record.
 //!
 //! Realtime: the world ticks at a fixed rate whatever the agents do; arrivals are sent as
 //! they happen, replies set targets when they come (a robot waits on its node meanwhile), and
@@ -37,6 +44,9 @@ const HELLO_TIMEOUT: Duration = Duration::from_secs(30);
 const FINAL_TIMEOUT: Duration = Duration::from_millis(600);
 /// Longest single wait (between parent checks).
 const POLL: Duration = Duration::from_millis(100);
+/// Steps whose records may wait for replies at once (below the agents' `down` buffer of 16,
+/// so no frame to a lagging agent is ever overwritten).
+const PIPELINE: usize = 8;
 
 pub struct WorldLinks {
     pub down: Vec<LinkId>,
@@ -51,6 +61,18 @@ struct Reply {
     telemetry: Vec<u8>,
 }
 
+/// A lockstep step whose record is not sent yet.
+struct Pending {
+    step: u64,
+    contacted: Vec<bool>,
+    /// Contacted agents with a visit: the step cannot close without their replies.
+    arrived: Vec<bool>,
+    replies: Vec<Option<Reply>>,
+    deadline: Instant,
+    /// Visits and positions, once the step's arrivals are applied.
+    closed: Option<(Vec<VisitRecord>, Vec<Position>)>,
+}
+
 pub struct Stepper {
     spec: LaunchSpec,
     world: World,
@@ -59,10 +81,8 @@ pub struct Stepper {
     n: usize,
     live: Vec<bool>,
     hello: Vec<bool>,
-    /// Lockstep: the step whose replies are awaited, and who was contacted.
-    awaiting: Option<u64>,
-    contacted: Vec<bool>,
-    replies: Vec<Option<Reply>>,
+    /// Lockstep steps whose records wait for replies, oldest first.
+    pending: std::collections::VecDeque<Pending>,
     /// Realtime: the arrival each agent still owes a reply for.
     pending_arrival: Vec<Option<Measurement>>,
     rt_visits: Vec<VisitRecord>,
@@ -90,9 +110,7 @@ impl Stepper {
             n,
             live: vec![true; n],
             hello: vec![false; n],
-            awaiting: None,
-            contacted: vec![false; n],
-            replies: (0..n).map(|_| None).collect(),
+            pending: std::collections::VecDeque::new(),
             pending_arrival: vec![None; n],
             rt_visits: Vec::new(),
             rt_telemetry: vec![None; n],
@@ -116,6 +134,8 @@ impl Stepper {
 
     pub fn run<T: Transport>(&mut self, t: &mut T) -> Result<()> {
         let outcome = self.run_inner(t);
+        // Records already complete still go out (e.g. after a stop request).
+        let _ = self.emit_ready(t);
         let reason = self.stop.unwrap_or(StopReason::StepLimit);
         let last = self.world.now();
         self.shutdown(t, reason, last)?;
@@ -237,11 +257,12 @@ impl Stepper {
                 telemetry,
                 ..
             } => {
-                if self.awaiting == Some(step)
-                    && self.contacted[agent]
-                    && self.replies[agent].is_none()
-                {
-                    self.replies[agent] = Some(Reply {
+                let slot = self
+                    .pending
+                    .iter_mut()
+                    .find(|p| p.step == step && p.contacted[agent] && p.replies[agent].is_none());
+                if let Some(p) = slot {
+                    p.replies[agent] = Some(Reply {
                         next,
                         out: out.iter().map(|b| b.to_vec()).collect(),
                         telemetry: telemetry.to_vec(),
@@ -304,13 +325,15 @@ impl Stepper {
             .context("sending to the coordinator")
     }
 
-    /// Sends each contacted agent its frame for `step` (`visits[a]` may be None).
+    /// Sends each contacted agent its frame for `step` (`visits[a]` may be None) and opens
+    /// the step's pending record.
     fn contact<T: Transport>(
         &mut self,
         t: &mut T,
         step: u64,
         visits: &[Option<Visit>],
         everyone: bool,
+        timeout: Duration,
     ) -> Result<()> {
         let batch: Vec<&[u8]> = self.in_flight.iter().map(Vec::as_slice).collect();
         // Agents without a visit all get the same bytes: encode them once.
@@ -325,14 +348,15 @@ impl Stepper {
             &mut plain,
         )?;
         let mut own = Vec::new();
-        for a in 0..self.n {
-            self.contacted[a] = false;
-            self.replies[a] = None;
-            if !self.live[a] || !(everyone || visits[a].is_some()) {
+        let mut contacted = vec![false; self.n];
+        let mut arrived = vec![false; self.n];
+        for (a, visit) in visits.iter().enumerate().take(self.n) {
+            if !self.live[a] || !(everyone || visit.is_some()) {
                 continue;
             }
-            self.contacted[a] = true;
-            let bytes = match visits[a] {
+            contacted[a] = true;
+            arrived[a] = visit.is_some();
+            let bytes = match *visit {
                 None => &plain,
                 Some(v) => {
                     encode_frame(
@@ -350,32 +374,126 @@ impl Stepper {
             t.send(self.links.down[a], bytes, true)
                 .with_context(|| format!("sending step {step} to agent {a}"))?;
         }
-        self.awaiting = Some(step);
+        self.pending.push_back(Pending {
+            step,
+            contacted,
+            arrived,
+            replies: (0..self.n).map(|_| None).collect(),
+            deadline: Instant::now() + timeout,
+            closed: None,
+        });
         Ok(())
     }
 
-    /// The lockstep barrier: until every contacted live agent replied, or the timeout.
-    fn barrier<T: Transport>(&mut self, t: &mut T, timeout: Duration) -> Result<Vec<u16>> {
-        let deadline = Instant::now() + timeout;
+    /// True when `p` has every reply it needs (`all`: of every contacted agent; else of the
+    /// arrived ones), counting dead agents as answered.
+    fn answered(live: &[bool], p: &Pending, all: bool) -> bool {
+        (0..live.len()).all(|a| {
+            !p.contacted[a] || !live[a] || (!all && !p.arrived[a]) || p.replies[a].is_some()
+        })
+    }
+
+    /// Waits until the newest step's arrivals answered and at most [`PIPELINE`] records are
+    /// open, sending every record that is complete (or past its deadline) on the way.
+    fn barrier<T: Transport>(&mut self, t: &mut T, flush: bool) -> Result<()> {
         loop {
             self.drain(t)?;
-            let done = (0..self.n)
-                .all(|a| !self.contacted[a] || !self.live[a] || self.replies[a].is_some());
-            if done || self.stop.is_some() {
-                break;
-            }
+            self.emit_ready(t)?;
             let now = Instant::now();
-            if now >= deadline {
-                self.step_timeouts += 1;
-                break;
+            let newest_ok = self.pending.back().is_none_or(|p| {
+                p.closed.is_some() || Self::answered(&self.live, p, false) || now >= p.deadline
+            });
+            let depth_ok = if flush {
+                self.pending.is_empty()
+            } else {
+                self.pending.len() <= PIPELINE
+            };
+            if (newest_ok && depth_ok) || self.stop.is_some() {
+                return Ok(());
             }
-            self.wait(t, (deadline - now).min(POLL))?;
+            let next_deadline = self
+                .pending
+                .iter()
+                .map(|p| p.deadline)
+                .min()
+                .unwrap_or(now + POLL);
+            self.wait(
+                t,
+                next_deadline
+                    .saturating_duration_since(now)
+                    .clamp(Duration::from_micros(50), POLL),
+            )?;
         }
-        self.awaiting = None;
-        Ok((0..self.n)
-            .filter(|&a| self.contacted[a] && self.replies[a].is_none())
+    }
+
+    /// Sends the oldest records while they are closed and answered (or past their deadline).
+    fn emit_ready<T: Transport>(&mut self, t: &mut T) -> Result<()> {
+        let now = Instant::now();
+        while let Some(p) = self.pending.front() {
+            let done =
+                p.closed.is_some() && (Self::answered(&self.live, p, true) || now >= p.deadline);
+            if !done {
+                return Ok(());
+            }
+            let Some(p) = self.pending.pop_front() else {
+                return Ok(());
+            };
+            self.send_record(t, p)?;
+        }
+        Ok(())
+    }
+
+    fn send_record<T: Transport>(&mut self, t: &mut T, p: Pending) -> Result<()> {
+        let missing: Vec<u16> = (0..self.n)
+            .filter(|&a| p.contacted[a] && self.live[a] && p.replies[a].is_none())
             .map(|a| a as u16)
-            .collect())
+            .collect();
+        if !missing.is_empty() {
+            self.step_timeouts += 1;
+        }
+        let (visits, positions) = p.closed.unwrap_or_default();
+        let record = StepRecord {
+            step: p.step,
+            visits,
+            positions,
+            telemetry: p
+                .replies
+                .iter()
+                .enumerate()
+                .filter_map(|(a, r)| r.as_ref().map(|r| (a as u16, r.telemetry.as_slice())))
+                .collect(),
+            missing,
+        };
+        let wake = p.step.is_multiple_of(NOTIFY_EVERY) || p.step == self.spec.steps;
+        self.send_coordinator(t, &ToCoordinator::Step(record), wake)
+    }
+
+    /// Applies the newest step's arrivals (next targets, visit records, next batch).
+    fn close_newest(&mut self, arrivals: &[(usize, Measurement)]) {
+        let Some(mut p) = self.pending.pop_back() else {
+            return;
+        };
+        let mut visits = Vec::with_capacity(arrivals.len());
+        self.in_flight.clear();
+        for (a, m) in arrivals {
+            let reply = p.replies[*a].as_mut();
+            let next = reply.as_ref().and_then(|r| r.next);
+            if let Some(r) = reply {
+                self.in_flight.append(&mut r.out);
+            }
+            let next = self.apply_next(*a, next);
+            if m.node != usize::MAX {
+                visits.push(VisitRecord {
+                    step: p.step,
+                    agent: *a as u16,
+                    node: m.node as u32,
+                    value: m.value,
+                    next,
+                });
+            }
+        }
+        p.closed = Some((visits, self.positions(p.step)));
+        self.pending.push_back(p);
     }
 
     fn step_timeout(&self) -> Duration {
@@ -416,53 +534,26 @@ impl Stepper {
                 })
             })
             .collect();
-        self.contact(t, 0, &visits, true)?;
-        let missing = self.barrier(t, self.step_timeout().max(Duration::from_secs(5)))?;
-        let mut records = Vec::new();
-        for a in 0..self.n {
-            let next = self.replies[a].as_ref().and_then(|r| r.next);
-            let next = self.apply_next(a, next);
-            if let Some(m) = starts.iter().find(|m| m.agent == a) {
-                records.push(VisitRecord {
-                    step: 0,
-                    agent: a as u16,
-                    node: m.node as u32,
-                    value: m.value,
-                    next,
-                });
-            }
-        }
-        self.finish_step(t, 0, records, missing)
-    }
-
-    /// Closes a lockstep step: next batch, record to the coordinator.
-    fn finish_step<T: Transport>(
-        &mut self,
-        t: &mut T,
-        step: u64,
-        visits: Vec<VisitRecord>,
-        missing: Vec<u16>,
-    ) -> Result<()> {
-        self.in_flight.clear();
-        let mut telemetry_owned: Vec<(u16, Vec<u8>)> = Vec::new();
-        for a in 0..self.n {
-            if let Some(r) = self.replies[a].take() {
-                self.in_flight.extend(r.out);
-                telemetry_owned.push((a as u16, r.telemetry));
-            }
-        }
-        let record = StepRecord {
-            step,
-            visits,
-            positions: self.positions(step),
-            telemetry: telemetry_owned
-                .iter()
-                .map(|(a, b)| (*a, b.as_slice()))
-                .collect(),
-            missing,
-        };
-        let wake = step.is_multiple_of(NOTIFY_EVERY) || step == self.spec.steps;
-        self.send_coordinator(t, &ToCoordinator::Step(record), wake)
+        let timeout = self.step_timeout().max(Duration::from_secs(5));
+        self.contact(t, 0, &visits, true, timeout)?;
+        self.barrier(t, false)?;
+        // Every agent "arrives" at step 0; only the measured ones make a visit record.
+        let arrivals: Vec<(usize, Measurement)> = (0..self.n)
+            .map(|a| match starts.iter().find(|m| m.agent == a) {
+                Some(m) => (a, *m),
+                None => (
+                    a,
+                    Measurement {
+                        step: 0,
+                        agent: a,
+                        node: usize::MAX,
+                        value: 0.0,
+                    },
+                ),
+            })
+            .collect();
+        self.close_newest(&arrivals);
+        self.barrier(t, true)
     }
 
     /// Blocks while the world is a full window ahead of the coordinator.
@@ -517,23 +608,17 @@ impl Stepper {
                 });
             }
             let everyone = !self.in_flight.is_empty();
-            self.contact(t, step, &visits, everyone)?;
-            let missing = self.barrier(t, timeout)?;
-            let mut records = Vec::with_capacity(arrivals.len());
-            for m in &arrivals {
-                let next = self.replies[m.agent].as_ref().and_then(|r| r.next);
-                let next = self.apply_next(m.agent, next);
-                records.push(VisitRecord {
-                    step,
-                    agent: m.agent as u16,
-                    node: m.node as u32,
-                    value: m.value,
-                    next,
-                });
+            self.contact(t, step, &visits, everyone, timeout)?;
+            self.barrier(t, false)?;
+            if self.stop.is_some() {
+                return Ok(());
             }
-            self.finish_step(t, step, records, missing)?;
+            let arrivals: Vec<(usize, Measurement)> =
+                arrivals.into_iter().map(|m| (m.agent, m)).collect();
+            self.close_newest(&arrivals);
+            self.emit_ready(t)?;
         }
-        Ok(())
+        self.barrier(t, true)
     }
 
     fn realtime<T: Transport>(&mut self, t: &mut T, hz: f64) -> Result<()> {
@@ -570,8 +655,8 @@ impl Stepper {
                     .with_context(|| format!("sending step {step} to agent {}", m.agent))?;
             }
             encode_frame(self.spec.run_id, &ToAgent::Tick { step }, &mut self.buf)?;
-            for a in 0..self.n {
-                if self.live[a] && !arrived[a] {
+            for (a, &arrived) in arrived.iter().enumerate() {
+                if self.live[a] && !arrived {
                     t.send(self.links.down[a], &self.buf, true)
                         .with_context(|| format!("sending tick {step} to agent {a}"))?;
                 }
