@@ -21,7 +21,7 @@ fn jobs_one_and_two_write_identical_runs_csv() {
     let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
     let ra = run_sweep(&exp, &SweepOptions { out: a.path().into(), jobs: Some(1) }).unwrap();
     let rb = run_sweep(&exp, &SweepOptions { out: b.path().into(), jobs: Some(2) }).unwrap();
-    assert_eq!(ra.ran, 8);
+    assert_eq!((ra.ran, rb.ran), (8, 8));
     assert_eq!(ra.rows.len(), 8 * 4, "one row per run and estimator");
     let read = |d: &tempfile::TempDir| std::fs::read(d.path().join("runs.csv")).unwrap();
     assert_eq!(read(&a), read(&b));

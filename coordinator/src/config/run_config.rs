@@ -274,7 +274,7 @@ impl RunConfig {
         {
             bail!("`estimators.measurement_precision` must be positive, got {p}");
         }
-        if !(self.consensus.epsilon > 0.0) {
+        if self.consensus.epsilon.is_nan() || self.consensus.epsilon <= 0.0 {
             bail!("`consensus.epsilon` must be positive");
         }
         if self.consensus.top_k == 0 {
@@ -351,8 +351,7 @@ mod tests {
         let mut c = RunConfig::default();
         c.estimators.damping = 1.0;
         assert!(c.validate().unwrap_err().to_string().contains("damping"));
-        let mut c = RunConfig::default();
-        c.agents = 0;
+        let c = RunConfig { agents: 0, ..RunConfig::default() };
         assert!(c.validate().is_err());
     }
 }

@@ -117,7 +117,7 @@ impl Swarm {
             trace.visit(m, self.truth[m.node], next)?;
         }
         std::mem::swap(&mut self.in_flight, &mut self.outbox);
-        if step % self.run.config.trace_every == 0 {
+        if step.is_multiple_of(self.run.config.trace_every) {
             self.trace_positions(trace)?;
         }
         Ok(self.check_consensus(step))

@@ -57,7 +57,7 @@ impl MetricsTracker {
                     step,
                 ));
             }
-            if every > 0 && step % every == 0 {
+            if every > 0 && step.is_multiple_of(every) {
                 let r = evaluate(t.kind.as_str(), &v, &self.truth, self.cfg.top_k, None, step);
                 self.series.push(SeriesPoint {
                     step,

@@ -49,6 +49,9 @@ pub fn quantile(values: &[f64], q: f64) -> Option<f64> {
     Some(v[lo] + (v[hi] - v[lo]) * (pos - lo as f64))
 }
 
+/// Median, first and third quartile of one metric of a summary row.
+type Quartiles = dyn Fn(&SummaryRow) -> (Option<f64>, Option<f64>, Option<f64>);
+
 type Key = (String, String, String, usize, u64, String, String, u64, Option<u64>, u64);
 
 fn key(r: &RunsRow) -> Key {
@@ -173,7 +176,7 @@ pub fn draw_figure3(path: &Path, rows: &[SummaryRow], include_exact: bool) -> Re
     }
     let x = |r: &SummaryRow| r.misorder.map_or(r.sigma, |m| 100.0 * m);
     let x_label = if rows.iter().all(|r| r.misorder.is_some()) { "mis-ordering (%)" } else { "σ" };
-    let panel = |title: &str, y: &str, get: &dyn Fn(&SummaryRow) -> (Option<f64>, Option<f64>, Option<f64>), skip_exact: bool| Panel {
+    let panel = |title: &str, y: &str, get: &Quartiles, skip_exact: bool| Panel {
         title: title.into(),
         y_label: y.into(),
         series: by_series
