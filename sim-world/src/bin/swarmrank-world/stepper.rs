@@ -45,8 +45,17 @@ const FINAL_TIMEOUT: Duration = Duration::from_millis(600);
 /// Longest single wait (between parent checks).
 const POLL: Duration = Duration::from_millis(100);
 /// Steps whose records may wait for replies at once (below the agents' `down` buffer of 16,
-/// so no frame to a lagging agent is ever overwritten).
+/// so no frame to a lagging agent is ever overwritten). `SWARMRANK_PIPELINE=0` in the
+/// world's environment makes every step wait for every contacted agent (the plain barrier,
+/// kept for benchmarks).
 const PIPELINE: usize = 8;
+
+fn pipeline_depth() -> usize {
+    std::env::var("SWARMRANK_PIPELINE")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .map_or(PIPELINE, |d: usize| d.min(PIPELINE))
+}
 
 pub struct WorldLinks {
     pub down: Vec<LinkId>,
@@ -83,6 +92,8 @@ pub struct Stepper {
     hello: Vec<bool>,
     /// Lockstep steps whose records wait for replies, oldest first.
     pending: std::collections::VecDeque<Pending>,
+    /// How many of them may be open (0: wait for every reply of each step).
+    pipeline: usize,
     /// Realtime: the arrival each agent still owes a reply for.
     pending_arrival: Vec<Option<Measurement>>,
     rt_visits: Vec<VisitRecord>,
@@ -111,6 +122,7 @@ impl Stepper {
             live: vec![true; n],
             hello: vec![false; n],
             pending: std::collections::VecDeque::new(),
+            pipeline: pipeline_depth(),
             pending_arrival: vec![None; n],
             rt_visits: Vec::new(),
             rt_telemetry: vec![None; n],
@@ -401,12 +413,14 @@ impl Stepper {
             self.emit_ready(t)?;
             let now = Instant::now();
             let newest_ok = self.pending.back().is_none_or(|p| {
-                p.closed.is_some() || Self::answered(&self.live, p, false) || now >= p.deadline
+                p.closed.is_some()
+                    || Self::answered(&self.live, p, self.pipeline == 0)
+                    || now >= p.deadline
             });
             let depth_ok = if flush {
                 self.pending.is_empty()
             } else {
-                self.pending.len() <= PIPELINE
+                self.pending.len() <= self.pipeline.max(1)
             };
             if (newest_ok && depth_ok) || self.stop.is_some() {
                 return Ok(());
