@@ -1,6 +1,7 @@
 //! The simulated world: the occupancy grid robots move on, the hidden signal field, and the
 //! measurements a robot takes when it reaches a patrol node. It owns ground truth.
 
+pub mod channel;
 pub mod field;
 pub mod grid;
 pub mod world;

@@ -36,3 +36,26 @@ fn different_seeds_give_different_runs() {
     assert_ne!(read(&a, "visits.csv"), read(&b, "visits.csv"));
     assert_ne!(read(&a, "runs.csv"), read(&b, "runs.csv"));
 }
+
+/// The simulated channel with nothing to simulate (a range larger than the map) must deliver
+/// exactly what the ideal next-step channel delivers: same rows, same bytes.
+#[test]
+fn simulated_channel_without_limits_equals_the_ideal_channel() {
+    let ideal = config(3, "sebs");
+    let mut simulated = ideal.clone();
+    simulated.comms.range_m = Some(1e9);
+    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    run_in_process(&ideal, a.path(), false).unwrap();
+    run_in_process(&simulated, b.path(), false).unwrap();
+    for f in ["runs.csv", "visits.csv", "series.csv"] {
+        assert_eq!(std::fs::read(a.path().join(f)).unwrap(), std::fs::read(b.path().join(f)).unwrap(), "{f}");
+    }
+    // And a lossy channel really changes what the agents know.
+    let mut lossy = ideal.clone();
+    lossy.comms.loss = 0.5;
+    let c = tempfile::tempdir().unwrap();
+    run_in_process(&lossy, c.path(), false).unwrap();
+    assert_ne!(std::fs::read(a.path().join("runs.csv")).unwrap(), std::fs::read(c.path().join("runs.csv")).unwrap());
+    let run: serde_json::Value = serde_json::from_slice(&std::fs::read(c.path().join("run.json")).unwrap()).unwrap();
+    assert!(run["report"]["channel"]["dropped_loss"].as_u64().unwrap() > 0);
+}

@@ -54,6 +54,12 @@ pub struct SwarmFlags {
     /// Keep running to the step limit after consensus.
     #[arg(long)]
     pub no_stop_at_consensus: bool,
+    /// Probability that a message to one receiver is lost (`comms.loss`).
+    #[arg(long)]
+    pub loss: Option<f64>,
+    /// Communication range in metres (`comms.range_m`).
+    #[arg(long)]
+    pub range: Option<f64>,
 }
 
 fn parse_start(s: &str) -> Result<StartPlacement, String> {
@@ -112,6 +118,12 @@ impl SwarmFlags {
         }
         if self.no_stop_at_consensus {
             c.consensus.stop_at_consensus = false;
+        }
+        if let Some(v) = self.loss {
+            c.comms.loss = v;
+        }
+        if let Some(v) = self.range {
+            c.comms.range_m = Some(v);
         }
         c.validate()?;
         Ok(c)

@@ -7,6 +7,7 @@
 use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+use swarmrank_sim_world::channel::CommsConfig;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -26,6 +27,8 @@ pub struct RunConfig {
     pub field: FieldConfig,
     pub estimators: EstimatorConfig,
     pub consensus: ConsensusConfig,
+    /// The channel between agents (default: the paper's global, lossless, next-step channel).
+    pub comms: CommsConfig,
     /// SEBS's G2 threshold in steps of idleness per step of edge cost; `None` = automatic.
     pub sebs_g2: Option<f64>,
     /// Write a trace row every this many steps (positions of all agents).
@@ -46,6 +49,7 @@ impl Default for RunConfig {
             field: FieldConfig::default(),
             estimators: EstimatorConfig::default(),
             consensus: ConsensusConfig::default(),
+            comms: CommsConfig::default(),
             sebs_g2: None,
             trace_every: 1,
         }
@@ -280,6 +284,7 @@ impl RunConfig {
         if self.consensus.top_k == 0 {
             bail!("`consensus.top_k` must be at least 1");
         }
+        self.comms.validate(self.agents).map_err(|e| anyhow::anyhow!(e))?;
         if self.trace_every == 0 {
             bail!("`trace_every` must be at least 1");
         }

@@ -188,6 +188,7 @@ impl Collector {
             kappa_variogram: kappa.map(|k| k.kappa),
             kappa_variogram_edges: kappa.map_or(0, |k| k.edges_used),
             series: self.metrics.series().to_vec(),
+            channel: None,
         }
     }
 

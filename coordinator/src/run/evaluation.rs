@@ -102,4 +102,7 @@ pub struct RunReport {
     pub kappa_variogram: Option<f64>,
     pub kappa_variogram_edges: usize,
     pub series: Vec<SeriesPoint>,
+    /// What the simulated channel dropped and delivered (absent for the ideal channel).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub channel: Option<swarmrank_sim_world::channel::ChannelStats>,
 }

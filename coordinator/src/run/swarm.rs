@@ -13,6 +13,7 @@ use swarmrank_agent::estimate::variogram_kappa;
 use swarmrank_agent::machine::{Agent, EstimatorKind};
 use swarmrank_agent::patrol::IdlenessMonitor;
 use swarmrank_agent::wire::Envelope;
+use swarmrank_sim_world::channel::Channel;
 use swarmrank_sim_world::world::Measurement;
 
 use super::evaluation::RunReport;
@@ -41,8 +42,10 @@ pub struct Swarm {
     pub run: ResolvedRun,
     agents: Vec<Agent>,
     truth: Vec<f64>,
-    /// Messages sent during the previous step, in send order.
+    /// Messages sent during the previous step, in send order (ideal channel).
     in_flight: Vec<Envelope>,
+    /// The simulated channel, when `[comms]` is not the ideal one.
+    channel: Option<Channel>,
     outbox: Vec<Envelope>,
     monitor: IdlenessMonitor,
     metrics: MetricsTracker,
@@ -64,6 +67,8 @@ impl Swarm {
             truth,
             in_flight: Vec::new(),
             outbox: Vec::new(),
+            channel: (!run.config.comms.is_ideal())
+                .then(|| Channel::new(run.config.comms.clone(), run.config.seed, run.config.agents)),
             monitor: IdlenessMonitor::new(n),
             metrics,
             step: 0,
@@ -94,7 +99,7 @@ impl Swarm {
                 trace.visit(m, self.truth[m.node], next)?;
             }
         }
-        std::mem::swap(&mut self.in_flight, &mut self.outbox);
+        self.post(0);
         self.trace_positions(trace)?;
         Ok(())
     }
@@ -103,12 +108,21 @@ impl Swarm {
     pub fn advance(&mut self, trace: &mut dyn TraceSink) -> Result<bool> {
         self.step += 1;
         let step = self.step;
-        for agent in &mut self.agents {
-            for env in &self.in_flight {
-                agent.on_message(step, env);
+        match &mut self.channel {
+            None => {
+                for agent in &mut self.agents {
+                    for env in &self.in_flight {
+                        agent.on_message(step, env);
+                    }
+                }
+                self.in_flight.clear();
+            }
+            Some(ch) => {
+                for (receiver, env) in ch.deliver(step) {
+                    self.agents[receiver].on_message(step, &env);
+                }
             }
         }
-        self.in_flight.clear();
         let arrivals: Vec<Measurement> = self.run.world.step().to_vec();
         for m in &arrivals {
             let next = self.agents[m.agent].on_arrival(step, m.node, m.value, &mut self.outbox);
@@ -116,11 +130,25 @@ impl Swarm {
             self.monitor.record_visit(m.node, step, m.agent as u32)?;
             trace.visit(m, self.truth[m.node], next)?;
         }
-        std::mem::swap(&mut self.in_flight, &mut self.outbox);
+        self.post(step);
         if step.is_multiple_of(self.run.config.trace_every) {
             self.trace_positions(trace)?;
         }
         Ok(self.check_consensus(step))
+    }
+
+    /// Hands this step's outgoing messages to the channel (or keeps them for the next step).
+    fn post(&mut self, step: u64) {
+        match &mut self.channel {
+            None => std::mem::swap(&mut self.in_flight, &mut self.outbox),
+            Some(ch) => {
+                let positions: Vec<[f64; 2]> = (0..self.agents.len()).map(|a| self.run.world.position_m(a)).collect();
+                let alive = vec![true; self.agents.len()];
+                for env in self.outbox.drain(..) {
+                    ch.send(step, usize::from(env.header.sender), &env, &positions, &alive);
+                }
+            }
+        }
     }
 
     fn trace_positions(&self, trace: &mut dyn TraceSink) -> Result<()> {
@@ -184,6 +212,7 @@ impl Swarm {
             kappa_variogram: kappa.map(|k| k.kappa),
             kappa_variogram_edges: kappa.map_or(0, |k| k.edges_used),
             series: self.metrics.series().to_vec(),
+            channel: self.channel.as_ref().map(Channel::stats),
         }
     }
 }
