@@ -308,3 +308,176 @@ impl AgentShell {
         .unwrap_or_default();
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use std::sync::Arc;
+
+    use super::*;
+    use crate::estimate::{GbpParams, Schedule};
+    use crate::machine::AgentParams;
+    use crate::map::embedded;
+    use crate::patrol::{PatrolContext, PatrolKind, PatrolParams};
+    use crate::transport::frames::{FromAgent, Telemetry};
+    use crate::transport::memory::{LinkRole, MemoryHub};
+
+    const RUN: u64 = 9;
+
+    fn setup() -> (Arc<PatrolContext>, impl Fn(u16) -> Agent) {
+        let g = embedded::load("cumberland").expect("embedded map").graph;
+        let costs: Vec<f64> = g
+            .edges()
+            .iter()
+            .map(|e| (e.length_m / 0.5).ceil().max(1.0))
+            .collect();
+        let ctx = PatrolContext::new(&g, &costs, 2).expect("context");
+        let c = ctx.clone();
+        let make = move |id: u16| {
+            let params = AgentParams {
+                id,
+                team_size: 2,
+                run_id: RUN,
+                seed: 3,
+                patrol: PatrolKind::Sebs,
+                patrol_params: PatrolParams::default(),
+                measurement_precision: 4.0,
+                gbp: GbpParams::default(),
+                schedule: Schedule::PerMeasurement(3),
+                relay: true,
+                relay_cap: 64,
+            };
+            Agent::new(&c, params).expect("agent")
+        };
+        (ctx, make)
+    }
+
+    fn frame(msg: &ToAgent<'_>) -> Vec<u8> {
+        let mut b = Vec::new();
+        encode_frame(RUN, msg, &mut b).unwrap();
+        b
+    }
+
+    /// The shell over the in-process transport answers every frame exactly as the state
+    /// machine driven directly does, and counts what does not decode.
+    #[test]
+    fn shell_over_memory_transport_matches_the_state_machine() {
+        let (_ctx, make) = setup();
+        // A peer's messages to relay: agent 1 starts on node 7 and measures.
+        let mut peer = make(1);
+        let mut peer_out = Vec::new();
+        peer.start(0, 7, Some(0.3), &mut peer_out);
+        let peer_bytes: Vec<Vec<u8>> = peer_out.iter().map(|e| encode(e).unwrap()).collect();
+        let batch: Vec<&[u8]> = peer_bytes.iter().map(Vec::as_slice).collect();
+
+        let hub = MemoryHub::new();
+        let mut world = hub.endpoint().unwrap();
+        let w_down = world.add_link("down/0", LinkRole::Send).unwrap();
+        let w_up = world.add_link("up", LinkRole::Receive).unwrap();
+        let mut t = hub.endpoint().unwrap();
+        let down = t.add_link("down/0", LinkRole::Receive).unwrap();
+        let up = t.add_link("up", LinkRole::Send).unwrap();
+
+        let inputs = [
+            ToAgent::Step {
+                step: 0,
+                visit: Some(Visit::Start {
+                    node: 3,
+                    value: Some(0.4),
+                }),
+                batch: vec![],
+            },
+            ToAgent::Step {
+                step: 1,
+                visit: None,
+                batch: batch.clone(),
+            },
+            ToAgent::Step {
+                step: 2,
+                visit: Some(Visit::Arrive {
+                    node: 5,
+                    value: 0.7,
+                }),
+                batch: batch.clone(),
+            },
+        ];
+        for f in &inputs {
+            world.send(w_down, &frame(f), true).unwrap();
+        }
+        world.send(w_down, b"\x01\x02 not a frame", true).unwrap();
+        world.send(w_down, &frame(&ToAgent::Stop), true).unwrap();
+
+        let mut shell = AgentShell::new(
+            make(0),
+            ShellLinks {
+                down,
+                up,
+                gbp: None,
+            },
+            ShellOptions {
+                run_id: RUN,
+                poll: Duration::from_millis(50),
+            },
+        );
+        let exit = shell
+            .run(&mut t, &mut || true, &mut ProcessStats::default)
+            .unwrap();
+        assert_eq!(exit, ShellExit::Stopped);
+
+        let mut replies = Vec::new();
+        let mut final_stats = None;
+        world
+            .receive(
+                &mut |r| match decode_frame::<FromAgent<'_>>(r.bytes, RUN).unwrap() {
+                    FromAgent::Reply {
+                        step,
+                        next,
+                        out,
+                        telemetry,
+                        ..
+                    } => replies.push((
+                        step,
+                        next,
+                        out.iter().map(|b| b.to_vec()).collect::<Vec<_>>(),
+                        Telemetry::decode(telemetry).unwrap(),
+                    )),
+                    FromAgent::Final { stats, .. } => final_stats = Some(stats),
+                    FromAgent::Hello { .. } | FromAgent::Telemetry { .. } => {}
+                },
+            )
+            .unwrap();
+        assert_eq!(replies.len(), 3);
+        assert_eq!(final_stats.map(|s| s.frames_dropped), Some(1));
+
+        // The same inputs straight into a state machine.
+        let mut direct = make(0);
+        let mut out = Vec::new();
+        let n0 = direct.start(0, 3, Some(0.4), &mut out);
+        let want0: Vec<Vec<u8>> = out.iter().map(|e| encode(e).unwrap()).collect();
+        assert_eq!(replies[0].0, 0);
+        assert_eq!(replies[0].1, Some(n0 as u32));
+        assert_eq!(replies[0].2, want0);
+        for b in &batch {
+            direct.on_bytes(1, b);
+        }
+        assert_eq!((replies[1].1, replies[1].2.len()), (None, 0));
+        assert_eq!(replies[1].3.gbp, direct.estimates(EstimatorKind::Gbp));
+        for b in &batch {
+            direct.on_bytes(2, b);
+        }
+        out.clear();
+        let n2 = direct.on_arrival(2, 5, 0.7, &mut out);
+        let want2: Vec<Vec<u8>> = out.iter().map(|e| encode(e).unwrap()).collect();
+        assert_eq!(replies[2].1, Some(n2 as u32));
+        assert_eq!(replies[2].2, want2);
+        let tel = &replies[2].3;
+        assert_eq!(tel.simple, direct.estimates(EstimatorKind::Simple));
+        assert_eq!(tel.weighted, direct.estimates(EstimatorKind::Weighted));
+        assert_eq!(tel.gbp, direct.estimates(EstimatorKind::Gbp));
+        assert_eq!(tel.unaries, direct.table().unaries());
+        assert_eq!(
+            crate::machine::AgentCounters::from(tel.counters),
+            *direct.counters()
+        );
+        let _ = w_up;
+    }
+}

@@ -50,6 +50,9 @@ const POLL: Duration = Duration::from_millis(100);
 /// kept for benchmarks).
 const PIPELINE: usize = 8;
 
+/// A batch-only agent is woken at least every this many frames.
+const WAKE_BATCH: usize = 4;
+
 fn pipeline_depth() -> usize {
     std::env::var("SWARMRANK_PIPELINE")
         .ok()
@@ -94,6 +97,8 @@ pub struct Stepper {
     pending: std::collections::VecDeque<Pending>,
     /// How many of them may be open (0: wait for every reply of each step).
     pipeline: usize,
+    /// Per agent: frames sent without a wake-up since its last one.
+    unwoken: Vec<usize>,
     /// Realtime: the arrival each agent still owes a reply for.
     pending_arrival: Vec<Option<Measurement>>,
     rt_visits: Vec<VisitRecord>,
@@ -123,6 +128,7 @@ impl Stepper {
             hello: vec![false; n],
             pending: std::collections::VecDeque::new(),
             pipeline: pipeline_depth(),
+            unwoken: vec![0; n],
             pending_arrival: vec![None; n],
             rt_visits: Vec::new(),
             rt_telemetry: vec![None; n],
@@ -383,7 +389,16 @@ impl Stepper {
                     &own
                 }
             };
-            t.send(self.links.down[a], bytes, true)
+            // An agent that only has a batch to read is woken every WAKE_BATCH frames (or
+            // when a record waits for it): it then reads them all in one go.
+            let wake = visit.is_some() || self.pipeline == 0 || {
+                self.unwoken[a] += 1;
+                self.unwoken[a] >= WAKE_BATCH
+            };
+            if wake {
+                self.unwoken[a] = 0;
+            }
+            t.send(self.links.down[a], bytes, wake)
                 .with_context(|| format!("sending step {step} to agent {a}"))?;
         }
         self.pending.push_back(Pending {
@@ -431,6 +446,7 @@ impl Stepper {
                 .map(|p| p.deadline)
                 .min()
                 .unwrap_or(now + POLL);
+            self.wake_laggards(t)?;
             self.wait(
                 t,
                 next_deadline
@@ -438,6 +454,20 @@ impl Stepper {
                     .clamp(Duration::from_micros(50), POLL),
             )?;
         }
+    }
+
+    /// Wakes every agent that has frames it was not woken for (before the world blocks).
+    fn wake_laggards<T: Transport>(&mut self, t: &mut T) -> Result<()> {
+        for a in 0..self.n {
+            if self.unwoken[a] > 0 {
+                self.unwoken[a] = 0;
+                if self.live[a] {
+                    t.wake(self.links.down[a])
+                        .with_context(|| format!("waking agent {a}"))?;
+                }
+            }
+        }
+        Ok(())
     }
 
     /// Sends the oldest records while they are closed and answered (or past their deadline).
