@@ -25,13 +25,14 @@ fn combine_at(table: &StatsTable, node: usize, weight: impl Fn(u32) -> f64) -> E
         }
     }
     if wsum > 0.0 {
-        Estimate::Known {
-            mean: acc / wsum,
-            var: var_acc / (wsum * wsum),
+        let (mean, var) = (acc / wsum, var_acc / (wsum * wsum));
+        // Peer entries are only checked to be finite: sums near f64::MAX or precisions near 0
+        // overflow here. As in `Estimate::from_information`, a non-finite result is Unknown.
+        if mean.is_finite() && var.is_finite() {
+            return Estimate::Known { mean, var };
         }
-    } else {
-        Estimate::Unknown
     }
+    Estimate::Unknown
 }
 
 /// Combines, at every node, the robots' own estimates with weights chosen by `weight(count)`.

@@ -86,14 +86,19 @@ impl Entry {
                 && self.sq_sum == 0.0
                 && self.stamp == 0;
         }
-        self.prec_sum.is_finite()
-            && self.prec_sum > 0.0
-            && self.weighted_sum.is_finite()
-            && self.sq_sum.is_finite()
+        self.prec_sum > 0.0
+            && self.prec_sum <= MAX_PEER_SUM
+            && self.weighted_sum.abs() <= MAX_PEER_SUM
             && self.sq_sum >= 0.0
+            && self.sq_sum <= MAX_PEER_SUM
             && self.stamp >= u64::from(self.count)
     }
 }
+
+/// Largest magnitude of a sum accepted from a peer. Real sums are many orders below it (with
+/// the inverse-variance precision and σ ≥ 1e-3, u32::MAX measurements sum to < 1e16); finite
+/// sums near f64::MAX overflowed in GBP's message passing and left NaN messages behind for good.
+pub const MAX_PEER_SUM: f64 = 1e200;
 
 /// Sum over all robots of one node's entries: the node's unary factor.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

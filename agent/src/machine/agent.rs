@@ -56,6 +56,11 @@ pub struct AgentCounters {
     pub entries_refused: u64,
 }
 
+/// The most new measurements one update pays GBP iterations for (k per measurement). Far above
+/// what a message teaches in a run (its own entry plus at most `relay_cap` relayed ones, each a
+/// few measurements newer), so it only bounds hostile or corrupt counts.
+pub const GBP_MEASUREMENTS_PER_UPDATE: u64 = 1000;
+
 #[derive(Debug)]
 pub struct Agent {
     params: AgentParams,
@@ -283,8 +288,10 @@ impl Agent {
     fn run_gbp(&mut self, new_measurements: u64) {
         let report = match self.params.schedule {
             Schedule::PerMeasurement(k) => {
+                // A peer's entry can claim any count up to u32::MAX: without a cap one 40-byte
+                // message would buy billions of iterations (minutes of work).
                 let n = u64::from(k)
-                    .saturating_mul(new_measurements)
+                    .saturating_mul(new_measurements.min(GBP_MEASUREMENTS_PER_UPDATE))
                     .min(u64::from(u32::MAX));
                 self.gbp.run(Schedule::PerMeasurement(n as u32))
             }

@@ -22,6 +22,9 @@ use std::path::Path;
 
 use crate::config::{GbpIterations, MeasurementPrecision, RunConfig};
 
+/// Largest grid of conditions an experiment may ask for (the paper's has 80).
+pub const MAX_CONDITIONS: usize = 100_000;
+
 #[derive(Debug, Clone, Default, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Axes {
@@ -93,8 +96,28 @@ impl Experiment {
         if e.runs == 0 {
             bail!("`runs` must be at least 1");
         }
+        if e.seed_base.checked_add(e.runs - 1).is_none() {
+            bail!("`seed_base` = {} with `runs` = {} overflows the seed range", e.seed_base, e.runs);
+        }
         if !e.axes.misorder.is_empty() && !e.axes.sigma.is_empty() {
             bail!("`axes.misorder` and `axes.sigma` cannot both be given");
+        }
+        // The grid is expanded eagerly: a 600-byte file could ask for 10⁹ conditions (OOM).
+        let a = &e.axes;
+        let lens = [
+            a.patrol.len(),
+            a.misorder.len(),
+            a.sigma.len(),
+            a.agents.len(),
+            a.smoothness_kappa.len(),
+            a.gbp_iterations.len(),
+            a.epsilon.len(),
+            a.measurement_precision.len(),
+            a.map.len(),
+        ];
+        let grid = lens.iter().filter(|&&n| n > 0).fold(1usize, |p, &n| p.saturating_mul(n));
+        if grid > MAX_CONDITIONS {
+            bail!("the axes give {grid} conditions; at most {MAX_CONDITIONS} are supported");
         }
         let conditions = e.conditions();
         for c in &conditions {

@@ -1,0 +1,269 @@
+//! Generators and checks for the TOML configs: `RunConfig` (+ `validate`) and `Experiment`.
+
+use proptest::prelude::*;
+use swarmrank_coordinator::config::{MeasurementPrecision, RunConfig};
+use swarmrank_coordinator::sweep::Experiment;
+use swarmrank_coordinator::sweep::experiment::MAX_CONDITIONS;
+
+use super::mutate::{mutated_bytes, mutated_text, random_text};
+
+/// Every key of a run config, with valid values.
+pub const FULL_RUN: &str = r#"map = "lobby"
+agents = 4
+patrol = "sebs"
+seed = 7
+steps = 500
+cell_size = 0.5
+start = "even"
+sebs_g2 = 2.0
+trace_every = 5
+
+[noise]
+misorder = 0.2
+
+[field]
+alpha = 5.0
+beta = 2.0
+centre = [3.0, 4.0]
+
+[estimators]
+smoothness_kappa = 1.0
+damping = 0.25
+gbp_iterations = 3
+gbp_tolerance = 1e-10
+gbp_max_iterations = 1000
+measurement_precision = "inverse-variance"
+relay = true
+
+[consensus]
+epsilon = 0.01
+hold = 1
+stop_at_consensus = true
+series_every = 100
+top_k = 5
+evaluate_at = "end"
+"#;
+
+/// Every axis of an experiment.
+pub const ALL_AXES: &str = r#"name = "all-axes"
+runs = 3
+seed_base = 5
+
+[base]
+map = "lobby"
+agents = 4
+
+[base.noise]
+misorder = 0.1
+
+[axes]
+map = ["lobby"]
+patrol = ["cgg", "sebs"]
+agents = [2, 4]
+misorder = [0.0, 0.1]
+smoothness_kappa = [1.0]
+gbp_iterations = [3, "until-converged"]
+epsilon = [0.01]
+measurement_precision = ["inverse-variance", 1.0]
+"#;
+
+const PAPER: &str = include_str!("../../../experiments/paper.toml");
+const PAPER_KAPPA: &str = include_str!("../../../experiments/paper-kappa.toml");
+const EQUAL_TIME: &str = include_str!("../../../experiments/equal-time.toml");
+
+const TOML_LINES: &[&str] = &[
+    "agents = 0",
+    "agents = 70000",
+    "agents = -1",
+    "agents = 1.5",
+    "steps = 0",
+    "seed = 18446744073709551615",
+    "seed = 18446744073709551616",
+    "cell_size = -0.5",
+    "cell_size = nan",
+    "sebs_g2 = inf",
+    "trace_every = 0",
+    "start = \"poses\"",
+    "start = \"nowhere\"",
+    "map = \"\"",
+    "patrol = \"zigzag\"",
+    "[noise]",
+    "sigma = -1.0",
+    "sigma = 0.1",
+    "misorder = 0.7",
+    "misorder = nan",
+    "[field]",
+    "alpha = 0",
+    "beta = inf",
+    "centre = [1.0]",
+    "centre = [nan, 1.0]",
+    "[estimators]",
+    "damping = 1.0",
+    "smoothness_kappa = -1",
+    "gbp_iterations = \"until-converged\"",
+    "gbp_iterations = \"sometimes\"",
+    "gbp_iterations = -3",
+    "gbp_tolerance = -1",
+    "gbp_max_iterations = 0",
+    "measurement_precision = \"inverse-variance\"",
+    "measurement_precision = 0",
+    "measurement_precision = -inf",
+    "relay = 1",
+    "[consensus]",
+    "epsilon = 0",
+    "epsilon = nan",
+    "top_k = 0",
+    "hold = 18446744073709551615",
+    "evaluate_at = \"never\"",
+    "[axes]",
+    "[base]",
+    "[base.noise]",
+    "[base.estimators]",
+    "[[base]]",
+    "name = \"x\"",
+    "name = 3",
+    "runs = 0",
+    "runs = 18446744073709551615",
+    "seed_base = 18446744073709551615",
+    "patrol = [\"cgg\", \"sebs\", \"rand\"]",
+    "sigma = [0.1, 0.2]",
+    "misorder = [0.0, 0.6]",
+    "agents = [0, 4, 70000]",
+    "epsilon = [0.01, 0.02, 0.03]",
+    "map = [\"lobby\", \"grid\"]",
+    "gbp_iterations = [1, 2, \"until-converged\"]",
+    "measurement_precision = [1.0, \"inverse-variance\", -1.0]",
+    "smoothness_kappa = [1.0, 450.0, 0.0]",
+    "runs = 2",
+    "agents = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]",
+    "epsilon = [0.01, 0.02, 0.03, 0.04, 0.05, 0.06, 0.07, 0.08, 0.09, 0.1]",
+    "smoothness_kappa = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]",
+    "gbp_iterations = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]",
+    "map = [\"lobby\", \"lobby\", \"lobby\", \"lobby\", \"lobby\", \"lobby\", \"lobby\"]",
+    "a = [[[[[[[[[[[[[[[[[[[[[[[[1]]]]]]]]]]]]]]]]]]]]]]]]",
+    "a = {b = {c = {d = {e = 1}}}}",
+    "a.b.c.d.e.f.g.h = 1",
+    "x = \"\"\"",
+    "x = '''unterminated",
+    "x = 1979-05-27T07:32:00Z",
+    "\"quoted key\" = 1",
+    "# comment",
+    "=",
+    "[",
+    "[[",
+];
+
+pub fn run_config_input() -> impl Strategy<Value = String> {
+    let base = prop_oneof![
+        3 => Just(FULL_RUN.to_owned()),
+        1 => Just("map = \"lobby\"\n".to_owned()),
+        1 => Just(String::new()),
+    ];
+    prop_oneof![
+        1 => base.clone(),
+        6 => base.clone().prop_flat_map(|t| mutated_text(t, TOML_LINES, 6)),
+        2 => base.prop_flat_map(|t| mutated_bytes(t.into_bytes(), 6))
+            .prop_map(|b| String::from_utf8_lossy(&b).into_owned()),
+        1 => random_text(120),
+    ]
+}
+
+pub fn experiment_input() -> impl Strategy<Value = String> {
+    let base = prop_oneof![
+        3 => Just(ALL_AXES.to_owned()),
+        1 => Just(PAPER.to_owned()),
+        1 => Just(PAPER_KAPPA.to_owned()),
+        1 => Just(EQUAL_TIME.to_owned()),
+        1 => Just(format!("name = \"wrapped\"\n[base]\n{FULL_RUN}").replace("\n[", "\n[base.")),
+    ];
+    prop_oneof![
+        1 => base.clone(),
+        6 => base.clone().prop_flat_map(|t| mutated_text(t, TOML_LINES, 6)),
+        2 => base.prop_flat_map(|t| mutated_bytes(t.into_bytes(), 6))
+            .prop_map(|b| String::from_utf8_lossy(&b).into_owned()),
+        1 => random_text(120),
+    ]
+}
+
+/// The documented ranges of a config that `validate` accepted.
+pub fn check_valid_run(c: &RunConfig) -> Result<(), String> {
+    let e = &c.estimators;
+    let noise_ok = match (c.noise.misorder, c.noise.sigma) {
+        (Some(m), None) => (0.0..0.5).contains(&m),
+        (None, Some(s)) => s.is_finite() && s >= 0.0,
+        _ => false,
+    };
+    let precision_ok = match e.measurement_precision {
+        MeasurementPrecision::Constant(p) => p.is_finite() && p > 0.0,
+        MeasurementPrecision::Named(_) => true,
+    };
+    let ok = (1..=usize::from(u16::MAX)).contains(&c.agents)
+        && c.steps >= 1
+        && c.cell_size.is_none_or(|s| s.is_finite() && s > 0.0)
+        && noise_ok
+        && c.field.alpha > 0.0
+        && c.field.beta > 0.0
+        && e.smoothness_kappa.is_finite()
+        && e.smoothness_kappa > 0.0
+        && (0.0..1.0).contains(&e.damping)
+        && precision_ok
+        && c.consensus.epsilon > 0.0
+        && c.consensus.top_k >= 1
+        && c.trace_every >= 1
+        && c.sebs_g2.is_none_or(|g| g.is_finite() && g > 0.0);
+    if ok {
+        Ok(())
+    } else {
+        Err(format!("validate accepted {c:?}"))
+    }
+}
+
+/// An accepted experiment is what its file says: runs ≥ 1, one noise axis, a full grid of
+/// valid conditions.
+pub fn check_experiment(e: &Experiment) -> Result<(), String> {
+    let a = &e.axes;
+    if e.runs == 0
+        || e.seed_base.checked_add(e.runs - 1).is_none()
+        || (!a.misorder.is_empty() && !a.sigma.is_empty())
+    {
+        return Err(format!("accepted {e:?}"));
+    }
+    let lens = [
+        a.patrol.len(),
+        a.misorder.len(),
+        a.sigma.len(),
+        a.agents.len(),
+        a.smoothness_kappa.len(),
+        a.gbp_iterations.len(),
+        a.epsilon.len(),
+        a.measurement_precision.len(),
+        a.map.len(),
+    ];
+    let expected: usize = lens.iter().filter(|&&l| l > 0).product();
+    if expected > MAX_CONDITIONS {
+        return Err(format!("accepted a grid of {expected} conditions"));
+    }
+    let conditions = e.conditions();
+    if conditions.len() != expected {
+        return Err(format!(
+            "{} conditions, expected {expected}",
+            conditions.len()
+        ));
+    }
+    for c in &conditions {
+        c.config
+            .validate()
+            .map_err(|err| format!("condition {} does not validate: {err}", c.key(0)))?;
+        check_valid_run(&c.config)?;
+    }
+    Ok(())
+}
+
+/// A refused config says why, naming something.
+pub fn check_message(e: &(impl std::fmt::Display + std::fmt::Debug)) -> Result<(), String> {
+    let msg = format!("{e:#}");
+    if msg.trim().is_empty() {
+        return Err(format!("empty error message: {e:?}"));
+    }
+    Ok(())
+}
