@@ -28,6 +28,44 @@ use crate::estimate::Estimate;
 use crate::machine::AgentCounters;
 use crate::wire::DropCounters;
 
+/// A borrowed byte string that serde writes as *bytes* (length + raw copy) rather than as a
+/// sequence of `u8` values one by one (serde's default for `&[u8]`). Same encoding on the
+/// wire as a `&[u8]` field; decoding borrows from the frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Bytes<'a>(pub &'a [u8]);
+
+impl Serialize for Bytes<'_> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_bytes(self.0)
+    }
+}
+
+impl<'de: 'a, 'a> Deserialize<'de> for Bytes<'a> {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = &'de [u8];
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str("borrowed bytes")
+            }
+            fn visit_borrowed_bytes<E: serde::de::Error>(
+                self,
+                v: &'de [u8],
+            ) -> Result<Self::Value, E> {
+                Ok(v)
+            }
+        }
+        d.deserialize_bytes(V).map(Bytes)
+    }
+}
+
+impl std::ops::Deref for Bytes<'_> {
+    type Target = [u8];
+    fn deref(&self) -> &[u8] {
+        self.0
+    }
+}
+
 /// Bumped whenever a frame's encoding changes; receivers refuse other versions.
 pub const LINK_VERSION: u16 = 1;
 
@@ -112,7 +150,7 @@ pub enum ToAgent<'a> {
         step: u64,
         visit: Option<Visit>,
         #[serde(borrow)]
-        batch: Vec<&'a [u8]>,
+        batch: Vec<Bytes<'a>>,
     },
     /// Realtime: the world's clock advanced to `step`; send telemetry if it changed.
     Tick { step: u64 },
@@ -135,17 +173,17 @@ pub enum FromAgent<'a> {
         next: Option<u32>,
         /// Envelopes to relay (lockstep; empty in realtime, where they go on `gbp`).
         #[serde(borrow)]
-        out: Vec<&'a [u8]>,
+        out: Vec<Bytes<'a>>,
         /// An encoded [`Telemetry`]: the world forwards it without decoding.
         #[serde(borrow)]
-        telemetry: &'a [u8],
+        telemetry: Bytes<'a>,
     },
     /// Realtime: estimates changed by peer messages since the last reply.
     Telemetry {
         agent: u16,
         step: u64,
         #[serde(borrow)]
-        telemetry: &'a [u8],
+        telemetry: Bytes<'a>,
     },
     Final {
         agent: u16,
@@ -180,7 +218,7 @@ pub struct StepRecord<'a> {
     pub positions: Vec<Position>,
     /// (agent, encoded [`Telemetry`]) of the agents whose state changed, in agent order.
     #[serde(borrow)]
-    pub telemetry: Vec<(u16, &'a [u8])>,
+    pub telemetry: Vec<(u16, Bytes<'a>)>,
     /// Agents that were contacted this step and did not answer in time (lockstep).
     pub missing: Vec<u16>,
 }
@@ -412,7 +450,7 @@ mod tests {
                 node: 4,
                 value: 0.25,
             }),
-            batch: vec![&env, &env[..1]],
+            batch: vec![Bytes(&env), Bytes(&env[..1])],
         };
         let mut buf = Vec::new();
         encode_frame(7, &msg, &mut buf).unwrap();

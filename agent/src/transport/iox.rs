@@ -52,6 +52,14 @@ pub enum IoxError {
     ReceiveOnly(String),
 }
 
+/// Like [`iox`], formatting the context only when there is an error (hot paths).
+fn iox_lazy<E: std::fmt::Debug>(what: impl FnOnce() -> String) -> impl FnOnce(E) -> IoxError {
+    move |e| IoxError::Iox {
+        what: what(),
+        detail: format!("{e:?}"),
+    }
+}
+
 fn iox<E: std::fmt::Debug>(what: impl Into<String>) -> impl FnOnce(E) -> IoxError {
     move |e| IoxError::Iox {
         what: what.into(),
@@ -63,7 +71,7 @@ fn iox<E: std::fmt::Debug>(what: impl Into<String>) -> impl FnOnce(E) -> IoxErro
 pub fn make_config(prefix: &str) -> Result<Config, IoxError> {
     let mut cfg = Config::default();
     cfg.global.prefix =
-        FileName::new(prefix.as_bytes()).map_err(iox(format!("prefix `{prefix}`")))?;
+        FileName::new(prefix.as_bytes()).map_err(iox_lazy(|| format!("prefix `{prefix}`")))?;
     Ok(cfg)
 }
 
@@ -189,7 +197,7 @@ impl IoxEndpoint {
     /// A node named `name` (not unique; for `iox2 node list`) in `cfg`'s domain.
     pub fn new(cfg: &Config, name: &str) -> Result<IoxEndpoint, IoxError> {
         let node = NodeBuilder::new()
-            .name(&NodeName::new(name).map_err(iox(format!("node name `{name}`")))?)
+            .name(&NodeName::new(name).map_err(iox_lazy(|| format!("node name `{name}`")))?)
             .config(cfg)
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<Svc>()
@@ -238,7 +246,8 @@ impl IoxEndpoint {
         role: LinkRole,
         qos: &LinkQos,
     ) -> Result<LinkId, IoxError> {
-        let sname = ServiceName::new(name).map_err(iox(format!("service name `{name}`")))?;
+        let sname =
+            ServiceName::new(name).map_err(iox_lazy(|| format!("service name `{name}`")))?;
         let ps = self
             .node
             .service_builder(&sname)
@@ -252,7 +261,7 @@ impl IoxEndpoint {
             .history_size(0)
             .enable_safe_overflow(true)
             .open_or_create()
-            .map_err(iox(format!("opening pub-sub `{name}`")))?;
+            .map_err(iox_lazy(|| format!("opening pub-sub `{name}`")))?;
         let ev = self
             .node
             .service_builder(&sname)
@@ -262,7 +271,7 @@ impl IoxEndpoint {
             .max_nodes(qos.max_nodes)
             .notifier_dead_event(EventId::new(DEAD_NODE_EVENT))
             .open_or_create()
-            .map_err(iox(format!("opening event `{name}`")))?;
+            .map_err(iox_lazy(|| format!("opening event `{name}`")))?;
         let (publisher, notifier) = if role.sends() {
             let p = ps
                 .publisher_builder()
@@ -270,11 +279,11 @@ impl IoxEndpoint {
                 .allocation_strategy(AllocationStrategy::Static)
                 .max_loaned_samples(2)
                 .create()
-                .map_err(iox(format!("publisher on `{name}`")))?;
+                .map_err(iox_lazy(|| format!("publisher on `{name}`")))?;
             let n = ev
                 .notifier_builder()
                 .create()
-                .map_err(iox(format!("notifier on `{name}`")))?;
+                .map_err(iox_lazy(|| format!("notifier on `{name}`")))?;
             (Some(p), Some(n))
         } else {
             (None, None)
@@ -284,11 +293,11 @@ impl IoxEndpoint {
                 .subscriber_builder()
                 .buffer_size(qos.buffer)
                 .create()
-                .map_err(iox(format!("subscriber on `{name}`")))?;
+                .map_err(iox_lazy(|| format!("subscriber on `{name}`")))?;
             let l = ev
                 .listener_builder()
                 .create()
-                .map_err(iox(format!("listener on `{name}`")))?;
+                .map_err(iox_lazy(|| format!("listener on `{name}`")))?;
             (Some(s), Some(l))
         } else {
             (None, None)
@@ -319,7 +328,7 @@ impl IoxEndpoint {
                 let g = self
                     .waitset
                     .attach_notification(listener)
-                    .map_err(iox(format!("attaching `{}`", l.name)))?;
+                    .map_err(iox_lazy(|| format!("attaching `{}`", l.name)))?;
                 guards.push((i, g));
             }
         }
@@ -365,14 +374,15 @@ impl Transport for IoxTransport<'_> {
         }
         let mut sample = p
             .loan_slice_uninit(bytes.len())
-            .map_err(iox(format!("loan on `{}`", l.name)))?;
+            .map_err(iox_lazy(|| format!("loan on `{}`", l.name)))?;
         *sample.user_header_mut() = clock_monotonic_ns();
         sample
             .write_from_slice(bytes)
             .send()
-            .map_err(iox(format!("send on `{}`", l.name)))?;
+            .map_err(iox_lazy(|| format!("send on `{}`", l.name)))?;
         if wake && let Some(n) = &l.notifier {
-            n.notify().map_err(iox(format!("notify on `{}`", l.name)))?;
+            n.notify()
+                .map_err(iox_lazy(|| format!("notify on `{}`", l.name)))?;
         }
         Ok(())
     }
@@ -380,7 +390,8 @@ impl Transport for IoxTransport<'_> {
     fn wake(&mut self, link: LinkId) -> Result<(), IoxError> {
         let l = self.link(link)?;
         if let Some(n) = &l.notifier {
-            n.notify().map_err(iox(format!("notify on `{}`", l.name)))?;
+            n.notify()
+                .map_err(iox_lazy(|| format!("notify on `{}`", l.name)))?;
         }
         Ok(())
     }
@@ -391,7 +402,7 @@ impl Transport for IoxTransport<'_> {
             let Some(sub) = &l.subscriber else { continue };
             while let Some(sample) = sub
                 .receive()
-                .map_err(iox(format!("receive on `{}`", l.name)))?
+                .map_err(iox_lazy(|| format!("receive on `{}`", l.name)))?
             {
                 count += 1;
                 f(Received {
@@ -503,4 +514,13 @@ pub fn node_pids(cfg: &Config) -> Result<(Vec<u32>, usize), IoxError> {
 /// iceoryx2 logs at `Warn` unless `IOX2_LOG_LEVEL` says otherwise.
 pub fn quiet_logs() {
     set_log_level_from_env_or(LogLevel::Warn);
+}
+
+/// Raises iceoryx2's log threshold to `Error` while `f` runs (e.g. while sweeping another
+/// launch's leftovers, where iceoryx2 warns about every half-registered dead node).
+pub fn with_errors_only<R>(f: impl FnOnce() -> R) -> R {
+    set_log_level(LogLevel::Error);
+    let r = f();
+    quiet_logs();
+    r
 }

@@ -9,7 +9,7 @@
 use std::time::Duration;
 
 use super::frames::{
-    FromAgent, LatencySummary, ProcessStats, TelemetryRef, ToAgent, Visit, WireCounters,
+    Bytes, FromAgent, LatencySummary, ProcessStats, TelemetryRef, ToAgent, Visit, WireCounters,
     decode_frame, encode_frame,
 };
 use super::{LinkId, Received, Transport, Wake, monotonic_ns};
@@ -222,7 +222,7 @@ impl AgentShell {
         }
     }
 
-    fn on_step(&mut self, step: u64, visit: Option<Visit>, batch: &[&[u8]]) {
+    fn on_step(&mut self, step: u64, visit: Option<Visit>, batch: &[Bytes<'_>]) {
         self.step = step;
         for bytes in batch {
             self.agent.on_bytes(step, bytes);
@@ -260,13 +260,13 @@ impl AgentShell {
             }
         }
         self.encode_telemetry();
-        let out: Vec<&[u8]> = self.encoded.iter().map(Vec::as_slice).collect();
+        let out: Vec<Bytes<'_>> = self.encoded.iter().map(|b| Bytes(b)).collect();
         let reply = FromAgent::Reply {
             agent: self.agent.id(),
             step,
             next: next.map(|n| n as u32),
             out,
-            telemetry: &self.telemetry,
+            telemetry: Bytes(&self.telemetry),
         };
         let mut buf = Vec::new();
         if encode_frame(self.opts.run_id, &reply, &mut buf).is_ok() {
@@ -280,7 +280,7 @@ impl AgentShell {
         let frame = FromAgent::Telemetry {
             agent: self.agent.id(),
             step,
-            telemetry: &self.telemetry,
+            telemetry: Bytes(&self.telemetry),
         };
         let mut buf = Vec::new();
         if encode_frame(self.opts.run_id, &frame, &mut buf).is_ok() {
@@ -367,7 +367,7 @@ mod tests {
         let mut peer_out = Vec::new();
         peer.start(0, 7, Some(0.3), &mut peer_out);
         let peer_bytes: Vec<Vec<u8>> = peer_out.iter().map(|e| encode(e).unwrap()).collect();
-        let batch: Vec<&[u8]> = peer_bytes.iter().map(Vec::as_slice).collect();
+        let batch: Vec<Bytes<'_>> = peer_bytes.iter().map(|b| Bytes(b)).collect();
 
         let hub = MemoryHub::new();
         let mut world = hub.endpoint().unwrap();
@@ -438,7 +438,7 @@ mod tests {
                         step,
                         next,
                         out.iter().map(|b| b.to_vec()).collect::<Vec<_>>(),
-                        Telemetry::decode(telemetry).unwrap(),
+                        Telemetry::decode(&telemetry).unwrap(),
                     )),
                     FromAgent::Final { stats, .. } => final_stats = Some(stats),
                     FromAgent::Hello { .. } | FromAgent::Telemetry { .. } => {}

@@ -12,7 +12,7 @@ use std::sync::atomic::{AtomicU32, Ordering};
 
 use anyhow::Result;
 use serde::Serialize;
-use swarmrank_agent::transport::iox::{cleanup_dead_nodes, make_config};
+use swarmrank_agent::transport::iox::{cleanup_dead_nodes, make_config, with_errors_only};
 use swarmrank_agent::transport::supervise::{is_management_file, process_exists, shm_files};
 
 pub const PREFIX_STEM: &str = "swarmrank_";
@@ -62,7 +62,7 @@ pub fn clean_stale(own_prefix: &str) -> Result<CleanupReport> {
     prefixes.dedup();
     for p in prefixes {
         let Ok(cfg) = make_config(&p) else { continue };
-        let census = cleanup_dead_nodes(&cfg)?;
+        let census = with_errors_only(|| cleanup_dead_nodes(&cfg))?;
         report.stale_dead_nodes_cleaned += census.cleaned;
         if census.alive > 0 {
             continue;

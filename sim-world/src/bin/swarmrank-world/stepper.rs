@@ -30,8 +30,8 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use swarmrank_agent::transport::frames::{
-    FromAgent, Position, ProcessStats, StepRecord, StopReason, ToAgent, ToCoordinator, ToWorld,
-    Visit, VisitRecord, WorldSummary, decode_frame, encode_frame,
+    Bytes, FromAgent, Position, ProcessStats, StepRecord, StopReason, ToAgent, ToCoordinator,
+    ToWorld, Visit, VisitRecord, WorldSummary, decode_frame, encode_frame,
 };
 use swarmrank_agent::transport::spec::{ClockMode, LaunchSpec};
 use swarmrank_agent::transport::{LinkId, Received, Transport, Wake, monotonic_ns, supervise};
@@ -286,7 +286,7 @@ impl Stepper {
                         telemetry: telemetry.to_vec(),
                     });
                 } else if self.spec.realtime() {
-                    self.on_realtime_reply(t, agent, step, next, telemetry)?;
+                    self.on_realtime_reply(t, agent, step, next, &telemetry)?;
                 } else {
                     self.late_replies += 1;
                 }
@@ -353,7 +353,7 @@ impl Stepper {
         everyone: bool,
         timeout: Duration,
     ) -> Result<()> {
-        let batch: Vec<&[u8]> = self.in_flight.iter().map(Vec::as_slice).collect();
+        let batch: Vec<Bytes<'_>> = self.in_flight.iter().map(|b| Bytes(b)).collect();
         // Agents without a visit all get the same bytes: encode them once.
         let mut plain = Vec::new();
         encode_frame(
@@ -504,7 +504,7 @@ impl Stepper {
                 .replies
                 .iter()
                 .enumerate()
-                .filter_map(|(a, r)| r.as_ref().map(|r| (a as u16, r.telemetry.as_slice())))
+                .filter_map(|(a, r)| r.as_ref().map(|r| (a as u16, Bytes(&r.telemetry))))
                 .collect(),
             missing,
         };
@@ -716,7 +716,7 @@ impl Stepper {
                 positions: self.positions(step),
                 telemetry: telemetry_owned
                     .iter()
-                    .map(|(a, b)| (*a, b.as_slice()))
+                    .map(|(a, b)| (*a, Bytes(b)))
                     .collect(),
                 missing: Vec::new(),
             };
