@@ -12,7 +12,11 @@ use swarmrank_coordinator::run::{NoTrace, Swarm};
 const STEPS: u64 = 10_000;
 
 fn config(patrol: &str) -> RunConfig {
-    let mut c = RunConfig { patrol: patrol.into(), steps: STEPS, ..RunConfig::default() };
+    let mut c = RunConfig {
+        patrol: patrol.into(),
+        steps: STEPS,
+        ..RunConfig::default()
+    };
     c.consensus.stop_at_consensus = false;
     c
 }
@@ -21,9 +25,19 @@ fn config(patrol: &str) -> RunConfig {
 fn patrol_layer(mut run: ResolvedRun) -> u64 {
     let n = run.config.agents;
     let mut strategies: Vec<_> = (0..n)
-        .map(|a| make_strategy(run.patrol, &run.ctx, a as u32, &run.agent_params[a].patrol_params).expect("strategy"))
+        .map(|a| {
+            make_strategy(
+                run.patrol,
+                &run.ctx,
+                a as u32,
+                &run.agent_params[a].patrol_params,
+            )
+            .expect("strategy")
+        })
         .collect();
-    let mut rngs: Vec<_> = (0..n).map(|a| rng_for(1, Stream::Patrol { agent: a as u32 })).collect();
+    let mut rngs: Vec<_> = (0..n)
+        .map(|a| rng_for(1, Stream::Patrol { agent: a as u32 }))
+        .collect();
     for a in 0..n {
         let t = strategies[a].first_target(run.start_nodes[a], 0, &mut rngs[a]);
         run.world.set_target(a, t).expect("target");
@@ -39,7 +53,8 @@ fn patrol_layer(mut run: ResolvedRun) -> u64 {
             }
         }
         announced.clear();
-        let arrivals: Vec<(usize, usize)> = run.world.step().iter().map(|m| (m.agent, m.node)).collect();
+        let arrivals: Vec<(usize, usize)> =
+            run.world.step().iter().map(|m| (m.agent, m.node)).collect();
         for (a, node) in arrivals {
             let next = strategies[a].on_arrival(node, step, &mut rngs[a]);
             run.world.set_target(a, next).expect("target");
@@ -69,7 +84,16 @@ fn bench(c: &mut Criterion) {
             )
         });
     }
-    g.bench_function("setup_resolve_cumberland", |b| b.iter(|| black_box(resolve(&config("sebs")).expect("resolves").start_nodes.len())));
+    g.bench_function("setup_resolve_cumberland", |b| {
+        b.iter(|| {
+            black_box(
+                resolve(&config("sebs"))
+                    .expect("resolves")
+                    .start_nodes
+                    .len(),
+            )
+        })
+    });
     g.finish();
 }
 

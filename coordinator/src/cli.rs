@@ -5,7 +5,11 @@ use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
 #[derive(Parser, Debug)]
-#[command(name = "swarmrank", version, about = "Collective ranking of environmental signals by a patrolling robot swarm")]
+#[command(
+    name = "swarmrank",
+    version,
+    about = "Collective ranking of environmental signals by a patrolling robot swarm"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
@@ -34,7 +38,10 @@ pub enum Command {
 
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
-    let _ = tracing_subscriber::fmt().with_writer(std::io::stderr).with_target(false).try_init();
+    let _ = tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_target(false)
+        .try_init();
     let result = match cli.command {
         Command::Maps(a) => commands::maps::run(a),
         Command::Calibrate(a) => commands::calibrate::run(a),

@@ -15,49 +15,85 @@ pub struct Recorded {
 /// Reads measurements; `node_count` bounds node ids. Rows keep file order, then a stable sort
 /// by step puts them in time order when steps are given.
 pub fn read_measurements(path: &Path, node_count: usize) -> Result<Vec<Recorded>> {
-    let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
     parse_measurements(&text, &path.display().to_string(), node_count)
 }
 
 pub fn parse_measurements(text: &str, source: &str, node_count: usize) -> Result<Vec<Recorded>> {
-    let mut rdr = csv::ReaderBuilder::new().trim(csv::Trim::All).from_reader(text.as_bytes());
-    let headers = rdr.headers().map_err(|e| anyhow::anyhow!("{source} line 1: {e}"))?.clone();
+    let mut rdr = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .from_reader(text.as_bytes());
+    let headers = rdr
+        .headers()
+        .map_err(|e| anyhow::anyhow!("{source} line 1: {e}"))?
+        .clone();
     let col = |name: &str| headers.iter().position(|h| h == name);
-    let (Some(c_robot), Some(c_node), Some(c_value)) = (col("robot"), col("node"), col("value")) else {
-        bail!("{source} line 1: header must name the columns robot, node and value (optionally step); found {:?}", headers.iter().collect::<Vec<_>>());
+    let (Some(c_robot), Some(c_node), Some(c_value)) = (col("robot"), col("node"), col("value"))
+    else {
+        bail!(
+            "{source} line 1: header must name the columns robot, node and value (optionally step); found {:?}",
+            headers.iter().collect::<Vec<_>>()
+        );
     };
     let c_step = col("step");
     let mut out = Vec::new();
     for (i, rec) in rdr.records().enumerate() {
-        let line = rec.as_ref().ok().and_then(|r| r.position()).map_or(i as u64 + 2, |p| p.line());
+        let line = rec
+            .as_ref()
+            .ok()
+            .and_then(|r| r.position())
+            .map_or(i as u64 + 2, |p| p.line());
         let rec = rec.map_err(|e| anyhow::anyhow!("{source} line {line}: {e}"))?;
         let field = |c: usize, name: &str| -> Result<&str> {
-            rec.get(c).ok_or_else(|| anyhow::anyhow!("{source} line {line}: missing field `{name}`"))
+            rec.get(c)
+                .ok_or_else(|| anyhow::anyhow!("{source} line {line}: missing field `{name}`"))
         };
-        let robot: usize = field(c_robot, "robot")?
-            .parse()
-            .map_err(|_| anyhow::anyhow!("{source} line {line}, field `robot`: expected a robot index, got `{}`", rec.get(c_robot).unwrap_or("")))?;
-        let node: usize = field(c_node, "node")?
-            .parse()
-            .map_err(|_| anyhow::anyhow!("{source} line {line}, field `node`: expected a node id, got `{}`", rec.get(c_node).unwrap_or("")))?;
+        let robot: usize = field(c_robot, "robot")?.parse().map_err(|_| {
+            anyhow::anyhow!(
+                "{source} line {line}, field `robot`: expected a robot index, got `{}`",
+                rec.get(c_robot).unwrap_or("")
+            )
+        })?;
+        let node: usize = field(c_node, "node")?.parse().map_err(|_| {
+            anyhow::anyhow!(
+                "{source} line {line}, field `node`: expected a node id, got `{}`",
+                rec.get(c_node).unwrap_or("")
+            )
+        })?;
         if node >= node_count {
-            bail!("{source} line {line}, field `node`: node {node} is not on the map ({node_count} nodes)");
+            bail!(
+                "{source} line {line}, field `node`: node {node} is not on the map ({node_count} nodes)"
+            );
         }
         let value: f64 = field(c_value, "value")?
             .parse()
             .ok()
             .filter(|v: &f64| v.is_finite())
-            .ok_or_else(|| anyhow::anyhow!("{source} line {line}, field `value`: expected a finite number, got `{}`", rec.get(c_value).unwrap_or("")))?;
+            .ok_or_else(|| {
+                anyhow::anyhow!(
+                    "{source} line {line}, field `value`: expected a finite number, got `{}`",
+                    rec.get(c_value).unwrap_or("")
+                )
+            })?;
         let step = match c_step {
             Some(c) => Some(field(c, "step")?.parse::<u64>().map_err(|_| {
-                anyhow::anyhow!("{source} line {line}, field `step`: expected a whole number, got `{}`", rec.get(c).unwrap_or(""))
+                anyhow::anyhow!(
+                    "{source} line {line}, field `step`: expected a whole number, got `{}`",
+                    rec.get(c).unwrap_or("")
+                )
             })?),
             None => None,
         };
         if robot > u16::MAX as usize {
             bail!("{source} line {line}, field `robot`: {robot} is too large");
         }
-        out.push(Recorded { robot, node, value, step });
+        out.push(Recorded {
+            robot,
+            node,
+            value,
+            step,
+        });
     }
     out.sort_by_key(|m| m.step.unwrap_or(0));
     Ok(out)
@@ -66,7 +102,8 @@ pub fn parse_measurements(text: &str, source: &str, node_count: usize) -> Result
 /// Pooled within-(robot, node) standard deviation: the noise a sensor showed on repeat visits.
 /// `None` if no (robot, node) pair was measured twice.
 pub fn pooled_sigma(ms: &[Recorded]) -> Option<f64> {
-    let mut groups: std::collections::BTreeMap<(usize, usize), (f64, f64, u64)> = Default::default();
+    let mut groups: std::collections::BTreeMap<(usize, usize), (f64, f64, u64)> =
+        Default::default();
     for m in ms {
         let g = groups.entry((m.robot, m.node)).or_default();
         g.0 += m.value;
@@ -89,26 +126,56 @@ mod tests {
 
     #[test]
     fn parses_and_sorts_by_step() {
-        let m = parse_measurements("robot,node,value,step\n0,1,0.5,9\n1,0,0.25,3\n", "t.csv", 2).unwrap();
+        let m = parse_measurements("robot,node,value,step\n0,1,0.5,9\n1,0,0.25,3\n", "t.csv", 2)
+            .unwrap();
         assert_eq!(m.len(), 2);
-        assert_eq!(m[0], Recorded { robot: 1, node: 0, value: 0.25, step: Some(3) });
+        assert_eq!(
+            m[0],
+            Recorded {
+                robot: 1,
+                node: 0,
+                value: 0.25,
+                step: Some(3)
+            }
+        );
     }
 
     #[test]
     fn errors_name_line_and_field() {
-        let e = parse_measurements("robot,node,value\n0,1,0.5\n0,1,abc\n", "t.csv", 2).unwrap_err().to_string();
+        let e = parse_measurements("robot,node,value\n0,1,0.5\n0,1,abc\n", "t.csv", 2)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("t.csv line 3, field `value`"), "{e}");
-        let e = parse_measurements("robot,node,value\n0,7,0.5\n", "t.csv", 2).unwrap_err().to_string();
+        let e = parse_measurements("robot,node,value\n0,7,0.5\n", "t.csv", 2)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("line 2, field `node`"), "{e}");
-        let e = parse_measurements("robot,nod,value\n", "t.csv", 2).unwrap_err().to_string();
+        let e = parse_measurements("robot,nod,value\n", "t.csv", 2)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("line 1"), "{e}");
     }
 
     #[test]
     fn pooled_sigma_of_known_groups() {
         // Group (0,0): 1, 3 → ss 2; group (1,0): 2, 4, 6 → ss 8; dof 1 + 2 → σ² = 10/3.
-        let v = [(0, 0, 1.0), (0, 0, 3.0), (1, 0, 2.0), (1, 0, 4.0), (1, 0, 6.0), (2, 1, 9.0)];
-        let ms: Vec<Recorded> = v.iter().map(|&(r, n, x)| Recorded { robot: r, node: n, value: x, step: None }).collect();
+        let v = [
+            (0, 0, 1.0),
+            (0, 0, 3.0),
+            (1, 0, 2.0),
+            (1, 0, 4.0),
+            (1, 0, 6.0),
+            (2, 1, 9.0),
+        ];
+        let ms: Vec<Recorded> = v
+            .iter()
+            .map(|&(r, n, x)| Recorded {
+                robot: r,
+                node: n,
+                value: x,
+                step: None,
+            })
+            .collect();
         assert!((pooled_sigma(&ms).unwrap() - (10.0f64 / 3.0).sqrt()).abs() < 1e-12);
     }
 }

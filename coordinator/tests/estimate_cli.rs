@@ -36,7 +36,11 @@ fn hand_computed_means_and_exact_leaf() {
     assert_eq!(simple[2], Estimate::Unknown);
     assert_eq!(weighted[2], Estimate::Unknown);
     // Exact: node 2 is an unmeasured leaf, so it equals its only neighbour.
-    let (x0, x1, x2) = (exact[0].mean().unwrap(), exact[1].mean().unwrap(), exact[2].mean().unwrap());
+    let (x0, x1, x2) = (
+        exact[0].mean().unwrap(),
+        exact[1].mean().unwrap(),
+        exact[2].mean().unwrap(),
+    );
     assert!((x2 - x1).abs() < 1e-12);
     // 2×2 system for nodes 0, 1 (p = 100 per reading, w = 1): (300 + 1) x0 − x1 = 150,
     // −x0 + (100 + 1) x1 = 80 (node 2 carries no unary and adds nothing to node 1's row).
@@ -54,7 +58,11 @@ fn hand_computed_means_and_exact_leaf() {
 #[test]
 fn pooled_sigma_is_the_default() {
     let dir = tempfile::tempdir().unwrap();
-    let mut a = args(dir.path(), "robot,node,value\n0,0,1\n0,0,3\n0,1,2\n", GbpIterations::Fixed(3));
+    let mut a = args(
+        dir.path(),
+        "robot,node,value\n0,0,1\n0,0,3\n0,1,2\n",
+        GbpIterations::Fixed(3),
+    );
     a.measurement_sigma = None;
     let t = estimate(&a).unwrap();
     assert!((t.sigma - 2f64.sqrt()).abs() < 1e-12); // (1, 3): ss = 2, one degree of freedom
@@ -63,7 +71,13 @@ fn pooled_sigma_is_the_default() {
 #[test]
 fn malformed_measurements_name_line_and_field() {
     let dir = tempfile::tempdir().unwrap();
-    let e = estimate(&args(dir.path(), "robot,node,value\n0,0,0.5\n0,9,0.1\n", GbpIterations::Fixed(3))).err().unwrap();
+    let e = estimate(&args(
+        dir.path(),
+        "robot,node,value\n0,0,0.5\n0,9,0.1\n",
+        GbpIterations::Fixed(3),
+    ))
+    .err()
+    .unwrap();
     let msg = format!("{e:#}");
     assert!(msg.contains("m.csv line 3, field `node`"), "{msg}");
 }

@@ -67,7 +67,11 @@ impl World {
         }
         let image = bundle.image.as_ref().map(|img| (img, &bundle.meta));
         let grid = GridWorld::build(&bundle.graph, image, &cfg)?;
-        let field = BetaField::new(&bundle.graph, &params.field, &mut rng_for(params.seed, Stream::Field))?;
+        let field = BetaField::new(
+            &bundle.graph,
+            &params.field,
+            &mut rng_for(params.seed, Stream::Field),
+        )?;
         let truth = field.ground_truth();
         Ok(World {
             grid,
@@ -110,7 +114,12 @@ impl World {
 
     fn measure(&mut self, agent: usize, node: NodeId) -> Measurement {
         let value = self.sensor.measure(self.truth[node], &mut self.noise_rng);
-        let m = Measurement { step: self.step, agent, node, value };
+        let m = Measurement {
+            step: self.step,
+            agent,
+            node,
+            value,
+        };
         self.ledger.push(m);
         m
     }

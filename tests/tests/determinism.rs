@@ -5,7 +5,12 @@ use swarmrank_coordinator::config::RunConfig;
 use swarmrank_tests::dir_files;
 
 fn config(seed: u64, patrol: &str) -> RunConfig {
-    RunConfig { seed, patrol: patrol.into(), steps: 400, ..RunConfig::default() }
+    RunConfig {
+        seed,
+        patrol: patrol.into(),
+        steps: 400,
+        ..RunConfig::default()
+    }
 }
 
 #[test]
@@ -16,13 +21,26 @@ fn same_seed_gives_identical_files_for_every_strategy() {
         run_in_process(&config(7, patrol), b.path(), true).unwrap();
         let (fa, fb) = (dir_files(a.path()), dir_files(b.path()));
         let names: Vec<&str> = fa.iter().map(|f| f.0.as_str()).collect();
-        for expected in ["map.png", "run.json", "runs.csv", "series.csv", "trace.csv", "visits.csv"] {
-            assert!(names.contains(&expected), "{patrol}: {expected} missing from {names:?}");
+        for expected in [
+            "map.png",
+            "run.json",
+            "runs.csv",
+            "series.csv",
+            "trace.csv",
+            "visits.csv",
+        ] {
+            assert!(
+                names.contains(&expected),
+                "{patrol}: {expected} missing from {names:?}"
+            );
         }
         assert_eq!(fa.len(), fb.len());
         for ((na, ba), (nb, bb)) in fa.iter().zip(&fb) {
             assert_eq!(na, nb);
-            assert!(ba == bb, "{patrol}: {na} differs between two runs of the same seed");
+            assert!(
+                ba == bb,
+                "{patrol}: {na} differs between two runs of the same seed"
+            );
         }
     }
 }
@@ -48,14 +66,22 @@ fn simulated_channel_without_limits_equals_the_ideal_channel() {
     run_in_process(&ideal, a.path(), false).unwrap();
     run_in_process(&simulated, b.path(), false).unwrap();
     for f in ["runs.csv", "visits.csv", "series.csv"] {
-        assert_eq!(std::fs::read(a.path().join(f)).unwrap(), std::fs::read(b.path().join(f)).unwrap(), "{f}");
+        assert_eq!(
+            std::fs::read(a.path().join(f)).unwrap(),
+            std::fs::read(b.path().join(f)).unwrap(),
+            "{f}"
+        );
     }
     // And a lossy channel really changes what the agents know.
     let mut lossy = ideal.clone();
     lossy.comms.loss = 0.5;
     let c = tempfile::tempdir().unwrap();
     run_in_process(&lossy, c.path(), false).unwrap();
-    assert_ne!(std::fs::read(a.path().join("runs.csv")).unwrap(), std::fs::read(c.path().join("runs.csv")).unwrap());
-    let run: serde_json::Value = serde_json::from_slice(&std::fs::read(c.path().join("run.json")).unwrap()).unwrap();
+    assert_ne!(
+        std::fs::read(a.path().join("runs.csv")).unwrap(),
+        std::fs::read(c.path().join("runs.csv")).unwrap()
+    );
+    let run: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(c.path().join("run.json")).unwrap()).unwrap();
     assert!(run["report"]["channel"]["dropped_loss"].as_u64().unwrap() > 0);
 }

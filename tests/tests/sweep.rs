@@ -19,8 +19,22 @@ misorder = [0.1, 0.3]
 fn jobs_one_and_two_write_identical_runs_csv() {
     let exp = Experiment::from_toml_str(EXP).unwrap();
     let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
-    let ra = run_sweep(&exp, &SweepOptions { out: a.path().into(), jobs: Some(1) }).unwrap();
-    let rb = run_sweep(&exp, &SweepOptions { out: b.path().into(), jobs: Some(2) }).unwrap();
+    let ra = run_sweep(
+        &exp,
+        &SweepOptions {
+            out: a.path().into(),
+            jobs: Some(1),
+        },
+    )
+    .unwrap();
+    let rb = run_sweep(
+        &exp,
+        &SweepOptions {
+            out: b.path().into(),
+            jobs: Some(2),
+        },
+    )
+    .unwrap();
     assert_eq!((ra.ran, rb.ran), (8, 8));
     assert_eq!(ra.rows.len(), 8 * 4, "one row per run and estimator");
     let read = |d: &tempfile::TempDir| std::fs::read(d.path().join("runs.csv")).unwrap();
@@ -31,11 +45,17 @@ fn jobs_one_and_two_write_identical_runs_csv() {
 fn resumed_sweep_skips_finished_runs() {
     let exp = Experiment::from_toml_str(EXP).unwrap();
     let dir = tempfile::tempdir().unwrap();
-    let opts = SweepOptions { out: dir.path().into(), jobs: Some(2) };
+    let opts = SweepOptions {
+        out: dir.path().into(),
+        jobs: Some(2),
+    };
     let first = run_sweep(&exp, &opts).unwrap();
     let full = std::fs::read(dir.path().join("runs.csv")).unwrap();
     // Lose two runs, as if the sweep had been killed before them.
-    let parts: Vec<_> = std::fs::read_dir(dir.path().join("parts")).unwrap().map(|e| e.unwrap().path()).collect();
+    let parts: Vec<_> = std::fs::read_dir(dir.path().join("parts"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
     assert_eq!(parts.len(), 8);
     let mut sorted = parts.clone();
     sorted.sort();

@@ -40,10 +40,14 @@ pub fn run(args: CalibrateArgs) -> Result<()> {
     };
     let nodes = match args.nodes {
         Some(n) => n,
-        None => swarmrank_agent::map::files::resolve(&args.map)?.graph.node_count(),
+        None => swarmrank_agent::map::files::resolve(&args.map)?
+            .graph
+            .node_count(),
     };
     let mut rng = rng_for(CALIBRATION_SEED, Stream::Calibration);
-    let cal = Calibration::new(nodes, args.alpha, args.beta, args.draws, definition, &mut rng)?;
+    let cal = Calibration::new(
+        nodes, args.alpha, args.beta, args.draws, definition, &mut rng,
+    )?;
     // Levels and curve points are independent: spread them over the cores.
     let table = PAPER_LEVELS
         .par_iter()
@@ -57,16 +61,21 @@ pub fn run(args: CalibrateArgs) -> Result<()> {
     for (p, s) in &table {
         println!("{:>12.0} {:>10.5}", p * 100.0, s);
     }
-    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
     let max_sigma = table.last().map_or(1.0, |t| t.1) * 1.5;
     // Each point averages over every pair of every Monte Carlo field (1.6 M erfc calls at the
     // defaults), so the curve is drawn from 80 points.
     let sigmas: Vec<f64> = (0..=80).map(|i| max_sigma * f64::from(i) / 80.0).collect();
-    let curve: Vec<(f64, f64)> = sigmas.par_iter().map(|&s| (s, cal.misorder_at(s))).collect();
+    let curve: Vec<(f64, f64)> = sigmas
+        .par_iter()
+        .map(|&s| (s, cal.misorder_at(s)))
+        .collect();
     let png = args.out.join("calibration.png");
     draw_calibration(&png, &curve, &table)?;
     let csv_path = args.out.join("calibration.csv");
-    let mut w = csv::Writer::from_path(&csv_path).with_context(|| format!("creating {}", csv_path.display()))?;
+    let mut w = csv::Writer::from_path(&csv_path)
+        .with_context(|| format!("creating {}", csv_path.display()))?;
     w.write_record(["misorder", "sigma"])?;
     for (p, s) in &table {
         w.write_record([p.to_string(), s.to_string()])?;

@@ -45,24 +45,37 @@ pub struct EstimateTable {
 }
 
 pub fn estimate(args: &EstimateArgs) -> Result<EstimateTable> {
-    let bundle = files::resolve(&args.map).with_context(|| format!("loading map `{}`", args.map))?;
+    let bundle =
+        files::resolve(&args.map).with_context(|| format!("loading map `{}`", args.map))?;
     let graph = &bundle.graph;
     let ms = read_measurements(&args.measurements, graph.node_count())?;
     let sigma = resolve_sigma(args.measurement_sigma, pooled_sigma(&ms))?;
     let robots = ms.iter().map(|m| m.robot + 1).max().unwrap_or(1);
-    let params = GbpParams { kappa: args.smoothness_kappa, damping: args.damping, ..GbpParams::default() };
+    let params = GbpParams {
+        kappa: args.smoothness_kappa,
+        damping: args.damping,
+        ..GbpParams::default()
+    };
     let mut set = EstimatorSet::new(graph, robots, params, args.gbp_iterations, sigma)?;
     for m in &ms {
         set.add(m.robot, m.node, m.value)?;
     }
     let kappa_variogram =
         swarmrank_agent::estimate::variogram_kappa(graph, &set.table().unaries()).map(|k| k.kappa);
-    Ok(EstimateTable { sigma, kappa_variogram, columns: set.current()? })
+    Ok(EstimateTable {
+        sigma,
+        kappa_variogram,
+        columns: set.current()?,
+    })
 }
 
 /// Rank 1 = highest estimate; Unknown nodes get no rank; ties by node id.
 pub fn ranks(est: &[Estimate]) -> Vec<Option<usize>> {
-    let mut known: Vec<(usize, f64)> = est.iter().enumerate().filter_map(|(i, e)| Some((i, e.mean()?))).collect();
+    let mut known: Vec<(usize, f64)> = est
+        .iter()
+        .enumerate()
+        .filter_map(|(i, e)| Some((i, e.mean()?)))
+        .collect();
     known.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
     let mut out = vec![None; est.len()];
     for (r, (i, _)) in known.into_iter().enumerate() {
@@ -73,21 +86,44 @@ pub fn ranks(est: &[Estimate]) -> Vec<Option<usize>> {
 
 pub fn run(args: EstimateArgs) -> Result<()> {
     let t = estimate(&args)?;
-    eprintln!("measurement σ = {:.5} (precision {:.3})", t.sigma, 1.0 / (t.sigma * t.sigma));
+    eprintln!(
+        "measurement σ = {:.5} (precision {:.3})",
+        t.sigma,
+        1.0 / (t.sigma * t.sigma)
+    );
     match t.kappa_variogram {
-        Some(k) => eprintln!("variogram κ̂ = {k:.1} (κ used: {}); try --smoothness-kappa {k:.0}", args.smoothness_kappa),
+        Some(k) => eprintln!(
+            "variogram κ̂ = {k:.1} (κ used: {}); try --smoothness-kappa {k:.0}",
+            args.smoothness_kappa
+        ),
         None => eprintln!("variogram κ̂: not estimable from these data"),
     }
     let ranks: Vec<Vec<Option<usize>>> = t.columns.iter().map(|c| ranks(c)).collect();
     let mut w = csv::Writer::from_writer(std::io::stdout());
     w.write_record([
-        "node", "simple", "weighted", "gbp", "exact", "rank_simple", "rank_weighted", "rank_gbp", "rank_exact",
+        "node",
+        "simple",
+        "weighted",
+        "gbp",
+        "exact",
+        "rank_simple",
+        "rank_weighted",
+        "rank_gbp",
+        "rank_exact",
     ])?;
     let n = t.columns[0].len();
     for i in 0..n {
         let mut rec = vec![i.to_string()];
-        rec.extend(t.columns.iter().map(|c| c[i].mean().map_or(String::new(), |m| format!("{m}"))));
-        rec.extend(ranks.iter().map(|r| r[i].map_or(String::new(), |r| r.to_string())));
+        rec.extend(
+            t.columns
+                .iter()
+                .map(|c| c[i].mean().map_or(String::new(), |m| format!("{m}"))),
+        );
+        rec.extend(
+            ranks
+                .iter()
+                .map(|r| r[i].map_or(String::new(), |r| r.to_string())),
+        );
         w.write_record(&rec)?;
     }
     w.flush()?;

@@ -44,7 +44,9 @@ pub fn run(args: LaunchArgs) -> Result<()> {
     if !cfg.comms.is_ideal() {
         // The world process forwards every message to every agent next step; the channel
         // model (range, loss, latency, partitions) runs in `swarmrank run` only so far.
-        bail!("`[comms]` / --loss / --range are not supported by `launch` yet; use `swarmrank run`");
+        bail!(
+            "`[comms]` / --loss / --range are not supported by `launch` yet; use `swarmrank run`"
+        );
     }
     let clock = match args.realtime {
         Some(hz) if hz > 0.0 && hz.is_finite() => ClockMode::Realtime { hz },

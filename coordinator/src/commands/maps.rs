@@ -7,7 +7,10 @@ use swarmrank_agent::map::embedded;
 pub struct MapsArgs {}
 
 pub fn run(_args: MapsArgs) -> Result<()> {
-    println!("{:<16} {:>6} {:>6} {:>10} {:>14}", "map", "nodes", "edges", "Σ edges m", "world m");
+    println!(
+        "{:<16} {:>6} {:>6} {:>10} {:>14}",
+        "map", "nodes", "edges", "Σ edges m", "world m"
+    );
     for name in embedded::names() {
         let b = embedded::load(name)?;
         let f = b.graph.frame();

@@ -7,7 +7,9 @@ use std::path::PathBuf;
 
 use crate::config::{GbpIterations, RunConfig, StartPlacement};
 use crate::figures::map_picture::{ImagePlacement, MapPicture, draw_map};
-use crate::output::{CsvTrace, RunSummary, runs_rows, write_run_json, write_runs_csv, write_series_csv};
+use crate::output::{
+    CsvTrace, RunSummary, runs_rows, write_run_json, write_runs_csv, write_series_csv,
+};
 use crate::run::setup::SetupSummary;
 use crate::run::{RunReport, Swarm, resolve};
 
@@ -145,10 +147,15 @@ pub struct RunArgs {
 pub fn run(args: RunArgs) -> Result<()> {
     let cfg = args.swarm.to_config()?;
     let started = std::time::Instant::now();
-    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
     let outcome = run_in_process(&cfg, &args.out, !args.no_picture)?;
     print_summary(&outcome.setup, &outcome.report, &cfg);
-    println!("wall time {:.2} s; wrote {}", started.elapsed().as_secs_f64(), args.out.display());
+    println!(
+        "wall time {:.2} s; wrote {}",
+        started.elapsed().as_secs_f64(),
+        args.out.display()
+    );
     Ok(())
 }
 
@@ -195,7 +202,10 @@ pub fn run_in_process(cfg: &RunConfig, out: &std::path::Path, picture: bool) -> 
     write_series_csv(&out.join("series.csv"), &report)?;
     if picture {
         let b = &swarm.run.bundle;
-        let title = format!("{} · {} · {} agents · seed {}", setup.map, cfg.patrol, cfg.agents, cfg.seed);
+        let title = format!(
+            "{} · {} · {} agents · seed {}",
+            setup.map, cfg.patrol, cfg.agents, cfg.seed
+        );
         let mut pic = MapPicture::new(&b.graph, swarm.truth());
         pic.image = b.image.as_ref();
         pic.placement = Some(ImagePlacement::from_meta(&b.meta));
@@ -213,17 +223,30 @@ pub fn print_summary(setup: &SetupSummary, report: &RunReport, cfg: &RunConfig) 
         cfg.agents,
         cfg.patrol,
         setup.sigma,
-        setup.misorder.map(|m| format!(" (mis-ordering {:.0} %)", m * 100.0)).unwrap_or_default(),
+        setup
+            .misorder
+            .map(|m| format!(" (mis-ordering {:.0} %)", m * 100.0))
+            .unwrap_or_default(),
         cfg.seed,
         report.steps_run
     );
-    println!("{:<9} {:>10} {:>10} {:>9} {:>9} {:>6}", "estimator", "consensus", "MSE sum", "spearman", "kendall", "top-k");
+    println!(
+        "{:<9} {:>10} {:>10} {:>9} {:>9} {:>6}",
+        "estimator", "consensus", "MSE sum", "spearman", "kendall", "top-k"
+    );
     let opt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3}"));
     for e in &report.estimators {
         println!(
             "{:<9} {:>10} {:>10.4} {:>9} {:>9} {:>6}",
             e.estimator,
-            e.consensus_step.map_or_else(|| if e.estimator == "exact" { "n/a".into() } else { "censored".into() }, |s| s.to_string()),
+            e.consensus_step.map_or_else(
+                || if e.estimator == "exact" {
+                    "n/a".into()
+                } else {
+                    "censored".into()
+                },
+                |s| s.to_string()
+            ),
             e.mse_sum,
             opt(e.spearman),
             opt(e.kendall),

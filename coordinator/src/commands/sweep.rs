@@ -23,9 +23,18 @@ pub struct SweepArgs {
 
 pub fn run(args: SweepArgs) -> Result<()> {
     let exp = Experiment::from_file(&args.experiment)?;
-    let out = args.out.clone().unwrap_or_else(|| PathBuf::from("out").join(&exp.name));
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("out").join(&exp.name));
     let started = std::time::Instant::now();
-    let outcome = run_sweep(&exp, &SweepOptions { out: out.clone(), jobs: args.jobs })?;
+    let outcome = run_sweep(
+        &exp,
+        &SweepOptions {
+            out: out.clone(),
+            jobs: args.jobs,
+        },
+    )?;
     let summary = summarise(&outcome.rows);
     write_summary_csv(&out.join("summary.csv"), &summary)?;
     draw_figure3(&out.join("figure3.png"), &summary, !args.no_exact)?;

@@ -284,7 +284,9 @@ impl RunConfig {
         if self.consensus.top_k == 0 {
             bail!("`consensus.top_k` must be at least 1");
         }
-        self.comms.validate(self.agents).map_err(|e| anyhow::anyhow!(e))?;
+        self.comms
+            .validate(self.agents)
+            .map_err(|e| anyhow::anyhow!(e))?;
         if self.trace_every == 0 {
             bail!("`trace_every` must be at least 1");
         }
@@ -356,7 +358,10 @@ mod tests {
         let mut c = RunConfig::default();
         c.estimators.damping = 1.0;
         assert!(c.validate().unwrap_err().to_string().contains("damping"));
-        let c = RunConfig { agents: 0, ..RunConfig::default() };
+        let c = RunConfig {
+            agents: 0,
+            ..RunConfig::default()
+        };
         assert!(c.validate().is_err());
     }
 }

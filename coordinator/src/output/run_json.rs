@@ -16,7 +16,10 @@ pub struct Versions {
 
 impl Versions {
     pub fn current() -> Self {
-        Versions { swarmrank: env!("CARGO_PKG_VERSION"), wire_protocol: swarmrank_agent::wire::PROTOCOL_VERSION }
+        Versions {
+            swarmrank: env!("CARGO_PKG_VERSION"),
+            wire_protocol: swarmrank_agent::wire::PROTOCOL_VERSION,
+        }
     }
 }
 

@@ -40,7 +40,11 @@ pub struct RunsRow {
     pub measurements: u64,
 }
 
-pub fn runs_rows(cfg: &crate::config::RunConfig, setup: &SetupSummary, report: &RunReport) -> Vec<RunsRow> {
+pub fn runs_rows(
+    cfg: &crate::config::RunConfig,
+    setup: &SetupSummary,
+    report: &RunReport,
+) -> Vec<RunsRow> {
     let iters = match cfg.estimators.gbp_iterations {
         crate::config::GbpIterations::Fixed(k) => k.to_string(),
         crate::config::GbpIterations::Named(_) => "until-converged".to_string(),
@@ -80,19 +84,25 @@ pub fn runs_rows(cfg: &crate::config::RunConfig, setup: &SetupSummary, report: &
 }
 
 pub fn write_runs_csv(path: &Path, rows: &[RunsRow]) -> Result<()> {
-    let mut w = csv::Writer::from_path(path).with_context(|| format!("creating {}", path.display()))?;
+    let mut w =
+        csv::Writer::from_path(path).with_context(|| format!("creating {}", path.display()))?;
     for r in rows {
-        w.serialize(r).with_context(|| format!("writing {}", path.display()))?;
+        w.serialize(r)
+            .with_context(|| format!("writing {}", path.display()))?;
     }
-    w.flush().with_context(|| format!("writing {}", path.display()))?;
+    w.flush()
+        .with_context(|| format!("writing {}", path.display()))?;
     Ok(())
 }
 
 pub fn write_series_csv(path: &Path, report: &RunReport) -> Result<()> {
-    let mut w = csv::Writer::from_path(path).with_context(|| format!("creating {}", path.display()))?;
+    let mut w =
+        csv::Writer::from_path(path).with_context(|| format!("creating {}", path.display()))?;
     for p in &report.series {
-        w.serialize(p).with_context(|| format!("writing {}", path.display()))?;
+        w.serialize(p)
+            .with_context(|| format!("writing {}", path.display()))?;
     }
-    w.flush().with_context(|| format!("writing {}", path.display()))?;
+    w.flush()
+        .with_context(|| format!("writing {}", path.display()))?;
     Ok(())
 }

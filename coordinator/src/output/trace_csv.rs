@@ -26,8 +26,14 @@ fn writer(path: &Path, header: &[&str]) -> Result<csv::Writer<BufWriter<File>>> 
 impl CsvTrace {
     pub fn create(dir: &Path, agents: usize) -> Result<Self> {
         Ok(CsvTrace {
-            positions: writer(&dir.join("trace.csv"), &["step", "robot", "x_m", "y_m", "target"])?,
-            visits: writer(&dir.join("visits.csv"), &["step", "robot", "node", "value", "true_value", "next"])?,
+            positions: writer(
+                &dir.join("trace.csv"),
+                &["step", "robot", "x_m", "y_m", "target"],
+            )?,
+            visits: writer(
+                &dir.join("visits.csv"),
+                &["step", "robot", "node", "value", "true_value", "next"],
+            )?,
             paths: vec![Vec::new(); agents],
         })
     }
@@ -45,7 +51,13 @@ impl TraceSink for CsvTrace {
             p.push((x, y));
         }
         self.positions
-            .write_record([step.to_string(), agent.to_string(), format!("{x:.3}"), format!("{y:.3}"), target.to_string()])
+            .write_record([
+                step.to_string(),
+                agent.to_string(),
+                format!("{x:.3}"),
+                format!("{y:.3}"),
+                target.to_string(),
+            ])
             .context("writing trace.csv")
     }
 

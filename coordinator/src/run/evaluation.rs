@@ -54,7 +54,10 @@ pub fn collective<A: AsRef<[Estimate]>>(agents: &[A], n: usize) -> Vec<Estimate>
             if k == 0 {
                 Estimate::Unknown
             } else {
-                Estimate::Known { mean: sum / k as f64, var: var / k as f64 }
+                Estimate::Known {
+                    mean: sum / k as f64,
+                    var: var / k as f64,
+                }
             }
         })
         .collect()

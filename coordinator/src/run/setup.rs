@@ -8,14 +8,14 @@ use serde::Serialize;
 use swarmrank_agent::estimate::{GbpParams, MeasurementPrecision as Precision, Schedule};
 use swarmrank_agent::machine::AgentParams;
 use swarmrank_agent::map::{MapBundle, NodeId, files};
-use swarmrank_agent::patrol::{CggStart, G2Rule, PatrolContext, PatrolKind, PatrolParams, SebsParams};
+use swarmrank_agent::patrol::{
+    CggStart, G2Rule, PatrolContext, PatrolKind, PatrolParams, SebsParams,
+};
 use swarmrank_agent::rng::{Stream, rng_for};
 use swarmrank_sim_world::field::{BetaFieldParams, Calibration, Centre, MisorderDefinition};
 use swarmrank_sim_world::world::{World, WorldParams};
 
-use crate::config::{
-    GbpIterations, MeasurementPrecision, RunConfig, StartPlacement,
-};
+use crate::config::{GbpIterations, MeasurementPrecision, RunConfig, StartPlacement};
 
 /// Monte Carlo draws behind a mis-ordering → σ conversion. The calibration uses its own fixed
 /// seed, so σ depends only on (node count, α, β, level), never on the run seed: every seed of a
@@ -65,7 +65,14 @@ pub fn sigma_for_misorder(n_nodes: usize, alpha: f64, beta: f64, misorder: f64) 
         return Ok(0.0);
     }
     let mut rng = rng_for(CALIBRATION_SEED, Stream::Calibration);
-    let cal = Calibration::new(n_nodes, alpha, beta, CALIBRATION_DRAWS, MisorderDefinition::default(), &mut rng)?;
+    let cal = Calibration::new(
+        n_nodes,
+        alpha,
+        beta,
+        CALIBRATION_DRAWS,
+        MisorderDefinition::default(),
+        &mut rng,
+    )?;
     Ok(cal.sigma_for(misorder)?)
 }
 
@@ -76,13 +83,19 @@ pub fn resolve(config: &RunConfig) -> Result<ResolvedRun> {
 /// Like [`resolve`], with σ supplied by a caller that already calibrated (the sweep).
 pub fn resolve_with_sigma(config: &RunConfig, sigma: Option<f64>) -> Result<ResolvedRun> {
     config.validate()?;
-    let bundle = files::resolve(&config.map).with_context(|| format!("loading map `{}`", config.map))?;
-    let patrol: PatrolKind = config.patrol.parse().with_context(|| "in `patrol`".to_string())?;
+    let bundle =
+        files::resolve(&config.map).with_context(|| format!("loading map `{}`", config.map))?;
+    let patrol: PatrolKind = config
+        .patrol
+        .parse()
+        .with_context(|| "in `patrol`".to_string())?;
     let graph = &bundle.graph;
     let sigma = match (sigma, config.noise.sigma, config.noise.misorder) {
         (Some(s), _, _) => s,
         (None, Some(s), _) => s,
-        (None, None, Some(m)) => sigma_for_misorder(graph.node_count(), config.field.alpha, config.field.beta, m)?,
+        (None, None, Some(m)) => {
+            sigma_for_misorder(graph.node_count(), config.field.alpha, config.field.beta, m)?
+        }
         (None, None, None) => bail!("no noise level given"),
     };
     let precision = match config.estimators.measurement_precision {
@@ -104,7 +117,13 @@ pub fn resolve_with_sigma(config: &RunConfig, sigma: Option<f64>) -> Result<Reso
     };
     let mut world = World::new(
         &bundle,
-        WorldParams { cell_size_m: config.cell_size, agents: config.agents, seed: config.seed, sigma, field },
+        WorldParams {
+            cell_size_m: config.cell_size,
+            agents: config.agents,
+            seed: config.seed,
+            sigma,
+            field,
+        },
     )?;
     let ctx = PatrolContext::new(graph, &world.edge_cost_steps(graph), config.agents)?;
     let (start_nodes, start_rule, cgg_start) = choose_starts(config, &bundle, &ctx, patrol)?;
@@ -164,10 +183,15 @@ fn choose_starts(
     patrol: PatrolKind,
 ) -> Result<(Vec<NodeId>, &'static str, CggStart)> {
     let n = config.agents;
-    let poses = || swarmrank_agent::map::initial_poses::start_vertices(&bundle.name, n, &bundle.graph);
+    let poses =
+        || swarmrank_agent::map::initial_poses::start_vertices(&bundle.name, n, &bundle.graph);
     let even = || -> Vec<NodeId> {
         if patrol == PatrolKind::Cgg {
-            ctx.cgg_walk().start_positions(n).into_iter().map(|(node, _)| node).collect()
+            ctx.cgg_walk()
+                .start_positions(n)
+                .into_iter()
+                .map(|(node, _)| node)
+                .collect()
         } else {
             spread_nodes(&bundle.graph, n)
         }
@@ -175,9 +199,15 @@ fn choose_starts(
     Ok(match (config.start, patrol) {
         (StartPlacement::Poses, _) => match poses() {
             Some(v) => (v, "initial_poses", CggStart::FirstOccurrence),
-            None => bail!("initial_poses.txt has no entry `{}_{}`; use `start = \"even\"`", bundle.name, n),
+            None => bail!(
+                "initial_poses.txt has no entry `{}_{}`; use `start = \"even\"`",
+                bundle.name,
+                n
+            ),
         },
-        (StartPlacement::Even, _) | (StartPlacement::Auto, PatrolKind::Cgg) => (even(), "even", CggStart::EvenSpacing),
+        (StartPlacement::Even, _) | (StartPlacement::Auto, PatrolKind::Cgg) => {
+            (even(), "even", CggStart::EvenSpacing)
+        }
         (StartPlacement::Auto, _) => match poses() {
             Some(v) => (v, "initial_poses", CggStart::FirstOccurrence),
             None => (even(), "even", CggStart::EvenSpacing),
@@ -229,13 +259,23 @@ impl ResolvedRun {
             grid_width: grid.grid().width(),
             grid_height: grid.grid().height(),
             sigma: self.sigma,
-            misorder: if self.config.noise.sigma.is_some() { None } else { self.config.noise.misorder },
-            measurement_precision: self.agent_params.first().map_or(0.0, |p| p.measurement_precision),
+            misorder: if self.config.noise.sigma.is_some() {
+                None
+            } else {
+                self.config.noise.misorder
+            },
+            measurement_precision: self
+                .agent_params
+                .first()
+                .map_or(0.0, |p| p.measurement_precision),
             start_rule: self.start_rule,
             start_nodes: self.start_nodes.clone(),
-            cgg_walk_length_m: (self.patrol == PatrolKind::Cgg).then(|| self.ctx.cgg_walk().length_m()),
-            sebs_g2: matches!(self.patrol, PatrolKind::Sebs | PatrolKind::Gbs)
-                .then(|| self.ctx.resolve_g2(&self.agent_params[0].patrol_params.sebs)),
+            cgg_walk_length_m: (self.patrol == PatrolKind::Cgg)
+                .then(|| self.ctx.cgg_walk().length_m()),
+            sebs_g2: matches!(self.patrol, PatrolKind::Sebs | PatrolKind::Gbs).then(|| {
+                self.ctx
+                    .resolve_g2(&self.agent_params[0].patrol_params.sebs)
+            }),
             field_centre: [cx, cy],
             truth: self.world.truth().to_vec(),
         }

@@ -17,8 +17,8 @@ use swarmrank_sim_world::channel::Channel;
 use swarmrank_sim_world::world::Measurement;
 
 use super::evaluation::RunReport;
-use super::tracking::MetricsTracker;
 use super::setup::ResolvedRun;
+use super::tracking::MetricsTracker;
 
 /// Receives the per-step trace (positions) and every visit; the CSV writer implements it, the
 /// sweep passes [`NoTrace`].
@@ -67,8 +67,9 @@ impl Swarm {
             truth,
             in_flight: Vec::new(),
             outbox: Vec::new(),
-            channel: (!run.config.comms.is_ideal())
-                .then(|| Channel::new(run.config.comms.clone(), run.config.seed, run.config.agents)),
+            channel: (!run.config.comms.is_ideal()).then(|| {
+                Channel::new(run.config.comms.clone(), run.config.seed, run.config.agents)
+            }),
             monitor: IdlenessMonitor::new(n),
             metrics,
             step: 0,
@@ -142,10 +143,18 @@ impl Swarm {
         match &mut self.channel {
             None => std::mem::swap(&mut self.in_flight, &mut self.outbox),
             Some(ch) => {
-                let positions: Vec<[f64; 2]> = (0..self.agents.len()).map(|a| self.run.world.position_m(a)).collect();
+                let positions: Vec<[f64; 2]> = (0..self.agents.len())
+                    .map(|a| self.run.world.position_m(a))
+                    .collect();
                 let alive = vec![true; self.agents.len()];
                 for env in self.outbox.drain(..) {
-                    ch.send(step, usize::from(env.header.sender), &env, &positions, &alive);
+                    ch.send(
+                        step,
+                        usize::from(env.header.sender),
+                        &env,
+                        &positions,
+                        &alive,
+                    );
                 }
             }
         }
@@ -161,7 +170,9 @@ impl Swarm {
 
     fn check_consensus(&mut self, step: u64) -> bool {
         let agents = &self.agents;
-        let all = self.metrics.observe(step, |k| agents.iter().map(|a| a.estimates(k)).collect());
+        let all = self
+            .metrics
+            .observe(step, |k| agents.iter().map(|a| a.estimates(k)).collect());
         self.run.config.consensus.stop_at_consensus && all
     }
 
@@ -171,7 +182,11 @@ impl Swarm {
     }
 
     /// Runs to consensus or the step limit.
-    pub fn run_to_end(&mut self, trace: &mut dyn TraceSink, mut progress: impl FnMut(u64)) -> Result<RunReport> {
+    pub fn run_to_end(
+        &mut self,
+        trace: &mut dyn TraceSink,
+        mut progress: impl FnMut(u64),
+    ) -> Result<RunReport> {
         self.start(trace)?;
         while self.step < self.run.config.steps {
             if self.advance(trace)? {
@@ -186,7 +201,12 @@ impl Swarm {
     pub fn report(&self) -> RunReport {
         let agents = &self.agents;
         let unaries: Vec<Vec<(f64, f64)>> = agents.iter().map(|a| a.table().unaries()).collect();
-        let gbp = self.run.agent_params.first().map(|p| p.gbp).unwrap_or_default();
+        let gbp = self
+            .run
+            .agent_params
+            .first()
+            .map(|p| p.gbp)
+            .unwrap_or_default();
         let (estimators, gbp_err) = self.metrics.finish(
             self.step,
             |k| agents.iter().map(|a| a.estimates(k)).collect(),
@@ -195,7 +215,9 @@ impl Swarm {
             &unaries,
         );
         // Agent 0's replica stands for the pool (every replica converges to the same table).
-        let kappa = unaries.first().and_then(|u| variogram_kappa(&self.run.bundle.graph, u));
+        let kappa = unaries
+            .first()
+            .and_then(|u| variogram_kappa(&self.run.bundle.graph, u));
         let total = |f: fn(&swarmrank_agent::machine::AgentCounters) -> u64| -> u64 {
             agents.iter().map(|a| f(a.counters())).sum()
         };

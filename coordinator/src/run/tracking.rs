@@ -27,12 +27,24 @@ pub struct MetricsTracker {
 
 impl MetricsTracker {
     pub fn new(cfg: ConsensusConfig, truth: Vec<f64>) -> Self {
-        let params = ConsensusParams { epsilon: cfg.epsilon, hold: u32::try_from(cfg.hold).unwrap_or(u32::MAX) };
+        let params = ConsensusParams {
+            epsilon: cfg.epsilon,
+            hold: u32::try_from(cfg.hold).unwrap_or(u32::MAX),
+        };
         let tracked = EstimatorKind::ALL
             .iter()
-            .map(|&kind| Tracked { kind, tracker: ConsensusTracker::new(params), at_consensus: None })
+            .map(|&kind| Tracked {
+                kind,
+                tracker: ConsensusTracker::new(params),
+                at_consensus: None,
+            })
             .collect();
-        MetricsTracker { cfg, truth, tracked, series: Vec::new() }
+        MetricsTracker {
+            cfg,
+            truth,
+            tracked,
+            series: Vec::new(),
+        }
     }
 
     pub fn truth(&self) -> &[f64] {
@@ -41,7 +53,11 @@ impl MetricsTracker {
 
     /// Checks every estimator at `step`; `views(kind)` gives each live agent's estimates in agent
     /// order. Returns true once every estimator has reached consensus.
-    pub fn observe<'a>(&mut self, step: u64, mut views: impl FnMut(EstimatorKind) -> Vec<&'a [Estimate]>) -> bool {
+    pub fn observe<'a>(
+        &mut self,
+        step: u64,
+        mut views: impl FnMut(EstimatorKind) -> Vec<&'a [Estimate]>,
+    ) -> bool {
         let every = self.cfg.series_every;
         for t in &mut self.tracked {
             let v = views(t.kind);
@@ -80,7 +96,10 @@ impl MetricsTracker {
 
     /// Per-estimator consensus status, for live progress displays.
     pub fn status(&self) -> Vec<(EstimatorKind, Option<u64>)> {
-        self.tracked.iter().map(|t| (t.kind, t.tracker.first_consensus_step())).collect()
+        self.tracked
+            .iter()
+            .map(|t| (t.kind, t.tracker.first_consensus_step()))
+            .collect()
     }
 
     pub fn series(&self) -> &[SeriesPoint] {
@@ -115,15 +134,28 @@ impl MetricsTracker {
             .collect();
         let exact: Vec<Vec<Estimate>> = unaries
             .iter()
-            .map(|u| exact_solve(graph, gbp, u).unwrap_or_else(|_| vec![Estimate::Unknown; u.len()]))
+            .map(|u| {
+                exact_solve(graph, gbp, u).unwrap_or_else(|_| vec![Estimate::Unknown; u.len()])
+            })
             .collect();
         let gbp_now = views(EstimatorKind::Gbp);
         let gbp_err = gbp_now
             .iter()
             .zip(&exact)
-            .flat_map(|(g, ex)| g.iter().zip(ex).filter_map(|(g, e)| Some((g.mean()? - e.mean()?).abs())))
+            .flat_map(|(g, ex)| {
+                g.iter()
+                    .zip(ex)
+                    .filter_map(|(g, e)| Some((g.mean()? - e.mean()?).abs()))
+            })
             .fold(None, |m: Option<f64>, e| Some(m.map_or(e, |m| m.max(e))));
-        out.push(evaluate("exact", &exact, &self.truth, self.cfg.top_k, None, step));
+        out.push(evaluate(
+            "exact",
+            &exact,
+            &self.truth,
+            self.cfg.top_k,
+            None,
+            step,
+        ));
         (out, gbp_err)
     }
 }

@@ -81,13 +81,22 @@ impl Condition {
             k.push(',');
         }
         k.push_str(&format!("seed={seed}"));
-        k.chars().map(|c| if c.is_ascii_alphanumeric() || "=,.-_".contains(c) { c } else { '_' }).collect()
+        k.chars()
+            .map(|c| {
+                if c.is_ascii_alphanumeric() || "=,.-_".contains(c) {
+                    c
+                } else {
+                    '_'
+                }
+            })
+            .collect()
     }
 }
 
 impl Experiment {
     pub fn from_file(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("cannot read {}", path.display()))?;
         Self::from_toml_str(&text).with_context(|| format!("in experiment file {}", path.display()))
     }
 
@@ -97,7 +106,11 @@ impl Experiment {
             bail!("`runs` must be at least 1");
         }
         if e.seed_base.checked_add(e.runs - 1).is_none() {
-            bail!("`seed_base` = {} with `runs` = {} overflows the seed range", e.seed_base, e.runs);
+            bail!(
+                "`seed_base` = {} with `runs` = {} overflows the seed range",
+                e.seed_base,
+                e.runs
+            );
         }
         if !e.axes.misorder.is_empty() && !e.axes.sigma.is_empty() {
             bail!("`axes.misorder` and `axes.sigma` cannot both be given");
@@ -115,13 +128,18 @@ impl Experiment {
             a.measurement_precision.len(),
             a.map.len(),
         ];
-        let grid = lens.iter().filter(|&&n| n > 0).fold(1usize, |p, &n| p.saturating_mul(n));
+        let grid = lens
+            .iter()
+            .filter(|&&n| n > 0)
+            .fold(1usize, |p, &n| p.saturating_mul(n));
         if grid > MAX_CONDITIONS {
             bail!("the axes give {grid} conditions; at most {MAX_CONDITIONS} are supported");
         }
         let conditions = e.conditions();
         for c in &conditions {
-            c.config.validate().with_context(|| format!("condition {}", c.key(0)))?;
+            c.config
+                .validate()
+                .with_context(|| format!("condition {}", c.key(0)))?;
         }
         Ok(e)
     }
@@ -132,11 +150,32 @@ impl Experiment {
 
     /// Every condition, in the documented order.
     pub fn conditions(&self) -> Vec<Condition> {
-        let mut out = vec![Condition { label: Vec::new(), config: self.base.clone() }];
+        let mut out = vec![Condition {
+            label: Vec::new(),
+            config: self.base.clone(),
+        }];
         let a = &self.axes;
-        expand(&mut out, "map", &a.map, |c, v| c.map = v.clone(), |v| v.clone());
-        expand(&mut out, "patrol", &a.patrol, |c, v| c.patrol = v.clone(), |v| v.clone());
-        expand(&mut out, "agents", &a.agents, |c, v| c.agents = *v, |v| v.to_string());
+        expand(
+            &mut out,
+            "map",
+            &a.map,
+            |c, v| c.map = v.clone(),
+            |v| v.clone(),
+        );
+        expand(
+            &mut out,
+            "patrol",
+            &a.patrol,
+            |c, v| c.patrol = v.clone(),
+            |v| v.clone(),
+        );
+        expand(
+            &mut out,
+            "agents",
+            &a.agents,
+            |c, v| c.agents = *v,
+            |v| v.to_string(),
+        );
         expand(
             &mut out,
             "misorder",
@@ -157,12 +196,30 @@ impl Experiment {
             },
             |v| v.to_string(),
         );
-        expand(&mut out, "kappa", &a.smoothness_kappa, |c, v| c.estimators.smoothness_kappa = *v, |v| v.to_string());
-        expand(&mut out, "gbp_iterations", &a.gbp_iterations, |c, v| c.estimators.gbp_iterations = *v, |v| match v {
-            GbpIterations::Fixed(k) => k.to_string(),
-            GbpIterations::Named(_) => "until-converged".into(),
-        });
-        expand(&mut out, "epsilon", &a.epsilon, |c, v| c.consensus.epsilon = *v, |v| v.to_string());
+        expand(
+            &mut out,
+            "kappa",
+            &a.smoothness_kappa,
+            |c, v| c.estimators.smoothness_kappa = *v,
+            |v| v.to_string(),
+        );
+        expand(
+            &mut out,
+            "gbp_iterations",
+            &a.gbp_iterations,
+            |c, v| c.estimators.gbp_iterations = *v,
+            |v| match v {
+                GbpIterations::Fixed(k) => k.to_string(),
+                GbpIterations::Named(_) => "until-converged".into(),
+            },
+        );
+        expand(
+            &mut out,
+            "epsilon",
+            &a.epsilon,
+            |c, v| c.consensus.epsilon = *v,
+            |v| v.to_string(),
+        );
         expand(
             &mut out,
             "precision",
@@ -218,9 +275,15 @@ mod tests {
 
     #[test]
     fn bad_values_name_the_condition_and_field() {
-        let err = format!("{:#}", Experiment::from_toml_str("name = \"t\"\n[axes]\nmisorder = [0.7]\n").unwrap_err());
+        let err = format!(
+            "{:#}",
+            Experiment::from_toml_str("name = \"t\"\n[axes]\nmisorder = [0.7]\n").unwrap_err()
+        );
         assert!(err.contains("misorder"), "{err}");
-        let err = format!("{:#}", Experiment::from_toml_str("name = \"t\"\n[axes]\nmisordr = [0.1]\n").unwrap_err());
+        let err = format!(
+            "{:#}",
+            Experiment::from_toml_str("name = \"t\"\n[axes]\nmisordr = [0.1]\n").unwrap_err()
+        );
         assert!(err.contains("misordr") && err.contains("line 3"), "{err}");
     }
 }

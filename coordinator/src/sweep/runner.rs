@@ -40,7 +40,9 @@ fn calibrate(conditions: &[Condition]) -> Result<BTreeMap<(String, u64, u64, u64
     let mut nodes: BTreeMap<String, usize> = BTreeMap::new();
     for c in conditions {
         let cfg = &c.config;
-        let Some(m) = cfg.noise.misorder else { continue };
+        let Some(m) = cfg.noise.misorder else {
+            continue;
+        };
         if cfg.noise.sigma.is_some() {
             continue;
         }
@@ -55,7 +57,12 @@ fn calibrate(conditions: &[Condition]) -> Result<BTreeMap<(String, u64, u64, u64
                 n
             }
         };
-        let key = (cfg.map.clone(), m.to_bits(), cfg.field.alpha.to_bits(), cfg.field.beta.to_bits());
+        let key = (
+            cfg.map.clone(),
+            m.to_bits(),
+            cfg.field.alpha.to_bits(),
+            cfg.field.beta.to_bits(),
+        );
         if let std::collections::btree_map::Entry::Vacant(e) = out.entry(key) {
             e.insert(sigma_for_misorder(n, cfg.field.alpha, cfg.field.beta, m)?);
         }
@@ -68,8 +75,9 @@ pub fn run_sweep(exp: &Experiment, opts: &SweepOptions) -> Result<SweepOutcome> 
     std::fs::create_dir_all(&parts).with_context(|| format!("creating {}", parts.display()))?;
     let conditions = exp.conditions();
     let sigmas = calibrate(&conditions)?;
-    let jobs: Vec<(usize, u64)> =
-        (0..conditions.len()).flat_map(|c| exp.seeds().map(move |s| (c, s))).collect();
+    let jobs: Vec<(usize, u64)> = (0..conditions.len())
+        .flat_map(|c| exp.seeds().map(move |s| (c, s)))
+        .collect();
     let pending: Vec<(usize, u64)> = jobs
         .iter()
         .copied()
@@ -102,7 +110,14 @@ pub fn run_sweep(exp: &Experiment, opts: &SweepOptions) -> Result<SweepOutcome> 
                 .noise
                 .misorder
                 .filter(|_| cfg.noise.sigma.is_none())
-                .and_then(|m| sigmas.get(&(cfg.map.clone(), m.to_bits(), cfg.field.alpha.to_bits(), cfg.field.beta.to_bits())))
+                .and_then(|m| {
+                    sigmas.get(&(
+                        cfg.map.clone(),
+                        m.to_bits(),
+                        cfg.field.alpha.to_bits(),
+                        cfg.field.beta.to_bits(),
+                    ))
+                })
                 .copied();
             let key = cond.key(seed);
             let resolved = resolve_with_sigma(&cfg, sigma).with_context(|| format!("run {key}"))?;
@@ -113,7 +128,8 @@ pub fn run_sweep(exp: &Experiment, opts: &SweepOptions) -> Result<SweepOutcome> 
             let final_path = part_path(&parts, &key);
             let tmp = final_path.with_extension("csv.tmp");
             write_runs_csv(&tmp, &rows)?;
-            std::fs::rename(&tmp, &final_path).with_context(|| format!("saving {}", final_path.display()))?;
+            std::fs::rename(&tmp, &final_path)
+                .with_context(|| format!("saving {}", final_path.display()))?;
             bar.inc(1);
             Ok(())
         })
@@ -122,11 +138,16 @@ pub fn run_sweep(exp: &Experiment, opts: &SweepOptions) -> Result<SweepOutcome> 
     let mut rows = Vec::new();
     for &(c, s) in &jobs {
         let p = part_path(&parts, &conditions[c].key(s));
-        let mut r = csv::Reader::from_path(&p).with_context(|| format!("reading {}", p.display()))?;
+        let mut r =
+            csv::Reader::from_path(&p).with_context(|| format!("reading {}", p.display()))?;
         for (i, row) in r.deserialize::<RunsRow>().enumerate() {
             rows.push(row.with_context(|| format!("{} line {}", p.display(), i + 2))?);
         }
     }
     write_runs_csv(&opts.out.join("runs.csv"), &rows)?;
-    Ok(SweepOutcome { rows, ran: pending.len(), skipped })
+    Ok(SweepOutcome {
+        rows,
+        ran: pending.len(),
+        skipped,
+    })
 }

@@ -52,7 +52,18 @@ pub fn quantile(values: &[f64], q: f64) -> Option<f64> {
 /// Median, first and third quartile of one metric of a summary row.
 type Quartiles = dyn Fn(&SummaryRow) -> (Option<f64>, Option<f64>, Option<f64>);
 
-type Key = (String, String, String, usize, u64, String, String, u64, Option<u64>, u64);
+type Key = (
+    String,
+    String,
+    String,
+    usize,
+    u64,
+    String,
+    String,
+    u64,
+    Option<u64>,
+    u64,
+);
 
 fn key(r: &RunsRow) -> Key {
     (
@@ -78,7 +89,9 @@ pub fn summarise(rows: &[RunsRow]) -> Vec<SummaryRow> {
         .into_values()
         .map(|g| {
             let f = g[0];
-            let col = |get: &dyn Fn(&RunsRow) -> Option<f64>| -> Vec<f64> { g.iter().filter_map(|r| get(r)).collect() };
+            let col = |get: &dyn Fn(&RunsRow) -> Option<f64>| -> Vec<f64> {
+                g.iter().filter_map(|r| get(r)).collect()
+            };
             let cons = col(&|r| {
                 if r.estimator == "exact" {
                     None
@@ -117,17 +130,36 @@ pub fn summarise(rows: &[RunsRow]) -> Vec<SummaryRow> {
         .collect();
     // Present by mis-ordering level within each series.
     out.sort_by(|a, b| {
-        (&a.map, &a.patrol, &a.estimator, a.agents, a.gbp_iterations.as_str(), a.precision.as_str())
-            .cmp(&(&b.map, &b.patrol, &b.estimator, b.agents, b.gbp_iterations.as_str(), b.precision.as_str()))
+        (
+            &a.map,
+            &a.patrol,
+            &a.estimator,
+            a.agents,
+            a.gbp_iterations.as_str(),
+            a.precision.as_str(),
+        )
+            .cmp(&(
+                &b.map,
+                &b.patrol,
+                &b.estimator,
+                b.agents,
+                b.gbp_iterations.as_str(),
+                b.precision.as_str(),
+            ))
             .then(a.kappa.total_cmp(&b.kappa))
             .then(a.epsilon.total_cmp(&b.epsilon))
-            .then(a.misorder.unwrap_or(a.sigma).total_cmp(&b.misorder.unwrap_or(b.sigma)))
+            .then(
+                a.misorder
+                    .unwrap_or(a.sigma)
+                    .total_cmp(&b.misorder.unwrap_or(b.sigma)),
+            )
     });
     out
 }
 
 pub fn write_summary_csv(path: &Path, rows: &[SummaryRow]) -> Result<()> {
-    let mut w = csv::Writer::from_path(path).with_context(|| format!("creating {}", path.display()))?;
+    let mut w =
+        csv::Writer::from_path(path).with_context(|| format!("creating {}", path.display()))?;
     for r in rows {
         w.serialize(r)?;
     }
@@ -140,7 +172,9 @@ pub fn write_summary_csv(path: &Path, rows: &[SummaryRow]) -> Result<()> {
 pub fn draw_figure3(path: &Path, rows: &[SummaryRow], include_exact: bool) -> Result<()> {
     let mut by_series: BTreeMap<String, Vec<&SummaryRow>> = BTreeMap::new();
     let varying_kappa = rows.iter().any(|r| r.kappa != rows[0].kappa);
-    let varying_iters = rows.iter().any(|r| r.gbp_iterations != rows[0].gbp_iterations);
+    let varying_iters = rows
+        .iter()
+        .any(|r| r.gbp_iterations != rows[0].gbp_iterations);
     let varying_eps = rows.iter().any(|r| r.epsilon != rows[0].epsilon);
     let varying_map = rows.iter().any(|r| r.map != rows[0].map);
     let varying_precision = rows.iter().any(|r| r.precision != rows[0].precision);
@@ -162,20 +196,31 @@ pub fn draw_figure3(path: &Path, rows: &[SummaryRow], include_exact: bool) -> Re
             name.push_str(&format!(" it={}", r.gbp_iterations));
         }
         if varying_precision && !baseline {
-            let p = if r.precision == "inverse-variance" { "1/σ²" } else { r.precision.as_str() };
+            let p = if r.precision == "inverse-variance" {
+                "1/σ²"
+            } else {
+                r.precision.as_str()
+            };
             name.push_str(&format!(" p={p}"));
         }
         if varying_eps {
             name.push_str(&format!(" ε={}", r.epsilon));
         }
         let entry = by_series.entry(name).or_default();
-        if entry.iter().any(|e| e.misorder == r.misorder && e.sigma == r.sigma) {
+        if entry
+            .iter()
+            .any(|e| e.misorder == r.misorder && e.sigma == r.sigma)
+        {
             continue;
         }
         entry.push(r);
     }
     let x = |r: &SummaryRow| r.misorder.map_or(r.sigma, |m| 100.0 * m);
-    let x_label = if rows.iter().all(|r| r.misorder.is_some()) { "mis-ordering (%)" } else { "σ" };
+    let x_label = if rows.iter().all(|r| r.misorder.is_some()) {
+        "mis-ordering (%)"
+    } else {
+        "σ"
+    };
     let panel = |title: &str, y: &str, get: &Quartiles, skip_exact: bool| Panel {
         title: title.into(),
         y_label: y.into(),
@@ -195,9 +240,24 @@ pub fn draw_figure3(path: &Path, rows: &[SummaryRow], include_exact: bool) -> Re
             .collect(),
     };
     let panels = [
-        panel("time to consensus", "steps", &|r| (r.consensus_median, r.consensus_q1, r.consensus_q3), true),
-        panel("summed MSE (at consensus or step limit)", "Σ over agents and nodes", &|r| (r.mse_median, r.mse_q1, r.mse_q3), false),
-        panel("Spearman ρ of the collective ranking", "ρ (same moment)", &|r| (r.spearman_median, r.spearman_q1, r.spearman_q3), false),
+        panel(
+            "time to consensus",
+            "steps",
+            &|r| (r.consensus_median, r.consensus_q1, r.consensus_q3),
+            true,
+        ),
+        panel(
+            "summed MSE (at consensus or step limit)",
+            "Σ over agents and nodes",
+            &|r| (r.mse_median, r.mse_q1, r.mse_q3),
+            false,
+        ),
+        panel(
+            "Spearman ρ of the collective ranking",
+            "ρ (same moment)",
+            &|r| (r.spearman_median, r.spearman_q1, r.spearman_q3),
+            false,
+        ),
     ];
     draw_panels(path, &panels, x_label)
 }

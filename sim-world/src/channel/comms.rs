@@ -72,9 +72,14 @@ impl CommsConfig {
         if let Some(r) = self.range_m
             && !(r.is_finite() && r > 0.0)
         {
-            return Err(format!("`comms.range_m` must be a positive number of metres, got {r}"));
+            return Err(format!(
+                "`comms.range_m` must be a positive number of metres, got {r}"
+            ));
         }
-        for (name, p) in [("comms.loss", self.loss), ("comms.duplicate", self.duplicate)] {
+        for (name, p) in [
+            ("comms.loss", self.loss),
+            ("comms.duplicate", self.duplicate),
+        ] {
             if !(0.0..=1.0).contains(&p) {
                 return Err(format!("`{name}` must be a probability in [0, 1], got {p}"));
             }
@@ -84,10 +89,15 @@ impl CommsConfig {
         }
         for (i, p) in self.partitions.iter().enumerate() {
             if p.until <= p.from {
-                return Err(format!("`comms.partitions[{i}]`: `until` ({}) must be after `from` ({})", p.until, p.from));
+                return Err(format!(
+                    "`comms.partitions[{i}]`: `until` ({}) must be after `from` ({})",
+                    p.until, p.from
+                ));
             }
             if let Some(&a) = p.groups.iter().flatten().find(|&&a| a >= agents) {
-                return Err(format!("`comms.partitions[{i}]` names agent {a}, but the team has {agents} agents"));
+                return Err(format!(
+                    "`comms.partitions[{i}]` names agent {a}, but the team has {agents} agents"
+                ));
             }
         }
         Ok(())

@@ -57,7 +57,14 @@ impl Channel {
 
     /// Agent `sender` broadcasts `env` at `step`; `positions[a]` is agent a's position in metres
     /// and `alive[a]` whether it can receive.
-    pub fn send(&mut self, step: u64, sender: usize, env: &Envelope, positions: &[[f64; 2]], alive: &[bool]) {
+    pub fn send(
+        &mut self,
+        step: u64,
+        sender: usize,
+        env: &Envelope,
+        positions: &[[f64; 2]],
+        alive: &[bool],
+    ) {
         if step != self.sent_step {
             self.sent_step = step;
             self.sent_bytes.iter_mut().for_each(|b| *b = 0);
@@ -75,7 +82,12 @@ impl Channel {
             if receiver == sender || !alive[receiver] {
                 continue;
             }
-            if self.cfg.partitions.iter().any(|p| p.blocks(step, sender, receiver)) {
+            if self
+                .cfg
+                .partitions
+                .iter()
+                .any(|p| p.blocks(step, sender, receiver))
+            {
                 self.stats.dropped_partition += 1;
                 continue;
             }
@@ -90,7 +102,11 @@ impl Channel {
                 self.stats.dropped_loss += 1;
                 continue;
             }
-            let jitter = if self.cfg.jitter_steps > 0 { self.rng.random_range(0..=self.cfg.jitter_steps) } else { 0 };
+            let jitter = if self.cfg.jitter_steps > 0 {
+                self.rng.random_range(0..=self.cfg.jitter_steps)
+            } else {
+                0
+            };
             let at = step + 1 + u64::from(self.cfg.latency_steps) + u64::from(jitter);
             self.push(at, receiver, env.clone());
             if self.cfg.duplicate > 0.0 && self.rng.random_bool(self.cfg.duplicate) {
@@ -102,7 +118,10 @@ impl Channel {
 
     fn push(&mut self, at: u64, receiver: usize, env: Envelope) {
         self.order += 1;
-        self.in_flight.entry(at).or_default().push((receiver, self.order, env));
+        self.in_flight
+            .entry(at)
+            .or_default()
+            .push((receiver, self.order, env));
     }
 
     /// Every message due at or before `step`, as (receiver, message), ordered by receiver and
@@ -125,7 +144,13 @@ mod tests {
 
     fn env(sender: u16, seq: u64) -> Envelope {
         Envelope {
-            header: Header { version: PROTOCOL_VERSION, run_id: 1, sender, seq, step: 0 },
+            header: Header {
+                version: PROTOCOL_VERSION,
+                run_id: 1,
+                sender,
+                seq,
+                step: 0,
+            },
             payload: Payload::Visit { node: 1, next: 2 },
         }
     }
@@ -139,7 +164,11 @@ mod tests {
         c.send(5, 0, &env(0, 0), &POS, &ALIVE);
         c.send(5, 2, &env(2, 0), &POS, &ALIVE);
         assert!(c.deliver(5).is_empty());
-        let got: Vec<(usize, u16)> = c.deliver(6).into_iter().map(|(r, e)| (r, e.header.sender)).collect();
+        let got: Vec<(usize, u16)> = c
+            .deliver(6)
+            .into_iter()
+            .map(|(r, e)| (r, e.header.sender))
+            .collect();
         assert_eq!(got, vec![(0, 2), (1, 0), (1, 2), (2, 0)]);
     }
 
@@ -147,12 +176,19 @@ mod tests {
     fn range_partition_and_dead_receivers_drop() {
         let cfg = CommsConfig {
             range_m: Some(5.0),
-            partitions: vec![Partition { groups: vec![vec![0], vec![1, 2]], from: 10, until: 20 }],
+            partitions: vec![Partition {
+                groups: vec![vec![0], vec![1, 2]],
+                from: 10,
+                until: 20,
+            }],
             ..CommsConfig::default()
         };
         let mut c = Channel::new(cfg, 1, 3);
         c.send(1, 0, &env(0, 0), &POS, &ALIVE); // 1 in range, 2 out of range
-        assert_eq!(c.deliver(2).iter().map(|(r, _)| *r).collect::<Vec<_>>(), vec![1]);
+        assert_eq!(
+            c.deliver(2).iter().map(|(r, _)| *r).collect::<Vec<_>>(),
+            vec![1]
+        );
         c.send(12, 0, &env(0, 1), &POS, &ALIVE); // partitioned from 1
         c.send(12, 1, &env(1, 0), &POS, &[true, true, false]); // 0 partitioned, 2 dead
         assert!(c.deliver(13).is_empty());
@@ -164,7 +200,12 @@ mod tests {
 
     #[test]
     fn loss_rate_and_determinism() {
-        let cfg = CommsConfig { loss: 0.5, jitter_steps: 3, duplicate: 0.1, ..CommsConfig::default() };
+        let cfg = CommsConfig {
+            loss: 0.5,
+            jitter_steps: 3,
+            duplicate: 0.1,
+            ..CommsConfig::default()
+        };
         let run = || {
             let mut c = Channel::new(cfg.clone(), 9, 3);
             let mut got = Vec::new();
@@ -188,7 +229,10 @@ mod tests {
     #[test]
     fn bandwidth_cap_drops_the_excess() {
         let size = encode(&env(0, 0)).unwrap().len() as u64;
-        let cfg = CommsConfig { bandwidth_bytes_per_step: Some(2 * size), ..CommsConfig::default() };
+        let cfg = CommsConfig {
+            bandwidth_bytes_per_step: Some(2 * size),
+            ..CommsConfig::default()
+        };
         let mut c = Channel::new(cfg, 1, 3);
         for seq in 0..3 {
             c.send(1, 0, &env(0, seq), &POS, &ALIVE);
@@ -200,12 +244,22 @@ mod tests {
 
     #[test]
     fn validation_names_the_key() {
-        let bad = CommsConfig { loss: 1.5, ..CommsConfig::default() };
+        let bad = CommsConfig {
+            loss: 1.5,
+            ..CommsConfig::default()
+        };
         assert!(bad.validate(3).unwrap_err().contains("comms.loss"));
-        let bad = CommsConfig { range_m: Some(-1.0), ..CommsConfig::default() };
+        let bad = CommsConfig {
+            range_m: Some(-1.0),
+            ..CommsConfig::default()
+        };
         assert!(bad.validate(3).unwrap_err().contains("comms.range_m"));
         let bad = CommsConfig {
-            partitions: vec![Partition { groups: vec![vec![0], vec![7]], from: 1, until: 2 }],
+            partitions: vec![Partition {
+                groups: vec![vec![0], vec![7]],
+                from: 1,
+                until: 2,
+            }],
             ..CommsConfig::default()
         };
         assert!(bad.validate(3).unwrap_err().contains("agent 7"));
