@@ -34,7 +34,11 @@ type PubSub = publish_subscribe::PortFactory<Svc, [u8], u64>;
 type Events = event::PortFactory<Svc>;
 
 /// Event id emitted to every listener of a link when a dead node's ports are cleaned up.
-pub const DEAD_NODE_EVENT: usize = 254;
+/// Event ids are kept small (`event_id_max_value`): a listener's `try_wait` scans a bitset of
+/// every possible id, and the default range of 256 ids made that scan a visible share of an
+/// agent's CPU time.
+pub const DEAD_NODE_EVENT: usize = 3;
+const EVENT_ID_MAX: usize = 7;
 
 #[derive(Debug, thiserror::Error)]
 pub enum IoxError {
@@ -269,6 +273,7 @@ impl IoxEndpoint {
             .max_notifiers(qos.max_publishers)
             .max_listeners(qos.max_subscribers)
             .max_nodes(qos.max_nodes)
+            .event_id_max_value(EVENT_ID_MAX)
             .notifier_dead_event(EventId::new(DEAD_NODE_EVENT))
             .open_or_create()
             .map_err(iox_lazy(|| format!("opening event `{name}`")))?;
