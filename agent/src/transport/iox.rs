@@ -72,10 +72,19 @@ fn iox<E: std::fmt::Debug>(what: impl Into<String>) -> impl FnOnce(E) -> IoxErro
 }
 
 /// Compiled-in defaults (no config file is read) with a per-run prefix.
+///
+/// iceoryx2's automatic dead-node cleanup (on node creation, service open and node drop) is
+/// switched off: with nine processes creating nodes at once, one process's cleanup met
+/// another's half-created node (iceoryx2 then falls back to the global config and warns; see
+/// upstream #1880 for the race). The coordinator cleans explicitly instead, when no child is
+/// being created: before spawning, right after reaping a dead child, and at the end.
 pub fn make_config(prefix: &str) -> Result<Config, IoxError> {
     let mut cfg = Config::default();
     cfg.global.prefix =
         FileName::new(prefix.as_bytes()).map_err(iox_lazy(|| format!("prefix `{prefix}`")))?;
+    cfg.global.node.cleanup_dead_nodes_on_creation = false;
+    cfg.global.node.cleanup_dead_nodes_on_destruction = false;
+    cfg.global.service.cleanup_dead_nodes_on_open = false;
     Ok(cfg)
 }
 

@@ -82,9 +82,9 @@ const POLL: Duration = Duration::from_millis(20);
 /// Ack every this many records (flow control for the world).
 const ACK_EVERY: u64 = 16;
 /// After a stop request: how long the world gets to stop the agents and say `Done`.
-const STOP_GRACE: Duration = Duration::from_millis(700);
+const STOP_GRACE: Duration = Duration::from_millis(500);
 /// After `Done`: how long the children get to exit before SIGTERM, then SIGKILL.
-const EXIT_GRACE: Duration = Duration::from_millis(250);
+const EXIT_GRACE: Duration = Duration::from_millis(200);
 /// Start-up: every agent must have said hello by then.
 const READY_TIMEOUT: Duration = Duration::from_secs(60);
 

@@ -41,7 +41,7 @@ use swarmrank_sim_world::world::{Measurement, World};
 const NOTIFY_EVERY: u64 = 32;
 /// How long the world waits for every agent's hello, and for final accounts at the end.
 const HELLO_TIMEOUT: Duration = Duration::from_secs(30);
-const FINAL_TIMEOUT: Duration = Duration::from_millis(600);
+const FINAL_TIMEOUT: Duration = Duration::from_millis(400);
 /// Longest single wait (between parent checks).
 const POLL: Duration = Duration::from_millis(100);
 /// Steps whose records may wait for replies at once (below the agents' `down` buffer of 16,
