@@ -25,7 +25,7 @@ fn sigint_or_sigterm_stops_every_child_and_writes_what_was_collected() {
         let p = prefix();
         let mut swarm = Swarm::launch(&p, &LONG);
         swarm.wait_for_children(9, Duration::from_secs(30));
-        std::thread::sleep(Duration::from_millis(600));
+        swarm.wait_for_progress(Duration::from_secs(60));
         kill(swarm.pid(), sig);
         let status = swarm.wait(LIMIT);
         assert!(
@@ -63,7 +63,7 @@ fn sigkill_of_the_coordinator_ends_the_children_and_the_next_launch_cleans_up() 
     let p = prefix();
     let mut first = Swarm::launch(&p, &LONG);
     let kids = first.wait_for_children(9, Duration::from_secs(30));
-    std::thread::sleep(Duration::from_millis(400));
+    first.wait_for_progress(Duration::from_secs(60));
     kill(first.pid(), SIGKILL);
     let _ = first.wait(LIMIT);
     let survivors = first.await_no_survivors(Duration::from_secs(10));
@@ -105,7 +105,7 @@ fn sigkill_of_one_agent_is_detected_and_the_others_finish_the_run() {
         ],
     );
     swarm.wait_for_children(9, Duration::from_secs(30));
-    std::thread::sleep(Duration::from_millis(500));
+    swarm.wait_for_progress(Duration::from_secs(60));
     let victim = swarm.agent_pid(3).expect("agent 3 runs");
     kill(victim, SIGKILL);
     let status = swarm.wait(LIMIT);

@@ -159,6 +159,25 @@ impl Swarm {
         }
     }
 
+    /// Waits until the run is stepping: the coordinator's buffered `trace.csv` has been
+    /// flushed at least once (8 KiB of rows, a few dozen steps); panics after `limit`.
+    pub fn wait_for_progress(&self, limit: Duration) {
+        let deadline = Instant::now() + limit;
+        let trace = self.out.path().join("trace.csv");
+        loop {
+            let len = std::fs::metadata(&trace).map_or(0, |m| m.len());
+            if len >= 8192 {
+                return;
+            }
+            assert!(
+                Instant::now() < deadline,
+                "the run made no progress within {limit:?}"
+            );
+            self.children();
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
     /// The pid of agent `id` among the children.
     pub fn agent_pid(&self, id: usize) -> Option<u32> {
         let tag = format!("--id {id}");
