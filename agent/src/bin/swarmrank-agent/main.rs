@@ -64,7 +64,7 @@ fn run() -> Result<ShellExit> {
     supervise::install_stop_handler().context("installing signal handlers")?;
     let parent = args
         .parent
-        .unwrap_or_else(|| std::os::unix::process::parent_id());
+        .unwrap_or_else(std::os::unix::process::parent_id);
     if !supervise::die_with_parent(parent) {
         return Ok(ShellExit::ParentGone);
     }
