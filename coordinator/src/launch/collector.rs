@@ -7,7 +7,7 @@
 //! change, so its previous snapshot is its state at that step.
 
 use anyhow::Result;
-use swarmrank_agent::estimate::{Estimate, variogram_kappa};
+use swarmrank_agent::estimate::Estimate;
 use swarmrank_agent::machine::{AgentCounters, EstimatorKind};
 use swarmrank_agent::patrol::IdlenessMonitor;
 use swarmrank_agent::transport::frames::{StepRecord, Telemetry};
@@ -158,38 +158,22 @@ impl Collector {
             .filter_map(|a| snapshots[a].as_ref().map(|t| t.unaries.clone()))
             .collect();
         let gbp = run.agent_params.first().map(|p| p.gbp).unwrap_or_default();
-        let (estimators, gbp_err) = self.metrics.finish(
-            step,
-            |k| views(snapshots, dead_after, step, k),
-            &run.bundle.graph,
-            &gbp,
-            &unaries,
-        );
-        // Agent 0's replica (the first live one) stands for the pool, as in `Swarm::report`.
-        let kappa = unaries
-            .first()
-            .and_then(|u| variogram_kappa(&run.bundle.graph, u));
         let counters: Vec<AgentCounters> = snapshots
             .iter()
             .flatten()
             .map(|t| AgentCounters::from(t.counters))
             .collect();
-        let total = |f: fn(&AgentCounters) -> u64| -> u64 { counters.iter().map(f).sum() };
-        RunReport {
-            steps_run: step,
-            estimators,
-            patrol: self.monitor.metrics(),
-            measurements_taken: total(|c| c.measurements_taken),
-            messages_sent: total(|c| c.messages_sent),
-            messages_dropped: total(|c| c.dropped.total()),
-            entries_refused: total(|c| c.entries_refused),
-            gbp_iterations: total(|c| c.gbp_iterations),
-            gbp_max_abs_error_vs_exact: gbp_err,
-            kappa_variogram: kappa.map(|k| k.kappa),
-            kappa_variogram_edges: kappa.map_or(0, |k| k.edges_used),
-            series: self.metrics.series().to_vec(),
-            channel: None,
-        }
+        // The first live agent's replica stands for the pool, as in `Swarm::report`.
+        self.metrics.report(
+            step,
+            |k| views(snapshots, dead_after, step, k),
+            &run.bundle.graph,
+            &gbp,
+            &unaries,
+            &counters,
+            self.monitor.metrics(),
+            None,
+        )
     }
 
     /// Agent `a`'s last known counters.

@@ -9,7 +9,6 @@
 //! 4. consensus is checked for every estimator.
 
 use anyhow::Result;
-use swarmrank_agent::estimate::variogram_kappa;
 use swarmrank_agent::machine::{Agent, EstimatorKind};
 use swarmrank_agent::patrol::IdlenessMonitor;
 use swarmrank_agent::wire::Envelope;
@@ -201,40 +200,22 @@ impl Swarm {
     pub fn report(&self) -> RunReport {
         let agents = &self.agents;
         let unaries: Vec<Vec<(f64, f64)>> = agents.iter().map(|a| a.table().unaries()).collect();
+        let counters: Vec<_> = agents.iter().map(|a| *a.counters()).collect();
         let gbp = self
             .run
             .agent_params
             .first()
             .map(|p| p.gbp)
             .unwrap_or_default();
-        let (estimators, gbp_err) = self.metrics.finish(
+        self.metrics.report(
             self.step,
             |k| agents.iter().map(|a| a.estimates(k)).collect(),
             &self.run.bundle.graph,
             &gbp,
             &unaries,
-        );
-        // Agent 0's replica stands for the pool (every replica converges to the same table).
-        let kappa = unaries
-            .first()
-            .and_then(|u| variogram_kappa(&self.run.bundle.graph, u));
-        let total = |f: fn(&swarmrank_agent::machine::AgentCounters) -> u64| -> u64 {
-            agents.iter().map(|a| f(a.counters())).sum()
-        };
-        RunReport {
-            steps_run: self.step,
-            estimators,
-            patrol: self.monitor.metrics(),
-            measurements_taken: total(|c| c.measurements_taken),
-            messages_sent: total(|c| c.messages_sent),
-            messages_dropped: total(|c| c.dropped.total()),
-            entries_refused: total(|c| c.entries_refused),
-            gbp_iterations: total(|c| c.gbp_iterations),
-            gbp_max_abs_error_vs_exact: gbp_err,
-            kappa_variogram: kappa.map(|k| k.kappa),
-            kappa_variogram_edges: kappa.map_or(0, |k| k.edges_used),
-            series: self.metrics.series().to_vec(),
-            channel: self.channel.as_ref().map(Channel::stats),
-        }
+            &counters,
+            self.monitor.metrics(),
+            self.channel.as_ref().map(Channel::stats),
+        )
     }
 }

@@ -3,12 +3,14 @@
 //! Kept apart from the step loop so the in-process swarm and the multi-process coordinator
 //! (which receives the agents' estimates as telemetry) compute figures with the same code.
 
+use swarmrank_agent::estimate::variogram_kappa;
 use swarmrank_agent::estimate::{Estimate, GbpParams, exact_solve};
-use swarmrank_agent::machine::EstimatorKind;
+use swarmrank_agent::machine::{AgentCounters, EstimatorKind};
 use swarmrank_agent::map::PatrolGraph;
 use swarmrank_agent::metrics::{ConsensusParams, ConsensusTracker};
+use swarmrank_agent::patrol::PatrolMetrics;
 
-use super::evaluation::{EstimatorResult, SeriesPoint, evaluate};
+use super::evaluation::{EstimatorResult, RunReport, SeriesPoint, evaluate};
 use crate::config::{ConsensusConfig, EvaluateAt};
 
 struct Tracked {
@@ -104,6 +106,41 @@ impl MetricsTracker {
 
     pub fn series(&self) -> &[SeriesPoint] {
         &self.series
+    }
+
+    /// The whole run report, the same for the in-process swarm and the launcher: the final
+    /// figures of [`Self::finish`], the variogram κ̂ of the first replica in `unaries` (every
+    /// replica converges to the same table), and the agents' counters summed.
+    #[allow(clippy::too_many_arguments)]
+    pub fn report<'a>(
+        &self,
+        step: u64,
+        views: impl FnMut(EstimatorKind) -> Vec<&'a [Estimate]>,
+        graph: &PatrolGraph,
+        gbp: &GbpParams,
+        unaries: &[Vec<(f64, f64)>],
+        counters: &[AgentCounters],
+        patrol: PatrolMetrics,
+        channel: Option<swarmrank_sim_world::channel::ChannelStats>,
+    ) -> RunReport {
+        let (estimators, gbp_err) = self.finish(step, views, graph, gbp, unaries);
+        let kappa = unaries.first().and_then(|u| variogram_kappa(graph, u));
+        let total = |f: fn(&AgentCounters) -> u64| -> u64 { counters.iter().map(f).sum() };
+        RunReport {
+            steps_run: step,
+            estimators,
+            patrol,
+            measurements_taken: total(|c| c.measurements_taken),
+            messages_sent: total(|c| c.messages_sent),
+            messages_dropped: total(|c| c.dropped.total()),
+            entries_refused: total(|c| c.entries_refused),
+            gbp_iterations: total(|c| c.gbp_iterations),
+            gbp_max_abs_error_vs_exact: gbp_err,
+            kappa_variogram: kappa.map(|k| k.kappa),
+            kappa_variogram_edges: kappa.map_or(0, |k| k.edges_used),
+            series: self.series.clone(),
+            channel,
+        }
     }
 
     /// Final figures: each estimator at consensus (or at `step` if censored), then the exact
