@@ -54,6 +54,14 @@ pub struct AgentCounters {
     /// Entries inside well-formed messages that were refused (out of range, invalid sums,
     /// or claiming to be this robot's own row).
     pub entries_refused: u64,
+    /// Anti-entropy digests (row sums) sent and accepted from peers.
+    pub digests_sent: u64,
+    pub digests_received: u64,
+    /// Entries sent again because a peer's digest showed it behind on their rows.
+    pub entries_resent: u64,
+    /// Own measurements re-recorded from the journal after a restart (not in
+    /// `measurements_taken`: they were taken, and counted, before the crash).
+    pub measurements_replayed: u64,
 }
 
 /// The most new measurements one update pays GBP iterations for (k per measurement). Far above

@@ -24,4 +24,13 @@ pub struct AgentParams {
     pub relay: bool,
     /// Upper bound of relayed entries per message, keeping messages under the wire bound.
     pub relay_cap: usize,
+    /// Anti-entropy: send a digest of this replica's row sums at most every this many steps
+    /// (and at start), so peers resend what it missed. 0 turns anti-entropy off. Defaulted so
+    /// launch specs written before the field existed still read.
+    #[serde(default)]
+    pub anti_entropy_every: u64,
+    /// Most table entries resent per announcement in answer to peers' digests (the rest wait
+    /// for the next announcement), bounding the extra traffic of one step.
+    #[serde(default)]
+    pub anti_entropy_cap: usize,
 }

@@ -342,6 +342,10 @@ pub struct WireCounters {
     pub wrong_version: u64,
     pub wrong_run: u64,
     pub entries_refused: u64,
+    pub digests_sent: u64,
+    pub digests_received: u64,
+    pub entries_resent: u64,
+    pub measurements_replayed: u64,
 }
 
 impl From<&AgentCounters> for WireCounters {
@@ -355,6 +359,10 @@ impl From<&AgentCounters> for WireCounters {
             gbp_iterations,
             dropped,
             entries_refused,
+            digests_sent,
+            digests_received,
+            entries_resent,
+            measurements_replayed,
         } = *c;
         let DropCounters {
             malformed,
@@ -373,6 +381,10 @@ impl From<&AgentCounters> for WireCounters {
             wrong_version,
             wrong_run,
             entries_refused,
+            digests_sent,
+            digests_received,
+            entries_resent,
+            measurements_replayed,
         }
     }
 }
@@ -392,6 +404,10 @@ impl From<WireCounters> for AgentCounters {
                 wrong_run: w.wrong_run,
             },
             entries_refused: w.entries_refused,
+            digests_sent: w.digests_sent,
+            digests_received: w.digests_received,
+            entries_resent: w.entries_resent,
+            measurements_replayed: w.measurements_replayed,
         }
     }
 }
@@ -434,7 +450,7 @@ impl Telemetry {
 /// Upper bound of an encoded [`Telemetry`] for a graph of `nodes` nodes.
 pub fn telemetry_bound(nodes: usize) -> usize {
     // Per estimate: tag + two f64; per unary: two f64; plus lengths and counters (varints).
-    3 * (nodes * 17 + 10) + nodes * 16 + 10 + 10 * 10
+    3 * (nodes * 17 + 10) + nodes * 16 + 10 + 14 * 10
 }
 
 #[cfg(test)]

@@ -345,6 +345,8 @@ mod tests {
                 schedule: Schedule::PerMeasurement(3),
                 relay: true,
                 relay_cap: 64,
+                anti_entropy_every: 0,
+                anti_entropy_cap: 0,
             };
             Agent::new(&c, params).expect("agent")
         };

@@ -160,6 +160,8 @@ pub fn resolve_with_sigma(config: &RunConfig, sigma: Option<f64>) -> Result<Reso
             schedule,
             relay: config.estimators.relay,
             relay_cap: 64,
+            anti_entropy_every: 0,
+            anti_entropy_cap: 0,
         })
         .collect();
     Ok(ResolvedRun {
