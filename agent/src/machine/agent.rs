@@ -268,20 +268,40 @@ impl Agent {
         }
     }
 
+    /// Re-records one of this robot's own measurements taken before a restart (from its
+    /// journal, in the order taken): into its row, baselines and GBP exactly as when it was
+    /// taken, but without queuing any message — peers either have it or will be told by
+    /// anti-entropy. Replaying a robot's journal into a fresh agent rebuilds its own row bit
+    /// for bit. Returns whether the value was recorded (a node outside the graph or a
+    /// non-finite value is not data, as in [`Agent::on_arrival`]).
+    pub fn replay_own(&mut self, node: NodeId, value: f64) -> bool {
+        let recorded = self.record_in_table(node, value);
+        if recorded {
+            self.counters.measurements_replayed += 1;
+        }
+        recorded
+    }
+
     fn record(&mut self, node: NodeId, value: f64) {
+        if self.record_in_table(node, value) {
+            self.counters.measurements_taken += 1;
+        }
+    }
+
+    fn record_in_table(&mut self, node: NodeId, value: f64) -> bool {
         let me = usize::from(self.params.id);
         if self
             .table
             .record_own(me, node, value, self.params.measurement_precision)
             .is_err()
         {
-            // Only a non-finite value reaches here (node and precision are checked at start):
-            // a broken sensor reading is not data.
-            return;
+            // Only a non-finite value reaches here from a visit (node and precision are
+            // checked at start): a broken sensor reading is not data.
+            return false;
         }
-        self.counters.measurements_taken += 1;
         self.refresh_node(node);
         self.run_gbp(1);
+        true
     }
 
     /// Recomputes the baselines at `node` and hands GBP the node's new unary factor.
