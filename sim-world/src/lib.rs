@@ -2,6 +2,7 @@
 //! measurements a robot takes when it reaches a patrol node. It owns ground truth.
 
 pub mod channel;
+pub mod faults;
 pub mod field;
 pub mod grid;
 pub mod world;

@@ -1,15 +1,19 @@
 //! The world process's state: the grid world with its robots, the hidden field, the sensor
 //! model, and the ledger of every measurement handed out. It owns ground truth; agents only
-//! ever see the noisy measurements it produces.
+//! ever see the noisy measurements it produces. It also carries out the world's kinds of fault
+//! action: a killed agent's robot stops (inactive: no movement, no measurement), a faulty sensor
+//! distorts readings.
 //!
 //! Randomness: movement conflicts draw from `Stream::Movement`, the field from `Stream::Field`,
 //! sensor noise from `Stream::SensorNoise` — one generator each, so e.g. changing σ leaves
-//! the patrol (and so the visit sequence) of a seed unchanged.
+//! the patrol (and so the visit sequence) of a seed unchanged. A sensor fault is applied after
+//! the usual single noise draw, so it never shifts the noise of other agents' readings.
 
 use serde::Serialize;
 use swarmrank_agent::map::{MapBundle, NodeId, PatrolGraph};
 use swarmrank_agent::rng::{SimRng, Stream, rng_for};
 
+use crate::faults::{FaultAction, SensorFault};
 use crate::field::{BetaField, BetaFieldParams, FieldError, GaussianSensor, SignalField};
 use crate::grid::{GridConfig, GridError, GridWorld};
 
@@ -41,6 +45,8 @@ pub enum WorldError {
     Field(#[from] FieldError),
     #[error("{given} start nodes for {agents} agents")]
     StartCount { given: usize, agents: usize },
+    #[error("agent {agent} is outside a team of {agents}")]
+    UnknownAgent { agent: usize, agents: usize },
 }
 
 pub struct World {
@@ -54,6 +60,10 @@ pub struct World {
     step: u64,
     arrivals: Vec<Measurement>,
     ledger: Vec<Measurement>,
+    /// Per ledger entry: whether a sensor fault distorted it.
+    ledger_faulty: Vec<bool>,
+    /// Per agent: the fault its sensor has now.
+    sensor_faults: Vec<Option<SensorFault>>,
 }
 
 impl World {
@@ -84,6 +94,8 @@ impl World {
             step: 0,
             arrivals: Vec::new(),
             ledger: Vec::new(),
+            ledger_faulty: Vec::new(),
+            sensor_faults: Vec::new(),
         })
     }
 
@@ -95,6 +107,7 @@ impl World {
     pub fn place_agents(&mut self, start_nodes: &[NodeId]) -> Result<(), WorldError> {
         self.grid.place_agents(start_nodes)?;
         self.start_nodes = start_nodes.to_vec();
+        self.sensor_faults = vec![None; start_nodes.len()];
         Ok(())
     }
 
@@ -104,7 +117,7 @@ impl World {
         let mut out = Vec::new();
         for agent in 0..self.start_nodes.len() {
             let node = self.start_nodes[agent];
-            if self.grid.cell_of(agent) == self.grid.node_cell(node) {
+            if self.grid.is_active(agent) && self.grid.cell_of(agent) == self.grid.node_cell(node) {
                 let m = self.measure(agent, node);
                 out.push(m);
             }
@@ -113,7 +126,14 @@ impl World {
     }
 
     fn measure(&mut self, agent: usize, node: NodeId) -> Measurement {
-        let value = self.sensor.measure(self.truth[node], &mut self.noise_rng);
+        // One draw per reading whatever the fault, so other agents' noise stays put.
+        let noise = self.sensor.noise(&mut self.noise_rng);
+        let truth = self.truth[node];
+        let fault = self.sensor_faults.get(agent).copied().flatten();
+        let value = match fault {
+            None => truth + noise,
+            Some(f) => f.distort(truth, noise),
+        };
         let m = Measurement {
             step: self.step,
             agent,
@@ -121,7 +141,59 @@ impl World {
             value,
         };
         self.ledger.push(m);
+        self.ledger_faulty.push(fault.is_some());
         m
+    }
+
+    fn check_agent(&self, agent: usize) -> Result<(), WorldError> {
+        let agents = self.sensor_faults.len();
+        if agent >= agents {
+            return Err(WorldError::UnknownAgent { agent, agents });
+        }
+        Ok(())
+    }
+
+    /// An inactive robot (its process is dead) neither moves nor measures: it stays in its
+    /// cell as an obstacle. Reactivated, it drives on to its target (or a new one).
+    pub fn set_active(&mut self, agent: usize, active: bool) -> Result<(), WorldError> {
+        self.check_agent(agent)?;
+        Ok(self.grid.set_active(agent, active)?)
+    }
+
+    pub fn is_active(&self, agent: usize) -> bool {
+        self.grid.is_active(agent)
+    }
+
+    /// The fault of `agent`'s sensor from now on (`None`: healthy).
+    pub fn set_sensor_fault(
+        &mut self,
+        agent: usize,
+        fault: Option<SensorFault>,
+    ) -> Result<(), WorldError> {
+        self.check_agent(agent)?;
+        self.sensor_faults[agent] = fault;
+        Ok(())
+    }
+
+    pub fn sensor_fault(&self, agent: usize) -> Option<SensorFault> {
+        self.sensor_faults.get(agent).copied().flatten()
+    }
+
+    /// Carries out the world's kinds of fault action: `Kill`/`Restart` deactivate/reactivate
+    /// the robot, `SensorFault`/`SensorClear` set its sensor. Returns false for every other
+    /// kind: channel kinds, and `Pause`/`Resume`, which leave the robot alone (a paused
+    /// process's robot drives on to its current target and waits there).
+    pub fn apply(&mut self, action: &FaultAction) -> Result<bool, WorldError> {
+        match *action {
+            FaultAction::Kill { agent } => self.set_active(agent, false)?,
+            FaultAction::Restart { agent } => self.set_active(agent, true)?,
+            FaultAction::SensorFault { agent, fault } => {
+                self.set_sensor_fault(agent, Some(fault))?
+            }
+            FaultAction::SensorClear { agent } => self.set_sensor_fault(agent, None)?,
+            _ => return Ok(false),
+        }
+        Ok(true)
     }
 
     pub fn set_target(&mut self, agent: usize, node: NodeId) -> Result<(), WorldError> {
@@ -163,5 +235,20 @@ impl World {
     /// Every measurement handed out, in order.
     pub fn ledger(&self) -> &[Measurement] {
         &self.ledger
+    }
+    /// Parallel to [`World::ledger`]: whether a sensor fault distorted that measurement.
+    pub fn ledger_faulty(&self) -> &[bool] {
+        &self.ledger_faulty
+    }
+    /// Measurements handed out per (agent, node), robot-major: index `agent * nodes + node`.
+    /// Entries outside `agents × nodes` are not counted.
+    pub fn ledger_counts(&self, agents: usize, nodes: usize) -> Vec<u32> {
+        let mut counts = vec![0u32; agents * nodes];
+        for m in &self.ledger {
+            if m.agent < agents && m.node < nodes {
+                counts[m.agent * nodes + m.node] += 1;
+            }
+        }
+        counts
     }
 }

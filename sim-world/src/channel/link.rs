@@ -1,4 +1,6 @@
-//! The channel's state: messages in flight and what it dropped.
+//! The channel's state: messages in flight and what it dropped, and the run-time changes a
+//! fault plan makes to it (loss, range, partitions without a fixed end, dropping what is queued
+//! for a killed receiver).
 
 use std::collections::BTreeMap;
 
@@ -7,7 +9,8 @@ use serde::Serialize;
 use swarmrank_agent::rng::{SimRng, Stream, rng_for};
 use swarmrank_agent::wire::{Envelope, encode};
 
-use super::comms::CommsConfig;
+use super::comms::{CommsConfig, Partition};
+use crate::faults::FaultAction;
 
 /// What the channel did, for the run summary.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
@@ -19,6 +22,9 @@ pub struct ChannelStats {
     pub dropped_partition: u64,
     pub dropped_bandwidth: u64,
     pub duplicated: u64,
+    /// Message copies for receivers that were not alive: skipped at send time, or queued and
+    /// dropped when the receiver was killed ([`Channel::forget_receiver`]).
+    pub dropped_dead: u64,
 }
 
 pub struct Channel {
@@ -31,6 +37,8 @@ pub struct Channel {
     sent_bytes: Vec<u64>,
     sent_step: u64,
     stats: ChannelStats,
+    /// Partitions started at run time, by id, until healed (id order: deterministic).
+    runtime_partitions: BTreeMap<u32, Partition>,
 }
 
 impl Channel {
@@ -43,7 +51,63 @@ impl Channel {
             sent_bytes: vec![0; agents],
             sent_step: 0,
             stats: ChannelStats::default(),
+            runtime_partitions: BTreeMap::new(),
         }
+    }
+
+    /// The loss probability from now on (a probability; the plan validated it).
+    pub fn set_loss(&mut self, loss: f64) {
+        self.cfg.loss = loss;
+    }
+
+    /// The range from now on (`None`: global).
+    pub fn set_range(&mut self, range_m: Option<f64>) {
+        self.cfg.range_m = range_m;
+    }
+
+    /// From now on, `groups` cannot hear each other and agents in no group hear nobody, until
+    /// [`Channel::heal_partition`] with the same id (starting an id again replaces it).
+    pub fn start_partition(&mut self, id: u32, groups: Vec<Vec<usize>>) {
+        self.runtime_partitions.insert(
+            id,
+            Partition {
+                groups,
+                from: 0,
+                until: u64::MAX,
+            },
+        );
+    }
+
+    /// Ends the run-time partition `id` (nothing if there is none).
+    pub fn heal_partition(&mut self, id: u32) {
+        self.runtime_partitions.remove(&id);
+    }
+
+    /// Carries out the channel's kinds of fault action (loss, range, partitions); false for
+    /// every other kind, which is not the channel's business.
+    pub fn apply(&mut self, action: &FaultAction) -> bool {
+        match action {
+            FaultAction::SetLoss { loss } => self.set_loss(*loss),
+            FaultAction::SetRange { range_m } => self.set_range(*range_m),
+            FaultAction::PartitionStart { id, groups } => self.start_partition(*id, groups.clone()),
+            FaultAction::PartitionHeal { id } => self.heal_partition(*id),
+            _ => return false,
+        }
+        true
+    }
+
+    /// Drops every message still travelling to `receiver` (a killed process loses what was in
+    /// flight to it); returns how many, also counted in `dropped_dead`.
+    pub fn forget_receiver(&mut self, receiver: usize) -> u64 {
+        let mut n = 0;
+        for queue in self.in_flight.values_mut() {
+            let before = queue.len();
+            queue.retain(|(r, _, _)| *r != receiver);
+            n += (before - queue.len()) as u64;
+        }
+        self.in_flight.retain(|_, q| !q.is_empty());
+        self.stats.dropped_dead += n;
+        n
     }
 
     pub fn stats(&self) -> ChannelStats {
@@ -79,13 +143,18 @@ impl Channel {
             *used += size;
         }
         for receiver in 0..positions.len() {
-            if receiver == sender || !alive[receiver] {
+            if receiver == sender {
+                continue;
+            }
+            if !alive[receiver] {
+                self.stats.dropped_dead += 1;
                 continue;
             }
             if self
                 .cfg
                 .partitions
                 .iter()
+                .chain(self.runtime_partitions.values())
                 .any(|p| p.blocks(step, sender, receiver))
             {
                 self.stats.dropped_partition += 1;

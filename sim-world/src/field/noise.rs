@@ -42,8 +42,14 @@ impl GaussianSensor {
 
     /// One noisy reading of `value`. Draws exactly one standard normal from `rng`.
     pub fn measure<R: Rng + ?Sized>(&self, value: f64, rng: &mut R) -> f64 {
+        value + self.noise(rng)
+    }
+
+    /// The noise of one reading, `σ·z` (what [`GaussianSensor::measure`] adds), so a faulty
+    /// sensor can scale or replace it after the same single draw.
+    pub fn noise<R: Rng + ?Sized>(&self, rng: &mut R) -> f64 {
         let z: f64 = StandardNormal.sample(rng);
-        value + self.sigma * z
+        self.sigma * z
     }
 }
 

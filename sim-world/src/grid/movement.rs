@@ -33,6 +33,10 @@
 //! 5. A last round of greedy passes uses the cells vacated in step 3; agents that still could not
 //!    move count one more blocked step.
 //!
+//! An *inactive* agent (its process is dead, [`Movement::set_active`]) takes no part: it never
+//! moves, is never pushed or nudged, and is never reported as arrived; to the others it is an
+//! obstacle like a wall.
+//!
 //! Arrival is reported once per target assignment, on the step the agent stands on the target's
 //! cell (normally the step it enters it; if a target is set to the cell an agent already stands
 //! on, the next step reports it). No allocation happens per step: all state is flat arrays over
@@ -87,6 +91,8 @@ pub struct Movement {
     pending: Vec<u32>,
     /// Scratch: agents on the current push chain (see `push`).
     in_chain: Vec<bool>,
+    /// False for agents that take no part in movement (see the module header).
+    active: Vec<bool>,
     arrivals: Vec<AgentId>,
 }
 
@@ -145,6 +151,7 @@ impl Movement {
             occ,
             pending: Vec::with_capacity(n),
             in_chain: vec![false; n],
+            active: vec![true; n],
             arrivals: Vec::with_capacity(n),
         })
     }
@@ -182,6 +189,30 @@ impl Movement {
         self.target[agent] as usize
     }
 
+    /// Takes `agent` out of movement (`false`: it stays in its cell as an obstacle) or back in.
+    /// Yield roles involving it are dropped; its target and arrival state are kept.
+    pub fn set_active(&mut self, agent: AgentId, active: bool) -> Result<(), GridError> {
+        if agent >= self.agent_count() {
+            return Err(GridError::UnknownAgent {
+                agent,
+                count: self.agent_count(),
+            });
+        }
+        self.active[agent] = active;
+        self.blocked[agent] = 0;
+        self.yield_to[agent] = NONE;
+        for y in &mut self.yield_to {
+            if *y == agent as u32 {
+                *y = NONE;
+            }
+        }
+        Ok(())
+    }
+
+    pub fn is_active(&self, agent: AgentId) -> bool {
+        self.active[agent]
+    }
+
     pub fn cell_of(&self, grid: &Grid, agent: AgentId) -> Cell {
         grid.cell_of_index(self.cell[agent] as usize)
     }
@@ -209,7 +240,11 @@ impl Movement {
                 continue;
             }
             let w = w as usize;
-            if self.moved_at[w] != self.now && self.first_want(grid, fields, w) == self.cell[y] {
+            if self.active[y]
+                && self.active[w]
+                && self.moved_at[w] != self.now
+                && self.first_want(grid, fields, w) == self.cell[y]
+            {
                 if !self.push(grid, fields, y, w, rng) {
                     // Stuck (dead end, or boxed in): the winner backs off instead.
                     self.yield_to[y] = NONE;
@@ -223,7 +258,7 @@ impl Movement {
         // 2. Greedy passes.
         self.pending.clear();
         for i in 0..n {
-            if self.moved_at[i] != self.now {
+            if self.moved_at[i] != self.now && self.active[i] {
                 self.pending.push(i as u32);
             }
         }
@@ -242,7 +277,7 @@ impl Movement {
             }
             let b = self.occ[want as usize];
             let patient = self.blocked[i].saturating_add(1) >= k;
-            if b != NONE && self.moved_at[b as usize] != self.now {
+            if b != NONE && self.moved_at[b as usize] != self.now && self.active[b as usize] {
                 let b = b as usize;
                 if self.first_want(grid, fields, b) == NONE {
                     // The nudged agent keeps yielding (step 1) until `i` is past: otherwise it
@@ -279,7 +314,7 @@ impl Movement {
         // 5. Use vacated cells; count blocked steps.
         self.greedy_passes(grid, fields);
         for i in 0..n {
-            if self.moved_at[i] == self.now {
+            if self.moved_at[i] == self.now || !self.active[i] {
                 self.blocked[i] = 0;
             } else if self.first_want(grid, fields, i) != NONE {
                 self.blocked[i] = self.blocked[i].saturating_add(1);
@@ -290,7 +325,8 @@ impl Movement {
 
         for i in 0..n {
             let t = self.target[i] as usize;
-            if !self.reported[i] && self.cell[i] as usize == fields.node_index(t) {
+            if self.active[i] && !self.reported[i] && self.cell[i] as usize == fields.node_index(t)
+            {
                 self.reported[i] = true;
                 self.arrivals.push(i);
             }
@@ -461,6 +497,9 @@ impl Movement {
         rng: &mut R,
         budget: &mut u32,
     ) -> bool {
+        if !self.active[y] {
+            return false;
+        }
         if self.evade(grid, fields, y, w, rng) {
             return true;
         }
@@ -519,7 +558,7 @@ impl Movement {
         w: usize,
         rng: &mut R,
     ) -> bool {
-        if self.moved_at[y] == self.now {
+        if self.moved_at[y] == self.now || !self.active[y] {
             return false;
         }
         let (dirs, k) = self.open_moves(grid, y);

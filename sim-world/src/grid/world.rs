@@ -187,6 +187,14 @@ impl GridWorld {
     pub fn target(&self, agent: AgentId) -> NodeId {
         self.movement.target(agent)
     }
+    /// Takes a robot out of movement (it stays in its cell as an obstacle, never arrives) or
+    /// back in; see [`Movement::set_active`].
+    pub fn set_active(&mut self, agent: AgentId, active: bool) -> Result<(), GridError> {
+        self.movement.set_active(agent, active)
+    }
+    pub fn is_active(&self, agent: AgentId) -> bool {
+        self.movement.is_active(agent)
+    }
     pub fn cell_of(&self, agent: AgentId) -> Cell {
         self.movement.cell_of(&self.grid, agent)
     }

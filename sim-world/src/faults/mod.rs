@@ -1,0 +1,20 @@
+//! Fault injection: declarative fault specs ([`FaultSpec`], the `[[faults]]` table and the
+//! `--fault` flag syntax), their resolution into a seeded timeline ([`FaultPlan`] of
+//! [`FaultEvent`]s), and the actions the channel and the world apply ([`FaultAction`]).
+//!
+//! This module owns no runtime state: the channel (`Channel::apply`) and the world
+//! (`World::apply`) carry out the actions; the world process signals agent processes.
+
+pub mod action;
+pub mod flag;
+pub mod plan;
+mod random;
+pub mod spec;
+
+pub use action::{FaultAction, FaultEvent, SensorFault};
+pub use flag::parse_fault_flag;
+pub use plan::FaultPlan;
+pub use spec::{
+    AgentAt, AgentWindow, FaultSpec, LossSpec, PartitionSpec, RandomKillSpec, RandomPauseSpec,
+    RangeSpec, SensorSpec,
+};
