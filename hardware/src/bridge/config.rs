@@ -22,7 +22,13 @@
 //!
 //! [patrol]
 //! map = "lobby"            # an embedded map name or a path to a .graph file
+//! robot = 0                # this rover's id, 0..swarm.size
+//! strategy = "sebs"        # cgg, sebs, gbs, rand, cr, hcr
+//! speed_mps = 0.3          # nominal travel speed: the strategy's edge travel times
 //! ```
+//!
+//! plus `[swarm]`, `[agent]` and `[trial]` for `swarmrank-bridge run` (see
+//! [`super::swarm_config`]).
 //!
 //! Every field except `serial.port` has a default (shown by [`BridgeConfig::example_toml`]).
 //! Unknown keys are errors, so a typo does not silently fall back to a default.
@@ -34,6 +40,7 @@ use swarmrank_agent::map::{MapBundle, MapError, files};
 use thiserror::Error;
 
 use super::arrival::ArrivalParams;
+use super::swarm_config::{AgentSection, SwarmSection, TrialSection, validate_run_sections};
 use crate::rosbridge::msg::{PoseMsgType, RosDistro};
 use crate::rosbridge::{RosbridgeConfig, parse_ws_url};
 use crate::serial::{BeaconFilter, RssiSource, SerialConfig, TrackerConfig};
@@ -163,6 +170,10 @@ pub struct PatrolSection {
     pub map: String,
     /// This rover's robot id in the swarm.
     pub robot: u32,
+    /// Patrol strategy of the agent (`cgg`, `sebs`, `gbs`, `rand`, `cr`, `hcr`).
+    pub strategy: String,
+    /// Nominal travel speed, m/s: edge lengths become the strategy's travel times in ticks.
+    pub speed_mps: f64,
 }
 
 impl Default for PatrolSection {
@@ -170,6 +181,8 @@ impl Default for PatrolSection {
         PatrolSection {
             map: "lobby".into(),
             robot: 0,
+            strategy: "sebs".into(),
+            speed_mps: 0.3,
         }
     }
 }
@@ -183,6 +196,9 @@ pub struct BridgeConfig {
     pub rosbridge: RosbridgeSection,
     pub arrival: ArrivalSection,
     pub patrol: PatrolSection,
+    pub swarm: SwarmSection,
+    pub agent: AgentSection,
+    pub trial: TrialSection,
 }
 
 /// Baud rates an XBee's `BD` register selects (BD=0..8).
@@ -302,7 +318,18 @@ impl BridgeConfig {
                 "an embedded map name (e.g. lobby) or a path",
             ));
         }
-        Ok(())
+        let p = &self.patrol;
+        p.strategy
+            .parse::<swarmrank_agent::patrol::PatrolKind>()
+            .map_err(|e| {
+                invalid(
+                    "patrol.strategy",
+                    format!("{:?}", p.strategy),
+                    e.to_string(),
+                )
+            })?;
+        positive("patrol.speed_mps", p.speed_mps)?;
+        validate_run_sections(&self.swarm, &self.agent, &self.trial, p.robot)
     }
 
     /// Loads the patrol map (embedded name or path).
@@ -377,6 +404,10 @@ dwell_s = 3.0
 [patrol]
 map = "lobby"
 robot = 2
+
+[swarm]
+name = "lobby-3"
+size = 4
 "#;
 
     fn field_of(e: ConfigError) -> String {
@@ -457,6 +488,13 @@ robot = 2
             ("radius_m = 0.4", "radius_m = nan", "arrival.radius_m"),
             ("dwell_s = 3.0", "dwell_s = -1.0", "arrival.dwell_s"),
             ("map = \"lobby\"", "map = \"\"", "patrol.map"),
+            ("size = 4", "size = 2", "patrol.robot"),
+            (
+                "robot = 2",
+                "robot = 2\nstrategy = \"zigzag\"",
+                "patrol.strategy",
+            ),
+            ("name = \"lobby-3\"", "name = \"\"", "swarm.name"),
         ];
         for (from, to, field) in cases {
             let text = with(from, to);

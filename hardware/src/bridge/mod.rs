@@ -1,12 +1,26 @@
-//! The bridge between the rover (XBee + ROS) and the agent: its configuration ([`config`]) and
-//! the pure arrival detector ([`arrival`]) that turns poses and RSSI readings into the
-//! observations the world process publishes (position, arrival at a node, measurement).
-//! The process wiring (iceoryx2 to the agent) comes with the multi-process runtime.
+//! The bridge between the rover (XBee + ROS) and the agent, its pure parts:
+//!
+//! * [`config`] / [`swarm_config`]: the TOML configuration;
+//! * [`arrival`]: the arrival detector that turns poses and RSSI readings into the
+//!   observations the world process publishes (position, arrival at a node, measurement);
+//! * [`launch_spec`]: the agent's launch spec for this rover;
+//! * [`world_link`]: the world's realtime role for one agent (frames in, frames and goals out);
+//! * [`restart`]: the agent's restart backoff.
+//!
+//! The process wiring (serial, rosbridge, iceoryx2, the agent child) is `swarmrank-bridge
+//! run`, in the binary.
 
 pub mod arrival;
 pub mod config;
+pub mod launch_spec;
+pub mod restart;
+pub mod swarm_config;
+pub mod world_link;
 
 pub use arrival::{
     ArrivalDetector, ArrivalError, ArrivalParams, ArrivalStats, Observation, goal_for_node,
 };
 pub use config::{BridgeConfig, ConfigError};
+pub use launch_spec::launch_spec;
+pub use restart::RestartPolicy;
+pub use world_link::{Output, WorldLink, WorldLinkStats};

@@ -15,6 +15,7 @@
 //! | `arrivals.csv` | `t_s, robot, node` | arrival at a patrol node (radius + dwell) |
 //! | `measurements.csv` | `t_s, [step,] robot, node, value, samples, window_start_s, window_end_s` | measurement: `value` = mean RSSI (dBm) over the dwell window |
 //! | `ground_truth.csv` (optional) | `node, rssi_dbm[, std, samples]` | node: the survey's mean RSSI |
+//! | `agent_estimates.csv` (optional) | `node, simple_mean, weighted_mean, gbp_mean, gbp_var, unary_prec, unary_sum` | node: the rover agent's final estimates and table (written by `swarmrank-bridge run`) |
 //!
 //! * `t_s`: seconds since the trial's start (`trial.toml`'s `start_unix_ms`), written with
 //!   millisecond resolution; all files of one folder share that clock.
@@ -66,6 +67,7 @@
 
 mod csvread;
 mod error;
+mod estimates;
 mod meta;
 mod reader;
 mod recorder;
@@ -73,6 +75,9 @@ mod rows;
 mod truth;
 
 pub use error::TrialError;
+pub use estimates::{
+    AGENT_ESTIMATES, EstimateRow, read_agent_estimates, rows_of, write_agent_estimates,
+};
 pub use meta::{FORMAT_VERSION, RowCounts, TrialMeta, utc_string};
 pub use reader::{Trial, TrialReader};
 pub use recorder::{

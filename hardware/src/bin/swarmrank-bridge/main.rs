@@ -7,8 +7,11 @@
 //!   drops by reason. The first tool to reach for when a radio "sends nothing".
 //! * `check-config FILE`: validates a bridge configuration and loads its patrol map.
 //! * `example-config`: prints a complete configuration with every default.
-//!
-//! The bridge's run mode (agent wiring) comes with the multi-process runtime.
+//! * `run --config FILE`: the rover's bridge: XBee + rosbridge + its `swarmrank-agent` child
+//!   over iceoryx2, recording a trial folder (see [`run`]).
+
+mod agent_child;
+mod run;
 
 use std::io::{self, BufWriter, Read, Write};
 use std::path::{Path, PathBuf};
@@ -58,6 +61,13 @@ enum Command {
     CheckConfig { file: PathBuf },
     /// Print an example configuration with every default.
     ExampleConfig,
+    /// Run the bridge: XBee RSSI + rosbridge poses, this rover's agent as a supervised child
+    /// over iceoryx2, navigation goals, and a trial folder. Stops on SIGINT/SIGTERM.
+    Run {
+        /// The bridge configuration (TOML; `example-config` prints one).
+        #[arg(long)]
+        config: PathBuf,
+    },
 }
 
 fn read_input(file: &str) -> Result<Vec<u8>> {
@@ -160,6 +170,7 @@ fn main() -> Result<()> {
             summary_only,
         } => decode(&file, ap, summary_only),
         Command::CheckConfig { file } => check_config(&file),
+        Command::Run { config } => run::run(&config),
         Command::ExampleConfig => {
             let text = BridgeConfig::example_toml();
             if text.is_empty() {

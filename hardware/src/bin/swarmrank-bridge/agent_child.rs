@@ -1,0 +1,182 @@
+//! The rover's `swarmrank-agent` as a supervised child of the bridge: spawned with the launch
+//! spec, its id and the iceoryx2 prefix (and `--state-dir` when the agent binary lists it in
+//! its `--help`, so it journals and replays its own measurements across restarts); restarted
+//! with backoff ([`RestartPolicy`]) whenever it exits while the bridge runs; stopped at the
+//! end (the bridge sends `Stop` first; SIGTERM, then SIGKILL after a grace). The agent gets a
+//! parent-death signal, so it never outlives a killed bridge.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use swarmrank_agent::transport::supervise;
+use swarmrank_hardware::bridge::RestartPolicy;
+
+/// How to start the agent.
+#[derive(Debug, Clone)]
+pub struct AgentCommand {
+    pub binary: PathBuf,
+    pub spec: PathBuf,
+    pub id: u32,
+    pub prefix: String,
+    /// Passed as `--state-dir` (only if the binary supports it).
+    pub state_dir: Option<PathBuf>,
+}
+
+/// `swarmrank-agent` next to the running executable, or `configured` if set.
+pub fn locate_agent(configured: &str) -> Result<PathBuf> {
+    let path = if configured.trim().is_empty() {
+        std::env::current_exe()
+            .context("locating the running swarmrank-bridge")?
+            .parent()
+            .context("swarmrank-bridge has no directory")?
+            .join("swarmrank-agent")
+    } else {
+        PathBuf::from(configured)
+    };
+    if !path.is_file() {
+        bail!(
+            "agent binary {} not found (config key `agent.binary`; empty = next to swarmrank-bridge). \
+             Build it with `cargo build --release -p swarmrank-agent --bins` or scripts/build-rover.sh",
+            path.display()
+        );
+    }
+    Ok(path)
+}
+
+/// Whether `binary --help` mentions `--state-dir`.
+pub fn supports_state_dir(binary: &Path) -> bool {
+    Command::new(binary)
+        .arg("--help")
+        .stdin(Stdio::null())
+        .stderr(Stdio::null())
+        .output()
+        .is_ok_and(|o| String::from_utf8_lossy(&o.stdout).contains("--state-dir"))
+}
+
+/// What [`AgentChild::poll`] saw.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ChildEvent {
+    Started {
+        pid: u32,
+    },
+    Died {
+        pid: u32,
+        code: Option<i32>,
+        restart_in_ms: u64,
+    },
+}
+
+/// The supervised child.
+pub struct AgentChild {
+    cmd: AgentCommand,
+    child: Option<(Child, Instant)>,
+    policy: RestartPolicy,
+    restart_at: Option<Instant>,
+}
+
+impl AgentChild {
+    pub fn new(cmd: AgentCommand, policy: RestartPolicy) -> Self {
+        AgentChild {
+            cmd,
+            child: None,
+            policy,
+            restart_at: Some(Instant::now()),
+        }
+    }
+
+    pub fn pid(&self) -> Option<u32> {
+        self.child.as_ref().map(|(c, _)| c.id())
+    }
+
+    pub fn restarts(&self) -> u64 {
+        self.policy.restarts()
+    }
+
+    fn spawn(&mut self) -> Result<u32> {
+        let c = &self.cmd;
+        let mut command = Command::new(&c.binary);
+        command
+            .arg("--spec")
+            .arg(&c.spec)
+            .args(["--id", &c.id.to_string(), "--prefix", &c.prefix])
+            .args(["--parent", &std::process::id().to_string()])
+            .stdin(Stdio::null());
+        if let Some(dir) = &c.state_dir {
+            command.arg("--state-dir").arg(dir);
+        }
+        let child = command
+            .spawn()
+            .with_context(|| format!("starting {}", c.binary.display()))?;
+        let pid = child.id();
+        self.child = Some((child, Instant::now()));
+        Ok(pid)
+    }
+
+    /// Reaps a dead child and (re)starts one when due.
+    pub fn poll(&mut self) -> Result<Option<ChildEvent>> {
+        if let Some((child, since)) = &mut self.child
+            && let Some(status) = child.try_wait().context("waiting for the agent")?
+        {
+            let pid = child.id();
+            let ran = since.elapsed().as_millis() as u64;
+            self.child = None;
+            let delay = self.policy.on_death(ran);
+            self.restart_at = Some(Instant::now() + Duration::from_millis(delay));
+            return Ok(Some(ChildEvent::Died {
+                pid,
+                code: status.code(),
+                restart_in_ms: delay,
+            }));
+        }
+        if self.child.is_none() && self.restart_at.is_some_and(|t| Instant::now() >= t) {
+            self.restart_at = None;
+            let pid = self.spawn()?;
+            return Ok(Some(ChildEvent::Started { pid }));
+        }
+        Ok(None)
+    }
+
+    /// Waits up to `grace` for the child to exit by itself (after `Stop`), then SIGTERM and
+    /// another `grace`, then SIGKILL; always reaps. Returns the exit code if it had one.
+    pub fn stop(&mut self, grace: Duration) -> Option<i32> {
+        self.restart_at = None;
+        let (mut child, _) = self.child.take()?;
+        let wait = |child: &mut Child, d: Duration| {
+            let deadline = Instant::now() + d;
+            loop {
+                match child.try_wait() {
+                    Ok(Some(s)) => return Some(s),
+                    Ok(None) if Instant::now() < deadline => {
+                        std::thread::sleep(Duration::from_millis(10))
+                    }
+                    _ => return None,
+                }
+            }
+        };
+        if let Some(s) = wait(&mut child, grace) {
+            return s.code();
+        }
+        supervise::signal(child.id(), libc_sigterm());
+        if let Some(s) = wait(&mut child, grace) {
+            return s.code();
+        }
+        let _ = child.kill();
+        child.wait().ok().and_then(|s| s.code())
+    }
+}
+
+impl Drop for AgentChild {
+    fn drop(&mut self) {
+        if let Some((mut child, _)) = self.child.take() {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+    }
+}
+
+/// SIGTERM's number on Linux (the agent crate's supervise helpers take raw signal numbers).
+fn libc_sigterm() -> i32 {
+    15
+}

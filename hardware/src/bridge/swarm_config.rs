@@ -1,0 +1,298 @@
+//! The run-mode sections of the bridge's TOML (`[swarm]`, `[agent]`, `[trial]`): what
+//! `swarmrank-bridge run` needs beyond the radio, ROS and arrival settings of
+//! [`super::config`] to launch this rover's agent and record the trial.
+//!
+//! ```toml
+//! [swarm]
+//! name = "lobby-trial-3"   # identical on every rover: the run id is derived from it
+//! size = 4                 # rovers in the team (patrol.robot is 0..size)
+//! seed = 1                 # identical on every rover
+//! prefix = ""              # "": a per-rover iceoryx2 prefix; else a prefix SHARED by all rovers
+//!
+//! [agent]
+//! binary = ""              # "": swarmrank-agent next to swarmrank-bridge
+//! state_dir = "swarmrank-state"
+//! tick_hz = 10.0           # the realtime clock the bridge ticks the agent with
+//! measurement_sigma_db = 2.0
+//! kappa = 0.001
+//!
+//! [trial]
+//! dir = "trials"           # trial folders go to <dir>/<swarm.name>-r<robot>-<UTC time>/
+//! ```
+//!
+//! Every value has a default; [`validate_run_sections`] names the first bad key.
+
+use serde::{Deserialize, Serialize};
+
+use super::config::ConfigError;
+
+/// `[swarm]`: what must be identical on every rover of one trial.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SwarmSection {
+    /// The trial's name; the run id every message carries is a hash of it, so rovers of
+    /// another trial (or a stale agent) are ignored.
+    pub name: String,
+    /// Rovers in the team.
+    pub size: usize,
+    /// Run seed (each agent derives its own patrol RNG stream from it).
+    pub seed: u64,
+    /// iceoryx2 prefix shared by every rover's agent and bridge (all rovers on one host, or
+    /// domains joined by a tunnel). Empty: a per-rover prefix `sr_<name>_r<robot>_`, which
+    /// isolates this rover — its agent then hears no peers until a network transport carries
+    /// the `gbp` link.
+    pub prefix: String,
+}
+
+impl Default for SwarmSection {
+    fn default() -> Self {
+        SwarmSection {
+            name: "swarmrank".into(),
+            size: 1,
+            seed: 1,
+            prefix: String::new(),
+        }
+    }
+}
+
+/// `[agent]`: the agent process and its estimator settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AgentSection {
+    /// Path of `swarmrank-agent`; empty: next to the running `swarmrank-bridge`.
+    pub binary: String,
+    /// Where the launch spec (and, with an agent that supports it, the journal) go.
+    pub state_dir: String,
+    /// Ticks per second of the realtime clock (the agent's step counter).
+    pub tick_hz: f64,
+    /// σ of one measurement (the mean RSSI of one dwell), dB: precision = 1/σ² in dBm⁻².
+    pub measurement_sigma_db: f64,
+    /// GBP smoothness κ in m·dBm⁻² (see `swarmrank replay`'s notes: ≈ 1/R² for a span of R dB
+    /// reproduces the paper's relative prior strength).
+    pub kappa: f64,
+    pub damping: f64,
+    /// GBP iterations after each new measurement.
+    pub gbp_iterations: u32,
+    /// Forward peers' entries (spreads data when not every rover hears every other).
+    pub relay: bool,
+    /// First restart delay after the agent died, s (doubles up to `restart_max_s`).
+    pub restart_initial_s: f64,
+    pub restart_max_s: f64,
+}
+
+impl Default for AgentSection {
+    fn default() -> Self {
+        AgentSection {
+            binary: String::new(),
+            state_dir: "swarmrank-state".into(),
+            tick_hz: 10.0,
+            measurement_sigma_db: 2.0,
+            kappa: 0.001,
+            damping: 0.25,
+            gbp_iterations: 3,
+            relay: true,
+            restart_initial_s: 0.5,
+            restart_max_s: 30.0,
+        }
+    }
+}
+
+/// `[trial]`: where the recording goes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrialSection {
+    /// Root folder; each run records into a new `<dir>/<swarm.name>-r<robot>-<UTC time>/`.
+    pub dir: String,
+    /// Free text copied into `trial.toml`.
+    pub notes: String,
+    /// How often the CSVs are flushed to disk, s (what a crash can lose).
+    pub flush_s: f64,
+}
+
+impl Default for TrialSection {
+    fn default() -> Self {
+        TrialSection {
+            dir: "trials".into(),
+            notes: String::new(),
+            flush_s: 5.0,
+        }
+    }
+}
+
+fn invalid(field: &'static str, value: impl std::fmt::Display, reason: &str) -> ConfigError {
+    ConfigError::Invalid {
+        field,
+        value: value.to_string(),
+        reason: reason.to_owned(),
+    }
+}
+
+fn positive(field: &'static str, v: f64) -> Result<(), ConfigError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(invalid(field, v, "must be a finite number > 0"))
+    }
+}
+
+/// A prefix iceoryx2 accepts as a file-name prefix and that cannot escape `/dev/shm`.
+fn prefix_ok(p: &str) -> bool {
+    !p.is_empty()
+        && p.len() <= 64
+        && p.chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+}
+
+/// Checks `[swarm]`, `[agent]` and `[trial]` against this rover's `patrol.robot`.
+pub fn validate_run_sections(
+    swarm: &SwarmSection,
+    agent: &AgentSection,
+    trial: &TrialSection,
+    robot: u32,
+) -> Result<(), ConfigError> {
+    if swarm.name.trim().is_empty() {
+        return Err(invalid(
+            "swarm.name",
+            "\"\"",
+            "required: the trial's name, identical on every rover",
+        ));
+    }
+    if swarm.size == 0 || swarm.size > 64 {
+        return Err(invalid("swarm.size", swarm.size, "must be 1-64 rovers"));
+    }
+    if robot as usize >= swarm.size {
+        return Err(invalid(
+            "patrol.robot",
+            robot,
+            "must be below swarm.size (robot ids are 0..size)",
+        ));
+    }
+    if !swarm.prefix.is_empty() && !prefix_ok(&swarm.prefix) {
+        return Err(invalid(
+            "swarm.prefix",
+            format!("{:?}", swarm.prefix),
+            "letters, digits, `_` and `-` only, at most 64 (or empty for a per-rover prefix)",
+        ));
+    }
+    positive("agent.tick_hz", agent.tick_hz)?;
+    if agent.tick_hz > 200.0 {
+        return Err(invalid("agent.tick_hz", agent.tick_hz, "must be <= 200"));
+    }
+    positive("agent.measurement_sigma_db", agent.measurement_sigma_db)?;
+    positive("agent.kappa", agent.kappa)?;
+    if !(agent.damping.is_finite() && (0.0..1.0).contains(&agent.damping)) {
+        return Err(invalid("agent.damping", agent.damping, "must be in [0, 1)"));
+    }
+    if agent.gbp_iterations == 0 {
+        return Err(invalid("agent.gbp_iterations", 0, "must be >= 1"));
+    }
+    positive("agent.restart_initial_s", agent.restart_initial_s)?;
+    positive("agent.restart_max_s", agent.restart_max_s)?;
+    if agent.state_dir.trim().is_empty() {
+        return Err(invalid(
+            "agent.state_dir",
+            "\"\"",
+            "must name a directory for the launch spec",
+        ));
+    }
+    if trial.dir.trim().is_empty() {
+        return Err(invalid(
+            "trial.dir",
+            "\"\"",
+            "must name the folder trial folders go in",
+        ));
+    }
+    positive("trial.flush_s", trial.flush_s)?;
+    Ok(())
+}
+
+/// The iceoryx2 prefix this rover's bridge and agent use: `swarm.prefix` if set (shared),
+/// else `sr_<name>_r<robot>_` (per rover; the name is reduced to letters, digits and `_`).
+pub fn iox_prefix(swarm: &SwarmSection, robot: u32) -> String {
+    if !swarm.prefix.is_empty() {
+        return swarm.prefix.clone();
+    }
+    let name: String = swarm
+        .name
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+        .take(32)
+        .collect();
+    format!("sr_{name}_r{robot}_")
+}
+
+/// The run id of a swarm: FNV-1a (64 bit) of its name and seed, identical on every rover.
+pub fn run_id(swarm: &SwarmSection) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in swarm
+        .name
+        .as_bytes()
+        .iter()
+        .chain(&[0u8])
+        .chain(&swarm.seed.to_le_bytes())
+    {
+        h ^= u64::from(*b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_validate_and_bad_values_name_their_key() {
+        let (s, a, t) = (
+            SwarmSection::default(),
+            AgentSection::default(),
+            TrialSection::default(),
+        );
+        validate_run_sections(&s, &a, &t, 0).unwrap();
+        let field = |e: ConfigError| match e {
+            ConfigError::Invalid { field, .. } => field,
+            other => panic!("{other}"),
+        };
+        let e = validate_run_sections(&s, &a, &t, 1).unwrap_err();
+        assert_eq!(field(e), "patrol.robot");
+        let bad_prefix = SwarmSection {
+            prefix: "../x".into(),
+            ..s.clone()
+        };
+        assert_eq!(
+            field(validate_run_sections(&bad_prefix, &a, &t, 0).unwrap_err()),
+            "swarm.prefix"
+        );
+        let bad_hz = AgentSection {
+            tick_hz: 0.0,
+            ..a.clone()
+        };
+        assert_eq!(
+            field(validate_run_sections(&s, &bad_hz, &t, 0).unwrap_err()),
+            "agent.tick_hz"
+        );
+        let bad_kappa = AgentSection {
+            kappa: f64::NAN,
+            ..a.clone()
+        };
+        assert_eq!(
+            field(validate_run_sections(&s, &bad_kappa, &t, 0).unwrap_err()),
+            "agent.kappa"
+        );
+    }
+
+    #[test]
+    fn prefixes_and_run_ids() {
+        let mut s = SwarmSection {
+            name: "lobby trial/3".into(),
+            ..SwarmSection::default()
+        };
+        assert_eq!(iox_prefix(&s, 2), "sr_lobby_trial_3_r2_");
+        let id = run_id(&s);
+        assert_eq!(id, run_id(&s.clone()));
+        s.seed = 2;
+        assert_ne!(id, run_id(&s));
+        s.prefix = "shared_".into();
+        assert_eq!(iox_prefix(&s, 2), "shared_");
+    }
+}
