@@ -114,6 +114,15 @@ impl Channel {
         self.stats
     }
 
+    /// The messages still travelling to `receiver`, in delivery order (what it would get if
+    /// the run went on: the ledger check counts them as delivered).
+    pub fn pending_for(&self, receiver: usize) -> impl Iterator<Item = &Envelope> {
+        self.in_flight
+            .values()
+            .flat_map(move |q| q.iter().filter(move |(r, _, _)| *r == receiver))
+            .map(|(_, _, env)| env)
+    }
+
     /// Messages still travelling (e.g. for a test's "heal then drain").
     pub fn in_flight(&self) -> usize {
         self.in_flight.values().map(Vec::len).sum()
