@@ -295,6 +295,18 @@ impl StatsTable {
         &self.versions
     }
 
+    /// Sum of the counts of every row, by robot id (the same numbers as [`Self::versions`],
+    /// owned): what an anti-entropy digest carries.
+    pub fn row_sums(&self) -> Vec<u64> {
+        self.versions.clone()
+    }
+
+    /// Every entry's count, robot-major (`robot * nodes + node`): the shape a ledger of who
+    /// knows what compares against.
+    pub fn counts(&self) -> Vec<u32> {
+        self.entries.iter().map(|e| e.count).collect()
+    }
+
     /// The version from which this replica can take deltas of row `robot`: its row version if
     /// the row is a prefix of the owner's history, else 0 (only a full row is safe).
     pub fn delta_base(&self, robot: RobotId) -> u64 {

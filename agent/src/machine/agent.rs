@@ -5,6 +5,7 @@ use std::sync::Arc;
 
 use serde::Serialize;
 
+use super::anti_entropy::{AntiEntropy, MAX_DIGEST_ROWS, RESEND_ENTRIES_PER_MESSAGE};
 use super::params::AgentParams;
 use crate::estimate::{Entry, Estimate, GbpState, Schedule, StatsTable, means};
 use crate::map::NodeId;
@@ -51,8 +52,8 @@ pub struct AgentCounters {
     pub gbp_iterations: u64,
     /// Messages dropped before reaching the state machine (bad bytes, other run or version).
     pub dropped: DropCounters,
-    /// Entries inside well-formed messages that were refused (out of range, invalid sums,
-    /// or claiming to be this robot's own row).
+    /// Entries inside well-formed messages that were refused (out of range, invalid sums),
+    /// and digests of the wrong length.
     pub entries_refused: u64,
     /// Anti-entropy digests (row sums) sent and accepted from peers.
     pub digests_sent: u64,
@@ -83,6 +84,7 @@ pub struct Agent {
     /// arrival order without duplicates.
     relay_queue: Vec<(u16, u16)>,
     relay_queued: Vec<bool>,
+    anti_entropy: AntiEntropy,
     seq: u64,
     counters: AgentCounters,
 }
@@ -99,6 +101,10 @@ pub enum AgentError {
     Stats(#[from] crate::estimate::StatsError),
     #[error("graph has {0} nodes; the wire protocol addresses at most 65535")]
     TooManyNodes(usize),
+    #[error(
+        "anti-entropy digests of a team of {team} do not fit one message (at most {MAX_DIGEST_ROWS} robots)"
+    )]
+    TeamTooLargeForDigest { team: usize },
 }
 
 impl Agent {
@@ -113,6 +119,11 @@ impl Agent {
         }
         if n > usize::from(u16::MAX) {
             return Err(AgentError::TooManyNodes(n));
+        }
+        if params.anti_entropy_every > 0 && params.team_size > MAX_DIGEST_ROWS {
+            return Err(AgentError::TeamTooLargeForDigest {
+                team: params.team_size,
+            });
         }
         let strategy = make_strategy(
             params.patrol,
@@ -138,6 +149,11 @@ impl Agent {
             gbp_estimates: vec![Estimate::Unknown; n],
             relay_queue: Vec::new(),
             relay_queued: vec![false; params.team_size * n],
+            anti_entropy: AntiEntropy::new(
+                params.anti_entropy_every,
+                params.anti_entropy_cap,
+                params.team_size,
+            ),
             seq: 0,
             counters: AgentCounters::default(),
             params,
@@ -178,6 +194,7 @@ impl Agent {
         }
         let next = self.strategy.first_target(node, step, &mut self.rng);
         self.announce(step, node, next, value.is_some(), out);
+        self.anti_entropy_messages(step, true, out);
         next
     }
 
@@ -193,6 +210,7 @@ impl Agent {
         self.record(node, value);
         let next = self.strategy.on_arrival(node, step, &mut self.rng);
         self.announce(step, node, next, true, out);
+        self.anti_entropy_messages(step, false, out);
         next
     }
 
@@ -234,6 +252,14 @@ impl Agent {
                 }
             }
             Payload::Stats { entries } => self.merge_entries(entries),
+            Payload::Digest { rows } => {
+                if rows.len() == self.params.team_size {
+                    self.counters.digests_received += 1;
+                    self.anti_entropy.on_digest(&self.table, rows);
+                } else {
+                    self.counters.entries_refused += 1;
+                }
+            }
         }
     }
 
@@ -403,5 +429,35 @@ impl Agent {
             payload: Payload::Stats { entries },
         });
         self.counters.messages_sent += 1;
+    }
+
+    /// After an announcement's normal messages: a digest when due, then resends of rows
+    /// peers' digests showed them behind on, chunked to fit the wire bound. Nothing when
+    /// anti-entropy is off, so those runs send exactly what they did before it existed.
+    fn anti_entropy_messages(&mut self, step: u64, at_start: bool, out: &mut Vec<Envelope>) {
+        if self.anti_entropy.digest_due(step, at_start) {
+            let header = self.header(step);
+            out.push(Envelope {
+                header,
+                payload: Payload::Digest {
+                    rows: self.table.row_sums(),
+                },
+            });
+            self.anti_entropy.digest_sent(step);
+            self.counters.digests_sent += 1;
+            self.counters.messages_sent += 1;
+        }
+        let keys = self.anti_entropy.take_resend(&self.table);
+        for chunk in keys.chunks(RESEND_ENTRIES_PER_MESSAGE) {
+            let entries: Vec<WireEntry> =
+                chunk.iter().map(|&(r, n)| self.wire_entry(r, n)).collect();
+            self.counters.entries_resent += entries.len() as u64;
+            let header = self.header(step);
+            out.push(Envelope {
+                header,
+                payload: Payload::Stats { entries },
+            });
+            self.counters.messages_sent += 1;
+        }
     }
 }

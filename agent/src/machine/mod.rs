@@ -6,7 +6,9 @@
 //! which is what makes "the process split changed nothing" testable byte for byte.
 
 pub mod agent;
+pub mod anti_entropy;
 pub mod params;
 
 pub use agent::{Agent, AgentCounters, EstimatorKind};
+pub use anti_entropy::{MAX_DIGEST_ROWS, RESEND_ENTRIES_PER_MESSAGE};
 pub use params::AgentParams;

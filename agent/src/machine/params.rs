@@ -1,5 +1,6 @@
 //! What an agent is told at start-up.
 
+use super::anti_entropy::RESEND_ENTRIES_PER_MESSAGE;
 use crate::estimate::{GbpParams, Schedule};
 use crate::patrol::{PatrolKind, PatrolParams};
 use serde::{Deserialize, Serialize};
@@ -33,4 +34,14 @@ pub struct AgentParams {
     /// for the next announcement), bounding the extra traffic of one step.
     #[serde(default)]
     pub anti_entropy_cap: usize,
+}
+
+impl AgentParams {
+    /// The most envelopes one announcement (start or arrival) can queue: visit and stats,
+    /// plus, with anti-entropy, a digest and the resend chunks of `anti_entropy_cap`
+    /// entries. What a transport sizing per-step buffers must allow for.
+    pub fn max_envelopes_per_announcement(&self) -> usize {
+        let digest = usize::from(self.anti_entropy_every > 0);
+        2 + digest + self.anti_entropy_cap.div_ceil(RESEND_ENTRIES_PER_MESSAGE)
+    }
 }

@@ -3,7 +3,8 @@
 use serde::{Deserialize, Serialize};
 
 /// Bumped whenever the encoding of [`Envelope`] changes; receivers drop other versions.
-pub const PROTOCOL_VERSION: u16 = 1;
+/// 2: [`Payload::Digest`] (anti-entropy).
+pub const PROTOCOL_VERSION: u16 = 2;
 
 /// Fixed header on every message.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -40,6 +41,11 @@ pub enum Payload {
     /// Table entries: the sender's own new entry first, then entries of other robots it
     /// learned since its last message (relay). Receivers merge by max count.
     Stats { entries: Vec<WireEntry> },
+    /// Anti-entropy: "this is how much of each robot's row I hold". `rows[r]` is the sum of
+    /// the counts of robot r's row in the sender's replica (one per team member). A receiver
+    /// that holds more of some row resends that row's entries, so a replica that missed
+    /// messages catches up. Last variant, so the tags of the others stay as they were.
+    Digest { rows: Vec<u64> },
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

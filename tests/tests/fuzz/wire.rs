@@ -179,6 +179,12 @@ pub fn envelope() -> impl Strategy<Value = Envelope> {
     let payload = prop_oneof![
         1 => (node(), node()).prop_map(|(node, next)| Payload::Visit { node, next }),
         3 => entries.prop_map(|entries| Payload::Stats { entries }),
+        // Anti-entropy digests: mostly one row sum per team member, sometimes a wrong length.
+        1 => prop_oneof![
+            4 => prop::collection::vec(any::<u64>(), TEAM..=TEAM),
+            1 => prop::collection::vec(any::<u64>(), 0..600),
+        ]
+        .prop_map(|rows| Payload::Digest { rows }),
     ];
     (header, payload).prop_map(|(header, payload)| Envelope { header, payload })
 }
