@@ -10,12 +10,15 @@
 //! * [`memory`]: in-process queues (tests of the agent shell, single-process experiments);
 //! * [`iox`] (feature `ipc`): iceoryx2 0.10 shared memory, one pub-sub `[u8]` service plus an
 //!   event service of the same name per link, waited on with a `WaitSet`;
-//! * zenoh for rovers later, behind the same trait.
+//! * [`zenoh`] (feature `zenoh`): zenoh 1.x in peer mode across hosts (the rovers), one key
+//!   expression per link, liveliness tokens for peer death, frames optionally sealed with the
+//!   swarm key ([`auth`]: HMAC-SHA256, replay marks; pure and always built).
 //!
 //! [`frames`] defines what the world, the agents and the coordinator say to each other,
 //! [`spec`] what a spawned process is told at start-up, and [`shell`] the agent process's loop:
 //! a thin shell that feeds frames to the sans-IO [`crate::machine::Agent`].
 
+pub mod auth;
 pub mod frames;
 pub mod memory;
 pub mod shell;
@@ -25,6 +28,8 @@ pub mod spec;
 pub mod iox;
 #[cfg(feature = "ipc")]
 pub mod supervise;
+#[cfg(feature = "zenoh")]
+pub mod zenoh;
 
 use std::time::Duration;
 

@@ -1,0 +1,150 @@
+//! What a zenoh endpoint is told: its member id, endpoints, scouting, lease and swarm key,
+//! and their translation into a zenoh [`::zenoh::Config`] built from compiled-in defaults
+//! (no zenoh config file or environment variable is read, so a rover's behaviour is what
+//! this struct says).
+
+use std::str::FromStr;
+use std::time::Duration;
+
+use super::ZenohError;
+use crate::transport::auth::SwarmKey;
+use crate::wire::MAX_MESSAGE_BYTES;
+
+/// One zenoh endpoint of a swarm.
+#[derive(Debug, Clone)]
+pub struct ZenohConfig {
+    /// This endpoint's id in the swarm (an agent's id; the world or a coordinator pick ids
+    /// no agent uses). Unique per swarm: it names the liveliness token and, with a swarm
+    /// key, the replay mark receivers keep.
+    pub member: u16,
+    /// Endpoints to listen on, e.g. `tcp/0.0.0.0:7447`. Empty: accept no connections.
+    pub listen: Vec<String>,
+    /// Peers to connect to, e.g. `tcp/192.168.1.12:7447`. A peer that is not up yet is
+    /// retried in the background (zenoh's peer default), so start order does not matter.
+    pub connect: Vec<String>,
+    /// UDP multicast scouting. Off by default: lab and lobby Wi-Fi often drops multicast, and
+    /// explicit endpoints make a swarm's membership a configuration fact. Gossip over the
+    /// connections that exist stays on.
+    pub multicast_scouting: bool,
+    /// Prefix of every key expression, e.g. `swarmrank/lobby`: a link `gbp` becomes
+    /// `swarmrank/lobby/gbp`. Two swarms with different prefixes never see each other.
+    pub key_prefix: String,
+    /// How long a silent peer's session lives on: a peer that vanished (power, Wi-Fi) is
+    /// reported as left within about this time. Keep-alives go out 4 times per lease.
+    pub lease: Duration,
+    /// When set, every frame on every link is sealed and checked (see
+    /// [`crate::transport::auth`]); frames that fail never reach `receive`.
+    pub swarm_key: Option<SwarmKey>,
+    /// Largest frame accepted, before sealing (larger sends fail, larger arrivals are
+    /// dropped and counted).
+    pub max_frame: usize,
+    /// Frames held for `receive` before the oldest is dropped (and counted): a stalled
+    /// agent loses old frames rather than growing without bound.
+    pub queue_frames: usize,
+}
+
+impl ZenohConfig {
+    /// Defaults: no endpoints, no multicast, a 5 s lease, no key, frames up to 8 KiB
+    /// (twice the agent's message bound), 4096 queued frames.
+    pub fn new(member: u16, key_prefix: impl Into<String>) -> ZenohConfig {
+        ZenohConfig {
+            member,
+            listen: Vec::new(),
+            connect: Vec::new(),
+            multicast_scouting: false,
+            key_prefix: key_prefix.into(),
+            lease: Duration::from_secs(5),
+            swarm_key: None,
+            max_frame: 2 * MAX_MESSAGE_BYTES,
+            queue_frames: 4096,
+        }
+    }
+
+    /// The key expression of link `name`.
+    pub fn link_key(&self, name: &str) -> String {
+        format!("{}/{}", self.key_prefix, name)
+    }
+
+    /// The liveliness token of member `member`.
+    pub fn alive_key(&self, member: u16) -> String {
+        format!("{}/alive/{member}", self.key_prefix)
+    }
+
+    /// The expression matching every member's token.
+    pub fn alive_pattern(&self) -> String {
+        format!("{}/alive/*", self.key_prefix)
+    }
+
+    /// The zenoh configuration: peer mode, these endpoints, this lease.
+    pub fn to_zenoh(&self) -> Result<::zenoh::Config, ZenohError> {
+        let mut c = ::zenoh::Config::default();
+        let lease_ms = self.lease.as_millis().max(1);
+        let settings = [
+            ("mode", "\"peer\"".to_string()),
+            ("listen/endpoints", endpoint_list(&self.listen)?),
+            ("connect/endpoints", endpoint_list(&self.connect)?),
+            (
+                "scouting/multicast/enabled",
+                self.multicast_scouting.to_string(),
+            ),
+            ("transport/link/tx/lease", lease_ms.to_string()),
+            ("transport/link/tx/keep_alive", "4".to_string()),
+        ];
+        for (key, value) in settings {
+            c.insert_json5(key, &value)
+                .map_err(|e| ZenohError::Config {
+                    key: key.to_string(),
+                    detail: e.to_string(),
+                })?;
+        }
+        Ok(c)
+    }
+}
+
+/// A JSON array of validated endpoint strings.
+fn endpoint_list(endpoints: &[String]) -> Result<String, ZenohError> {
+    let mut out = String::from("[");
+    for (i, e) in endpoints.iter().enumerate() {
+        ::zenoh::config::EndPoint::from_str(e).map_err(|err| ZenohError::Endpoint {
+            endpoint: e.clone(),
+            detail: err.to_string(),
+        })?;
+        if i > 0 {
+            out.push(',');
+        }
+        out.push('"');
+        for ch in e.chars() {
+            match ch {
+                '"' => out.push_str("\\\""),
+                '\\' => out.push_str("\\\\"),
+                c if c.is_control() => {
+                    return Err(ZenohError::Endpoint {
+                        endpoint: e.clone(),
+                        detail: "control character".into(),
+                    });
+                }
+                c => out.push(c),
+            }
+        }
+        out.push('"');
+    }
+    out.push(']');
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn keys_and_zenoh_config() {
+        let mut c = ZenohConfig::new(3, "swarmrank/lobby");
+        assert_eq!(c.link_key("down/3"), "swarmrank/lobby/down/3");
+        assert_eq!(c.alive_key(3), "swarmrank/lobby/alive/3");
+        c.listen = vec!["tcp/127.0.0.1:17447".into()];
+        c.connect = vec!["tcp/127.0.0.1:17448".into()];
+        assert!(c.to_zenoh().is_ok());
+        c.connect = vec!["not an endpoint".into()];
+        assert!(matches!(c.to_zenoh(), Err(ZenohError::Endpoint { .. })));
+    }
+}

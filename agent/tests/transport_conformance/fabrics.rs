@@ -1,0 +1,242 @@
+//! The backends under test, each as a [`Fabric`]: in-memory, iceoryx2 (feature `ipc`) and
+//! zenoh (feature `zenoh`, peers on 127.0.0.1 with explicit TCP endpoints).
+
+use swarmrank_agent::transport::Transport;
+use swarmrank_agent::transport::memory::{MemoryError, MemoryHub, MemoryTransport};
+
+use super::checks::{Endpoint, Fabric, Spec};
+
+/// The in-process transport: every endpoint on one hub.
+pub struct Memory;
+
+impl Fabric for Memory {
+    type Error = MemoryError;
+    const LOOPBACK: bool = true;
+
+    fn with_endpoints(
+        &self,
+        specs: &[Spec<'_>],
+        check: &mut dyn FnMut(&mut [Endpoint<'_, MemoryError>]),
+    ) {
+        let hub = MemoryHub::new();
+        let mut eps: Vec<MemoryTransport> = specs
+            .iter()
+            .map(|spec| {
+                let mut t = hub.endpoint().expect("endpoint");
+                for (name, role) in spec.iter() {
+                    t.add_link(name, *role).expect("link");
+                }
+                t
+            })
+            .collect();
+        let mut refs: Vec<Endpoint<'_, MemoryError>> = eps
+            .iter_mut()
+            .map(|t| t as &mut dyn Transport<Error = MemoryError>)
+            .collect();
+        check(&mut refs);
+    }
+}
+
+#[cfg(feature = "ipc")]
+pub use self::iox::Iox;
+
+#[cfg(feature = "ipc")]
+mod iox {
+    use std::sync::atomic::{AtomicU32, Ordering};
+
+    use swarmrank_agent::transport::Transport;
+    use swarmrank_agent::transport::iox::{
+        IoxEndpoint, IoxError, IoxTransport, LinkQos, make_config,
+    };
+    use swarmrank_agent::transport::supervise::remove_shm_files;
+
+    use super::super::checks::{AGENT_FRAME, Endpoint, Fabric, Spec};
+
+    /// iceoryx2 in a prefix of its own per use, removed afterwards.
+    pub struct Iox;
+
+    static N: AtomicU32 = AtomicU32::new(0);
+
+    impl Fabric for Iox {
+        type Error = IoxError;
+        const LOOPBACK: bool = true;
+
+        fn with_endpoints(
+            &self,
+            specs: &[Spec<'_>],
+            check: &mut dyn FnMut(&mut [Endpoint<'_, IoxError>]),
+        ) {
+            let prefix = format!(
+                "srconf_{}_{}_",
+                std::process::id(),
+                N.fetch_add(1, Ordering::Relaxed)
+            );
+            let qos = LinkQos {
+                max_publishers: 8,
+                max_subscribers: 8,
+                max_nodes: 10,
+                buffer: 128,
+                max_frame: AGENT_FRAME,
+            };
+            {
+                let cfg = make_config(&prefix).expect("iceoryx2 config");
+                let eps: Vec<IoxEndpoint> = specs
+                    .iter()
+                    .enumerate()
+                    .map(|(i, spec)| {
+                        let mut ep = IoxEndpoint::new(&cfg, &format!("conf{i}")).expect("node");
+                        for (name, role) in spec.iter() {
+                            ep.add_link(name, *role, &qos).expect("link");
+                        }
+                        ep
+                    })
+                    .collect();
+                let mut ts: Vec<IoxTransport<'_>> = eps
+                    .iter()
+                    .map(|ep| ep.transport().expect("transport"))
+                    .collect();
+                let mut refs: Vec<Endpoint<'_, IoxError>> = ts
+                    .iter_mut()
+                    .map(|t| t as &mut dyn Transport<Error = IoxError>)
+                    .collect();
+                check(&mut refs);
+            }
+            remove_shm_files(&prefix);
+        }
+    }
+}
+
+#[cfg(feature = "zenoh")]
+pub use self::zenoh::Zenoh;
+
+#[cfg(feature = "zenoh")]
+mod zenoh {
+    use std::net::TcpListener;
+    use std::sync::atomic::{AtomicU32, Ordering};
+    use std::time::{Duration, Instant};
+
+    use swarmrank_agent::transport::Transport;
+    use swarmrank_agent::transport::auth::SwarmKey;
+    use swarmrank_agent::transport::zenoh::{
+        ZenohConfig, ZenohEndpoint, ZenohError, ZenohTransport,
+    };
+
+    use super::super::checks::{DEADLINE, Endpoint, Fabric, Spec};
+
+    /// A TCP port that was free a moment ago (the OS picks it; the listener is closed
+    /// before zenoh binds it). Parallel tests get different ports from the OS.
+    fn free_port() -> u16 {
+        let l = TcpListener::bind("127.0.0.1:0").expect("bind 127.0.0.1:0");
+        l.local_addr().expect("local addr").port()
+    }
+
+    static N: AtomicU32 = AtomicU32::new(0);
+
+    /// Zenoh peers on loopback: endpoint i is member i, listens on its own port and
+    /// connects to every earlier one (a full mesh, as rovers list each other).
+    pub struct Zenoh {
+        pub key: Option<SwarmKey>,
+        pub lease: Duration,
+    }
+
+    impl Default for Zenoh {
+        fn default() -> Zenoh {
+            Zenoh {
+                key: None,
+                lease: Duration::from_secs(5),
+            }
+        }
+    }
+
+    /// Started endpoints plus what a test needs to add a participant of its own.
+    pub struct ZenohSwarm {
+        pub ts: Vec<ZenohTransport>,
+        pub ports: Vec<u16>,
+        pub prefix: String,
+    }
+
+    impl ZenohSwarm {
+        pub fn endpoints(&self) -> Vec<String> {
+            self.ports
+                .iter()
+                .map(|p| format!("tcp/127.0.0.1:{p}"))
+                .collect()
+        }
+    }
+
+    impl Zenoh {
+        pub fn config(&self, member: u16, prefix: &str) -> ZenohConfig {
+            let mut c = ZenohConfig::new(member, prefix);
+            c.swarm_key = self.key.clone();
+            c.lease = self.lease;
+            c
+        }
+
+        /// Builds and starts the endpoints and waits until each sees every other's token
+        /// (which implies it knows their subscribers).
+        pub fn build(&self, specs: &[Spec<'_>]) -> ZenohSwarm {
+            let prefix = format!(
+                "swarmrank-conf/{}-{}",
+                std::process::id(),
+                N.fetch_add(1, Ordering::Relaxed)
+            );
+            let mut ports = Vec::new();
+            let mut ts = Vec::new();
+            for (i, spec) in specs.iter().enumerate() {
+                let port = free_port();
+                let mut c = self.config(i as u16, &prefix);
+                c.listen = vec![format!("tcp/127.0.0.1:{port}")];
+                c.connect = ports.iter().map(|p| format!("tcp/127.0.0.1:{p}")).collect();
+                ports.push(port);
+                let mut ep = ZenohEndpoint::open(c).expect("zenoh session");
+                for (name, role) in spec.iter() {
+                    ep.add_link(name, *role).expect("link");
+                }
+                ts.push(ep.start().expect("start"));
+            }
+            let n = ts.len();
+            let start = Instant::now();
+            for t in ts.iter_mut() {
+                while t.peers_alive().len() < n - 1 {
+                    assert!(
+                        start.elapsed() < DEADLINE,
+                        "member {} sees only {:?}",
+                        t.member(),
+                        t.peers_alive()
+                    );
+                    t.wait(Duration::from_millis(50)).expect("wait");
+                }
+                t.peer_events();
+            }
+            ZenohSwarm { ts, ports, prefix }
+        }
+    }
+
+    impl Fabric for Zenoh {
+        type Error = ZenohError;
+        const LOOPBACK: bool = false;
+
+        fn with_endpoints(
+            &self,
+            specs: &[Spec<'_>],
+            check: &mut dyn FnMut(&mut [Endpoint<'_, ZenohError>]),
+        ) {
+            let mut swarm = self.build(specs);
+            let mut refs: Vec<Endpoint<'_, ZenohError>> = swarm
+                .ts
+                .iter_mut()
+                .map(|t| t as &mut dyn Transport<Error = ZenohError>)
+                .collect();
+            check(&mut refs);
+            drop(refs);
+            for t in &swarm.ts {
+                assert_eq!(
+                    t.counters().dropped(),
+                    0,
+                    "member {} dropped frames",
+                    t.member()
+                );
+            }
+        }
+    }
+}
