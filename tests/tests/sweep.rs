@@ -1,7 +1,7 @@
 //! The sweep's output does not depend on the number of threads, and a resumed sweep skips
 //! finished runs and ends with the same files.
 
-use swarmrank_coordinator::sweep::{Experiment, SweepOptions, run_sweep};
+use swarmrank_coordinator::sweep::{Experiment, SweepOptions, run_sweep, summarise};
 
 const EXP: &str = r#"
 name = "t"
@@ -66,4 +66,74 @@ fn resumed_sweep_skips_finished_runs() {
     assert_eq!((second.ran, second.skipped), (2, 6));
     assert_eq!(first.rows, second.rows);
     assert_eq!(std::fs::read(dir.path().join("runs.csv")).unwrap(), full);
+}
+
+/// The channel axes expand after every other axis, in `loss`, `range` order whatever the
+/// order in the file, and a value the channel would refuse is refused naming the axis.
+#[test]
+fn channel_axes_expand_in_order_and_bad_values_name_the_axis() {
+    let exp = Experiment::from_toml_str(
+        "name = \"t\"\n[axes]\nrange = [10, \"global\"]\nloss = [0.0, 0.9]\npatrol = [\"sebs\"]\n",
+    )
+    .unwrap();
+    let keys: Vec<String> = exp.conditions().iter().map(|c| c.key(1)).collect();
+    assert_eq!(
+        keys,
+        [
+            "patrol=sebs,loss=0,range=10,seed=1",
+            "patrol=sebs,loss=0,range=global,seed=1",
+            "patrol=sebs,loss=0.9,range=10,seed=1",
+            "patrol=sebs,loss=0.9,range=global,seed=1",
+        ]
+    );
+    let err = format!(
+        "{:#}",
+        Experiment::from_toml_str("name = \"t\"\n[axes]\nloss = [0.5, 1.5]\n").unwrap_err()
+    );
+    assert!(err.contains("axes.loss") && err.contains("1.5"), "{err}");
+}
+
+/// A channel sweep's rows carry the channel, and the channel matters: with every message lost
+/// no robot hears another, so no estimator's replicas ever agree (censored), whereas on the
+/// ideal channel GBP reaches consensus.
+#[test]
+fn loss_axis_reaches_the_runs_and_the_summary() {
+    let exp = Experiment::from_toml_str(
+        r#"
+name = "t"
+runs = 1
+[base]
+map = "lobby"
+agents = 4
+steps = 300
+patrol = "cgg"
+[axes]
+loss = [0.0, 1.0]
+"#,
+    )
+    .unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let out = run_sweep(
+        &exp,
+        &SweepOptions {
+            out: dir.path().into(),
+            jobs: Some(1),
+        },
+    )
+    .unwrap();
+    let summary = summarise(&out.rows);
+    let find = |loss: f64, est: &str| {
+        summary
+            .iter()
+            .find(|r| r.loss == loss && r.estimator == est)
+            .unwrap_or_else(|| panic!("no row loss={loss} {est}"))
+    };
+    assert_eq!(find(0.0, "gbp").censored, 0);
+    for est in ["simple", "weighted", "gbp"] {
+        assert_eq!(find(1.0, est).censored, 1, "{est}");
+    }
+    let csv = std::fs::read_to_string(dir.path().join("runs.csv")).unwrap();
+    let header = csv.lines().next().unwrap();
+    assert!(header.ends_with(",loss,range_m"), "{header}");
+    assert!(csv.lines().nth(1).unwrap().ends_with(",0,"), "{csv}");
 }

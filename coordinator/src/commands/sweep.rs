@@ -1,8 +1,14 @@
 //! `swarmrank sweep EXPERIMENT.toml`: the paper's experiment (or any other grid) in parallel.
+//!
+//! Figures follow the axes: Figure 3 (metrics against mis-ordering) unless the experiment
+//! varies only the channel, and `comms-loss.png` / `comms-range.png` when `loss` / `range`
+//! take more than one value.
 
 use anyhow::Result;
 use std::path::PathBuf;
 
+use crate::config::EvaluateAt;
+use crate::sweep::comms_figure::{ChannelAxis, draw_channel_figure};
 use crate::sweep::summary::{draw_figure3, write_summary_csv};
 use crate::sweep::{Experiment, SweepOptions, run_sweep, summarise};
 
@@ -21,6 +27,19 @@ pub struct SweepArgs {
     pub no_exact: bool,
 }
 
+/// When the figures were taken, for the channel figures' note.
+fn evaluation_note(exp: &Experiment) -> String {
+    let steps = exp.base.steps;
+    match exp.base.consensus.evaluate_at {
+        EvaluateAt::End => format!(
+            "MSE and ρ at step {steps} for every estimator; consensus time of censored runs counted as {steps}."
+        ),
+        EvaluateAt::Consensus => {
+            format!("MSE and ρ at each estimator's consensus (or step {steps} when censored).")
+        }
+    }
+}
+
 pub fn run(args: SweepArgs) -> Result<()> {
     let exp = Experiment::from_file(&args.experiment)?;
     let out = args
@@ -37,13 +56,31 @@ pub fn run(args: SweepArgs) -> Result<()> {
     )?;
     let summary = summarise(&outcome.rows);
     write_summary_csv(&out.join("summary.csv"), &summary)?;
-    draw_figure3(&out.join("figure3.png"), &summary, !args.no_exact)?;
+    let mut figures = Vec::new();
+    let channel_axes = ChannelAxis::varying(&summary);
+    let noise_axis = exp.axes.misorder.len().max(exp.axes.sigma.len());
+    if channel_axes.is_empty() || noise_axis > 1 {
+        draw_figure3(&out.join("figure3.png"), &summary, !args.no_exact)?;
+        figures.push("figure3.png");
+    }
+    let note = evaluation_note(&exp);
+    for axis in channel_axes {
+        draw_channel_figure(
+            &out.join(axis.file_name()),
+            &summary,
+            axis,
+            !args.no_exact,
+            &note,
+        )?;
+        figures.push(axis.file_name());
+    }
     println!(
-        "{}: {} runs done, {} already there, {:.1} s wall; wrote runs.csv, summary.csv, figure3.png in {}",
+        "{}: {} runs done, {} already there, {:.1} s wall; wrote runs.csv, summary.csv, {} in {}",
         exp.name,
         outcome.ran,
         outcome.skipped,
         started.elapsed().as_secs_f64(),
+        figures.join(", "),
         out.display()
     );
     Ok(())

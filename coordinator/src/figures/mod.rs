@@ -16,7 +16,7 @@ pub mod strip_plot;
 
 pub use calibration_plot::draw_calibration;
 pub use map_picture::{ImagePlacement, MapPicture, draw_map};
-pub use series_plot::{Panel, Series, draw_panels};
+pub use series_plot::{Layout, Panel, Series, XAxis, draw_panels, draw_panels_laid_out};
 pub use strip_plot::{StripGroup, StripPanel, draw_strips};
 
 #[cfg(test)]

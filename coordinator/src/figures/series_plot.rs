@@ -2,6 +2,9 @@
 //! mis-ordering level), with one series per condition drawn as a median line over an
 //! inter-quartile band. The paper's Figure 3 layout (consensus time, summed MSE, Spearman).
 //!
+//! The x axis is numeric, or categorical ([`XAxis::categories`]: positions 0, 1, … labelled
+//! by name, for an axis such as the communication range whose last value is "global").
+//!
 //! Series are matched across panels by name: the same name gets the same colour and marker in
 //! every panel, and the legend (below the panels, shared) lists each name once.
 
@@ -28,6 +31,24 @@ pub struct Panel {
     pub title: String,
     pub y_label: String,
     pub series: Vec<Series>,
+}
+
+/// The shared x axis of the panels.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct XAxis {
+    pub label: String,
+    /// Names of the positions 0, 1, …; empty for a numeric axis.
+    pub categories: Vec<String>,
+}
+
+/// How the panels are laid out.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Layout {
+    pub x: XAxis,
+    /// Panels per row (at most three are drawn side by side).
+    pub columns: usize,
+    /// Grey text under the legend (after the median/IQR note); empty for none.
+    pub note: String,
 }
 
 const PANEL_W: u32 = 560;
@@ -63,6 +84,19 @@ fn padded_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
 
 /// Draws `panels` side by side (up to three per row) with a shared legend, to a PNG.
 pub fn draw_panels(path: &Path, panels: &[Panel], x_label: &str) -> anyhow::Result<()> {
+    let layout = Layout {
+        x: XAxis {
+            label: x_label.into(),
+            categories: Vec::new(),
+        },
+        columns: MAX_COLUMNS,
+        note: String::new(),
+    };
+    draw_panels_laid_out(path, panels, &layout)
+}
+
+/// [`draw_panels`] with a chosen x axis (numeric or categorical), columns and note.
+pub fn draw_panels_laid_out(path: &Path, panels: &[Panel], layout: &Layout) -> anyhow::Result<()> {
     font::ensure_registered()?;
     if panels.is_empty() {
         bail!("no panels to draw");
@@ -78,7 +112,7 @@ pub fn draw_panels(path: &Path, panels: &[Panel], x_label: &str) -> anyhow::Resu
     }
     let index_of = |name: &str| names.iter().position(|n| *n == name).unwrap_or(0);
 
-    let cols = panels.len().min(MAX_COLUMNS);
+    let cols = panels.len().min(layout.columns.clamp(1, MAX_COLUMNS));
     let rows = panels.len().div_ceil(cols);
     let width = PANEL_W * cols as u32;
     let per_row = (width / LEGEND_ENTRY_W).max(1) as usize;
@@ -92,12 +126,28 @@ pub fn draw_panels(path: &Path, panels: &[Panel], x_label: &str) -> anyhow::Resu
     let areas = grid.split_evenly((rows, cols));
 
     // x is shared by all panels so they line up.
-    let (x0, x1) = padded_range(
-        panels
-            .iter()
-            .flat_map(|p| &p.series)
-            .flat_map(|s| s.points.iter().map(|q| q.0)),
-    );
+    let categories = &layout.x.categories;
+    let (x0, x1) = if categories.is_empty() {
+        padded_range(
+            panels
+                .iter()
+                .flat_map(|p| &p.series)
+                .flat_map(|s| s.points.iter().map(|q| q.0)),
+        )
+    } else {
+        (-0.5, categories.len() as f64 - 0.5)
+    };
+    let x_tick = |v: &f64| -> String {
+        if categories.is_empty() {
+            return tick_label(v);
+        }
+        let r = v.round();
+        if (v - r).abs() < 1e-6 && r >= 0.0 && (r as usize) < categories.len() {
+            categories[r as usize].clone()
+        } else {
+            String::new()
+        }
+    };
 
     for (panel, area) in panels.iter().zip(&areas) {
         let pts: Vec<Vec<(f64, f64, f64, f64)>> = panel.series.iter().map(finite_points).collect();
@@ -108,15 +158,18 @@ pub fn draw_panels(path: &Path, panels: &[Panel], x_label: &str) -> anyhow::Resu
             .x_label_area_size(50)
             .y_label_area_size(70)
             .build_cartesian_2d(x0..x1, y0..y1)?;
-        chart
-            .configure_mesh()
-            .x_desc(x_label)
+        let mut mesh = chart.configure_mesh();
+        if !categories.is_empty() {
+            // One label per category: plotters then puts its ticks on the integers.
+            mesh.x_labels(categories.len() + 1).disable_x_mesh();
+        }
+        mesh.x_desc(&layout.x.label)
             .y_desc(&panel.y_label)
             .label_style((FAMILY, 15))
             .axis_desc_style((FAMILY, 17))
             .bold_line_style(GRID_BOLD)
             .light_line_style(GRID_LIGHT)
-            .x_label_formatter(&tick_label)
+            .x_label_formatter(&x_tick)
             .y_label_formatter(&tick_label)
             .draw()?;
         for (s, pts) in panel.series.iter().zip(&pts) {
@@ -150,8 +203,16 @@ pub fn draw_panels(path: &Path, panels: &[Panel], x_label: &str) -> anyhow::Resu
 
     // Shared legend.
     let text = TextStyle::from((FAMILY, 17).into_font()).color(&BLACK);
+    let note = if layout.note.is_empty() {
+        "lines: median; bands: inter-quartile range".to_owned()
+    } else {
+        format!(
+            "lines: median; bands: inter-quartile range. {}",
+            layout.note
+        )
+    };
     legend.draw_text(
-        "lines: median; bands: inter-quartile range",
+        &note,
         &TextStyle::from((FAMILY, 14).into_font()).color(&RGBColor(90, 90, 90)),
         (12, (legend_h - 18) as i32),
     )?;

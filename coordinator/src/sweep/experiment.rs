@@ -11,15 +11,19 @@
 //! misorder = [0.0, 0.05, 0.10]
 //! ```
 //!
-//! Supported axes: `patrol`, `misorder`, `sigma`, `agents`, `smoothness_kappa`,
-//! `gbp_iterations` (numbers or "until-converged"), `epsilon`, `measurement_precision`
-//! (numbers or "inverse-variance"), `map`. Conditions are ordered by the axes in that order,
-//! values in file order, so output order never depends on scheduling.
+//! Supported axes, in the order conditions are expanded (the first varies slowest, values in
+//! file order, so output order never depends on scheduling): `map`, `patrol`, `agents`,
+//! `misorder`, `sigma`, `smoothness_kappa` (label `kappa`), `gbp_iterations` (numbers or
+//! "until-converged"), `epsilon`, `measurement_precision` (numbers or "inverse-variance",
+//! label `precision`), `loss` (probability that one message to one receiver is lost,
+//! `comms.loss`) and `range` (metres or "global", `comms.range_m`). The channel axes come last
+//! so a figure against loss or range reads consecutive conditions.
 
 use anyhow::{Context, Result, bail};
 use serde::Deserialize;
 use std::path::Path;
 
+use super::range_value::RangeValue;
 use crate::config::{GbpIterations, MeasurementPrecision, RunConfig};
 
 /// Largest grid of conditions an experiment may ask for (the paper's has 80).
@@ -37,6 +41,8 @@ pub struct Axes {
     pub epsilon: Vec<f64>,
     pub measurement_precision: Vec<MeasurementPrecision>,
     pub map: Vec<String>,
+    pub loss: Vec<f64>,
+    pub range: Vec<RangeValue>,
 }
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -127,6 +133,8 @@ impl Experiment {
             a.epsilon.len(),
             a.measurement_precision.len(),
             a.map.len(),
+            a.loss.len(),
+            a.range.len(),
         ];
         let grid = lens
             .iter()
@@ -135,6 +143,7 @@ impl Experiment {
         if grid > MAX_CONDITIONS {
             bail!("the axes give {grid} conditions; at most {MAX_CONDITIONS} are supported");
         }
+        e.validate_channel_axes()?;
         let conditions = e.conditions();
         for c in &conditions {
             c.config
@@ -142,6 +151,25 @@ impl Experiment {
                 .with_context(|| format!("condition {}", c.key(0)))?;
         }
         Ok(e)
+    }
+
+    /// Refuses a channel axis value the channel would refuse, naming the axis (the condition's
+    /// own check would only name `comms.*`, which the file does not contain).
+    fn validate_channel_axes(&self) -> Result<()> {
+        let agents = self.base.agents;
+        for &v in &self.axes.loss {
+            let mut c = self.base.comms.clone();
+            c.loss = v;
+            c.validate(agents)
+                .map_err(|m| anyhow::anyhow!("`axes.loss` value {v}: {m}"))?;
+        }
+        for v in &self.axes.range {
+            let mut c = self.base.comms.clone();
+            c.range_m = v.range_m();
+            c.validate(agents)
+                .map_err(|m| anyhow::anyhow!("`axes.range` value {v}: {m}"))?;
+        }
+        Ok(())
     }
 
     pub fn seeds(&self) -> impl Iterator<Item = u64> + '_ {
@@ -230,6 +258,20 @@ impl Experiment {
                 MeasurementPrecision::Named(_) => "inverse-variance".into(),
             },
         );
+        expand(
+            &mut out,
+            "loss",
+            &a.loss,
+            |c, v| c.comms.loss = *v,
+            |v| v.to_string(),
+        );
+        expand(
+            &mut out,
+            "range",
+            &a.range,
+            |c, v| c.comms.range_m = v.range_m(),
+            |v| v.to_string(),
+        );
         out
     }
 }
@@ -285,5 +327,40 @@ mod tests {
             Experiment::from_toml_str("name = \"t\"\n[axes]\nmisordr = [0.1]\n").unwrap_err()
         );
         assert!(err.contains("misordr") && err.contains("line 3"), "{err}");
+    }
+
+    #[test]
+    fn channel_axes_expand_last_and_set_the_channel() {
+        let e = Experiment::from_toml_str(
+            "name = \"t\"\n[axes]\nrange = [5, 12.5, \"global\"]\nloss = [0.0, 0.5]\npatrol = [\"cgg\"]\n",
+        )
+        .unwrap();
+        let c = e.conditions();
+        let keys: Vec<String> = c.iter().map(|c| c.key(1)).collect();
+        assert_eq!(
+            keys,
+            [
+                "patrol=cgg,loss=0,range=5,seed=1",
+                "patrol=cgg,loss=0,range=12.5,seed=1",
+                "patrol=cgg,loss=0,range=global,seed=1",
+                "patrol=cgg,loss=0.5,range=5,seed=1",
+                "patrol=cgg,loss=0.5,range=12.5,seed=1",
+                "patrol=cgg,loss=0.5,range=global,seed=1",
+            ]
+        );
+        assert_eq!(c[1].config.comms.range_m, Some(12.5));
+        assert_eq!(c[2].config.comms.range_m, None);
+        assert_eq!(c[4].config.comms.loss, 0.5);
+    }
+
+    #[test]
+    fn channel_axis_values_out_of_range_name_the_axis() {
+        let err = |text: &str| format!("{:#}", Experiment::from_toml_str(text).unwrap_err());
+        let e = err("name = \"t\"\n[axes]\nloss = [0.1, 1.5]\n");
+        assert!(e.contains("axes.loss") && e.contains("1.5"), "{e}");
+        let e = err("name = \"t\"\n[axes]\nrange = [10, 0]\n");
+        assert!(e.contains("axes.range"), "{e}");
+        let e = err("name = \"t\"\n[axes]\nrange = [\"far\"]\n");
+        assert!(e.contains("global") && e.contains("far"), "{e}");
     }
 }

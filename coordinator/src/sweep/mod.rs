@@ -1,10 +1,16 @@
 //! Experiment sweeps: a grid of conditions × seeds run in parallel, resumable, with summary
-//! tables and the paper's Figure 3 layout.
+//! tables, the paper's Figure 3 layout and the channel figures (metrics against message loss
+//! or communication range).
 
+pub mod comms_figure;
 pub mod experiment;
+pub mod range_value;
 pub mod runner;
 pub mod summary;
+pub mod sweep_row;
 
 pub use experiment::{Condition, Experiment};
+pub use range_value::RangeValue;
 pub use runner::{SweepOptions, run_sweep};
 pub use summary::{SummaryRow, summarise};
+pub use sweep_row::{ChannelColumns, SweepRow};

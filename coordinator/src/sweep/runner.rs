@@ -14,6 +14,7 @@ use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
 use super::experiment::{Condition, Experiment};
+use super::sweep_row::{ChannelColumns, SweepRow, write_sweep_runs_csv};
 use crate::output::{RunsRow, runs_rows, write_runs_csv};
 use crate::run::setup::{resolve_with_sigma, sigma_for_misorder};
 use crate::run::{NoTrace, Swarm};
@@ -25,7 +26,8 @@ pub struct SweepOptions {
 }
 
 pub struct SweepOutcome {
-    pub rows: Vec<RunsRow>,
+    /// Every run × estimator, in condition and seed order.
+    pub rows: Vec<SweepRow>,
     pub ran: usize,
     pub skipped: usize,
 }
@@ -138,13 +140,17 @@ pub fn run_sweep(exp: &Experiment, opts: &SweepOptions) -> Result<SweepOutcome> 
     let mut rows = Vec::new();
     for &(c, s) in &jobs {
         let p = part_path(&parts, &conditions[c].key(s));
+        let channel = ChannelColumns::of(&conditions[c].config);
         let mut r =
             csv::Reader::from_path(&p).with_context(|| format!("reading {}", p.display()))?;
         for (i, row) in r.deserialize::<RunsRow>().enumerate() {
-            rows.push(row.with_context(|| format!("{} line {}", p.display(), i + 2))?);
+            rows.push(SweepRow {
+                run: row.with_context(|| format!("{} line {}", p.display(), i + 2))?,
+                channel,
+            });
         }
     }
-    write_runs_csv(&opts.out.join("runs.csv"), &rows)?;
+    write_sweep_runs_csv(&opts.out.join("runs.csv"), &rows)?;
     Ok(SweepOutcome {
         rows,
         ran: pending.len(),

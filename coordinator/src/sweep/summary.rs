@@ -1,10 +1,14 @@
 //! Median and inter-quartile range per condition × estimator, and the Figure 3 panels.
+//!
+//! A condition is everything in a `runs.csv` row but the seed and the outcome, the channel
+//! columns (`loss`, `range_m`) included, so a channel sweep summarises per loss or range.
 
 use anyhow::{Context, Result};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;
 
+use super::sweep_row::SweepRow;
 use crate::figures::{Panel, Series, draw_panels};
 use crate::output::RunsRow;
 
@@ -20,6 +24,10 @@ pub struct SummaryRow {
     pub epsilon: f64,
     pub misorder: Option<f64>,
     pub sigma: f64,
+    /// Message loss probability of the channel.
+    pub loss: f64,
+    /// Communication range in metres (empty: global).
+    pub range_m: Option<f64>,
     pub runs: usize,
     /// Runs without consensus by the step limit; their consensus time counts as the limit, so
     /// the consensus quantiles are lower bounds when this is > 0.
@@ -63,9 +71,12 @@ type Key = (
     u64,
     Option<u64>,
     u64,
+    u64,
+    Option<u64>,
 );
 
-fn key(r: &RunsRow) -> Key {
+fn key(row: &SweepRow) -> Key {
+    let r = &row.run;
     (
         r.map.clone(),
         r.patrol.clone(),
@@ -77,17 +88,21 @@ fn key(r: &RunsRow) -> Key {
         r.epsilon.to_bits(),
         r.misorder.map(f64::to_bits),
         r.sigma.to_bits(),
+        row.channel.loss.to_bits(),
+        row.channel.range_m.map(f64::to_bits),
     )
 }
 
-pub fn summarise(rows: &[RunsRow]) -> Vec<SummaryRow> {
-    let mut groups: BTreeMap<Key, Vec<&RunsRow>> = BTreeMap::new();
+pub fn summarise(rows: &[SweepRow]) -> Vec<SummaryRow> {
+    let mut groups: BTreeMap<Key, Vec<&SweepRow>> = BTreeMap::new();
     for r in rows {
         groups.entry(key(r)).or_default().push(r);
     }
     let mut out: Vec<SummaryRow> = groups
         .into_values()
-        .map(|g| {
+        .map(|rows| {
+            let channel = rows[0].channel;
+            let g: Vec<&RunsRow> = rows.iter().map(|r| &r.run).collect();
             let f = g[0];
             let col = |get: &dyn Fn(&RunsRow) -> Option<f64>| -> Vec<f64> {
                 g.iter().filter_map(|r| get(r)).collect()
@@ -112,6 +127,8 @@ pub fn summarise(rows: &[RunsRow]) -> Vec<SummaryRow> {
                 epsilon: f.epsilon,
                 misorder: f.misorder,
                 sigma: f.sigma,
+                loss: channel.loss,
+                range_m: channel.range_m,
                 runs: g.len(),
                 censored: g.iter().filter(|r| r.censored).count(),
                 consensus_median: quantile(&cons, 0.5),
@@ -128,7 +145,7 @@ pub fn summarise(rows: &[RunsRow]) -> Vec<SummaryRow> {
             }
         })
         .collect();
-    // Present by mis-ordering level within each series.
+    // Present by mis-ordering level, then loss, then range (global last) within each series.
     out.sort_by(|a, b| {
         (
             &a.map,
@@ -152,6 +169,12 @@ pub fn summarise(rows: &[RunsRow]) -> Vec<SummaryRow> {
                 a.misorder
                     .unwrap_or(a.sigma)
                     .total_cmp(&b.misorder.unwrap_or(b.sigma)),
+            )
+            .then(a.loss.total_cmp(&b.loss))
+            .then(
+                a.range_m
+                    .unwrap_or(f64::INFINITY)
+                    .total_cmp(&b.range_m.unwrap_or(f64::INFINITY)),
             )
     });
     out
@@ -178,6 +201,8 @@ pub fn draw_figure3(path: &Path, rows: &[SummaryRow], include_exact: bool) -> Re
     let varying_eps = rows.iter().any(|r| r.epsilon != rows[0].epsilon);
     let varying_map = rows.iter().any(|r| r.map != rows[0].map);
     let varying_precision = rows.iter().any(|r| r.precision != rows[0].precision);
+    let varying_loss = rows.iter().any(|r| r.loss != rows[0].loss);
+    let varying_range = rows.iter().any(|r| r.range_m != rows[0].range_m);
     for r in rows {
         if r.estimator == "exact" && !include_exact {
             continue;
@@ -205,6 +230,15 @@ pub fn draw_figure3(path: &Path, rows: &[SummaryRow], include_exact: bool) -> Re
         }
         if varying_eps {
             name.push_str(&format!(" ε={}", r.epsilon));
+        }
+        if varying_loss {
+            name.push_str(&format!(" loss={}", r.loss));
+        }
+        if varying_range {
+            name.push_str(
+                &r.range_m
+                    .map_or(" range=global".into(), |m| format!(" range={m}")),
+            );
         }
         let entry = by_series.entry(name).or_default();
         if entry

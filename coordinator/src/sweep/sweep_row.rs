@@ -1,0 +1,52 @@
+//! One row of a sweep's `runs.csv`: the run's `RunsRow` followed by the channel it ran over.
+//!
+//! `RunsRow` (shared with `swarmrank run`) has no channel columns, yet a sweep over `loss` or
+//! `range` needs them to tell its rows apart, so the sweep appends `loss` and `range_m` (empty:
+//! global range). The per-run part files stay plain `RunsRow` files; the channel comes from the
+//! run's condition when the parts are collected, so parts written before these columns existed
+//! still resume.
+
+use anyhow::{Context, Result};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+use crate::config::RunConfig;
+use crate::output::RunsRow;
+
+/// The channel settings a sweep varies.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ChannelColumns {
+    /// Probability that one message to one receiver is lost.
+    pub loss: f64,
+    /// Communication range in metres; `None` is global.
+    pub range_m: Option<f64>,
+}
+
+impl ChannelColumns {
+    pub fn of(cfg: &RunConfig) -> Self {
+        ChannelColumns {
+            loss: cfg.comms.loss,
+            range_m: cfg.comms.range_m,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepRow {
+    pub run: RunsRow,
+    pub channel: ChannelColumns,
+}
+
+/// Writes `runs.csv`: the `RunsRow` columns, then `loss` and `range_m`.
+pub fn write_sweep_runs_csv(path: &Path, rows: &[SweepRow]) -> Result<()> {
+    let mut w =
+        csv::Writer::from_path(path).with_context(|| format!("creating {}", path.display()))?;
+    for r in rows {
+        // csv writes a tuple of structs as their fields side by side, headers included.
+        w.serialize((&r.run, &r.channel))
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    w.flush()
+        .with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}
