@@ -54,7 +54,7 @@ fn an_inactive_robot_stays_put_and_measures_nothing_while_the_others_move() {
             break;
         }
     }
-    assert_eq!(w.apply(&FaultAction::Kill { agent: 1 }).unwrap(), true);
+    assert!(w.apply(&FaultAction::Kill { agent: 1 }).unwrap());
     assert!(!w.is_active(1));
     let killed_at = w.now();
     let frozen = w.position_m(1);
@@ -79,7 +79,7 @@ fn an_inactive_robot_stays_put_and_measures_nothing_while_the_others_move() {
     assert!(live_after > 10, "the others measured {live_after} times");
 
     // Restarted mid-way, with a new target from wherever it stands.
-    assert_eq!(w.apply(&FaultAction::Restart { agent: 1 }).unwrap(), true);
+    assert!(w.apply(&FaultAction::Restart { agent: 1 }).unwrap());
     let target = (w.target(1) + 1) % w.grid().node_count();
     w.set_target(1, target).unwrap();
     let restarted_at = w.now();
@@ -186,12 +186,9 @@ fn a_sensor_fault_window_applied_by_actions_covers_exactly_its_steps() {
                     agent: 3,
                     fault: SensorFault::Stuck(-1.0),
                 };
-                assert_eq!(w.apply(&a).unwrap(), true);
+                assert!(w.apply(&a).unwrap());
             }
-            250 => assert_eq!(
-                w.apply(&FaultAction::SensorClear { agent: 3 }).unwrap(),
-                true
-            ),
+            250 => assert!(w.apply(&FaultAction::SensorClear { agent: 3 }).unwrap()),
             _ => {}
         }
         step(&mut w);
@@ -218,7 +215,7 @@ fn actions_outside_the_world_are_declined_and_bad_agents_refused() {
         FaultAction::SetRange { range_m: None },
         FaultAction::PartitionHeal { id: 0 },
     ] {
-        assert_eq!(w.apply(&a).unwrap(), false, "{a:?}");
+        assert!(!w.apply(&a).unwrap(), "{a:?}");
     }
     assert!(w.is_active(1), "a pause leaves the robot driving");
     assert!(matches!(
