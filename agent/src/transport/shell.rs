@@ -5,6 +5,13 @@
 //! Per `Step` frame it does exactly what the in-process step loop does for one agent: feed
 //! every relayed envelope in order to [`Agent::on_bytes`], then the visit (start or arrival),
 //! and answer with the next target, the new envelopes and the resulting telemetry.
+//!
+//! With a [`Journal`] it also makes the robot's own measurements survive the process: each
+//! one is appended *before* the agent acts on it (so no reply, and no message a peer may have
+//! got, is ever based on a measurement the journal lacks), and a restarted shell replays the
+//! journal first. A visit whose step is not after the last one handled (the world re-sending
+//! an arrival it got no reply for, or one the journal already holds) is not recorded again;
+//! it is answered with the robot's current target.
 
 use std::time::Duration;
 
@@ -13,7 +20,9 @@ use super::frames::{
     decode_frame, encode_frame,
 };
 use super::{LinkId, Received, Transport, Wake, monotonic_ns};
+use crate::journal::{Journal, JournalRecord};
 use crate::machine::{Agent, EstimatorKind};
+use crate::map::NodeId;
 use crate::wire::{Envelope, encode};
 
 /// The links the shell uses.
@@ -66,6 +75,13 @@ pub struct AgentShell {
     telemetry: Vec<u8>,
     /// Frames produced while receiving, sent once `receive` returns: (link, bytes, wake).
     pending: Vec<(LinkId, Vec<u8>, bool)>,
+    journal: Option<Journal>,
+    journal_errors: u64,
+    /// Step of the last visit handled (or journaled before a restart).
+    last_visit_step: Option<u64>,
+    /// The target the agent chose at that visit (`None` after a restart, until it starts).
+    current_next: Option<u32>,
+    duplicate_visits: u64,
 }
 
 impl AgentShell {
@@ -89,7 +105,34 @@ impl AgentShell {
             unaries: vec![(0.0, 0.0); n],
             telemetry: Vec::new(),
             pending: Vec::new(),
+            journal: None,
+            journal_errors: 0,
+            last_visit_step: None,
+            current_next: None,
+            duplicate_visits: 0,
         }
+    }
+
+    /// Journals this robot's measurements from now on, after replaying `recovered` (the
+    /// records [`Journal::open`] found, in order) into the agent with
+    /// [`Agent::replay_own`]. Visits up to the last recovered step count as handled.
+    pub fn with_journal(mut self, journal: Journal, recovered: &[JournalRecord]) -> Self {
+        for r in recovered {
+            self.agent.replay_own(r.node as NodeId, r.value);
+            self.last_visit_step = self.last_visit_step.max(Some(r.step));
+        }
+        self.journal = Some(journal);
+        self
+    }
+
+    /// Visits answered without being handled again (their step was already handled).
+    pub fn duplicate_visits(&self) -> u64 {
+        self.duplicate_visits
+    }
+
+    /// Journal appends (or syncs) that failed; the shell goes on without that durability.
+    pub fn journal_errors(&self) -> u64 {
+        self.journal_errors
     }
 
     pub fn agent(&self) -> &Agent {
@@ -145,6 +188,24 @@ impl AgentShell {
                 break ShellExit::Stopped;
             }
         };
+        if let Some(j) = &mut self.journal
+            && let Err(e) = j.sync()
+        {
+            self.journal_errors += 1;
+            tracing::warn!(agent = self.agent.id(), "{e}");
+        }
+        // The table's counts for the end-of-run ledger check, then the final account.
+        let mut buf = Vec::new();
+        let table = FromAgent::Table {
+            agent: self.id(),
+            counts: self.agent.table().counts(),
+        };
+        if encode_frame(self.opts.run_id, &table, &mut buf).is_ok()
+            && let Err(e) = t.send(self.links.up, &buf, false)
+        {
+            // A table too large for the link must not cost the final account.
+            tracing::warn!(agent = self.agent.id(), "table not sent: {e}");
+        }
         let mut stats = usage();
         stats.pid = self.pid;
         stats.wall_s = monotonic_ns().saturating_sub(started) as f64 / 1e9;
@@ -230,19 +291,14 @@ impl AgentShell {
         let nodes = self.agent.table().nodes();
         self.outbox.clear();
         let next = match visit {
-            Some(Visit::Start { node, value }) if (node as usize) < nodes => Some(
-                self.agent
-                    .start(step, node as usize, value, &mut self.outbox),
-            ),
-            Some(Visit::Arrive { node, value }) if (node as usize) < nodes => Some(
-                self.agent
-                    .on_arrival(step, node as usize, value, &mut self.outbox),
-            ),
-            Some(_) => {
+            Some(Visit::Start { node, .. } | Visit::Arrive { node, .. })
+                if (node as usize) >= nodes =>
+            {
                 // A node outside the graph: the world is broken or an impostor spoke.
                 self.frames_dropped += 1;
                 None
             }
+            Some(v) => Some(self.on_visit(step, v)),
             None => None,
         };
         self.encoded.clear();
@@ -273,6 +329,59 @@ impl AgentShell {
             self.pending.push((self.links.up, buf, true));
         }
         self.dirty = false;
+    }
+
+    /// One visit (node checked): journal its measurement, then hand it to the agent — unless
+    /// its step was already handled.
+    fn on_visit(&mut self, step: u64, visit: Visit) -> u32 {
+        if self.last_visit_step.is_some_and(|last| step <= last) {
+            self.duplicate_visits += 1;
+            if let Some(next) = self.current_next {
+                return next;
+            }
+            // Restarted: the journal holds this visit's measurement but the target chosen
+            // then is gone. Start afresh from the node, recording nothing again.
+            let node = match visit {
+                Visit::Start { node, .. } | Visit::Arrive { node, .. } => node as NodeId,
+            };
+            let next = self.agent.start(step, node, None, &mut self.outbox) as u32;
+            self.current_next = Some(next);
+            return next;
+        }
+        let next = match visit {
+            Visit::Start { node, value } => {
+                if let Some(v) = value {
+                    self.journal_append(step, node, v);
+                }
+                self.agent
+                    .start(step, node as NodeId, value, &mut self.outbox)
+            }
+            Visit::Arrive { node, value } => {
+                self.journal_append(step, node, value);
+                self.agent
+                    .on_arrival(step, node as NodeId, value, &mut self.outbox)
+            }
+        } as u32;
+        self.last_visit_step = Some(step);
+        self.current_next = Some(next);
+        next
+    }
+
+    fn journal_append(&mut self, step: u64, node: u32, value: f64) {
+        let Some(j) = &mut self.journal else {
+            return;
+        };
+        if let Err(e) = j.append(&JournalRecord { step, node, value }) {
+            self.journal_errors += 1;
+            // A full or failing disk fails every append: say so, but not every step.
+            if self.journal_errors.is_power_of_two() {
+                tracing::warn!(
+                    agent = self.agent.id(),
+                    errors = self.journal_errors,
+                    "measurement not journaled: {e}"
+                );
+            }
+        }
     }
 
     fn push_telemetry_frame(&mut self, step: u64) {
@@ -427,6 +536,7 @@ mod tests {
 
         let mut replies = Vec::new();
         let mut final_stats = None;
+        let mut table = None;
         world
             .receive(
                 &mut |r| match decode_frame::<FromAgent<'_>>(r.bytes, RUN).unwrap() {
@@ -443,6 +553,7 @@ mod tests {
                         Telemetry::decode(&telemetry).unwrap(),
                     )),
                     FromAgent::Final { stats, .. } => final_stats = Some(stats),
+                    FromAgent::Table { counts, .. } => table = Some(counts),
                     FromAgent::Hello { .. } | FromAgent::Telemetry { .. } => {}
                 },
             )
@@ -480,6 +591,159 @@ mod tests {
             crate::machine::AgentCounters::from(tel.counters),
             *direct.counters()
         );
+        assert_eq!(table, Some(direct.table().counts()));
         let _ = w_up;
+    }
+
+    /// Replies (step, next, envelopes) and the measurements the agent took, after running a
+    /// shell over `inputs` then Stop.
+    fn run_frames(
+        shell: &mut AgentShell,
+        inputs: &[ToAgent<'_>],
+    ) -> Vec<(u64, Option<u32>, usize)> {
+        let hub = MemoryHub::new();
+        let mut world = hub.endpoint().unwrap();
+        let w_down = world.add_link("down/0", LinkRole::Send).unwrap();
+        let _w_up = world.add_link("up", LinkRole::Receive).unwrap();
+        let mut t = hub.endpoint().unwrap();
+        let down = t.add_link("down/0", LinkRole::Receive).unwrap();
+        let up = t.add_link("up", LinkRole::Send).unwrap();
+        shell.links = ShellLinks {
+            down,
+            up,
+            gbp: None,
+        };
+        for f in inputs {
+            world.send(w_down, &frame(f), true).unwrap();
+        }
+        world.send(w_down, &frame(&ToAgent::Stop), true).unwrap();
+        let exit = shell
+            .run(&mut t, &mut || true, &mut ProcessStats::default)
+            .unwrap();
+        assert_eq!(exit, ShellExit::Stopped);
+        let mut replies = Vec::new();
+        world
+            .receive(&mut |r| {
+                if let Ok(FromAgent::Reply {
+                    step, next, out, ..
+                }) = decode_frame::<FromAgent<'_>>(r.bytes, RUN)
+                {
+                    replies.push((step, next, out.len()));
+                }
+            })
+            .unwrap();
+        replies
+    }
+
+    fn arrive(step: u64, node: u32, value: f64) -> ToAgent<'static> {
+        ToAgent::Step {
+            step,
+            visit: Some(Visit::Arrive { node, value }),
+            batch: vec![],
+        }
+    }
+
+    /// A journaled shell appends exactly the measured visits, once each, and a restarted one
+    /// replays them and does not record a re-sent visit again.
+    #[test]
+    fn journaled_shell_records_each_measurement_once_and_survives_a_restart() {
+        use crate::journal::{FsyncPolicy, Journal, JournalRecord};
+        let (_ctx, make) = setup();
+        let dir = std::env::temp_dir().join(format!("swarmrank-shell-test-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("agent-0.journal");
+        let opts = ShellOptions {
+            run_id: RUN,
+            poll: Duration::from_millis(50),
+        };
+        let links = ShellLinks {
+            down: LinkId(0),
+            up: LinkId(0),
+            gbp: None,
+        };
+        let (j, rec) = Journal::open(&path, RUN, 0, FsyncPolicy::Always).unwrap();
+        assert!(rec.records.is_empty());
+        let mut shell = AgentShell::new(make(0), links, opts).with_journal(j, &rec.records);
+        let inputs = [
+            ToAgent::Step {
+                step: 0,
+                visit: Some(Visit::Start {
+                    node: 3,
+                    value: Some(0.4),
+                }),
+                batch: vec![],
+            },
+            ToAgent::Step {
+                step: 1,
+                visit: None,
+                batch: vec![],
+            },
+            arrive(2, 5, 0.7),
+            // The world re-sends an arrival it got no reply for: same step.
+            arrive(2, 5, 0.7),
+            ToAgent::Step {
+                step: 3,
+                visit: Some(Visit::Start {
+                    node: 6,
+                    value: None,
+                }),
+                batch: vec![],
+            },
+            arrive(4, 8, 0.9),
+        ];
+        let replies = run_frames(&mut shell, &inputs);
+        assert_eq!(replies.len(), 6);
+        // The duplicate is answered with the target chosen at step 2, and sends nothing.
+        assert_eq!(replies[3], (2, replies[2].1, 0));
+        assert!(replies[2].2 > 0);
+        assert_eq!(shell.duplicate_visits(), 1);
+        assert_eq!(shell.agent().counters().measurements_taken, 3);
+        assert_eq!(shell.journal_errors(), 0);
+        let want = vec![
+            JournalRecord {
+                step: 0,
+                node: 3,
+                value: 0.4,
+            },
+            JournalRecord {
+                step: 2,
+                node: 5,
+                value: 0.7,
+            },
+            JournalRecord {
+                step: 4,
+                node: 8,
+                value: 0.9,
+            },
+        ];
+        let own_row = shell.agent().table().row(0).to_vec();
+        drop(shell);
+
+        // Restart: replay, then the world re-sends the step-4 arrival and goes on.
+        let (j, rec) = Journal::open(&path, RUN, 0, FsyncPolicy::Always).unwrap();
+        assert_eq!(rec.records, want);
+        let mut shell = AgentShell::new(make(0), links, opts).with_journal(j, &rec.records);
+        assert_eq!(shell.agent().table().row(0), own_row.as_slice());
+        assert_eq!(shell.agent().counters().measurements_replayed, 3);
+        let replies = run_frames(&mut shell, &[arrive(4, 8, 0.9), arrive(5, 9, 1.1)]);
+        assert_eq!(replies.len(), 2);
+        assert!(replies[0].1.is_some() && replies[1].1.is_some());
+        assert_eq!(shell.duplicate_visits(), 1);
+        assert_eq!(shell.agent().counters().measurements_taken, 1);
+        assert_eq!(shell.agent().table().row_version(0), 4);
+        drop(shell);
+        let (_, rec) = Journal::open(&path, RUN, 0, FsyncPolicy::Never).unwrap();
+        assert_eq!(rec.records.len(), 4);
+        assert_eq!(rec.records[..3], want[..]);
+        assert_eq!(
+            rec.records[3],
+            JournalRecord {
+                step: 5,
+                node: 9,
+                value: 1.1
+            }
+        );
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }
