@@ -9,8 +9,11 @@
 //! * `example-config`: prints a complete configuration with every default.
 //! * `run --config FILE`: the rover's bridge: XBee + rosbridge + its `swarmrank-agent` child
 //!   over iceoryx2, recording a trial folder (see [`run`]).
+//! * `emulate --config-out FILE`: an emulated rover (mock rosbridge + fake XBee on a pty) and
+//!   a configuration for `run` that drives it (see [`emulate`]).
 
 mod agent_child;
+mod emulate;
 mod run;
 
 use std::io::{self, BufWriter, Read, Write};
@@ -67,6 +70,25 @@ enum Command {
         /// The bridge configuration (TOML; `example-config` prints one).
         #[arg(long)]
         config: PathBuf,
+    },
+    /// Emulate a rover (mock rosbridge + fake XBee on a pty) until SIGINT/SIGTERM, and write
+    /// a bridge configuration that drives it.
+    Emulate {
+        /// Where to write the configuration for `run`.
+        #[arg(long)]
+        config_out: PathBuf,
+        #[arg(long, default_value = "lobby")]
+        map: String,
+        /// Beacon packets per second.
+        #[arg(long, default_value_t = 20.0)]
+        rate_hz: f64,
+        /// Rover speed, m/s (a Leo Rover tops out at 0.4).
+        #[arg(long, default_value_t = 0.4)]
+        speed_mps: f64,
+        #[arg(long, default_value = "trials")]
+        trial_dir: String,
+        #[arg(long, default_value = "swarmrank-state")]
+        state_dir: String,
     },
 }
 
@@ -171,6 +193,21 @@ fn main() -> Result<()> {
         } => decode(&file, ap, summary_only),
         Command::CheckConfig { file } => check_config(&file),
         Command::Run { config } => run::run(&config),
+        Command::Emulate {
+            config_out,
+            map,
+            rate_hz,
+            speed_mps,
+            trial_dir,
+            state_dir,
+        } => emulate::emulate(&emulate::EmulateArgs {
+            config_out,
+            map,
+            rate_hz,
+            speed_mps,
+            trial_dir,
+            state_dir,
+        }),
         Command::ExampleConfig => {
             let text = BridgeConfig::example_toml();
             if text.is_empty() {
