@@ -18,6 +18,10 @@
 //! * world → coordinator ([`ToCoordinator`] on `report`): one [`StepRecord`] per step with the
 //!   visits, positions and the telemetry of every agent that acted.
 //! * coordinator → world ([`ToWorld`] on `control`): acks (flow control), deaths, stop.
+//! * faults: at the start of step T the world asks the coordinator to kill, restart, pause or
+//!   continue an agent process ([`ToCoordinator::Control`]) and waits for
+//!   [`ToWorld::ControlDone`] before it goes on (it is the clock; the coordinator owns the
+//!   processes).
 //!
 //! In realtime mode agents also broadcast their envelopes on `gbp` directly to each other, and
 //! the world sends every agent a `Tick` per step.
@@ -67,7 +71,7 @@ impl std::ops::Deref for Bytes<'_> {
 }
 
 /// Bumped whenever a frame's encoding changes; receivers refuse other versions.
-pub const LINK_VERSION: u16 = 1;
+pub const LINK_VERSION: u16 = 2;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct FrameHeader {
@@ -189,6 +193,12 @@ pub enum FromAgent<'a> {
         agent: u16,
         stats: ProcessStats,
     },
+    /// The agent's statistics table at the end (`StatsTable::counts()`: robot-major counts,
+    /// `robot * nodes + node`), sent just before [`FromAgent::Final`] for the ledger check.
+    Table {
+        agent: u16,
+        counts: Vec<u32>,
+    },
 }
 
 /// One visit as the trace and the idleness monitor need it.
@@ -221,6 +231,23 @@ pub struct StepRecord<'a> {
     pub telemetry: Vec<(u16, Bytes<'a>)>,
     /// Agents that were contacted this step and did not answer in time (lockstep).
     pub missing: Vec<u16>,
+    /// The channel model's totals once the step closed (`None`: ideal channel). The
+    /// coordinator reports those of the step it finished at, as `swarmrank run` does.
+    pub channel: Option<WireChannelStats>,
+}
+
+/// `swarmrank_sim_world::channel::ChannelStats` on the wire (the agent crate cannot name it;
+/// the fields mirror it one to one).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct WireChannelStats {
+    pub delivered: u64,
+    pub dropped_range: u64,
+    pub dropped_loss: u64,
+    pub dropped_partition: u64,
+    pub dropped_bandwidth: u64,
+    pub duplicated: u64,
+    /// Copies travelling to an agent when it was killed.
+    pub dropped_dead: u64,
 }
 
 /// Why the world stopped.
@@ -236,7 +263,7 @@ pub enum StopReason {
 }
 
 /// The world's end-of-run account.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct WorldSummary {
     pub last_step: u64,
     pub reason: StopReason,
@@ -244,9 +271,48 @@ pub struct WorldSummary {
     pub frames_dropped: u64,
     /// Replies for a step the world had already closed.
     pub late_replies: u64,
+    /// Late replies whose robot was still parked on that arrival: their next target and
+    /// envelopes were applied at the step they came in.
+    pub late_replies_applied: u64,
+    /// Arrival frames sent again to an agent that had not answered them.
+    pub resends: u64,
     /// Steps closed by the per-step timeout with an answer missing.
     pub step_timeouts: u64,
+    /// The channel model's totals at the last step (`None`: ideal channel).
+    pub channel: Option<WireChannelStats>,
+    /// Envelopes the channel model could not decode (dropped by the world).
+    pub envelopes_undecodable: u64,
+    /// Envelopes held back a step because a receiver's batch was full.
+    pub envelopes_deferred: u64,
+    /// Measurements handed out per (robot, node), robot-major (`World::ledger_counts`).
+    pub ledger: Vec<u32>,
+    /// The fault events the world carried out, in order.
+    pub faults: Vec<AppliedFault>,
     pub stats: ProcessStats,
+}
+
+/// One fault event as the world carried it out.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct AppliedFault {
+    pub step: u64,
+    /// Index into the plan's events.
+    pub event: u32,
+    /// False when the action could not be carried out (e.g. the coordinator did not confirm
+    /// a process fault in time, or the agent was already gone).
+    pub ok: bool,
+}
+
+/// What the world asks the coordinator to do to an agent process.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ControlRequest {
+    /// SIGKILL it and clean up its iceoryx2 node.
+    Kill,
+    /// Spawn it again (same spec and prefix; it replays its journal).
+    Restart,
+    /// SIGSTOP.
+    Pause,
+    /// SIGCONT.
+    Resume,
 }
 
 /// World → coordinator.
@@ -262,7 +328,21 @@ pub enum ToCoordinator<'a> {
         agent: u16,
         stats: ProcessStats,
     },
+    /// An agent's table counts at the end, forwarded with the entries of the envelopes still
+    /// travelling to it folded in (max count per entry, as its merge would: the run stops,
+    /// the radio does not).
+    Table {
+        agent: u16,
+        counts: Vec<u32>,
+    },
     Done(WorldSummary),
+    /// Carry out `request` on agent `agent` at the start of `step`, then answer
+    /// [`ToWorld::ControlDone`].
+    Control {
+        step: u64,
+        agent: u16,
+        request: ControlRequest,
+    },
 }
 
 /// Coordinator → world.
@@ -277,6 +357,13 @@ pub enum ToWorld {
         agent: u16,
     },
     Stop,
+    /// The answer to [`ToCoordinator::Control`]: `ok` is false if it could not be done.
+    ControlDone {
+        step: u64,
+        agent: u16,
+        request: ControlRequest,
+        ok: bool,
+    },
 }
 
 /// Latency of received frames (one way, sender's send call to receiver's receive call).

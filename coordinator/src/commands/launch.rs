@@ -41,11 +41,12 @@ pub struct LaunchArgs {
 
 pub fn run(args: LaunchArgs) -> Result<()> {
     let cfg = args.swarm.to_config()?;
-    if !cfg.comms.is_ideal() {
-        // The world process forwards every message to every agent next step; the channel
-        // model (range, loss, latency, partitions) runs in `swarmrank run` only so far.
+    if args.realtime.is_some() && !(cfg.comms.is_ideal() && cfg.faults.is_empty()) {
+        // In realtime the agents broadcast to each other directly: the world's channel model
+        // and its fault clock only run in lockstep.
         bail!(
-            "`[comms]` / --loss / --range are not supported by `launch` yet; use `swarmrank run`"
+            "`[comms]`, --loss, --range and faults need the lockstep clock in `launch`; drop \
+             --realtime"
         );
     }
     let clock = match args.realtime {
@@ -69,7 +70,7 @@ pub fn run(args: LaunchArgs) -> Result<()> {
     print_summary(&outcome.setup, &outcome.report, &cfg);
     let info = &outcome.info;
     let dropped = outcome.report.messages_dropped
-        + info.world.summary.map_or(0, |s| s.frames_dropped)
+        + info.world.summary.as_ref().map_or(0, |s| s.frames_dropped)
         + info
             .agents
             .iter()
@@ -87,10 +88,47 @@ pub fn run(args: LaunchArgs) -> Result<()> {
             .map(|s| format!(", {s:.0} steps/s"))
             .unwrap_or_default()
     );
+    if let Some(line) = fault_line(info) {
+        println!("{line}");
+    }
     println!(
         "wall time {:.2} s; wrote {}",
         info.wall_s,
         args.out.display()
     );
     Ok(())
+}
+
+/// One line about the process faults and late answers, if there were any.
+fn fault_line(info: &crate::launch::report::LaunchInfo) -> Option<String> {
+    let mut done = Vec::new();
+    let mut failed = 0;
+    for a in &info.agents {
+        for f in &a.faults {
+            if f.ok {
+                done.push(format!("{:?} {}@{}", f.request, a.id, f.step).to_lowercase());
+            } else {
+                failed += 1;
+            }
+        }
+    }
+    let s = info.world.summary.as_ref();
+    let late = s.map_or(0, |s| s.late_replies_applied);
+    let resends = s.map_or(0, |s| s.resends);
+    if done.is_empty() && failed == 0 && late == 0 && resends == 0 {
+        return None;
+    }
+    Some(format!(
+        "process faults: {}{}; late replies applied {late}, arrivals re-sent {resends}",
+        if done.is_empty() {
+            "none".to_string()
+        } else {
+            done.join(", ")
+        },
+        if failed > 0 {
+            format!(" ({failed} not carried out)")
+        } else {
+            String::new()
+        },
+    ))
 }

@@ -110,8 +110,49 @@ impl Children {
         self.procs.iter().filter(|p| p.status.is_none()).count()
     }
 
+    /// The latest process of `role` (a restarted agent has earlier ones).
     pub fn get(&self, role: Role) -> Option<&ChildProc> {
-        self.procs.iter().find(|p| p.role == role)
+        self.procs.iter().rev().find(|p| p.role == role)
+    }
+
+    /// Whether the latest process of `role` still runs.
+    pub fn running_role(&self, role: Role) -> bool {
+        self.get(role).is_some_and(|p| p.status.is_none())
+    }
+
+    /// Pids of the earlier processes of `role`, oldest first.
+    pub fn earlier_pids(&self, role: Role) -> Vec<u32> {
+        let mut pids: Vec<u32> = self
+            .procs
+            .iter()
+            .filter(|p| p.role == role)
+            .map(|p| p.pid)
+            .collect();
+        pids.pop();
+        pids
+    }
+
+    /// Sends `sig` to the running process of `role`; false if there is none.
+    pub fn signal_role(&self, role: Role, sig: i32) -> bool {
+        self.get(role)
+            .filter(|p| p.status.is_none())
+            .is_some_and(|p| supervise::signal(p.pid, sig))
+    }
+
+    /// SIGKILLs the running process of `role` and reaps it (a planned kill: not reported by
+    /// [`Children::poll`]); false if none ran.
+    pub fn kill_now(&mut self, role: Role) -> bool {
+        let Some(p) = self
+            .procs
+            .iter_mut()
+            .rev()
+            .find(|p| p.role == role && p.status.is_none())
+        else {
+            return false;
+        };
+        let _ = p.child.kill();
+        p.status = p.child.wait().ok();
+        true
     }
 
     pub fn signal_all(&self, sig: i32) {
@@ -129,6 +170,8 @@ impl Children {
             std::thread::sleep(Duration::from_millis(5));
         }
         if self.running() > 0 {
+            // A stopped process does not act on SIGTERM until it is continued.
+            self.signal_all(libc_sig::CONT);
             self.signal_all(libc_sig::TERM);
             let deadline = Instant::now() + grace;
             while self.running() > 0 && Instant::now() < deadline {
@@ -156,4 +199,7 @@ impl Drop for Children {
 pub mod libc_sig {
     pub const TERM: i32 = 15;
     pub const KILL: i32 = 9;
+    /// Linux numbers (x86-64 and aarch64).
+    pub const STOP: i32 = 19;
+    pub const CONT: i32 = 18;
 }

@@ -10,7 +10,8 @@ use anyhow::Result;
 use swarmrank_agent::estimate::Estimate;
 use swarmrank_agent::machine::{AgentCounters, EstimatorKind};
 use swarmrank_agent::patrol::IdlenessMonitor;
-use swarmrank_agent::transport::frames::{StepRecord, Telemetry};
+use swarmrank_agent::transport::frames::{StepRecord, Telemetry, WireChannelStats};
+use swarmrank_sim_world::channel::ChannelStats;
 use swarmrank_sim_world::world::Measurement;
 
 use crate::run::setup::ResolvedRun;
@@ -31,8 +32,11 @@ pub struct Collector {
     metrics: MetricsTracker,
     monitor: IdlenessMonitor,
     snapshots: Vec<Option<Telemetry>>,
-    /// An agent declared dead after step s is left out of the views from step s + 1 on.
-    dead_after: Vec<Option<u64>>,
+    /// Per agent: steps `[from, until)` it was dead (`until` None: still dead), left out of
+    /// the views. A killed and restarted agent has a closed interval.
+    dead: Vec<Vec<(u64, Option<u64>)>>,
+    /// The channel model's totals at the last processed step (`None`: ideal channel).
+    channel: Option<WireChannelStats>,
     last_step: Option<u64>,
     finished: Option<Finish>,
     /// Steps whose record never arrived (a lossy overwrite; should stay 0).
@@ -55,7 +59,8 @@ impl Collector {
             monitor: IdlenessMonitor::new(run.bundle.graph.node_count()),
             truth,
             snapshots: vec![None; n],
-            dead_after: vec![None; n],
+            dead: vec![Vec::new(); n],
+            channel: None,
             last_step: None,
             finished: None,
             records_missing: 0,
@@ -79,15 +84,41 @@ impl Collector {
 
     /// Leaves `agent` out of every step after the last processed one.
     pub fn mark_dead(&mut self, agent: usize) {
-        if let Some(d) = self.dead_after.get_mut(agent)
-            && d.is_none()
+        let from = self.last_step.map_or(1, |s| s + 1);
+        self.mark_dead_from(agent, from);
+    }
+
+    /// Leaves `agent` out of the views from `step` on (a planned kill at `step`).
+    pub fn mark_dead_from(&mut self, agent: usize, step: u64) {
+        if let Some(d) = self.dead.get_mut(agent)
+            && d.last().is_none_or(|(_, until)| until.is_some())
         {
-            *d = Some(self.last_step.unwrap_or(0));
+            d.push((step, None));
         }
     }
 
-    fn live_at(dead_after: &[Option<u64>], agent: usize, step: u64) -> bool {
-        dead_after[agent].is_none_or(|d| step <= d)
+    /// `agent` counts again from `step` on (restarted at `step`).
+    pub fn revive(&mut self, agent: usize, step: u64) {
+        if let Some(d) = self.dead.get_mut(agent)
+            && let Some(last) = d.last_mut()
+            && last.1.is_none()
+        {
+            last.1 = Some(step.max(last.0));
+        }
+    }
+
+    /// Whether `agent` is dead at the end of collection (it does not count at the end).
+    pub fn dead_now(&self, agent: usize) -> bool {
+        self.dead
+            .get(agent)
+            .and_then(|d| d.last())
+            .is_some_and(|(_, until)| until.is_none())
+    }
+
+    fn live_at(dead: &[Vec<(u64, Option<u64>)>], agent: usize, step: u64) -> bool {
+        !dead[agent]
+            .iter()
+            .any(|&(from, until)| step >= from && until.is_none_or(|u| step < u))
     }
 
     /// Handles one record; returns the finish once the run is over (later records are ignored).
@@ -132,13 +163,16 @@ impl Collector {
         if !rec.missing.is_empty() {
             self.steps_with_missing_replies += 1;
         }
+        if rec.channel.is_some() {
+            self.channel = rec.channel;
+        }
         let step = rec.step;
         self.last_step = Some(step);
         if step >= 1 {
-            let (snapshots, dead_after) = (&self.snapshots, &self.dead_after);
+            let (snapshots, dead) = (&self.snapshots, &self.dead);
             let all = self
                 .metrics
-                .observe(step, |k| views(snapshots, dead_after, step, k));
+                .observe(step, |k| views(snapshots, dead, step, k));
             if self.stop_at_consensus && all {
                 self.finished = Some(Finish::Consensus(step));
             }
@@ -152,9 +186,9 @@ impl Collector {
     /// The run's figures as of the last processed step (what `Swarm::report` computes).
     pub fn report(&self, run: &ResolvedRun) -> RunReport {
         let step = self.last_step.unwrap_or(0);
-        let (snapshots, dead_after) = (&self.snapshots, &self.dead_after);
+        let (snapshots, dead) = (&self.snapshots, &self.dead);
         let unaries: Vec<Vec<(f64, f64)>> = (0..self.n)
-            .filter(|&a| Self::live_at(dead_after, a, step))
+            .filter(|&a| Self::live_at(dead, a, step))
             .filter_map(|a| snapshots[a].as_ref().map(|t| t.unaries.clone()))
             .collect();
         let gbp = run.agent_params.first().map(|p| p.gbp).unwrap_or_default();
@@ -166,13 +200,13 @@ impl Collector {
         // The first live agent's replica stands for the pool, as in `Swarm::report`.
         self.metrics.report(
             step,
-            |k| views(snapshots, dead_after, step, k),
+            |k| views(snapshots, dead, step, k),
             &run.bundle.graph,
             &gbp,
             &unaries,
             &counters,
             self.monitor.metrics(),
-            None,
+            self.channel.map(channel_stats),
         )
     }
 
@@ -185,17 +219,30 @@ impl Collector {
     }
 }
 
+/// The channel model's totals as the world sent them.
+pub fn channel_stats(w: WireChannelStats) -> ChannelStats {
+    ChannelStats {
+        delivered: w.delivered,
+        dropped_range: w.dropped_range,
+        dropped_loss: w.dropped_loss,
+        dropped_partition: w.dropped_partition,
+        dropped_bandwidth: w.dropped_bandwidth,
+        duplicated: w.duplicated,
+        dropped_dead: w.dropped_dead,
+    }
+}
+
 /// Each live agent's estimates of `kind` at `step`, in agent order.
 fn views<'a>(
     snapshots: &'a [Option<Telemetry>],
-    dead_after: &[Option<u64>],
+    dead: &[Vec<(u64, Option<u64>)>],
     step: u64,
     kind: EstimatorKind,
 ) -> Vec<&'a [Estimate]> {
     snapshots
         .iter()
         .enumerate()
-        .filter(|(a, _)| Collector::live_at(dead_after, *a, step))
+        .filter(|(a, _)| Collector::live_at(dead, *a, step))
         .filter_map(|(_, s)| s.as_ref().map(|t| t.estimates(kind)))
         .collect()
 }

@@ -11,12 +11,21 @@
 //! Supervision: children are watched (`try_wait`) every poll; an agent that dies is reported
 //! to the world (which stops waiting for it), its dead iceoryx2 node is cleaned at once, and it
 //! is left out of the metrics from then on. SIGINT/SIGTERM stop the world and every agent
-//! within a second, then the outputs are written from what was collected.
+//! within a second, then the outputs are written from what was collected. A world that dies
+//! ends the run: the agents are stopped, what was collected is written (`stop` =
+//! `world-died`) and the launch fails.
+//!
+//! Faults: the world carries out the plan (it is the clock) and asks for the process faults
+//! ([`ToCoordinator::Control`]); the coordinator SIGKILLs (and cleans the dead node),
+//! respawns with the same spec, prefix and state directory (the agent replays its journal),
+//! SIGSTOPs or SIGCONTs, then answers [`ToWorld::ControlDone`]. See [`faults`].
 
 pub mod children;
 pub mod collector;
+pub mod faults;
 pub mod janitor;
 pub mod report;
+pub mod world_plan;
 
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -24,7 +33,9 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
-use swarmrank_agent::transport::frames::{ToCoordinator, ToWorld, decode_frame, encode_frame};
+use swarmrank_agent::transport::frames::{
+    ControlRequest, ProcessStats, ToCoordinator, ToWorld, WorldSummary, decode_frame, encode_frame,
+};
 use swarmrank_agent::transport::iox::{
     IoxEndpoint, SwarmQos, cleanup_dead_nodes, make_config, names, quiet_logs,
 };
@@ -40,7 +51,9 @@ use crate::run::setup::{ResolvedRun, SetupSummary};
 use crate::run::{RunReport, resolve};
 use children::{Children, Role, describe, locate};
 use collector::{Collector, Finish};
+use faults::{AgentCommand, ProcessFault};
 use report::{AgentProcess, LaunchInfo, WorldProcess};
+use world_plan::WorldPlan;
 
 /// How a launch runs.
 #[derive(Debug, Clone)]
@@ -147,6 +160,16 @@ pub fn launch(
     let spec_path = run_dir.0.join("launch.spec");
     std::fs::write(&spec_path, spec.to_bytes()?)
         .with_context(|| format!("writing {}", spec_path.display()))?;
+    let plan = WorldPlan {
+        comms: cfg.comms.clone(),
+        faults: run.plan.clone(),
+    };
+    let plan_path = run_dir.0.join(world_plan::FILE_NAME);
+    std::fs::write(
+        &plan_path,
+        plan.to_bytes(run.run_id).map_err(anyhow::Error::msg)?,
+    )
+    .with_context(|| format!("writing {}", plan_path.display()))?;
 
     // Create every service first, with the final QoS; children open them with the same values.
     let iox_cfg = make_config(&prefix)?;
@@ -180,13 +203,28 @@ pub fn launch(
         v.extend_from_slice(extra);
         v
     };
+    // Agents that may be restarted journal their measurements (and replay them on restart).
+    let state_dir = faults::needs_journal(&run.plan).then(|| out.join("state"));
+    if let Some(d) = &state_dir {
+        std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
+    }
+    // `--id` last: tests find an agent's process by its command line's end.
+    let agent_args = |a: usize| -> Vec<String> {
+        let mut extra = Vec::new();
+        if let Some(d) = &state_dir {
+            extra.extend([
+                "--state-dir".to_string(),
+                d.display().to_string(),
+                "--fsync".to_string(),
+                faults::FSYNC_POLICY.to_string(),
+            ]);
+        }
+        extra.extend(["--id".to_string(), a.to_string()]);
+        common(&extra)
+    };
     kids.spawn(Role::World, &world_bin, &common(&[]))?;
     for a in 0..n {
-        kids.spawn(
-            Role::Agent(a as u16),
-            &agent_bin,
-            &common(&["--id".into(), a.to_string()]),
-        )?;
+        kids.spawn(Role::Agent(a as u16), &agent_bin, &agent_args(a))?;
     }
 
     let mut trace = CsvTrace::create(out, n)?;
@@ -200,7 +238,10 @@ pub fn launch(
         ready: false,
         done: None,
         finals: vec![None; n],
+        tables: vec![None; n],
         died: vec![None; n],
+        commands: Vec::new(),
+        process_faults: vec![Vec::new(); n],
         stop_sent: false,
         stop_reason: None,
         world_failed: None,
@@ -228,6 +269,31 @@ pub fn launch(
             state.request_stop(&mut t)?;
         }
         state.drain(&mut t, &mut collector, &mut trace)?;
+        for cmd in std::mem::take(&mut state.commands) {
+            let ok = faults::carry_out(&cmd, &mut kids, &agent_bin, &agent_args, &mut collector);
+            if cmd.request == ControlRequest::Kill {
+                // The killed node's resources go at once (the services are lossy, but its
+                // slots must be free for a restart).
+                let _ = t.node().try_cleanup_dead_nodes();
+            }
+            let a = usize::from(cmd.agent);
+            if let Some(list) = state.process_faults.get_mut(a) {
+                list.push(ProcessFault {
+                    step: cmd.step,
+                    request: cmd.request,
+                    ok,
+                });
+            }
+            state.send_control(
+                &mut t,
+                &ToWorld::ControlDone {
+                    step: cmd.step,
+                    agent: cmd.agent,
+                    request: cmd.request,
+                    ok,
+                },
+            )?;
+        }
         if state.ready && ready_at.is_none() {
             ready_at = Some(Instant::now());
         }
@@ -264,9 +330,15 @@ pub fn launch(
                 }
                 Role::World => {
                     if state.done.is_none() {
-                        state.world_failed =
-                            Some(describe(kids.get(Role::World).and_then(|p| p.status)));
-                        state.stop_reason.get_or_insert("world-failed");
+                        let status = kids.get(Role::World).and_then(|p| p.status);
+                        state.world_failed = Some(describe(status));
+                        // Killed by a signal: it died; an error exit: it failed.
+                        let died = status.is_some_and(|s| s.code().is_none());
+                        state.stop_reason.get_or_insert(if died {
+                            "world-died"
+                        } else {
+                            "world-failed"
+                        });
                     }
                 }
             }
@@ -306,7 +378,17 @@ pub fn launch(
         .filter(|f| !supervise::is_management_file(f))
         .collect();
 
-    let report = collector.report(&run);
+    let mut report = collector.report(&run);
+    let alive_at_end: Vec<bool> = (0..n)
+        .map(|a| state.died[a].is_none() && !collector.dead_now(a))
+        .collect();
+    report.ledger = state
+        .done
+        .as_ref()
+        .and_then(|d| faults::ledger(d, &state.tables, &alive_at_end));
+    if let Some(d) = &state.done {
+        report.faults = faults::applied(&run.plan, &d.faults);
+    }
     let paths = trace.finish()?;
     let wall = started.elapsed().as_secs_f64();
     let stepping_s = ready_at.map(|r| r.elapsed().as_secs_f64());
@@ -329,7 +411,7 @@ pub fn launch(
             pid: kids.get(Role::World).map_or(0, |p| p.pid),
             exit: describe(kids.get(Role::World).and_then(|p| p.status)),
             failed: state.world_failed.clone(),
-            summary: state.done,
+            summary: state.done.clone(),
         },
         agents: (0..n)
             .map(|a| {
@@ -338,7 +420,10 @@ pub fn launch(
                     id: a as u16,
                     pid: p.map_or(0, |p| p.pid),
                     exit: describe(p.and_then(|p| p.status)),
+                    earlier_pids: kids.earlier_pids(Role::Agent(a as u16)),
                     died_after_step: state.died[a],
+                    faults: state.process_faults[a].clone(),
+                    alive_at_end: alive_at_end[a],
                     stats: state.finals[a],
                     counters: collector.counters(a),
                 }
@@ -357,7 +442,16 @@ pub fn launch(
     };
     write_outputs(cfg, &run, &setup, &report, &info, out, picture, &paths)?;
     if let Some(f) = &state.world_failed {
-        bail!("the world process failed ({f}); outputs hold what was collected");
+        bail!(
+            "the world process {} ({f}) at step {}; the agents were stopped and the outputs \
+             hold what was collected",
+            if state.stop_reason == Some("world-died") {
+                "died"
+            } else {
+                "failed"
+            },
+            collector.last_step().unwrap_or(0)
+        );
     }
     Ok(LaunchOutcome {
         setup,
@@ -410,9 +504,14 @@ struct Supervisor {
     control_link: swarmrank_agent::transport::LinkId,
     buf: Vec<u8>,
     ready: bool,
-    done: Option<swarmrank_agent::transport::frames::WorldSummary>,
-    finals: Vec<Option<swarmrank_agent::transport::frames::ProcessStats>>,
+    done: Option<WorldSummary>,
+    finals: Vec<Option<ProcessStats>>,
+    /// Each agent's table counts at the end, settled with what was travelling to it.
+    tables: Vec<Option<Vec<u32>>>,
     died: Vec<Option<u64>>,
+    /// Process faults the world asked for, not carried out yet.
+    commands: Vec<AgentCommand>,
+    process_faults: Vec<Vec<ProcessFault>>,
     stop_sent: bool,
     stop_reason: Option<&'static str>,
     world_failed: Option<String>,
@@ -459,6 +558,20 @@ impl Supervisor {
                     }
                 }
                 Ok(ToCoordinator::Done(summary)) => self.done = Some(summary),
+                Ok(ToCoordinator::Table { agent, counts }) => {
+                    if let Some(t) = self.tables.get_mut(usize::from(agent)) {
+                        *t = Some(counts);
+                    }
+                }
+                Ok(ToCoordinator::Control {
+                    step,
+                    agent,
+                    request,
+                }) => self.commands.push(AgentCommand {
+                    step,
+                    agent,
+                    request,
+                }),
                 Err(_) => self.frames_dropped += 1,
             }
         }

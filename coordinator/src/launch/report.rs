@@ -7,6 +7,7 @@ use swarmrank_agent::machine::AgentCounters;
 use swarmrank_agent::transport::frames::{ProcessStats, WorldSummary};
 use swarmrank_agent::transport::spec::ClockMode;
 
+use super::faults::ProcessFault;
 use super::janitor::CleanupReport;
 use crate::output::RunSummary;
 
@@ -24,11 +25,18 @@ pub struct WorldProcess {
 #[derive(Debug, Clone, Serialize)]
 pub struct AgentProcess {
     pub id: u16,
+    /// The latest process (a restarted agent's new one).
     pub pid: u32,
     pub exit: String,
+    /// Processes of this agent before the latest (killed by the plan), oldest first.
+    pub earlier_pids: Vec<u32>,
     /// Set when the process died during the run: the last step processed before the death
     /// was noticed; the agent is left out of the metrics after it.
     pub died_after_step: Option<u64>,
+    /// Process faults of the plan carried out on it (kill, restart, pause, resume).
+    pub faults: Vec<ProcessFault>,
+    /// Whether it counted at the end (not killed or dead): its table was checked.
+    pub alive_at_end: bool,
     /// The agent's final account (missing if it died).
     pub stats: Option<ProcessStats>,
     /// Its last known counters (messages dropped by reason included).
@@ -41,7 +49,8 @@ pub struct LaunchInfo {
     pub clock: String,
     pub clock_mode: ClockMode,
     pub iox_prefix: String,
-    /// `step-limit`, `consensus`, `interrupted`, `world-failed`, `start-timeout`.
+    /// `step-limit`, `consensus`, `interrupted`, `world-died` (killed by a signal),
+    /// `world-failed` (error exit), `start-timeout`.
     pub stop: String,
     pub wall_s: f64,
     /// Steps per second from the world's start of stepping to the end.

@@ -294,3 +294,16 @@ pub fn comparable_run_json(path: &Path) -> serde_json::Value {
     obj.remove("launch");
     v
 }
+
+/// Like [`comparable_run_json`] for a pair of `run` and `launch` documents, leaving out the
+/// reference's ledger check when the launch has none (its agents did not send their tables).
+pub fn comparable_pair(reference: &Path, launch: &Path) -> (serde_json::Value, serde_json::Value) {
+    let mut a = comparable_run_json(reference);
+    let b = comparable_run_json(launch);
+    if b["report"].get("ledger").is_none()
+        && let Some(r) = a.get_mut("report").and_then(|r| r.as_object_mut())
+    {
+        r.remove("ledger");
+    }
+    (a, b)
+}

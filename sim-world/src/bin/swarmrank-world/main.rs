@@ -9,8 +9,12 @@
 //! ```text
 //! swarmrank-world --spec <run dir>/launch.spec --prefix <iceoryx2 prefix> [--parent <pid>]
 //! ```
-//! Started by `swarmrank launch`; see `stepper.rs` for the step order.
+//! Started by `swarmrank launch`; see `stepper.rs` for the step order. The channel model and
+//! the fault plan come from `world-plan.bin` next to the spec (see `plan.rs`; absent: ideal
+//! channel, no faults).
 
+mod plan;
+mod relay;
 mod stepper;
 
 use std::path::PathBuf;
@@ -22,9 +26,12 @@ use swarmrank_agent::transport::iox::{IoxEndpoint, SwarmQos, make_config, names,
 use swarmrank_agent::transport::memory::LinkRole;
 use swarmrank_agent::transport::spec::LaunchSpec;
 use swarmrank_agent::transport::supervise;
+use swarmrank_sim_world::faults::FaultAction;
 use swarmrank_sim_world::field::{BetaFieldParams, Centre};
 use swarmrank_sim_world::world::{World, WorldParams};
 
+use plan::WorldPlan;
+use relay::Relay;
 use stepper::{Stepper, WorldLinks};
 
 struct Args {
@@ -101,6 +108,16 @@ fn run() -> Result<()> {
     }
     quiet_logs();
     let spec = LaunchSpec::read(&args.spec)?;
+    let plan_path = args.spec.with_file_name(plan::FILE_NAME);
+    let plan = if plan_path.exists() {
+        WorldPlan::read(&plan_path, spec.run_id).map_err(anyhow::Error::msg)?
+    } else {
+        WorldPlan::default()
+    };
+    plan.comms
+        .validate(spec.agents)
+        .map_err(anyhow::Error::msg)
+        .context("in the world plan")?;
     let world = build_world(&spec)?;
     let nodes = spec.world.truth.len();
 
@@ -121,7 +138,27 @@ fn run() -> Result<()> {
         report,
         control,
     };
-    let mut stepper = Stepper::new(spec, world, links, parent);
+    // A plan that changes the channel needs the channel model even over an ideal `[comms]`.
+    let model = plan.faults.events().iter().any(|e| {
+        matches!(
+            e.action,
+            FaultAction::PartitionStart { .. }
+                | FaultAction::PartitionHeal { .. }
+                | FaultAction::SetLoss { .. }
+                | FaultAction::SetRange { .. }
+        )
+    });
+    // Room for the frame around the batch (header, step, visit, lengths).
+    let budget = qos.down.max_frame.saturating_sub(256);
+    let relay = Relay::new(
+        &plan.comms,
+        model,
+        spec.world.seed,
+        spec.agents,
+        spec.run_id,
+        budget,
+    );
+    let mut stepper = Stepper::new(spec, world, links, parent, relay, plan.faults);
     stepper.run(&mut transport)
 }
 

@@ -1,17 +1,20 @@
 //! The world's step loop over a [`Transport`].
 //!
 //! Lockstep, step t ≥ 1 (the in-process order of `coordinator/src/run/swarm.rs`):
+//! 0. the fault plan's events of step t act (see `faults.rs`): process faults through the
+//!    coordinator, channel and sensor faults on the world's own [`Relay`] and [`World`];
 //! 1. the robots move one cell; robots reaching their target measure (`World::step`);
-//! 2. every live agent that has something to do gets one `Step` frame: the envelopes sent in
-//!    step t−1 (all agents, whenever there are any) and its measurement (arrivals only);
-//!    an agent handles the batch in order, then its visit, exactly as in-process;
+//! 2. every live agent that has something to do gets one `Step` frame: the envelopes the
+//!    channel delivers to it at step t (see `relay.rs`; ideal channel: every envelope of
+//!    step t−1) and its measurement (arrivals only); an agent handles the batch in order,
+//!    then its visit, exactly as in-process;
 //! 3. the world waits until every contacted live agent that *arrived* replied (or the
 //!    per-step timeout): only their answers (next target, new envelopes) shape step t+1;
 //! 4. arrivals, by agent id: set the next target, record the visit; the replies' envelopes,
-//!    by agent id, become the batch of step t+1;
+//!    by agent id, go onto the channel as sent at step t;
 //! 5. once every contacted live agent has replied (or the timeout passed), the step's record
-//!    (visits, positions, every contacted agent's telemetry) goes to the coordinator, in step
-//!    order.
+//!    (visits, positions, every contacted agent's telemetry, the channel's totals) goes to the
+//!    coordinator, in step order.
 //!
 //! Agents that have neither messages nor a measurement in a step are not contacted: their
 //! state cannot change, so their last telemetry still holds. Agents that only receive a batch
@@ -22,20 +25,31 @@
 //! `report_window` steps ahead of the coordinator's last ack, so the lossy report service
 //! never overwrites a record.
 //!
-//! Realtime: the world ticks at a fixed rate whatever the agents do; arrivals are sent as
-//! they happen, replies set targets when they come (a robot waits on its node meanwhile), and
-//! agents exchange envelopes among themselves on `gbp`.
+//! Agents that do not answer (paused, slow, stopped from outside): see `late.rs`. The
+//! realtime clock is in `realtime.rs`.
+
+mod faults;
+mod inbox;
+mod late;
+mod realtime;
+mod reports;
 
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use swarmrank_agent::transport::frames::{
-    Bytes, FromAgent, Position, ProcessStats, StepRecord, StopReason, ToAgent, ToCoordinator,
-    ToWorld, Visit, VisitRecord, WorldSummary, decode_frame, encode_frame,
+    Bytes, Position, ProcessStats, StopReason, ToAgent, ToCoordinator, Visit, VisitRecord,
+    WireChannelStats, encode_frame,
 };
 use swarmrank_agent::transport::spec::{ClockMode, LaunchSpec};
-use swarmrank_agent::transport::{LinkId, Received, Transport, Wake, monotonic_ns, supervise};
+use swarmrank_agent::transport::{LinkId, Transport, Wake, monotonic_ns, supervise};
+use swarmrank_sim_world::channel::ChannelStats;
+use swarmrank_sim_world::faults::FaultPlan;
 use swarmrank_sim_world::world::{Measurement, World};
+
+use crate::relay::{Batches, Relay};
+use faults::FaultState;
+use late::Parked;
 
 /// Wake the coordinator every this many records (it also polls on a short timer).
 const NOTIFY_EVERY: u64 = 32;
@@ -73,16 +87,37 @@ struct Reply {
     telemetry: Vec<u8>,
 }
 
+/// What a closed step hands to its record.
+struct Closed {
+    visits: Vec<VisitRecord>,
+    positions: Vec<Position>,
+    channel: Option<WireChannelStats>,
+}
+
 /// A lockstep step whose record is not sent yet.
 struct Pending {
     step: u64,
     contacted: Vec<bool>,
     /// Contacted agents with a visit: the step cannot close without their replies.
     arrived: Vec<bool>,
+    /// The visit each agent was sent (to send it again if it is not answered).
+    visits: Vec<Option<Visit>>,
     replies: Vec<Option<Reply>>,
     deadline: Instant,
-    /// Visits and positions, once the step's arrivals are applied.
-    closed: Option<(Vec<VisitRecord>, Vec<Position>)>,
+    /// Visits, positions and channel totals, once the step's arrivals are applied.
+    closed: Option<Closed>,
+}
+
+pub fn wire_stats(s: ChannelStats) -> WireChannelStats {
+    WireChannelStats {
+        delivered: s.delivered,
+        dropped_range: s.dropped_range,
+        dropped_loss: s.dropped_loss,
+        dropped_partition: s.dropped_partition,
+        dropped_bandwidth: s.dropped_bandwidth,
+        duplicated: s.duplicated,
+        dropped_dead: s.dropped_dead,
+    }
 }
 
 pub struct Stepper {
@@ -91,8 +126,18 @@ pub struct Stepper {
     links: WorldLinks,
     parent: u32,
     n: usize,
+    relay: Relay,
+    /// The agent's process is believed to run (not killed, not reported dead).
     live: Vec<bool>,
+    /// SIGSTOPped on the world's order: contacted, never waited for.
+    paused: Vec<bool>,
     hello: Vec<bool>,
+    faults: FaultState,
+    /// Arrivals whose step closed without the agent's reply (the robot waits on its node).
+    parked: Vec<Option<Parked>>,
+    /// Telemetry of late replies (with their step), sent with the next record of a later
+    /// step.
+    late_telemetry: Vec<Option<(u64, Vec<u8>)>>,
     /// Lockstep steps whose records wait for replies, oldest first.
     pending: std::collections::VecDeque<Pending>,
     /// How many of them may be open (0: wait for every reply of each step).
@@ -104,12 +149,14 @@ pub struct Stepper {
     rt_visits: Vec<VisitRecord>,
     rt_telemetry: Vec<Option<Vec<u8>>>,
     finals: Vec<Option<ProcessStats>>,
-    /// Envelopes of the previous step, in global send order.
-    in_flight: Vec<Vec<u8>>,
+    /// Each agent's table counts at the end (`FromAgent::Table`).
+    tables: Vec<Option<Vec<u32>>>,
     acked: u64,
     stop: Option<StopReason>,
     frames_dropped: u64,
     late_replies: u64,
+    late_replies_applied: u64,
+    resends: u64,
     step_timeouts: u64,
     wakeups: u64,
     buf: Vec<u8>,
@@ -117,15 +164,28 @@ pub struct Stepper {
 }
 
 impl Stepper {
-    pub fn new(spec: LaunchSpec, world: World, links: WorldLinks, parent: u32) -> Stepper {
+    /// `relay` carries the envelopes between agents; `plan` is the run's fault timeline.
+    pub fn new(
+        spec: LaunchSpec,
+        world: World,
+        links: WorldLinks,
+        parent: u32,
+        relay: Relay,
+        plan: FaultPlan,
+    ) -> Stepper {
         let n = spec.agents;
         Stepper {
             world,
             links,
             parent,
             n,
+            relay,
             live: vec![true; n],
+            paused: vec![false; n],
             hello: vec![false; n],
+            faults: FaultState::new(plan, n),
+            parked: vec![None; n],
+            late_telemetry: vec![None; n],
             pending: std::collections::VecDeque::new(),
             pipeline: pipeline_depth(),
             unwoken: vec![0; n],
@@ -133,11 +193,13 @@ impl Stepper {
             rt_visits: Vec::new(),
             rt_telemetry: vec![None; n],
             finals: vec![None; n],
-            in_flight: Vec::new(),
+            tables: vec![None; n],
             acked: 0,
             stop: None,
             frames_dropped: 0,
             late_replies: 0,
+            late_replies_applied: 0,
+            resends: 0,
             step_timeouts: 0,
             wakeups: 0,
             buf: Vec::new(),
@@ -214,113 +276,6 @@ impl Stepper {
         Ok(())
     }
 
-    /// Handles every pending frame.
-    fn drain<T: Transport>(&mut self, t: &mut T) -> Result<()> {
-        let mut frames: Vec<(LinkId, Vec<u8>)> = Vec::new();
-        t.receive(&mut |r: Received<'_>| frames.push((r.link, r.bytes.to_vec())))
-            .context("receiving")?;
-        for (link, bytes) in frames {
-            if link == self.links.up {
-                self.on_agent_frame(t, &bytes)?;
-            } else if link == self.links.control {
-                self.on_control_frame(&bytes);
-            }
-        }
-        Ok(())
-    }
-
-    fn on_control_frame(&mut self, bytes: &[u8]) {
-        match decode_frame::<ToWorld>(bytes, self.run_id()) {
-            Ok(ToWorld::Ack { step }) => self.acked = self.acked.max(step),
-            Ok(ToWorld::AgentDead { agent }) => {
-                if let Some(l) = self.live.get_mut(usize::from(agent)) {
-                    *l = false;
-                }
-            }
-            Ok(ToWorld::Stop) => {
-                self.stop.get_or_insert(StopReason::Requested);
-            }
-            Err(_) => self.frames_dropped += 1,
-        }
-    }
-
-    fn on_agent_frame<T: Transport>(&mut self, t: &mut T, bytes: &[u8]) -> Result<()> {
-        let frame: FromAgent<'_> = match decode_frame(bytes, self.run_id()) {
-            Ok(f) => f,
-            Err(_) => {
-                self.frames_dropped += 1;
-                return Ok(());
-            }
-        };
-        let agent = match &frame {
-            FromAgent::Hello { agent, .. }
-            | FromAgent::Reply { agent, .. }
-            | FromAgent::Telemetry { agent, .. }
-            | FromAgent::Final { agent, .. } => usize::from(*agent),
-        };
-        if agent >= self.n {
-            self.frames_dropped += 1;
-            return Ok(());
-        }
-        match frame {
-            FromAgent::Hello { .. } => self.hello[agent] = true,
-            FromAgent::Final { stats, .. } => self.finals[agent] = Some(stats),
-            FromAgent::Telemetry { telemetry, .. } => {
-                self.rt_telemetry[agent] = Some(telemetry.to_vec());
-            }
-            FromAgent::Reply {
-                step,
-                next,
-                out,
-                telemetry,
-                ..
-            } => {
-                let slot = self
-                    .pending
-                    .iter_mut()
-                    .find(|p| p.step == step && p.contacted[agent] && p.replies[agent].is_none());
-                if let Some(p) = slot {
-                    p.replies[agent] = Some(Reply {
-                        next,
-                        out: out.iter().map(|b| b.to_vec()).collect(),
-                        telemetry: telemetry.to_vec(),
-                    });
-                } else if self.spec.realtime() {
-                    self.on_realtime_reply(t, agent, step, next, &telemetry)?;
-                } else {
-                    self.late_replies += 1;
-                }
-            }
-        }
-        Ok(())
-    }
-
-    fn on_realtime_reply<T: Transport>(
-        &mut self,
-        _t: &mut T,
-        agent: usize,
-        step: u64,
-        next: Option<u32>,
-        telemetry: &[u8],
-    ) -> Result<()> {
-        self.rt_telemetry[agent] = Some(telemetry.to_vec());
-        match self.pending_arrival[agent] {
-            Some(m) if m.step == step => {
-                self.pending_arrival[agent] = None;
-                let next = self.apply_next(agent, next);
-                self.rt_visits.push(VisitRecord {
-                    step: m.step,
-                    agent: agent as u16,
-                    node: m.node as u32,
-                    value: m.value,
-                    next,
-                });
-            }
-            _ => self.late_replies += 1,
-        }
-        Ok(())
-    }
-
     /// Sets the robot's next target; returns the target it now has.
     fn apply_next(&mut self, agent: usize, next: Option<u32>) -> u32 {
         if let Some(next) = next
@@ -343,51 +298,61 @@ impl Stepper {
             .context("sending to the coordinator")
     }
 
+    /// Whether the world waits for agent `a`'s answers.
+    fn awaited(&self, a: usize) -> bool {
+        self.live[a] && !self.paused[a]
+    }
+
     /// Sends each contacted agent its frame for `step` (`visits[a]` may be None) and opens
-    /// the step's pending record.
+    /// the step's pending record. An agent without a visit is contacted when its batch is not
+    /// empty.
     fn contact<T: Transport>(
         &mut self,
         t: &mut T,
         step: u64,
         visits: &[Option<Visit>],
-        everyone: bool,
+        batches: &Batches,
         timeout: Duration,
     ) -> Result<()> {
-        let batch: Vec<Bytes<'_>> = self.in_flight.iter().map(|b| Bytes(b)).collect();
-        // Agents without a visit all get the same bytes: encode them once.
+        // Ideal channel: agents without a visit all get the same bytes: encode them once.
         let mut plain = Vec::new();
-        encode_frame(
-            self.spec.run_id,
-            &ToAgent::Step {
-                step,
-                visit: None,
-                batch: batch.clone(),
-            },
-            &mut plain,
-        )?;
+        if let Batches::Shared(all) = batches
+            && !all.is_empty()
+        {
+            let batch: Vec<Bytes<'_>> = all.iter().map(|b| Bytes(b)).collect();
+            encode_frame(
+                self.spec.run_id,
+                &ToAgent::Step {
+                    step,
+                    visit: None,
+                    batch,
+                },
+                &mut plain,
+            )?;
+        }
         let mut own = Vec::new();
         let mut contacted = vec![false; self.n];
         let mut arrived = vec![false; self.n];
         for (a, visit) in visits.iter().enumerate().take(self.n) {
-            if !self.live[a] || !(everyone || visit.is_some()) {
+            let envelopes = batches.for_agent(a);
+            if !self.live[a] || (envelopes.is_empty() && visit.is_none()) {
                 continue;
             }
             contacted[a] = true;
             arrived[a] = visit.is_some();
-            let bytes = match *visit {
-                None => &plain,
-                Some(v) => {
-                    encode_frame(
-                        self.spec.run_id,
-                        &ToAgent::Step {
-                            step,
-                            visit: Some(v),
-                            batch: batch.clone(),
-                        },
-                        &mut own,
-                    )?;
-                    &own
-                }
+            let bytes = if visit.is_none() && !plain.is_empty() {
+                &plain
+            } else {
+                encode_frame(
+                    self.spec.run_id,
+                    &ToAgent::Step {
+                        step,
+                        visit: *visit,
+                        batch: envelopes.iter().map(|b| Bytes(b)).collect(),
+                    },
+                    &mut own,
+                )?;
+                &own
             };
             // An agent that only has a batch to read is woken every WAKE_BATCH frames (or
             // when a record waits for it): it then reads them all in one go.
@@ -405,6 +370,7 @@ impl Stepper {
             step,
             contacted,
             arrived,
+            visits: visits.iter().take(self.n).copied().collect(),
             replies: (0..self.n).map(|_| None).collect(),
             deadline: Instant::now() + timeout,
             closed: None,
@@ -413,10 +379,10 @@ impl Stepper {
     }
 
     /// True when `p` has every reply it needs (`all`: of every contacted agent; else of the
-    /// arrived ones), counting dead agents as answered.
-    fn answered(live: &[bool], p: &Pending, all: bool) -> bool {
-        (0..live.len()).all(|a| {
-            !p.contacted[a] || !live[a] || (!all && !p.arrived[a]) || p.replies[a].is_some()
+    /// arrived ones), counting dead and paused agents as answered.
+    fn answered(&self, p: &Pending, all: bool) -> bool {
+        (0..self.n).all(|a| {
+            !p.contacted[a] || !self.awaited(a) || (!all && !p.arrived[a]) || p.replies[a].is_some()
         })
     }
 
@@ -428,9 +394,7 @@ impl Stepper {
             self.emit_ready(t)?;
             let now = Instant::now();
             let newest_ok = self.pending.back().is_none_or(|p| {
-                p.closed.is_some()
-                    || Self::answered(&self.live, p, self.pipeline == 0)
-                    || now >= p.deadline
+                p.closed.is_some() || self.answered(p, self.pipeline == 0) || now >= p.deadline
             });
             let depth_ok = if flush {
                 self.pending.is_empty()
@@ -470,73 +434,56 @@ impl Stepper {
         Ok(())
     }
 
-    /// Sends the oldest records while they are closed and answered (or past their deadline).
-    fn emit_ready<T: Transport>(&mut self, t: &mut T) -> Result<()> {
-        let now = Instant::now();
-        while let Some(p) = self.pending.front() {
-            let done =
-                p.closed.is_some() && (Self::answered(&self.live, p, true) || now >= p.deadline);
-            if !done {
-                return Ok(());
-            }
-            let Some(p) = self.pending.pop_front() else {
-                return Ok(());
-            };
-            self.send_record(t, p)?;
-        }
-        Ok(())
+    /// Who can receive on the channel now.
+    fn alive_mask(&self) -> Vec<bool> {
+        self.live.clone()
     }
 
-    fn send_record<T: Transport>(&mut self, t: &mut T, p: Pending) -> Result<()> {
-        let missing: Vec<u16> = (0..self.n)
-            .filter(|&a| p.contacted[a] && self.live[a] && p.replies[a].is_none())
-            .map(|a| a as u16)
-            .collect();
-        if !missing.is_empty() {
-            self.step_timeouts += 1;
-        }
-        let (visits, positions) = p.closed.unwrap_or_default();
-        let record = StepRecord {
-            step: p.step,
-            visits,
-            positions,
-            telemetry: p
-                .replies
-                .iter()
-                .enumerate()
-                .filter_map(|(a, r)| r.as_ref().map(|r| (a as u16, Bytes(&r.telemetry))))
-                .collect(),
-            missing,
-        };
-        let wake = p.step.is_multiple_of(NOTIFY_EVERY) || p.step == self.spec.steps;
-        self.send_coordinator(t, &ToCoordinator::Step(record), wake)
-    }
-
-    /// Applies the newest step's arrivals (next targets, visit records, next batch).
+    /// Applies the newest step's arrivals (next targets, visit records, channel sends).
     fn close_newest(&mut self, arrivals: &[(usize, Measurement)]) {
         let Some(mut p) = self.pending.pop_back() else {
             return;
         };
         let mut visits = Vec::with_capacity(arrivals.len());
-        self.in_flight.clear();
+        let alive = self.alive_mask();
         for (a, m) in arrivals {
-            let reply = p.replies[*a].as_mut();
+            let a = *a;
+            let reply = p.replies[a].as_mut();
+            let answered = reply.is_some();
             let next = reply.as_ref().and_then(|r| r.next);
             if let Some(r) = reply {
-                self.in_flight.append(&mut r.out);
+                let out = std::mem::take(&mut r.out);
+                let world = &self.world;
+                let n = self.n;
+                self.relay.post(
+                    p.step,
+                    a,
+                    out,
+                    &|| (0..n).map(|i| world.position_m(i)).collect(),
+                    &alive,
+                );
             }
-            let next = self.apply_next(*a, next);
+            let next = self.apply_next(a, next);
+            if !answered && let Some(v) = p.visits.get(a).copied().flatten() {
+                self.park(a, p.step, v);
+            } else {
+                self.parked[a] = None;
+            }
             if m.node != usize::MAX {
                 visits.push(VisitRecord {
                     step: p.step,
-                    agent: *a as u16,
+                    agent: a as u16,
                     node: m.node as u32,
                     value: m.value,
                     next,
                 });
             }
         }
-        p.closed = Some((visits, self.positions(p.step)));
+        p.closed = Some(Closed {
+            visits,
+            positions: self.positions(p.step),
+            channel: self.relay.stats().map(wire_stats),
+        });
         self.pending.push_back(p);
     }
 
@@ -579,21 +526,13 @@ impl Stepper {
             })
             .collect();
         let timeout = self.step_timeout().max(Duration::from_secs(5));
-        self.contact(t, 0, &visits, true, timeout)?;
+        self.contact(t, 0, &visits, &Batches::Shared(Vec::new()), timeout)?;
         self.barrier(t, false)?;
         // Every agent "arrives" at step 0; only the measured ones make a visit record.
         let arrivals: Vec<(usize, Measurement)> = (0..self.n)
             .map(|a| match starts.iter().find(|m| m.agent == a) {
                 Some(m) => (a, *m),
-                None => (
-                    a,
-                    Measurement {
-                        step: 0,
-                        agent: a,
-                        node: usize::MAX,
-                        value: 0.0,
-                    },
-                ),
+                None => (a, no_measurement(0, a)),
             })
             .collect();
         self.close_newest(&arrivals);
@@ -639,10 +578,16 @@ impl Stepper {
             if self.stop.is_some() {
                 return Ok(());
             }
+            let restarted = self.apply_faults(t, step)?;
+            if self.stop.is_some() {
+                return Ok(());
+            }
             if !self.live.iter().any(|l| *l) {
                 self.stop = Some(StopReason::NoAgents);
                 return Ok(());
             }
+            self.resend_parked(t, step)?;
+            let batches = self.relay.take(step, self.n);
             let arrivals: Vec<Measurement> = self.world.step().to_vec();
             let mut visits = vec![None; self.n];
             for m in &arrivals {
@@ -651,127 +596,40 @@ impl Stepper {
                     value: m.value,
                 });
             }
-            let everyone = !self.in_flight.is_empty();
-            self.contact(t, step, &visits, everyone, timeout)?;
+            // A restarted agent starts again where its robot is headed (unless it arrived
+            // there this very step: then it gets the measurement).
+            let mut starts = Vec::new();
+            for &a in &restarted {
+                if visits[a].is_none() {
+                    visits[a] = Some(Visit::Start {
+                        node: self.world.target(a) as u32,
+                        value: None,
+                    });
+                    starts.push((a, no_measurement(step, a)));
+                }
+            }
+            self.contact(t, step, &visits, &batches, timeout)?;
             self.barrier(t, false)?;
             if self.stop.is_some() {
                 return Ok(());
             }
-            let arrivals: Vec<(usize, Measurement)> =
+            let mut arrivals: Vec<(usize, Measurement)> =
                 arrivals.into_iter().map(|m| (m.agent, m)).collect();
+            arrivals.extend(starts);
+            arrivals.sort_by_key(|(a, _)| *a);
             self.close_newest(&arrivals);
             self.emit_ready(t)?;
         }
         self.barrier(t, true)
     }
+}
 
-    fn realtime<T: Transport>(&mut self, t: &mut T, hz: f64) -> Result<()> {
-        let period = Duration::from_secs_f64(1.0 / hz.max(0.001));
-        let t0 = Instant::now();
-        for step in 1..=self.spec.steps {
-            self.idle_until(t, t0 + period.mul_f64(step as f64))?;
-            self.flow_control(t, step)?;
-            if self.stop.is_some() {
-                return Ok(());
-            }
-            if !self.live.iter().any(|l| *l) {
-                self.stop = Some(StopReason::NoAgents);
-                return Ok(());
-            }
-            let arrivals: Vec<Measurement> = self.world.step().to_vec();
-            let mut arrived = vec![false; self.n];
-            for m in &arrivals {
-                if !self.live[m.agent] {
-                    continue;
-                }
-                arrived[m.agent] = true;
-                self.pending_arrival[m.agent] = Some(*m);
-                let frame = ToAgent::Step {
-                    step,
-                    visit: Some(Visit::Arrive {
-                        node: m.node as u32,
-                        value: m.value,
-                    }),
-                    batch: Vec::new(),
-                };
-                encode_frame(self.spec.run_id, &frame, &mut self.buf)?;
-                t.send(self.links.down[m.agent], &self.buf, true)
-                    .with_context(|| format!("sending step {step} to agent {}", m.agent))?;
-            }
-            encode_frame(self.spec.run_id, &ToAgent::Tick { step }, &mut self.buf)?;
-            for (a, &arrived) in arrived.iter().enumerate() {
-                if self.live[a] && !arrived {
-                    t.send(self.links.down[a], &self.buf, true)
-                        .with_context(|| format!("sending tick {step} to agent {a}"))?;
-                }
-            }
-            // The record of this tick: replies and telemetry that came in since the last one.
-            let visits = std::mem::take(&mut self.rt_visits);
-            let telemetry_owned: Vec<(u16, Vec<u8>)> = (0..self.n)
-                .filter_map(|a| self.rt_telemetry[a].take().map(|b| (a as u16, b)))
-                .collect();
-            let record = StepRecord {
-                step,
-                visits,
-                positions: self.positions(step),
-                telemetry: telemetry_owned
-                    .iter()
-                    .map(|(a, b)| (*a, Bytes(b)))
-                    .collect(),
-                missing: Vec::new(),
-            };
-            let wake = step.is_multiple_of(NOTIFY_EVERY.min(8)) || step == self.spec.steps;
-            self.send_coordinator(t, &ToCoordinator::Step(record), wake)?;
-        }
-        Ok(())
-    }
-
-    /// Tells every live agent to stop, forwards their final accounts, reports `Done`.
-    fn shutdown<T: Transport>(&mut self, t: &mut T, reason: StopReason, last: u64) -> Result<()> {
-        encode_frame(self.spec.run_id, &ToAgent::Stop, &mut self.buf)?;
-        for a in 0..self.n {
-            if self.live[a] {
-                // Best effort: a dead agent's link may be gone.
-                let _ = t.send(self.links.down[a], &self.buf, true);
-            }
-        }
-        let deadline = Instant::now() + FINAL_TIMEOUT;
-        loop {
-            // A second signal must not cut the final accounts short: ignore `stop` here.
-            let _ = self.drain(t);
-            if (0..self.n).all(|a| !self.live[a] || self.finals[a].is_some()) {
-                break;
-            }
-            let now = Instant::now();
-            if now >= deadline {
-                break;
-            }
-            let _ = t.wait((deadline - now).min(POLL));
-        }
-        for a in 0..self.n {
-            if let Some(stats) = self.finals[a] {
-                let _ = self.send_coordinator(
-                    t,
-                    &ToCoordinator::Final {
-                        agent: a as u16,
-                        stats,
-                    },
-                    false,
-                );
-            }
-        }
-        let mut stats = supervise::resource_usage();
-        stats.wall_s = monotonic_ns().saturating_sub(self.started_ns) as f64 / 1e9;
-        stats.wakeups = self.wakeups;
-        stats.frames_dropped = self.frames_dropped;
-        let summary = WorldSummary {
-            last_step: last,
-            reason,
-            frames_dropped: self.frames_dropped,
-            late_replies: self.late_replies,
-            step_timeouts: self.step_timeouts,
-            stats,
-        };
-        self.send_coordinator(t, &ToCoordinator::Done(summary), true)
+/// The arrival of an agent that measured nothing (a displaced start, a restart).
+fn no_measurement(step: u64, agent: usize) -> Measurement {
+    Measurement {
+        step,
+        agent,
+        node: usize::MAX,
+        value: 0.0,
     }
 }

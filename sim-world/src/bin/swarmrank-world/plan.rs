@@ -1,0 +1,47 @@
+//! What the world process is told besides the [`LaunchSpec`]: the channel model and the fault
+//! plan, in a second postcard file (`world-plan.bin` next to `launch.spec`).
+//!
+//! Why a second file: the agent crate (which defines `LaunchSpec`, read by every agent)
+//! cannot name sim-world types, and agents need neither the channel nor the plan. The type is
+//! defined once, here; the coordinator compiles this same file into its launch module with
+//! `#[path]` (`coordinator/src/launch/world_plan.rs`), so writer and reader cannot drift apart.
+//! It is encoded as a link frame ([`encode_frame`]: postcard behind the protocol version and
+//! run id), so every float arrives bit for bit and a plan of another run is refused.
+//!
+//! [`LaunchSpec`]: swarmrank_agent::transport::spec::LaunchSpec
+
+use serde::{Deserialize, Serialize};
+use swarmrank_agent::transport::frames::{decode_frame, encode_frame};
+use swarmrank_sim_world::channel::CommsConfig;
+use swarmrank_sim_world::faults::FaultPlan;
+
+/// The world's channel and its fault timeline.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct WorldPlan {
+    /// `[comms]` of the run (ideal: every envelope to everyone next step).
+    pub comms: CommsConfig,
+    /// The resolved `[[faults]]` / `--fault` timeline (events of step T act at its start).
+    pub faults: FaultPlan,
+}
+
+/// The file name, next to the launch spec.
+pub const FILE_NAME: &str = "world-plan.bin";
+
+impl WorldPlan {
+    /// The coordinator writes the plan (the world binary only reads it).
+    #[allow(dead_code)]
+    pub fn to_bytes(&self, run_id: u64) -> Result<Vec<u8>, String> {
+        let mut buf = Vec::new();
+        encode_frame(run_id, self, &mut buf)
+            .map_err(|e| format!("encoding the world plan: {e}"))?;
+        Ok(buf)
+    }
+
+    /// Reads the plan of run `run_id` from `path` (the coordinator only writes it).
+    #[allow(dead_code)]
+    pub fn read(path: &std::path::Path, run_id: u64) -> Result<WorldPlan, String> {
+        let bytes = std::fs::read(path).map_err(|e| format!("reading {}: {e}", path.display()))?;
+        decode_frame(&bytes, run_id)
+            .map_err(|e| format!("{} is not this run's world plan: {e}", path.display()))
+    }
+}
