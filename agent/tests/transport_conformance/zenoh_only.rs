@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 use swarmrank_agent::transport::auth::{AuthCounters, Sealer, SwarmKey};
 use swarmrank_agent::transport::memory::LinkRole;
 use swarmrank_agent::transport::zenoh::{PeerEvent, ZenohEndpoint, ZenohTransport};
-use swarmrank_agent::transport::{LinkId, Transport};
+use swarmrank_agent::transport::{LinkId, Transport, Wake};
 use zenoh::Wait;
 
 use super::checks::{DEADLINE, Got, Spec, collect, drain};
@@ -172,6 +172,34 @@ fn a_closed_peer_is_reported_left() {
     });
 }
 
+/// A member that starts before the peer it connects to does not block or fail: zenoh
+/// retries in the background, and the two meet once the peer listens.
+#[test]
+fn start_order_does_not_matter() {
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .expect("free port")
+        .port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let prefix = format!("swarmrank-conf/{}-early", std::process::id());
+    let fabric = Zenoh::default();
+    let mut early_cfg = fabric.config(0, &prefix);
+    early_cfg.connect = vec![endpoint.clone()];
+    let mut early = ZenohEndpoint::open(early_cfg).expect("open with the peer down");
+    early.add_link("bus", LinkRole::Both).expect("link");
+    let mut early = early.start().expect("start");
+    assert!(early.peers_alive().is_empty());
+    let mut late_cfg = fabric.config(1, &prefix);
+    late_cfg.listen = vec![endpoint];
+    let mut late = ZenohEndpoint::open(late_cfg).expect("open");
+    late.add_link("bus", LinkRole::Both).expect("link");
+    let mut late = late.start().expect("start");
+    wait_until(&mut early, "the late peer", |t| t.peers_alive() == [1]);
+    wait_until(&mut late, "the early peer", |t| t.peers_alive() == [0]);
+    early.send(LinkId(0), b"hello", true).expect("send");
+    assert_eq!(collect(&mut late, 1), vec![(LinkId(0), b"hello".to_vec())]);
+}
+
 /// The environment variable that turns [`zenoh_child_peer`] into a member connecting to
 /// the given endpoint.
 const CHILD_ENV: &str = "SWARMRANK_CONFORMANCE_CHILD";
@@ -200,7 +228,8 @@ fn zenoh_child_peer() {
         let _ = std::io::copy(&mut std::io::stdin(), &mut std::io::sink());
         stop.request_stop();
     });
-    let _ = t.wait(Duration::from_secs(120));
+    let end = Instant::now() + Duration::from_secs(120);
+    while Instant::now() < end && t.wait(Duration::from_secs(1)).expect("wait") != Wake::Stop {}
 }
 
 /// Kills the child peer however the test ends.
@@ -240,9 +269,14 @@ fn a_frozen_peer_is_reported_left_after_its_lease() {
         .status()
         .expect("kill -STOP");
     assert!(stopped.success());
+    let frozen = Instant::now();
     wait_until(t, "the frozen child to be left", |t| {
         t.peers_alive().is_empty()
     });
+    println!(
+        "frozen peer reported left {:?} after SIGSTOP (lease 1 s)",
+        frozen.elapsed()
+    );
     assert_eq!(
         t.peer_events(),
         vec![PeerEvent::Joined(7), PeerEvent::Left(7)]
