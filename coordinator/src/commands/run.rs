@@ -12,6 +12,7 @@ use crate::output::{
 };
 use crate::run::setup::SetupSummary;
 use crate::run::{RunReport, Swarm, resolve};
+use swarmrank_sim_world::faults::{FaultSpec, parse_fault_flag};
 
 /// Flags shared by `run` and `launch`: each overrides the same key of the TOML file.
 #[derive(clap::Args, Debug, Clone, Default)]
@@ -62,6 +63,16 @@ pub struct SwarmFlags {
     /// Communication range in metres (`comms.range_m`).
     #[arg(long)]
     pub range: Option<f64>,
+    /// A fault, added to the config's `[[faults]]` (repeatable): kill:K@T, restart:K@T,
+    /// pause:K@T1..T2, partition:0,1,2|3,4@T1..T2, loss:P@T, range:M@T, range:global@T,
+    /// stuck:K=V@T1..T2, bias:K=B@T1..T2, noise:K=F@T1..T2, random-kill:N@T1..T2[+restart:D],
+    /// random-pause:N@T1..T2+D.
+    #[arg(long = "fault", value_name = "FAULT", value_parser = parse_fault)]
+    pub faults: Vec<FaultSpec>,
+}
+
+fn parse_fault(s: &str) -> Result<FaultSpec, String> {
+    parse_fault_flag(s)
 }
 
 fn parse_start(s: &str) -> Result<StartPlacement, String> {
@@ -127,6 +138,7 @@ impl SwarmFlags {
         if let Some(v) = self.range {
             c.comms.range_m = Some(v);
         }
+        c.faults.extend(self.faults.iter().cloned());
         c.validate()?;
         Ok(c)
     }
@@ -259,4 +271,25 @@ pub fn print_summary(setup: &SetupSummary, report: &RunReport, cfg: &RunConfig) 
         opt(report.patrol.graph_avg_idleness),
         opt(report.patrol.graph_worst_avg_idleness)
     );
+    if let Some(l) = &report.ledger {
+        println!(
+            "ledger: {} measurements taken, {} missing from surviving tables ({} agents, tables {})",
+            l.measurements_taken,
+            l.measurements_missing,
+            l.surviving_agents.len(),
+            if l.tables_identical {
+                "identical"
+            } else {
+                "differ"
+            }
+        );
+    }
+    if !report.faults.is_empty() {
+        let list: Vec<String> = report
+            .faults
+            .iter()
+            .map(|f| format!("{:?}@{}", f.action, f.step))
+            .collect();
+        println!("faults: {}", list.join(", "));
+    }
 }

@@ -8,6 +8,11 @@ use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use swarmrank_sim_world::channel::CommsConfig;
+use swarmrank_sim_world::faults::{FaultPlan, FaultSpec};
+
+/// The automatic anti-entropy period in steps (an agent arrives every ~10–30 steps on
+/// cumberland, so this is a digest every few arrivals).
+pub const AUTO_ANTI_ENTROPY_EVERY: u64 = 50;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -33,6 +38,12 @@ pub struct RunConfig {
     pub sebs_g2: Option<f64>,
     /// Write a trace row every this many steps (positions of all agents).
     pub trace_every: u64,
+    /// The fault plan (`[[faults]]`, or `--fault` flags): kills, restarts, pauses,
+    /// partitions, channel and sensor changes at given steps, or drawn from the seed.
+    /// Left out of the serialised config when empty, so plans without faults keep their
+    /// run identity.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub faults: Vec<FaultSpec>,
 }
 
 impl Default for RunConfig {
@@ -52,6 +63,7 @@ impl Default for RunConfig {
             comms: CommsConfig::default(),
             sebs_g2: None,
             trace_every: 1,
+            faults: Vec::new(),
         }
     }
 }
@@ -162,6 +174,12 @@ pub struct EstimatorConfig {
     pub measurement_precision: MeasurementPrecision,
     /// Forward other robots' newly learned entries on one's own messages.
     pub relay: bool,
+    /// Anti-entropy: every this many steps (at an arrival) an agent sends a digest of its
+    /// table and peers resend what it lacks, so a replica that missed messages catches up.
+    /// 0 = off; absent = automatic: off on the paper's ideal channel without faults (nothing
+    /// is ever missed there, and the paper's message counts stay), 50 otherwise.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub anti_entropy_every: Option<u64>,
 }
 
 impl Default for EstimatorConfig {
@@ -174,6 +192,7 @@ impl Default for EstimatorConfig {
             gbp_max_iterations: 1000,
             measurement_precision: MeasurementPrecision::Named(PrecisionName::InverseVariance),
             relay: true,
+            anti_entropy_every: None,
         }
     }
 }
@@ -295,7 +314,23 @@ impl RunConfig {
         {
             bail!("`sebs_g2` must be positive, got {g}");
         }
+        self.fault_plan()?;
         Ok(())
+    }
+
+    /// The resolved fault plan (random families drawn from the seed); errors name the entry.
+    pub fn fault_plan(&self) -> Result<FaultPlan> {
+        FaultPlan::resolve(&self.faults, self.agents, self.steps, self.seed)
+            .map_err(|e| anyhow::anyhow!(e))
+    }
+
+    /// The anti-entropy period the agents use (see `estimators.anti_entropy_every`).
+    pub fn anti_entropy_period(&self) -> u64 {
+        match self.estimators.anti_entropy_every {
+            Some(p) => p,
+            None if self.comms.is_ideal() && self.faults.is_empty() => 0,
+            None => AUTO_ANTI_ENTROPY_EVERY,
+        }
     }
 }
 

@@ -108,4 +108,10 @@ pub struct RunReport {
     /// What the simulated channel dropped and delivered (absent for the ideal channel).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub channel: Option<swarmrank_sim_world::channel::ChannelStats>,
+    /// The world's ledger against the surviving agents' tables ("lose nothing").
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ledger: Option<super::ledger::LedgerReport>,
+    /// Every fault of the plan as it happened, with its step.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub faults: Vec<super::faults::AppliedFault>,
 }

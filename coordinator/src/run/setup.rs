@@ -12,6 +12,7 @@ use swarmrank_agent::patrol::{
     CggStart, G2Rule, PatrolContext, PatrolKind, PatrolParams, SebsParams,
 };
 use swarmrank_agent::rng::{Stream, rng_for};
+use swarmrank_sim_world::faults::FaultPlan;
 use swarmrank_sim_world::field::{BetaFieldParams, Calibration, Centre, MisorderDefinition};
 use swarmrank_sim_world::world::{World, WorldParams};
 
@@ -24,6 +25,9 @@ pub const CALIBRATION_DRAWS: usize = 2000;
 pub const CALIBRATION_SEED: u64 = 0x5157_4152_4d52_4e4b;
 /// Smallest σ used for the inverse-variance precision (see [`resolve_with_sigma`]).
 pub const SIGMA_FLOOR: f64 = 1e-3;
+/// Table entries an agent resends per announcement when peers' digests show they lack them
+/// (two envelopes of the wire bound at most).
+pub const ANTI_ENTROPY_CAP: usize = 128;
 
 /// A run ready to start.
 pub struct ResolvedRun {
@@ -37,6 +41,8 @@ pub struct ResolvedRun {
     pub start_rule: &'static str,
     pub agent_params: Vec<AgentParams>,
     pub run_id: u64,
+    /// The fault plan's timeline (empty without faults).
+    pub plan: FaultPlan,
 }
 
 /// What a run reports about how it was set up (goes into run.json).
@@ -160,8 +166,8 @@ pub fn resolve_with_sigma(config: &RunConfig, sigma: Option<f64>) -> Result<Reso
             schedule,
             relay: config.estimators.relay,
             relay_cap: 64,
-            anti_entropy_every: 0,
-            anti_entropy_cap: 0,
+            anti_entropy_every: config.anti_entropy_period(),
+            anti_entropy_cap: ANTI_ENTROPY_CAP,
         })
         .collect();
     Ok(ResolvedRun {
@@ -175,6 +181,7 @@ pub fn resolve_with_sigma(config: &RunConfig, sigma: Option<f64>) -> Result<Reso
         start_rule,
         agent_params,
         run_id,
+        plan: config.fault_plan()?,
     })
 }
 

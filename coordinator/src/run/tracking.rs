@@ -140,6 +140,8 @@ impl MetricsTracker {
             kappa_variogram_edges: kappa.map_or(0, |k| k.edges_used),
             series: self.series.clone(),
             channel,
+            ledger: None,
+            faults: Vec::new(),
         }
     }
 

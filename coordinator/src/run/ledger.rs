@@ -1,0 +1,114 @@
+//! The "lose nothing" check: the world's ledger of every measurement it handed out against
+//! the statistics tables of the agents alive at the end.
+//!
+//! Each (robot, node) entry of a table counts the measurements robot took at node, and a
+//! robot's row has one writer, so a replica that holds `c` of the ledger's `n` measurements of
+//! that entry is missing exactly `n − c`. A measurement is *missing* when at least one
+//! surviving agent lacks it: the summary takes, per entry, the largest shortfall over the
+//! survivors. Identical counts mean identical tables (one writer per row, max-count merge).
+
+use serde::Serialize;
+use swarmrank_agent::wire::{Envelope, Payload};
+
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct LedgerReport {
+    /// Measurements the world handed out.
+    pub measurements_taken: u64,
+    /// Ledger measurements absent from the table of at least one surviving agent.
+    pub measurements_missing: u64,
+    /// Every surviving agent holds exactly the same table.
+    pub tables_identical: bool,
+    /// The agents whose tables were checked (alive at the end), by id.
+    pub surviving_agents: Vec<usize>,
+}
+
+impl LedgerReport {
+    /// `ledger` and every table are robot-major counts (`robot * nodes + node`) of the same
+    /// length; `tables` holds (agent id, counts) of the agents alive at the end. A table of
+    /// the wrong length counts as holding nothing (and not identical).
+    pub fn check(ledger: &[u32], tables: &[(usize, Vec<u32>)]) -> LedgerReport {
+        let taken = ledger.iter().map(|&c| u64::from(c)).sum();
+        let missing = ledger
+            .iter()
+            .enumerate()
+            .map(|(i, &n)| {
+                tables
+                    .iter()
+                    .map(|(_, t)| n.saturating_sub(t.get(i).copied().unwrap_or(0)))
+                    .max()
+                    .map_or(0, u64::from)
+            })
+            .sum();
+        let identical = tables
+            .windows(2)
+            .all(|w| w[0].1 == w[1].1 && w[0].1.len() == ledger.len());
+        LedgerReport {
+            measurements_taken: taken,
+            measurements_missing: missing,
+            tables_identical: identical && tables.iter().all(|(_, t)| t.len() == ledger.len()),
+            surviving_agents: tables.iter().map(|(a, _)| *a).collect(),
+        }
+    }
+}
+
+/// Folds the table entries of `envelopes` that `receiver` would still get (messages in flight
+/// when the run ends: the run stops, the radio does not) into its robot-major `counts`, as
+/// the agent's merge would: max count per entry, its own row and its own messages skipped.
+pub fn settle<'a>(
+    counts: &mut [u32],
+    nodes: usize,
+    receiver: usize,
+    envelopes: impl IntoIterator<Item = &'a Envelope>,
+) {
+    for env in envelopes {
+        if usize::from(env.header.sender) == receiver {
+            continue;
+        }
+        let Payload::Stats { entries } = &env.payload else {
+            continue;
+        };
+        for e in entries {
+            let (robot, node) = (usize::from(e.robot), usize::from(e.node));
+            if robot == receiver || node >= nodes {
+                continue;
+            }
+            if let Some(c) = counts.get_mut(robot * nodes + node) {
+                *c = (*c).max(e.count);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn complete_tables_miss_nothing() {
+        let ledger = vec![2, 0, 1, 3];
+        let r = LedgerReport::check(&ledger, &[(0, ledger.clone()), (3, ledger.clone())]);
+        assert_eq!(r.measurements_taken, 6);
+        assert_eq!(r.measurements_missing, 0);
+        assert!(r.tables_identical);
+        assert_eq!(r.surviving_agents, vec![0, 3]);
+    }
+
+    #[test]
+    fn the_largest_shortfall_per_entry_counts() {
+        let ledger = vec![2, 0, 1, 3];
+        let a = vec![2, 0, 0, 1]; // misses 1 + 2
+        let b = vec![1, 0, 1, 3]; // misses 1
+        let r = LedgerReport::check(&ledger, &[(0, a), (1, b)]);
+        // Entry 0: max(0, 1) = 1; entry 2: max(1, 0) = 1; entry 3: max(2, 0) = 2.
+        assert_eq!(r.measurements_missing, 4);
+        assert!(!r.tables_identical);
+    }
+
+    #[test]
+    fn a_malformed_table_holds_nothing() {
+        let ledger = vec![1, 1];
+        let r = LedgerReport::check(&ledger, &[(0, vec![1])]);
+        assert_eq!(r.measurements_missing, 1);
+        assert!(!r.tables_identical);
+    }
+}
