@@ -18,6 +18,9 @@ pub type Spec<'a> = &'a [(&'a str, LinkRole)];
 /// An endpoint as the checks see it.
 pub type Endpoint<'a, E> = &'a mut dyn Transport<Error = E>;
 
+/// What a check does with the endpoints a fabric built.
+pub type Check<'c, E> = dyn FnMut(&mut [Endpoint<'_, E>]) + 'c;
+
 /// Long enough for any loaded machine; reaching it fails the check.
 pub const DEADLINE: Duration = Duration::from_secs(30);
 
@@ -28,11 +31,7 @@ pub trait Fabric {
     const LOOPBACK: bool;
     /// Builds one endpoint per spec, waits until they can all reach each other, runs
     /// `check` on them, then tears everything down.
-    fn with_endpoints(
-        &self,
-        specs: &[Spec<'_>],
-        check: &mut dyn FnMut(&mut [Endpoint<'_, Self::Error>]),
-    );
+    fn with_endpoints(&self, specs: &[Spec<'_>], check: &mut Check<'_, Self::Error>);
 }
 
 /// One received frame, owned.

@@ -4,7 +4,7 @@
 use swarmrank_agent::transport::Transport;
 use swarmrank_agent::transport::memory::{MemoryError, MemoryHub, MemoryTransport};
 
-use super::checks::{Endpoint, Fabric, Spec};
+use super::checks::{Check, Endpoint, Fabric, Spec};
 
 /// The in-process transport: every endpoint on one hub.
 pub struct Memory;
@@ -13,11 +13,7 @@ impl Fabric for Memory {
     type Error = MemoryError;
     const LOOPBACK: bool = true;
 
-    fn with_endpoints(
-        &self,
-        specs: &[Spec<'_>],
-        check: &mut dyn FnMut(&mut [Endpoint<'_, MemoryError>]),
-    ) {
+    fn with_endpoints(&self, specs: &[Spec<'_>], check: &mut Check<'_, MemoryError>) {
         let hub = MemoryHub::new();
         let mut eps: Vec<MemoryTransport> = specs
             .iter()
@@ -50,7 +46,7 @@ mod iox {
     };
     use swarmrank_agent::transport::supervise::remove_shm_files;
 
-    use super::super::checks::{AGENT_FRAME, Endpoint, Fabric, Spec};
+    use super::super::checks::{AGENT_FRAME, Check, Endpoint, Fabric, Spec};
 
     /// iceoryx2 in a prefix of its own per use, removed afterwards.
     pub struct Iox;
@@ -61,11 +57,7 @@ mod iox {
         type Error = IoxError;
         const LOOPBACK: bool = true;
 
-        fn with_endpoints(
-            &self,
-            specs: &[Spec<'_>],
-            check: &mut dyn FnMut(&mut [Endpoint<'_, IoxError>]),
-        ) {
+        fn with_endpoints(&self, specs: &[Spec<'_>], check: &mut Check<'_, IoxError>) {
             let prefix = format!(
                 "srconf_{}_{}_",
                 std::process::id(),
@@ -121,7 +113,7 @@ mod zenoh {
         ZenohConfig, ZenohEndpoint, ZenohError, ZenohTransport,
     };
 
-    use super::super::checks::{DEADLINE, Endpoint, Fabric, Spec};
+    use super::super::checks::{Check, DEADLINE, Endpoint, Fabric, Spec};
 
     /// A TCP port that was free a moment ago (the OS picks it; the listener is closed
     /// before zenoh binds it). Parallel tests get different ports from the OS.
@@ -216,11 +208,7 @@ mod zenoh {
         type Error = ZenohError;
         const LOOPBACK: bool = false;
 
-        fn with_endpoints(
-            &self,
-            specs: &[Spec<'_>],
-            check: &mut dyn FnMut(&mut [Endpoint<'_, ZenohError>]),
-        ) {
+        fn with_endpoints(&self, specs: &[Spec<'_>], check: &mut Check<'_, ZenohError>) {
             let mut swarm = self.build(specs);
             let mut refs: Vec<Endpoint<'_, ZenohError>> = swarm
                 .ts
