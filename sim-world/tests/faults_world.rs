@@ -1,8 +1,10 @@
 //! World-side faults: inactive (killed) robots, sensor faults, the ledger counts.
 
-use swarmrank_agent::map::embedded;
+use swarmrank_agent::map::{Edge, MapFrame, Node, PatrolGraph, embedded};
+use swarmrank_agent::rng::{Stream, rng_for};
 use swarmrank_sim_world::faults::{FaultAction, SensorFault};
 use swarmrank_sim_world::field::BetaFieldParams;
+use swarmrank_sim_world::grid::{Grid, GridWorld, MoveConfig};
 use swarmrank_sim_world::world::{Measurement, World, WorldError, WorldParams};
 
 const AGENTS: usize = 4;
@@ -252,4 +254,103 @@ fn ledger_counts_are_robot_major() {
             assert_eq!(counts[a * nodes + n] as usize, c);
         }
     }
+}
+
+/// A 1 m grid from an ASCII drawing, nodes at the centres of `cells` (column, row from the
+/// bottom), chained by edges.
+fn ascii_world(art: &str, cells: &[(u32, u32)]) -> GridWorld {
+    let grid = Grid::from_ascii(art, 1.0, [0.0, 0.0]).unwrap();
+    let frame = MapFrame {
+        image_width_px: 1,
+        image_height_px: 1,
+        resolution: 1.0,
+        offset_x: 0.0,
+        offset_y: 0.0,
+    };
+    let nodes = cells
+        .iter()
+        .enumerate()
+        .map(|(id, &(c, r))| Node {
+            id,
+            x: f64::from(c) + 0.5,
+            y: f64::from(r) + 0.5,
+        })
+        .collect();
+    let edges = (1..cells.len())
+        .map(|i| Edge {
+            a: i - 1,
+            b: i,
+            cost_px: 1.0,
+            length_m: 1.0,
+        })
+        .collect();
+    let graph = PatrolGraph::new("hand-made", frame, nodes, edges);
+    GridWorld::new(grid, &graph, 1.0, MoveConfig::default()).unwrap()
+}
+
+const CORRIDOR: &str = "
+    .......
+";
+
+const OPEN: &str = "
+    .......
+    .......
+    .......
+";
+
+#[test]
+fn a_parked_live_robot_is_nudged_aside_but_a_dead_one_is_not() {
+    for dead in [false, true] {
+        // Robot 1 parks on node 1 in the open; robot 0 wants node 1 too.
+        let mut w = ascii_world(OPEN, &[(0, 1), (4, 1)]);
+        w.place_agents(&[0, 1]).unwrap();
+        w.set_target(0, 1).unwrap();
+        w.set_active(1, !dead).unwrap();
+        let parked = w.cell_of(1);
+        let mut rng = rng_for(1, Stream::Movement);
+        let mut arrived = false;
+        for _ in 0..60 {
+            let a = w.step(&mut rng).to_vec();
+            arrived |= a.contains(&0);
+            assert!(
+                !(dead && a.contains(&1)),
+                "a dead robot was reported as arrived"
+            );
+        }
+        assert_eq!(arrived, !dead, "dead = {dead}");
+        assert_eq!(w.cell_of(1) == parked, dead, "dead = {dead}");
+    }
+}
+
+#[test]
+fn live_robots_route_around_a_dead_one_and_a_corridor_stays_blocked() {
+    // Open ground: robot 0 goes round the dead robot 1 standing between it and its target.
+    let mut w = ascii_world(OPEN, &[(0, 1), (3, 1), (6, 1)]);
+    w.place_agents(&[0, 1]).unwrap();
+    w.set_target(0, 2).unwrap();
+    w.set_target(1, 0).unwrap();
+    w.set_active(1, false).unwrap();
+    let mut rng = rng_for(2, Stream::Movement);
+    let stays = w.cell_of(1);
+    let arrived = (0..60).any(|_| w.step(&mut rng).contains(&0));
+    assert!(arrived && w.cell_of(1) == stays);
+
+    // A 1-cell corridor: the dead robot is a wall; it never yields, so robot 0 never passes.
+    let mut w = ascii_world(CORRIDOR, &[(0, 0), (3, 0), (6, 0)]);
+    w.place_agents(&[0, 1]).unwrap();
+    w.set_target(0, 2).unwrap();
+    w.set_target(1, 0).unwrap();
+    w.set_active(1, false).unwrap();
+    let mut rng = rng_for(2, Stream::Movement);
+    let frozen = w.cell_of(1);
+    for _ in 0..60 {
+        assert!(!w.step(&mut rng).contains(&0));
+        assert_eq!(w.cell_of(1), frozen);
+    }
+    // Back to life with a new target from where it stands, it drives there.
+    w.set_active(1, true).unwrap();
+    w.set_target(1, 2).unwrap();
+    let arrived = (0..100).any(|_| w.step(&mut rng).contains(&1));
+    assert!(arrived, "the restarted robot never reached node 2");
+    assert_ne!(w.cell_of(1), frozen);
 }
