@@ -1,0 +1,258 @@
+//! `swarmrank-bridge run` on one emulated rover: the bridge restarts an agent that was killed
+//! (SIGKILL) and the patrol goes on; a bad configuration is refused naming its key; the
+//! example configuration is accepted. Every process is reaped and the rover's iceoryx2
+//! prefix leaves nothing in `/dev/shm` but its management file.
+//!
+//! Needs `swarmrank-agent` next to `swarmrank-bridge` (see rover_swarm.rs).
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use serialport::SerialPort;
+use swarmrank_agent::map::embedded;
+use swarmrank_agent::transport::supervise::{is_management_file, remove_shm_files, shm_files};
+use swarmrank_hardware::emulation::{
+    FakeXbee, FakeXbeeConfig, MockRosbridge, MockRosbridgeConfig, SharedPosition, pty_pair,
+};
+use swarmrank_hardware::rosbridge::PoseMsgType;
+
+fn bridge_bin() -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_swarmrank-bridge"))
+}
+
+fn agent_bin() -> PathBuf {
+    let p = bridge_bin().parent().unwrap().join("swarmrank-agent");
+    assert!(
+        p.is_file(),
+        "{} missing: cargo build --release -p swarmrank-agent --bins",
+        p.display()
+    );
+    p
+}
+
+fn alive(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|stat| {
+        stat.rsplit_once(')')
+            .and_then(|(_, rest)| rest.split_whitespace().next())
+            .is_some_and(|s| s != "Z" && s != "X")
+    })
+}
+
+fn children_of(parent: u32) -> Vec<u32> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir("/proc").into_iter().flatten().flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
+            continue;
+        };
+        let ppid = stat
+            .rsplit_once(')')
+            .and_then(|(_, r)| r.split_whitespace().nth(1))
+            .and_then(|p| p.parse::<u32>().ok());
+        if ppid == Some(parent) && alive(pid) {
+            out.push(pid);
+        }
+    }
+    out
+}
+
+fn signal(pid: u32, sig: i32) {
+    swarmrank_agent::transport::supervise::signal(pid, sig);
+}
+
+/// Complete lines of the rover's `measurements.csv`.
+fn measurements(trials: &Path) -> usize {
+    let mut n = 0;
+    for e in std::fs::read_dir(trials).into_iter().flatten().flatten() {
+        if let Ok(t) = std::fs::read_to_string(e.path().join("measurements.csv")) {
+            n += t.matches('\n').count().saturating_sub(1);
+        }
+    }
+    n
+}
+
+/// Kills and reaps on drop.
+struct Procs {
+    bridge: Option<Child>,
+    agents: Vec<u32>,
+    prefix: String,
+}
+
+impl Drop for Procs {
+    fn drop(&mut self) {
+        if let Some(b) = &mut self.bridge {
+            let _ = b.kill();
+            let _ = b.wait();
+        }
+        for &a in &self.agents {
+            if alive(a) {
+                signal(a, 9);
+            }
+        }
+        remove_shm_files(&self.prefix);
+    }
+}
+
+fn wait_until(limit: Duration, mut f: impl FnMut() -> bool) -> bool {
+    let deadline = Instant::now() + limit;
+    while Instant::now() < deadline {
+        if f() {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    false
+}
+
+#[test]
+fn a_killed_agent_is_restarted_and_the_patrol_goes_on() {
+    let agent = agent_bin();
+    let graph = embedded::load("lobby").unwrap().graph;
+    let root = tempfile::tempdir().unwrap();
+    let trials = root.path().join("trials");
+    let name = format!("restart{}", std::process::id());
+    // The per-rover prefix the bridge derives (swarm.prefix empty).
+    let prefix = format!("sr_{name}_r0_");
+    remove_shm_files(&prefix);
+    let position = SharedPosition::default();
+    let mock = MockRosbridge::start_with_position(
+        MockRosbridgeConfig {
+            pose_type: PoseMsgType::Odometry,
+            speed_mps: 2.0,
+            start: (graph.node(3).x, graph.node(3).y + 0.5),
+            ..MockRosbridgeConfig::default()
+        },
+        position.clone(),
+    )
+    .unwrap();
+    let (master, slave) = pty_pair().unwrap();
+    let port = slave.name().unwrap();
+    let p = position.clone();
+    let fake = FakeXbee::spawn(
+        Box::new(master),
+        FakeXbeeConfig::default(),
+        |x: f64, y: f64| Some(-40.0 - 2.0 * (x - 10.0).hypot(y - 7.0)),
+        move || p.get(),
+    )
+    .unwrap();
+    let cfg = root.path().join("bridge.toml");
+    std::fs::write(
+        &cfg,
+        format!(
+            "[serial]\nport = \"{port}\"\n\n[rosbridge]\nurl = \"{url}\"\npose_topic = \
+             \"/merged_odom\"\npose_type = \"odometry\"\n\n[arrival]\nradius_m = 0.3\ndwell_s = \
+             0.5\n\n[patrol]\nspeed_mps = 2.0\n\n[swarm]\nname = \"{name}\"\n\n[agent]\nbinary = \
+             \"{agent}\"\nrestart_initial_s = 0.2\n\n[trial]\ndir = \"{trials}\"\nflush_s = 0.3\n",
+            url = mock.url(),
+            agent = agent.display(),
+            trials = trials.display()
+        ),
+    )
+    .unwrap();
+    let child = Command::new(bridge_bin())
+        .args(["run", "--config"])
+        .arg(&cfg)
+        .current_dir(root.path())
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let bridge_pid = child.id();
+    let mut procs = Procs {
+        bridge: Some(child),
+        agents: Vec::new(),
+        prefix: prefix.clone(),
+    };
+    assert!(
+        wait_until(Duration::from_secs(60), || measurements(&trials) >= 2),
+        "no measurements"
+    );
+    let first = children_of(bridge_pid);
+    assert_eq!(first.len(), 1, "one agent child: {first:?}");
+    procs.agents.extend(&first);
+    signal(first[0], 9);
+    let before = measurements(&trials);
+    let mut second = Vec::new();
+    assert!(
+        wait_until(Duration::from_secs(30), || {
+            second = children_of(bridge_pid)
+                .into_iter()
+                .filter(|p| !first.contains(p))
+                .collect();
+            !second.is_empty()
+        }),
+        "the agent was not restarted"
+    );
+    procs.agents.extend(&second);
+    assert!(
+        wait_until(Duration::from_secs(60), || measurements(&trials)
+            >= before + 2),
+        "the patrol stopped after the restart"
+    );
+    signal(bridge_pid, 15);
+    let mut b = procs.bridge.take().unwrap();
+    let status = b.wait().unwrap();
+    let mut out = String::new();
+    if let Some(mut so) = b.stdout.take() {
+        use std::io::Read;
+        let _ = so.read_to_string(&mut out);
+    }
+    assert!(status.success(), "{status}");
+    let s: serde_json::Value = serde_json::from_str(out.trim()).expect(&out);
+    assert_eq!(s["agent_restarts"], 1, "{s}");
+    assert_eq!(s["agent_final"], true, "{s}");
+    assert!(procs.agents.iter().all(|&p| !alive(p)));
+    fake.stop();
+    mock.stop();
+    drop(slave);
+    let left: Vec<String> = shm_files(&prefix)
+        .into_iter()
+        .filter(|f| !is_management_file(f))
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
+}
+
+#[test]
+fn bad_configs_are_refused_naming_the_key_and_the_example_is_valid() {
+    let root = tempfile::tempdir().unwrap();
+    let example = Command::new(bridge_bin())
+        .arg("example-config")
+        .output()
+        .unwrap();
+    assert!(example.status.success());
+    let ex = root.path().join("example.toml");
+    std::fs::write(&ex, &example.stdout).unwrap();
+    let check = Command::new(bridge_bin())
+        .arg("check-config")
+        .arg(&ex)
+        .output()
+        .unwrap();
+    assert!(
+        check.status.success(),
+        "{}",
+        String::from_utf8_lossy(&check.stderr)
+    );
+    let text = String::from_utf8_lossy(&example.stdout).into_owned();
+    for (from, to, key) in [
+        ("tick_hz = 10.0", "tick_hz = 0.0", "agent.tick_hz"),
+        ("size = 1", "size = 0", "swarm.size"),
+        ("robot = 0", "robot = 3", "patrol.robot"),
+    ] {
+        assert!(text.contains(from), "{from} not in the example:\n{text}");
+        let bad = root.path().join("bad.toml");
+        std::fs::write(&bad, text.replace(from, to)).unwrap();
+        let run = Command::new(bridge_bin())
+            .args(["run", "--config"])
+            .arg(&bad)
+            .current_dir(root.path())
+            .output()
+            .unwrap();
+        assert!(!run.status.success());
+        let err = String::from_utf8_lossy(&run.stderr);
+        assert!(err.contains(key), "{key}: {err}");
+    }
+}
