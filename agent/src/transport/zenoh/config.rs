@@ -1,13 +1,16 @@
 //! What a zenoh endpoint is told: its member id, endpoints, scouting, lease and swarm key,
 //! and their translation into a zenoh [`::zenoh::Config`] built from compiled-in defaults
 //! (no zenoh config file or environment variable is read, so a rover's behaviour is what
-//! this struct says).
+//! this struct says). [`ZenohSettings`] is the same as a config file states it (serde).
 
+use std::path::PathBuf;
 use std::str::FromStr;
 use std::time::Duration;
 
+use serde::Deserialize;
+
 use super::ZenohError;
-use crate::transport::auth::SwarmKey;
+use crate::transport::auth::{KeyError, SwarmKey};
 use crate::wire::MAX_MESSAGE_BYTES;
 
 /// One zenoh endpoint of a swarm.
@@ -101,6 +104,47 @@ impl ZenohConfig {
     }
 }
 
+/// [`ZenohConfig`] as a configuration file states it (any serde format, e.g. a `[zenoh]`
+/// TOML table). The key itself never sits in the file: `swarm_key_file` names a file with
+/// its 64 hex digits, which can have tighter permissions than the config.
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ZenohSettings {
+    pub member: u16,
+    pub key_prefix: String,
+    #[serde(default)]
+    pub listen: Vec<String>,
+    #[serde(default)]
+    pub connect: Vec<String>,
+    #[serde(default)]
+    pub multicast_scouting: bool,
+    #[serde(default = "default_lease_ms")]
+    pub lease_ms: u64,
+    #[serde(default)]
+    pub swarm_key_file: Option<PathBuf>,
+}
+
+fn default_lease_ms() -> u64 {
+    5000
+}
+
+impl ZenohSettings {
+    /// The endpoint configuration, with the swarm key read from its file.
+    pub fn to_config(&self) -> Result<ZenohConfig, KeyError> {
+        let mut c = ZenohConfig::new(self.member, self.key_prefix.clone());
+        c.listen = self.listen.clone();
+        c.connect = self.connect.clone();
+        c.multicast_scouting = self.multicast_scouting;
+        c.lease = Duration::from_millis(self.lease_ms.max(1));
+        c.swarm_key = self
+            .swarm_key_file
+            .as_deref()
+            .map(SwarmKey::from_file)
+            .transpose()?;
+        Ok(c)
+    }
+}
+
 /// A JSON array of validated endpoint strings.
 fn endpoint_list(endpoints: &[String]) -> Result<String, ZenohError> {
     let mut out = String::from("[");
@@ -146,5 +190,27 @@ mod tests {
         assert!(c.to_zenoh().is_ok());
         c.connect = vec!["not an endpoint".into()];
         assert!(matches!(c.to_zenoh(), Err(ZenohError::Endpoint { .. })));
+    }
+
+    #[test]
+    fn settings_read_the_key_file() {
+        let path = std::env::temp_dir().join(format!("swarmrank-zkey-{}", std::process::id()));
+        std::fs::write(&path, "ab".repeat(32)).unwrap();
+        let mut s = ZenohSettings {
+            member: 2,
+            key_prefix: "swarmrank/lobby".into(),
+            listen: vec!["tcp/0.0.0.0:7447".into()],
+            connect: vec![],
+            multicast_scouting: false,
+            lease_ms: 2000,
+            swarm_key_file: Some(path.clone()),
+        };
+        let c = s.to_config().unwrap();
+        assert_eq!(c.swarm_key, Some(SwarmKey::from_bytes([0xab; 32])));
+        assert_eq!((c.member, c.lease), (2, Duration::from_secs(2)));
+        std::fs::remove_file(&path).unwrap();
+        assert!(matches!(s.to_config(), Err(KeyError::Io { .. })));
+        s.swarm_key_file = None;
+        assert_eq!(s.to_config().unwrap().swarm_key, None);
     }
 }

@@ -39,7 +39,7 @@ use ::zenoh::pubsub::{Publisher, Subscriber};
 use ::zenoh::sample::{Locality, Sample, SampleKind};
 use ::zenoh::{Session, key_expr::KeyExpr};
 
-pub use config::ZenohConfig;
+pub use config::{ZenohConfig, ZenohSettings};
 pub use inbox::{PeerEvent, ZenohCounters};
 
 use self::inbox::{FLAG_WAKE, FLAG_WAKE_ONLY, Frame, Inbox};
