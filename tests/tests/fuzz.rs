@@ -402,6 +402,49 @@ fn fuzz_run_config() {
     );
 }
 
+/// `--fault` flags: refused with a message quoting the flag, or accepted and then resolved
+/// into a plan (or refused naming the entry) the same way twice.
+#[test]
+fn fuzz_fault_flag() {
+    const SEEDS: &[&str] = &[
+        "kill:1@300",
+        "restart:1@600",
+        "pause:2@100..400",
+        "partition:0,1,2|3,4@10..900",
+        "loss:0.5@20",
+        "range:12.5@30",
+        "range:global@40",
+        "stuck:1=0.9@1..50",
+        "bias:2=-0.1@5..6",
+        "noise:3=2.5@0..100",
+        "random-kill:3@500..1500+restart:300",
+        "random-pause:2@100..900+200",
+    ];
+    let input = prop_oneof![
+        2 => proptest::sample::select(SEEDS).prop_map(str::to_owned),
+        6 => proptest::sample::select(SEEDS)
+            .prop_flat_map(|s| fuzz::mutate::mutated_bytes(s.as_bytes().to_vec(), 4))
+            .prop_map(|b| String::from_utf8_lossy(&b).into_owned()),
+        1 => fuzz::mutate::random_text(40),
+    ];
+    fuzz("fault_flag", 3000, input, |flag: String| {
+        match swarmrank_sim_world::faults::parse_fault_flag(&flag) {
+            Ok(spec) => {
+                harness::accepted();
+                let specs = [spec];
+                let a = swarmrank_sim_world::faults::FaultPlan::resolve(&specs, 8, 2000, 1);
+                let b = swarmrank_sim_world::faults::FaultPlan::resolve(&specs, 8, 2000, 1);
+                prop_assert_eq!(&a, &b);
+                if let Err(e) = a {
+                    prop_assert!(e.contains("faults[0]"), "refusal names no entry: {e}");
+                }
+            }
+            Err(e) => prop_assert!(!e.trim().is_empty()),
+        }
+        Ok(())
+    });
+}
+
 #[test]
 fn fuzz_experiment() {
     fuzz(

@@ -42,6 +42,55 @@ stop_at_consensus = true
 series_every = 100
 top_k = 5
 evaluate_at = "end"
+
+[comms]
+range_m = 20.0
+loss = 0.1
+latency_steps = 1
+jitter_steps = 2
+duplicate = 0.05
+bandwidth_bytes_per_step = 4096
+
+[[faults]]
+kind = "kill"
+agent = 1
+at = 100
+
+[[faults]]
+kind = "restart"
+agent = 1
+at = 200
+
+[[faults]]
+kind = "pause"
+agent = 2
+from = 50
+until = 90
+
+[[faults]]
+kind = "partition"
+groups = [[0, 1], [2, 3]]
+from = 50
+until = 150
+
+[[faults]]
+kind = "range"
+at = 300
+value = "global"
+
+[[faults]]
+kind = "sensor"
+agent = 3
+from = 10
+until = 400
+bias = 0.2
+
+[[faults]]
+kind = "random-kill"
+count = 1
+from = 10
+until = 400
+restart_after = 50
 "#;
 
 /// Every axis of an experiment.
@@ -151,6 +200,28 @@ const TOML_LINES: &[&str] = &[
     "=",
     "[",
     "[[",
+    "[comms]",
+    "loss = 1.5",
+    "range_m = -3",
+    "duplicate = nan",
+    "bandwidth_bytes_per_step = 0",
+    "[[faults]]",
+    "kind = \"kill\"",
+    "kind = \"explode\"",
+    "agent = 9",
+    "agnet = 1",
+    "at = 0",
+    "at = 18446744073709551615",
+    "from = 400",
+    "until = 5",
+    "count = 99",
+    "groups = [[0, 1], [1, 2]]",
+    "groups = [[70000]]",
+    "value = \"global\"",
+    "value = -1.0",
+    "stuck = nan",
+    "noise_factor = 0",
+    "duration = 0",
 ];
 
 pub fn run_config_input() -> impl Strategy<Value = String> {
