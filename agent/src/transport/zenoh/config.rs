@@ -1,7 +1,7 @@
 //! What a zenoh endpoint is told: its member id, endpoints, scouting, lease and swarm key,
 //! and their translation into a zenoh [`::zenoh::Config`] built from compiled-in defaults
-//! (no zenoh config file or environment variable is read, so a rover's behaviour is what
-//! this struct says). [`ZenohSettings`] is the same as a config file states it (serde).
+//! (no zenoh config file is read, so a rover's behaviour is what this struct says).
+//! [`ZenohSettings`] is the same as a config file states it (serde).
 
 use std::path::PathBuf;
 use std::str::FromStr;
