@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # Runs the paper's sweep and the two variations the README discusses, and copies each
-# summary.csv and figure3.png into experiments/results/<name>/ (what the README shows).
+# summary.csv and figure3.png into experiments/results/<name>/ (what the README shows); then
+# the communication-limits sweeps (experiments/comms-*.toml), whose runs.csv, summary.csv and
+# comms-loss.png / comms-range.png go to experiments/results/comms/<loss|range|...>/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release --bin swarmrank
@@ -12,4 +14,14 @@ for exp in paper paper-kappa equal-time; do
     ./target/release/swarmrank sweep "experiments/$exp.toml" --out "out/$exp" "${extra[@]}" "$@"
     mkdir -p "experiments/results/$exp"
     cp "out/$exp/summary.csv" "out/$exp/figure3.png" "experiments/results/$exp/"
+done
+# Communication limits: message loss and range, scored at step 1000 and at step 300, and loss
+# with anti-entropy off. The exact solve is left out of the figures (it sits on the GBP line at
+# these κ); it is in summary.csv.
+for exp in comms-loss comms-range comms-loss-300 comms-range-300 comms-loss-no-ae; do
+    rm -rf "out/$exp"
+    ./target/release/swarmrank sweep "experiments/$exp.toml" --out "out/$exp" --no-exact "$@"
+    dest="experiments/results/comms/${exp#comms-}"
+    mkdir -p "$dest"
+    cp "out/$exp/runs.csv" "out/$exp/summary.csv" "out/$exp"/comms-*.png "$dest/"
 done
