@@ -21,8 +21,10 @@
 //! # Random families
 //! `random-kill` and `random-pause` draw from the agents that no kill, restart or pause spec
 //! names and that no earlier random spec drew, so they can never conflict with another fault;
-//! see [`super::random`] for the draw order. A drawn window must fit the run: the latest
-//! possible start `until - 1` plus `restart_after` (or `duration`) must be at most `steps`.
+//! one generator, `rng_for(seed, Stream::Faults)`, serves them all in spec order (per spec the
+//! agents first, then their steps; the `random` module has the details). A drawn window must
+//! fit the run: the latest possible start `until - 1` plus `restart_after` (or `duration`)
+//! must be at most `steps`.
 
 use std::collections::BTreeSet;
 
