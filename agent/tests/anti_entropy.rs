@@ -104,7 +104,7 @@ fn run(every: u64, cap: usize) -> Outcome {
         .map(|id| Agent::new(&ctx, params(id, TEAM, every, cap)).expect("agent"))
         .collect();
     let mut truth = StatsTable::new(TEAM, g.node_count());
-    let mut targets = vec![0usize, 27, 63];
+    let mut targets = [0usize, 27, 63];
     let mut inbox: Vec<Vec<Envelope>> = vec![Vec::new(); TEAM];
     let mut bytes = Vec::new();
     let mut caught_up_at = None;

@@ -320,7 +320,7 @@ impl AgentShell {
         let reply = FromAgent::Reply {
             agent: self.agent.id(),
             step,
-            next: next.map(|n| n as u32),
+            next,
             out,
             telemetry: Bytes(&self.telemetry),
         };
