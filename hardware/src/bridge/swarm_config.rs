@@ -15,6 +15,7 @@
 //! tick_hz = 10.0           # the realtime clock the bridge ticks the agent with
 //! measurement_sigma_db = 2.0
 //! kappa = 0.001
+//! peers = ""               # zenoh peers file for the gbp link (rovers on separate hosts)
 //!
 //! [trial]
 //! dir = "trials"           # trial folders go to <dir>/<swarm.name>-r<robot>-<UTC time>/
@@ -78,6 +79,10 @@ pub struct AgentSection {
     /// First restart delay after the agent died, s (doubles up to `restart_max_s`).
     pub restart_initial_s: f64,
     pub restart_max_s: f64,
+    /// A zenoh peers file handed to the agent as `--peers FILE`, so its `gbp` link reaches
+    /// rovers on other hosts. Empty: the gbp link stays on iceoryx2 (peers only on a shared
+    /// prefix). The bridge refuses to start if the agent binary does not list `--peers`.
+    pub peers: String,
 }
 
 impl Default for AgentSection {
@@ -93,6 +98,7 @@ impl Default for AgentSection {
             relay: true,
             restart_initial_s: 0.5,
             restart_max_s: 30.0,
+            peers: String::new(),
         }
     }
 }

@@ -22,6 +22,8 @@ pub struct AgentCommand {
     pub prefix: String,
     /// Passed as `--state-dir` (only if the binary supports it).
     pub state_dir: Option<PathBuf>,
+    /// Passed as `--peers` (zenoh peers file for the `gbp` link).
+    pub peers: Option<PathBuf>,
 }
 
 /// `swarmrank-agent` next to the running executable, or `configured` if set.
@@ -45,14 +47,25 @@ pub fn locate_agent(configured: &str) -> Result<PathBuf> {
     Ok(path)
 }
 
-/// Whether `binary --help` mentions `--state-dir`.
-pub fn supports_state_dir(binary: &Path) -> bool {
-    Command::new(binary)
+/// Options the agent binary lists in its `--help` (it may predate some).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct AgentOptions {
+    pub state_dir: bool,
+    pub peers: bool,
+}
+
+pub fn agent_options(binary: &Path) -> AgentOptions {
+    let help = Command::new(binary)
         .arg("--help")
         .stdin(Stdio::null())
         .stderr(Stdio::null())
         .output()
-        .is_ok_and(|o| String::from_utf8_lossy(&o.stdout).contains("--state-dir"))
+        .map(|o| String::from_utf8_lossy(&o.stdout).into_owned())
+        .unwrap_or_default();
+    AgentOptions {
+        state_dir: help.contains("--state-dir"),
+        peers: help.contains("--peers"),
+    }
 }
 
 /// What [`AgentChild::poll`] saw.
@@ -105,6 +118,9 @@ impl AgentChild {
             .stdin(Stdio::null());
         if let Some(dir) = &c.state_dir {
             command.arg("--state-dir").arg(dir);
+        }
+        if let Some(peers) = &c.peers {
+            command.arg("--peers").arg(peers);
         }
         let child = command
             .spawn()

@@ -38,7 +38,7 @@ use swarmrank_hardware::trial::{
     write_agent_estimates,
 };
 
-use crate::agent_child::{AgentChild, AgentCommand, ChildEvent, locate_agent, supports_state_dir};
+use crate::agent_child::{AgentChild, AgentCommand, ChildEvent, agent_options, locate_agent};
 
 /// Longest single wait of the loop.
 const POLL: Duration = Duration::from_millis(50);
@@ -115,8 +115,22 @@ pub fn run(config_path: &Path) -> Result<()> {
     std::fs::write(&spec_path, spec.to_bytes()?)
         .with_context(|| format!("writing {}", spec_path.display()))?;
     let agent_bin = locate_agent(&config.agent.binary)?;
-    let journal_dir =
-        supports_state_dir(&agent_bin).then(|| state_dir.join(format!("agent-r{robot}")));
+    let options = agent_options(&agent_bin);
+    let journal_dir = options
+        .state_dir
+        .then(|| state_dir.join(format!("agent-r{robot}")));
+    let peers = match config.agent.peers.trim() {
+        "" => None,
+        p if options.peers => Some(
+            std::fs::canonicalize(p)
+                .with_context(|| format!("agent.peers = {p:?}: cannot find the peers file"))?,
+        ),
+        p => bail!(
+            "agent.peers = {p:?}, but {} does not support --peers (no zenoh transport in this \
+             agent build); leave agent.peers empty or use a shared swarm.prefix",
+            agent_bin.display()
+        ),
+    };
 
     // iceoryx2: this rover's links, created before the agent opens them.
     let prefix = iox_prefix(&config.swarm, robot);
@@ -166,12 +180,13 @@ pub fn run(config_path: &Path) -> Result<()> {
             id: robot,
             prefix: prefix.clone(),
             state_dir: journal_dir.clone(),
+            peers: peers.clone(),
         },
         RestartPolicy::new(config.agent.restart_initial_s, config.agent.restart_max_s),
     );
     eprintln!(
         "swarmrank-bridge: robot {robot} of {} in swarm {:?} (run {:#x}), map {} ({} nodes), \
-         iceoryx2 prefix {prefix} ({}), agent {}{}, trial folder {}",
+         iceoryx2 prefix {prefix} ({}), agent {}{}{}, trial folder {}",
         config.swarm.size,
         config.swarm.name,
         spec.run_id,
@@ -188,6 +203,7 @@ pub fn run(config_path: &Path) -> Result<()> {
         } else {
             ""
         },
+        if peers.is_some() { " and --peers" } else { "" },
         dir.display()
     );
 
