@@ -292,6 +292,16 @@ pub fn comparable_run_json(path: &Path) -> serde_json::Value {
     let obj = v.as_object_mut().expect("run.json is an object");
     obj.remove("runtime");
     obj.remove("launch");
+    // A run that stopped at consensus: the world process ran ahead of the step the run
+    // stopped at, so the launch's ledger check (the world's ledger and the agents' tables
+    // when they stopped) covers more steps than `run`'s; everything else is the stop step's.
+    let steps = v["config"]["steps"].as_u64();
+    let run = v["report"]["steps_run"].as_u64();
+    if run < steps
+        && let Some(r) = v.get_mut("report").and_then(|r| r.as_object_mut())
+    {
+        r.remove("ledger");
+    }
     v
 }
 
