@@ -23,6 +23,7 @@ pub mod frames;
 pub mod memory;
 pub mod shell;
 pub mod spec;
+pub mod split;
 
 #[cfg(feature = "ipc")]
 pub mod iox;
