@@ -125,6 +125,12 @@ impl AgentShell {
         self
     }
 
+    /// Moves the shell onto other link ids (the same links, renumbered by a composite
+    /// transport such as [`super::split::Split`]).
+    pub fn relink(&mut self, links: ShellLinks) {
+        self.links = links;
+    }
+
     /// Visits answered without being handled again (their step was already handled).
     pub fn duplicate_visits(&self) -> u64 {
         self.duplicate_visits

@@ -8,8 +8,12 @@
 //!
 //! ```text
 //! swarmrank-agent --spec <run dir>/launch.spec --id 3 --prefix <iceoryx2 prefix> [--parent <pid>]
-//!                 [--state-dir DIR] [--fsync always|every:N|never]
+//!                 [--state-dir DIR] [--fsync always|every:N|never] [--zenoh-config FILE]
 //! ```
+//!
+//! With `--zenoh-config` (feature `zenoh`, realtime mode: a rover) the `gbp` link to the other
+//! robots goes over zenoh instead of iceoryx2, while `down`/`up` stay on iceoryx2 to the
+//! bridge on the same computer ([`swarmrank_agent::transport::split`]).
 //!
 //! With `--state-dir` the robot's own measurements are journaled to `DIR/agent-<id>.journal`
 //! before it acts on them, and a restarted process replays that journal first, so a crash
@@ -37,6 +41,7 @@ struct Args {
     parent: Option<u32>,
     state_dir: Option<PathBuf>,
     fsync: FsyncPolicy,
+    zenoh_config: Option<PathBuf>,
 }
 
 const USAGE: &str = "\
@@ -47,7 +52,11 @@ swarmrank-agent --spec FILE --id N --prefix PREFIX [--parent PID]
                    it at start-up (default: no journal)
   --fsync POLICY   when journal appends are synced to disk: always (default: a measurement
                    the world saw answered survives a power cut), every:N (every N-th
-                   record), never (left to the OS; survives a process crash only)";
+                   record), never (left to the OS; survives a process crash only)
+  --zenoh-config FILE
+                   realtime mode: talk to the other robots over zenoh (a TOML file with the
+                   keys key_prefix, listen, connect, multicast_scouting, lease_ms,
+                   swarm_key_file; member defaults to --id). Needs the `zenoh` feature.";
 
 fn parse_args() -> Result<Args> {
     let mut spec = None;
@@ -56,6 +65,7 @@ fn parse_args() -> Result<Args> {
     let mut parent = None;
     let mut state_dir = None;
     let mut fsync = FsyncPolicy::Always;
+    let mut zenoh_config = None;
     let mut it = std::env::args().skip(1);
     while let Some(flag) = it.next() {
         let mut value = || it.next().with_context(|| format!("{flag} needs a value"));
@@ -66,6 +76,7 @@ fn parse_args() -> Result<Args> {
             "--parent" => parent = Some(value()?.parse().context("--parent")?),
             "--state-dir" => state_dir = Some(PathBuf::from(value()?)),
             "--fsync" => fsync = value()?.parse().context("--fsync")?,
+            "--zenoh-config" => zenoh_config = Some(PathBuf::from(value()?)),
             "--help" | "-h" => {
                 println!("{USAGE}");
                 std::process::exit(0);
@@ -80,7 +91,66 @@ fn parse_args() -> Result<Args> {
         parent,
         state_dir,
         fsync,
+        zenoh_config,
     })
+}
+
+/// Replays the robot's journal in `dir` into the shell and journals from now on.
+fn with_journal(
+    shell: AgentShell,
+    dir: &std::path::Path,
+    run_id: u64,
+    fsync: FsyncPolicy,
+) -> Result<AgentShell> {
+    let id = shell.agent().id();
+    let (journal, rec) = open_journal(dir, run_id, id, fsync)?;
+    let shell = shell.with_journal(journal, &rec.records);
+    let replayed = shell.agent().counters().measurements_replayed;
+    if !rec.records.is_empty() {
+        tracing::info!(
+            agent = id,
+            replayed,
+            refused = rec.records.len() as u64 - replayed,
+            "own measurements replayed from the journal"
+        );
+    }
+    Ok(shell)
+}
+
+/// Without the `zenoh` feature there is no peer endpoint to open.
+#[cfg(not(feature = "zenoh"))]
+enum NoPeers {}
+
+#[cfg(not(feature = "zenoh"))]
+fn peer_endpoint(path: &std::path::Path, _id: usize) -> Result<NoPeers> {
+    bail!(
+        "--zenoh-config {}: this swarmrank-agent was built without the `zenoh` feature",
+        path.display()
+    )
+}
+
+/// The zenoh endpoint to the other robots, from a TOML file of [`ZenohSettings`] keys
+/// (`member` defaults to this robot's id).
+#[cfg(feature = "zenoh")]
+fn peer_endpoint(
+    path: &std::path::Path,
+    id: usize,
+) -> Result<swarmrank_agent::transport::zenoh::ZenohEndpoint> {
+    use swarmrank_agent::transport::zenoh::{ZenohEndpoint, ZenohSettings};
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("reading the zenoh config {}", path.display()))?;
+    let mut table: toml::Table =
+        toml::from_str(&text).with_context(|| format!("in zenoh config {}", path.display()))?;
+    table
+        .entry("member")
+        .or_insert_with(|| toml::Value::Integer(id as i64));
+    let settings: ZenohSettings = table
+        .try_into()
+        .with_context(|| format!("in zenoh config {}", path.display()))?;
+    let cfg = settings
+        .to_config()
+        .with_context(|| format!("the swarm key named in {}", path.display()))?;
+    ZenohEndpoint::open(cfg).with_context(|| format!("opening zenoh from {}", path.display()))
 }
 
 /// Opens (or starts) this robot's journal in `dir`, logging what recovery found.
@@ -155,13 +225,19 @@ fn run() -> Result<ShellExit> {
     let mut ep = IoxEndpoint::new(&cfg, &format!("agent-{}", args.id))?;
     let down = ep.add_link(&names::down(args.id), LinkRole::Receive, &qos.down)?;
     let up = ep.add_link(names::UP, LinkRole::Send, &qos.up)?;
-    let gbp = if spec.realtime() {
+    let zenoh = match &args.zenoh_config {
+        Some(_) if !spec.realtime() => {
+            bail!("--zenoh-config needs a realtime launch spec (the peers run free on rovers)")
+        }
+        Some(path) => Some(peer_endpoint(path, args.id)?),
+        None => None,
+    };
+    let gbp = if spec.realtime() && zenoh.is_none() {
         Some(ep.add_link(names::GBP, LinkRole::Both, &qos.gbp)?)
     } else {
         None
     };
-    let mut transport = ep.transport()?;
-    let mut shell = AgentShell::new(
+    let shell = AgentShell::new(
         agent,
         ShellLinks { down, up, gbp },
         ShellOptions {
@@ -169,25 +245,35 @@ fn run() -> Result<ShellExit> {
             poll: Duration::from_millis(200),
         },
     );
-    if let Some(dir) = &args.state_dir {
-        let id = shell.agent().id();
-        let (journal, rec) = open_journal(dir, spec.run_id, id, args.fsync)?;
-        shell = shell.with_journal(journal, &rec.records);
-        let replayed = shell.agent().counters().measurements_replayed;
-        if !rec.records.is_empty() {
-            tracing::info!(
-                agent = id,
-                replayed,
-                refused = rec.records.len() as u64 - replayed,
-                "own measurements replayed from the journal"
-            );
+    let mut shell = match &args.state_dir {
+        Some(dir) => with_journal(shell, dir, spec.run_id, args.fsync)?,
+        None => shell,
+    };
+    let mut alive = || supervise::parent_alive(parent);
+    let exit = match zenoh {
+        None => {
+            let mut transport = ep.transport()?;
+            shell.run(&mut transport, &mut alive, &mut supervise::resource_usage)?
         }
-    }
-    let exit = shell.run(
-        &mut transport,
-        &mut || supervise::parent_alive(parent),
-        &mut supervise::resource_usage,
-    )?;
+        #[cfg(feature = "zenoh")]
+        Some(mut peers) => {
+            let peer_gbp = peers.add_link(names::GBP, LinkRole::Both)?;
+            let mut split =
+                swarmrank_agent::transport::split::Split::new(ep.transport()?, peers.start()?);
+            // The shell's links, renumbered: down and up on iceoryx2, gbp on zenoh.
+            let down = split.primary_link(down);
+            let up = split.primary_link(up);
+            let gbp = split.secondary_link(peer_gbp);
+            shell.relink(ShellLinks {
+                down,
+                up,
+                gbp: Some(gbp),
+            });
+            shell.run(&mut split, &mut alive, &mut supervise::resource_usage)?
+        }
+        #[cfg(not(feature = "zenoh"))]
+        Some(never) => match never {},
+    };
     Ok(exit)
 }
 
