@@ -98,6 +98,11 @@ pub struct RunReport {
     pub messages_dropped: u64,
     pub entries_refused: u64,
     pub gbp_iterations: u64,
+    /// Anti-entropy: digests sent, table entries resent in answer to them, and own
+    /// measurements replayed from journals by restarted agents.
+    pub digests_sent: u64,
+    pub entries_resent: u64,
+    pub measurements_replayed: u64,
     /// Largest |GBP − exact| over agents and nodes at the end (GBP lag of the schedule).
     pub gbp_max_abs_error_vs_exact: Option<f64>,
     /// Variogram estimate of κ from the pooled data at the end (gbp.md §8), with the number of
