@@ -10,7 +10,7 @@
 //!    readings and poses into the [`ArrivalDetector`] and the recorder, observations into
 //!    the [`WorldLink`] (the world's realtime role), its frames to the agent and its goals to
 //!    rosbridge, supervising the agent (restart with backoff, dead-node cleanup).
-//! 4. On SIGTERM/SIGINT: stops feeding visits, keeps ticking for `STOP_GRACE` so the agent
+//! 4. On SIGTERM/SIGINT: stops feeding (and recording) visits, keeps ticking for `STOP_GRACE` so the agent
 //!    absorbs its peers' last messages (and reports them in its telemetry), sends `Stop`,
 //!    waits for its exit (SIGTERM, then SIGKILL), cleans up its iceoryx2 node, finishes the
 //!    trial folder and prints a JSON summary line on stdout.
@@ -29,7 +29,8 @@ use swarmrank_agent::transport::memory::LinkRole;
 use swarmrank_agent::transport::{Transport, Wake, supervise};
 use swarmrank_hardware::bridge::swarm_config::{iox_prefix, run_id};
 use swarmrank_hardware::bridge::{
-    ArrivalDetector, BridgeConfig, Output, RestartPolicy, WorldLink, goal_for_node, launch_spec,
+    ArrivalDetector, BridgeConfig, Observation, Output, RestartPolicy, WorldLink, goal_for_node,
+    launch_spec,
 };
 use swarmrank_hardware::rosbridge::{ClientEvent, RosbridgeClient};
 use swarmrank_hardware::serial::{LinkEvent, XbeeLink};
@@ -116,9 +117,6 @@ pub fn run(config_path: &Path) -> Result<()> {
         .with_context(|| format!("writing {}", spec_path.display()))?;
     let agent_bin = locate_agent(&config.agent.binary)?;
     let options = agent_options(&agent_bin);
-    let journal_dir = options
-        .state_dir
-        .then(|| state_dir.join(format!("agent-r{robot}")));
     let peers = match config.agent.peers.trim() {
         "" => None,
         p if options.peers => Some(
@@ -162,6 +160,11 @@ pub fn run(config_path: &Path) -> Result<()> {
     meta.name = config.swarm.name.clone();
     meta.notes = config.trial.notes.clone();
     let mut recorder = create_trial_folder(&dir, meta, RecorderOptions::default())?;
+    // The agent's journal lives in the trial folder: replayed when the supervisor restarts
+    // the agent during this run, never carried into the next trial.
+    let journal_dir = options
+        .state_dir
+        .then(|| std::fs::canonicalize(&dir).unwrap_or_else(|_| dir.clone()));
     let origin = RssiOrigin::from(config.serial.rssi);
 
     let mut serial_cfg = config.serial_config();
@@ -276,12 +279,17 @@ pub fn run(config_path: &Path) -> Result<()> {
                     last_pos = Some((p.pose.x, p.pose.y));
                     obs.clear();
                     obs.extend(detector.on_pose(p.t_ms, p.pose.x, p.pose.y, p.pose.yaw));
+                    // After a stop request arrivals are neither sent nor recorded, so that
+                    // measurements.csv holds exactly what the agents were given.
+                    let stopping = stopping_since.is_some();
                     for o in &obs {
-                        if recorder.observation(robot, o).is_err() {
+                        if (!stopping || matches!(o, Observation::Position { .. }))
+                            && recorder.observation(robot, o).is_err()
+                        {
                             counts.record_errors += 1;
                         }
                     }
-                    if stopping_since.is_none() {
+                    if !stopping {
                         world.on_observations(&obs, &mut outs);
                     }
                 }
@@ -377,6 +385,7 @@ pub fn run(config_path: &Path) -> Result<()> {
         "agent_restarts": agent.restarts(),
         "agent_exit_code": code,
         "agent_final": world.final_stats().is_some(),
+        "agent_journal": journal_dir.is_some(),
         "frames_dropped": s.frames_dropped,
         "record_errors": counts.record_errors,
         "serial_frames": serial.decoder.frames,
