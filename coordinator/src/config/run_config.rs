@@ -321,7 +321,7 @@ impl RunConfig {
     /// The resolved fault plan (random families drawn from the seed); errors name the entry.
     pub fn fault_plan(&self) -> Result<FaultPlan> {
         FaultPlan::resolve(&self.faults, self.agents, self.steps, self.seed)
-            .map_err(|e| anyhow::anyhow!(e))
+            .map_err(|e| anyhow::anyhow!("in `[[faults]]` (or --fault): {e}"))
     }
 
     /// The anti-entropy period the agents use (see `estimators.anti_entropy_every`).
