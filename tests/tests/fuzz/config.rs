@@ -114,6 +114,8 @@ smoothness_kappa = [1.0]
 gbp_iterations = [3, "until-converged"]
 epsilon = [0.01]
 measurement_precision = ["inverse-variance", 1.0]
+loss = [0.0, 0.5]
+range = [5.0, "global"]
 "#;
 
 const PAPER: &str = include_str!("../../../experiments/paper.toml");
@@ -183,6 +185,8 @@ const TOML_LINES: &[&str] = &[
     "gbp_iterations = [1, 2, \"until-converged\"]",
     "measurement_precision = [1.0, \"inverse-variance\", -1.0]",
     "smoothness_kappa = [1.0, 450.0, 0.0]",
+    "loss = [0.0, 1.5]",
+    "range = [-2.0, \"global\", \"everywhere\"]",
     "runs = 2",
     "agents = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]",
     "epsilon = [0.01, 0.02, 0.03, 0.04, 0.05, 0.06, 0.07, 0.08, 0.09, 0.1]",
@@ -309,6 +313,8 @@ pub fn check_experiment(e: &Experiment) -> Result<(), String> {
         a.epsilon.len(),
         a.measurement_precision.len(),
         a.map.len(),
+        a.loss.len(),
+        a.range.len(),
     ];
     let expected: usize = lens.iter().filter(|&&l| l > 0).product();
     if expected > MAX_CONDITIONS {
