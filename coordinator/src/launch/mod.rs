@@ -329,6 +329,11 @@ pub fn launch(
                     }
                 }
                 Role::World => {
+                    // It may have said `Done` and exited since the last drain: what it sent
+                    // before exiting is still readable.
+                    if state.done.is_none() {
+                        state.drain(&mut t, &mut collector, &mut trace)?;
+                    }
                     if state.done.is_none() {
                         let status = kids.get(Role::World).and_then(|p| p.status);
                         state.world_failed = Some(describe(status));
