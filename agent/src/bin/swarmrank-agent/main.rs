@@ -53,7 +53,7 @@ swarmrank-agent --spec FILE --id N --prefix PREFIX [--parent PID]
   --fsync POLICY   when journal appends are synced to disk: always (default: a measurement
                    the world saw answered survives a power cut), every:N (every N-th
                    record), never (left to the OS; survives a process crash only)
-  --zenoh-config FILE
+  --zenoh-config FILE, --peers FILE
                    realtime mode: talk to the other robots over zenoh (a TOML file with the
                    keys key_prefix, listen, connect, multicast_scouting, lease_ms,
                    swarm_key_file; member defaults to --id). Needs the `zenoh` feature.";
@@ -76,7 +76,7 @@ fn parse_args() -> Result<Args> {
             "--parent" => parent = Some(value()?.parse().context("--parent")?),
             "--state-dir" => state_dir = Some(PathBuf::from(value()?)),
             "--fsync" => fsync = value()?.parse().context("--fsync")?,
-            "--zenoh-config" => zenoh_config = Some(PathBuf::from(value()?)),
+            "--zenoh-config" | "--peers" => zenoh_config = Some(PathBuf::from(value()?)),
             "--help" | "-h" => {
                 println!("{USAGE}");
                 std::process::exit(0);
