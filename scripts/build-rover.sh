@@ -124,7 +124,7 @@ ensure_tools() { # target
 bins=()
 [ -f agent/src/bin/swarmrank-agent/main.rs ] &&
     bins+=("swarmrank-agent|swarmrank-agent|--no-default-features --features ipc")
-[ -f hardware/src/bin/swarmrank-bridge.rs ] &&
+{ [ -f hardware/src/bin/swarmrank-bridge.rs ] || [ -f hardware/src/bin/swarmrank-bridge/main.rs ]; } &&
     bins+=("swarmrank-hardware|swarmrank-bridge|")
 
 summary=()
