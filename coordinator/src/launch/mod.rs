@@ -24,15 +24,14 @@ pub mod children;
 pub mod collector;
 pub mod faults;
 pub mod janitor;
+mod progress;
 pub mod report;
 pub mod world_plan;
 
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
-use indicatif::{ProgressBar, ProgressStyle};
 use swarmrank_agent::transport::frames::{
     ControlRequest, ProcessStats, ToCoordinator, ToWorld, WorldSummary, decode_frame, encode_frame,
 };
@@ -52,6 +51,7 @@ use crate::run::{RunReport, resolve};
 use children::{Children, Role, describe, locate};
 use collector::{Collector, Finish};
 use faults::{AgentCommand, ProcessFault};
+use progress::Progress;
 use report::{AgentProcess, LaunchInfo, WorldProcess};
 use world_plan::WorldPlan;
 
@@ -206,6 +206,11 @@ pub fn launch(
     // Agents that may be restarted journal their measurements (and replay them on restart).
     let state_dir = faults::needs_journal(&run.plan).then(|| out.join("state"));
     if let Some(d) = &state_dir {
+        // A journal left by an earlier launch into the same folder belongs to another run:
+        // a fresh run starts with empty journals (only a restart within the run replays).
+        if d.exists() {
+            std::fs::remove_dir_all(d).with_context(|| format!("clearing {}", d.display()))?;
+        }
         std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
     }
     // `--id` last: tests find an agent's process by its command line's end.
@@ -591,46 +596,5 @@ impl Supervisor {
             self.send_control(t, &ToWorld::Ack { step })?;
         }
         Ok(())
-    }
-}
-
-/// Live progress on a terminal: step and consensus per estimator.
-struct Progress {
-    bar: ProgressBar,
-}
-
-impl Progress {
-    fn new(enabled: bool, steps: u64) -> Progress {
-        let bar = if enabled && std::io::stderr().is_terminal() {
-            let b = ProgressBar::new(steps);
-            b.set_style(
-                ProgressStyle::with_template("{bar:30} {pos}/{len} steps {elapsed_precise}  {msg}")
-                    .unwrap_or_else(|_| ProgressStyle::default_bar()),
-            );
-            b
-        } else {
-            ProgressBar::hidden()
-        };
-        Progress { bar }
-    }
-
-    fn draw(&self, c: &Collector) {
-        if self.bar.is_hidden() {
-            return;
-        }
-        self.bar.set_position(c.last_step().unwrap_or(0));
-        let status: Vec<String> = c
-            .consensus_status()
-            .iter()
-            .map(|(k, s)| match s {
-                Some(s) => format!("{} ✓{s}", k.as_str()),
-                None => format!("{} …", k.as_str()),
-            })
-            .collect();
-        self.bar.set_message(status.join("  "));
-    }
-
-    fn finish(&self) {
-        self.bar.finish_and_clear();
     }
 }
