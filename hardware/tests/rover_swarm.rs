@@ -1,8 +1,10 @@
 //! Four emulated Leo Rovers patrolling the embedded `lobby` map end to end, as on the real
 //! swarm: per rover a mock rosbridge (moving the rover towards its goals), a fake XBee on a
 //! pty sensing sim-world's RSSI field at the rover's position, a `swarmrank-bridge run`
-//! process and its `swarmrank-agent` child. The agents talk to each other on a shared
-//! iceoryx2 prefix (one host). The test lets them patrol until every node has been measured
+//! process and its `swarmrank-agent` child. The agents talk to each other either on a shared
+//! iceoryx2 prefix (one host), or — as rovers on separate computers do — each rover on its
+//! own iceoryx2 prefix with the agents' `gbp` link over zenoh on loopback (explicit TCP
+//! endpoints, swarm-key HMAC). The test lets them patrol until every node has been measured
 //! a few times, stops the bridges with SIGTERM (each stops its agent), and then checks from
 //! the four trial folders alone that
 //!
@@ -12,6 +14,9 @@
 //! * every agent ended with the same statistics table, equal to all recorded measurements
 //!   (they exchanged their data);
 //! * no process and no shared-memory file is left.
+//!
+//! The zenoh variant needs an agent built with the `zenoh` feature: the workspace test build
+//! (`cargo test --workspace`) has it through a dev-dependency of `tests/`.
 //!
 //! Needs `swarmrank-agent` next to `swarmrank-bridge` (`cargo build --release -p
 //! swarmrank-agent --bins`, or the debug equivalent for a debug test run).
@@ -141,11 +146,47 @@ impl Drop for Swarm {
     }
 }
 
+/// How the rovers' agents reach each other.
+#[derive(Clone, Copy, PartialEq)]
+enum Peers {
+    /// One iceoryx2 prefix for every rover (one host).
+    SharedPrefix,
+    /// A prefix per rover, the `gbp` link over zenoh.
+    Zenoh,
+}
+
+/// A TCP port that was free a moment ago on 127.0.0.1.
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .expect("a free port")
+        .port()
+}
+
+/// Rover `robot`'s zenoh peers file: it listens on its own port and connects to the rovers
+/// before it (a full mesh once all are up), all with the same key prefix and swarm key.
+fn peers_text(robot: usize, ports: &[u16], key_prefix: &str, key_file: &Path) -> String {
+    let connect: Vec<String> = ports[..robot]
+        .iter()
+        .map(|p| format!("\"tcp/127.0.0.1:{p}\""))
+        .collect();
+    format!(
+        "key_prefix = \"{key_prefix}\"\nlisten = [\"tcp/127.0.0.1:{}\"]\nconnect = [{}]\n\
+         lease_ms = 2000\nswarm_key_file = \"{}\"\n",
+        ports[robot],
+        connect.join(", "),
+        key_file.display()
+    )
+}
+
+#[allow(clippy::too_many_arguments)]
 fn config_text(
     robot: usize,
     port: &str,
     url: &str,
+    name: &str,
     prefix: &str,
+    peers: &str,
     root: &Path,
     agent: &Path,
 ) -> String {
@@ -171,7 +212,7 @@ strategy = "sebs"
 speed_mps = 2.0
 
 [swarm]
-name = "rover-swarm-test"
+name = "{name}"
 size = {ROVERS}
 seed = 7
 prefix = "{prefix}"
@@ -182,6 +223,7 @@ state_dir = "{state}"
 tick_hz = 10.0
 measurement_sigma_db = {SIGMA_DB}
 kappa = {KAPPA}
+peers = "{peers}"
 
 [trial]
 dir = "{trials}"
@@ -237,6 +279,15 @@ fn means(e: &[Estimate]) -> Vec<f64> {
 
 #[test]
 fn four_emulated_rovers_patrol_the_lobby_and_rank_its_nodes() {
+    patrol_the_lobby(Peers::SharedPrefix);
+}
+
+#[test]
+fn four_emulated_rovers_on_separate_prefixes_talk_over_zenoh() {
+    patrol_the_lobby(Peers::Zenoh);
+}
+
+fn patrol_the_lobby(peers: Peers) {
     let agent = agent_bin();
     let graph = embedded::load("lobby").expect("lobby").graph;
     let n = graph.node_count();
@@ -245,8 +296,27 @@ fn four_emulated_rovers_patrol_the_lobby_and_rank_its_nodes() {
     let truth = field.values().to_vec();
     let root = tempfile::tempdir().expect("temp dir");
     let trials = root.path().join("trials");
-    let prefix = format!("srtest_{}_rs_", std::process::id());
+    let pid = std::process::id();
+    // Shared: one prefix; zenoh: the bridges' per-rover prefixes `sr_<name>_r<k>_`, which all
+    // start with `sr_<name>_` (what cleanup and the leftover check look for).
+    let (name, prefix, config_prefix) = match peers {
+        Peers::SharedPrefix => {
+            let p = format!("srtest_{pid}_rs_");
+            ("rover-swarm-test".to_string(), p.clone(), p)
+        }
+        Peers::Zenoh => {
+            let name = format!("rsz{pid}");
+            (name.clone(), format!("sr_{name}_"), String::new())
+        }
+    };
     remove_shm_files(&prefix);
+    let ports: Vec<u16> = (0..ROVERS).map(|_| free_port()).collect();
+    let key_file = root.path().join("swarm.key");
+    std::fs::write(
+        &key_file,
+        "00112233445566778899aabbccddeeff00112233445566778899aabbccddeeff\n",
+    )
+    .unwrap();
     let mut swarm = Swarm {
         prefix: prefix.clone(),
         bridges: Vec::new(),
@@ -295,9 +365,27 @@ fn four_emulated_rovers_patrol_the_lobby_and_rank_its_nodes() {
         let dir = root.path().join(format!("r{r}"));
         std::fs::create_dir_all(&dir).unwrap();
         let cfg = dir.join("bridge.toml");
+        let peers_file = match peers {
+            Peers::SharedPrefix => String::new(),
+            Peers::Zenoh => {
+                let f = dir.join("peers.toml");
+                let key_prefix = format!("swarmrank/{name}");
+                std::fs::write(&f, peers_text(r, &ports, &key_prefix, &key_file)).unwrap();
+                f.display().to_string()
+            }
+        };
         std::fs::write(
             &cfg,
-            config_text(r, &port, &mock.url(), &prefix, root.path(), &agent),
+            config_text(
+                r,
+                &port,
+                &mock.url(),
+                &name,
+                &config_prefix,
+                &peers_file,
+                root.path(),
+                &agent,
+            ),
         )
         .unwrap();
         let log = std::fs::File::create(dir.join("bridge.log")).unwrap();
