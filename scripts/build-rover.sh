@@ -5,7 +5,8 @@
 #   aarch64-unknown-linux-musl   Raspberry Pi 4 / 5 (any 64-bit OS)
 #   x86_64-unknown-linux-musl    LattePanda (Linux)
 #
-# Usage: scripts/build-rover.sh [--target TRIPLE]... [--test] [--no-install] [--soft] [--out DIR]
+# Usage: scripts/build-rover.sh [--target TRIPLE]... [--test] [--no-install] [--soft] [--zenoh]
+#                               [--out DIR]
 #
 #   --target T    build only T (repeatable; default both)
 #   --test        also run the hardware crate's tests for each built target: natively for
@@ -13,6 +14,8 @@
 #   --no-install  never call rustup target add or apt-get; use what is installed
 #   --soft        exit 0 even when a target was skipped (rover.md's fail-soft mode for CI jobs)
 #   --out DIR     where the stripped binaries go (default out/rover/<target>/)
+#   --zenoh       build the agent with the zenoh transport (rovers on separate computers:
+#                 `agent.peers`); adds about 9 MB and ~1 000 s of CPU to the build
 #
 # What it installs when missing (as root, or with sudo): the rustup targets, and Debian's
 # musl-tools (musl-gcc, for crates that compile C for x86_64-musl), gcc-aarch64-linux-gnu +
@@ -35,6 +38,7 @@ targets=()
 run_tests=0
 install=1
 soft=0
+zenoh=0
 out_root="out/rover"
 while [ $# -gt 0 ]; do
     case "$1" in
@@ -42,8 +46,9 @@ while [ $# -gt 0 ]; do
         --test) run_tests=1; shift ;;
         --no-install) install=0; shift ;;
         --soft) soft=1; shift ;;
+        --zenoh) zenoh=1; shift ;;
         --out) out_root="$2"; shift 2 ;;
-        -h|--help) sed -n '2,29p' "$0"; exit 0 ;;
+        -h|--help) sed -n '2,33p' "$0"; exit 0 ;;
         *) echo "build-rover.sh: unknown argument $1 (see --help)" >&2; exit 2 ;;
     esac
 done
@@ -123,7 +128,11 @@ ensure_tools() { # target
 # The rover binaries that exist in the workspace: "package|binary|cargo flags".
 bins=()
 [ -f agent/src/bin/swarmrank-agent/main.rs ] &&
-    bins+=("swarmrank-agent|swarmrank-agent|--no-default-features --features ipc")
+    if [ "$zenoh" -eq 1 ]; then
+        bins+=("swarmrank-agent|swarmrank-agent|--no-default-features --features ipc,zenoh")
+    else
+        bins+=("swarmrank-agent|swarmrank-agent|--no-default-features --features ipc")
+    fi
 { [ -f hardware/src/bin/swarmrank-bridge.rs ] || [ -f hardware/src/bin/swarmrank-bridge/main.rs ]; } &&
     bins+=("swarmrank-hardware|swarmrank-bridge|")
 
