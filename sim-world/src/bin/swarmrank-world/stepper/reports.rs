@@ -9,6 +9,7 @@ use swarmrank_agent::transport::frames::{
     Bytes, StepRecord, StopReason, ToAgent, ToCoordinator, WorldSummary, encode_frame,
 };
 use swarmrank_agent::transport::{Transport, monotonic_ns, supervise};
+use swarmrank_agent::wire::{Envelope, decode};
 
 use super::{Closed, FINAL_TIMEOUT, NOTIFY_EVERY, POLL, Pending, Stepper, wire_stats};
 
@@ -103,9 +104,21 @@ impl Stepper {
             let _ = t.wait((deadline - now).min(POLL));
         }
         let nodes = self.spec.world.truth.len();
+        // Replies that came in for steps still open (the run stopped while the world ran
+        // ahead): their envelopes were on their way to everyone too.
+        let late: Vec<Envelope> = self
+            .pending
+            .iter()
+            .flat_map(|p| p.replies.iter().flatten())
+            .flat_map(|r| r.out.iter())
+            .filter_map(|b| decode(b, self.spec.run_id).ok())
+            .collect();
         for a in 0..self.n {
             if let Some(mut counts) = self.tables[a].take() {
                 self.relay.settle(a, nodes, &mut counts);
+                for env in &late {
+                    crate::relay::fold_entries(env, a, nodes, &mut counts);
+                }
                 let _ = self.send_coordinator(
                     t,
                     &ToCoordinator::Table {
