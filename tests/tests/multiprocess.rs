@@ -53,6 +53,14 @@ fn assert_same_as_reference(swarm: &Swarm, reference: &tempfile::TempDir, what: 
     assert_eq!(rj["launch"]["records_missing"], 0);
     assert_eq!(rj["launch"]["world"]["summary"]["step_timeouts"], 0);
     assert_eq!(rj["launch"]["leftover_shm_files"], serde_json::json!([]));
+    // Without faults nothing is lost, also when the run stopped at consensus while the world
+    // ran ahead (replies to steps still open count as in flight).
+    assert_eq!(
+        rj["report"]["ledger"]["measurements_missing"], 0,
+        "{what}: {}",
+        rj["report"]["ledger"]
+    );
+    assert_eq!(rj["report"]["ledger"]["tables_identical"], true, "{what}");
 }
 
 #[test]
