@@ -6,6 +6,8 @@
 
 pub mod codec;
 pub mod message;
+pub mod settle;
 
 pub use codec::{DecodeError, DropCounters, MAX_MESSAGE_BYTES, decode, encode};
 pub use message::{Envelope, Header, PROTOCOL_VERSION, Payload, WireEntry};
+pub use settle::fold_counts;

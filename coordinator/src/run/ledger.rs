@@ -8,7 +8,7 @@
 //! survivors. Identical counts mean identical tables (one writer per row, max-count merge).
 
 use serde::Serialize;
-use swarmrank_agent::wire::{Envelope, Payload};
+use swarmrank_agent::wire::{Envelope, fold_counts};
 
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
 pub struct LedgerReport {
@@ -52,8 +52,8 @@ impl LedgerReport {
 }
 
 /// Folds the table entries of `envelopes` that `receiver` would still get (messages in flight
-/// when the run ends: the run stops, the radio does not) into its robot-major `counts`, as
-/// the agent's merge would: max count per entry, its own row and its own messages skipped.
+/// when the run ends: the run stops, the radio does not) into its robot-major `counts`
+/// ([`fold_counts`], the world process's rule too).
 pub fn settle<'a>(
     counts: &mut [u32],
     nodes: usize,
@@ -61,21 +61,7 @@ pub fn settle<'a>(
     envelopes: impl IntoIterator<Item = &'a Envelope>,
 ) {
     for env in envelopes {
-        if usize::from(env.header.sender) == receiver {
-            continue;
-        }
-        let Payload::Stats { entries } = &env.payload else {
-            continue;
-        };
-        for e in entries {
-            let (robot, node) = (usize::from(e.robot), usize::from(e.node));
-            if robot == receiver || node >= nodes {
-                continue;
-            }
-            if let Some(c) = counts.get_mut(robot * nodes + node) {
-                *c = (*c).max(e.count);
-            }
-        }
+        fold_counts(env, receiver, nodes, counts);
     }
 }
 

@@ -17,7 +17,7 @@
 //! `SwarmQos` this only happens after long jitter bursts; it keeps a frame from failing to
 //! send.
 
-use swarmrank_agent::wire::{Envelope, Payload, decode, encode};
+use swarmrank_agent::wire::{Envelope, decode, encode, fold_counts};
 use swarmrank_sim_world::channel::{Channel, ChannelStats, CommsConfig};
 use swarmrank_sim_world::faults::FaultAction;
 
@@ -176,7 +176,7 @@ impl Relay {
     /// messages skipped): the run stops, the radio does not. The same rule as the in-process
     /// run's ledger check (`coordinator/src/run/ledger.rs`).
     pub fn settle(&self, receiver: usize, nodes: usize, counts: &mut [u32]) {
-        let mut fold = |env: &Envelope| fold_entries(env, receiver, nodes, counts);
+        let mut fold = |env: &Envelope| fold_counts(env, receiver, nodes, counts);
         match self {
             Relay::Ideal { in_flight, run_id } => {
                 for bytes in in_flight {
@@ -223,26 +223,6 @@ impl Relay {
         match self {
             Relay::Ideal { .. } => 0,
             Relay::Channel { deferred, .. } => *deferred,
-        }
-    }
-}
-
-/// Folds one envelope's table entries into `receiver`'s robot-major `counts` as its merge
-/// would: max count per entry, its own row and its own messages skipped.
-pub fn fold_entries(env: &Envelope, receiver: usize, nodes: usize, counts: &mut [u32]) {
-    if usize::from(env.header.sender) == receiver {
-        return;
-    }
-    let Payload::Stats { entries } = &env.payload else {
-        return;
-    };
-    for e in entries {
-        let (robot, node) = (usize::from(e.robot), usize::from(e.node));
-        if robot == receiver || node >= nodes {
-            continue;
-        }
-        if let Some(c) = counts.get_mut(robot * nodes + node) {
-            *c = (*c).max(e.count);
         }
     }
 }

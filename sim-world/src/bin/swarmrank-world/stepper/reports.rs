@@ -9,7 +9,7 @@ use swarmrank_agent::transport::frames::{
     Bytes, StepRecord, StopReason, ToAgent, ToCoordinator, WorldSummary, encode_frame,
 };
 use swarmrank_agent::transport::{Transport, monotonic_ns, supervise};
-use swarmrank_agent::wire::{Envelope, decode};
+use swarmrank_agent::wire::{Envelope, decode, fold_counts};
 
 use super::{Closed, FINAL_TIMEOUT, NOTIFY_EVERY, POLL, Pending, Stepper, wire_stats};
 
@@ -117,7 +117,7 @@ impl Stepper {
             if let Some(mut counts) = self.tables[a].take() {
                 self.relay.settle(a, nodes, &mut counts);
                 for env in &late {
-                    crate::relay::fold_entries(env, a, nodes, &mut counts);
+                    fold_counts(env, a, nodes, &mut counts);
                 }
                 let _ = self.send_coordinator(
                     t,
