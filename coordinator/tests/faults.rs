@@ -67,14 +67,14 @@ fn a_killed_robot_stops_where_it_is() {
     while swarm.step() < 300 {
         swarm.advance(&mut NoTrace).expect("step");
     }
-    let at_kill = swarm.run.world.position_m(2);
-    let other = swarm.run.world.position_m(4);
+    let at_kill = swarm.world().position_m(2);
+    let other = swarm.world().position_m(4);
     while swarm.step() < 600 {
         swarm.advance(&mut NoTrace).expect("step");
     }
-    assert_eq!(swarm.run.world.position_m(2), at_kill);
+    assert_eq!(swarm.world().position_m(2), at_kill);
     assert_ne!(
-        swarm.run.world.position_m(4),
+        swarm.world().position_m(4),
         other,
         "the others keep patrolling"
     );

@@ -6,3 +6,4 @@ pub mod faults;
 pub mod field;
 pub mod grid;
 pub mod world;
+pub mod world_core;

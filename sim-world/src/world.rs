@@ -49,6 +49,7 @@ pub enum WorldError {
     UnknownAgent { agent: usize, agents: usize },
 }
 
+#[derive(Clone)]
 pub struct World {
     grid: GridWorld,
     field: BetaField,

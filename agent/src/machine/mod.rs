@@ -7,8 +7,10 @@
 
 pub mod agent;
 pub mod anti_entropy;
+pub mod host;
 pub mod params;
 
 pub use agent::{Agent, AgentCounters, EstimatorKind};
 pub use anti_entropy::{MAX_DIGEST_ROWS, RESEND_ENTRIES_PER_MESSAGE};
+pub use host::{AgentHost, MeasurementLog, VisitError};
 pub use params::AgentParams;

@@ -2,16 +2,13 @@
 //! [`Agent`] and its results back into frames. Generic over [`Transport`], so the same loop
 //! runs over iceoryx2 in `swarmrank-agent` and over in-process queues in tests.
 //!
-//! Per `Step` frame it does exactly what the in-process step loop does for one agent: feed
-//! every relayed envelope in order to [`Agent::on_bytes`], then the visit (start or arrival),
-//! and answer with the next target, the new envelopes and the resulting telemetry.
+//! Per `Step` frame it does exactly what the in-process runner does for one agent, through
+//! the same [`AgentHost`]: feed every relayed envelope in order, then the visit (start or
+//! arrival), and answer with the next target, the new envelopes and the resulting telemetry.
 //!
-//! With a [`Journal`] it also makes the robot's own measurements survive the process: each
-//! one is appended *before* the agent acts on it (so no reply, and no message a peer may have
-//! got, is ever based on a measurement the journal lacks), and a restarted shell replays the
-//! journal first. A visit whose step is not after the last one handled (the world re-sending
-//! an arrival it got no reply for, or one the journal already holds) is not recorded again;
-//! it is answered with the robot's current target.
+//! With a [`Journal`] the robot's own measurements survive the process: the host journals
+//! before acting, replays the journal on restart and de-duplicates re-sent visits (see
+//! [`crate::machine::host`]).
 
 use std::time::Duration;
 
@@ -21,9 +18,8 @@ use super::frames::{
 };
 use super::{LinkId, Received, Transport, Wake, monotonic_ns};
 use crate::journal::{Journal, JournalRecord};
-use crate::machine::{Agent, EstimatorKind};
-use crate::map::NodeId;
-use crate::wire::{Envelope, encode};
+use crate::machine::{Agent, AgentHost, EstimatorKind, MeasurementLog};
+use crate::wire::encode;
 
 /// The links the shell uses.
 #[derive(Debug, Clone, Copy)]
@@ -56,7 +52,7 @@ pub enum ShellExit {
 }
 
 pub struct AgentShell {
-    agent: Agent,
+    host: AgentHost,
     opts: ShellOptions,
     links: ShellLinks,
     pid: u32,
@@ -69,26 +65,21 @@ pub struct AgentShell {
     wakeups: u64,
     down_latency_ns: Vec<u64>,
     gbp_latency_ns: Vec<u64>,
-    outbox: Vec<Envelope>,
     encoded: Vec<Vec<u8>>,
     unaries: Vec<(f64, f64)>,
     telemetry: Vec<u8>,
     /// Frames produced while receiving, sent once `receive` returns: (link, bytes, wake).
     pending: Vec<(LinkId, Vec<u8>, bool)>,
     journal: Option<Journal>,
+    /// Journal syncs that failed at the end.
     journal_errors: u64,
-    /// Step of the last visit handled (or journaled before a restart).
-    last_visit_step: Option<u64>,
-    /// The target the agent chose at that visit (`None` after a restart, until it starts).
-    current_next: Option<u32>,
-    duplicate_visits: u64,
 }
 
 impl AgentShell {
     pub fn new(agent: Agent, links: ShellLinks, opts: ShellOptions) -> Self {
         let n = agent.table().nodes();
         AgentShell {
-            agent,
+            host: AgentHost::new(agent),
             opts,
             links,
             pid: std::process::id(),
@@ -100,27 +91,20 @@ impl AgentShell {
             wakeups: 0,
             down_latency_ns: Vec::new(),
             gbp_latency_ns: Vec::new(),
-            outbox: Vec::new(),
             encoded: Vec::new(),
             unaries: vec![(0.0, 0.0); n],
             telemetry: Vec::new(),
             pending: Vec::new(),
             journal: None,
             journal_errors: 0,
-            last_visit_step: None,
-            current_next: None,
-            duplicate_visits: 0,
         }
     }
 
     /// Journals this robot's measurements from now on, after replaying `recovered` (the
-    /// records [`Journal::open`] found, in order) into the agent with
-    /// [`Agent::replay_own`]. Visits up to the last recovered step count as handled.
+    /// records [`Journal::open`] found, in order) into a fresh agent
+    /// ([`AgentHost::restored`]). Visits up to the last recovered step count as handled.
     pub fn with_journal(mut self, journal: Journal, recovered: &[JournalRecord]) -> Self {
-        for r in recovered {
-            self.agent.replay_own(r.node as NodeId, r.value);
-            self.last_visit_step = self.last_visit_step.max(Some(r.step));
-        }
+        self.host.replay(recovered);
         self.journal = Some(journal);
         self
     }
@@ -133,20 +117,20 @@ impl AgentShell {
 
     /// Visits answered without being handled again (their step was already handled).
     pub fn duplicate_visits(&self) -> u64 {
-        self.duplicate_visits
+        self.host.duplicate_visits()
     }
 
     /// Journal appends (or syncs) that failed; the shell goes on without that durability.
     pub fn journal_errors(&self) -> u64 {
-        self.journal_errors
+        self.journal_errors + self.host.log_errors()
     }
 
     pub fn agent(&self) -> &Agent {
-        &self.agent
+        self.host.agent()
     }
 
     fn id(&self) -> u16 {
-        self.agent.id()
+        self.host.agent().id()
     }
 
     /// Runs until the world says stop, a signal arrives, or `alive()` turns false.
@@ -198,19 +182,19 @@ impl AgentShell {
             && let Err(e) = j.sync()
         {
             self.journal_errors += 1;
-            tracing::warn!(agent = self.agent.id(), "{e}");
+            tracing::warn!(agent = self.host.agent().id(), "{e}");
         }
         // The table's counts for the end-of-run ledger check, then the final account.
         let mut buf = Vec::new();
         let table = FromAgent::Table {
             agent: self.id(),
-            counts: self.agent.table().counts(),
+            counts: self.host.agent().table().counts(),
         };
         if encode_frame(self.opts.run_id, &table, &mut buf).is_ok()
             && let Err(e) = t.send(self.links.up, &buf, false)
         {
             // A table too large for the link must not cost the final account.
-            tracing::warn!(agent = self.agent.id(), "table not sent: {e}");
+            tracing::warn!(agent = self.host.agent().id(), "table not sent: {e}");
         }
         let mut stats = usage();
         stats.pid = self.pid;
@@ -256,9 +240,9 @@ impl AgentShell {
                 self.gbp_latency_ns
                     .push(monotonic_ns().saturating_sub(r.sent_at_ns));
             }
-            let before = self.agent.counters().messages_received;
-            self.agent.on_bytes(self.step, r.bytes);
-            if self.agent.counters().messages_received != before {
+            let before = self.host.agent().counters().messages_received;
+            self.host.deliver_bytes(self.step, r.bytes);
+            if self.host.agent().counters().messages_received != before {
                 self.dirty = true;
             }
         }
@@ -292,26 +276,31 @@ impl AgentShell {
     fn on_step(&mut self, step: u64, visit: Option<Visit>, batch: &[Bytes<'_>]) {
         self.step = step;
         for bytes in batch {
-            self.agent.on_bytes(step, bytes);
+            self.host.deliver_bytes(step, bytes);
         }
-        let nodes = self.agent.table().nodes();
-        self.outbox.clear();
+        self.host.clear_outbox();
         let next = match visit {
-            Some(Visit::Start { node, .. } | Visit::Arrive { node, .. })
-                if (node as usize) >= nodes =>
-            {
-                // A node outside the graph: the world is broken or an impostor spoke.
-                self.frames_dropped += 1;
-                None
+            Some(v) => {
+                let log: &mut dyn MeasurementLog = match &mut self.journal {
+                    Some(j) => j,
+                    None => &mut (),
+                };
+                match self.host.visit(step, v, log) {
+                    Ok(next) => Some(next),
+                    Err(_) => {
+                        // A node outside the graph: the world is broken or an impostor spoke.
+                        self.frames_dropped += 1;
+                        None
+                    }
+                }
             }
-            Some(v) => Some(self.on_visit(step, v)),
             None => None,
         };
         self.encoded.clear();
-        for env in &self.outbox {
+        for env in self.host.outbox() {
             match encode(env) {
                 Ok(b) => self.encoded.push(b),
-                Err(e) => tracing::warn!(agent = self.agent.id(), "not sent: {e}"),
+                Err(e) => tracing::warn!(agent = self.host.agent().id(), "not sent: {e}"),
             }
         }
         let realtime = self.links.gbp;
@@ -324,7 +313,7 @@ impl AgentShell {
         self.encode_telemetry();
         let out: Vec<Bytes<'_>> = self.encoded.iter().map(|b| Bytes(b)).collect();
         let reply = FromAgent::Reply {
-            agent: self.agent.id(),
+            agent: self.host.agent().id(),
             step,
             next,
             out,
@@ -337,63 +326,10 @@ impl AgentShell {
         self.dirty = false;
     }
 
-    /// One visit (node checked): journal its measurement, then hand it to the agent — unless
-    /// its step was already handled.
-    fn on_visit(&mut self, step: u64, visit: Visit) -> u32 {
-        if self.last_visit_step.is_some_and(|last| step <= last) {
-            self.duplicate_visits += 1;
-            if let Some(next) = self.current_next {
-                return next;
-            }
-            // Restarted: the journal holds this visit's measurement but the target chosen
-            // then is gone. Start afresh from the node, recording nothing again.
-            let node = match visit {
-                Visit::Start { node, .. } | Visit::Arrive { node, .. } => node as NodeId,
-            };
-            let next = self.agent.start(step, node, None, &mut self.outbox) as u32;
-            self.current_next = Some(next);
-            return next;
-        }
-        let next = match visit {
-            Visit::Start { node, value } => {
-                if let Some(v) = value {
-                    self.journal_append(step, node, v);
-                }
-                self.agent
-                    .start(step, node as NodeId, value, &mut self.outbox)
-            }
-            Visit::Arrive { node, value } => {
-                self.journal_append(step, node, value);
-                self.agent
-                    .on_arrival(step, node as NodeId, value, &mut self.outbox)
-            }
-        } as u32;
-        self.last_visit_step = Some(step);
-        self.current_next = Some(next);
-        next
-    }
-
-    fn journal_append(&mut self, step: u64, node: u32, value: f64) {
-        let Some(j) = &mut self.journal else {
-            return;
-        };
-        if let Err(e) = j.append(&JournalRecord { step, node, value }) {
-            self.journal_errors += 1;
-            // A full or failing disk fails every append: say so, but not every step.
-            if self.journal_errors.is_power_of_two() {
-                tracing::warn!(
-                    agent = self.agent.id(),
-                    errors = self.journal_errors,
-                    "measurement not journaled: {e}"
-                );
-            }
-        }
-    }
-
     fn push_telemetry_frame(&mut self, step: u64) {
         self.encode_telemetry();
         let frame = FromAgent::Telemetry {
-            agent: self.agent.id(),
+            agent: self.host.agent().id(),
             step,
             telemetry: Bytes(&self.telemetry),
         };
@@ -406,13 +342,13 @@ impl AgentShell {
     }
 
     fn encode_telemetry(&mut self) {
-        self.agent.table().unaries_into(&mut self.unaries);
+        self.host.agent().table().unaries_into(&mut self.unaries);
         let t = TelemetryRef {
-            simple: self.agent.estimates(EstimatorKind::Simple),
-            weighted: self.agent.estimates(EstimatorKind::Weighted),
-            gbp: self.agent.estimates(EstimatorKind::Gbp),
+            simple: self.host.agent().estimates(EstimatorKind::Simple),
+            weighted: self.host.agent().estimates(EstimatorKind::Weighted),
+            gbp: self.host.agent().estimates(EstimatorKind::Gbp),
             unaries: &self.unaries,
-            counters: WireCounters::from(self.agent.counters()),
+            counters: WireCounters::from(self.host.agent().counters()),
         };
         let buf = std::mem::take(&mut self.telemetry);
         self.telemetry = postcard::to_extend(&t, {

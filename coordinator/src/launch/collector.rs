@@ -32,6 +32,11 @@ pub struct Collector {
     metrics: MetricsTracker,
     monitor: IdlenessMonitor,
     snapshots: Vec<Option<Telemetry>>,
+    /// The step of each agent's snapshot.
+    snapshot_step: Vec<u64>,
+    /// Counters of incarnations that were killed (their work still happened), as
+    /// `Swarm::report` keeps them.
+    retired: Vec<AgentCounters>,
     /// Per agent: steps `[from, until)` it was dead (`until` None: still dead), left out of
     /// the views. A killed and restarted agent has a closed interval.
     dead: Vec<Vec<(u64, Option<u64>)>>,
@@ -59,6 +64,8 @@ impl Collector {
             monitor: IdlenessMonitor::new(run.bundle.graph.node_count()),
             truth,
             snapshots: vec![None; n],
+            snapshot_step: vec![0; n],
+            retired: Vec::new(),
             dead: vec![Vec::new(); n],
             channel: None,
             last_step: None,
@@ -121,6 +128,20 @@ impl Collector {
             .any(|&(from, until)| step >= from && until.is_none_or(|u| step < u))
     }
 
+    /// A new snapshot of agent `a` at `step`; one of an incarnation killed since the last
+    /// snapshot retires that snapshot's counters first.
+    fn take_snapshot(&mut self, a: usize, step: u64, t: Telemetry) {
+        let before = self.snapshot_step[a];
+        let killed = self.dead[a]
+            .iter()
+            .any(|&(from, _)| before < from && from <= step);
+        if killed && let Some(old) = self.snapshots[a].take() {
+            self.retired.push(AgentCounters::from(old.counters));
+        }
+        self.snapshots[a] = Some(t);
+        self.snapshot_step[a] = step;
+    }
+
     /// Handles one record; returns the finish once the run is over (later records are ignored).
     pub fn on_record(
         &mut self,
@@ -156,7 +177,7 @@ impl Collector {
         for (a, bytes) in &rec.telemetry {
             let a = usize::from(*a);
             match Telemetry::decode(bytes) {
-                Ok(t) if a < self.n => self.snapshots[a] = Some(t),
+                Ok(t) if a < self.n => self.take_snapshot(a, rec.step, t),
                 _ => self.telemetry_malformed += 1,
             }
         }
@@ -196,6 +217,7 @@ impl Collector {
             .iter()
             .flatten()
             .map(|t| AgentCounters::from(t.counters))
+            .chain(self.retired.iter().copied())
             .collect();
         // The first live agent's replica stands for the pool, as in `Swarm::report`.
         self.metrics.report(

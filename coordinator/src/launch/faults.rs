@@ -21,8 +21,9 @@ use swarmrank_sim_world::faults::{FaultAction, FaultPlan};
 
 use super::children::{Children, Role, libc_sig};
 use super::collector::Collector;
-use crate::run::faults::AppliedFault;
+use crate::run::AppliedFault;
 use crate::run::ledger::LedgerReport;
+use swarmrank_sim_world::world_core::{EventOutcome, applied_faults};
 
 /// Journal durability of launched agents: a SIGKILL is a process crash, which loses nothing
 /// under `never` (the OS keeps the written pages); a machine crash is not simulated.
@@ -89,17 +90,15 @@ pub fn carry_out(
 
 /// The world's executed events as the run report lists them (`swarmrank run`'s form).
 pub fn applied(plan: &FaultPlan, done: &[WorldApplied]) -> Vec<AppliedFault> {
-    done.iter()
-        .filter(|f| f.ok)
-        .filter_map(|f| {
-            let e = plan.events().get(f.event as usize)?;
-            Some(AppliedFault {
-                step: f.step,
-                action: e.action.clone(),
-                spec: e.spec,
-            })
+    let outcomes: Vec<EventOutcome> = done
+        .iter()
+        .map(|f| EventOutcome {
+            step: f.step,
+            event: f.event as usize,
+            ok: f.ok,
         })
-        .collect()
+        .collect();
+    applied_faults(plan, &outcomes)
 }
 
 /// The ledger check over the agents alive at the end, if the world sent its ledger and every

@@ -1,9 +1,4 @@
-//! The world process's plan file (`world-plan.bin`: the channel model and the fault plan).
-//!
-//! The type is defined once, in the world binary's folder, and compiled into the coordinator
-//! from there, so the writer (here) and the reader (`swarmrank-world`) share one definition.
+//! The world process's plan file (`world-plan.bin`: the channel model and the fault plan),
+//! defined once in the world core's library.
 
-#[path = "../../../sim-world/src/bin/swarmrank-world/plan.rs"]
-mod shared;
-
-pub use shared::{FILE_NAME, WorldPlan};
+pub use swarmrank_sim_world::world_core::plan::{FILE_NAME, WorldPlan};

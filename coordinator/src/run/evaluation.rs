@@ -118,5 +118,5 @@ pub struct RunReport {
     pub ledger: Option<super::ledger::LedgerReport>,
     /// Every fault of the plan as it happened, with its step.
     #[serde(skip_serializing_if = "Vec::is_empty")]
-    pub faults: Vec<super::faults::AppliedFault>,
+    pub faults: Vec<swarmrank_sim_world::world_core::AppliedFault>,
 }

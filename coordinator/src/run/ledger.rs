@@ -8,7 +8,6 @@
 //! survivors. Identical counts mean identical tables (one writer per row, max-count merge).
 
 use serde::Serialize;
-use swarmrank_agent::wire::{Envelope, fold_counts};
 
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
 pub struct LedgerReport {
@@ -48,20 +47,6 @@ impl LedgerReport {
             tables_identical: identical && tables.iter().all(|(_, t)| t.len() == ledger.len()),
             surviving_agents: tables.iter().map(|(a, _)| *a).collect(),
         }
-    }
-}
-
-/// Folds the table entries of `envelopes` that `receiver` would still get (messages in flight
-/// when the run ends: the run stops, the radio does not) into its robot-major `counts`
-/// ([`fold_counts`], the world process's rule too).
-pub fn settle<'a>(
-    counts: &mut [u32],
-    nodes: usize,
-    receiver: usize,
-    envelopes: impl IntoIterator<Item = &'a Envelope>,
-) {
-    for env in envelopes {
-        fold_counts(env, receiver, nodes, counts);
     }
 }
 

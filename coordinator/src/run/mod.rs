@@ -4,15 +4,14 @@
 //! multi-process launcher must reproduce its outputs byte for byte in lockstep mode.
 
 pub mod evaluation;
-pub mod faults;
 pub mod ledger;
 pub mod setup;
 pub mod swarm;
 pub mod tracking;
 
 pub use evaluation::{EstimatorResult, RunReport, SeriesPoint};
-pub use faults::AppliedFault;
 pub use ledger::LedgerReport;
 pub use setup::{ResolvedRun, resolve};
-pub use swarm::{NoTrace, Swarm, TraceSink};
+pub use swarm::{NoTrace, Swarm, TraceSink, core_config};
+pub use swarmrank_sim_world::world_core::AppliedFault;
 pub use tracking::MetricsTracker;

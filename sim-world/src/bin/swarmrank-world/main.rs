@@ -9,12 +9,11 @@
 //! ```text
 //! swarmrank-world --spec <run dir>/launch.spec --prefix <iceoryx2 prefix> [--parent <pid>]
 //! ```
-//! Started by `swarmrank launch`; see `stepper.rs` for the step order. The channel model and
-//! the fault plan come from `world-plan.bin` next to the spec (see `plan.rs`; absent: ideal
-//! channel, no faults).
+//! Started by `swarmrank launch`. The step order, faults, channel and ledger are the world
+//! core's (`swarmrank_sim_world::world_core`, the same code `swarmrank run` drives);
+//! `stepper.rs` moves its inputs and outputs over iceoryx2. The channel model and the fault
+//! plan come from `world-plan.bin` next to the spec (absent: ideal channel, no faults).
 
-mod plan;
-mod relay;
 mod stepper;
 
 use std::path::PathBuf;
@@ -24,14 +23,13 @@ use anyhow::{Context, Result, bail};
 use swarmrank_agent::map::files;
 use swarmrank_agent::transport::iox::{IoxEndpoint, SwarmQos, make_config, names, quiet_logs};
 use swarmrank_agent::transport::memory::LinkRole;
-use swarmrank_agent::transport::spec::LaunchSpec;
+use swarmrank_agent::transport::spec::{ClockMode, LaunchSpec};
 use swarmrank_agent::transport::supervise;
-use swarmrank_sim_world::faults::FaultAction;
 use swarmrank_sim_world::field::{BetaFieldParams, Centre};
 use swarmrank_sim_world::world::{World, WorldParams};
+use swarmrank_sim_world::world_core::plan::{self, WorldPlan};
+use swarmrank_sim_world::world_core::{CoreConfig, WorldCore};
 
-use plan::WorldPlan;
-use relay::Relay;
 use stepper::{Stepper, WorldLinks};
 
 struct Args {
@@ -138,27 +136,27 @@ fn run() -> Result<()> {
         report,
         control,
     };
-    // A plan that changes the channel needs the channel model even over an ideal `[comms]`.
-    let model = plan.faults.events().iter().any(|e| {
-        matches!(
-            e.action,
-            FaultAction::PartitionStart { .. }
-                | FaultAction::PartitionHeal { .. }
-                | FaultAction::SetLoss { .. }
-                | FaultAction::SetRange { .. }
-        )
-    });
-    // Room for the frame around the batch (header, step, visit, lengths).
-    let budget = qos.down.max_frame.saturating_sub(256);
-    let relay = Relay::new(
+    let timeout_ms = match spec.clock {
+        ClockMode::Lockstep {
+            step_timeout_ms, ..
+        } => step_timeout_ms,
+        ClockMode::Realtime { hz } => ((2000.0 / hz).max(50.0)) as u64,
+    };
+    let cfg = CoreConfig {
+        steps: spec.steps,
+        trace_every: spec.trace_every,
+        step_timeout_ns: timeout_ms.saturating_mul(1_000_000),
+        start_timeout_ns: timeout_ms.max(5_000).saturating_mul(1_000_000),
+    };
+    let core = WorldCore::new(
+        world,
+        cfg,
         &plan.comms,
-        model,
+        plan.faults,
         spec.world.seed,
         spec.agents,
-        spec.run_id,
-        budget,
     );
-    let mut stepper = Stepper::new(spec, world, links, parent, relay, plan.faults);
+    let mut stepper = Stepper::new(spec, core, links, parent);
     stepper.run(&mut transport)
 }
 

@@ -3,10 +3,12 @@
 //! that does not decode, or names an agent outside the team, is dropped and counted.
 
 use anyhow::{Context, Result};
-use swarmrank_agent::transport::frames::{FromAgent, ToWorld, decode_frame};
+use swarmrank_agent::transport::frames::{Bytes, FromAgent, ToWorld, decode_frame};
 use swarmrank_agent::transport::{LinkId, Received, Transport};
+use swarmrank_agent::wire::{Envelope, decode};
+use swarmrank_sim_world::world_core::Reply;
 
-use super::{Reply, Stepper, StopReason};
+use super::{Stepper, StopReason};
 
 impl Stepper {
     /// Handles every pending frame.
@@ -24,14 +26,13 @@ impl Stepper {
         Ok(())
     }
 
-    pub(super) fn on_control_frame(&mut self, bytes: &[u8]) {
+    fn on_control_frame(&mut self, bytes: &[u8]) {
         match decode_frame::<ToWorld>(bytes, self.run_id()) {
             Ok(ToWorld::Ack { step }) => self.acked = self.acked.max(step),
             Ok(ToWorld::AgentDead { agent }) => {
                 let a = usize::from(agent);
                 if a < self.n {
-                    self.live[a] = false;
-                    self.parked[a] = None;
+                    self.core.handle_agent_dead(a);
                 }
             }
             Ok(ToWorld::Stop) => {
@@ -42,12 +43,12 @@ impl Stepper {
                 agent,
                 request,
                 ok,
-            }) => self.faults.done(step, agent, request, ok),
+            }) => self.on_control_done(step, agent, request, ok),
             Err(_) => self.frames_dropped += 1,
         }
     }
 
-    pub(super) fn on_agent_frame(&mut self, bytes: &[u8]) {
+    fn on_agent_frame(&mut self, bytes: &[u8]) {
         let frame: FromAgent<'_> = match decode_frame(bytes, self.run_id()) {
             Ok(f) => f,
             Err(_) => {
@@ -67,7 +68,7 @@ impl Stepper {
             return;
         }
         match frame {
-            FromAgent::Hello { .. } => self.hello[agent] = true,
+            FromAgent::Hello { .. } => self.on_hello(agent),
             FromAgent::Final { stats, .. } => self.finals[agent] = Some(stats),
             FromAgent::Table { counts, .. } => self.tables[agent] = Some(counts),
             FromAgent::Telemetry { telemetry, .. } => {
@@ -80,55 +81,51 @@ impl Stepper {
                 telemetry,
                 ..
             } => {
-                if !self.live[agent] {
-                    // A killed incarnation's last words (or a dead agent's): not applied.
-                    self.late_replies += 1;
-                    return;
-                }
-                let reply = Reply {
-                    next,
-                    out: out.iter().map(|b| b.to_vec()).collect(),
-                    telemetry: telemetry.to_vec(),
-                };
-                // A newer answer supersedes a late one's telemetry that is still waiting.
-                if self.late_telemetry[agent]
-                    .as_ref()
-                    .is_some_and(|(late, _)| *late < step)
-                {
-                    self.late_telemetry[agent] = None;
-                }
-                let slot = self
-                    .pending
-                    .iter_mut()
-                    .find(|p| p.step == step && p.contacted[agent] && p.replies[agent].is_none());
-                match slot {
-                    Some(p) if p.closed.is_none() => p.replies[agent] = Some(reply),
-                    _ if self.spec.realtime() => {
-                        self.on_realtime_reply(agent, step, next, &telemetry);
-                    }
-                    Some(p) => {
-                        // The step closed, its record is not sent yet: the record carries the
-                        // telemetry. A batch-only reply is never waited for (the normal case);
-                        // an arrival's reply missed the close (timeout): its answer is late.
-                        let arrived = p.arrived[agent];
-                        p.replies[agent] = Some(Reply {
-                            telemetry: reply.telemetry,
-                            next: None,
-                            out: Vec::new(),
-                        });
-                        if arrived {
-                            self.on_late_reply(agent, step, reply.next, reply.out, None);
-                        }
-                    }
-                    None => self.on_late_reply(
-                        agent,
-                        step,
-                        reply.next,
-                        reply.out,
-                        Some(reply.telemetry),
-                    ),
+                if self.spec.realtime() && step > 0 {
+                    self.on_realtime_reply(agent, step, next, &telemetry);
+                } else {
+                    self.on_reply(agent, step, next, &out, &telemetry);
                 }
             }
+        }
+    }
+
+    /// A lockstep reply: its answer goes to the core, its telemetry to the step's record.
+    fn on_reply(
+        &mut self,
+        a: usize,
+        step: u64,
+        next: Option<u32>,
+        out: &[Bytes<'_>],
+        telemetry: &[u8],
+    ) {
+        let alive = self.core.exists(a);
+        let out: Vec<Envelope> = out
+            .iter()
+            .filter_map(|b| match decode(b, self.spec.run_id) {
+                Ok(env) => Some(env),
+                Err(_) => {
+                    self.envelopes_undecodable += 1;
+                    None
+                }
+            })
+            .collect();
+        self.core.handle_reply(a, step, Reply { next, out });
+        if !alive {
+            // A killed incarnation's last words (or a dead agent's): not reported.
+            return;
+        }
+        // A newer answer supersedes a late one's telemetry that is still waiting.
+        if self.late_telemetry[a]
+            .as_ref()
+            .is_some_and(|(late, _)| *late < step)
+        {
+            self.late_telemetry[a] = None;
+        }
+        match self.records.iter_mut().find(|r| r.step == step) {
+            Some(r) if r.telemetry[a].is_none() => r.telemetry[a] = Some(telemetry.to_vec()),
+            Some(_) => {}
+            None => self.late_telemetry[a] = Some((step, telemetry.to_vec())),
         }
     }
 }

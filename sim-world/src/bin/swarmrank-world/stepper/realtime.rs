@@ -1,7 +1,8 @@
 //! The realtime clock: the world ticks at a fixed rate whatever the agents do; arrivals are
 //! sent as they happen, replies set targets when they come (a robot waits on its node
 //! meanwhile), and agents exchange envelopes among themselves on `gbp` (so the world's channel
-//! model and fault plan do not apply: `swarmrank launch` refuses both in realtime).
+//! model and fault plan do not apply: `swarmrank launch` refuses both in realtime). It moves
+//! the core's world on its own clock: the core's step loop is lockstep only so far.
 
 use std::time::{Duration, Instant};
 
@@ -27,7 +28,14 @@ impl Stepper {
         match self.pending_arrival[agent] {
             Some(m) if m.step == step => {
                 self.pending_arrival[agent] = None;
-                let next = self.apply_next(agent, next);
+                let world = self.core.world_mut();
+                if let Some(next) = next
+                    && world.set_target(agent, next as usize).is_err()
+                {
+                    // A target outside the graph: refused, the robot stays put.
+                    self.frames_dropped += 1;
+                }
+                let next = world.target(agent) as u32;
                 self.rt_visits.push(VisitRecord {
                     step: m.step,
                     agent: agent as u16,
@@ -36,7 +44,7 @@ impl Stepper {
                     next,
                 });
             }
-            _ => self.late_replies += 1,
+            _ => self.late_realtime += 1,
         }
     }
 
@@ -49,14 +57,14 @@ impl Stepper {
             if self.stop.is_some() {
                 return Ok(());
             }
-            if !self.live.iter().any(|l| *l) {
+            if self.core.all_dead() {
                 self.stop = Some(StopReason::NoAgents);
                 return Ok(());
             }
-            let arrivals: Vec<Measurement> = self.world.step().to_vec();
+            let arrivals: Vec<Measurement> = self.core.world_mut().step().to_vec();
             let mut arrived = vec![false; self.n];
             for m in &arrivals {
-                if !self.live[m.agent] {
+                if !self.core.exists(m.agent) {
                     continue;
                 }
                 arrived[m.agent] = true;
@@ -75,7 +83,7 @@ impl Stepper {
             }
             encode_frame(self.spec.run_id, &ToAgent::Tick { step }, &mut self.buf)?;
             for (a, &arrived) in arrived.iter().enumerate() {
-                if self.live[a] && !arrived {
+                if self.core.exists(a) && !arrived {
                     t.send(self.links.down[a], &self.buf, true)
                         .with_context(|| format!("sending tick {step} to agent {a}"))?;
                 }
@@ -88,7 +96,7 @@ impl Stepper {
             let record = StepRecord {
                 step,
                 visits,
-                positions: self.positions(step),
+                positions: self.core.positions(step),
                 telemetry: telemetry_owned
                     .iter()
                     .map(|(a, b)| (*a, Bytes(b)))

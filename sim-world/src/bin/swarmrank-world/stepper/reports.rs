@@ -1,49 +1,71 @@
-//! What goes to the coordinator: each step's record, in step order, once every contacted
-//! agent answered (or the deadline passed), and at the end the forwarded final accounts and
-//! tables and the world's own account ([`WorldSummary`]).
+//! What goes to the coordinator: each step's record, in step order, once the core closed the
+//! step and every contacted agent's telemetry is in (or the record's deadline passed), and at
+//! the end the forwarded final accounts and tables and the world's own account
+//! ([`WorldSummary`]).
 
 use std::time::Instant;
 
 use anyhow::Result;
 use swarmrank_agent::transport::frames::{
-    Bytes, StepRecord, StopReason, ToAgent, ToCoordinator, WorldSummary, encode_frame,
+    AppliedFault, Bytes, StepRecord, StopReason, ToAgent, ToCoordinator, WireChannelStats,
+    WorldSummary, encode_frame,
 };
 use swarmrank_agent::transport::{Transport, monotonic_ns, supervise};
-use swarmrank_agent::wire::{Envelope, decode, fold_counts};
+use swarmrank_sim_world::channel::ChannelStats;
 
-use super::{Closed, FINAL_TIMEOUT, NOTIFY_EVERY, POLL, Pending, Stepper, wire_stats};
+use super::{FINAL_TIMEOUT, NOTIFY_EVERY, POLL, Record, Stepper};
+
+pub fn wire_stats(s: ChannelStats) -> WireChannelStats {
+    WireChannelStats {
+        delivered: s.delivered,
+        dropped_range: s.dropped_range,
+        dropped_loss: s.dropped_loss,
+        dropped_partition: s.dropped_partition,
+        dropped_bandwidth: s.dropped_bandwidth,
+        duplicated: s.duplicated,
+        dropped_dead: s.dropped_dead,
+    }
+}
 
 impl Stepper {
-    /// Sends the oldest records while they are closed and answered (or past their deadline).
+    /// True when every contacted agent the world waits for has sent its telemetry.
+    fn complete(&self, r: &Record) -> bool {
+        let Some(closed) = &r.closed else {
+            return false;
+        };
+        (0..self.n).all(|a| !closed.contacted[a] || !self.awaited(a) || r.telemetry[a].is_some())
+    }
+
+    /// Sends the oldest records while they are complete (or past their deadline).
     pub(super) fn emit_ready<T: Transport>(&mut self, t: &mut T) -> Result<()> {
         let now = Instant::now();
-        while let Some(p) = self.pending.front() {
-            let done = p.closed.is_some() && (self.answered(p, true) || now >= p.deadline);
+        while let Some(r) = self.records.front() {
+            let done = r.closed.is_some() && (self.complete(r) || now >= r.deadline);
             if !done {
                 return Ok(());
             }
-            let Some(p) = self.pending.pop_front() else {
+            let Some(r) = self.records.pop_front() else {
                 return Ok(());
             };
-            self.send_record(t, p)?;
+            self.send_record(t, r)?;
         }
         Ok(())
     }
 
-    pub(super) fn send_record<T: Transport>(&mut self, t: &mut T, p: Pending) -> Result<()> {
+    fn send_record<T: Transport>(&mut self, t: &mut T, r: Record) -> Result<()> {
+        let Some(closed) = r.closed else {
+            return Ok(());
+        };
         let missing: Vec<u16> = (0..self.n)
-            .filter(|&a| p.contacted[a] && self.awaited(a) && p.replies[a].is_none())
+            .filter(|&a| closed.contacted[a] && self.awaited(a) && r.telemetry[a].is_none())
             .map(|a| a as u16)
             .collect();
-        if !missing.is_empty() {
-            self.step_timeouts += 1;
-        }
         let late: Vec<Option<Vec<u8>>> = (0..self.n)
             .map(|a| {
-                let due = p.replies[a].is_none()
+                let due = r.telemetry[a].is_none()
                     && self.late_telemetry[a]
                         .as_ref()
-                        .is_some_and(|(step, _)| *step <= p.step);
+                        .is_some_and(|(step, _)| *step <= r.step);
                 if due {
                     self.late_telemetry[a].take().map(|(_, tel)| tel)
                 } else {
@@ -51,28 +73,20 @@ impl Stepper {
                 }
             })
             .collect();
-        let closed = p.closed.unwrap_or(Closed {
-            visits: Vec::new(),
-            positions: Vec::new(),
-            channel: None,
-        });
         let record = StepRecord {
-            step: p.step,
+            step: r.step,
             visits: closed.visits,
             positions: closed.positions,
             telemetry: (0..self.n)
                 .filter_map(|a| {
-                    let bytes = p.replies[a]
-                        .as_ref()
-                        .map(|r| &r.telemetry)
-                        .or(late[a].as_ref());
+                    let bytes = r.telemetry[a].as_ref().or(late[a].as_ref());
                     bytes.map(|b| (a as u16, Bytes(b)))
                 })
                 .collect(),
             missing,
-            channel: closed.channel,
+            channel: closed.channel.map(wire_stats),
         };
-        let wake = p.step.is_multiple_of(NOTIFY_EVERY) || p.step == self.spec.steps;
+        let wake = r.step.is_multiple_of(NOTIFY_EVERY) || r.step == self.spec.steps;
         self.send_coordinator(t, &ToCoordinator::Step(record), wake)
     }
 
@@ -85,7 +99,7 @@ impl Stepper {
     ) -> Result<()> {
         encode_frame(self.spec.run_id, &ToAgent::Stop, &mut self.buf)?;
         for a in 0..self.n {
-            if self.live[a] {
+            if self.core.exists(a) {
                 // Best effort: a dead agent's link may be gone.
                 let _ = t.send(self.links.down[a], &self.buf, true);
             }
@@ -104,62 +118,57 @@ impl Stepper {
             let _ = t.wait((deadline - now).min(POLL));
         }
         let nodes = self.spec.world.truth.len();
-        // Replies that came in for steps still open (the run stopped while the world ran
-        // ahead): their envelopes were on their way to everyone too.
-        let late: Vec<Envelope> = self
-            .pending
-            .iter()
-            .flat_map(|p| p.replies.iter().flatten())
-            .flat_map(|r| r.out.iter())
-            .filter_map(|b| decode(b, self.spec.run_id).ok())
-            .collect();
         for a in 0..self.n {
             if let Some(mut counts) = self.tables[a].take() {
-                self.relay.settle(a, nodes, &mut counts);
-                for env in &late {
-                    fold_counts(env, a, nodes, &mut counts);
-                }
-                let _ = self.send_coordinator(
-                    t,
-                    &ToCoordinator::Table {
-                        agent: a as u16,
-                        counts,
-                    },
-                    false,
-                );
+                self.core.fold_in_flight(a, nodes, &mut counts);
+                let table = ToCoordinator::Table {
+                    agent: a as u16,
+                    counts,
+                };
+                let _ = self.send_coordinator(t, &table, false);
             }
             if let Some(stats) = self.finals[a] {
-                let _ = self.send_coordinator(
-                    t,
-                    &ToCoordinator::Final {
-                        agent: a as u16,
-                        stats,
-                    },
-                    false,
-                );
+                let fin = ToCoordinator::Final {
+                    agent: a as u16,
+                    stats,
+                };
+                let _ = self.send_coordinator(t, &fin, false);
             }
         }
+        let summary = self.summary(reason, last);
+        self.send_coordinator(t, &ToCoordinator::Done(summary), true)
+    }
+
+    fn summary(&self, reason: StopReason, last: u64) -> WorldSummary {
+        let counters = *self.core.counters();
+        let frames_dropped = self.frames_dropped + counters.targets_refused;
         let mut stats = supervise::resource_usage();
         stats.wall_s = monotonic_ns().saturating_sub(self.started_ns) as f64 / 1e9;
         stats.wakeups = self.wakeups;
-        stats.frames_dropped = self.frames_dropped;
-        let summary = WorldSummary {
+        stats.frames_dropped = frames_dropped;
+        WorldSummary {
             last_step: last,
             reason,
-            frames_dropped: self.frames_dropped,
-            late_replies: self.late_replies,
-            late_replies_applied: self.late_replies_applied,
-            resends: self.resends,
-            step_timeouts: self.step_timeouts,
-            channel: self.relay.stats().map(wire_stats),
-            envelopes_undecodable: self.relay.undecodable(),
-            envelopes_deferred: self.relay.deferred(),
-            ledger: self
-                .world
-                .ledger_counts(self.n, self.spec.world.truth.len()),
-            faults: self.faults.applied().to_vec(),
+            frames_dropped,
+            late_replies: counters.late_replies + self.late_realtime,
+            late_replies_applied: counters.late_replies_applied,
+            resends: counters.resends,
+            step_timeouts: counters.step_timeouts,
+            channel: self.core.relay().stats().map(wire_stats),
+            envelopes_undecodable: self.envelopes_undecodable,
+            envelopes_deferred: self.core.relay().deferred(),
+            ledger: self.core.ledger_counts(),
+            faults: self
+                .core
+                .outcomes()
+                .iter()
+                .map(|o| AppliedFault {
+                    step: o.step,
+                    event: o.event as u32,
+                    ok: o.ok,
+                })
+                .collect(),
             stats,
-        };
-        self.send_coordinator(t, &ToCoordinator::Done(summary), true)
+        }
     }
 }

@@ -3,17 +3,16 @@
 //!
 //! Why a second file: the agent crate (which defines `LaunchSpec`, read by every agent)
 //! cannot name sim-world types, and agents need neither the channel nor the plan. The type is
-//! defined once, here; the coordinator compiles this same file into its launch module with
-//! `#[path]` (`coordinator/src/launch/world_plan.rs`), so writer and reader cannot drift apart.
-//! It is encoded as a link frame ([`encode_frame`]: postcard behind the protocol version and
+//! defined once, here, for the coordinator (writer) and the world process (reader). It is
+//! encoded as a link frame ([`encode_frame`]: postcard behind the protocol version and
 //! run id), so every float arrives bit for bit and a plan of another run is refused.
 //!
 //! [`LaunchSpec`]: swarmrank_agent::transport::spec::LaunchSpec
 
+use crate::channel::CommsConfig;
+use crate::faults::FaultPlan;
 use serde::{Deserialize, Serialize};
 use swarmrank_agent::transport::frames::{decode_frame, encode_frame};
-use swarmrank_sim_world::channel::CommsConfig;
-use swarmrank_sim_world::faults::FaultPlan;
 
 /// The world's channel and its fault timeline.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -28,8 +27,7 @@ pub struct WorldPlan {
 pub const FILE_NAME: &str = "world-plan.bin";
 
 impl WorldPlan {
-    /// The coordinator writes the plan (the world binary only reads it).
-    #[allow(dead_code)]
+    /// The coordinator writes the plan.
     pub fn to_bytes(&self, run_id: u64) -> Result<Vec<u8>, String> {
         let mut buf = Vec::new();
         encode_frame(run_id, self, &mut buf)
@@ -37,8 +35,7 @@ impl WorldPlan {
         Ok(buf)
     }
 
-    /// Reads the plan of run `run_id` from `path` (the coordinator only writes it).
-    #[allow(dead_code)]
+    /// Reads the plan of run `run_id` from `path` (the world process).
     pub fn read(path: &std::path::Path, run_id: u64) -> Result<WorldPlan, String> {
         let bytes = std::fs::read(path).map_err(|e| format!("reading {}: {e}", path.display()))?;
         decode_frame(&bytes, run_id)

@@ -1,0 +1,121 @@
+//! What goes into and out of the [`WorldCore`](super::WorldCore): the inputs a driver hands
+//! it (agents' replies, the answers to process faults) and the outputs it polls (frames for
+//! agents, process faults to carry out, closed steps).
+
+use serde::Serialize;
+use swarmrank_agent::transport::frames::{ControlRequest, Position, Visit, VisitRecord};
+use swarmrank_agent::wire::Envelope;
+
+use super::relay::Batch;
+use crate::channel::ChannelStats;
+use crate::faults::FaultAction;
+
+/// How the core runs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CoreConfig {
+    /// The patrol's last step.
+    pub steps: u64,
+    /// Positions are reported at step 0 and every this many steps.
+    pub trace_every: u64,
+    /// How long a step waits for the replies of the agents that arrived (nanoseconds of the
+    /// driver's clock); then it closes and parks the robots that were not answered.
+    pub step_timeout_ns: u64,
+    /// The same for step 0 (processes may still be warming up).
+    pub start_timeout_ns: u64,
+}
+
+/// One frame for one agent: handle `batch` in order, then `visit`; answer with
+/// [`WorldCore::handle_reply`](super::WorldCore::handle_reply) for `step`.
+#[derive(Debug, Clone)]
+pub struct AgentInput {
+    pub agent: usize,
+    pub step: u64,
+    pub batch: Batch,
+    pub visit: Option<Visit>,
+}
+
+/// An agent's answer to an [`AgentInput`] with a visit.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Reply {
+    /// The robot's next target (`None`: the agent refused the visit).
+    pub next: Option<u32>,
+    /// What the agent broadcasts, in send order.
+    pub out: Vec<Envelope>,
+}
+
+/// What became of a reply.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ReplyFate {
+    /// It answered the open step.
+    Taken,
+    /// It answered a parked arrival: its target and messages applied now.
+    Late,
+    /// Nothing waited for it (a batch-only frame, a dead incarnation, a duplicate).
+    Ignored,
+}
+
+/// A process fault for the driver (which owns the processes) to carry out; the core waits
+/// for [`WorldCore::handle_control_done`](super::WorldCore::handle_control_done).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Control {
+    pub step: u64,
+    pub agent: usize,
+    pub request: ControlRequest,
+}
+
+/// A step that closed: what the report needs of it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepEvent {
+    pub step: u64,
+    /// The robots that reached a node and measured, by agent id, with the target each has
+    /// when the step closes (its own node when its agent did not answer).
+    pub visits: Vec<VisitRecord>,
+    /// Every robot's position and target (trace steps only, else empty).
+    pub positions: Vec<Position>,
+    /// The channel model's totals (`None`: ideal channel).
+    pub channel: Option<ChannelStats>,
+    /// The agents that got a frame in this step (their state may have changed).
+    pub contacted: Vec<bool>,
+    /// Arrived agents whose reply did not come before the step closed.
+    pub missing: Vec<usize>,
+}
+
+#[derive(Debug, Clone)]
+pub enum Output {
+    Control(Control),
+    Agent(AgentInput),
+    Step(StepEvent),
+}
+
+/// A fault as it took effect, for run.json.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AppliedFault {
+    pub step: u64,
+    pub action: FaultAction,
+    /// Index of the `[[faults]]` entry (or `--fault` flag) it came from.
+    pub spec: usize,
+}
+
+/// Every plan event the core carried out, taking effect or not.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct EventOutcome {
+    pub step: u64,
+    /// Index into the plan's events.
+    pub event: usize,
+    pub ok: bool,
+}
+
+/// The core's own account of a run.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct CoreCounters {
+    /// Replies that came after their step closed.
+    pub late_replies: u64,
+    /// Of those, the ones that answered a parked arrival (their target applied).
+    pub late_replies_applied: u64,
+    /// Parked arrivals sent again.
+    pub resends: u64,
+    /// Steps that closed with an arrived agent's reply missing.
+    pub step_timeouts: u64,
+    /// Next targets outside the graph (refused; the robot stays put).
+    pub targets_refused: u64,
+}

@@ -1,0 +1,181 @@
+//! One step's deliveries, movement and close (items 1–4 of the order in [`super`]).
+
+use swarmrank_agent::transport::frames::{Visit, VisitRecord};
+
+use super::process::{Parked, Process};
+use super::{AgentInput, Batch, OpenStep, Output, Phase, StepEvent, WorldCore};
+use crate::world::Measurement;
+
+impl WorldCore {
+    /// Re-sends, movement, and this step's inputs.
+    pub(super) fn deliver_and_move(&mut self, now: u64) {
+        let step = self.step;
+        self.resend_parked(step);
+        let batches = self.relay.take(step, self.n);
+        let arrivals: Vec<Measurement> = self.world.step().to_vec();
+        let mut visits: Vec<Option<(Visit, Option<Measurement>)>> = vec![None; self.n];
+        let mut held = Vec::new();
+        for m in arrivals {
+            match &mut self.procs[m.agent] {
+                Process::Paused { held: h, .. } => {
+                    *h = Some(m);
+                    held.push(m);
+                }
+                Process::Alive => {
+                    let visit = Visit::Arrive {
+                        node: m.node as u32,
+                        value: m.value,
+                    };
+                    visits[m.agent] = Some((visit, Some(m)));
+                }
+                // An inactive robot never arrives.
+                Process::Dead => {}
+            }
+        }
+        for &a in &self.restarted {
+            if visits[a].is_none() {
+                let node = self.world.target(a) as u32;
+                visits[a] = Some((Visit::Start { node, value: None }, None));
+            }
+        }
+        let mut batches: Vec<Batch> = batches;
+        for &a in &self.resumed {
+            let Process::Paused { inbox, held: h } =
+                std::mem::replace(&mut self.procs[a], Process::Alive)
+            else {
+                continue;
+            };
+            let mut all = inbox;
+            all.extend(batches[a].as_slice().iter().cloned());
+            batches[a] = Batch::Own(all);
+            if let Some(m) = h {
+                // Its visit record went with the step it arrived in.
+                let visit = Visit::Arrive {
+                    node: m.node as u32,
+                    value: m.value,
+                };
+                visits[a] = Some((visit, None));
+            }
+        }
+        self.open_step(now, visits, held, batches);
+    }
+
+    /// Sends the step's inputs and waits for the visited agents' replies.
+    pub(super) fn open_step(
+        &mut self,
+        now: u64,
+        visits: Vec<Option<(Visit, Option<Measurement>)>>,
+        held: Vec<Measurement>,
+        batches: Vec<Batch>,
+    ) {
+        let mut contacted = vec![false; self.n];
+        for (a, batch) in batches.into_iter().enumerate() {
+            match &mut self.procs[a] {
+                Process::Dead => continue,
+                Process::Paused { inbox, .. } => {
+                    inbox.extend(batch.as_slice().iter().cloned());
+                    continue;
+                }
+                Process::Alive => {}
+            }
+            let visit = visits[a].map(|(v, _)| v);
+            if batch.is_empty() && visit.is_none() {
+                continue;
+            }
+            contacted[a] = true;
+            self.out.push_back(Output::Agent(AgentInput {
+                agent: a,
+                step: self.step,
+                batch,
+                visit,
+            }));
+        }
+        self.open = Some(OpenStep {
+            step: self.step,
+            contacted,
+            visits,
+            held,
+            replies: vec![None; self.n],
+            deadline: now.saturating_add(self.cfg.step_timeout_ns),
+        });
+        self.phase = Phase::Replies;
+        self.try_close();
+    }
+
+    /// Closes the open step once every live visited agent answered.
+    pub(super) fn try_close(&mut self) {
+        let Some(open) = self.open.as_ref() else {
+            return;
+        };
+        let answered = (0..self.n).all(|a| {
+            open.visits[a].is_none()
+                || open.replies[a].is_some()
+                || !matches!(self.procs[a], Process::Alive)
+        });
+        if answered {
+            self.close();
+        }
+    }
+
+    /// Applies the replies by agent id and reports the step.
+    pub(super) fn close(&mut self) {
+        let Some(mut open) = self.open.take() else {
+            return;
+        };
+        let step = open.step;
+        let positions = self.positions_m();
+        let alive = self.alive_mask();
+        let mut missing = Vec::new();
+        let mut records = Vec::new();
+        for a in 0..self.n {
+            let Some((visit, measured)) = open.visits[a] else {
+                continue;
+            };
+            match open.replies[a].take() {
+                Some(reply) => {
+                    self.relay.post(step, a, reply.out, &positions, &alive);
+                    self.apply_next(a, reply.next);
+                    self.parked[a] = None;
+                }
+                None if matches!(self.procs[a], Process::Alive) => {
+                    missing.push(a);
+                    self.parked[a] = Some(Parked {
+                        step,
+                        visit,
+                        sent_at: step,
+                    });
+                }
+                None => {}
+            }
+            if let Some(m) = measured {
+                records.push(record(&m, self.world.target(a)));
+            }
+        }
+        for m in &open.held {
+            records.push(record(m, self.world.target(m.agent)));
+        }
+        records.sort_by_key(|r| r.agent);
+        if !missing.is_empty() {
+            self.counters.step_timeouts += 1;
+        }
+        self.phase = Phase::Closed;
+        self.out.push_back(Output::Step(StepEvent {
+            step,
+            visits: records,
+            positions: self.positions(step),
+            channel: self.relay.stats(),
+            contacted: open.contacted,
+            missing,
+        }));
+    }
+}
+
+fn record(m: &Measurement, next: usize) -> VisitRecord {
+    VisitRecord {
+        step: m.step,
+        agent: m.agent as u16,
+        node: m.node as u32,
+        value: m.value,
+        next: next as u32,
+    }
+}

@@ -1,0 +1,352 @@
+//! The world core with no process: fake agents (a fixed patrol that ignores readings, one
+//! marker envelope per visit) answered by hand, a fake clock.
+
+use swarmrank_agent::map::embedded;
+use swarmrank_agent::transport::frames::{ControlRequest, Visit};
+use swarmrank_agent::wire::{Envelope, Header, PROTOCOL_VERSION, Payload};
+
+use super::process::RESEND_EVERY;
+use super::*;
+use crate::channel::CommsConfig;
+use crate::faults::{FaultPlan, parse_fault_flag};
+use crate::field::BetaFieldParams;
+use crate::world::{World, WorldParams};
+
+const N: usize = 4;
+const TIMEOUT: u64 = 1_000;
+
+fn world() -> World {
+    let b = embedded::load("grid").expect("embedded map");
+    let mut w = World::new(
+        &b,
+        WorldParams {
+            cell_size_m: None,
+            agents: N,
+            seed: 3,
+            sigma: 0.1,
+            field: BetaFieldParams::default(),
+        },
+    )
+    .expect("world");
+    w.place_agents(&[0, 2, 4, 6]).expect("placed");
+    w
+}
+
+fn core(flags: &[&str], comms: CommsConfig) -> WorldCore {
+    let specs: Vec<_> = flags
+        .iter()
+        .map(|f| parse_fault_flag(f).expect("flag"))
+        .collect();
+    let plan = FaultPlan::resolve(&specs, N, 400, 5).expect("plan");
+    let cfg = CoreConfig {
+        steps: 400,
+        trace_every: 10,
+        step_timeout_ns: TIMEOUT,
+        start_timeout_ns: TIMEOUT,
+    };
+    let mut c = WorldCore::new(world(), cfg, &comms, plan, 5, N);
+    c.start(0, &[0, 2, 4, 6]);
+    c
+}
+
+fn marker(sender: usize, step: u64) -> Envelope {
+    Envelope {
+        header: Header {
+            version: PROTOCOL_VERSION,
+            run_id: 1,
+            sender: sender as u16,
+            seq: step,
+            step,
+        },
+        payload: Payload::Visit {
+            node: 0,
+            next: step as u16,
+        },
+    }
+}
+
+fn next_node(c: &WorldCore, agent: usize, node: u32) -> u32 {
+    (node + 3 + 2 * agent as u32) % c.world().truth().len() as u32
+}
+
+/// What the fake agents saw and the driver got, per step.
+#[derive(Default)]
+struct Log {
+    inputs: Vec<AgentInput>,
+    controls: Vec<Control>,
+    steps: Vec<StepEvent>,
+}
+
+/// Answers every output; agents in `silent` never reply; process faults succeed.
+fn drive(c: &mut WorldCore, silent: &[usize], log: &mut Log) {
+    while let Some(o) = c.poll() {
+        match o {
+            Output::Control(ctl) => {
+                log.controls.push(ctl);
+                c.handle_control_done(0, ctl.agent, ctl.request, true);
+            }
+            Output::Agent(input) => {
+                let (a, step) = (input.agent, input.step);
+                if let (Some(v), false) = (input.visit, silent.contains(&a)) {
+                    let (Visit::Start { node, .. } | Visit::Arrive { node, .. }) = v;
+                    let reply = Reply {
+                        next: Some(next_node(c, a, node)),
+                        out: vec![marker(a, step)],
+                    };
+                    log.inputs.push(input);
+                    c.handle_reply(a, step, reply);
+                } else {
+                    log.inputs.push(input);
+                }
+            }
+            Output::Step(ev) => log.steps.push(ev),
+        }
+    }
+}
+
+/// Runs steps up to `last` (inclusive), timing out open steps at once.
+fn run_to(c: &mut WorldCore, last: u64, silent: &[usize], log: &mut Log) {
+    drive(c, silent, log);
+    let mut now = 0;
+    loop {
+        if !c.is_closed() {
+            now += TIMEOUT;
+            c.handle_timeout(now);
+            drive(c, silent, log);
+            continue;
+        }
+        if c.step() >= last {
+            return;
+        }
+        c.advance(now);
+        drive(c, silent, log);
+    }
+}
+
+fn inputs_to(log: &Log, a: usize) -> Vec<&AgentInput> {
+    log.inputs.iter().filter(|i| i.agent == a).collect()
+}
+
+#[test]
+fn step_zero_starts_everyone_and_waits_for_every_reply() {
+    let mut c = core(&[], CommsConfig::default());
+    let starts: Vec<_> = std::iter::from_fn(|| c.poll()).collect();
+    assert_eq!(starts.len(), N);
+    assert!(!c.is_closed(), "the start step waits for the replies");
+    for (a, o) in starts.iter().enumerate() {
+        let Output::Agent(i) = o else {
+            panic!("expected inputs, got {o:?}")
+        };
+        assert_eq!((i.agent, i.step), (a, 0));
+        assert!(matches!(i.visit, Some(Visit::Start { .. })));
+    }
+    for a in 0..N {
+        assert!(!c.is_closed());
+        c.handle_reply(a, 0, Reply::default());
+    }
+    assert!(c.is_closed());
+    assert!(matches!(c.poll(), Some(Output::Step(ev)) if ev.step == 0 && !ev.positions.is_empty()));
+}
+
+#[test]
+fn ideal_channel_delivers_each_step_s_messages_to_everyone_the_next_step() {
+    let mut c = core(&[], CommsConfig::default());
+    let mut log = Log::default();
+    run_to(&mut c, 30, &[], &mut log);
+    // Every input of step t carries exactly the markers sent at step t − 1, in agent order.
+    for ev in &log.steps {
+        let senders: Vec<u64> = log
+            .inputs
+            .iter()
+            .filter(|i| i.step == ev.step + 1)
+            .flat_map(|i| i.batch.as_slice().iter().map(|e| e.header.step))
+            .collect();
+        assert!(senders.iter().all(|&s| s == ev.step), "step {}", ev.step);
+    }
+    let visits: usize = log.steps.iter().map(|e| e.visits.len()).sum();
+    assert!(visits > N, "robots kept patrolling ({visits} visits)");
+    assert_eq!(c.ledger_counts().iter().sum::<u32>() as usize, visits);
+}
+
+#[test]
+fn an_unanswered_arrival_parks_the_robot_is_resent_and_a_late_reply_applies() {
+    let mut c = core(&[], CommsConfig::default());
+    let mut log = Log::default();
+    run_to(&mut c, 1, &[], &mut log);
+    // Agent 1 goes silent until its robot has arrived somewhere.
+    let mut step = 1;
+    let parked_at = loop {
+        run_to(&mut c, step + 1, &[1], &mut log);
+        step += 1;
+        if let Some(ev) = log.steps.iter().find(|e| e.missing.contains(&1)) {
+            break ev.step;
+        }
+        assert!(step < 200, "robot 1 never arrived");
+    };
+    let node = c.world().target(1);
+    run_to(&mut c, parked_at + RESEND_EVERY - 1, &[1], &mut log);
+    assert_eq!(c.world().target(1), node, "a parked robot keeps its node");
+    let resent = |log: &Log| {
+        inputs_to(log, 1)
+            .iter()
+            .filter(|i| i.step == parked_at)
+            .count()
+    };
+    assert_eq!(resent(&log), 1, "not re-sent before {RESEND_EVERY} steps");
+    c.advance(0);
+    drive(&mut c, &[1], &mut log);
+    assert_eq!(resent(&log), 2, "re-sent after {RESEND_EVERY} steps");
+    assert_eq!(c.counters().resends, 1);
+    // The late reply sets the target and its envelope goes out as sent now.
+    let fate = c.handle_reply(
+        1,
+        parked_at,
+        Reply {
+            next: Some(next_node(&c, 1, node as u32)),
+            out: vec![marker(1, parked_at)],
+        },
+    );
+    assert_eq!(fate, ReplyFate::Late);
+    assert_ne!(c.world().target(1), node);
+    assert_eq!(c.counters().late_replies_applied, 1);
+    // A second copy of the same reply is ignored.
+    assert_eq!(
+        c.handle_reply(1, parked_at, Reply::default()),
+        ReplyFate::Ignored
+    );
+}
+
+#[test]
+fn a_killed_agent_gets_nothing_and_its_robot_stays_put_then_restarts_from_its_target() {
+    let mut c = core(&["kill:2@20", "restart:2@60"], CommsConfig::default());
+    let mut log = Log::default();
+    run_to(&mut c, 19, &[], &mut log);
+    run_to(&mut c, 20, &[], &mut log);
+    let at_kill = c.world().position_m(2);
+    let target = c.world().target(2);
+    assert_eq!(
+        log.controls,
+        vec![Control {
+            step: 20,
+            agent: 2,
+            request: ControlRequest::Kill
+        }]
+    );
+    run_to(&mut c, 59, &[], &mut log);
+    assert_eq!(
+        c.world().position_m(2),
+        at_kill,
+        "a dead robot does not move"
+    );
+    assert!(
+        inputs_to(&log, 2)
+            .iter()
+            .all(|i| !(21..60).contains(&i.step)),
+        "a dead agent gets no frames"
+    );
+    run_to(&mut c, 60, &[], &mut log);
+    assert_eq!(log.controls.len(), 2);
+    let first = inputs_to(&log, 2)
+        .into_iter()
+        .find(|i| i.step == 60)
+        .expect("the restarted agent gets a frame at its restart step");
+    match first.visit {
+        Some(Visit::Start { node, value: None }) => assert_eq!(node as usize, target),
+        Some(Visit::Arrive { node, .. }) => assert_eq!(node as usize, target),
+        other => panic!("restart visit {other:?}"),
+    }
+    assert_eq!(c.applied_faults().len(), 2);
+}
+
+#[test]
+fn a_paused_agent_gets_nothing_then_everything_in_one_frame_at_resume() {
+    let mut c = core(&["pause:3@10..80"], CommsConfig::default());
+    let mut log = Log::default();
+    run_to(&mut c, 79, &[], &mut log);
+    assert!(c.is_paused(3));
+    assert!(
+        inputs_to(&log, 3)
+            .iter()
+            .all(|i| !(10..80).contains(&i.step))
+    );
+    // Its robot arrived while paused: the visit was recorded with its own node as target.
+    let held = log
+        .steps
+        .iter()
+        .flat_map(|e| e.visits.iter())
+        .find(|v| v.agent == 3 && v.step >= 10)
+        .copied()
+        .expect("robot 3 arrived while paused");
+    assert_eq!(held.next, held.node);
+    run_to(&mut c, 80, &[], &mut log);
+    let resume = inputs_to(&log, 3)
+        .into_iter()
+        .find(|i| i.step == 80)
+        .expect("a frame at resume");
+    assert!(
+        matches!(resume.visit, Some(Visit::Arrive { node, .. }) if node == held.node),
+        "the held arrival comes with the resume frame"
+    );
+    // Everything the others sent from step 9 to 79 reached it (ideal channel).
+    let sent: usize = log
+        .inputs
+        .iter()
+        .filter(|i| i.agent != 3 && i.visit.is_some() && (9..80).contains(&i.step))
+        .count();
+    assert!(resume.batch.as_slice().len() >= sent);
+}
+
+#[test]
+fn channel_faults_go_to_the_relay_and_sensor_faults_to_the_world() {
+    let mut c = core(&["loss:1@5", "stuck:0=0.75@1..400"], CommsConfig::default());
+    let mut log = Log::default();
+    run_to(&mut c, 60, &[], &mut log);
+    let late: Vec<_> = log.inputs.iter().filter(|i| i.step > 6).collect();
+    assert!(
+        late.iter().all(|i| i.batch.is_empty()),
+        "loss 1 delivers nothing"
+    );
+    let stats = c.relay().stats().expect("channel model");
+    assert!(stats.dropped_loss > 0);
+    let stuck: Vec<f64> = log
+        .steps
+        .iter()
+        .flat_map(|e| e.visits.iter())
+        .filter(|v| v.agent == 0 && v.step >= 1)
+        .map(|v| v.value)
+        .collect();
+    assert!(!stuck.is_empty() && stuck.iter().all(|&v| v == 0.75));
+    assert_eq!(c.applied_faults().len(), 2);
+}
+
+#[test]
+fn a_step_times_out_on_the_fake_clock_only() {
+    let mut c = core(&[], CommsConfig::default());
+    let _ = std::iter::from_fn(|| c.poll()).count();
+    assert_eq!(c.poll_timeout(), Some(TIMEOUT));
+    c.handle_timeout(TIMEOUT - 1);
+    assert!(!c.is_closed());
+    c.handle_timeout(TIMEOUT);
+    assert!(c.is_closed());
+    let Some(Output::Step(ev)) = c.poll() else {
+        panic!("the step closed")
+    };
+    assert_eq!(ev.missing, vec![0, 1, 2, 3]);
+    assert_eq!(c.counters().step_timeouts, 1);
+}
+
+#[test]
+fn the_same_inputs_give_the_same_outputs() {
+    let run = || {
+        let comms = CommsConfig {
+            loss: 0.3,
+            jitter_steps: 2,
+            ..CommsConfig::default()
+        };
+        let mut c = core(&["kill:1@30", "restart:1@90", "pause:2@40..70"], comms);
+        let mut log = Log::default();
+        run_to(&mut c, 200, &[], &mut log);
+        (log.steps, c.ledger_counts())
+    };
+    assert_eq!(run(), run());
+}
