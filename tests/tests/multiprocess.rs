@@ -191,3 +191,95 @@ fn malformed_bytes_from_a_peer_are_dropped_and_counted() {
     assert!(swarm.await_no_survivors(Duration::from_secs(5)).is_empty());
     assert_eq!(leftover_shm(&p), Vec::<String>::new());
 }
+
+/// `run` and `launch --lockstep` under fault plans combined with a lossy channel: the same
+/// world core decides every step in both, so every output file and run.json (ledger check
+/// included) must be the same bytes.
+#[test]
+fn lockstep_launch_reproduces_the_in_process_run_under_fault_plans() {
+    let conditions: [&[&str]; 3] = [
+        // Kill two, restart both (in the other order), half the messages lost.
+        &[
+            "--seed",
+            "11",
+            "--loss",
+            "0.5",
+            "--fault",
+            "kill:2@80",
+            "--fault",
+            "kill:5@80",
+            "--fault",
+            "restart:5@150",
+            "--fault",
+            "restart:2@260",
+            "--steps",
+            "400",
+            "--no-stop-at-consensus",
+        ],
+        // A pause, a partition of the halves and a stuck sensor, with loss.
+        &[
+            "--seed",
+            "4",
+            "--loss",
+            "0.3",
+            "--fault",
+            "pause:3@40..140",
+            "--fault",
+            "partition:0,1,2,3|4,5,6,7@60..200",
+            "--fault",
+            "stuck:6=0.9@20..300",
+            "--steps",
+            "350",
+            "--no-stop-at-consensus",
+        ],
+        // Another map and team: random kills with restarts, a noisy sensor, loss.
+        &[
+            "--map",
+            "lobby",
+            "--agents",
+            "4",
+            "--seed",
+            "2",
+            "--loss",
+            "0.2",
+            "--fault",
+            "random-kill:2@30..120+restart:60",
+            "--fault",
+            "noise:1=3@10..200",
+            "--steps",
+            "300",
+            "--no-stop-at-consensus",
+        ],
+    ];
+    for args in conditions {
+        let want = reference(args);
+        let p = prefix();
+        let mut swarm = Swarm::launch(&p, &[&["--lockstep"], args].concat());
+        let status = swarm.wait(LIMIT);
+        assert!(status.success(), "launch {args:?} failed: {status:?}");
+        for f in SAME_BYTES {
+            let a = std::fs::read(want.path().join(f)).expect("reference file");
+            assert!(a == swarm.file(f), "{args:?}: {f} differs");
+        }
+        let a = comparable_run_json(&want.path().join("run.json"));
+        let b = comparable_run_json(&swarm.out.path().join("run.json"));
+        assert!(
+            a["report"]["ledger"].is_object(),
+            "{args:?}: no ledger check"
+        );
+        assert!(
+            a["report"]["faults"]
+                .as_array()
+                .is_some_and(|f| !f.is_empty()),
+            "{args:?}: no fault took effect"
+        );
+        assert_eq!(
+            a, b,
+            "{args:?}: run.json differs beyond `runtime` and `launch`"
+        );
+        let rj = swarm.run_json();
+        assert_eq!(rj["launch"]["records_missing"], 0, "{args:?}");
+        assert!(swarm.await_no_survivors(Duration::from_secs(5)).is_empty());
+        assert_eq!(leftover_shm(&p), Vec::<String>::new());
+    }
+}
