@@ -31,7 +31,7 @@ fn run(c: &RunConfig) -> (Swarm, RunReport) {
 fn assert_nothing_lost(r: &RunReport, survivors: usize, what: &str) {
     let l = r.ledger.as_ref().expect("ledger");
     assert!(l.measurements_taken > 0, "{what}: nothing measured");
-    assert_eq!(l.measurements_missing, 0, "{what}: {l:?}");
+    assert_eq!(l.measurements_lost, 0, "{what}: {l:?}");
     assert!(l.tables_identical, "{what}: tables differ");
     assert_eq!(l.surviving_agents.len(), survivors, "{what}");
 }
@@ -97,7 +97,7 @@ fn a_restarted_agent_replays_its_journal_and_resyncs_the_rest() {
     c.estimators.anti_entropy_every = Some(0);
     let (_, r) = run(&c);
     let l = r.ledger.as_ref().expect("ledger");
-    assert!(l.measurements_missing > 0, "{l:?}");
+    assert!(l.measurements_lost > 0, "{l:?}");
     assert!(!l.tables_identical);
 }
 
@@ -132,7 +132,7 @@ fn two_halves_partitioned_for_1000_steps_agree_after_healing() {
         !during.tables_identical,
         "the halves cannot agree while split"
     );
-    assert!(during.measurements_missing > 0);
+    assert!(during.measurements_lost > 0);
     while swarm.step() < 2500 {
         swarm.advance(&mut NoTrace).expect("step");
     }
@@ -155,7 +155,7 @@ fn heavy_loss_heals_with_anti_entropy_and_not_without() {
     c.estimators.anti_entropy_every = Some(0);
     let (_, r) = run(&c);
     let l = r.ledger.as_ref().expect("ledger");
-    assert!(l.measurements_missing > 0, "without anti-entropy: {l:?}");
+    assert!(l.measurements_lost > 0, "without anti-entropy: {l:?}");
 }
 
 #[test]
@@ -236,4 +236,50 @@ fn out_of_range_faults_are_refused_before_anything_runs() {
     assert!(err.contains("faults[0]"), "{err}");
     let c = config(1000, &["kill:1@5000"]);
     assert!(resolve(&c).is_err());
+}
+
+/// The settle phase tells "not yet arrived" from "lost": with half the messages lost to the
+/// very last step, something is still propagating at the stop, and after settling nothing is
+/// lost; the run's figures are those of the stop, settled or not.
+#[test]
+fn half_loss_to_the_last_step_settles_to_nothing_lost_and_leaves_the_figures_alone() {
+    let mut pending = 0;
+    for seed in 1..=3 {
+        let mut c = config(3000, &[]);
+        c.seed = seed;
+        c.comms.loss = 0.5;
+        let (_, r) = run(&c);
+        assert_nothing_lost(&r, 8, &format!("seed {seed}"));
+        let l = r.ledger.as_ref().expect("ledger");
+        assert!(l.settle_steps > 0, "seed {seed}: {l:?}");
+        pending += l.measurements_pending_at_stop.expect("a census ran");
+        c.settle_max_steps = 0;
+        let (_, unsettled) = run(&c);
+        let u = unsettled.ledger.as_ref().expect("ledger");
+        assert_eq!((u.settle_steps, u.measurements_pending_at_stop), (0, None));
+        assert_eq!(
+            r.estimators, unsettled.estimators,
+            "seed {seed}: figures moved"
+        );
+        assert_eq!(r.series, unsettled.series, "seed {seed}");
+    }
+    assert!(pending > 0, "no measurement was on its way at any stop");
+}
+
+/// Without anti-entropy lost messages are never made up: the settle phase runs to its bound
+/// and the losses are reported as lost.
+#[test]
+fn settling_is_bounded_and_reports_what_cannot_be_made_up() {
+    let mut c = config(800, &[]);
+    c.comms.loss = 0.5;
+    c.estimators.anti_entropy_every = Some(0);
+    c.settle_max_steps = 120;
+    let (_, r) = run(&c);
+    let l = r.ledger.as_ref().expect("ledger");
+    assert_eq!(l.settle_steps, 120, "{l:?}");
+    assert!(l.measurements_lost > 0, "{l:?}");
+    assert!(
+        l.measurements_pending_at_stop >= Some(l.measurements_lost),
+        "{l:?}"
+    );
 }

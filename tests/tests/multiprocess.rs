@@ -56,7 +56,7 @@ fn assert_same_as_reference(swarm: &Swarm, reference: &tempfile::TempDir, what: 
     // Without faults nothing is lost, also when the run stopped at consensus while the world
     // ran ahead (replies to steps still open count as in flight).
     assert_eq!(
-        rj["report"]["ledger"]["measurements_missing"], 0,
+        rj["report"]["ledger"]["measurements_lost"], 0,
         "{what}: {}",
         rj["report"]["ledger"]
     );
@@ -277,6 +277,11 @@ fn lockstep_launch_reproduces_the_in_process_run_under_fault_plans() {
             a, b,
             "{args:?}: run.json differs beyond `runtime` and `launch`"
         );
+        // Every fault heals before the end: after settling nothing is lost.
+        let l = &b["report"]["ledger"];
+        assert_eq!(l["measurements_lost"], 0, "{args:?}: {l}");
+        assert_eq!(l["tables_identical"], true, "{args:?}: {l}");
+        assert!(l["settle_steps"].as_u64() > Some(0), "{args:?}: {l}");
         let rj = swarm.run_json();
         assert_eq!(rj["launch"]["records_missing"], 0, "{args:?}");
         assert!(swarm.await_no_survivors(Duration::from_secs(5)).is_empty());

@@ -82,7 +82,7 @@ fn ledger(rj: &Value) -> &Value {
 fn assert_complete_tables(rj: &Value, survivors: &[u64]) {
     let l = ledger(rj);
     assert!(l["measurements_taken"].as_u64() > Some(0));
-    assert_eq!(l["measurements_missing"], 0, "ledger {l}");
+    assert_eq!(l["measurements_lost"], 0, "ledger {l}");
     assert_eq!(l["tables_identical"], true, "ledger {l}");
     assert_eq!(l["surviving_agents"], serde_json::json!(survivors));
 }

@@ -214,6 +214,13 @@ impl Agent {
         next
     }
 
+    /// After the patrol (the settle phase): no arrival, only anti-entropy — a digest when due
+    /// and the resends peers' digests asked for — so lost messages are made up before the
+    /// tables are checked.
+    pub fn settle(&mut self, step: u64, out: &mut Vec<Envelope>) {
+        self.anti_entropy_messages(step, false, out);
+    }
+
     /// Decodes a peer's bytes; a message that does not decode, or belongs to another run or
     /// protocol version, is dropped and counted — never an error for the caller.
     pub fn on_bytes(&mut self, step: u64, bytes: &[u8]) {

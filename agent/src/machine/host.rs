@@ -148,6 +148,15 @@ impl AgentHost {
         Ok(next)
     }
 
+    /// A settle frame (after its batch): anti-entropy only. Returns how many measurements of
+    /// each robot the table holds (its row sums), for the world's completeness check; the
+    /// messages are in [`AgentHost::outbox`].
+    pub fn settle(&mut self, step: u64) -> Vec<u64> {
+        self.outbox.clear();
+        self.agent.settle(step, &mut self.outbox);
+        self.agent.table().row_sums()
+    }
+
     /// The messages of the last visit, in send order.
     pub fn outbox(&self) -> &[Envelope] {
         &self.outbox

@@ -160,6 +160,15 @@ pub enum ToAgent<'a> {
     Tick { step: u64 },
     /// Send [`FromAgent::Final`] and exit.
     Stop,
+    /// The settle phase after the patrol: handle `batch`, then only anti-entropy; answer with
+    /// [`FromAgent::Settled`].
+    Settle {
+        step: u64,
+        /// The first settle step: answer with the table's counts too.
+        census: bool,
+        #[serde(borrow)]
+        batch: Vec<Bytes<'a>>,
+    },
 }
 
 /// Agent → world.
@@ -198,6 +207,17 @@ pub enum FromAgent<'a> {
     Table {
         agent: u16,
         counts: Vec<u32>,
+    },
+    /// The answer to [`ToAgent::Settle`]: the envelopes to relay and how many measurements of
+    /// each robot the table holds (row sums, by robot id).
+    Settled {
+        agent: u16,
+        step: u64,
+        #[serde(borrow)]
+        out: Vec<Bytes<'a>>,
+        rows: Vec<u64>,
+        /// The census: the table's counts, robot-major (`StatsTable::counts()`).
+        counts: Option<Vec<u32>>,
     },
 }
 
@@ -289,6 +309,11 @@ pub struct WorldSummary {
     /// The fault events the world carried out, in order.
     pub faults: Vec<AppliedFault>,
     pub stats: ProcessStats,
+    /// Steps of the settle phase after the patrol (0: none).
+    pub settle_steps: u64,
+    /// Measurements not yet in every surviving table when the patrol stopped (`None`: no
+    /// settle phase).
+    pub measurements_pending_at_stop: Option<u64>,
 }
 
 /// One fault event as the world carried it out.
@@ -364,6 +389,8 @@ pub enum ToWorld {
         request: ControlRequest,
         ok: bool,
     },
+    /// Stop patrolling (the run reached consensus): settle, then say `Done` as for a stop.
+    Finish,
 }
 
 /// Latency of received frames (one way, sender's send call to receiver's receive call).

@@ -270,6 +270,11 @@ impl AgentShell {
                 }
             }
             ToAgent::Stop => self.stop = true,
+            ToAgent::Settle {
+                step,
+                census,
+                batch,
+            } => self.on_settle(step, census, &batch),
         }
     }
 
@@ -324,6 +329,33 @@ impl AgentShell {
             self.pending.push((self.links.up, buf, true));
         }
         self.dirty = false;
+    }
+
+    /// A settle frame: the batch, then anti-entropy only; the answer carries the table's row
+    /// sums.
+    fn on_settle(&mut self, step: u64, census: bool, batch: &[Bytes<'_>]) {
+        self.step = step;
+        for bytes in batch {
+            self.host.deliver_bytes(step, bytes);
+        }
+        let rows = self.host.settle(step);
+        let encoded: Vec<Vec<u8>> = self
+            .host
+            .outbox()
+            .iter()
+            .filter_map(|env| encode(env).ok())
+            .collect();
+        let reply = FromAgent::Settled {
+            agent: self.host.agent().id(),
+            step,
+            out: encoded.iter().map(|b| Bytes(b)).collect(),
+            rows,
+            counts: census.then(|| self.host.agent().table().counts()),
+        };
+        let mut buf = Vec::new();
+        if encode_frame(self.opts.run_id, &reply, &mut buf).is_ok() {
+            self.pending.push((self.links.up, buf, true));
+        }
     }
 
     fn push_telemetry_frame(&mut self, step: u64) {
@@ -497,6 +529,7 @@ mod tests {
                     FromAgent::Final { stats, .. } => final_stats = Some(stats),
                     FromAgent::Table { counts, .. } => table = Some(counts),
                     FromAgent::Hello { .. } | FromAgent::Telemetry { .. } => {}
+                    FromAgent::Settled { .. } => panic!("no settle frame was sent"),
                 },
             )
             .unwrap();

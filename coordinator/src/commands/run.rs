@@ -57,6 +57,9 @@ pub struct SwarmFlags {
     /// Keep running to the step limit after consensus.
     #[arg(long)]
     pub no_stop_at_consensus: bool,
+    /// After the patrol, at most this many settle steps before the ledger check (0: none).
+    #[arg(long)]
+    pub settle_max_steps: Option<u64>,
     /// Probability that a message to one receiver is lost (`comms.loss`).
     #[arg(long)]
     pub loss: Option<f64>,
@@ -131,6 +134,9 @@ impl SwarmFlags {
         }
         if self.no_stop_at_consensus {
             c.consensus.stop_at_consensus = false;
+        }
+        if let Some(v) = self.settle_max_steps {
+            c.settle_max_steps = v;
         }
         if let Some(v) = self.loss {
             c.comms.loss = v;
@@ -275,7 +281,7 @@ pub fn print_summary(setup: &SetupSummary, report: &RunReport, cfg: &RunConfig) 
         println!(
             "ledger: {} measurements taken, {} missing from surviving tables ({} agents, tables {})",
             l.measurements_taken,
-            l.measurements_missing,
+            l.measurements_lost,
             l.surviving_agents.len(),
             if l.tables_identical {
                 "identical"

@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 use swarmrank_sim_world::channel::CommsConfig;
 use swarmrank_sim_world::faults::{FaultPlan, FaultSpec};
+use swarmrank_sim_world::world_core::DEFAULT_SETTLE_MAX_STEPS;
 
 /// The automatic anti-entropy period in steps (an agent arrives every ~10–30 steps on
 /// cumberland, so this is a digest every few arrivals).
@@ -44,6 +45,16 @@ pub struct RunConfig {
     /// run identity.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub faults: Vec<FaultSpec>,
+    /// After the patrol, at most this many settle steps (robots stay put; messages and
+    /// anti-entropy go on until every surviving table holds every measurement; 0: none).
+    /// Changes no figure of the run, only the ledger check, so it is left out of the
+    /// serialised config at its default (run identities stay).
+    #[serde(skip_serializing_if = "is_default_settle")]
+    pub settle_max_steps: u64,
+}
+
+fn is_default_settle(v: &u64) -> bool {
+    *v == DEFAULT_SETTLE_MAX_STEPS
 }
 
 impl Default for RunConfig {
@@ -64,6 +75,7 @@ impl Default for RunConfig {
             sebs_g2: None,
             trace_every: 1,
             faults: Vec::new(),
+            settle_max_steps: DEFAULT_SETTLE_MAX_STEPS,
         }
     }
 }

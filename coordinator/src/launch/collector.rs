@@ -12,9 +12,9 @@ use swarmrank_agent::machine::{AgentCounters, EstimatorKind};
 use swarmrank_agent::patrol::IdlenessMonitor;
 use swarmrank_agent::transport::frames::{StepRecord, Telemetry, WireChannelStats};
 use swarmrank_sim_world::channel::ChannelStats;
-use swarmrank_sim_world::world::Measurement;
 
 use crate::run::setup::ResolvedRun;
+use crate::run::swarm::record_step;
 use crate::run::{MetricsTracker, RunReport, TraceSink};
 
 /// Why collection ended.
@@ -156,24 +156,14 @@ impl Collector {
             return Ok(None); // a duplicate; cannot happen with one FIFO publisher
         }
         self.records_missing += rec.step - expected;
-        for v in &rec.visits {
-            let node = v.node as usize;
-            let Some(&truth) = self.truth.get(node) else {
-                continue;
-            };
-            self.monitor
-                .record_visit(node, v.step, u32::from(v.agent))?;
-            let m = Measurement {
-                step: v.step,
-                agent: usize::from(v.agent),
-                node,
-                value: v.value,
-            };
-            trace.visit(&m, truth, v.next as usize)?;
-        }
-        for (a, p) in rec.positions.iter().enumerate() {
-            trace.position(rec.step, a, p.x_m, p.y_m, p.target as usize)?;
-        }
+        record_step(
+            &mut self.monitor,
+            trace,
+            &self.truth,
+            rec.step,
+            &rec.visits,
+            &rec.positions,
+        )?;
         for (a, bytes) in &rec.telemetry {
             let a = usize::from(*a);
             match Telemetry::decode(bytes) {

@@ -23,7 +23,7 @@ use super::children::{Children, Role, libc_sig};
 use super::collector::Collector;
 use crate::run::AppliedFault;
 use crate::run::ledger::LedgerReport;
-use swarmrank_sim_world::world_core::{EventOutcome, applied_faults};
+use swarmrank_sim_world::world_core::{EventOutcome, SettleReport, applied_faults};
 
 /// Journal durability of launched agents: a SIGKILL is a process crash, which loses nothing
 /// under `never` (the OS keeps the written pages); a machine crash is not simulated.
@@ -118,5 +118,10 @@ pub fn ledger(
         }
         checked.push((a, tables.get(a)?.clone()?));
     }
-    Some(LedgerReport::check(&done.ledger, &checked))
+    let settle = (done.settle_steps > 0).then_some(SettleReport {
+        steps: done.settle_steps,
+        pending_at_stop: done.measurements_pending_at_stop,
+        complete: false,
+    });
+    Some(LedgerReport::check(&done.ledger, &checked).with_settle(settle))
 }

@@ -52,7 +52,7 @@ use children::{Children, Role, describe, locate};
 use collector::{Collector, Finish};
 use faults::{AgentCommand, ProcessFault};
 use progress::Progress;
-use report::{AgentProcess, LaunchInfo, WorldProcess};
+use report::{AgentProcess, LaunchInfo, LaunchStop, WorldProcess};
 use world_plan::WorldPlan;
 
 /// How a launch runs.
@@ -96,6 +96,8 @@ const POLL: Duration = Duration::from_millis(20);
 const ACK_EVERY: u64 = 16;
 /// After a stop request: how long the world gets to stop the agents and say `Done`.
 const STOP_GRACE: Duration = Duration::from_millis(500);
+/// After a finish request (consensus): how long the world gets to settle and say `Done`.
+const FINISH_GRACE: Duration = Duration::from_secs(30);
 /// After `Done`: how long the children get to exit before SIGTERM, then SIGKILL.
 const EXIT_GRACE: Duration = Duration::from_millis(200);
 /// Start-up: every agent must have said hello by then.
@@ -163,6 +165,7 @@ pub fn launch(
     let plan = WorldPlan {
         comms: cfg.comms.clone(),
         faults: run.plan.clone(),
+        settle_max_steps: cfg.settle_max_steps,
     };
     let plan_path = run_dir.0.join(world_plan::FILE_NAME);
     std::fs::write(
@@ -262,7 +265,7 @@ pub fn launch(
         match t.wait(POLL)? {
             Wake::Stop => {
                 if !state.stop_sent {
-                    state.stop_reason.get_or_insert("interrupted");
+                    state.stop_reason.get_or_insert(LaunchStop::Interrupted);
                     state.request_stop(&mut t)?;
                 }
             }
@@ -270,7 +273,7 @@ pub fn launch(
             Wake::Timeout => {}
         }
         if supervise::stop_requested() && !state.stop_sent {
-            state.stop_reason.get_or_insert("interrupted");
+            state.stop_reason.get_or_insert(LaunchStop::Interrupted);
             state.request_stop(&mut t)?;
         }
         state.drain(&mut t, &mut collector, &mut trace)?;
@@ -306,10 +309,10 @@ pub fn launch(
             && !state.stop_sent
         {
             if let Finish::Consensus(_) = f {
-                state.stop_reason.get_or_insert("consensus");
-                state.request_stop(&mut t)?;
+                state.stop_reason.get_or_insert(LaunchStop::Consensus);
+                state.request_finish(&mut t)?;
             } else {
-                state.stop_reason.get_or_insert("step-limit");
+                state.stop_reason.get_or_insert(LaunchStop::StepLimit);
                 state.stop_sent = true; // the world stops by itself at its step limit
             }
         }
@@ -345,9 +348,9 @@ pub fn launch(
                         // Killed by a signal: it died; an error exit: it failed.
                         let died = status.is_some_and(|s| s.code().is_none());
                         state.stop_reason.get_or_insert(if died {
-                            "world-died"
+                            LaunchStop::WorldDied
                         } else {
-                            "world-failed"
+                            LaunchStop::WorldFailed
                         });
                     }
                 }
@@ -360,11 +363,18 @@ pub fn launch(
             break;
         }
         if !state.ready && spawn_time.elapsed() > READY_TIMEOUT {
-            state.stop_reason.get_or_insert("start-timeout");
+            state.stop_reason.get_or_insert(LaunchStop::StartTimeout);
             break;
         }
-        if state.stop_sent && state.stop_reason != Some("step-limit") {
-            let d = *stop_deadline.get_or_insert_with(|| Instant::now() + STOP_GRACE);
+        if state.stop_sent && state.stop_reason != Some(LaunchStop::StepLimit) {
+            // A finishing world settles first (bounded by `settle_max_steps` and the step
+            // timeout); an interrupted one only stops.
+            let grace = if state.stop_reason == Some(LaunchStop::Consensus) {
+                FINISH_GRACE
+            } else {
+                STOP_GRACE
+            };
+            let d = *stop_deadline.get_or_insert_with(|| Instant::now() + grace);
             if Instant::now() > d {
                 break;
             }
@@ -412,7 +422,7 @@ pub fn launch(
         clock: report::clock_name(&opts.clock),
         clock_mode: opts.clock,
         iox_prefix: prefix.clone(),
-        stop: state.stop_reason.unwrap_or("unknown").to_string(),
+        stop: state.stop_reason.unwrap_or(LaunchStop::Unknown),
         wall_s: wall,
         steps_per_s: stepping_s
             .filter(|s| *s > 0.0)
@@ -455,7 +465,7 @@ pub fn launch(
         bail!(
             "the world process {} ({f}) at step {}; the agents were stopped and the outputs \
              hold what was collected",
-            if state.stop_reason == Some("world-died") {
+            if state.stop_reason == Some(LaunchStop::WorldDied) {
                 "died"
             } else {
                 "failed"
@@ -523,7 +533,7 @@ struct Supervisor {
     commands: Vec<AgentCommand>,
     process_faults: Vec<Vec<ProcessFault>>,
     stop_sent: bool,
-    stop_reason: Option<&'static str>,
+    stop_reason: Option<LaunchStop>,
     world_failed: Option<String>,
     processed: u64,
     frames_dropped: u64,
@@ -540,6 +550,12 @@ impl Supervisor {
     fn request_stop<T: Transport>(&mut self, t: &mut T) -> Result<()> {
         self.stop_sent = true;
         self.send_control(t, &ToWorld::Stop)
+    }
+
+    /// Consensus: the world stops patrolling, settles, then says `Done`.
+    fn request_finish<T: Transport>(&mut self, t: &mut T) -> Result<()> {
+        self.stop_sent = true;
+        self.send_control(t, &ToWorld::Finish)
     }
 
     fn drain<T: Transport>(

@@ -43,15 +43,53 @@ pub struct AgentProcess {
     pub counters: Option<AgentCounters>,
 }
 
+/// Why a launch ended (run.json's `launch.stop`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LaunchStop {
+    /// Every step ran.
+    StepLimit,
+    /// Every estimator reached consensus (`stop_at_consensus`).
+    Consensus,
+    /// SIGINT / SIGTERM.
+    Interrupted,
+    /// The world process was killed by a signal.
+    WorldDied,
+    /// The world process exited with an error.
+    WorldFailed,
+    /// Not every process was ready in time.
+    StartTimeout,
+    /// None of the above was seen (e.g. the world said `Done` unasked).
+    Unknown,
+}
+
+impl LaunchStop {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            LaunchStop::StepLimit => "step-limit",
+            LaunchStop::Consensus => "consensus",
+            LaunchStop::Interrupted => "interrupted",
+            LaunchStop::WorldDied => "world-died",
+            LaunchStop::WorldFailed => "world-failed",
+            LaunchStop::StartTimeout => "start-timeout",
+            LaunchStop::Unknown => "unknown",
+        }
+    }
+}
+
+impl std::fmt::Display for LaunchStop {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
 #[derive(Debug, Clone, Serialize)]
 pub struct LaunchInfo {
     /// `lockstep` or `realtime`.
     pub clock: String,
     pub clock_mode: ClockMode,
     pub iox_prefix: String,
-    /// `step-limit`, `consensus`, `interrupted`, `world-died` (killed by a signal),
-    /// `world-failed` (error exit), `start-timeout`.
-    pub stop: String,
+    pub stop: LaunchStop,
     pub wall_s: f64,
     /// Steps per second from the world's start of stepping to the end.
     pub steps_per_s: Option<f64>,

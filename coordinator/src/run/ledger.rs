@@ -8,13 +8,20 @@
 //! survivors. Identical counts mean identical tables (one writer per row, max-count merge).
 
 use serde::Serialize;
+use swarmrank_sim_world::world_core::SettleReport;
 
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
 pub struct LedgerReport {
     /// Measurements the world handed out.
     pub measurements_taken: u64,
-    /// Ledger measurements absent from the table of at least one surviving agent.
-    pub measurements_missing: u64,
+    /// Ledger measurements absent from the table of at least one surviving agent at the end
+    /// (after the settle phase; messages still in flight count as arriving).
+    pub measurements_lost: u64,
+    /// Measurements not yet in every surviving table when the patrol stopped (`None`: no
+    /// settle phase ran).
+    pub measurements_pending_at_stop: Option<u64>,
+    /// Steps of the settle phase (0: none).
+    pub settle_steps: u64,
     /// Every surviving agent holds exactly the same table.
     pub tables_identical: bool,
     /// The agents whose tables were checked (alive at the end), by id.
@@ -43,10 +50,21 @@ impl LedgerReport {
             .all(|w| w[0].1 == w[1].1 && w[0].1.len() == ledger.len());
         LedgerReport {
             measurements_taken: taken,
-            measurements_missing: missing,
+            measurements_lost: missing,
+            measurements_pending_at_stop: None,
+            settle_steps: 0,
             tables_identical: identical && tables.iter().all(|(_, t)| t.len() == ledger.len()),
             surviving_agents: tables.iter().map(|(a, _)| *a).collect(),
         }
+    }
+
+    /// The figures of the settle phase that ran before the check (if one did).
+    pub fn with_settle(mut self, settle: Option<SettleReport>) -> LedgerReport {
+        if let Some(s) = settle {
+            self.settle_steps = s.steps;
+            self.measurements_pending_at_stop = s.pending_at_stop;
+        }
+        self
     }
 }
 
@@ -59,7 +77,7 @@ mod tests {
         let ledger = vec![2, 0, 1, 3];
         let r = LedgerReport::check(&ledger, &[(0, ledger.clone()), (3, ledger.clone())]);
         assert_eq!(r.measurements_taken, 6);
-        assert_eq!(r.measurements_missing, 0);
+        assert_eq!(r.measurements_lost, 0);
         assert!(r.tables_identical);
         assert_eq!(r.surviving_agents, vec![0, 3]);
     }
@@ -71,7 +89,7 @@ mod tests {
         let b = vec![1, 0, 1, 3]; // misses 1
         let r = LedgerReport::check(&ledger, &[(0, a), (1, b)]);
         // Entry 0: max(0, 1) = 1; entry 2: max(1, 0) = 1; entry 3: max(2, 0) = 2.
-        assert_eq!(r.measurements_missing, 4);
+        assert_eq!(r.measurements_lost, 4);
         assert!(!r.tables_identical);
     }
 
@@ -79,7 +97,7 @@ mod tests {
     fn a_malformed_table_holds_nothing() {
         let ledger = vec![1, 1];
         let r = LedgerReport::check(&ledger, &[(0, vec![1])]);
-        assert_eq!(r.measurements_missing, 1);
+        assert_eq!(r.measurements_lost, 1);
         assert!(!r.tables_identical);
     }
 }

@@ -15,7 +15,7 @@ use anyhow::{Context, Result};
 use swarmrank_agent::journal::JournalRecord;
 use swarmrank_agent::machine::{Agent, AgentCounters, AgentHost, EstimatorKind};
 use swarmrank_agent::patrol::IdlenessMonitor;
-use swarmrank_agent::transport::frames::ControlRequest;
+use swarmrank_agent::transport::frames::{ControlRequest, Position, VisitRecord};
 use swarmrank_sim_world::world::{Measurement, World};
 use swarmrank_sim_world::world_core::{
     AgentInput, AppliedFault, Control, CoreConfig, Output, Reply, StepEvent, WorldCore,
@@ -44,6 +44,37 @@ impl TraceSink for NoTrace {
     }
 }
 
+/// A closed step's visits (to the idleness monitor and `visits.csv`) and positions (to
+/// `trace.csv`): the same for the in-process run and the launch collector. A visit of a node
+/// outside the graph is skipped.
+pub fn record_step(
+    monitor: &mut IdlenessMonitor,
+    trace: &mut dyn TraceSink,
+    truth: &[f64],
+    step: u64,
+    visits: &[VisitRecord],
+    positions: &[Position],
+) -> Result<()> {
+    for v in visits {
+        let node = v.node as usize;
+        let Some(&value_truth) = truth.get(node) else {
+            continue;
+        };
+        monitor.record_visit(node, v.step, u32::from(v.agent))?;
+        let m = Measurement {
+            step: v.step,
+            agent: usize::from(v.agent),
+            node,
+            value: v.value,
+        };
+        trace.visit(&m, value_truth, v.next as usize)?;
+    }
+    for (a, p) in positions.iter().enumerate() {
+        trace.position(step, a, p.x_m, p.y_m, p.target as usize)?;
+    }
+    Ok(())
+}
+
 /// The core's configuration for a run (the world process builds the same from its spec).
 pub fn core_config(run: &ResolvedRun) -> CoreConfig {
     CoreConfig {
@@ -51,6 +82,7 @@ pub fn core_config(run: &ResolvedRun) -> CoreConfig {
         trace_every: run.config.trace_every,
         step_timeout_ns: u64::MAX,
         start_timeout_ns: u64::MAX,
+        settle_max_steps: run.config.settle_max_steps,
     }
 }
 
@@ -143,12 +175,14 @@ impl Swarm {
                     let ok = self.control(c)?;
                     self.core.handle_control_done(0, c.agent, c.request, ok);
                 }
+                Output::Agent(input) if input.settle => self.feed_settle(input),
                 Output::Agent(input) => {
                     let (agent, step) = (input.agent, input.step);
                     if let Some(reply) = self.feed(input) {
                         self.core.handle_reply(agent, step, reply);
                     }
                 }
+                Output::Step(event) if event.settle => {}
                 Output::Step(event) => self.record(&event, trace)?,
             }
         }
@@ -176,6 +210,36 @@ impl Swarm {
         })
     }
 
+    /// One settle frame to one agent, answered at once.
+    fn feed_settle(&mut self, input: AgentInput) {
+        let Some(host) = self.hosts[input.agent].as_mut() else {
+            return;
+        };
+        for env in input.batch.as_slice() {
+            host.deliver(input.step, env);
+        }
+        let rows = host.settle(input.step);
+        let counts = input.census.then(|| host.agent().table().counts());
+        let out = Reply {
+            next: None,
+            out: host.take_outbox(),
+        };
+        self.core
+            .handle_settled(input.agent, input.step, out, rows, counts);
+    }
+
+    /// After the patrol: messages and anti-entropy go on until every table is whole (see
+    /// the world core's settle phase). Changes no figure of the run.
+    pub fn settle(&mut self, trace: &mut dyn TraceSink) -> Result<()> {
+        self.core.begin_settle(0);
+        self.drive(trace)?;
+        while !self.core.settle_done() {
+            self.core.advance(0);
+            self.drive(trace)?;
+        }
+        Ok(())
+    }
+
     /// Carries out a process fault at once.
     fn control(&mut self, c: Control) -> Result<bool> {
         let a = c.agent;
@@ -197,22 +261,14 @@ impl Swarm {
     }
 
     fn record(&mut self, event: &StepEvent, trace: &mut dyn TraceSink) -> Result<()> {
-        for v in &event.visits {
-            let node = v.node as usize;
-            self.monitor
-                .record_visit(node, v.step, u32::from(v.agent))?;
-            let m = Measurement {
-                step: v.step,
-                agent: usize::from(v.agent),
-                node,
-                value: v.value,
-            };
-            trace.visit(&m, self.truth[node], v.next as usize)?;
-        }
-        for (a, p) in event.positions.iter().enumerate() {
-            trace.position(event.step, a, p.x_m, p.y_m, p.target as usize)?;
-        }
-        Ok(())
+        record_step(
+            &mut self.monitor,
+            trace,
+            &self.truth,
+            event.step,
+            &event.visits,
+            &event.positions,
+        )
     }
 
     fn check_consensus(&mut self, step: u64) -> bool {
@@ -245,7 +301,11 @@ impl Swarm {
             }
             progress(self.core.step());
         }
-        Ok(self.report())
+        // The figures are the stop's; the ledger check is the settled one.
+        let mut report = self.report();
+        self.settle(trace)?;
+        report.ledger = Some(self.ledger());
+        Ok(report)
     }
 
     /// The world's ledger against the tables of the agents alive now, once the messages
@@ -261,7 +321,7 @@ impl Swarm {
                 (i, counts)
             })
             .collect();
-        LedgerReport::check(&ledger, &tables)
+        LedgerReport::check(&ledger, &tables).with_settle(self.core.settle_report())
     }
 
     /// The run's figures as of now.

@@ -22,7 +22,14 @@ pub struct CoreConfig {
     pub step_timeout_ns: u64,
     /// The same for step 0 (processes may still be warming up).
     pub start_timeout_ns: u64,
+    /// After the patrol: at most this many settle steps, in which robots stay put and only
+    /// messages and anti-entropy go on until every surviving table holds every measurement
+    /// (0: no settle phase).
+    pub settle_max_steps: u64,
 }
+
+/// How many settle steps a run gets unless told otherwise.
+pub const DEFAULT_SETTLE_MAX_STEPS: u64 = 1000;
 
 /// One frame for one agent: handle `batch` in order, then `visit`; answer with
 /// [`WorldCore::handle_reply`](super::WorldCore::handle_reply) for `step`.
@@ -32,6 +39,11 @@ pub struct AgentInput {
     pub step: u64,
     pub batch: Batch,
     pub visit: Option<Visit>,
+    /// A settle frame (no visit): answer with
+    /// [`WorldCore::handle_settled`](super::WorldCore::handle_settled).
+    pub settle: bool,
+    /// The settle phase's census (its first step): answer with the table's counts.
+    pub census: bool,
 }
 
 /// An agent's answer to an [`AgentInput`] with a visit.
@@ -78,6 +90,20 @@ pub struct StepEvent {
     pub contacted: Vec<bool>,
     /// Arrived agents whose reply did not come before the step closed.
     pub missing: Vec<usize>,
+    /// A settle step (after the patrol: no movement, no measurement, no record).
+    pub settle: bool,
+}
+
+/// What the settle phase did.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct SettleReport {
+    /// Settle steps run (the census step included; 0: no settle phase).
+    pub steps: u64,
+    /// Measurements not yet in every surviving table when the patrol stopped (per robot, the
+    /// largest shortfall over the agents that answered; `None`: no census).
+    pub pending_at_stop: Option<u64>,
+    /// Every surviving table held every measurement when the phase ended.
+    pub complete: bool,
 }
 
 #[derive(Debug, Clone)]

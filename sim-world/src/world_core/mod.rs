@@ -33,6 +33,7 @@ pub mod process;
 pub mod relay;
 
 mod faults;
+mod settle;
 mod step;
 
 #[cfg(test)]
@@ -47,8 +48,8 @@ use crate::channel::CommsConfig;
 use crate::faults::{FaultAction, FaultPlan};
 use crate::world::{Measurement, World};
 pub use io::{
-    AgentInput, AppliedFault, Control, CoreConfig, CoreCounters, EventOutcome, Output, Reply,
-    ReplyFate, StepEvent,
+    AgentInput, AppliedFault, Control, CoreConfig, CoreCounters, DEFAULT_SETTLE_MAX_STEPS,
+    EventOutcome, Output, Reply, ReplyFate, SettleReport, StepEvent,
 };
 use process::{Parked, Process};
 pub use relay::{Batch, Relay, batch_budget};
@@ -73,6 +74,8 @@ enum Phase {
 struct OpenStep {
     step: u64,
     contacted: Vec<bool>,
+    /// The agents whose replies the step waits for.
+    awaited: Vec<bool>,
     /// Per agent: the visit it was sent (awaited) and its measurement (`None`: a restart's
     /// start, which measured nothing).
     visits: Vec<Option<(Visit, Option<Measurement>)>>,
@@ -99,6 +102,8 @@ pub struct WorldCore {
     /// The plan event whose process fault the driver is carrying out.
     pending_event: Option<usize>,
     outcomes: Vec<EventOutcome>,
+    /// The settle phase, once begun.
+    settling: Option<settle::Settling>,
     counters: CoreCounters,
     out: VecDeque<Output>,
 }
@@ -140,6 +145,7 @@ impl WorldCore {
             resumed: Vec::new(),
             pending_event: None,
             outcomes: Vec::new(),
+            settling: None,
             counters: CoreCounters::default(),
             out: VecDeque::new(),
             plan,
@@ -259,6 +265,12 @@ impl WorldCore {
     /// Opens the next step (the previous one must be closed).
     pub fn advance(&mut self, now: u64) {
         debug_assert!(self.is_closed(), "advance before the step closed");
+        if self.settling.is_some() {
+            if !self.settle_done() {
+                self.advance_settle(now);
+            }
+            return;
+        }
         self.step += 1;
         self.restarted.clear();
         self.resumed.clear();

@@ -15,16 +15,28 @@ use serde::{Deserialize, Serialize};
 use swarmrank_agent::transport::frames::{decode_frame, encode_frame};
 
 /// The world's channel and its fault timeline.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct WorldPlan {
     /// `[comms]` of the run (ideal: every envelope to everyone next step).
     pub comms: CommsConfig,
     /// The resolved `[[faults]]` / `--fault` timeline (events of step T act at its start).
     pub faults: FaultPlan,
+    /// Settle steps after the patrol (see the world core's settle phase; 0: none).
+    pub settle_max_steps: u64,
 }
 
 /// The file name, next to the launch spec.
 pub const FILE_NAME: &str = "world-plan.bin";
+
+impl Default for WorldPlan {
+    fn default() -> Self {
+        WorldPlan {
+            comms: CommsConfig::default(),
+            faults: FaultPlan::default(),
+            settle_max_steps: super::DEFAULT_SETTLE_MAX_STEPS,
+        }
+    }
+}
 
 impl WorldPlan {
     /// The coordinator writes the plan.

@@ -58,6 +58,7 @@ impl WorldCore {
         if self.phase == Phase::Replies
             && let Some(open) = self.open.as_mut()
             && open.step == step
+            && open.awaited[a]
             && open.visits[a].is_some()
             && open.replies[a].is_none()
         {
@@ -131,6 +132,8 @@ impl WorldCore {
                 step: p.step,
                 batch: Batch::empty(),
                 visit: Some(p.visit),
+                settle: false,
+                census: false,
             }));
             self.counters.resends += 1;
             self.parked[a] = Some(Parked {

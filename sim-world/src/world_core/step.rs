@@ -88,11 +88,15 @@ impl WorldCore {
                 step: self.step,
                 batch,
                 visit,
+                settle: false,
+                census: false,
             }));
         }
+        let awaited = visits.iter().map(Option::is_some).collect();
         self.open = Some(OpenStep {
             step: self.step,
             contacted,
+            awaited,
             visits,
             held,
             replies: vec![None; self.n],
@@ -108,7 +112,7 @@ impl WorldCore {
             return;
         };
         let answered = (0..self.n).all(|a| {
-            open.visits[a].is_none()
+            !open.awaited[a]
                 || open.replies[a].is_some()
                 || !matches!(self.procs[a], Process::Alive)
         });
@@ -127,6 +131,9 @@ impl WorldCore {
         let alive = self.alive_mask();
         let mut missing = Vec::new();
         let mut records = Vec::new();
+        if self.settling.is_some() {
+            return self.close_settle(open);
+        }
         for a in 0..self.n {
             let Some((visit, measured)) = open.visits[a] else {
                 continue;
@@ -166,6 +173,32 @@ impl WorldCore {
             channel: self.relay.stats(),
             contacted: open.contacted,
             missing,
+            settle: false,
+        }));
+    }
+
+    /// A settle step's close: messages onto the relay by agent id; no record.
+    fn close_settle(&mut self, mut open: OpenStep) {
+        let positions = self.positions_m();
+        let alive = self.alive_mask();
+        let mut missing = Vec::new();
+        for a in 0..self.n {
+            match open.replies[a].take() {
+                Some(reply) => self.relay.post(open.step, a, reply.out, &positions, &alive),
+                None if open.awaited[a] && self.exists(a) => missing.push(a),
+                None => {}
+            }
+        }
+        self.settle_step_closed(!missing.is_empty());
+        self.phase = Phase::Closed;
+        self.out.push_back(Output::Step(StepEvent {
+            step: open.step,
+            visits: Vec::new(),
+            positions: Vec::new(),
+            channel: self.relay.stats(),
+            contacted: open.contacted,
+            missing,
+            settle: true,
         }));
     }
 }

@@ -43,6 +43,7 @@ fn core(flags: &[&str], comms: CommsConfig) -> WorldCore {
         trace_every: 10,
         step_timeout_ns: TIMEOUT,
         start_timeout_ns: TIMEOUT,
+        settle_max_steps: 300,
     };
     let mut c = WorldCore::new(world(), cfg, &comms, plan, 5, N);
     c.start(0, &[0, 2, 4, 6]);
@@ -349,4 +350,96 @@ fn the_same_inputs_give_the_same_outputs() {
         (log.steps, c.ledger_counts())
     };
     assert_eq!(run(), run());
+}
+
+/// Answers one settle step: agents in `empty` hold nothing, the others every measurement.
+fn answer_settle(c: &mut WorldCore, empty: &[usize]) -> Vec<AgentInput> {
+    let ledger = c.ledger_counts();
+    let nodes = c.world().truth().len();
+    let inputs: Vec<AgentInput> = std::iter::from_fn(|| c.poll())
+        .filter_map(|o| match o {
+            Output::Agent(i) => Some(i),
+            _ => None,
+        })
+        .collect();
+    for i in &inputs {
+        let counts = if empty.contains(&i.agent) {
+            vec![0; ledger.len()]
+        } else {
+            ledger.clone()
+        };
+        let rows = counts
+            .chunks(nodes)
+            .map(|r| r.iter().map(|&c| u64::from(c)).sum())
+            .collect();
+        let census = i.census.then_some(counts);
+        c.handle_settled(i.agent, i.step, Reply::default(), rows, census);
+    }
+    inputs
+}
+
+#[test]
+fn the_settle_phase_takes_a_census_then_ends_when_every_table_is_whole() {
+    let mut c = core(&[], CommsConfig::default());
+    let mut log = Log::default();
+    run_to(&mut c, 20, &[], &mut log);
+    let stop = c.step();
+    let taken: u64 = c.ledger_counts().iter().map(|&n| u64::from(n)).sum();
+    let in_flight = c.relay().in_flight();
+    c.begin_settle(0);
+    let census = answer_settle(&mut c, &[0]);
+    assert_eq!(census.len(), N);
+    assert!(
+        census
+            .iter()
+            .all(|i| i.settle && i.census && i.batch.is_empty())
+    );
+    assert!(
+        census
+            .iter()
+            .all(|i| i.visit.is_none() && i.step == stop + 1)
+    );
+    assert!(c.is_closed() && !c.settle_done());
+    let r = c.settle_report().expect("settling");
+    assert_eq!(
+        r.pending_at_stop,
+        Some(taken),
+        "agent 0 held nothing at the stop"
+    );
+    // The next step delivers what the last patrol step sent; now every table is whole.
+    c.advance(0);
+    let second = answer_settle(&mut c, &[]);
+    assert!(second.iter().all(|i| i.settle && !i.census));
+    assert!(
+        second.iter().all(|i| i.batch.as_slice().len() == in_flight),
+        "what was in flight at the stop is delivered"
+    );
+    assert!(c.settle_done());
+    let r = c.settle_report().expect("settled");
+    assert_eq!((r.steps, r.complete), (2, true));
+    assert_eq!(c.world().now(), stop, "robots stay put while settling");
+}
+
+#[test]
+fn settling_stops_at_its_bound_or_at_a_timeout() {
+    let mut c = core(&[], CommsConfig::default());
+    let mut log = Log::default();
+    run_to(&mut c, 10, &[], &mut log);
+    c.begin_settle(0);
+    while !c.settle_done() {
+        answer_settle(&mut c, &[1]);
+        if !c.settle_done() {
+            c.advance(0);
+        }
+    }
+    let r = c.settle_report().expect("settled");
+    assert_eq!((r.steps, r.complete), (300, false));
+    // A settle step nobody answers ends the phase at its deadline.
+    let mut c = core(&[], CommsConfig::default());
+    run_to(&mut c, 10, &[], &mut log);
+    c.begin_settle(0);
+    let _ = std::iter::from_fn(|| c.poll()).count();
+    c.handle_timeout(TIMEOUT);
+    assert!(c.settle_done());
+    assert_eq!(c.settle_report().map(|r| r.complete), Some(false));
 }

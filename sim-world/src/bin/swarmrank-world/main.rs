@@ -20,6 +20,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
+use clap::Parser;
 use swarmrank_agent::map::files;
 use swarmrank_agent::transport::iox::{IoxEndpoint, SwarmQos, make_config, names, quiet_logs};
 use swarmrank_agent::transport::memory::LinkRole;
@@ -32,35 +33,19 @@ use swarmrank_sim_world::world_core::{CoreConfig, WorldCore};
 
 use stepper::{Stepper, WorldLinks};
 
+/// The world process of a `swarmrank launch` (started by the coordinator).
+#[derive(Debug, Parser)]
+#[command(name = "swarmrank-world", version)]
 struct Args {
+    /// The launch spec the coordinator wrote (`world-plan.bin` is read next to it).
+    #[arg(long)]
     spec: PathBuf,
+    /// The run's iceoryx2 prefix.
+    #[arg(long)]
     prefix: String,
+    /// The coordinator's pid (default: the parent process): the world exits with it.
+    #[arg(long)]
     parent: Option<u32>,
-}
-
-fn parse_args() -> Result<Args> {
-    let mut spec = None;
-    let mut prefix = None;
-    let mut parent = None;
-    let mut it = std::env::args().skip(1);
-    while let Some(flag) = it.next() {
-        let mut value = || it.next().with_context(|| format!("{flag} needs a value"));
-        match flag.as_str() {
-            "--spec" => spec = Some(PathBuf::from(value()?)),
-            "--prefix" => prefix = Some(value()?),
-            "--parent" => parent = Some(value()?.parse().context("--parent")?),
-            "--help" | "-h" => {
-                println!("swarmrank-world --spec FILE --prefix PREFIX [--parent PID]");
-                std::process::exit(0);
-            }
-            other => bail!("unknown argument `{other}`"),
-        }
-    }
-    Ok(Args {
-        spec: spec.context("--spec is required")?,
-        prefix: prefix.context("--prefix is required")?,
-        parent,
-    })
 }
 
 /// Rebuilds the coordinator's world from the spec and checks it agrees on ground truth.
@@ -96,7 +81,7 @@ fn build_world(spec: &LaunchSpec) -> Result<World> {
 }
 
 fn run() -> Result<()> {
-    let args = parse_args()?;
+    let args = Args::parse();
     supervise::install_stop_handler().context("installing signal handlers")?;
     let parent = args
         .parent
@@ -147,6 +132,7 @@ fn run() -> Result<()> {
         trace_every: spec.trace_every,
         step_timeout_ns: timeout_ms.saturating_mul(1_000_000),
         start_timeout_ns: timeout_ms.max(5_000).saturating_mul(1_000_000),
+        settle_max_steps: plan.settle_max_steps,
     };
     let core = WorldCore::new(
         world,

@@ -107,6 +107,8 @@ pub struct Stepper {
     tables: Vec<Option<Vec<u32>>>,
     acked: u64,
     stop: Option<StopReason>,
+    /// The coordinator asked to finish (consensus): settle before `Done`.
+    finish: bool,
     frames_dropped: u64,
     envelopes_undecodable: u64,
     late_realtime: u64,
@@ -137,6 +139,7 @@ impl Stepper {
             tables: vec![None; n],
             acked: 0,
             stop: None,
+            finish: false,
             frames_dropped: 0,
             envelopes_undecodable: 0,
             late_realtime: 0,
@@ -153,7 +156,13 @@ impl Stepper {
     }
 
     pub fn run<T: Transport>(&mut self, t: &mut T) -> Result<()> {
-        let outcome = self.run_inner(t);
+        let mut outcome = self.run_inner(t);
+        let settle = matches!(self.stop, None | Some(StopReason::Requested))
+            && (self.stop.is_none() || self.finish)
+            && !self.spec.realtime();
+        if outcome.is_ok() && settle {
+            outcome = self.settle(t);
+        }
         // Records already complete still go out (e.g. after a stop request).
         let _ = self.emit_ready(t);
         let reason = self.stop.unwrap_or(StopReason::StepLimit);
@@ -254,6 +263,7 @@ impl Stepper {
             match output {
                 Output::Agent(input) => self.send_input(t, input)?,
                 Output::Control(c) => self.ask(t, c)?,
+                Output::Step(event) if event.settle => {}
                 Output::Step(event) => {
                     if let Some(r) = self.records.iter_mut().find(|r| r.step == event.step) {
                         r.closed = Some(event);
@@ -287,13 +297,22 @@ impl Stepper {
                 &own
             }
         };
-        let frame = ToAgent::Step {
-            step: input.step,
-            visit: input.visit,
-            batch: bytes.iter().map(|b| Bytes(b)).collect(),
+        let batch = bytes.iter().map(|b| Bytes(b)).collect();
+        let frame = if input.settle {
+            ToAgent::Settle {
+                step: input.step,
+                census: input.census,
+                batch,
+            }
+        } else {
+            ToAgent::Step {
+                step: input.step,
+                visit: input.visit,
+                batch,
+            }
         };
         encode_frame(self.spec.run_id, &frame, &mut self.buf)?;
-        let wake = input.visit.is_some() || self.pipeline == 0 || {
+        let wake = input.visit.is_some() || input.settle || self.pipeline == 0 || {
             self.unwoken[a] += 1;
             self.unwoken[a] >= WAKE_BATCH
         };
@@ -402,6 +421,29 @@ impl Stepper {
             }
             self.wait(t, (until - now).min(POLL))?;
         }
+    }
+
+    /// After the patrol: the step a stop request cut short is finished, the patrol's records
+    /// go out, then the core's settle phase runs (no records) until it is done or a signal
+    /// comes.
+    fn settle<T: Transport>(&mut self, t: &mut T) -> Result<()> {
+        let reason = self.stop.take();
+        if !self.core.is_closed() {
+            self.until_closed(t)?;
+        }
+        if self.stop.is_none() && self.core.is_closed() {
+            self.flush(t)?;
+            self.core.begin_settle(monotonic_ns());
+            loop {
+                self.until_closed(t)?;
+                if self.core.settle_done() || self.stop.is_some() || !self.core.is_closed() {
+                    break;
+                }
+                self.core.advance(monotonic_ns());
+            }
+        }
+        self.stop = self.stop.or(reason);
+        Ok(())
     }
 
     fn lockstep<T: Transport>(&mut self, t: &mut T, pace_hz: Option<f64>) -> Result<()> {

@@ -38,6 +38,10 @@ impl Stepper {
             Ok(ToWorld::Stop) => {
                 self.stop.get_or_insert(StopReason::Requested);
             }
+            Ok(ToWorld::Finish) => {
+                self.finish = true;
+                self.stop.get_or_insert(StopReason::Requested);
+            }
             Ok(ToWorld::ControlDone {
                 step,
                 agent,
@@ -61,7 +65,8 @@ impl Stepper {
             | FromAgent::Reply { agent, .. }
             | FromAgent::Telemetry { agent, .. }
             | FromAgent::Final { agent, .. }
-            | FromAgent::Table { agent, .. } => usize::from(*agent),
+            | FromAgent::Table { agent, .. }
+            | FromAgent::Settled { agent, .. } => usize::from(*agent),
         };
         if agent >= self.n {
             self.frames_dropped += 1;
@@ -71,6 +76,17 @@ impl Stepper {
             FromAgent::Hello { .. } => self.on_hello(agent),
             FromAgent::Final { stats, .. } => self.finals[agent] = Some(stats),
             FromAgent::Table { counts, .. } => self.tables[agent] = Some(counts),
+            FromAgent::Settled {
+                step,
+                out,
+                rows,
+                counts,
+                ..
+            } => {
+                let out = self.decode_out(&out);
+                let reply = Reply { next: None, out };
+                self.core.handle_settled(agent, step, reply, rows, counts);
+            }
             FromAgent::Telemetry { telemetry, .. } => {
                 self.rt_telemetry[agent] = Some(telemetry.to_vec());
             }
@@ -90,6 +106,19 @@ impl Stepper {
         }
     }
 
+    /// An agent's envelopes; one that does not decode is dropped and counted.
+    fn decode_out(&mut self, out: &[Bytes<'_>]) -> Vec<Envelope> {
+        out.iter()
+            .filter_map(|b| match decode(b, self.spec.run_id) {
+                Ok(env) => Some(env),
+                Err(_) => {
+                    self.envelopes_undecodable += 1;
+                    None
+                }
+            })
+            .collect()
+    }
+
     /// A lockstep reply: its answer goes to the core, its telemetry to the step's record.
     fn on_reply(
         &mut self,
@@ -100,16 +129,7 @@ impl Stepper {
         telemetry: &[u8],
     ) {
         let alive = self.core.exists(a);
-        let out: Vec<Envelope> = out
-            .iter()
-            .filter_map(|b| match decode(b, self.spec.run_id) {
-                Ok(env) => Some(env),
-                Err(_) => {
-                    self.envelopes_undecodable += 1;
-                    None
-                }
-            })
-            .collect();
+        let out = self.decode_out(out);
         self.core.handle_reply(a, step, Reply { next, out });
         if !alive {
             // A killed incarnation's last words (or a dead agent's): not reported.

@@ -169,6 +169,8 @@ impl Stepper {
                 })
                 .collect(),
             stats,
+            settle_steps: self.core.settle_report().map_or(0, |s| s.steps),
+            measurements_pending_at_stop: self.core.settle_report().and_then(|s| s.pending_at_stop),
         }
     }
 }
