@@ -4,7 +4,8 @@
 #
 #   scripts/fuzz.sh [CASES]                 e.g. nice -n 10 scripts/fuzz.sh 200000
 #
-# Environment: SWARMRANK_FUZZ_SEED replays a run (the seed of each target is printed),
+# Environment: SWARMRANK_FUZZ_SEED=N replays a run (the seed of each target is printed; a long
+# run draws one from the clock unless told),
 # SWARMRANK_FUZZ_THREADS runs targets in parallel (default 1: per-target times stay honest
 # on a shared machine), SWARMRANK_FUZZ_FILTER runs only targets whose test name contains it.
 # Exits non-zero if any target found a failing input (the shrunk input is in the log).
@@ -25,7 +26,7 @@ log="$(mktemp -t swarmrank-fuzz.XXXXXX.log)"
 echo "running ${cases} cases per target, ${threads} thread(s); log: ${log}"
 start=$(date +%s.%N)
 set +e
-SWARMRANK_FUZZ_CASES="$cases" cargo test --release -p swarmrank-tests --test fuzz -- \
+SWARMRANK_FUZZ_SEED="${SWARMRANK_FUZZ_SEED:-clock}" SWARMRANK_FUZZ_CASES="$cases" cargo test --release -p swarmrank-tests --test fuzz -- \
     --test-threads="$threads" --nocapture "$filter" >"$log" 2>&1
 status=$?
 set -e

@@ -8,7 +8,8 @@
 //!
 //! Each `fuzz_*` test is one target. The default case counts keep this file fast in the normal
 //! test suite; `SWARMRANK_FUZZ_CASES=N` runs N cases per target (see `scripts/fuzz.sh`) and
-//! `SWARMRANK_FUZZ_SEED` replays a run. Every target prints
+//! `SWARMRANK_FUZZ_SEED=N` replays a run (unset: a fixed seed; `clock`: one drawn from the
+//! clock, as `scripts/fuzz.sh` does for long runs). Every target prints
 //! `fuzz-target <name>: <n> executions in <t> s`. There are no wall-clock asserts: inputs are
 //! size-bounded, and work per case is bounded by counters (GBP iterations per message), so a
 //! hang shows as a test that does not finish. `regression_*` tests pin what the fuzzing found.

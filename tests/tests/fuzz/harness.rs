@@ -20,8 +20,26 @@ use proptest::test_runner::{Config, RngSeed, TestCaseError, TestRunner};
 
 /// Cases per target; the default keeps the normal test suite fast.
 pub const CASES_VAR: &str = "SWARMRANK_FUZZ_CASES";
-/// Fixes the generator seed (to replay a run); otherwise one is drawn and printed.
+/// The generator seed: a number replays a run, `clock` draws one from the clock (long
+/// exploratory runs); unset, [`FIXED_SEED`], so the normal test suite and CI are repeatable.
 pub const SEED_VAR: &str = "SWARMRANK_FUZZ_SEED";
+/// The seed when none is asked for.
+pub const FIXED_SEED: u64 = 0x5eed_2026_1217;
+
+fn clock_seed() -> u64 {
+    let t = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap_or_default();
+    t.as_nanos() as u64 ^ u64::from(std::process::id())
+}
+
+fn seed_from_env() -> u64 {
+    match std::env::var(SEED_VAR) {
+        Ok(v) if v.trim() == "clock" => clock_seed(),
+        Ok(_) => env_u64(SEED_VAR).unwrap_or(FIXED_SEED),
+        Err(_) => FIXED_SEED,
+    }
+}
 
 fn env_u64(var: &str) -> Option<u64> {
     let v = std::env::var(var).ok()?;
@@ -45,12 +63,7 @@ pub fn fuzz<S>(
     S::Value: Debug,
 {
     let cases = env_u64(CASES_VAR).map_or(default_cases, |n| n.min(u64::from(u32::MAX)) as u32);
-    let seed = env_u64(SEED_VAR).unwrap_or_else(|| {
-        let t = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .unwrap_or_default();
-        t.as_nanos() as u64 ^ u64::from(std::process::id())
-    });
+    let seed = seed_from_env();
     let config = Config {
         cases,
         failure_persistence: None,
