@@ -415,3 +415,53 @@ fn a_world_that_dies_ends_the_run_cleanly() {
     }
     assert_eq!(leftover_shm(&p), Vec::<String>::new());
 }
+
+/// Realtime with the channel model and a fault plan (`realtime-relayed`): the world ticks at
+/// its rate, relays the messages through the channel and carries out the plan at the step
+/// its clock reaches; kill + restart, half the messages lost and a partition of the halves,
+/// and after settling nothing is lost.
+#[test]
+fn realtime_runs_fault_plans_and_a_lossy_partitioned_channel_and_loses_nothing() {
+    let p = prefix();
+    let steps = 600;
+    let swarm = Swarm::launch(
+        &p,
+        &[
+            "--realtime",
+            "200",
+            "--no-stop-at-consensus",
+            "--steps",
+            "600",
+            "--loss",
+            "0.5",
+            "--fault",
+            "kill:2@100",
+            "--fault",
+            "restart:2@300",
+            "--fault",
+            "partition:0,1,2,3|4,5,6,7@150..400",
+        ],
+    );
+    let (_swarm, rj) = finish(swarm, steps);
+    assert_eq!(rj["launch"]["clock"], "realtime-relayed");
+    let applied: Vec<u64> = rj["report"]["faults"]
+        .as_array()
+        .expect("faults")
+        .iter()
+        .map(|f| f["step"].as_u64().expect("step"))
+        .collect();
+    assert_eq!(
+        applied,
+        vec![100, 150, 300, 400],
+        "{}",
+        rj["report"]["faults"]
+    );
+    assert_eq!(
+        process_faults(&rj, 2),
+        vec![("Kill".into(), 100, true), ("Restart".into(), 300, true)]
+    );
+    assert!(rj["report"]["channel"]["dropped_loss"].as_u64() > Some(0));
+    assert!(rj["report"]["channel"]["dropped_partition"].as_u64() > Some(0));
+    assert_complete_tables(&rj, &[0, 1, 2, 3, 4, 5, 6, 7]);
+    assert!(ledger(&rj)["settle_steps"].as_u64() > Some(0));
+}

@@ -20,6 +20,12 @@ pub enum ClockMode {
     },
     /// The world ticks at `hz`; agents run free and broadcast to each other directly.
     Realtime { hz: f64 },
+    /// The world ticks at `hz` and relays the agents' messages through its channel model and
+    /// fault plan (what `launch --realtime` runs with `[comms]` or faults): a step closes at
+    /// its tick whether or not every arrived agent answered (an unanswered robot waits on its
+    /// node until its reply comes), and messages cross at the world's clock. Agents see
+    /// lockstep frames (no `gbp` bus).
+    RealtimeRelayed { hz: f64 },
 }
 
 /// What the world process needs to rebuild the coordinator's world exactly.

@@ -21,7 +21,9 @@ pub struct LaunchArgs {
     /// The world advances when every live agent answered (deterministic; the default).
     #[arg(long, conflicts_with = "realtime")]
     pub lockstep: bool,
-    /// The world ticks at HZ steps per second and agents run free (what rovers experience).
+    /// The world ticks at HZ steps per second and agents run free (what rovers experience);
+    /// with `[comms]`, --loss, --range or faults, their messages go through the world's
+    /// channel model at its clock (`launch.clock = "realtime-relayed"`).
     #[arg(long, value_name = "HZ")]
     pub realtime: Option<f64>,
     /// Lockstep only: at most HZ steps per second (to watch a run; results unchanged).
@@ -41,15 +43,11 @@ pub struct LaunchArgs {
 
 pub fn run(args: LaunchArgs) -> Result<()> {
     let cfg = args.swarm.to_config()?;
-    if args.realtime.is_some() && !(cfg.comms.is_ideal() && cfg.faults.is_empty()) {
-        // In realtime the agents broadcast to each other directly: the world's channel model
-        // and its fault clock only run in lockstep.
-        bail!(
-            "`[comms]`, --loss, --range and faults need the lockstep clock in `launch`; drop \
-             --realtime"
-        );
-    }
+    // With a channel model or faults, realtime relays the messages through the world (its
+    // channel and its fault clock); on the ideal channel the agents broadcast directly.
+    let relayed = !(cfg.comms.is_ideal() && cfg.faults.is_empty());
     let clock = match args.realtime {
+        Some(hz) if hz > 0.0 && hz.is_finite() && relayed => ClockMode::RealtimeRelayed { hz },
         Some(hz) if hz > 0.0 && hz.is_finite() => ClockMode::Realtime { hz },
         Some(hz) => bail!("--realtime needs a positive rate, got {hz}"),
         None => ClockMode::Lockstep {

@@ -110,6 +110,7 @@ pub fn clock_name(c: &ClockMode) -> String {
     match c {
         ClockMode::Lockstep { .. } => "lockstep".into(),
         ClockMode::Realtime { .. } => "realtime".into(),
+        ClockMode::RealtimeRelayed { .. } => "realtime-relayed".into(),
     }
 }
 

@@ -134,9 +134,7 @@ pub struct EventOutcome {
 /// The core's own account of a run.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
 pub struct CoreCounters {
-    /// Replies that came after their step closed.
-    pub late_replies: u64,
-    /// Of those, the ones that answered a parked arrival (their target applied).
+    /// Replies that answered a parked arrival after its step closed (their target applied).
     pub late_replies_applied: u64,
     /// Parked arrivals sent again.
     pub resends: u64,

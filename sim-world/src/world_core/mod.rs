@@ -281,9 +281,16 @@ impl WorldCore {
         self.run_faults(now);
     }
 
-    /// The robots' positions in metres.
-    fn positions_m(&self) -> Vec<[f64; 2]> {
-        (0..self.n).map(|a| self.world.position_m(a)).collect()
+    /// What the relay needs to send at this step: the robots' positions in metres and who
+    /// can receive (empty for the ideal relay, which reads neither).
+    fn channel_view(&self) -> (Vec<[f64; 2]>, Vec<bool>) {
+        match self.relay {
+            Relay::Ideal { .. } => (Vec::new(), Vec::new()),
+            Relay::Channel { .. } => (
+                (0..self.n).map(|a| self.world.position_m(a)).collect(),
+                self.alive_mask(),
+            ),
+        }
     }
 
     /// Every robot's position and target, at step 0 and trace steps (else empty).

@@ -52,7 +52,6 @@ impl WorldCore {
     /// Agent `a`'s reply for `step`.
     pub fn handle_reply(&mut self, a: usize, step: u64, reply: Reply) -> ReplyFate {
         if a >= self.n || !matches!(self.procs[a], Process::Alive) {
-            self.counters.late_replies += u64::from(a < self.n);
             return ReplyFate::Ignored;
         }
         if self.phase == Phase::Replies
@@ -68,26 +67,15 @@ impl WorldCore {
         }
         match self.parked[a] {
             Some(p) if p.step == step => {
-                self.counters.late_replies += 1;
                 self.counters.late_replies_applied += 1;
                 self.parked[a] = None;
                 self.apply_next(a, reply.next);
-                let positions = self.positions_m();
-                let alive = self.alive_mask();
+                let (positions, alive) = self.channel_view();
                 self.relay
                     .post(self.world.now(), a, reply.out, &positions, &alive);
                 ReplyFate::Late
             }
-            _ => {
-                let batch_only = self
-                    .open
-                    .as_ref()
-                    .is_some_and(|o| o.step == step && o.contacted[a] && o.visits[a].is_none());
-                if !batch_only {
-                    self.counters.late_replies += 1;
-                }
-                ReplyFate::Ignored
-            }
+            _ => ReplyFate::Ignored,
         }
     }
 

@@ -127,8 +127,7 @@ impl WorldCore {
             return;
         };
         let step = open.step;
-        let positions = self.positions_m();
-        let alive = self.alive_mask();
+        let (positions, alive) = self.channel_view();
         let mut missing = Vec::new();
         let mut records = Vec::new();
         if self.settling.is_some() {
@@ -179,8 +178,7 @@ impl WorldCore {
 
     /// A settle step's close: messages onto the relay by agent id; no record.
     fn close_settle(&mut self, mut open: OpenStep) {
-        let positions = self.positions_m();
-        let alive = self.alive_mask();
+        let (positions, alive) = self.channel_view();
         let mut missing = Vec::new();
         for a in 0..self.n {
             match open.replies[a].take() {

@@ -126,6 +126,7 @@ fn run() -> Result<()> {
             step_timeout_ms, ..
         } => step_timeout_ms,
         ClockMode::Realtime { hz } => ((2000.0 / hz).max(50.0)) as u64,
+        ClockMode::RealtimeRelayed { hz } => ((1000.0 / hz).max(1.0)) as u64,
     };
     let cfg = CoreConfig {
         steps: spec.steps,

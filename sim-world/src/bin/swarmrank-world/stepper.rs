@@ -111,7 +111,9 @@ pub struct Stepper {
     finish: bool,
     frames_dropped: u64,
     envelopes_undecodable: u64,
-    late_realtime: u64,
+    /// Replies that came after their step's record was sent (realtime: after the arrival
+    /// they answered was gone).
+    late_replies: u64,
     wakeups: u64,
     buf: Vec<u8>,
     shared: Option<SharedCache>,
@@ -142,7 +144,7 @@ impl Stepper {
             finish: false,
             frames_dropped: 0,
             envelopes_undecodable: 0,
-            late_realtime: 0,
+            late_replies: 0,
             wakeups: 0,
             buf: Vec::new(),
             shared: None,
@@ -183,6 +185,8 @@ impl Stepper {
         match self.spec.clock {
             ClockMode::Lockstep { pace_hz, .. } => self.lockstep(t, pace_hz),
             ClockMode::Realtime { hz } => self.realtime(t, hz),
+            // The lockstep loop at the tick rate; a step's deadline is its tick.
+            ClockMode::RealtimeRelayed { hz } => self.lockstep(t, Some(hz)),
         }
     }
 
@@ -244,6 +248,7 @@ impl Stepper {
                 step_timeout_ms, ..
             } => Duration::from_millis(step_timeout_ms),
             ClockMode::Realtime { hz } => Duration::from_secs_f64((2.0 / hz).max(0.05)),
+            ClockMode::RealtimeRelayed { hz } => Duration::from_secs_f64(1.0 / hz),
         }
     }
 

@@ -145,7 +145,11 @@ impl Stepper {
         match self.records.iter_mut().find(|r| r.step == step) {
             Some(r) if r.telemetry[a].is_none() => r.telemetry[a] = Some(telemetry.to_vec()),
             Some(_) => {}
-            None => self.late_telemetry[a] = Some((step, telemetry.to_vec())),
+            None => {
+                // Its record is gone: a late reply.
+                self.late_replies += 1;
+                self.late_telemetry[a] = Some((step, telemetry.to_vec()));
+            }
         }
     }
 }

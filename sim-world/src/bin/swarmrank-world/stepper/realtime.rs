@@ -44,7 +44,7 @@ impl Stepper {
                     next,
                 });
             }
-            _ => self.late_realtime += 1,
+            _ => self.late_replies += 1,
         }
     }
 

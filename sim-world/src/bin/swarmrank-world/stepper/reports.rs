@@ -150,7 +150,7 @@ impl Stepper {
             last_step: last,
             reason,
             frames_dropped,
-            late_replies: counters.late_replies + self.late_realtime,
+            late_replies: self.late_replies,
             late_replies_applied: counters.late_replies_applied,
             resends: counters.resends,
             step_timeouts: counters.step_timeouts,
