@@ -256,3 +256,50 @@ fn bad_configs_are_refused_naming_the_key_and_the_example_is_valid() {
         assert!(err.contains(key), "{key}: {err}");
     }
 }
+
+/// The bridge asks its agent binary what it supports (`--capabilities`): a binary that cannot
+/// answer is refused at start with an error naming it, and so are zenoh peers for an agent
+/// without the zenoh transport — never a restart loop.
+#[test]
+fn an_agent_that_cannot_say_what_it_supports_is_refused_at_start() {
+    let caps = Command::new(agent_bin())
+        .arg("--capabilities")
+        .output()
+        .unwrap();
+    assert!(caps.status.success());
+    let words = String::from_utf8_lossy(&caps.stdout).into_owned();
+    assert!(words.lines().any(|l| l == "state-dir"), "{words}");
+    let root = tempfile::tempdir().unwrap();
+    let example = Command::new(bridge_bin())
+        .arg("example-config")
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&example.stdout).into_owned();
+    // `true` answers nothing (no zenoh); `false` cannot answer at all.
+    for (binary, peers, want) in [
+        ("/bin/false", "", "does not answer --capabilities"),
+        (
+            "/bin/true",
+            "peers.toml",
+            "built without the zenoh transport",
+        ),
+    ] {
+        let cfg = text
+            .replace("binary = \"\"", &format!("binary = {binary:?}"))
+            .replace("peers = \"\"", &format!("peers = {peers:?}"));
+        let path = root.path().join("bridge.toml");
+        std::fs::write(&path, cfg).unwrap();
+        let run = Command::new(bridge_bin())
+            .args(["run", "--config"])
+            .arg(&path)
+            .current_dir(root.path())
+            .output()
+            .unwrap();
+        assert!(!run.status.success(), "{binary} was accepted");
+        let err = String::from_utf8_lossy(&run.stderr);
+        assert!(
+            err.contains(want) && err.contains(binary),
+            "{binary}: {err}"
+        );
+    }
+}

@@ -81,7 +81,7 @@ pub struct AgentSection {
     pub restart_max_s: f64,
     /// A zenoh peers file handed to the agent as `--peers FILE`, so its `gbp` link reaches
     /// rovers on other hosts. Empty: the gbp link stays on iceoryx2 (peers only on a shared
-    /// prefix). The bridge refuses to start if the agent binary does not list `--peers`.
+    /// prefix). The bridge refuses to start if the agent binary's `--capabilities` lack `zenoh`.
     pub peers: String,
 }
 

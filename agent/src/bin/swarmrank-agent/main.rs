@@ -47,6 +47,8 @@ struct Args {
 const USAGE: &str = "\
 swarmrank-agent --spec FILE --id N --prefix PREFIX [--parent PID]
                 [--state-dir DIR] [--fsync always|every:N|never]
+swarmrank-agent --capabilities   (what this build supports, one word a line: state-dir,
+                                  fsync, zenoh)
 
   --state-dir DIR  journal this robot's measurements to DIR/agent-<id>.journal and replay
                    it at start-up (default: no journal)
@@ -57,6 +59,16 @@ swarmrank-agent --spec FILE --id N --prefix PREFIX [--parent PID]
                    realtime mode: talk to the other robots over zenoh (a TOML file with the
                    keys key_prefix, listen, connect, multicast_scouting, lease_ms,
                    swarm_key_file; member defaults to --id). Needs the `zenoh` feature.";
+
+/// What this build supports, one word a line (`--capabilities`): a supervisor (the rover
+/// bridge) asks instead of reading `--help`, which lists options the build may lack.
+fn capabilities() -> Vec<&'static str> {
+    let mut c = vec!["state-dir", "fsync"];
+    if cfg!(feature = "zenoh") {
+        c.push("zenoh");
+    }
+    c
+}
 
 fn parse_args() -> Result<Args> {
     let mut spec = None;
@@ -79,6 +91,12 @@ fn parse_args() -> Result<Args> {
             "--zenoh-config" | "--peers" => zenoh_config = Some(PathBuf::from(value()?)),
             "--help" | "-h" => {
                 println!("{USAGE}");
+                std::process::exit(0);
+            }
+            "--capabilities" => {
+                for c in capabilities() {
+                    println!("{c}");
+                }
                 std::process::exit(0);
             }
             other => bail!("unknown argument `{other}`"),

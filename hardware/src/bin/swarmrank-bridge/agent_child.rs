@@ -1,6 +1,6 @@
 //! The rover's `swarmrank-agent` as a supervised child of the bridge: spawned with the launch
-//! spec, its id and the iceoryx2 prefix (and `--state-dir` when the agent binary lists it in
-//! its `--help`, so it journals and replays its own measurements across restarts); restarted
+//! spec, its id and the iceoryx2 prefix (and `--state-dir`, so it journals and replays its own
+//! measurements across restarts, when the agent's `--capabilities` answer says so); restarted
 //! with backoff ([`RestartPolicy`]) whenever it exits while the bridge runs; stopped at the
 //! end (the bridge sends `Stop` first; SIGTERM, then SIGKILL after a grace). The agent gets a
 //! parent-death signal, so it never outlives a killed bridge.
@@ -47,25 +47,38 @@ pub fn locate_agent(configured: &str) -> Result<PathBuf> {
     Ok(path)
 }
 
-/// Options the agent binary lists in its `--help` (it may predate some).
+/// What the agent binary supports, from its `--capabilities` answer (one word a line).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct AgentOptions {
+    /// `--state-dir` (a journal across restarts).
     pub state_dir: bool,
+    /// The zenoh transport (`--peers`).
     pub peers: bool,
 }
 
-pub fn agent_options(binary: &Path) -> AgentOptions {
-    let help = Command::new(binary)
-        .arg("--help")
+/// Asks the agent binary what it supports; an agent that cannot answer (too old, or not a
+/// `swarmrank-agent`) is refused with a clear error, not started and restarted in a loop.
+pub fn agent_options(binary: &Path) -> Result<AgentOptions> {
+    let out = Command::new(binary)
+        .arg("--capabilities")
         .stdin(Stdio::null())
         .stderr(Stdio::null())
         .output()
-        .map(|o| String::from_utf8_lossy(&o.stdout).into_owned())
-        .unwrap_or_default();
-    AgentOptions {
-        state_dir: help.contains("--state-dir"),
-        peers: help.contains("--peers"),
+        .with_context(|| format!("running {} --capabilities", binary.display()))?;
+    if !out.status.success() {
+        bail!(
+            "{} does not answer --capabilities ({}): it is not a swarmrank-agent of this \
+             version; rebuild it with scripts/build-rover.sh",
+            binary.display(),
+            out.status
+        );
     }
+    let text = String::from_utf8_lossy(&out.stdout);
+    let has = |c: &str| text.lines().any(|l| l.trim() == c);
+    Ok(AgentOptions {
+        state_dir: has("state-dir"),
+        peers: has("zenoh"),
+    })
 }
 
 /// What [`AgentChild::poll`] saw.

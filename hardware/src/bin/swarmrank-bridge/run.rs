@@ -116,7 +116,7 @@ pub fn run(config_path: &Path) -> Result<()> {
     std::fs::write(&spec_path, spec.to_bytes()?)
         .with_context(|| format!("writing {}", spec_path.display()))?;
     let agent_bin = locate_agent(&config.agent.binary)?;
-    let options = agent_options(&agent_bin);
+    let options = agent_options(&agent_bin)?;
     let peers = match config.agent.peers.trim() {
         "" => None,
         p if options.peers => Some(
@@ -124,8 +124,9 @@ pub fn run(config_path: &Path) -> Result<()> {
                 .with_context(|| format!("agent.peers = {p:?}: cannot find the peers file"))?,
         ),
         p => bail!(
-            "agent.peers = {p:?}, but {} does not support --peers (no zenoh transport in this \
-             agent build); leave agent.peers empty or use a shared swarm.prefix",
+            "agent.peers = {p:?}, but {} was built without the zenoh transport (its \
+             --capabilities answer lacks `zenoh`); build it with scripts/build-rover.sh --zenoh, \
+             or leave agent.peers empty and use a shared swarm.prefix",
             agent_bin.display()
         ),
     };
