@@ -18,7 +18,6 @@
 //! of the run (those are the stop's).
 
 use super::io::{Reply, SettleReport};
-use super::process::Process;
 use super::{AgentInput, Batch, OpenStep, Output, Phase, WorldCore};
 
 /// The settle phase's state.
@@ -100,14 +99,9 @@ impl WorldCore {
         let census = self.settling.as_ref().is_some_and(|s| s.report.steps == 0);
         let mut contacted = vec![false; self.n];
         for (a, batch) in batches.into_iter().enumerate() {
-            match &mut self.procs[a] {
-                Process::Dead => continue,
-                Process::Paused { inbox, .. } => {
-                    inbox.extend(batch.as_slice().iter().cloned());
-                    continue;
-                }
-                Process::Alive => {}
-            }
+            let Some(batch) = self.batch_for(a, batch) else {
+                continue;
+            };
             contacted[a] = true;
             self.out.push_back(Output::Agent(AgentInput {
                 agent: a,
@@ -141,25 +135,13 @@ impl WorldCore {
             return;
         };
         s.report.steps += 1;
-        let shortfall = |rows: &[Option<Vec<u64>>]| -> u64 {
-            ledger
-                .iter()
-                .enumerate()
-                .map(|(r, &n)| {
-                    survivors
-                        .iter()
-                        .filter_map(|&a| rows[a].as_ref())
-                        .map(|row| n.saturating_sub(row.get(r).copied().unwrap_or(0)))
-                        .max()
-                        .unwrap_or(0)
-                })
-                .sum()
-        };
         if s.report.steps == 1 {
             s.report.pending_at_stop = Some(entry_shortfall(&ledger_counts, &survivors, &s.census));
         }
-        let all_answered = survivors.iter().all(|&a| s.rows[a].is_some());
-        s.report.complete = all_answered && shortfall(&s.rows) == 0;
+        // A table never counts more than the world handed out: equal row sums, whole table.
+        s.report.complete = survivors
+            .iter()
+            .all(|&a| s.rows[a].as_deref() == Some(ledger.as_slice()));
         s.done = s.report.complete || timed_out || s.report.steps >= max;
     }
 

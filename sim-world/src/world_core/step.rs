@@ -70,14 +70,9 @@ impl WorldCore {
     ) {
         let mut contacted = vec![false; self.n];
         for (a, batch) in batches.into_iter().enumerate() {
-            match &mut self.procs[a] {
-                Process::Dead => continue,
-                Process::Paused { inbox, .. } => {
-                    inbox.extend(batch.as_slice().iter().cloned());
-                    continue;
-                }
-                Process::Alive => {}
-            }
+            let Some(batch) = self.batch_for(a, batch) else {
+                continue;
+            };
             let visit = visits[a].map(|(v, _)| v);
             if batch.is_empty() && visit.is_none() {
                 continue;
@@ -104,6 +99,19 @@ impl WorldCore {
         });
         self.phase = Phase::Replies;
         self.try_close();
+    }
+
+    /// Agent `a`'s batch if it is alive; a paused agent's goes to its queue, a dead one's is
+    /// dropped.
+    pub(super) fn batch_for(&mut self, a: usize, batch: Batch) -> Option<Batch> {
+        match &mut self.procs[a] {
+            Process::Dead => None,
+            Process::Paused { inbox, .. } => {
+                inbox.extend(batch.as_slice().iter().cloned());
+                None
+            }
+            Process::Alive => Some(batch),
+        }
     }
 
     /// Closes the open step once every live visited agent answered.
