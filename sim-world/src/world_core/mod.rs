@@ -183,11 +183,6 @@ impl WorldCore {
         self.phase == Phase::Closed
     }
 
-    /// True when every step of the patrol ran.
-    pub fn at_step_limit(&self) -> bool {
-        self.step >= self.cfg.steps && self.is_closed()
-    }
-
     /// True when no agent is left alive (dead ones only).
     pub fn all_dead(&self) -> bool {
         self.procs.iter().all(|p| matches!(p, Process::Dead))

@@ -127,8 +127,13 @@ impl WorldCore {
 
     /// After a settle step closed (`timed_out`: some agent did not answer).
     pub(super) fn settle_step_closed(&mut self, timed_out: bool) {
-        let ledger = self.ledger_rows();
         let ledger_counts = self.ledger_counts();
+        // Measurements handed out per robot (the ledger's rows).
+        let nodes = self.world.truth().len().max(1);
+        let ledger: Vec<u64> = ledger_counts
+            .chunks(nodes)
+            .map(|row| row.iter().map(|&c| u64::from(c)).sum())
+            .collect();
         let survivors: Vec<usize> = (0..self.n).filter(|&a| self.exists(a)).collect();
         let max = self.cfg.settle_max_steps;
         let Some(s) = self.settling.as_mut() else {
@@ -143,17 +148,6 @@ impl WorldCore {
             .iter()
             .all(|&a| s.rows[a].as_deref() == Some(ledger.as_slice()));
         s.done = s.report.complete || timed_out || s.report.steps >= max;
-    }
-
-    /// Measurements handed out per robot.
-    fn ledger_rows(&self) -> Vec<u64> {
-        let mut rows = vec![0u64; self.n];
-        for m in self.world.ledger() {
-            if let Some(r) = rows.get_mut(m.agent) {
-                *r += 1;
-            }
-        }
-        rows
     }
 }
 

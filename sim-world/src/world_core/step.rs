@@ -134,13 +134,13 @@ impl WorldCore {
         let Some(mut open) = self.open.take() else {
             return;
         };
+        if self.settling.is_some() {
+            return self.close_settle(open);
+        }
         let step = open.step;
         let (positions, alive) = self.channel_view();
         let mut missing = Vec::new();
         let mut records = Vec::new();
-        if self.settling.is_some() {
-            return self.close_settle(open);
-        }
         for a in 0..self.n {
             let Some((visit, measured)) = open.visits[a] else {
                 continue;
