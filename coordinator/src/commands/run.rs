@@ -6,10 +6,7 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 
 use crate::config::{GbpIterations, RunConfig, StartPlacement};
-use crate::figures::map_picture::{ImagePlacement, MapPicture, draw_map};
-use crate::output::{
-    CsvTrace, RunSummary, runs_rows, write_run_json, write_runs_csv, write_series_csv,
-};
+use crate::output::{CsvTrace, RunFiles, Runtime};
 use crate::run::setup::SetupSummary;
 use crate::run::{RunReport, Swarm, resolve};
 use swarmrank_sim_world::faults::{FaultSpec, parse_fault_flag};
@@ -205,32 +202,17 @@ pub fn run_in_process(cfg: &RunConfig, out: &std::path::Path, picture: bool) -> 
     })?;
     bar.finish_and_clear();
     let paths = trace.finish()?;
-    write_run_json(
-        &out.join("run.json"),
-        &RunSummary {
-            runtime: "in-process",
-            versions: crate::output::run_json::Versions::current(),
-            seed: cfg.seed,
-            config: cfg,
-            setup: &setup,
-            report: &report,
-        },
-    )?;
-    write_runs_csv(&out.join("runs.csv"), &runs_rows(cfg, &setup, &report))?;
-    write_series_csv(&out.join("series.csv"), &report)?;
-    if picture {
-        let b = &swarm.run.bundle;
-        let title = format!(
-            "{} · {} · {} agents · seed {}",
-            setup.map, cfg.patrol, cfg.agents, cfg.seed
-        );
-        let mut pic = MapPicture::new(&b.graph, swarm.truth());
-        pic.image = b.image.as_ref();
-        pic.placement = Some(ImagePlacement::from_meta(&b.meta));
-        pic.paths = &paths;
-        pic.title = Some(&title);
-        draw_map(&out.join("map.png"), &pic)?;
+    RunFiles::<()> {
+        runtime: Runtime::InProcess,
+        cfg,
+        run: &swarm.run,
+        setup: &setup,
+        report: &report,
+        extra: None,
+        paths: &paths,
+        picture,
     }
+    .write(out)?;
     Ok(RunOutcome { setup, report })
 }
 

@@ -43,9 +43,7 @@ use swarmrank_agent::transport::spec::{ClockMode, LaunchSpec, WorldSpec};
 use swarmrank_agent::transport::{Received, Transport, Wake, supervise};
 
 use crate::config::RunConfig;
-use crate::figures::map_picture::{ImagePlacement, MapPicture, draw_map};
-use crate::output::run_json::Versions;
-use crate::output::{CsvTrace, RunSummary, runs_rows, write_runs_csv, write_series_csv};
+use crate::output::{CsvTrace, RunFiles, Runtime};
 use crate::run::setup::{ResolvedRun, SetupSummary};
 use crate::run::{RunReport, resolve};
 use children::{Children, Role, describe, locate};
@@ -460,7 +458,17 @@ pub fn launch(
         cleanup,
         leftover_shm_files: leftover,
     };
-    write_outputs(cfg, &run, &setup, &report, &info, out, picture, &paths)?;
+    RunFiles {
+        runtime: Runtime::MultiProcess,
+        cfg,
+        run: &run,
+        setup: &setup,
+        report: &report,
+        extra: Some(&report::LaunchSection { launch: &info }),
+        paths: &paths,
+        picture,
+    }
+    .write(out)?;
     if let Some(f) = &state.world_failed {
         bail!(
             "the world process {} ({f}) at step {}; the agents were stopped and the outputs \
@@ -478,44 +486,6 @@ pub fn launch(
         report,
         info,
     })
-}
-
-#[allow(clippy::too_many_arguments)]
-fn write_outputs(
-    cfg: &RunConfig,
-    run: &ResolvedRun,
-    setup: &SetupSummary,
-    report: &RunReport,
-    info: &LaunchInfo,
-    out: &Path,
-    picture: bool,
-    paths: &[Vec<(f64, f64)>],
-) -> Result<()> {
-    let summary = RunSummary {
-        runtime: "multi-process",
-        versions: Versions::current(),
-        seed: cfg.seed,
-        config: cfg,
-        setup,
-        report,
-    };
-    report::write_run_json(&out.join("run.json"), &summary, info)?;
-    write_runs_csv(&out.join("runs.csv"), &runs_rows(cfg, setup, report))?;
-    write_series_csv(&out.join("series.csv"), report)?;
-    if picture {
-        let b = &run.bundle;
-        let title = format!(
-            "{} · {} · {} agents · seed {} · processes",
-            setup.map, cfg.patrol, cfg.agents, cfg.seed
-        );
-        let mut pic = MapPicture::new(&b.graph, run.world.truth());
-        pic.image = b.image.as_ref();
-        pic.placement = Some(ImagePlacement::from_meta(&b.meta));
-        pic.paths = paths;
-        pic.title = Some(&title);
-        draw_map(&out.join("map.png"), &pic)?;
-    }
-    Ok(())
 }
 
 /// The coordinator's side of the protocol.

@@ -1,15 +1,12 @@
 //! The `launch` section of a multi-process run.json: how the processes ran and ended.
 
-use anyhow::{Context, Result};
 use serde::Serialize;
-use std::path::Path;
 use swarmrank_agent::machine::AgentCounters;
 use swarmrank_agent::transport::frames::{ProcessStats, WorldSummary};
 use swarmrank_agent::transport::spec::ClockMode;
 
 use super::faults::ProcessFault;
 use super::janitor::CleanupReport;
-use crate::output::RunSummary;
 
 #[derive(Debug, Clone, Serialize)]
 pub struct WorldProcess {
@@ -114,20 +111,8 @@ pub fn clock_name(c: &ClockMode) -> String {
     }
 }
 
+/// The section `launch` adds to run.json (flattened after `swarmrank run`'s document).
 #[derive(Serialize)]
-struct LaunchRunJson<'a> {
-    #[serde(flatten)]
-    summary: &'a RunSummary<'a>,
-    launch: &'a LaunchInfo,
-}
-
-/// run.json: exactly `swarmrank run`'s document (`runtime` = `multi-process`) plus `launch`.
-pub fn write_run_json(path: &Path, summary: &RunSummary<'_>, info: &LaunchInfo) -> Result<()> {
-    let doc = LaunchRunJson {
-        summary,
-        launch: info,
-    };
-    let mut text = serde_json::to_string_pretty(&doc).context("serialising run.json")?;
-    text.push('\n');
-    std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
+pub struct LaunchSection<'a> {
+    pub launch: &'a LaunchInfo,
 }

@@ -2,10 +2,12 @@
 //!
 //! Nothing here depends on wall-clock time, so the same seed writes the same bytes.
 
+pub mod run_files;
 pub mod run_json;
 pub mod runs_csv;
 pub mod trace_csv;
 
+pub use run_files::{RunFiles, Runtime};
 pub use run_json::{RunSummary, write_run_json};
 pub use runs_csv::{RunsRow, runs_rows, write_runs_csv, write_series_csv};
 pub use trace_csv::CsvTrace;

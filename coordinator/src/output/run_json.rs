@@ -34,8 +34,22 @@ pub struct RunSummary<'a> {
     pub report: &'a RunReport,
 }
 
-pub fn write_run_json(path: &Path, summary: &RunSummary<'_>) -> Result<()> {
-    let mut text = serde_json::to_string_pretty(summary).context("serialising run.json")?;
+#[derive(Serialize)]
+struct Document<'a, X: Serialize> {
+    #[serde(flatten)]
+    summary: &'a RunSummary<'a>,
+    #[serde(flatten)]
+    extra: Option<&'a X>,
+}
+
+/// Writes `summary`, with the sections of `extra` (a struct, flattened) after it.
+pub fn write_run_json<X: Serialize>(
+    path: &Path,
+    summary: &RunSummary<'_>,
+    extra: Option<&X>,
+) -> Result<()> {
+    let doc = Document { summary, extra };
+    let mut text = serde_json::to_string_pretty(&doc).context("serialising run.json")?;
     text.push('\n');
     std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
 }
