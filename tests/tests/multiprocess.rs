@@ -53,8 +53,8 @@ fn assert_same_as_reference(swarm: &Swarm, reference: &tempfile::TempDir, what: 
     assert_eq!(rj["launch"]["records_missing"], 0);
     assert_eq!(rj["launch"]["world"]["summary"]["step_timeouts"], 0);
     assert_eq!(rj["launch"]["leftover_shm_files"], serde_json::json!([]));
-    // Without faults nothing is lost, also when the run stopped at consensus while the world
-    // ran ahead (replies to steps still open count as in flight).
+    // Without faults nothing is lost, also when the run stopped at consensus (the world
+    // stops at that step and settles what is still travelling).
     assert_eq!(
         rj["report"]["ledger"]["measurements_lost"], 0,
         "{what}: {}",
@@ -68,7 +68,7 @@ fn lockstep_launch_reproduces_the_in_process_run_byte_for_byte() {
     let conditions: [&[&str]; 3] = [
         // The default condition (cumberland, 8 agents, SEBS), to the step limit.
         &["--steps", "300", "--no-stop-at-consensus"],
-        // Stopping at consensus (the coordinator decides, the world has run ahead).
+        // Stopping at consensus (the world stops at the step `run` stops at).
         &["--steps", "600"],
         // Another strategy and team size.
         &[
@@ -197,7 +197,23 @@ fn malformed_bytes_from_a_peer_are_dropped_and_counted() {
 /// included) must be the same bytes.
 #[test]
 fn lockstep_launch_reproduces_the_in_process_run_under_fault_plans() {
-    let conditions: [&[&str]; 3] = [
+    let conditions: [&[&str]; 4] = [
+        // Stopping at consensus (step 203 of 3 000) after a kill, a restart and a partition,
+        // with loss: the world stops at the step `run` stops at, so the ledgers agree.
+        &[
+            "--seed",
+            "3",
+            "--loss",
+            "0.3",
+            "--fault",
+            "kill:1@50",
+            "--fault",
+            "restart:1@120",
+            "--fault",
+            "partition:0,1,2,3|4,5,6,7@60..150",
+            "--steps",
+            "3000",
+        ],
         // Kill two, restart both (in the other order), half the messages lost.
         &[
             "--seed",
@@ -284,6 +300,14 @@ fn lockstep_launch_reproduces_the_in_process_run_under_fault_plans() {
         assert!(l["settle_steps"].as_u64() > Some(0), "{args:?}: {l}");
         let rj = swarm.run_json();
         assert_eq!(rj["launch"]["records_missing"], 0, "{args:?}");
+        if !args.contains(&"--no-stop-at-consensus") {
+            assert!(
+                b["report"]["steps_run"].as_u64() < b["config"]["steps"].as_u64(),
+                "{args:?}: the run did not stop at consensus"
+            );
+            assert_eq!(rj["launch"]["stop"], "consensus", "{args:?}");
+            assert_eq!(rj["launch"]["world"]["summary"]["reason"], "Consensus");
+        }
         assert!(swarm.await_no_survivors(Duration::from_secs(5)).is_empty());
         assert_eq!(leftover_shm(&p), Vec::<String>::new());
     }

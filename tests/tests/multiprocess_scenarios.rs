@@ -14,7 +14,7 @@ use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use multiprocess_support::{
-    SAME_BYTES, SIGKILL, Swarm, comparable_pair, kill, launcher, leftover_shm, prefix,
+    SAME_BYTES, SIGKILL, Swarm, comparable_run_json, kill, launcher, leftover_shm, prefix,
 };
 use serde_json::Value;
 
@@ -122,8 +122,7 @@ fn channel_model_launch_reproduces_the_in_process_run_byte_for_byte() {
             "250",
             "--no-stop-at-consensus",
         ],
-        // Stopping at consensus: the world runs ahead; the channel totals are the finish
-        // step's, as in `run`.
+        // Stopping at consensus: the world stops at the step `run` stops at (ledger included).
         vec!["--loss", "0.2", "--steps", "600"],
     ];
     for args in conditions {
@@ -136,10 +135,8 @@ fn channel_model_launch_reproduces_the_in_process_run_byte_for_byte() {
             let a = std::fs::read(want.path().join(f)).expect("reference file");
             assert!(a == swarm.file(f), "{args:?}: {f} differs from `run`");
         }
-        let (a, b) = comparable_pair(
-            &want.path().join("run.json"),
-            &swarm.out.path().join("run.json"),
-        );
+        let a = comparable_run_json(&want.path().join("run.json"));
+        let b = comparable_run_json(&swarm.out.path().join("run.json"));
         assert_eq!(
             a, b,
             "{args:?}: run.json differs beyond `runtime` and `launch`"

@@ -280,6 +280,8 @@ pub enum StopReason {
     Signal,
     /// Every agent is dead.
     NoAgents,
+    /// Every estimator reached consensus (`stop_at_consensus`, decided by the world).
+    Consensus,
 }
 
 /// The world's end-of-run account.
@@ -314,6 +316,9 @@ pub struct WorldSummary {
     /// Measurements not yet in every surviving table when the patrol stopped (`None`: no
     /// settle phase).
     pub measurements_pending_at_stop: Option<u64>,
+    /// Steps before which the lockstep world waited for every record to decide whether the
+    /// previous step reached consensus (the cost of stopping at exactly that step).
+    pub consensus_waits: u64,
 }
 
 /// One fault event as the world carried it out.

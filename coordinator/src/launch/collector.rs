@@ -7,8 +7,8 @@
 //! change, so its previous snapshot is its state at that step.
 
 use anyhow::Result;
-use swarmrank_agent::estimate::Estimate;
 use swarmrank_agent::machine::{AgentCounters, EstimatorKind};
+use swarmrank_agent::metrics::SwarmView;
 use swarmrank_agent::patrol::IdlenessMonitor;
 use swarmrank_agent::transport::frames::{StepRecord, Telemetry, WireChannelStats};
 use swarmrank_sim_world::channel::ChannelStats;
@@ -25,21 +25,14 @@ pub enum Finish {
 }
 
 pub struct Collector {
-    n: usize,
     steps: u64,
     stop_at_consensus: bool,
     truth: Vec<f64>,
     metrics: MetricsTracker,
     monitor: IdlenessMonitor,
-    snapshots: Vec<Option<Telemetry>>,
-    /// The step of each agent's snapshot.
-    snapshot_step: Vec<u64>,
-    /// Counters of incarnations that were killed (their work still happened), as
-    /// `Swarm::report` keeps them.
-    retired: Vec<AgentCounters>,
-    /// Per agent: steps `[from, until)` it was dead (`until` None: still dead), left out of
-    /// the views. A killed and restarted agent has a closed interval.
-    dead: Vec<Vec<(u64, Option<u64>)>>,
+    /// Every agent's latest telemetry and the steps it was dead (retired incarnations'
+    /// counters kept, as `Swarm::report` keeps them).
+    view: SwarmView,
     /// The channel model's totals at the last processed step (`None`: ideal channel).
     channel: Option<WireChannelStats>,
     last_step: Option<u64>,
@@ -57,16 +50,12 @@ impl Collector {
         let truth = run.world.truth().to_vec();
         let n = run.agent_params.len();
         Collector {
-            n,
             steps: run.config.steps,
             stop_at_consensus: run.config.consensus.stop_at_consensus,
             metrics: MetricsTracker::new(run.config.consensus, truth.clone()),
             monitor: IdlenessMonitor::new(run.bundle.graph.node_count()),
             truth,
-            snapshots: vec![None; n],
-            snapshot_step: vec![0; n],
-            retired: Vec::new(),
-            dead: vec![Vec::new(); n],
+            view: SwarmView::new(n),
             channel: None,
             last_step: None,
             finished: None,
@@ -97,49 +86,17 @@ impl Collector {
 
     /// Leaves `agent` out of the views from `step` on (a planned kill at `step`).
     pub fn mark_dead_from(&mut self, agent: usize, step: u64) {
-        if let Some(d) = self.dead.get_mut(agent)
-            && d.last().is_none_or(|(_, until)| until.is_some())
-        {
-            d.push((step, None));
-        }
+        self.view.mark_dead_from(agent, step);
     }
 
     /// `agent` counts again from `step` on (restarted at `step`).
     pub fn revive(&mut self, agent: usize, step: u64) {
-        if let Some(d) = self.dead.get_mut(agent)
-            && let Some(last) = d.last_mut()
-            && last.1.is_none()
-        {
-            last.1 = Some(step.max(last.0));
-        }
+        self.view.revive(agent, step);
     }
 
     /// Whether `agent` is dead at the end of collection (it does not count at the end).
     pub fn dead_now(&self, agent: usize) -> bool {
-        self.dead
-            .get(agent)
-            .and_then(|d| d.last())
-            .is_some_and(|(_, until)| until.is_none())
-    }
-
-    fn live_at(dead: &[Vec<(u64, Option<u64>)>], agent: usize, step: u64) -> bool {
-        !dead[agent]
-            .iter()
-            .any(|&(from, until)| step >= from && until.is_none_or(|u| step < u))
-    }
-
-    /// A new snapshot of agent `a` at `step`; one of an incarnation killed since the last
-    /// snapshot retires that snapshot's counters first.
-    fn take_snapshot(&mut self, a: usize, step: u64, t: Telemetry) {
-        let before = self.snapshot_step[a];
-        let killed = self.dead[a]
-            .iter()
-            .any(|&(from, _)| before < from && from <= step);
-        if killed && let Some(old) = self.snapshots[a].take() {
-            self.retired.push(AgentCounters::from(old.counters));
-        }
-        self.snapshots[a] = Some(t);
-        self.snapshot_step[a] = step;
+        self.view.dead_now(agent)
     }
 
     /// Handles one record; returns the finish once the run is over (later records are ignored).
@@ -166,9 +123,9 @@ impl Collector {
         )?;
         for (a, bytes) in &rec.telemetry {
             let a = usize::from(*a);
-            match Telemetry::decode(bytes) {
-                Ok(t) if a < self.n => self.take_snapshot(a, rec.step, t),
-                _ => self.telemetry_malformed += 1,
+            let taken = Telemetry::decode(bytes).is_ok_and(|t| self.view.take(a, rec.step, t));
+            if !taken {
+                self.telemetry_malformed += 1;
             }
         }
         if !rec.missing.is_empty() {
@@ -180,10 +137,8 @@ impl Collector {
         let step = rec.step;
         self.last_step = Some(step);
         if step >= 1 {
-            let (snapshots, dead) = (&self.snapshots, &self.dead);
-            let all = self
-                .metrics
-                .observe(step, |k| views(snapshots, dead, step, k));
+            let view = &self.view;
+            let all = self.metrics.observe(step, |k| view.views(step, k));
             if self.stop_at_consensus && all {
                 self.finished = Some(Finish::Consensus(step));
             }
@@ -197,22 +152,17 @@ impl Collector {
     /// The run's figures as of the last processed step (what `Swarm::report` computes).
     pub fn report(&self, run: &ResolvedRun) -> RunReport {
         let step = self.last_step.unwrap_or(0);
-        let (snapshots, dead) = (&self.snapshots, &self.dead);
-        let unaries: Vec<Vec<(f64, f64)>> = (0..self.n)
-            .filter(|&a| Self::live_at(dead, a, step))
-            .filter_map(|a| snapshots[a].as_ref().map(|t| t.unaries.clone()))
+        let view = &self.view;
+        let unaries: Vec<Vec<(f64, f64)>> = view
+            .live_snapshots(step)
+            .map(|t| t.unaries.clone())
             .collect();
         let gbp = run.agent_params.first().map(|p| p.gbp).unwrap_or_default();
-        let counters: Vec<AgentCounters> = snapshots
-            .iter()
-            .flatten()
-            .map(|t| AgentCounters::from(t.counters))
-            .chain(self.retired.iter().copied())
-            .collect();
+        let counters = view.all_counters();
         // The first live agent's replica stands for the pool, as in `Swarm::report`.
         self.metrics.report(
             step,
-            |k| views(snapshots, dead, step, k),
+            |k| view.views(step, k),
             &run.bundle.graph,
             &gbp,
             &unaries,
@@ -224,9 +174,8 @@ impl Collector {
 
     /// Agent `a`'s last known counters.
     pub fn counters(&self, a: usize) -> Option<AgentCounters> {
-        self.snapshots
-            .get(a)?
-            .as_ref()
+        self.view
+            .snapshot(a)
             .map(|t| AgentCounters::from(t.counters))
     }
 }
@@ -242,19 +191,4 @@ pub fn channel_stats(w: WireChannelStats) -> ChannelStats {
         duplicated: w.duplicated,
         dropped_dead: w.dropped_dead,
     }
-}
-
-/// Each live agent's estimates of `kind` at `step`, in agent order.
-fn views<'a>(
-    snapshots: &'a [Option<Telemetry>],
-    dead: &[Vec<(u64, Option<u64>)>],
-    step: u64,
-    kind: EstimatorKind,
-) -> Vec<&'a [Estimate]> {
-    snapshots
-        .iter()
-        .enumerate()
-        .filter(|(a, _)| Collector::live_at(dead, *a, step))
-        .filter_map(|(_, s)| s.as_ref().map(|t| t.estimates(kind)))
-        .collect()
 }

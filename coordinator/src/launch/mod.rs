@@ -33,7 +33,8 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use swarmrank_agent::transport::frames::{
-    ControlRequest, ProcessStats, ToCoordinator, ToWorld, WorldSummary, decode_frame, encode_frame,
+    ControlRequest, ProcessStats, StopReason, ToCoordinator, ToWorld, WorldSummary, decode_frame,
+    encode_frame,
 };
 use swarmrank_agent::transport::iox::{
     IoxEndpoint, SwarmQos, cleanup_dead_nodes, make_config, names, quiet_logs,
@@ -45,6 +46,7 @@ use swarmrank_agent::transport::{Received, Transport, Wake, supervise};
 use crate::config::RunConfig;
 use crate::output::{CsvTrace, RunFiles, Runtime};
 use crate::run::setup::{ResolvedRun, SetupSummary};
+use crate::run::tracking::consensus_params;
 use crate::run::{RunReport, resolve};
 use children::{Children, Role, describe, locate};
 use collector::{Collector, Finish};
@@ -164,6 +166,10 @@ pub fn launch(
         comms: cfg.comms.clone(),
         faults: run.plan.clone(),
         settle_max_steps: cfg.settle_max_steps,
+        stop_at_consensus: cfg
+            .consensus
+            .stop_at_consensus
+            .then(|| consensus_params(&cfg.consensus)),
     };
     let plan_path = run_dir.0.join(world_plan::FILE_NAME);
     std::fs::write(
@@ -383,6 +389,9 @@ pub fn launch(
         }
     }
     progress.finish();
+    if state.done.as_ref().map(|d| d.reason) == Some(StopReason::Consensus) {
+        state.stop_reason.get_or_insert(LaunchStop::Consensus);
+    }
     // Whatever is still in the report buffer (records, finals, done) is taken in.
     state.drain(&mut t, &mut collector, &mut trace)?;
     kids.stop_all(EXIT_GRACE);

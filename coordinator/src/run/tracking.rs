@@ -7,44 +7,37 @@ use swarmrank_agent::estimate::variogram_kappa;
 use swarmrank_agent::estimate::{Estimate, GbpParams, exact_solve};
 use swarmrank_agent::machine::{AgentCounters, EstimatorKind};
 use swarmrank_agent::map::PatrolGraph;
-use swarmrank_agent::metrics::{ConsensusParams, ConsensusTracker};
+use swarmrank_agent::metrics::{ConsensusParams, SwarmConsensus};
 use swarmrank_agent::patrol::PatrolMetrics;
 
 use super::evaluation::{EstimatorResult, RunReport, SeriesPoint, evaluate};
 use crate::config::{ConsensusConfig, EvaluateAt};
 
-struct Tracked {
-    kind: EstimatorKind,
-    tracker: ConsensusTracker,
-    /// Figures captured when consensus was confirmed.
-    at_consensus: Option<EstimatorResult>,
-}
-
 pub struct MetricsTracker {
     cfg: ConsensusConfig,
     truth: Vec<f64>,
-    tracked: Vec<Tracked>,
+    consensus: SwarmConsensus,
+    /// Per estimator (in [`EstimatorKind::ALL`] order): figures captured when consensus was
+    /// confirmed.
+    at_consensus: Vec<Option<EstimatorResult>>,
     series: Vec<SeriesPoint>,
+}
+
+/// The consensus criterion of a run's configuration.
+pub fn consensus_params(cfg: &ConsensusConfig) -> ConsensusParams {
+    ConsensusParams {
+        epsilon: cfg.epsilon,
+        hold: u32::try_from(cfg.hold).unwrap_or(u32::MAX),
+    }
 }
 
 impl MetricsTracker {
     pub fn new(cfg: ConsensusConfig, truth: Vec<f64>) -> Self {
-        let params = ConsensusParams {
-            epsilon: cfg.epsilon,
-            hold: u32::try_from(cfg.hold).unwrap_or(u32::MAX),
-        };
-        let tracked = EstimatorKind::ALL
-            .iter()
-            .map(|&kind| Tracked {
-                kind,
-                tracker: ConsensusTracker::new(params),
-                at_consensus: None,
-            })
-            .collect();
         MetricsTracker {
+            consensus: SwarmConsensus::new(consensus_params(&cfg)),
+            at_consensus: vec![None; EstimatorKind::ALL.len()],
             cfg,
             truth,
-            tracked,
             series: Vec::new(),
         }
     }
@@ -61,27 +54,21 @@ impl MetricsTracker {
         mut views: impl FnMut(EstimatorKind) -> Vec<&'a [Estimate]>,
     ) -> bool {
         let every = self.cfg.series_every;
-        for t in &mut self.tracked {
-            let v = views(t.kind);
-            let was = t.tracker.first_consensus_step();
-            let check = t.tracker.observe(step, &v);
-            if was.is_none() && t.tracker.first_consensus_step().is_some() {
-                t.at_consensus = Some(evaluate(
-                    t.kind.as_str(),
-                    &v,
-                    &self.truth,
-                    self.cfg.top_k,
-                    t.tracker.first_consensus_step(),
-                    step,
-                ));
+        for (i, &kind) in EstimatorKind::ALL.iter().enumerate() {
+            let v = views(kind);
+            let seen = self.consensus.observe(kind, step, &v);
+            let first = self.consensus.first(kind);
+            if seen.reached_now {
+                let (truth, k) = (&self.truth, self.cfg.top_k);
+                self.at_consensus[i] = Some(evaluate(kind.as_str(), &v, truth, k, first, step));
             }
             if every > 0 && step.is_multiple_of(every) {
-                let r = evaluate(t.kind.as_str(), &v, &self.truth, self.cfg.top_k, None, step);
+                let r = evaluate(kind.as_str(), &v, &self.truth, self.cfg.top_k, None, step);
                 self.series.push(SeriesPoint {
                     step,
                     estimator: r.estimator,
-                    max_std: check.max_std,
-                    unknown_entries: check.unknown_entries,
+                    max_std: seen.check.max_std,
+                    unknown_entries: seen.check.unknown_entries,
                     mse_sum: r.mse_sum,
                     spearman: r.spearman,
                     kendall: r.kendall,
@@ -93,15 +80,12 @@ impl MetricsTracker {
     }
 
     pub fn all_reached(&self) -> bool {
-        self.tracked.iter().all(|t| t.at_consensus.is_some())
+        self.consensus.all_reached()
     }
 
     /// Per-estimator consensus status, for live progress displays.
     pub fn status(&self) -> Vec<(EstimatorKind, Option<u64>)> {
-        self.tracked
-            .iter()
-            .map(|t| (t.kind, t.tracker.first_consensus_step()))
-            .collect()
+        self.consensus.status()
     }
 
     pub fn series(&self) -> &[SeriesPoint] {
@@ -159,17 +143,17 @@ impl MetricsTracker {
         gbp: &GbpParams,
         unaries: &[Vec<(f64, f64)>],
     ) -> (Vec<EstimatorResult>, Option<f64>) {
-        let mut out: Vec<EstimatorResult> = self
-            .tracked
+        let mut out: Vec<EstimatorResult> = EstimatorKind::ALL
             .iter()
-            .map(|t| match (&t.at_consensus, self.cfg.evaluate_at) {
+            .zip(&self.at_consensus)
+            .map(|(&kind, at)| match (at, self.cfg.evaluate_at) {
                 (Some(r), EvaluateAt::Consensus) => r.clone(),
                 _ => evaluate(
-                    t.kind.as_str(),
-                    &views(t.kind),
+                    kind.as_str(),
+                    &views(kind),
                     &self.truth,
                     self.cfg.top_k,
-                    t.tracker.first_consensus_step(),
+                    self.consensus.first(kind),
                     step,
                 ),
             })

@@ -12,6 +12,7 @@
 use crate::channel::CommsConfig;
 use crate::faults::FaultPlan;
 use serde::{Deserialize, Serialize};
+use swarmrank_agent::metrics::ConsensusParams;
 use swarmrank_agent::transport::frames::{decode_frame, encode_frame};
 
 /// The world's channel and its fault timeline.
@@ -23,6 +24,10 @@ pub struct WorldPlan {
     pub faults: FaultPlan,
     /// Settle steps after the patrol (see the world core's settle phase; 0: none).
     pub settle_max_steps: u64,
+    /// Stop the patrol at the step every estimator reaches consensus under these criteria
+    /// (`None`: run every step). The lockstep world decides it itself, from the telemetry it
+    /// forwards, so it stops at exactly the step `swarmrank run` stops at.
+    pub stop_at_consensus: Option<ConsensusParams>,
 }
 
 /// The file name, next to the launch spec.
@@ -34,6 +39,7 @@ impl Default for WorldPlan {
             comms: CommsConfig::default(),
             faults: FaultPlan::default(),
             settle_max_steps: super::DEFAULT_SETTLE_MAX_STEPS,
+            stop_at_consensus: None,
         }
     }
 }

@@ -285,35 +285,13 @@ pub fn leftover_shm(prefix: &str) -> Vec<String> {
 /// The output files that must match `swarmrank run` byte for byte.
 pub const SAME_BYTES: [&str; 4] = ["runs.csv", "series.csv", "trace.csv", "visits.csv"];
 
-/// run.json minus the fields that say how the run was executed.
+/// run.json minus the fields that say how the run was executed (the ledger check stays: a
+/// lockstep launch stops at the step `run` stops at, consensus included).
 pub fn comparable_run_json(path: &Path) -> serde_json::Value {
     let text = std::fs::read(path).unwrap_or_else(|e| panic!("reading {}: {e}", path.display()));
     let mut v: serde_json::Value = serde_json::from_slice(&text).expect("run.json parses");
     let obj = v.as_object_mut().expect("run.json is an object");
     obj.remove("runtime");
     obj.remove("launch");
-    // A run that stopped at consensus: the world process ran ahead of the step the run
-    // stopped at, so the launch's ledger check (the world's ledger and the agents' tables
-    // when they stopped) covers more steps than `run`'s; everything else is the stop step's.
-    let steps = v["config"]["steps"].as_u64();
-    let run = v["report"]["steps_run"].as_u64();
-    if run < steps
-        && let Some(r) = v.get_mut("report").and_then(|r| r.as_object_mut())
-    {
-        r.remove("ledger");
-    }
     v
-}
-
-/// Like [`comparable_run_json`] for a pair of `run` and `launch` documents, leaving out the
-/// reference's ledger check when the launch has none (its agents did not send their tables).
-pub fn comparable_pair(reference: &Path, launch: &Path) -> (serde_json::Value, serde_json::Value) {
-    let mut a = comparable_run_json(reference);
-    let b = comparable_run_json(launch);
-    if b["report"].get("ledger").is_none()
-        && let Some(r) = a.get_mut("report").and_then(|r| r.as_object_mut())
-    {
-        r.remove("ledger");
-    }
-    (a, b)
 }

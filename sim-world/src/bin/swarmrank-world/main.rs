@@ -143,7 +143,7 @@ fn run() -> Result<()> {
         spec.world.seed,
         spec.agents,
     );
-    let mut stepper = Stepper::new(spec, core, links, parent);
+    let mut stepper = Stepper::new(spec, core, links, parent, plan.stop_at_consensus);
     stepper.run(&mut transport)
 }
 

@@ -17,6 +17,7 @@
 //! ack, so the lossy report service never overwrites a record. The realtime clock is in
 //! `realtime.rs`.
 
+mod consensus;
 mod control;
 mod inbox;
 mod realtime;
@@ -27,6 +28,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
+use swarmrank_agent::metrics::ConsensusParams;
 use swarmrank_agent::transport::frames::{
     Bytes, ProcessStats, StopReason, ToAgent, ToCoordinator, VisitRecord, encode_frame,
 };
@@ -36,6 +38,7 @@ use swarmrank_agent::wire::{Envelope, encode};
 use swarmrank_sim_world::world::Measurement;
 use swarmrank_sim_world::world_core::{AgentInput, Batch, Output, StepEvent, WorldCore};
 
+use consensus::ConsensusStop;
 use control::ControlWait;
 
 /// Wake the coordinator every this many records (it also polls on a short timer).
@@ -118,12 +121,24 @@ pub struct Stepper {
     buf: Vec<u8>,
     shared: Option<SharedCache>,
     started_ns: u64,
+    /// Lockstep with `stop_at_consensus`: the world stops the patrol at the consensus step.
+    consensus_stop: Option<ConsensusStop>,
 }
 
 impl Stepper {
-    pub fn new(spec: LaunchSpec, core: WorldCore, links: WorldLinks, parent: u32) -> Stepper {
+    pub fn new(
+        spec: LaunchSpec,
+        core: WorldCore,
+        links: WorldLinks,
+        parent: u32,
+        stop_at_consensus: Option<ConsensusParams>,
+    ) -> Stepper {
         let n = spec.agents;
+        let nodes = spec.world.truth.len();
         Stepper {
+            consensus_stop: stop_at_consensus
+                .filter(|_| !spec.realtime())
+                .map(|p| ConsensusStop::new(n, nodes, p)),
             core,
             links,
             parent,
@@ -159,8 +174,10 @@ impl Stepper {
 
     pub fn run<T: Transport>(&mut self, t: &mut T) -> Result<()> {
         let mut outcome = self.run_inner(t);
-        let settle = matches!(self.stop, None | Some(StopReason::Requested))
-            && (self.stop.is_none() || self.finish)
+        let settle = matches!(
+            self.stop,
+            None | Some(StopReason::Requested | StopReason::Consensus)
+        ) && (self.stop.is_none() || self.finish)
             && !self.spec.realtime();
         if outcome.is_ok() && settle {
             outcome = self.settle(t);
@@ -470,6 +487,9 @@ impl Stepper {
                 self.stop = Some(StopReason::NoAgents);
                 return Ok(());
             }
+            if self.stopped_at_consensus(t)? {
+                return Ok(());
+            }
             self.open_record(step, timeout);
             self.core.advance(monotonic_ns());
             self.until_closed(t)?;
@@ -479,5 +499,31 @@ impl Stepper {
             self.drain_records(t, self.pipeline)?;
         }
         self.flush(t)
+    }
+
+    /// Before opening a step: when the last one may have reached consensus, waits for every
+    /// record and stops the patrol (then settles) if it did. See `consensus.rs`.
+    fn stopped_at_consensus<T: Transport>(&mut self, t: &mut T) -> Result<bool> {
+        let robots = self.n;
+        let Some(c) = &mut self.consensus_stop else {
+            return Ok(false);
+        };
+        c.read_ledger(self.core.world().ledger());
+        if !c.possible_next(robots) {
+            return Ok(false);
+        }
+        c.waits += 1;
+        self.drain_records(t, 0)?;
+        if self
+            .consensus_stop
+            .as_ref()
+            .and_then(|c| c.reached())
+            .is_none()
+        {
+            return Ok(false);
+        }
+        self.finish = true;
+        self.stop.get_or_insert(StopReason::Consensus);
+        Ok(true)
     }
 }

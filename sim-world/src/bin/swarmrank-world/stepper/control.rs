@@ -81,6 +81,15 @@ impl Stepper {
         if asked != (step, usize::from(agent), request) {
             return;
         }
+        // As the coordinator's collector does on carrying it out: a kill leaves the agent
+        // out of the consensus from its step on, a restart that spawned brings it back.
+        if let Some(c) = &mut self.consensus_stop {
+            match request {
+                ControlRequest::Kill => c.killed(control.agent, step),
+                ControlRequest::Restart if ok => c.restarted(control.agent, step),
+                _ => {}
+            }
+        }
         if ok && request == ControlRequest::Restart && !self.hello[control.agent] {
             self.control = Some(ControlWait::Hello {
                 control,

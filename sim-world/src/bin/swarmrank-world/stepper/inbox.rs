@@ -33,6 +33,14 @@ impl Stepper {
                 let a = usize::from(agent);
                 if a < self.n {
                     self.core.handle_agent_dead(a);
+                    // From the first step the coordinator has no record of (as it does).
+                    let from = self
+                        .records
+                        .front()
+                        .map_or(self.core.step() + 1, |r| r.step);
+                    if let Some(c) = &mut self.consensus_stop {
+                        c.killed(a, from);
+                    }
                 }
             }
             Ok(ToWorld::Stop) => {

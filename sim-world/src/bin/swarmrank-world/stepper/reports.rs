@@ -86,6 +86,10 @@ impl Stepper {
             missing,
             channel: closed.channel.map(wire_stats),
         };
+        if let Some(c) = &mut self.consensus_stop {
+            let tel = record.telemetry.iter().map(|(a, b)| (usize::from(*a), b.0));
+            c.observe_record(r.step, tel);
+        }
         let wake = r.step.is_multiple_of(NOTIFY_EVERY) || r.step == self.spec.steps;
         self.send_coordinator(t, &ToCoordinator::Step(record), wake)
     }
@@ -158,6 +162,7 @@ impl Stepper {
             envelopes_undecodable: self.envelopes_undecodable,
             envelopes_deferred: self.core.relay().deferred(),
             ledger: self.core.ledger_counts(),
+            consensus_waits: self.consensus_stop.as_ref().map_or(0, |c| c.waits),
             faults: self
                 .core
                 .outcomes()
