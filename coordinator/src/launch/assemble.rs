@@ -1,0 +1,176 @@
+//! Launch phase 3, assemble: release the run's iceoryx2 resources, build the report from
+//! what the collector and the supervisor saw (the same [`RunReport`] as `swarmrank run`, with
+//! the ledger check and the applied faults from the world's account) plus the `launch`
+//! section, and write the result files with the one writer both runtimes use.
+
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::{Result, bail};
+use swarmrank_agent::transport::frames::ProcessStats;
+use swarmrank_agent::transport::iox::{cleanup_dead_nodes, make_config};
+use swarmrank_agent::transport::spec::ClockMode;
+use swarmrank_agent::transport::supervise;
+
+use super::LaunchOutcome;
+use super::children::{Role, describe};
+use super::collector::Collector;
+use super::faults;
+use super::prepare::Prepared;
+use super::report::{self, AgentProcess, LaunchInfo, LaunchSection, LaunchStop, WorldProcess};
+use super::supervisor::Supervisor;
+use crate::config::RunConfig;
+use crate::output::{CsvTrace, RunFiles, Runtime};
+use crate::run::RunReport;
+
+/// When the launch started, for its wall time and the coordinator's own CPU.
+pub struct Started {
+    pub at: Instant,
+    pub cpu: ProcessStats,
+}
+
+/// What the run's files are written from.
+pub struct Assembly<'a> {
+    pub cfg: &'a RunConfig,
+    pub out: &'a Path,
+    pub picture: bool,
+    pub clock: ClockMode,
+    pub started: Started,
+}
+
+impl Assembly<'_> {
+    pub fn finish(
+        self,
+        mut p: Prepared,
+        s: Supervisor,
+        collector: Collector,
+        trace: CsvTrace,
+    ) -> Result<LaunchOutcome> {
+        let leftover = release(&mut p);
+        let mut report = collector.report(&p.run);
+        let n = self.cfg.agents;
+        let alive_at_end: Vec<bool> = (0..n)
+            .map(|a| s.died[a].is_none() && !collector.dead_now(a))
+            .collect();
+        if let Some(d) = &s.done {
+            report.ledger = faults::ledger(d, &s.tables, &alive_at_end);
+            report.faults = faults::applied(&p.run.plan, &d.faults);
+        }
+        let paths = trace.finish()?;
+        let info = self.info(&p, &s, &collector, &report, &alive_at_end, leftover);
+        RunFiles {
+            runtime: Runtime::MultiProcess,
+            cfg: self.cfg,
+            run: &p.run,
+            setup: &p.setup,
+            report: &report,
+            extra: Some(&LaunchSection { launch: &info }),
+            paths: &paths,
+            picture: self.picture,
+        }
+        .write(self.out)?;
+        if let Some(f) = &s.world_failed {
+            let how = if s.stop_reason == Some(LaunchStop::WorldDied) {
+                "died"
+            } else {
+                "failed"
+            };
+            bail!(
+                "the world process {how} ({f}) at step {}; the agents were stopped and the \
+                 outputs hold what was collected",
+                collector.last_step().unwrap_or(0)
+            );
+        }
+        Ok(LaunchOutcome {
+            setup: p.setup,
+            report,
+            info,
+        })
+    }
+
+    fn info(
+        &self,
+        p: &Prepared,
+        s: &Supervisor,
+        collector: &Collector,
+        report: &RunReport,
+        alive_at_end: &[bool],
+        leftover_shm_files: Vec<String>,
+    ) -> LaunchInfo {
+        let wall = self.started.at.elapsed().as_secs_f64();
+        let stepping_s = s.ready_at.map(|r| r.elapsed().as_secs_f64());
+        let mut coordinator = supervise::resource_usage();
+        coordinator.user_cpu_s -= self.started.cpu.user_cpu_s;
+        coordinator.sys_cpu_s -= self.started.cpu.sys_cpu_s;
+        coordinator.wall_s = wall;
+        coordinator.wakeups = s.wakeups;
+        coordinator.frames_dropped = s.frames_dropped;
+        let clock = self.clock;
+        let n = self.cfg.agents;
+        LaunchInfo {
+            clock: report::clock_name(&clock),
+            clock_mode: clock,
+            iox_prefix: p.prefix.clone(),
+            stop: s.stop_reason.unwrap_or(LaunchStop::Unknown),
+            wall_s: wall,
+            steps_per_s: stepping_s
+                .filter(|s| *s > 0.0)
+                .map(|s| report.steps_run as f64 / s),
+            world: WorldProcess {
+                pid: p.kids.get(Role::World).map_or(0, |c| c.pid),
+                exit: describe(p.kids.get(Role::World).and_then(|c| c.status)),
+                failed: s.world_failed.clone(),
+                summary: s.done.clone(),
+            },
+            agents: (0..n)
+                .map(|a| agent_process(p, s, collector, alive_at_end, a))
+                .collect(),
+            dead_agents: (0..n)
+                .filter(|&a| s.died[a].is_some())
+                .map(|a| a as u16)
+                .collect(),
+            coordinator,
+            records_missing: collector.records_missing,
+            telemetry_malformed: collector.telemetry_malformed,
+            steps_with_missing_replies: collector.steps_with_missing_replies,
+            cleanup: p.cleanup.clone(),
+            leftover_shm_files,
+        }
+    }
+}
+
+fn agent_process(
+    p: &Prepared,
+    s: &Supervisor,
+    collector: &Collector,
+    alive_at_end: &[bool],
+    a: usize,
+) -> AgentProcess {
+    let role = Role::Agent(a as u16);
+    let c = p.kids.get(role);
+    AgentProcess {
+        id: a as u16,
+        pid: c.map_or(0, |c| c.pid),
+        exit: describe(c.and_then(|c| c.status)),
+        earlier_pids: p.kids.earlier_pids(role),
+        died_after_step: s.died[a],
+        faults: s.process_faults[a].clone(),
+        alive_at_end: alive_at_end[a],
+        stats: s.finals[a],
+        counters: collector.counters(a),
+    }
+}
+
+/// Drops the coordinator's endpoint and cleans dead nodes before and after; returns the
+/// shared-memory files of the prefix still present besides iceoryx2's management file.
+fn release(p: &mut Prepared) -> Vec<String> {
+    if let Ok(cfg) = make_config(&p.prefix) {
+        let _ = cleanup_dead_nodes(&cfg);
+        drop(p.ep.take());
+        let _ = cleanup_dead_nodes(&cfg);
+    }
+    supervise::shm_files(&p.prefix)
+        .into_iter()
+        .filter(|f| !supervise::is_management_file(f))
+        .collect()
+}

@@ -1,0 +1,207 @@
+//! Launch phase 1, prepare: resolve the run as `swarmrank run` does, write the launch spec
+//! and the world plan, create every iceoryx2 service with QoS sized for the swarm, and spawn
+//! `swarmrank-world` and the agents. What it returns owns every resource the run made, so
+//! each is released on every path out of the launch.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use swarmrank_agent::transport::LinkId;
+use swarmrank_agent::transport::iox::{IoxEndpoint, SwarmQos, make_config, names};
+use swarmrank_agent::transport::memory::LinkRole;
+use swarmrank_agent::transport::spec::{ClockMode, LaunchSpec, WorldSpec};
+
+use super::LaunchOptions;
+use super::children::{Children, Role, locate};
+use super::faults;
+use super::janitor::{self, CleanupReport};
+use super::world_plan::{self, WorldPlan};
+use crate::config::RunConfig;
+use crate::run::resolve;
+use crate::run::setup::{ResolvedRun, SetupSummary};
+use crate::run::tracking::consensus_params;
+
+/// Removes the per-run directory (the spec) on every path out of the launch.
+struct RunDir(PathBuf);
+
+impl Drop for RunDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// The command lines of the children (an agent restarted by the plan gets the same one).
+pub struct ChildArgs {
+    spec_path: PathBuf,
+    prefix: String,
+    parent: String,
+    /// Agents that may be restarted journal here (and replay on restart).
+    state_dir: Option<PathBuf>,
+}
+
+impl ChildArgs {
+    fn common(&self, extra: &[String]) -> Vec<String> {
+        let mut v = vec![
+            "--spec".to_string(),
+            self.spec_path.display().to_string(),
+            "--prefix".to_string(),
+            self.prefix.clone(),
+            "--parent".to_string(),
+            self.parent.clone(),
+        ];
+        v.extend_from_slice(extra);
+        v
+    }
+
+    pub fn world(&self) -> Vec<String> {
+        self.common(&[])
+    }
+
+    /// `--id` last: tests find an agent's process by its command line's end.
+    pub fn agent(&self, a: usize) -> Vec<String> {
+        let mut extra = Vec::new();
+        if let Some(d) = &self.state_dir {
+            extra.extend([
+                "--state-dir".to_string(),
+                d.display().to_string(),
+                "--fsync".to_string(),
+                faults::FSYNC_POLICY.to_string(),
+            ]);
+        }
+        extra.extend(["--id".to_string(), a.to_string()]);
+        self.common(&extra)
+    }
+}
+
+/// A swarm whose processes are started.
+pub struct Prepared {
+    pub run: ResolvedRun,
+    pub setup: SetupSummary,
+    pub prefix: String,
+    pub cleanup: CleanupReport,
+    /// The coordinator's endpoint (`None` once released, at the end).
+    pub ep: Option<IoxEndpoint>,
+    pub control_link: LinkId,
+    pub kids: Children,
+    pub agent_bin: PathBuf,
+    pub args: ChildArgs,
+    /// The spec's directory, removed when the launch ends.
+    _run_dir: RunDir,
+}
+
+fn spec_for(run: &ResolvedRun, clock: ClockMode, report_window: u64) -> LaunchSpec {
+    let cfg = &run.config;
+    LaunchSpec {
+        run_id: run.run_id,
+        map: cfg.map.clone(),
+        agents: cfg.agents,
+        steps: cfg.steps,
+        trace_every: cfg.trace_every,
+        clock,
+        edge_cost_steps: run.world.edge_cost_steps(&run.bundle.graph),
+        world: WorldSpec {
+            cell_size_m: cfg.cell_size,
+            seed: cfg.seed,
+            sigma: run.sigma,
+            field_alpha: cfg.field.alpha,
+            field_beta: cfg.field.beta,
+            field_centre: cfg.field.centre,
+            start_nodes: run.start_nodes.clone(),
+            truth: run.world.truth().to_vec(),
+        },
+        agent_params: run.agent_params.clone(),
+        report_window,
+    }
+}
+
+fn world_plan(cfg: &RunConfig, run: &ResolvedRun) -> WorldPlan {
+    WorldPlan {
+        comms: cfg.comms.clone(),
+        faults: run.plan.clone(),
+        settle_max_steps: cfg.settle_max_steps,
+        stop_at_consensus: cfg
+            .consensus
+            .stop_at_consensus
+            .then(|| consensus_params(&cfg.consensus)),
+    }
+}
+
+fn write(path: &Path, bytes: &[u8]) -> Result<()> {
+    std::fs::write(path, bytes).with_context(|| format!("writing {}", path.display()))
+}
+
+/// A journal left by an earlier launch into the same folder belongs to another run: a fresh
+/// run starts with empty journals (only a restart within the run replays).
+fn fresh_state_dir(out: &Path) -> Result<PathBuf> {
+    let d = out.join("state");
+    if d.exists() {
+        std::fs::remove_dir_all(&d).with_context(|| format!("clearing {}", d.display()))?;
+    }
+    std::fs::create_dir_all(&d).with_context(|| format!("creating {}", d.display()))?;
+    Ok(d)
+}
+
+/// Resolves `cfg`, writes the spec and plan, creates the services and spawns the children.
+pub fn prepare(cfg: &RunConfig, opts: &LaunchOptions, out: &Path) -> Result<Prepared> {
+    let run = resolve(cfg)?;
+    let setup = run.summary();
+    let n = cfg.agents;
+    let world_bin = locate("swarmrank-world", opts.bin_dir.as_deref())?;
+    let agent_bin = locate("swarmrank-agent", opts.bin_dir.as_deref())?;
+    let prefix = opts.prefix.clone().unwrap_or_else(janitor::fresh_prefix);
+    let cleanup = janitor::clean_stale(&prefix).context("cleaning stale iceoryx2 resources")?;
+
+    let run_dir = RunDir(std::env::temp_dir().join(format!("{prefix}run")));
+    std::fs::create_dir_all(&run_dir.0)
+        .with_context(|| format!("creating {}", run_dir.0.display()))?;
+    let spec = spec_for(&run, opts.clock, opts.report_window);
+    let spec_path = run_dir.0.join("launch.spec");
+    write(&spec_path, &spec.to_bytes()?)?;
+    let plan = world_plan(cfg, &run).to_bytes(run.run_id);
+    write(
+        &run_dir.0.join(world_plan::FILE_NAME),
+        &plan.map_err(anyhow::Error::msg)?,
+    )?;
+
+    // Every service first, with the final QoS; children open them with the same values.
+    let iox_cfg = make_config(&prefix)?;
+    let nodes = run.bundle.graph.node_count();
+    let qos = SwarmQos::for_swarm(n, nodes, opts.report_window as usize);
+    let mut ep = IoxEndpoint::new(&iox_cfg, "coordinator")?;
+    for a in 0..n {
+        ep.add_link(&names::down(a), LinkRole::Hold, &qos.down)?;
+    }
+    ep.add_link(names::UP, LinkRole::Hold, &qos.up)?;
+    if spec.realtime() {
+        ep.add_link(names::GBP, LinkRole::Hold, &qos.gbp)?;
+    }
+    ep.add_link(names::REPORT, LinkRole::Receive, &qos.report)?;
+    let control_link = ep.add_link(names::CONTROL, LinkRole::Send, &qos.control)?;
+
+    let state_dir = faults::needs_journal(&run.plan)
+        .then(|| fresh_state_dir(out))
+        .transpose()?;
+    let args = ChildArgs {
+        spec_path,
+        prefix: prefix.clone(),
+        parent: std::process::id().to_string(),
+        state_dir,
+    };
+    let mut kids = Children::default();
+    kids.spawn(Role::World, &world_bin, &args.world())?;
+    for a in 0..n {
+        kids.spawn(Role::Agent(a as u16), &agent_bin, &args.agent(a))?;
+    }
+    Ok(Prepared {
+        run,
+        setup,
+        prefix,
+        cleanup,
+        ep: Some(ep),
+        control_link,
+        kids,
+        agent_bin,
+        args,
+        _run_dir: run_dir,
+    })
+}

@@ -1,0 +1,360 @@
+//! Launch phase 2, supervise: the coordinator's side of the protocol while the swarm runs.
+//!
+//! It only listens and reacts: the world's step records go to the [`Collector`], the process
+//! faults the world asks for are carried out ([`faults::carry_out`]), children are watched
+//! (`try_wait`) every poll (an agent that dies is reported to the world, which stops waiting
+//! for it, and its dead iceoryx2 node is cleaned at once), consensus asks the world to finish
+//! and SIGINT/SIGTERM to stop. It ends when the world said `Done`, failed or died, when the
+//! start timed out, or when a stop's grace ran out; then the children are stopped.
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result};
+use swarmrank_agent::transport::frames::{
+    ControlRequest, ProcessStats, StopReason, ToCoordinator, ToWorld, WorldSummary, decode_frame,
+    encode_frame,
+};
+use swarmrank_agent::transport::iox::IoxTransport;
+use swarmrank_agent::transport::{LinkId, Received, Transport, Wake, supervise};
+
+use super::children::{Children, Role, describe};
+use super::collector::{Collector, Finish};
+use super::faults::{self, AgentCommand, ProcessFault};
+use super::prepare::{ChildArgs, Prepared};
+use super::progress::Progress;
+use super::report::LaunchStop;
+use crate::output::CsvTrace;
+
+/// How long the coordinator blocks in one wait (children are checked between waits).
+const POLL: Duration = Duration::from_millis(20);
+/// Ack every this many records (flow control for the world).
+const ACK_EVERY: u64 = 16;
+/// After a stop request: how long the world gets to stop the agents and say `Done`.
+const STOP_GRACE: Duration = Duration::from_millis(500);
+/// After a finish request (consensus): how long the world gets to settle and say `Done`.
+const FINISH_GRACE: Duration = Duration::from_secs(30);
+/// After `Done`: how long the children get to exit before SIGTERM, then SIGKILL.
+const EXIT_GRACE: Duration = Duration::from_millis(200);
+/// Start-up: every agent must have said hello by then.
+const READY_TIMEOUT: Duration = Duration::from_secs(60);
+
+/// What supervision saw, for the report.
+pub struct Supervisor {
+    run_id: u64,
+    control_link: LinkId,
+    buf: Vec<u8>,
+    pub ready: bool,
+    /// When every process was ready (stepping started).
+    pub ready_at: Option<Instant>,
+    pub done: Option<WorldSummary>,
+    pub finals: Vec<Option<ProcessStats>>,
+    /// Each agent's table counts at the end, settled with what was travelling to it.
+    pub tables: Vec<Option<Vec<u32>>>,
+    /// Per agent: the last step processed before its unplanned death was noticed.
+    pub died: Vec<Option<u64>>,
+    /// Process faults the world asked for, not carried out yet.
+    commands: Vec<AgentCommand>,
+    pub process_faults: Vec<Vec<ProcessFault>>,
+    stop_sent: bool,
+    pub stop_reason: Option<LaunchStop>,
+    pub world_failed: Option<String>,
+    processed: u64,
+    pub frames_dropped: u64,
+    pub wakeups: u64,
+    spawned: Instant,
+    stop_deadline: Option<Instant>,
+}
+
+/// Runs the swarm of `p` to its end, feeding `collector` and `trace`; the children are
+/// stopped when it returns.
+pub fn supervise(
+    p: &mut Prepared,
+    progress: &Progress,
+    collector: &mut Collector,
+    trace: &mut CsvTrace,
+) -> Result<Supervisor> {
+    let n = p.run.config.agents;
+    let mut s = Supervisor::new(p.run.run_id, p.control_link, n);
+    let ep =
+        p.ep.as_ref()
+            .context("the coordinator's endpoint is gone")?;
+    let mut t = ep.transport()?;
+    let mut last_draw = Instant::now();
+    loop {
+        s.wait(&mut t)?;
+        s.drain(&mut t, collector, trace)?;
+        let child = (&mut p.kids, p.agent_bin.as_path(), &p.args);
+        s.carry_out_commands(&mut t, child, collector)?;
+        if s.ready && s.ready_at.is_none() {
+            s.ready_at = Some(Instant::now());
+        }
+        s.follow_collector(&mut t, collector)?;
+        s.watch_children(&mut t, &mut p.kids, collector, trace)?;
+        if s.over() {
+            break;
+        }
+        if last_draw.elapsed() > Duration::from_millis(200) {
+            progress.draw(collector);
+            last_draw = Instant::now();
+        }
+    }
+    progress.finish();
+    if s.done.as_ref().map(|d| d.reason) == Some(StopReason::Consensus) {
+        s.stop_reason.get_or_insert(LaunchStop::Consensus);
+    }
+    // Whatever is still in the report buffer (records, finals, done) is taken in.
+    s.drain(&mut t, collector, trace)?;
+    p.kids.stop_all(EXIT_GRACE);
+    s.drain(&mut t, collector, trace)?;
+    Ok(s)
+}
+
+impl Supervisor {
+    fn new(run_id: u64, control_link: LinkId, n: usize) -> Supervisor {
+        Supervisor {
+            run_id,
+            control_link,
+            buf: Vec::new(),
+            ready: false,
+            ready_at: None,
+            done: None,
+            finals: vec![None; n],
+            tables: vec![None; n],
+            died: vec![None; n],
+            commands: Vec::new(),
+            process_faults: vec![Vec::new(); n],
+            stop_sent: false,
+            stop_reason: None,
+            world_failed: None,
+            processed: 0,
+            frames_dropped: 0,
+            wakeups: 0,
+            spawned: Instant::now(),
+            stop_deadline: None,
+        }
+    }
+
+    /// One wait for activity; a signal (to us or seen by the transport) asks the world to
+    /// stop.
+    fn wait<T: Transport>(&mut self, t: &mut T) -> Result<()> {
+        match t.wait(POLL)? {
+            Wake::Stop => self.interrupt(t)?,
+            Wake::Activity => self.wakeups += 1,
+            Wake::Timeout => {}
+        }
+        if supervise::stop_requested() {
+            self.interrupt(t)?;
+        }
+        Ok(())
+    }
+
+    fn interrupt<T: Transport>(&mut self, t: &mut T) -> Result<()> {
+        if !self.stop_sent {
+            self.stop_reason.get_or_insert(LaunchStop::Interrupted);
+            self.request_stop(t)?;
+        }
+        Ok(())
+    }
+
+    /// Carries out the process faults the world asked for and tells it how each went.
+    fn carry_out_commands(
+        &mut self,
+        t: &mut IoxTransport<'_>,
+        (kids, agent_bin, child_args): (&mut Children, &Path, &ChildArgs),
+        collector: &mut Collector,
+    ) -> Result<()> {
+        for cmd in std::mem::take(&mut self.commands) {
+            let args = |a: usize| child_args.agent(a);
+            let ok = faults::carry_out(&cmd, kids, agent_bin, &args, collector);
+            if cmd.request == ControlRequest::Kill {
+                // The killed node's resources go at once (the services are lossy, but its
+                // slots must be free for a restart).
+                let _ = t.node().try_cleanup_dead_nodes();
+            }
+            if let Some(list) = self.process_faults.get_mut(usize::from(cmd.agent)) {
+                list.push(ProcessFault {
+                    step: cmd.step,
+                    request: cmd.request,
+                    ok,
+                });
+            }
+            let done = ToWorld::ControlDone {
+                step: cmd.step,
+                agent: cmd.agent,
+                request: cmd.request,
+                ok,
+            };
+            self.send_control(t, &done)?;
+        }
+        Ok(())
+    }
+
+    /// Consensus asks the world to finish (settle, then `Done`); at the step limit the world
+    /// stops by itself.
+    fn follow_collector<T: Transport>(&mut self, t: &mut T, collector: &Collector) -> Result<()> {
+        let Some(f) = collector.finished() else {
+            return Ok(());
+        };
+        if self.stop_sent {
+            return Ok(());
+        }
+        if let Finish::Consensus(_) = f {
+            self.stop_reason.get_or_insert(LaunchStop::Consensus);
+            self.request_finish(t)
+        } else {
+            self.stop_reason.get_or_insert(LaunchStop::StepLimit);
+            self.stop_sent = true;
+            Ok(())
+        }
+    }
+
+    /// Children that exited: an agent's unplanned death is reported to the world and leaves
+    /// it out of the metrics; the world's ends the run.
+    fn watch_children(
+        &mut self,
+        t: &mut IoxTransport<'_>,
+        kids: &mut Children,
+        collector: &mut Collector,
+        trace: &mut CsvTrace,
+    ) -> Result<()> {
+        for role in kids.poll(self.done.is_some() || self.stop_sent) {
+            match role {
+                Role::Agent(a) => {
+                    // A clean exit is an agent the world told to stop (the end of the run
+                    // can reach an agent before its last record reaches us): not a death.
+                    let clean = kids
+                        .get(role)
+                        .and_then(|p| p.status)
+                        .is_some_and(|s| s.success());
+                    if self.done.is_none() && !clean {
+                        let a = usize::from(a);
+                        self.died[a] = collector.last_step().or(Some(0));
+                        collector.mark_dead(a);
+                        self.send_control(t, &ToWorld::AgentDead { agent: a as u16 })?;
+                        // Clean the dead node now: the services are lossy, but its slots and
+                        // shared memory should not linger.
+                        let _ = t.node().try_cleanup_dead_nodes();
+                    }
+                }
+                Role::World => {
+                    // It may have said `Done` and exited since the last drain: what it sent
+                    // before exiting is still readable.
+                    if self.done.is_none() {
+                        self.drain(t, collector, trace)?;
+                    }
+                    if self.done.is_none() {
+                        let status = kids.get(Role::World).and_then(|p| p.status);
+                        self.world_failed = Some(describe(status));
+                        // Killed by a signal: it died; an error exit: it failed.
+                        let died = status.is_some_and(|s| s.code().is_none());
+                        self.stop_reason.get_or_insert(if died {
+                            LaunchStop::WorldDied
+                        } else {
+                            LaunchStop::WorldFailed
+                        });
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Whether supervision is over.
+    fn over(&mut self) -> bool {
+        if self.world_failed.is_some() || self.done.is_some() {
+            return true;
+        }
+        if !self.ready && self.spawned.elapsed() > READY_TIMEOUT {
+            self.stop_reason.get_or_insert(LaunchStop::StartTimeout);
+            return true;
+        }
+        if self.stop_sent && self.stop_reason != Some(LaunchStop::StepLimit) {
+            // A finishing world settles first (bounded by `settle_max_steps` and the step
+            // timeout); an interrupted one only stops.
+            let grace = if self.stop_reason == Some(LaunchStop::Consensus) {
+                FINISH_GRACE
+            } else {
+                STOP_GRACE
+            };
+            let d = *self
+                .stop_deadline
+                .get_or_insert_with(|| Instant::now() + grace);
+            return Instant::now() > d;
+        }
+        false
+    }
+
+    fn send_control<T: Transport>(&mut self, t: &mut T, msg: &ToWorld) -> Result<()> {
+        encode_frame(self.run_id, msg, &mut self.buf)?;
+        t.send(self.control_link, &self.buf, true)
+            .context("sending to the world")
+    }
+
+    fn request_stop<T: Transport>(&mut self, t: &mut T) -> Result<()> {
+        self.stop_sent = true;
+        self.send_control(t, &ToWorld::Stop)
+    }
+
+    /// Consensus: the world stops patrolling, settles, then says `Done`.
+    fn request_finish<T: Transport>(&mut self, t: &mut T) -> Result<()> {
+        self.stop_sent = true;
+        self.send_control(t, &ToWorld::Finish)
+    }
+
+    fn drain<T: Transport>(
+        &mut self,
+        t: &mut T,
+        collector: &mut Collector,
+        trace: &mut CsvTrace,
+    ) -> Result<()> {
+        let mut frames: Vec<Vec<u8>> = Vec::new();
+        t.receive(&mut |r: Received<'_>| frames.push(r.bytes.to_vec()))
+            .context("receiving reports")?;
+        let mut ack = None;
+        for bytes in &frames {
+            match decode_frame::<ToCoordinator<'_>>(bytes, self.run_id) {
+                Ok(ToCoordinator::Ready { .. }) => self.ready = true,
+                Ok(ToCoordinator::Step(rec)) => {
+                    collector.on_record(&rec, trace)?;
+                    self.processed += 1;
+                    if self.processed.is_multiple_of(ACK_EVERY) {
+                        ack = Some(rec.step);
+                    }
+                }
+                Ok(ToCoordinator::Final { agent, stats }) => {
+                    if let Some(f) = self.finals.get_mut(usize::from(agent)) {
+                        *f = Some(stats);
+                    }
+                }
+                Ok(ToCoordinator::Done(summary)) => self.done = Some(summary),
+                Ok(ToCoordinator::Table { agent, counts }) => {
+                    if let Some(t) = self.tables.get_mut(usize::from(agent)) {
+                        *t = Some(counts);
+                    }
+                }
+                Ok(ToCoordinator::Control {
+                    step,
+                    agent,
+                    request,
+                }) => self.commands.push(AgentCommand {
+                    step,
+                    agent,
+                    request,
+                }),
+                Err(_) => self.frames_dropped += 1,
+            }
+        }
+        // Ack what was processed (the last record of the batch, so the world never waits on a
+        // partially drained buffer).
+        if let Some(step) = ack.or_else(|| {
+            (!frames.is_empty())
+                .then_some(collector.last_step())
+                .flatten()
+        }) && self.done.is_none()
+        {
+            self.send_control(t, &ToWorld::Ack { step })?;
+        }
+        Ok(())
+    }
+}
