@@ -221,6 +221,11 @@ impl WorldCore {
         !matches!(self.procs[a], Process::Dead)
     }
 
+    /// Whether agent `a` runs (neither paused nor dead).
+    pub fn is_alive(&self, a: usize) -> bool {
+        matches!(self.procs.get(a), Some(Process::Alive))
+    }
+
     /// The plan's events carried out so far, taking effect or not.
     pub fn outcomes(&self) -> &[EventOutcome] {
         &self.outcomes

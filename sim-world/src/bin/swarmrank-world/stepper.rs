@@ -14,13 +14,17 @@
 //! not for agents that only read a batch: their records wait instead, at most [`PIPELINE`]
 //! steps of them, which turns a round trip per agent per step into a few coalesced wake-ups.
 //! Flow control: the world stays at most `report_window` steps ahead of the coordinator's last
-//! ack, so the lossy report service never overwrites a record. The realtime clock is in
-//! `realtime.rs`.
+//! ack, so the lossy report service never overwrites a record.
+//!
+//! Realtime (both kinds) is the same loop paced at the tick rate, a step's deadline being its
+//! tick: arrivals not answered by then park their robot on its node until the reply comes. In
+//! direct realtime the agents exchange envelopes on `gbp` themselves (the core's relay
+//! carries nothing) and every agent the core has no frame for gets a `Tick`; the telemetry
+//! they send on a tick goes into that tick's record.
 
 mod consensus;
 mod control;
 mod inbox;
-mod realtime;
 mod reports;
 
 use std::collections::VecDeque;
@@ -30,12 +34,11 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result};
 use swarmrank_agent::metrics::ConsensusParams;
 use swarmrank_agent::transport::frames::{
-    Bytes, ProcessStats, StopReason, ToAgent, ToCoordinator, VisitRecord, encode_frame,
+    Bytes, ProcessStats, StopReason, ToAgent, ToCoordinator, encode_frame,
 };
 use swarmrank_agent::transport::spec::{ClockMode, LaunchSpec};
 use swarmrank_agent::transport::{LinkId, Transport, Wake, monotonic_ns, supervise};
 use swarmrank_agent::wire::{Envelope, encode};
-use swarmrank_sim_world::world::Measurement;
 use swarmrank_sim_world::world_core::{AgentInput, Batch, Output, StepEvent, WorldCore};
 
 use consensus::ConsensusStop;
@@ -101,10 +104,9 @@ pub struct Stepper {
     /// Telemetry of replies whose record was gone (with their step): sent with the next record
     /// of a later step the agent does not answer.
     late_telemetry: Vec<Option<(u64, Vec<u8>)>>,
-    /// Realtime: the arrival each agent still owes a reply for.
-    pending_arrival: Vec<Option<Measurement>>,
-    rt_visits: Vec<VisitRecord>,
-    rt_telemetry: Vec<Option<Vec<u8>>>,
+    /// Agents that got a frame from the core in the step being run (direct realtime: the
+    /// others get a `Tick`).
+    contacted_now: Vec<bool>,
     finals: Vec<Option<ProcessStats>>,
     /// Each agent's table counts at the end (`FromAgent::Table`).
     tables: Vec<Option<Vec<u32>>>,
@@ -149,9 +151,7 @@ impl Stepper {
             pipeline: pipeline_depth(),
             unwoken: vec![0; n],
             late_telemetry: vec![None; n],
-            pending_arrival: vec![None; n],
-            rt_visits: Vec::new(),
-            rt_telemetry: vec![None; n],
+            contacted_now: vec![false; n],
             finals: vec![None; n],
             tables: vec![None; n],
             acked: 0,
@@ -201,9 +201,12 @@ impl Stepper {
         self.start(t)?;
         match self.spec.clock {
             ClockMode::Lockstep { pace_hz, .. } => self.lockstep(t, pace_hz),
-            ClockMode::Realtime { hz } => self.realtime(t, hz),
-            // The lockstep loop at the tick rate; a step's deadline is its tick.
-            ClockMode::RealtimeRelayed { hz } => self.lockstep(t, Some(hz)),
+            // The same loop at the tick rate; a step's deadline is its tick. Direct realtime:
+            // the agents' envelopes go on `gbp`, so the core's relay carries nothing, and
+            // every agent the core has nothing for gets a `Tick`.
+            ClockMode::Realtime { hz } | ClockMode::RealtimeRelayed { hz } => {
+                self.lockstep(t, Some(hz))
+            }
         }
     }
 
@@ -264,13 +267,15 @@ impl Stepper {
             ClockMode::Lockstep {
                 step_timeout_ms, ..
             } => Duration::from_millis(step_timeout_ms),
-            ClockMode::Realtime { hz } => Duration::from_secs_f64((2.0 / hz).max(0.05)),
-            ClockMode::RealtimeRelayed { hz } => Duration::from_secs_f64(1.0 / hz),
+            ClockMode::Realtime { hz } | ClockMode::RealtimeRelayed { hz } => {
+                Duration::from_secs_f64(1.0 / hz)
+            }
         }
     }
 
     /// Opens the record of the step the core is about to run.
     fn open_record(&mut self, step: u64, timeout: Duration) {
+        self.contacted_now.fill(false);
         self.records.push_back(Record {
             step,
             telemetry: vec![None; self.n],
@@ -299,6 +304,7 @@ impl Stepper {
     /// One `Step` frame to one agent.
     fn send_input<T: Transport>(&mut self, t: &mut T, input: AgentInput) -> Result<()> {
         let a = input.agent;
+        self.contacted_now[a] = true;
         let own: Vec<Vec<u8>>;
         let bytes: &[Vec<u8>] = match &input.batch {
             Batch::Shared(all) => {
@@ -492,6 +498,7 @@ impl Stepper {
             }
             self.open_record(step, timeout);
             self.core.advance(monotonic_ns());
+            self.tick_the_rest(t, step)?;
             self.until_closed(t)?;
             if self.stop.is_some() {
                 return Ok(());
@@ -501,26 +508,41 @@ impl Stepper {
         self.flush(t)
     }
 
+    /// Direct realtime: every live agent the core sent nothing this step gets a `Tick` (its
+    /// clock, and the moment it reports estimates changed by peer messages).
+    fn tick_the_rest<T: Transport>(&mut self, t: &mut T, step: u64) -> Result<()> {
+        if !self.spec.realtime() {
+            return Ok(());
+        }
+        self.pump(t)?;
+        encode_frame(self.spec.run_id, &ToAgent::Tick { step }, &mut self.buf)?;
+        for a in 0..self.n {
+            if self.core.is_alive(a) && !self.contacted_now[a] {
+                t.send(self.links.down[a], &self.buf, true)
+                    .with_context(|| format!("sending tick {step} to agent {a}"))?;
+            }
+        }
+        Ok(())
+    }
+
     /// Before opening a step: when the last one may have reached consensus, waits for every
     /// record and stops the patrol (then settles) if it did. See `consensus.rs`.
     fn stopped_at_consensus<T: Transport>(&mut self, t: &mut T) -> Result<bool> {
-        let robots = self.n;
         let Some(c) = &mut self.consensus_stop else {
             return Ok(false);
         };
-        c.read_ledger(self.core.world().ledger());
-        if !c.possible_next(robots) {
-            return Ok(false);
-        }
-        c.waits += 1;
-        self.drain_records(t, 0)?;
-        if self
-            .consensus_stop
-            .as_ref()
-            .and_then(|c| c.reached())
-            .is_none()
-        {
-            return Ok(false);
+        // The last step's record may be out already (and have reached consensus).
+        if c.reached().is_none() {
+            c.read_ledger(self.core.world().ledger());
+            if !c.possible() {
+                return Ok(false);
+            }
+            c.waits += 1;
+            self.drain_records(t, 0)?;
+            let reached = self.consensus_stop.as_ref().and_then(|c| c.reached());
+            if reached.is_none() {
+                return Ok(false);
+            }
         }
         self.finish = true;
         self.stop.get_or_insert(StopReason::Consensus);

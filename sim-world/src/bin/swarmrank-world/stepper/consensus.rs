@@ -6,9 +6,9 @@
 //! record order, into the same [`SwarmView`] and [`SwarmConsensus`] the coordinator's figures
 //! use. Knowing step S's answer before opening step S + 1 means waiting for S's record to be
 //! complete, which costs the pipelining of batch-only agents. The world only waits when
-//! consensus is possible at the next step: while more nodes than robots have never been
-//! measured by anyone (the world's own ledger), some node stays unmeasured at the next step,
-//! so the simple and weighted means are Unknown there for every agent and cannot agree.
+//! consensus was possible at S: while some node has never been measured by anyone (the
+//! world's own ledger through S), the simple and weighted means are Unknown there for every
+//! agent and cannot agree.
 
 use swarmrank_agent::machine::EstimatorKind;
 use swarmrank_agent::metrics::{ConsensusParams, SwarmConsensus, SwarmView};
@@ -88,16 +88,14 @@ impl ConsensusStop {
         self.ledger_read = ledger.len();
     }
 
-    /// Whether consensus may be reached at the next step (so the world must know this
-    /// step's answer before opening it).
-    pub fn possible_next(&self, robots: usize) -> bool {
-        if self.reached.is_some() {
-            return false;
-        }
+    /// Whether the last closed step (the ledger read through it) may have reached
+    /// consensus, so the world must know its answer before opening the next one. Ask only
+    /// while not [`Self::reached`].
+    pub fn possible(&self) -> bool {
         let means_pending = [EstimatorKind::Simple, EstimatorKind::Weighted]
             .iter()
             .any(|&k| self.consensus.first(k).is_none());
-        !(means_pending && self.uncovered > robots)
+        !(means_pending && self.uncovered > 0)
     }
 
     pub fn reached(&self) -> Option<u64> {

@@ -95,8 +95,13 @@ impl Stepper {
                 let reply = Reply { next: None, out };
                 self.core.handle_settled(agent, step, reply, rows, counts);
             }
-            FromAgent::Telemetry { telemetry, .. } => {
-                self.rt_telemetry[agent] = Some(telemetry.to_vec());
+            // Direct realtime: estimates changed by peer messages, sent on a tick.
+            FromAgent::Telemetry {
+                step, telemetry, ..
+            } => {
+                if self.core.exists(agent) {
+                    self.take_telemetry(agent, step, &telemetry, false);
+                }
             }
             FromAgent::Reply {
                 step,
@@ -104,13 +109,7 @@ impl Stepper {
                 out,
                 telemetry,
                 ..
-            } => {
-                if self.spec.realtime() && step > 0 {
-                    self.on_realtime_reply(agent, step, next, &telemetry);
-                } else {
-                    self.on_reply(agent, step, next, &out, &telemetry);
-                }
-            }
+            } => self.on_reply(agent, step, next, &out, &telemetry),
         }
     }
 
@@ -143,19 +142,29 @@ impl Stepper {
             // A killed incarnation's last words (or a dead agent's): not reported.
             return;
         }
-        // A newer answer supersedes a late one's telemetry that is still waiting.
+        self.take_telemetry(a, step, telemetry, true);
+    }
+
+    /// Agent `a`'s telemetry as of `step`: into that step's record, or (its record gone)
+    /// kept for the next record the agent does not answer. A newer one supersedes an older
+    /// one still waiting.
+    fn take_telemetry(&mut self, a: usize, step: u64, telemetry: &[u8], reply: bool) {
         if self.late_telemetry[a]
             .as_ref()
-            .is_some_and(|(late, _)| *late < step)
+            .is_some_and(|(late, _)| *late <= step)
         {
             self.late_telemetry[a] = None;
         }
         match self.records.iter_mut().find(|r| r.step == step) {
-            Some(r) if r.telemetry[a].is_none() => r.telemetry[a] = Some(telemetry.to_vec()),
+            Some(r) if r.telemetry[a].is_none() || !reply => {
+                r.telemetry[a] = Some(telemetry.to_vec())
+            }
             Some(_) => {}
             None => {
-                // Its record is gone: a late reply.
-                self.late_replies += 1;
+                if reply {
+                    // Its record is gone: a late reply.
+                    self.late_replies += 1;
+                }
                 self.late_telemetry[a] = Some((step, telemetry.to_vec()));
             }
         }
