@@ -542,6 +542,15 @@ pub struct TelemetryRef<'a> {
     pub counters: WireCounters,
 }
 
+impl TelemetryRef<'_> {
+    /// Encodes into `buf` (cleared first, its allocation reused); [`Telemetry::decode`]
+    /// reads it back.
+    pub fn encode_into(&self, mut buf: Vec<u8>) -> Vec<u8> {
+        buf.clear();
+        postcard::to_extend(self, buf).unwrap_or_default()
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Default, Deserialize)]
 pub struct Telemetry {
     pub simple: Vec<Estimate>,

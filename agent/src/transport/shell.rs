@@ -382,13 +382,7 @@ impl AgentShell {
             unaries: &self.unaries,
             counters: WireCounters::from(self.host.agent().counters()),
         };
-        let buf = std::mem::take(&mut self.telemetry);
-        self.telemetry = postcard::to_extend(&t, {
-            let mut b = buf;
-            b.clear();
-            b
-        })
-        .unwrap_or_default();
+        self.telemetry = t.encode_into(std::mem::take(&mut self.telemetry));
     }
 }
 

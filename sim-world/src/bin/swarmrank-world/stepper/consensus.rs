@@ -10,6 +10,7 @@
 //! world's own ledger through S), the simple and weighted means are Unknown there for every
 //! agent and cannot agree.
 
+use swarmrank_agent::estimate::Estimate;
 use swarmrank_agent::machine::EstimatorKind;
 use swarmrank_agent::metrics::{ConsensusParams, SwarmConsensus, SwarmView};
 use swarmrank_agent::transport::frames::Telemetry;
@@ -17,11 +18,16 @@ use swarmrank_sim_world::world::Measurement;
 
 pub struct ConsensusStop {
     view: SwarmView,
+    /// Per agent: its newest telemetry not decoded into `view` yet, with its step. Decoding
+    /// is most of the cost, so it waits for a check that needs it.
+    raw: Vec<Option<(u64, Vec<u8>)>>,
     consensus: SwarmConsensus,
     /// Nodes some robot has measured, and how much of the ledger was read for it.
     covered: Vec<bool>,
     uncovered: usize,
     ledger_read: usize,
+    /// The step from which every node has been measured.
+    covered_from: Option<u64>,
     /// The step every estimator had reached consensus at (the stop).
     reached: Option<u64>,
     /// Steps before which the world waited for every record (the cost of the exact stop).
@@ -32,36 +38,59 @@ impl ConsensusStop {
     pub fn new(agents: usize, nodes: usize, params: ConsensusParams) -> ConsensusStop {
         ConsensusStop {
             view: SwarmView::new(agents),
+            raw: vec![None; agents],
             consensus: SwarmConsensus::new(params),
             covered: vec![false; nodes],
             uncovered: nodes,
             ledger_read: 0,
+            covered_from: None,
             reached: None,
             waits: 0,
         }
     }
 
     /// One step's record as the coordinator gets it: its telemetry, then (from step 1) every
-    /// estimator checked over the live agents, as the coordinator's collector does.
+    /// estimator not latched yet checked over the live agents, as the coordinator's collector
+    /// does. Read the ledger through `step` first. A check that cannot hold (a mean while a
+    /// node is unmeasured) is recorded as failed without decoding anything.
     pub fn observe_record<'a>(
         &mut self,
         step: u64,
         telemetry: impl Iterator<Item = (usize, &'a [u8])>,
     ) {
         for (a, bytes) in telemetry {
-            if let Ok(t) = Telemetry::decode(bytes) {
-                self.view.take(a, step, t);
+            if let Some(r) = self.raw.get_mut(a) {
+                *r = Some((step, bytes.to_vec()));
             }
         }
         if step == 0 || self.reached.is_some() {
             return;
         }
+        let covered = self.covered_from.is_some_and(|c| step >= c);
         for kind in EstimatorKind::ALL {
+            if self.consensus.first(kind).is_some() {
+                continue;
+            }
+            if kind != EstimatorKind::Gbp && !covered {
+                self.consensus.observe::<&[Estimate]>(kind, step, &[]);
+                continue;
+            }
+            self.decode_pending();
             let views = self.view.views(step, kind);
             self.consensus.observe(kind, step, &views);
         }
         if self.consensus.all_reached() {
             self.reached = Some(step);
+        }
+    }
+
+    fn decode_pending(&mut self) {
+        for (a, r) in self.raw.iter_mut().enumerate() {
+            if let Some((step, bytes)) = r.take()
+                && let Ok(t) = Telemetry::decode(&bytes)
+            {
+                self.view.take(a, step, t);
+            }
         }
     }
 
@@ -83,6 +112,9 @@ impl ConsensusStop {
             {
                 *c = true;
                 self.uncovered -= 1;
+                if self.uncovered == 0 {
+                    self.covered_from = Some(m.step);
+                }
             }
         }
         self.ledger_read = ledger.len();
@@ -100,5 +132,56 @@ impl ConsensusStop {
 
     pub fn reached(&self) -> Option<u64> {
         self.reached
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn telemetry(mean: f64) -> Vec<u8> {
+        let known = [Estimate::Known { mean, var: 1.0 }; 2];
+        let t = swarmrank_agent::transport::frames::TelemetryRef {
+            simple: &known,
+            weighted: &known,
+            gbp: &known,
+            unaries: &[],
+            counters: Default::default(),
+        };
+        t.encode_into(Vec::new())
+    }
+
+    fn measured(step: u64, node: usize) -> Measurement {
+        Measurement {
+            step,
+            agent: 0,
+            node,
+            value: 0.5,
+        }
+    }
+
+    #[test]
+    fn waits_only_once_every_node_was_measured_and_stops_at_the_agreeing_step() {
+        let params = ConsensusParams {
+            epsilon: 0.01,
+            hold: 1,
+        };
+        let mut c = ConsensusStop::new(2, 2, params);
+        let mut ledger = vec![measured(0, 0)];
+        c.read_ledger(&ledger);
+        assert!(
+            !c.possible(),
+            "node 1 never measured: the means cannot agree"
+        );
+        ledger.push(measured(3, 1));
+        c.read_ledger(&ledger);
+        assert!(c.possible());
+        let (a, b) = (telemetry(0.5), telemetry(0.7));
+        c.observe_record(3, [(0, a.as_slice()), (1, b.as_slice())].into_iter());
+        assert_eq!(c.reached(), None, "they disagree");
+        // Agent 1 is killed at 4: the one left agrees with itself.
+        c.killed(1, 4);
+        c.observe_record(4, std::iter::empty());
+        assert_eq!(c.reached(), Some(4));
     }
 }

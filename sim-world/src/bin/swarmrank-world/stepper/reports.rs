@@ -87,6 +87,7 @@ impl Stepper {
             channel: closed.channel.map(wire_stats),
         };
         if let Some(c) = &mut self.consensus_stop {
+            c.read_ledger(self.core.world().ledger());
             let tel = record.telemetry.iter().map(|(a, b)| (usize::from(*a), b.0));
             c.observe_record(r.step, tel);
         }
