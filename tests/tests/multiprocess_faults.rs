@@ -6,7 +6,9 @@ mod multiprocess_support;
 
 use std::time::Duration;
 
-use multiprocess_support::{SIGINT, SIGKILL, SIGTERM, Swarm, kill, leftover_shm, prefix};
+use multiprocess_support::{
+    SIGINT, SIGKILL, SIGTERM, Swarm, bin_dir, kill, launcher, leftover_shm, prefix,
+};
 
 const LIMIT: Duration = Duration::from_secs(120);
 /// A run that would take minutes: only a signal ends it.
@@ -87,6 +89,78 @@ fn sigkill_of_the_coordinator_ends_the_children_and_the_next_launch_cleans_up() 
     assert!(next.await_no_survivors(Duration::from_secs(5)).is_empty());
     assert_eq!(leftover_shm(&p), Vec::<String>::new());
     drop(first);
+}
+
+/// `--out` appears whole: a launch SIGKILLed while writing into a folder that holds a
+/// finished run leaves that run as it was (no file of the killed run beside it), a second
+/// launch on a folder in use is refused, and the next launch replaces the folder whole.
+#[test]
+fn a_killed_launch_leaves_the_previous_result_whole_and_a_busy_out_is_refused() {
+    let root = tempfile::tempdir().expect("temp dir");
+    let out = root.path().join("result");
+    let short = ["--steps", "60", "--no-stop-at-consensus", "--seed", "1"];
+    let mut first = Swarm::launch_into(&prefix(), &out, &short);
+    assert!(first.wait(LIMIT).success());
+    let files = [
+        "run.json",
+        "runs.csv",
+        "series.csv",
+        "trace.csv",
+        "visits.csv",
+    ];
+    let before: Vec<Vec<u8>> = files.iter().map(|f| first.file(f)).collect();
+
+    let p = prefix();
+    let seven = [&LONG[..], &["--seed", "7"]].concat();
+    let mut killed = Swarm::launch_into(&p, &out, &seven);
+    killed.wait_for_children(9, Duration::from_secs(30));
+    killed.wait_for_progress(Duration::from_secs(60));
+    let busy = std::process::Command::new(launcher())
+        .arg("launch")
+        .arg("--out")
+        .arg(&out)
+        .args(["--iox-prefix", &prefix(), "--bin-dir"])
+        .arg(bin_dir())
+        .args(short)
+        .output()
+        .expect("running a second launch");
+    let err = String::from_utf8_lossy(&busy.stderr);
+    assert!(
+        !busy.status.success(),
+        "a second launch on a busy --out ran"
+    );
+    assert!(
+        err.contains("in use by another swarmrank run")
+            && err.contains(&format!("pid {}", killed.pid())),
+        "{err}"
+    );
+    let stderr_hint = format!("{}", out.display());
+    kill(killed.pid(), SIGKILL);
+    let _ = killed.wait(LIMIT);
+    assert!(
+        killed
+            .await_no_survivors(Duration::from_secs(10))
+            .is_empty()
+    );
+    for (f, want) in files.iter().zip(&before) {
+        assert!(
+            &first.file(f) == want,
+            "{f} in {stderr_hint} changed under a launch that was killed"
+        );
+    }
+
+    let mut next = Swarm::launch_into(&p, &out, &["--steps", "40", "--no-stop-at-consensus"]);
+    assert!(next.wait(LIMIT).success());
+    assert_eq!(next.run_json()["report"]["steps_run"], 40);
+    let hidden: Vec<String> = std::fs::read_dir(root.path())
+        .expect("read root")
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains("partial") || n.contains("previous"))
+        .collect();
+    assert!(hidden.is_empty(), "staging folders left: {hidden:?}");
+    assert!(next.await_no_survivors(Duration::from_secs(5)).is_empty());
+    assert_eq!(leftover_shm(&p), Vec::<String>::new());
 }
 
 #[test]

@@ -12,7 +12,8 @@ use swarmrank_agent::transport::supervise;
 pub struct LaunchArgs {
     #[command(flatten)]
     pub swarm: SwarmFlags,
-    /// Output directory (created; files of the same names are replaced).
+    /// Output folder: created, or replaced as a whole once the run is complete (it may hold
+    /// only a run's files; a folder in use by a live run is refused).
     #[arg(long, default_value = "out/launch")]
     pub out: PathBuf,
     /// Do not draw map.png.
@@ -56,8 +57,6 @@ pub fn run(args: LaunchArgs) -> Result<()> {
         },
     };
     supervise::install_stop_handler().context("installing signal handlers")?;
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))?;
     let opts = LaunchOptions {
         clock,
         prefix: args.iox_prefix,

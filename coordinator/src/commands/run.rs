@@ -1,12 +1,12 @@
 //! `swarmrank run`: one swarm in this process.
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::PathBuf;
 
 use crate::config::{GbpIterations, RunConfig, StartPlacement};
-use crate::output::{CsvTrace, RunFiles, Runtime};
+use crate::output::{CsvTrace, ResultDir, RunFiles, Runtime};
 use crate::run::setup::SetupSummary;
 use crate::run::{RunReport, Swarm, resolve};
 use swarmrank_sim_world::faults::{FaultSpec, parse_fault_flag};
@@ -151,7 +151,8 @@ impl SwarmFlags {
 pub struct RunArgs {
     #[command(flatten)]
     pub swarm: SwarmFlags,
-    /// Output directory (created; files of the same names are replaced).
+    /// Output folder: created, or replaced as a whole once the run is complete (it may hold
+    /// only a run's files; a folder in use by a live run is refused).
     #[arg(long, default_value = "out/run")]
     pub out: PathBuf,
     /// Do not draw map.png.
@@ -162,8 +163,6 @@ pub struct RunArgs {
 pub fn run(args: RunArgs) -> Result<()> {
     let cfg = args.swarm.to_config()?;
     let started = std::time::Instant::now();
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))?;
     let outcome = run_in_process(&cfg, &args.out, !args.no_picture)?;
     print_summary(&outcome.setup, &outcome.report, &cfg);
     println!(
@@ -179,8 +178,16 @@ pub struct RunOutcome {
     pub report: RunReport,
 }
 
-/// Runs `cfg` in this process and writes every output file into `out`.
+/// Runs `cfg` in this process and writes every output file into `out`, which appears whole
+/// at the end (see [`ResultDir`]).
 pub fn run_in_process(cfg: &RunConfig, out: &std::path::Path, picture: bool) -> Result<RunOutcome> {
+    let dir = ResultDir::begin(out)?;
+    let outcome = run_into(cfg, dir.path(), picture)?;
+    dir.commit()?;
+    Ok(outcome)
+}
+
+fn run_into(cfg: &RunConfig, out: &std::path::Path, picture: bool) -> Result<RunOutcome> {
     let resolved = resolve(cfg)?;
     let setup = resolved.summary();
     let mut swarm = Swarm::new(resolved)?;

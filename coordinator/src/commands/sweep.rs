@@ -8,6 +8,7 @@ use anyhow::Result;
 use std::path::PathBuf;
 
 use crate::config::EvaluateAt;
+use crate::output::{lock_folder, write_whole};
 use crate::sweep::comms_figure::{ChannelAxis, draw_channel_figure};
 use crate::sweep::summary::{draw_figure3, write_summary_csv};
 use crate::sweep::{Experiment, SweepOptions, run_sweep, summarise};
@@ -47,6 +48,8 @@ pub fn run(args: SweepArgs) -> Result<()> {
         .clone()
         .unwrap_or_else(|| PathBuf::from("out").join(&exp.name));
     let started = std::time::Instant::now();
+    // The folder is updated in place (each part whole; see `run_sweep`): one sweep at a time.
+    let _lock = lock_folder(&out)?;
     let outcome = run_sweep(
         &exp,
         &SweepOptions {
@@ -55,23 +58,21 @@ pub fn run(args: SweepArgs) -> Result<()> {
         },
     )?;
     let summary = summarise(&outcome.rows);
-    write_summary_csv(&out.join("summary.csv"), &summary)?;
+    write_whole(&out.join("summary.csv"), |p| write_summary_csv(p, &summary))?;
     let mut figures = Vec::new();
     let channel_axes = ChannelAxis::varying(&summary);
     let noise_axis = exp.axes.misorder.len().max(exp.axes.sigma.len());
     if channel_axes.is_empty() || noise_axis > 1 {
-        draw_figure3(&out.join("figure3.png"), &summary, !args.no_exact)?;
+        write_whole(&out.join("figure3.png"), |p| {
+            draw_figure3(p, &summary, !args.no_exact)
+        })?;
         figures.push("figure3.png");
     }
     let note = evaluation_note(&exp);
     for axis in channel_axes {
-        draw_channel_figure(
-            &out.join(axis.file_name()),
-            &summary,
-            axis,
-            !args.no_exact,
-            &note,
-        )?;
+        write_whole(&out.join(axis.file_name()), |p| {
+            draw_channel_figure(p, &summary, axis, !args.no_exact, &note)
+        })?;
         figures.push(axis.file_name());
     }
     println!(

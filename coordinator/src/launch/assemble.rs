@@ -6,7 +6,7 @@
 use std::path::Path;
 use std::time::Instant;
 
-use anyhow::{Result, bail};
+use anyhow::Result;
 use swarmrank_agent::transport::frames::ProcessStats;
 use swarmrank_agent::transport::iox::{cleanup_dead_nodes, make_config};
 use swarmrank_agent::transport::spec::ClockMode;
@@ -69,18 +69,6 @@ impl Assembly<'_> {
             picture: self.picture,
         }
         .write(self.out)?;
-        if let Some(f) = &s.world_failed {
-            let how = if s.stop_reason == Some(LaunchStop::WorldDied) {
-                "died"
-            } else {
-                "failed"
-            };
-            bail!(
-                "the world process {how} ({f}) at step {}; the agents were stopped and the \
-                 outputs hold what was collected",
-                collector.last_step().unwrap_or(0)
-            );
-        }
         Ok(LaunchOutcome {
             setup: p.setup,
             report,

@@ -34,19 +34,19 @@ pub mod world_plan;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::Result;
+use anyhow::{Result, bail};
 use swarmrank_agent::transport::iox::quiet_logs;
 use swarmrank_agent::transport::spec::ClockMode;
 use swarmrank_agent::transport::supervise as transport_supervise;
 
 use crate::config::RunConfig;
-use crate::output::CsvTrace;
+use crate::output::{CsvTrace, ResultDir};
 use crate::run::RunReport;
 use crate::run::setup::SetupSummary;
 use assemble::{Assembly, Started};
 use collector::Collector;
 use progress::Progress;
-use report::LaunchInfo;
+use report::{LaunchInfo, LaunchStop};
 
 /// How a launch runs.
 #[derive(Debug, Clone)]
@@ -84,7 +84,9 @@ pub struct LaunchOutcome {
 }
 
 /// Runs `cfg` as processes and writes every output file into `out`: prepare (spec, services,
-/// children), supervise (until the world is done), assemble (report and files).
+/// children), supervise (until the world is done), assemble (report and files). The folder
+/// appears whole at the end (see [`ResultDir`]), also for a run that was interrupted or whose
+/// world failed (its run.json says so; the latter then returns the error).
 pub fn launch(
     cfg: &RunConfig,
     opts: &LaunchOptions,
@@ -96,6 +98,32 @@ pub fn launch(
         cpu: transport_supervise::resource_usage(),
     };
     quiet_logs();
+    let dir = ResultDir::begin(out)?;
+    let outcome = launch_into(cfg, opts, dir.path(), picture, started)?;
+    dir.commit()?;
+    if let Some(f) = &outcome.info.world.failed {
+        let how = if outcome.info.stop == LaunchStop::WorldDied {
+            "died"
+        } else {
+            "failed"
+        };
+        bail!(
+            "the world process {how} ({f}) at step {}; the agents were stopped and {} holds \
+             what was collected",
+            outcome.report.steps_run,
+            out.display()
+        );
+    }
+    Ok(outcome)
+}
+
+fn launch_into(
+    cfg: &RunConfig,
+    opts: &LaunchOptions,
+    out: &Path,
+    picture: bool,
+    started: Started,
+) -> Result<LaunchOutcome> {
     let mut prepared = prepare::prepare(cfg, opts, out)?;
     let mut trace = CsvTrace::create(out, cfg.agents)?;
     let mut collector = Collector::new(&prepared.run);

@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 
 use super::experiment::{Condition, Experiment};
 use super::sweep_row::{ChannelColumns, SweepRow, write_sweep_runs_csv};
-use crate::output::{RunsRow, runs_rows, write_runs_csv};
+use crate::output::{RunsRow, runs_rows, write_runs_csv, write_whole};
 use crate::run::setup::{resolve_with_sigma, sigma_for_misorder};
 use crate::run::{NoTrace, Swarm};
 
@@ -150,7 +150,9 @@ pub fn run_sweep(exp: &Experiment, opts: &SweepOptions) -> Result<SweepOutcome> 
             });
         }
     }
-    write_sweep_runs_csv(&opts.out.join("runs.csv"), &rows)?;
+    write_whole(&opts.out.join("runs.csv"), |p| {
+        write_sweep_runs_csv(p, &rows)
+    })?;
     Ok(SweepOutcome {
         rows,
         ran: pending.len(),

@@ -95,16 +95,46 @@ pub const SIGTERM: i32 = 15;
 pub struct Swarm {
     pub child: Child,
     pub prefix: String,
-    pub out: tempfile::TempDir,
+    pub out: OutDir,
     /// Every child of the coordinator ever seen (killed on drop if still alive).
     seen: RefCell<Vec<u32>>,
     status: Option<ExitStatus>,
 }
 
+/// A launch's `--out`: its own temporary folder (removed on drop), or one a test shares
+/// between launches.
+pub struct OutDir {
+    _owned: Option<tempfile::TempDir>,
+    path: PathBuf,
+}
+
+impl OutDir {
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+}
+
 impl Swarm {
     /// Starts `launch` with `args` in its own prefix and output directory.
     pub fn launch(prefix: &str, args: &[&str]) -> Swarm {
-        let out = tempfile::tempdir().expect("temp dir");
+        let dir = tempfile::tempdir().expect("temp dir");
+        let out = OutDir {
+            path: dir.path().to_path_buf(),
+            _owned: Some(dir),
+        };
+        Swarm::launch_at(prefix, out, args)
+    }
+
+    /// Starts `launch` with `args` writing into `out` (the caller removes it).
+    pub fn launch_into(prefix: &str, out: &Path, args: &[&str]) -> Swarm {
+        let out = OutDir {
+            path: out.to_path_buf(),
+            _owned: None,
+        };
+        Swarm::launch_at(prefix, out, args)
+    }
+
+    fn launch_at(prefix: &str, out: OutDir, args: &[&str]) -> Swarm {
         let child = Command::new(launcher())
             .arg("launch")
             .arg("--out")
@@ -159,11 +189,19 @@ impl Swarm {
         }
     }
 
+    /// The folder the coordinator writes into until the run is complete (its `--out`
+    /// appears whole at the end: `.NAME.partial-PID` beside it).
+    pub fn staging(&self) -> PathBuf {
+        let out = self.out.path();
+        let name = out.file_name().and_then(|n| n.to_str()).unwrap_or_default();
+        out.with_file_name(format!(".{name}.partial-{}", self.child.id()))
+    }
+
     /// Waits until the run is stepping: the coordinator's buffered `trace.csv` has been
     /// flushed at least once (8 KiB of rows, a few dozen steps); panics after `limit`.
     pub fn wait_for_progress(&self, limit: Duration) {
         let deadline = Instant::now() + limit;
-        let trace = self.out.path().join("trace.csv");
+        let trace = self.staging().join("trace.csv");
         loop {
             let len = std::fs::metadata(&trace).map_or(0, |m| m.len());
             if len >= 8192 {
