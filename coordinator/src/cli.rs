@@ -52,11 +52,11 @@ pub fn main() -> ExitCode {
         Command::Replay(a) => commands::replay::run(a),
         Command::SynthTrial(a) => commands::replay::run_synth(a),
     };
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e:#}");
-            ExitCode::FAILURE
+    if let Err(e) = &result {
+        match e.downcast_ref::<crate::exit::RunEnded>() {
+            Some(ended) => eprintln!("swarmrank: {ended}"),
+            None => eprintln!("error: {e:#}"),
         }
     }
+    crate::exit::code(&result)
 }

@@ -3,6 +3,7 @@
 pub mod cli;
 pub mod commands;
 pub mod config;
+pub mod exit;
 pub mod figures;
 pub mod launch;
 pub mod measurements;

@@ -6,6 +6,9 @@ mod multiprocess_support;
 
 use std::time::Duration;
 
+/// SIGSTOP (Linux).
+const SIGSTOP: i32 = 19;
+
 use multiprocess_support::{
     SIGINT, SIGKILL, SIGTERM, Swarm, bin_dir, kill, launcher, leftover_shm, prefix,
 };
@@ -30,9 +33,10 @@ fn sigint_or_sigterm_stops_every_child_and_writes_what_was_collected() {
         swarm.wait_for_progress(Duration::from_secs(60));
         kill(swarm.pid(), sig);
         let status = swarm.wait(LIMIT);
-        assert!(
-            status.success(),
-            "signal {sig}: launch exited with {status:?}"
+        assert_eq!(
+            status.code(),
+            Some(3),
+            "signal {sig}: an interrupted launch exits 3, got {status:?}"
         );
         assert_eq!(
             swarm.await_no_survivors(Duration::from_secs(5)),
@@ -183,9 +187,19 @@ fn sigkill_of_one_agent_is_detected_and_the_others_finish_the_run() {
     let victim = swarm.agent_pid(3).expect("agent 3 runs");
     kill(victim, SIGKILL);
     let status = swarm.wait(LIMIT);
-    assert!(status.success(), "launch exited with {status:?}");
+    assert_eq!(
+        status.code(),
+        Some(4),
+        "a death outside the plan is degraded"
+    );
     let rj = swarm.run_json();
     assert_eq!(rj["launch"]["stop"], "step-limit");
+    let problems = rj["launch"]["problems"].to_string();
+    assert!(
+        problems.contains("agent 3 died outside the plan after step"),
+        "{problems}"
+    );
+    assert!(swarm.stdout().contains("problem: agent 3 died"));
     assert_eq!(rj["report"]["steps_run"], steps);
     assert_eq!(rj["launch"]["dead_agents"], serde_json::json!([3]));
     let a3 = &rj["launch"]["agents"][3];
@@ -201,6 +215,88 @@ fn sigkill_of_one_agent_is_detected_and_the_others_finish_the_run() {
             assert_eq!(a["exit"], "exit 0", "agent {i}");
         }
     }
+    assert!(swarm.await_no_survivors(Duration::from_secs(5)).is_empty());
+    assert_eq!(leftover_shm(&p), Vec::<String>::new());
+}
+
+/// Deaths outside the plan make a run degraded (exit 4) and are listed; a planned restart of
+/// an agent that died outside the plan brings it back: alive at the end, its table checked.
+#[test]
+fn outside_kills_and_stops_are_reported_and_reconciled_with_the_plan() {
+    let paced = ["--lockstep", "--pace", "300", "--no-stop-at-consensus"];
+    // An outside SIGKILL of agent 3, then the plan's kill (of a dead agent) and restart.
+    let p = prefix();
+    let plan = [
+        "--steps",
+        "900",
+        "--fault",
+        "kill:3@500",
+        "--fault",
+        "restart:3@700",
+    ];
+    let mut swarm = Swarm::launch(&p, &[&paced[..], &plan].concat());
+    swarm.wait_for_children(9, Duration::from_secs(30));
+    swarm.wait_for_progress(Duration::from_secs(60));
+    kill(swarm.agent_pid(3).expect("agent 3 runs"), SIGKILL);
+    let status = swarm.wait(LIMIT);
+    assert_eq!(status.code(), Some(4), "{status:?}");
+    let rj = swarm.run_json();
+    let a3 = &rj["launch"]["agents"][3];
+    assert_eq!(a3["alive_at_end"], true, "{a3}");
+    assert!(a3["died_after_step"].as_u64() < Some(500), "{a3}");
+    let ledger = &rj["report"]["ledger"];
+    assert!(
+        ledger["surviving_agents"]
+            .as_array()
+            .is_some_and(|s| s.contains(&serde_json::json!(3))),
+        "{ledger}"
+    );
+    let problems = rj["launch"]["problems"].to_string();
+    assert!(
+        problems.contains("restarted by the plan later"),
+        "{problems}"
+    );
+    assert!(swarm.await_no_survivors(Duration::from_secs(5)).is_empty());
+    assert_eq!(leftover_shm(&p), Vec::<String>::new());
+
+    // Every agent SIGKILLed from outside: the run stops early, and says why.
+    let p = prefix();
+    let mut swarm = Swarm::launch(&p, &[&paced[..], &["--steps", "1500"]].concat());
+    let kids = swarm.wait_for_children(9, Duration::from_secs(30));
+    swarm.wait_for_progress(Duration::from_secs(60));
+    for (pid, cmd) in &kids {
+        if cmd.contains("swarmrank-agent") {
+            kill(*pid, SIGKILL);
+        }
+    }
+    let status = swarm.wait(LIMIT);
+    assert_eq!(status.code(), Some(4), "{status:?}");
+    let rj = swarm.run_json();
+    assert_eq!(rj["launch"]["stop"], "all-agents-dead");
+    assert!(rj["report"]["steps_run"].as_u64() < Some(1500));
+    assert_eq!(
+        rj["launch"]["dead_agents"],
+        serde_json::json!([0, 1, 2, 3, 4, 5, 6, 7])
+    );
+    assert!(swarm.await_no_survivors(Duration::from_secs(5)).is_empty());
+    assert_eq!(leftover_shm(&p), Vec::<String>::new());
+
+    // One agent SIGSTOPped and never continued: no final account, no ledger, degraded.
+    let p = prefix();
+    let stopped = [&paced[..], &["--steps", "600", "--step-timeout-ms", "50"]].concat();
+    let mut swarm = Swarm::launch(&p, &stopped);
+    swarm.wait_for_children(9, Duration::from_secs(30));
+    swarm.wait_for_progress(Duration::from_secs(60));
+    kill(swarm.agent_pid(2).expect("agent 2 runs"), SIGSTOP);
+    let status = swarm.wait(LIMIT);
+    assert_eq!(status.code(), Some(4), "{status:?}");
+    let rj = swarm.run_json();
+    let problems = rj["launch"]["problems"].to_string();
+    assert!(
+        problems.contains("agent 2 gave no final account")
+            && problems.contains("the ledger was not checked: no table from agents 2"),
+        "{problems}"
+    );
     assert!(swarm.await_no_survivors(Duration::from_secs(5)).is_empty());
     assert_eq!(leftover_shm(&p), Vec::<String>::new());
 }

@@ -59,6 +59,8 @@ fn finish(mut swarm: Swarm, steps: u64) -> (Swarm, Value) {
     let out = swarm.stdout();
     assert!(status.success(), "launch failed: {status:?}\n{out}");
     let rj = swarm.run_json();
+    assert_eq!(rj["launch"]["problems"], serde_json::json!([]), "{out}");
+    let rj = swarm.run_json();
     assert_eq!(rj["launch"]["stop"], "step-limit", "{out}");
     assert_eq!(rj["report"]["steps_run"], steps);
     assert_eq!(rj["launch"]["records_missing"], 0);
@@ -390,7 +392,11 @@ fn a_world_that_dies_ends_the_run_cleanly() {
         .expect("the world runs");
     kill(world, SIGKILL);
     let status = swarm.wait(LIMIT);
-    assert!(!status.success(), "launch must fail when its world dies");
+    assert_eq!(
+        status.code(),
+        Some(5),
+        "a dead world exits 5, got {status:?}"
+    );
     assert!(
         swarm.await_no_survivors(Duration::from_secs(5)).is_empty(),
         "agents outlived their world"

@@ -4,7 +4,8 @@ use anyhow::{Context, Result, bail};
 use std::path::PathBuf;
 
 use super::run::{SwarmFlags, print_summary};
-use crate::launch::{LaunchOptions, launch};
+use crate::exit::RunEnded;
+use crate::launch::{LaunchOptions, launch, problems};
 use swarmrank_agent::transport::spec::ClockMode;
 use swarmrank_agent::transport::supervise;
 
@@ -88,12 +89,29 @@ pub fn run(args: LaunchArgs) -> Result<()> {
     if let Some(line) = fault_line(info) {
         println!("{line}");
     }
+    for p in &info.problems {
+        println!("problem: {p}");
+    }
     println!(
         "wall time {:.2} s; wrote {}",
         info.wall_s,
         args.out.display()
     );
-    Ok(())
+    match problems::exit_of(info) {
+        None => Ok(()),
+        Some(exit) => Err(RunEnded {
+            exit,
+            summary: format!(
+                "the run ended {} ({} problem{}; exit code {}): see {}",
+                info.stop,
+                info.problems.len(),
+                if info.problems.len() == 1 { "" } else { "s" },
+                exit as u8,
+                args.out.join("run.json").display()
+            ),
+        }
+        .into()),
+    }
 }
 
 /// One line about the process faults and late answers, if there were any.

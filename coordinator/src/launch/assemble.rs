@@ -17,6 +17,7 @@ use super::children::{Role, describe};
 use super::collector::Collector;
 use super::faults;
 use super::prepare::Prepared;
+use super::problems::problems;
 use super::report::{self, AgentProcess, LaunchInfo, LaunchSection, LaunchStop, WorldProcess};
 use super::supervisor::Supervisor;
 use crate::config::RunConfig;
@@ -49,15 +50,16 @@ impl Assembly<'_> {
         let leftover = release(&mut p);
         let mut report = collector.report(&p.run);
         let n = self.cfg.agents;
-        let alive_at_end: Vec<bool> = (0..n)
-            .map(|a| s.died[a].is_none() && !collector.dead_now(a))
-            .collect();
+        // An agent that died outside the plan and was restarted by it counts again (the
+        // collector revived it); one that stayed dead does not.
+        let alive_at_end: Vec<bool> = (0..n).map(|a| !collector.dead_now(a)).collect();
         if let Some(d) = &s.done {
             report.ledger = faults::ledger(d, &s.tables, &alive_at_end);
             report.faults = faults::applied(&p.run.plan, &d.faults);
         }
         let paths = trace.finish()?;
-        let info = self.info(&p, &s, &collector, &report, &alive_at_end, leftover);
+        let mut info = self.info(&p, &s, &collector, &report, &alive_at_end, leftover);
+        info.problems = problems(&info, &report);
         RunFiles {
             runtime: Runtime::MultiProcess,
             cfg: self.cfg,
@@ -100,6 +102,7 @@ impl Assembly<'_> {
             clock_mode: clock,
             iox_prefix: p.prefix.clone(),
             stop: s.stop_reason.unwrap_or(LaunchStop::Unknown),
+            problems: Vec::new(),
             wall_s: wall,
             steps_per_s: stepping_s
                 .filter(|s| *s > 0.0)

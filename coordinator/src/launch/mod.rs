@@ -26,6 +26,7 @@ pub mod collector;
 pub mod faults;
 pub mod janitor;
 mod prepare;
+pub mod problems;
 mod progress;
 pub mod report;
 mod supervisor;
@@ -34,12 +35,13 @@ pub mod world_plan;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::{Result, bail};
+use anyhow::Result;
 use swarmrank_agent::transport::iox::quiet_logs;
 use swarmrank_agent::transport::spec::ClockMode;
 use swarmrank_agent::transport::supervise as transport_supervise;
 
 use crate::config::RunConfig;
+use crate::exit::{Exit, RunEnded};
 use crate::output::{CsvTrace, ResultDir};
 use crate::run::RunReport;
 use crate::run::setup::SetupSummary;
@@ -107,12 +109,16 @@ pub fn launch(
         } else {
             "failed"
         };
-        bail!(
-            "the world process {how} ({f}) at step {}; the agents were stopped and {} holds \
-             what was collected",
-            outcome.report.steps_run,
-            out.display()
-        );
+        return Err(RunEnded {
+            exit: Exit::WorldFailed,
+            summary: format!(
+                "the world process {how} ({f}) at step {}; the agents were stopped and {} \
+                 holds what was collected",
+                outcome.report.steps_run,
+                out.display()
+            ),
+        }
+        .into());
     }
     Ok(outcome)
 }

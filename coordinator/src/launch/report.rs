@@ -50,6 +50,8 @@ pub enum LaunchStop {
     Consensus,
     /// SIGINT / SIGTERM.
     Interrupted,
+    /// Every agent was dead (the world stopped early).
+    AllAgentsDead,
     /// The world process was killed by a signal.
     WorldDied,
     /// The world process exited with an error.
@@ -66,6 +68,7 @@ impl LaunchStop {
             LaunchStop::StepLimit => "step-limit",
             LaunchStop::Consensus => "consensus",
             LaunchStop::Interrupted => "interrupted",
+            LaunchStop::AllAgentsDead => "all-agents-dead",
             LaunchStop::WorldDied => "world-died",
             LaunchStop::WorldFailed => "world-failed",
             LaunchStop::StartTimeout => "start-timeout",
@@ -87,6 +90,8 @@ pub struct LaunchInfo {
     pub clock_mode: ClockMode,
     pub iox_prefix: String,
     pub stop: LaunchStop,
+    /// What went wrong outside the plan (empty: a clean run); see `problems.rs`.
+    pub problems: Vec<String>,
     pub wall_s: f64,
     /// Steps per second from the world's start of stepping to the end.
     pub steps_per_s: Option<f64>,

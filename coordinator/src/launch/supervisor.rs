@@ -100,8 +100,14 @@ pub fn supervise(
         }
     }
     progress.finish();
-    if s.done.as_ref().map(|d| d.reason) == Some(StopReason::Consensus) {
-        s.stop_reason.get_or_insert(LaunchStop::Consensus);
+    match s.done.as_ref().map(|d| d.reason) {
+        Some(StopReason::Consensus) => {
+            s.stop_reason.get_or_insert(LaunchStop::Consensus);
+        }
+        Some(StopReason::NoAgents) => {
+            s.stop_reason.get_or_insert(LaunchStop::AllAgentsDead);
+        }
+        _ => {}
     }
     // Whatever is still in the report buffer (records, finals, done) is taken in.
     s.drain(&mut t, collector, trace)?;
