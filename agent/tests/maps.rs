@@ -463,6 +463,29 @@ fn load_from_disk() {
     assert!(b.image.is_some());
     assert_eq!(b.warnings.len(), 1, "{:?}", b.warnings); // only the 3–12 cost note
 
+    // A yaml naming an image that is missing (and no <stem>.pgm), or not a regular file: the
+    // world would have no walls, so it is refused (issue 15), not loaded as open ground.
+    std::fs::remove_file(dir.join("arena.pgm")).unwrap();
+    write(
+        &dir,
+        "arena.yaml",
+        yaml.replace("elsewhere.pgm", "gone.pgm").as_bytes(),
+    );
+    let e = files::load_path(&dir).unwrap_err();
+    assert!(matches!(e, MapError::MissingImage { .. }), "{e}");
+    assert!(
+        e.to_string().contains("gone.pgm, which does not exist"),
+        "{e}"
+    );
+    std::os::unix::fs::symlink("/dev/zero", dir.join("zero.pgm")).unwrap();
+    write(
+        &dir,
+        "arena.yaml",
+        yaml.replace("elsewhere.pgm", "zero.pgm").as_bytes(),
+    );
+    let e = files::load_path(&dir).unwrap_err();
+    assert!(e.to_string().contains("is not a regular file"), "{e}");
+
     // Errors name the path.
     write(
         &dir,

@@ -29,6 +29,11 @@ pub fn parse_measurements(text: &str, source: &str, node_count: usize) -> Result
         .map_err(|e| anyhow::anyhow!("{source} line 1: {e}"))?
         .clone();
     let col = |name: &str| headers.iter().position(|h| h == name);
+    for name in ["robot", "node", "value", "step"] {
+        if headers.iter().filter(|h| *h == name).count() > 1 {
+            bail!("{source} line 1: the header names column `{name}` more than once");
+        }
+    }
     let (Some(c_robot), Some(c_node), Some(c_value)) = (col("robot"), col("node"), col("value"))
     else {
         bail!(
@@ -95,6 +100,9 @@ pub fn parse_measurements(text: &str, source: &str, node_count: usize) -> Result
             step,
         });
     }
+    if out.is_empty() {
+        bail!("{source}: no measurement rows after the header");
+    }
     out.sort_by_key(|m| m.step.unwrap_or(0));
     Ok(out)
 }
@@ -154,6 +162,17 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("line 1"), "{e}");
+        let e = parse_measurements("robot,node,value\n", "t.csv", 2)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("t.csv: no measurement rows"), "{e}");
+        let e = parse_measurements("robot,node,value,value\n0,1,0.5,0.7\n", "t.csv", 2)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("line 1") && e.contains("`value` more than once"),
+            "{e}"
+        );
     }
 
     #[test]

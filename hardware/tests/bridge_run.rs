@@ -255,6 +255,36 @@ fn bad_configs_are_refused_naming_the_key_and_the_example_is_valid() {
         let err = String::from_utf8_lossy(&run.stderr);
         assert!(err.contains(key), "{key}: {err}");
     }
+    // check-config also refuses what `run` would refuse at start (issue 15).
+    for (from, to, said) in [
+        (
+            "restart_max_s = 30.0",
+            "restart_max_s = 0.1",
+            "agent.restart_max_s",
+        ),
+        (
+            "binary = \"\"",
+            "binary = \"/no/such/agent\"",
+            "/no/such/agent not found",
+        ),
+        (
+            "peers = \"\"",
+            "peers = \"/no/such/peers.toml\"",
+            "agent.peers",
+        ),
+    ] {
+        assert!(text.contains(from), "{from} not in the example:\n{text}");
+        let bad = root.path().join("bad.toml");
+        std::fs::write(&bad, text.replace(from, to)).unwrap();
+        let check = Command::new(bridge_bin())
+            .arg("check-config")
+            .arg(&bad)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&check.stderr);
+        assert!(!check.status.success(), "{to} passed check-config");
+        assert!(err.contains(said), "{to}: {err}");
+    }
 }
 
 /// The bridge asks its agent binary what it supports (`--capabilities`): a binary that cannot

@@ -137,8 +137,10 @@ fn set_field(text: &str, line: usize, col: usize, value: &str) -> String {
 
 #[test]
 fn malformed_files_name_file_line_and_field() {
-    let cases: [(&str, usize, usize, &str, &str); 9] = [
+    let cases: [(&str, usize, usize, &str, &str); 10] = [
         (files::MEASUREMENTS, 2, 3, "-6o.5", "value"),
+        // A dwell window that ends before it starts.
+        (files::MEASUREMENTS, 2, 6, "-100", "window_end_s"),
         (files::MEASUREMENTS, 2, 2, "14", "node"),
         (files::MEASUREMENTS, 2, 1, "7", "robot"),
         (files::MEASUREMENTS, 2, 0, "", "t_s"),

@@ -632,3 +632,44 @@ fn regression_seed_range_overflow_is_refused() {
     let e = Experiment::from_toml_str("name = \"x\"\nruns = 1\nseed_base = 18446744073709551615\n");
     assert_eq!(e.unwrap().seeds().collect::<Vec<_>>(), vec![u64::MAX]);
 }
+
+/// Values that used to be accepted silently (issue 15) are refused, naming their field (and,
+/// for a file, the line).
+#[test]
+fn regression_silently_accepted_config_values_are_refused_naming_their_field() {
+    let cases = [
+        ("[field]\ncentre = [1, 2, 3]\n", "line 2"),
+        (
+            "[estimators]\ngbp_tolerance = nan\n",
+            "`estimators.gbp_tolerance`",
+        ),
+        (
+            "[estimators]\ngbp_tolerance = -1e-9\n",
+            "`estimators.gbp_tolerance`",
+        ),
+        (
+            "[estimators]\ngbp_max_iterations = 0\n",
+            "`estimators.gbp_max_iterations`",
+        ),
+        (
+            "[estimators]\ngbp_iterations = 4294967295\n",
+            "`estimators.gbp_iterations`",
+        ),
+        ("[consensus]\nepsilon = inf\n", "`consensus.epsilon`"),
+    ];
+    for (text, field) in cases {
+        let refused = RunConfig::from_toml_str(text).and_then(|c| c.validate().map(|()| c));
+        let msg = format!("{:#}", refused.expect_err(text));
+        assert!(msg.contains(field), "{text}: {msg}");
+    }
+    // Above the map's node count: refused when the map is known.
+    let c = RunConfig::from_toml_str("[consensus]\ntop_k = 41\n").unwrap();
+    let msg = format!(
+        "{:#}",
+        swarmrank_coordinator::run::resolve(&c).err().unwrap()
+    );
+    assert!(
+        msg.contains("`consensus.top_k` (41)") && msg.contains("40 nodes"),
+        "{msg}"
+    );
+}

@@ -22,6 +22,18 @@ impl fmt::Display for TextPos {
 
 #[derive(Debug, thiserror::Error)]
 pub enum MapError {
+    /// The map's yaml names an image that cannot be read as a file: without it the world
+    /// would have no walls.
+    #[error(
+        "{yaml}: names image {image}, which {problem}; without it the world would have no \
+         walls. Fix the image path, or move the .yaml away to run on the graph alone (an open \
+         rectangle around the nodes)"
+    )]
+    MissingImage {
+        yaml: String,
+        image: String,
+        problem: &'static str,
+    },
     // ---- .graph text ----
     /// The file ends before everything the header (or a neighbour count) announced was read.
     #[error("{file}: line {line}: file ends early: expected {expected}")]

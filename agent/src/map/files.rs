@@ -48,11 +48,15 @@ pub fn load_path_with(path: impl AsRef<Path>, format: GraphFormat) -> Result<Map
             ));
             Some(fallback_image)
         } else {
-            warnings.push(format!(
-                "{label}: image {} not found; loading the graph without an image",
-                named.display()
-            ));
-            None
+            return Err(MapError::MissingImage {
+                yaml: label,
+                image: named.display().to_string(),
+                problem: if named.exists() {
+                    "is not a regular file"
+                } else {
+                    "does not exist (nor does a .pgm of the graph's name beside it)"
+                },
+            });
         };
         (meta, image_path)
     } else {

@@ -45,6 +45,11 @@ pub struct LaunchArgs {
 
 pub fn run(args: LaunchArgs) -> Result<()> {
     let cfg = args.swarm.to_config()?;
+    if let Some(p) = args.pace
+        && !(p.is_finite() && p > 0.0)
+    {
+        bail!("--pace needs a positive number of steps per second, got {p}");
+    }
     // With a channel model or faults, realtime relays the messages through the world (its
     // channel and its fault clock); on the ideal channel the agents broadcast directly.
     let relayed = !(cfg.comms.is_ideal() && cfg.faults.is_empty());

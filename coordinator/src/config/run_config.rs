@@ -118,7 +118,20 @@ pub struct FieldConfig {
     pub alpha: f64,
     pub beta: f64,
     /// Signal centre in metres; `None` draws it from the seed.
+    #[serde(deserialize_with = "centre_xy")]
     pub centre: Option<[f64; 2]>,
+}
+
+/// `[x, y]` exactly (a plain array would take the first two of three numbers silently).
+fn centre_xy<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<[f64; 2]>, D::Error> {
+    let v: Option<Vec<f64>> = Option::deserialize(d)?;
+    match v.as_deref() {
+        None => Ok(None),
+        Some(&[x, y]) if x.is_finite() && y.is_finite() => Ok(Some([x, y])),
+        Some(other) => Err(serde::de::Error::custom(format!(
+            "expected [x, y] in metres (two finite numbers), got {other:?}"
+        ))),
+    }
 }
 
 impl Default for FieldConfig {
@@ -309,8 +322,27 @@ impl RunConfig {
         {
             bail!("`estimators.measurement_precision` must be positive, got {p}");
         }
-        if self.consensus.epsilon.is_nan() || self.consensus.epsilon <= 0.0 {
-            bail!("`consensus.epsilon` must be positive");
+        if !(e.gbp_tolerance.is_finite() && e.gbp_tolerance >= 0.0) {
+            bail!(
+                "`estimators.gbp_tolerance` must be a finite number ≥ 0, got {}",
+                e.gbp_tolerance
+            );
+        }
+        if e.gbp_max_iterations == 0 {
+            bail!("`estimators.gbp_max_iterations` must be at least 1");
+        }
+        if let GbpIterations::Fixed(n) = e.gbp_iterations
+            && n > e.gbp_max_iterations
+        {
+            bail!(
+                "`estimators.gbp_iterations` ({n}) is more than `estimators.gbp_max_iterations` \
+                 ({}): raise the cap to run that many",
+                e.gbp_max_iterations
+            );
+        }
+        let eps = self.consensus.epsilon;
+        if !(eps.is_finite() && eps > 0.0) {
+            bail!("`consensus.epsilon` must be a finite positive number, got {eps}");
         }
         if self.consensus.top_k == 0 {
             bail!("`consensus.top_k` must be at least 1");

@@ -14,6 +14,7 @@ use swarmrank_agent::patrol::{
 use swarmrank_agent::rng::{Stream, rng_for};
 use swarmrank_sim_world::faults::FaultPlan;
 use swarmrank_sim_world::field::{BetaFieldParams, Calibration, Centre, MisorderDefinition};
+use swarmrank_sim_world::grid::GridConfig;
 use swarmrank_sim_world::world::{World, WorldParams};
 
 use crate::config::{GbpIterations, MeasurementPrecision, RunConfig, StartPlacement};
@@ -43,6 +44,9 @@ pub struct ResolvedRun {
     pub run_id: u64,
     /// The fault plan's timeline (empty without faults).
     pub plan: FaultPlan,
+    /// What was adjusted or looked wrong in the input (the map loader's cross-checks, a cell
+    /// size that did not fit): logged at `warn` when resolved, and in run.json.
+    pub warnings: Vec<String>,
 }
 
 /// What a run reports about how it was set up (goes into run.json).
@@ -63,6 +67,8 @@ pub struct SetupSummary {
     pub sebs_g2: Option<f64>,
     pub field_centre: [f64; 2],
     pub truth: Vec<f64>,
+    /// See [`ResolvedRun::warnings`].
+    pub warnings: Vec<String>,
 }
 
 /// σ for a mis-ordering level on a graph of `n_nodes` nodes (Bayes-error definition).
@@ -91,6 +97,14 @@ pub fn resolve_with_sigma(config: &RunConfig, sigma: Option<f64>) -> Result<Reso
     config.validate()?;
     let bundle =
         files::resolve(&config.map).with_context(|| format!("loading map `{}`", config.map))?;
+    let nodes = bundle.graph.node_count();
+    if config.consensus.top_k > nodes {
+        bail!(
+            "`consensus.top_k` ({}) is more than the {nodes} nodes of `{}`",
+            config.consensus.top_k,
+            bundle.name
+        );
+    }
     let patrol: PatrolKind = config
         .patrol
         .parse()
@@ -170,7 +184,21 @@ pub fn resolve_with_sigma(config: &RunConfig, sigma: Option<f64>) -> Result<Reso
             anti_entropy_cap: ANTI_ENTROPY_CAP,
         })
         .collect();
+    let mut warnings = bundle.warnings.clone();
+    let used = world.grid().cell_m();
+    let asked = config.cell_size.unwrap_or(GridConfig::DEFAULT_CELL_M);
+    if used != asked {
+        warnings.push(format!(
+            "a {asked} m cell does not fit `{}` (a doorway closes, or nodes share or lack a \
+             free cell): the grid uses {used} m cells",
+            bundle.name
+        ));
+    }
+    for w in &warnings {
+        tracing::warn!("{w}");
+    }
     Ok(ResolvedRun {
+        warnings,
         config: config.clone(),
         bundle,
         patrol,
@@ -287,6 +315,7 @@ impl ResolvedRun {
             }),
             field_centre: [cx, cy],
             truth: self.world.truth().to_vec(),
+            warnings: self.warnings.clone(),
         }
     }
 }

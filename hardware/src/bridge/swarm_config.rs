@@ -194,6 +194,16 @@ pub fn validate_run_sections(
     }
     positive("agent.restart_initial_s", agent.restart_initial_s)?;
     positive("agent.restart_max_s", agent.restart_max_s)?;
+    if agent.restart_max_s < agent.restart_initial_s {
+        return Err(invalid(
+            "agent.restart_max_s",
+            agent.restart_max_s,
+            &format!(
+                "must be at least agent.restart_initial_s ({})",
+                agent.restart_initial_s
+            ),
+        ));
+    }
     if agent.state_dir.trim().is_empty() {
         return Err(invalid(
             "agent.state_dir",

@@ -108,6 +108,12 @@ impl TrialMeta {
         if meta.map.trim().is_empty() {
             return Err(bad("map", "must name the patrol map (e.g. lobby)".into()));
         }
+        if meta.robots.is_empty() {
+            return Err(bad(
+                "robots",
+                "must list the robot ids the trial recorded (e.g. [0])".into(),
+            ));
+        }
         let mut robots = meta.robots.clone();
         robots.sort_unstable();
         if let Some(w) = robots.windows(2).find(|w| w[0] == w[1]) {
@@ -196,6 +202,10 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("`robots`"), "{e}");
+        let e = TrialMeta::from_toml_str(&text.replace("robots = [0, 3]", "robots = []"), "t")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("`robots`") && e.contains("must list"), "{e}");
         let e = TrialMeta::from_toml_str("format = 1\n", "t")
             .unwrap_err()
             .to_string();

@@ -181,6 +181,16 @@ impl TrialReader {
                 if samples == Some(0) {
                     return Err(row.error("samples", "a measurement averages at least 1 reading"));
                 }
+                let w0 = row.opt_f64(cw0, "window_start_s")?;
+                let w1 = row.opt_f64(cw1, "window_end_s")?;
+                if let (Some(a), Some(b)) = (w0, w1)
+                    && b < a
+                {
+                    return Err(row.error(
+                        "window_end_s",
+                        format!("the dwell window ends ({b}) before it starts ({a})"),
+                    ));
+                }
                 measurements.push(MeasurementRow {
                     t_s: row.f64(ct, "t_s")?,
                     step: row.opt_uint(cstep, "step", "a step")?,
@@ -188,8 +198,8 @@ impl TrialReader {
                     node: row.node(cn, "node", nodes)?,
                     value: row.f64(cv, "value")?,
                     samples,
-                    window_start_s: row.opt_f64(cw0, "window_start_s")?,
-                    window_end_s: row.opt_f64(cw1, "window_end_s")?,
+                    window_start_s: w0,
+                    window_end_s: w1,
                     line: *line,
                 });
             }

@@ -67,7 +67,8 @@ impl CleanCsv {
             });
         }
         out.sort_by_key(|m| m.step.unwrap_or(0));
-        Some(out)
+        // A file without a measurement row is refused.
+        (!out.is_empty()).then_some(out)
     }
 }
 

@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use swarmrank_agent::transport::supervise;
-use swarmrank_hardware::bridge::RestartPolicy;
+use swarmrank_hardware::bridge::{BridgeConfig, RestartPolicy};
 
 /// How to start the agent.
 #[derive(Debug, Clone)]
@@ -45,6 +45,27 @@ pub fn locate_agent(configured: &str) -> Result<PathBuf> {
         );
     }
     Ok(path)
+}
+
+/// The agent binary of `config`, what it supports, and its peers file (canonical) if one is
+/// set: the checks `run` makes before starting and `check-config` makes without starting.
+pub fn agent_setup(config: &BridgeConfig) -> Result<(PathBuf, AgentOptions, Option<PathBuf>)> {
+    let agent_bin = locate_agent(&config.agent.binary)?;
+    let options = agent_options(&agent_bin)?;
+    let peers = match config.agent.peers.trim() {
+        "" => None,
+        p if options.peers => Some(
+            std::fs::canonicalize(p)
+                .with_context(|| format!("agent.peers = {p:?}: cannot find the peers file"))?,
+        ),
+        p => bail!(
+            "agent.peers = {p:?}, but {} was built without the zenoh transport (its \
+             --capabilities answer lacks `zenoh`); build it with scripts/build-rover.sh --zenoh, \
+             or leave agent.peers empty and use a shared swarm.prefix",
+            agent_bin.display()
+        ),
+    };
+    Ok((agent_bin, options, peers))
 }
 
 /// What the agent binary supports, from its `--capabilities` answer (one word a line).

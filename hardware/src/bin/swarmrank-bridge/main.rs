@@ -167,8 +167,11 @@ fn check_config(file: &Path) -> Result<()> {
     for w in &map.warnings {
         eprintln!("warning: {w}");
     }
+    // What `run` would refuse at start: the agent binary, its capabilities, the peers file.
+    let (agent_bin, _, peers) =
+        agent_child::agent_setup(&config).with_context(|| format!("in {}", file.display()))?;
     println!(
-        "{}: ok (serial {} at {} baud, {}, rssi {:?}; rosbridge {} pose {} -> goals {}; map {} with {} nodes)",
+        "{}: ok (serial {} at {} baud, {}, rssi {:?}; rosbridge {} pose {} -> goals {}; map {} with {} nodes; agent {}{})",
         file.display(),
         config.serial.port,
         config.serial.baud,
@@ -178,7 +181,11 @@ fn check_config(file: &Path) -> Result<()> {
         config.rosbridge.pose_topic,
         config.rosbridge.goal_topic,
         map.name,
-        map.graph.node_count()
+        map.graph.node_count(),
+        agent_bin.display(),
+        peers
+            .map(|p| format!(", peers {}", p.display()))
+            .unwrap_or_default()
     );
     Ok(())
 }

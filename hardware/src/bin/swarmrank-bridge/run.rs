@@ -39,7 +39,7 @@ use swarmrank_hardware::trial::{
     write_agent_estimates,
 };
 
-use crate::agent_child::{AgentChild, AgentCommand, ChildEvent, agent_options, locate_agent};
+use crate::agent_child::{AgentChild, AgentCommand, ChildEvent, agent_setup};
 
 /// Longest single wait of the loop.
 const POLL: Duration = Duration::from_millis(50);
@@ -115,21 +115,7 @@ pub fn run(config_path: &Path) -> Result<()> {
     let spec_path = state_dir.join(format!("launch-r{robot}.spec"));
     std::fs::write(&spec_path, spec.to_bytes()?)
         .with_context(|| format!("writing {}", spec_path.display()))?;
-    let agent_bin = locate_agent(&config.agent.binary)?;
-    let options = agent_options(&agent_bin)?;
-    let peers = match config.agent.peers.trim() {
-        "" => None,
-        p if options.peers => Some(
-            std::fs::canonicalize(p)
-                .with_context(|| format!("agent.peers = {p:?}: cannot find the peers file"))?,
-        ),
-        p => bail!(
-            "agent.peers = {p:?}, but {} was built without the zenoh transport (its \
-             --capabilities answer lacks `zenoh`); build it with scripts/build-rover.sh --zenoh, \
-             or leave agent.peers empty and use a shared swarm.prefix",
-            agent_bin.display()
-        ),
-    };
+    let (agent_bin, options, peers) = agent_setup(&config)?;
 
     // iceoryx2: this rover's links, created before the agent opens them.
     let prefix = iox_prefix(&config.swarm, robot);
