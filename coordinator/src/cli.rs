@@ -55,8 +55,44 @@ pub fn main() -> ExitCode {
     if let Err(e) = &result {
         match e.downcast_ref::<crate::exit::RunEnded>() {
             Some(ended) => eprintln!("swarmrank: {ended}"),
-            None => eprintln!("error: {e:#}"),
+            None => eprintln!("error: {}", describe(e)),
         }
     }
     crate::exit::code(&result)
+}
+
+/// An error and its causes, `: `-separated, each cause left out when the text before it
+/// already says it (many errors print their source in their own message).
+pub fn describe(e: &anyhow::Error) -> String {
+    let mut out = String::new();
+    for cause in e.chain() {
+        let text = cause.to_string();
+        if out.contains(&text) {
+            continue;
+        }
+        if !out.is_empty() {
+            out.push_str(": ");
+        }
+        out.push_str(&text);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::describe;
+
+    #[derive(Debug, thiserror::Error)]
+    #[error("grid world: {0}")]
+    struct Outer(#[source] std::io::Error);
+
+    #[test]
+    fn a_cause_already_in_the_message_is_not_repeated() {
+        let io = std::io::Error::other("node 3 lies outside the grid");
+        let e = anyhow::Error::new(Outer(io)).context("loading map `x`");
+        assert_eq!(
+            describe(&e),
+            "loading map `x`: grid world: node 3 lies outside the grid"
+        );
+    }
 }

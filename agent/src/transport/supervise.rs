@@ -136,6 +136,19 @@ pub fn resource_usage() -> ProcessStats {
     }
 }
 
+/// This process's soft limit on open files (`ulimit -n`), if it can be read.
+pub fn open_files_limit() -> Option<u64> {
+    let mut r = libc::rlimit {
+        rlim_cur: 0,
+        rlim_max: 0,
+    };
+    // SAFETY: valid pointer to an rlimit.
+    let ok = unsafe { libc::getrlimit(libc::RLIMIT_NOFILE, &mut r) } == 0;
+    // rlim_t is u64 on the 64-bit targets; the conversion keeps 32-bit ones compiling.
+    #[allow(clippy::useless_conversion)]
+    ok.then_some(u64::from(r.rlim_cur))
+}
+
 /// Names of the files in `/dev/shm` that start with `prefix`, sorted.
 pub fn shm_files(prefix: &str) -> Vec<String> {
     let mut out: Vec<String> = std::fs::read_dir("/dev/shm")

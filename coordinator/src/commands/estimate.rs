@@ -49,7 +49,8 @@ pub fn estimate(args: &EstimateArgs) -> Result<EstimateTable> {
         files::resolve(&args.map).with_context(|| format!("loading map `{}`", args.map))?;
     let graph = &bundle.graph;
     let ms = read_measurements(&args.measurements, graph.node_count())?;
-    let sigma = resolve_sigma(args.measurement_sigma, pooled_sigma(&ms))?;
+    let sigma = resolve_sigma(args.measurement_sigma, pooled_sigma(&ms))
+        .with_context(|| format!("{}", args.measurements.display()))?;
     let robots = ms.iter().map(|m| m.robot + 1).max().unwrap_or(1);
     let params = GbpParams {
         kappa: args.smoothness_kappa,

@@ -6,10 +6,10 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use swarmrank_agent::transport::LinkId;
 use swarmrank_agent::transport::iox::{IoxEndpoint, SwarmQos, make_config, names};
 use swarmrank_agent::transport::memory::LinkRole;
 use swarmrank_agent::transport::spec::{ClockMode, LaunchSpec, WorldSpec};
+use swarmrank_agent::transport::{LinkId, supervise};
 
 use super::LaunchOptions;
 use super::children::{Children, Role, locate};
@@ -141,6 +141,43 @@ fn fresh_state_dir(out: &Path) -> Result<PathBuf> {
     Ok(d)
 }
 
+/// Every service of the swarm, with QoS sized for it; returns the endpoint and the control
+/// link.
+fn create_services(
+    prefix: &str,
+    n: usize,
+    run: &ResolvedRun,
+    opts: &LaunchOptions,
+    realtime: bool,
+) -> Result<(IoxEndpoint, LinkId)> {
+    let iox_cfg = make_config(prefix)?;
+    let nodes = run.bundle.graph.node_count();
+    let qos = SwarmQos::for_swarm(n, nodes, opts.report_window as usize);
+    let mut ep = IoxEndpoint::new(&iox_cfg, "coordinator")?;
+    for a in 0..n {
+        ep.add_link(&names::down(a), LinkRole::Hold, &qos.down)?;
+    }
+    ep.add_link(names::UP, LinkRole::Hold, &qos.up)?;
+    if realtime {
+        ep.add_link(names::GBP, LinkRole::Hold, &qos.gbp)?;
+    }
+    ep.add_link(names::REPORT, LinkRole::Receive, &qos.report)?;
+    let control_link = ep.add_link(names::CONTROL, LinkRole::Send, &qos.control)?;
+    Ok((ep, control_link))
+}
+
+/// Context for a failure that running out of file descriptors can cause (iceoryx2 then says
+/// only `EventCreateError(InternalFailure)`): every agent holds several.
+fn fd_hint(agents: usize, what: &str) -> String {
+    match supervise::open_files_limit() {
+        Some(limit) => format!(
+            "{what} for {agents} agents (the open-file limit is {limit}: if that is too few, \
+             raise it with `ulimit -n`, e.g. `ulimit -n 65536`)"
+        ),
+        None => format!("{what} for {agents} agents"),
+    }
+}
+
 /// Resolves `cfg`, writes the spec and plan, creates the services and spawns the children.
 pub fn prepare(cfg: &RunConfig, opts: &LaunchOptions, out: &Path) -> Result<Prepared> {
     let run = resolve(cfg)?;
@@ -164,19 +201,8 @@ pub fn prepare(cfg: &RunConfig, opts: &LaunchOptions, out: &Path) -> Result<Prep
     )?;
 
     // Every service first, with the final QoS; children open them with the same values.
-    let iox_cfg = make_config(&prefix)?;
-    let nodes = run.bundle.graph.node_count();
-    let qos = SwarmQos::for_swarm(n, nodes, opts.report_window as usize);
-    let mut ep = IoxEndpoint::new(&iox_cfg, "coordinator")?;
-    for a in 0..n {
-        ep.add_link(&names::down(a), LinkRole::Hold, &qos.down)?;
-    }
-    ep.add_link(names::UP, LinkRole::Hold, &qos.up)?;
-    if spec.realtime() {
-        ep.add_link(names::GBP, LinkRole::Hold, &qos.gbp)?;
-    }
-    ep.add_link(names::REPORT, LinkRole::Receive, &qos.report)?;
-    let control_link = ep.add_link(names::CONTROL, LinkRole::Send, &qos.control)?;
+    let (ep, control_link) = create_services(&prefix, n, &run, opts, spec.realtime())
+        .with_context(|| fd_hint(n, "creating the iceoryx2 services"))?;
 
     let state_dir = faults::needs_journal(&run.plan)
         .then(|| fresh_state_dir(out))
@@ -188,9 +214,11 @@ pub fn prepare(cfg: &RunConfig, opts: &LaunchOptions, out: &Path) -> Result<Prep
         state_dir,
     };
     let mut kids = Children::default();
-    kids.spawn(Role::World, &world_bin, &args.world())?;
+    kids.spawn(Role::World, &world_bin, &args.world())
+        .with_context(|| fd_hint(n, "starting the world"))?;
     for a in 0..n {
-        kids.spawn(Role::Agent(a as u16), &agent_bin, &args.agent(a))?;
+        kids.spawn(Role::Agent(a as u16), &agent_bin, &args.agent(a))
+            .with_context(|| fd_hint(n, "starting the agents"))?;
     }
     Ok(Prepared {
         run,

@@ -35,7 +35,14 @@ pub fn resolve_sigma(arg: Option<f64>, pooled: Option<f64>) -> Result<f64> {
     match arg {
         Some(s) if s.is_finite() && s > 0.0 => Ok(s),
         Some(s) => bail!("--measurement-sigma must be positive, got {s}"),
-        None => Ok(pooled.unwrap_or(1.0)),
+        None => match pooled {
+            None => Ok(1.0),
+            Some(s) if s.is_finite() && s > 0.0 => Ok(s),
+            Some(s) => bail!(
+                "the readings' pooled σ (from repeat visits) is {s}: the values are too large \
+                 or too spread to estimate it; rescale them or give --measurement-sigma"
+            ),
+        },
     }
 }
 

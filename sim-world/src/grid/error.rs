@@ -4,9 +4,19 @@ use swarmrank_agent::map::NodeId;
 
 use super::cell::Cell;
 
+/// A coordinate for a message: millimetres, or scientific notation where that would print
+/// hundreds of digits (a map with a coordinate of 1e300).
+fn metres(v: f64) -> String {
+    if v.abs() < 1e9 {
+        format!("{v:.3}")
+    } else {
+        format!("{v:.3e}")
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum GridError {
-    #[error("cell size must be a positive finite number of metres, got {0}")]
+    #[error("cell size must be a positive finite number of metres, got {}", metres(*.0))]
     InvalidCellSize(f64),
     #[error("invalid map metadata: {0}")]
     InvalidMeta(String),
@@ -16,9 +26,13 @@ pub enum GridError {
     BadAscii { line: usize, reason: String },
     #[error("the patrol graph has no nodes")]
     NoNodes,
-    #[error("node {node} at ({x:.3}, {y:.3}) m lies outside the grid")]
+    #[error("node {node} at ({}, {}) m lies outside the grid", metres(*x), metres(*y))]
     NodeOutsideGrid { node: NodeId, x: f64, y: f64 },
-    #[error("node {node}: no free cell within {max_snap_m} m of ({x:.3}, {y:.3}) m")]
+    #[error(
+        "node {node}: no free cell within {max_snap_m} m of ({}, {}) m",
+        metres(*x),
+        metres(*y)
+    )]
     NoFreeCellNear {
         node: NodeId,
         x: f64,
