@@ -82,6 +82,7 @@ pub fn core_config(run: &ResolvedRun) -> CoreConfig {
         trace_every: run.config.trace_every,
         step_timeout_ns: u64::MAX,
         start_timeout_ns: u64::MAX,
+        settle_timeout_ns: u64::MAX,
         settle_max_steps: run.config.settle_max_steps,
     }
 }

@@ -22,6 +22,9 @@ pub struct CoreConfig {
     pub step_timeout_ns: u64,
     /// The same for step 0 (processes may still be warming up).
     pub start_timeout_ns: u64,
+    /// The same for a settle step (after the patrol the tick rate no longer matters, and a
+    /// settle step that times out counts towards giving up).
+    pub settle_timeout_ns: u64,
     /// After the patrol: at most this many settle steps, in which robots stay put and only
     /// messages and anti-entropy go on until every surviving table holds every measurement
     /// (0: no settle phase).

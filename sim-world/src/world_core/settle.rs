@@ -29,7 +29,15 @@ pub(super) struct Settling {
     pub census: Vec<Option<Vec<u32>>>,
     pub report: SettleReport,
     pub done: bool,
+    /// Settle steps in a row that closed at their deadline with an answer missing.
+    pub timeouts_in_a_row: u64,
 }
+
+/// Settle steps in a row that may close at their deadline before the phase gives up: a
+/// stalled or stopped agent must not hold the run for `settle_max_steps` deadlines, but one
+/// slow answer on a loaded machine must not end the phase early either (the in-process run
+/// never times out, and the two must agree).
+pub const SETTLE_TIMEOUTS_IN_A_ROW: u64 = 3;
 
 impl WorldCore {
     /// Starts the settle phase after the patrol's last closed step (a census step opens at
@@ -119,7 +127,7 @@ impl WorldCore {
             visits: vec![None; self.n],
             held: Vec::new(),
             replies: vec![None; self.n],
-            deadline: now.saturating_add(self.cfg.step_timeout_ns),
+            deadline: now.saturating_add(self.cfg.settle_timeout_ns),
         });
         self.phase = Phase::Replies;
         self.try_close();
@@ -147,7 +155,14 @@ impl WorldCore {
         s.report.complete = survivors
             .iter()
             .all(|&a| s.rows[a].as_deref() == Some(ledger.as_slice()));
-        s.done = s.report.complete || timed_out || s.report.steps >= max;
+        s.timeouts_in_a_row = if timed_out {
+            s.timeouts_in_a_row + 1
+        } else {
+            0
+        };
+        s.done = s.report.complete
+            || s.timeouts_in_a_row >= SETTLE_TIMEOUTS_IN_A_ROW
+            || s.report.steps >= max;
     }
 }
 

@@ -6,6 +6,7 @@ use swarmrank_agent::transport::frames::{ControlRequest, Visit};
 use swarmrank_agent::wire::{Envelope, Header, PROTOCOL_VERSION, Payload};
 
 use super::process::RESEND_EVERY;
+use super::settle::SETTLE_TIMEOUTS_IN_A_ROW;
 use super::*;
 use crate::channel::CommsConfig;
 use crate::faults::{FaultPlan, parse_fault_flag};
@@ -43,6 +44,7 @@ fn core(flags: &[&str], comms: CommsConfig) -> WorldCore {
         trace_every: 10,
         step_timeout_ns: TIMEOUT,
         start_timeout_ns: TIMEOUT,
+        settle_timeout_ns: TIMEOUT,
         settle_max_steps: 300,
     };
     let mut c = WorldCore::new(world(), cfg, &comms, plan, 5, N);
@@ -421,7 +423,7 @@ fn the_settle_phase_takes_a_census_then_ends_when_every_table_is_whole() {
 }
 
 #[test]
-fn settling_stops_at_its_bound_or_at_a_timeout() {
+fn settling_stops_at_its_bound_or_after_repeated_timeouts() {
     let mut c = core(&[], CommsConfig::default());
     let mut log = Log::default();
     run_to(&mut c, 10, &[], &mut log);
@@ -434,12 +436,33 @@ fn settling_stops_at_its_bound_or_at_a_timeout() {
     }
     let r = c.settle_report().expect("settled");
     assert_eq!((r.steps, r.complete), (300, false));
-    // A settle step nobody answers ends the phase at its deadline.
+    // Settle steps nobody answers end the phase after SETTLE_TIMEOUTS_IN_A_ROW deadlines.
+    let mut c = core(&[], CommsConfig::default());
+    run_to(&mut c, 10, &[], &mut log);
+    c.begin_settle(0);
+    let mut now = 0;
+    for k in 1..=SETTLE_TIMEOUTS_IN_A_ROW {
+        let _ = std::iter::from_fn(|| c.poll()).count();
+        now += TIMEOUT;
+        c.handle_timeout(now);
+        assert_eq!(c.settle_done(), k == SETTLE_TIMEOUTS_IN_A_ROW, "after {k}");
+        if !c.settle_done() {
+            c.advance(now);
+        }
+    }
+    assert_eq!(c.settle_report().map(|r| r.complete), Some(false));
+    // One slow settle step does not end it: the next answers and the tables are whole.
     let mut c = core(&[], CommsConfig::default());
     run_to(&mut c, 10, &[], &mut log);
     c.begin_settle(0);
     let _ = std::iter::from_fn(|| c.poll()).count();
     c.handle_timeout(TIMEOUT);
+    assert!(!c.settle_done());
+    c.advance(TIMEOUT);
+    answer_settle(&mut c, &[]);
     assert!(c.settle_done());
-    assert_eq!(c.settle_report().map(|r| r.complete), Some(false));
+    assert_eq!(
+        c.settle_report().map(|r| (r.steps, r.complete)),
+        Some((2, true))
+    );
 }

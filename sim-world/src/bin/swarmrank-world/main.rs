@@ -133,6 +133,7 @@ fn run() -> Result<()> {
         trace_every: spec.trace_every,
         step_timeout_ns: timeout_ms.saturating_mul(1_000_000),
         start_timeout_ns: timeout_ms.max(5_000).saturating_mul(1_000_000),
+        settle_timeout_ns: timeout_ms.max(1_000).saturating_mul(1_000_000),
         settle_max_steps: plan.settle_max_steps,
     };
     let core = WorldCore::new(
