@@ -75,16 +75,7 @@ pub struct ResultDir {
 impl ResultDir {
     /// Locks `out`, recovers or clears what a killed run left, and makes the staging folder.
     pub fn begin(out: &Path) -> Result<ResultDir, ResultDirError> {
-        let name = out
-            .file_name()
-            .and_then(|n| n.to_str())
-            .ok_or_else(|| ResultDirError::NoName(out.to_path_buf()))?
-            .to_string();
-        let parent = match out.parent() {
-            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-            _ => PathBuf::from("."),
-        };
-        std::fs::create_dir_all(&parent).map_err(io("creating", &parent))?;
+        let (name, parent) = name_and_parent(out)?;
         let lock = take_lock(out, &parent.join(format!(".{name}.lock")))?;
         recover(out, &parent, &name)?;
         check_contents(out)?;
@@ -138,16 +129,23 @@ impl Drop for ResultDir {
 /// Locks a folder that is updated in place (a sweep's, resumable part by part) for the life of
 /// the returned file: a second run on it is refused.
 pub fn lock_folder(out: &Path) -> Result<File, ResultDirError> {
+    let (name, parent) = name_and_parent(out)?;
+    take_lock(out, &parent.join(format!(".{name}.lock")))
+}
+
+/// `out`'s folder name and its parent (created), where the lock and staging folders go.
+fn name_and_parent(out: &Path) -> Result<(String, PathBuf), ResultDirError> {
     let name = out
         .file_name()
         .and_then(|n| n.to_str())
-        .ok_or_else(|| ResultDirError::NoName(out.to_path_buf()))?;
+        .ok_or_else(|| ResultDirError::NoName(out.to_path_buf()))?
+        .to_string();
     let parent = match out.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
     };
     std::fs::create_dir_all(&parent).map_err(io("creating", &parent))?;
-    take_lock(out, &parent.join(format!(".{name}.lock")))
+    Ok((name, parent))
 }
 
 /// Writes one file whole: `write` fills a hidden sibling (`.NAME.partial.EXT`, the extension
