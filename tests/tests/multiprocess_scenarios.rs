@@ -468,3 +468,35 @@ fn realtime_runs_fault_plans_and_a_lossy_partitioned_channel_and_loses_nothing()
     assert_complete_tables(&rj, &[0, 1, 2, 3, 4, 5, 6, 7]);
     assert!(ledger(&rj)["settle_steps"].as_u64() > Some(0));
 }
+
+/// Every agent's table reaches the ledger at any team size: tables go in chunks that fit the
+/// links' slots, and an agent exits only once the world has read its final account (its
+/// publisher goes with its process). 256 agents on broughton: the ledger is there, nothing is
+/// lost, every agent gave its account.
+#[test]
+fn every_table_of_256_agents_reaches_the_ledger() {
+    let p = prefix();
+    let swarm = Swarm::launch(
+        &p,
+        &[
+            "--lockstep",
+            "--map",
+            "broughton",
+            "--agents",
+            "256",
+            "--steps",
+            "30",
+            "--no-stop-at-consensus",
+        ],
+    );
+    let (_swarm, rj) = finish(swarm, 30);
+    let l = ledger(&rj);
+    assert_eq!(l["measurements_lost"], 0, "{l}");
+    assert_eq!(l["tables_identical"], true, "{l}");
+    assert_eq!(l["surviving_agents"].as_array().map(Vec::len), Some(256));
+    let agents = rj["launch"]["agents"].as_array().expect("agents");
+    assert!(
+        agents.iter().all(|a| a["stats"].is_object()),
+        "an account is missing"
+    );
+}

@@ -160,6 +160,10 @@ pub enum ToAgent<'a> {
     Tick { step: u64 },
     /// Send [`FromAgent::Final`] and exit.
     Stop,
+    /// The world has the agent's final account: it may exit. An agent's publisher goes with
+    /// its process, so frames it sent that were not read yet would be lost if it exited at
+    /// once; it waits for this (a bounded while) instead.
+    Release,
     /// The settle phase after the patrol: handle `batch`, then only anti-entropy; answer with
     /// [`FromAgent::Settled`].
     Settle {
@@ -202,22 +206,26 @@ pub enum FromAgent<'a> {
         agent: u16,
         stats: ProcessStats,
     },
-    /// The agent's statistics table at the end (`StatsTable::counts()`: robot-major counts,
-    /// `robot * nodes + node`), sent just before [`FromAgent::Final`] for the ledger check.
+    /// One chunk of the agent's statistics table (`StatsTable::counts()`: robot-major counts,
+    /// `robot * nodes + node`; see `table_chunks`): at the end, just before
+    /// [`FromAgent::Final`], for the ledger check (`census_step` None), or for the settle
+    /// census, just before that step's [`FromAgent::Settled`].
     Table {
         agent: u16,
+        census_step: Option<u64>,
+        offset: u32,
+        total: u32,
         counts: Vec<u32>,
     },
     /// The answer to [`ToAgent::Settle`]: the envelopes to relay and how many measurements of
-    /// each robot the table holds (row sums, by robot id).
+    /// each robot the table holds (row sums, by robot id). At the census its table went
+    /// ahead as [`FromAgent::Table`] chunks.
     Settled {
         agent: u16,
         step: u64,
         #[serde(borrow)]
         out: Vec<Bytes<'a>>,
         rows: Vec<u64>,
-        /// The census: the table's counts, robot-major (`StatsTable::counts()`).
-        counts: Option<Vec<u32>>,
     },
 }
 
@@ -358,11 +366,13 @@ pub enum ToCoordinator<'a> {
         agent: u16,
         stats: ProcessStats,
     },
-    /// An agent's table counts at the end, forwarded with the entries of the envelopes still
-    /// travelling to it folded in (max count per entry, as its merge would: the run stops,
-    /// the radio does not).
+    /// One chunk of an agent's table counts at the end (see `table_chunks`), forwarded with
+    /// the entries of the envelopes still travelling to it folded in (max count per entry, as
+    /// its merge would: the run stops, the radio does not).
     Table {
         agent: u16,
+        offset: u32,
+        total: u32,
         counts: Vec<u32>,
     },
     Done(WorldSummary),

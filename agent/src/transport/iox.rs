@@ -164,7 +164,8 @@ impl SwarmQos {
                 max_publishers: 1 + s,
                 max_subscribers: 1 + s,
                 max_nodes: 2 + 2 * s,
-                buffer: report_window + report_window / 2 + agents + 8,
+                // The records in flight, then every agent's forwarded table and final account.
+                buffer: report_window + report_window / 2 + 2 * agents + 8,
                 max_frame: record,
             },
             control: LinkQos {

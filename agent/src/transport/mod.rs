@@ -24,6 +24,7 @@ pub mod memory;
 pub mod shell;
 pub mod spec;
 pub mod split;
+pub mod table_chunks;
 
 #[cfg(feature = "ipc")]
 pub mod iox;

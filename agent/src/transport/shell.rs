@@ -16,10 +16,15 @@ use super::frames::{
     Bytes, FromAgent, LatencySummary, ProcessStats, TelemetryRef, ToAgent, Visit, WireCounters,
     decode_frame, encode_frame,
 };
+use super::table_chunks::{chunk_len, chunks};
 use super::{LinkId, Received, Transport, Wake, monotonic_ns};
 use crate::journal::{Journal, JournalRecord};
 use crate::machine::{Agent, AgentHost, EstimatorKind, MeasurementLog};
 use crate::wire::encode;
+
+/// How long an agent waits, after its final account, for the world's [`ToAgent::Release`]
+/// (a driver that never sends one costs this much at the end).
+pub const RELEASE_TIMEOUT: Duration = Duration::from_secs(2);
 
 /// The links the shell uses.
 #[derive(Debug, Clone, Copy)]
@@ -185,16 +190,12 @@ impl AgentShell {
             tracing::warn!(agent = self.host.agent().id(), "{e}");
         }
         // The table's counts for the end-of-run ledger check, then the final account.
-        let mut buf = Vec::new();
-        let table = FromAgent::Table {
-            agent: self.id(),
-            counts: self.host.agent().table().counts(),
-        };
-        if encode_frame(self.opts.run_id, &table, &mut buf).is_ok()
-            && let Err(e) = t.send(self.links.up, &buf, false)
-        {
-            // A table too large for the link must not cost the final account.
-            tracing::warn!(agent = self.host.agent().id(), "table not sent: {e}");
+        for buf in self.table_frames(None) {
+            if let Err(e) = t.send(self.links.up, &buf, false) {
+                // A chunk that cannot go must not cost the final account.
+                tracing::warn!(agent = self.host.agent().id(), "table not sent: {e}");
+                break;
+            }
         }
         let mut stats = usage();
         stats.pid = self.pid;
@@ -215,8 +216,30 @@ impl AgentShell {
         .is_ok()
         {
             t.send(self.links.up, &buf, true)?;
+            self.await_release(t)?;
         }
         Ok(exit)
+    }
+
+    /// After the final account: waits until the world confirms it has read it
+    /// ([`ToAgent::Release`]), at most [`RELEASE_TIMEOUT`].
+    fn await_release<T: Transport>(&mut self, t: &mut T) -> Result<(), T::Error> {
+        let deadline = monotonic_ns().saturating_add(RELEASE_TIMEOUT.as_nanos() as u64);
+        let (down, run_id) = (self.links.down, self.opts.run_id);
+        let mut released = false;
+        while !released {
+            t.receive(&mut |r: Received<'_>| {
+                released |=
+                    r.link == down && matches!(decode_frame(r.bytes, run_id), Ok(ToAgent::Release));
+            })?;
+            let now = monotonic_ns();
+            if released || now >= deadline {
+                break;
+            }
+            let left = Duration::from_nanos(deadline - now);
+            t.wait(left.min(Duration::from_millis(50)))?;
+        }
+        Ok(())
     }
 
     fn hello<T: Transport>(&mut self, t: &mut T) -> Result<(), T::Error> {
@@ -270,6 +293,7 @@ impl AgentShell {
                 }
             }
             ToAgent::Stop => self.stop = true,
+            ToAgent::Release => {}
             ToAgent::Settle {
                 step,
                 census,
@@ -345,17 +369,42 @@ impl AgentShell {
             .iter()
             .filter_map(|env| encode(env).ok())
             .collect();
+        if census {
+            for buf in self.table_frames(Some(step)) {
+                self.pending.push((self.links.up, buf, false));
+            }
+        }
         let reply = FromAgent::Settled {
             agent: self.host.agent().id(),
             step,
             out: encoded.iter().map(|b| Bytes(b)).collect(),
             rows,
-            counts: census.then(|| self.host.agent().table().counts()),
         };
         let mut buf = Vec::new();
         if encode_frame(self.opts.run_id, &reply, &mut buf).is_ok() {
             self.pending.push((self.links.up, buf, true));
         }
+    }
+
+    /// The table's counts as [`FromAgent::Table`] frames of one chunk each.
+    fn table_frames(&self, census_step: Option<u64>) -> Vec<Vec<u8>> {
+        let counts = self.host.agent().table().counts();
+        let len = chunk_len(self.host.agent().table().nodes());
+        chunks(&counts, len)
+            .into_iter()
+            .filter_map(|(offset, part)| {
+                let frame = FromAgent::Table {
+                    agent: self.host.agent().id(),
+                    census_step,
+                    offset,
+                    total: counts.len() as u32,
+                    counts: part.to_vec(),
+                };
+                let mut buf = Vec::new();
+                encode_frame(self.opts.run_id, &frame, &mut buf).ok()?;
+                Some(buf)
+            })
+            .collect()
     }
 
     fn push_telemetry_frame(&mut self, step: u64) {
@@ -505,6 +554,7 @@ mod tests {
         let mut replies = Vec::new();
         let mut final_stats = None;
         let mut table = None;
+        let mut assembly = crate::transport::table_chunks::TableAssembly::default();
         world
             .receive(
                 &mut |r| match decode_frame::<FromAgent<'_>>(r.bytes, RUN).unwrap() {
@@ -521,7 +571,15 @@ mod tests {
                         Telemetry::decode(&telemetry).unwrap(),
                     )),
                     FromAgent::Final { stats, .. } => final_stats = Some(stats),
-                    FromAgent::Table { counts, .. } => table = Some(counts),
+                    FromAgent::Table {
+                        offset,
+                        total,
+                        counts,
+                        ..
+                    } => {
+                        assembly.add(offset, total, &counts);
+                        table = assembly.complete().map(<[u32]>::to_vec);
+                    }
                     FromAgent::Hello { .. } | FromAgent::Telemetry { .. } => {}
                     FromAgent::Settled { .. } => panic!("no settle frame was sent"),
                 },

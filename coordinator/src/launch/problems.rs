@@ -47,7 +47,7 @@ pub fn problems(info: &LaunchInfo, report: &RunReport) -> Vec<String> {
         } else {
             format!(
                 "the ledger was not checked: no table from agents {}",
-                silent.join(", ")
+                list(&silent)
             )
         });
     }
@@ -70,6 +70,14 @@ pub fn problems(info: &LaunchInfo, report: &RunReport) -> Vec<String> {
         _ => {}
     }
     out
+}
+
+/// At most ten ids, then how many more.
+fn list(ids: &[String]) -> String {
+    match ids.len() {
+        0..=10 => ids.join(", "),
+        n => format!("{} and {} more", ids[..10].join(", "), n - 10),
+    }
 }
 
 /// The exit code of a launch that wrote its outputs (`None`: clean).

@@ -16,6 +16,7 @@ use swarmrank_agent::transport::frames::{
     encode_frame,
 };
 use swarmrank_agent::transport::iox::IoxTransport;
+use swarmrank_agent::transport::table_chunks::TableAssembly;
 use swarmrank_agent::transport::{LinkId, Received, Transport, Wake, supervise};
 
 use super::children::{Children, Role, describe};
@@ -32,6 +33,8 @@ const POLL: Duration = Duration::from_millis(20);
 const ACK_EVERY: u64 = 16;
 /// After a stop request: how long the world gets to stop the agents and say `Done`.
 const STOP_GRACE: Duration = Duration::from_millis(500);
+/// ... plus this much per agent (the world waits as long for their final accounts).
+const STOP_GRACE_PER_AGENT: Duration = Duration::from_millis(100);
 /// After a finish request (consensus): how long the world gets to settle and say `Done`.
 const FINISH_GRACE: Duration = Duration::from_secs(30);
 /// After `Done`: how long the children get to exit before SIGTERM, then SIGKILL.
@@ -51,6 +54,8 @@ pub struct Supervisor {
     pub finals: Vec<Option<ProcessStats>>,
     /// Each agent's table counts at the end, settled with what was travelling to it.
     pub tables: Vec<Option<Vec<u32>>>,
+    /// The tables' chunks as they come.
+    chunks: Vec<TableAssembly>,
     /// Per agent: the last step processed before its unplanned death was noticed.
     pub died: Vec<Option<u64>>,
     /// Process faults the world asked for, not carried out yet.
@@ -127,6 +132,7 @@ impl Supervisor {
             done: None,
             finals: vec![None; n],
             tables: vec![None; n],
+            chunks: vec![TableAssembly::default(); n],
             died: vec![None; n],
             commands: Vec::new(),
             process_faults: vec![Vec::new(); n],
@@ -281,7 +287,7 @@ impl Supervisor {
             let grace = if self.stop_reason == Some(LaunchStop::Consensus) {
                 FINISH_GRACE
             } else {
-                STOP_GRACE
+                STOP_GRACE + STOP_GRACE_PER_AGENT * self.finals.len() as u32
             };
             let d = *self
                 .stop_deadline
@@ -334,9 +340,18 @@ impl Supervisor {
                     }
                 }
                 Ok(ToCoordinator::Done(summary)) => self.done = Some(summary),
-                Ok(ToCoordinator::Table { agent, counts }) => {
-                    if let Some(t) = self.tables.get_mut(usize::from(agent)) {
-                        *t = Some(counts);
+                Ok(ToCoordinator::Table {
+                    agent,
+                    offset,
+                    total,
+                    counts,
+                }) => {
+                    let a = usize::from(agent);
+                    if let Some(t) = self.chunks.get_mut(a)
+                        && t.add(offset, total, &counts)
+                        && let Some(whole) = t.complete()
+                    {
+                        self.tables[a] = Some(whole.to_vec());
                     }
                 }
                 Ok(ToCoordinator::Control {

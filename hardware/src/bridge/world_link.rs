@@ -259,6 +259,8 @@ impl WorldLink {
             }
             FromAgent::Final { agent, stats } if agent == self.robot => {
                 self.final_stats = Some(stats);
+                // Its account is read: it may exit.
+                self.send(&ToAgent::Release, out);
             }
             _ => {}
         }

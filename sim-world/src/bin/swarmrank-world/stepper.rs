@@ -37,6 +37,7 @@ use swarmrank_agent::transport::frames::{
     Bytes, ProcessStats, StopReason, ToAgent, ToCoordinator, encode_frame,
 };
 use swarmrank_agent::transport::spec::{ClockMode, LaunchSpec};
+use swarmrank_agent::transport::table_chunks::TableAssembly;
 use swarmrank_agent::transport::{LinkId, Transport, Wake, monotonic_ns, supervise};
 use swarmrank_agent::wire::{Envelope, encode};
 use swarmrank_sim_world::world_core::{AgentInput, Batch, Output, StepEvent, WorldCore};
@@ -48,7 +49,11 @@ use control::ControlWait;
 const NOTIFY_EVERY: u64 = 32;
 /// How long the world waits for every agent's hello, and for final accounts at the end.
 const HELLO_TIMEOUT: Duration = Duration::from_secs(30);
-const FINAL_TIMEOUT: Duration = Duration::from_millis(400);
+/// At the end: how long without a new final account before the world stops waiting.
+const FINAL_TIMEOUT: Duration = Duration::from_millis(1500);
+/// At most this much per agent in all, while accounts keep coming: hundreds of agents
+/// stopping at once on a few cores take seconds to send their tables and accounts.
+const FINAL_TIMEOUT_PER_AGENT: Duration = Duration::from_millis(100);
 /// Longest single wait (between parent checks).
 const POLL: Duration = Duration::from_millis(100);
 /// Steps whose records may wait for telemetry at once (below the agents' `down` buffer of
@@ -108,8 +113,12 @@ pub struct Stepper {
     /// others get a `Tick`).
     contacted_now: Vec<bool>,
     finals: Vec<Option<ProcessStats>>,
-    /// Each agent's table counts at the end (`FromAgent::Table`).
-    tables: Vec<Option<Vec<u32>>>,
+    /// Agents told they may exit (their final account is in).
+    released: Vec<bool>,
+    /// Each agent's table counts at the end (`FromAgent::Table` chunks).
+    tables: Vec<TableAssembly>,
+    /// Each agent's table at the settle census, with the census step.
+    census: Vec<(u64, TableAssembly)>,
     acked: u64,
     stop: Option<StopReason>,
     /// The coordinator asked to finish (consensus): settle before `Done`.
@@ -153,7 +162,9 @@ impl Stepper {
             late_telemetry: vec![None; n],
             contacted_now: vec![false; n],
             finals: vec![None; n],
-            tables: vec![None; n],
+            released: vec![false; n],
+            tables: vec![TableAssembly::default(); n],
+            census: vec![(0, TableAssembly::default()); n],
             acked: 0,
             stop: None,
             finish: false,

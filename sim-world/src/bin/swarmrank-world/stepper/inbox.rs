@@ -4,6 +4,7 @@
 
 use anyhow::{Context, Result};
 use swarmrank_agent::transport::frames::{Bytes, FromAgent, ToWorld, decode_frame};
+use swarmrank_agent::transport::table_chunks::TableAssembly;
 use swarmrank_agent::transport::{LinkId, Received, Transport};
 use swarmrank_agent::wire::{Envelope, decode};
 use swarmrank_sim_world::world_core::Reply;
@@ -83,16 +84,35 @@ impl Stepper {
         match frame {
             FromAgent::Hello { .. } => self.on_hello(agent),
             FromAgent::Final { stats, .. } => self.finals[agent] = Some(stats),
-            FromAgent::Table { counts, .. } => self.tables[agent] = Some(counts),
-            FromAgent::Settled {
-                step,
-                out,
-                rows,
+            FromAgent::Table {
+                census_step,
+                offset,
+                total,
                 counts,
                 ..
             } => {
+                let table = match census_step {
+                    None => &mut self.tables[agent],
+                    Some(step) => {
+                        let (at, t) = &mut self.census[agent];
+                        if *at != step {
+                            (*at, *t) = (step, TableAssembly::default());
+                        }
+                        t
+                    }
+                };
+                if !table.add(offset, total, &counts) {
+                    self.frames_dropped += 1;
+                }
+            }
+            FromAgent::Settled {
+                step, out, rows, ..
+            } => {
                 let out = self.decode_out(&out);
                 let reply = Reply { next: None, out };
+                // At the census its table came ahead, in chunks.
+                let (at, t) = &mut self.census[agent];
+                let counts = if *at == step { t.take() } else { None };
                 self.core.handle_settled(agent, step, reply, rows, counts);
             }
             // Direct realtime: estimates changed by peer messages, sent on a tick.

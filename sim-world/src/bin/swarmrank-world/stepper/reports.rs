@@ -10,10 +10,11 @@ use swarmrank_agent::transport::frames::{
     AppliedFault, Bytes, StepRecord, StopReason, ToAgent, ToCoordinator, WireChannelStats,
     WorldSummary, encode_frame,
 };
+use swarmrank_agent::transport::table_chunks::{chunks, report_chunk_len};
 use swarmrank_agent::transport::{Transport, monotonic_ns, supervise};
 use swarmrank_sim_world::channel::ChannelStats;
 
-use super::{FINAL_TIMEOUT, NOTIFY_EVERY, POLL, Record, Stepper};
+use super::{FINAL_TIMEOUT, FINAL_TIMEOUT_PER_AGENT, NOTIFY_EVERY, POLL, Record, Stepper};
 
 pub fn wire_stats(s: ChannelStats) -> WireChannelStats {
     WireChannelStats {
@@ -109,28 +110,45 @@ impl Stepper {
                 let _ = t.send(self.links.down[a], &self.buf, true);
             }
         }
-        let deadline = Instant::now() + FINAL_TIMEOUT;
+        // Until every awaited account is in, or none came for FINAL_TIMEOUT (a loaded machine
+        // stops hundreds of agents slowly; the wait follows their progress), at most
+        // FINAL_TIMEOUT_PER_AGENT per agent in all.
+        let start = Instant::now();
+        let cap = start + FINAL_TIMEOUT + FINAL_TIMEOUT_PER_AGENT * self.n as u32;
+        let mut deadline = start + FINAL_TIMEOUT;
+        let mut got = 0;
         loop {
             // A second signal must not cut the final accounts short: ignore `stop` here.
             let _ = self.drain(t);
             if (0..self.n).all(|a| !self.awaited(a) || self.finals[a].is_some()) {
                 break;
             }
+            self.release_reported(t);
             let now = Instant::now();
+            let have = self.finals.iter().flatten().count();
+            if have > got {
+                got = have;
+                deadline = (now + FINAL_TIMEOUT).min(cap);
+            }
             if now >= deadline {
                 break;
             }
             let _ = t.wait((deadline - now).min(POLL));
         }
+        self.release_reported(t);
         let nodes = self.spec.world.truth.len();
         for a in 0..self.n {
             if let Some(mut counts) = self.tables[a].take() {
                 self.core.fold_in_flight(a, nodes, &mut counts);
-                let table = ToCoordinator::Table {
-                    agent: a as u16,
-                    counts,
-                };
-                let _ = self.send_coordinator(t, &table, false);
+                for (offset, part) in chunks(&counts, report_chunk_len(self.n, nodes)) {
+                    let table = ToCoordinator::Table {
+                        agent: a as u16,
+                        offset,
+                        total: counts.len() as u32,
+                        counts: part.to_vec(),
+                    };
+                    let _ = self.send_coordinator(t, &table, false);
+                }
             }
             if let Some(stats) = self.finals[a] {
                 let fin = ToCoordinator::Final {
@@ -142,6 +160,20 @@ impl Stepper {
         }
         let summary = self.summary(reason, last);
         self.send_coordinator(t, &ToCoordinator::Done(summary), true)
+    }
+
+    /// Lets every agent whose final account is in exit ([`ToAgent::Release`]), once.
+    fn release_reported<T: Transport>(&mut self, t: &mut T) {
+        let mut buf = Vec::new();
+        if encode_frame(self.spec.run_id, &ToAgent::Release, &mut buf).is_err() {
+            return;
+        }
+        for a in 0..self.n {
+            if self.finals[a].is_some() && !self.released[a] {
+                self.released[a] = true;
+                let _ = t.send(self.links.down[a], &buf, true);
+            }
+        }
     }
 
     fn summary(&self, reason: StopReason, last: u64) -> WorldSummary {
