@@ -162,6 +162,17 @@ fn malformed_files_name_file_line_and_field() {
             "{msg}"
         );
     }
+    // A finished trial whose file lost rows (cut short or edited) is refused, naming it.
+    let (e, msg) = broken(files::MEASUREMENTS, |t| {
+        let mut lines: Vec<&str> = t.lines().collect();
+        lines.pop();
+        lines.join("\n") + "\n"
+    });
+    assert!(matches!(e, TrialError::Content { .. }), "{msg}");
+    assert!(
+        msg.contains("measurements.csv") && msg.contains("[counts]"),
+        "{msg}"
+    );
     // A missing column is reported at the header.
     let (e, msg) = broken(files::MEASUREMENTS, |t| t.replacen("value", "val", 1));
     assert_eq!(e.line_field(), Some((1, "value")), "{msg}");

@@ -263,14 +263,16 @@ impl TrialReader {
         sort_by_time(&mut poses, |r| r.t_s);
         sort_by_time(&mut arrivals, |r| r.t_s);
         sort_by_time(&mut measurements, |r| r.t_s);
-        Ok(Trial {
+        let trial = Trial {
             dir: dir.to_owned(),
             meta,
             rssi,
             poses,
             arrivals,
             measurements,
-        })
+        };
+        check_counts(&trial, !self.measurements_only)?;
+        Ok(trial)
     }
 
     /// Loads a trial folder, or a folder whose sub-folders are the rovers' trial folders of one
@@ -324,6 +326,39 @@ impl TrialReader {
         out.meta.counts = Some(out.counts());
         Ok(out)
     }
+}
+
+/// A finished trial (its recorder wrote `[counts]` last) must hold exactly the rows it
+/// counted in every file it has: fewer means a file was cut short or edited, and the trial
+/// would look whole. A trial without `[counts]` was cut short while recording and loads as
+/// what it has; an optional file that is absent is not checked.
+/// (`all`: the large files were read too, not only measurements and arrivals.)
+fn check_counts(t: &Trial, all: bool) -> Result<(), TrialError> {
+    let Some(want) = t.meta.counts else {
+        return Ok(());
+    };
+    let have = t.counts();
+    let mut files_rows = vec![
+        (files::ARRIVALS, want.arrivals, have.arrivals),
+        (files::MEASUREMENTS, want.measurements, have.measurements),
+    ];
+    if all {
+        files_rows.push((files::RSSI, want.rssi, have.rssi));
+        files_rows.push((files::POSES, want.poses, have.poses));
+    }
+    for (file, want, have) in files_rows {
+        // Only measurements.csv is required: a file left out on purpose is not a short one.
+        if want != have && t.dir.join(file).exists() {
+            return Err(TrialError::Content {
+                file: t.dir.join(file).display().to_string(),
+                reason: format!(
+                    "holds {have} rows, but trial.toml's [counts] says the recorder wrote {want}: \
+                     the file was cut short or edited"
+                ),
+            });
+        }
+    }
+    Ok(())
 }
 
 /// The description of several rover folders as one trial.
