@@ -264,9 +264,28 @@ fn malformed_trial_files_name_file_line_and_field() {
         })
     });
     assert!(e.contains("trial.toml") && e.contains("robots"), "{e}");
+    // A finished trial whose measurements.csv lost its rows: refused against its [counts].
     let e = replay_error(|d| {
         rewrite(&d.join("measurements.csv"), |t| {
             t.lines().take(1).collect::<String>() + "\n"
+        })
+    });
+    assert!(
+        e.contains("measurements.csv") && e.contains("holds 0 rows") && e.contains("[counts]"),
+        "{e}"
+    );
+    // A trial cut short while recording (no [counts]) with no measurement: nothing to replay.
+    let e = replay_error(|d| {
+        rewrite(&d.join("measurements.csv"), |t| {
+            t.lines().take(1).collect::<String>() + "\n"
+        });
+        rewrite(&d.join("trial.toml"), |t| {
+            let start = t.find("[counts]").expect("a finished trial has [counts]");
+            let rest = &t[start + "[counts]".len()..];
+            let end = rest
+                .find("\n[")
+                .map_or(t.len(), |i| start + "[counts]".len() + i + 1);
+            format!("{}{}", &t[..start], &t[end..])
         })
     });
     assert!(e.contains("no measurements"), "{e}");
