@@ -329,6 +329,11 @@ pub struct WorldSummary {
     pub consensus_waits: u64,
 }
 
+/// At the end of a run, the longest the world waits per agent for the final accounts while
+/// they keep coming (hundreds of agents stopping at once on a few cores take seconds); the
+/// coordinator's grace for an interrupted world is sized from the same figure.
+pub const FINAL_WAIT_PER_AGENT: std::time::Duration = std::time::Duration::from_millis(100);
+
 /// One fault event as the world carried it out.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct AppliedFault {

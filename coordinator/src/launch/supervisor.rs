@@ -12,8 +12,8 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use swarmrank_agent::transport::frames::{
-    ControlRequest, ProcessStats, StopReason, ToCoordinator, ToWorld, WorldSummary, decode_frame,
-    encode_frame,
+    ControlRequest, FINAL_WAIT_PER_AGENT, ProcessStats, StopReason, ToCoordinator, ToWorld,
+    WorldSummary, decode_frame, encode_frame,
 };
 use swarmrank_agent::transport::iox::IoxTransport;
 use swarmrank_agent::transport::table_chunks::TableAssembly;
@@ -33,8 +33,6 @@ const POLL: Duration = Duration::from_millis(20);
 const ACK_EVERY: u64 = 16;
 /// After a stop request: how long the world gets to stop the agents and say `Done`.
 const STOP_GRACE: Duration = Duration::from_millis(500);
-/// ... plus this much per agent (the world waits as long for their final accounts).
-const STOP_GRACE_PER_AGENT: Duration = Duration::from_millis(100);
 /// After a finish request (consensus): how long the world gets to settle and say `Done`.
 const FINISH_GRACE: Duration = Duration::from_secs(30);
 /// After `Done`: how long the children get to exit before SIGTERM, then SIGKILL.
@@ -287,7 +285,7 @@ impl Supervisor {
             let grace = if self.stop_reason == Some(LaunchStop::Consensus) {
                 FINISH_GRACE
             } else {
-                STOP_GRACE + STOP_GRACE_PER_AGENT * self.finals.len() as u32
+                STOP_GRACE + FINAL_WAIT_PER_AGENT * self.finals.len() as u32
             };
             let d = *self
                 .stop_deadline

@@ -51,9 +51,6 @@ const NOTIFY_EVERY: u64 = 32;
 const HELLO_TIMEOUT: Duration = Duration::from_secs(30);
 /// At the end: how long without a new final account before the world stops waiting.
 const FINAL_TIMEOUT: Duration = Duration::from_millis(1500);
-/// At most this much per agent in all, while accounts keep coming: hundreds of agents
-/// stopping at once on a few cores take seconds to send their tables and accounts.
-const FINAL_TIMEOUT_PER_AGENT: Duration = Duration::from_millis(100);
 /// Longest single wait (between parent checks).
 const POLL: Duration = Duration::from_millis(100);
 /// Steps whose records may wait for telemetry at once (below the agents' `down` buffer of

@@ -14,7 +14,8 @@ use swarmrank_agent::transport::table_chunks::{chunks, report_chunk_len};
 use swarmrank_agent::transport::{Transport, monotonic_ns, supervise};
 use swarmrank_sim_world::channel::ChannelStats;
 
-use super::{FINAL_TIMEOUT, FINAL_TIMEOUT_PER_AGENT, NOTIFY_EVERY, POLL, Record, Stepper};
+use super::{FINAL_TIMEOUT, NOTIFY_EVERY, POLL, Record, Stepper};
+use swarmrank_agent::transport::frames::FINAL_WAIT_PER_AGENT;
 
 pub fn wire_stats(s: ChannelStats) -> WireChannelStats {
     WireChannelStats {
@@ -112,9 +113,9 @@ impl Stepper {
         }
         // Until every awaited account is in, or none came for FINAL_TIMEOUT (a loaded machine
         // stops hundreds of agents slowly; the wait follows their progress), at most
-        // FINAL_TIMEOUT_PER_AGENT per agent in all.
+        // FINAL_WAIT_PER_AGENT per agent in all.
         let start = Instant::now();
-        let cap = start + FINAL_TIMEOUT + FINAL_TIMEOUT_PER_AGENT * self.n as u32;
+        let cap = start + FINAL_TIMEOUT + FINAL_WAIT_PER_AGENT * self.n as u32;
         let mut deadline = start + FINAL_TIMEOUT;
         let mut got = 0;
         loop {
