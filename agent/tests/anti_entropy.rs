@@ -62,6 +62,7 @@ fn params(id: u16, team: usize, every: u64, cap: usize) -> AgentParams {
         patrol_params: PatrolParams::default(),
         measurement_precision: 16.0,
         gbp: GbpParams::default(),
+        fit: Default::default(),
         schedule: Schedule::PerMeasurement(1),
         relay: true,
         relay_cap: 64,

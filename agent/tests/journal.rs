@@ -281,6 +281,7 @@ fn agent_factory() -> impl Fn(u16) -> Agent {
                 patrol_params: PatrolParams::default(),
                 measurement_precision: 25.0,
                 gbp: GbpParams::default(),
+                fit: Default::default(),
                 schedule: Schedule::PerMeasurement(2),
                 relay: true,
                 relay_cap: 64,

@@ -81,6 +81,8 @@ impl ConvergenceReport {
 /// One undirected edge as GBP sees it.
 #[derive(Debug, Clone, Copy)]
 struct EdgeRec {
+    /// Id of the graph edge (for [`GbpState::set_params`]).
+    edge: u32,
     w: f64,
     /// End nodes.
     a: u32,
@@ -151,8 +153,10 @@ impl GbpState {
             .iter()
             .zip(&weights)
             .zip(&slot_of)
-            .filter(|((e, _), _)| e.a != e.b)
-            .map(|((e, &w), s)| EdgeRec {
+            .enumerate()
+            .filter(|(_, ((e, _), _))| e.a != e.b)
+            .map(|(id, ((e, &w), s))| EdgeRec {
+                edge: id as u32,
                 w,
                 a: e.a as u32,
                 b: e.b as u32,
@@ -245,6 +249,19 @@ impl GbpState {
             self.unary[i] = [t.weighted_sum, t.prec_sum];
         }
         self.recompute_beliefs();
+        Ok(())
+    }
+
+    /// Changes the model's parameters (κ, damping, edge model) and keeps the messages: the
+    /// next iterations start from the old fixed point (warm start) and move to the new one.
+    /// Edge weights are computed exactly as [`GbpState::new`] computes them, so a state
+    /// retuned to κ converges to the same fixed point as one built with κ.
+    pub fn set_params(&mut self, graph: &PatrolGraph, params: GbpParams) -> Result<(), ModelError> {
+        let weights = params.edge_weights(graph)?;
+        for r in &mut self.edges {
+            r.w = weights[r.edge as usize];
+        }
+        self.damping = params.damping;
         Ok(())
     }
 
@@ -379,6 +396,21 @@ impl GbpState {
     /// Belief of `node` in canonical form `(η, Λ)`.
     pub fn belief(&self, node: NodeId) -> (f64, f64) {
         let b = self.belief[node];
+        (b[0], b[1])
+    }
+
+    /// Sum of the messages flowing into `node`, `(η, Λ)`: its belief without its own unary
+    /// factor (the cavity a robust kernel tests a measurement against).
+    pub fn inflow(&self, node: NodeId) -> (f64, f64) {
+        let (s, e) = (
+            self.node_start[node] as usize,
+            self.node_start[node + 1] as usize,
+        );
+        let mut b = [0.0; 2];
+        for m in &self.msg[s..e] {
+            b[0] += m[0];
+            b[1] += m[1];
+        }
         (b[0], b[1])
     }
 

@@ -6,24 +6,34 @@
 //! * [`gbp`]: Gaussian belief propagation on the patrol graph (the paper's estimator).
 //! * [`exact`]: the exact posterior by a direct solve (test oracle).
 //! * [`means`]: the non-spatial baselines (simple and visit-weighted means).
-//! * [`kappa`]: data-driven calibration of κ.
+//! * [`kappa`]: the variogram (moment) estimate of κ.
+//! * [`evidence`]: the type-II maximum-likelihood estimate of κ.
+//! * [`robust`]: Huber and DCS weights of measurement rows.
+//! * [`model_fit`]: what a replica learns about its model (κ, noise scale, robust weights,
+//!   robots' reliability) and the unary factors that follow.
 //! * [`precision`]: how a measurement's σ becomes its precision (the caller's choice).
 //! * [`value`]: [`Estimate`], Unknown or Known { mean, var }.
 
+pub mod evidence;
 pub mod exact;
 pub mod gbp;
 pub mod kappa;
 pub mod means;
 pub mod model;
+pub mod model_fit;
 pub mod precision;
+pub mod robust;
 pub mod stats_table;
 pub mod value;
 
+pub use evidence::{KappaFit, kappa_log_evidence, ml_kappa};
 pub use exact::exact_solve;
 pub use gbp::{ConvergenceReport, GbpState, Schedule, StopReason};
 pub use kappa::{KappaEstimate, variogram_kappa};
 pub use means::{simple_means, simple_means_into, visit_weighted_means, visit_weighted_means_into};
 pub use model::{EdgePrecision, GbpParams, ModelError};
+pub use model_fit::{Calibration, FitSettings, ModelFit, Refit};
 pub use precision::MeasurementPrecision;
+pub use robust::RobustKernel;
 pub use stats_table::{Entry, MergeStats, NodeTotals, RobotId, RowDelta, StatsError, StatsTable};
 pub use value::Estimate;

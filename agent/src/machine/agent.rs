@@ -7,7 +7,7 @@ use serde::Serialize;
 
 use super::anti_entropy::{AntiEntropy, MAX_DIGEST_ROWS, RESEND_ENTRIES_PER_MESSAGE};
 use super::params::AgentParams;
-use crate::estimate::{Entry, Estimate, GbpState, Schedule, StatsTable, means};
+use crate::estimate::{Entry, Estimate, GbpState, ModelFit, Schedule, StatsTable, means};
 use crate::map::NodeId;
 use crate::patrol::{PatrolContext, PatrolStrategy, make_strategy};
 use crate::rng::{SimRng, Stream, rng_for};
@@ -73,6 +73,9 @@ pub const GBP_MEASUREMENTS_PER_UPDATE: u64 = 1000;
 #[derive(Debug)]
 pub struct Agent {
     params: AgentParams,
+    ctx: Arc<PatrolContext>,
+    /// κ, noise scale and robust weights learned from the replica (plain when fixed).
+    fit: ModelFit,
     strategy: Box<dyn PatrolStrategy>,
     rng: SimRng,
     table: StatsTable,
@@ -139,7 +142,10 @@ impl Agent {
         );
         let table = StatsTable::for_robot(params.team_size, n, usize::from(params.id))?;
         let gbp = GbpState::new(graph, params.gbp)?;
+        let fit = ModelFit::new(params.fit, params.gbp, params.team_size, n);
         Ok(Agent {
+            ctx: Arc::clone(ctx),
+            fit,
             strategy,
             rng,
             table,
@@ -171,6 +177,20 @@ impl Agent {
     }
     pub fn counters(&self) -> &AgentCounters {
         &self.counters
+    }
+    /// The model this agent's GBP currently solves (κ, noise scale, reliabilities).
+    pub fn fit(&self) -> &ModelFit {
+        &self.fit
+    }
+    /// The unary factors of that model, one `(P, S)` per node: what the exact solve with
+    /// `fit().params()` must be given to be GBP's oracle.
+    pub fn model_unaries(&self) -> Vec<(f64, f64)> {
+        self.fit.unaries(&self.table)
+    }
+    /// This robot's measurement σ under the current model (the configured one times the
+    /// learned noise scale).
+    pub fn sigma(&self) -> f64 {
+        (self.fit.noise_scale() / self.params.measurement_precision).sqrt()
     }
     pub fn estimates(&self, kind: EstimatorKind) -> &[Estimate] {
         match kind {
@@ -341,12 +361,33 @@ impl Agent {
     fn refresh_node(&mut self, node: NodeId) {
         self.simple[node] = means::simple_mean_at(&self.table, node);
         self.weighted[node] = means::visit_weighted_mean_at(&self.table, node);
-        let t = self.table.node_totals(node);
+        if !self.fit.is_plain() {
+            self.fit
+                .reweight_node(&self.table, node, self.gbp.inflow(node));
+        }
+        let (p, s) = self.fit.unary(&self.table, node);
         // The table only holds validated entries, so the totals are a valid unary factor.
-        let _ = self.gbp.set_unary(node, t.prec_sum, t.weighted_sum);
+        let _ = self.gbp.set_unary(node, p, s);
+    }
+
+    /// Refits the model when the replica has grown enough (never for the plain model), and
+    /// hands GBP the new κ and unaries; its messages are kept (warm start).
+    fn maybe_refit(&mut self) {
+        if !self.fit.refit_due(&self.table) {
+            return;
+        }
+        let graph = self.ctx.graph();
+        // κ is validated by the refit and the edges were when GBP was built, so neither call
+        // fails in practice; the unaries are handed over whatever happened to κ.
+        if self.fit.refit(graph, &self.table, &self.gbp).is_ok() {
+            let _ = self.gbp.set_params(graph, self.fit.params());
+        }
+        let unaries = self.fit.unaries(&self.table);
+        let _ = self.gbp.set_unaries(&unaries);
     }
 
     fn run_gbp(&mut self, new_measurements: u64) {
+        self.maybe_refit();
         let report = match self.params.schedule {
             Schedule::PerMeasurement(k) => {
                 // A peer's entry can claim any count up to u32::MAX: without a cap one 40-byte

@@ -1,7 +1,7 @@
 //! What an agent is told at start-up.
 
 use super::anti_entropy::RESEND_ENTRIES_PER_MESSAGE;
-use crate::estimate::{GbpParams, Schedule};
+use crate::estimate::{FitSettings, GbpParams, Schedule};
 use crate::patrol::{PatrolKind, PatrolParams};
 use serde::{Deserialize, Serialize};
 
@@ -18,7 +18,11 @@ pub struct AgentParams {
     pub patrol_params: PatrolParams,
     /// Precision of one of this robot's measurements (already resolved from the sensor model).
     pub measurement_precision: f64,
+    /// The model's parameters; with `fit.calibration = Auto` its κ is only the start value.
     pub gbp: GbpParams,
+    /// What the agent learns about its model (κ, noise scale) and the robust kernel.
+    #[serde(default)]
+    pub fit: FitSettings,
     pub schedule: Schedule,
     /// Forward entries of other robots learned since one's last message (spreads data
     /// transitively when not everyone hears everyone).

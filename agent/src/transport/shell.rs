@@ -468,6 +468,7 @@ mod tests {
                 patrol_params: PatrolParams::default(),
                 measurement_precision: 4.0,
                 gbp: GbpParams::default(),
+                fit: Default::default(),
                 schedule: Schedule::PerMeasurement(3),
                 relay: true,
                 relay_cap: 64,

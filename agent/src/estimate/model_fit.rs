@@ -1,0 +1,286 @@
+//! What a replica learns about its own model: the smoothness scale κ, the measurement-noise
+//! scale, robust weights of the rows, and each robot's reliability (gbp.md §14–§15).
+//!
+//! * **κ** (`Calibration::Auto`): at each refit, the variogram estimate
+//!   ([`super::kappa::variogram_kappa`]) centres a bracket of ×/÷ [`KAPPA_BRACKET`] (the clamp
+//!   that keeps sparse data from sending κ to 0 or ∞; the previous κ centres it while the
+//!   variogram is undefined), and the type-II ML estimate inside it
+//!   ([`super::evidence::ml_kappa`]) becomes the model's κ.
+//! * **Noise scale** `s²` (Auto): measurement variances are the configured ones times `s²`,
+//!   learned from the within-node scatter of repeat visits — `Σ p (z − z̄)²` over rows is χ²
+//!   with `Σ (n − 1)` degrees of freedom when the configured σ is right — shrunk toward 1
+//!   with [`NOISE_PRIOR_DOF`] pseudo-degrees so two readings cannot set it. This is the
+//!   pure-error estimate of σ: it does not depend on κ, so κ is fitted given it.
+//! * **Robust weights** ([`RobustKernel`]): each row `(r, i)` gets `w_ri` from its residual
+//!   against its cavity (the node's belief without that row: GBP's incoming messages plus
+//!   the other rows); rows are re-weighted at their node whenever its data change, and all
+//!   rows at every refit (IRLS interleaved with the GBP sweeps).
+//! * **Reliability** of robot `r`: the precision-weighted mean of its row weights over nodes
+//!   where another robot has data too (where it can be contradicted); 1 without such nodes.
+//!   It multiplies all of `r`'s rows, so a robot that disagrees consistently is discounted
+//!   also where it alone has been.
+//!
+//! Refits happen when the replica's measurement count first reaches a threshold that grows
+//! geometrically ([`REFIT_MIN_NEW`], [`REFIT_GROWTH`]): O(log M) refits per run, each a few
+//! dense solves. Everything is a function of the replica and its history, so replicas fed the
+//! same messages learn bit-identical models, and a journal replay rebuilds the same one.
+//!
+//! With `Calibration::Fixed` and no robust kernel the unaries are the table's totals exactly,
+//! so the paper's settings give the numbers they always gave.
+
+use serde::{Deserialize, Serialize};
+
+use super::evidence::ml_kappa;
+use super::gbp::GbpState;
+use super::kappa::variogram_kappa;
+use super::model::{GbpParams, ModelError};
+use super::robust::RobustKernel;
+use super::stats_table::StatsTable;
+use crate::map::{NodeId, PatrolGraph};
+
+/// How κ and the noise scale are chosen.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum Calibration {
+    /// κ as configured, variances as configured.
+    #[default]
+    Fixed,
+    /// Both learned from the data; the configured κ is only the starting value.
+    Auto,
+}
+
+/// The model-fitting choices of one agent.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct FitSettings {
+    pub calibration: Calibration,
+    pub robust: RobustKernel,
+}
+
+/// κ may move at most this factor either side of the variogram estimate in one refit.
+pub const KAPPA_BRACKET: f64 = 100.0;
+/// Pseudo-degrees of freedom of the noise scale's prior at 1 (the configured σ).
+pub const NOISE_PRIOR_DOF: f64 = 4.0;
+/// No refit before the replica holds this many measurements, and at least this many new ones
+/// between refits.
+pub const REFIT_MIN_NEW: u64 = 16;
+/// A refit is due when the replica has grown by this fraction since the last one.
+pub const REFIT_GROWTH: f64 = 0.25;
+
+/// The learned part of one replica's model.
+#[derive(Debug, Clone)]
+pub struct ModelFit {
+    settings: FitSettings,
+    params: GbpParams,
+    noise_scale: f64,
+    /// Robust weight of row `(r, i)` at `r * nodes + i`.
+    row_weight: Vec<f64>,
+    reliability: Vec<f64>,
+    nodes: usize,
+    next_refit_at: u64,
+    refits: u32,
+}
+
+/// What one refit did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Refit {
+    pub kappa: f64,
+    pub noise_scale: f64,
+    /// Evidence evaluations spent on κ (0 when κ is fixed or could not be fitted).
+    pub evaluations: u32,
+}
+
+impl ModelFit {
+    pub fn new(settings: FitSettings, params: GbpParams, robots: usize, nodes: usize) -> Self {
+        ModelFit {
+            settings,
+            params,
+            noise_scale: 1.0,
+            row_weight: vec![1.0; robots * nodes],
+            reliability: vec![1.0; robots],
+            nodes,
+            next_refit_at: REFIT_MIN_NEW,
+            refits: 0,
+        }
+    }
+
+    pub fn settings(&self) -> FitSettings {
+        self.settings
+    }
+    /// The model's current parameters (κ included).
+    pub fn params(&self) -> GbpParams {
+        self.params
+    }
+    /// `s²`: learned variances are the configured ones times this.
+    pub fn noise_scale(&self) -> f64 {
+        self.noise_scale
+    }
+    /// Each robot's reliability in `(0, 1]`, by robot id.
+    pub fn reliability(&self) -> &[f64] {
+        &self.reliability
+    }
+    pub fn refits(&self) -> u32 {
+        self.refits
+    }
+
+    /// Whether the unaries are the table's plain totals (nothing learned, nothing reweighted).
+    pub fn is_plain(&self) -> bool {
+        self.settings.calibration == Calibration::Fixed && self.settings.robust.is_none()
+    }
+
+    /// Node `node`'s unary factor `(P, S)` under the current model.
+    pub fn unary(&self, table: &StatsTable, node: NodeId) -> (f64, f64) {
+        if self.is_plain() {
+            let t = table.node_totals(node);
+            return (t.prec_sum, t.weighted_sum);
+        }
+        let (mut p, mut s) = (0.0, 0.0);
+        for r in 0..table.robots() {
+            let e = table.entry(r, node);
+            let f = self.reliability[r] * self.row_weight[r * self.nodes + node];
+            p += f * e.prec_sum;
+            s += f * e.weighted_sum;
+        }
+        (p / self.noise_scale, s / self.noise_scale)
+    }
+
+    /// Every node's unary factor under the current model.
+    pub fn unaries(&self, table: &StatsTable) -> Vec<(f64, f64)> {
+        (0..table.nodes()).map(|i| self.unary(table, i)).collect()
+    }
+
+    /// Re-weights the rows at `node`. Each row is tested against its cavity: what the rest of
+    /// the model says about the node without that row — the messages flowing in (`inflow`,
+    /// GBP's `(η, Λ)` from the neighbours) plus the other robots' rows at their current
+    /// weights. `χ = |z̄_ri − m_cav| / √(1/P_ri + v_cav)`. Testing against the cavity rather
+    /// than the full mean keeps a bad row from masking itself (a stuck robot pulls the mean
+    /// toward itself), and still judges a robot alone at a node by its neighbours' beliefs.
+    /// A cavity without information leaves the row's weight alone.
+    pub fn reweight_node(&mut self, table: &StatsTable, node: NodeId, inflow: (f64, f64)) {
+        let kernel = self.settings.robust;
+        if kernel.is_none() {
+            return;
+        }
+        let robots = table.robots();
+        let scale = self.noise_scale;
+        let f = |r: usize| self.reliability[r] * self.row_weight[r * self.nodes + node];
+        let (mut eta, mut lam) = inflow;
+        for r in 0..robots {
+            let e = table.entry(r, node);
+            eta += f(r) * e.weighted_sum / scale;
+            lam += f(r) * e.prec_sum / scale;
+        }
+        let weights: Vec<f64> = (0..robots)
+            .map(|r| {
+                let e = table.entry(r, node);
+                let Some(z) = e.mean() else {
+                    return self.row_weight[r * self.nodes + node];
+                };
+                let (p, fr) = (e.prec_sum / scale, f(r));
+                let (ce, cl) = (eta - fr * e.weighted_sum / scale, lam - fr * p);
+                if cl.partial_cmp(&(1e-12 * p)) != Some(std::cmp::Ordering::Greater) {
+                    return self.row_weight[r * self.nodes + node];
+                }
+                let chi = (z - ce / cl).abs() / (1.0 / p + 1.0 / cl).sqrt();
+                kernel.weight(chi)
+            })
+            .collect();
+        for (r, w) in weights.into_iter().enumerate() {
+            self.row_weight[r * self.nodes + node] = w;
+        }
+    }
+
+    /// Whether the replica has grown enough since the last refit.
+    pub fn refit_due(&self, table: &StatsTable) -> bool {
+        !self.is_plain() && total_measurements(table) >= self.next_refit_at
+    }
+
+    /// Refits the model to the replica: the noise scale (Auto), every row's weight against
+    /// GBP's current messages and the reliabilities, then κ (Auto).
+    pub fn refit(
+        &mut self,
+        graph: &PatrolGraph,
+        table: &StatsTable,
+        gbp: &GbpState,
+    ) -> Result<Refit, ModelError> {
+        let total = total_measurements(table);
+        let grown = (total as f64 * (1.0 + REFIT_GROWTH)).ceil() as u64;
+        self.next_refit_at = grown.max(total + REFIT_MIN_NEW);
+        self.refits += 1;
+        let auto = self.settings.calibration == Calibration::Auto;
+        if auto {
+            self.noise_scale = noise_scale(table);
+        }
+        for i in 0..table.nodes().min(gbp.node_count()) {
+            self.reweight_node(table, i, gbp.inflow(i));
+        }
+        self.update_reliability(table);
+        let mut evaluations = 0;
+        if auto {
+            let unaries = self.unaries(table);
+            let centre = variogram_kappa(graph, &unaries).map_or(self.params.kappa, |k| k.kappa);
+            if let Some(fit) = ml_kappa(
+                graph,
+                &self.params,
+                &unaries,
+                centre / KAPPA_BRACKET,
+                centre * KAPPA_BRACKET,
+            ) {
+                let params = GbpParams {
+                    kappa: fit.kappa,
+                    ..self.params
+                };
+                params.validate()?;
+                self.params = params;
+                evaluations = fit.evaluations;
+            }
+        }
+        Ok(Refit {
+            kappa: self.params.kappa,
+            noise_scale: self.noise_scale,
+            evaluations,
+        })
+    }
+
+    fn update_reliability(&mut self, table: &StatsTable) {
+        if self.settings.robust.is_none() {
+            return;
+        }
+        let n = table.nodes();
+        let shared: Vec<bool> = (0..n)
+            .map(|i| {
+                (0..table.robots())
+                    .filter(|&r| !table.entry(r, i).is_empty())
+                    .count()
+                    > 1
+            })
+            .collect();
+        for r in 0..table.robots() {
+            let (mut wp, mut p) = (0.0, 0.0);
+            for (i, _) in shared.iter().enumerate().filter(|(_, s)| **s) {
+                let e = table.entry(r, i);
+                wp += self.row_weight[r * n + i] * e.prec_sum;
+                p += e.prec_sum;
+            }
+            self.reliability[r] = if p > 0.0 { wp / p } else { 1.0 };
+        }
+    }
+}
+
+/// Measurements the replica holds, all robots.
+fn total_measurements(table: &StatsTable) -> u64 {
+    table.versions().iter().sum()
+}
+
+/// The pooled within-row noise scale, shrunk toward 1.
+fn noise_scale(table: &StatsTable) -> f64 {
+    let (mut ss, mut dof) = (0.0, 0.0);
+    for r in 0..table.robots() {
+        for e in table.row(r) {
+            if let Some(rss) = e.residual_ss() {
+                ss += rss;
+                dof += f64::from(e.count - 1);
+            }
+        }
+    }
+    let s2 = (NOISE_PRIOR_DOF + ss) / (NOISE_PRIOR_DOF + dof);
+    if s2.is_finite() && s2 > 0.0 { s2 } else { 1.0 }
+}
