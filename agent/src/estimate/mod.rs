@@ -9,13 +9,17 @@
 //! * [`kappa`]: the variogram (moment) estimate of κ.
 //! * [`evidence`]: the type-II maximum-likelihood estimate of κ.
 //! * [`robust`]: Huber and DCS weights of measurement rows.
+//! * [`fusion`]: one replica's table, learned model and GBP, kept consistent.
+//! * [`choice`]: the user's words for them (`auto` or a κ; none, huber or dcs).
 //! * [`model_fit`]: what a replica learns about its model (κ, noise scale, robust weights,
 //!   robots' reliability) and the unary factors that follow.
 //! * [`precision`]: how a measurement's σ becomes its precision (the caller's choice).
 //! * [`value`]: [`Estimate`], Unknown or Known { mean, var }.
 
+pub mod choice;
 pub mod evidence;
 pub mod exact;
+pub mod fusion;
 pub mod gbp;
 pub mod kappa;
 pub mod means;
@@ -26,8 +30,10 @@ pub mod robust;
 pub mod stats_table;
 pub mod value;
 
+pub use choice::{AUTO_KAPPA_START, KappaName, KappaSetting, RobustName, fit_settings};
 pub use evidence::{KappaFit, kappa_log_evidence, ml_kappa};
 pub use exact::exact_solve;
+pub use fusion::Fusion;
 pub use gbp::{ConvergenceReport, GbpState, Schedule, StopReason};
 pub use kappa::{KappaEstimate, variogram_kappa};
 pub use means::{simple_means, simple_means_into, visit_weighted_means, visit_weighted_means_into};

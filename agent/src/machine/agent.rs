@@ -7,7 +7,7 @@ use serde::Serialize;
 
 use super::anti_entropy::{AntiEntropy, MAX_DIGEST_ROWS, RESEND_ENTRIES_PER_MESSAGE};
 use super::params::AgentParams;
-use crate::estimate::{Entry, Estimate, GbpState, ModelFit, Schedule, StatsTable, means};
+use crate::estimate::{Entry, Estimate, Fusion, ModelFit, Schedule, StatsTable, means};
 use crate::map::NodeId;
 use crate::patrol::{PatrolContext, PatrolStrategy, make_strategy};
 use crate::rng::{SimRng, Stream, rng_for};
@@ -74,12 +74,11 @@ pub const GBP_MEASUREMENTS_PER_UPDATE: u64 = 1000;
 pub struct Agent {
     params: AgentParams,
     ctx: Arc<PatrolContext>,
-    /// κ, noise scale and robust weights learned from the replica (plain when fixed).
-    fit: ModelFit,
     strategy: Box<dyn PatrolStrategy>,
     rng: SimRng,
-    table: StatsTable,
-    gbp: GbpState,
+    /// The replica's table, the model learned from it (κ, noise scale, robust weights) and
+    /// GBP on that model.
+    fusion: Fusion,
     simple: Vec<Estimate>,
     weighted: Vec<Estimate>,
     gbp_estimates: Vec<Estimate>,
@@ -141,15 +140,12 @@ impl Agent {
             },
         );
         let table = StatsTable::for_robot(params.team_size, n, usize::from(params.id))?;
-        let gbp = GbpState::new(graph, params.gbp)?;
-        let fit = ModelFit::new(params.fit, params.gbp, params.team_size, n);
+        let fusion = Fusion::new(graph, table, params.gbp, params.fit)?;
         Ok(Agent {
             ctx: Arc::clone(ctx),
-            fit,
             strategy,
             rng,
-            table,
-            gbp,
+            fusion,
             simple: vec![Estimate::Unknown; n],
             weighted: vec![Estimate::Unknown; n],
             gbp_estimates: vec![Estimate::Unknown; n],
@@ -173,24 +169,28 @@ impl Agent {
         &self.params
     }
     pub fn table(&self) -> &StatsTable {
-        &self.table
+        self.fusion.table()
     }
     pub fn counters(&self) -> &AgentCounters {
         &self.counters
     }
     /// The model this agent's GBP currently solves (κ, noise scale, reliabilities).
     pub fn fit(&self) -> &ModelFit {
-        &self.fit
+        self.fusion.fit()
     }
     /// The unary factors of that model, one `(P, S)` per node: what the exact solve with
     /// `fit().params()` must be given to be GBP's oracle.
     pub fn model_unaries(&self) -> Vec<(f64, f64)> {
-        self.fit.unaries(&self.table)
+        self.fusion.model_unaries()
+    }
+    /// [`Agent::model_unaries`] into `out` (one entry per node, no allocation).
+    pub fn model_unaries_into(&self, out: &mut [(f64, f64)]) {
+        self.fusion.model_unaries_into(out);
     }
     /// This robot's measurement σ under the current model (the configured one times the
     /// learned noise scale).
     pub fn sigma(&self) -> f64 {
-        (self.fit.noise_scale() / self.params.measurement_precision).sqrt()
+        (self.fusion.fit().noise_scale() / self.params.measurement_precision).sqrt()
     }
     pub fn estimates(&self, kind: EstimatorKind) -> &[Estimate] {
         match kind {
@@ -270,7 +270,7 @@ impl Agent {
         match &env.payload {
             Payload::Visit { node, next } => {
                 let (node, next) = (usize::from(*node), usize::from(*next));
-                let n = self.table.nodes();
+                let n = self.table().nodes();
                 if node < n && next < n {
                     self.strategy
                         .on_peer_visit(u32::from(sender), node, next, step);
@@ -282,7 +282,7 @@ impl Agent {
             Payload::Digest { rows } => {
                 if rows.len() == self.params.team_size {
                     self.counters.digests_received += 1;
-                    self.anti_entropy.on_digest(&self.table, rows);
+                    self.anti_entropy.on_digest(self.fusion.table(), rows);
                 } else {
                     self.counters.entries_refused += 1;
                 }
@@ -305,10 +305,10 @@ impl Agent {
                 sq_sum: w.sq_sum,
                 stamp: w.stamp,
             };
-            match self.table.merge_one(robot, node, &entry) {
+            match self.fusion.merge_one(robot, node, &entry) {
                 Ok(stats) if stats.new_measurements > 0 => {
                     learned += stats.new_measurements;
-                    self.refresh_node(node);
+                    self.refresh_baselines(node);
                     self.queue_relay(w.robot, w.node);
                 }
                 Ok(_) => {}
@@ -344,7 +344,7 @@ impl Agent {
     fn record_in_table(&mut self, node: NodeId, value: f64) -> bool {
         let me = usize::from(self.params.id);
         if self
-            .table
+            .fusion
             .record_own(me, node, value, self.params.measurement_precision)
             .is_err()
         {
@@ -352,62 +352,40 @@ impl Agent {
             // checked at start): a broken sensor reading is not data.
             return false;
         }
-        self.refresh_node(node);
+        self.refresh_baselines(node);
         self.run_gbp(1);
         true
     }
 
-    /// Recomputes the baselines at `node` and hands GBP the node's new unary factor.
-    fn refresh_node(&mut self, node: NodeId) {
-        self.simple[node] = means::simple_mean_at(&self.table, node);
-        self.weighted[node] = means::visit_weighted_mean_at(&self.table, node);
-        if !self.fit.is_plain() {
-            self.fit
-                .reweight_node(&self.table, node, self.gbp.inflow(node));
-        }
-        let (p, s) = self.fit.unary(&self.table, node);
-        // The table only holds validated entries, so the totals are a valid unary factor.
-        let _ = self.gbp.set_unary(node, p, s);
-    }
-
-    /// Refits the model when the replica has grown enough (never for the plain model), and
-    /// hands GBP the new κ and unaries; its messages are kept (warm start).
-    fn maybe_refit(&mut self) {
-        if !self.fit.refit_due(&self.table) {
-            return;
-        }
-        let graph = self.ctx.graph();
-        // κ is validated by the refit and the edges were when GBP was built, so neither call
-        // fails in practice; the unaries are handed over whatever happened to κ.
-        if self.fit.refit(graph, &self.table, &self.gbp).is_ok() {
-            let _ = self.gbp.set_params(graph, self.fit.params());
-        }
-        let unaries = self.fit.unaries(&self.table);
-        let _ = self.gbp.set_unaries(&unaries);
+    /// Recomputes the baselines at `node` (GBP's factor there is the fusion's business).
+    fn refresh_baselines(&mut self, node: NodeId) {
+        let table = self.fusion.table();
+        self.simple[node] = means::simple_mean_at(table, node);
+        self.weighted[node] = means::visit_weighted_mean_at(table, node);
     }
 
     fn run_gbp(&mut self, new_measurements: u64) {
-        self.maybe_refit();
-        let report = match self.params.schedule {
+        let schedule = match self.params.schedule {
             Schedule::PerMeasurement(k) => {
                 // A peer's entry can claim any count up to u32::MAX: without a cap one 40-byte
                 // message would buy billions of iterations (minutes of work).
                 let n = u64::from(k)
                     .saturating_mul(new_measurements.min(GBP_MEASUREMENTS_PER_UPDATE))
                     .min(u64::from(u32::MAX));
-                self.gbp.run(Schedule::PerMeasurement(n as u32))
+                Schedule::PerMeasurement(n as u32)
             }
-            s @ Schedule::UntilConverged { .. } => self.gbp.run(s),
+            s @ Schedule::UntilConverged { .. } => s,
         };
+        let report = self.fusion.update(self.ctx.graph(), schedule);
         self.counters.gbp_iterations += u64::from(report.iterations);
-        self.gbp.estimates_into(&mut self.gbp_estimates);
+        self.fusion.gbp().estimates_into(&mut self.gbp_estimates);
     }
 
     fn queue_relay(&mut self, robot: u16, node: u16) {
         if !self.params.relay {
             return;
         }
-        let k = usize::from(robot) * self.table.nodes() + usize::from(node);
+        let k = usize::from(robot) * self.table().nodes() + usize::from(node);
         if !self.relay_queued[k] {
             self.relay_queued[k] = true;
             self.relay_queue.push((robot, node));
@@ -427,7 +405,10 @@ impl Agent {
     }
 
     fn wire_entry(&self, robot: u16, node: u16) -> WireEntry {
-        let e = self.table.entry(usize::from(robot), usize::from(node));
+        let e = self
+            .fusion
+            .table()
+            .entry(usize::from(robot), usize::from(node));
         WireEntry {
             robot,
             node,
@@ -465,10 +446,11 @@ impl Agent {
         let mut entries = Vec::with_capacity(1 + self.relay_queue.len().min(self.params.relay_cap));
         entries.push(self.wire_entry(self.params.id, node as u16));
         let take = self.relay_queue.len().min(self.params.relay_cap);
+        let nodes = self.table().nodes();
         for i in 0..take {
             let (r, n) = self.relay_queue[i];
             entries.push(self.wire_entry(r, n));
-            self.relay_queued[usize::from(r) * self.table.nodes() + usize::from(n)] = false;
+            self.relay_queued[usize::from(r) * nodes + usize::from(n)] = false;
         }
         self.relay_queue.drain(..take);
         let header = self.header(step);
@@ -488,14 +470,14 @@ impl Agent {
             out.push(Envelope {
                 header,
                 payload: Payload::Digest {
-                    rows: self.table.row_sums(),
+                    rows: self.fusion.table().row_sums(),
                 },
             });
             self.anti_entropy.digest_sent(step);
             self.counters.digests_sent += 1;
             self.counters.messages_sent += 1;
         }
-        let keys = self.anti_entropy.take_resend(&self.table);
+        let keys = self.anti_entropy.take_resend(self.fusion.table());
         for chunk in keys.chunks(RESEND_ENTRIES_PER_MESSAGE) {
             let entries: Vec<WireEntry> =
                 chunk.iter().map(|&(r, n)| self.wire_entry(r, n)).collect();

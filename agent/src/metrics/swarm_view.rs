@@ -102,11 +102,16 @@ impl SwarmView {
 
     /// The snapshots of the agents live at `step`, in agent order.
     pub fn live_snapshots(&self, step: u64) -> impl Iterator<Item = &Telemetry> {
+        self.live(step).map(|(_, t)| t)
+    }
+
+    /// [`SwarmView::live_snapshots`] with each agent's id.
+    pub fn live(&self, step: u64) -> impl Iterator<Item = (usize, &Telemetry)> {
         self.snapshots
             .iter()
             .enumerate()
             .filter(move |(a, _)| self.live_at(*a, step))
-            .filter_map(|(_, s)| s.as_ref())
+            .filter_map(|(a, s)| Some((a, s.as_ref()?)))
     }
 
     /// The counters of every incarnation: the latest snapshots' and the retired ones.

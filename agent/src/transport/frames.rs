@@ -546,14 +546,20 @@ impl From<WireCounters> for AgentCounters {
     }
 }
 
-/// An agent's observable state after a step: its three estimates, its table's unary factors
-/// (for the exact solve) and its counters. Encoded borrowed, decoded owned.
+/// An agent's observable state after a step: its three estimates, the model its GBP solves
+/// (unary factors, κ, σ and, with a robust kernel, each robot's reliability — what the exact
+/// solve needs to be GBP's oracle, and what the report shows it learned) and its counters.
+/// Encoded borrowed, decoded owned.
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct TelemetryRef<'a> {
     pub simple: &'a [Estimate],
     pub weighted: &'a [Estimate],
     pub gbp: &'a [Estimate],
     pub unaries: &'a [(f64, f64)],
+    pub kappa: f64,
+    pub sigma: f64,
+    /// Empty without a robust kernel.
+    pub reliability: &'a [f64],
     pub counters: WireCounters,
 }
 
@@ -572,6 +578,9 @@ pub struct Telemetry {
     pub weighted: Vec<Estimate>,
     pub gbp: Vec<Estimate>,
     pub unaries: Vec<(f64, f64)>,
+    pub kappa: f64,
+    pub sigma: f64,
+    pub reliability: Vec<f64>,
     pub counters: WireCounters,
 }
 
@@ -590,10 +599,12 @@ impl Telemetry {
     }
 }
 
-/// Upper bound of an encoded [`Telemetry`] for a graph of `nodes` nodes.
-pub fn telemetry_bound(nodes: usize) -> usize {
-    // Per estimate: tag + two f64; per unary: two f64; plus lengths and counters (varints).
-    3 * (nodes * 17 + 10) + nodes * 16 + 10 + 14 * 10
+/// Upper bound of an encoded [`Telemetry`] for a graph of `nodes` nodes and a team of
+/// `robots` (the reliabilities).
+pub fn telemetry_bound(nodes: usize, robots: usize) -> usize {
+    // Per estimate: tag + two f64; per unary: two f64; κ and σ; reliabilities; plus lengths
+    // and counters (varints).
+    3 * (nodes * 17 + 10) + nodes * 16 + 10 + 16 + robots * 8 + 10 + 14 * 10
 }
 
 #[cfg(test)]
@@ -649,13 +660,16 @@ mod tests {
             weighted: &est,
             gbp: &est,
             unaries: &un,
+            kappa: 450.0,
+            sigma: 0.1,
+            reliability: &[0.5; 8],
             counters: WireCounters {
                 gbp_iterations: u64::MAX,
                 ..WireCounters::default()
             },
         };
         let bytes = postcard::to_allocvec(&t).unwrap();
-        assert!(bytes.len() <= telemetry_bound(40));
+        assert!(bytes.len() <= telemetry_bound(40, 8));
         let back = Telemetry::decode(&bytes).unwrap();
         assert_eq!(back.gbp, est);
     }

@@ -130,7 +130,7 @@ impl SwarmQos {
         let s = Self::SPARE;
         // world + coordinator + agents, plus spare.
         let nodes_all = agents + 2 + s;
-        let telemetry = super::frames::telemetry_bound(nodes);
+        let telemetry = super::frames::telemetry_bound(nodes, agents);
         // A step batch holds at most two envelopes per agent (visit + stats).
         let batch = agents * 2 * (MAX_MESSAGE_BYTES + 8) + 256;
         let reply = 2 * (MAX_MESSAGE_BYTES + 8) + telemetry + 256;

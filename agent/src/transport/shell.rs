@@ -423,13 +423,23 @@ impl AgentShell {
     }
 
     fn encode_telemetry(&mut self) {
-        self.host.agent().table().unaries_into(&mut self.unaries);
+        let agent = self.host.agent();
+        agent.model_unaries_into(&mut self.unaries);
+        let fit = agent.fit();
+        let reliability: &[f64] = if fit.settings().robust.is_none() {
+            &[]
+        } else {
+            fit.reliability()
+        };
         let t = TelemetryRef {
             simple: self.host.agent().estimates(EstimatorKind::Simple),
             weighted: self.host.agent().estimates(EstimatorKind::Weighted),
             gbp: self.host.agent().estimates(EstimatorKind::Gbp),
             unaries: &self.unaries,
-            counters: WireCounters::from(self.host.agent().counters()),
+            kappa: fit.params().kappa,
+            sigma: agent.sigma(),
+            reliability,
+            counters: WireCounters::from(agent.counters()),
         };
         self.telemetry = t.encode_into(std::mem::take(&mut self.telemetry));
     }

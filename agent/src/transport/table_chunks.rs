@@ -9,14 +9,14 @@ use super::frames::telemetry_bound;
 
 /// Counts per chunk for a graph of `nodes` nodes: fits any slot sized for a reply.
 pub fn chunk_len(nodes: usize) -> usize {
-    (telemetry_bound(nodes) / 5).max(64)
+    (telemetry_bound(nodes, 0) / 5).max(64)
 }
 
 /// Counts per chunk on the world's report link to the coordinator, whose slots hold a step
 /// record of every agent's telemetry: a whole table of `agents` rows in one frame, so the
 /// forwarded tables cost one slot each of the report buffer.
 pub fn report_chunk_len(agents: usize, nodes: usize) -> usize {
-    (agents * (telemetry_bound(nodes) + 64) / 5).max(chunk_len(nodes))
+    (agents * (telemetry_bound(nodes, 0) + 64) / 5).max(chunk_len(nodes))
 }
 
 /// `counts` as (offset, chunk) pairs of at most `len` counts each (one empty chunk for an

@@ -8,12 +8,12 @@
 
 use anyhow::{Context, Result};
 use std::path::PathBuf;
-use swarmrank_agent::estimate::{Estimate, GbpParams};
+use swarmrank_agent::estimate::{Estimate, FitSettings, GbpParams};
 use swarmrank_agent::map::files;
 
 use crate::config::GbpIterations;
 use crate::measurements::{pooled_sigma, read_measurements};
-use crate::replay::{EstimatorSet, resolve_sigma};
+use crate::replay::{EstimatorSet, KappaChoice, resolve_sigma};
 
 #[derive(clap::Args, Debug)]
 pub struct EstimateArgs {
@@ -23,8 +23,10 @@ pub struct EstimateArgs {
     /// CSV with columns robot, node, value (and optionally step).
     #[arg(long)]
     pub measurements: PathBuf,
-    #[arg(long, default_value_t = 1.0)]
-    pub smoothness_kappa: f64,
+    /// κ in w = κ / d (d in m): `auto` (the default: learned with σ as the measurements are
+    /// added, as an agent learns it), a number, or `variogram` (from the final data).
+    #[arg(long, default_value = "auto")]
+    pub smoothness_kappa: KappaChoice,
     /// Sensor noise σ giving each measurement precision 1/σ²; default: the pooled std of repeat
     /// measurements of one node by one robot (1 if there are none).
     #[arg(long)]
@@ -38,7 +40,9 @@ pub struct EstimateArgs {
 
 /// The per-node table `estimate` prints.
 pub struct EstimateTable {
+    /// σ and κ the model ended with (learned ones with `auto`).
     pub sigma: f64,
+    pub kappa: f64,
     /// Variogram estimate of κ from the same data (a suggestion for --smoothness-kappa).
     pub kappa_variogram: Option<f64>,
     pub columns: [Vec<Estimate>; 4],
@@ -52,19 +56,41 @@ pub fn estimate(args: &EstimateArgs) -> Result<EstimateTable> {
     let sigma = resolve_sigma(args.measurement_sigma, pooled_sigma(&ms))
         .with_context(|| format!("{}", args.measurements.display()))?;
     let robots = ms.iter().map(|m| m.robot + 1).max().unwrap_or(1);
+    let variogram = |set: &EstimatorSet| {
+        swarmrank_agent::estimate::variogram_kappa(graph, &set.model_unaries()).map(|k| k.kappa)
+    };
+    let hindsight = match args.smoothness_kappa {
+        KappaChoice::Variogram => {
+            let (params, plain) = (GbpParams::default(), FitSettings::default());
+            let mut probe =
+                EstimatorSet::new(graph, robots, params, plain, args.gbp_iterations, sigma)?;
+            for m in &ms {
+                probe.add(m.robot, m.node, m.value)?;
+            }
+            variogram(&probe).ok_or_else(|| {
+                anyhow::anyhow!(
+                    "{}: κ cannot be estimated by the variogram (no edge with both ends measured, \
+                     or the data vary no more than σ explains); give --smoothness-kappa a number",
+                    args.measurements.display()
+                )
+            })?
+        }
+        _ => 0.0,
+    };
+    let (kappa, fit) = args.smoothness_kappa.fit(hindsight);
     let params = GbpParams {
-        kappa: args.smoothness_kappa,
+        kappa,
         damping: args.damping,
         ..GbpParams::default()
     };
-    let mut set = EstimatorSet::new(graph, robots, params, args.gbp_iterations, sigma)?;
+    let mut set = EstimatorSet::new(graph, robots, params, fit, args.gbp_iterations, sigma)?;
     for m in &ms {
         set.add(m.robot, m.node, m.value)?;
     }
-    let kappa_variogram =
-        swarmrank_agent::estimate::variogram_kappa(graph, &set.table().unaries()).map(|k| k.kappa);
+    let kappa_variogram = variogram(&set);
     Ok(EstimateTable {
-        sigma,
+        sigma: set.sigma(),
+        kappa: set.params().kappa,
         kappa_variogram,
         columns: set.current()?,
     })
@@ -94,8 +120,8 @@ pub fn run(args: EstimateArgs) -> Result<()> {
     );
     match t.kappa_variogram {
         Some(k) => eprintln!(
-            "variogram κ̂ = {k:.1} (κ used: {}); try --smoothness-kappa {k:.0}",
-            args.smoothness_kappa
+            "variogram κ̂ = {k:.1} (κ used: {:.1}, {:?}); try --smoothness-kappa {k:.0}",
+            t.kappa, args.smoothness_kappa
         ),
         None => eprintln!("variogram κ̂: not estimable from these data"),
     }

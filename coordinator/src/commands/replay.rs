@@ -28,9 +28,11 @@ pub struct ReplayArgs {
     /// Patrol map (embedded name or path); default: each trial's `map` in trial.toml.
     #[arg(long)]
     pub map: Option<String>,
-    /// κ in w = κ / d (d in m), in dBm⁻²·m: a number, or `variogram` (estimated per trial).
-    /// κ = 1 in dBm² is a much stronger prior than the paper's κ = 1 on [0, 1] severities.
-    #[arg(long, default_value = "1")]
+    /// κ in w = κ / d (d in m), in dBm⁻²·m: `auto` (the default: learned with σ as the
+    /// measurements arrive, as an agent learns it), a number, or `variogram` (estimated from
+    /// each trial's final data, i.e. hindsight). A fixed κ = 1 in dBm² is a much stronger prior
+    /// than the paper's κ = 1 on [0, 1] severities.
+    #[arg(long, default_value = "auto")]
     pub smoothness_kappa: KappaChoice,
     /// Measurement σ in dB (precision 1/σ²); default: each trial's pooled std of repeat
     /// visits of one node by one robot (1 if there are none).
@@ -60,7 +62,7 @@ impl ReplayArgs {
             truth: None,
             out,
             map: None,
-            smoothness_kappa: KappaChoice::Fixed(1.0),
+            smoothness_kappa: KappaChoice::Auto,
             measurement_sigma: None,
             gbp_iterations: GbpIterations::Fixed(3),
             damping: 0.25,
@@ -143,6 +145,7 @@ pub fn replay(args: &ReplayArgs) -> Result<Vec<TrialReplay>> {
         let kappa = match args.smoothness_kappa {
             KappaChoice::Fixed(k) => format!("κ = {k}"),
             KappaChoice::Variogram => "κ: variogram per trial".into(),
+            KappaChoice::Auto => "κ, σ: learned online".into(),
         };
         let footer = format!(
             "{} trial(s); {kappa}; GBP iterations {}; convergence band {}",

@@ -5,7 +5,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::PathBuf;
 
-use crate::config::{GbpIterations, RunConfig, StartPlacement};
+use crate::config::{GbpIterations, KappaSetting, Preset, RobustName, RunConfig, StartPlacement};
 use crate::output::{CsvTrace, ResultDir, RunFiles, Runtime};
 use crate::run::setup::SetupSummary;
 use crate::run::{RunReport, Swarm, resolve};
@@ -42,9 +42,20 @@ pub struct SwarmFlags {
     /// Start placement: auto, even, poses.
     #[arg(long, value_parser = parse_start)]
     pub start: Option<StartPlacement>,
-    /// κ of the smoothness factors (w = κ / d, d in metres).
+    /// Settings group applied after the TOML file and before the other flags: `paper` is
+    /// the paper's literal model (κ = 1 fixed, plain factors).
+    #[arg(long, value_enum)]
+    pub preset: Option<Preset>,
+    /// κ of the smoothness factors (w = κ / d, d in metres), or `auto` (the default: each
+    /// agent learns κ and σ from its data).
     #[arg(long)]
-    pub smoothness_kappa: Option<f64>,
+    pub smoothness_kappa: Option<KappaSetting>,
+    /// Robust kernel on measurement rows: none, huber or dcs.
+    #[arg(long)]
+    pub robust: Option<RobustName>,
+    /// Threshold of the robust kernel on the normalised residual (default 1.345).
+    #[arg(long)]
+    pub robust_threshold: Option<f64>,
     /// GBP iterations per new measurement, or `until-converged`.
     #[arg(long)]
     pub gbp_iterations: Option<GbpIterations>,
@@ -120,8 +131,17 @@ impl SwarmFlags {
         if let Some(v) = self.start {
             c.start = v;
         }
+        if let Some(p) = self.preset {
+            p.apply(&mut c.estimators);
+        }
         if let Some(v) = self.smoothness_kappa {
             c.estimators.smoothness_kappa = v;
+        }
+        if let Some(v) = self.robust {
+            c.estimators.robust = v;
+        }
+        if let Some(v) = self.robust_threshold {
+            c.estimators.robust_threshold = v;
         }
         if let Some(v) = self.gbp_iterations {
             c.estimators.gbp_iterations = v;

@@ -4,6 +4,6 @@
 pub mod run_config;
 
 pub use run_config::{
-    ConsensusConfig, EstimatorConfig, EvaluateAt, FieldConfig, GbpIterations, MeasurementPrecision,
-    NoiseSpec, RunConfig, StartPlacement,
+    ConsensusConfig, EstimatorConfig, EvaluateAt, FieldConfig, GbpIterations, KappaName,
+    KappaSetting, MeasurementPrecision, NoiseSpec, Preset, RobustName, RunConfig, StartPlacement,
 };

@@ -7,6 +7,8 @@
 use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+use swarmrank_agent::estimate::FitSettings;
+pub use swarmrank_agent::estimate::{KappaName, KappaSetting, RobustName};
 use swarmrank_sim_world::channel::CommsConfig;
 use swarmrank_sim_world::faults::{FaultPlan, FaultSpec};
 use swarmrank_sim_world::world_core::DEFAULT_SETTLE_MAX_STEPS;
@@ -186,11 +188,33 @@ pub enum PrecisionName {
     InverseVariance,
 }
 
+/// Named groups of settings (`--preset`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Preset {
+    /// The paper's literal model: κ = 1 fixed, plain Gaussian factors.
+    Paper,
+}
+
+impl Preset {
+    pub fn apply(self, e: &mut EstimatorConfig) {
+        match self {
+            Preset::Paper => {
+                e.smoothness_kappa = KappaSetting::Fixed(1.0);
+                e.robust = RobustName::None;
+            }
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct EstimatorConfig {
-    /// κ in w_ij = κ / d_ij (d in metres).
-    pub smoothness_kappa: f64,
+    /// κ in w_ij = κ / d_ij (d in metres), or `auto` (learned, the default).
+    pub smoothness_kappa: KappaSetting,
+    /// Robust kernel on measurement rows: none (default), huber or dcs.
+    pub robust: RobustName,
+    /// Its threshold on the normalised residual χ (Huber's k; DCS uses Φ = k²).
+    pub robust_threshold: f64,
     pub damping: f64,
     pub gbp_iterations: GbpIterations,
     /// Tolerance and cap of the until-converged mode.
@@ -207,10 +231,23 @@ pub struct EstimatorConfig {
     pub anti_entropy_every: Option<u64>,
 }
 
+impl EstimatorConfig {
+    /// What every agent is told to learn and how to weigh its rows.
+    pub fn fit_settings(&self) -> FitSettings {
+        swarmrank_agent::estimate::fit_settings(
+            self.smoothness_kappa,
+            self.robust,
+            self.robust_threshold,
+        )
+    }
+}
+
 impl Default for EstimatorConfig {
     fn default() -> Self {
         EstimatorConfig {
-            smoothness_kappa: 1.0,
+            smoothness_kappa: KappaSetting::default(),
+            robust: RobustName::None,
+            robust_threshold: swarmrank_agent::estimate::robust::DEFAULT_THRESHOLD,
             damping: 0.25,
             gbp_iterations: GbpIterations::Fixed(3),
             gbp_tolerance: 1e-10,
@@ -308,10 +345,15 @@ impl RunConfig {
             bail!("`field.alpha` and `field.beta` must be positive");
         }
         let e = &self.estimators;
-        if !(e.smoothness_kappa.is_finite() && e.smoothness_kappa > 0.0) {
+        if let KappaSetting::Fixed(k) = e.smoothness_kappa
+            && !(k.is_finite() && k > 0.0)
+        {
+            bail!("`estimators.smoothness_kappa` must be positive or \"auto\", got {k}");
+        }
+        if !(e.robust_threshold.is_finite() && e.robust_threshold > 0.0) {
             bail!(
-                "`estimators.smoothness_kappa` must be positive, got {}",
-                e.smoothness_kappa
+                "`estimators.robust_threshold` must be a positive number, got {}",
+                e.robust_threshold
             );
         }
         if !(0.0..1.0).contains(&e.damping) {

@@ -7,6 +7,7 @@
 //! change, so its previous snapshot is its state at that step.
 
 use anyhow::Result;
+use swarmrank_agent::estimate::GbpParams;
 use swarmrank_agent::machine::{AgentCounters, EstimatorKind};
 use swarmrank_agent::metrics::SwarmView;
 use swarmrank_agent::patrol::IdlenessMonitor;
@@ -15,7 +16,7 @@ use swarmrank_sim_world::channel::ChannelStats;
 
 use crate::run::setup::ResolvedRun;
 use crate::run::swarm::record_step;
-use crate::run::{MetricsTracker, RunReport, TraceSink};
+use crate::run::{AgentModelView, MetricsTracker, RunReport, TraceSink};
 
 /// Why collection ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -37,6 +38,8 @@ pub struct Collector {
     channel: Option<WireChannelStats>,
     last_step: Option<u64>,
     finished: Option<Finish>,
+    /// The model parameters telemetry does not carry (damping, edge model; κ it does).
+    base_params: GbpParams,
     /// Steps whose record never arrived (a lossy overwrite; should stay 0).
     pub records_missing: u64,
     /// Telemetry blobs that did not decode.
@@ -59,6 +62,7 @@ impl Collector {
             channel: None,
             last_step: None,
             finished: None,
+            base_params: run.agent_params.first().map(|p| p.gbp).unwrap_or_default(),
             records_missing: 0,
             telemetry_malformed: 0,
             steps_with_missing_replies: 0,
@@ -139,6 +143,10 @@ impl Collector {
         if step >= 1 {
             let view = &self.view;
             let all = self.metrics.observe(step, |k| view.views(step, k));
+            if self.metrics.wants_models(step) {
+                let models = self.models(step);
+                self.metrics.observe_models(step, &models);
+            }
             if self.stop_at_consensus && all {
                 self.finished = Some(Finish::Consensus(step));
             }
@@ -153,23 +161,26 @@ impl Collector {
     pub fn report(&self, run: &ResolvedRun) -> RunReport {
         let step = self.last_step.unwrap_or(0);
         let view = &self.view;
-        let unaries: Vec<Vec<(f64, f64)>> = view
-            .live_snapshots(step)
-            .map(|t| t.unaries.clone())
-            .collect();
-        let gbp = run.agent_params.first().map(|p| p.gbp).unwrap_or_default();
+        let models = self.models(step);
         let counters = view.all_counters();
         // The first live agent's replica stands for the pool, as in `Swarm::report`.
         self.metrics.report(
             step,
             |k| view.views(step, k),
             &run.bundle.graph,
-            &gbp,
-            &unaries,
+            &models,
             &counters,
             self.monitor.metrics(),
             self.channel.map(channel_stats),
         )
+    }
+
+    /// Every agent live at `step`, its model as its telemetry tells it.
+    fn models(&self, step: u64) -> Vec<AgentModelView> {
+        self.view
+            .live(step)
+            .map(|(a, t)| AgentModelView::of_telemetry(a, t, self.base_params))
+            .collect()
     }
 
     /// Agent `a`'s last known counters.

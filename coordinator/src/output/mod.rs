@@ -1,4 +1,4 @@
-//! What runs write to disk: `run.json`, `runs.csv`, `trace.csv`, `visits.csv`, `series.csv`,
+//! What runs write to disk: `run.json`, `runs.csv`, `trace.csv`, `visits.csv`, `series.csv`, `calibration.csv`,
 //! `map.png`, into a folder that appears whole or not at all ([`result_dir`]).
 //!
 //! Nothing here depends on wall-clock time, so the same seed writes the same bytes.

@@ -19,10 +19,11 @@ use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 
 /// What a run or launch writes into its folder (a folder holding anything else is refused).
-pub const RESULT_FILES: [&str; 7] = [
+pub const RESULT_FILES: [&str; 8] = [
     "run.json",
     "runs.csv",
     "series.csv",
+    "calibration.csv",
     "trace.csv",
     "visits.csv",
     "map.png",

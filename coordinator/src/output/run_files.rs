@@ -1,5 +1,5 @@
 //! The one writer of a run's result files, for `swarmrank run` and `swarmrank launch` alike:
-//! `run.json`, `runs.csv`, `series.csv` and `map.png` (the traces are streamed during the run
+//! `run.json`, `runs.csv`, `series.csv`, `calibration.csv` and `map.png` (the traces are streamed during the run
 //! by [`super::CsvTrace`]). Both runtimes hand it the same report; `launch` adds its section
 //! of run.json, so the two documents differ only there and in `runtime`.
 
@@ -8,7 +8,7 @@ use serde::Serialize;
 use std::path::Path;
 
 use super::run_json::{RunSummary, Versions, write_run_json};
-use super::runs_csv::{runs_rows, write_runs_csv, write_series_csv};
+use super::runs_csv::{runs_rows, write_calibration_csv, write_runs_csv, write_series_csv};
 use crate::config::RunConfig;
 use crate::figures::map_picture::{ImagePlacement, MapPicture, draw_map};
 use crate::run::RunReport;
@@ -60,6 +60,7 @@ impl<X: Serialize> RunFiles<'_, X> {
         let rows = runs_rows(self.cfg, self.setup, self.report);
         write_runs_csv(&out.join("runs.csv"), &rows)?;
         write_series_csv(&out.join("series.csv"), self.report)?;
+        write_calibration_csv(&out.join("calibration.csv"), self.report)?;
         if self.picture {
             self.draw(&out.join("map.png"))?;
         }

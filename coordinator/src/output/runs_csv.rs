@@ -1,4 +1,5 @@
-//! `runs.csv` (one row per run × estimator) and `series.csv` (metrics every K steps).
+//! `runs.csv` (one row per run × estimator), `series.csv` (metrics every K steps) and
+//! `calibration.csv` (each agent's learned κ and σ every K steps).
 //!
 //! The same row type is written by `swarmrank run` and by the sweep, so one run's file and a
 //! sweep's file concatenate into one pandas frame.
@@ -20,7 +21,10 @@ pub struct RunsRow {
     pub sigma: f64,
     pub seed: u64,
     pub agents: usize,
-    pub kappa: f64,
+    /// κ as configured: a number, or `auto` (learned by each agent).
+    pub kappa: String,
+    /// Robust kernel: none, huber or dcs.
+    pub robust: String,
     pub gbp_iterations: String,
     /// Measurement precision model: `inverse-variance` or the constant used.
     pub precision: String,
@@ -60,7 +64,8 @@ pub fn runs_rows(
             sigma: setup.sigma,
             seed: cfg.seed,
             agents: cfg.agents,
-            kappa: cfg.estimators.smoothness_kappa,
+            kappa: cfg.estimators.smoothness_kappa.label(),
+            robust: cfg.estimators.robust.as_str().to_owned(),
             gbp_iterations: iters.clone(),
             precision: match cfg.estimators.measurement_precision {
                 crate::config::MeasurementPrecision::Constant(p) => p.to_string(),
@@ -96,9 +101,19 @@ pub fn write_runs_csv(path: &Path, rows: &[RunsRow]) -> Result<()> {
 }
 
 pub fn write_series_csv(path: &Path, report: &RunReport) -> Result<()> {
+    write_rows(path, &report.series)
+}
+
+/// `calibration.csv`: every live agent's κ and σ at every series step (one row per step and
+/// agent; series.csv keeps one row per estimator).
+pub fn write_calibration_csv(path: &Path, report: &RunReport) -> Result<()> {
+    write_rows(path, &report.calibration)
+}
+
+fn write_rows<T: Serialize>(path: &Path, rows: &[T]) -> Result<()> {
     let mut w =
         csv::Writer::from_path(path).with_context(|| format!("creating {}", path.display()))?;
-    for p in &report.series {
+    for p in rows {
         w.serialize(p)
             .with_context(|| format!("writing {}", path.display()))?;
     }

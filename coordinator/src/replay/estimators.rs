@@ -4,12 +4,13 @@
 //!
 //! All measurements go into one statistics table with one row per robot, as the swarm would
 //! hold it once every message arrived. GBP runs its schedule after each measurement, like an
-//! agent that heard every measurement (messages kept between measurements: warm start).
+//! agent that heard every measurement (messages kept between measurements: warm start), on
+//! the same [`Fusion`] an agent uses: with `auto`, κ and σ are learned as the data arrive.
 
 use anyhow::{Context, Result, bail};
 use swarmrank_agent::estimate::{
-    ConvergenceReport, Estimate, GbpParams, GbpState, Schedule, StatsTable, StopReason,
-    exact_solve, simple_means, visit_weighted_means,
+    ConvergenceReport, Estimate, FitSettings, Fusion, GbpParams, Schedule, StatsTable, StopReason,
+    simple_means, visit_weighted_means,
 };
 use swarmrank_agent::map::PatrolGraph;
 
@@ -50,11 +51,9 @@ pub fn resolve_sigma(arg: Option<f64>, pooled: Option<f64>) -> Result<f64> {
 #[derive(Debug, Clone)]
 pub struct EstimatorSet<'g> {
     graph: &'g PatrolGraph,
-    params: GbpParams,
     iterations: GbpIterations,
     precision: f64,
-    table: StatsTable,
-    gbp: GbpState,
+    fusion: Fusion,
     /// Largest |S_i| and P_i so far, for the relative tolerance.
     scale: f64,
     /// Times `until-converged` stopped at its iteration cap.
@@ -62,36 +61,42 @@ pub struct EstimatorSet<'g> {
 }
 
 impl<'g> EstimatorSet<'g> {
-    /// `robots` rows (robot ids `0..robots`), measurements of precision `1/sigma²`.
+    /// `robots` rows (robot ids `0..robots`), measurements of precision `1/sigma²`; `fit`
+    /// says what is learned (with `Auto`, `params.kappa` is only the start).
     pub fn new(
         graph: &'g PatrolGraph,
         robots: usize,
         params: GbpParams,
+        fit: FitSettings,
         iterations: GbpIterations,
         sigma: f64,
     ) -> Result<Self> {
         if !(sigma.is_finite() && sigma > 0.0) {
             bail!("measurement σ must be positive, got {sigma}");
         }
-        let gbp = GbpState::new(graph, params)?;
+        let table = StatsTable::new(robots.max(1), graph.node_count());
         Ok(EstimatorSet {
             graph,
-            params,
             iterations,
             precision: 1.0 / (sigma * sigma),
-            table: StatsTable::new(robots.max(1), graph.node_count()),
-            gbp,
+            fusion: Fusion::new(graph, table, params, fit)?,
             scale: 1.0,
             cap_hits: 0,
         })
     }
 
     pub fn table(&self) -> &StatsTable {
-        &self.table
+        self.fusion.table()
     }
 
-    pub fn params(&self) -> &GbpParams {
-        &self.params
+    /// The model's parameters now (κ learned so far with `auto`).
+    pub fn params(&self) -> GbpParams {
+        self.fusion.fit().params()
+    }
+
+    /// The measurement σ under the model now (learned with `auto`).
+    pub fn sigma(&self) -> f64 {
+        (self.fusion.fit().noise_scale() / self.precision).sqrt()
     }
 
     fn schedule(&self) -> Schedule {
@@ -106,13 +111,12 @@ impl<'g> EstimatorSet<'g> {
 
     /// Adds robot `robot`'s measurement `value` at `node`, then runs GBP's schedule.
     pub fn add(&mut self, robot: usize, node: usize, value: f64) -> Result<ConvergenceReport> {
-        self.table
+        self.fusion
             .record_own(robot, node, value, self.precision)
             .with_context(|| format!("measurement of robot {robot} at node {node}"))?;
-        let t = self.table.node_totals(node);
-        self.scale = self.scale.max(t.weighted_sum.abs()).max(t.prec_sum.abs());
-        self.gbp.set_unary(node, t.prec_sum, t.weighted_sum)?;
-        let report = self.gbp.run(self.schedule());
+        let (p, s) = self.fusion.unary(node);
+        self.scale = self.scale.max(s.abs()).max(p.abs());
+        let report = self.fusion.update(self.graph, self.schedule());
         if report.stopped_by == StopReason::IterationCap {
             self.cap_hits += 1;
         }
@@ -126,23 +130,24 @@ impl<'g> EstimatorSet<'g> {
 
     /// GBP's current estimates.
     pub fn gbp(&self) -> Vec<Estimate> {
-        self.gbp.estimates()
+        self.fusion.gbp().estimates()
     }
 
-    /// The exact posterior of the current table.
+    /// The exact posterior of the current model (GBP's oracle).
     pub fn exact(&self) -> Result<Vec<Estimate>> {
-        Ok(exact_solve(
-            self.graph,
-            &self.params,
-            &self.table.unaries(),
-        )?)
+        Ok(self.fusion.exact(self.graph)?)
+    }
+
+    /// The model's unary factors now.
+    pub fn model_unaries(&self) -> Vec<(f64, f64)> {
+        self.fusion.model_unaries()
     }
 
     /// Simple means, visit-weighted means, GBP, exact ([`ESTIMATORS`] order).
     pub fn current(&self) -> Result<[Vec<Estimate>; 4]> {
         Ok([
-            simple_means(&self.table),
-            visit_weighted_means(&self.table),
+            simple_means(self.fusion.table()),
+            visit_weighted_means(self.fusion.table()),
             self.gbp(),
             self.exact()?,
         ])

@@ -2,7 +2,9 @@
 //! measurement time, scored against the truth, and the convergence time.
 
 use anyhow::{Context, Result, bail};
-use swarmrank_agent::estimate::{Estimate, GbpParams, StatsTable, variogram_kappa};
+use swarmrank_agent::estimate::{
+    AUTO_KAPPA_START, Calibration, Estimate, FitSettings, GbpParams, StatsTable, variogram_kappa,
+};
 use swarmrank_agent::map::PatrolGraph;
 use swarmrank_agent::metrics::{RankingReport, rank_estimates};
 use swarmrank_hardware::trial::MeasurementRow;
@@ -15,21 +17,44 @@ use crate::measurements::{Recorded, pooled_sigma};
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum KappaChoice {
     Fixed(f64),
-    /// The variogram estimate from the trial's final data.
+    /// The variogram estimate from the trial's final data (hindsight).
     Variogram,
+    /// Learned online as the measurements arrive, as an agent learns it (with σ).
+    Auto,
 }
 
 impl std::str::FromStr for KappaChoice {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        if s == "variogram" {
-            return Ok(KappaChoice::Variogram);
+        match s {
+            "variogram" => return Ok(KappaChoice::Variogram),
+            "auto" => return Ok(KappaChoice::Auto),
+            _ => {}
         }
         match s.parse::<f64>() {
             Ok(k) if k.is_finite() && k > 0.0 => Ok(KappaChoice::Fixed(k)),
             _ => Err(format!(
-                "expected a positive number or `variogram`, got `{s}`"
+                "expected a positive number, `auto` or `variogram`, got `{s}`"
             )),
+        }
+    }
+}
+
+impl KappaChoice {
+    /// What the estimators learn, and the κ they start from, given the variogram κ̂ (only
+    /// read for [`KappaChoice::Variogram`]).
+    pub fn fit(self, variogram: f64) -> (f64, FitSettings) {
+        let fixed = |k| (k, FitSettings::default());
+        match self {
+            KappaChoice::Fixed(k) => fixed(k),
+            KappaChoice::Variogram => fixed(variogram),
+            KappaChoice::Auto => (
+                AUTO_KAPPA_START,
+                FitSettings {
+                    calibration: Calibration::Auto,
+                    ..FitSettings::default()
+                },
+            ),
         }
     }
 }
@@ -50,7 +75,7 @@ pub struct ReplayParams {
 impl Default for ReplayParams {
     fn default() -> Self {
         ReplayParams {
-            kappa: KappaChoice::Fixed(1.0),
+            kappa: KappaChoice::Auto,
             damping: 0.25,
             iterations: GbpIterations::Fixed(3),
             sigma: None,
@@ -105,6 +130,7 @@ pub struct TrialReplay {
     pub trial: String,
     pub measurements: usize,
     pub robots: usize,
+    /// σ and κ the model ended with (learned ones with `auto`).
     pub sigma: f64,
     pub kappa: f64,
     /// Edges the variogram used, when κ came from it.
@@ -176,8 +202,8 @@ pub fn replay_trial(
         .collect();
     let sigma = resolve_sigma(p.sigma, pooled_sigma(&recorded))?;
     let robots = recorded.iter().map(|m| m.robot + 1).max().unwrap_or(1);
-    let (kappa, kappa_edges) = match p.kappa {
-        KappaChoice::Fixed(k) => (k, None),
+    let (variogram, kappa_edges) = match p.kappa {
+        KappaChoice::Fixed(_) | KappaChoice::Auto => (0.0, None),
         KappaChoice::Variogram => {
             let mut table = StatsTable::new(robots, n);
             let prec = 1.0 / (sigma * sigma);
@@ -194,12 +220,13 @@ pub fn replay_trial(
             (k.kappa, Some(k.edges_used))
         }
     };
+    let (kappa, fit) = p.kappa.fit(variogram);
     let params = GbpParams {
         kappa,
         damping: p.damping,
         ..GbpParams::default()
     };
-    let mut set = EstimatorSet::new(graph, robots, params, p.iterations, sigma)
+    let mut set = EstimatorSet::new(graph, robots, params, fit, p.iterations, sigma)
         .with_context(|| format!("trial {name}"))?;
     let mut series: Vec<Vec<SeriesPoint>> = vec![Vec::new(); ESTIMATORS.len()];
     let mut i = 0;
@@ -244,8 +271,8 @@ pub fn replay_trial(
             .map(|m| m.robot)
             .collect::<std::collections::BTreeSet<_>>()
             .len(),
-        sigma,
-        kappa,
+        sigma: set.sigma(),
+        kappa: set.params().kappa,
         kappa_edges,
         gbp_cap_hits: set.cap_hits(),
         estimators,
@@ -291,6 +318,7 @@ mod tests {
     #[test]
     fn kappa_choice_parses() {
         assert_eq!("variogram".parse(), Ok(KappaChoice::Variogram));
+        assert_eq!("auto".parse(), Ok(KappaChoice::Auto));
         assert_eq!("0.001".parse(), Ok(KappaChoice::Fixed(0.001)));
         assert!("0".parse::<KappaChoice>().is_err());
         assert!("-1".parse::<KappaChoice>().is_err());

@@ -109,7 +109,11 @@ pub struct RunReport {
     /// edges it used: how strong the smoothing prior "should" be for this field.
     pub kappa_variogram: Option<f64>,
     pub kappa_variogram_edges: usize,
+    /// Each live agent's model at the end: κ, σ and (robust kernels) robots' reliability.
+    pub models: Vec<super::models::AgentModel>,
     pub series: Vec<SeriesPoint>,
+    /// Each live agent's κ and σ at every series step.
+    pub calibration: Vec<super::models::CalibrationPoint>,
     /// What the simulated channel dropped and delivered (absent for the ideal channel).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub channel: Option<swarmrank_sim_world::channel::ChannelStats>,

@@ -5,12 +5,14 @@
 
 pub mod evaluation;
 pub mod ledger;
+pub mod models;
 pub mod setup;
 pub mod swarm;
 pub mod tracking;
 
 pub use evaluation::{EstimatorResult, RunReport, SeriesPoint};
 pub use ledger::LedgerReport;
+pub use models::{AgentModel, AgentModelView, CalibrationPoint};
 pub use setup::{ResolvedRun, resolve};
 pub use swarm::{NoTrace, Swarm, TraceSink, core_config};
 pub use swarmrank_sim_world::world_core::AppliedFault;

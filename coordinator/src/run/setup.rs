@@ -173,10 +173,11 @@ pub fn resolve_with_sigma(config: &RunConfig, sigma: Option<f64>) -> Result<Reso
             patrol_params,
             measurement_precision: p,
             gbp: GbpParams {
-                kappa: config.estimators.smoothness_kappa,
+                kappa: config.estimators.smoothness_kappa.initial(),
                 damping: config.estimators.damping,
                 ..GbpParams::default()
             },
+            fit: config.estimators.fit_settings(),
             schedule,
             relay: config.estimators.relay,
             relay_cap: 64,

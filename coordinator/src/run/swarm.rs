@@ -23,6 +23,7 @@ use swarmrank_sim_world::world_core::{
 
 use super::evaluation::RunReport;
 use super::ledger::LedgerReport;
+use super::models::AgentModelView;
 use super::setup::ResolvedRun;
 use super::tracking::MetricsTracker;
 
@@ -281,6 +282,10 @@ impl Swarm {
                 .map(|h| h.agent().estimates(k))
                 .collect()
         });
+        if self.metrics.wants_models(step) {
+            let models = self.models();
+            self.metrics.observe_models(step, &models);
+        }
         self.run.config.consensus.stop_at_consensus && all
     }
 
@@ -325,26 +330,23 @@ impl Swarm {
         LedgerReport::check(&ledger, &tables).with_settle(self.core.settle_report())
     }
 
+    /// Every live agent's model now.
+    fn models(&self) -> Vec<AgentModelView> {
+        self.agents()
+            .map(|(i, a)| AgentModelView::of_agent(i, a))
+            .collect()
+    }
+
     /// The run's figures as of now.
     pub fn report(&self) -> RunReport {
         let hosts = &self.hosts;
-        let unaries: Vec<Vec<(f64, f64)>> = hosts
-            .iter()
-            .flatten()
-            .map(|h| h.agent().table().unaries())
-            .collect();
         let counters: Vec<AgentCounters> = hosts
             .iter()
             .flatten()
             .map(|h| *h.agent().counters())
             .chain(self.retired.iter().copied())
             .collect();
-        let gbp = self
-            .run
-            .agent_params
-            .first()
-            .map(|p| p.gbp)
-            .unwrap_or_default();
+        let models = self.models();
         let mut report = self.metrics.report(
             self.core.step(),
             |k| {
@@ -355,8 +357,7 @@ impl Swarm {
                     .collect()
             },
             &self.run.bundle.graph,
-            &gbp,
-            &unaries,
+            &models,
             &counters,
             self.monitor.metrics(),
             self.core.relay().stats(),

@@ -4,13 +4,14 @@
 //! (which receives the agents' estimates as telemetry) compute figures with the same code.
 
 use swarmrank_agent::estimate::variogram_kappa;
-use swarmrank_agent::estimate::{Estimate, GbpParams, exact_solve};
+use swarmrank_agent::estimate::{Estimate, exact_solve};
 use swarmrank_agent::machine::{AgentCounters, EstimatorKind};
 use swarmrank_agent::map::PatrolGraph;
 use swarmrank_agent::metrics::{ConsensusParams, SwarmConsensus};
 use swarmrank_agent::patrol::PatrolMetrics;
 
 use super::evaluation::{EstimatorResult, RunReport, SeriesPoint, evaluate};
+use super::models::{AgentModel, AgentModelView, CalibrationPoint};
 use crate::config::{ConsensusConfig, EvaluateAt};
 
 pub struct MetricsTracker {
@@ -21,6 +22,7 @@ pub struct MetricsTracker {
     /// confirmed.
     at_consensus: Vec<Option<EstimatorResult>>,
     series: Vec<SeriesPoint>,
+    calibration: Vec<CalibrationPoint>,
 }
 
 /// The consensus criterion of a run's configuration.
@@ -39,6 +41,7 @@ impl MetricsTracker {
             cfg,
             truth,
             series: Vec::new(),
+            calibration: Vec::new(),
         }
     }
 
@@ -79,6 +82,17 @@ impl MetricsTracker {
         self.all_reached()
     }
 
+    /// Whether `step` is a series step, at which the agents' models are recorded too.
+    pub fn wants_models(&self, step: u64) -> bool {
+        self.cfg.series_every > 0 && step.is_multiple_of(self.cfg.series_every)
+    }
+
+    /// Records every live agent's κ and σ at a series step.
+    pub fn observe_models(&mut self, step: u64, models: &[AgentModelView]) {
+        self.calibration
+            .extend(models.iter().map(|m| CalibrationPoint::new(step, m)));
+    }
+
     pub fn all_reached(&self) -> bool {
         self.consensus.all_reached()
     }
@@ -93,22 +107,24 @@ impl MetricsTracker {
     }
 
     /// The whole run report, the same for the in-process swarm and the launcher: the final
-    /// figures of [`Self::finish`], the variogram κ̂ of the first replica in `unaries` (every
-    /// replica converges to the same table), and the agents' counters summed.
+    /// figures of [`Self::finish`], the variogram κ̂ of the first replica's model (every
+    /// replica converges to the same table), each live agent's model, and the agents'
+    /// counters summed.
     #[allow(clippy::too_many_arguments)]
     pub fn report<'a>(
         &self,
         step: u64,
         views: impl FnMut(EstimatorKind) -> Vec<&'a [Estimate]>,
         graph: &PatrolGraph,
-        gbp: &GbpParams,
-        unaries: &[Vec<(f64, f64)>],
+        models: &[AgentModelView],
         counters: &[AgentCounters],
         patrol: PatrolMetrics,
         channel: Option<swarmrank_sim_world::channel::ChannelStats>,
     ) -> RunReport {
-        let (estimators, gbp_err) = self.finish(step, views, graph, gbp, unaries);
-        let kappa = unaries.first().and_then(|u| variogram_kappa(graph, u));
+        let (estimators, gbp_err) = self.finish(step, views, graph, models);
+        let kappa = models
+            .first()
+            .and_then(|m| variogram_kappa(graph, &m.unaries));
         let total = |f: fn(&AgentCounters) -> u64| -> u64 { counters.iter().map(f).sum() };
         RunReport {
             steps_run: step,
@@ -125,7 +141,9 @@ impl MetricsTracker {
             gbp_max_abs_error_vs_exact: gbp_err,
             kappa_variogram: kappa.map(|k| k.kappa),
             kappa_variogram_edges: kappa.map_or(0, |k| k.edges_used),
+            models: models.iter().map(AgentModel::from).collect(),
             series: self.series.clone(),
+            calibration: self.calibration.clone(),
             channel,
             ledger: None,
             faults: Vec::new(),
@@ -133,15 +151,14 @@ impl MetricsTracker {
     }
 
     /// Final figures: each estimator at consensus (or at `step` if censored), then the exact
-    /// solve of every agent's own data (`unaries[a]` = agent a's per-node (P, S)).
+    /// solve of every live agent's own model (its κ, its unaries: what its GBP solves).
     /// Also returns the largest |GBP − exact| over agents and nodes.
     pub fn finish<'a>(
         &self,
         step: u64,
         mut views: impl FnMut(EstimatorKind) -> Vec<&'a [Estimate]>,
         graph: &PatrolGraph,
-        gbp: &GbpParams,
-        unaries: &[Vec<(f64, f64)>],
+        models: &[AgentModelView],
     ) -> (Vec<EstimatorResult>, Option<f64>) {
         let mut out: Vec<EstimatorResult> = EstimatorKind::ALL
             .iter()
@@ -158,10 +175,11 @@ impl MetricsTracker {
                 ),
             })
             .collect();
-        let exact: Vec<Vec<Estimate>> = unaries
+        let exact: Vec<Vec<Estimate>> = models
             .iter()
-            .map(|u| {
-                exact_solve(graph, gbp, u).unwrap_or_else(|_| vec![Estimate::Unknown; u.len()])
+            .map(|m| {
+                exact_solve(graph, &m.params, &m.unaries)
+                    .unwrap_or_else(|_| vec![Estimate::Unknown; m.unaries.len()])
             })
             .collect();
         let gbp_now = views(EstimatorKind::Gbp);

@@ -70,7 +70,8 @@ fn series_names(rows: &[SummaryRow], axis: ChannelAxis) -> Vec<String> {
     let map = varies(&|r| r.map.clone());
     let agents = varies(&|r| r.agents.to_string());
     let noise = varies(&|r| format!("{:?} {}", r.misorder, r.sigma));
-    let kappa = varies(&|r| r.kappa.to_string());
+    let kappa = varies(&|r| r.kappa.clone());
+    let robust = varies(&|r| r.robust.clone());
     let iters = varies(&|r| r.gbp_iterations.clone());
     let precision = varies(&|r| r.precision.clone());
     let eps = varies(&|r| r.epsilon.to_string());
@@ -94,6 +95,7 @@ fn series_names(rows: &[SummaryRow], axis: ChannelAxis) -> Vec<String> {
                     .map_or(format!("σ={}", r.sigma), |m| format!("{}%", 100.0 * m)),
             );
             add(kappa && !baseline, format!("κ={}", r.kappa));
+            add(robust && !baseline, format!("robust={}", r.robust));
             add(iters && !baseline, format!("it={}", r.gbp_iterations));
             add(precision && !baseline, format!("p={}", r.precision));
             add(eps, format!("ε={}", r.epsilon));
@@ -231,7 +233,8 @@ mod tests {
             patrol: patrol.into(),
             estimator: est.into(),
             agents: 4,
-            kappa: 450.0,
+            kappa: "450".into(),
+            robust: "none".into(),
             gbp_iterations: "3".into(),
             precision: "inverse-variance".into(),
             epsilon: 0.01,

@@ -24,7 +24,7 @@ use serde::Deserialize;
 use std::path::Path;
 
 use super::range_value::RangeValue;
-use crate::config::{GbpIterations, MeasurementPrecision, RunConfig};
+use crate::config::{GbpIterations, KappaSetting, MeasurementPrecision, RobustName, RunConfig};
 
 /// Largest grid of conditions an experiment may ask for (the paper's has 80).
 pub const MAX_CONDITIONS: usize = 100_000;
@@ -36,7 +36,8 @@ pub struct Axes {
     pub misorder: Vec<f64>,
     pub sigma: Vec<f64>,
     pub agents: Vec<usize>,
-    pub smoothness_kappa: Vec<f64>,
+    pub smoothness_kappa: Vec<KappaSetting>,
+    pub robust: Vec<RobustName>,
     pub gbp_iterations: Vec<GbpIterations>,
     pub epsilon: Vec<f64>,
     pub measurement_precision: Vec<MeasurementPrecision>,
@@ -129,6 +130,7 @@ impl Experiment {
             a.sigma.len(),
             a.agents.len(),
             a.smoothness_kappa.len(),
+            a.robust.len(),
             a.gbp_iterations.len(),
             a.epsilon.len(),
             a.measurement_precision.len(),
@@ -229,7 +231,14 @@ impl Experiment {
             "kappa",
             &a.smoothness_kappa,
             |c, v| c.estimators.smoothness_kappa = *v,
-            |v| v.to_string(),
+            |v| v.label(),
+        );
+        expand(
+            &mut out,
+            "robust",
+            &a.robust,
+            |c, v| c.estimators.robust = *v,
+            |v| v.as_str().to_owned(),
         );
         expand(
             &mut out,

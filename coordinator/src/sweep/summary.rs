@@ -18,7 +18,8 @@ pub struct SummaryRow {
     pub patrol: String,
     pub estimator: String,
     pub agents: usize,
-    pub kappa: f64,
+    pub kappa: String,
+    pub robust: String,
     pub gbp_iterations: String,
     pub precision: String,
     pub epsilon: f64,
@@ -45,6 +46,11 @@ pub struct SummaryRow {
     pub topk_median: Option<f64>,
 }
 
+/// Sort key of a κ label: `auto` first, then the numbers in order.
+fn kappa_order(label: &str) -> f64 {
+    label.parse().unwrap_or(f64::NEG_INFINITY)
+}
+
 /// Linear-interpolation quantile (numpy's default) of finite values.
 pub fn quantile(values: &[f64], q: f64) -> Option<f64> {
     let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
@@ -65,7 +71,7 @@ type Key = (
     String,
     String,
     usize,
-    u64,
+    (String, String),
     String,
     String,
     u64,
@@ -82,7 +88,7 @@ fn key(row: &SweepRow) -> Key {
         r.patrol.clone(),
         r.estimator.clone(),
         r.agents,
-        r.kappa.to_bits(),
+        (r.kappa.clone(), r.robust.clone()),
         r.gbp_iterations.clone(),
         r.precision.clone(),
         r.epsilon.to_bits(),
@@ -121,7 +127,8 @@ pub fn summarise(rows: &[SweepRow]) -> Vec<SummaryRow> {
                 patrol: f.patrol.clone(),
                 estimator: f.estimator.clone(),
                 agents: f.agents,
-                kappa: f.kappa,
+                kappa: f.kappa.clone(),
+                robust: f.robust.clone(),
                 gbp_iterations: f.gbp_iterations.clone(),
                 precision: f.precision.clone(),
                 epsilon: f.epsilon,
@@ -163,7 +170,8 @@ pub fn summarise(rows: &[SweepRow]) -> Vec<SummaryRow> {
                 b.gbp_iterations.as_str(),
                 b.precision.as_str(),
             ))
-            .then(a.kappa.total_cmp(&b.kappa))
+            .then(kappa_order(&a.kappa).total_cmp(&kappa_order(&b.kappa)))
+            .then(a.robust.cmp(&b.robust))
             .then(a.epsilon.total_cmp(&b.epsilon))
             .then(
                 a.misorder
@@ -195,6 +203,7 @@ pub fn write_summary_csv(path: &Path, rows: &[SummaryRow]) -> Result<()> {
 pub fn draw_figure3(path: &Path, rows: &[SummaryRow], include_exact: bool) -> Result<()> {
     let mut by_series: BTreeMap<String, Vec<&SummaryRow>> = BTreeMap::new();
     let varying_kappa = rows.iter().any(|r| r.kappa != rows[0].kappa);
+    let varying_robust = rows.iter().any(|r| r.robust != rows[0].robust);
     let varying_iters = rows
         .iter()
         .any(|r| r.gbp_iterations != rows[0].gbp_iterations);
@@ -216,6 +225,9 @@ pub fn draw_figure3(path: &Path, rows: &[SummaryRow], include_exact: bool) -> Re
         let baseline = r.estimator == "simple" || r.estimator == "weighted";
         if varying_kappa && !baseline {
             name.push_str(&format!(" κ={}", r.kappa));
+        }
+        if varying_robust && !baseline {
+            name.push_str(&format!(" robust={}", r.robust));
         }
         if varying_iters && !baseline {
             name.push_str(&format!(" it={}", r.gbp_iterations));

@@ -12,7 +12,8 @@
 //! * **Measurement unit.** The value of a visit is the mean RSSI of the dwell window **in
 //!   dBm** (as recorded in `measurements.csv` and read by `swarmrank replay`), so the
 //!   measurement precision is `1 / agent.measurement_sigma_db²` in dBm⁻² and κ is in
-//!   m·dBm⁻² (`agent.kappa`, default 0.001 ≈ 1/R² for a 30 dB span).
+//!   m·dBm⁻² (`agent.kappa`: `auto`, the default, learns it; a fixed 0.001 ≈ 1/R² for a
+//!   30 dB span reproduces the paper's relative prior strength).
 //! * **World fields** are unused by an agent; they are filled with neutral values.
 
 use swarmrank_agent::estimate::{GbpParams, Schedule};
@@ -72,10 +73,11 @@ pub fn launch_spec(config: &BridgeConfig, graph: &PatrolGraph) -> Result<LaunchS
         patrol_params: PatrolParams::default(),
         measurement_precision: 1.0 / (sigma * sigma),
         gbp: GbpParams {
-            kappa: a.kappa,
+            kappa: a.kappa.initial(),
             damping: a.damping,
             ..GbpParams::default()
         },
+        fit: swarmrank_agent::estimate::fit_settings(a.kappa, a.robust, a.robust_threshold),
         schedule: Schedule::PerMeasurement(a.gbp_iterations),
         relay: a.relay,
         relay_cap: 64,

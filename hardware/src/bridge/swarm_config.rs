@@ -14,7 +14,8 @@
 //! state_dir = "swarmrank-state"
 //! tick_hz = 10.0           # the realtime clock the bridge ticks the agent with
 //! measurement_sigma_db = 2.0
-//! kappa = 0.001
+//! kappa = "auto"         # or a number in m·dBm⁻² (the rover trial used 0.001)
+//! robust = "none"         # or "huber" / "dcs" (robust_threshold = 1.345)
 //! peers = ""               # zenoh peers file for the gbp link (rovers on separate hosts)
 //!
 //! [trial]
@@ -26,6 +27,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::config::ConfigError;
+use swarmrank_agent::estimate::{KappaSetting, RobustName};
 
 /// `[swarm]`: what must be identical on every rover of one trial.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -68,9 +70,13 @@ pub struct AgentSection {
     pub tick_hz: f64,
     /// σ of one measurement (the mean RSSI of one dwell), dB: precision = 1/σ² in dBm⁻².
     pub measurement_sigma_db: f64,
-    /// GBP smoothness κ in m·dBm⁻² (see `swarmrank replay`'s notes: ≈ 1/R² for a span of R dB
+    /// GBP smoothness κ in m·dBm⁻², or `auto` (the default: the agent learns κ and σ from
+    /// its data; see `swarmrank replay`'s notes: a fixed ≈ 1/R² for a span of R dB
     /// reproduces the paper's relative prior strength).
-    pub kappa: f64,
+    pub kappa: KappaSetting,
+    /// Robust kernel on measurement rows: none, huber or dcs.
+    pub robust: RobustName,
+    pub robust_threshold: f64,
     pub damping: f64,
     /// GBP iterations after each new measurement.
     pub gbp_iterations: u32,
@@ -92,7 +98,9 @@ impl Default for AgentSection {
             state_dir: "swarmrank-state".into(),
             tick_hz: 10.0,
             measurement_sigma_db: 2.0,
-            kappa: 0.001,
+            kappa: KappaSetting::default(),
+            robust: RobustName::None,
+            robust_threshold: swarmrank_agent::estimate::robust::DEFAULT_THRESHOLD,
             damping: 0.25,
             gbp_iterations: 3,
             relay: true,
@@ -185,7 +193,10 @@ pub fn validate_run_sections(
         return Err(invalid("agent.tick_hz", agent.tick_hz, "must be <= 200"));
     }
     positive("agent.measurement_sigma_db", agent.measurement_sigma_db)?;
-    positive("agent.kappa", agent.kappa)?;
+    if let KappaSetting::Fixed(k) = agent.kappa {
+        positive("agent.kappa", k)?;
+    }
+    positive("agent.robust_threshold", agent.robust_threshold)?;
     if !(agent.damping.is_finite() && (0.0..1.0).contains(&agent.damping)) {
         return Err(invalid("agent.damping", agent.damping, "must be in [0, 1)"));
     }
@@ -288,7 +299,7 @@ mod tests {
             "agent.tick_hz"
         );
         let bad_kappa = AgentSection {
-            kappa: f64::NAN,
+            kappa: KappaSetting::Fixed(f64::NAN),
             ..a.clone()
         };
         assert_eq!(

@@ -181,7 +181,7 @@ mod tests {
                 var: 0.5,
             }],
             unaries: vec![(0.5, -30.25)],
-            counters: Default::default(),
+            ..Default::default()
         };
         let dir = tempfile::tempdir().unwrap();
         write_agent_estimates(dir.path(), &t).unwrap();

@@ -58,6 +58,11 @@ impl WorldCore {
         }
     }
 
+    /// True while the settle phase runs (begun, not done).
+    pub fn is_settling(&self) -> bool {
+        self.settling.as_ref().is_some_and(|s| !s.done)
+    }
+
     /// True once the settle phase ended (or was never wanted).
     pub fn settle_done(&self) -> bool {
         self.settling.as_ref().is_some_and(|s| s.done)

@@ -1,7 +1,7 @@
 //! Generators and checks for the TOML configs: `RunConfig` (+ `validate`) and `Experiment`.
 
 use proptest::prelude::*;
-use swarmrank_coordinator::config::{MeasurementPrecision, RunConfig};
+use swarmrank_coordinator::config::{KappaSetting, MeasurementPrecision, RunConfig};
 use swarmrank_coordinator::sweep::Experiment;
 use swarmrank_coordinator::sweep::experiment::MAX_CONDITIONS;
 
@@ -278,8 +278,12 @@ pub fn check_valid_run(c: &RunConfig) -> Result<(), String> {
         && noise_ok
         && c.field.alpha > 0.0
         && c.field.beta > 0.0
-        && e.smoothness_kappa.is_finite()
-        && e.smoothness_kappa > 0.0
+        && match e.smoothness_kappa {
+            KappaSetting::Fixed(k) => k.is_finite() && k > 0.0,
+            KappaSetting::Named(_) => true,
+        }
+        && e.robust_threshold.is_finite()
+        && e.robust_threshold > 0.0
         && (0.0..1.0).contains(&e.damping)
         && precision_ok
         && c.consensus.epsilon > 0.0
@@ -309,6 +313,7 @@ pub fn check_experiment(e: &Experiment) -> Result<(), String> {
         a.sigma.len(),
         a.agents.len(),
         a.smoothness_kappa.len(),
+        a.robust.len(),
         a.gbp_iterations.len(),
         a.epsilon.len(),
         a.measurement_precision.len(),

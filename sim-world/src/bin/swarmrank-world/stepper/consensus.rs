@@ -146,6 +146,9 @@ mod tests {
             weighted: &known,
             gbp: &known,
             unaries: &[],
+            kappa: 1.0,
+            sigma: 0.1,
+            reliability: &[],
             counters: Default::default(),
         };
         t.encode_into(Vec::new())

@@ -49,7 +49,13 @@ impl Stepper {
             }
             Ok(ToWorld::Finish) => {
                 self.finish = true;
-                self.stop.get_or_insert(StopReason::Requested);
+                // A finish that reaches a world already settling (it stopped at consensus on
+                // its own, and the coordinator saw the same consensus later) asks for what is
+                // under way: it must not cut the settle phase short, or the ledger check would
+                // depend on how fast the coordinator read the records.
+                if !self.core.is_settling() {
+                    self.stop.get_or_insert(StopReason::Requested);
+                }
             }
             Ok(ToWorld::ControlDone {
                 step,
