@@ -416,6 +416,7 @@ fn fuzz_fault_flag() {
         "range:12.5@30",
         "range:global@40",
         "stuck:1=0.9@1..50",
+        "stuck:3=1.0@0..900",
         "bias:2=-0.1@5..6",
         "noise:3=2.5@0..100",
         "random-kill:3@500..1500+restart:300",
@@ -436,8 +437,24 @@ fn fuzz_fault_flag() {
                 let a = swarmrank_sim_world::faults::FaultPlan::resolve(&specs, 8, 2000, 1);
                 let b = swarmrank_sim_world::faults::FaultPlan::resolve(&specs, 8, 2000, 1);
                 prop_assert_eq!(&a, &b);
-                if let Err(e) = a {
-                    prop_assert!(e.contains("faults[0]"), "refusal names no entry: {e}");
+                match a {
+                    // Step 0 is the start: only a sensor fault may begin there (the world
+                    // core applies it before the start readings); everything else is refused.
+                    Ok(plan) => {
+                        for e in plan.events().iter().filter(|e| e.step == 0) {
+                            prop_assert!(
+                                matches!(
+                                    e.action,
+                                    swarmrank_sim_world::faults::FaultAction::SensorFault { .. }
+                                ),
+                                "{flag}: {:?} accepted at step 0",
+                                e.action
+                            );
+                        }
+                    }
+                    Err(e) => {
+                        prop_assert!(e.contains("faults[0]"), "refusal names no entry: {e}")
+                    }
                 }
             }
             Err(e) => prop_assert!(!e.trim().is_empty()),

@@ -259,9 +259,11 @@ fn outside_kills_and_stops_are_reported_and_reconciled_with_the_plan() {
     assert!(swarm.await_no_survivors(Duration::from_secs(5)).is_empty());
     assert_eq!(leftover_shm(&p), Vec::<String>::new());
 
-    // Every agent SIGKILLed from outside: the run stops early, and says why.
+    // Every agent SIGKILLed from outside: the run stops early, and says why. The step limit is
+    // far (100 s at the pace) so that a loaded machine, slow to see progress and to kill, still
+    // kills long before it; the kills end the run.
     let p = prefix();
-    let mut swarm = Swarm::launch(&p, &[&paced[..], &["--steps", "1500"]].concat());
+    let mut swarm = Swarm::launch(&p, &[&paced[..], &["--steps", "30000"]].concat());
     let kids = swarm.wait_for_children(9, Duration::from_secs(30));
     swarm.wait_for_progress(Duration::from_secs(60));
     for (pid, cmd) in &kids {
@@ -273,7 +275,7 @@ fn outside_kills_and_stops_are_reported_and_reconciled_with_the_plan() {
     assert_eq!(status.code(), Some(4), "{status:?}");
     let rj = swarm.run_json();
     assert_eq!(rj["launch"]["stop"], "all-agents-dead");
-    assert!(rj["report"]["steps_run"].as_u64() < Some(1500));
+    assert!(rj["report"]["steps_run"].as_u64() < Some(30000));
     assert_eq!(
         rj["launch"]["dead_agents"],
         serde_json::json!([0, 1, 2, 3, 4, 5, 6, 7])

@@ -84,6 +84,25 @@ impl WorldCore {
         self.deliver_and_move(now);
     }
 
+    /// Step 0's events, before the start measurements: only sensor faults may start there
+    /// (the plan refuses every other kind at step 0), so `stuck:3=1@0..900` holds from the
+    /// first reading on, in every driver.
+    pub(super) fn run_start_faults(&mut self) {
+        let events: Vec<(usize, FaultAction)> = self
+            .plan
+            .events()
+            .iter()
+            .enumerate()
+            .filter(|(_, e)| e.step == 0)
+            .map(|(i, e)| (i, e.action.clone()))
+            .collect();
+        for (i, action) in events {
+            let ok = request_of(&action).is_none()
+                && (self.relay.apply(&action) || matches!(self.world.apply(&action), Ok(true)));
+            self.record(i, ok);
+        }
+    }
+
     /// The driver carried out (`ok`) or failed a process fault the core asked for.
     pub fn handle_control_done(
         &mut self,

@@ -244,6 +244,7 @@ impl WorldCore {
     /// Step 0: every robot stands on its start node; every agent starts there (measuring if
     /// it stands on the node's cell) and is waited for.
     pub fn start(&mut self, now: u64, start_nodes: &[NodeId]) {
+        self.run_start_faults();
         let starts = self.world.start_measurements();
         let mut visits = vec![None; self.n];
         for (a, v) in visits.iter_mut().enumerate() {

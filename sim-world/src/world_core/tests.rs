@@ -300,6 +300,38 @@ fn a_paused_agent_gets_nothing_then_everything_in_one_frame_at_resume() {
 }
 
 #[test]
+fn a_sensor_fault_from_step_0_holds_from_the_start_readings_on() {
+    let mut c = core(&["stuck:1=0.75@0..30"], CommsConfig::default());
+    let mut log = Log::default();
+    run_to(&mut c, 40, &[], &mut log);
+    let start = log
+        .inputs
+        .iter()
+        .find(|i| i.agent == 1 && i.step == 0)
+        .and_then(|i| i.visit);
+    assert_eq!(
+        start,
+        Some(Visit::Start {
+            node: 2,
+            value: Some(0.75)
+        })
+    );
+    let readings: Vec<(u64, f64)> = log
+        .steps
+        .iter()
+        .flat_map(|e| e.visits.iter())
+        .filter(|v| v.agent == 1)
+        .map(|v| (v.step, v.value))
+        .collect();
+    assert!(readings.iter().any(|&(s, _)| s >= 30));
+    for (step, value) in readings {
+        assert_eq!(value == 0.75, step < 30, "step {step}: {value}");
+    }
+    let applied: Vec<u64> = c.applied_faults().iter().map(|f| f.step).collect();
+    assert_eq!(applied, vec![0, 30]);
+}
+
+#[test]
 fn channel_faults_go_to_the_relay_and_sensor_faults_to_the_world() {
     let mut c = core(&["loss:1@5", "stuck:0=0.75@1..400"], CommsConfig::default());
     let mut log = Log::default();
