@@ -61,7 +61,7 @@ pub const KAPPA_BRACKET: f64 = 100.0;
 pub const NOISE_PRIOR_DOF: f64 = 4.0;
 /// No refit before the replica holds this many measurements, and at least this many new ones
 /// between refits.
-pub const REFIT_MIN_NEW: u64 = 16;
+pub const REFIT_MIN_NEW: u64 = 4;
 /// A refit is due when the replica has grown by this fraction since the last one.
 pub const REFIT_GROWTH: f64 = 0.25;
 
