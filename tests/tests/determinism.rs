@@ -26,6 +26,7 @@ fn same_seed_gives_identical_files_for_every_strategy() {
             "run.json",
             "runs.csv",
             "series.csv",
+            "calibration.csv",
             "trace.csv",
             "visits.csv",
         ] {
@@ -65,7 +66,7 @@ fn simulated_channel_without_limits_equals_the_ideal_channel() {
     let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
     run_in_process(&ideal, a.path(), false).unwrap();
     run_in_process(&simulated, b.path(), false).unwrap();
-    for f in ["runs.csv", "visits.csv", "series.csv"] {
+    for f in ["runs.csv", "visits.csv", "series.csv", "calibration.csv"] {
         assert_eq!(
             std::fs::read(a.path().join(f)).unwrap(),
             std::fs::read(b.path().join(f)).unwrap(),

@@ -109,6 +109,7 @@ fn a_killed_launch_leaves_the_previous_result_whole_and_a_busy_out_is_refused() 
         "run.json",
         "runs.csv",
         "series.csv",
+        "calibration.csv",
         "trace.csv",
         "visits.csv",
     ];
@@ -264,8 +265,18 @@ fn outside_kills_and_stops_are_reported_and_reconciled_with_the_plan() {
     // kills long before it; the kills end the run.
     let p = prefix();
     let mut swarm = Swarm::launch(&p, &[&paced[..], &["--steps", "30000"]].concat());
-    let kids = swarm.wait_for_children(9, Duration::from_secs(30));
+    swarm.wait_for_children(9, Duration::from_secs(30));
     swarm.wait_for_progress(Duration::from_secs(60));
+    // Read the command lines once the run steps: a child caught between fork and exec still
+    // shows the coordinator's, and would be spared.
+    let kids = swarm.children();
+    assert_eq!(
+        kids.iter()
+            .filter(|k| k.1.contains("swarmrank-agent"))
+            .count(),
+        8,
+        "{kids:?}"
+    );
     for (pid, cmd) in &kids {
         if cmd.contains("swarmrank-agent") {
             kill(*pid, SIGKILL);

@@ -383,8 +383,11 @@ fn a_world_that_dies_ends_the_run_cleanly() {
         &p,
         &[&FAST[..], &["--steps", "1000000", "--pace", "300"]].concat(),
     );
-    let kids = swarm.wait_for_children(9, Duration::from_secs(30));
+    swarm.wait_for_children(9, Duration::from_secs(30));
     swarm.wait_for_progress(Duration::from_secs(60));
+    // Command lines read once the run steps (a child between fork and exec shows the
+    // coordinator's).
+    let kids = swarm.children();
     let world = kids
         .iter()
         .find(|(_, cmd)| cmd.contains("swarmrank-world"))

@@ -321,7 +321,13 @@ pub fn leftover_shm(prefix: &str) -> Vec<String> {
 }
 
 /// The output files that must match `swarmrank run` byte for byte.
-pub const SAME_BYTES: [&str; 4] = ["runs.csv", "series.csv", "trace.csv", "visits.csv"];
+pub const SAME_BYTES: [&str; 5] = [
+    "runs.csv",
+    "series.csv",
+    "calibration.csv",
+    "trace.csv",
+    "visits.csv",
+];
 
 /// run.json minus the fields that say how the run was executed (the ledger check stays: a
 /// lockstep launch stops at the step `run` stops at, consensus included).
