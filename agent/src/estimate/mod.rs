@@ -38,7 +38,7 @@ pub use gbp::{ConvergenceReport, GbpState, Schedule, StopReason};
 pub use kappa::{KappaEstimate, variogram_kappa};
 pub use means::{simple_means, simple_means_into, visit_weighted_means, visit_weighted_means_into};
 pub use model::{EdgePrecision, GbpParams, ModelError};
-pub use model_fit::{Calibration, FitSettings, ModelFit, Refit};
+pub use model_fit::{Calibration, FitSettings, ModelFit};
 pub use precision::MeasurementPrecision;
 pub use robust::RobustKernel;
 pub use stats_table::{Entry, MergeStats, NodeTotals, RobotId, RowDelta, StatsError, StatsTable};

@@ -79,15 +79,6 @@ pub struct ModelFit {
     refits: u32,
 }
 
-/// What one refit did.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Refit {
-    pub kappa: f64,
-    pub noise_scale: f64,
-    /// Evidence evaluations spent on κ (0 when κ is fixed or could not be fitted).
-    pub evaluations: u32,
-}
-
 impl ModelFit {
     pub fn new(settings: FitSettings, params: GbpParams, robots: usize, nodes: usize) -> Self {
         ModelFit {
@@ -116,6 +107,18 @@ impl ModelFit {
     /// Each robot's reliability in `(0, 1]`, by robot id.
     pub fn reliability(&self) -> &[f64] {
         &self.reliability
+    }
+    /// The reliabilities worth reporting: empty without a robust kernel (all 1 by design).
+    pub fn reported_reliability(&self) -> &[f64] {
+        if self.settings.robust.is_none() {
+            &[]
+        } else {
+            &self.reliability
+        }
+    }
+    /// σ of a measurement configured at `precision`, under the learned noise scale.
+    pub fn sigma(&self, precision: f64) -> f64 {
+        (self.noise_scale / precision).sqrt()
     }
     pub fn refits(&self) -> u32 {
         self.refits
@@ -159,32 +162,34 @@ impl ModelFit {
         if kernel.is_none() {
             return;
         }
-        let robots = table.robots();
         let scale = self.noise_scale;
-        let f = |r: usize| self.reliability[r] * self.row_weight[r * self.nodes + node];
+        let stride = self.nodes;
+        // The node's belief at the current weights; each row's cavity takes only its own
+        // contribution out, so the rows can be re-weighted in place (every row is judged
+        // against the weights the node had on entry).
         let (mut eta, mut lam) = inflow;
-        for r in 0..robots {
+        for r in 0..table.robots() {
             let e = table.entry(r, node);
-            eta += f(r) * e.weighted_sum / scale;
-            lam += f(r) * e.prec_sum / scale;
+            let f = self.reliability[r] * self.row_weight[r * stride + node];
+            eta += f * e.weighted_sum / scale;
+            lam += f * e.prec_sum / scale;
         }
-        let weights: Vec<f64> = (0..robots)
-            .map(|r| {
-                let e = table.entry(r, node);
-                let Some(z) = e.mean() else {
-                    return self.row_weight[r * self.nodes + node];
-                };
-                let (p, fr) = (e.prec_sum / scale, f(r));
-                let (ce, cl) = (eta - fr * e.weighted_sum / scale, lam - fr * p);
-                if cl.partial_cmp(&(1e-12 * p)) != Some(std::cmp::Ordering::Greater) {
-                    return self.row_weight[r * self.nodes + node];
-                }
-                let chi = (z - ce / cl).abs() / (1.0 / p + 1.0 / cl).sqrt();
-                kernel.weight(chi)
-            })
-            .collect();
-        for (r, w) in weights.into_iter().enumerate() {
-            self.row_weight[r * self.nodes + node] = w;
+        for r in 0..table.robots() {
+            let e = table.entry(r, node);
+            let Some(z) = e.mean() else {
+                continue;
+            };
+            let slot = r * stride + node;
+            let (p, f) = (
+                e.prec_sum / scale,
+                self.reliability[r] * self.row_weight[slot],
+            );
+            let (ce, cl) = (eta - f * e.weighted_sum / scale, lam - f * p);
+            if cl.partial_cmp(&(1e-12 * p)) != Some(std::cmp::Ordering::Greater) {
+                continue;
+            }
+            let chi = (z - ce / cl).abs() / (1.0 / p + 1.0 / cl).sqrt();
+            self.row_weight[slot] = kernel.weight(chi);
         }
     }
 
@@ -200,7 +205,7 @@ impl ModelFit {
         graph: &PatrolGraph,
         table: &StatsTable,
         gbp: &GbpState,
-    ) -> Result<Refit, ModelError> {
+    ) -> Result<(), ModelError> {
         let total = total_measurements(table);
         let grown = (total as f64 * (1.0 + REFIT_GROWTH)).ceil() as u64;
         self.next_refit_at = grown.max(total + REFIT_MIN_NEW);
@@ -213,7 +218,6 @@ impl ModelFit {
             self.reweight_node(table, i, gbp.inflow(i));
         }
         self.update_reliability(table);
-        let mut evaluations = 0;
         if auto {
             let unaries = self.unaries(table);
             let centre = variogram_kappa(graph, &unaries).map_or(self.params.kappa, |k| k.kappa);
@@ -230,14 +234,9 @@ impl ModelFit {
                 };
                 params.validate()?;
                 self.params = params;
-                evaluations = fit.evaluations;
             }
         }
-        Ok(Refit {
-            kappa: self.params.kappa,
-            noise_scale: self.noise_scale,
-            evaluations,
-        })
+        Ok(())
     }
 
     fn update_reliability(&mut self, table: &StatsTable) {

@@ -190,7 +190,7 @@ impl Agent {
     /// This robot's measurement σ under the current model (the configured one times the
     /// learned noise scale).
     pub fn sigma(&self) -> f64 {
-        (self.fusion.fit().noise_scale() / self.params.measurement_precision).sqrt()
+        self.fusion.fit().sigma(self.params.measurement_precision)
     }
     pub fn estimates(&self, kind: EstimatorKind) -> &[Estimate] {
         match kind {

@@ -426,19 +426,14 @@ impl AgentShell {
         let agent = self.host.agent();
         agent.model_unaries_into(&mut self.unaries);
         let fit = agent.fit();
-        let reliability: &[f64] = if fit.settings().robust.is_none() {
-            &[]
-        } else {
-            fit.reliability()
-        };
         let t = TelemetryRef {
-            simple: self.host.agent().estimates(EstimatorKind::Simple),
-            weighted: self.host.agent().estimates(EstimatorKind::Weighted),
-            gbp: self.host.agent().estimates(EstimatorKind::Gbp),
+            simple: agent.estimates(EstimatorKind::Simple),
+            weighted: agent.estimates(EstimatorKind::Weighted),
+            gbp: agent.estimates(EstimatorKind::Gbp),
             unaries: &self.unaries,
             kappa: fit.params().kappa,
             sigma: agent.sigma(),
-            reliability,
+            reliability: fit.reported_reliability(),
             counters: WireCounters::from(agent.counters()),
         };
         self.telemetry = t.encode_into(std::mem::take(&mut self.telemetry));

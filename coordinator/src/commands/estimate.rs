@@ -8,12 +8,12 @@
 
 use anyhow::{Context, Result};
 use std::path::PathBuf;
-use swarmrank_agent::estimate::{Estimate, FitSettings, GbpParams};
+use swarmrank_agent::estimate::{Estimate, GbpParams};
 use swarmrank_agent::map::files;
 
 use crate::config::GbpIterations;
 use crate::measurements::{pooled_sigma, read_measurements};
-use crate::replay::{EstimatorSet, KappaChoice, resolve_sigma};
+use crate::replay::{EstimatorSet, KappaChoice, hindsight_variogram, resolve_sigma};
 
 #[derive(clap::Args, Debug)]
 pub struct EstimateArgs {
@@ -56,25 +56,16 @@ pub fn estimate(args: &EstimateArgs) -> Result<EstimateTable> {
     let sigma = resolve_sigma(args.measurement_sigma, pooled_sigma(&ms))
         .with_context(|| format!("{}", args.measurements.display()))?;
     let robots = ms.iter().map(|m| m.robot + 1).max().unwrap_or(1);
-    let variogram = |set: &EstimatorSet| {
-        swarmrank_agent::estimate::variogram_kappa(graph, &set.model_unaries()).map(|k| k.kappa)
-    };
     let hindsight = match args.smoothness_kappa {
-        KappaChoice::Variogram => {
-            let (params, plain) = (GbpParams::default(), FitSettings::default());
-            let mut probe =
-                EstimatorSet::new(graph, robots, params, plain, args.gbp_iterations, sigma)?;
-            for m in &ms {
-                probe.add(m.robot, m.node, m.value)?;
-            }
-            variogram(&probe).ok_or_else(|| {
+        KappaChoice::Variogram => hindsight_variogram(graph, robots, &ms, sigma)?
+            .ok_or_else(|| {
                 anyhow::anyhow!(
                     "{}: κ cannot be estimated by the variogram (no edge with both ends measured, \
                      or the data vary no more than σ explains); give --smoothness-kappa a number",
                     args.measurements.display()
                 )
             })?
-        }
+            .kappa,
         _ => 0.0,
     };
     let (kappa, fit) = args.smoothness_kappa.fit(hindsight);
@@ -87,7 +78,8 @@ pub fn estimate(args: &EstimateArgs) -> Result<EstimateTable> {
     for m in &ms {
         set.add(m.robot, m.node, m.value)?;
     }
-    let kappa_variogram = variogram(&set);
+    let kappa_variogram =
+        swarmrank_agent::estimate::variogram_kappa(graph, &set.model_unaries()).map(|k| k.kappa);
     Ok(EstimateTable {
         sigma: set.sigma(),
         kappa: set.params().kappa,

@@ -9,12 +9,13 @@
 
 use anyhow::{Context, Result, bail};
 use swarmrank_agent::estimate::{
-    ConvergenceReport, Estimate, FitSettings, Fusion, GbpParams, Schedule, StatsTable, StopReason,
-    simple_means, visit_weighted_means,
+    ConvergenceReport, Estimate, FitSettings, Fusion, GbpParams, KappaEstimate, Schedule,
+    StatsTable, StopReason, simple_means, variogram_kappa, visit_weighted_means,
 };
 use swarmrank_agent::map::PatrolGraph;
 
 use crate::config::GbpIterations;
+use crate::measurements::Recorded;
 
 /// Column names of the four estimates, in [`EstimatorSet::current`] order.
 pub const ESTIMATORS: [&str; 4] = ["simple", "weighted", "gbp", "exact"];
@@ -45,6 +46,24 @@ pub fn resolve_sigma(arg: Option<f64>, pooled: Option<f64>) -> Result<f64> {
             ),
         },
     }
+}
+
+/// The variogram κ̂ of recorded measurements (every one at precision `1/sigma²`, one row per
+/// robot): the hindsight κ of `--smoothness-kappa variogram`, shared by `estimate` and
+/// `replay`. `None` when no edge has both ends measured or the data vary no more than σ
+/// explains.
+pub fn hindsight_variogram(
+    graph: &PatrolGraph,
+    robots: usize,
+    recorded: &[Recorded],
+    sigma: f64,
+) -> Result<Option<KappaEstimate>> {
+    let mut table = StatsTable::new(robots.max(1), graph.node_count());
+    let prec = 1.0 / (sigma * sigma);
+    for m in recorded {
+        table.record_own(m.robot, m.node, m.value, prec)?;
+    }
+    Ok(variogram_kappa(graph, &table.unaries()))
 }
 
 /// The estimators' state.
@@ -96,7 +115,7 @@ impl<'g> EstimatorSet<'g> {
 
     /// The measurement σ under the model now (learned with `auto`).
     pub fn sigma(&self) -> f64 {
-        (self.fusion.fit().noise_scale() / self.precision).sqrt()
+        self.fusion.fit().sigma(self.precision)
     }
 
     fn schedule(&self) -> Schedule {

@@ -2,18 +2,20 @@
 //! measurement time, scored against the truth, and the convergence time.
 
 use anyhow::{Context, Result, bail};
+use swarmrank_agent::estimate::robust::DEFAULT_THRESHOLD;
 use swarmrank_agent::estimate::{
-    AUTO_KAPPA_START, Calibration, Estimate, FitSettings, GbpParams, StatsTable, variogram_kappa,
+    Estimate, FitSettings, GbpParams, KappaSetting, RobustName, fit_settings,
 };
 use swarmrank_agent::map::PatrolGraph;
 use swarmrank_agent::metrics::{RankingReport, rank_estimates};
 use swarmrank_hardware::trial::MeasurementRow;
 
-use super::estimators::{ESTIMATORS, EstimatorSet, resolve_sigma};
+use super::estimators::{ESTIMATORS, EstimatorSet, hindsight_variogram, resolve_sigma};
 use crate::config::GbpIterations;
 use crate::measurements::{Recorded, pooled_sigma};
 
-/// How κ is chosen.
+/// How κ is chosen: as every other command chooses it ([`KappaSetting`]: a number or `auto`),
+/// or `variogram`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum KappaChoice {
     Fixed(f64),
@@ -26,36 +28,28 @@ pub enum KappaChoice {
 impl std::str::FromStr for KappaChoice {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "variogram" => return Ok(KappaChoice::Variogram),
-            "auto" => return Ok(KappaChoice::Auto),
-            _ => {}
+        if s == "variogram" {
+            return Ok(KappaChoice::Variogram);
         }
-        match s.parse::<f64>() {
-            Ok(k) if k.is_finite() && k > 0.0 => Ok(KappaChoice::Fixed(k)),
-            _ => Err(format!(
-                "expected a positive number, `auto` or `variogram`, got `{s}`"
-            )),
+        match s.parse::<KappaSetting>() {
+            Ok(KappaSetting::Fixed(k)) => Ok(KappaChoice::Fixed(k)),
+            Ok(KappaSetting::Named(_)) => Ok(KappaChoice::Auto),
+            Err(e) => Err(format!("{e} (or `variogram`)")),
         }
     }
 }
 
 impl KappaChoice {
     /// What the estimators learn, and the κ they start from, given the variogram κ̂ (only
-    /// read for [`KappaChoice::Variogram`]).
+    /// read for [`KappaChoice::Variogram`]). Replays use plain factors.
     pub fn fit(self, variogram: f64) -> (f64, FitSettings) {
-        let fixed = |k| (k, FitSettings::default());
-        match self {
-            KappaChoice::Fixed(k) => fixed(k),
-            KappaChoice::Variogram => fixed(variogram),
-            KappaChoice::Auto => (
-                AUTO_KAPPA_START,
-                FitSettings {
-                    calibration: Calibration::Auto,
-                    ..FitSettings::default()
-                },
-            ),
-        }
+        let setting = match self {
+            KappaChoice::Fixed(k) => KappaSetting::Fixed(k),
+            KappaChoice::Variogram => KappaSetting::Fixed(variogram),
+            KappaChoice::Auto => KappaSetting::default(),
+        };
+        let fit = fit_settings(setting, RobustName::None, DEFAULT_THRESHOLD);
+        (setting.initial(), fit)
     }
 }
 
@@ -205,12 +199,7 @@ pub fn replay_trial(
     let (variogram, kappa_edges) = match p.kappa {
         KappaChoice::Fixed(_) | KappaChoice::Auto => (0.0, None),
         KappaChoice::Variogram => {
-            let mut table = StatsTable::new(robots, n);
-            let prec = 1.0 / (sigma * sigma);
-            for m in &recorded {
-                table.record_own(m.robot, m.node, m.value, prec)?;
-            }
-            let Some(k) = variogram_kappa(graph, &table.unaries()) else {
+            let Some(k) = hindsight_variogram(graph, robots, &recorded, sigma)? else {
                 bail!(
                     "trial {name}: κ cannot be estimated by the variogram (no edge with both ends \
                      measured, or the data vary no more than the noise σ = {sigma:.3} explains); \

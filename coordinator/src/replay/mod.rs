@@ -51,7 +51,7 @@ pub mod evaluate;
 pub mod output;
 pub mod synthetic;
 
-pub use estimators::{ESTIMATORS, EstimatorSet, resolve_sigma};
+pub use estimators::{ESTIMATORS, EstimatorSet, hindsight_variogram, resolve_sigma};
 pub use evaluate::{
     EstimatorResult, KappaChoice, ReplayParams, SeriesPoint, TrialReplay, convergence_time,
     replay_trial,

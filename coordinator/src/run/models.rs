@@ -32,11 +32,7 @@ impl AgentModelView {
             params: fit.params(),
             sigma: a.sigma(),
             unaries: a.model_unaries(),
-            reliability: if fit.settings().robust.is_none() {
-                Vec::new()
-            } else {
-                fit.reliability().to_vec()
-            },
+            reliability: fit.reported_reliability().to_vec(),
         }
     }
 

@@ -42,14 +42,7 @@ impl WorldCore {
             return;
         }
         let step = self.step;
-        let events: Vec<(usize, FaultAction)> = self
-            .plan
-            .events()
-            .iter()
-            .enumerate()
-            .filter(|(_, e)| e.step == step)
-            .map(|(i, e)| (i, e.action.clone()))
-            .collect();
+        let events = self.events_at(step);
         while let Some((i, action)) = events.get(next).cloned() {
             next += 1;
             match request_of(&action) {
@@ -71,8 +64,7 @@ impl WorldCore {
                 }
                 Some(_) => self.record(i, false),
                 None => {
-                    let ok =
-                        self.relay.apply(&action) || matches!(self.world.apply(&action), Ok(true));
+                    let ok = self.apply_direct(&action);
                     self.record(i, ok);
                 }
             }
@@ -88,19 +80,26 @@ impl WorldCore {
     /// (the plan refuses every other kind at step 0), so `stuck:3=1@0..900` holds from the
     /// first reading on, in every driver.
     pub(super) fn run_start_faults(&mut self) {
-        let events: Vec<(usize, FaultAction)> = self
-            .plan
+        for (i, action) in self.events_at(0) {
+            let ok = request_of(&action).is_none() && self.apply_direct(&action);
+            self.record(i, ok);
+        }
+    }
+
+    /// The plan's events of `step` with their indices in the plan, in plan order.
+    fn events_at(&self, step: u64) -> Vec<(usize, FaultAction)> {
+        self.plan
             .events()
             .iter()
             .enumerate()
-            .filter(|(_, e)| e.step == 0)
+            .filter(|(_, e)| e.step == step)
             .map(|(i, e)| (i, e.action.clone()))
-            .collect();
-        for (i, action) in events {
-            let ok = request_of(&action).is_none()
-                && (self.relay.apply(&action) || matches!(self.world.apply(&action), Ok(true)));
-            self.record(i, ok);
-        }
+            .collect()
+    }
+
+    /// An event the core carries out itself (channel or sensor): whether it took effect.
+    fn apply_direct(&mut self, action: &FaultAction) -> bool {
+        self.relay.apply(action) || matches!(self.world.apply(action), Ok(true))
     }
 
     /// The driver carried out (`ok`) or failed a process fault the core asked for.
