@@ -29,6 +29,10 @@ pub enum Stream {
     RssiField,
     /// One robot's RSSI receiver: fast fading, temporal wobble and receiver error.
     RssiReceiver { agent: u32 },
+    /// One robot's localisation error (the simulated pose error).
+    PoseError { agent: u32 },
+    /// Which readings of an outlier sensor fault are outliers, and their signs.
+    SensorOutliers,
 }
 
 impl Stream {
@@ -43,6 +47,8 @@ impl Stream {
             Stream::Calibration => 6,
             Stream::RssiField => 7,
             Stream::RssiReceiver { agent } => 0x2000_0000 + u64::from(agent),
+            Stream::PoseError { agent } => 0x3000_0000 + u64::from(agent),
+            Stream::SensorOutliers => 8,
         }
     }
 }

@@ -319,6 +319,7 @@ fn resends_fit_the_bound_and_carry_over_past_the_cap_on_500_nodes() {
             // Built after this arrival's measurement: the table's current content.
             for e in &r {
                 let wire = Entry {
+                    pose_var_sum: 0.0,
                     count: e.count,
                     prec_sum: e.prec_sum,
                     weighted_sum: e.weighted_sum,

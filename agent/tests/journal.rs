@@ -47,6 +47,7 @@ const RUN: u64 = 0xfeed_beef;
 fn recs(n: usize) -> Vec<JournalRecord> {
     (0..n)
         .map(|i| JournalRecord {
+            pose_var: 0.0,
             step: 1000 * i as u64 + 3,
             node: (7 * i as u32) % 300,
             value: 0.1 + i as f64 / 7.0,
@@ -106,11 +107,13 @@ fn a_cut_at_every_byte_recovers_the_whole_records_before_it() {
     let ends = boundaries(&want);
     let more = [
         JournalRecord {
+            pose_var: 0.0,
             step: 99_000,
             node: 1,
             value: -2.5,
         },
         JournalRecord {
+            pose_var: 0.0,
             step: 99_001,
             node: 2,
             value: 3.25,
@@ -307,6 +310,7 @@ fn replaying_the_journal_rebuilds_the_own_row_bit_for_bit() {
     let mut out = Vec::new();
     let mut peer_out = Vec::new();
     let start = JournalRecord {
+        pose_var: 0.0,
         step: 0,
         node: 4,
         value: 0.31,
@@ -317,6 +321,7 @@ fn replaying_the_journal_rebuilds_the_own_row_bit_for_bit() {
     for step in 1..60u64 {
         let value = ((step * 37) % 101) as f64 / 50.0 - 0.7;
         j.append(&JournalRecord {
+            pose_var: 0.0,
             step,
             node: node as u32,
             value,

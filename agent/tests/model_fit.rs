@@ -1,7 +1,8 @@
 //! The learned model (gbp.md §14–§15): type-II ML recovers a known κ from a field drawn from
 //! the GMRF itself, agents learn κ and the noise σ while patrolling, robust GBP equals plain
 //! GBP bit for bit when no residual exceeds the threshold, a stuck robot is discounted and
-//! reported, a retuned GBP state converges to the exact solve of its new model, and the
+//! reported, a robot with a noisier sensor gets its own noise scale, a retuned GBP state
+//! converges to the exact solve of its new model, and the
 //! estimate is unit-invariant (d → c·d with κ → c·κ).
 
 use std::sync::Arc;
@@ -208,6 +209,7 @@ fn robust_gbp_equals_plain_gbp_when_no_residual_exceeds_the_threshold() {
     let truth = smooth_field(&g);
     let run = |robust| {
         let fit = FitSettings {
+            attribution: Default::default(),
             calibration: Calibration::Fixed,
             robust,
         };
@@ -263,6 +265,7 @@ fn a_stuck_robot_is_discounted_and_reported() {
     };
     let run = |robust| {
         let fit = FitSettings {
+            attribution: Default::default(),
             calibration: Calibration::Fixed,
             robust,
         };
@@ -307,6 +310,7 @@ fn agents_learn_kappa_and_sigma_while_patrolling() {
         })
         .collect();
     let fit = FitSettings {
+        attribution: Default::default(),
         calibration: Calibration::Auto,
         robust: RobustKernel::None,
     };
@@ -323,16 +327,58 @@ fn agents_learn_kappa_and_sigma_while_patrolling() {
         assert!((k / kappa).ln().abs() < 0.5, "κ̂ = {k}");
         assert!(a.fit().refits() >= 10, "{} refits", a.fit().refits());
     }
-    // The model's unaries are the table's totals with the learned variances.
+    // The model's unaries are the table's entries with each robot's learned variances, and
+    // healthy robots learn about the same scale as the team's.
     let a = &team[0];
+    let scales = a.fit().robot_noise_scales();
+    for &s in scales {
+        assert!((s / a.fit().noise_scale() - 1.0).abs() < 0.2, "{s}");
+    }
     for (i, &(p, s)) in a.model_unaries().iter().enumerate() {
-        let t = a.table().node_totals(i);
-        assert_eq!(
-            (p, s),
-            (
-                t.prec_sum / a.fit().noise_scale(),
-                t.weighted_sum / a.fit().noise_scale()
-            )
-        );
+        let (mut want_p, mut want_s) = (0.0, 0.0);
+        for (r, scale) in scales.iter().enumerate() {
+            let e = a.table().entry(r, i);
+            want_p += e.prec_sum / scale;
+            want_s += e.weighted_sum / scale;
+        }
+        assert_eq!((p, s), (want_p, want_s));
+    }
+}
+
+#[test]
+fn a_robot_with_a_noisier_sensor_gets_its_own_noise_scale() {
+    let g = graph("broughton");
+    let mut rng = StdRng::seed_from_u64(8);
+    let truth = gmrf_field(&g, 450.0, &mut rng);
+    // σ = 0.05 as configured for every robot but robot 2, whose readings are 10× as noisy.
+    let std = Normal::new(0.0, 1.0).unwrap();
+    let z: Vec<f64> = (0..6 * 300 * g.node_count())
+        .map(|_| std.sample(&mut rng))
+        .collect();
+    let fit = FitSettings {
+        attribution: Default::default(),
+        calibration: Calibration::Auto,
+        robust: RobustKernel::None,
+    };
+    let n = g.node_count();
+    let team = run_team(
+        &g,
+        6,
+        300,
+        |id| params(id, 6, fit, 1.0, 400.0),
+        |r, i, s| {
+            let sigma = if r == 2 { 0.5 } else { 0.05 };
+            truth[i] + sigma * z[(r * 300 + s as usize - 1) * n + i]
+        },
+    );
+    for a in &team {
+        let scales = a.fit().robot_noise_scales();
+        // Its variance is 100× the configured one; the others' are the configured ones.
+        assert!(scales[2] > 30.0, "noisy robot's scale {}", scales[2]);
+        for (r, &s) in scales.iter().enumerate().filter(|(r, _)| *r != 2) {
+            assert!((s - 1.0).abs() < 0.3, "robot {r}'s scale {s}");
+        }
+        // The team's σ is the healthy robots' (the median is not pulled by robot 2).
+        assert!((a.sigma() / 0.05 - 1.0).abs() < 0.15, "σ̂ = {}", a.sigma());
     }
 }

@@ -10,6 +10,18 @@ pub struct Recorded {
     pub node: usize,
     pub value: f64,
     pub step: Option<u64>,
+    /// Per-axis pose variance of the reading's attribution, m² (0: exact).
+    pub pose_var: f64,
+}
+
+impl Recorded {
+    /// The reading as a robot's model takes it.
+    pub fn reading(&self) -> swarmrank_agent::estimate::Reading {
+        swarmrank_agent::estimate::Reading {
+            value: self.value,
+            pose_var: self.pose_var,
+        }
+    }
 }
 
 /// Reads measurements; `node_count` bounds node ids. Rows keep file order, then a stable sort
@@ -98,6 +110,7 @@ pub fn parse_measurements(text: &str, source: &str, node_count: usize) -> Result
             node,
             value,
             step,
+            pose_var: 0.0,
         });
     }
     if out.is_empty() {
@@ -143,7 +156,8 @@ mod tests {
                 robot: 1,
                 node: 0,
                 value: 0.25,
-                step: Some(3)
+                step: Some(3),
+                pose_var: 0.0,
             }
         );
     }
@@ -193,6 +207,7 @@ mod tests {
                 node: n,
                 value: x,
                 step: None,
+                pose_var: 0.0,
             })
             .collect();
         assert!((pooled_sigma(&ms).unwrap() - (10.0f64 / 3.0).sqrt()).abs() < 1e-12);

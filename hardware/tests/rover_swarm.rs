@@ -223,6 +223,10 @@ state_dir = "{state}"
 tick_hz = 10.0
 measurement_sigma_db = {SIGMA_DB}
 kappa = {KAPPA}
+# The emulated rovers report a pose covariance (0.01 m² per axis), which a pose-aware model
+# would use to widen rows by the field's gradient; the naive model keeps the agents' unaries
+# the table's totals, so the end of this test can compare them with the recording exactly.
+attribution = "naive"
 peers = "{peers}"
 
 [trial]
@@ -495,6 +499,12 @@ fn patrol_the_lobby(peers: Peers) {
         visited[a.node] = true;
     }
     assert!(visited.iter().all(|v| *v), "unvisited nodes: {visited:?}");
+    // The localiser's covariance went through rosbridge and the arrival detector into the
+    // recording (the mock publishes 0.01 m² on the x and y diagonal).
+    for m in &trial.measurements {
+        let v = m.pose_var.expect("a pose variance column");
+        assert!((v - 0.01).abs() < 1e-12, "line {}: {v}", m.line);
+    }
     let mut table = StatsTable::new(ROVERS, n);
     let precision = 1.0 / (SIGMA_DB * SIGMA_DB);
     // Per robot in time order, as each agent recorded its own row.

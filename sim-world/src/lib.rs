@@ -5,5 +5,6 @@ pub mod channel;
 pub mod faults;
 pub mod field;
 pub mod grid;
+pub mod pose_error;
 pub mod world;
 pub mod world_core;

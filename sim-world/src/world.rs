@@ -4,11 +4,17 @@
 //! action: a killed agent's robot stops (inactive: no movement, no measurement), a faulty sensor
 //! distorts readings.
 //!
+//! A robot with a pose error ([`crate::pose_error`]) stops where it believes its target node is:
+//! the reading is of the field at its true position (the node's minus the error) and is
+//! attributed to the node, with the localiser's variance ([`World::pose_variance`]).
+//!
 //! Randomness: movement conflicts draw from `Stream::Movement`, the field from `Stream::Field`,
-//! sensor noise from `Stream::SensorNoise` — one generator each, so e.g. changing σ leaves
+//! sensor noise from `Stream::SensorNoise`, pose errors from `Stream::PoseError`, which
+//! readings of an outlier fault are off from `Stream::SensorOutliers` — one generator each, so e.g. changing σ leaves
 //! the patrol (and so the visit sequence) of a seed unchanged. A sensor fault is applied after
 //! the usual single noise draw, so it never shifts the noise of other agents' readings.
 
+use rand::RngExt;
 use serde::Serialize;
 use swarmrank_agent::map::{MapBundle, NodeId, PatrolGraph};
 use swarmrank_agent::rng::{SimRng, Stream, rng_for};
@@ -16,6 +22,7 @@ use swarmrank_agent::rng::{SimRng, Stream, rng_for};
 use crate::faults::{FaultAction, SensorFault};
 use crate::field::{BetaField, BetaFieldParams, FieldError, GaussianSensor, SignalField};
 use crate::grid::{GridConfig, GridError, GridWorld};
+use crate::pose_error::{PoseErrorError, PoseErrorParams, PoseErrors};
 
 /// One measurement: robot `agent` reached `node` at `step` and read `value`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -35,6 +42,8 @@ pub struct WorldParams {
     /// Sensor noise σ.
     pub sigma: f64,
     pub field: BetaFieldParams,
+    /// The robots' localisation error (default: none).
+    pub pose: PoseErrorParams,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -47,6 +56,8 @@ pub enum WorldError {
     StartCount { given: usize, agents: usize },
     #[error("agent {agent} is outside a team of {agents}")]
     UnknownAgent { agent: usize, agents: usize },
+    #[error("pose error: {0}")]
+    Pose(#[from] PoseErrorError),
 }
 
 #[derive(Clone)]
@@ -54,8 +65,13 @@ pub struct World {
     grid: GridWorld,
     field: BetaField,
     truth: Vec<f64>,
+    /// Node positions (metres), where a robot believes it stands when it reads.
+    node_xy: Vec<(f64, f64)>,
+    pose: PoseErrors,
     sensor: GaussianSensor,
     noise_rng: SimRng,
+    /// Outlier draws of `SensorFault::Outliers` (only readings under that fault draw).
+    outlier_rng: SimRng,
     move_rng: SimRng,
     start_nodes: Vec<NodeId>,
     step: u64,
@@ -84,12 +100,16 @@ impl World {
             &mut rng_for(params.seed, Stream::Field),
         )?;
         let truth = field.ground_truth();
+        let node_xy = bundle.graph.nodes().iter().map(|n| (n.x, n.y)).collect();
         Ok(World {
             grid,
             field,
             truth,
+            node_xy,
+            pose: PoseErrors::new(params.pose, params.seed, params.agents)?,
             sensor: GaussianSensor::new(params.sigma)?,
             noise_rng: rng_for(params.seed, Stream::SensorNoise),
+            outlier_rng: rng_for(params.seed, Stream::SensorOutliers),
             move_rng: rng_for(params.seed, Stream::Movement),
             start_nodes: Vec::new(),
             step: 0,
@@ -129,11 +149,21 @@ impl World {
     fn measure(&mut self, agent: usize, node: NodeId) -> Measurement {
         // One draw per reading whatever the fault, so other agents' noise stays put.
         let noise = self.sensor.noise(&mut self.noise_rng);
-        let truth = self.truth[node];
+        let truth = self.true_value_read(agent, node);
         let fault = self.sensor_faults.get(agent).copied().flatten();
-        let value = match fault {
-            None => truth + noise,
-            Some(f) => f.distort(truth, noise),
+        let (value, distorted) = match fault {
+            None => (truth + noise, false),
+            Some(SensorFault::Outliers { rate, sigmas }) => {
+                let hit: f64 = self.outlier_rng.random();
+                let up: bool = self.outlier_rng.random();
+                if hit < rate {
+                    let size = sigmas * self.sensor.sigma();
+                    (truth + noise + if up { size } else { -size }, true)
+                } else {
+                    (truth + noise, false)
+                }
+            }
+            Some(f) => (f.distort(truth, noise), true),
         };
         let m = Measurement {
             step: self.step,
@@ -142,8 +172,29 @@ impl World {
             value,
         };
         self.ledger.push(m);
-        self.ledger_faulty.push(fault.is_some());
+        self.ledger_faulty.push(distorted);
         m
+    }
+
+    /// The field where robot `agent` really stands when it believes it is at `node`: the
+    /// node's value itself without a pose error (bit for bit what it always was).
+    fn true_value_read(&self, agent: usize, node: NodeId) -> f64 {
+        let [ex, ey] = self.pose.error(agent);
+        if ex == 0.0 && ey == 0.0 {
+            return self.truth[node];
+        }
+        let (x, y) = self.node_xy[node];
+        self.field.value_at(x - ex, y - ey)
+    }
+
+    /// The per-axis pose variance (m²) robots report with every reading.
+    pub fn pose_variance(&self) -> f64 {
+        self.pose.params().variance()
+    }
+
+    /// Robot `agent`'s current pose error (believed minus true position), metres.
+    pub fn pose_error(&self, agent: usize) -> [f64; 2] {
+        self.pose.error(agent)
     }
 
     fn check_agent(&self, agent: usize) -> Result<(), WorldError> {
@@ -205,6 +256,7 @@ impl World {
     /// target node this step, by ascending agent id.
     pub fn step(&mut self) -> &[Measurement] {
         self.step += 1;
+        self.pose.step();
         let arrived: Vec<usize> = self.grid.step(&mut self.move_rng).to_vec();
         self.arrivals.clear();
         for agent in arrived {

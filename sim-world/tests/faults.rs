@@ -30,6 +30,8 @@ fn sensor(agent: usize, from: u64, until: u64) -> SensorSpec {
         stuck: None,
         bias: None,
         noise_factor: None,
+        outliers: None,
+        outlier_sigmas: None,
     }
 }
 
@@ -110,6 +112,14 @@ fn every_kind() -> Vec<(&'static str, &'static str, FaultSpec)> {
             FaultSpec::Sensor(SensorSpec {
                 noise_factor: Some(3.0),
                 ..sensor(0, 5, 50)
+            }),
+        ),
+        (
+            "kind = \"sensor\"\nagent = 2\nfrom = 5\nuntil = 50\noutliers = 0.1",
+            "outliers:2=0.1@5..50",
+            FaultSpec::Sensor(SensorSpec {
+                outliers: Some(0.1),
+                ..sensor(2, 5, 50)
             }),
         ),
         (
@@ -230,6 +240,10 @@ fn validation_errors_name_the_entry_and_the_field() {
         (&["range:0@5"], &["faults[0]", "range `value`"]),
         (&["range:-3@5"], &["faults[0]", "range `value`"]),
         (&["noise:1=0@5..9"], &["faults[0]", "`noise_factor`"]),
+        (
+            &["outliers:1=1.5@5..9"],
+            &["faults[0]", "`outliers`", "(0, 1]"],
+        ),
         (&["stuck:1=inf@5..9"], &["faults[0]", "`stuck`", "finite"]),
         (
             &["partition:0,1|1,2@5..9"],

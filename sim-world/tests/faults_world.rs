@@ -14,6 +14,7 @@ fn world(seed: u64) -> World {
     let mut w = World::new(
         &b,
         WorldParams {
+            pose: Default::default(),
             cell_size_m: None,
             agents: AGENTS,
             seed,
@@ -164,6 +165,7 @@ fn sensor_faults_give_the_stated_readings_and_leave_other_agents_alone() {
                 SensorFault::Stuck(v) => v,
                 SensorFault::Bias(o) => b.value + o,
                 SensorFault::NoiseFactor(k) => t + k * (b.value - t),
+                SensorFault::Outliers { .. } => unreachable!("not among the cases"),
             };
             assert!(
                 (g.value - want).abs() < 1e-12,
@@ -174,6 +176,41 @@ fn sensor_faults_give_the_stated_readings_and_leave_other_agents_alone() {
         }
         assert!(seen > 5, "agent {agent} measured {seen} times");
     }
+}
+
+#[test]
+fn an_outlier_fault_puts_its_share_of_readings_off_by_exactly_k_sigma() {
+    let (base, _, _) = ledger_with(None);
+    let fault = SensorFault::Outliers {
+        rate: 0.3,
+        sigmas: 4.0,
+    };
+    let (got, faulty, _) = ledger_with(Some((1, fault)));
+    assert_eq!(got.len(), base.len());
+    let (mut own, mut off, mut up) = (0, 0, 0);
+    for ((g, b), f) in got.iter().zip(&base).zip(&faulty) {
+        assert_eq!((g.step, g.agent, g.node), (b.step, b.agent, b.node));
+        if g.agent != 1 {
+            assert_eq!(g.value, b.value, "other robots' readings are untouched");
+            assert!(!f);
+            continue;
+        }
+        own += 1;
+        // σ = 0.1 in this world: an outlier is the healthy reading ± 0.4, nothing else.
+        let d = g.value - b.value;
+        assert_eq!(*f, d != 0.0, "flagged exactly when distorted");
+        if d != 0.0 {
+            assert!((d.abs() - 0.4).abs() < 1e-12, "offset {d}");
+            off += 1;
+            up += usize::from(d > 0.0);
+        }
+    }
+    assert!(own >= 10, "agent 1 measured {own} times");
+    assert!(
+        off > 0 && off < own,
+        "{off} of {own} readings were outliers"
+    );
+    assert!(up > 0 || off < 3, "both signs occur");
 }
 
 #[test]

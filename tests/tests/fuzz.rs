@@ -524,6 +524,7 @@ fn stats_message(run_id: u64, node: u16, count: u32, prec_sum: f64, weighted_sum
         },
         payload: Payload::Stats {
             entries: vec![WireEntry {
+                pose_var_sum: 0.0,
                 robot: 1,
                 node,
                 count,

@@ -65,7 +65,7 @@ fn assert_same_as_reference(swarm: &Swarm, reference: &tempfile::TempDir, what: 
 
 #[test]
 fn lockstep_launch_reproduces_the_in_process_run_byte_for_byte() {
-    let conditions: [&[&str]; 3] = [
+    let conditions: [&[&str]; 4] = [
         // The default condition (cumberland, 8 agents, SEBS), to the step limit.
         &["--steps", "300", "--no-stop-at-consensus"],
         // Stopping at consensus (the world stops at the step `run` stops at).
@@ -78,6 +78,17 @@ fn lockstep_launch_reproduces_the_in_process_run_byte_for_byte() {
             "5",
             "--steps",
             "250",
+            "--no-stop-at-consensus",
+        ],
+        // Pose error (the world process reads the field off the nodes and sends the pose
+        // variance with each visit) with the pose-aware, robust, learned model.
+        &[
+            "--pose-sigma-m",
+            "0.5",
+            "--robust",
+            "huber",
+            "--steps",
+            "300",
             "--no-stop-at-consensus",
         ],
     ];

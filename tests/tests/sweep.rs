@@ -134,6 +134,15 @@ loss = [0.0, 1.0]
     }
     let csv = std::fs::read_to_string(dir.path().join("runs.csv")).unwrap();
     let header = csv.lines().next().unwrap();
-    assert!(header.ends_with(",loss,range_m"), "{header}");
-    assert!(csv.lines().nth(1).unwrap().ends_with(",0.0,"), "{csv}");
+    assert!(
+        header.ends_with(",loss,range_m,pose_sigma_m,attribution,scenario"),
+        "{header}"
+    );
+    assert!(
+        csv.lines()
+            .nth(1)
+            .unwrap()
+            .ends_with(",0.0,,0.0,pose-aware,"),
+        "{csv}"
+    );
 }

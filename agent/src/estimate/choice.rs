@@ -1,11 +1,13 @@
 //! The user's words for the model choices, shared by every configuration that names them
 //! (run and sweep TOML, the command line, the rover bridge's TOML): `smoothness_kappa` is a
-//! number or `auto`, `robust` is `none`, `huber` or `dcs`. They resolve to
+//! number or `auto`, `robust` is `none`, `huber` or `dcs`, `attribution` is `naive` or
+//! `pose-aware` ([`Attribution`]). They resolve to
 //! [`super::model_fit::FitSettings`] and the starting κ.
 
 use serde::{Deserialize, Serialize};
 
 use super::model_fit::{Calibration, FitSettings};
+use super::pose::Attribution;
 use super::robust::RobustKernel;
 
 /// `smoothness_kappa`: a number (κ in w_ij = κ / d_ij, d in metres, fixed) or `auto` (each
@@ -111,11 +113,18 @@ impl std::str::FromStr for RobustName {
     }
 }
 
-/// The agents' fit settings for a κ choice and a robust kernel with its threshold.
-pub fn fit_settings(kappa: KappaSetting, robust: RobustName, threshold: f64) -> FitSettings {
+/// The agents' fit settings for a κ choice, a robust kernel with its threshold and an
+/// attribution of readings to nodes.
+pub fn fit_settings(
+    kappa: KappaSetting,
+    robust: RobustName,
+    threshold: f64,
+    attribution: Attribution,
+) -> FitSettings {
     FitSettings {
         calibration: kappa.calibration(),
         robust: robust.kernel(threshold),
+        attribution,
     }
 }
 

@@ -9,6 +9,7 @@
 use super::gbp::{ConvergenceReport, GbpState, Schedule};
 use super::model::{GbpParams, ModelError};
 use super::model_fit::{FitSettings, ModelFit};
+use super::reading::Reading;
 use super::stats_table::{Entry, MergeStats, RobotId, StatsError, StatsTable};
 use super::value::Estimate;
 use crate::map::{NodeId, PatrolGraph};
@@ -56,7 +57,19 @@ impl Fusion {
         value: f64,
         precision: f64,
     ) -> Result<(), StatsError> {
-        self.table.record_own(robot, node, value, precision)?;
+        self.record_reading(robot, node, Reading::exact(value), precision)
+    }
+
+    /// [`Fusion::record_own`] of a reading with its pose variance.
+    pub fn record_reading(
+        &mut self,
+        robot: RobotId,
+        node: NodeId,
+        reading: Reading,
+        precision: f64,
+    ) -> Result<(), StatsError> {
+        self.table
+            .record_reading(robot, node, reading.value, precision, reading.pose_var)?;
         self.refresh(node);
         Ok(())
     }

@@ -13,6 +13,8 @@
 //! * [`choice`]: the user's words for them (`auto` or a κ; none, huber or dcs).
 //! * [`model_fit`]: what a replica learns about its model (κ, noise scale, robust weights,
 //!   robots' reliability) and the unary factors that follow.
+//! * [`pose`]: pose-aware attribution (the field's gradient widens a reading's variance).
+//! * [`reading`]: one reading and the pose variance of its attribution.
 //! * [`precision`]: how a measurement's σ becomes its precision (the caller's choice).
 //! * [`value`]: [`Estimate`], Unknown or Known { mean, var }.
 
@@ -25,7 +27,9 @@ pub mod kappa;
 pub mod means;
 pub mod model;
 pub mod model_fit;
+pub mod pose;
 pub mod precision;
+pub mod reading;
 pub mod robust;
 pub mod stats_table;
 pub mod value;
@@ -39,7 +43,9 @@ pub use kappa::{KappaEstimate, variogram_kappa};
 pub use means::{simple_means, simple_means_into, visit_weighted_means, visit_weighted_means_into};
 pub use model::{EdgePrecision, GbpParams, ModelError};
 pub use model_fit::{Calibration, FitSettings, ModelFit};
+pub use pose::Attribution;
 pub use precision::MeasurementPrecision;
+pub use reading::Reading;
 pub use robust::RobustKernel;
 pub use stats_table::{Entry, MergeStats, NodeTotals, RobotId, RowDelta, StatsError, StatsTable};
 pub use value::Estimate;

@@ -8,9 +8,13 @@
 //!   ([`super::evidence::ml_kappa`]) becomes the model's κ.
 //! * **Noise scale** `s²` (Auto): measurement variances are the configured ones times `s²`,
 //!   learned from the within-node scatter of repeat visits — `Σ p (z − z̄)²` over rows is χ²
-//!   with `Σ (n − 1)` degrees of freedom when the configured σ is right — shrunk toward 1
-//!   with [`NOISE_PRIOR_DOF`] pseudo-degrees so two readings cannot set it. This is the
-//!   pure-error estimate of σ: it does not depend on κ, so κ is fitted given it.
+//!   with `Σ (n − 1)` degrees of freedom when the configured σ is right. This is the
+//!   pure-error estimate of σ: it does not depend on κ, so κ is fitted given it. Each robot
+//!   gets its own scale `s²_r` (one robot's sensor may be far noisier than the rest), shrunk
+//!   with [`NOISE_PRIOR_DOF`] pseudo-degrees toward the team's: the median of the robots'
+//!   own ratios, itself shrunk toward 1 with as many pseudo-degrees against all the team's
+//!   degrees, so two readings set nothing and one noisy robot does not inflate the others. A
+//!   robot's scale never goes below the team's (a stuck sensor shows no scatter at all).
 //! * **Robust weights** ([`RobustKernel`]): each row `(r, i)` gets `w_ri` from its residual
 //!   against its cavity (the node's belief without that row: GBP's incoming messages plus
 //!   the other rows); rows are re-weighted at their node whenever its data change, and all
@@ -19,6 +23,10 @@
 //!   where another robot has data too (where it can be contradicted); 1 without such nodes.
 //!   It multiplies all of `r`'s rows, so a robot that disagrees consistently is discounted
 //!   also where it alone has been.
+//!
+//! * **Pose inflation** ([`Attribution::PoseAware`], [`super::pose`]): a row whose readings
+//!   came with pose variance gets its variance widened by that variance times the field's
+//!   squared gradient at the node, estimated from GBP's means at each refit.
 //!
 //! Refits happen when the replica's measurement count first reaches a threshold that grows
 //! geometrically ([`REFIT_MIN_NEW`], [`REFIT_GROWTH`]): O(log M) refits per run, each a few
@@ -34,8 +42,9 @@ use super::evidence::ml_kappa;
 use super::gbp::GbpState;
 use super::kappa::variogram_kappa;
 use super::model::{GbpParams, ModelError};
+use super::pose::{Attribution, gradient_sq_into, pose_factor};
 use super::robust::RobustKernel;
-use super::stats_table::StatsTable;
+use super::stats_table::{Entry, StatsTable};
 use crate::map::{NodeId, PatrolGraph};
 
 /// How κ and the noise scale are chosen.
@@ -53,6 +62,8 @@ pub enum Calibration {
 pub struct FitSettings {
     pub calibration: Calibration,
     pub robust: RobustKernel,
+    #[serde(default)]
+    pub attribution: Attribution,
 }
 
 /// κ may move at most this factor either side of the variogram estimate in one refit.
@@ -70,10 +81,17 @@ pub const REFIT_GROWTH: f64 = 0.25;
 pub struct ModelFit {
     settings: FitSettings,
     params: GbpParams,
+    /// The team's noise scale (what σ reports).
     noise_scale: f64,
+    /// Each robot's own noise scale, by robot id (all `noise_scale` until data say otherwise).
+    robot_scale: Vec<f64>,
     /// Robust weight of row `(r, i)` at `r * nodes + i`.
     row_weight: Vec<f64>,
     reliability: Vec<f64>,
+    /// `|∇f_i|²` per node as of the last refit (pose-aware attribution; all 0 otherwise).
+    grad_sq: Vec<f64>,
+    /// Whether any `grad_sq` is non-zero (some row may be inflated).
+    inflating: bool,
     nodes: usize,
     next_refit_at: u64,
     refits: u32,
@@ -85,8 +103,11 @@ impl ModelFit {
             settings,
             params,
             noise_scale: 1.0,
+            robot_scale: vec![1.0; robots],
             row_weight: vec![1.0; robots * nodes],
             reliability: vec![1.0; robots],
+            grad_sq: vec![0.0; nodes],
+            inflating: false,
             nodes,
             next_refit_at: REFIT_MIN_NEW,
             refits: 0,
@@ -100,9 +121,13 @@ impl ModelFit {
     pub fn params(&self) -> GbpParams {
         self.params
     }
-    /// `s²`: learned variances are the configured ones times this.
+    /// `s²`: learned variances are the configured ones times this (the team's scale).
     pub fn noise_scale(&self) -> f64 {
         self.noise_scale
+    }
+    /// `s²_r` of every robot, by robot id.
+    pub fn robot_noise_scales(&self) -> &[f64] {
+        &self.robot_scale
     }
     /// Each robot's reliability in `(0, 1]`, by robot id.
     pub fn reliability(&self) -> &[f64] {
@@ -124,9 +149,35 @@ impl ModelFit {
         self.refits
     }
 
-    /// Whether the unaries are the table's plain totals (nothing learned, nothing reweighted).
+    /// Whether the unaries are the table's plain totals (nothing learned, nothing reweighted,
+    /// nothing inflated).
     pub fn is_plain(&self) -> bool {
-        self.settings.calibration == Calibration::Fixed && self.settings.robust.is_none()
+        self.settings.calibration == Calibration::Fixed
+            && self.settings.robust.is_none()
+            && !self.inflating
+    }
+
+    /// Whether anything is ever learned from `table`: a calibration or kernel, or pose
+    /// variances a pose-aware model must account for.
+    fn learns(&self, table: &StatsTable) -> bool {
+        self.settings.calibration == Calibration::Auto
+            || !self.settings.robust.is_none()
+            || (self.settings.attribution == Attribution::PoseAware && table.has_pose_variance())
+    }
+
+    /// The squared field gradient per node the model uses (all 0 unless pose-aware).
+    pub fn gradient_sq(&self) -> &[f64] {
+        &self.grad_sq
+    }
+
+    /// The pose factor of row `e` at `node` (exactly 1 unless inflating, so the arithmetic
+    /// of a model without pose variance is what it always was).
+    fn pose_weight(&self, e: &Entry, robot: usize, node: NodeId) -> f64 {
+        if self.inflating {
+            pose_factor(e, self.grad_sq[node], self.robot_scale[robot])
+        } else {
+            1.0
+        }
     }
 
     /// Node `node`'s unary factor `(P, S)` under the current model.
@@ -138,11 +189,14 @@ impl ModelFit {
         let (mut p, mut s) = (0.0, 0.0);
         for r in 0..table.robots() {
             let e = table.entry(r, node);
-            let f = self.reliability[r] * self.row_weight[r * self.nodes + node];
-            p += f * e.prec_sum;
-            s += f * e.weighted_sum;
+            let f = self.reliability[r]
+                * self.row_weight[r * self.nodes + node]
+                * self.pose_weight(e, r, node);
+            let scale = self.robot_scale[r];
+            p += f * e.prec_sum / scale;
+            s += f * e.weighted_sum / scale;
         }
-        (p / self.noise_scale, s / self.noise_scale)
+        (p, s)
     }
 
     /// Every node's unary factor under the current model.
@@ -162,7 +216,6 @@ impl ModelFit {
         if kernel.is_none() {
             return;
         }
-        let scale = self.noise_scale;
         let stride = self.nodes;
         // The node's belief at the current weights; each row's cavity takes only its own
         // contribution out, so the rows can be re-weighted in place (every row is judged
@@ -171,8 +224,10 @@ impl ModelFit {
         for r in 0..table.robots() {
             let e = table.entry(r, node);
             let f = self.reliability[r] * self.row_weight[r * stride + node];
-            eta += f * e.weighted_sum / scale;
-            lam += f * e.prec_sum / scale;
+            let pw = self.pose_weight(e, r, node);
+            let scale = self.robot_scale[r];
+            eta += f * pw * e.weighted_sum / scale;
+            lam += f * pw * e.prec_sum / scale;
         }
         for r in 0..table.robots() {
             let e = table.entry(r, node);
@@ -180,11 +235,13 @@ impl ModelFit {
                 continue;
             };
             let slot = r * stride + node;
+            let pw = self.pose_weight(e, r, node);
+            let scale = self.robot_scale[r];
             let (p, f) = (
-                e.prec_sum / scale,
+                pw * e.prec_sum / scale,
                 self.reliability[r] * self.row_weight[slot],
             );
-            let (ce, cl) = (eta - f * e.weighted_sum / scale, lam - f * p);
+            let (ce, cl) = (eta - f * pw * e.weighted_sum / scale, lam - f * p);
             if cl.partial_cmp(&(1e-12 * p)) != Some(std::cmp::Ordering::Greater) {
                 continue;
             }
@@ -195,7 +252,7 @@ impl ModelFit {
 
     /// Whether the replica has grown enough since the last refit.
     pub fn refit_due(&self, table: &StatsTable) -> bool {
-        !self.is_plain() && total_measurements(table) >= self.next_refit_at
+        self.learns(table) && total_measurements(table) >= self.next_refit_at
     }
 
     /// Refits the model to the replica: the noise scale (Auto), every row's weight against
@@ -212,7 +269,11 @@ impl ModelFit {
         self.refits += 1;
         let auto = self.settings.calibration == Calibration::Auto;
         if auto {
-            self.noise_scale = noise_scale(table);
+            self.fit_noise_scales(table);
+        }
+        if self.settings.attribution == Attribution::PoseAware && table.has_pose_variance() {
+            gradient_sq_into(graph, gbp, &mut self.grad_sq);
+            self.inflating = self.grad_sq.iter().any(|&g| g > 0.0);
         }
         for i in 0..table.nodes().min(gbp.node_count()) {
             self.reweight_node(table, i, gbp.inflow(i));
@@ -237,6 +298,32 @@ impl ModelFit {
             }
         }
         Ok(())
+    }
+
+    /// The team's and every robot's noise scale (see the module header).
+    fn fit_noise_scales(&mut self, table: &StatsTable) {
+        let scatter = robot_scatter(table);
+        let ratios: Vec<f64> = scatter
+            .iter()
+            .filter(|(_, dof)| *dof > 0.0)
+            .map(|(ss, dof)| ss / dof)
+            .collect();
+        let total_dof: f64 = scatter.iter().map(|(_, dof)| dof).sum();
+        self.noise_scale = if ratios.is_empty() {
+            1.0
+        } else {
+            let med = median(ratios);
+            usable(
+                (NOISE_PRIOR_DOF + med * total_dof) / (NOISE_PRIOR_DOF + total_dof),
+                1.0,
+            )
+        };
+        // Never below the team's: scatter can show that a robot is noisier than the rest, not
+        // that it is better — a stuck sensor has none, and would otherwise outweigh the team.
+        for (r, (ss, dof)) in scatter.into_iter().enumerate() {
+            let own = (NOISE_PRIOR_DOF * self.noise_scale + ss) / (NOISE_PRIOR_DOF + dof);
+            self.robot_scale[r] = usable(own, self.noise_scale).max(self.noise_scale);
+        }
     }
 
     fn update_reliability(&mut self, table: &StatsTable) {
@@ -269,17 +356,38 @@ fn total_measurements(table: &StatsTable) -> u64 {
     table.versions().iter().sum()
 }
 
-/// The pooled within-row noise scale, shrunk toward 1.
-fn noise_scale(table: &StatsTable) -> f64 {
-    let (mut ss, mut dof) = (0.0, 0.0);
-    for r in 0..table.robots() {
-        for e in table.row(r) {
-            if let Some(rss) = e.residual_ss() {
-                ss += rss;
-                dof += f64::from(e.count - 1);
+/// The within-row scatter of every robot: `(Σ p (z − z̄)², Σ (n − 1))` by robot id.
+fn robot_scatter(table: &StatsTable) -> Vec<(f64, f64)> {
+    (0..table.robots())
+        .map(|r| {
+            let (mut ss, mut dof) = (0.0, 0.0);
+            for e in table.row(r) {
+                if let Some(rss) = e.residual_ss() {
+                    ss += rss;
+                    dof += f64::from(e.count - 1);
+                }
             }
-        }
+            (ss, dof)
+        })
+        .collect()
+}
+
+/// The median of `v` (not empty), the mean of the middle two for an even count.
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
     }
-    let s2 = (NOISE_PRIOR_DOF + ss) / (NOISE_PRIOR_DOF + dof);
-    if s2.is_finite() && s2 > 0.0 { s2 } else { 1.0 }
+}
+
+/// A positive finite scale, or `fallback`.
+fn usable(s: f64, fallback: f64) -> f64 {
+    if s.is_finite() && s > 0.0 {
+        s
+    } else {
+        fallback
+    }
 }

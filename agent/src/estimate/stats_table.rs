@@ -56,6 +56,12 @@ pub struct Entry {
     pub weighted_sum: f64,
     /// `Σ p_k z_k²`, for residual (chi-square) checks.
     pub sq_sum: f64,
+    /// `Σ v_k`: the per-axis pose variances (m²) the robot's localiser reported for its
+    /// readings. 0 when the robot knew where it stood (every reading in the paper's setting);
+    /// a pose-aware model inflates the row's variance by the field's local gradient times the
+    /// mean of these (see the model fit).
+    #[serde(default)]
+    pub pose_var_sum: f64,
     /// The owner's row version right after this entry last changed; 0 for an empty entry.
     pub stamp: u64,
 }
@@ -84,6 +90,7 @@ impl Entry {
             return self.prec_sum == 0.0
                 && self.weighted_sum == 0.0
                 && self.sq_sum == 0.0
+                && self.pose_var_sum == 0.0
                 && self.stamp == 0;
         }
         self.prec_sum > 0.0
@@ -91,6 +98,8 @@ impl Entry {
             && self.weighted_sum.abs() <= MAX_PEER_SUM
             && self.sq_sum >= 0.0
             && self.sq_sum <= MAX_PEER_SUM
+            && self.pose_var_sum >= 0.0
+            && self.pose_var_sum <= MAX_PEER_SUM
             && self.stamp >= u64::from(self.count)
     }
 }
@@ -150,6 +159,8 @@ pub enum StatsError {
     NotOwner { me: RobotId, owner: RobotId },
     #[error("measurement rejected: value {value} / precision {precision} (need finite, p > 0)")]
     BadMeasurement { value: f64, precision: f64 },
+    #[error("measurement rejected: pose variance {pose_var} m² (need finite, ≥ 0)")]
+    BadPoseVariance { pose_var: f64 },
     #[error("row of robot {robot} has {got} entries, expected {expected}")]
     RowLength {
         robot: RobotId,
@@ -183,6 +194,8 @@ pub struct StatsTable {
     /// Newest entry stamp per row (the row is a prefix of its owner's history iff this equals
     /// `versions[r]`).
     max_stamp: Vec<u64>,
+    /// Whether any entry has a pose variance (entries only grow, so this never goes back).
+    pose_seen: bool,
 }
 
 impl StatsTable {
@@ -196,6 +209,7 @@ impl StatsTable {
             entries: vec![Entry::default(); robots * nodes],
             versions: vec![0; robots],
             max_stamp: vec![0; robots],
+            pose_seen: false,
         }
     }
 
@@ -217,6 +231,10 @@ impl StatsTable {
     }
     pub fn owner(&self) -> Option<RobotId> {
         self.owner
+    }
+    /// Whether any reading in the replica came with pose uncertainty.
+    pub fn has_pose_variance(&self) -> bool {
+        self.pose_seen
     }
 
     fn check_robot(&self, robot: RobotId) -> Result<(), StatsError> {
@@ -241,13 +259,27 @@ impl StatsTable {
         }
     }
 
-    /// Adds one of robot `me`'s own measurements (value `z`, precision `p`) at `node`.
+    /// Adds one of robot `me`'s own measurements (value `z`, precision `p`) at `node`, taken
+    /// where the robot knew its pose (pose variance 0).
     pub fn record_own(
         &mut self,
         me: RobotId,
         node: NodeId,
         value: f64,
         precision: f64,
+    ) -> Result<(), StatsError> {
+        self.record_reading(me, node, value, precision, 0.0)
+    }
+
+    /// Adds one of robot `me`'s own measurements, taken with per-axis pose variance
+    /// `pose_var` (m²) at the moment it was attributed to `node`.
+    pub fn record_reading(
+        &mut self,
+        me: RobotId,
+        node: NodeId,
+        value: f64,
+        precision: f64,
+        pose_var: f64,
     ) -> Result<(), StatsError> {
         self.check_robot(me)?;
         self.check_node(node)?;
@@ -259,6 +291,9 @@ impl StatsTable {
         if !(value.is_finite() && precision.is_finite() && precision > 0.0) {
             return Err(StatsError::BadMeasurement { value, precision });
         }
+        if !(pose_var.is_finite() && pose_var >= 0.0) {
+            return Err(StatsError::BadPoseVariance { pose_var });
+        }
         let version = self.versions[me] + 1;
         let e = &mut self.entries[me * self.nodes + node];
         e.count = e
@@ -268,7 +303,9 @@ impl StatsTable {
         e.prec_sum += precision;
         e.weighted_sum += precision * value;
         e.sq_sum += precision * value * value;
+        e.pose_var_sum += pose_var;
         e.stamp = version;
+        self.pose_seen |= pose_var > 0.0;
         self.versions[me] = version;
         self.max_stamp[me] = self.max_stamp[me].max(version);
         Ok(())
@@ -368,6 +405,7 @@ impl StatsTable {
         if incoming.count > slot.count {
             let gained = u64::from(incoming.count - slot.count);
             *slot = *incoming;
+            self.pose_seen |= incoming.pose_var_sum > 0.0;
             self.versions[robot] += gained;
             self.max_stamp[robot] = self.max_stamp[robot].max(incoming.stamp);
             MergeStats {
@@ -535,6 +573,7 @@ mod tests {
     fn invalid_entries_are_rejected_whole() {
         let mut t = StatsTable::new(1, 2);
         let bad = Entry {
+            pose_var_sum: 0.0,
             count: 1,
             prec_sum: f64::NAN,
             weighted_sum: 0.0,
@@ -542,6 +581,7 @@ mod tests {
             stamp: 1,
         };
         let good = Entry {
+            pose_var_sum: 0.0,
             count: 1,
             prec_sum: 1.0,
             weighted_sum: 0.5,

@@ -3,7 +3,7 @@
 //! ```text
 //! header  (16 bytes): "SRJ1" | format version u16 LE | run_id u64 LE | agent u16 LE
 //! record  (repeated): len u16 LE | crc32(payload) u32 LE | payload (len bytes)
-//! payload           : postcard of JournalRecord { step, node, value }
+//! payload           : postcard of JournalRecord { step, node, value, pose_var }
 //! ```
 //!
 //! A crash can leave a torn last record (the write was cut), and a bad disk or a stray
@@ -16,14 +16,14 @@ use serde::{Deserialize, Serialize};
 /// First bytes of every journal file.
 pub const MAGIC: [u8; 4] = *b"SRJ1";
 /// Bumped when the header or record layout changes; a file of another version is not read.
-pub const FORMAT_VERSION: u16 = 1;
+pub const FORMAT_VERSION: u16 = 2;
 /// Bytes of the file header.
 pub const HEADER_LEN: usize = 16;
 /// Bytes before each record's payload: length (u16) and checksum (u32).
 pub const RECORD_PREFIX: usize = 6;
-/// Largest payload a valid record has: postcard varints of a u64 (10) and a u32 (5) plus an
-/// f64 (8). A longer length prefix is damage, not a record.
-pub const MAX_PAYLOAD: usize = 23;
+/// Largest payload a valid record has: postcard varints of a u64 (10) and a u32 (5) plus two
+/// f64s (16). A longer length prefix is damage, not a record.
+pub const MAX_PAYLOAD: usize = 31;
 
 /// Which run and robot a journal belongs to: replaying another run's (or robot's)
 /// measurements would put foreign data into this robot's only-writer row.
@@ -40,6 +40,8 @@ pub struct JournalRecord {
     pub step: u64,
     pub node: u32,
     pub value: f64,
+    /// The per-axis pose variance (m²) the reading was attributed with (0: exact pose).
+    pub pose_var: f64,
 }
 
 /// Why a file's header is not a journal header this code reads.
@@ -142,7 +144,7 @@ pub fn decode_header(bytes: &[u8]) -> Result<JournalHeader, HeaderError> {
 
 /// Appends one framed record to `out` (so the file layer can write it with one call).
 pub fn encode_record(rec: &JournalRecord, out: &mut Vec<u8>) {
-    // Serialising three plain numbers into a Vec cannot fail; the length is ≤ MAX_PAYLOAD by
+    // Serialising four plain numbers into a Vec cannot fail; the length is ≤ MAX_PAYLOAD by
     // construction (see its doc).
     let payload = postcard::to_allocvec(rec).unwrap_or_default();
     out.extend_from_slice(&(payload.len() as u16).to_le_bytes());
@@ -230,6 +232,7 @@ mod tests {
                 step: u64::MAX,
                 node: u32::MAX,
                 value: f64::MIN,
+                pose_var: f64::MAX,
             },
             &mut b,
         );
@@ -252,9 +255,9 @@ mod tests {
             decode_header(&bad),
             Err(HeaderError::BadMagic { .. })
         ));
-        let mut v2 = b;
-        v2[4] = 2;
-        assert_eq!(decode_header(&v2), Err(HeaderError::Version { found: 2 }));
+        let mut v1 = b;
+        v1[4] = 1;
+        assert_eq!(decode_header(&v1), Err(HeaderError::Version { found: 1 }));
     }
 
     #[test]

@@ -7,7 +7,7 @@ use serde::Serialize;
 
 use super::anti_entropy::{AntiEntropy, MAX_DIGEST_ROWS, RESEND_ENTRIES_PER_MESSAGE};
 use super::params::AgentParams;
-use crate::estimate::{Entry, Estimate, Fusion, ModelFit, Schedule, StatsTable, means};
+use crate::estimate::{Entry, Estimate, Fusion, ModelFit, Reading, Schedule, StatsTable, means};
 use crate::map::NodeId;
 use crate::patrol::{PatrolContext, PatrolStrategy, make_strategy};
 use crate::rng::{SimRng, Stream, rng_for};
@@ -209,17 +209,28 @@ impl Agent {
         value: Option<f64>,
         out: &mut Vec<Envelope>,
     ) -> NodeId {
-        if let Some(v) = value {
-            self.record(node, v);
+        self.start_with(step, node, value.map(Reading::exact), out)
+    }
+
+    /// [`Agent::start`] with a reading that carries its pose variance.
+    pub fn start_with(
+        &mut self,
+        step: u64,
+        node: NodeId,
+        reading: Option<Reading>,
+        out: &mut Vec<Envelope>,
+    ) -> NodeId {
+        if let Some(r) = reading {
+            self.record(node, r);
         }
         let next = self.strategy.first_target(node, step, &mut self.rng);
-        self.announce(step, node, next, value.is_some(), out);
+        self.announce(step, node, next, reading.is_some(), out);
         self.anti_entropy_messages(step, true, out);
         next
     }
 
-    /// The robot reached its target `node` at `step` and measured `value`. Returns the next
-    /// target and queues the messages to broadcast in `out`.
+    /// The robot reached its target `node` at `step` and measured `value` (knowing exactly
+    /// where it stood). Returns the next target and queues the messages to broadcast in `out`.
     pub fn on_arrival(
         &mut self,
         step: u64,
@@ -227,7 +238,18 @@ impl Agent {
         value: f64,
         out: &mut Vec<Envelope>,
     ) -> NodeId {
-        self.record(node, value);
+        self.on_reading(step, node, Reading::exact(value), out)
+    }
+
+    /// The robot believes it reached its target `node` at `step` and took `reading` there.
+    pub fn on_reading(
+        &mut self,
+        step: u64,
+        node: NodeId,
+        reading: Reading,
+        out: &mut Vec<Envelope>,
+    ) -> NodeId {
+        self.record(node, reading);
         let next = self.strategy.on_arrival(node, step, &mut self.rng);
         self.announce(step, node, next, true, out);
         self.anti_entropy_messages(step, false, out);
@@ -303,6 +325,7 @@ impl Agent {
                 prec_sum: w.prec_sum,
                 weighted_sum: w.weighted_sum,
                 sq_sum: w.sq_sum,
+                pose_var_sum: w.pose_var_sum,
                 stamp: w.stamp,
             };
             match self.fusion.merge_one(robot, node, &entry) {
@@ -328,28 +351,33 @@ impl Agent {
     /// for bit. Returns whether the value was recorded (a node outside the graph or a
     /// non-finite value is not data, as in [`Agent::on_arrival`]).
     pub fn replay_own(&mut self, node: NodeId, value: f64) -> bool {
-        let recorded = self.record_in_table(node, value);
+        self.replay_reading(node, Reading::exact(value))
+    }
+
+    /// [`Agent::replay_own`] of a reading with its pose variance (a journal record).
+    pub fn replay_reading(&mut self, node: NodeId, reading: Reading) -> bool {
+        let recorded = self.record_in_table(node, reading);
         if recorded {
             self.counters.measurements_replayed += 1;
         }
         recorded
     }
 
-    fn record(&mut self, node: NodeId, value: f64) {
-        if self.record_in_table(node, value) {
+    fn record(&mut self, node: NodeId, reading: Reading) {
+        if self.record_in_table(node, reading) {
             self.counters.measurements_taken += 1;
         }
     }
 
-    fn record_in_table(&mut self, node: NodeId, value: f64) -> bool {
+    fn record_in_table(&mut self, node: NodeId, reading: Reading) -> bool {
         let me = usize::from(self.params.id);
         if self
             .fusion
-            .record_own(me, node, value, self.params.measurement_precision)
+            .record_reading(me, node, reading, self.params.measurement_precision)
             .is_err()
         {
-            // Only a non-finite value reaches here from a visit (node and precision are
-            // checked at start): a broken sensor reading is not data.
+            // Only a non-finite value or pose variance reaches here from a visit (node and
+            // precision are checked at start): a broken sensor reading is not data.
             return false;
         }
         self.refresh_baselines(node);
@@ -416,6 +444,7 @@ impl Agent {
             prec_sum: e.prec_sum,
             weighted_sum: e.weighted_sum,
             sq_sum: e.sq_sum,
+            pose_var_sum: e.pose_var_sum,
             stamp: e.stamp,
         }
     }

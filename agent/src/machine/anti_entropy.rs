@@ -12,10 +12,10 @@
 use crate::estimate::StatsTable;
 use crate::wire::MAX_MESSAGE_BYTES;
 
-/// Entries per resend message. A worst-case entry encodes to 45 bytes (two u16, a u32 and a
-/// u64 as varints, three f64) and the worst-case header plus payload tag and length to 39, so
-/// 39 + 90 × 45 = 4089 ≤ [`MAX_MESSAGE_BYTES`] (a unit test encodes that worst case).
-pub const RESEND_ENTRIES_PER_MESSAGE: usize = 90;
+/// Entries per resend message. A worst-case entry encodes to 53 bytes (two u16, a u32 and a
+/// u64 as varints, four f64) and the worst-case header plus payload tag and length to 39, so
+/// 39 + 76 × 53 = 4067 ≤ [`MAX_MESSAGE_BYTES`] (a unit test encodes that worst case).
+pub const RESEND_ENTRIES_PER_MESSAGE: usize = 76;
 
 /// Largest team whose digest always fits one message: 39 bytes of header and framing plus 10
 /// per row (a u64 varint), within [`MAX_MESSAGE_BYTES`].
@@ -131,6 +131,7 @@ mod tests {
             prec_sum: f64::MAX,
             weighted_sum: f64::MIN,
             sq_sum: f64::MAX,
+            pose_var_sum: f64::MAX,
             stamp: u64::MAX,
         };
         let full = Envelope {

@@ -14,6 +14,7 @@
 //!   agent afresh from that node, recording nothing.
 
 use super::Agent;
+use crate::estimate::Reading;
 use crate::journal::{Journal, JournalRecord};
 use crate::map::NodeId;
 use crate::transport::frames::Visit;
@@ -85,7 +86,11 @@ impl AgentHost {
     /// Replays a log's records into the agent (before it handles anything else).
     pub fn replay(&mut self, recovered: &[JournalRecord]) {
         for r in recovered {
-            self.agent.replay_own(r.node as NodeId, r.value);
+            let reading = Reading {
+                value: r.value,
+                pose_var: r.pose_var,
+            };
+            self.agent.replay_reading(r.node as NodeId, reading);
             self.last_visit_step = self.last_visit_step.max(Some(r.step));
         }
     }
@@ -130,17 +135,27 @@ impl AgentHost {
             return Ok(next);
         }
         let next = match visit {
-            Visit::Start { node, value } => {
-                if let Some(v) = value {
-                    self.log(log, step, node, v);
+            Visit::Start {
+                node,
+                value,
+                pose_var,
+            } => {
+                let reading = value.map(|value| Reading { value, pose_var });
+                if let Some(r) = reading {
+                    self.log(log, step, node, r);
                 }
                 self.agent
-                    .start(step, node as NodeId, value, &mut self.outbox)
+                    .start_with(step, node as NodeId, reading, &mut self.outbox)
             }
-            Visit::Arrive { node, value } => {
-                self.log(log, step, node, value);
+            Visit::Arrive {
+                node,
+                value,
+                pose_var,
+            } => {
+                let reading = Reading { value, pose_var };
+                self.log(log, step, node, reading);
                 self.agent
-                    .on_arrival(step, node as NodeId, value, &mut self.outbox)
+                    .on_reading(step, node as NodeId, reading, &mut self.outbox)
             }
         } as u32;
         self.last_visit_step = Some(step);
@@ -182,8 +197,14 @@ impl AgentHost {
         self.log_errors
     }
 
-    fn log(&mut self, log: &mut dyn MeasurementLog, step: u64, node: u32, value: f64) {
-        if let Err(e) = log.append(&JournalRecord { step, node, value }) {
+    fn log(&mut self, log: &mut dyn MeasurementLog, step: u64, node: u32, reading: Reading) {
+        let record = JournalRecord {
+            step,
+            node,
+            value: reading.value,
+            pose_var: reading.pose_var,
+        };
+        if let Err(e) = log.append(&record) {
             self.log_errors += 1;
             // A full or failing disk fails every append: say so, but not every step.
             if self.log_errors.is_power_of_two() {

@@ -71,7 +71,7 @@ impl std::ops::Deref for Bytes<'_> {
 }
 
 /// Bumped whenever a frame's encoding changes; receivers refuse other versions.
-pub const LINK_VERSION: u16 = 2;
+pub const LINK_VERSION: u16 = 3;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct FrameHeader {
@@ -140,9 +140,19 @@ pub fn decode_frame<'a, T: Deserialize<'a>>(bytes: &'a [u8], run_id: u64) -> Res
 pub enum Visit {
     /// Step 0: the robot stands on its start node; `value` is `None` when it was displaced
     /// from the node's cell and measured nothing.
-    Start { node: u32, value: Option<f64> },
-    /// The robot reached its target `node` and measured `value`.
-    Arrive { node: u32, value: f64 },
+    Start {
+        node: u32,
+        value: Option<f64>,
+        /// Per-axis variance (m²) of the robot's believed position (0: exact).
+        pose_var: f64,
+    },
+    /// The robot (believes it) reached its target `node` and measured `value`.
+    Arrive {
+        node: u32,
+        value: f64,
+        /// Per-axis variance (m²) of the robot's believed position (0: exact).
+        pose_var: f64,
+    },
 }
 
 /// World → one agent.
@@ -617,6 +627,7 @@ mod tests {
         let msg = ToAgent::Step {
             step: 9,
             visit: Some(Visit::Arrive {
+                pose_var: 0.0,
                 node: 4,
                 value: 0.25,
             }),

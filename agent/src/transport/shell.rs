@@ -515,6 +515,7 @@ mod tests {
             ToAgent::Step {
                 step: 0,
                 visit: Some(Visit::Start {
+                    pose_var: 0.0,
                     node: 3,
                     value: Some(0.4),
                 }),
@@ -528,6 +529,7 @@ mod tests {
             ToAgent::Step {
                 step: 2,
                 visit: Some(Visit::Arrive {
+                    pose_var: 0.0,
                     node: 5,
                     value: 0.7,
                 }),
@@ -671,7 +673,11 @@ mod tests {
     fn arrive(step: u64, node: u32, value: f64) -> ToAgent<'static> {
         ToAgent::Step {
             step,
-            visit: Some(Visit::Arrive { node, value }),
+            visit: Some(Visit::Arrive {
+                node,
+                value,
+                pose_var: 0.0,
+            }),
             batch: vec![],
         }
     }
@@ -702,6 +708,7 @@ mod tests {
             ToAgent::Step {
                 step: 0,
                 visit: Some(Visit::Start {
+                    pose_var: 0.0,
                     node: 3,
                     value: Some(0.4),
                 }),
@@ -718,6 +725,7 @@ mod tests {
             ToAgent::Step {
                 step: 3,
                 visit: Some(Visit::Start {
+                    pose_var: 0.0,
                     node: 6,
                     value: None,
                 }),
@@ -735,16 +743,19 @@ mod tests {
         assert_eq!(shell.journal_errors(), 0);
         let want = vec![
             JournalRecord {
+                pose_var: 0.0,
                 step: 0,
                 node: 3,
                 value: 0.4,
             },
             JournalRecord {
+                pose_var: 0.0,
                 step: 2,
                 node: 5,
                 value: 0.7,
             },
             JournalRecord {
+                pose_var: 0.0,
                 step: 4,
                 node: 8,
                 value: 0.9,
@@ -772,6 +783,7 @@ mod tests {
         assert_eq!(
             rec.records[3],
             JournalRecord {
+                pose_var: 0.0,
                 step: 5,
                 node: 9,
                 value: 1.1

@@ -37,6 +37,9 @@ pub struct WorldSpec {
     pub field_alpha: f64,
     pub field_beta: f64,
     pub field_centre: Option<[f64; 2]>,
+    /// The robots' localisation error: per-axis std (m) and correlation time (steps).
+    pub pose_sigma_m: f64,
+    pub pose_tau_steps: f64,
     pub start_nodes: Vec<usize>,
     /// Ground truth as the coordinator computed it: the world refuses to run if its own differs.
     pub truth: Vec<f64>,

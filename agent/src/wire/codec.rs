@@ -99,6 +99,7 @@ mod tests {
             },
             payload: Payload::Stats {
                 entries: vec![WireEntry {
+                    pose_var_sum: 0.0,
                     robot: 3,
                     node: 12,
                     count: 2,

@@ -4,7 +4,7 @@ use serde::{Deserialize, Serialize};
 
 /// Bumped whenever the encoding of [`Envelope`] changes; receivers drop other versions.
 /// 2: [`Payload::Digest`] (anti-entropy).
-pub const PROTOCOL_VERSION: u16 = 2;
+pub const PROTOCOL_VERSION: u16 = 3;
 
 /// Fixed header on every message.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -29,6 +29,8 @@ pub struct WireEntry {
     pub prec_sum: f64,
     pub weighted_sum: f64,
     pub sq_sum: f64,
+    /// `Σ` of the readings' per-axis pose variances (m²); 0 without pose uncertainty.
+    pub pose_var_sum: f64,
     /// The owner's row version when this entry last changed (see the statistics table).
     pub stamp: u64,
 }

@@ -76,7 +76,7 @@ pub fn estimate(args: &EstimateArgs) -> Result<EstimateTable> {
     };
     let mut set = EstimatorSet::new(graph, robots, params, fit, args.gbp_iterations, sigma)?;
     for m in &ms {
-        set.add(m.robot, m.node, m.value)?;
+        set.add(m.robot, m.node, m.reading())?;
     }
     let kappa_variogram =
         swarmrank_agent::estimate::variogram_kappa(graph, &set.model_unaries()).map(|k| k.kappa);

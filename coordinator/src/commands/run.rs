@@ -5,7 +5,9 @@ use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::PathBuf;
 
-use crate::config::{GbpIterations, KappaSetting, Preset, RobustName, RunConfig, StartPlacement};
+use crate::config::{
+    Attribution, GbpIterations, KappaSetting, Preset, RobustName, RunConfig, StartPlacement,
+};
 use crate::output::{CsvTrace, ResultDir, RunFiles, Runtime};
 use crate::run::setup::SetupSummary;
 use crate::run::{RunReport, Swarm, resolve};
@@ -56,6 +58,17 @@ pub struct SwarmFlags {
     /// Threshold of the robust kernel on the normalised residual (default 1.345).
     #[arg(long)]
     pub robust_threshold: Option<f64>,
+    /// Per-axis std (m) of the robots' localisation error (`pose.sigma_m`, default 0): a
+    /// robot reads the field where it really is and attributes the reading to the node it
+    /// believes it is at.
+    #[arg(long)]
+    pub pose_sigma_m: Option<f64>,
+    /// Correlation time of the localisation error in steps (`pose.tau_steps`, default 20).
+    #[arg(long)]
+    pub pose_tau_steps: Option<f64>,
+    /// How readings with pose uncertainty enter the model: pose-aware (default) or naive.
+    #[arg(long)]
+    pub attribution: Option<Attribution>,
     /// GBP iterations per new measurement, or `until-converged`.
     #[arg(long)]
     pub gbp_iterations: Option<GbpIterations>,
@@ -142,6 +155,15 @@ impl SwarmFlags {
         }
         if let Some(v) = self.robust_threshold {
             c.estimators.robust_threshold = v;
+        }
+        if let Some(v) = self.pose_sigma_m {
+            c.pose.sigma_m = v;
+        }
+        if let Some(v) = self.pose_tau_steps {
+            c.pose.tau_steps = v;
+        }
+        if let Some(v) = self.attribution {
+            c.estimators.attribution = v;
         }
         if let Some(v) = self.gbp_iterations {
             c.estimators.gbp_iterations = v;

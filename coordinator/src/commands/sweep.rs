@@ -9,7 +9,7 @@ use std::path::PathBuf;
 
 use crate::config::EvaluateAt;
 use crate::output::{lock_folder, write_whole};
-use crate::sweep::comms_figure::{ChannelAxis, draw_channel_figure};
+use crate::sweep::axis_figure::{FigureAxis, draw_axis_figure};
 use crate::sweep::summary::{draw_figure3, write_summary_csv};
 use crate::sweep::{Experiment, SweepOptions, run_sweep, summarise};
 
@@ -60,18 +60,18 @@ pub fn run(args: SweepArgs) -> Result<()> {
     let summary = summarise(&outcome.rows);
     write_whole(&out.join("summary.csv"), |p| write_summary_csv(p, &summary))?;
     let mut figures = Vec::new();
-    let channel_axes = ChannelAxis::varying(&summary);
+    let figure_axes = FigureAxis::varying(&summary);
     let noise_axis = exp.axes.misorder.len().max(exp.axes.sigma.len());
-    if channel_axes.is_empty() || noise_axis > 1 {
+    if figure_axes.is_empty() || noise_axis > 1 {
         write_whole(&out.join("figure3.png"), |p| {
             draw_figure3(p, &summary, !args.no_exact)
         })?;
         figures.push("figure3.png");
     }
     let note = evaluation_note(&exp);
-    for axis in channel_axes {
+    for axis in figure_axes {
         write_whole(&out.join(axis.file_name()), |p| {
-            draw_channel_figure(p, &summary, axis, !args.no_exact, &note)
+            draw_axis_figure(p, &summary, axis, !args.no_exact, &note)
         })?;
         figures.push(axis.file_name());
     }

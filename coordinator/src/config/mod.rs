@@ -4,6 +4,7 @@
 pub mod run_config;
 
 pub use run_config::{
-    ConsensusConfig, EstimatorConfig, EvaluateAt, FieldConfig, GbpIterations, KappaName,
-    KappaSetting, MeasurementPrecision, NoiseSpec, Preset, RobustName, RunConfig, StartPlacement,
+    Attribution, ConsensusConfig, EstimatorConfig, EvaluateAt, FieldConfig, GbpIterations,
+    KappaName, KappaSetting, MeasurementPrecision, NoiseSpec, PoseErrorParams, Preset, RobustName,
+    RunConfig, StartPlacement,
 };

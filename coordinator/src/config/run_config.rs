@@ -8,9 +8,10 @@ use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use swarmrank_agent::estimate::FitSettings;
-pub use swarmrank_agent::estimate::{KappaName, KappaSetting, RobustName};
+pub use swarmrank_agent::estimate::{Attribution, KappaName, KappaSetting, RobustName};
 use swarmrank_sim_world::channel::CommsConfig;
 use swarmrank_sim_world::faults::{FaultPlan, FaultSpec};
+pub use swarmrank_sim_world::pose_error::PoseErrorParams;
 use swarmrank_sim_world::world_core::DEFAULT_SETTLE_MAX_STEPS;
 
 /// The automatic anti-entropy period in steps (an agent arrives every ~10–30 steps on
@@ -53,6 +54,10 @@ pub struct RunConfig {
     /// serialised config at its default (run identities stay).
     #[serde(skip_serializing_if = "is_default_settle")]
     pub settle_max_steps: u64,
+    /// The robots' localisation error (`[pose]`: `sigma_m`, `tau_steps`; default none). Left
+    /// out of the serialised config at its default, so runs without it keep their identity.
+    #[serde(skip_serializing_if = "PoseErrorParams::is_default")]
+    pub pose: PoseErrorParams,
 }
 
 fn is_default_settle(v: &u64) -> bool {
@@ -78,6 +83,7 @@ impl Default for RunConfig {
             trace_every: 1,
             faults: Vec::new(),
             settle_max_steps: DEFAULT_SETTLE_MAX_STEPS,
+            pose: PoseErrorParams::default(),
         }
     }
 }
@@ -215,6 +221,11 @@ pub struct EstimatorConfig {
     pub robust: RobustName,
     /// Its threshold on the normalised residual χ (Huber's k; DCS uses Φ = k²).
     pub robust_threshold: f64,
+    /// How readings taken with pose uncertainty are attributed: `pose-aware` (the default:
+    /// variance widened by the field's gradient) or `naive`. Without pose error both are the
+    /// same model; left out of the serialised config at its default.
+    #[serde(skip_serializing_if = "is_pose_aware")]
+    pub attribution: Attribution,
     pub damping: f64,
     pub gbp_iterations: GbpIterations,
     /// Tolerance and cap of the until-converged mode.
@@ -238,8 +249,13 @@ impl EstimatorConfig {
             self.smoothness_kappa,
             self.robust,
             self.robust_threshold,
+            self.attribution,
         )
     }
+}
+
+fn is_pose_aware(a: &Attribution) -> bool {
+    *a == Attribution::PoseAware
 }
 
 impl Default for EstimatorConfig {
@@ -248,6 +264,7 @@ impl Default for EstimatorConfig {
             smoothness_kappa: KappaSetting::default(),
             robust: RobustName::None,
             robust_threshold: swarmrank_agent::estimate::robust::DEFAULT_THRESHOLD,
+            attribution: Attribution::PoseAware,
             damping: 0.25,
             gbp_iterations: GbpIterations::Fixed(3),
             gbp_tolerance: 1e-10,
@@ -344,6 +361,7 @@ impl RunConfig {
         if !(self.field.alpha > 0.0 && self.field.beta > 0.0) {
             bail!("`field.alpha` and `field.beta` must be positive");
         }
+        self.pose.validate()?;
         let e = &self.estimators;
         if let KappaSetting::Fixed(k) = e.smoothness_kappa
             && !(k.is_finite() && k > 0.0)

@@ -106,6 +106,8 @@ fn spec_for(run: &ResolvedRun, clock: ClockMode, report_window: u64) -> LaunchSp
             field_alpha: cfg.field.alpha,
             field_beta: cfg.field.beta,
             field_centre: cfg.field.centre,
+            pose_sigma_m: cfg.pose.sigma_m,
+            pose_tau_steps: cfg.pose.tau_steps,
             start_nodes: run.start_nodes.clone(),
             truth: run.world.truth().to_vec(),
         },

@@ -9,7 +9,7 @@
 
 use anyhow::{Context, Result, bail};
 use swarmrank_agent::estimate::{
-    ConvergenceReport, Estimate, FitSettings, Fusion, GbpParams, KappaEstimate, Schedule,
+    ConvergenceReport, Estimate, FitSettings, Fusion, GbpParams, KappaEstimate, Reading, Schedule,
     StatsTable, StopReason, simple_means, variogram_kappa, visit_weighted_means,
 };
 use swarmrank_agent::map::PatrolGraph;
@@ -128,10 +128,15 @@ impl<'g> EstimatorSet<'g> {
         }
     }
 
-    /// Adds robot `robot`'s measurement `value` at `node`, then runs GBP's schedule.
-    pub fn add(&mut self, robot: usize, node: usize, value: f64) -> Result<ConvergenceReport> {
+    /// Adds robot `robot`'s `reading` at `node`, then runs GBP's schedule.
+    pub fn add(
+        &mut self,
+        robot: usize,
+        node: usize,
+        reading: Reading,
+    ) -> Result<ConvergenceReport> {
         self.fusion
-            .record_own(robot, node, value, self.precision)
+            .record_reading(robot, node, reading, self.precision)
             .with_context(|| format!("measurement of robot {robot} at node {node}"))?;
         let (p, s) = self.fusion.unary(node);
         self.scale = self.scale.max(s.abs()).max(p.abs());

@@ -4,7 +4,7 @@
 use anyhow::{Context, Result, bail};
 use swarmrank_agent::estimate::robust::DEFAULT_THRESHOLD;
 use swarmrank_agent::estimate::{
-    Estimate, FitSettings, GbpParams, KappaSetting, RobustName, fit_settings,
+    Attribution, Estimate, FitSettings, GbpParams, KappaSetting, RobustName, fit_settings,
 };
 use swarmrank_agent::map::PatrolGraph;
 use swarmrank_agent::metrics::{RankingReport, rank_estimates};
@@ -48,7 +48,12 @@ impl KappaChoice {
             KappaChoice::Variogram => KappaSetting::Fixed(variogram),
             KappaChoice::Auto => KappaSetting::default(),
         };
-        let fit = fit_settings(setting, RobustName::None, DEFAULT_THRESHOLD);
+        let fit = fit_settings(
+            setting,
+            RobustName::None,
+            DEFAULT_THRESHOLD,
+            Attribution::default(),
+        );
         (setting.initial(), fit)
     }
 }
@@ -192,6 +197,7 @@ pub fn replay_trial(
             node: m.node,
             value: m.value,
             step: m.step,
+            pose_var: m.pose_var.unwrap_or(0.0),
         })
         .collect();
     let sigma = resolve_sigma(p.sigma, pooled_sigma(&recorded))?;
@@ -223,7 +229,7 @@ pub fn replay_trial(
         let t = measurements[i].t_s;
         while i < recorded.len() && measurements[i].t_s == t {
             let m = &recorded[i];
-            set.add(m.robot, m.node, m.value).with_context(|| {
+            set.add(m.robot, m.node, m.reading()).with_context(|| {
                 format!(
                     "trial {name}, measurement at t = {t} s (line {})",
                     measurements[i].line

@@ -143,6 +143,7 @@ pub fn resolve_with_sigma(config: &RunConfig, sigma: Option<f64>) -> Result<Reso
             seed: config.seed,
             sigma,
             field,
+            pose: config.pose,
         },
     )?;
     let ctx = PatrolContext::new(graph, &world.edge_cost_steps(graph), config.agents)?;

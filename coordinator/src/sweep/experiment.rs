@@ -12,19 +12,36 @@
 //! ```
 //!
 //! Supported axes, in the order conditions are expanded (the first varies slowest, values in
-//! file order, so output order never depends on scheduling): `map`, `patrol`, `agents`,
-//! `misorder`, `sigma`, `smoothness_kappa` (label `kappa`), `gbp_iterations` (numbers or
-//! "until-converged"), `epsilon`, `measurement_precision` (numbers or "inverse-variance",
-//! label `precision`), `loss` (probability that one message to one receiver is lost,
-//! `comms.loss`) and `range` (metres or "global", `comms.range_m`). The channel axes come last
-//! so a figure against loss or range reads consecutive conditions.
+//! file order, so output order never depends on scheduling): `scenario` (see below), `map`,
+//! `patrol`, `agents`, `misorder`, `sigma`, `smoothness_kappa` (label `kappa`), `robust`,
+//! `gbp_iterations` (numbers or "until-converged"), `epsilon`, `measurement_precision`
+//! (numbers or "inverse-variance", label `precision`), `pose_sigma_m` (the robots'
+//! localisation error, `pose.sigma_m`), `attribution` (naive or pose-aware), `loss`
+//! (probability that one message to one receiver is lost, `comms.loss`) and `range` (metres or
+//! "global", `comms.range_m`). The channel axes come last so a figure against loss or range
+//! reads consecutive conditions.
+//!
+//! `scenario` names fault sets of the file's `[scenarios]` table, each a list of `[[faults]]`
+//! entries added to the base's:
+//!
+//! ```toml
+//! [scenarios]
+//! none = []
+//! stuck = [{ kind = "sensor", agent = 3, from = 0, until = 1000, stuck = 1.0 }]
+//! [axes]
+//! scenario = ["none", "stuck"]
+//! ```
 
 use anyhow::{Context, Result, bail};
 use serde::Deserialize;
+use std::collections::BTreeMap;
 use std::path::Path;
+use swarmrank_sim_world::faults::FaultSpec;
 
 use super::range_value::RangeValue;
-use crate::config::{GbpIterations, KappaSetting, MeasurementPrecision, RobustName, RunConfig};
+use crate::config::{
+    Attribution, GbpIterations, KappaSetting, MeasurementPrecision, RobustName, RunConfig,
+};
 
 /// Largest grid of conditions an experiment may ask for (the paper's has 80).
 pub const MAX_CONDITIONS: usize = 100_000;
@@ -32,6 +49,7 @@ pub const MAX_CONDITIONS: usize = 100_000;
 #[derive(Debug, Clone, Default, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Axes {
+    pub scenario: Vec<String>,
     pub patrol: Vec<String>,
     pub misorder: Vec<f64>,
     pub sigma: Vec<f64>,
@@ -41,6 +59,8 @@ pub struct Axes {
     pub gbp_iterations: Vec<GbpIterations>,
     pub epsilon: Vec<f64>,
     pub measurement_precision: Vec<MeasurementPrecision>,
+    pub pose_sigma_m: Vec<f64>,
+    pub attribution: Vec<Attribution>,
     pub map: Vec<String>,
     pub loss: Vec<f64>,
     pub range: Vec<RangeValue>,
@@ -58,6 +78,9 @@ pub struct Experiment {
     pub base: RunConfig,
     #[serde(default)]
     pub axes: Axes,
+    /// Named fault sets for the `scenario` axis.
+    #[serde(default)]
+    pub scenarios: BTreeMap<String, Vec<FaultSpec>>,
 }
 
 fn default_runs() -> u64 {
@@ -125,6 +148,7 @@ impl Experiment {
         // The grid is expanded eagerly: a 600-byte file could ask for 10⁹ conditions (OOM).
         let a = &e.axes;
         let lens = [
+            a.scenario.len(),
             a.patrol.len(),
             a.misorder.len(),
             a.sigma.len(),
@@ -134,6 +158,8 @@ impl Experiment {
             a.gbp_iterations.len(),
             a.epsilon.len(),
             a.measurement_precision.len(),
+            a.pose_sigma_m.len(),
+            a.attribution.len(),
             a.map.len(),
             a.loss.len(),
             a.range.len(),
@@ -146,6 +172,14 @@ impl Experiment {
             bail!("the axes give {grid} conditions; at most {MAX_CONDITIONS} are supported");
         }
         e.validate_channel_axes()?;
+        for name in &e.axes.scenario {
+            if !e.scenarios.contains_key(name) {
+                bail!(
+                    "`axes.scenario` names `{name}`, which `[scenarios]` does not define (it has: {})",
+                    e.scenarios.keys().cloned().collect::<Vec<_>>().join(", ")
+                );
+            }
+        }
         let conditions = e.conditions();
         for c in &conditions {
             c.config
@@ -185,6 +219,16 @@ impl Experiment {
             config: self.base.clone(),
         }];
         let a = &self.axes;
+        expand(
+            &mut out,
+            "scenario",
+            &a.scenario,
+            |c, v| {
+                c.faults
+                    .extend(self.scenarios.get(v).into_iter().flatten().cloned())
+            },
+            |v| v.clone(),
+        );
         expand(
             &mut out,
             "map",
@@ -269,6 +313,20 @@ impl Experiment {
         );
         expand(
             &mut out,
+            "pose_sigma_m",
+            &a.pose_sigma_m,
+            |c, v| c.pose.sigma_m = *v,
+            |v| v.to_string(),
+        );
+        expand(
+            &mut out,
+            "attribution",
+            &a.attribution,
+            |c, v| c.estimators.attribution = *v,
+            |v| v.as_str().to_owned(),
+        );
+        expand(
+            &mut out,
             "loss",
             &a.loss,
             |c, v| c.comms.loss = *v,
@@ -322,6 +380,24 @@ mod tests {
         assert_eq!(c[1].key(3), "patrol=cgg,misorder=0.1,seed=3");
         assert_eq!(c[2].config.patrol, "sebs");
         assert_eq!(e.seeds().collect::<Vec<_>>(), vec![1, 2]);
+    }
+
+    #[test]
+    fn scenarios_add_their_faults_and_unknown_names_are_refused() {
+        let text = "name = \"t\"\nruns = 1\n\
+            [scenarios]\nnone = []\n\
+            stuck = [{ kind = \"sensor\", agent = 3, from = 0, until = 100, stuck = 1.0 }]\n\
+            [axes]\nscenario = [\"none\", \"stuck\"]\nrobust = [\"none\", \"huber\"]\n";
+        let e = Experiment::from_toml_str(text).unwrap();
+        let c = e.conditions();
+        assert_eq!(c.len(), 4);
+        assert_eq!(c[0].key(1), "scenario=none,robust=none,seed=1");
+        assert!(c[0].config.faults.is_empty());
+        assert_eq!(c[3].key(1), "scenario=stuck,robust=huber,seed=1");
+        assert_eq!(c[3].config.faults.len(), 1);
+        let bad = text.replace("[\"none\", \"stuck\"]", "[\"none\", \"stuk\"]");
+        let err = format!("{:#}", Experiment::from_toml_str(&bad).unwrap_err());
+        assert!(err.contains("stuk") && err.contains("none, stuck"), "{err}");
     }
 
     #[test]

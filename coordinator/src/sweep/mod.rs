@@ -2,7 +2,7 @@
 //! tables, the paper's Figure 3 layout and the channel figures (metrics against message loss
 //! or communication range).
 
-pub mod comms_figure;
+pub mod axis_figure;
 pub mod experiment;
 pub mod range_value;
 pub mod runner;
@@ -13,4 +13,4 @@ pub use experiment::{Condition, Experiment};
 pub use range_value::RangeValue;
 pub use runner::{SweepOptions, run_sweep};
 pub use summary::{SummaryRow, summarise};
-pub use sweep_row::{ChannelColumns, SweepRow};
+pub use sweep_row::{ChannelColumns, PoseColumns, ScenarioColumn, SweepRow};

@@ -14,7 +14,9 @@ use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
 use super::experiment::{Condition, Experiment};
-use super::sweep_row::{ChannelColumns, SweepRow, write_sweep_runs_csv};
+use super::sweep_row::{
+    ChannelColumns, PoseColumns, ScenarioColumn, SweepRow, write_sweep_runs_csv,
+};
 use crate::output::{RunsRow, runs_rows, write_runs_csv, write_whole};
 use crate::run::setup::{resolve_with_sigma, sigma_for_misorder};
 use crate::run::{NoTrace, Swarm};
@@ -141,12 +143,23 @@ pub fn run_sweep(exp: &Experiment, opts: &SweepOptions) -> Result<SweepOutcome> 
     for &(c, s) in &jobs {
         let p = part_path(&parts, &conditions[c].key(s));
         let channel = ChannelColumns::of(&conditions[c].config);
+        let pose = PoseColumns::of(&conditions[c].config);
+        let scenario = ScenarioColumn {
+            scenario: conditions[c]
+                .label
+                .iter()
+                .find(|(axis, _)| axis == "scenario")
+                .map(|(_, v)| v.clone())
+                .unwrap_or_default(),
+        };
         let mut r =
             csv::Reader::from_path(&p).with_context(|| format!("reading {}", p.display()))?;
         for (i, row) in r.deserialize::<RunsRow>().enumerate() {
             rows.push(SweepRow {
                 run: row.with_context(|| format!("{} line {}", p.display(), i + 2))?,
                 channel,
+                pose: pose.clone(),
+                scenario: scenario.clone(),
             });
         }
     }

@@ -29,6 +29,12 @@ pub struct SummaryRow {
     pub loss: f64,
     /// Communication range in metres (empty: global).
     pub range_m: Option<f64>,
+    /// Per-axis std of the robots' pose error, metres.
+    pub pose_sigma_m: f64,
+    /// `naive` or `pose-aware`.
+    pub attribution: String,
+    /// The fault scenario (empty without a scenario axis).
+    pub scenario: String,
     pub runs: usize,
     /// Runs without consensus by the step limit; their consensus time counts as the limit, so
     /// the consensus quantiles are lower bounds when this is > 0.
@@ -44,6 +50,11 @@ pub struct SummaryRow {
     pub spearman_q3: Option<f64>,
     pub kendall_median: Option<f64>,
     pub topk_median: Option<f64>,
+}
+
+/// Sort key of a scenario: `none` (the fault-free baseline) first, then by name.
+pub fn scenario_order(name: &str) -> (bool, &str) {
+    (name != "none", name)
 }
 
 /// Sort key of a κ label: `auto` first, then the numbers in order.
@@ -77,8 +88,8 @@ type Key = (
     u64,
     Option<u64>,
     u64,
-    u64,
-    Option<u64>,
+    (u64, Option<u64>),
+    (u64, String, String),
 );
 
 fn key(row: &SweepRow) -> Key {
@@ -94,8 +105,15 @@ fn key(row: &SweepRow) -> Key {
         r.epsilon.to_bits(),
         r.misorder.map(f64::to_bits),
         r.sigma.to_bits(),
-        row.channel.loss.to_bits(),
-        row.channel.range_m.map(f64::to_bits),
+        (
+            row.channel.loss.to_bits(),
+            row.channel.range_m.map(f64::to_bits),
+        ),
+        (
+            row.pose.pose_sigma_m.to_bits(),
+            row.pose.attribution.clone(),
+            row.scenario.scenario.clone(),
+        ),
     )
 }
 
@@ -108,6 +126,7 @@ pub fn summarise(rows: &[SweepRow]) -> Vec<SummaryRow> {
         .into_values()
         .map(|rows| {
             let channel = rows[0].channel;
+            let pose = rows[0].pose.clone();
             let g: Vec<&RunsRow> = rows.iter().map(|r| &r.run).collect();
             let f = g[0];
             let col = |get: &dyn Fn(&RunsRow) -> Option<f64>| -> Vec<f64> {
@@ -136,6 +155,9 @@ pub fn summarise(rows: &[SweepRow]) -> Vec<SummaryRow> {
                 sigma: f.sigma,
                 loss: channel.loss,
                 range_m: channel.range_m,
+                pose_sigma_m: pose.pose_sigma_m,
+                attribution: pose.attribution,
+                scenario: rows[0].scenario.scenario.clone(),
                 runs: g.len(),
                 censored: g.iter().filter(|r| r.censored).count(),
                 consensus_median: quantile(&cons, 0.5),
@@ -172,6 +194,7 @@ pub fn summarise(rows: &[SweepRow]) -> Vec<SummaryRow> {
             ))
             .then(kappa_order(&a.kappa).total_cmp(&kappa_order(&b.kappa)))
             .then(a.robust.cmp(&b.robust))
+            .then(a.attribution.cmp(&b.attribution))
             .then(a.epsilon.total_cmp(&b.epsilon))
             .then(
                 a.misorder
@@ -184,6 +207,8 @@ pub fn summarise(rows: &[SweepRow]) -> Vec<SummaryRow> {
                     .unwrap_or(f64::INFINITY)
                     .total_cmp(&b.range_m.unwrap_or(f64::INFINITY)),
             )
+            .then(a.pose_sigma_m.total_cmp(&b.pose_sigma_m))
+            .then(scenario_order(&a.scenario).cmp(&scenario_order(&b.scenario)))
     });
     out
 }
@@ -212,6 +237,9 @@ pub fn draw_figure3(path: &Path, rows: &[SummaryRow], include_exact: bool) -> Re
     let varying_precision = rows.iter().any(|r| r.precision != rows[0].precision);
     let varying_loss = rows.iter().any(|r| r.loss != rows[0].loss);
     let varying_range = rows.iter().any(|r| r.range_m != rows[0].range_m);
+    let varying_pose = rows.iter().any(|r| r.pose_sigma_m != rows[0].pose_sigma_m);
+    let varying_attribution = rows.iter().any(|r| r.attribution != rows[0].attribution);
+    let varying_scenario = rows.iter().any(|r| r.scenario != rows[0].scenario);
     for r in rows {
         if r.estimator == "exact" && !include_exact {
             continue;
@@ -251,6 +279,15 @@ pub fn draw_figure3(path: &Path, rows: &[SummaryRow], include_exact: bool) -> Re
                 &r.range_m
                     .map_or(" range=global".into(), |m| format!(" range={m}")),
             );
+        }
+        if varying_pose {
+            name.push_str(&format!(" pose σ={} m", r.pose_sigma_m));
+        }
+        if varying_attribution && !baseline {
+            name.push_str(&format!(" {}", r.attribution));
+        }
+        if varying_scenario {
+            name.push_str(&format!(" [{}]", r.scenario));
         }
         let entry = by_series.entry(name).or_default();
         if entry

@@ -2,7 +2,9 @@
 //!
 //! `RunsRow` (shared with `swarmrank run`) has no channel columns, yet a sweep over `loss` or
 //! `range` needs them to tell its rows apart, so the sweep appends `loss` and `range_m` (empty:
-//! global range). The per-run part files stay plain `RunsRow` files; the channel comes from the
+//! global range), a sweep over the pose error needs `pose_sigma_m` and `attribution`, and one
+//! over fault scenarios `scenario`.
+//! The per-run part files stay plain `RunsRow` files; the channel comes from the
 //! run's condition when the parts are collected, so parts written before these columns existed
 //! still resume.
 
@@ -31,19 +33,46 @@ impl ChannelColumns {
     }
 }
 
+/// The localisation settings a sweep varies.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PoseColumns {
+    /// Per-axis std of the robots' pose error, metres.
+    pub pose_sigma_m: f64,
+    /// `naive` or `pose-aware`.
+    pub attribution: String,
+}
+
+impl PoseColumns {
+    pub fn of(cfg: &RunConfig) -> Self {
+        PoseColumns {
+            pose_sigma_m: cfg.pose.sigma_m,
+            attribution: cfg.estimators.attribution.as_str().to_owned(),
+        }
+    }
+}
+
+/// The fault scenario of the `scenario` axis (empty without one).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ScenarioColumn {
+    pub scenario: String,
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct SweepRow {
     pub run: RunsRow,
     pub channel: ChannelColumns,
+    pub pose: PoseColumns,
+    pub scenario: ScenarioColumn,
 }
 
-/// Writes `runs.csv`: the `RunsRow` columns, then `loss` and `range_m`.
+/// Writes `runs.csv`: the `RunsRow` columns, then `loss` and `range_m`, then `pose_sigma_m`
+/// and `attribution`, then `scenario`.
 pub fn write_sweep_runs_csv(path: &Path, rows: &[SweepRow]) -> Result<()> {
     let mut w =
         csv::Writer::from_path(path).with_context(|| format!("creating {}", path.display()))?;
     for r in rows {
         // csv writes a tuple of structs as their fields side by side, headers included.
-        w.serialize((&r.run, &r.channel))
+        w.serialize((&r.run, &r.channel, &r.pose, &r.scenario))
             .with_context(|| format!("writing {}", path.display()))?;
     }
     w.flush()

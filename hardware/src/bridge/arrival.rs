@@ -59,6 +59,9 @@ pub enum Observation {
         samples: usize,
         window_start_ms: u64,
         window_end_ms: u64,
+        /// Mean per-axis pose variance (m²) of the dwell's poses that carried one (0: none
+        /// did, the pose is taken as exact).
+        pose_var: f64,
     },
 }
 
@@ -92,6 +95,8 @@ pub struct ArrivalDetector {
     readings: VecDeque<(u64, i16)>,
     last_pose_ms: Option<u64>,
     last_reading_ms: Option<u64>,
+    /// Σ and count of the pose variances seen since the running dwell began.
+    dwell_pose_var: (f64, u32),
     stats: ArrivalStats,
 }
 
@@ -113,6 +118,7 @@ impl ArrivalDetector {
             readings: VecDeque::new(),
             last_pose_ms: None,
             last_reading_ms: None,
+            dwell_pose_var: (0.0, 0),
             stats: ArrivalStats::default(),
         })
     }
@@ -175,6 +181,19 @@ impl ArrivalDetector {
 
     /// A pose at `t_ms`; returns the observations it triggers (always a position first).
     pub fn on_pose(&mut self, t_ms: u64, x: f64, y: f64, yaw: f64) -> Vec<Observation> {
+        self.on_pose_with_variance(t_ms, x, y, yaw, None)
+    }
+
+    /// [`ArrivalDetector::on_pose`] with the pose's per-axis variance (m²), when the
+    /// localiser gave one: the dwell's mean goes out with its measurement.
+    pub fn on_pose_with_variance(
+        &mut self,
+        t_ms: u64,
+        x: f64,
+        y: f64,
+        yaw: f64,
+        pose_var: Option<f64>,
+    ) -> Vec<Observation> {
         if self.last_pose_ms.is_some_and(|l| t_ms < l) || !(x.is_finite() && y.is_finite()) {
             self.stats.out_of_order += 1;
             return Vec::new();
@@ -199,6 +218,14 @@ impl ArrivalDetector {
                 node,
                 since_ms: t_ms,
             };
+            self.dwell_pose_var = (0.0, 0);
+        }
+        if let (State::Dwelling { .. }, Some(v)) = (self.state, pose_var)
+            && v.is_finite()
+            && v >= 0.0
+        {
+            self.dwell_pose_var.0 += v;
+            self.dwell_pose_var.1 += 1;
         }
         if let State::Dwelling { node, since_ms } = self.state
             && t_ms >= since_ms + self.params.dwell_ms
@@ -224,6 +251,10 @@ impl ArrivalDetector {
                     samples: window.len(),
                     window_start_ms: since_ms,
                     window_end_ms: t_ms,
+                    pose_var: match self.dwell_pose_var {
+                        (_, 0) => 0.0,
+                        (sum, n) => sum / f64::from(n),
+                    },
                 });
             }
         }
@@ -447,6 +478,31 @@ mod tests {
         let obs = d.on_pose(0, 0.4, 0.0, 0.0);
         assert_eq!(kinds(&obs), vec!["position", "arrival", "measurement"]);
         assert!(matches!(obs[1], Observation::Arrival { node: 1, .. }));
+    }
+
+    #[test]
+    fn the_measurement_carries_the_dwell_mean_pose_variance() {
+        let mut d = ArrivalDetector::new(&two_nodes(), params()).unwrap();
+        // Approaching (outside the radius): its variance is not the dwell's.
+        d.on_pose_with_variance(0, 2.0, 0.0, 0.0, Some(9.0));
+        d.on_rssi(600, -50);
+        d.on_pose_with_variance(500, 0.1, 0.0, 0.0, Some(0.25));
+        d.on_pose_with_variance(800, 0.1, 0.0, 0.0, None);
+        let obs = d.on_pose_with_variance(1500, 0.1, 0.0, 0.0, Some(0.75));
+        let pose_var = obs.iter().find_map(|o| match o {
+            Observation::Measurement { pose_var, .. } => Some(*pose_var),
+            _ => None,
+        });
+        assert_eq!(pose_var, Some(0.5), "mean of the dwell's 0.25 and 0.75");
+        // Poses without a variance: the reading is attributed as exact.
+        let mut d = ArrivalDetector::new(&two_nodes(), params()).unwrap();
+        d.on_rssi(100, -50);
+        d.on_pose(0, 4.0, 0.0, 0.0);
+        let obs = d.on_pose(1200, 4.0, 0.0, 0.0);
+        assert!(obs.iter().any(|o| matches!(
+            o,
+            Observation::Measurement { node: 1, pose_var, .. } if *pose_var == 0.0
+        )));
     }
 
     #[test]

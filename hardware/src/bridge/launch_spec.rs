@@ -77,7 +77,12 @@ pub fn launch_spec(config: &BridgeConfig, graph: &PatrolGraph) -> Result<LaunchS
             damping: a.damping,
             ..GbpParams::default()
         },
-        fit: swarmrank_agent::estimate::fit_settings(a.kappa, a.robust, a.robust_threshold),
+        fit: swarmrank_agent::estimate::fit_settings(
+            a.kappa,
+            a.robust,
+            a.robust_threshold,
+            a.attribution,
+        ),
         schedule: Schedule::PerMeasurement(a.gbp_iterations),
         relay: a.relay,
         relay_cap: 64,
@@ -99,6 +104,8 @@ pub fn launch_spec(config: &BridgeConfig, graph: &PatrolGraph) -> Result<LaunchS
             field_alpha: 0.0,
             field_beta: 0.0,
             field_centre: None,
+            pose_sigma_m: 0.0,
+            pose_tau_steps: 1.0,
             start_nodes: Vec::new(),
             truth: Vec::new(),
         },

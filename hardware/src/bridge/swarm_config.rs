@@ -16,6 +16,7 @@
 //! measurement_sigma_db = 2.0
 //! kappa = "auto"         # or a number in m·dBm⁻² (the rover trial used 0.001)
 //! robust = "none"         # or "huber" / "dcs" (robust_threshold = 1.345)
+//! attribution = "pose-aware"  # or "naive": whether the pose covariance widens a reading
 //! peers = ""               # zenoh peers file for the gbp link (rovers on separate hosts)
 //!
 //! [trial]
@@ -27,7 +28,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::config::ConfigError;
-use swarmrank_agent::estimate::{KappaSetting, RobustName};
+use swarmrank_agent::estimate::{Attribution, KappaSetting, RobustName};
 
 /// `[swarm]`: what must be identical on every rover of one trial.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -77,6 +78,9 @@ pub struct AgentSection {
     /// Robust kernel on measurement rows: none, huber or dcs.
     pub robust: RobustName,
     pub robust_threshold: f64,
+    /// `pose-aware` (default): the pose covariance of `PoseWithCovarianceStamped` widens
+    /// each reading's variance by the field's gradient; `naive`: readings are the node's.
+    pub attribution: Attribution,
     pub damping: f64,
     /// GBP iterations after each new measurement.
     pub gbp_iterations: u32,
@@ -101,6 +105,7 @@ impl Default for AgentSection {
             kappa: KappaSetting::default(),
             robust: RobustName::None,
             robust_threshold: swarmrank_agent::estimate::robust::DEFAULT_THRESHOLD,
+            attribution: Attribution::default(),
             damping: 0.25,
             gbp_iterations: 3,
             relay: true,

@@ -165,22 +165,27 @@ impl WorldLink {
                 Observation::Arrival { node, .. } => {
                     let value = obs[i + 1..].iter().find_map(|m| match *m {
                         Observation::Measurement {
-                            node: mn, value, ..
-                        } if mn == node => Some(value),
+                            node: mn,
+                            value,
+                            pose_var,
+                            ..
+                        } if mn == node => Some((value, pose_var)),
                         _ => None,
                     });
                     self.last_node = Some(node);
                     let node32 = node as u32;
                     let visit = match value {
-                        Some(v) => Visit::Arrive {
+                        Some((v, pose_var)) => Visit::Arrive {
                             node: node32,
                             value: v,
+                            pose_var,
                         },
                         None => {
                             self.stats.arrivals_without_value += 1;
                             Visit::Start {
                                 node: node32,
                                 value: None,
+                                pose_var: 0.0,
                             }
                         }
                     };
@@ -223,6 +228,7 @@ impl WorldLink {
                         self.queue.push_back(Visit::Start {
                             node: node as u32,
                             value: None,
+                            pose_var: 0.0,
                         });
                     }
                     // Greet it at once, so it stops repeating its hello.
@@ -295,9 +301,14 @@ impl WorldLink {
         {
             if !self.started {
                 visit = match visit {
-                    Visit::Arrive { node, value } => Visit::Start {
+                    Visit::Arrive {
+                        node,
+                        value,
+                        pose_var,
+                    } => Visit::Start {
                         node,
                         value: Some(value),
+                        pose_var,
                     },
                     start => start,
                 };
@@ -376,6 +387,7 @@ mod tests {
                 samples: 20,
                 window_start_ms: 0,
                 window_end_ms: 1,
+                pose_var: 0.0,
             });
         }
         v
@@ -435,6 +447,7 @@ mod tests {
             vec![ToAgent::Step {
                 step: 3,
                 visit: Some(Visit::Start {
+                    pose_var: 0.0,
                     node: 5,
                     value: Some(-61.5)
                 }),
@@ -460,6 +473,7 @@ mod tests {
             vec![ToAgent::Step {
                 step: 5,
                 visit: Some(Visit::Arrive {
+                    pose_var: 0.0,
                     node: 6,
                     value: -70.0
                 }),
@@ -519,6 +533,7 @@ mod tests {
             vec![ToAgent::Step {
                 step: 4,
                 visit: Some(Visit::Start {
+                    pose_var: 0.0,
                     node: 3,
                     value: None
                 }),

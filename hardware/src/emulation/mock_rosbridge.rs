@@ -277,6 +277,7 @@ fn pose_text(shared: &Shared) -> String {
         x,
         y,
         yaw: r.yaw,
+        pose_var: None,
     };
     let mut cov = [0.0; 36];
     for i in 0..6 {

@@ -109,6 +109,10 @@ pub struct PoseSample {
     pub x: f64,
     pub y: f64,
     pub yaw: f64,
+    /// Per-axis position variance (m²) from the message's covariance: the mean of its x and y
+    /// diagonal entries, when both are finite and ≥ 0 (an odometry covariance of NaN, or
+    /// none, gives `None`: the pose is taken as exact).
+    pub pose_var: Option<f64>,
 }
 
 /// A navigation goal: a planar pose in a frame (normally `map`).
@@ -395,7 +399,8 @@ fn num(v: &Value, path: &[&str], what: &'static str) -> Result<f64, MsgError> {
 }
 
 /// Reads a planar pose from an Odometry or a PoseWithCovarianceStamped message (both have
-/// `pose.pose`; the covariance is not needed and may hold NaN/null).
+/// `pose.pose` and `pose.covariance`, row-major 6×6 over x, y, z, roll, pitch, yaw; the
+/// covariance may be missing or hold NaN/null, and then the pose carries no variance).
 pub fn parse_pose(msg: &Value) -> Result<PoseSample, MsgError> {
     let p = msg
         .get("pose")
@@ -422,7 +427,15 @@ pub fn parse_pose(msg: &Value) -> Result<PoseSample, MsgError> {
         x,
         y,
         yaw,
+        pose_var: position_variance(msg),
     })
+}
+
+/// `(cov[0] + cov[7]) / 2` of `pose.covariance` (the x and y variances), if both are usable.
+fn position_variance(msg: &Value) -> Option<f64> {
+    let cov = msg.get("pose")?.get("covariance")?.as_array()?;
+    let (xx, yy) = (cov.first()?.as_f64()?, cov.get(7)?.as_f64()?);
+    swarmrank_agent::estimate::Reading::per_axis_variance(xx, yy)
 }
 
 /// Reads a goal from a PoseStamped message (what the mock server receives).
@@ -479,6 +492,7 @@ mod tests {
         );
         assert_eq!(p.frame_id, "odom");
         assert_eq!((p.x, p.y), (1.5, -0.25));
+        assert_eq!(p.pose_var, None, "a NaN covariance carries no variance");
         assert!((p.yaw - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
     }
 
@@ -497,6 +511,7 @@ mod tests {
         );
         assert!((p.stamp.unwrap().as_secs_f64() - 1_600_000_000.25).abs() < 1e-6);
         assert_eq!((p.x, p.y, p.yaw), (3.0, 4.0, 0.0));
+        assert_eq!(p.pose_var, Some(0.25), "AMCL's x and y variances");
     }
 
     #[test]
@@ -601,6 +616,7 @@ mod tests {
         ] {
             for distro in [RosDistro::Ros1, RosDistro::Ros2] {
                 let p = PoseSample {
+                    pose_var: None,
                     stamp: Some(RosTime {
                         sec: 10,
                         nanosec: 20,

@@ -13,7 +13,7 @@
 //! | `rssi.csv` | `t_s, robot, rssi_dbm, source` | raw RSSI reading of the beacon |
 //! | `poses.csv` | `t_s, robot, x_m, y_m, yaw` | pose (map frame; yaw in rad, empty if unknown) |
 //! | `arrivals.csv` | `t_s, robot, node` | arrival at a patrol node (radius + dwell) |
-//! | `measurements.csv` | `t_s, [step,] robot, node, value, samples, window_start_s, window_end_s` | measurement: `value` = mean RSSI (dBm) over the dwell window |
+//! | `measurements.csv` | `t_s, [step,] robot, node, value, samples, window_start_s, window_end_s, pose_var_m2` | measurement: `value` = mean RSSI (dBm) over the dwell window; `pose_var_m2` the dwell's mean per-axis pose variance (0: none reported; the column is optional when read) |
 //! | `ground_truth.csv` (optional) | `node, rssi_dbm[, std, samples]` | node: the survey's mean RSSI |
 //! | `agent_estimates.csv` (optional) | `node, simple_mean, weighted_mean, gbp_mean, gbp_var, unary_prec, unary_sum` | node: the rover agent's final estimates and table (written by `swarmrank-bridge run`) |
 //!

@@ -169,17 +169,25 @@ impl TrialReader {
                 t.require("node")?,
                 t.require("value")?,
             );
-            let (cs, cw0, cw1, cstep) = (
+            let (cs, cw0, cw1, cstep, cpose) = (
                 t.col("samples"),
                 t.col("window_start_s"),
                 t.col("window_end_s"),
                 t.col("step"),
+                t.col("pose_var_m2"),
             );
             for (line, rec) in &t.rows {
                 let row = t.row(*line, rec);
                 let samples: Option<u32> = row.opt_uint(cs, "samples", "a number of readings")?;
                 if samples == Some(0) {
                     return Err(row.error("samples", "a measurement averages at least 1 reading"));
+                }
+                let pose_var = row.opt_f64(cpose, "pose_var_m2")?;
+                if pose_var.is_some_and(|v| !(v.is_finite() && v >= 0.0)) {
+                    return Err(row.error(
+                        "pose_var_m2",
+                        "a pose variance is a finite number of m² >= 0",
+                    ));
                 }
                 let w0 = row.opt_f64(cw0, "window_start_s")?;
                 let w1 = row.opt_f64(cw1, "window_end_s")?;
@@ -200,6 +208,7 @@ impl TrialReader {
                     samples,
                     window_start_s: w0,
                     window_end_s: w1,
+                    pose_var,
                     line: *line,
                 });
             }

@@ -71,7 +71,7 @@ impl<W: Write> TrialRecorder<W> {
         let step = if opts.steps { "step," } else { "" };
         writeln!(
             sinks.measurements,
-            "t_s,{step}robot,node,value,samples,window_start_s,window_end_s"
+            "t_s,{step}robot,node,value,samples,window_start_s,window_end_s,pose_var_m2"
         )
         .map_err(write_err(files::MEASUREMENTS))?;
         Ok(TrialRecorder {
@@ -166,6 +166,7 @@ impl<W: Write> TrialRecorder<W> {
         value: f64,
         samples: usize,
         window_ms: (u64, u64),
+        pose_var: f64,
     ) -> Result<(), TrialError> {
         let t = secs(t_ms, self.opts.t0_ms);
         let step = match (self.opts.steps, step) {
@@ -179,7 +180,7 @@ impl<W: Write> TrialRecorder<W> {
         );
         writeln!(
             self.sinks.measurements,
-            "{t:.3},{step}{robot},{node},{value},{samples},{w0:.3},{w1:.3}"
+            "{t:.3},{step}{robot},{node},{value},{samples},{w0:.3},{w1:.3},{pose_var}"
         )
         .map_err(write_err(files::MEASUREMENTS))?;
         self.counts.measurements += 1;
@@ -209,6 +210,7 @@ impl<W: Write> TrialRecorder<W> {
                 samples,
                 window_start_ms,
                 window_end_ms,
+                pose_var,
             } => self.measurement(
                 t_ms,
                 step,
@@ -217,6 +219,7 @@ impl<W: Write> TrialRecorder<W> {
                 value,
                 samples,
                 (window_start_ms, window_end_ms),
+                pose_var,
             ),
         }
     }
@@ -387,6 +390,7 @@ mod tests {
                 samples: 40,
                 window_start_ms: 1300,
                 window_end_ms: 3300,
+                pose_var: 0.0,
             },
         )
         .unwrap();
@@ -402,7 +406,7 @@ mod tests {
         assert_eq!(text(&s.arrivals), "t_s,robot,node\n2.300,2,4\n");
         assert_eq!(
             text(&s.measurements),
-            "t_s,robot,node,value,samples,window_start_s,window_end_s\n2.300,2,4,-60.5,40,0.300,2.300\n"
+            "t_s,robot,node,value,samples,window_start_s,window_end_s,pose_var_m2\n2.300,2,4,-60.5,40,0.300,2.300,0\n"
         );
     }
 }

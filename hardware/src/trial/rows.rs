@@ -98,6 +98,9 @@ pub struct MeasurementRow {
     pub samples: Option<u32>,
     pub window_start_s: Option<f64>,
     pub window_end_s: Option<f64>,
+    /// Mean per-axis pose variance (m²) over the dwell, from the localiser's covariance
+    /// (None if the file has no `pose_var_m2` column or leaves it empty).
+    pub pose_var: Option<f64>,
     /// Line of the row in its file (1 = header), for later error messages.
     pub line: u64,
 }

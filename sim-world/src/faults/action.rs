@@ -13,6 +13,10 @@ pub enum SensorFault {
     Bias(f64),
     /// The reading is truth + factor · (the normal noise).
     NoiseFactor(f64),
+    /// A share `rate` of the readings (drawn per reading) gets `± sigmas · σ` on top of the
+    /// normal noisy reading (sign drawn too): multipath outliers. The world draws both from
+    /// its own stream, so other readings' noise stays put.
+    Outliers { rate: f64, sigmas: f64 },
 }
 
 impl SensorFault {
@@ -23,6 +27,8 @@ impl SensorFault {
             SensorFault::Stuck(v) => v,
             SensorFault::Bias(b) => truth + noise + b,
             SensorFault::NoiseFactor(f) => truth + f * noise,
+            // The outlier offset is the world's to draw (see `World`); the rest is healthy.
+            SensorFault::Outliers { .. } => truth + noise,
         }
     }
 }

@@ -6,7 +6,7 @@
 //! | `pause:K@T1..T2` | pause agent K over T1..T2 |
 //! | `partition:0,1,2\|3,4@T1..T2` | groups separated by `\|` |
 //! | `loss:P@T`, `range:M@T`, `range:global@T` | channel changes at T |
-//! | `stuck:K=V@T1..T2`, `bias:K=B@T1..T2`, `noise:K=F@T1..T2` | sensor faults |
+//! | `stuck:K=V@T1..T2`, `bias:K=B@T1..T2`, `noise:K=F@T1..T2`, `outliers:K=R@T1..T2` | sensor faults (outliers: share R of readings off by ±4σ) |
 //! | `random-kill:N@T1..T2`, `random-kill:N@T1..T2+restart:D` | N random kills |
 //! | `random-pause:N@T1..T2+D` | N random pauses of D steps |
 //!
@@ -24,13 +24,13 @@ pub fn parse_fault_flag(s: &str) -> Result<FaultSpec, String> {
     let (kind, body) = s.split_once(':').ok_or_else(|| {
         format!(
             "fault flag \"{s}\": expected KIND:..., with KIND one of kill, restart, pause, \
-             partition, loss, range, stuck, bias, noise, random-kill, random-pause"
+             partition, loss, range, stuck, bias, noise, outliers, random-kill, random-pause"
         )
     })?;
     let usage = usage(kind).ok_or_else(|| {
         format!(
             "fault flag \"{s}\": unknown kind \"{kind}\" (expected kill, restart, pause, \
-             partition, loss, range, stuck, bias, noise, random-kill or random-pause)"
+             partition, loss, range, stuck, bias, noise, outliers, random-kill or random-pause)"
         )
     })?;
     let fail = |what: &str| format!("fault flag \"{s}\": {what}; expected {usage}");
@@ -49,6 +49,7 @@ fn usage(kind: &str) -> Option<&'static str> {
         "stuck" => "stuck:AGENT=VALUE@FROM..UNTIL, e.g. stuck:1=0.9@0..500",
         "bias" => "bias:AGENT=OFFSET@FROM..UNTIL, e.g. bias:1=0.2@0..500",
         "noise" => "noise:AGENT=FACTOR@FROM..UNTIL, e.g. noise:1=3@0..500",
+        "outliers" => "outliers:AGENT=SHARE@FROM..UNTIL, e.g. outliers:1=0.1@0..500",
         "random-kill" => {
             "random-kill:COUNT@FROM..UNTIL[+restart:STEPS], e.g. random-kill:3@500..1500+restart:300"
         }
@@ -104,7 +105,7 @@ fn parse_body(kind: &str, body: &str) -> Result<FaultSpec, String> {
                 m => Some(num(m, "range in metres")?),
             },
         }),
-        "stuck" | "bias" | "noise" => {
+        "stuck" | "bias" | "noise" | "outliers" => {
             let (agent, value) = what
                 .split_once('=')
                 .ok_or_else(|| "missing `=` between agent and value".to_string())?;
@@ -117,6 +118,8 @@ fn parse_body(kind: &str, body: &str) -> Result<FaultSpec, String> {
                 stuck: (kind == "stuck").then_some(value),
                 bias: (kind == "bias").then_some(value),
                 noise_factor: (kind == "noise").then_some(value),
+                outliers: (kind == "outliers").then_some(value),
+                outlier_sigmas: None,
             })
         }
         "random-kill" => {

@@ -33,7 +33,7 @@ use swarmrank_agent::rng::{Stream, rng_for};
 
 use super::action::{FaultAction, FaultEvent, SensorFault};
 use super::random::{pick_agents, pick_step};
-use super::spec::{FaultSpec, PartitionSpec, SensorSpec};
+use super::spec::{DEFAULT_OUTLIER_SIGMAS, FaultSpec, PartitionSpec, SensorSpec};
 
 /// A resolved, validated fault timeline.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -363,14 +363,15 @@ fn sensor_fault(i: usize, s: &SensorSpec) -> Result<SensorFault, String> {
         ("stuck", s.stuck),
         ("bias", s.bias),
         ("noise_factor", s.noise_factor),
+        ("outliers", s.outliers),
     ]
     .into_iter()
     .filter_map(|(k, v)| v.map(|v| (k, v)))
     .collect();
     let [(key, v)] = given[..] else {
         return Err(format!(
-            "faults[{i}]: a sensor fault takes exactly one of `stuck`, `bias` and \
-             `noise_factor`, got {}",
+            "faults[{i}]: a sensor fault takes exactly one of `stuck`, `bias`, \
+             `noise_factor` and `outliers`, got {}",
             if given.is_empty() {
                 "none".to_string()
             } else {
@@ -385,9 +386,28 @@ fn sensor_fault(i: usize, s: &SensorSpec) -> Result<SensorFault, String> {
     if !v.is_finite() {
         return Err(format!("faults[{i}]: `{key}` must be finite, got {v}"));
     }
+    if s.outlier_sigmas.is_some() && key != "outliers" {
+        return Err(format!(
+            "faults[{i}]: `outlier_sigmas` goes with `outliers`, not `{key}`"
+        ));
+    }
     Ok(match key {
         "stuck" => SensorFault::Stuck(v),
         "bias" => SensorFault::Bias(v),
+        "outliers" => {
+            let sigmas = s.outlier_sigmas.unwrap_or(DEFAULT_OUTLIER_SIGMAS);
+            if !(v > 0.0 && v <= 1.0) {
+                return Err(format!(
+                    "faults[{i}]: `outliers` is a share of readings in (0, 1], got {v}"
+                ));
+            }
+            if !(sigmas.is_finite() && sigmas > 0.0) {
+                return Err(format!(
+                    "faults[{i}]: `outlier_sigmas` must be a positive number, got {sigmas}"
+                ));
+            }
+            SensorFault::Outliers { rate: v, sigmas }
+        }
         _ if v > 0.0 => SensorFault::NoiseFactor(v),
         _ => {
             return Err(format!(

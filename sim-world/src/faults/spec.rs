@@ -31,7 +31,8 @@ pub enum FaultSpec {
     /// range from that step on.
     Range(RangeSpec),
     /// `{ kind = "sensor", agent = 1, from = 0, until = 500, stuck = 0.9 }` (or `bias = b`,
-    /// or `noise_factor = f`; exactly one of the three).
+    /// `noise_factor = f`, or `outliers = rate` with `outlier_sigmas = k` (default 4);
+    /// exactly one of the four).
     Sensor(SensorSpec),
     /// `{ kind = "random-kill", count = 3, from = 500, until = 1500, restart_after = 300 }`.
     RandomKill(RandomKillSpec),
@@ -115,7 +116,17 @@ pub struct SensorSpec {
     /// Every reading's noise is scaled by this factor (> 0).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub noise_factor: Option<f64>,
+    /// This share of the readings (in (0, 1]) is off by `± outlier_sigmas · σ`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub outliers: Option<f64>,
+    /// Size of an outlier in sensor σ (default [`DEFAULT_OUTLIER_SIGMAS`]; only with
+    /// `outliers`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub outlier_sigmas: Option<f64>,
 }
+
+/// An outlier's size in sensor σ when `outlier_sigmas` is not given.
+pub const DEFAULT_OUTLIER_SIGMAS: f64 = 4.0;
 
 /// `count` distinct agents, each killed at a uniform step in `from..until`, and restarted
 /// `restart_after` steps later when given.

@@ -12,6 +12,12 @@
 //! The values are sorted descending and nodes are sorted by Euclidean distance from the centre
 //! (ties by ascending node id); the k-th closest node gets the k-th largest value. So a closer
 //! node never has a lower value than a farther one.
+//!
+//! Off the nodes ([`BetaField::value_at`], where a robot with a pose error really stands) the
+//! field is the radial profile through the nodes: linear in the distance from the centre
+//! between consecutive nodes' distances, flat inside the nearest and beyond the farthest. It
+//! equals every node's value at that node (but for nodes at exactly equal distance, which
+//! share the first one's) and keeps "closer is never lower".
 
 use rand::{Rng, RngExt};
 use rand_distr::{Beta, Distribution};
@@ -84,6 +90,8 @@ pub struct BetaField {
     centre: (f64, f64),
     /// Severity per node id.
     values: Vec<f64>,
+    /// `(distance from the centre, severity)` of every node, by ascending distance.
+    profile: Vec<(f64, f64)>,
 }
 
 impl BetaField {
@@ -136,13 +144,16 @@ impl BetaField {
         by_distance.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
 
         let mut values = vec![0.0; n];
-        for (&(_, id), &v) in by_distance.iter().zip(&sorted) {
+        let mut profile = Vec::with_capacity(n);
+        for (&(d, id), &v) in by_distance.iter().zip(&sorted) {
             values[id] = v;
+            profile.push((d, v));
         }
         Ok(BetaField {
             params: *params,
             centre,
             values,
+            profile,
         })
     }
 
@@ -158,6 +169,25 @@ impl BetaField {
     /// Severity per node id.
     pub fn values(&self) -> &[f64] {
         &self.values
+    }
+
+    /// Severity at a point of the map (metres): the radial profile (see the module header).
+    pub fn value_at(&self, x: f64, y: f64) -> f64 {
+        let d = (x - self.centre.0).hypot(y - self.centre.1);
+        let p = &self.profile;
+        // First node at least as far as `d` (the profile is sorted by distance).
+        let k = p.partition_point(|&(dk, _)| dk < d);
+        if k == 0 {
+            return p[0].1;
+        }
+        if k == p.len() {
+            return p[p.len() - 1].1;
+        }
+        let ((d0, v0), (d1, v1)) = (p[k - 1], p[k]);
+        if d1 <= d0 || d == d1 {
+            return v1;
+        }
+        v0 + (v1 - v0) * (d - d0) / (d1 - d0)
     }
 }
 
@@ -198,6 +228,32 @@ mod tests {
             })
             .collect();
         PatrolGraph::new("line", frame, nodes, Vec::new())
+    }
+
+    #[test]
+    fn off_node_values_follow_the_radial_profile() {
+        let g = line(6);
+        let params = BetaFieldParams {
+            centre: Centre::At { x: -0.5, y: 0.0 },
+            ..BetaFieldParams::default()
+        };
+        let f = BetaField::new(&g, &params, &mut rng_for(4, Stream::Field)).unwrap();
+        for node in g.nodes() {
+            assert_eq!(f.value_at(node.x, node.y), f.values()[node.id]);
+        }
+        // Halfway between nodes 1 and 2 (distances 1.5 and 2.5): the mean of their values.
+        let mid = f.value_at(1.5, 0.0);
+        assert!((mid - 0.5 * (f.values()[1] + f.values()[2])).abs() < 1e-12);
+        // Inside the nearest node and beyond the farthest the profile is flat.
+        assert_eq!(f.value_at(-0.5, 0.0), f.values()[0]);
+        assert_eq!(f.value_at(100.0, 0.0), f.values()[5]);
+        // Closer is never lower, also off the nodes.
+        let mut last = f64::INFINITY;
+        for k in 0..60 {
+            let v = f.value_at(-0.5 + 0.1 * k as f64, 0.0);
+            assert!(v <= last);
+            last = v;
+        }
     }
 
     #[test]

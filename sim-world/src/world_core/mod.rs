@@ -252,6 +252,7 @@ impl WorldCore {
             let visit = Visit::Start {
                 node: start_nodes[a] as u32,
                 value: m.map(|m| m.value),
+                pose_var: self.world.pose_variance(),
             };
             *v = Some((visit, m));
         }

@@ -25,6 +25,7 @@ impl WorldCore {
                     let visit = Visit::Arrive {
                         node: m.node as u32,
                         value: m.value,
+                        pose_var: self.world.pose_variance(),
                     };
                     visits[m.agent] = Some((visit, Some(m)));
                 }
@@ -35,7 +36,15 @@ impl WorldCore {
         for &a in &self.restarted {
             if visits[a].is_none() {
                 let node = self.world.target(a) as u32;
-                visits[a] = Some((Visit::Start { node, value: None }, None));
+                let pose_var = self.world.pose_variance();
+                visits[a] = Some((
+                    Visit::Start {
+                        node,
+                        value: None,
+                        pose_var,
+                    },
+                    None,
+                ));
             }
         }
         let mut batches: Vec<Batch> = batches;
@@ -53,6 +62,7 @@ impl WorldCore {
                 let visit = Visit::Arrive {
                     node: m.node as u32,
                     value: m.value,
+                    pose_var: self.world.pose_variance(),
                 };
                 visits[a] = Some((visit, None));
             }

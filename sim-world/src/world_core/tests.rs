@@ -21,6 +21,7 @@ fn world() -> World {
     let mut w = World::new(
         &b,
         WorldParams {
+            pose: Default::default(),
             cell_size_m: None,
             agents: N,
             seed: 3,
@@ -254,7 +255,9 @@ fn a_killed_agent_gets_nothing_and_its_robot_stays_put_then_restarts_from_its_ta
         .find(|i| i.step == 60)
         .expect("the restarted agent gets a frame at its restart step");
     match first.visit {
-        Some(Visit::Start { node, value: None }) => assert_eq!(node as usize, target),
+        Some(Visit::Start {
+            node, value: None, ..
+        }) => assert_eq!(node as usize, target),
         Some(Visit::Arrive { node, .. }) => assert_eq!(node as usize, target),
         other => panic!("restart visit {other:?}"),
     }
@@ -312,6 +315,7 @@ fn a_sensor_fault_from_step_0_holds_from_the_start_readings_on() {
     assert_eq!(
         start,
         Some(Visit::Start {
+            pose_var: 0.0,
             node: 2,
             value: Some(0.75)
         })

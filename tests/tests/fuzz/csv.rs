@@ -60,6 +60,7 @@ impl CleanCsv {
                 return None;
             }
             out.push(Recorded {
+                pose_var: 0.0,
                 robot,
                 node,
                 value,

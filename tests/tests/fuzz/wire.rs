@@ -118,6 +118,7 @@ fn plausible_entry() -> impl Strategy<Value = WireEntry> {
         .prop_map(|(robot, node, count, p, mean, extra)| {
             let prec_sum = f64::from(count) * p;
             WireEntry {
+                pose_var_sum: 0.0,
                 robot,
                 node,
                 count,
@@ -142,6 +143,7 @@ fn hostile_entry() -> impl Strategy<Value = WireEntry> {
     )
         .prop_map(
             |(robot, node, count, prec_sum, weighted_sum, sq_sum, stamp)| WireEntry {
+                pose_var_sum: 0.0,
                 robot,
                 node,
                 count,

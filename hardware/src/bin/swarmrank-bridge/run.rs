@@ -265,7 +265,13 @@ pub fn run(config_path: &Path) -> Result<()> {
                     counts.poses += 1;
                     last_pos = Some((p.pose.x, p.pose.y));
                     obs.clear();
-                    obs.extend(detector.on_pose(p.t_ms, p.pose.x, p.pose.y, p.pose.yaw));
+                    obs.extend(detector.on_pose_with_variance(
+                        p.t_ms,
+                        p.pose.x,
+                        p.pose.y,
+                        p.pose.yaw,
+                        p.pose.pose_var,
+                    ));
                     // After a stop request arrivals are neither sent nor recorded, so that
                     // measurements.csv holds exactly what the agents were given.
                     let stopping = stopping_since.is_some();

@@ -27,6 +27,7 @@ use swarmrank_agent::transport::memory::LinkRole;
 use swarmrank_agent::transport::spec::{ClockMode, LaunchSpec};
 use swarmrank_agent::transport::supervise;
 use swarmrank_sim_world::field::{BetaFieldParams, Centre};
+use swarmrank_sim_world::pose_error::PoseErrorParams;
 use swarmrank_sim_world::world::{World, WorldParams};
 use swarmrank_sim_world::world_core::plan::{self, WorldPlan};
 use swarmrank_sim_world::world_core::{CoreConfig, WorldCore};
@@ -67,6 +68,10 @@ fn build_world(spec: &LaunchSpec) -> Result<World> {
                     Some([x, y]) => Centre::At { x, y },
                     None => Centre::UniformInBounds,
                 },
+            },
+            pose: PoseErrorParams {
+                sigma_m: w.pose_sigma_m,
+                tau_steps: w.pose_tau_steps,
             },
         },
     )

@@ -1,6 +1,7 @@
-//! The channel figures: time to consensus, summed MSE, Spearman ρ and the share of runs that
-//! never reached consensus, against message loss (`comms-loss.png`) or communication range
-//! (`comms-range.png`), one line per patrol × estimator (median over seeds, IQR band).
+//! The figures against a swept setting other than the noise: time to consensus, summed MSE,
+//! Spearman ρ and the share of runs that never reached consensus, against message loss
+//! (`comms-loss.png`), communication range (`comms-range.png`) or the robots' pose error
+//! (`pose-error.png`), one line per patrol × estimator (median over seeds, IQR band).
 //!
 //! Range is drawn as a categorical axis (equally spaced values, "global" last): global is not
 //! a number of metres, and the ranges worth sweeping span a factor of 25, which a linear axis
@@ -12,32 +13,43 @@ use anyhow::Result;
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use super::summary::SummaryRow;
+use super::summary::{SummaryRow, scenario_order};
 use crate::figures::{Layout, Panel, Series, XAxis, draw_panels_laid_out};
 
-/// Which channel setting is on x.
+/// Which setting is on x.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ChannelAxis {
+pub enum FigureAxis {
     Loss,
     Range,
+    PoseError,
+    /// Fault scenarios, categorical (`none` first).
+    Scenario,
 }
 
-impl ChannelAxis {
+impl FigureAxis {
     pub fn file_name(self) -> &'static str {
         match self {
-            ChannelAxis::Loss => "comms-loss.png",
-            ChannelAxis::Range => "comms-range.png",
+            FigureAxis::Loss => "comms-loss.png",
+            FigureAxis::Range => "comms-range.png",
+            FigureAxis::PoseError => "pose-error.png",
+            FigureAxis::Scenario => "scenarios.png",
         }
     }
 
-    /// The channel axes that take more than one value in `rows` (loss first).
-    pub fn varying(rows: &[SummaryRow]) -> Vec<ChannelAxis> {
+    /// The axes that take more than one value in `rows` (loss, range, pose error).
+    pub fn varying(rows: &[SummaryRow]) -> Vec<FigureAxis> {
         let mut out = Vec::new();
         if rows.iter().any(|r| r.loss != rows[0].loss) {
-            out.push(ChannelAxis::Loss);
+            out.push(FigureAxis::Loss);
         }
         if rows.iter().any(|r| r.range_m != rows[0].range_m) {
-            out.push(ChannelAxis::Range);
+            out.push(FigureAxis::Range);
+        }
+        if rows.iter().any(|r| r.pose_sigma_m != rows[0].pose_sigma_m) {
+            out.push(FigureAxis::PoseError);
+        }
+        if rows.iter().any(|r| r.scenario != rows[0].scenario) {
+            out.push(FigureAxis::Scenario);
         }
         out
     }
@@ -62,9 +74,21 @@ fn range_categories(rows: &[SummaryRow]) -> Vec<Option<f64>> {
     v
 }
 
+/// The distinct scenarios, `none` first, then by name.
+fn scenario_categories(rows: &[SummaryRow]) -> Vec<String> {
+    let mut v: Vec<String> = Vec::new();
+    for r in rows {
+        if !v.contains(&r.scenario) {
+            v.push(r.scenario.clone());
+        }
+    }
+    v.sort_by(|a, b| scenario_order(a).cmp(&scenario_order(b)));
+    v
+}
+
 /// A series name: patrol and estimator, plus whatever else varies (the x axis aside). The
 /// baselines ignore κ, the GBP schedule and the precision model, so those do not split them.
-fn series_names(rows: &[SummaryRow], axis: ChannelAxis) -> Vec<String> {
+fn series_names(rows: &[SummaryRow], axis: FigureAxis) -> Vec<String> {
     let first = &rows[0];
     let varies = |f: &dyn Fn(&SummaryRow) -> String| rows.iter().any(|r| f(r) != f(first));
     let map = varies(&|r| r.map.clone());
@@ -75,8 +99,11 @@ fn series_names(rows: &[SummaryRow], axis: ChannelAxis) -> Vec<String> {
     let iters = varies(&|r| r.gbp_iterations.clone());
     let precision = varies(&|r| r.precision.clone());
     let eps = varies(&|r| r.epsilon.to_string());
-    let loss = axis != ChannelAxis::Loss && varies(&|r| r.loss.to_string());
-    let range = axis != ChannelAxis::Range && varies(&|r| range_label(r.range_m));
+    let loss = axis != FigureAxis::Loss && varies(&|r| r.loss.to_string());
+    let range = axis != FigureAxis::Range && varies(&|r| range_label(r.range_m));
+    let pose = axis != FigureAxis::PoseError && varies(&|r| r.pose_sigma_m.to_string());
+    let attribution = varies(&|r| r.attribution.clone());
+    let scenario = axis != FigureAxis::Scenario && varies(&|r| r.scenario.clone());
     rows.iter()
         .map(|r| {
             let baseline = r.estimator == "simple" || r.estimator == "weighted";
@@ -101,6 +128,9 @@ fn series_names(rows: &[SummaryRow], axis: ChannelAxis) -> Vec<String> {
             add(eps, format!("ε={}", r.epsilon));
             add(loss, format!("loss={}", r.loss));
             add(range, format!("range={}", range_label(r.range_m)));
+            add(pose, format!("pose σ={} m", r.pose_sigma_m));
+            add(attribution && !baseline, r.attribution.clone());
+            add(scenario, format!("[{}]", r.scenario));
             n
         })
         .collect()
@@ -113,10 +143,10 @@ fn q(m: Option<f64>, a: Option<f64>, b: Option<f64>) -> Option<(f64, f64, f64)> 
 
 /// Draws the four panels against `axis`; `note` goes under the legend (when the figures were
 /// taken, the step limit).
-pub fn draw_channel_figure(
+pub fn draw_axis_figure(
     path: &Path,
     rows: &[SummaryRow],
-    axis: ChannelAxis,
+    axis: FigureAxis,
     include_exact: bool,
     note: &str,
 ) -> Result<()> {
@@ -129,9 +159,12 @@ pub fn draw_channel_figure(
         anyhow::bail!("no summary rows to draw");
     }
     let ranges = range_categories(&rows);
+    let scenarios = scenario_categories(&rows);
     let x = |r: &SummaryRow| match axis {
-        ChannelAxis::Loss => r.loss,
-        ChannelAxis::Range => ranges.iter().position(|v| *v == r.range_m).unwrap_or(0) as f64,
+        FigureAxis::Loss => r.loss,
+        FigureAxis::Range => ranges.iter().position(|v| *v == r.range_m).unwrap_or(0) as f64,
+        FigureAxis::PoseError => r.pose_sigma_m,
+        FigureAxis::Scenario => scenarios.iter().position(|v| *v == r.scenario).unwrap_or(0) as f64,
     };
     // Series in first-appearance order, points sorted by x (the summary is ordered by
     // mis-ordering, loss, range within a series, but sorting here does not rely on it).
@@ -203,13 +236,21 @@ pub fn draw_channel_figure(
         ),
     ];
     let x_axis = match axis {
-        ChannelAxis::Loss => XAxis {
+        FigureAxis::Loss => XAxis {
             label: "message loss probability (per message and receiver)".into(),
             categories: Vec::new(),
         },
-        ChannelAxis::Range => XAxis {
+        FigureAxis::Range => XAxis {
             label: "communication range (m)".into(),
             categories: ranges.iter().map(|r| range_label(*r)).collect(),
+        },
+        FigureAxis::PoseError => XAxis {
+            label: "pose error σ per axis (m)".into(),
+            categories: Vec::new(),
+        },
+        FigureAxis::Scenario => XAxis {
+            label: "fault scenario".into(),
+            categories: scenarios.clone(),
         },
     };
     draw_panels_laid_out(
@@ -229,6 +270,9 @@ mod tests {
 
     fn row(patrol: &str, est: &str, loss: f64, range_m: Option<f64>) -> SummaryRow {
         SummaryRow {
+            pose_sigma_m: 0.0,
+            attribution: "pose-aware".into(),
+            scenario: String::new(),
             map: "lobby".into(),
             patrol: patrol.into(),
             estimator: est.into(),
@@ -266,10 +310,10 @@ mod tests {
             row("sebs", "gbp", 0.0, Some(5.0)),
         ];
         assert_eq!(range_categories(&rows), [Some(5.0), Some(20.0), None]);
-        assert_eq!(ChannelAxis::varying(&rows), [ChannelAxis::Range]);
-        assert_eq!(series_names(&rows, ChannelAxis::Range)[0], "SEBS · gbp");
+        assert_eq!(FigureAxis::varying(&rows), [FigureAxis::Range]);
+        assert_eq!(series_names(&rows, FigureAxis::Range)[0], "SEBS · gbp");
         assert_eq!(
-            series_names(&rows, ChannelAxis::Loss)[1],
+            series_names(&rows, FigureAxis::Loss)[1],
             "SEBS · gbp range=20"
         );
     }
@@ -286,13 +330,13 @@ mod tests {
             }
         }
         let path = crate::figures::test_util::temp_png("comms");
-        draw_channel_figure(&path, &rows, ChannelAxis::Loss, true, "test").unwrap();
+        draw_axis_figure(&path, &rows, FigureAxis::Loss, true, "test").unwrap();
         // Two columns of panels; range varies too, so each series is split by it.
         let (w, h) = crate::figures::test_util::png_size(&path);
         assert_eq!(w, 2 * 560);
         assert!(h > 2 * 440, "{h}");
-        draw_channel_figure(&path, &rows, ChannelAxis::Range, false, "").unwrap();
+        draw_axis_figure(&path, &rows, FigureAxis::Range, false, "").unwrap();
         std::fs::remove_file(&path).unwrap();
-        assert!(draw_channel_figure(&path, &[], ChannelAxis::Loss, true, "").is_err());
+        assert!(draw_axis_figure(&path, &[], FigureAxis::Loss, true, "").is_err());
     }
 }
