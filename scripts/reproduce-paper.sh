@@ -3,7 +3,7 @@
 # summary.csv and figure3.png into experiments/results/<name>/ (what the README shows); then
 # the communication-limits sweeps (experiments/comms-*.toml), whose runs.csv, summary.csv and
 # comms-loss.png / comms-range.png go to experiments/results/comms/<loss|range|...>/; then the
-# learned-model sweeps (auto-kappa*, robust-*: summary.csv and figure3.png, the ladder's runs.csv).
+# learned-model sweeps (auto-kappa*, robust, pose: summary.csv and their figures, the ladder's runs.csv).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release --bin swarmrank
@@ -27,11 +27,12 @@ for exp in comms-loss comms-range comms-loss-300 comms-range-300 comms-loss-no-a
     cp "out/$exp/runs.csv" "out/$exp/summary.csv" "out/$exp"/comms-*.png "$dest/"
 done
 # Learned κ and σ (the default) against fixed κ, at equal time and at consensus; the ladder of
-# fixed κ on three maps gives the best fixed κ in hindsight. Robust factors under sensor faults.
-for exp in auto-kappa auto-kappa-consensus auto-kappa-ladder robust-none robust-stuck robust-bias robust-noisy; do
+# fixed κ on three maps gives the best fixed κ in hindsight. Robust factors under five sensor
+# scenarios (scenarios.png); naive and pose-aware attribution under pose error (pose-error.png).
+for exp in auto-kappa auto-kappa-consensus auto-kappa-ladder robust pose; do
     rm -rf "out/$exp"
     ./target/release/swarmrank sweep "experiments/$exp.toml" --out "out/$exp" --no-exact "$@"
     mkdir -p "experiments/results/$exp"
-    cp "out/$exp/summary.csv" "out/$exp/figure3.png" "experiments/results/$exp/"
+    cp "out/$exp/summary.csv" "out/$exp"/*.png "experiments/results/$exp/"
 done
 cp out/auto-kappa-ladder/runs.csv experiments/results/auto-kappa-ladder/
