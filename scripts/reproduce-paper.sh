@@ -36,3 +36,5 @@ for exp in auto-kappa auto-kappa-consensus auto-kappa-ladder robust pose; do
     cp "out/$exp/summary.csv" "out/$exp"/*.png "experiments/results/$exp/"
 done
 cp out/auto-kappa-ladder/runs.csv experiments/results/auto-kappa-ladder/
+# Pose error on the RSSI field: synthetic trials replayed naive and pose-aware.
+bash scripts/pose-rssi.sh 10 >/dev/null

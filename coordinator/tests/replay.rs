@@ -1,7 +1,8 @@
 //! `swarmrank replay` on synthetic trials (lobby map, simulated RSSI field, CGG patrol through
 //! the bridge's arrival detector and recorder): the ranking clearly beats a random one,
 //! until-converged GBP equals the exact solve, per-rover folders merge, outputs are written,
-//! and malformed files are reported with file, line and field.
+//! malformed files are reported with file, line and field, an unfinished recording is replayed
+//! only when asked, and a synthetic pose error reaches the recording and the GBP model.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -274,19 +275,99 @@ fn malformed_trial_files_name_file_line_and_field() {
         e.contains("measurements.csv") && e.contains("holds 0 rows") && e.contains("[counts]"),
         "{e}"
     );
-    // A trial cut short while recording (no [counts]) with no measurement: nothing to replay.
-    let e = replay_error(|d| {
-        rewrite(&d.join("measurements.csv"), |t| {
-            t.lines().take(1).collect::<String>() + "\n"
-        });
-        rewrite(&d.join("trial.toml"), |t| {
-            let start = t.find("[counts]").expect("a finished trial has [counts]");
-            let rest = &t[start + "[counts]".len()..];
-            let end = rest
-                .find("\n[")
-                .map_or(t.len(), |i| start + "[counts]".len() + i + 1);
-            format!("{}{}", &t[..start], &t[end..])
-        })
-    });
+    // A time before the trial start.
+    let e = replay_error(|d| set_field(&d.join("measurements.csv"), 5, 0, "-0.5"));
+    assert!(
+        e.contains("measurements.csv line 5, field `t_s`") && e.contains("before the trial start"),
+        "{e}"
+    );
+    // A trial cut short while recording (no [counts]): refused unless asked for.
+    let e = replay_error(drop_counts);
+    assert!(
+        e.contains("never finished") && e.contains("--allow-unfinished"),
+        "{e}"
+    );
+}
+
+/// Removes `[counts]` from trial.toml: the recorder never finished.
+fn drop_counts(d: &Path) {
+    rewrite(&d.join("trial.toml"), |t| {
+        let start = t.find("[counts]").expect("a finished trial has [counts]");
+        let rest = &t[start + "[counts]".len()..];
+        let end = rest
+            .find("\n[")
+            .map_or(t.len(), |i| start + "[counts]".len() + i + 1);
+        format!("{}{}", &t[..start], &t[end..])
+    })
+}
+
+#[test]
+fn an_unfinished_trial_replays_only_when_asked_and_as_what_it_flushed() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("t");
+    let p = SynthParams {
+        seed: 2,
+        duration_s: 60.0,
+        ..SynthParams::default()
+    };
+    generate(&dir, &p).unwrap();
+    let whole = replay(&ReplayArgs::new(vec![dir.clone()], tmp.path().join("a"))).unwrap();
+    drop_counts(&dir);
+    let mut args = ReplayArgs::new(vec![dir.clone()], tmp.path().join("b"));
+    assert!(replay(&args).is_err());
+    args.allow_unfinished = true;
+    let cut = replay(&args).unwrap();
+    assert_eq!(cut.len(), 1);
+    assert_eq!(cut[0].measurements, whole[0].measurements);
+    // With no measurement flushed there is nothing to replay, and it says so.
+    std::fs::write(
+        dir.join("measurements.csv"),
+        std::fs::read_to_string(dir.join("measurements.csv"))
+            .unwrap()
+            .lines()
+            .next()
+            .unwrap()
+            .to_owned()
+            + "\n",
+    )
+    .unwrap();
+    let e = format!("{:#}", replay(&args).unwrap_err());
     assert!(e.contains("no measurements"), "{e}");
+}
+
+#[test]
+fn a_synthetic_pose_error_reaches_the_recording_and_only_gbp_reads_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("t");
+    let p = SynthParams {
+        seed: 3,
+        duration_s: 120.0,
+        pose_sigma_m: 0.5,
+        ..SynthParams::default()
+    };
+    generate(&dir, &p).unwrap();
+    let trial = swarmrank_hardware::trial::TrialReader::new()
+        .load_any(&dir)
+        .unwrap();
+    assert!(!trial.measurements.is_empty());
+    for m in &trial.measurements {
+        let v = m.pose_var.expect("pose_var_m2");
+        assert!((v - 0.25).abs() < 1e-12, "line {}: {v}", m.line);
+    }
+    let mut args = ReplayArgs::new(vec![dir.clone()], tmp.path().join("naive"));
+    args.attribution = swarmrank_coordinator::config::Attribution::Naive;
+    let naive = replay(&args).unwrap();
+    let aware = replay(&ReplayArgs::new(vec![dir], tmp.path().join("aware"))).unwrap();
+    let by = |r: &[swarmrank_coordinator::replay::TrialReplay], name: &str| {
+        r[0].estimators
+            .iter()
+            .find(|e| e.name == name)
+            .map(|e| e.last.mse)
+            .unwrap()
+    };
+    // The averages ignore pose variance; the pose-aware model widens rows, so GBP differs.
+    for name in ["simple", "weighted"] {
+        assert_eq!(by(&naive, name), by(&aware, name), "{name}");
+    }
+    assert_ne!(by(&naive, "gbp"), by(&aware, "gbp"));
 }

@@ -193,7 +193,10 @@ fn a_killed_agent_is_restarted_and_the_patrol_goes_on() {
             >= before + 2),
         "the patrol stopped after the restart"
     );
-    signal(bridge_pid, 15);
+    // A Ctrl-C to the whole process group: the agent and the bridge get SIGINT together. The
+    // agent stops, and the bridge must not restart it while it shuts down.
+    signal(second[0], 2);
+    signal(bridge_pid, 2);
     let mut b = procs.bridge.take().unwrap();
     let status = b.wait().unwrap();
     let mut out = String::new();
@@ -203,9 +206,16 @@ fn a_killed_agent_is_restarted_and_the_patrol_goes_on() {
     }
     assert!(status.success(), "{status}");
     let s: serde_json::Value = serde_json::from_str(out.trim()).expect(&out);
-    assert_eq!(s["agent_restarts"], 1, "{s}");
-    assert_eq!(s["agent_final"], true, "{s}");
+    assert_eq!(
+        s["agent_restarts"], 1,
+        "no restart during the shutdown: {s}"
+    );
     assert!(procs.agents.iter().all(|&p| !alive(p)));
+    // The summary says what the files hold.
+    let rows = s["rows"].clone();
+    assert_eq!(s["measurements"], rows["measurements"], "{s}");
+    assert_eq!(s["arrivals"], rows["arrivals"], "{s}");
+    assert_eq!(s["measurements"], measurements(&trials) as u64, "{s}");
     fake.stop();
     mock.stop();
     drop(slave);

@@ -491,7 +491,8 @@ fn regression_bases_are_valid() {
     c.validate().unwrap();
     config::check_valid_run(&c).unwrap();
     let e = Experiment::from_toml_str(config::ALL_AXES).unwrap();
-    assert_eq!(e.conditions().len(), 2 * 2 * 2 * 2 * 2 * 2 * 2);
+    // Seven axes of two values, plus pose_sigma_m, attribution and scenario.
+    assert_eq!(e.conditions().len(), 2 * 2 * 2 * 2 * 2 * 2 * 2 * 2 * 2 * 2);
     config::check_experiment(&e).unwrap();
     for g in [
         maps::LOBBY_GRAPH,

@@ -104,42 +104,17 @@ pub fn pose_factor(e: &Entry, grad_sq: f64, noise_scale: f64) -> f64 {
 mod tests {
     use super::*;
     use crate::estimate::model::GbpParams;
-    use crate::map::{Edge, MapFrame, Node};
-
-    fn line(n: usize, spacing: f64) -> PatrolGraph {
-        let frame = MapFrame {
-            image_width_px: 1,
-            image_height_px: 1,
-            resolution: 1.0,
-            offset_x: 0.0,
-            offset_y: 0.0,
-        };
-        let nodes = (0..n)
-            .map(|i| Node {
-                id: i,
-                x: i as f64 * spacing,
-                y: 0.0,
-            })
-            .collect();
-        let edges = (1..n)
-            .map(|i| Edge {
-                a: i - 1,
-                b: i,
-                cost_px: spacing,
-                length_m: spacing,
-            })
-            .collect();
-        PatrolGraph::new("line", frame, nodes, edges)
-    }
+    use crate::map::patrol_graph::test_graphs::chain;
 
     #[test]
     fn a_linear_field_has_its_slope_squared_twice() {
-        // Every node measured exactly on a field of slope 0.1 per metre: GBP's means are the
-        // field, and the estimate is 2 · 0.1² (one direction seen, the other assumed alike).
-        let g = line(5, 2.0);
+        // Every node measured exactly on a field of slope 0.1 per metre (nodes 1 m apart):
+        // GBP's means are the field, and the estimate is 2 · 0.1² (one direction seen, the
+        // other assumed alike).
+        let g = chain(5);
         let mut gbp = GbpState::new(&g, GbpParams::default()).unwrap();
         for i in 0..5 {
-            let value = 0.1 * 2.0 * i as f64;
+            let value = 0.1 * i as f64;
             gbp.set_unary(i, 1e9, 1e9 * value).unwrap();
         }
         gbp.run_until_converged(1e-12, 10_000);
@@ -152,7 +127,7 @@ mod tests {
 
     #[test]
     fn unknown_nodes_and_exact_poses_inflate_nothing() {
-        let g = line(3, 1.0);
+        let g = chain(3);
         let gbp = GbpState::new(&g, GbpParams::default()).unwrap();
         let mut g2 = vec![9.0; 3];
         gradient_sq_into(&g, &gbp, &mut g2);

@@ -68,7 +68,9 @@ pub fn estimate(args: &EstimateArgs) -> Result<EstimateTable> {
             .kappa,
         _ => 0.0,
     };
-    let (kappa, fit) = args.smoothness_kappa.fit(hindsight);
+    let (kappa, fit) = args
+        .smoothness_kappa
+        .fit(hindsight, swarmrank_agent::estimate::Attribution::default());
     let params = GbpParams {
         kappa,
         damping: args.damping,

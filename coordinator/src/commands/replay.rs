@@ -9,7 +9,7 @@ use anyhow::{Context, Result, bail};
 use swarmrank_agent::map::files;
 use swarmrank_hardware::trial::{TrialReader, read_ground_truth};
 
-use crate::config::GbpIterations;
+use crate::config::{Attribution, GbpIterations};
 use crate::replay::synthetic::{SynthParams, generate};
 use crate::replay::{KappaChoice, ReplayParams, TrialReplay, output, replay_trial};
 
@@ -52,6 +52,14 @@ pub struct ReplayArgs {
     /// Skip the PNG.
     #[arg(long)]
     pub no_figure: bool,
+    /// How readings recorded with a pose variance (`pose_var_m2`) enter the model:
+    /// pose-aware (default) or naive.
+    #[arg(long, default_value = "pose-aware")]
+    pub attribution: Attribution,
+    /// Replay a trial whose recorder never finished (trial.toml without `[counts]`: a rover
+    /// stopped mid-trial) from what it flushed; refused otherwise.
+    #[arg(long)]
+    pub allow_unfinished: bool,
 }
 
 impl ReplayArgs {
@@ -69,6 +77,8 @@ impl ReplayArgs {
             top_k: 5,
             convergence_band: 0.05,
             no_figure: false,
+            attribution: Attribution::default(),
+            allow_unfinished: false,
         }
     }
 
@@ -80,6 +90,7 @@ impl ReplayArgs {
             sigma: self.measurement_sigma,
             top_k: self.top_k,
             band: self.convergence_band,
+            attribution: self.attribution,
         }
     }
 }
@@ -102,6 +113,21 @@ fn replay_one(dir: &Path, args: &ReplayArgs) -> Result<TrialReplay> {
         .node_count(graph.node_count())
         .measurements_only(true)
         .load_any(dir)?;
+    if let Some(first) = trial.unfinished.first() {
+        if !args.allow_unfinished {
+            bail!(
+                "{}: the recording never finished (its trial.toml has no [counts]: the rover \
+                 stopped mid-trial), so its files hold only what was flushed; pass \
+                 --allow-unfinished to replay them anyway",
+                first.display()
+            );
+        }
+        tracing::warn!(
+            "{}: replaying {} unfinished recording(s) from what they flushed",
+            dir.display(),
+            trial.unfinished.len()
+        );
+    }
     let truth_path = match (&args.truth, trial.ground_truth_path()) {
         (Some(p), _) => p.clone(),
         (None, Some(p)) => p,
@@ -218,6 +244,13 @@ pub struct SynthTrialArgs {
     /// One folder per robot (rover-K/), as real rovers record.
     #[arg(long)]
     pub per_rover: bool,
+    /// Per-axis std (m) of each rover's localisation error: it reads RSSI where it really is
+    /// and reports its believed pose (with this variance) to the arrival detector.
+    #[arg(long, default_value_t = 0.0)]
+    pub pose_sigma_m: f64,
+    /// Correlation time of the localisation error, seconds.
+    #[arg(long, default_value_t = 10.0)]
+    pub pose_tau_s: f64,
 }
 
 pub fn run_synth(args: SynthTrialArgs) -> Result<()> {
@@ -227,6 +260,8 @@ pub fn run_synth(args: SynthTrialArgs) -> Result<()> {
         seed: args.seed,
         duration_s: args.duration_s,
         per_rover: args.per_rover,
+        pose_sigma_m: args.pose_sigma_m,
+        pose_tau_s: args.pose_tau_s,
         ..SynthParams::default()
     };
     let o = generate(&args.out, &p)?;

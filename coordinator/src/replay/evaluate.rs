@@ -41,19 +41,15 @@ impl std::str::FromStr for KappaChoice {
 
 impl KappaChoice {
     /// What the estimators learn, and the κ they start from, given the variogram κ̂ (only
-    /// read for [`KappaChoice::Variogram`]). Replays use plain factors.
-    pub fn fit(self, variogram: f64) -> (f64, FitSettings) {
+    /// read for [`KappaChoice::Variogram`]) and the attribution of readings with a pose
+    /// variance. Replays use plain factors.
+    pub fn fit(self, variogram: f64, attribution: Attribution) -> (f64, FitSettings) {
         let setting = match self {
             KappaChoice::Fixed(k) => KappaSetting::Fixed(k),
             KappaChoice::Variogram => KappaSetting::Fixed(variogram),
             KappaChoice::Auto => KappaSetting::default(),
         };
-        let fit = fit_settings(
-            setting,
-            RobustName::None,
-            DEFAULT_THRESHOLD,
-            Attribution::default(),
-        );
+        let fit = fit_settings(setting, RobustName::None, DEFAULT_THRESHOLD, attribution);
         (setting.initial(), fit)
     }
 }
@@ -69,6 +65,8 @@ pub struct ReplayParams {
     pub top_k: usize,
     /// Convergence band on Spearman ρ.
     pub band: f64,
+    /// How readings recorded with a pose variance are attributed.
+    pub attribution: Attribution,
 }
 
 impl Default for ReplayParams {
@@ -80,6 +78,7 @@ impl Default for ReplayParams {
             sigma: None,
             top_k: 5,
             band: 0.05,
+            attribution: Attribution::default(),
         }
     }
 }
@@ -215,7 +214,7 @@ pub fn replay_trial(
             (k.kappa, Some(k.edges_used))
         }
     };
-    let (kappa, fit) = p.kappa.fit(variogram);
+    let (kappa, fit) = p.kappa.fit(variogram, p.attribution);
     let params = GbpParams {
         kappa,
         damping: p.damping,

@@ -13,8 +13,13 @@
 //! * `ground_truth.csv` is the field's noiseless mean at each node (path loss + shadowing):
 //!   the survey a real trial would need.
 //!
+//! * With `pose_sigma_m > 0` each robot has a localisation error (sim-world's AR(1) pose
+//!   error, time constant `pose_tau_s`): it drives its path by its believed pose, so RSSI is
+//!   sampled at the believed position minus the error, and the arrival detector gets the
+//!   believed pose with variance `pose_sigma_m²` (as AMCL's covariance would give it).
+//!
 //! Deterministic for a seed: the field uses `Stream::RssiField`, each robot's receiver its
-//! `Stream::RssiReceiver`; the motion has no randomness.
+//! `Stream::RssiReceiver`, its pose error `Stream::PoseError`; the motion has no randomness.
 
 use std::path::{Path, PathBuf};
 
@@ -28,6 +33,7 @@ use swarmrank_hardware::trial::{
     files as trial_files, write_ground_truth,
 };
 use swarmrank_sim_world::field::{RssiField, RssiFieldParams, RssiReceiver};
+use swarmrank_sim_world::pose_error::{PoseErrorParams, PoseErrors};
 
 /// Generator settings.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -46,7 +52,23 @@ pub struct SynthParams {
     pub per_rover: bool,
     /// Wall clock of `t_s = 0` written to `trial.toml`.
     pub start_unix_ms: u64,
+    /// Per-axis std (m) of the localisation error (0: none).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub pose_sigma_m: f64,
+    /// Its correlation time, seconds.
+    #[serde(skip_serializing_if = "is_default_tau")]
+    pub pose_tau_s: f64,
 }
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
+}
+fn is_default_tau(v: &f64) -> bool {
+    *v == DEFAULT_POSE_TAU_S
+}
+
+/// Correlation time of the localisation error when not given, seconds.
+pub const DEFAULT_POSE_TAU_S: f64 = 10.0;
 
 impl Default for SynthParams {
     fn default() -> Self {
@@ -67,6 +89,8 @@ impl Default for SynthParams {
             field: RssiFieldParams::default(),
             per_rover: false,
             start_unix_ms: 1_700_000_000_000,
+            pose_sigma_m: 0.0,
+            pose_tau_s: DEFAULT_POSE_TAU_S,
         }
     }
 }
@@ -129,6 +153,13 @@ pub fn generate(dir: &Path, p: &SynthParams) -> Result<SynthOutcome> {
     let tick_ms = (1000.0 / p.rssi_hz).round().max(1.0) as u64;
     let pose_every = ((1000.0 / p.pose_hz) / tick_ms as f64).round().max(1.0) as u64;
     let ticks = (p.duration_s * 1000.0 / tick_ms as f64).floor() as u64;
+    let pose_params = PoseErrorParams {
+        sigma_m: p.pose_sigma_m,
+        tau_steps: p.pose_tau_s * 1000.0 / tick_ms as f64,
+    };
+    let mut pose_errors = PoseErrors::new(pose_params, p.seed, p.robots as usize)
+        .context("synthetic trial: the pose error")?;
+    let reported_var = (p.pose_sigma_m > 0.0).then_some(pose_params.variance());
 
     let mut rovers: Vec<Rover> = walk
         .start_positions(p.robots as usize)
@@ -189,6 +220,9 @@ pub fn generate(dir: &Path, p: &SynthParams) -> Result<SynthOutcome> {
     for tick in 0..=ticks {
         let t_ms = tick * tick_ms;
         let t_s = t_ms as f64 / 1000.0;
+        if tick > 0 {
+            pose_errors.step();
+        }
         for r in &mut rovers {
             // Move.
             match r.phase {
@@ -221,8 +255,10 @@ pub fn generate(dir: &Path, p: &SynthParams) -> Result<SynthOutcome> {
                 Phase::Parked { .. } => {}
             }
             let rec = &mut recorders[rec_of(r.id)];
-            // Sense.
-            if let Some(dbm) = r.receiver.sample(&field, r.pos.0, r.pos.1, t_s) {
+            // Sense, where the robot really is (its believed position minus its error).
+            let [ex, ey] = pose_errors.error(r.id as usize);
+            let (tx, ty) = (r.pos.0 - ex, r.pos.1 - ey);
+            if let Some(dbm) = r.receiver.sample(&field, tx, ty, t_s) {
                 readings += 1;
                 rec.rssi(t_ms, r.id, f64::from(dbm), RssiOrigin::Sim)?;
                 r.detector
@@ -236,7 +272,10 @@ pub fn generate(dir: &Path, p: &SynthParams) -> Result<SynthOutcome> {
                     }
                     Phase::Parked { .. } => f64::NAN,
                 };
-                for obs in r.detector.on_pose(t_ms, r.pos.0, r.pos.1, yaw) {
+                let seen =
+                    r.detector
+                        .on_pose_with_variance(t_ms, r.pos.0, r.pos.1, yaw, reported_var);
+                for obs in seen {
                     rec.observation(r.id, &obs)?;
                 }
             }

@@ -108,6 +108,19 @@ impl Row<'_> {
             .ok_or_else(|| self.error(name, format!("expected a finite number, got `{s}`")))
     }
 
+    /// A time in seconds since the trial start: finite and `>= 0` (a negative time is from
+    /// before the recording began, so another clock or a hand edit).
+    pub fn time(&self, c: usize, name: &str) -> Result<f64, TrialError> {
+        let t = self.f64(c, name)?;
+        if t < 0.0 {
+            return Err(self.error(
+                name,
+                format!("{t} is before the trial start (times are seconds from t_s = 0)"),
+            ));
+        }
+        Ok(t)
+    }
+
     /// A finite number or an empty field.
     pub fn opt_f64(&self, c: Option<usize>, name: &str) -> Result<Option<f64>, TrialError> {
         match c {

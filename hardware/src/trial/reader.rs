@@ -19,6 +19,10 @@ pub struct Trial {
     pub poses: Vec<PoseRow>,
     pub arrivals: Vec<ArrivalRow>,
     pub measurements: Vec<MeasurementRow>,
+    /// The folders whose recorder never finished (their trial.toml has no `[counts]`: the
+    /// rover stopped mid-trial), so their files hold only what was flushed. Empty for a
+    /// finished trial.
+    pub unfinished: Vec<PathBuf>,
 }
 
 impl Trial {
@@ -200,7 +204,7 @@ impl TrialReader {
                     ));
                 }
                 measurements.push(MeasurementRow {
-                    t_s: row.f64(ct, "t_s")?,
+                    t_s: row.time(ct, "t_s")?,
                     step: row.opt_uint(cstep, "step", "a step")?,
                     robot: robot(&row, cr)?,
                     node: row.node(cn, "node", nodes)?,
@@ -219,7 +223,7 @@ impl TrialReader {
             for (line, rec) in &t.rows {
                 let row = t.row(*line, rec);
                 arrivals.push(ArrivalRow {
-                    t_s: row.f64(ct, "t_s")?,
+                    t_s: row.time(ct, "t_s")?,
                     robot: robot(&row, cr)?,
                     node: row.node(cn, "node", nodes)?,
                 });
@@ -241,7 +245,7 @@ impl TrialReader {
                         .parse()
                         .map_err(|e: String| row.error("source", e))?;
                     rssi.push(RssiRow {
-                        t_s: row.f64(ct, "t_s")?,
+                        t_s: row.time(ct, "t_s")?,
                         robot: robot(&row, cr)?,
                         rssi_dbm: row.f64(cv, "rssi_dbm")?,
                         source,
@@ -259,7 +263,7 @@ impl TrialReader {
                 for (line, rec) in &t.rows {
                     let row = t.row(*line, rec);
                     poses.push(PoseRow {
-                        t_s: row.f64(ct, "t_s")?,
+                        t_s: row.time(ct, "t_s")?,
                         robot: robot(&row, cr)?,
                         x_m: row.f64(cx, "x_m")?,
                         y_m: row.f64(cy, "y_m")?,
@@ -272,15 +276,19 @@ impl TrialReader {
         sort_by_time(&mut poses, |r| r.t_s);
         sort_by_time(&mut arrivals, |r| r.t_s);
         sort_by_time(&mut measurements, |r| r.t_s);
-        let trial = Trial {
+        let mut trial = Trial {
             dir: dir.to_owned(),
             meta,
             rssi,
             poses,
             arrivals,
             measurements,
+            unfinished: Vec::new(),
         };
         check_counts(&trial, !self.measurements_only)?;
+        if trial.meta.counts.is_none() {
+            trial.unfinished.push(dir.to_owned());
+        }
         Ok(trial)
     }
 
@@ -304,9 +312,11 @@ impl TrialReader {
             poses: Vec::new(),
             arrivals: Vec::new(),
             measurements: Vec::new(),
+            unfinished: Vec::new(),
         };
         let start = out.meta.start_unix_ms;
         for t in trials {
+            out.unfinished.extend(t.unfinished.iter().cloned());
             let shift = (t.meta.start_unix_ms - start) as f64 / 1000.0;
             out.rssi.extend(t.rssi.into_iter().map(|mut r| {
                 r.t_s += shift;

@@ -116,6 +116,13 @@ epsilon = [0.01]
 measurement_precision = ["inverse-variance", 1.0]
 loss = [0.0, 0.5]
 range = [5.0, "global"]
+pose_sigma_m = [0.0, 0.5]
+attribution = ["naive", "pose-aware"]
+scenario = ["none", "stuck"]
+
+[scenarios]
+none = []
+stuck = [{ kind = "sensor", agent = 1, from = 0, until = 50, stuck = 1.0 }]
 "#;
 
 const PAPER: &str = include_str!("../../../experiments/paper.toml");
@@ -225,7 +232,22 @@ const TOML_LINES: &[&str] = &[
     "value = -1.0",
     "stuck = nan",
     "noise_factor = 0",
+    "outliers = 1.5",
+    "outliers = 0.1",
+    "outlier_sigmas = -4",
     "duration = 0",
+    "[pose]",
+    "sigma_m = -0.5",
+    "sigma_m = nan",
+    "sigma_m = 0.5",
+    "tau_steps = 0",
+    "attribution = \"soft\"",
+    "attribution = \"naive\"",
+    "pose_sigma_m = [0.0, -1.0]",
+    "attribution = [\"naive\", \"sometimes\"]",
+    "scenario = [\"none\", \"missing\"]",
+    "[scenarios]",
+    "none = []",
 ];
 
 pub fn run_config_input() -> impl Strategy<Value = String> {
@@ -289,7 +311,11 @@ pub fn check_valid_run(c: &RunConfig) -> Result<(), String> {
         && c.consensus.epsilon > 0.0
         && c.consensus.top_k >= 1
         && c.trace_every >= 1
-        && c.sebs_g2.is_none_or(|g| g.is_finite() && g > 0.0);
+        && c.sebs_g2.is_none_or(|g| g.is_finite() && g > 0.0)
+        && c.pose.sigma_m.is_finite()
+        && c.pose.sigma_m >= 0.0
+        && c.pose.tau_steps.is_finite()
+        && c.pose.tau_steps > 0.0;
     if ok {
         Ok(())
     } else {
@@ -307,7 +333,13 @@ pub fn check_experiment(e: &Experiment) -> Result<(), String> {
     {
         return Err(format!("accepted {e:?}"));
     }
+    if a.scenario.iter().any(|s| !e.scenarios.contains_key(s)) {
+        return Err(format!("accepted an unknown scenario in {e:?}"));
+    }
     let lens = [
+        a.scenario.len(),
+        a.pose_sigma_m.len(),
+        a.attribution.len(),
         a.patrol.len(),
         a.misorder.len(),
         a.sigma.len(),

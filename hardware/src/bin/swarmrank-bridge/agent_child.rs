@@ -108,10 +108,12 @@ pub enum ChildEvent {
     Started {
         pid: u32,
     },
+    /// The child exited; it is restarted after `restart_in_ms` (`None`: the bridge is shutting
+    /// down and it stays dead).
     Died {
         pid: u32,
         code: Option<i32>,
-        restart_in_ms: u64,
+        restart_in_ms: Option<u64>,
     },
 }
 
@@ -121,6 +123,10 @@ pub struct AgentChild {
     child: Option<(Child, Instant)>,
     policy: RestartPolicy,
     restart_at: Option<Instant>,
+    /// Shutting down: a child that exits now is not restarted (a Ctrl-C to the whole process
+    /// group stops the agent too), and its exit code is kept for [`AgentChild::stop`].
+    shutting_down: bool,
+    exit_code: Option<i32>,
 }
 
 impl AgentChild {
@@ -130,6 +136,8 @@ impl AgentChild {
             child: None,
             policy,
             restart_at: Some(Instant::now()),
+            shutting_down: false,
+            exit_code: None,
         }
     }
 
@@ -164,6 +172,12 @@ impl AgentChild {
         Ok(pid)
     }
 
+    /// From now on a child that exits stays dead: the bridge is shutting down.
+    pub fn hold_restarts(&mut self) {
+        self.shutting_down = true;
+        self.restart_at = None;
+    }
+
     /// Reaps a dead child and (re)starts one when due.
     pub fn poll(&mut self) -> Result<Option<ChildEvent>> {
         if let Some((child, since)) = &mut self.child
@@ -172,12 +186,20 @@ impl AgentChild {
             let pid = child.id();
             let ran = since.elapsed().as_millis() as u64;
             self.child = None;
+            if self.shutting_down {
+                self.exit_code = status.code();
+                return Ok(Some(ChildEvent::Died {
+                    pid,
+                    code: status.code(),
+                    restart_in_ms: None,
+                }));
+            }
             let delay = self.policy.on_death(ran);
             self.restart_at = Some(Instant::now() + Duration::from_millis(delay));
             return Ok(Some(ChildEvent::Died {
                 pid,
                 code: status.code(),
-                restart_in_ms: delay,
+                restart_in_ms: Some(delay),
             }));
         }
         if self.child.is_none() && self.restart_at.is_some_and(|t| Instant::now() >= t) {
@@ -189,10 +211,13 @@ impl AgentChild {
     }
 
     /// Waits up to `grace` for the child to exit by itself (after `Stop`), then SIGTERM and
-    /// another `grace`, then SIGKILL; always reaps. Returns the exit code if it had one.
+    /// another `grace`, then SIGKILL; always reaps. Returns the exit code if it had one (also
+    /// when it already exited during the shutdown).
     pub fn stop(&mut self, grace: Duration) -> Option<i32> {
-        self.restart_at = None;
-        let (mut child, _) = self.child.take()?;
+        self.hold_restarts();
+        let Some((mut child, _)) = self.child.take() else {
+            return self.exit_code;
+        };
         let wait = |child: &mut Child, d: Duration| {
             let deadline = Instant::now() + d;
             loop {

@@ -10,10 +10,12 @@
 //!    readings and poses into the [`ArrivalDetector`] and the recorder, observations into
 //!    the [`WorldLink`] (the world's realtime role), its frames to the agent and its goals to
 //!    rosbridge, supervising the agent (restart with backoff, dead-node cleanup).
-//! 4. On SIGTERM/SIGINT: stops feeding (and recording) visits, keeps ticking for `STOP_GRACE` so the agent
+//! 4. On SIGTERM/SIGINT: stops feeding (and recording) visits and restarting the agent (a
+//!    Ctrl-C to the process group stops it too), keeps ticking for `STOP_GRACE` so the agent
 //!    absorbs its peers' last messages (and reports them in its telemetry), sends `Stop`,
 //!    waits for its exit (SIGTERM, then SIGKILL), cleans up its iceoryx2 node, finishes the
-//!    trial folder and prints a JSON summary line on stdout.
+//!    trial folder and prints a JSON summary line on stdout whose `arrivals` and
+//!    `measurements` are the rows written.
 //!
 //! The wait is the iceoryx2 waitset with a timeout of at most [`POLL`] (readings and poses
 //! arrive on channels from their reader threads): no busy loop.
@@ -218,6 +220,8 @@ pub fn run(config_path: &Path) -> Result<()> {
         let now = Instant::now();
         if stopping_since.is_none() && supervise::stop_requested() {
             stopping_since = Some(now);
+            // A Ctrl-C to the process group stops the agent as well: it must stay stopped.
+            agent.hold_restarts();
         }
         if stopping_since.is_some_and(|s| now.duration_since(s) >= STOP_GRACE) {
             break;
@@ -327,9 +331,14 @@ pub fn run(config_path: &Path) -> Result<()> {
                 code,
                 restart_in_ms,
             })) => {
-                eprintln!(
-                    "swarmrank-bridge: agent {pid} exited ({code:?}); restarting in {restart_in_ms} ms"
-                );
+                match restart_in_ms {
+                    Some(ms) => eprintln!(
+                        "swarmrank-bridge: agent {pid} exited ({code:?}); restarting in {ms} ms"
+                    ),
+                    None => {
+                        eprintln!("swarmrank-bridge: agent {pid} exited ({code:?}) during shutdown")
+                    }
+                }
                 let _ = cleanup_dead_nodes(&iox_cfg);
             }
             Ok(None) => {}
@@ -368,8 +377,10 @@ pub fn run(config_path: &Path) -> Result<()> {
         "readings": counts.readings,
         "poses": counts.poses,
         "goals": counts.goals,
-        "arrivals": detector.stats().arrivals,
-        "measurements": detector.stats().measurements,
+        // The rows written, not what the detector saw: after a stop request arrivals are
+        // neither sent nor recorded, and the summary says what the files hold.
+        "arrivals": trial_meta.counts.as_ref().map_or(0, |c| c.arrivals),
+        "measurements": trial_meta.counts.as_ref().map_or(0, |c| c.measurements),
         "arrivals_without_rssi": detector.stats().arrivals_without_rssi,
         "steps_sent": s.steps_sent,
         "steps_resent": s.steps_resent,
