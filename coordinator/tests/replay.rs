@@ -195,16 +195,22 @@ fn cli_replays_per_rover_folders_of_several_trials_against_an_external_truth() {
     assert!(!ok && err.contains("--truth"), "{err}");
 }
 
-/// Replays a broken copy of a synthetic trial; returns the error text.
-fn replay_error(edit: impl Fn(&Path)) -> String {
-    let tmp = tempfile::tempdir().unwrap();
-    let dir = tmp.path().join("t");
+/// A one-minute synthetic trial (seed 2) at `tmp/t`.
+fn minute_trial(tmp: &Path) -> PathBuf {
+    let dir = tmp.join("t");
     let p = SynthParams {
         seed: 2,
         duration_s: 60.0,
         ..SynthParams::default()
     };
     generate(&dir, &p).unwrap();
+    dir
+}
+
+/// Replays a broken copy of a synthetic trial; returns the error text.
+fn replay_error(edit: impl Fn(&Path)) -> String {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = minute_trial(tmp.path());
     edit(&dir);
     let args = ReplayArgs::new(vec![dir], tmp.path().join("out"));
     format!("{:#}", replay(&args).unwrap_err())
@@ -304,13 +310,7 @@ fn drop_counts(d: &Path) {
 #[test]
 fn an_unfinished_trial_replays_only_when_asked_and_as_what_it_flushed() {
     let tmp = tempfile::tempdir().unwrap();
-    let dir = tmp.path().join("t");
-    let p = SynthParams {
-        seed: 2,
-        duration_s: 60.0,
-        ..SynthParams::default()
-    };
-    generate(&dir, &p).unwrap();
+    let dir = minute_trial(tmp.path());
     let whole = replay(&ReplayArgs::new(vec![dir.clone()], tmp.path().join("a"))).unwrap();
     drop_counts(&dir);
     let mut args = ReplayArgs::new(vec![dir.clone()], tmp.path().join("b"));
