@@ -7,6 +7,7 @@ pub mod exit;
 pub mod figures;
 pub mod launch;
 pub mod measurements;
+pub mod observe;
 pub mod output;
 pub mod replay;
 pub mod run;

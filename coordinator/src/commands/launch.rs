@@ -3,7 +3,7 @@
 use anyhow::{Context, Result, bail};
 use std::path::PathBuf;
 
-use super::run::{SwarmFlags, print_summary};
+use super::run::{SwarmFlags, WatchFlags, print_summary};
 use crate::exit::RunEnded;
 use crate::launch::{LaunchOptions, launch, problems};
 use swarmrank_agent::transport::spec::ClockMode;
@@ -41,6 +41,8 @@ pub struct LaunchArgs {
     /// else next to this executable).
     #[arg(long)]
     pub bin_dir: Option<PathBuf>,
+    #[command(flatten)]
+    pub watch: WatchFlags,
 }
 
 pub fn run(args: LaunchArgs) -> Result<()> {
@@ -67,6 +69,7 @@ pub fn run(args: LaunchArgs) -> Result<()> {
         clock,
         prefix: args.iox_prefix,
         bin_dir: args.bin_dir,
+        watch: args.watch.options(),
         ..LaunchOptions::default()
     };
     let outcome = launch(&cfg, &opts, &args.out, !args.no_picture)?;

@@ -8,6 +8,7 @@ use std::path::PathBuf;
 use crate::config::{
     Attribution, GbpIterations, KappaSetting, Preset, RobustName, RunConfig, StartPlacement,
 };
+use crate::observe::{FrameCadence, ObservedTrace, WatchOptions, finish_observers};
 use crate::output::{CsvTrace, ResultDir, RunFiles, Runtime};
 use crate::run::setup::SetupSummary;
 use crate::run::{RunReport, Swarm, resolve};
@@ -200,12 +201,41 @@ pub struct RunArgs {
     /// Do not draw map.png.
     #[arg(long)]
     pub no_picture: bool,
+    #[command(flatten)]
+    pub watch: WatchFlags,
+}
+
+/// How to watch a run (`run` and `launch`).
+#[derive(clap::Args, Debug, Clone)]
+pub struct WatchFlags {
+    /// Record the run as MCAP (Foxglove's schemas) into FILE, outside the result folder.
+    #[arg(long, value_name = "FILE")]
+    pub mcap: Option<PathBuf>,
+    /// Every robot's own estimates go into the recording every N steps (0: never; the
+    /// collective estimate and the ranking are in every step).
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub mcap_robot_every: u64,
+}
+
+impl WatchFlags {
+    pub fn options(&self) -> WatchOptions {
+        WatchOptions {
+            mcap: self.mcap.clone(),
+            cadence: FrameCadence {
+                robot_estimates_every: self.mcap_robot_every,
+            },
+        }
+    }
 }
 
 pub fn run(args: RunArgs) -> Result<()> {
     let cfg = args.swarm.to_config()?;
     let started = std::time::Instant::now();
-    let outcome = run_in_process(&cfg, &args.out, !args.no_picture)?;
+    let watch = args.watch.options();
+    let outcome = run_watched(&cfg, &args.out, !args.no_picture, &watch)?;
+    if let Some(m) = &watch.mcap {
+        println!("recorded {}", m.display());
+    }
     print_summary(&outcome.setup, &outcome.report, &cfg);
     println!(
         "wall time {:.2} s; wrote {}",
@@ -223,17 +253,35 @@ pub struct RunOutcome {
 /// Runs `cfg` in this process and writes every output file into `out`, which appears whole
 /// at the end (see [`ResultDir`]).
 pub fn run_in_process(cfg: &RunConfig, out: &std::path::Path, picture: bool) -> Result<RunOutcome> {
+    run_watched(cfg, out, picture, &WatchOptions::default())
+}
+
+/// [`run_in_process`], watched as `watch` says (a recording, the live view).
+pub fn run_watched(
+    cfg: &RunConfig,
+    out: &std::path::Path,
+    picture: bool,
+    watch: &WatchOptions,
+) -> Result<RunOutcome> {
+    watch.check(out)?;
     let dir = ResultDir::begin(out)?;
-    let outcome = run_into(cfg, dir.path(), picture)?;
+    let outcome = run_into(cfg, dir.path(), picture, watch)?;
     dir.commit()?;
     Ok(outcome)
 }
 
-fn run_into(cfg: &RunConfig, out: &std::path::Path, picture: bool) -> Result<RunOutcome> {
+fn run_into(
+    cfg: &RunConfig,
+    out: &std::path::Path,
+    picture: bool,
+    watch: &WatchOptions,
+) -> Result<RunOutcome> {
     let resolved = resolve(cfg)?;
     let setup = resolved.summary();
+    let (mut observers, builder) = watch.start(&resolved)?;
     let mut swarm = Swarm::new(resolved)?;
-    let mut trace = CsvTrace::create(out, cfg.agents)?;
+    let mut csv = CsvTrace::create(out, cfg.agents)?;
+    let mut trace = ObservedTrace::new(&mut csv, builder, &mut observers);
     let bar = if std::io::stderr().is_terminal() {
         let b = ProgressBar::new(cfg.steps);
         b.set_style(
@@ -250,7 +298,8 @@ fn run_into(cfg: &RunConfig, out: &std::path::Path, picture: bool) -> Result<Run
         }
     })?;
     bar.finish_and_clear();
-    let paths = trace.finish()?;
+    drop(trace);
+    let paths = csv.finish()?;
     RunFiles::<()> {
         runtime: Runtime::InProcess,
         cfg,
@@ -262,6 +311,7 @@ fn run_into(cfg: &RunConfig, out: &std::path::Path, picture: bool) -> Result<Run
         picture,
     }
     .write(out)?;
+    finish_observers(&mut observers, out)?;
     Ok(RunOutcome { setup, report })
 }
 

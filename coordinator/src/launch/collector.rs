@@ -16,7 +16,10 @@ use swarmrank_sim_world::channel::ChannelStats;
 
 use crate::run::setup::ResolvedRun;
 use crate::run::swarm::record_step;
+use crate::run::swarm::ClosedStep;
 use crate::run::{AgentModelView, MetricsTracker, RunReport, TraceSink};
+use swarmrank_agent::estimate::Estimate;
+use swarmrank_sim_world::faults::FaultPlan;
 
 /// Why collection ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -46,6 +49,10 @@ pub struct Collector {
     pub telemetry_malformed: u64,
     /// Steps at which some contacted agent did not answer in time.
     pub steps_with_missing_replies: u64,
+    /// The plan, for the events a closed step reports.
+    plan: FaultPlan,
+    /// Deaths nobody planned, not yet reported with a closed step.
+    notes: Vec<String>,
 }
 
 impl Collector {
@@ -66,6 +73,8 @@ impl Collector {
             records_missing: 0,
             telemetry_malformed: 0,
             steps_with_missing_replies: 0,
+            plan: run.plan.clone(),
+            notes: Vec::new(),
         }
     }
 
@@ -86,6 +95,8 @@ impl Collector {
     pub fn mark_dead(&mut self, agent: usize) {
         let from = self.last_step.map_or(1, |s| s + 1);
         self.mark_dead_from(agent, from);
+        self.notes
+            .push(format!("agent {agent} died (not planned) before step {from}"));
     }
 
     /// Leaves `agent` out of the views from `step` on (a planned kill at `step`).
@@ -151,10 +162,32 @@ impl Collector {
                 self.finished = Some(Finish::Consensus(step));
             }
         }
+        if trace.wants_steps() {
+            self.close_step(step, trace)?;
+        }
         if self.finished.is_none() && step >= self.steps {
             self.finished = Some(Finish::StepLimit(step));
         }
         Ok(self.finished)
+    }
+
+    /// Tells `trace` the step closed, exactly as `Swarm` does.
+    fn close_step(&mut self, step: u64, trace: &mut dyn TraceSink) -> Result<()> {
+        let view = &self.view;
+        let agents: Vec<(usize, [&[Estimate]; 3])> = view
+            .live(step)
+            .map(|(a, t)| (a, EstimatorKind::ALL.map(|k| t.estimates(k))))
+            .collect();
+        let alive: Vec<bool> = (0..view.agents()).map(|a| view.live_at(a, step)).collect();
+        let notes = std::mem::take(&mut self.notes);
+        trace.step_closed(&ClosedStep {
+            step,
+            agents: &agents,
+            alive: &alive,
+            series: self.metrics.series_at(step),
+            faults: self.plan.at(step),
+            notes: &notes,
+        })
     }
 
     /// The run's figures as of the last processed step (what `Swarm::report` computes).

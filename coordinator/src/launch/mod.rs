@@ -42,6 +42,7 @@ use swarmrank_agent::transport::supervise as transport_supervise;
 
 use crate::config::RunConfig;
 use crate::exit::{Exit, RunEnded};
+use crate::observe::{ObservedTrace, WatchOptions, finish_observers};
 use crate::output::{CsvTrace, ResultDir};
 use crate::run::RunReport;
 use crate::run::setup::SetupSummary;
@@ -62,6 +63,8 @@ pub struct LaunchOptions {
     pub progress: bool,
     /// Steps the world may run ahead of the coordinator.
     pub report_window: u64,
+    /// A recording, the live view.
+    pub watch: WatchOptions,
 }
 
 impl Default for LaunchOptions {
@@ -75,6 +78,7 @@ impl Default for LaunchOptions {
             bin_dir: None,
             progress: true,
             report_window: 128,
+            watch: WatchOptions::default(),
         }
     }
 }
@@ -100,6 +104,7 @@ pub fn launch(
         cpu: transport_supervise::resource_usage(),
     };
     quiet_logs();
+    opts.watch.check(out)?;
     let dir = ResultDir::begin(out)?;
     let outcome = launch_into(cfg, opts, dir.path(), picture, started)?;
     dir.commit()?;
@@ -131,10 +136,13 @@ fn launch_into(
     started: Started,
 ) -> Result<LaunchOutcome> {
     let mut prepared = prepare::prepare(cfg, opts, out)?;
-    let mut trace = CsvTrace::create(out, cfg.agents)?;
+    let mut csv = CsvTrace::create(out, cfg.agents)?;
+    let (mut observers, builder) = opts.watch.start(&prepared.run)?;
+    let mut trace = ObservedTrace::new(&mut csv, builder, &mut observers);
     let mut collector = Collector::new(&prepared.run);
     let progress = Progress::new(opts.progress, cfg.steps);
     let supervised = supervisor::supervise(&mut prepared, &progress, &mut collector, &mut trace)?;
+    drop(trace);
     let assembly = Assembly {
         cfg,
         out,
@@ -142,5 +150,7 @@ fn launch_into(
         clock: opts.clock,
         started,
     };
-    assembly.finish(prepared, supervised, collector, trace)
+    let outcome = assembly.finish(prepared, supervised, collector, csv)?;
+    finish_observers(&mut observers, out)?;
+    Ok(outcome)
 }

@@ -25,7 +25,7 @@ use super::faults::{self, AgentCommand, ProcessFault};
 use super::prepare::{ChildArgs, Prepared};
 use super::progress::Progress;
 use super::report::LaunchStop;
-use crate::output::CsvTrace;
+use crate::run::TraceSink;
 
 /// How long the coordinator blocks in one wait (children are checked between waits).
 const POLL: Duration = Duration::from_millis(20);
@@ -75,7 +75,7 @@ pub fn supervise(
     p: &mut Prepared,
     progress: &Progress,
     collector: &mut Collector,
-    trace: &mut CsvTrace,
+    trace: &mut dyn TraceSink,
 ) -> Result<Supervisor> {
     let n = p.run.config.agents;
     let mut s = Supervisor::new(p.run.run_id, p.control_link, n);
@@ -226,7 +226,7 @@ impl Supervisor {
         t: &mut IoxTransport<'_>,
         kids: &mut Children,
         collector: &mut Collector,
-        trace: &mut CsvTrace,
+        trace: &mut dyn TraceSink,
     ) -> Result<()> {
         for role in kids.poll(self.done.is_some() || self.stop_sent) {
             match role {
@@ -316,7 +316,7 @@ impl Supervisor {
         &mut self,
         t: &mut T,
         collector: &mut Collector,
-        trace: &mut CsvTrace,
+        trace: &mut dyn TraceSink,
     ) -> Result<()> {
         let mut frames: Vec<Vec<u8>> = Vec::new();
         t.receive(&mut |r: Received<'_>| frames.push(r.bytes.to_vec()))

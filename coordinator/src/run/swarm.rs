@@ -12,6 +12,8 @@
 //! After each step the metrics are checked for consensus over the agents that are not dead.
 
 use anyhow::{Context, Result};
+use swarmrank_agent::estimate::Estimate;
+use swarmrank_sim_world::faults::FaultEvent;
 use swarmrank_agent::journal::JournalRecord;
 use swarmrank_agent::machine::{Agent, AgentCounters, AgentHost, EstimatorKind};
 use swarmrank_agent::patrol::IdlenessMonitor;
@@ -21,7 +23,7 @@ use swarmrank_sim_world::world_core::{
     AgentInput, AppliedFault, Control, CoreConfig, Output, Reply, StepEvent, WorldCore,
 };
 
-use super::evaluation::RunReport;
+use super::evaluation::{RunReport, SeriesPoint};
 use super::ledger::LedgerReport;
 use super::models::AgentModelView;
 use super::setup::ResolvedRun;
@@ -32,6 +34,32 @@ use super::tracking::MetricsTracker;
 pub trait TraceSink {
     fn position(&mut self, step: u64, agent: usize, x: f64, y: f64, target: usize) -> Result<()>;
     fn visit(&mut self, m: &Measurement, truth: f64, next: usize) -> Result<()>;
+    /// Whether [`TraceSink::step_closed`] is wanted (building its input costs an allocation
+    /// per step, which a sweep should not pay).
+    fn wants_steps(&self) -> bool {
+        false
+    }
+    /// A step closed (after its positions and visits): the live agents' estimates, the series
+    /// points and plan events of this step. The recorder and the live view build on it.
+    fn step_closed(&mut self, _closed: &ClosedStep<'_>) -> Result<()> {
+        Ok(())
+    }
+}
+
+/// What a closed step leaves beyond positions and visits (see [`TraceSink::step_closed`]);
+/// the same for the in-process run and the launch collector.
+pub struct ClosedStep<'a> {
+    pub step: u64,
+    /// Every agent not dead at this step, with its estimates in [`EstimatorKind::ALL`] order.
+    pub agents: &'a [(usize, [&'a [Estimate]; 3])],
+    /// Per robot: its process is not dead.
+    pub alive: &'a [bool],
+    /// The series points taken at this step (empty off series steps).
+    pub series: &'a [SeriesPoint],
+    /// The fault plan's events at this step.
+    pub faults: &'a [FaultEvent],
+    /// Process events the plan did not foresee (an agent that died on its own).
+    pub notes: &'a [String],
 }
 
 pub struct NoTrace;
@@ -157,7 +185,8 @@ impl Swarm {
     pub fn start(&mut self, trace: &mut dyn TraceSink) -> Result<()> {
         let starts = self.run.start_nodes.clone();
         self.core.start(0, &starts);
-        self.drive(trace)
+        self.drive(trace)?;
+        self.close_step(0, trace)
     }
 
     /// Advances one step; returns true when the run should stop (consensus everywhere, or no
@@ -165,8 +194,30 @@ impl Swarm {
     pub fn advance(&mut self, trace: &mut dyn TraceSink) -> Result<bool> {
         self.core.advance(0);
         self.drive(trace)?;
-        let stop = self.check_consensus(self.core.step());
+        let step = self.core.step();
+        let stop = self.check_consensus(step);
+        self.close_step(step, trace)?;
         Ok(stop || self.core.all_dead())
+    }
+
+    /// Tells `trace` the step closed, when it listens.
+    fn close_step(&self, step: u64, trace: &mut dyn TraceSink) -> Result<()> {
+        if !trace.wants_steps() {
+            return Ok(());
+        }
+        let agents: Vec<(usize, [&[Estimate]; 3])> = self
+            .agents()
+            .map(|(i, a)| (i, EstimatorKind::ALL.map(|k| a.estimates(k))))
+            .collect();
+        let alive: Vec<bool> = self.hosts.iter().map(Option::is_some).collect();
+        trace.step_closed(&ClosedStep {
+            step,
+            agents: &agents,
+            alive: &alive,
+            series: self.metrics.series_at(step),
+            faults: self.run.plan.at(step),
+            notes: &[],
+        })
     }
 
     /// Answers the core until the step closed.

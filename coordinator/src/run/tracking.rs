@@ -106,6 +106,16 @@ impl MetricsTracker {
         &self.series
     }
 
+    /// The series points taken at `step` (the last ones, if any).
+    pub fn series_at(&self, step: u64) -> &[SeriesPoint] {
+        let from = self
+            .series
+            .iter()
+            .rposition(|p| p.step != step)
+            .map_or(0, |i| i + 1);
+        &self.series[from..]
+    }
+
     /// The whole run report, the same for the in-process swarm and the launcher: the final
     /// figures of [`Self::finish`], the variogram κ̂ of the first replica's model (every
     /// replica converges to the same table), each live agent's model, and the agents'

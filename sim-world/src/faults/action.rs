@@ -104,3 +104,62 @@ pub struct FaultEvent {
     /// Index into the specs the plan was resolved from.
     pub spec: usize,
 }
+
+impl std::fmt::Display for SensorFault {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match *self {
+            SensorFault::Stuck(v) => write!(f, "stuck at {v}"),
+            SensorFault::Bias(b) => write!(f, "biased by {b:+}"),
+            SensorFault::NoiseFactor(k) => write!(f, "noise ×{k}"),
+            SensorFault::Outliers { rate, sigmas } => {
+                write!(f, "outliers at rate {rate} of ±{sigmas}σ")
+            }
+        }
+    }
+}
+
+/// One line for people (the recording's log, the live view's fault timeline).
+impl std::fmt::Display for FaultAction {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            FaultAction::Kill { agent } => write!(f, "kill agent {agent}"),
+            FaultAction::Restart { agent } => write!(f, "restart agent {agent}"),
+            FaultAction::Pause { agent } => write!(f, "pause agent {agent}"),
+            FaultAction::Resume { agent } => write!(f, "resume agent {agent}"),
+            FaultAction::PartitionStart { id, groups } => {
+                write!(f, "partition {id} starts: {groups:?}")
+            }
+            FaultAction::PartitionHeal { id } => write!(f, "partition {id} heals"),
+            FaultAction::SetLoss { loss } => write!(f, "loss set to {loss}"),
+            FaultAction::SetRange { range_m: Some(r) } => write!(f, "range set to {r} m"),
+            FaultAction::SetRange { range_m: None } => write!(f, "range set to global"),
+            FaultAction::SensorFault { agent, fault } => {
+                write!(f, "sensor of agent {agent} {fault}")
+            }
+            FaultAction::SensorClear { agent } => write!(f, "sensor of agent {agent} healthy"),
+        }
+    }
+}
+
+#[cfg(test)]
+mod display_tests {
+    use super::*;
+
+    #[test]
+    fn actions_read_as_sentences() {
+        let kill = FaultAction::Kill { agent: 2 };
+        assert_eq!(kill.to_string(), "kill agent 2");
+        let p = FaultAction::PartitionStart {
+            id: 1,
+            groups: vec![vec![0, 1], vec![2]],
+        };
+        assert_eq!(p.to_string(), "partition 1 starts: [[0, 1], [2]]");
+        let s = FaultAction::SensorFault {
+            agent: 3,
+            fault: SensorFault::Bias(0.3),
+        };
+        assert_eq!(s.to_string(), "sensor of agent 3 biased by +0.3");
+        let r = FaultAction::SetRange { range_m: None };
+        assert_eq!(r.to_string(), "range set to global");
+    }
+}

@@ -1,0 +1,117 @@
+//! Watching a run while it happens: the scene and per-step frames (`swarmrank-record`'s
+//! model) built from what `run` and `launch` already compute, handed to observers — the MCAP
+//! recorder and the live view.
+//!
+//! One builder serves both runtimes: it listens on the [`crate::run::TraceSink`] that both
+//! already feed (positions, visits and [`crate::run::swarm::ClosedStep`]), so a recording of
+//! `run` and of `launch --lockstep` hold the same frames.
+
+pub mod frame_builder;
+pub mod mcap_observer;
+pub mod observed_trace;
+pub mod scene;
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use swarmrank_record::{Scene, StepFrame};
+
+use crate::run::ResolvedRun;
+
+pub use frame_builder::{FrameBuilder, FrameCadence};
+pub use mcap_observer::McapObserver;
+pub use observed_trace::ObservedTrace;
+pub use scene::scene_of;
+
+/// Something that watches a run: given the scene first, then every closed step, then run.json.
+pub trait RunObserver {
+    fn scene(&mut self, scene: &Scene) -> Result<()>;
+    fn step(&mut self, frame: &StepFrame) -> Result<()>;
+    /// The run's report as written to run.json (after the result folder is complete).
+    fn finish(&mut self, report: &serde_json::Value) -> Result<()>;
+}
+
+/// The observers of one run (possibly none: then no frame is built).
+#[derive(Default)]
+pub struct Observers {
+    list: Vec<Box<dyn RunObserver>>,
+}
+
+impl Observers {
+    pub fn push(&mut self, o: Box<dyn RunObserver>) {
+        self.list.push(o);
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.list.is_empty()
+    }
+
+    pub fn scene(&mut self, scene: &Scene) -> Result<()> {
+        self.list.iter_mut().try_for_each(|o| o.scene(scene))
+    }
+
+    pub fn step(&mut self, frame: &StepFrame) -> Result<()> {
+        self.list.iter_mut().try_for_each(|o| o.step(frame))
+    }
+
+    pub fn finish(&mut self, report: &serde_json::Value) -> Result<()> {
+        self.list.iter_mut().try_for_each(|o| o.finish(report))
+    }
+}
+
+/// How a run is watched (`--mcap`, and the cadence of per-robot estimates).
+#[derive(Debug, Clone, Default)]
+pub struct WatchOptions {
+    /// Record the run as MCAP into this file.
+    pub mcap: Option<PathBuf>,
+    pub cadence: FrameCadence,
+}
+
+impl WatchOptions {
+    /// Refuses a recording inside the result folder: the folder is replaced as a whole at
+    /// the end of the run, and would either refuse or swallow a file it did not write.
+    pub fn check(&self, out: &Path) -> Result<()> {
+        if let Some(m) = &self.mcap {
+            let parent = m.parent().filter(|p| !p.as_os_str().is_empty());
+            let parent = parent.map_or_else(|| Path::new(".").to_path_buf(), Path::to_path_buf);
+            let inside = match (parent.canonicalize(), out.canonicalize()) {
+                (Ok(p), Ok(o)) => p.starts_with(o),
+                _ => parent.starts_with(out),
+            };
+            anyhow::ensure!(
+                !inside,
+                "--mcap {}: the recording cannot go inside the result folder {} (it is \
+                 replaced as a whole); put it beside it",
+                m.display(),
+                out.display()
+            );
+        }
+        Ok(())
+    }
+
+    /// The observers of a run, each given the scene, with the frame builder they need.
+    pub fn start(&self, run: &ResolvedRun) -> Result<(Observers, FrameBuilder)> {
+        let mut observers = Observers::default();
+        if let Some(path) = &self.mcap {
+            observers.push(Box::new(McapObserver::create(path)?));
+        }
+        if !observers.is_empty() {
+            observers.scene(&scene_of(run))?;
+        }
+        let builder = FrameBuilder::new(run.bundle.graph.node_count(), self.cadence);
+        Ok((observers, builder))
+    }
+}
+
+/// Gives the observers the run's report, read back from the run.json just written in `out`
+/// (so a recording holds exactly that document).
+pub fn finish_observers(observers: &mut Observers, out: &Path) -> Result<()> {
+    if observers.is_empty() {
+        return Ok(());
+    }
+    let path = out.join("run.json");
+    let text = std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
+    let report: serde_json::Value =
+        serde_json::from_slice(&text).with_context(|| format!("parsing {}", path.display()))?;
+    observers.finish(&report)
+}

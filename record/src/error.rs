@@ -1,0 +1,28 @@
+//! What can go wrong writing or reading a recording.
+
+use std::path::PathBuf;
+
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("writing the recording: {0}")]
+    Write(std::io::Error),
+    #[error("MCAP: {0}")]
+    Mcap(#[from] mcap::McapError),
+    #[error("encoding a message: {0}")]
+    Encode(String),
+    #[error("{topic}: message {index} does not decode: {reason}")]
+    Decode {
+        topic: String,
+        index: u64,
+        reason: String,
+    },
+    #[error("not a swarmrank recording: no {0} message")]
+    Missing(&'static str),
+    #[error("recording format {found}, this build reads format {expected}")]
+    Format { found: u32, expected: u32 },
+}

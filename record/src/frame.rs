@@ -1,0 +1,167 @@
+//! What a run shows while it happens: the [`Scene`] (once) and one [`StepFrame`] per step.
+//!
+//! These are the only types the recorder, the recording reader and the live view exchange, so
+//! a page fed live and a page fed from an MCAP file see the same thing. They are plain data
+//! (serde), built by whoever drives the run (`swarmrank run`, `launch`, the rover bridge).
+
+use serde::{Deserialize, Serialize};
+
+/// Bumped when a field changes meaning; a recording of another version is refused.
+pub const FRAME_FORMAT: u32 = 1;
+
+/// Everything that does not change during a run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Scene {
+    pub format: u32,
+    /// The map's name (e.g. `cumberland`).
+    pub map: String,
+    pub seed: u64,
+    pub robots: u32,
+    /// The step limit of the run.
+    pub steps: u64,
+    /// Recording time of one step (log times are `step × step_period_ns`; no wall clock).
+    pub step_period_ns: u64,
+    /// Estimator names in frame order (`simple`, `weighted`, `gbp`).
+    pub estimators: Vec<String>,
+    /// Patrol nodes in id order, positions in metres (map frame), with the true severity.
+    pub nodes: Vec<SceneNode>,
+    /// Patrol graph edges as node id pairs.
+    pub edges: Vec<[u32; 2]>,
+    /// The occupancy image, when the map has one.
+    pub image: Option<MapImage>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SceneNode {
+    pub id: u32,
+    pub x: f64,
+    pub y: f64,
+    pub truth: f64,
+}
+
+/// The map image: `width × height` grey samples (255 = free), top row first, with the map
+/// frame's resolution and the position of the lower-left pixel.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MapImage {
+    pub width: u32,
+    pub height: u32,
+    pub resolution_m: f64,
+    pub origin_x: f64,
+    pub origin_y: f64,
+    #[serde(with = "base64_bytes")]
+    pub pixels: Vec<u8>,
+}
+
+/// One closed step.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct StepFrame {
+    pub step: u64,
+    /// Every robot's position (empty on steps without a trace).
+    pub robots: Vec<RobotPose>,
+    /// The measurements taken in this step.
+    pub visits: Vec<VisitFrame>,
+    /// Per estimator, in [`Scene::estimators`] order: the collective estimate and ranking,
+    /// and each live robot's own estimates (empty on steps the recording skips).
+    pub estimates: Vec<EstimatorFrame>,
+    /// Consensus and error figures (series steps only).
+    pub metrics: Vec<MetricsFrame>,
+    /// Faults and process events at this step.
+    pub events: Vec<EventFrame>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RobotPose {
+    pub robot: u32,
+    pub x: f64,
+    pub y: f64,
+    pub target: u32,
+    pub alive: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct VisitFrame {
+    pub robot: u32,
+    pub node: u32,
+    pub value: f64,
+    pub truth: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EstimatorFrame {
+    pub estimator: String,
+    /// The mean of the live robots' estimates per node (what the run's figures rank).
+    pub collective: NodeValues,
+    /// Node ids by collective mean, highest first (ties: lower id first); known nodes only.
+    pub ranking: Vec<u32>,
+    /// Nodes no live robot knows.
+    pub unknown: Vec<u32>,
+    pub robots: Vec<RobotValues>,
+}
+
+/// Mean and variance per node; `None` where the node is unknown.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct NodeValues {
+    pub mean: Vec<Option<f64>>,
+    pub var: Vec<Option<f64>>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RobotValues {
+    pub robot: u32,
+    pub values: NodeValues,
+}
+
+/// One estimator's figures at a series step (series.csv's columns).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MetricsFrame {
+    pub estimator: String,
+    pub max_std: Option<f64>,
+    pub unknown_entries: u64,
+    pub mse_sum: f64,
+    pub spearman: Option<f64>,
+    pub kendall: Option<f64>,
+    pub topk_precision: Option<f64>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum EventLevel {
+    Info,
+    Warning,
+    Error,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EventFrame {
+    pub level: EventLevel,
+    /// Where it came from: `fault` (the plan) or `process` (the supervisor).
+    pub source: String,
+    pub text: String,
+}
+
+impl StepFrame {
+    /// Whether the frame carries nothing but its step number.
+    pub fn is_empty(&self) -> bool {
+        self.robots.is_empty()
+            && self.visits.is_empty()
+            && self.estimates.is_empty()
+            && self.metrics.is_empty()
+            && self.events.is_empty()
+    }
+}
+
+/// Map image pixels as base64 in JSON (a third of the size of a number array).
+mod base64_bytes {
+    use base64::Engine;
+    use base64::engine::general_purpose::STANDARD;
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(bytes: &[u8], s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(&STANDARD.encode(bytes))
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<u8>, D::Error> {
+        let text = String::deserialize(d)?;
+        STANDARD.decode(text).map_err(serde::de::Error::custom)
+    }
+}

@@ -1,0 +1,26 @@
+//! swarmrank-record: what a run shows while it happens, and its recording.
+//!
+//! Owns the frame model ([`frame`]: the scene once, a frame per step) that the drivers of a
+//! run build, the MCAP recorder that writes it with Foxglove's well-known schemas beside our
+//! own protobuf messages ([`mcap_writer`], [`foxglove_scene`], [`messages`], [`topics`]), and
+//! the reader that turns a recording back into frames ([`mcap_reader`]). It depends on the
+//! agent crate only (for its estimate type), so the coordinator and the rover bridge can both
+//! record.
+
+pub mod error;
+pub mod foxglove_scene;
+pub mod frame;
+pub mod mcap_reader;
+pub mod mcap_writer;
+pub mod messages;
+pub mod topics;
+pub mod values;
+
+pub use error::RecordError;
+pub use frame::{
+    EstimatorFrame, EventFrame, EventLevel, FRAME_FORMAT, MapImage, MetricsFrame, NodeValues,
+    RobotPose, RobotValues, Scene, SceneNode, StepFrame, VisitFrame,
+};
+pub use mcap_reader::{Recording, parse_recording, read_recording};
+pub use mcap_writer::{McapRecorder, RecordStats};
+pub use values::{estimator_frame, order_by_mean};

@@ -1,0 +1,177 @@
+//! Reads a recording back into the scene and its frames (for `swarmrank view` and the tests).
+//!
+//! Only swarmrank's own topics are read; the Foxglove display topics (map, graph, robots,
+//! poses, coloured nodes) are derived from them and skipped. A message that does not decode
+//! is an error naming its topic and index: a recording is our own output, so a bad message
+//! means a damaged file, not a peer to tolerate.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use prost::Message as _;
+
+use crate::error::RecordError;
+use crate::foxglove_scene::event_of_log;
+use crate::frame::{
+    EstimatorFrame, FRAME_FORMAT, MetricsFrame, NodeValues, RobotPose, RobotValues, Scene,
+    StepFrame, VisitFrame,
+};
+use crate::messages::{self as msg, COLLECTIVE, from_nan};
+use crate::topics::{self, Topic};
+
+/// A whole recording.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Recording {
+    pub scene: Scene,
+    /// Frames in step order; steps with nothing recorded are absent.
+    pub frames: Vec<StepFrame>,
+    /// run.json's content, when the run finished.
+    pub report: Option<serde_json::Value>,
+    /// Messages per topic.
+    pub counts: BTreeMap<String, u64>,
+}
+
+pub fn read_recording(path: &Path) -> Result<Recording, RecordError> {
+    let bytes = std::fs::read(path).map_err(|source| RecordError::Io {
+        path: PathBuf::from(path),
+        source,
+    })?;
+    parse_recording(&bytes)
+}
+
+pub fn parse_recording(bytes: &[u8]) -> Result<Recording, RecordError> {
+    let mut r = Reader::default();
+    for (index, m) in mcap::MessageStream::new(bytes)?.enumerate() {
+        let m = m?;
+        let topic = m.channel.topic.as_str();
+        *r.counts.entry(topic.to_string()).or_default() += 1;
+        let bad = |reason: String| RecordError::Decode {
+            topic: topic.to_string(),
+            index: index as u64,
+            reason,
+        };
+        r.take(topic, m.log_time, &m.data).map_err(bad)?;
+    }
+    r.finish()
+}
+
+#[derive(Default)]
+struct Reader {
+    scene: Option<Scene>,
+    report: Option<serde_json::Value>,
+    frames: BTreeMap<u64, StepFrame>,
+    counts: BTreeMap<String, u64>,
+}
+
+impl Reader {
+    fn frame(&mut self, step: u64) -> &mut StepFrame {
+        self.frames.entry(step).or_insert_with(|| StepFrame {
+            step,
+            ..StepFrame::default()
+        })
+    }
+
+    fn estimator(&mut self, step: u64, name: &str) -> &mut EstimatorFrame {
+        let f = self.frame(step);
+        if let Some(i) = f.estimates.iter().position(|e| e.estimator == name) {
+            return &mut f.estimates[i];
+        }
+        f.estimates.push(EstimatorFrame {
+            estimator: name.to_string(),
+            collective: NodeValues::default(),
+            ranking: Vec::new(),
+            unknown: Vec::new(),
+            robots: Vec::new(),
+        });
+        f.estimates.last_mut().expect("just pushed")
+    }
+
+    fn take(&mut self, topic: &str, log_time: u64, data: &[u8]) -> Result<(), String> {
+        let e = |e: &dyn std::fmt::Display| e.to_string();
+        match topics::classify(topic) {
+            Topic::Scene => {
+                let scene: Scene = serde_json::from_slice(data).map_err(|x| e(&x))?;
+                self.scene = Some(scene);
+            }
+            Topic::Report => {
+                self.report = Some(serde_json::from_slice(data).map_err(|x| e(&x))?);
+            }
+            Topic::Log => {
+                let log = foxglove::messages::Log::decode(data).map_err(|x| e(&x))?;
+                let period = self.scene.as_ref().map_or(1, |s| s.step_period_ns.max(1));
+                self.frame(log_time / period).events.push(event_of_log(&log));
+            }
+            Topic::Visits => {
+                let v = msg::Visit::decode(data).map_err(|x| e(&x))?;
+                self.frame(v.step).visits.push(VisitFrame {
+                    robot: v.robot,
+                    node: v.node,
+                    value: v.value,
+                    truth: v.truth,
+                });
+            }
+            Topic::RobotState => {
+                let s = msg::RobotState::decode(data).map_err(|x| e(&x))?;
+                self.frame(s.step).robots.push(RobotPose {
+                    robot: s.robot,
+                    x: s.x,
+                    y: s.y,
+                    target: s.target,
+                    alive: s.alive,
+                });
+            }
+            Topic::RobotEstimates | Topic::Collective => {
+                let m = msg::NodeEstimates::decode(data).map_err(|x| e(&x))?;
+                let values = NodeValues {
+                    mean: m.mean.iter().map(|v| from_nan(*v)).collect(),
+                    var: m.var.iter().map(|v| from_nan(*v)).collect(),
+                };
+                let est = self.estimator(m.step, &m.estimator);
+                if m.robot == COLLECTIVE {
+                    est.collective = values;
+                } else {
+                    est.robots.push(RobotValues {
+                        robot: m.robot,
+                        values,
+                    });
+                }
+            }
+            Topic::Ranking => {
+                let m = msg::Ranking::decode(data).map_err(|x| e(&x))?;
+                let est = self.estimator(m.step, &m.estimator);
+                est.ranking = m.nodes;
+                est.unknown = m.unknown;
+            }
+            Topic::Metrics => {
+                let m = msg::Metrics::decode(data).map_err(|x| e(&x))?;
+                self.frame(m.step).metrics.push(MetricsFrame {
+                    estimator: m.estimator,
+                    max_std: from_nan(m.max_std),
+                    unknown_entries: m.unknown_entries,
+                    mse_sum: m.mse_sum,
+                    spearman: from_nan(m.spearman),
+                    kendall: from_nan(m.kendall),
+                    topk_precision: from_nan(m.topk_precision),
+                });
+            }
+            Topic::Display | Topic::Other(_) => {}
+        }
+        Ok(())
+    }
+
+    fn finish(self) -> Result<Recording, RecordError> {
+        let scene = self.scene.ok_or(RecordError::Missing(topics::SCENE))?;
+        if scene.format != FRAME_FORMAT {
+            return Err(RecordError::Format {
+                found: scene.format,
+                expected: FRAME_FORMAT,
+            });
+        }
+        Ok(Recording {
+            scene,
+            frames: self.frames.into_values().collect(),
+            report: self.report,
+            counts: self.counts,
+        })
+    }
+}

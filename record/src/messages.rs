@@ -1,0 +1,173 @@
+//! swarmrank's own MCAP messages: protobuf, with the schema Foxglove needs and a decoder.
+//!
+//! Each type derives `foxglove::Encode` (which writes the message and its protobuf
+//! `FileDescriptorSet`, so Foxglove's Plot and Raw Messages panels read it) and
+//! `prost::Message` (which decodes it back, for `swarmrank view` and the tests). The two
+//! derives must agree field by field: the `#[prost(tag)]` of each field is its position (the
+//! foxglove derive numbers fields in order from 1), and a test encodes with one and decodes
+//! with the other. Unknown values are NaN: protobuf has no null in a repeated field, and NaN is
+//! what Foxglove's plots skip.
+
+/// One estimator's per-node means and variances: a robot's own, or the collective.
+#[derive(Clone, PartialEq, foxglove::Encode, prost::Message)]
+pub struct NodeEstimates {
+    #[prost(uint64, tag = "1")]
+    pub step: u64,
+    /// The robot, or [`COLLECTIVE`] for the mean over live robots.
+    #[prost(uint32, tag = "2")]
+    pub robot: u32,
+    #[prost(string, tag = "3")]
+    pub estimator: String,
+    #[prost(double, repeated, tag = "4")]
+    pub mean: Vec<f64>,
+    #[prost(double, repeated, tag = "5")]
+    pub var: Vec<f64>,
+}
+
+/// The `robot` of a collective estimate.
+pub const COLLECTIVE: u32 = u32::MAX;
+
+/// The collective ranking of one estimator at one step.
+#[derive(Clone, PartialEq, foxglove::Encode, prost::Message)]
+pub struct Ranking {
+    #[prost(uint64, tag = "1")]
+    pub step: u64,
+    #[prost(string, tag = "2")]
+    pub estimator: String,
+    /// Node ids, highest estimated severity first.
+    #[prost(uint32, repeated, tag = "3")]
+    pub nodes: Vec<u32>,
+    /// Nodes no live robot knows.
+    #[prost(uint32, repeated, tag = "4")]
+    pub unknown: Vec<u32>,
+}
+
+/// Where a robot is, where it is going and whether its process lives.
+#[derive(Clone, PartialEq, foxglove::Encode, prost::Message)]
+pub struct RobotState {
+    #[prost(uint64, tag = "1")]
+    pub step: u64,
+    #[prost(uint32, tag = "2")]
+    pub robot: u32,
+    #[prost(double, tag = "3")]
+    pub x: f64,
+    #[prost(double, tag = "4")]
+    pub y: f64,
+    #[prost(uint32, tag = "5")]
+    pub target: u32,
+    #[prost(bool, tag = "6")]
+    pub alive: bool,
+}
+
+/// One measurement (a row of visits.csv).
+#[derive(Clone, PartialEq, foxglove::Encode, prost::Message)]
+pub struct Visit {
+    #[prost(uint64, tag = "1")]
+    pub step: u64,
+    #[prost(uint32, tag = "2")]
+    pub robot: u32,
+    #[prost(uint32, tag = "3")]
+    pub node: u32,
+    #[prost(double, tag = "4")]
+    pub value: f64,
+    #[prost(double, tag = "5")]
+    pub truth: f64,
+}
+
+/// One estimator's consensus and error figures (a row of series.csv); NaN where undefined.
+#[derive(Clone, PartialEq, foxglove::Encode, prost::Message)]
+pub struct Metrics {
+    #[prost(uint64, tag = "1")]
+    pub step: u64,
+    #[prost(string, tag = "2")]
+    pub estimator: String,
+    #[prost(double, tag = "3")]
+    pub max_std: f64,
+    #[prost(uint64, tag = "4")]
+    pub unknown_entries: u64,
+    #[prost(double, tag = "5")]
+    pub mse_sum: f64,
+    #[prost(double, tag = "6")]
+    pub spearman: f64,
+    #[prost(double, tag = "7")]
+    pub kendall: f64,
+    #[prost(double, tag = "8")]
+    pub topk_precision: f64,
+}
+
+/// `None` as NaN, for the protobuf messages.
+pub fn or_nan(v: Option<f64>) -> f64 {
+    v.unwrap_or(f64::NAN)
+}
+
+/// NaN as `None`, reading them back.
+pub fn from_nan(v: f64) -> Option<f64> {
+    (!v.is_nan()).then_some(v)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use foxglove::Encode;
+
+    /// Encodes with the foxglove derive, decodes with prost: equal only if the tags agree.
+    fn round_trip<T: Encode + prost::Message + Default + PartialEq + std::fmt::Debug>(m: T) {
+        let mut buf = Vec::new();
+        Encode::encode(&m, &mut buf).expect("encode");
+        let back = T::decode(buf.as_slice()).expect("decode");
+        assert_eq!(back, m);
+        assert_eq!(T::get_message_encoding(), "protobuf");
+        let schema = T::get_schema().expect("a schema");
+        assert_eq!(schema.encoding, "protobuf");
+        assert!(!schema.data.is_empty());
+    }
+
+    #[test]
+    fn foxglove_encoding_decodes_with_prost() {
+        round_trip(NodeEstimates {
+            step: 7,
+            robot: COLLECTIVE,
+            estimator: "gbp".into(),
+            mean: vec![0.25, -1.5, 3.0],
+            var: vec![0.5, 1e-9, 2.0],
+        });
+        round_trip(Ranking {
+            step: u64::MAX,
+            estimator: "simple".into(),
+            nodes: vec![3, 0, 2],
+            unknown: vec![1],
+        });
+        round_trip(RobotState {
+            step: 1,
+            robot: 4,
+            x: -2.5,
+            y: 10.125,
+            target: 9,
+            alive: true,
+        });
+        round_trip(Visit {
+            step: 12,
+            robot: 0,
+            node: 39,
+            value: 0.75,
+            truth: 0.5,
+        });
+        round_trip(Metrics {
+            step: 100,
+            estimator: "weighted".into(),
+            max_std: 0.1,
+            unknown_entries: 3,
+            mse_sum: 2.5,
+            spearman: 0.9,
+            kendall: -0.25,
+            topk_precision: 1.0,
+        });
+    }
+
+    #[test]
+    fn nan_stands_for_unknown() {
+        assert!(or_nan(None).is_nan());
+        assert_eq!(from_nan(or_nan(Some(1.5))), Some(1.5));
+        assert_eq!(from_nan(f64::NAN), None);
+    }
+}

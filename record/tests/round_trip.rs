@@ -1,0 +1,123 @@
+//! A recording read back gives exactly the frames written, and the same frames give the same
+//! bytes.
+
+use std::io::Cursor;
+
+use swarmrank_agent::estimate::Estimate;
+use swarmrank_record::{
+    EventFrame, EventLevel, FRAME_FORMAT, MapImage, McapRecorder, MetricsFrame, RobotPose, Scene,
+    SceneNode, StepFrame, VisitFrame, estimator_frame, parse_recording, topics,
+};
+
+fn scene() -> Scene {
+    Scene {
+        format: FRAME_FORMAT,
+        map: "chain".into(),
+        seed: 5,
+        robots: 2,
+        steps: 10,
+        step_period_ns: 1_000_000_000,
+        estimators: vec!["simple".into(), "gbp".into()],
+        nodes: (0..3)
+            .map(|i| SceneNode {
+                id: i,
+                x: f64::from(i),
+                y: 0.5,
+                truth: f64::from(i) / 2.0,
+            })
+            .collect(),
+        edges: vec![[0, 1], [1, 2]],
+        image: Some(MapImage {
+            width: 3,
+            height: 2,
+            resolution_m: 0.5,
+            origin_x: -1.0,
+            origin_y: -0.5,
+            pixels: vec![255, 0, 255, 10, 20, 30],
+        }),
+    }
+}
+
+fn frames() -> Vec<StepFrame> {
+    let a = [Estimate::Known { mean: 0.2, var: 0.1 }, Estimate::Unknown, Estimate::Unknown];
+    let b = [
+        Estimate::Known { mean: 0.3, var: 0.2 },
+        Estimate::Known { mean: 0.9, var: 0.3 },
+        Estimate::Unknown,
+    ];
+    let robots: Vec<(u32, &[Estimate])> = vec![(0, &a), (1, &b)];
+    let pose = |robot, x, alive| RobotPose { robot, x, y: 0.5, target: 1, alive };
+    vec![
+        StepFrame {
+            step: 0,
+            robots: vec![pose(0, 0.0, true), pose(1, 2.0, true)],
+            visits: vec![VisitFrame { robot: 0, node: 0, value: 0.1, truth: 0.0 }],
+            estimates: vec![
+                estimator_frame("simple", &a, Some(&robots)),
+                estimator_frame("gbp", &b, Some(&robots)),
+            ],
+            ..StepFrame::default()
+        },
+        StepFrame {
+            step: 3,
+            robots: vec![pose(0, 0.5, true), pose(1, 1.5, false)],
+            estimates: vec![estimator_frame("gbp", &b, None)],
+            metrics: vec![MetricsFrame {
+                estimator: "gbp".into(),
+                max_std: None,
+                unknown_entries: 2,
+                mse_sum: 0.25,
+                spearman: Some(1.0),
+                kendall: None,
+                topk_precision: Some(0.5),
+            }],
+            events: vec![EventFrame {
+                level: EventLevel::Warning,
+                source: "fault".into(),
+                text: "kill agent 1".into(),
+            }],
+            ..StepFrame::default()
+        },
+    ]
+}
+
+fn write(scene: &Scene, frames: &[StepFrame]) -> Vec<u8> {
+    let mut rec = McapRecorder::new(Cursor::new(Vec::new())).expect("writer");
+    rec.scene(scene).expect("scene");
+    for f in frames {
+        rec.step(f).expect("step");
+    }
+    let report = serde_json::json!({ "steps_run": 3 });
+    let stats = rec.finish_into(Some(&report)).expect("finish");
+    assert!(stats.0.messages > 0);
+    stats.1.into_inner()
+}
+
+#[test]
+fn frames_come_back_exactly() {
+    let (s, f) = (scene(), frames());
+    let bytes = write(&s, &f);
+    let rec = parse_recording(&bytes).expect("reads");
+    assert_eq!(rec.scene, s);
+    assert_eq!(rec.frames, f);
+    assert_eq!(rec.report, Some(serde_json::json!({ "steps_run": 3 })));
+    assert_eq!(rec.counts[topics::MAP], 1);
+    assert_eq!(rec.counts[topics::GRAPH], 1);
+    assert_eq!(rec.counts[&topics::robot_pose(1)], 2);
+    assert_eq!(rec.counts[&topics::robot_estimates(1, "gbp")], 1);
+    assert_eq!(rec.counts[topics::LOG], 1);
+}
+
+#[test]
+fn same_frames_same_bytes() {
+    let (s, f) = (scene(), frames());
+    assert_eq!(write(&s, &f), write(&s, &f));
+}
+
+#[test]
+fn a_file_without_scene_is_refused() {
+    let rec = McapRecorder::new(Cursor::new(Vec::new())).expect("writer");
+    let (_, out) = rec.finish_into(None).expect("finish");
+    let err = parse_recording(&out.into_inner()).expect_err("no scene");
+    assert!(err.to_string().contains(topics::SCENE), "{err}");
+}
