@@ -16,6 +16,9 @@
 //! pose_type = "pose_with_covariance_stamped"   # or "odometry"
 //! goal_topic = "/goal_pose"
 //!
+//! [ros_out]              # what the swarm believes, back out to ROS (see [`super::ros_out`])
+//! rate_hz = 1.0
+//!
 //! [arrival]
 //! radius_m = 0.5
 //! dwell_s = 2.0
@@ -40,6 +43,7 @@ use swarmrank_agent::map::{MapBundle, MapError, files};
 use thiserror::Error;
 
 use super::arrival::ArrivalParams;
+use super::ros_out::{RosOutSection, validate_ros_out};
 use super::swarm_config::{AgentSection, SwarmSection, TrialSection, validate_run_sections};
 use crate::rosbridge::msg::{PoseMsgType, RosDistro};
 use crate::rosbridge::{RosbridgeConfig, parse_ws_url};
@@ -69,7 +73,7 @@ pub enum ConfigError {
     },
 }
 
-fn invalid(
+pub(super) fn invalid(
     field: &'static str,
     value: impl std::fmt::Display,
     reason: impl Into<String>,
@@ -194,6 +198,7 @@ impl Default for PatrolSection {
 pub struct BridgeConfig {
     pub serial: SerialSection,
     pub rosbridge: RosbridgeSection,
+    pub ros_out: RosOutSection,
     pub arrival: ArrivalSection,
     pub patrol: PatrolSection,
     pub swarm: SwarmSection,
@@ -206,7 +211,7 @@ pub const XBEE_BAUDS: [u32; 9] = [
     1200, 2400, 4800, 9600, 19200, 38400, 57600, 115_200, 230_400,
 ];
 
-fn topic_ok(field: &'static str, t: &str) -> Result<(), ConfigError> {
+pub(super) fn topic_ok(field: &'static str, t: &str) -> Result<(), ConfigError> {
     if t.is_empty() {
         return Err(invalid(field, "\"\"", "must name a topic, e.g. /amcl_pose"));
     }
@@ -307,6 +312,7 @@ impl BridgeConfig {
             ));
         }
         positive("rosbridge.stale_after_s", r.stale_after_s)?;
+        validate_ros_out(&self.ros_out, &[&r.pose_topic, &r.goal_topic])?;
         let a = &self.arrival;
         positive("arrival.radius_m", a.radius_m)?;
         non_negative("arrival.dwell_s", a.dwell_s)?;

@@ -5,7 +5,9 @@
 //!   observations the world process publishes (position, arrival at a node, measurement);
 //! * [`launch_spec`]: the agent's launch spec for this rover;
 //! * [`world_link`]: the world's realtime role for one agent (frames in, frames and goals out);
-//! * [`restart`]: the agent's restart backoff.
+//! * [`restart`]: the agent's restart backoff;
+//! * [`ros_out`]: the ranking and estimates published back to ROS (a JSON string and RViz
+//!   markers), at a bounded rate.
 //!
 //! The process wiring (serial, rosbridge, iceoryx2, the agent child) is `swarmrank-bridge
 //! run`, in the binary.
@@ -14,6 +16,7 @@ pub mod arrival;
 pub mod config;
 pub mod launch_spec;
 pub mod restart;
+pub mod ros_out;
 pub mod swarm_config;
 pub mod world_link;
 
@@ -23,4 +26,5 @@ pub use arrival::{
 pub use config::{BridgeConfig, ConfigError};
 pub use launch_spec::launch_spec;
 pub use restart::RestartPolicy;
+pub use ros_out::{Publication, RosOut, RosOutSection, RosOutStats};
 pub use world_link::{Output, WorldLink, WorldLinkStats};

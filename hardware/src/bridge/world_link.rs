@@ -69,7 +69,8 @@ pub struct WorldLink {
     target: Option<NodeId>,
     last_node: Option<NodeId>,
     initial_goal: bool,
-    telemetry: Option<Vec<u8>>,
+    /// The latest telemetry blob and the step of the frame that carried it.
+    telemetry: Option<(u64, Vec<u8>)>,
     final_stats: Option<ProcessStats>,
     stats: WorldLinkStats,
     buf: Vec<u8>,
@@ -123,8 +124,14 @@ impl WorldLink {
     /// The agent's latest telemetry (estimates, table unaries, counters), decoded.
     pub fn telemetry(&self) -> Option<Telemetry> {
         self.telemetry
-            .as_deref()
-            .and_then(|b| Telemetry::decode(b).ok())
+            .as_ref()
+            .and_then(|(_, b)| Telemetry::decode(b).ok())
+    }
+
+    /// The latest telemetry undecoded, with the agent step it was sent at (for a consumer
+    /// that decodes it only when it needs to, and counts what does not decode).
+    pub fn telemetry_bytes(&self) -> Option<(u64, &[u8])> {
+        self.telemetry.as_ref().map(|(s, b)| (*s, b.as_slice()))
     }
 
     /// The agent's end-of-run account, once it sent it.
@@ -243,7 +250,7 @@ impl WorldLink {
                 ..
             } if agent == self.robot => {
                 self.stats.replies += 1;
-                self.telemetry = Some(telemetry.to_vec());
+                self.telemetry = Some((step, telemetry.to_vec()));
                 if self.pending.is_some_and(|(s, _, _)| s == step) {
                     self.pending = None;
                     if let Some(n) = next {
@@ -258,10 +265,12 @@ impl WorldLink {
                 }
             }
             FromAgent::Telemetry {
-                agent, telemetry, ..
+                agent,
+                step,
+                telemetry,
             } if agent == self.robot => {
                 self.stats.telemetry_frames += 1;
-                self.telemetry = Some(telemetry.to_vec());
+                self.telemetry = Some((step, telemetry.to_vec()));
             }
             FromAgent::Final { agent, stats } if agent == self.robot => {
                 self.final_stats = Some(stats);
@@ -461,10 +470,16 @@ mod tests {
         assert_eq!(frames(&out), vec![ToAgent::Tick { step: 4 }]);
         out.clear();
         // A reply for another step is not ours to act on; the right one sets the goal.
+        assert_eq!(w.telemetry_bytes(), None);
         w.on_agent_frame(&reply(2, 9), &mut out);
         assert!(goals(&out).is_empty());
         w.on_agent_frame(&reply(3, 6), &mut out);
         assert_eq!(goals(&out), vec![6]);
+        assert_eq!(
+            w.telemetry_bytes(),
+            Some((3, &[][..])),
+            "the step of the reply"
+        );
         assert_eq!(w.target(), Some(6));
         out.clear();
         w.poll(5, 500, &mut out);
