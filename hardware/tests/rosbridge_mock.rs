@@ -1,13 +1,20 @@
 //! The rosbridge client against the mock server on 127.0.0.1: goals move the emulated rover
 //! and the pose converges; both stamp styles and message types; NaN covariances; unknown
 //! topics; status messages mid-stream; stale poses; reconnect after the server drops the
-//! connection. Every wait has a generous deadline so a failure cannot hang the suite.
+//! connection; the bridge's ros_out topics advertised and published at their bounded rate.
+//! Every wait has a generous deadline so a failure cannot hang the suite.
 
 use std::time::{Duration, Instant};
 
+use swarmrank_agent::estimate::Estimate;
+use swarmrank_agent::map::embedded;
+use swarmrank_agent::transport::frames::{TelemetryRef, WireCounters};
+use swarmrank_hardware::bridge::ros_out::{RosOut, RosOutSection, rank_order};
 use swarmrank_hardware::emulation::{MockRosbridge, MockRosbridgeConfig};
+use swarmrank_hardware::rosbridge::viz::SPHERE;
 use swarmrank_hardware::rosbridge::{
-    ClientEvent, Goal, PoseMsgType, PoseUpdate, RosDistro, RosbridgeClient, RosbridgeConfig,
+    ClientEvent, Goal, PoseMsgType, PoseUpdate, RosDistro, RosTime, RosbridgeClient,
+    RosbridgeConfig,
 };
 
 const DEADLINE: Duration = Duration::from_secs(15);
@@ -232,4 +239,138 @@ fn unreachable_server_backs_off_without_hanging() {
     }
     assert_eq!(delays, vec![20, 40, 80, 80]);
     client.stop();
+}
+
+/// A telemetry blob whose GBP estimates are `gbp` (what an agent's step reply carries).
+fn telemetry_blob(gbp: &[Estimate]) -> Vec<u8> {
+    let none = vec![Estimate::Unknown; gbp.len()];
+    TelemetryRef {
+        simple: &none,
+        weighted: &none,
+        gbp,
+        unaries: &vec![(0.0, 0.0); gbp.len()],
+        kappa: 1.0,
+        sigma: 2.0,
+        reliability: &[],
+        counters: WireCounters::default(),
+    }
+    .encode_into(Vec::new())
+}
+
+/// The bridge's ros_out path without the bridge: the publisher's decisions on the real clock,
+/// sent by the client, recorded by the mock. Both topics are advertised with their types
+/// (again after a reconnect), what arrives is bounded by the rate, parses, ranks as fed in,
+/// and has a sphere and a label per node; a publish on a topic never advertised is refused.
+#[test]
+fn ros_out_advertises_and_publishes_ranking_and_markers_at_the_bounded_rate() {
+    let graph = embedded::load("lobby").unwrap().graph;
+    let n = graph.node_count();
+    let est: Vec<Estimate> = (0..n)
+        .map(|i| match i {
+            4 | 9 => Estimate::Unknown,
+            _ => Estimate::Known {
+                mean: -50.0 + ((i * 5) % 13) as f64 + i as f64 * 0.001,
+                var: 1.0,
+            },
+        })
+        .collect();
+    let blob = telemetry_blob(&est);
+    let section = RosOutSection {
+        rate_hz: 4.0,
+        ..RosOutSection::default()
+    };
+    let mut ros_out = RosOut::new(&section, RosDistro::Ros2, &graph, 0);
+    let cfg = MockRosbridgeConfig::default();
+    let mock = MockRosbridge::start(cfg.clone()).unwrap();
+    let mut c = RosbridgeConfig::new(mock.url(), cfg.pose_topic.clone(), cfg.pose_type);
+    c.advertise = ros_out.advertisements();
+    c.backoff_initial = Duration::from_millis(50);
+    let client = RosbridgeClient::spawn(c).unwrap();
+    wait_for(&client, |e| matches!(e, ClientEvent::Connected { .. }));
+    let start = Instant::now();
+    let mut rounds = 0;
+    let mut dropped_once = false;
+    while start.elapsed() < Duration::from_secs(3) {
+        let now_ms = start.elapsed().as_millis() as u64;
+        let stamp = RosTime { sec: 1, nanosec: 0 };
+        let out = ros_out.poll(now_ms, stamp, Some((7, &blob)));
+        rounds += usize::from(!out.is_empty());
+        for p in out {
+            client.publish(&p.topic, p.msg);
+        }
+        if !dropped_once && start.elapsed() > Duration::from_millis(1500) {
+            dropped_once = true;
+            mock.drop_connections();
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    wait_for(
+        &client,
+        |e| matches!(e, ClientEvent::Connected { attempt } if *attempt >= 2),
+    );
+    client.publish("/not/advertised", serde_json::json!({"data": "x"}));
+    let (status, _) = wait_for(&client, |e| matches!(e, ClientEvent::Status { .. }));
+    assert!(
+        matches!(&status, ClientEvent::Status { level, msg, .. } if level == "error" && msg.contains("/not/advertised")),
+        "{status:?}"
+    );
+    let stats = client.publish_stats();
+    client.stop();
+
+    let ads = mock.advertised();
+    for (topic, ty) in [
+        ("/swarmrank/ranking", "std_msgs/msg/String"),
+        (
+            "/swarmrank/estimates_markers",
+            "visualization_msgs/msg/MarkerArray",
+        ),
+    ] {
+        let times = ads.iter().filter(|a| a.0 == topic && a.1 == ty).count();
+        assert!(
+            times >= 2,
+            "{topic} advertised {times} times (reconnect): {ads:?}"
+        );
+    }
+    // Rounds the publisher made; what reached the mock is at most that (a few are lost to
+    // the reconnect, counted as dropped) and never above the rate.
+    assert!(rounds as f64 <= 4.0 * 3.0 + 1.0, "{rounds} rounds");
+    let strings = mock.published("/swarmrank/ranking");
+    let arrays = mock.published("/swarmrank/estimates_markers");
+    assert!(
+        strings.len() >= 4 && arrays.len() >= 4,
+        "{} {}",
+        strings.len(),
+        arrays.len()
+    );
+    assert!(strings.len() <= rounds && arrays.len() <= rounds);
+    assert_eq!(
+        stats.sent + stats.dropped,
+        2 * rounds as u64 + 1,
+        "{stats:?}"
+    );
+    let span = (strings.last().unwrap().at - strings[0].at).as_secs_f64();
+    assert!(
+        strings.len() as f64 <= 4.0 * span + 1.0,
+        "{} in {span} s",
+        strings.len()
+    );
+    let (want_ranking, want_unknown) = rank_order(&est);
+    for s in &strings {
+        let doc: serde_json::Value =
+            serde_json::from_str(s.msg["data"].as_str().expect("a String's data")).unwrap();
+        let ranking: Vec<usize> = serde_json::from_value(doc["ranking"].clone()).unwrap();
+        let unknown: Vec<usize> = serde_json::from_value(doc["unknown"].clone()).unwrap();
+        assert_eq!(
+            (ranking, unknown),
+            (want_ranking.clone(), want_unknown.clone())
+        );
+        assert_eq!(doc["step"], 7);
+    }
+    for a in &arrays {
+        let markers = a.msg["markers"].as_array().unwrap();
+        assert_eq!(markers.len(), 2 * n, "a sphere and a label per node");
+        let spheres = markers.iter().filter(|m| m["type"] == SPHERE).count();
+        assert_eq!(spheres, n);
+    }
+    mock.stop();
 }

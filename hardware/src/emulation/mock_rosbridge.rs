@@ -4,6 +4,10 @@
 //! publishes the pose topic (Odometry or PoseWithCovarianceStamped, ROS 1 or ROS 2 style) at
 //! a set rate to every client subscribed to it.
 //!
+//! It records what clients advertise and what they publish on topics other than the goal
+//! topic ([`MockRosbridge::advertised`], [`MockRosbridge::published`]; the newest
+//! [`MockRosbridge::RECORD_LIMIT`] publishes), so tests can check what a client sent to ROS.
+//!
 //! Test hooks (rover.md 4.6): a subscribe to an unknown topic gets an error `status`; a
 //! `status` warning can be injected every N pose messages; covariances can carry bare `NaN`
 //! tokens; publishing can be paused (stale pose); all connections can be dropped (reconnect).
@@ -64,6 +68,21 @@ impl Default for MockRosbridgeConfig {
     }
 }
 
+/// A `publish` a client sent on a topic other than the goal topic.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordedPublish {
+    /// Since the mock started.
+    pub at: Duration,
+    pub topic: String,
+    pub msg: serde_json::Value,
+}
+
+#[derive(Debug, Default)]
+struct Recorded {
+    advertised: Vec<(String, String)>,
+    published: std::collections::VecDeque<RecordedPublish>,
+}
+
 #[derive(Debug, Clone, Copy, Default)]
 struct Rover {
     yaw: f64,
@@ -78,6 +97,8 @@ pub struct MockStats {
     pub subscribes: AtomicU64,
     pub advertises: AtomicU64,
     pub goals: AtomicU64,
+    /// Publishes on other topics than the goal topic (all of them, also those no longer kept).
+    pub publishes: AtomicU64,
     pub poses_sent: AtomicU64,
     pub errors_sent: AtomicU64,
 }
@@ -91,6 +112,8 @@ struct Shared {
     /// Bumped by [`MockRosbridge::drop_connections`]; sessions of an older generation end.
     generation: AtomicU64,
     stats: MockStats,
+    started: Instant,
+    recorded: Mutex<Recorded>,
 }
 
 /// A running mock server.
@@ -130,6 +153,8 @@ impl MockRosbridge {
             publishing: AtomicBool::new(true),
             generation: AtomicU64::new(0),
             stats: MockStats::default(),
+            started: Instant::now(),
+            recorded: Mutex::new(Recorded::default()),
         });
         let s1 = shared.clone();
         let accept = std::thread::Builder::new()
@@ -167,6 +192,24 @@ impl MockRosbridge {
 
     pub fn stats(&self) -> &MockStats {
         &self.shared.stats
+    }
+
+    /// Publishes kept by [`MockRosbridge::published`]: the newest ones, bounded memory.
+    pub const RECORD_LIMIT: usize = 4096;
+
+    /// Every `advertise` received, `(topic, type)`, in order (reconnects advertise again).
+    pub fn advertised(&self) -> Vec<(String, String)> {
+        lock(&self.shared.recorded).advertised.clone()
+    }
+
+    /// The publishes received on `topic` (not the goal topic), oldest first.
+    pub fn published(&self, topic: &str) -> Vec<RecordedPublish> {
+        lock(&self.shared.recorded)
+            .published
+            .iter()
+            .filter(|p| p.topic == topic)
+            .cloned()
+            .collect()
     }
 
     /// Pauses or resumes pose publishing (the client should then report a stale pose).
@@ -295,6 +338,8 @@ fn pose_text(shared: &Shared) -> String {
 struct Session {
     ws: WebSocket<TcpStream>,
     subscribed: bool,
+    /// Topics this connection advertised: a publish elsewhere (but the goal) is an error.
+    advertised: Vec<String>,
 }
 
 impl Session {
@@ -326,6 +371,7 @@ fn session(stream: TcpStream, shared: Arc<Shared>) {
     let mut s = Session {
         ws,
         subscribed: false,
+        advertised: Vec::new(),
     };
     let period = Duration::from_secs_f64(1.0 / shared.config.rate_hz.max(0.1));
     let mut next = Instant::now();
@@ -435,11 +481,32 @@ fn handle_op(s: &mut Session, shared: &Shared, text: &str) -> bool {
                 );
             }
             shared.stats.advertises.fetch_add(1, Ordering::Relaxed);
+            if !s.advertised.contains(&topic) {
+                s.advertised.push(topic.clone());
+            }
+            lock(&shared.recorded).advertised.push((topic, type_name));
             true
         }
-        ClientOp::Unadvertise { .. } => true,
+        ClientOp::Unadvertise { topic, .. } => {
+            s.advertised.retain(|t| *t != topic);
+            true
+        }
         ClientOp::Publish { id, topic, msg } => {
             if topic != c.goal_topic {
+                if !s.advertised.contains(&topic) {
+                    let m = format!("publish on {topic}, which this client did not advertise");
+                    return error(s, m, id.as_deref());
+                }
+                shared.stats.publishes.fetch_add(1, Ordering::Relaxed);
+                let mut r = lock(&shared.recorded);
+                if r.published.len() >= MockRosbridge::RECORD_LIMIT {
+                    r.published.pop_front();
+                }
+                r.published.push_back(RecordedPublish {
+                    at: shared.started.elapsed(),
+                    topic,
+                    msg,
+                });
                 return true;
             }
             match parse_goal(&msg) {
@@ -476,6 +543,8 @@ mod tests {
             publishing: AtomicBool::new(true),
             generation: AtomicU64::new(0),
             stats: MockStats::default(),
+            started: Instant::now(),
+            recorded: Mutex::new(Recorded::default()),
         };
         let t = pose_text(&shared);
         assert_eq!(t.matches("NaN").count(), 6, "{t}");

@@ -7,4 +7,4 @@ pub mod mock_rosbridge;
 pub use fake_xbee::{
     FakeXbee, FakeXbeeConfig, FakeXbeeStats, Firmware, RssiField, SharedPosition, pty_pair,
 };
-pub use mock_rosbridge::{MockRosbridge, MockRosbridgeConfig, MockStats};
+pub use mock_rosbridge::{MockRosbridge, MockRosbridgeConfig, MockStats, RecordedPublish};

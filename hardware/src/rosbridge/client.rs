@@ -1,18 +1,21 @@
 //! The rosbridge v2 client: one thread that connects (plain `ws://`, no TLS), advertises the
-//! goal topic, subscribes to the pose topic, forwards poses and status messages, publishes goals,
-//! reports a stale pose, and reconnects with exponential backoff when the socket closes —
-//! re-advertising, re-subscribing and re-sending the latest goal. The message logic lives in
+//! goal topic (and any [`RosbridgeConfig::advertise`] topics), subscribes to the pose topic,
+//! forwards poses and status messages, publishes goals and other messages, reports a stale
+//! pose, and reconnects with exponential backoff when the socket closes — re-advertising,
+//! re-subscribing and re-sending the latest goal. Other messages are not queued while
+//! disconnected (they are state, the next one supersedes them): they are dropped and counted. The message logic lives in
 //! [`super::msg`] and the timing in [`super::timing`]; this file only does the I/O.
 
 use std::io;
 use std::net::{TcpStream, ToSocketAddrs};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{self, Receiver, Sender};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
+use serde_json::Value;
 use thiserror::Error;
 use tungstenite::{Message, WebSocket};
 
@@ -34,6 +37,9 @@ pub struct RosbridgeConfig {
     /// the topic does not exist yet).
     pub send_type: bool,
     pub goal_topic: String,
+    /// Further topics to advertise on every connection, `(topic, type)`, for
+    /// [`RosbridgeClient::publish`].
+    pub advertise: Vec<(String, String)>,
     /// Minimum time between pose messages, ms (0 = every message).
     pub throttle_ms: u32,
     /// A pose older than this is stale.
@@ -62,6 +68,7 @@ impl RosbridgeConfig {
             distro: RosDistro::Ros2,
             send_type: true,
             goal_topic: "/goal_pose".into(),
+            advertise: Vec::new(),
             throttle_ms: 0,
             stale_after: Duration::from_secs(1),
             backoff_initial: Duration::from_millis(100),
@@ -177,6 +184,21 @@ pub enum ClientEvent {
 
 enum Command {
     Goal(Goal),
+    Publish { topic: String, msg: Value },
+}
+
+/// What became of [`RosbridgeClient::publish`] messages.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct PublishStats {
+    pub sent: u64,
+    /// Given while disconnected (or the send failed): not queued.
+    pub dropped: u64,
+}
+
+#[derive(Debug, Default)]
+struct PublishCounters {
+    sent: AtomicU64,
+    dropped: AtomicU64,
 }
 
 /// A running client.
@@ -186,6 +208,7 @@ pub struct RosbridgeClient {
     stop: Arc<AtomicBool>,
     thread: Option<JoinHandle<()>>,
     started: Instant,
+    published: Arc<PublishCounters>,
 }
 
 impl RosbridgeClient {
@@ -195,6 +218,7 @@ impl RosbridgeClient {
         let (ctx, crx) = mpsc::channel();
         let (etx, erx) = mpsc::channel();
         let stop = Arc::new(AtomicBool::new(false));
+        let published = Arc::new(PublishCounters::default());
         let started = config.epoch.unwrap_or_else(Instant::now);
         let worker = Worker {
             backoff: Backoff::new(config.backoff_initial, config.backoff_max, 2.0),
@@ -210,6 +234,7 @@ impl RosbridgeClient {
             started,
             latest_goal: None,
             attempts: 0,
+            published: published.clone(),
         };
         let thread = std::thread::Builder::new()
             .name("rosbridge-client".into())
@@ -221,6 +246,7 @@ impl RosbridgeClient {
             stop,
             thread: Some(thread),
             started,
+            published,
         })
     }
 
@@ -233,6 +259,25 @@ impl RosbridgeClient {
     /// re-sent after every reconnect.
     pub fn send_goal(&self, goal: Goal) {
         let _ = self.commands.send(Command::Goal(goal));
+    }
+
+    /// Publishes `msg` on `topic` (one of [`RosbridgeConfig::advertise`]) if connected; else
+    /// the message is dropped and counted ([`RosbridgeClient::publish_stats`]).
+    pub fn publish(&self, topic: &str, msg: Value) {
+        let c = Command::Publish {
+            topic: topic.to_owned(),
+            msg,
+        };
+        if self.commands.send(c).is_err() {
+            self.published.dropped.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+
+    pub fn publish_stats(&self) -> PublishStats {
+        PublishStats {
+            sent: self.published.sent.load(Ordering::Relaxed),
+            dropped: self.published.dropped.load(Ordering::Relaxed),
+        }
     }
 
     pub fn events(&self) -> &Receiver<ClientEvent> {
@@ -272,6 +317,12 @@ struct Worker {
     stale: StaleMonitor,
     latest_goal: Option<Goal>,
     attempts: u64,
+    published: Arc<PublishCounters>,
+}
+
+/// The advertise/publish id of an extra topic.
+fn out_id(topic: &str) -> String {
+    format!("swarmrank:out:{topic}")
 }
 
 const SUB_ID: &str = "swarmrank:pose";
@@ -315,18 +366,36 @@ impl Worker {
         let end = Instant::now() + d;
         while !self.stop.load(Ordering::Relaxed) && Instant::now() < end {
             std::thread::sleep(self.config.poll_interval.min(Duration::from_millis(20)));
-            self.take_commands();
+            self.drop_commands();
             self.check_stale();
         }
     }
 
-    fn take_commands(&mut self) -> Vec<Goal> {
-        let mut goals = Vec::new();
-        while let Ok(Command::Goal(g)) = self.commands.try_recv() {
-            self.latest_goal = Some(g.clone());
-            goals.push(g);
+    /// Drains the command queue: the texts to send, in order, each with whether it is an
+    /// extra publish (counted in [`PublishStats`]) rather than a goal (whose latest is kept
+    /// and re-sent on every connection).
+    fn take_commands(&mut self) -> Vec<(String, bool)> {
+        let mut texts = Vec::new();
+        while let Ok(c) = self.commands.try_recv() {
+            match c {
+                Command::Goal(g) => {
+                    texts.push((self.goal_text(&g), false));
+                    self.latest_goal = Some(g);
+                }
+                Command::Publish { topic, msg } => {
+                    texts.push((msg::publish(Some(&out_id(&topic)), &topic, msg), true));
+                }
+            }
         }
-        goals
+        texts
+    }
+
+    /// While disconnected: goals are remembered, other publishes dropped and counted.
+    fn drop_commands(&mut self) {
+        let dropped = self.take_commands().iter().filter(|(_, p)| *p).count();
+        self.published
+            .dropped
+            .fetch_add(dropped as u64, Ordering::Relaxed);
     }
 
     fn check_stale(&mut self) {
@@ -383,7 +452,7 @@ impl Worker {
     fn session(&mut self, mut ws: WebSocket<TcpStream>) -> String {
         let c = &self.config;
         let type_name = c.pose_type.type_name(c.distro);
-        let setup = [
+        let mut setup = vec![
             msg::advertise(ADV_ID, &c.goal_topic, &msg::pose_stamped_type(c.distro)),
             msg::subscribe(
                 SUB_ID,
@@ -392,12 +461,16 @@ impl Worker {
                 c.throttle_ms,
             ),
         ];
+        for (topic, type_name) in &c.advertise {
+            setup.push(msg::advertise(&out_id(topic), topic, type_name));
+        }
         for t in setup {
             if let Err(e) = Self::send(&mut ws, t) {
                 return e;
             }
         }
-        self.take_commands();
+        // Publishes given before the topics were advertised go; the latest goal is re-sent.
+        self.drop_commands();
         if let Some(g) = self.latest_goal.clone()
             && let Err(e) = Self::send(&mut ws, self.goal_text(&g))
         {
@@ -418,9 +491,16 @@ impl Worker {
                 let _ = ws.flush();
                 return "stopped".into();
             }
-            for g in self.take_commands() {
-                let text = self.goal_text(&g);
-                if let Err(e) = Self::send(&mut ws, text) {
+            for (text, counted) in self.take_commands() {
+                let sent = Self::send(&mut ws, text);
+                if counted {
+                    let c = &self.published;
+                    match sent {
+                        Ok(()) => c.sent.fetch_add(1, Ordering::Relaxed),
+                        Err(_) => c.dropped.fetch_add(1, Ordering::Relaxed),
+                    };
+                }
+                if let Err(e) = sent {
                     return e;
                 }
             }

@@ -10,7 +10,8 @@ pub mod timing;
 pub mod viz;
 
 pub use client::{
-    ClientEvent, PoseUpdate, RosbridgeClient, RosbridgeConfig, RosbridgeError, WsUrl, parse_ws_url,
+    ClientEvent, PoseUpdate, PublishStats, RosbridgeClient, RosbridgeConfig, RosbridgeError, WsUrl,
+    parse_ws_url,
 };
 pub use msg::{Goal, PoseMsgType, PoseSample, RosDistro, RosTime};
 pub use timing::{Backoff, Freshness, StaleMonitor};
