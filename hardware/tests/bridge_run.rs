@@ -1,5 +1,6 @@
 //! `swarmrank-bridge run` on one emulated rover: the bridge restarts an agent that was killed
-//! (SIGKILL) and the patrol goes on; a bad configuration is refused naming its key; the
+//! (SIGKILL) and the patrol goes on; it publishes the agent's ranking and estimates back to
+//! ROS (`[ros_out]`) at its bounded rate; a bad configuration is refused naming its key; the
 //! example configuration is accepted. Every process is reaped and the rover's iceoryx2
 //! prefix leaves nothing in `/dev/shm` but its management file.
 //!
@@ -216,6 +217,153 @@ fn a_killed_agent_is_restarted_and_the_patrol_goes_on() {
     assert_eq!(s["measurements"], rows["measurements"], "{s}");
     assert_eq!(s["arrivals"], rows["arrivals"], "{s}");
     assert_eq!(s["measurements"], measurements(&trials) as u64, "{s}");
+    fake.stop();
+    mock.stop();
+    drop(slave);
+    let left: Vec<String> = shm_files(&prefix)
+        .into_iter()
+        .filter(|f| !is_management_file(f))
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
+}
+
+/// The rover's ros_out end to end: the real bridge, its agent and the emulated rover; the
+/// mock rosbridge records what arrives on the two topics.
+#[test]
+fn the_bridge_publishes_the_agents_ranking_and_markers_to_ros() {
+    let agent = agent_bin();
+    let graph = embedded::load("lobby").unwrap().graph;
+    let n = graph.node_count();
+    let root = tempfile::tempdir().unwrap();
+    let trials = root.path().join("trials");
+    let name = format!("rosout{}", std::process::id());
+    let prefix = format!("sr_{name}_r0_");
+    remove_shm_files(&prefix);
+    let position = SharedPosition::default();
+    let mock = MockRosbridge::start_with_position(
+        MockRosbridgeConfig {
+            pose_type: PoseMsgType::Odometry,
+            speed_mps: 2.0,
+            start: (graph.node(3).x, graph.node(3).y + 0.5),
+            ..MockRosbridgeConfig::default()
+        },
+        position.clone(),
+    )
+    .unwrap();
+    let (master, slave) = pty_pair().unwrap();
+    let port = slave.name().unwrap();
+    let p = position.clone();
+    let fake = FakeXbee::spawn(
+        Box::new(master),
+        FakeXbeeConfig::default(),
+        |x: f64, y: f64| Some(-40.0 - 2.0 * (x - 10.0).hypot(y - 7.0)),
+        move || p.get(),
+    )
+    .unwrap();
+    let cfg = root.path().join("bridge.toml");
+    std::fs::write(
+        &cfg,
+        format!(
+            "[serial]\nport = \"{port}\"\n\n[rosbridge]\nurl = \"{url}\"\npose_topic = \
+             \"/merged_odom\"\npose_type = \"odometry\"\n\n[ros_out]\nrate_hz = 2.0\n\n\
+             [arrival]\nradius_m = 0.3\ndwell_s = 0.5\n\n[patrol]\nspeed_mps = 2.0\n\n[swarm]\n\
+             name = \"{name}\"\n\n[agent]\nbinary = \"{agent}\"\n\n[trial]\ndir = \"{trials}\"\n",
+            url = mock.url(),
+            agent = agent.display(),
+            trials = trials.display()
+        ),
+    )
+    .unwrap();
+    let started = Instant::now();
+    let child = Command::new(bridge_bin())
+        .args(["run", "--config"])
+        .arg(&cfg)
+        .current_dir(root.path())
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let bridge_pid = child.id();
+    let mut procs = Procs {
+        bridge: Some(child),
+        agents: Vec::new(),
+        prefix: prefix.clone(),
+    };
+    let ranking_topic = "/swarmrank/ranking";
+    let ranked = |m: &serde_json::Value| {
+        serde_json::from_str::<serde_json::Value>(m["data"].as_str().unwrap_or(""))
+            .is_ok_and(|d| d["ranking"].as_array().is_some_and(|r| r.len() >= 2))
+    };
+    assert!(
+        wait_until(Duration::from_secs(90), || mock
+            .published(ranking_topic)
+            .iter()
+            .any(|p| ranked(&p.msg))),
+        "no ranking with two known nodes was published"
+    );
+    procs.agents.extend(children_of(bridge_pid));
+    signal(bridge_pid, 2);
+    let mut b = procs.bridge.take().unwrap();
+    let status = b.wait().unwrap();
+    let ran_s = started.elapsed().as_secs_f64();
+    let mut out = String::new();
+    if let Some(mut so) = b.stdout.take() {
+        use std::io::Read;
+        let _ = so.read_to_string(&mut out);
+    }
+    assert!(status.success(), "{status}");
+    let s: serde_json::Value = serde_json::from_str(out.trim()).expect(&out);
+    let rounds = s["ros_out"]["rounds"].as_u64().unwrap();
+    assert_eq!(s["ros_out"]["telemetry_dropped"], 0, "{s}");
+    assert!(rounds >= 1, "{s}");
+    assert!(
+        rounds as f64 <= 2.0 * ran_s + 1.0,
+        "{rounds} rounds in {ran_s} s"
+    );
+
+    let ads = mock.advertised();
+    for (topic, ty) in [
+        (ranking_topic, "std_msgs/msg/String"),
+        (
+            "/swarmrank/estimates_markers",
+            "visualization_msgs/msg/MarkerArray",
+        ),
+    ] {
+        assert!(ads.iter().any(|a| a.0 == topic && a.1 == ty), "{ads:?}");
+    }
+    let strings = mock.published(ranking_topic);
+    let arrays = mock.published("/swarmrank/estimates_markers");
+    assert!(!strings.is_empty() && strings.len() as u64 <= rounds, "{s}");
+    assert!(!arrays.is_empty() && arrays.len() as u64 <= rounds, "{s}");
+    let mut last_step = 0;
+    for p in &strings {
+        let doc: serde_json::Value = serde_json::from_str(p.msg["data"].as_str().unwrap()).unwrap();
+        assert_eq!(doc["robot"], 0);
+        assert_eq!(doc["estimator"], "gbp");
+        let step = doc["step"].as_u64().unwrap();
+        assert!(step >= last_step, "steps go forward");
+        last_step = step;
+        let ids = |k: &str| -> Vec<usize> { serde_json::from_value(doc[k].clone()).unwrap() };
+        let (ranking, unknown) = (ids("ranking"), ids("unknown"));
+        // Every node exactly once: ranked or Unknown, and a patrol node of the map.
+        let mut all: Vec<usize> = ranking.iter().chain(&unknown).copied().collect();
+        all.sort_unstable();
+        assert_eq!(all, (0..n).collect::<Vec<_>>(), "{doc}");
+        let nodes = doc["nodes"].as_array().unwrap();
+        let mean = |i: usize| nodes[i]["mean"].as_f64();
+        assert!(
+            ranking.windows(2).all(|w| mean(w[0]) >= mean(w[1])),
+            "{doc}"
+        );
+        assert!(unknown.iter().all(|&i| mean(i).is_none()), "{doc}");
+    }
+    for a in &arrays {
+        let markers = a.msg["markers"].as_array().unwrap();
+        assert_eq!(markers.len(), 2 * n);
+        assert!(markers.iter().all(|m| m["header"]["frame_id"] == "map"));
+    }
+    assert!(procs.agents.iter().all(|&p| !alive(p)));
     fake.stop();
     mock.stop();
     drop(slave);

@@ -331,8 +331,9 @@ fn ros_out_advertises_and_publishes_ranking_and_markers_at_the_bounded_rate() {
             "{topic} advertised {times} times (reconnect): {ads:?}"
         );
     }
-    // Rounds the publisher made; what reached the mock is at most that (a few are lost to
-    // the reconnect, counted as dropped) and never above the rate.
+    // Rounds the publisher made on the test's clock (3 s) are within the rate; what reached
+    // the mock is at most that (a few are lost to the reconnect, counted as dropped). Arrival
+    // times are not compared with the rate: socket jitter is not the publisher's doing.
     assert!(rounds as f64 <= 4.0 * 3.0 + 1.0, "{rounds} rounds");
     let strings = mock.published("/swarmrank/ranking");
     let arrays = mock.published("/swarmrank/estimates_markers");
@@ -347,12 +348,6 @@ fn ros_out_advertises_and_publishes_ranking_and_markers_at_the_bounded_rate() {
         stats.sent + stats.dropped,
         2 * rounds as u64 + 1,
         "{stats:?}"
-    );
-    let span = (strings.last().unwrap().at - strings[0].at).as_secs_f64();
-    assert!(
-        strings.len() as f64 <= 4.0 * span + 1.0,
-        "{} in {span} s",
-        strings.len()
     );
     let (want_ranking, want_unknown) = rank_order(&est);
     for s in &strings {

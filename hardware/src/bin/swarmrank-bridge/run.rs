@@ -9,7 +9,9 @@
 //! 3. Opens the XBee and the rosbridge client on one clock, starts the agent child, and loops:
 //!    readings and poses into the [`ArrivalDetector`] and the recorder, observations into
 //!    the [`WorldLink`] (the world's realtime role), its frames to the agent and its goals to
-//!    rosbridge, supervising the agent (restart with backoff, dead-node cleanup).
+//!    rosbridge, supervising the agent (restart with backoff, dead-node cleanup), and
+//!    publishing the agent's ranking and estimates back to ROS at `ros_out.rate_hz`
+//!    ([`RosOut`]).
 //! 4. On SIGTERM/SIGINT: stops feeding (and recording) visits and restarting the agent (a
 //!    Ctrl-C to the process group stops it too), keeps ticking for `STOP_GRACE` so the agent
 //!    absorbs its peers' last messages (and reports them in its telemetry), sends `Stop`,
@@ -31,10 +33,10 @@ use swarmrank_agent::transport::memory::LinkRole;
 use swarmrank_agent::transport::{Transport, Wake, supervise};
 use swarmrank_hardware::bridge::swarm_config::{iox_prefix, run_id};
 use swarmrank_hardware::bridge::{
-    ArrivalDetector, BridgeConfig, Observation, Output, RestartPolicy, WorldLink, goal_for_node,
-    launch_spec,
+    ArrivalDetector, BridgeConfig, Observation, Output, RestartPolicy, RosOut, WorldLink,
+    goal_for_node, launch_spec,
 };
-use swarmrank_hardware::rosbridge::{ClientEvent, RosbridgeClient};
+use swarmrank_hardware::rosbridge::{ClientEvent, RosTime, RosbridgeClient};
 use swarmrank_hardware::serial::{LinkEvent, XbeeLink};
 use swarmrank_hardware::trial::{
     FolderRecorder, RecorderOptions, RssiOrigin, TrialMeta, create_trial_folder, utc_string,
@@ -159,8 +161,10 @@ pub fn run(config_path: &Path) -> Result<()> {
     let mut serial_cfg = config.serial_config();
     serial_cfg.epoch = Some(epoch);
     let link = XbeeLink::open(serial_cfg)?;
+    let mut ros_out = RosOut::new(&config.ros_out, config.rosbridge.distro, graph, robot);
     let mut rb_cfg = config.rosbridge_config();
     rb_cfg.epoch = Some(epoch);
+    rb_cfg.advertise = ros_out.advertisements();
     let client = RosbridgeClient::spawn(rb_cfg)?;
     let mut detector = ArrivalDetector::new(graph, config.arrival_params())?;
     let mut world = WorldLink::new(graph, robot as u16, run_id(&config.swarm));
@@ -198,6 +202,17 @@ pub fn run(config_path: &Path) -> Result<()> {
         if peers.is_some() { " and --peers" } else { "" },
         dir.display()
     );
+    let ro = &config.ros_out;
+    if ro.enabled {
+        eprintln!(
+            "swarmrank-bridge: ros_out: {} estimates at <= {} Hz on {} and {} (frame {})",
+            ro.estimator.kind().as_str(),
+            ro.rate_hz,
+            ro.ranking_topic,
+            ro.markers_topic,
+            ro.frame_id
+        );
+    }
 
     let hz = config.agent.tick_hz;
     let goal_frame = config.rosbridge.goal_frame.clone();
@@ -347,6 +362,10 @@ pub fn run(config_path: &Path) -> Result<()> {
                 break;
             }
         }
+        let now_ms = epoch.elapsed().as_millis() as u64;
+        for p in ros_out.poll(now_ms, wall_stamp(), world.telemetry_bytes()) {
+            client.publish(&p.topic, p.msg);
+        }
         if last_flush.elapsed() >= flush_every {
             last_flush = Instant::now();
             finish_some(&mut recorder, &world, &mut counts);
@@ -366,6 +385,7 @@ pub fn run(config_path: &Path) -> Result<()> {
     drop(ep);
     let _ = cleanup_dead_nodes(&iox_cfg);
     let serial = link.stop();
+    let published = client.publish_stats();
     client.stop();
     finish_some(&mut recorder, &world, &mut counts);
     let trial_meta = recorder.finish()?;
@@ -391,6 +411,14 @@ pub fn run(config_path: &Path) -> Result<()> {
         "agent_final": world.final_stats().is_some(),
         "agent_journal": journal_dir.is_some(),
         "frames_dropped": s.frames_dropped,
+        // Publish rounds (one message per topic each), refused telemetry, and the messages
+        // rosbridge was given or that were dropped while it was unreachable.
+        "ros_out": {
+            "rounds": ros_out.stats().rounds,
+            "telemetry_dropped": ros_out.stats().telemetry_dropped,
+            "sent": published.sent,
+            "dropped": published.dropped,
+        },
         "record_errors": counts.record_errors,
         "serial_frames": serial.decoder.frames,
         "rows": trial_meta.counts,
@@ -407,6 +435,18 @@ pub fn run(config_path: &Path) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// The wall-clock time, for the headers of what goes to ROS (the rover's ROS clock is its
+/// system clock).
+fn wall_stamp() -> RosTime {
+    let d = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .unwrap_or_default();
+    RosTime {
+        sec: d.as_secs() as i64,
+        nanosec: d.subsec_nanos(),
+    }
 }
 
 /// Flushes the CSVs and rewrites `agent_estimates.csv` from the latest telemetry.
