@@ -171,7 +171,7 @@ fn check_config(file: &Path) -> Result<()> {
     let (agent_bin, _, peers) =
         agent_child::agent_setup(&config).with_context(|| format!("in {}", file.display()))?;
     println!(
-        "{}: ok (serial {} at {} baud, {}, rssi {:?}; rosbridge {} pose {} -> goals {}; map {} with {} nodes; agent {}{})",
+        "{}: ok (serial {} at {} baud, {}, rssi {:?}; rosbridge {} pose {} -> goals {}; {}; map {} with {} nodes; agent {}{})",
         file.display(),
         config.serial.port,
         config.serial.baud,
@@ -180,6 +180,7 @@ fn check_config(file: &Path) -> Result<()> {
         config.rosbridge.url,
         config.rosbridge.pose_topic,
         config.rosbridge.goal_topic,
+        ros_out_summary(&config),
         map.name,
         map.graph.node_count(),
         agent_bin.display(),
@@ -188,6 +189,22 @@ fn check_config(file: &Path) -> Result<()> {
             .unwrap_or_default()
     );
     Ok(())
+}
+
+/// `ros_out` in one phrase: what `run` will publish, or that it will not.
+fn ros_out_summary(config: &BridgeConfig) -> String {
+    let r = &config.ros_out;
+    if r.enabled {
+        format!(
+            "ros_out {} on {} and {} at <= {} Hz",
+            r.estimator.kind().as_str(),
+            r.ranking_topic,
+            r.markers_topic,
+            r.rate_hz
+        )
+    } else {
+        "ros_out off".into()
+    }
 }
 
 fn main() -> Result<()> {

@@ -202,17 +202,7 @@ pub fn run(config_path: &Path) -> Result<()> {
         if peers.is_some() { " and --peers" } else { "" },
         dir.display()
     );
-    let ro = &config.ros_out;
-    if ro.enabled {
-        eprintln!(
-            "swarmrank-bridge: ros_out: {} estimates at <= {} Hz on {} and {} (frame {})",
-            ro.estimator.kind().as_str(),
-            ro.rate_hz,
-            ro.ranking_topic,
-            ro.markers_topic,
-            ro.frame_id
-        );
-    }
+    eprintln!("swarmrank-bridge: {}", crate::ros_out_summary(&config));
 
     let hz = config.agent.tick_hz;
     let goal_frame = config.rosbridge.goal_frame.clone();
