@@ -5,7 +5,7 @@
 //! order of first use, which is itself deterministic). Chunks are LZ4-compressed: zstd
 //! shrinks more but costs more time per step than the run itself at lockstep speed.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
 use std::io::{BufWriter, Seek, Write};
 use std::path::{Path, PathBuf};
@@ -26,10 +26,24 @@ pub struct RecordStats {
     pub payload_bytes: u64,
 }
 
+/// A topic named by a robot or an estimator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+enum TopicKey {
+    Pose(u32),
+    State(u32),
+    RobotEstimates(u32, u32),
+    Collective(u32),
+    Ranking(u32),
+    Nodes(u32),
+    Metrics(u32),
+}
+
 pub struct McapRecorder<W: Write + Seek> {
     writer: mcap::Writer<W>,
     /// Topic → channel id.
     channels: BTreeMap<String, u16>,
+    /// Per-robot and per-estimator topics → channel id, so no topic is formatted per message.
+    keyed: HashMap<TopicKey, u16>,
     /// Schema name → schema id.
     schemas: BTreeMap<String, u16>,
     scene: Option<Scene>,
@@ -61,6 +75,7 @@ impl<W: Write + Seek> McapRecorder<W> {
         Ok(McapRecorder {
             writer: options.create(out)?,
             channels: BTreeMap::new(),
+            keyed: HashMap::new(),
             schemas: BTreeMap::new(),
             scene: None,
             truth_range: (0.0, 1.0),
@@ -131,6 +146,28 @@ impl<W: Write + Seek> McapRecorder<W> {
         self.put(id, log_time)
     }
 
+    /// [`Self::write`] on a keyed topic, whose name `topic` makes only the first time.
+    fn write_keyed<T: Encode>(
+        &mut self,
+        key: TopicKey,
+        topic: impl FnOnce() -> String,
+        log_time: u64,
+        m: &T,
+    ) -> Result<(), RecordError> {
+        let id = match self.keyed.get(&key) {
+            Some(&id) => id,
+            None => {
+                let id = self.channel(&topic(), T::get_schema(), &T::get_message_encoding())?;
+                self.keyed.insert(key, id);
+                id
+            }
+        };
+        self.buf.clear();
+        m.encode(&mut self.buf)
+            .map_err(|e| RecordError::Encode(e.to_string()))?;
+        self.put(id, log_time)
+    }
+
     /// One JSON message (the scene and the report: read once, by people too).
     fn write_json<T: serde::Serialize>(
         &mut self,
@@ -161,7 +198,8 @@ impl<W: Write + Seek> McapRecorder<W> {
             self.write(topics::ROBOTS, t, &fx::robots_scene(&f.robots, t))?;
         }
         for r in &f.robots {
-            self.write(&topics::robot_pose(r.robot), t, &fx::robot_pose(r, t))?;
+            let pose = fx::robot_pose(r, t);
+            self.write_keyed(TopicKey::Pose(r.robot), || topics::robot_pose(r.robot), t, &pose)?;
             let state = msg::RobotState {
                 step: f.step,
                 robot: r.robot,
@@ -170,7 +208,8 @@ impl<W: Write + Seek> McapRecorder<W> {
                 target: r.target,
                 alive: r.alive,
             };
-            self.write(&topics::robot_state(r.robot), t, &state)?;
+            let topic = || topics::robot_state(r.robot);
+            self.write_keyed(TopicKey::State(r.robot), topic, t, &state)?;
         }
         for v in &f.visits {
             let visit = msg::Visit {
@@ -183,7 +222,8 @@ impl<W: Write + Seek> McapRecorder<W> {
             self.write(topics::VISITS, t, &visit)?;
         }
         for e in &f.estimates {
-            self.estimates(f.step, t, e)?;
+            let k = self.estimator_index(&e.estimator);
+            self.estimates(f.step, t, k, e)?;
         }
         for m in &f.metrics {
             let metrics = msg::Metrics {
@@ -196,7 +236,8 @@ impl<W: Write + Seek> McapRecorder<W> {
                 kendall: or_nan(m.kendall),
                 topk_precision: or_nan(m.topk_precision),
             };
-            self.write(&topics::metrics(&m.estimator), t, &metrics)?;
+            let k = self.estimator_index(&m.estimator);
+            self.write_keyed(TopicKey::Metrics(k), || topics::metrics(&m.estimator), t, &metrics)?;
         }
         for e in &f.events {
             self.write(topics::LOG, t, &fx::log_message(e, t))?;
@@ -204,24 +245,39 @@ impl<W: Write + Seek> McapRecorder<W> {
         Ok(())
     }
 
-    fn estimates(&mut self, step: u64, t: u64, e: &EstimatorFrame) -> Result<(), RecordError> {
+    /// The estimator's index in the scene (topics are keyed by it); unknown names get one
+    /// past the scene's.
+    fn estimator_index(&self, name: &str) -> u32 {
+        let list = self.scene.as_ref().map_or(&[][..], |s| s.estimators.as_slice());
+        let i = list.iter().position(|e| e == name).unwrap_or(list.len());
+        u32::try_from(i).unwrap_or(u32::MAX)
+    }
+
+    fn estimates(
+        &mut self,
+        step: u64,
+        t: u64,
+        k: u32,
+        e: &EstimatorFrame,
+    ) -> Result<(), RecordError> {
         let name = e.estimator.as_str();
         let coll = node_estimates(step, COLLECTIVE, name, &e.collective);
-        self.write(&topics::collective(name), t, &coll)?;
+        self.write_keyed(TopicKey::Collective(k), || topics::collective(name), t, &coll)?;
         let ranking = msg::Ranking {
             step,
             estimator: name.to_string(),
             nodes: e.ranking.clone(),
             unknown: e.unknown.clone(),
         };
-        self.write(&topics::ranking(name), t, &ranking)?;
+        self.write_keyed(TopicKey::Ranking(k), || topics::ranking(name), t, &ranking)?;
         if let Some(scene) = &self.scene {
             let update = fx::estimate_scene(scene, e, self.truth_range, t);
-            self.write(&topics::nodes(name), t, &update)?;
+            self.write_keyed(TopicKey::Nodes(k), || topics::nodes(name), t, &update)?;
         }
         for r in &e.robots {
             let m = node_estimates(step, r.robot, name, &r.values);
-            self.write(&topics::robot_estimates(r.robot, name), t, &m)?;
+            let topic = || topics::robot_estimates(r.robot, name);
+            self.write_keyed(TopicKey::RobotEstimates(r.robot, k), topic, t, &m)?;
         }
         Ok(())
     }

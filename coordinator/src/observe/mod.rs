@@ -12,6 +12,7 @@ pub mod observed_trace;
 pub mod scene;
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use anyhow::{Context, Result};
 use swarmrank_record::{Scene, StepFrame};
@@ -26,7 +27,7 @@ pub use scene::scene_of;
 /// Something that watches a run: given the scene first, then every closed step, then run.json.
 pub trait RunObserver {
     fn scene(&mut self, scene: &Scene) -> Result<()>;
-    fn step(&mut self, frame: &StepFrame) -> Result<()>;
+    fn step(&mut self, frame: &Arc<StepFrame>) -> Result<()>;
     /// The run's report as written to run.json (after the result folder is complete).
     fn finish(&mut self, report: &serde_json::Value) -> Result<()>;
 }
@@ -50,7 +51,7 @@ impl Observers {
         self.list.iter_mut().try_for_each(|o| o.scene(scene))
     }
 
-    pub fn step(&mut self, frame: &StepFrame) -> Result<()> {
+    pub fn step(&mut self, frame: &Arc<StepFrame>) -> Result<()> {
         self.list.iter_mut().try_for_each(|o| o.step(frame))
     }
 

@@ -48,7 +48,7 @@ impl TraceSink for ObservedTrace<'_> {
         if self.observers.is_empty() {
             return Ok(());
         }
-        let frame = self.builder.close(closed);
+        let frame = std::sync::Arc::new(self.builder.close(closed));
         self.observers.step(&frame)
     }
 }
