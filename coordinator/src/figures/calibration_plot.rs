@@ -9,7 +9,7 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::axis::{GRID_BOLD, GRID_LIGHT, tick_label};
 use super::font::{self, FAMILY};
-use super::palette;
+use super::style::{self, okabe_ito};
 
 const SIZE: (u32, u32) = (1000, 650);
 
@@ -53,7 +53,7 @@ pub fn draw_calibration(
     let mut chart = ChartBuilder::on(&root)
         .caption(
             "Pairwise mis-ordering probability against sensor noise",
-            (FAMILY, 26),
+            (FAMILY, style::TITLE_SIZE + 3),
         )
         .margin(20)
         .x_label_area_size(55)
@@ -63,16 +63,17 @@ pub fn draw_calibration(
         .configure_mesh()
         .x_desc("sensor noise standard deviation σ")
         .y_desc("mis-ordering probability (%)")
-        .label_style((FAMILY, 18))
-        .axis_desc_style((FAMILY, 20))
+        .label_style((FAMILY, style::TICK_SIZE + 1))
+        .axis_desc_style((FAMILY, style::AXIS_DESC_SIZE + 1))
         .bold_line_style(GRID_BOLD)
         .light_line_style(GRID_LIGHT)
         .x_label_formatter(&tick_label)
         .y_label_formatter(&tick_label)
         .draw()?;
 
-    let line = palette::category(0);
-    let mark = palette::category(3);
+    // Okabe–Ito blue line, vermillion circles: apart in colour and in shape.
+    let line = okabe_ito::BLUE;
+    let mark = okabe_ito::VERMILLION;
     chart
         .draw_series(LineSeries::new(curve.iter().copied(), line.stroke_width(3)))?
         .label("Monte Carlo estimate")
@@ -90,7 +91,7 @@ pub fn draw_calibration(
     // Labels sit below-right of their point (offsets in pixels, not data units): the curve
     // rises from the left, so that corner is clear. In the right quarter they flip to
     // above-left, the other clear corner, so they stay inside the plot.
-    let right = TextStyle::from((FAMILY, 16).into_font()).color(&BLACK);
+    let right = TextStyle::from((FAMILY, style::LEGEND_SIZE - 1).into_font()).color(&BLACK);
     let left = right.pos(Pos::new(HPos::Right, VPos::Bottom));
     let x_flip = 0.75 * x_max;
     chart.draw_series(table.iter().filter(|p| p.1 > 0.0).map(|&(s, p)| {
@@ -104,7 +105,7 @@ pub fn draw_calibration(
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::LowerRight)
-        .label_font((FAMILY, 18))
+        .label_font((FAMILY, style::LEGEND_SIZE))
         .background_style(WHITE.mix(0.9))
         .border_style(BLACK)
         .draw()?;

@@ -20,6 +20,7 @@ use swarmrank_agent::map::{MapFrame, MapMeta, OccupancyImage, PatrolGraph};
 
 use super::axis::tick_label;
 use super::font::{self, FAMILY};
+use super::style;
 use super::palette;
 
 /// Where an occupancy image sits in the map frame.
@@ -273,8 +274,8 @@ pub fn draw_map(path: &Path, pic: &MapPicture<'_>) -> anyhow::Result<()> {
         .y_desc("y (m)")
         .x_label_formatter(&tick_label)
         .y_label_formatter(&tick_label)
-        .label_style((FAMILY, 16))
-        .axis_desc_style((FAMILY, 18))
+        .label_style((FAMILY, style::TICK_SIZE))
+        .axis_desc_style((FAMILY, style::AXIS_DESC_SIZE))
         .draw()?;
 
     // Edges.
@@ -348,7 +349,7 @@ pub fn draw_map(path: &Path, pic: &MapPicture<'_>) -> anyhow::Result<()> {
         chart
             .configure_series_labels()
             .position(SeriesLabelPosition::UpperRight)
-            .label_font((FAMILY, 15))
+            .label_font((FAMILY, style::LEGEND_SIZE))
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK)
             .draw()?;
@@ -367,8 +368,8 @@ pub fn draw_map(path: &Path, pic: &MapPicture<'_>) -> anyhow::Result<()> {
         .disable_x_axis()
         .y_desc(pic.value_label)
         .y_label_formatter(&tick_label)
-        .label_style((FAMILY, 15))
-        .axis_desc_style((FAMILY, 17))
+        .label_style((FAMILY, style::TICK_SIZE))
+        .axis_desc_style((FAMILY, style::AXIS_DESC_SIZE))
         .draw()?;
     let steps = 200;
     bar.draw_series((0..steps).map(|i| {

@@ -1,23 +1,28 @@
 //! PNG figures, drawn with plotters' bitmap backend and an embedded font: the calibration
 //! curve (the paper's Figure 2), a picture of a map with its patrol graph, field and robot
 //! paths, the multi-panel median/IQR chart used by the sweep (Figure 3 layout), and the
-//! per-trial strip chart used by replay (Figure 5 layout).
+//! per-trial strip chart used by replay (Figure 5 layout). They share one look
+//! ([`style`]: colour-blind-safe palette, a marker per estimator, text sizes) and crowded
+//! figures are split into facets of at most six series per panel ([`facet`]).
 //!
 //! Every function takes plain data (no simulator types beyond the map) so figures can be
 //! redrawn from saved results.
 
 pub mod axis;
 pub mod calibration_plot;
+pub mod facet;
 pub mod font;
 pub mod map_picture;
 pub mod palette;
 pub mod series_plot;
 pub mod strip_plot;
+pub mod style;
 
 pub use calibration_plot::draw_calibration;
 pub use map_picture::{ImagePlacement, MapPicture, draw_map};
 pub use series_plot::{Layout, Panel, Series, XAxis, draw_panels, draw_panels_laid_out};
 pub use strip_plot::{StripGroup, StripPanel, draw_strips};
+pub use style::{Dash, Marker, SeriesStyle, StyleError};
 
 #[cfg(test)]
 pub(crate) mod test_util {

@@ -1,5 +1,5 @@
-//! Colours shared by the figures: a categorical palette for robots and series (the
-//! "tableau 10" set, readable on white and distinguishable in print), and the viridis map for
+//! Colours shared by the figures: a categorical palette for robots and generic series (the
+//! Okabe–Ito set of [`super::style`], safe for colour-blind readers), and the viridis map for
 //! severities (perceptually uniform, so equal value steps look like equal colour steps).
 
 use plotters::style::RGBColor;
@@ -17,22 +17,10 @@ const VIRIDIS: [(u8, u8, u8); 8] = [
     (254, 232, 37),
 ];
 
-const TAB10: [RGBColor; 10] = [
-    RGBColor(31, 119, 180),
-    RGBColor(255, 127, 14),
-    RGBColor(44, 160, 44),
-    RGBColor(214, 39, 40),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(127, 127, 127),
-    RGBColor(188, 189, 34),
-    RGBColor(23, 190, 207),
-];
-
-/// The `i`-th categorical colour (cycles after 10).
+/// The `i`-th categorical colour (cycles after 8; yellow, weak on white, comes last).
 pub fn category(i: usize) -> RGBColor {
-    TAB10[i % TAB10.len()]
+    let c = &super::style::CATEGORICAL;
+    c[i % c.len()]
 }
 
 /// Viridis colour of `v` on the scale `[lo, hi]` (clamped; a degenerate scale gives the middle).
@@ -60,6 +48,7 @@ mod tests {
         assert_eq!(severity(2.0, 0.0, 1.0), RGBColor(254, 232, 37));
         assert_eq!(severity(0.5, 0.0, 1.0), RGBColor(35, 145, 140));
         assert_eq!(severity(f64::NAN, 0.0, 1.0), severity(0.5, 0.0, 1.0));
-        assert_eq!(category(10), category(0));
+        assert_eq!(category(8), category(0));
+        assert_eq!(category(0), super::super::style::okabe_ito::BLUE);
     }
 }

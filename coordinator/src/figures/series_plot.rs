@@ -5,8 +5,11 @@
 //! The x axis is numeric, or categorical ([`XAxis::categories`]: positions 0, 1, … labelled
 //! by name, for an axis such as the communication range whose last value is "global").
 //!
-//! Series are matched across panels by name: the same name gets the same colour and marker in
-//! every panel, and the legend (below the panels, shared) lists each name once.
+//! Each series carries its [`SeriesStyle`] (colour, marker, dash; see [`super::style`]); the
+//! legend (below the panels, shared, so it never covers data) lists each name once with the
+//! style of its first appearance. A panel with more than six series, or two series a reader
+//! could not tell apart, is refused ([`super::style::check_panel`]): split it into facets
+//! first ([`super::facet`]).
 
 use std::path::Path;
 
@@ -15,12 +18,14 @@ use plotters::prelude::*;
 
 use super::axis::{GRID_BOLD, GRID_LIGHT, tick_label};
 use super::font::{self, FAMILY};
-use super::palette;
+use super::style::{self, SeriesStyle};
 
 /// One condition's summary along x.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Series {
+    /// Legend label; series of one name across panels are one legend entry.
     pub name: String,
+    pub style: SeriesStyle,
     /// `(x, median, q1, q3)`, in increasing x. Points with a non-finite field are skipped.
     pub points: Vec<(f64, f64, f64, f64)>,
 }
@@ -31,6 +36,9 @@ pub struct Panel {
     pub title: String,
     pub y_label: String,
     pub series: Vec<Series>,
+    /// Panels with the same group share one y range (the parts of a split facet, so their
+    /// lines compare by eye); `None`: the panel's own range.
+    pub y_group: Option<String>,
 }
 
 /// The shared x axis of the panels.
@@ -95,39 +103,43 @@ pub fn draw_panels(path: &Path, panels: &[Panel], x_label: &str) -> anyhow::Resu
     draw_panels_laid_out(path, panels, &layout)
 }
 
-/// [`draw_panels`] with a chosen x axis (numeric or categorical), columns and note.
-pub fn draw_panels_laid_out(path: &Path, panels: &[Panel], layout: &Layout) -> anyhow::Result<()> {
-    font::ensure_registered()?;
-    if panels.is_empty() {
-        bail!("no panels to draw");
-    }
-    // Legend order = first appearance across panels.
-    let mut names: Vec<&str> = Vec::new();
-    for p in panels {
-        for s in &p.series {
-            if !names.contains(&s.name.as_str()) {
-                names.push(&s.name);
-            }
+/// The legend entries: each name once, in order of first appearance, with its first style.
+fn legend_entries(panels: &[Panel]) -> Vec<(&str, SeriesStyle)> {
+    let mut out: Vec<(&str, SeriesStyle)> = Vec::new();
+    for s in panels.iter().flat_map(|p| &p.series) {
+        if !out.iter().any(|(n, _)| *n == s.name) {
+            out.push((&s.name, s.style));
         }
     }
-    let index_of = |name: &str| names.iter().position(|n| *n == name).unwrap_or(0);
+    out
+}
 
-    let cols = panels.len().min(layout.columns.clamp(1, MAX_COLUMNS));
-    let rows = panels.len().div_ceil(cols);
-    let width = PANEL_W * cols as u32;
-    let per_row = (width / LEGEND_ENTRY_W).max(1) as usize;
-    let legend_rows = names.len().div_ceil(per_row).max(1) as u32;
-    let legend_h = LEGEND_ROW_H * legend_rows + 20;
-    let height = PANEL_H * rows as u32 + legend_h;
+/// The y range of every panel: its own, or the union over its `y_group`.
+fn y_ranges(panels: &[Panel]) -> Vec<(f64, f64)> {
+    let values = |p: &Panel| -> Vec<f64> {
+        p.series
+            .iter()
+            .flat_map(finite_points)
+            .flat_map(|q| [q.1, q.2, q.3])
+            .collect()
+    };
+    panels
+        .iter()
+        .map(|p| match &p.y_group {
+            None => padded_range(values(p).into_iter()),
+            Some(g) => padded_range(
+                panels
+                    .iter()
+                    .filter(|o| o.y_group.as_ref() == Some(g))
+                    .flat_map(values),
+            ),
+        })
+        .collect()
+}
 
-    let root = BitMapBackend::new(path, (width, height)).into_drawing_area();
-    root.fill(&WHITE)?;
-    let (grid, legend) = root.split_vertically(PANEL_H * rows as u32);
-    let areas = grid.split_evenly((rows, cols));
-
-    // x is shared by all panels so they line up.
-    let categories = &layout.x.categories;
-    let (x0, x1) = if categories.is_empty() {
+/// The shared x range: padded data range, or one slot per category.
+fn x_range(panels: &[Panel], categories: &[String]) -> (f64, f64) {
+    if categories.is_empty() {
         padded_range(
             panels
                 .iter()
@@ -136,7 +148,55 @@ pub fn draw_panels_laid_out(path: &Path, panels: &[Panel], layout: &Layout) -> a
         )
     } else {
         (-0.5, categories.len() as f64 - 0.5)
-    };
+    }
+}
+
+/// [`draw_panels`] with a chosen x axis (numeric or categorical), columns and note.
+pub fn draw_panels_laid_out(path: &Path, panels: &[Panel], layout: &Layout) -> anyhow::Result<()> {
+    font::ensure_registered()?;
+    if panels.is_empty() {
+        bail!("no panels to draw");
+    }
+    for p in panels {
+        let named: Vec<(&str, SeriesStyle)> =
+            p.series.iter().map(|s| (s.name.as_str(), s.style)).collect();
+        style::check_panel(&p.title, &named)?;
+    }
+    let entries = legend_entries(panels);
+    let cols = panels.len().min(layout.columns.clamp(1, MAX_COLUMNS));
+    let rows = panels.len().div_ceil(cols);
+    let width = PANEL_W * cols as u32;
+    let per_row = (width / LEGEND_ENTRY_W).max(1) as usize;
+    let legend_rows = entries.len().div_ceil(per_row).max(1) as u32;
+    let legend_h = LEGEND_ROW_H * legend_rows + 20;
+    let height = PANEL_H * rows as u32 + legend_h;
+
+    let root = BitMapBackend::new(path, (width, height)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (grid, legend) = root.split_vertically(PANEL_H * rows as u32);
+    let areas = grid.split_evenly((rows, cols));
+    // x is shared by all panels so they line up.
+    let x = x_range(panels, &layout.x.categories);
+    for ((panel, area), y) in panels.iter().zip(&areas).zip(y_ranges(panels)) {
+        draw_panel(area, panel, &layout.x, x, y)?;
+    }
+    draw_legend(&legend, &entries, per_row, legend_h, &layout.note)?;
+    root.present()
+        .with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}
+
+type Area<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;
+
+/// One panel: axes, then per series its IQR band, median line and markers.
+fn draw_panel(
+    area: &Area,
+    panel: &Panel,
+    x_axis: &XAxis,
+    (x0, x1): (f64, f64),
+    (y0, y1): (f64, f64),
+) -> anyhow::Result<()> {
+    let categories = &x_axis.categories;
     let x_tick = |v: &f64| -> String {
         if categories.is_empty() {
             return tick_label(v);
@@ -148,92 +208,79 @@ pub fn draw_panels_laid_out(path: &Path, panels: &[Panel], layout: &Layout) -> a
             String::new()
         }
     };
-
-    for (panel, area) in panels.iter().zip(&areas) {
-        let pts: Vec<Vec<(f64, f64, f64, f64)>> = panel.series.iter().map(finite_points).collect();
-        let (y0, y1) = padded_range(pts.iter().flatten().flat_map(|q| [q.1, q.2, q.3]));
-        let mut chart = ChartBuilder::on(area)
-            .caption(&panel.title, (FAMILY, 22))
-            .margin(12)
-            .x_label_area_size(50)
-            .y_label_area_size(70)
-            .build_cartesian_2d(x0..x1, y0..y1)?;
-        let mut mesh = chart.configure_mesh();
-        if !categories.is_empty() {
-            // One label per category: plotters then puts its ticks on the integers.
-            mesh.x_labels(categories.len() + 1).disable_x_mesh();
-        }
-        mesh.x_desc(&layout.x.label)
-            .y_desc(&panel.y_label)
-            .label_style((FAMILY, 15))
-            .axis_desc_style((FAMILY, 17))
-            .bold_line_style(GRID_BOLD)
-            .light_line_style(GRID_LIGHT)
-            .x_label_formatter(&x_tick)
-            .y_label_formatter(&tick_label)
-            .draw()?;
-        for (s, pts) in panel.series.iter().zip(&pts) {
-            if pts.is_empty() {
-                continue;
-            }
-            let k = index_of(&s.name);
-            let colour = palette::category(k);
-            // IQR band: q3 forwards, q1 backwards.
-            let band: Vec<(f64, f64)> = pts
-                .iter()
-                .map(|q| (q.0, q.3))
-                .chain(pts.iter().rev().map(|q| (q.0, q.2)))
-                .collect();
-            chart.draw_series([Polygon::new(band, colour.mix(0.18).filled())])?;
-            chart.draw_series(LineSeries::new(
-                pts.iter().map(|q| (q.0, q.1)),
-                colour.stroke_width(2),
-            ))?;
-            // Marker shape changes once the 10 colours repeat, so every name stays distinct.
-            let at = pts.iter().map(|q| (q.0, q.1));
-            match (k / 10) % 3 {
-                0 => chart.draw_series(at.map(|p| Circle::new(p, 4, colour.filled())))?,
-                1 => chart.draw_series(at.map(|p| TriangleMarker::new(p, 6, colour.filled())))?,
-                _ => chart.draw_series(at.map(|p| {
-                    EmptyElement::at(p) + Rectangle::new([(-4, -4), (4, 4)], colour.filled())
-                }))?,
-            };
+    let caption = style::caption_size(area, &panel.title, PANEL_W - 2 * style::PANEL_MARGIN);
+    let mut chart = ChartBuilder::on(area)
+        .caption(&panel.title, (FAMILY, caption))
+        .margin(style::PANEL_MARGIN)
+        .x_label_area_size(50)
+        .y_label_area_size(70)
+        .build_cartesian_2d(x0..x1, y0..y1)?;
+    let mut mesh = chart.configure_mesh();
+    if !categories.is_empty() {
+        // One label per category: plotters then puts its ticks on the integers.
+        mesh.x_labels(categories.len() + 1).disable_x_mesh();
+    }
+    mesh.x_desc(&x_axis.label)
+        .y_desc(&panel.y_label)
+        .label_style((FAMILY, style::TICK_SIZE))
+        .axis_desc_style((FAMILY, style::AXIS_DESC_SIZE))
+        .bold_line_style(GRID_BOLD)
+        .light_line_style(GRID_LIGHT)
+        .x_label_formatter(&x_tick)
+        .y_label_formatter(&tick_label)
+        .draw()?;
+    let pts: Vec<Vec<(f64, f64, f64, f64)>> = panel.series.iter().map(finite_points).collect();
+    // All bands first, so no band veils another series' line.
+    for (s, pts) in panel.series.iter().zip(&pts) {
+        // IQR band: q3 forwards, q1 backwards.
+        let band: Vec<(f64, f64)> = pts
+            .iter()
+            .map(|q| (q.0, q.3))
+            .chain(pts.iter().rev().map(|q| (q.0, q.2)))
+            .collect();
+        let fill = s.style.colour.mix(style::BAND_ALPHA).filled();
+        chart.draw_series([Polygon::new(band, fill)])?;
+    }
+    let plot = chart.plotting_area();
+    for (s, pts) in panel.series.iter().zip(&pts) {
+        style::draw_line(plot, pts.iter().map(|q| (q.0, q.1)).collect(), s.style)?;
+        for q in pts {
+            style::draw_marker(plot, (q.0, q.1), s.style.marker, s.style.colour.to_rgba())?;
         }
     }
+    Ok(())
+}
 
-    // Shared legend.
-    let text = TextStyle::from((FAMILY, 17).into_font()).color(&BLACK);
-    let note = if layout.note.is_empty() {
+/// The shared legend under the panels (line sample with its marker, then the name) and the
+/// note line.
+fn draw_legend(
+    legend: &Area,
+    entries: &[(&str, SeriesStyle)],
+    per_row: usize,
+    legend_h: u32,
+    note: &str,
+) -> anyhow::Result<()> {
+    let text = TextStyle::from((FAMILY, style::LEGEND_SIZE).into_font()).color(&BLACK);
+    let note = if note.is_empty() {
         "lines: median; bands: inter-quartile range".to_owned()
     } else {
-        format!(
-            "lines: median; bands: inter-quartile range. {}",
-            layout.note
-        )
+        format!("lines: median; bands: inter-quartile range. {note}")
     };
-    legend.draw_text(
-        &note,
-        &TextStyle::from((FAMILY, 14).into_font()).color(&RGBColor(90, 90, 90)),
-        (12, (legend_h - 18) as i32),
-    )?;
-    for (k, name) in names.iter().enumerate() {
+    let note_style =
+        TextStyle::from((FAMILY, style::NOTE_SIZE).into_font()).color(&style::NOTE_COLOUR);
+    legend.draw_text(&note, &note_style, (12, (legend_h - 18) as i32))?;
+    for (k, (name, st)) in entries.iter().enumerate() {
         let (r, c) = ((k / per_row) as i32, (k % per_row) as i32);
         let x = 20 + c * LEGEND_ENTRY_W as i32;
         let y = 8 + r * LEGEND_ROW_H as i32;
-        let colour = palette::category(k);
         legend.draw(&Rectangle::new(
-            [(x, y + 2), (x + 30, y + 16)],
-            colour.mix(0.18).filled(),
+            [(x, y + 2), (x + 36, y + 16)],
+            st.colour.mix(style::BAND_ALPHA).filled(),
         ))?;
-        legend.draw(&PathElement::new(
-            [(x, y + 9), (x + 30, y + 9)],
-            colour.stroke_width(2),
-        ))?;
-        legend.draw_text(name, &text, (x + 38, y))?;
+        style::draw_line(legend, vec![(x, y + 9), (x + 36, y + 9)], *st)?;
+        style::draw_marker(legend, (x + 18, y + 9), st.marker, st.colour.to_rgba())?;
+        legend.draw_text(name, &text, (x + 44, y))?;
     }
-
-    root.present()
-        .with_context(|| format!("writing {}", path.display()))?;
     Ok(())
 }
 
@@ -242,9 +289,10 @@ mod tests {
     use super::*;
     use crate::figures::test_util::{png_size, temp_png};
 
-    fn fake_series(name: &str, slope: f64, spread: f64) -> Series {
+    fn fake_series(name: &str, k: usize, slope: f64, spread: f64) -> Series {
         Series {
             name: name.to_owned(),
+            style: SeriesStyle::nth(k),
             points: (0..10)
                 .map(|i| {
                     let x = f64::from(i) * 5.0;
@@ -264,8 +312,9 @@ mod tests {
             series: names
                 .iter()
                 .enumerate()
-                .map(|(k, n)| fake_series(n, scale * (1.0 + k as f64 * 0.3), scale * 2.0))
+                .map(|(k, n)| fake_series(n, k, scale * (1.0 + k as f64 * 0.3), scale * 2.0))
                 .collect(),
+            y_group: None,
         };
         let panels = [
             panel("Consensus time", "time (s)", 3.0),
@@ -288,11 +337,40 @@ mod tests {
             y_label: "y".into(),
             series: vec![Series {
                 name: "a".into(),
+                style: SeriesStyle::nth(0),
                 points: vec![(f64::NAN, 1.0, 0.0, 2.0)],
             }],
+            y_group: None,
         }];
         draw_panels(&path, &panels, "x").unwrap();
         assert_eq!(png_size(&path), (560, 440 + 50));
         std::fs::remove_file(&path).unwrap();
+    }
+
+    #[test]
+    fn crowded_or_ambiguous_panels_are_refused_and_groups_share_y() {
+        let path = temp_png("panels-crowded");
+        let crowd = |n: usize| Panel {
+            title: "crowd".into(),
+            y_label: "y".into(),
+            series: (0..n)
+                .map(|k| fake_series(&format!("s{k}"), k, 1.0, 1.0))
+                .collect(),
+            y_group: None,
+        };
+        assert!(draw_panels(&path, &[crowd(7)], "x").is_err());
+        let mut twins = crowd(2);
+        twins.series[1].style = twins.series[0].style;
+        assert!(draw_panels(&path, &[twins], "x").is_err());
+        assert!(!path.exists());
+        let mut a = crowd(1);
+        let mut b = crowd(1);
+        b.series[0].points.iter_mut().for_each(|p| *p = (p.0, 100.0, 90.0, 110.0));
+        a.y_group = Some("g".into());
+        b.y_group = Some("g".into());
+        let c = crowd(1);
+        let r = y_ranges(&[a, b, c]);
+        assert_eq!(r[0], r[1]);
+        assert!(r[0].1 > 100.0 && r[2].1 < 100.0, "{r:?}");
     }
 }

@@ -5,6 +5,9 @@
 //!
 //! Missing values (a metric undefined for a trial) are left out and counted under the method's
 //! name ("n/a: 2").
+//!
+//! A method named after an estimator takes that estimator's colour and marker from
+//! [`super::style`], as in the sweep figures; other names take the generic styles in order.
 
 use std::path::Path;
 
@@ -13,7 +16,7 @@ use plotters::prelude::*;
 
 use super::axis::{GRID_BOLD, GRID_LIGHT, tick_label};
 use super::font::{self, FAMILY};
-use super::palette;
+use super::style::{self, SeriesStyle};
 
 /// One method's values in one panel, one entry per trial (same trial order in every group).
 #[derive(Debug, Clone, PartialEq)]
@@ -34,6 +37,15 @@ const PANEL_W: u32 = 520;
 const PANEL_H: u32 = 460;
 const MAX_COLUMNS: usize = 3;
 const FOOTER_H: u32 = 34;
+
+/// The style of method `k` named `name`: its estimator's, or the `k`-th generic one.
+fn group_style(k: usize, name: &str) -> SeriesStyle {
+    if style::estimator_rank(name) < 4 {
+        SeriesStyle::of(name, 0)
+    } else {
+        SeriesStyle::nth(k)
+    }
+}
 
 /// Sideways offset of trial `i` of `n`, within ±0.18 of the method's position.
 fn jitter(i: usize, n: usize) -> f64 {
@@ -116,8 +128,8 @@ pub fn draw_strips(path: &Path, panels: &[StripPanel], footer: &str) -> anyhow::
             }
         };
         let mut chart = ChartBuilder::on(area)
-            .caption(&panel.title, (FAMILY, 22))
-            .margin(12)
+            .caption(&panel.title, (FAMILY, style::TITLE_SIZE))
+            .margin(style::PANEL_MARGIN)
             .x_label_area_size(40)
             .y_label_area_size(70)
             .build_cartesian_2d(-0.5..(g as f64 - 0.5), y0..y1)?;
@@ -127,8 +139,8 @@ pub fn draw_strips(path: &Path, panels: &[StripPanel], footer: &str) -> anyhow::
             .x_labels(g + 1)
             .x_label_formatter(&label_of)
             .y_desc(&panel.y_label)
-            .label_style((FAMILY, 15))
-            .axis_desc_style((FAMILY, 17))
+            .label_style((FAMILY, style::TICK_SIZE))
+            .axis_desc_style((FAMILY, style::AXIS_DESC_SIZE))
             .bold_line_style(GRID_BOLD)
             .light_line_style(GRID_LIGHT)
             .y_label_formatter(&tick_label)
@@ -158,7 +170,7 @@ pub fn draw_strips(path: &Path, panels: &[StripPanel], footer: &str) -> anyhow::
             }
         }
         for (k, gr) in panel.groups.iter().enumerate() {
-            let colour = palette::category(k);
+            let st = group_style(k, &gr.name);
             let pts: Vec<(f64, f64)> = gr
                 .values
                 .iter()
@@ -168,10 +180,9 @@ pub fn draw_strips(path: &Path, panels: &[StripPanel], footer: &str) -> anyhow::
                     v.is_finite().then_some((k as f64 + jitter(t, trials), v))
                 })
                 .collect();
-            chart.draw_series(
-                pts.iter()
-                    .map(|&p| Circle::new(p, 5, colour.mix(0.75).filled())),
-            )?;
+            for &p in &pts {
+                style::draw_marker(chart.plotting_area(), p, st.marker, st.colour.mix(0.75))?;
+            }
             let mut vals: Vec<f64> = pts.iter().map(|p| p.1).collect();
             if let Some(m) = median(&mut vals) {
                 let x = k as f64;
@@ -184,7 +195,7 @@ pub fn draw_strips(path: &Path, panels: &[StripPanel], footer: &str) -> anyhow::
     }
     foot.draw_text(
         &format!("points: trials; bars: median. {footer}"),
-        &TextStyle::from((FAMILY, 14).into_font()).color(&RGBColor(70, 70, 70)),
+        &TextStyle::from((FAMILY, style::NOTE_SIZE).into_font()).color(&style::NOTE_COLOUR),
         (12, 8),
     )?;
     root.present()

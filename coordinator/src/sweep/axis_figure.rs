@@ -1,7 +1,8 @@
 //! The figures against a swept setting other than the noise: time to consensus, summed MSE,
 //! Spearman ρ and the share of runs that never reached consensus, against message loss
 //! (`comms-loss.png`), communication range (`comms-range.png`) or the robots' pose error
-//! (`pose-error.png`), one line per patrol × estimator (median over seeds, IQR band).
+//! (`pose-error.png`), one panel group per patrol (facet), one line per estimator and model
+//! variant (median over seeds, IQR band).
 //!
 //! Range is drawn as a categorical axis (equally spaced values, "global" last): global is not
 //! a number of metres, and the ranges worth sweeping span a factor of 25, which a linear axis
@@ -10,11 +11,11 @@
 //! of the medians are such bounds.
 
 use anyhow::Result;
-use std::collections::BTreeMap;
 use std::path::Path;
 
+use super::facet_series::{Metric, XVar, faceted_panels, group_series, range_label, series_ids};
 use super::summary::{SummaryRow, scenario_order};
-use crate::figures::{Layout, Panel, Series, XAxis, draw_panels_laid_out};
+use crate::figures::{Layout, XAxis, draw_panels_laid_out};
 
 /// Which setting is on x.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -55,10 +56,6 @@ impl FigureAxis {
     }
 }
 
-fn range_label(r: Option<f64>) -> String {
-    r.map_or_else(|| "global".to_owned(), |m| m.to_string())
-}
-
 /// The distinct ranges in increasing order, global last.
 fn range_categories(rows: &[SummaryRow]) -> Vec<Option<f64>> {
     let mut v: Vec<Option<f64>> = Vec::new();
@@ -84,56 +81,6 @@ fn scenario_categories(rows: &[SummaryRow]) -> Vec<String> {
     }
     v.sort_by(|a, b| scenario_order(a).cmp(&scenario_order(b)));
     v
-}
-
-/// A series name: patrol and estimator, plus whatever else varies (the x axis aside). The
-/// baselines ignore κ, the GBP schedule and the precision model, so those do not split them.
-fn series_names(rows: &[SummaryRow], axis: FigureAxis) -> Vec<String> {
-    let first = &rows[0];
-    let varies = |f: &dyn Fn(&SummaryRow) -> String| rows.iter().any(|r| f(r) != f(first));
-    let map = varies(&|r| r.map.clone());
-    let agents = varies(&|r| r.agents.to_string());
-    let noise = varies(&|r| format!("{:?} {}", r.misorder, r.sigma));
-    let kappa = varies(&|r| r.kappa.clone());
-    let robust = varies(&|r| r.robust.clone());
-    let iters = varies(&|r| r.gbp_iterations.clone());
-    let precision = varies(&|r| r.precision.clone());
-    let eps = varies(&|r| r.epsilon.to_string());
-    let loss = axis != FigureAxis::Loss && varies(&|r| r.loss.to_string());
-    let range = axis != FigureAxis::Range && varies(&|r| range_label(r.range_m));
-    let pose = axis != FigureAxis::PoseError && varies(&|r| r.pose_sigma_m.to_string());
-    let attribution = varies(&|r| r.attribution.clone());
-    let scenario = axis != FigureAxis::Scenario && varies(&|r| r.scenario.clone());
-    rows.iter()
-        .map(|r| {
-            let baseline = r.estimator == "simple" || r.estimator == "weighted";
-            let mut n = format!("{} · {}", r.patrol.to_uppercase(), r.estimator);
-            let mut add = |on: bool, s: String| {
-                if on {
-                    n.push(' ');
-                    n.push_str(&s);
-                }
-            };
-            add(map, r.map.clone());
-            add(agents, format!("N={}", r.agents));
-            add(
-                noise,
-                r.misorder
-                    .map_or(format!("σ={}", r.sigma), |m| format!("{}%", 100.0 * m)),
-            );
-            add(kappa && !baseline, format!("κ={}", r.kappa));
-            add(robust && !baseline, format!("robust={}", r.robust));
-            add(iters && !baseline, format!("it={}", r.gbp_iterations));
-            add(precision && !baseline, format!("p={}", r.precision));
-            add(eps, format!("ε={}", r.epsilon));
-            add(loss, format!("loss={}", r.loss));
-            add(range, format!("range={}", range_label(r.range_m)));
-            add(pose, format!("pose σ={} m", r.pose_sigma_m));
-            add(attribution && !baseline, r.attribution.clone());
-            add(scenario, format!("[{}]", r.scenario));
-            n
-        })
-        .collect()
 }
 
 /// Median and quartiles, when all three are known.
@@ -166,75 +113,50 @@ pub fn draw_axis_figure(
         FigureAxis::PoseError => r.pose_sigma_m,
         FigureAxis::Scenario => scenarios.iter().position(|v| *v == r.scenario).unwrap_or(0) as f64,
     };
-    // Series in first-appearance order, points sorted by x (the summary is ordered by
-    // mis-ordering, loss, range within a series, but sorting here does not rely on it).
-    let names = series_names(&rows, axis);
-    let mut order: Vec<String> = Vec::new();
-    let mut by_series: BTreeMap<String, Vec<&SummaryRow>> = BTreeMap::new();
-    for (r, n) in rows.iter().zip(names) {
-        if !order.contains(&n) {
-            order.push(n.clone());
-        }
-        let entry = by_series.entry(n).or_default();
-        // Baselines repeated over a GBP-only setting are one series, not copies.
-        if entry.iter().any(|e| x(e) == x(r)) {
-            continue;
-        }
-        entry.push(r);
-    }
-    for v in by_series.values_mut() {
-        v.sort_by(|a, b| x(a).total_cmp(&x(b)));
-    }
-    type Get = dyn Fn(&SummaryRow) -> Option<(f64, f64, f64)>;
-    let panel = |title: &str, y: &str, get: &Get, skip_exact: bool| Panel {
-        title: title.into(),
-        y_label: y.into(),
-        series: order
-            .iter()
-            .filter_map(|name| {
-                let v = &by_series[name];
-                if skip_exact && v[0].estimator == "exact" {
-                    return None;
-                }
-                Some(Series {
-                    name: name.clone(),
-                    points: v
-                        .iter()
-                        .filter_map(|r| get(r).map(|(m, a, b)| (x(r), m, a, b)))
-                        .collect(),
-                })
-            })
-            .collect(),
+    let x_var = match axis {
+        FigureAxis::Loss => XVar::Loss,
+        FigureAxis::Range => XVar::Range,
+        FigureAxis::PoseError => XVar::PoseError,
+        FigureAxis::Scenario => XVar::Scenario,
     };
-    let panels = [
-        panel(
+    let ids = series_ids(&rows, x_var);
+    let groups = group_series(&rows, ids, &|a, b| x(a) == x(b), &x);
+    let metric = |title, y_label, get, skip_exact| Metric {
+        title,
+        y_label,
+        get,
+        skip_exact,
+    };
+    let metrics = [
+        metric(
             "time to consensus",
             "steps (censored runs count as the limit)",
-            &|r| q(r.consensus_median, r.consensus_q1, r.consensus_q3),
+            &|r: &SummaryRow| q(r.consensus_median, r.consensus_q1, r.consensus_q3),
             true,
         ),
-        panel(
-            "runs without consensus (censored)",
-            "share of runs",
-            &|r| {
+        metric(
+            "runs without consensus",
+            "share of runs (censored)",
+            &|r: &SummaryRow| {
                 let s = r.censored as f64 / r.runs.max(1) as f64;
                 Some((s, s, s))
             },
             true,
         ),
-        panel(
+        metric(
             "summed MSE",
             "Σ over agents and nodes",
-            &|r| q(r.mse_median, r.mse_q1, r.mse_q3),
+            &|r: &SummaryRow| q(r.mse_median, r.mse_q1, r.mse_q3),
             false,
         ),
-        panel(
-            "Spearman ρ of the collective ranking",
+        metric(
+            "Spearman ρ of the ranking",
             "ρ",
-            &|r| q(r.spearman_median, r.spearman_q1, r.spearman_q3),
+            &|r: &SummaryRow| q(r.spearman_median, r.spearman_q1, r.spearman_q3),
             false,
         ),
     ];
+    let panels = faceted_panels(&groups, &metrics, &x);
     let x_axis = match axis {
         FigureAxis::Loss => XAxis {
             label: "message loss probability (per message and receiver)".into(),
@@ -267,6 +189,7 @@ pub fn draw_axis_figure(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::sweep::facet_series::SeriesId;
 
     fn row(patrol: &str, est: &str, loss: f64, range_m: Option<f64>) -> SummaryRow {
         SummaryRow {
@@ -311,11 +234,14 @@ mod tests {
         ];
         assert_eq!(range_categories(&rows), [Some(5.0), Some(20.0), None]);
         assert_eq!(FigureAxis::varying(&rows), [FigureAxis::Range]);
-        assert_eq!(series_names(&rows, FigureAxis::Range)[0], "SEBS · gbp");
-        assert_eq!(
-            series_names(&rows, FigureAxis::Loss)[1],
-            "SEBS · gbp range=20"
-        );
+        let id = |facet: &str| SeriesId {
+            facet: facet.into(),
+            estimator: "gbp".into(),
+            variant: String::new(),
+        };
+        assert_eq!(series_ids(&rows, XVar::Range)[0], id("SEBS"));
+        assert_eq!(series_ids(&rows, XVar::Loss)[1], id("SEBS · range=20"));
+        assert_eq!(series_ids(&rows, XVar::Loss)[1].label(), "gbp");
     }
 
     #[test]

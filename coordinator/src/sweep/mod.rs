@@ -4,6 +4,7 @@
 
 pub mod axis_figure;
 pub mod experiment;
+pub mod facet_series;
 pub mod range_value;
 pub mod runner;
 pub mod summary;

@@ -8,8 +8,9 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;
 
+use super::facet_series::{Metric, XVar, faceted_panels, group_series, series_ids};
 use super::sweep_row::SweepRow;
-use crate::figures::{Panel, Series, draw_panels};
+use crate::figures::{Layout, XAxis, draw_panels_laid_out};
 use crate::output::RunsRow;
 
 #[derive(Debug, Clone, Serialize, PartialEq)]
@@ -73,9 +74,6 @@ pub fn quantile(values: &[f64], q: f64) -> Option<f64> {
     let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
     Some(v[lo] + (v[hi] - v[lo]) * (pos - lo as f64))
 }
-
-/// Median, first and third quartile of one metric of a summary row.
-type Quartiles = dyn Fn(&SummaryRow) -> (Option<f64>, Option<f64>, Option<f64>);
 
 type Key = (
     String,
@@ -224,125 +222,59 @@ pub fn write_summary_csv(path: &Path, rows: &[SummaryRow]) -> Result<()> {
 }
 
 /// The paper's Figure 3 layout: consensus time, summed MSE and Spearman against the
-/// mis-ordering level (σ when no level was given), one series per everything-but-x.
+/// mis-ordering level (σ when no level was given), one row of panels per patrol (facet; see
+/// [`super::facet_series`]), one series per estimator and model variant.
 pub fn draw_figure3(path: &Path, rows: &[SummaryRow], include_exact: bool) -> Result<()> {
-    let mut by_series: BTreeMap<String, Vec<&SummaryRow>> = BTreeMap::new();
-    let varying_kappa = rows.iter().any(|r| r.kappa != rows[0].kappa);
-    let varying_robust = rows.iter().any(|r| r.robust != rows[0].robust);
-    let varying_iters = rows
+    let rows: Vec<SummaryRow> = rows
         .iter()
-        .any(|r| r.gbp_iterations != rows[0].gbp_iterations);
-    let varying_eps = rows.iter().any(|r| r.epsilon != rows[0].epsilon);
-    let varying_map = rows.iter().any(|r| r.map != rows[0].map);
-    let varying_precision = rows.iter().any(|r| r.precision != rows[0].precision);
-    let varying_loss = rows.iter().any(|r| r.loss != rows[0].loss);
-    let varying_range = rows.iter().any(|r| r.range_m != rows[0].range_m);
-    let varying_pose = rows.iter().any(|r| r.pose_sigma_m != rows[0].pose_sigma_m);
-    let varying_attribution = rows.iter().any(|r| r.attribution != rows[0].attribution);
-    let varying_scenario = rows.iter().any(|r| r.scenario != rows[0].scenario);
-    for r in rows {
-        if r.estimator == "exact" && !include_exact {
-            continue;
-        }
-        let mut name = format!("{} · {}", r.patrol.to_uppercase(), r.estimator);
-        if varying_map {
-            name = format!("{} · {name}", r.map);
-        }
-        // The baselines ignore κ, the GBP schedule and the precision model (each robot's own
-        // mean is the same whatever constant precision it uses): one series each, not copies.
-        let baseline = r.estimator == "simple" || r.estimator == "weighted";
-        if varying_kappa && !baseline {
-            name.push_str(&format!(" κ={}", r.kappa));
-        }
-        if varying_robust && !baseline {
-            name.push_str(&format!(" robust={}", r.robust));
-        }
-        if varying_iters && !baseline {
-            name.push_str(&format!(" it={}", r.gbp_iterations));
-        }
-        if varying_precision && !baseline {
-            let p = if r.precision == "inverse-variance" {
-                "1/σ²"
-            } else {
-                r.precision.as_str()
-            };
-            name.push_str(&format!(" p={p}"));
-        }
-        if varying_eps {
-            name.push_str(&format!(" ε={}", r.epsilon));
-        }
-        if varying_loss {
-            name.push_str(&format!(" loss={}", r.loss));
-        }
-        if varying_range {
-            name.push_str(
-                &r.range_m
-                    .map_or(" range=global".into(), |m| format!(" range={m}")),
-            );
-        }
-        if varying_pose {
-            name.push_str(&format!(" pose σ={} m", r.pose_sigma_m));
-        }
-        if varying_attribution && !baseline {
-            name.push_str(&format!(" {}", r.attribution));
-        }
-        if varying_scenario {
-            name.push_str(&format!(" [{}]", r.scenario));
-        }
-        let entry = by_series.entry(name).or_default();
-        if entry
-            .iter()
-            .any(|e| e.misorder == r.misorder && e.sigma == r.sigma)
-        {
-            continue;
-        }
-        entry.push(r);
-    }
+        .filter(|r| include_exact || r.estimator != "exact")
+        .cloned()
+        .collect();
     let x = |r: &SummaryRow| r.misorder.map_or(r.sigma, |m| 100.0 * m);
     let x_label = if rows.iter().all(|r| r.misorder.is_some()) {
         "mis-ordering (%)"
     } else {
         "σ"
     };
-    let panel = |title: &str, y: &str, get: &Quartiles, skip_exact: bool| Panel {
-        title: title.into(),
-        y_label: y.into(),
-        series: by_series
-            .iter()
-            .filter(|(_, v)| !(skip_exact && v[0].estimator == "exact"))
-            .map(|(name, v)| Series {
-                name: name.clone(),
-                points: v
-                    .iter()
-                    .filter_map(|r| {
-                        let (m, a, b) = get(r);
-                        Some((x(r), m?, a?, b?))
-                    })
-                    .collect(),
-            })
-            .collect(),
+    let ids = series_ids(&rows, XVar::Noise);
+    let same_x = |a: &SummaryRow, b: &SummaryRow| a.misorder == b.misorder && a.sigma == b.sigma;
+    let groups = group_series(&rows, ids, &same_x, &x);
+    let metric = |title, y_label, get, skip_exact| Metric {
+        title,
+        y_label,
+        get,
+        skip_exact,
     };
-    let panels = [
-        panel(
+    let metrics = [
+        metric(
             "time to consensus",
             "steps",
-            &|r| (r.consensus_median, r.consensus_q1, r.consensus_q3),
+            &|r: &SummaryRow| Some((r.consensus_median?, r.consensus_q1?, r.consensus_q3?)),
             true,
         ),
-        panel(
-            "summed MSE (at consensus or step limit)",
+        metric(
+            "summed MSE",
             "Σ over agents and nodes",
-            &|r| (r.mse_median, r.mse_q1, r.mse_q3),
+            &|r: &SummaryRow| Some((r.mse_median?, r.mse_q1?, r.mse_q3?)),
             false,
         ),
-        panel(
-            "Spearman ρ of the collective ranking",
+        metric(
+            "Spearman ρ of the ranking",
             "ρ (same moment)",
-            &|r| (r.spearman_median, r.spearman_q1, r.spearman_q3),
+            &|r: &SummaryRow| Some((r.spearman_median?, r.spearman_q1?, r.spearman_q3?)),
             false,
         ),
     ];
-    draw_panels(path, &panels, x_label)
+    let panels = faceted_panels(&groups, &metrics, &x);
+    let layout = Layout {
+        x: XAxis {
+            label: x_label.into(),
+            categories: Vec::new(),
+        },
+        columns: 3,
+        note: "MSE and ρ at consensus or the step limit.".into(),
+    };
+    draw_panels_laid_out(path, &panels, &layout)
 }
 
 #[cfg(test)]
@@ -357,5 +289,21 @@ mod tests {
         assert_eq!(quantile(&v, 0.75), Some(3.25));
         assert_eq!(quantile(&[], 0.5), None);
         assert_eq!(quantile(&[f64::NAN, 5.0], 0.5), Some(5.0));
+    }
+
+    #[test]
+    fn figure3_draws_a_row_per_patrol_part() {
+        use crate::figures::test_util::{png_size, temp_png};
+        use crate::sweep::facet_series::tests::rows;
+        let path = temp_png("figure3");
+        // Two κ: six series per patrol, one row each.
+        draw_figure3(&path, &rows(&["1", "450"]), true).unwrap();
+        let (w, h) = png_size(&path);
+        assert_eq!(w, 3 * 560);
+        assert!((2 * 440..3 * 440).contains(&h), "{h}");
+        // Five κ with the exact solve: twelve per patrol, split in two rows each.
+        draw_figure3(&path, &rows(&["auto", "1", "100", "450", "2000"]), true).unwrap();
+        assert!(png_size(&path).1 > 4 * 440);
+        std::fs::remove_file(&path).unwrap();
     }
 }
