@@ -165,7 +165,13 @@ pub fn group_series<'a>(
             variants.push(&id.variant);
         }
     }
-    let rank = |v: &str| variants.iter().position(|w| *w == v).unwrap_or(0);
+    let slots = variant_slots(&variants);
+    let rank = |v: &str| {
+        variants
+            .iter()
+            .position(|w| *w == v)
+            .map_or(0, |k| slots[k])
+    };
     let styles: Vec<SeriesStyle> = groups
         .iter()
         .map(|(id, _)| SeriesStyle::of(&id.estimator, rank(&id.variant)))
@@ -178,6 +184,38 @@ pub fn group_series<'a>(
             Grouped { id, style, rows }
         })
         .collect()
+}
+
+/// The colour slot a variant asks for, by its first setting, so the settings the README's
+/// figures share look alike in all of them: κ = 1 (the paper's) is GBP's own colour, as is
+/// the plain (non-robust) factor; κ = 450 and learned κ come next.
+fn preferred_slot(variant: &str) -> Option<usize> {
+    match variant.split(' ').next()? {
+        "κ=1" | "robust=none" => Some(0),
+        "κ=450" => Some(1),
+        "κ=auto" => Some(2),
+        _ => None,
+    }
+}
+
+/// A colour slot per variant (in `variants` order): its preferred slot when no earlier
+/// variant took it, else the lowest free one (past the palette, slots repeat).
+fn variant_slots(variants: &[&str]) -> Vec<usize> {
+    let mut taken: Vec<usize> = Vec::new();
+    let mut slots: Vec<Option<usize>> = variants
+        .iter()
+        .map(|v| {
+            let p = preferred_slot(v).filter(|p| !taken.contains(p))?;
+            taken.push(p);
+            Some(p)
+        })
+        .collect();
+    for s in slots.iter_mut().filter(|s| s.is_none()) {
+        let free = (0..).find(|k| !taken.contains(k)).unwrap_or(0);
+        taken.push(free);
+        *s = Some(free);
+    }
+    slots.into_iter().map(|s| s.unwrap_or(0)).collect()
 }
 
 /// One metric of a figure: a panel per facet part.
@@ -341,5 +379,26 @@ pub(crate) mod tests {
         assert_eq!(panels[0].title, "CGG (1/2) · MSE");
         assert_eq!(panels[0].y_group, panels[1].y_group);
         assert_ne!(panels[0].y_group, panels[2].y_group);
+    }
+
+    #[test]
+    fn shared_settings_keep_their_colour_slot_across_figures() {
+        assert_eq!(variant_slots(&["κ=1", "κ=450"]), [0, 1]);
+        assert_eq!(variant_slots(&["κ=auto", "κ=1", "κ=450"]), [2, 0, 1]);
+        assert_eq!(
+            variant_slots(&["κ=auto", "κ=1", "κ=100", "κ=450", "κ=2000"]),
+            [2, 0, 3, 1, 4]
+        );
+        // Two variants asking for one slot: the second takes the lowest free one.
+        assert_eq!(
+            variant_slots(&["κ=1 p=1", "κ=450 p=1", "κ=1 p=1/σ²", "κ=450 p=1/σ²"]),
+            [0, 1, 2, 3]
+        );
+        assert_eq!(
+            variant_slots(&["robust=dcs", "robust=huber", "robust=none"]),
+            [1, 2, 0]
+        );
+        assert_eq!(variant_slots(&["naive", "pose-aware"]), [0, 1]);
+        assert_eq!(variant_slots(&[""]), [0]);
     }
 }
