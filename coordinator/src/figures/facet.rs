@@ -92,12 +92,20 @@ mod tests {
             // Every series exactly once, in order, no part over the limit.
             let flat: Vec<usize> = parts.iter().flat_map(|p| p.members.clone()).collect();
             assert_eq!(flat, (0..n + 7).collect::<Vec<_>>(), "n = {n}");
-            assert!(parts.iter().all(|p| p.members.len() <= MAX_SERIES_PER_PANEL));
+            assert!(
+                parts
+                    .iter()
+                    .all(|p| p.members.len() <= MAX_SERIES_PER_PANEL)
+            );
             let a: Vec<&FacetPart> = parts.iter().filter(|p| p.facet == "a").collect();
             assert_eq!(a.len(), n.div_ceil(MAX_SERIES_PER_PANEL));
             let sizes: Vec<usize> = a.iter().map(|p| p.members.len()).collect();
             assert!(sizes.iter().max().unwrap() - sizes.iter().min().unwrap() <= 1);
-            assert!(a.iter().enumerate().all(|(k, p)| p.part == k + 1 && p.parts == a.len()));
+            assert!(
+                a.iter()
+                    .enumerate()
+                    .all(|(k, p)| p.part == k + 1 && p.parts == a.len())
+            );
         }
         let seven = split_facets(&labels(&["x"; 7]));
         assert_eq!(seven[0].members, [0, 1, 2, 3]);

@@ -20,8 +20,8 @@ use swarmrank_agent::map::{MapFrame, MapMeta, OccupancyImage, PatrolGraph};
 
 use super::axis::tick_label;
 use super::font::{self, FAMILY};
-use super::style;
 use super::palette;
+use super::style;
 
 /// Where an occupancy image sits in the map frame.
 #[derive(Debug, Clone, Copy, PartialEq)]

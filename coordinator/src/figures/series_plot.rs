@@ -158,8 +158,11 @@ pub fn draw_panels_laid_out(path: &Path, panels: &[Panel], layout: &Layout) -> a
         bail!("no panels to draw");
     }
     for p in panels {
-        let named: Vec<(&str, SeriesStyle)> =
-            p.series.iter().map(|s| (s.name.as_str(), s.style)).collect();
+        let named: Vec<(&str, SeriesStyle)> = p
+            .series
+            .iter()
+            .map(|s| (s.name.as_str(), s.style))
+            .collect();
         style::check_panel(&p.title, &named)?;
     }
     let entries = legend_entries(panels);
@@ -365,7 +368,10 @@ mod tests {
         assert!(!path.exists());
         let mut a = crowd(1);
         let mut b = crowd(1);
-        b.series[0].points.iter_mut().for_each(|p| *p = (p.0, 100.0, 90.0, 110.0));
+        b.series[0]
+            .points
+            .iter_mut()
+            .for_each(|p| *p = (p.0, 100.0, 90.0, 110.0));
         a.y_group = Some("g".into());
         b.y_group = Some("g".into());
         let c = crowd(1);

@@ -253,7 +253,9 @@ where
     let stroke = style.colour.stroke_width(LINE_WIDTH);
     match style.dash {
         Dash::Solid => area.draw(&PathElement::new(points, stroke)),
-        Dash::Dashed => area.draw(&plotters::element::DashedPathElement::new(points.into_iter(), 9, 5, stroke)),
+        Dash::Dashed => area.draw(&plotters::element::DashedPathElement::new(
+            points, 9, 5, stroke,
+        )),
     }
 }
 
@@ -327,7 +329,10 @@ mod tests {
             check_panel("p", &seven),
             Err(StyleError::TooManySeries { count: 7, .. })
         ));
-        let clash = [("gbp 0", SeriesStyle::of("gbp", 0)), ("gbp 6", SeriesStyle::of("gbp", 6))];
+        let clash = [
+            ("gbp 0", SeriesStyle::of("gbp", 0)),
+            ("gbp 6", SeriesStyle::of("gbp", 6)),
+        ];
         assert!(matches!(
             check_panel("p", &clash),
             Err(StyleError::Indistinct { .. })

@@ -218,12 +218,15 @@ fn variant_slots(variants: &[&str]) -> Vec<usize> {
     slots.into_iter().map(|s| s.unwrap_or(0)).collect()
 }
 
+/// Median, first and third quartile of one metric of a row, when all are known.
+pub type Quartiles = dyn Fn(&SummaryRow) -> Option<(f64, f64, f64)>;
+
 /// One metric of a figure: a panel per facet part.
 pub struct Metric<'m> {
     pub title: &'m str,
     pub y_label: &'m str,
     /// Median, first and third quartile, when all are known.
-    pub get: &'m dyn Fn(&SummaryRow) -> Option<(f64, f64, f64)>,
+    pub get: &'m Quartiles,
     /// Leave the exact solve out (it has no consensus time).
     pub skip_exact: bool,
 }
@@ -323,18 +326,32 @@ pub(crate) mod tests {
 
     fn grouped(rows: &[SummaryRow]) -> Vec<Grouped<'_>> {
         let x = |r: &SummaryRow| r.misorder.unwrap_or(r.sigma);
-        group_series(rows, series_ids(rows, XVar::Noise), &|a, b| x(a) == x(b), &x)
+        group_series(
+            rows,
+            series_ids(rows, XVar::Noise),
+            &|a, b| x(a) == x(b),
+            &x,
+        )
     }
 
     #[test]
     fn series_are_patrol_facets_of_estimators_and_variants() {
         let rows = rows(&["1", "450"]);
         let g = grouped(&rows);
-        let labels: Vec<(String, String)> =
-            g.iter().map(|g| (g.id.facet.clone(), g.id.label())).collect();
+        let labels: Vec<(String, String)> = g
+            .iter()
+            .map(|g| (g.id.facet.clone(), g.id.label()))
+            .collect();
         let want = |f: &str| {
-            ["simple", "weighted", "gbp κ=1", "gbp κ=450", "exact κ=1", "exact κ=450"]
-                .map(|l| (f.to_owned(), l.to_owned()))
+            [
+                "simple",
+                "weighted",
+                "gbp κ=1",
+                "gbp κ=450",
+                "exact κ=1",
+                "exact κ=450",
+            ]
+            .map(|l| (f.to_owned(), l.to_owned()))
         };
         assert_eq!(labels[..6], want("CGG"));
         assert_eq!(labels[6..], want("SEBS"));
@@ -366,8 +383,11 @@ pub(crate) mod tests {
         let mut seen = Vec::new();
         for p in &panels {
             assert!(p.series.len() <= MAX_SERIES_PER_PANEL);
-            let named: Vec<(&str, SeriesStyle)> =
-                p.series.iter().map(|s| (s.name.as_str(), s.style)).collect();
+            let named: Vec<(&str, SeriesStyle)> = p
+                .series
+                .iter()
+                .map(|s| (s.name.as_str(), s.style))
+                .collect();
             assert_eq!(check_panel(&p.title, &named), Ok(()));
             let facet = p.title.split(" (").next().unwrap_or_default().to_owned();
             seen.extend(p.series.iter().map(|s| (facet.clone(), s.name.clone())));
