@@ -29,6 +29,8 @@ pub enum Command {
     Sweep(commands::sweep::SweepArgs),
     /// Run the swarm as processes: a world and one process per agent over iceoryx2.
     Launch(commands::launch::LaunchArgs),
+    /// Play a recording (`--mcap`) in the live view in a browser.
+    View(commands::view::ViewArgs),
     /// Replay recorded trials through the estimators against a survey's ground truth (Figure 5).
     Replay(commands::replay::ReplayArgs),
     /// Write a synthetic trial folder (lobby, simulated RSSI field, CGG patrol) for tests.
@@ -50,6 +52,7 @@ pub fn main() -> ExitCode {
         Command::Sweep(a) => commands::sweep::run(a),
         Command::Estimate(a) => commands::estimate::run(a),
         Command::Replay(a) => commands::replay::run(a),
+        Command::View(a) => commands::view::run(a),
         Command::SynthTrial(a) => commands::replay::run_synth(a),
     };
     if let Err(e) = &result {

@@ -12,3 +12,4 @@ pub mod output;
 pub mod replay;
 pub mod run;
 pub mod sweep;
+pub mod view;

@@ -112,7 +112,11 @@ pub fn graph_scene(scene: &Scene, log_time_ns: u64) -> SceneUpdate {
         r#type: line_primitive::Type::LineList as i32,
         pose: Some(pose(0.0, 0.0, 0.0)),
         thickness: 0.08,
-        points: scene.edges.iter().flat_map(|e| [point(e[0]), point(e[1])]).collect(),
+        points: scene
+            .edges
+            .iter()
+            .flat_map(|e| [point(e[0]), point(e[1])])
+            .collect(),
         color: rgba(0.3, 0.3, 0.3, 1.0),
         ..Default::default()
     };
@@ -125,7 +129,11 @@ pub fn graph_scene(scene: &Scene, log_time_ns: u64) -> SceneUpdate {
             color: severity_colour(Some(n.truth), lo, hi),
         })
         .collect();
-    let texts = scene.nodes.iter().map(|n| label(n.x, n.y, n.id.to_string())).collect();
+    let texts = scene
+        .nodes
+        .iter()
+        .map(|n| label(n.x, n.y, n.id.to_string()))
+        .collect();
     SceneUpdate {
         entities: vec![SceneEntity {
             timestamp: Some(timestamp(log_time_ns)),

@@ -29,6 +29,8 @@ pub struct Recording {
     pub report: Option<serde_json::Value>,
     /// Messages per topic.
     pub counts: BTreeMap<String, u64>,
+    /// Per topic: its schema's name (empty: none) and its message encoding.
+    pub channels: BTreeMap<String, (String, String)>,
 }
 
 pub fn read_recording(path: &Path) -> Result<Recording, RecordError> {
@@ -45,6 +47,15 @@ pub fn parse_recording(bytes: &[u8]) -> Result<Recording, RecordError> {
         let m = m?;
         let topic = m.channel.topic.as_str();
         *r.counts.entry(topic.to_string()).or_default() += 1;
+        if !r.channels.contains_key(topic) {
+            let schema = m
+                .channel
+                .schema
+                .as_ref()
+                .map_or(String::new(), |s| s.name.clone());
+            let encoding = m.channel.message_encoding.clone();
+            r.channels.insert(topic.to_string(), (schema, encoding));
+        }
         let bad = |reason: String| RecordError::Decode {
             topic: topic.to_string(),
             index: index as u64,
@@ -61,6 +72,7 @@ struct Reader {
     report: Option<serde_json::Value>,
     frames: BTreeMap<u64, StepFrame>,
     counts: BTreeMap<String, u64>,
+    channels: BTreeMap<String, (String, String)>,
 }
 
 impl Reader {
@@ -99,7 +111,9 @@ impl Reader {
             Topic::Log => {
                 let log = foxglove::messages::Log::decode(data).map_err(|x| e(&x))?;
                 let period = self.scene.as_ref().map_or(1, |s| s.step_period_ns.max(1));
-                self.frame(log_time / period).events.push(event_of_log(&log));
+                self.frame(log_time / period)
+                    .events
+                    .push(event_of_log(&log));
             }
             Topic::Visits => {
                 let v = msg::Visit::decode(data).map_err(|x| e(&x))?;
@@ -172,6 +186,7 @@ impl Reader {
             frames: self.frames.into_values().collect(),
             report: self.report,
             counts: self.counts,
+            channels: self.channels,
         })
     }
 }

@@ -52,7 +52,13 @@ pub struct McapRecorder<W: Write + Seek> {
     buf: Vec<u8>,
     stats: RecordStats,
     last_log_time: u64,
+    nodes_every: u64,
 }
+
+/// The nodes coloured by estimate (`/nodes/*`, three Foxglove scene updates of a sphere per
+/// node) go into the recording every this many steps by default: at every step they would be
+/// half of the file and of the time spent recording, for a picture that changes slowly.
+pub const NODES_EVERY: u64 = 10;
 
 impl McapRecorder<BufWriter<File>> {
     /// Creates (or replaces) the file at `path`.
@@ -83,7 +89,14 @@ impl<W: Write + Seek> McapRecorder<W> {
             buf: Vec::new(),
             stats: RecordStats::default(),
             last_log_time: 0,
+            nodes_every: NODES_EVERY,
         })
+    }
+
+    /// Writes the coloured nodes every `n` steps (at least 1).
+    pub fn with_nodes_every(mut self, n: u64) -> Self {
+        self.nodes_every = n.max(1);
+        self
     }
 
     pub fn stats(&self) -> RecordStats {
@@ -199,7 +212,12 @@ impl<W: Write + Seek> McapRecorder<W> {
         }
         for r in &f.robots {
             let pose = fx::robot_pose(r, t);
-            self.write_keyed(TopicKey::Pose(r.robot), || topics::robot_pose(r.robot), t, &pose)?;
+            self.write_keyed(
+                TopicKey::Pose(r.robot),
+                || topics::robot_pose(r.robot),
+                t,
+                &pose,
+            )?;
             let state = msg::RobotState {
                 step: f.step,
                 robot: r.robot,
@@ -237,7 +255,12 @@ impl<W: Write + Seek> McapRecorder<W> {
                 topk_precision: or_nan(m.topk_precision),
             };
             let k = self.estimator_index(&m.estimator);
-            self.write_keyed(TopicKey::Metrics(k), || topics::metrics(&m.estimator), t, &metrics)?;
+            self.write_keyed(
+                TopicKey::Metrics(k),
+                || topics::metrics(&m.estimator),
+                t,
+                &metrics,
+            )?;
         }
         for e in &f.events {
             self.write(topics::LOG, t, &fx::log_message(e, t))?;
@@ -248,7 +271,10 @@ impl<W: Write + Seek> McapRecorder<W> {
     /// The estimator's index in the scene (topics are keyed by it); unknown names get one
     /// past the scene's.
     fn estimator_index(&self, name: &str) -> u32 {
-        let list = self.scene.as_ref().map_or(&[][..], |s| s.estimators.as_slice());
+        let list = self
+            .scene
+            .as_ref()
+            .map_or(&[][..], |s| s.estimators.as_slice());
         let i = list.iter().position(|e| e == name).unwrap_or(list.len());
         u32::try_from(i).unwrap_or(u32::MAX)
     }
@@ -262,7 +288,12 @@ impl<W: Write + Seek> McapRecorder<W> {
     ) -> Result<(), RecordError> {
         let name = e.estimator.as_str();
         let coll = node_estimates(step, COLLECTIVE, name, &e.collective);
-        self.write_keyed(TopicKey::Collective(k), || topics::collective(name), t, &coll)?;
+        self.write_keyed(
+            TopicKey::Collective(k),
+            || topics::collective(name),
+            t,
+            &coll,
+        )?;
         let ranking = msg::Ranking {
             step,
             estimator: name.to_string(),
@@ -270,7 +301,9 @@ impl<W: Write + Seek> McapRecorder<W> {
             unknown: e.unknown.clone(),
         };
         self.write_keyed(TopicKey::Ranking(k), || topics::ranking(name), t, &ranking)?;
-        if let Some(scene) = &self.scene {
+        if step.is_multiple_of(self.nodes_every)
+            && let Some(scene) = &self.scene
+        {
             let update = fx::estimate_scene(scene, e, self.truth_range, t);
             self.write_keyed(TopicKey::Nodes(k), || topics::nodes(name), t, &update)?;
         }

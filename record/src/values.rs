@@ -67,7 +67,14 @@ mod tests {
 
     #[test]
     fn order_is_by_mean_then_id_with_unknowns_apart() {
-        let means = [Some(0.5), None, Some(0.9), Some(0.5), Some(f64::NAN), Some(-1.0)];
+        let means = [
+            Some(0.5),
+            None,
+            Some(0.9),
+            Some(0.5),
+            Some(f64::NAN),
+            Some(-1.0),
+        ];
         let (known, unknown) = order_by_mean(&means);
         assert_eq!(known, vec![2, 0, 3, 5]);
         assert_eq!(unknown, vec![1, 4]);
@@ -75,8 +82,23 @@ mod tests {
 
     #[test]
     fn frame_carries_the_collective_and_each_robot() {
-        let a = [Estimate::Known { mean: 1.0, var: 0.5 }, Estimate::Unknown];
-        let b = [Estimate::Known { mean: 3.0, var: 0.25 }, Estimate::Known { mean: 4.0, var: 1.0 }];
+        let a = [
+            Estimate::Known {
+                mean: 1.0,
+                var: 0.5,
+            },
+            Estimate::Unknown,
+        ];
+        let b = [
+            Estimate::Known {
+                mean: 3.0,
+                var: 0.25,
+            },
+            Estimate::Known {
+                mean: 4.0,
+                var: 1.0,
+            },
+        ];
         let robots: Vec<(u32, &[Estimate])> = vec![(0, &a), (2, &b)];
         let f = estimator_frame("gbp", &b, Some(&robots));
         assert_eq!(f.ranking, vec![1, 0]);

@@ -39,19 +39,43 @@ fn scene() -> Scene {
 }
 
 fn frames() -> Vec<StepFrame> {
-    let a = [Estimate::Known { mean: 0.2, var: 0.1 }, Estimate::Unknown, Estimate::Unknown];
+    let a = [
+        Estimate::Known {
+            mean: 0.2,
+            var: 0.1,
+        },
+        Estimate::Unknown,
+        Estimate::Unknown,
+    ];
     let b = [
-        Estimate::Known { mean: 0.3, var: 0.2 },
-        Estimate::Known { mean: 0.9, var: 0.3 },
+        Estimate::Known {
+            mean: 0.3,
+            var: 0.2,
+        },
+        Estimate::Known {
+            mean: 0.9,
+            var: 0.3,
+        },
         Estimate::Unknown,
     ];
     let robots: Vec<(u32, &[Estimate])> = vec![(0, &a), (1, &b)];
-    let pose = |robot, x, alive| RobotPose { robot, x, y: 0.5, target: 1, alive };
+    let pose = |robot, x, alive| RobotPose {
+        robot,
+        x,
+        y: 0.5,
+        target: 1,
+        alive,
+    };
     vec![
         StepFrame {
             step: 0,
             robots: vec![pose(0, 0.0, true), pose(1, 2.0, true)],
-            visits: vec![VisitFrame { robot: 0, node: 0, value: 0.1, truth: 0.0 }],
+            visits: vec![VisitFrame {
+                robot: 0,
+                node: 0,
+                value: 0.1,
+                truth: 0.0,
+            }],
             estimates: vec![
                 estimator_frame("simple", &a, Some(&robots)),
                 estimator_frame("gbp", &b, Some(&robots)),

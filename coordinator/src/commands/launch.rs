@@ -65,11 +65,12 @@ pub fn run(args: LaunchArgs) -> Result<()> {
         },
     };
     supervise::install_stop_handler().context("installing signal handlers")?;
+    let view = args.watch.start_view()?;
     let opts = LaunchOptions {
         clock,
         prefix: args.iox_prefix,
         bin_dir: args.bin_dir,
-        watch: args.watch.options(),
+        watch: args.watch.options(view.as_ref()),
         ..LaunchOptions::default()
     };
     let outcome = launch(&cfg, &opts, &args.out, !args.no_picture)?;
@@ -105,6 +106,12 @@ pub fn run(args: LaunchArgs) -> Result<()> {
         info.wall_s,
         args.out.display()
     );
+    if let Some(m) = &opts.watch.mcap {
+        println!("recorded {}", m.display());
+    }
+    if let Some(v) = view {
+        v.hold();
+    }
     match problems::exit_of(info) {
         None => Ok(()),
         Some(exit) => Err(RunEnded {

@@ -7,3 +7,4 @@ pub mod maps;
 pub mod replay;
 pub mod run;
 pub mod sweep;
+pub mod view;

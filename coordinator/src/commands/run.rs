@@ -12,6 +12,7 @@ use crate::observe::{FrameCadence, ObservedTrace, WatchOptions, finish_observers
 use crate::output::{CsvTrace, ResultDir, RunFiles, Runtime};
 use crate::run::setup::SetupSummary;
 use crate::run::{RunReport, Swarm, resolve};
+use crate::view::{ViewSession, ViewSettings};
 use swarmrank_sim_world::faults::{FaultSpec, parse_fault_flag};
 
 /// Flags shared by `run` and `launch`: each overrides the same key of the TOML file.
@@ -212,18 +213,67 @@ pub struct WatchFlags {
     #[arg(long, value_name = "FILE")]
     pub mcap: Option<PathBuf>,
     /// Every robot's own estimates go into the recording every N steps (0: never; the
-    /// collective estimate and the ranking are in every step).
-    #[arg(long, value_name = "N", default_value_t = 1)]
+    /// collective estimate and the ranking are in every step). At every step they would be
+    /// most of the file and of the time spent recording.
+    #[arg(long, value_name = "N", default_value_t = 10)]
     pub mcap_robot_every: u64,
+    /// Watch the run in a browser: serves a page on 127.0.0.1 (the URL is printed) with play,
+    /// pause and speed; the run starts at --view-speed.
+    #[arg(long)]
+    pub view: bool,
+    /// The view's port (0: any free port).
+    #[arg(long, value_name = "PORT", default_value_t = 8765)]
+    pub view_port: u16,
+    /// Steps per second the viewed run starts at (`max`: as fast as it goes).
+    #[arg(long, value_name = "HZ|max", default_value = "20", value_parser = parse_speed)]
+    pub view_speed: Speed,
+    /// After the run, keep serving the view this many seconds (default: until Ctrl-C).
+    #[arg(long, value_name = "SECONDS")]
+    pub view_hold: Option<f64>,
+}
+
+/// Steps per second, or as fast as possible.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Speed(pub Option<f64>);
+
+pub fn parse_speed(s: &str) -> Result<Speed, String> {
+    if s == "max" {
+        return Ok(Speed(None));
+    }
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(Speed(Some(v))),
+        _ => Err(format!(
+            "a positive number of steps per second or `max`, got {s:?}"
+        )),
+    }
 }
 
 impl WatchFlags {
-    pub fn options(&self) -> WatchOptions {
+    /// The view session, when `--view` was given (started now: the URL is printed).
+    pub fn start_view(&self) -> Result<Option<ViewSession>> {
+        if !self.view {
+            return Ok(None);
+        }
+        let hold = match self.view_hold {
+            Some(h) if h.is_finite() && h >= 0.0 => Some(std::time::Duration::from_secs_f64(h)),
+            Some(h) => anyhow::bail!("--view-hold needs a number of seconds ≥ 0, got {h}"),
+            None => None,
+        };
+        ViewSession::start(ViewSettings {
+            port: self.view_port,
+            speed_hz: self.view_speed.0,
+            hold,
+        })
+        .map(Some)
+    }
+
+    pub fn options(&self, view: Option<&ViewSession>) -> WatchOptions {
         WatchOptions {
             mcap: self.mcap.clone(),
             cadence: FrameCadence {
                 robot_estimates_every: self.mcap_robot_every,
             },
+            view: view.map(|v| std::sync::Arc::clone(&v.hub)),
         }
     }
 }
@@ -231,10 +281,14 @@ impl WatchFlags {
 pub fn run(args: RunArgs) -> Result<()> {
     let cfg = args.swarm.to_config()?;
     let started = std::time::Instant::now();
-    let watch = args.watch.options();
+    let view = args.watch.start_view()?;
+    let watch = args.watch.options(view.as_ref());
     let outcome = run_watched(&cfg, &args.out, !args.no_picture, &watch)?;
     if let Some(m) = &watch.mcap {
         println!("recorded {}", m.display());
+    }
+    if let Some(v) = view {
+        v.hold();
     }
     print_summary(&outcome.setup, &outcome.report, &cfg);
     println!(

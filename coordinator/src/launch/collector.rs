@@ -15,8 +15,8 @@ use swarmrank_agent::transport::frames::{StepRecord, Telemetry, WireChannelStats
 use swarmrank_sim_world::channel::ChannelStats;
 
 use crate::run::setup::ResolvedRun;
-use crate::run::swarm::record_step;
 use crate::run::swarm::ClosedStep;
+use crate::run::swarm::record_step;
 use crate::run::{AgentModelView, MetricsTracker, RunReport, TraceSink};
 use swarmrank_agent::estimate::Estimate;
 use swarmrank_sim_world::faults::FaultPlan;
@@ -95,8 +95,9 @@ impl Collector {
     pub fn mark_dead(&mut self, agent: usize) {
         let from = self.last_step.map_or(1, |s| s + 1);
         self.mark_dead_from(agent, from);
-        self.notes
-            .push(format!("agent {agent} died (not planned) before step {from}"));
+        self.notes.push(format!(
+            "agent {agent} died (not planned) before step {from}"
+        ));
     }
 
     /// Leaves `agent` out of the views from `step` on (a planned kill at `step`).

@@ -22,7 +22,7 @@ pub struct FrameCadence {
 impl Default for FrameCadence {
     fn default() -> Self {
         FrameCadence {
-            robot_estimates_every: 1,
+            robot_estimates_every: 10,
         }
     }
 }

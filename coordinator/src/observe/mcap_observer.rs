@@ -70,10 +70,9 @@ impl McapObserver {
     }
 
     fn join(&mut self) -> Result<RecordStats> {
-        let handle = self
-            .writer
-            .take()
-            .with_context(|| format!("the recording {} is already finished", self.path.display()))?;
+        let handle = self.writer.take().with_context(|| {
+            format!("the recording {} is already finished", self.path.display())
+        })?;
         handle
             .join()
             .map_err(|_| anyhow!("the recording's writer thread panicked"))?

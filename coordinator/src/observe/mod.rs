@@ -66,6 +66,8 @@ pub struct WatchOptions {
     /// Record the run as MCAP into this file.
     pub mcap: Option<PathBuf>,
     pub cadence: FrameCadence,
+    /// Serve the run to the live view through this hub.
+    pub view: Option<Arc<crate::view::ViewHub>>,
 }
 
 impl WatchOptions {
@@ -95,6 +97,9 @@ impl WatchOptions {
         let mut observers = Observers::default();
         if let Some(path) = &self.mcap {
             observers.push(Box::new(McapObserver::create(path)?));
+        }
+        if let Some(hub) = &self.view {
+            observers.push(Box::new(crate::view::ViewObserver::new(Arc::clone(hub))));
         }
         if !observers.is_empty() {
             observers.scene(&scene_of(run))?;

@@ -87,11 +87,36 @@ pub fn evaluate<A: AsRef<[Estimate]>>(
     }
 }
 
+/// One estimator's collective ranking when the run stopped: node ids by the mean of the live
+/// agents' estimates, highest first (ties: lower id first), and the nodes no agent knows. The
+/// live view's last frame shows the same order (one function makes both).
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct FinalRanking {
+    pub estimator: &'static str,
+    pub nodes: Vec<u32>,
+    pub unknown: Vec<u32>,
+}
+
+impl FinalRanking {
+    pub fn of<A: AsRef<[Estimate]>>(estimator: &'static str, agents: &[A], n: usize) -> Self {
+        let coll = collective(agents, n);
+        let means: Vec<Option<f64>> = coll.iter().map(Estimate::mean).collect();
+        let (nodes, unknown) = swarmrank_record::order_by_mean(&means);
+        FinalRanking {
+            estimator,
+            nodes,
+            unknown,
+        }
+    }
+}
+
 /// Everything a finished run reports.
 #[derive(Debug, Clone, Serialize)]
 pub struct RunReport {
     pub steps_run: u64,
     pub estimators: Vec<EstimatorResult>,
+    /// Each estimator's collective ranking at `steps_run`.
+    pub final_ranking: Vec<FinalRanking>,
     pub patrol: swarmrank_agent::patrol::PatrolMetrics,
     pub measurements_taken: u64,
     pub messages_sent: u64,

@@ -10,7 +10,7 @@ use swarmrank_agent::map::PatrolGraph;
 use swarmrank_agent::metrics::{ConsensusParams, SwarmConsensus};
 use swarmrank_agent::patrol::PatrolMetrics;
 
-use super::evaluation::{EstimatorResult, RunReport, SeriesPoint, evaluate};
+use super::evaluation::{EstimatorResult, FinalRanking, RunReport, SeriesPoint, evaluate};
 use super::models::{AgentModel, AgentModelView, CalibrationPoint};
 use crate::config::{ConsensusConfig, EvaluateAt};
 
@@ -131,7 +131,7 @@ impl MetricsTracker {
         patrol: PatrolMetrics,
         channel: Option<swarmrank_sim_world::channel::ChannelStats>,
     ) -> RunReport {
-        let (estimators, gbp_err) = self.finish(step, views, graph, models);
+        let (estimators, gbp_err, final_ranking) = self.finish(step, views, graph, models);
         let kappa = models
             .first()
             .and_then(|m| variogram_kappa(graph, &m.unaries));
@@ -139,6 +139,7 @@ impl MetricsTracker {
         RunReport {
             steps_run: step,
             estimators,
+            final_ranking,
             patrol,
             measurements_taken: total(|c| c.measurements_taken),
             messages_sent: total(|c| c.messages_sent),
@@ -169,7 +170,11 @@ impl MetricsTracker {
         mut views: impl FnMut(EstimatorKind) -> Vec<&'a [Estimate]>,
         graph: &PatrolGraph,
         models: &[AgentModelView],
-    ) -> (Vec<EstimatorResult>, Option<f64>) {
+    ) -> (Vec<EstimatorResult>, Option<f64>, Vec<FinalRanking>) {
+        let rankings = EstimatorKind::ALL
+            .iter()
+            .map(|&kind| FinalRanking::of(kind.as_str(), &views(kind), self.truth.len()))
+            .collect();
         let mut out: Vec<EstimatorResult> = EstimatorKind::ALL
             .iter()
             .zip(&self.at_consensus)
@@ -210,6 +215,6 @@ impl MetricsTracker {
             None,
             step,
         ));
-        (out, gbp_err)
+        (out, gbp_err, rankings)
     }
 }

@@ -1,0 +1,340 @@
+//! The live view's hub: what every page gets, and the fan-out that never blocks the run.
+//!
+//! The run hands it every frame (a pointer swap under a lock). A flusher thread sends the
+//! newest frame at most [`FLUSH_HZ`] times a second, so serialising costs the same at 20 steps
+//! per second as at 20 000. Metrics and events are small and kept whole (the curves and the
+//! fault timeline); they go out in order. Each page has a bounded queue: a frame that does not
+//! fit is dropped for that page; a history item that does not fit disconnects it, and the
+//! browser's EventSource reconnects and gets the whole state again. A page reload is the same
+//! path: scene, history, newest frame, status.
+
+use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard};
+use std::time::Duration;
+
+use serde::Serialize;
+use swarmrank_record::{
+    EstimatorFrame, EventFrame, MetricsFrame, RobotPose, Scene, StepFrame, VisitFrame,
+};
+
+use super::playback::{Playback, PlaybackState};
+
+/// Frames sent to pages per second at most.
+pub const FLUSH_HZ: u64 = 30;
+/// A page's queue beyond the snapshot it gets on connecting.
+const CLIENT_QUEUE: usize = 64;
+
+/// One server-sent event, already formatted.
+pub type Event = Arc<str>;
+
+fn sse(kind: &str, json: &str) -> Event {
+    Arc::from(format!("event: {kind}\ndata: {json}\n\n"))
+}
+
+/// A frame as the page draws it: no per-robot estimates (the page shows the collective),
+/// metrics and events travel as history.
+#[derive(Serialize)]
+struct PageFrame<'a> {
+    step: u64,
+    robots: &'a [RobotPose],
+    visits: &'a [VisitFrame],
+    estimates: Vec<PageEstimates<'a>>,
+}
+
+#[derive(Serialize)]
+struct PageEstimates<'a> {
+    estimator: &'a str,
+    mean: &'a [Option<f64>],
+    var: &'a [Option<f64>],
+    ranking: &'a [u32],
+    unknown: &'a [u32],
+}
+
+#[derive(Serialize)]
+struct HistoryItem<'a> {
+    step: u64,
+    metrics: &'a [MetricsFrame],
+    events: &'a [EventFrame],
+}
+
+#[derive(Serialize)]
+struct Status {
+    playback: PlaybackState,
+    frames_dropped: u64,
+    pages: usize,
+    finished: bool,
+}
+
+#[derive(Default)]
+struct State {
+    scene: Option<Event>,
+    /// The newest frame not sent yet.
+    newest: Option<Arc<StepFrame>>,
+    /// The newest frame as sent (for pages that connect later).
+    last_sent: Option<Event>,
+    history: Vec<Event>,
+    /// History items not sent yet.
+    pending: Vec<Event>,
+    report: Option<Event>,
+    clients: Vec<SyncSender<Event>>,
+    frames_dropped: u64,
+    closed: bool,
+}
+
+pub struct ViewHub {
+    state: Mutex<State>,
+    wake: Condvar,
+    pub playback: Playback,
+}
+
+impl ViewHub {
+    pub fn new(speed_hz: Option<f64>) -> Arc<ViewHub> {
+        Arc::new(ViewHub {
+            state: Mutex::new(State::default()),
+            wake: Condvar::new(),
+            playback: Playback::new(speed_hz),
+        })
+    }
+
+    fn lock(&self) -> MutexGuard<'_, State> {
+        self.state.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    pub fn set_scene(&self, scene: &Scene) {
+        let json = serde_json::to_string(scene).unwrap_or_else(|_| "null".into());
+        let mut s = self.lock();
+        s.scene = Some(sse("scene", &json));
+        let ev = s.scene.clone();
+        broadcast_all(&mut s, ev);
+    }
+
+    /// The run's newest frame (cheap: the page gets it at the next flush).
+    pub fn push_frame(&self, frame: &Arc<StepFrame>) {
+        let item = (!frame.metrics.is_empty() || !frame.events.is_empty()).then(|| {
+            let h = HistoryItem {
+                step: frame.step,
+                metrics: &frame.metrics,
+                events: &frame.events,
+            };
+            sse("history", &serde_json::to_string(&h).unwrap_or_default())
+        });
+        let mut s = self.lock();
+        s.newest = Some(Arc::clone(frame));
+        if let Some(item) = item {
+            s.history.push(item.clone());
+            s.pending.push(item);
+        }
+    }
+
+    /// run.json's content: the run is over.
+    pub fn finish(&self, report: &serde_json::Value) {
+        let json = serde_json::to_string(report).unwrap_or_default();
+        self.flush();
+        let mut s = self.lock();
+        let ev = sse("report", &json);
+        s.report = Some(ev.clone());
+        broadcast_all(&mut s, Some(ev));
+        drop(s);
+        self.send_status();
+    }
+
+    /// Sends what is new: history items in order, then the newest frame.
+    pub fn flush(&self) {
+        let newest = self.lock().newest.take();
+        let frame = newest.map(|f| sse("frame", &page_frame_json(&f)));
+        let mut s = self.lock();
+        for item in std::mem::take(&mut s.pending) {
+            broadcast_all(&mut s, Some(item));
+        }
+        if let Some(ev) = frame {
+            s.last_sent = Some(ev.clone());
+            let mut dropped = 0;
+            s.clients.retain(|c| match c.try_send(ev.clone()) {
+                Ok(()) => true,
+                Err(TrySendError::Full(_)) => {
+                    dropped += 1;
+                    true
+                }
+                Err(TrySendError::Disconnected(_)) => false,
+            });
+            s.frames_dropped += dropped;
+        }
+    }
+
+    pub fn send_status(&self) {
+        let status = self.status_event();
+        let mut s = self.lock();
+        broadcast_all(&mut s, Some(status));
+    }
+
+    fn status_event(&self) -> Event {
+        let playback = self.playback.state();
+        let s = self.lock();
+        let st = Status {
+            playback,
+            frames_dropped: s.frames_dropped,
+            pages: s.clients.len(),
+            finished: s.report.is_some(),
+        };
+        sse("status", &serde_json::to_string(&st).unwrap_or_default())
+    }
+
+    pub fn frames_dropped(&self) -> u64 {
+        self.lock().frames_dropped
+    }
+
+    /// A new page: its queue, filled with the whole state so far.
+    pub fn connect(&self) -> Receiver<Event> {
+        let status = self.status_event();
+        let mut s = self.lock();
+        let snapshot: Vec<Event> = s
+            .scene
+            .iter()
+            .chain(&s.history)
+            .chain(&s.last_sent)
+            .chain(&s.report)
+            .cloned()
+            .chain(std::iter::once(status))
+            .collect();
+        let (tx, rx) = sync_channel(snapshot.len() + CLIENT_QUEUE);
+        for ev in snapshot {
+            let _ = tx.try_send(ev);
+        }
+        s.clients.push(tx);
+        rx
+    }
+
+    /// Stops the flusher and lets every page's stream end.
+    pub fn close(&self) {
+        let mut s = self.lock();
+        s.closed = true;
+        s.clients.clear();
+        self.wake.notify_all();
+    }
+
+    /// The flusher: runs until [`Self::close`].
+    pub fn run_flusher(self: &Arc<Self>) -> std::thread::JoinHandle<()> {
+        let hub = Arc::clone(self);
+        std::thread::spawn(move || {
+            let period = Duration::from_millis(1000 / FLUSH_HZ);
+            loop {
+                {
+                    let s = hub.lock();
+                    if s.closed {
+                        return;
+                    }
+                    let _ = hub.wake.wait_timeout(s, period);
+                }
+                hub.flush();
+            }
+        })
+    }
+}
+
+/// Sends `ev` to every page; a page whose queue is full is disconnected (it reconnects and
+/// gets the whole state), so no page silently misses history.
+fn broadcast_all(s: &mut State, ev: Option<Event>) {
+    let Some(ev) = ev else { return };
+    s.clients.retain(|c| c.try_send(ev.clone()).is_ok());
+}
+
+fn page_frame_json(f: &StepFrame) -> String {
+    let estimates = f.estimates.iter().map(page_estimates).collect();
+    let pf = PageFrame {
+        step: f.step,
+        robots: &f.robots,
+        visits: &f.visits,
+        estimates,
+    };
+    serde_json::to_string(&pf).unwrap_or_default()
+}
+
+fn page_estimates(e: &EstimatorFrame) -> PageEstimates<'_> {
+    PageEstimates {
+        estimator: &e.estimator,
+        mean: &e.collective.mean,
+        var: &e.collective.var,
+        ranking: &e.ranking,
+        unknown: &e.unknown,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn frame(step: u64, with_event: bool) -> Arc<StepFrame> {
+        let events = if with_event {
+            vec![EventFrame {
+                level: swarmrank_record::EventLevel::Warning,
+                source: "fault".into(),
+                text: format!("kill at {step}"),
+            }]
+        } else {
+            Vec::new()
+        };
+        Arc::new(StepFrame {
+            step,
+            events,
+            ..StepFrame::default()
+        })
+    }
+
+    fn drain(rx: &Receiver<Event>) -> Vec<String> {
+        rx.try_iter().map(|e| e.to_string()).collect()
+    }
+
+    #[test]
+    fn a_late_page_gets_scene_history_and_the_newest_frame() {
+        let hub = ViewHub::new(None);
+        let early = hub.connect();
+        for step in 0..100 {
+            hub.push_frame(&frame(step, step % 25 == 0));
+        }
+        hub.flush();
+        let got = drain(&early);
+        assert_eq!(
+            got.iter()
+                .filter(|e| e.starts_with("event: history"))
+                .count(),
+            4
+        );
+        // Only the newest of 100 frames was sent: frames are sampled, history is whole.
+        let frames: Vec<&String> = got
+            .iter()
+            .filter(|e| e.starts_with("event: frame"))
+            .collect();
+        assert_eq!(frames.len(), 1);
+        assert!(frames[0].contains("\"step\":99"));
+        let late = hub.connect();
+        let snap = drain(&late);
+        assert_eq!(
+            snap.iter()
+                .filter(|e| e.starts_with("event: history"))
+                .count(),
+            4
+        );
+        assert!(
+            snap.iter()
+                .any(|e| e.starts_with("event: frame") && e.contains("\"step\":99"))
+        );
+        assert!(snap.last().is_some_and(|e| e.starts_with("event: status")));
+    }
+
+    #[test]
+    fn a_page_that_does_not_read_loses_frames_not_the_run() {
+        let hub = ViewHub::new(None);
+        let _stuck = hub.connect();
+        for step in 0..(CLIENT_QUEUE as u64 + 50) {
+            hub.push_frame(&frame(step, false));
+            hub.flush();
+        }
+        assert!(hub.frames_dropped() >= 50);
+        // A history item it cannot take disconnects it (it would reconnect and resync).
+        for step in 0..(CLIENT_QUEUE as u64 + 2) {
+            hub.push_frame(&frame(step, true));
+            hub.flush();
+        }
+        assert_eq!(hub.lock().clients.len(), 0);
+    }
+}
