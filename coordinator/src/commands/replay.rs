@@ -1,5 +1,6 @@
 //! `swarmrank replay TRIAL...`: the three estimators and the exact solve replayed on recorded
-//! trials against a survey's ground truth, with `replay.csv`, `replay_series.csv` and the
+//! trials against a survey's ground truth (or on a run's MCAP recording against the
+//! simulation's truth, [`crate::replay::recording`]), with `replay.csv`, `replay_series.csv` and the
 //! Figure-5-style `replay.png` (definitions in [`crate::replay`]). Also the hidden
 //! `swarmrank synth-trial`, which writes a synthetic trial folder for tests and demos.
 
@@ -11,21 +12,25 @@ use swarmrank_hardware::trial::{TrialReader, read_ground_truth};
 
 use crate::config::{Attribution, GbpIterations};
 use crate::replay::synthetic::{SynthParams, generate};
-use crate::replay::{KappaChoice, ReplayParams, TrialReplay, output, replay_trial};
+use crate::replay::{KappaChoice, ReplayParams, TrialReplay, output, recording, replay_trial};
 
 #[derive(clap::Args, Debug, Clone)]
 pub struct ReplayArgs {
-    /// Trial folders (with trial.toml), or folders of per-rover trial folders (merged).
+    /// Trial folders (with trial.toml), folders of per-rover trial folders (merged), or MCAP
+    /// recordings of `swarmrank run|launch --mcap` (a `.mcap` file, or any file).
     #[arg(required = true)]
     pub trials: Vec<PathBuf>,
     /// Ground truth: CSV `node,rssi_dbm[,std,samples]` (mean RSSI per node from a survey).
-    /// Default: each trial's own ground_truth.csv.
+    /// Default: each trial's own ground_truth.csv. Not used for a recording: its scene holds
+    /// the simulation's truth, the field its measurements were drawn from, which a survey
+    /// can only estimate.
     #[arg(long)]
     pub truth: Option<PathBuf>,
     /// Output folder for replay.csv, replay_series.csv and replay.png.
     #[arg(long, default_value = "out/replay")]
     pub out: PathBuf,
-    /// Patrol map (embedded name or path); default: each trial's `map` in trial.toml.
+    /// Patrol map (embedded name or path); default: each trial's `map` in trial.toml. A
+    /// recording always uses its scene's map (its node ids are that map's).
     #[arg(long)]
     pub map: Option<String>,
     /// κ in w = κ / d (d in m), in dBm⁻²·m: `auto` (the default: learned with σ as the
@@ -102,8 +107,52 @@ fn iterations_label(i: GbpIterations) -> String {
     }
 }
 
+/// Replays one trial folder or recording.
+fn replay_one(path: &Path, args: &ReplayArgs) -> Result<TrialReplay> {
+    if recording::is_recording(path) {
+        replay_recording(path, args)
+    } else {
+        replay_folder(path, args)
+    }
+}
+
+/// Replays a run's MCAP recording against its scene's truth.
+fn replay_recording(path: &Path, args: &ReplayArgs) -> Result<TrialReplay> {
+    let rec = recording::load_recording(path)?;
+    if !rec.finished {
+        if !args.allow_unfinished {
+            bail!(
+                "{}: the recording has no run.json (the run stopped before it finished), so it \
+                 holds only what was written; pass --allow-unfinished to replay it anyway",
+                path.display()
+            );
+        }
+        tracing::warn!("{}: replaying an unfinished recording", path.display());
+    }
+    if let Some(map) = args.map.as_deref().filter(|m| *m != rec.bundle.name) {
+        tracing::warn!(
+            "{}: --map {map} ignored: the recording's node ids are of its map `{}`",
+            path.display(),
+            rec.bundle.name
+        );
+    }
+    if args.truth.is_some() {
+        tracing::warn!(
+            "{}: --truth ignored: the recording holds the simulation's own truth",
+            path.display()
+        );
+    }
+    replay_trial(
+        &rec.name,
+        &rec.bundle.graph,
+        &rec.measurements,
+        &rec.truth,
+        &args.params(),
+    )
+}
+
 /// Replays one trial folder.
-fn replay_one(dir: &Path, args: &ReplayArgs) -> Result<TrialReplay> {
+fn replay_folder(dir: &Path, args: &ReplayArgs) -> Result<TrialReplay> {
     let meta = TrialReader::read_meta_any(dir)?;
     let map_name = args.map.clone().unwrap_or(meta.map.clone());
     let bundle = files::resolve(&map_name)

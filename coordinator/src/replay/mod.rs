@@ -7,6 +7,7 @@
 //! * [`evaluate`]: the replay of one trial: figures after every measurement time, final
 //!   figures and the convergence time.
 //! * [`output`]: `replay.csv`, `replay_series.csv` and the Figure-5-style PNG.
+//! * [`recording`]: a run's MCAP recording as a trial (the simulation's truth as ground truth).
 //! * [`synthetic`]: a synthetic trial (lobby map, simulated RSSI field, CGG patrol, the real
 //!   arrival detector and recorder), so replay is tested without hardware.
 //!
@@ -49,6 +50,7 @@
 pub mod estimators;
 pub mod evaluate;
 pub mod output;
+pub mod recording;
 pub mod synthetic;
 
 pub use estimators::{ESTIMATORS, EstimatorSet, hindsight_variogram, resolve_sigma};
