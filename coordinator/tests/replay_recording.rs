@@ -1,0 +1,159 @@
+//! `swarmrank replay` on a run's MCAP recording: the recording becomes exactly the run's
+//! `visits.csv` as measurements (row by row, bit for bit), the replay's final estimates are
+//! those of the estimators fed those rows directly, and damaged or foreign files are refused
+//! with errors naming the file.
+
+use std::path::{Path, PathBuf};
+
+use swarmrank_agent::estimate::GbpParams;
+use swarmrank_coordinator::commands::replay::{ReplayArgs, replay};
+use swarmrank_coordinator::commands::run::run_watched;
+use swarmrank_coordinator::config::RunConfig;
+use swarmrank_coordinator::measurements::{pooled_sigma, read_measurements};
+use swarmrank_coordinator::observe::WatchOptions;
+use swarmrank_coordinator::replay::recording::load_recording;
+use swarmrank_coordinator::replay::{EstimatorSet, resolve_sigma};
+use swarmrank_record::{McapRecorder, Recording, read_recording};
+
+/// Runs a short simulation into `dir/run` with its recording at `dir/run.mcap`.
+fn record(dir: &Path) -> (PathBuf, PathBuf) {
+    let cfg = RunConfig {
+        seed: 4,
+        steps: 300,
+        ..RunConfig::default()
+    };
+    let (out, mcap) = (dir.join("run"), dir.join("run.mcap"));
+    let watch = WatchOptions {
+        mcap: Some(mcap.clone()),
+        ..WatchOptions::default()
+    };
+    run_watched(&cfg, &out, false, &watch).expect("run");
+    (out, mcap)
+}
+
+fn csv_rows(path: &Path) -> Vec<Vec<String>> {
+    let mut r = csv::Reader::from_path(path).expect("csv");
+    r.records()
+        .map(|row| row.expect("row").iter().map(str::to_string).collect())
+        .collect()
+}
+
+/// Writes `rec`'s frames again, with `scene` (or none) first.
+fn rewrite(path: &Path, rec: &Recording, with_scene: bool) {
+    let mut w = McapRecorder::create(path).expect("create");
+    if with_scene {
+        w.scene(&rec.scene).expect("scene");
+    }
+    for f in &rec.frames {
+        w.step(f).expect("step");
+    }
+    w.finish(rec.report.as_ref()).expect("finish");
+}
+
+fn error_of(path: &Path, out: &Path) -> String {
+    let args = ReplayArgs::new(vec![path.to_path_buf()], out.to_path_buf());
+    let e = replay(&args).expect_err("refused");
+    format!("{e:#}")
+}
+
+#[test]
+fn a_recording_replays_as_its_visits_csv() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let (out, mcap) = record(tmp.path());
+
+    // The conversion: every visits.csv row, in order, the same numbers bit for bit.
+    let trial = load_recording(&mcap).expect("loads");
+    let visits = csv_rows(&out.join("visits.csv"));
+    assert!(visits.len() > 20, "{} visits", visits.len());
+    assert_eq!(trial.measurements.len(), visits.len());
+    let period_s = read_recording(&mcap).expect("reads").scene.step_period_ns as f64 / 1e9;
+    for (m, row) in trial.measurements.iter().zip(&visits) {
+        let step: u64 = row[0].parse().expect("step");
+        assert_eq!(m.step, Some(step), "line {}", m.line);
+        assert_eq!(m.t_s.to_bits(), (step as f64 * period_s).to_bits());
+        assert_eq!(m.robot.to_string(), row[1], "line {}", m.line);
+        assert_eq!(m.node.to_string(), row[2], "line {}", m.line);
+        let value: f64 = row[3].parse().expect("value");
+        assert_eq!(m.value.to_bits(), value.to_bits(), "line {}", m.line);
+    }
+    assert!(trial.measurements.windows(2).all(|w| w[0].t_s <= w[1].t_s));
+    // The truth comes from the scene, which is JSON: serde_json's default float parser may
+    // be one ulp off (it is exact only with its `float_roundtrip` feature), so allow that.
+    for (m, row) in trial.measurements.iter().zip(&visits) {
+        let t: f64 = row[4].parse().expect("true_value");
+        let ulps = trial.truth[m.node].to_bits().abs_diff(t.to_bits());
+        assert!(ulps <= 1, "truth at node {}: {} vs {t}", m.node, trial.truth[m.node]);
+    }
+
+    // The replay sees them all, and ends where the estimators fed visits.csv directly end.
+    let mut args = ReplayArgs::new(vec![mcap.clone()], tmp.path().join("replay"));
+    args.no_figure = true;
+    let replays = replay(&args).expect("replays");
+    let r = &replays[0];
+    assert_eq!(r.trial, "run");
+    assert_eq!(r.measurements, visits.len());
+    let graph = &trial.bundle.graph;
+    let recorded = read_measurements(&out.join("visits.csv"), graph.node_count()).expect("csv");
+    let sigma = resolve_sigma(None, pooled_sigma(&recorded)).expect("σ");
+    let (kappa, fit) = args.smoothness_kappa.fit(0.0, args.attribution);
+    let params = GbpParams {
+        kappa,
+        damping: args.damping,
+        ..GbpParams::default()
+    };
+    let robots = recorded.iter().map(|m| m.robot + 1).max().expect("visits");
+    let mut set = EstimatorSet::new(graph, robots, params, fit, args.gbp_iterations, sigma)
+        .expect("estimators");
+    for m in &recorded {
+        set.add(m.robot, m.node, m.reading()).expect("add");
+    }
+    let [simple, _, gbp, _] = set.current().expect("estimates");
+    assert_eq!(r.estimator("simple").expect("simple").final_estimates, simple);
+    assert_eq!(r.estimator("gbp").expect("gbp").final_estimates, gbp);
+    assert!(out.join("visits.csv").is_file());
+    assert!(tmp.path().join("replay/replay.csv").is_file());
+
+    // A recording without its scene is refused, naming the file.
+    let rec = read_recording(&mcap).expect("reads");
+    let no_scene = tmp.path().join("no-scene.mcap");
+    rewrite(&no_scene, &rec, false);
+    let e = error_of(&no_scene, &tmp.path().join("o1"));
+    assert!(e.contains("no-scene.mcap") && e.contains("/swarmrank/scene"), "{e}");
+
+    // A map that does not exist, and a node outside the map.
+    let mut other = rec.clone();
+    other.scene.map = "no-such-map".into();
+    let bad_map = tmp.path().join("bad-map.mcap");
+    rewrite(&bad_map, &other, true);
+    let e = error_of(&bad_map, &tmp.path().join("o2"));
+    assert!(e.contains("bad-map.mcap") && e.contains("no-such-map"), "{e}");
+    let mut other = rec.clone();
+    let n = other.scene.nodes.len() as u32;
+    let frame = other.frames.iter_mut().find(|f| !f.visits.is_empty());
+    frame.expect("a visit").visits[0].node = n;
+    let bad_node = tmp.path().join("bad-node.mcap");
+    rewrite(&bad_node, &other, true);
+    let e = error_of(&bad_node, &tmp.path().join("o3"));
+    assert!(e.contains("bad-node.mcap") && e.contains(&format!("node {n}")), "{e}");
+
+    // A truncated recording is refused too.
+    let bytes = std::fs::read(&mcap).expect("bytes");
+    let cut = tmp.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).expect("write");
+    let e = error_of(&cut, &tmp.path().join("o4"));
+    assert!(e.contains("cut.mcap"), "{e}");
+}
+
+#[test]
+fn a_file_that_is_not_mcap_is_refused_naming_it() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    for name in ["garbage.mcap", "notes.txt"] {
+        let path = tmp.path().join(name);
+        std::fs::write(&path, b"this is not an MCAP file\n").expect("write");
+        let e = error_of(&path, &tmp.path().join("out"));
+        assert!(e.contains(name) && e.contains("recording"), "{e}");
+    }
+    let missing = tmp.path().join("missing.mcap");
+    let e = error_of(&missing, &tmp.path().join("out"));
+    assert!(e.contains("missing.mcap"), "{e}");
+}
