@@ -82,7 +82,12 @@ fn a_recording_replays_as_its_visits_csv() {
     for (m, row) in trial.measurements.iter().zip(&visits) {
         let t: f64 = row[4].parse().expect("true_value");
         let ulps = trial.truth[m.node].to_bits().abs_diff(t.to_bits());
-        assert!(ulps <= 1, "truth at node {}: {} vs {t}", m.node, trial.truth[m.node]);
+        assert!(
+            ulps <= 1,
+            "truth at node {}: {} vs {t}",
+            m.node,
+            trial.truth[m.node]
+        );
     }
 
     // The replay sees them all, and ends where the estimators fed visits.csv directly end.
@@ -108,7 +113,10 @@ fn a_recording_replays_as_its_visits_csv() {
         set.add(m.robot, m.node, m.reading()).expect("add");
     }
     let [simple, _, gbp, _] = set.current().expect("estimates");
-    assert_eq!(r.estimator("simple").expect("simple").final_estimates, simple);
+    assert_eq!(
+        r.estimator("simple").expect("simple").final_estimates,
+        simple
+    );
     assert_eq!(r.estimator("gbp").expect("gbp").final_estimates, gbp);
     assert!(out.join("visits.csv").is_file());
     assert!(tmp.path().join("replay/replay.csv").is_file());
@@ -118,7 +126,10 @@ fn a_recording_replays_as_its_visits_csv() {
     let no_scene = tmp.path().join("no-scene.mcap");
     rewrite(&no_scene, &rec, false);
     let e = error_of(&no_scene, &tmp.path().join("o1"));
-    assert!(e.contains("no-scene.mcap") && e.contains("/swarmrank/scene"), "{e}");
+    assert!(
+        e.contains("no-scene.mcap") && e.contains("/swarmrank/scene"),
+        "{e}"
+    );
 
     // A map that does not exist, and a node outside the map.
     let mut other = rec.clone();
@@ -126,7 +137,10 @@ fn a_recording_replays_as_its_visits_csv() {
     let bad_map = tmp.path().join("bad-map.mcap");
     rewrite(&bad_map, &other, true);
     let e = error_of(&bad_map, &tmp.path().join("o2"));
-    assert!(e.contains("bad-map.mcap") && e.contains("no-such-map"), "{e}");
+    assert!(
+        e.contains("bad-map.mcap") && e.contains("no-such-map"),
+        "{e}"
+    );
     let mut other = rec.clone();
     let n = other.scene.nodes.len() as u32;
     let frame = other.frames.iter_mut().find(|f| !f.visits.is_empty());
@@ -134,7 +148,10 @@ fn a_recording_replays_as_its_visits_csv() {
     let bad_node = tmp.path().join("bad-node.mcap");
     rewrite(&bad_node, &other, true);
     let e = error_of(&bad_node, &tmp.path().join("o3"));
-    assert!(e.contains("bad-node.mcap") && e.contains(&format!("node {n}")), "{e}");
+    assert!(
+        e.contains("bad-node.mcap") && e.contains(&format!("node {n}")),
+        "{e}"
+    );
 
     // A truncated recording is refused too.
     let bytes = std::fs::read(&mcap).expect("bytes");

@@ -48,16 +48,20 @@ pub fn is_recording(path: &Path) -> bool {
 
 /// Reads `path` and converts it; every error names the file.
 pub fn load_recording(path: &Path) -> Result<RecordedTrial> {
-    let rec = read_recording(path)
-        .map_err(|e| anyhow!("{}: not a readable swarmrank recording: {e}", path.display()))?;
+    let rec = read_recording(path).map_err(|e| {
+        anyhow!(
+            "{}: not a readable swarmrank recording: {e}",
+            path.display()
+        )
+    })?;
     convert(path, rec).with_context(|| format!("{}: cannot replay the recording", path.display()))
 }
 
 /// The conversion proper (errors get the file name from [`load_recording`]).
 fn convert(path: &Path, rec: Recording) -> Result<RecordedTrial> {
     let scene = &rec.scene;
-    let bundle = files::resolve(&scene.map)
-        .with_context(|| format!("loading its map `{}`", scene.map))?;
+    let bundle =
+        files::resolve(&scene.map).with_context(|| format!("loading its map `{}`", scene.map))?;
     let n = bundle.graph.node_count();
     if scene.nodes.len() != n {
         bail!(
@@ -69,9 +73,10 @@ fn convert(path: &Path, rec: Recording) -> Result<RecordedTrial> {
     }
     let truth = scene_truth(scene)?;
     let measurements = measurements(&rec, n)?;
-    let name = path
-        .file_stem()
-        .map_or_else(|| path.display().to_string(), |s| s.to_string_lossy().into_owned());
+    let name = path.file_stem().map_or_else(
+        || path.display().to_string(),
+        |s| s.to_string_lossy().into_owned(),
+    );
     Ok(RecordedTrial {
         name,
         bundle,
@@ -90,7 +95,10 @@ fn scene_truth(scene: &Scene) -> Result<Vec<f64>> {
         .enumerate()
         .map(|(i, node)| {
             if node.id as usize != i {
-                bail!("scene node {i} has id {}: nodes must be in id order", node.id);
+                bail!(
+                    "scene node {i} has id {}: nodes must be in id order",
+                    node.id
+                );
             }
             if !node.truth.is_finite() {
                 bail!("scene node {i} has a non-finite truth {}", node.truth);
