@@ -60,14 +60,19 @@ fn error_of(path: &Path, out: &Path) -> String {
 fn a_recording_replays_as_its_visits_csv() {
     let tmp = tempfile::tempdir().expect("tmp");
     let (out, mcap) = record(tmp.path());
-
-    // The conversion: every visits.csv row, in order, the same numbers bit for bit.
-    let trial = load_recording(&mcap).expect("loads");
     let visits = csv_rows(&out.join("visits.csv"));
+    conversion_is_visits_csv(&mcap, &visits);
+    replay_ends_where_the_direct_estimators_end(tmp.path(), &out, &mcap);
+    refusals_name_the_file(tmp.path(), &mcap, visits.len());
+}
+
+/// Every visits.csv row, in order, the same numbers bit for bit.
+fn conversion_is_visits_csv(mcap: &Path, visits: &[Vec<String>]) {
+    let trial = load_recording(mcap).expect("loads");
     assert!(visits.len() > 20, "{} visits", visits.len());
     assert_eq!(trial.measurements.len(), visits.len());
-    let period_s = read_recording(&mcap).expect("reads").scene.step_period_ns as f64 / 1e9;
-    for (m, row) in trial.measurements.iter().zip(&visits) {
+    let period_s = read_recording(mcap).expect("reads").scene.step_period_ns as f64 / 1e9;
+    for (m, row) in trial.measurements.iter().zip(visits) {
         let step: u64 = row[0].parse().expect("step");
         assert_eq!(m.step, Some(step), "line {}", m.line);
         assert_eq!(m.t_s.to_bits(), (step as f64 * period_s).to_bits());
@@ -79,7 +84,7 @@ fn a_recording_replays_as_its_visits_csv() {
     assert!(trial.measurements.windows(2).all(|w| w[0].t_s <= w[1].t_s));
     // The truth comes from the scene, which is JSON: serde_json's default float parser may
     // be one ulp off (it is exact only with its `float_roundtrip` feature), so allow that.
-    for (m, row) in trial.measurements.iter().zip(&visits) {
+    for (m, row) in trial.measurements.iter().zip(visits) {
         let t: f64 = row[4].parse().expect("true_value");
         let ulps = trial.truth[m.node].to_bits().abs_diff(t.to_bits());
         assert!(
@@ -89,14 +94,17 @@ fn a_recording_replays_as_its_visits_csv() {
             trial.truth[m.node]
         );
     }
+}
 
-    // The replay sees them all, and ends where the estimators fed visits.csv directly end.
-    let mut args = ReplayArgs::new(vec![mcap.clone()], tmp.path().join("replay"));
+/// The replay sees every visit, and ends where the estimators fed visits.csv directly end.
+fn replay_ends_where_the_direct_estimators_end(tmp: &Path, out: &Path, mcap: &Path) {
+    let mut args = ReplayArgs::new(vec![mcap.to_path_buf()], tmp.join("replay"));
     args.no_figure = true;
     let replays = replay(&args).expect("replays");
     let r = &replays[0];
+    let trial = load_recording(mcap).expect("loads");
     assert_eq!(r.trial, "run");
-    assert_eq!(r.measurements, visits.len());
+    assert_eq!(r.measurements, trial.measurements.len());
     let graph = &trial.bundle.graph;
     let recorded = read_measurements(&out.join("visits.csv"), graph.node_count()).expect("csv");
     let sigma = resolve_sigma(None, pooled_sigma(&recorded)).expect("σ");
@@ -118,14 +126,16 @@ fn a_recording_replays_as_its_visits_csv() {
         simple
     );
     assert_eq!(r.estimator("gbp").expect("gbp").final_estimates, gbp);
-    assert!(out.join("visits.csv").is_file());
-    assert!(tmp.path().join("replay/replay.csv").is_file());
+    assert!(tmp.join("replay/replay.csv").is_file());
+}
 
-    // A recording without its scene is refused, naming the file.
-    let rec = read_recording(&mcap).expect("reads");
-    let no_scene = tmp.path().join("no-scene.mcap");
+/// Rewritten copies of the recording, each damaged in one way; `visits` is its visit count.
+fn refusals_name_the_file(tmp: &Path, mcap: &Path, visits: usize) {
+    // A recording without its scene.
+    let rec = read_recording(mcap).expect("reads");
+    let no_scene = tmp.join("no-scene.mcap");
     rewrite(&no_scene, &rec, false);
-    let e = error_of(&no_scene, &tmp.path().join("o1"));
+    let e = error_of(&no_scene, &tmp.join("o1"));
     assert!(
         e.contains("no-scene.mcap") && e.contains("/swarmrank/scene"),
         "{e}"
@@ -134,9 +144,9 @@ fn a_recording_replays_as_its_visits_csv() {
     // A map that does not exist, and a node outside the map.
     let mut other = rec.clone();
     other.scene.map = "no-such-map".into();
-    let bad_map = tmp.path().join("bad-map.mcap");
+    let bad_map = tmp.join("bad-map.mcap");
     rewrite(&bad_map, &other, true);
-    let e = error_of(&bad_map, &tmp.path().join("o2"));
+    let e = error_of(&bad_map, &tmp.join("o2"));
     assert!(
         e.contains("bad-map.mcap") && e.contains("no-such-map"),
         "{e}"
@@ -145,19 +155,34 @@ fn a_recording_replays_as_its_visits_csv() {
     let n = other.scene.nodes.len() as u32;
     let frame = other.frames.iter_mut().find(|f| !f.visits.is_empty());
     frame.expect("a visit").visits[0].node = n;
-    let bad_node = tmp.path().join("bad-node.mcap");
+    let bad_node = tmp.join("bad-node.mcap");
     rewrite(&bad_node, &other, true);
-    let e = error_of(&bad_node, &tmp.path().join("o3"));
+    let e = error_of(&bad_node, &tmp.join("o3"));
     assert!(
         e.contains("bad-node.mcap") && e.contains(&format!("node {n}")),
         "{e}"
     );
 
+    // Without run.json (the run stopped early) only with --allow-unfinished.
+    let mut other = rec.clone();
+    other.report = None;
+    let unfinished = tmp.join("unfinished.mcap");
+    rewrite(&unfinished, &other, true);
+    let e = error_of(&unfinished, &tmp.join("o5"));
+    assert!(
+        e.contains("unfinished.mcap") && e.contains("--allow-unfinished"),
+        "{e}"
+    );
+    let mut args = ReplayArgs::new(vec![unfinished], tmp.join("o5"));
+    args.no_figure = true;
+    args.allow_unfinished = true;
+    assert_eq!(replay(&args).expect("replays")[0].measurements, visits);
+
     // A truncated recording is refused too.
-    let bytes = std::fs::read(&mcap).expect("bytes");
-    let cut = tmp.path().join("cut.mcap");
+    let bytes = std::fs::read(mcap).expect("bytes");
+    let cut = tmp.join("cut.mcap");
     std::fs::write(&cut, &bytes[..bytes.len() / 2]).expect("write");
-    let e = error_of(&cut, &tmp.path().join("o4"));
+    let e = error_of(&cut, &tmp.join("o4"));
     assert!(e.contains("cut.mcap"), "{e}");
 }
 
