@@ -82,13 +82,13 @@ fn conversion_is_visits_csv(mcap: &Path, visits: &[Vec<String>]) {
         assert_eq!(m.value.to_bits(), value.to_bits(), "line {}", m.line);
     }
     assert!(trial.measurements.windows(2).all(|w| w[0].t_s <= w[1].t_s));
-    // The truth comes from the scene, which is JSON: serde_json's default float parser may
-    // be one ulp off (it is exact only with its `float_roundtrip` feature), so allow that.
+    // The truth comes from the scene, which is JSON: it must come back bit for bit (the
+    // record crate parses with serde_json's `float_roundtrip`).
     for (m, row) in trial.measurements.iter().zip(visits) {
         let t: f64 = row[4].parse().expect("true_value");
-        let ulps = trial.truth[m.node].to_bits().abs_diff(t.to_bits());
-        assert!(
-            ulps <= 1,
+        assert_eq!(
+            trial.truth[m.node].to_bits(),
+            t.to_bits(),
             "truth at node {}: {} vs {t}",
             m.node,
             trial.truth[m.node]
