@@ -36,7 +36,15 @@ pub struct SceneNode {
     pub id: u32,
     pub x: f64,
     pub y: f64,
+    /// NaN when unknown (a rover has no ground truth); JSON writes NaN as `null`, read back
+    /// as NaN.
+    #[serde(deserialize_with = "nan_or_f64")]
     pub truth: f64,
+}
+
+/// A number, or `null` (how serde_json writes NaN) as NaN.
+fn nan_or_f64<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 
 /// The map image: `width × height` grey samples (255 = free), top row first, with the map
@@ -163,5 +171,23 @@ mod base64_bytes {
     pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<u8>, D::Error> {
         let text = String::deserialize(d)?;
         STANDARD.decode(text).map_err(serde::de::Error::custom)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::SceneNode;
+
+    #[test]
+    fn an_unknown_truth_survives_json() {
+        let n = SceneNode {
+            id: 3,
+            x: 1.0,
+            y: 2.0,
+            truth: f64::NAN,
+        };
+        let text = serde_json::to_string(&n).unwrap();
+        let back: SceneNode = serde_json::from_str(&text).unwrap();
+        assert!(back.truth.is_nan() && back.id == 3);
     }
 }

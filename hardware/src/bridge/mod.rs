@@ -15,6 +15,7 @@
 pub mod arrival;
 pub mod config;
 pub mod launch_spec;
+pub mod recording;
 pub mod restart;
 pub mod ros_out;
 pub mod swarm_config;
@@ -25,6 +26,7 @@ pub use arrival::{
 };
 pub use config::{BridgeConfig, ConfigError};
 pub use launch_spec::launch_spec;
+pub use recording::{BridgeRecorder, FrameBuilder, RECORDING_FILE, bridge_scene};
 pub use restart::RestartPolicy;
 pub use ros_out::{Publication, RosOut, RosOutSection, RosOutStats};
 pub use world_link::{Output, WorldLink, WorldLinkStats};

@@ -8,7 +8,8 @@
 //! * `check-config FILE`: validates a bridge configuration and loads its patrol map.
 //! * `example-config`: prints a complete configuration with every default.
 //! * `run --config FILE`: the rover's bridge: XBee + rosbridge + its `swarmrank-agent` child
-//!   over iceoryx2, recording a trial folder (see [`run`]).
+//!   over iceoryx2, recording a trial folder and its MCAP recording (`--mcap FILE` elsewhere;
+//!   see [`run`]).
 //! * `emulate --config-out FILE`: an emulated rover (mock rosbridge + fake XBee on a pty) and
 //!   a configuration for `run` that drives it (see [`emulate`]).
 
@@ -70,6 +71,10 @@ enum Command {
         /// The bridge configuration (TOML; `example-config` prints one).
         #[arg(long)]
         config: PathBuf,
+        /// Where the run's MCAP recording goes (default: `recording.mcap` in the trial
+        /// folder).
+        #[arg(long)]
+        mcap: Option<PathBuf>,
     },
     /// Emulate a rover (mock rosbridge + fake XBee on a pty) until SIGINT/SIGTERM, and write
     /// a bridge configuration that drives it.
@@ -216,7 +221,7 @@ fn main() -> Result<()> {
             summary_only,
         } => decode(&file, ap, summary_only),
         Command::CheckConfig { file } => check_config(&file),
-        Command::Run { config } => run::run(&config),
+        Command::Run { config, mcap } => run::run(&config, mcap),
         Command::Emulate {
             config_out,
             map,

@@ -16,7 +16,8 @@
 //!    Ctrl-C to the process group stops it too), keeps ticking for `STOP_GRACE` so the agent
 //!    absorbs its peers' last messages (and reports them in its telemetry), sends `Stop`,
 //!    waits for its exit (SIGTERM, then SIGKILL), cleans up its iceoryx2 node, finishes the
-//!    trial folder and prints a JSON summary line on stdout whose `arrivals` and
+//!    trial folder and its MCAP recording (`recording.mcap`, or `--mcap FILE`; see
+//!    [`swarmrank_hardware::bridge::recording`]) and prints a JSON summary line on stdout whose `arrivals` and
 //!    `measurements` are the rows written.
 //!
 //! The wait is the iceoryx2 waitset with a timeout of at most [`POLL`] (readings and poses
@@ -33,8 +34,8 @@ use swarmrank_agent::transport::memory::LinkRole;
 use swarmrank_agent::transport::{Transport, Wake, supervise};
 use swarmrank_hardware::bridge::swarm_config::{iox_prefix, run_id};
 use swarmrank_hardware::bridge::{
-    ArrivalDetector, BridgeConfig, Observation, Output, RestartPolicy, RosOut, WorldLink,
-    goal_for_node, launch_spec,
+    ArrivalDetector, BridgeConfig, BridgeRecorder, FrameBuilder, Observation, Output,
+    RECORDING_FILE, RestartPolicy, RosOut, WorldLink, bridge_scene, goal_for_node, launch_spec,
 };
 use swarmrank_hardware::rosbridge::{ClientEvent, RosTime, RosbridgeClient};
 use swarmrank_hardware::serial::{LinkEvent, XbeeLink};
@@ -42,6 +43,7 @@ use swarmrank_hardware::trial::{
     FolderRecorder, RecorderOptions, RssiOrigin, TrialMeta, create_trial_folder, utc_string,
     write_agent_estimates,
 };
+use swarmrank_record::EventLevel;
 
 use crate::agent_child::{AgentChild, AgentCommand, ChildEvent, agent_setup};
 
@@ -100,7 +102,7 @@ struct Counters {
     record_errors: u64,
 }
 
-pub fn run(config_path: &Path) -> Result<()> {
+pub fn run(config_path: &Path, mcap: Option<PathBuf>) -> Result<()> {
     let config = BridgeConfig::load(config_path)?;
     supervise::install_stop_handler().context("installing signal handlers")?;
     quiet_logs();
@@ -157,6 +159,11 @@ pub fn run(config_path: &Path) -> Result<()> {
         .state_dir
         .then(|| std::fs::canonicalize(&dir).unwrap_or_else(|_| dir.clone()));
     let origin = RssiOrigin::from(config.serial.rssi);
+    let scene = bridge_scene(&bundle, config.swarm.size, config.swarm.seed);
+    let mut recording =
+        BridgeRecorder::start(&mcap.unwrap_or_else(|| dir.join(RECORDING_FILE)), &scene);
+    let mut frames = FrameBuilder::new(robot, graph.node_count());
+    warn_recording(&mut recording);
 
     let mut serial_cfg = config.serial_config();
     serial_cfg.epoch = Some(epoch);
@@ -285,9 +292,11 @@ pub fn run(config_path: &Path) -> Result<()> {
                     // measurements.csv holds exactly what the agents were given.
                     let stopping = stopping_since.is_some();
                     for o in &obs {
-                        if (!stopping || matches!(o, Observation::Position { .. }))
-                            && recorder.observation(robot, o).is_err()
-                        {
+                        if stopping && !matches!(o, Observation::Position { .. }) {
+                            continue;
+                        }
+                        frames.on_observations(std::slice::from_ref(o));
+                        if recorder.observation(robot, o).is_err() {
                             counts.record_errors += 1;
                         }
                     }
@@ -301,11 +310,15 @@ pub fn run(config_path: &Path) -> Result<()> {
                 }
                 ClientEvent::PoseFresh => stale = false,
                 ClientEvent::Connected { attempt } => {
-                    eprintln!("swarmrank-bridge: rosbridge connected (attempt {attempt})")
+                    let text = format!("rosbridge connected (attempt {attempt})");
+                    eprintln!("swarmrank-bridge: {text}");
+                    frames.event(EventLevel::Info, text);
                 }
-                ClientEvent::Disconnected { reason, retry_in } => eprintln!(
-                    "swarmrank-bridge: rosbridge disconnected ({reason}), retry in {retry_in:?}"
-                ),
+                ClientEvent::Disconnected { reason, retry_in } => {
+                    let text = format!("rosbridge disconnected ({reason}), retry in {retry_in:?}");
+                    eprintln!("swarmrank-bridge: {text}");
+                    frames.event(EventLevel::Warning, text);
+                }
                 ClientEvent::Status { level, msg, .. } => {
                     eprintln!("swarmrank-bridge: rosbridge {level}: {msg}")
                 }
@@ -330,20 +343,21 @@ pub fn run(config_path: &Path) -> Result<()> {
             }
         }
         match agent.poll() {
-            Ok(Some(ChildEvent::Started { pid })) => world.expect_agent(pid),
+            Ok(Some(ChildEvent::Started { pid })) => {
+                world.expect_agent(pid);
+                frames.event(EventLevel::Info, format!("agent started (pid {pid})"));
+            }
             Ok(Some(ChildEvent::Died {
                 pid,
                 code,
                 restart_in_ms,
             })) => {
-                match restart_in_ms {
-                    Some(ms) => eprintln!(
-                        "swarmrank-bridge: agent {pid} exited ({code:?}); restarting in {ms} ms"
-                    ),
-                    None => {
-                        eprintln!("swarmrank-bridge: agent {pid} exited ({code:?}) during shutdown")
-                    }
-                }
+                let text = match restart_in_ms {
+                    Some(ms) => format!("agent {pid} exited ({code:?}); restarting in {ms} ms"),
+                    None => format!("agent {pid} exited ({code:?}) during shutdown"),
+                };
+                eprintln!("swarmrank-bridge: {text}");
+                frames.event(EventLevel::Warning, text);
                 let _ = cleanup_dead_nodes(&iox_cfg);
             }
             Ok(None) => {}
@@ -353,6 +367,7 @@ pub fn run(config_path: &Path) -> Result<()> {
             }
         }
         let now_ms = epoch.elapsed().as_millis() as u64;
+        record_frame(&mut frames, &mut recording, &world, now_ms);
         for p in ros_out.poll(now_ms, wall_stamp(), world.telemetry_bytes()) {
             client.publish(&p.topic, p.msg);
         }
@@ -371,6 +386,15 @@ pub fn run(config_path: &Path) -> Result<()> {
         let _ = t.receive(&mut |r| world.on_agent_frame(r.bytes, &mut outs));
     }
     let code = agent.stop(EXIT_GRACE);
+    // The agent's last telemetry, then the file is whole: a stop by signal is a normal end.
+    record_frame(
+        &mut frames,
+        &mut recording,
+        &world,
+        epoch.elapsed().as_millis() as u64,
+    );
+    let recorded = recording.finish(None);
+    warn_recording(&mut recording);
     drop(t);
     drop(ep);
     let _ = cleanup_dead_nodes(&iox_cfg);
@@ -410,6 +434,13 @@ pub fn run(config_path: &Path) -> Result<()> {
             "dropped": published.dropped,
         },
         "record_errors": counts.record_errors,
+        // The MCAP recording: an error there stopped it, never the robot.
+        "recording": {
+            "path": recording.path().display().to_string(),
+            "messages": recorded.map_or(0, |s| s.messages),
+            "errors": recording.errors,
+            "telemetry_refused": frames.telemetry_refused,
+        },
         "serial_frames": serial.decoder.frames,
         "rows": trial_meta.counts,
     });
@@ -448,5 +479,32 @@ fn finish_some(recorder: &mut FolderRecorder, world: &WorldLink, counts: &mut Co
         && write_agent_estimates(recorder.dir(), &tel).is_err()
     {
         counts.record_errors += 1;
+    }
+}
+
+/// The frame of what happened since the last one, if anything did, into the recording.
+fn record_frame(
+    frames: &mut FrameBuilder,
+    recording: &mut BridgeRecorder,
+    world: &WorldLink,
+    now_ms: u64,
+) {
+    if !recording.recording() {
+        return;
+    }
+    frames.set_target(world.target());
+    if let Some(f) = frames.frame(now_ms, world.telemetry_bytes()) {
+        recording.step(&f);
+        warn_recording(recording);
+    }
+}
+
+/// Says once that the recording stopped (the robot goes on).
+fn warn_recording(recording: &mut BridgeRecorder) {
+    if let Some(e) = recording.take_failure() {
+        eprintln!(
+            "swarmrank-bridge: warning: recording {} stopped, the run goes on: {e}",
+            recording.path().display()
+        );
     }
 }
