@@ -1,7 +1,8 @@
 //! `swarmrank-bridge run` on one emulated rover: the bridge restarts an agent that was killed
 //! (SIGKILL) and the patrol goes on; it publishes the agent's ranking and estimates back to
 //! ROS (`[ros_out]`) at its bounded rate; a bad configuration is refused naming its key; the
-//! example configuration is accepted. Every process is reaped and the rover's iceoryx2
+//! example configuration is accepted; the run's MCAP recording holds the trial's
+//! measurements, the rover's pose and its agent's estimates. Every process is reaped and the rover's iceoryx2
 //! prefix leaves nothing in `/dev/shm` but its management file.
 //!
 //! Needs `swarmrank-agent` next to `swarmrank-bridge` (see rover_swarm.rs).
@@ -73,6 +74,58 @@ fn measurements(trials: &Path) -> usize {
         }
     }
     n
+}
+
+/// `(node, value)` of every row of the one trial folder's `measurements.csv`, in order.
+fn measurement_rows(trial: &Path) -> Vec<(u32, f64)> {
+    let text = std::fs::read_to_string(trial.join("measurements.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let (node, value) = (col("node"), col("value"));
+    lines
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (f[node].parse().unwrap(), f[value].parse().unwrap())
+        })
+        .collect()
+}
+
+/// The recording of a finished run against its trial folder (issue 13): one `/visits`
+/// message per measurement row with the same node and value, the pose, the estimates.
+fn check_recording(trials: &Path, node_count: usize) {
+    let dirs: Vec<PathBuf> = std::fs::read_dir(trials)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(dirs.len(), 1, "{dirs:?}");
+    let path = dirs[0].join("recording.mcap");
+    assert!(!dirs[0].join("recording.mcap.partial").exists());
+    let rec = swarmrank_record::read_recording(&path).unwrap();
+    assert_eq!(rec.scene.nodes.len(), node_count);
+    let rows = measurement_rows(&dirs[0]);
+    assert!(!rows.is_empty());
+    assert_eq!(
+        rec.counts.get("/visits").copied().unwrap_or(0),
+        rows.len() as u64
+    );
+    let visits: Vec<(u32, f64)> = rec
+        .frames
+        .iter()
+        .flat_map(|f| f.visits.iter().map(|v| (v.node, v.value)))
+        .collect();
+    assert_eq!(visits, rows);
+    assert!(
+        rec.frames
+            .iter()
+            .any(|f| f.robots.iter().any(|r| r.robot == 0))
+    );
+    let estimates: Vec<_> = rec.frames.iter().flat_map(|f| &f.estimates).collect();
+    assert!(!estimates.is_empty());
+    for e in estimates {
+        assert_eq!(e.collective.mean.len(), node_count, "{}", e.estimator);
+        assert_eq!(e.robots.len(), 1);
+    }
 }
 
 /// Kills and reaps on drop.
@@ -217,6 +270,22 @@ fn a_killed_agent_is_restarted_and_the_patrol_goes_on() {
     assert_eq!(s["measurements"], rows["measurements"], "{s}");
     assert_eq!(s["arrivals"], rows["arrivals"], "{s}");
     assert_eq!(s["measurements"], measurements(&trials) as u64, "{s}");
+    check_recording(&trials, graph.node_count());
+    // The restart is in the recording's log, as a process event.
+    let dir = std::fs::read_dir(&trials)
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
+    let rec = swarmrank_record::read_recording(&dir.join("recording.mcap")).unwrap();
+    assert!(
+        rec.frames
+            .iter()
+            .flat_map(|f| &f.events)
+            .any(|e| e.source == "process" && e.text.contains("restarting")),
+        "no restart event"
+    );
     fake.stop();
     mock.stop();
     drop(slave);
@@ -364,6 +433,9 @@ fn the_bridge_publishes_the_agents_ranking_and_markers_to_ros() {
         assert!(markers.iter().all(|m| m["header"]["frame_id"] == "map"));
     }
     assert!(procs.agents.iter().all(|&p| !alive(p)));
+    assert_eq!(s["recording"]["errors"], 0, "{s}");
+    assert_eq!(s["recording"]["telemetry_refused"], 0, "{s}");
+    check_recording(&trials, n);
     fake.stop();
     mock.stop();
     drop(slave);
