@@ -141,6 +141,13 @@ impl FrameBuilder {
         });
     }
 
+    /// Forgets what was collected (the recording stopped: nothing may pile up).
+    pub fn discard(&mut self) {
+        self.visits.clear();
+        self.events.clear();
+        self.pose_new = false;
+    }
+
     /// The frame at `now_ms` (bridge clock) with the latest telemetry, or `None` when nothing
     /// new happened since the last one.
     pub fn frame(&mut self, now_ms: u64, telemetry: Option<(u64, &[u8])>) -> Option<StepFrame> {

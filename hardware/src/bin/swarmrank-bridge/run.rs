@@ -490,6 +490,7 @@ fn record_frame(
     now_ms: u64,
 ) {
     if !recording.recording() {
+        frames.discard();
         return;
     }
     frames.set_target(world.target());
