@@ -186,7 +186,11 @@ impl AgentChild {
             let pid = child.id();
             let ran = since.elapsed().as_millis() as u64;
             self.child = None;
-            if self.shutting_down {
+            // The stop flag is read here too, not only at the loop's top: a Ctrl-C to the
+            // process group reaches the agent and the bridge together, and the agent's death
+            // may be reaped before the loop has seen the bridge's own signal.
+            if self.shutting_down || supervise::stop_requested() {
+                self.hold_restarts();
                 self.exit_code = status.code();
                 return Ok(Some(ChildEvent::Died {
                     pid,
