@@ -83,6 +83,9 @@ struct State {
 
 pub struct ViewHub {
     state: Mutex<State>,
+    /// Held for a whole send (serialising included), so what the flusher and the run's end
+    /// send reaches every page in order: the last frame before the report.
+    sending: Mutex<()>,
     wake: Condvar,
     pub playback: Playback,
 }
@@ -91,6 +94,7 @@ impl ViewHub {
     pub fn new(speed_hz: Option<f64>) -> Arc<ViewHub> {
         Arc::new(ViewHub {
             state: Mutex::new(State::default()),
+            sending: Mutex::new(()),
             wake: Condvar::new(),
             playback: Playback::new(speed_hz),
         })
@@ -126,42 +130,60 @@ impl ViewHub {
         }
     }
 
-    /// run.json's content: the run is over.
+    /// run.json's content: the run is over. The newest frame goes out first and reliably (a
+    /// page that cannot take it is disconnected and gets it again on reconnecting), then the
+    /// report.
     pub fn finish(&self, report: &serde_json::Value) {
         let json = serde_json::to_string(report).unwrap_or_default();
-        self.flush();
+        let _sending = self.sending.lock().unwrap_or_else(|p| p.into_inner());
+        self.send_new(true);
         let mut s = self.lock();
         let ev = sse("report", &json);
         s.report = Some(ev.clone());
         broadcast_all(&mut s, Some(ev));
         drop(s);
-        self.send_status();
+        self.send_status_now();
     }
 
     /// Sends what is new: history items in order, then the newest frame.
     pub fn flush(&self) {
+        let _sending = self.sending.lock().unwrap_or_else(|p| p.into_inner());
+        self.send_new(false);
+    }
+
+    /// [`Self::flush`]'s work; `reliable`: a page whose queue is full is disconnected rather
+    /// than skipped (it reconnects and gets the whole state).
+    fn send_new(&self, reliable: bool) {
         let newest = self.lock().newest.take();
         let frame = newest.map(|f| sse("frame", &page_frame_json(&f)));
         let mut s = self.lock();
         for item in std::mem::take(&mut s.pending) {
             broadcast_all(&mut s, Some(item));
         }
-        if let Some(ev) = frame {
-            s.last_sent = Some(ev.clone());
-            let mut dropped = 0;
-            s.clients.retain(|c| match c.try_send(ev.clone()) {
-                Ok(()) => true,
-                Err(TrySendError::Full(_)) => {
-                    dropped += 1;
-                    true
-                }
-                Err(TrySendError::Disconnected(_)) => false,
-            });
-            s.frames_dropped += dropped;
+        let Some(ev) = frame else { return };
+        s.last_sent = Some(ev.clone());
+        if reliable {
+            broadcast_all(&mut s, Some(ev));
+            return;
         }
+        let mut dropped = 0;
+        s.clients.retain(|c| match c.try_send(ev.clone()) {
+            Ok(()) => true,
+            Err(TrySendError::Full(_)) => {
+                dropped += 1;
+                true
+            }
+            Err(TrySendError::Disconnected(_)) => false,
+        });
+        s.frames_dropped += dropped;
     }
 
     pub fn send_status(&self) {
+        let _sending = self.sending.lock().unwrap_or_else(|p| p.into_inner());
+        self.send_status_now();
+    }
+
+    fn send_status_now(&self) {
         let status = self.status_event();
         let mut s = self.lock();
         broadcast_all(&mut s, Some(status));
@@ -319,6 +341,33 @@ mod tests {
                 .any(|e| e.starts_with("event: frame") && e.contains("\"step\":99"))
         );
         assert!(snap.last().is_some_and(|e| e.starts_with("event: status")));
+    }
+
+    #[test]
+    fn the_last_frame_comes_before_the_report_or_the_page_resyncs() {
+        let hub = ViewHub::new(None);
+        let reader = hub.connect();
+        let stuck = hub.connect();
+        for step in 0..(CLIENT_QUEUE as u64 + 10) {
+            hub.push_frame(&frame(step, false));
+            hub.flush();
+            drain(&reader);
+        }
+        hub.push_frame(&frame(999, false));
+        hub.finish(&serde_json::json!({ "done": true }));
+        let got = drain(&reader);
+        let at = |p: &str| got.iter().position(|e| e.starts_with(p));
+        assert!(got.iter().any(|e| e.contains("\"step\":999")));
+        assert!(at("event: frame") < at("event: report"), "{got:?}");
+        // The page that could not take the last frame was let go; it gets it on reconnecting.
+        drop(stuck);
+        assert_eq!(hub.lock().clients.len(), 1);
+        let snap = drain(&hub.connect());
+        assert!(
+            snap.iter()
+                .any(|e| e.starts_with("event: frame") && e.contains("\"step\":999"))
+        );
+        assert!(snap.iter().any(|e| e.starts_with("event: report")));
     }
 
     #[test]
