@@ -161,13 +161,27 @@ fn wait_until(limit: Duration, mut f: impl FnMut() -> bool) -> bool {
     false
 }
 
-#[test]
-fn a_killed_agent_is_restarted_and_the_patrol_goes_on() {
+/// One emulated rover for the bridge: a mock rosbridge driving to node 3 of `lobby`, a fake
+/// XBee on a pty reading an RSSI field there, and the bridge's TOML. `ros_out` is a whole
+/// section (or empty); `agent_extra` and `trial_extra` are lines added to those sections.
+struct Rover {
+    root: tempfile::TempDir,
+    trials: PathBuf,
+    cfg: PathBuf,
+    prefix: String,
+    graph: swarmrank_agent::map::PatrolGraph,
+    mock: MockRosbridge,
+    fake: FakeXbee,
+    /// The bridge's end of the pty, kept open for the test's length.
+    slave: serialport::TTYPort,
+}
+
+fn emulated_rover(tag: &str, ros_out: &str, agent_extra: &str, trial_extra: &str) -> Rover {
     let agent = agent_bin();
     let graph = embedded::load("lobby").unwrap().graph;
     let root = tempfile::tempdir().unwrap();
     let trials = root.path().join("trials");
-    let name = format!("restart{}", std::process::id());
+    let name = format!("{tag}{}", std::process::id());
     // The per-rover prefix the bridge derives (swarm.prefix empty).
     let prefix = format!("sr_{name}_r0_");
     remove_shm_files(&prefix);
@@ -184,12 +198,11 @@ fn a_killed_agent_is_restarted_and_the_patrol_goes_on() {
     .unwrap();
     let (master, slave) = pty_pair().unwrap();
     let port = slave.name().unwrap();
-    let p = position.clone();
     let fake = FakeXbee::spawn(
         Box::new(master),
         FakeXbeeConfig::default(),
         |x: f64, y: f64| Some(-40.0 - 2.0 * (x - 10.0).hypot(y - 7.0)),
-        move || p.get(),
+        move || position.get(),
     )
     .unwrap();
     let cfg = root.path().join("bridge.toml");
@@ -197,15 +210,44 @@ fn a_killed_agent_is_restarted_and_the_patrol_goes_on() {
         &cfg,
         format!(
             "[serial]\nport = \"{port}\"\n\n[rosbridge]\nurl = \"{url}\"\npose_topic = \
-             \"/merged_odom\"\npose_type = \"odometry\"\n\n[arrival]\nradius_m = 0.3\ndwell_s = \
-             0.5\n\n[patrol]\nspeed_mps = 2.0\n\n[swarm]\nname = \"{name}\"\n\n[agent]\nbinary = \
-             \"{agent}\"\nrestart_initial_s = 0.2\n\n[trial]\ndir = \"{trials}\"\nflush_s = 0.3\n",
+             \"/merged_odom\"\npose_type = \"odometry\"\n\n{ros_out}[arrival]\nradius_m = 0.3\n\
+             dwell_s = 0.5\n\n[patrol]\nspeed_mps = 2.0\n\n[swarm]\nname = \"{name}\"\n\n[agent]\n\
+             binary = \"{agent}\"\n{agent_extra}\n[trial]\ndir = \"{trials}\"\n{trial_extra}",
             url = mock.url(),
             agent = agent.display(),
             trials = trials.display()
         ),
     )
     .unwrap();
+    Rover {
+        root,
+        trials,
+        cfg,
+        prefix,
+        graph,
+        mock,
+        fake,
+        slave,
+    }
+}
+
+#[test]
+fn a_killed_agent_is_restarted_and_the_patrol_goes_on() {
+    let Rover {
+        root,
+        trials,
+        cfg,
+        prefix,
+        graph,
+        mock,
+        fake,
+        slave,
+    } = emulated_rover(
+        "restart",
+        "",
+        "restart_initial_s = 0.2\n",
+        "flush_s = 0.3\n",
+    );
     let child = Command::new(bridge_bin())
         .args(["run", "--config"])
         .arg(&cfg)
@@ -300,49 +342,17 @@ fn a_killed_agent_is_restarted_and_the_patrol_goes_on() {
 /// mock rosbridge records what arrives on the two topics.
 #[test]
 fn the_bridge_publishes_the_agents_ranking_and_markers_to_ros() {
-    let agent = agent_bin();
-    let graph = embedded::load("lobby").unwrap().graph;
+    let Rover {
+        root,
+        trials,
+        cfg,
+        prefix,
+        graph,
+        mock,
+        fake,
+        slave,
+    } = emulated_rover("rosout", "[ros_out]\nrate_hz = 2.0\n\n", "", "");
     let n = graph.node_count();
-    let root = tempfile::tempdir().unwrap();
-    let trials = root.path().join("trials");
-    let name = format!("rosout{}", std::process::id());
-    let prefix = format!("sr_{name}_r0_");
-    remove_shm_files(&prefix);
-    let position = SharedPosition::default();
-    let mock = MockRosbridge::start_with_position(
-        MockRosbridgeConfig {
-            pose_type: PoseMsgType::Odometry,
-            speed_mps: 2.0,
-            start: (graph.node(3).x, graph.node(3).y + 0.5),
-            ..MockRosbridgeConfig::default()
-        },
-        position.clone(),
-    )
-    .unwrap();
-    let (master, slave) = pty_pair().unwrap();
-    let port = slave.name().unwrap();
-    let p = position.clone();
-    let fake = FakeXbee::spawn(
-        Box::new(master),
-        FakeXbeeConfig::default(),
-        |x: f64, y: f64| Some(-40.0 - 2.0 * (x - 10.0).hypot(y - 7.0)),
-        move || p.get(),
-    )
-    .unwrap();
-    let cfg = root.path().join("bridge.toml");
-    std::fs::write(
-        &cfg,
-        format!(
-            "[serial]\nport = \"{port}\"\n\n[rosbridge]\nurl = \"{url}\"\npose_topic = \
-             \"/merged_odom\"\npose_type = \"odometry\"\n\n[ros_out]\nrate_hz = 2.0\n\n\
-             [arrival]\nradius_m = 0.3\ndwell_s = 0.5\n\n[patrol]\nspeed_mps = 2.0\n\n[swarm]\n\
-             name = \"{name}\"\n\n[agent]\nbinary = \"{agent}\"\n\n[trial]\ndir = \"{trials}\"\n",
-            url = mock.url(),
-            agent = agent.display(),
-            trials = trials.display()
-        ),
-    )
-    .unwrap();
     let started = Instant::now();
     let child = Command::new(bridge_bin())
         .args(["run", "--config"])
