@@ -13,6 +13,7 @@ pub mod frame;
 pub mod mcap_reader;
 pub mod mcap_writer;
 pub mod messages;
+pub mod scene;
 pub mod topics;
 pub mod values;
 
@@ -23,4 +24,5 @@ pub use frame::{
 };
 pub use mcap_reader::{Recording, parse_recording, read_recording};
 pub use mcap_writer::{McapRecorder, RecordStats};
+pub use scene::{SceneParams, scene_of_map};
 pub use values::{estimator_frame, order_by_mean};

@@ -24,8 +24,8 @@ use swarmrank_agent::machine::EstimatorKind;
 use swarmrank_agent::map::MapBundle;
 use swarmrank_agent::transport::frames::Telemetry;
 use swarmrank_record::{
-    EventFrame, EventLevel, FRAME_FORMAT, MapImage, McapRecorder, RecordError, RecordStats,
-    RobotPose, Scene, SceneNode, StepFrame, VisitFrame, estimator_frame,
+    EventFrame, EventLevel, McapRecorder, RecordError, RecordStats, RobotPose, Scene, SceneParams,
+    StepFrame, VisitFrame, estimator_frame, scene_of_map,
 };
 
 use super::arrival::Observation;
@@ -37,40 +37,14 @@ pub const RECORDING_FILE: &str = "recording.mcap";
 
 /// The scene of a rover's run: map, patrol graph (truth NaN), team size, the swarm's seed.
 pub fn bridge_scene(bundle: &MapBundle, team: usize, seed: u64) -> Scene {
-    let graph = &bundle.graph;
-    let id = |i: usize| u32::try_from(i).unwrap_or(u32::MAX);
-    Scene {
-        format: FRAME_FORMAT,
-        map: bundle.name.clone(),
+    let params = SceneParams {
         seed,
-        robots: id(team.max(1)),
+        robots: team.max(1),
         // A rover patrols until it is stopped: no step limit.
         steps: 0,
         step_period_ns: STEP_PERIOD_NS,
-        estimators: EstimatorKind::ALL
-            .iter()
-            .map(|k| k.as_str().to_string())
-            .collect(),
-        nodes: graph
-            .nodes()
-            .iter()
-            .map(|n| SceneNode {
-                id: id(n.id),
-                x: n.x,
-                y: n.y,
-                truth: f64::NAN,
-            })
-            .collect(),
-        edges: graph.edges().iter().map(|e| [id(e.a), id(e.b)]).collect(),
-        image: bundle.image.as_ref().map(|img| MapImage {
-            width: img.width,
-            height: img.height,
-            resolution_m: bundle.meta.resolution,
-            origin_x: bundle.meta.origin[0],
-            origin_y: bundle.meta.origin[1],
-            pixels: img.pixels.clone(),
-        }),
-    }
+    };
+    scene_of_map(bundle, |_| f64::NAN, params)
 }
 
 /// Collects what happened since the last frame and turns it into one [`StepFrame`]. Pure:
