@@ -3,6 +3,7 @@
 
 use anyhow::{Result, bail};
 use std::path::Path;
+use swarmrank_agent::estimate::{MAX_READING_MAGNITUDE, plausible_reading};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Recorded {
@@ -86,10 +87,11 @@ pub fn parse_measurements(text: &str, source: &str, node_count: usize) -> Result
         let value: f64 = field(c_value, "value")?
             .parse()
             .ok()
-            .filter(|v: &f64| v.is_finite())
+            .filter(|v: &f64| plausible_reading(*v))
             .ok_or_else(|| {
                 anyhow::anyhow!(
-                    "{source} line {line}, field `value`: expected a finite number, got `{}`",
+                    "{source} line {line}, field `value`: expected a finite number of magnitude \
+                     at most {MAX_READING_MAGNITUDE:e}, got `{}`",
                     rec.get(c_value).unwrap_or("")
                 )
             })?;
@@ -160,6 +162,18 @@ mod tests {
                 pose_var: 0.0,
             }
         );
+    }
+
+    #[test]
+    fn readings_too_large_to_estimate_with_are_refused_naming_the_line() {
+        // ±1e200 once went through and gave GBP estimates of 1e202 (the exact solve: 0).
+        let e = parse_measurements("robot,node,value\n0,0,1e200\n1,0,-1e200\n", "t.csv", 2)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("t.csv line 2, field `value`"), "{e}");
+        assert!(e.contains("at most 1e9") && e.contains("`1e200`"), "{e}");
+        let ok = parse_measurements("robot,node,value\n0,0,-1e9\n", "t.csv", 2).unwrap();
+        assert_eq!(ok[0].value, -1e9);
     }
 
     #[test]

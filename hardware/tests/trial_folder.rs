@@ -137,8 +137,11 @@ fn set_field(text: &str, line: usize, col: usize, value: &str) -> String {
 
 #[test]
 fn malformed_files_name_file_line_and_field() {
-    let cases: [(&str, usize, usize, &str, &str); 10] = [
+    let cases: [(&str, usize, usize, &str, &str); 12] = [
         (files::MEASUREMENTS, 2, 3, "-6o.5", "value"),
+        // Finite, but no reading: sums of squares overflow and GBP loses every digit.
+        (files::MEASUREMENTS, 2, 3, "-1e200", "value"),
+        (files::RSSI, 6, 2, "1e12", "rssi_dbm"),
         // A dwell window that ends before it starts.
         (files::MEASUREMENTS, 2, 6, "-100", "window_end_s"),
         (files::MEASUREMENTS, 2, 2, "14", "node"),

@@ -45,7 +45,7 @@ pub use model::{EdgePrecision, GbpParams, ModelError};
 pub use model_fit::{Calibration, FitSettings, ModelFit};
 pub use pose::Attribution;
 pub use precision::MeasurementPrecision;
-pub use reading::Reading;
+pub use reading::{MAX_READING_MAGNITUDE, Reading, plausible_reading};
 pub use robust::RobustKernel;
 pub use stats_table::{Entry, MergeStats, NodeTotals, RobotId, RowDelta, StatsError, StatsTable};
 pub use value::Estimate;

@@ -9,6 +9,18 @@
 
 use serde::{Deserialize, Serialize};
 
+/// The largest magnitude a recorded reading may have. A severity lies in [0, 1] and an RSSI
+/// within about ±130 dBm; the estimators keep sums of squared readings, which overflow to
+/// infinity from about 1e154, and GBP's messages lose every digit of an ordinary field next to
+/// huge values long before that (readings of ±1e200 gave estimates of 1e202 while the exact
+/// solve said 0). A reading beyond this bound is a unit or file mistake, refused where it is read.
+pub const MAX_READING_MAGNITUDE: f64 = 1e9;
+
+/// Whether `v` can be a reading: finite and within [`MAX_READING_MAGNITUDE`].
+pub fn plausible_reading(v: f64) -> bool {
+    v.is_finite() && v.abs() <= MAX_READING_MAGNITUDE
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Reading {
     pub value: f64,
@@ -37,6 +49,13 @@ impl Reading {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn readings_beyond_the_bound_are_implausible() {
+        assert!(plausible_reading(-95.0) && plausible_reading(1e9) && plausible_reading(-1e9));
+        assert!(!plausible_reading(1.000_000_1e9) && !plausible_reading(-1e200));
+        assert!(!plausible_reading(f64::NAN) && !plausible_reading(f64::INFINITY));
+    }
 
     #[test]
     fn per_axis_variance_is_the_mean_of_the_diagonal() {

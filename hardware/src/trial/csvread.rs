@@ -108,6 +108,22 @@ impl Row<'_> {
             .ok_or_else(|| self.error(name, format!("expected a finite number, got `{s}`")))
     }
 
+    /// A reading (a value or an RSSI): finite and within
+    /// [`swarmrank_agent::estimate::MAX_READING_MAGNITUDE`].
+    pub fn reading(&self, c: usize, name: &str) -> Result<f64, TrialError> {
+        let v = self.f64(c, name)?;
+        if !swarmrank_agent::estimate::plausible_reading(v) {
+            return Err(self.error(
+                name,
+                format!(
+                    "{v:e} is not a plausible reading (magnitude above {:e})",
+                    swarmrank_agent::estimate::MAX_READING_MAGNITUDE
+                ),
+            ));
+        }
+        Ok(v)
+    }
+
     /// A time in seconds since the trial start: finite and `>= 0` (a negative time is from
     /// before the recording began, so another clock or a hand edit).
     pub fn time(&self, c: usize, name: &str) -> Result<f64, TrialError> {

@@ -208,7 +208,7 @@ impl TrialReader {
                     step: row.opt_uint(cstep, "step", "a step")?,
                     robot: robot(&row, cr)?,
                     node: row.node(cn, "node", nodes)?,
-                    value: row.f64(cv, "value")?,
+                    value: row.reading(cv, "value")?,
                     samples,
                     window_start_s: w0,
                     window_end_s: w1,
@@ -247,7 +247,7 @@ impl TrialReader {
                     rssi.push(RssiRow {
                         t_s: row.time(ct, "t_s")?,
                         robot: robot(&row, cr)?,
-                        rssi_dbm: row.f64(cv, "rssi_dbm")?,
+                        rssi_dbm: row.reading(cv, "rssi_dbm")?,
                         source,
                     });
                 }

@@ -54,7 +54,7 @@ impl GroundTruth {
                 ));
             }
             seen_at[node] = Some(*line);
-            rssi[node] = row.f64(cv, "rssi_dbm")?;
+            rssi[node] = row.reading(cv, "rssi_dbm")?;
             std[node] = row.opt_f64(cs, "std")?;
             if std[node].is_some_and(|s| s < 0.0) {
                 return Err(row.error("std", "a standard deviation is >= 0"));
