@@ -475,7 +475,7 @@ fn realtime_runs_fault_plans_and_a_lossy_partitioned_channel_and_loses_nothing()
 /// Every agent's table reaches the ledger at any team size: tables go in chunks that fit the
 /// links' slots, and an agent exits only once the world has read its final account (its
 /// publisher goes with its process). 256 agents on broughton: the ledger is there, nothing is
-/// lost, every agent gave its account.
+/// lost, every agent gave its account, and nothing is left in /dev/shm (checked by `finish`).
 #[test]
 fn every_table_of_256_agents_reaches_the_ledger() {
     let p = prefix();
@@ -488,11 +488,11 @@ fn every_table_of_256_agents_reaches_the_ledger() {
             "--agents",
             "256",
             "--steps",
-            "30",
+            "100",
             "--no-stop-at-consensus",
         ],
     );
-    let (_swarm, rj) = finish(swarm, 30);
+    let (_swarm, rj) = finish(swarm, 100);
     let l = ledger(&rj);
     assert_eq!(l["measurements_lost"], 0, "{l}");
     assert_eq!(l["tables_identical"], true, "{l}");

@@ -154,14 +154,26 @@ fn agent_process(
 
 /// Drops the coordinator's endpoint and cleans dead nodes before and after; returns the
 /// shared-memory files of the prefix still present besides iceoryx2's management file.
+/// Releases the run's iceoryx2 resources and returns the files iceoryx2's own cleanup left
+/// (besides the prefix's management file).
+///
+/// A process SIGKILLed in the middle of creating or dropping a port (an agent that did not
+/// exit in time on a loaded machine) can leave a file that no node owns any more, so the
+/// dead-node cleanup never finds it. With every process of the run reaped and no node of the
+/// prefix alive, the prefix belongs to no one: its remaining files, the management file
+/// included, are removed, so a finished launch leaves nothing in `/dev/shm`.
 fn release(p: &mut Prepared) -> Vec<String> {
+    let mut alive = None;
     if let Ok(cfg) = make_config(&p.prefix) {
         let _ = cleanup_dead_nodes(&cfg);
         drop(p.ep.take());
-        let _ = cleanup_dead_nodes(&cfg);
+        alive = cleanup_dead_nodes(&cfg).ok().map(|c| c.alive);
     }
-    supervise::shm_files(&p.prefix)
-        .into_iter()
+    let left = supervise::shm_files(&p.prefix);
+    if p.kids.all_reaped() && alive == Some(0) {
+        supervise::remove_shm_files(&p.prefix);
+    }
+    left.into_iter()
         .filter(|f| !supervise::is_management_file(f))
         .collect()
 }

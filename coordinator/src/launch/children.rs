@@ -161,28 +161,46 @@ impl Children {
         }
     }
 
-    /// Waits up to `grace` for every child to exit, then SIGTERMs the rest, then SIGKILLs
-    /// whatever still runs after another `grace`. Every child is reaped on return.
+    /// Waits for every child to exit while they keep exiting (at most `grace` without one
+    /// leaving), then SIGTERMs the rest and waits the same way, then SIGKILLs whatever still
+    /// runs. Every child is reaped on return.
+    ///
+    /// The wait follows progress rather than a fixed deadline: hundreds of agents leaving at
+    /// once on two loaded cores take seconds to drop their iceoryx2 nodes, and a SIGKILL in
+    /// the middle of that leaves shared-memory files no dead-node cleanup finds. A process
+    /// that hangs still gets only `grace` per phase.
     pub fn stop_all(&mut self, grace: Duration) {
-        let deadline = Instant::now() + grace;
-        while self.running() > 0 && Instant::now() < deadline {
-            self.poll(true);
-            std::thread::sleep(Duration::from_millis(5));
-        }
+        self.wait_while_leaving(grace);
         if self.running() > 0 {
             // A stopped process does not act on SIGTERM until it is continued.
             self.signal_all(libc_sig::CONT);
             self.signal_all(libc_sig::TERM);
-            let deadline = Instant::now() + grace;
-            while self.running() > 0 && Instant::now() < deadline {
-                self.poll(true);
-                std::thread::sleep(Duration::from_millis(5));
-            }
+            self.wait_while_leaving(grace);
         }
         for p in self.procs.iter_mut().filter(|p| p.status.is_none()) {
             let _ = p.child.kill();
             p.status = p.child.wait().ok();
         }
+    }
+
+    /// Reaps exiting children until none is left or `grace` passes with none exiting.
+    fn wait_while_leaving(&mut self, grace: Duration) {
+        let mut running = self.running();
+        let mut deadline = Instant::now() + grace;
+        while running > 0 && Instant::now() < deadline {
+            self.poll(true);
+            std::thread::sleep(Duration::from_millis(5));
+            let now_running = self.running();
+            if now_running < running {
+                running = now_running;
+                deadline = Instant::now() + grace;
+            }
+        }
+    }
+
+    /// Whether every child has exited and been reaped.
+    pub fn all_reaped(&self) -> bool {
+        self.running() == 0
     }
 }
 

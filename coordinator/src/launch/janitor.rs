@@ -6,14 +6,17 @@
 //! * in its own prefix (reused with `--iox-prefix`), removes the stale resources of dead nodes
 //!   before creating its services;
 //! * for every other `swarmrank_<pid>_…` prefix whose process is gone, does the same and then
-//!   removes the prefix's management file once nothing else of the prefix is left.
+//!   removes the rest of the prefix (its management file, and files no node owned) once no
+//!   node of it is alive.
 
 use std::sync::atomic::{AtomicU32, Ordering};
 
 use anyhow::Result;
 use serde::Serialize;
 use swarmrank_agent::transport::iox::{cleanup_dead_nodes, make_config, with_errors_only};
-use swarmrank_agent::transport::supervise::{is_management_file, process_exists, shm_files};
+use swarmrank_agent::transport::supervise::{
+    is_management_file, process_exists, remove_shm_files, shm_files,
+};
 
 pub const PREFIX_STEM: &str = "swarmrank_";
 
@@ -44,6 +47,8 @@ pub struct CleanupReport {
     /// Prefixes of dead launches that were cleaned.
     pub stale_prefixes_cleaned: Vec<String>,
     pub stale_dead_nodes_cleaned: usize,
+    /// Files of dead launches' prefixes that belonged to no node (removed).
+    pub stale_orphans_removed: usize,
 }
 
 /// Cleans dead nodes in `own_prefix` and whatever dead launches left in other prefixes.
@@ -67,13 +72,13 @@ pub fn clean_stale(own_prefix: &str) -> Result<CleanupReport> {
         if census.alive > 0 {
             continue;
         }
+        // No node of the prefix is alive and its owner is gone: what the dead-node cleanup
+        // could not attribute to a node (a port half made or half dropped by a SIGKILLed
+        // process) is nobody's either.
         let left = shm_files(&p);
-        if left.iter().all(|f| is_management_file(f)) {
-            for f in &left {
-                let _ = std::fs::remove_file(std::path::Path::new("/dev/shm").join(f));
-            }
-            report.stale_prefixes_cleaned.push(p);
-        }
+        report.stale_orphans_removed += left.iter().filter(|f| !is_management_file(f)).count();
+        remove_shm_files(&p);
+        report.stale_prefixes_cleaned.push(p);
     }
     Ok(report)
 }

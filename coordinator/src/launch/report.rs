@@ -103,8 +103,10 @@ pub struct LaunchInfo {
     pub telemetry_malformed: u64,
     pub steps_with_missing_replies: u64,
     pub cleanup: CleanupReport,
-    /// Shared-memory files of this run's prefix still present after the run, besides
-    /// iceoryx2's per-prefix management file (should be empty).
+    /// Shared-memory files of this run's prefix that iceoryx2's dead-node cleanup left behind,
+    /// besides its per-prefix management file (should be empty; a process killed while it
+    /// created or dropped a port leaves one). The coordinator removes them, with the
+    /// management file, once every process of the run is reaped.
     pub leftover_shm_files: Vec<String>,
 }
 

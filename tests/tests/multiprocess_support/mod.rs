@@ -14,7 +14,7 @@ use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::{Duration, Instant};
 
-use swarmrank_agent::transport::supervise::{is_management_file, remove_shm_files, shm_files};
+use swarmrank_agent::transport::supervise::{remove_shm_files, shm_files};
 
 pub fn launcher() -> PathBuf {
     PathBuf::from(env!("CARGO_BIN_EXE_swarmrank-launcher"))
@@ -312,12 +312,11 @@ impl Drop for Swarm {
     }
 }
 
-/// Shared-memory files of `prefix` other than iceoryx2's per-prefix management file.
+/// Shared-memory files of `prefix` left after a launch ended: none, not even iceoryx2's
+/// per-prefix management file (the coordinator removes the prefix once every process of the
+/// run is reaped, and with it whatever a process killed mid-exit left).
 pub fn leftover_shm(prefix: &str) -> Vec<String> {
     shm_files(prefix)
-        .into_iter()
-        .filter(|f| !is_management_file(f))
-        .collect()
 }
 
 /// The output files that must match `swarmrank run` byte for byte.
