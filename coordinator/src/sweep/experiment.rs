@@ -125,9 +125,16 @@ impl Condition {
 
 impl Experiment {
     pub fn from_file(path: &Path) -> Result<Self> {
+        Ok(Self::read(path)?.0)
+    }
+
+    /// The experiment of a file and the file's text (which names it in a shard's manifest).
+    pub fn read(path: &Path) -> Result<(Self, String)> {
         let text = std::fs::read_to_string(path)
             .with_context(|| format!("cannot read {}", path.display()))?;
-        Self::from_toml_str(&text).with_context(|| format!("in experiment file {}", path.display()))
+        let exp = Self::from_toml_str(&text)
+            .with_context(|| format!("in experiment file {}", path.display()))?;
+        Ok((exp, text))
     }
 
     pub fn from_toml_str(text: &str) -> Result<Self> {

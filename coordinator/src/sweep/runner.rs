@@ -1,4 +1,6 @@
-//! Runs an experiment's conditions × seeds on a rayon pool.
+//! Runs an experiment's conditions × seeds on a rayon pool: all of them, or one shard's
+//! (`--shard K/N`: every N-th of the same enumeration, [`jobs`]), and collects the part files
+//! into `runs.csv` (for a whole sweep, or for the merge of its shards).
 //!
 //! Determinism: every run is a pure function of (condition, seed), and results are written to
 //! one part file per run and collected in condition/seed order, so the outputs are identical
@@ -6,7 +8,7 @@
 //! part files are written to a temporary name and renamed, so a killed sweep never leaves a
 //! half-written part that would be mistaken for a finished run.
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use std::collections::BTreeMap;
@@ -14,6 +16,8 @@ use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
 use super::experiment::{Condition, Experiment};
+use super::shard::Shard;
+use super::shard_manifest::{ShardManifest, experiment_sha256};
 use super::sweep_row::{
     ChannelColumns, PoseColumns, ScenarioColumn, SweepRow, write_sweep_runs_csv,
 };
@@ -34,12 +38,10 @@ pub struct SweepOutcome {
     pub skipped: usize,
 }
 
-fn part_path(parts: &Path, key: &str) -> PathBuf {
-    parts.join(format!("{key}.csv"))
-}
-
 /// σ per (map, mis-ordering level), calibrated once for the whole sweep.
-fn calibrate(conditions: &[Condition]) -> Result<BTreeMap<(String, u64, u64, u64), f64>> {
+fn calibrate<'a>(
+    conditions: impl IntoIterator<Item = &'a Condition>,
+) -> Result<BTreeMap<(String, u64, u64, u64), f64>> {
     let mut out = BTreeMap::new();
     let mut nodes: BTreeMap<String, usize> = BTreeMap::new();
     for c in conditions {
@@ -74,20 +76,108 @@ fn calibrate(conditions: &[Condition]) -> Result<BTreeMap<(String, u64, u64, u64
     Ok(out)
 }
 
-pub fn run_sweep(exp: &Experiment, opts: &SweepOptions) -> Result<SweepOutcome> {
-    let parts = opts.out.join("parts");
-    std::fs::create_dir_all(&parts).with_context(|| format!("creating {}", parts.display()))?;
-    let conditions = exp.conditions();
-    let sigmas = calibrate(&conditions)?;
-    let jobs: Vec<(usize, u64)> = (0..conditions.len())
+/// The sweep's fixed enumeration: (condition index, seed) for every condition in the
+/// experiment's order, seeds in order within each. Outputs are collected in this order, shards
+/// take every N-th item of it, and the merge checks shards against it.
+pub fn jobs(exp: &Experiment, conditions: usize) -> Vec<(usize, u64)> {
+    (0..conditions)
         .flat_map(|c| exp.seeds().map(move |s| (c, s)))
-        .collect();
+        .collect()
+}
+
+/// The part file names (condition-seed keys) of `jobs`, in order.
+pub fn job_keys(conditions: &[Condition], jobs: &[(usize, u64)]) -> Vec<String> {
+    jobs.iter().map(|&(c, s)| conditions[c].key(s)).collect()
+}
+
+/// The folder of part files in a sweep's (or shard's) output folder.
+pub fn parts_dir(out: &Path) -> PathBuf {
+    out.join("parts")
+}
+
+/// The part file of `key` in a parts folder.
+pub fn part_path(parts: &Path, key: &str) -> PathBuf {
+    parts.join(format!("{key}.csv"))
+}
+
+/// What a shard run did.
+pub struct ShardOutcome {
+    /// Condition-seeds the shard holds.
+    pub runs: usize,
+    pub ran: usize,
+    pub skipped: usize,
+}
+
+/// Runs shard `shard` of the sweep into `opts.out` (its parts, then `shard.json`; see
+/// [`super::shard_manifest`]). Resumable like the whole sweep. `text` is the experiment file's
+/// text, which names the experiment in the manifest.
+pub fn run_shard(
+    exp: &Experiment,
+    text: &str,
+    shard: Shard,
+    opts: &SweepOptions,
+) -> Result<ShardOutcome> {
+    let conditions = exp.conditions();
+    let all = jobs(exp, conditions.len());
+    if shard.count > all.len() {
+        bail!(
+            "--shard {shard}: experiment `{}` has {} condition-seeds, so at most {} shards",
+            exp.name,
+            all.len(),
+            all.len()
+        );
+    }
+    if let Some(held) = ShardManifest::read(&opts.out)? {
+        if held.experiment_sha256 != experiment_sha256(text) || held.shard() != shard {
+            bail!(
+                "{} holds shard {} of experiment `{}` (sha256 {}), not shard {shard} of `{}`; \
+                 choose another --out",
+                opts.out.display(),
+                held.shard(),
+                held.experiment,
+                held.experiment_sha256,
+                exp.name
+            );
+        }
+    }
+    let mine = shard.select(&all);
+    let (ran, skipped) = run_parts(&conditions, &mine, &parts_dir(&opts.out), opts.jobs)?;
+    ShardManifest::new(&exp.name, text, shard, job_keys(&conditions, &mine)).write(&opts.out)?;
+    Ok(ShardOutcome {
+        runs: mine.len(),
+        ran,
+        skipped,
+    })
+}
+
+pub fn run_sweep(exp: &Experiment, opts: &SweepOptions) -> Result<SweepOutcome> {
+    let conditions = exp.conditions();
+    let jobs = jobs(exp, conditions.len());
+    let parts = parts_dir(&opts.out);
+    let (ran, skipped) = run_parts(&conditions, &jobs, &parts, opts.jobs)?;
+    let rows = collect(&conditions, &jobs, &parts, &opts.out)?;
+    Ok(SweepOutcome { rows, ran, skipped })
+}
+
+/// Runs those of `jobs` whose part file is not in `parts` yet; returns (ran, skipped).
+pub fn run_parts(
+    conditions: &[Condition],
+    jobs: &[(usize, u64)],
+    parts: &Path,
+    threads: Option<usize>,
+) -> Result<(usize, usize)> {
+    std::fs::create_dir_all(parts).with_context(|| format!("creating {}", parts.display()))?;
     let pending: Vec<(usize, u64)> = jobs
         .iter()
         .copied()
-        .filter(|&(c, s)| !part_path(&parts, &conditions[c].key(s)).exists())
+        .filter(|&(c, s)| !part_path(parts, &conditions[c].key(s)).exists())
         .collect();
     let skipped = jobs.len() - pending.len();
+    // σ for the conditions these jobs run only: a shard need not calibrate the others'. The
+    // jobs are a subsequence of the enumeration, so a condition's jobs are adjacent.
+    let mut used: Vec<usize> = jobs.iter().map(|&(c, _)| c).collect();
+    used.dedup();
+    let sigmas = calibrate(used.iter().map(|&c| &conditions[c]))?;
     let bar = if std::io::stderr().is_terminal() {
         let b = ProgressBar::new(pending.len() as u64);
         b.set_style(
@@ -100,7 +190,7 @@ pub fn run_sweep(exp: &Experiment, opts: &SweepOptions) -> Result<SweepOutcome> 
     };
     let pool = {
         let mut b = rayon::ThreadPoolBuilder::new();
-        if let Some(j) = opts.jobs {
+        if let Some(j) = threads {
             b = b.num_threads(j.max(1));
         }
         b.build().context("starting the worker pool")?
@@ -129,7 +219,7 @@ pub fn run_sweep(exp: &Experiment, opts: &SweepOptions) -> Result<SweepOutcome> 
             let mut swarm = Swarm::new(resolved)?;
             let report = swarm.run_to_end(&mut NoTrace, |_| {})?;
             let rows = runs_rows(&cfg, &setup, &report);
-            let final_path = part_path(&parts, &key);
+            let final_path = part_path(parts, &key);
             let tmp = final_path.with_extension("csv.tmp");
             write_runs_csv(&tmp, &rows)?;
             std::fs::rename(&tmp, &final_path)
@@ -139,9 +229,20 @@ pub fn run_sweep(exp: &Experiment, opts: &SweepOptions) -> Result<SweepOutcome> 
         })
     })?;
     bar.finish_and_clear();
+    Ok((pending.len(), skipped))
+}
+
+/// Reads the part files of `jobs` from `parts` in order into the sweep's rows and writes
+/// `out/runs.csv` (whole). The one place a sweep's `runs.csv` is made, sharded or not.
+pub fn collect(
+    conditions: &[Condition],
+    jobs: &[(usize, u64)],
+    parts: &Path,
+    out: &Path,
+) -> Result<Vec<SweepRow>> {
     let mut rows = Vec::new();
-    for &(c, s) in &jobs {
-        let p = part_path(&parts, &conditions[c].key(s));
+    for &(c, s) in jobs {
+        let p = part_path(parts, &conditions[c].key(s));
         let channel = ChannelColumns::of(&conditions[c].config);
         let pose = PoseColumns::of(&conditions[c].config);
         let scenario = ScenarioColumn {
@@ -163,12 +264,6 @@ pub fn run_sweep(exp: &Experiment, opts: &SweepOptions) -> Result<SweepOutcome> 
             });
         }
     }
-    write_whole(&opts.out.join("runs.csv"), |p| {
-        write_sweep_runs_csv(p, &rows)
-    })?;
-    Ok(SweepOutcome {
-        rows,
-        ran: pending.len(),
-        skipped,
-    })
+    write_whole(&out.join("runs.csv"), |p| write_sweep_runs_csv(p, &rows))?;
+    Ok(rows)
 }
