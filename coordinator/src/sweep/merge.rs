@@ -26,7 +26,8 @@ pub struct ShardFolder {
     pub manifest: ShardManifest,
 }
 
-/// Why shards cannot be merged; every variant names the folder(s) concerned.
+/// Why shards cannot be merged; every variant names the folder(s) concerned. Returned boxed:
+/// it is large, and a refusal is rare.
 #[derive(Debug, thiserror::Error)]
 pub enum MergeError {
     #[error("no shard folders to merge")]
@@ -124,7 +125,7 @@ fn list(items: impl IntoIterator<Item = String>) -> String {
 }
 
 /// The shards agree with the first on experiment, version and count, and each is given once.
-fn check_shards(shards: &[ShardFolder]) -> Result<&ShardFolder, MergeError> {
+fn check_shards(shards: &[ShardFolder]) -> Result<&ShardFolder, Box<MergeError>> {
     let first = shards.first().ok_or(MergeError::NoShards)?;
     let f = &first.manifest;
     let mut by_index: BTreeMap<usize, &Path> = BTreeMap::new();
@@ -138,7 +139,8 @@ fn check_shards(shards: &[ShardFolder]) -> Result<&ShardFolder, MergeError> {
                 first: first.dir.clone(),
                 first_name: f.experiment.clone(),
                 first_sha: f.experiment_sha256.clone(),
-            });
+            }
+            .into());
         }
         if m.swarmrank != f.swarmrank {
             return Err(MergeError::DifferentVersion {
@@ -146,7 +148,8 @@ fn check_shards(shards: &[ShardFolder]) -> Result<&ShardFolder, MergeError> {
                 version: m.swarmrank.clone(),
                 first: first.dir.clone(),
                 first_version: f.swarmrank.clone(),
-            });
+            }
+            .into());
         }
         if m.shards != f.shards {
             return Err(MergeError::DifferentCount {
@@ -154,14 +157,16 @@ fn check_shards(shards: &[ShardFolder]) -> Result<&ShardFolder, MergeError> {
                 shard: m.shard(),
                 first: first.dir.clone(),
                 first_shard: f.shard(),
-            });
+            }
+            .into());
         }
         if let Some(prev) = by_index.insert(m.shard, &s.dir) {
             return Err(MergeError::DuplicateShard {
                 shard: m.shard(),
                 first: prev.to_path_buf(),
                 second: s.dir.clone(),
-            });
+            }
+            .into());
         }
     }
     let missing: Vec<usize> = (0..f.shards)
@@ -173,19 +178,20 @@ fn check_shards(shards: &[ShardFolder]) -> Result<&ShardFolder, MergeError> {
             count: f.shards,
             given: list(shards.iter().map(|s| s.dir.display().to_string())),
             present: list(by_index.keys().map(usize::to_string)),
-        });
+        }
+        .into());
     }
     Ok(first)
 }
 
 /// Checks the shards against each other and against the sweep's enumeration (module docs).
-pub fn plan_merge(shards: &[ShardFolder]) -> Result<MergePlan, MergeError> {
+pub fn plan_merge(shards: &[ShardFolder]) -> Result<MergePlan, Box<MergeError>> {
     let first = check_shards(shards)?;
     let experiment = Experiment::from_toml_str(&first.manifest.experiment_toml).map_err(|e| {
-        MergeError::BadExperiment {
+        Box::new(MergeError::BadExperiment {
             dir: first.dir.clone(),
             message: format!("{e:#}"),
-        }
+        })
     })?;
     let conditions = experiment.conditions();
     let jobs = jobs(&experiment, conditions.len());
@@ -197,7 +203,8 @@ pub fn plan_merge(shards: &[ShardFolder]) -> Result<MergePlan, MergeError> {
                     key: key.clone(),
                     first: prev.to_path_buf(),
                     second: s.dir.clone(),
-                });
+                }
+                .into());
             }
         }
     }
@@ -216,7 +223,8 @@ pub fn plan_merge(shards: &[ShardFolder]) -> Result<MergePlan, MergeError> {
                 key: key.clone(),
                 shard,
                 dir,
-            });
+            }
+            .into());
         };
         sources.push(dir.to_path_buf());
     }
@@ -225,7 +233,8 @@ pub fn plan_merge(shards: &[ShardFolder]) -> Result<MergePlan, MergeError> {
             key: key.to_string(),
             dir: dir.to_path_buf(),
             name: experiment.name.clone(),
-        });
+        }
+        .into());
     }
     Ok(MergePlan {
         experiment,
@@ -273,11 +282,11 @@ pub fn merge_shards(dirs: &[PathBuf], out: &Path) -> Result<(Experiment, SweepOu
             if path.is_file() {
                 Ok(path)
             } else {
-                Err(MergeError::MissingPart {
+                Err(Box::new(MergeError::MissingPart {
                     key: key.clone(),
                     dir: dir.clone(),
                     path,
-                })
+                }))
             }
         })
         .collect::<Result<_, _>>()?;
@@ -312,7 +321,7 @@ mod tests {
         let keys: Vec<String> = (1..=4).map(|seed| format!("seed={seed}")).collect();
         ShardFolder {
             dir: dir.into(),
-            manifest: ShardManifest::new("t", text, s, s.select(&keys).to_vec()),
+            manifest: ShardManifest::new("t", text, s, s.select(&keys)),
         }
     }
 

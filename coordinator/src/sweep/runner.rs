@@ -127,18 +127,18 @@ pub fn run_shard(
             all.len()
         );
     }
-    if let Some(held) = ShardManifest::read(&opts.out)? {
-        if held.experiment_sha256 != experiment_sha256(text) || held.shard() != shard {
-            bail!(
-                "{} holds shard {} of experiment `{}` (sha256 {}), not shard {shard} of `{}`; \
-                 choose another --out",
-                opts.out.display(),
-                held.shard(),
-                held.experiment,
-                held.experiment_sha256,
-                exp.name
-            );
-        }
+    if let Some(held) = ShardManifest::read(&opts.out)?
+        && (held.experiment_sha256 != experiment_sha256(text) || held.shard() != shard)
+    {
+        bail!(
+            "{} holds shard {} of experiment `{}` (sha256 {}), not shard {shard} of `{}`; \
+             choose another --out",
+            opts.out.display(),
+            held.shard(),
+            held.experiment,
+            held.experiment_sha256,
+            exp.name
+        );
     }
     let mine = shard.select(&all);
     let (ran, skipped) = run_parts(&conditions, &mine, &parts_dir(&opts.out), opts.jobs)?;

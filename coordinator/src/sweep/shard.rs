@@ -59,11 +59,11 @@ impl Shard {
     }
 
     /// This shard's items of `all` (the enumeration), in enumeration order.
-    pub fn select<T: Copy>(self, all: &[T]) -> Vec<T> {
+    pub fn select<T: Clone>(self, all: &[T]) -> Vec<T> {
         all.iter()
             .enumerate()
             .filter(|&(i, _)| self.holds(i))
-            .map(|(_, &t)| t)
+            .map(|(_, t)| t.clone())
             .collect()
     }
 
