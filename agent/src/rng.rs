@@ -33,6 +33,9 @@ pub enum Stream {
     PoseError { agent: u32 },
     /// Which readings of an outlier sensor fault are outliers, and their signs.
     SensorOutliers,
+    /// One direction of one emulated network link (the hardware crate's link shaper:
+    /// jitter and retransmission draws).
+    LinkShaper { link: u32 },
 }
 
 impl Stream {
@@ -49,6 +52,7 @@ impl Stream {
             Stream::RssiReceiver { agent } => 0x2000_0000 + u64::from(agent),
             Stream::PoseError { agent } => 0x3000_0000 + u64::from(agent),
             Stream::SensorOutliers => 8,
+            Stream::LinkShaper { link } => 0x4000_0000 + u64::from(link),
         }
     }
 }
