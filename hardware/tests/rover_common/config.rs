@@ -1,0 +1,103 @@
+//! The files a test rover's bridge reads: its bridge TOML and its zenoh peers file.
+
+use std::path::Path;
+
+use super::{KAPPA, ROVERS, SIGMA_DB};
+
+/// A zenoh peers file: listen and connect endpoints (`tcp/ADDR:PORT`), the swarm's key
+/// prefix and swarm key, a 2 s lease.
+pub fn peers_text(
+    listen: &[String],
+    connect: &[String],
+    key_prefix: &str,
+    key_file: &Path,
+) -> String {
+    let list = |v: &[String]| {
+        v.iter()
+            .map(|e| format!("\"{e}\""))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    format!(
+        "key_prefix = \"{key_prefix}\"\nlisten = [{}]\nconnect = [{}]\n\
+         lease_ms = 2000\nswarm_key_file = \"{}\"\n",
+        list(listen),
+        list(connect),
+        key_file.display()
+    )
+}
+
+/// One rover's bridge.
+pub struct BridgeFile<'a> {
+    pub robot: usize,
+    /// The fake XBee's pty.
+    pub port: &'a str,
+    /// The mock rosbridge's websocket.
+    pub url: &'a str,
+    pub name: &'a str,
+    /// The iceoryx2 prefix (empty: the bridge's per-rover default).
+    pub prefix: &'a str,
+    /// The zenoh peers file (empty: iceoryx2 only).
+    pub peers: &'a str,
+    /// Holds `state/` and `trials/`.
+    pub root: &'a Path,
+    pub agent: &'a Path,
+}
+
+impl BridgeFile<'_> {
+    pub fn text(&self) -> String {
+        format!(
+            r#"[serial]
+port = "{port}"
+beacon = "0013A20040A1B2C3"
+
+[rosbridge]
+url = "{url}"
+pose_topic = "/merged_odom"
+pose_type = "odometry"
+
+[arrival]
+radius_m = 0.3
+dwell_s = 0.6
+leave_margin_m = 0.1
+
+[patrol]
+map = "lobby"
+robot = {robot}
+strategy = "sebs"
+speed_mps = 2.0
+
+[swarm]
+name = "{name}"
+size = {ROVERS}
+seed = 7
+prefix = "{prefix}"
+
+[agent]
+binary = "{agent}"
+state_dir = "{state}"
+tick_hz = 10.0
+measurement_sigma_db = {SIGMA_DB}
+kappa = {KAPPA}
+# The emulated rovers report a pose covariance (0.01 m² per axis), which a pose-aware model
+# would use to widen rows by the field's gradient; the naive model keeps the agents' unaries
+# the table's totals, so the end of this test can compare them with the recording exactly.
+attribution = "naive"
+peers = "{peers}"
+
+[trial]
+dir = "{trials}"
+flush_s = 0.5
+"#,
+            port = self.port,
+            url = self.url,
+            robot = self.robot,
+            name = self.name,
+            prefix = self.prefix,
+            peers = self.peers,
+            agent = self.agent.display(),
+            state = self.root.join("state").display(),
+            trials = self.root.join("trials").display(),
+        )
+    }
+}
