@@ -12,10 +12,13 @@
 //!   see [`run`]).
 //! * `emulate --config-out FILE`: an emulated rover (mock rosbridge + fake XBee on a pty) and
 //!   a configuration for `run` that drives it (see [`emulate`]).
+//! * `shape --listen ADDR --to ADDR`: one link of an emulated network, a TCP relay that
+//!   delays, jitters and "loses" (see [`shape`]); `scripts/netns-swarm.sh` runs one per link.
 
 mod agent_child;
 mod emulate;
 mod run;
+mod shape;
 
 use std::io::{self, BufWriter, Read, Write};
 use std::path::{Path, PathBuf};
@@ -94,6 +97,32 @@ enum Command {
         trial_dir: String,
         #[arg(long, default_value = "swarmrank-state")]
         state_dir: String,
+    },
+    /// Relay one TCP link, shaped (delay, jitter, loss as retransmission waits), until
+    /// SIGINT/SIGTERM; sockets live in the namespace it runs in (`ip netns exec`).
+    Shape {
+        /// Where the connecting side connects.
+        #[arg(long)]
+        listen: std::net::SocketAddr,
+        /// Where each connection is relayed to.
+        #[arg(long)]
+        to: std::net::SocketAddr,
+        #[arg(long, default_value_t = 0)]
+        delay_ms: u64,
+        /// Half-width of the uniform jitter.
+        #[arg(long, default_value_t = 0)]
+        jitter_ms: u64,
+        /// Probability per relayed chunk of one emulated retransmission, in [0, 1).
+        #[arg(long, default_value_t = 0.0)]
+        loss: f64,
+        /// Retransmission timeout a "lost" chunk waits (doubling on each further loss).
+        #[arg(long, default_value_t = 200)]
+        rto_ms: u64,
+        #[arg(long, default_value_t = 7)]
+        seed: u64,
+        /// This link's random stream in the seed.
+        #[arg(long, default_value_t = 0)]
+        link: u32,
     },
 }
 
@@ -236,6 +265,25 @@ fn main() -> Result<()> {
             speed_mps,
             trial_dir,
             state_dir,
+        }),
+        Command::Shape {
+            listen,
+            to,
+            delay_ms,
+            jitter_ms,
+            loss,
+            rto_ms,
+            seed,
+            link,
+        } => shape::shape(&shape::ShapeArgs {
+            listen,
+            to,
+            delay_ms,
+            jitter_ms,
+            loss,
+            rto_ms,
+            seed,
+            link,
         }),
         Command::ExampleConfig => {
             let text = BridgeConfig::example_toml();
