@@ -189,8 +189,8 @@ mod tests {
             last = r.at;
             lost += u32::from(r.retransmissions > 0);
         }
-        // Half of the chunks with a fair coin (seeded: the count is fixed).
-        assert!((450..550).contains(&lost), "{lost}");
+        // About half of the chunks with a fair coin; seeded, so exactly this many.
+        assert_eq!(lost, 484);
     }
 
     #[test]
