@@ -59,11 +59,14 @@ impl Swarm {
         std::fs::read_to_string(self.root.join(format!("r{r}/bridge.log"))).unwrap_or_default()
     }
 
-    /// Notes new agents and fails if a bridge exited.
+    /// Notes new agents and fails if a bridge exited. The bridge's short-lived
+    /// `swarmrank-agent --capabilities` probe at start is not an agent.
     pub fn poll(&mut self) {
         for b in &self.bridges {
             for pid in children_of(b.id()) {
-                if !self.agents_seen.contains(&pid) {
+                let probe = std::fs::read(format!("/proc/{pid}/cmdline"))
+                    .is_ok_and(|c| c.split(|&b| b == 0).any(|a| a == b"--capabilities"));
+                if !probe && !self.agents_seen.contains(&pid) {
                     self.agents_seen.push(pid);
                 }
             }
