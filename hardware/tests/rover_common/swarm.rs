@@ -59,14 +59,19 @@ impl Swarm {
         std::fs::read_to_string(self.root.join(format!("r{r}/bridge.log"))).unwrap_or_default()
     }
 
-    /// Notes new agents and fails if a bridge exited. The bridge's short-lived
-    /// `swarmrank-agent --capabilities` probe at start is not an agent.
+    /// Notes new agents and fails if a bridge exited. Only a child that already runs
+    /// `swarmrank-agent` counts: not the bridge's short-lived `--capabilities` probe at
+    /// start, nor a child caught between fork and exec.
     pub fn poll(&mut self) {
         for b in &self.bridges {
             for pid in children_of(b.id()) {
-                let probe = std::fs::read(format!("/proc/{pid}/cmdline"))
-                    .is_ok_and(|c| c.split(|&b| b == 0).any(|a| a == b"--capabilities"));
-                if !probe && !self.agents_seen.contains(&pid) {
+                let agent = std::fs::read(format!("/proc/{pid}/cmdline")).is_ok_and(|c| {
+                    let args: Vec<&[u8]> = c.split(|&b| b == 0).collect();
+                    args.first()
+                        .is_some_and(|a| a.ends_with(b"swarmrank-agent"))
+                        && !args.contains(&&b"--capabilities"[..])
+                });
+                if agent && !self.agents_seen.contains(&pid) {
                     self.agents_seen.push(pid);
                 }
             }
