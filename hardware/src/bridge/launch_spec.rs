@@ -86,8 +86,11 @@ pub fn launch_spec(config: &BridgeConfig, graph: &PatrolGraph) -> Result<LaunchS
         schedule: Schedule::PerMeasurement(a.gbp_iterations),
         relay: a.relay,
         relay_cap: 64,
-        anti_entropy_every: 0,
-        anti_entropy_cap: 0,
+        // Rovers' links are never ideal (a peer not connected yet, a cut, a lease lost):
+        // digests let peers resend what a rover missed. Every 2 steps (a bridge's agent
+        // steps once per arrival); the cap is the simulation's (coordinator ANTI_ENTROPY_CAP).
+        anti_entropy_every: 2,
+        anti_entropy_cap: 128,
     };
     Ok(LaunchSpec {
         run_id: id,
