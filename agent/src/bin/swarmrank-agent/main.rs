@@ -58,7 +58,8 @@ swarmrank-agent --capabilities   (what this build supports, one word a line: sta
   --zenoh-config FILE, --peers FILE
                    realtime mode: talk to the other robots over zenoh (a TOML file with the
                    keys key_prefix, listen, connect, multicast_scouting, lease_ms,
-                   swarm_key_file; member defaults to --id). Needs the `zenoh` feature.";
+                   swarm_key_file, and a [tls] table: ca, cert, key, members; member
+                   defaults to --id, tls.members to 0..team). Needs the `zenoh` feature.";
 
 /// What this build supports, one word a line (`--capabilities`): a supervisor (the rover
 /// bridge) asks instead of reading `--help`, which lists options the build may lack.
@@ -140,7 +141,7 @@ fn with_journal(
 enum NoPeers {}
 
 #[cfg(not(feature = "zenoh"))]
-fn peer_endpoint(path: &std::path::Path, _id: usize) -> Result<NoPeers> {
+fn peer_endpoint(path: &std::path::Path, _id: usize, _team: usize) -> Result<NoPeers> {
     bail!(
         "--zenoh-config {}: this swarmrank-agent was built without the `zenoh` feature",
         path.display()
@@ -148,11 +149,12 @@ fn peer_endpoint(path: &std::path::Path, _id: usize) -> Result<NoPeers> {
 }
 
 /// The zenoh endpoint to the other robots, from a TOML file of [`ZenohSettings`] keys
-/// (`member` defaults to this robot's id).
+/// (`member` defaults to this robot's id, `tls.members` to every robot of the team).
 #[cfg(feature = "zenoh")]
 fn peer_endpoint(
     path: &std::path::Path,
     id: usize,
+    team: usize,
 ) -> Result<swarmrank_agent::transport::zenoh::ZenohEndpoint> {
     use swarmrank_agent::transport::zenoh::{ZenohEndpoint, ZenohSettings};
     let text = std::fs::read_to_string(path)
@@ -162,12 +164,17 @@ fn peer_endpoint(
     table
         .entry("member")
         .or_insert_with(|| toml::Value::Integer(id as i64));
+    if let Some(toml::Value::Table(tls)) = table.get_mut("tls") {
+        tls.entry("members").or_insert_with(|| {
+            toml::Value::Array((0..team as i64).map(toml::Value::Integer).collect())
+        });
+    }
     let settings: ZenohSettings = table
         .try_into()
         .with_context(|| format!("in zenoh config {}", path.display()))?;
     let cfg = settings
         .to_config()
-        .with_context(|| format!("the swarm key named in {}", path.display()))?;
+        .with_context(|| format!("the swarm key or TLS files named in {}", path.display()))?;
     ZenohEndpoint::open(cfg).with_context(|| format!("opening zenoh from {}", path.display()))
 }
 
@@ -247,7 +254,7 @@ fn run() -> Result<ShellExit> {
         Some(_) if !spec.realtime() => {
             bail!("--zenoh-config needs a realtime launch spec (the peers run free on rovers)")
         }
-        Some(path) => Some(peer_endpoint(path, args.id)?),
+        Some(path) => Some(peer_endpoint(path, args.id, spec.agents)?),
         None => None,
     };
     let gbp = if spec.realtime() && zenoh.is_none() {

@@ -1,7 +1,12 @@
-//! What a zenoh endpoint is told: its member id, endpoints, scouting, lease and swarm key,
-//! and their translation into a zenoh [`::zenoh::Config`] built from compiled-in defaults
-//! (no zenoh config file is read, so a rover's behaviour is what this struct says).
-//! [`ZenohSettings`] is the same as a config file states it (serde).
+//! What a zenoh endpoint is told: its member id, endpoints, scouting, lease, swarm key and
+//! TLS identity, and their translation into a zenoh [`::zenoh::Config`] built from
+//! compiled-in defaults (no zenoh config file is read, so a rover's behaviour is what this
+//! struct says). [`ZenohSettings`] is the same as a config file states it (serde).
+//!
+//! With [`ZenohConfig::tls`] every endpoint must be `tls/host:port` (a `tcp/` one would be
+//! a way around the certificates and the access control, so it is refused), and the access
+//! control of [`super::acl`] is on; without it a `tls/` endpoint is refused (zenoh would
+//! fail on it without certificates).
 
 use std::path::PathBuf;
 use std::str::FromStr;
@@ -10,6 +15,8 @@ use std::time::Duration;
 use serde::Deserialize;
 
 use super::ZenohError;
+use super::acl::access_control;
+use super::tls::{TlsError, TlsSettings, ZenohTls, json_string};
 use crate::transport::auth::{KeyError, SwarmKey};
 use crate::wire::MAX_MESSAGE_BYTES;
 
@@ -44,6 +51,9 @@ pub struct ZenohConfig {
     /// Frames held for `receive` before the oldest is dropped (and counted): a stalled
     /// agent loses old frames rather than growing without bound.
     pub queue_frames: usize,
+    /// zenoh TLS with mutual authentication and the swarm's access control (see
+    /// [`super::tls`]); `None`: plain TCP.
+    pub tls: Option<ZenohTls>,
 }
 
 impl ZenohConfig {
@@ -60,12 +70,26 @@ impl ZenohConfig {
             swarm_key: None,
             max_frame: 2 * MAX_MESSAGE_BYTES,
             queue_frames: 4096,
+            tls: None,
         }
     }
 
-    /// The key expression of link `name`.
+    /// The key expression of link `name` (what a frame's seal authenticates as its
+    /// context); publications go to [`ZenohConfig::publish_key`], subscriptions to
+    /// [`ZenohConfig::subscribe_key`].
     pub fn link_key(&self, name: &str) -> String {
         format!("{}/{}", self.key_prefix, name)
+    }
+
+    /// Where this member publishes on link `name`: `<link key>/<member>`, a key of its own,
+    /// so that the access control can tell members' publications apart.
+    pub fn publish_key(&self, name: &str) -> String {
+        format!("{}/{}", self.link_key(name), self.member)
+    }
+
+    /// What a receiver of link `name` subscribes to: every member's `<link key>/*`.
+    pub fn subscribe_key(&self, name: &str) -> String {
+        format!("{}/*", self.link_key(name))
     }
 
     /// The liveliness token of member `member`.
@@ -78,11 +102,13 @@ impl ZenohConfig {
         format!("{}/alive/*", self.key_prefix)
     }
 
-    /// The zenoh configuration: peer mode, these endpoints, this lease.
+    /// The zenoh configuration: peer mode, these endpoints, this lease, and with TLS its
+    /// files and the access control.
     pub fn to_zenoh(&self) -> Result<::zenoh::Config, ZenohError> {
         let mut c = ::zenoh::Config::default();
         let lease_ms = self.lease.as_millis().max(1);
-        let settings = [
+        self.check_schemes()?;
+        let mut settings = vec![
             ("mode", "\"peer\"".to_string()),
             ("listen/endpoints", endpoint_list(&self.listen)?),
             ("connect/endpoints", endpoint_list(&self.connect)?),
@@ -93,6 +119,13 @@ impl ZenohConfig {
             ("transport/link/tx/lease", lease_ms.to_string()),
             ("transport/link/tx/keep_alive", "4".to_string()),
         ];
+        if let Some(tls) = &self.tls {
+            settings.extend(tls.zenoh_settings());
+            settings.push((
+                "access_control",
+                access_control(&self.key_prefix, &tls.members),
+            ));
+        }
         for (key, value) in settings {
             c.insert_json5(key, &value)
                 .map_err(|e| ZenohError::Config {
@@ -101,6 +134,23 @@ impl ZenohConfig {
                 })?;
         }
         Ok(c)
+    }
+
+    /// `tls/` endpoints with TLS and only then (see the module docs).
+    fn check_schemes(&self) -> Result<(), ZenohError> {
+        for e in self.listen.iter().chain(&self.connect) {
+            let tls = e.starts_with("tls/");
+            let detail = match (&self.tls, tls) {
+                (Some(_), false) => "with [tls] every endpoint must be `tls/host:port`",
+                (None, true) => "a `tls/` endpoint needs [tls] (ca, cert, key)",
+                _ => continue,
+            };
+            return Err(ZenohError::Endpoint {
+                endpoint: e.clone(),
+                detail: detail.into(),
+            });
+        }
+        Ok(())
     }
 }
 
@@ -122,6 +172,18 @@ pub struct ZenohSettings {
     pub lease_ms: u64,
     #[serde(default)]
     pub swarm_key_file: Option<PathBuf>,
+    /// `[tls]`: the swarm CA, this member's certificate and key (see [`super::tls`]).
+    #[serde(default)]
+    pub tls: Option<TlsSettings>,
+}
+
+/// Why a settings file's key or TLS files were refused.
+#[derive(Debug, thiserror::Error, PartialEq, Eq)]
+pub enum SettingsError {
+    #[error(transparent)]
+    Key(#[from] KeyError),
+    #[error(transparent)]
+    Tls(#[from] TlsError),
 }
 
 fn default_lease_ms() -> u64 {
@@ -129,8 +191,9 @@ fn default_lease_ms() -> u64 {
 }
 
 impl ZenohSettings {
-    /// The endpoint configuration, with the swarm key read from its file.
-    pub fn to_config(&self) -> Result<ZenohConfig, KeyError> {
+    /// The endpoint configuration, with the swarm key read from its file and the TLS files
+    /// checked ([`ZenohTls::check`]).
+    pub fn to_config(&self) -> Result<ZenohConfig, SettingsError> {
         let mut c = ZenohConfig::new(self.member, self.key_prefix.clone());
         c.listen = self.listen.clone();
         c.connect = self.connect.clone();
@@ -141,39 +204,32 @@ impl ZenohSettings {
             .as_deref()
             .map(SwarmKey::from_file)
             .transpose()?;
+        if let Some(t) = &self.tls {
+            let tls = t.to_tls();
+            tls.check(self.member)?;
+            c.tls = Some(tls);
+        }
         Ok(c)
     }
 }
 
 /// A JSON array of validated endpoint strings.
 fn endpoint_list(endpoints: &[String]) -> Result<String, ZenohError> {
-    let mut out = String::from("[");
-    for (i, e) in endpoints.iter().enumerate() {
+    let mut items = Vec::with_capacity(endpoints.len());
+    for e in endpoints {
         ::zenoh::config::EndPoint::from_str(e).map_err(|err| ZenohError::Endpoint {
             endpoint: e.clone(),
             detail: err.to_string(),
         })?;
-        if i > 0 {
-            out.push(',');
+        if e.chars().any(char::is_control) {
+            return Err(ZenohError::Endpoint {
+                endpoint: e.clone(),
+                detail: "control character".into(),
+            });
         }
-        out.push('"');
-        for ch in e.chars() {
-            match ch {
-                '"' => out.push_str("\\\""),
-                '\\' => out.push_str("\\\\"),
-                c if c.is_control() => {
-                    return Err(ZenohError::Endpoint {
-                        endpoint: e.clone(),
-                        detail: "control character".into(),
-                    });
-                }
-                c => out.push(c),
-            }
-        }
-        out.push('"');
+        items.push(json_string(e));
     }
-    out.push(']');
-    Ok(out)
+    Ok(format!("[{}]", items.join(",")))
 }
 
 #[cfg(test)]
@@ -190,6 +246,18 @@ mod tests {
         assert!(c.to_zenoh().is_ok());
         c.connect = vec!["not an endpoint".into()];
         assert!(matches!(c.to_zenoh(), Err(ZenohError::Endpoint { .. })));
+        c.connect = vec!["tls/127.0.0.1:17448".into()];
+        match c.to_zenoh() {
+            Err(ZenohError::Endpoint { detail, .. }) => assert!(detail.contains("needs [tls]")),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn per_member_keys() {
+        let c = ZenohConfig::new(3, "swarmrank/lobby");
+        assert_eq!(c.publish_key("gbp"), "swarmrank/lobby/gbp/3");
+        assert_eq!(c.subscribe_key("gbp"), "swarmrank/lobby/gbp/*");
     }
 
     #[test]
@@ -204,12 +272,16 @@ mod tests {
             multicast_scouting: false,
             lease_ms: 2000,
             swarm_key_file: Some(path.clone()),
+            tls: None,
         };
         let c = s.to_config().unwrap();
         assert_eq!(c.swarm_key, Some(SwarmKey::from_bytes([0xab; 32])));
         assert_eq!((c.member, c.lease), (2, Duration::from_secs(2)));
         std::fs::remove_file(&path).unwrap();
-        assert!(matches!(s.to_config(), Err(KeyError::Io { .. })));
+        assert!(matches!(
+            s.to_config(),
+            Err(SettingsError::Key(KeyError::Io { .. }))
+        ));
         s.swarm_key_file = None;
         assert_eq!(s.to_config().unwrap().swarm_key, None);
     }

@@ -4,7 +4,10 @@
 //!   `connect` endpoints of [`ZenohConfig`]; no config file is read and multicast scouting is
 //!   off unless asked for.
 //! * **Links.** Link `name` is the key expression `<key_prefix>/<name>`; [`ZenohEndpoint::add_link`]
-//!   declares its publisher and/or subscriber. Publications are reliable and, under
+//!   declares its publisher and/or subscriber. Each member publishes on a key of its own,
+//!   `<key_prefix>/<name>/<member>`, and receivers subscribe to `<key_prefix>/<name>/*`, so
+//!   the access control can hold a member to its own keys (the frames are unchanged: the
+//!   seal's context is still `<key_prefix>/<name>`). Publications are reliable and, under
 //!   congestion, dropped rather than blocking the agent's loop (zenoh's default): like the
 //!   iceoryx2 backend's lossy services, a slow peer never stalls a sender.
 //! * **No loop-back.** Subscribers accept only remote publications
@@ -23,11 +26,26 @@
 //!   [`Sealer`] with the link's key expression as context, and every link's subscriber keeps
 //!   an [`Opener`]; rejected frames are counted ([`ZenohTransport::counters`]) and never
 //!   reach `receive`.
+//! * **TLS.** With [`ZenohConfig::tls`] the links are zenoh's TLS (`tls/host:port`) with
+//!   mutual authentication by a certificate per member from the swarm's CA ([`tls`],
+//!   [`certs`]) and access control by the certificates' common names ([`acl`]): payloads
+//!   are encrypted on every hop, only holders of a swarm certificate connect, and a member
+//!   may publish only on its own keys.
+//! * **TLS and the swarm key together.** The swarm key stays, optional and independent:
+//!   TLS secures each *link*, so a zenoh router or a peer that forwards (a deployment with
+//!   a router on the lab network, or zenoh's linkstate peer routing) sees the frames in
+//!   clear and could alter, drop-and-forge or replay them; the seal is end to end, from the
+//!   sending agent to each receiving one, and carries the replay marks, which TLS's
+//!   per-connection protection does not give across a reconnection. Its cost is 26 bytes a
+//!   frame and one HMAC. Without routers, TLS alone is enough, and the key can be left out.
 //! * **Clocks.** [`Received::sent_at_ns`] is 0: hosts do not share a monotonic clock, so a
 //!   sender's timestamp would not give a latency at the receiver.
 
+pub mod acl;
+pub mod certs;
 mod config;
 pub mod inbox;
+pub mod tls;
 
 use std::collections::VecDeque;
 use std::sync::Arc;
@@ -39,8 +57,9 @@ use ::zenoh::pubsub::{Publisher, Subscriber};
 use ::zenoh::sample::{Locality, Sample, SampleKind};
 use ::zenoh::{Session, key_expr::KeyExpr};
 
-pub use config::{ZenohConfig, ZenohSettings};
+pub use config::{SettingsError, ZenohConfig, ZenohSettings};
 pub use inbox::{PeerEvent, ZenohCounters};
+pub use tls::{TlsError, TlsSettings, ZenohTls};
 
 use self::inbox::{FLAG_WAKE, FLAG_WAKE_ONLY, Frame, Inbox};
 use super::auth::{AuthCounters, Opener, Sealer};
@@ -138,17 +157,21 @@ impl ZenohEndpoint {
         })
     }
 
-    /// Declares link `name` (key `<prefix>/<name>`): a publisher if `role` sends, a
-    /// subscriber if it receives.
+    /// Declares link `name` (key `<prefix>/<name>`): a publisher on this member's
+    /// `<prefix>/<name>/<member>` if `role` sends, a subscriber on `<prefix>/<name>/*` if it
+    /// receives.
     pub fn add_link(&mut self, name: &str, role: LinkRole) -> Result<LinkId, ZenohError> {
         let key = self.cfg.link_key(name);
-        validate_key(&key)?;
+        let own = self.cfg.publish_key(name);
+        let every = self.cfg.subscribe_key(name);
+        validate_key(&own)?;
+        validate_key(&every)?;
         let publisher = if role.sends() {
             Some(
                 self.session
-                    .declare_publisher(key.clone())
+                    .declare_publisher(own.clone())
                     .wait()
-                    .map_err(zerr(|| format!("publisher on `{key}`")))?,
+                    .map_err(zerr(|| format!("publisher on `{own}`")))?,
             )
         } else {
             None
@@ -160,14 +183,14 @@ impl ZenohEndpoint {
             let context = key.clone().into_bytes();
             Some(
                 self.session
-                    .declare_subscriber(key.clone())
+                    .declare_subscriber(every.clone())
                     .allowed_origin(Locality::Remote)
                     .callback_mut(move |s: Sample| {
                         let wire = s.payload().to_bytes();
                         inbox.on_frame(index, &wire, opener.as_mut(), &context);
                     })
                     .wait()
-                    .map_err(zerr(|| format!("subscriber on `{key}`")))?,
+                    .map_err(zerr(|| format!("subscriber on `{every}`")))?,
             )
         } else {
             None
@@ -286,7 +309,8 @@ impl ZenohTransport {
         ZenohStop(Arc::clone(&self.ep.inbox))
     }
 
-    /// The key expression of link `link` (what a diagnostic subscriber listens to).
+    /// The key expression of link `link`: members publish on `<it>/<member>`, a diagnostic
+    /// subscriber listens to `<it>/*`.
     pub fn link_key(&self, link: LinkId) -> Result<&str, ZenohError> {
         Ok(&self.link(link)?.key)
     }
@@ -317,10 +341,9 @@ impl ZenohTransport {
         if let Some(sealer) = &mut self.ep.sealer {
             frame = sealer.seal(l.key.as_bytes(), &frame);
         }
-        publisher
-            .put(frame)
-            .wait()
-            .map_err(zerr(|| format!("put on `{}`", l.key)))
+        publisher.put(frame).wait().map_err(zerr(|| {
+            format!("put on `{}/{}`", l.key, self.ep.cfg.member)
+        }))
     }
 }
 
