@@ -1,7 +1,8 @@
 //! Transport conformance: the checks of `transport_conformance/checks.rs`, written once over
 //! a `Fabric`, run against every backend the build has: the in-memory transport always,
 //! iceoryx2 with feature `ipc` (default), zenoh with feature `zenoh` (peers on 127.0.0.1).
-//! Zenoh-only behaviour (swarm-key rejections, liveliness) is in `zenoh_only.rs`.
+//! Zenoh-only behaviour (swarm-key rejections, liveliness) is in `zenoh_only.rs`, TLS
+//! refusals (another CA, an expired certificate, the access control) in `zenoh_tls.rs`.
 //!
 //! `cargo test -p swarmrank-agent --release --features zenoh --test transport_conformance`;
 //! add `-- --nocapture zenoh_loopback_latency` for the latency printout.
@@ -13,6 +14,9 @@ mod fabrics;
 #[cfg(feature = "zenoh")]
 #[path = "transport_conformance/zenoh_only.rs"]
 mod zenoh_only;
+#[cfg(feature = "zenoh")]
+#[path = "transport_conformance/zenoh_tls.rs"]
+mod zenoh_tls;
 
 /// One `#[test]` per check for a backend.
 macro_rules! conformance {
@@ -63,6 +67,15 @@ conformance!(
         key: Some(swarmrank_agent::transport::auth::SwarmKey::from_bytes(
             [9; 32]
         )),
+        ..super::fabrics::Zenoh::default()
+    }
+);
+
+#[cfg(feature = "zenoh")]
+conformance!(
+    zenoh_tls,
+    super::fabrics::Zenoh {
+        tls_members: Some(4),
         ..super::fabrics::Zenoh::default()
     }
 );

@@ -3,8 +3,9 @@
 //! pty sensing sim-world's RSSI field at the rover's position, a `swarmrank-bridge run`
 //! process and its `swarmrank-agent` child. The agents talk to each other either on a shared
 //! iceoryx2 prefix (one host), or — as rovers on separate computers do — each rover on its
-//! own iceoryx2 prefix with the agents' `gbp` link over zenoh on loopback (explicit TCP
-//! endpoints, swarm-key HMAC). The test lets them patrol until every node has been measured
+//! own iceoryx2 prefix with the agents' `gbp` link over zenoh on loopback (explicit TLS
+//! endpoints with a certificate per rover from a swarm CA made at run time, zenoh's access
+//! control, and the swarm-key HMAC on top). The test lets them patrol until every node has been measured
 //! a few times, stops the bridges with SIGTERM (each stops its agent), and then checks from
 //! the four trial folders alone that
 //!
@@ -16,7 +17,8 @@
 //! * no process and no shared-memory file is left.
 //!
 //! The zenoh variant needs an agent built with the `zenoh` feature: the workspace test build
-//! (`cargo test --workspace`) has it through a dev-dependency of `tests/`.
+//! (`cargo test --workspace`) has it through a dev-dependency of `tests/`; alone, `cargo
+//! build --release -p swarmrank-agent --features zenoh --bins` first.
 //!
 //! Needs `swarmrank-agent` next to `swarmrank-bridge` (`cargo build --release -p
 //! swarmrank-agent --bins`, or the debug equivalent for a debug test run).
@@ -33,6 +35,8 @@ use swarmrank_agent::estimate::{
 use swarmrank_agent::map::embedded;
 use swarmrank_agent::metrics::ranking::spearman;
 use swarmrank_agent::transport::supervise::{remove_shm_files, shm_files};
+use swarmrank_agent::transport::zenoh::ZenohTls;
+use swarmrank_agent::transport::zenoh::certs::{SwarmCa, Validity, tls_pair};
 use swarmrank_hardware::emulation::{
     FakeXbee, FakeXbeeConfig, MockRosbridge, MockRosbridgeConfig, SharedPosition, pty_pair,
 };
@@ -151,7 +155,7 @@ impl Drop for Swarm {
 enum Peers {
     /// One iceoryx2 prefix for every rover (one host).
     SharedPrefix,
-    /// A prefix per rover, the `gbp` link over zenoh.
+    /// A prefix per rover, the `gbp` link over zenoh TLS.
     Zenoh,
 }
 
@@ -164,18 +168,29 @@ fn free_port() -> u16 {
 }
 
 /// Rover `robot`'s zenoh peers file: it listens on its own port and connects to the rovers
-/// before it (a full mesh once all are up), all with the same key prefix and swarm key.
-fn peers_text(robot: usize, ports: &[u16], key_prefix: &str, key_file: &Path) -> String {
+/// before it (a full mesh once all are up), all with the same key prefix and swarm key, and
+/// its own certificate (`tls.members` left to the agent: the team).
+fn peers_text(
+    robot: usize,
+    ports: &[u16],
+    key_prefix: &str,
+    key_file: &Path,
+    tls: &ZenohTls,
+) -> String {
     let connect: Vec<String> = ports[..robot]
         .iter()
-        .map(|p| format!("\"tcp/127.0.0.1:{p}\""))
+        .map(|p| format!("\"tls/127.0.0.1:{p}\""))
         .collect();
     format!(
-        "key_prefix = \"{key_prefix}\"\nlisten = [\"tcp/127.0.0.1:{}\"]\nconnect = [{}]\n\
-         lease_ms = 2000\nswarm_key_file = \"{}\"\n",
+        "key_prefix = \"{key_prefix}\"\nlisten = [\"tls/127.0.0.1:{}\"]\nconnect = [{}]\n\
+         lease_ms = 2000\nswarm_key_file = \"{}\"\n\n[tls]\nca = \"{}\"\ncert = \"{}\"\n\
+         key = \"{}\"\n",
         ports[robot],
         connect.join(", "),
-        key_file.display()
+        key_file.display(),
+        tls.ca.display(),
+        tls.cert.display(),
+        tls.key.display(),
     )
 }
 
@@ -321,6 +336,7 @@ fn patrol_the_lobby(peers: Peers) {
         "00112233445566778899aabbccddeeff00112233445566778899aabbccddeeff\n",
     )
     .unwrap();
+    let ca = SwarmCa::generate("rover swarm test CA", 1).expect("swarm CA");
     let mut swarm = Swarm {
         prefix: prefix.clone(),
         bridges: Vec::new(),
@@ -374,7 +390,10 @@ fn patrol_the_lobby(peers: Peers) {
             Peers::Zenoh => {
                 let f = dir.join("peers.toml");
                 let key_prefix = format!("swarmrank/{name}");
-                std::fs::write(&f, peers_text(r, &ports, &key_prefix, &key_file)).unwrap();
+                let tls = tls_pair(&dir.join("tls"), &ca, r as u16, &[], Validity::Days(1))
+                    .expect("rover certificate");
+                let text = peers_text(r, &ports, &key_prefix, &key_file, &tls);
+                std::fs::write(&f, text).unwrap();
                 f.display().to_string()
             }
         };

@@ -1,5 +1,6 @@
 //! The backends under test, each as a [`Fabric`]: in-memory, iceoryx2 (feature `ipc`) and
-//! zenoh (feature `zenoh`, peers on 127.0.0.1 with explicit TCP endpoints).
+//! zenoh (feature `zenoh`, peers on 127.0.0.1 with explicit TCP or TLS endpoints; TLS
+//! certificates are made at run time in a temporary folder, removed afterwards).
 
 use swarmrank_agent::transport::Transport;
 use swarmrank_agent::transport::memory::{MemoryError, MemoryHub, MemoryTransport};
@@ -109,8 +110,9 @@ mod zenoh {
 
     use swarmrank_agent::transport::Transport;
     use swarmrank_agent::transport::auth::SwarmKey;
+    use swarmrank_agent::transport::zenoh::certs::{SwarmCa, Validity, tls_pair};
     use swarmrank_agent::transport::zenoh::{
-        ZenohConfig, ZenohEndpoint, ZenohError, ZenohTransport,
+        ZenohConfig, ZenohEndpoint, ZenohError, ZenohTls, ZenohTransport,
     };
 
     use super::super::checks::{Check, DEADLINE, Endpoint, Fabric, Spec};
@@ -129,6 +131,9 @@ mod zenoh {
     pub struct Zenoh {
         pub key: Option<SwarmKey>,
         pub lease: Duration,
+        /// zenoh TLS with a certificate per member and the access control, for a swarm
+        /// whose member ids are `0..tls_members` (at least the endpoints built).
+        pub tls_members: Option<u16>,
     }
 
     impl Default for Zenoh {
@@ -136,7 +141,31 @@ mod zenoh {
             Zenoh {
                 key: None,
                 lease: Duration::from_secs(5),
+                tls_members: None,
             }
+        }
+    }
+
+    /// A swarm CA and the folder its members' files go to (removed on drop).
+    pub struct SwarmCerts {
+        pub dir: tempfile::TempDir,
+        pub ca: SwarmCa,
+        pub members: Vec<u16>,
+    }
+
+    impl SwarmCerts {
+        pub fn new(members: u16) -> SwarmCerts {
+            SwarmCerts {
+                dir: tempfile::tempdir().expect("temp dir"),
+                ca: SwarmCa::generate("conformance swarm CA", 1).expect("CA"),
+                members: (0..members).collect(),
+            }
+        }
+
+        /// Member `m`'s files, from this CA, valid as asked.
+        pub fn pair(&self, m: u16, validity: Validity) -> ZenohTls {
+            let dir = self.dir.path().join(format!("{m}-{validity:?}"));
+            tls_pair(&dir, &self.ca, m, &self.members, validity).expect("member certificate")
         }
     }
 
@@ -145,13 +174,15 @@ mod zenoh {
         pub ts: Vec<ZenohTransport>,
         pub ports: Vec<u16>,
         pub prefix: String,
+        pub certs: Option<SwarmCerts>,
     }
 
     impl ZenohSwarm {
         pub fn endpoints(&self) -> Vec<String> {
+            let scheme = if self.certs.is_some() { "tls" } else { "tcp" };
             self.ports
                 .iter()
-                .map(|p| format!("tcp/127.0.0.1:{p}"))
+                .map(|p| format!("{scheme}/127.0.0.1:{p}"))
                 .collect()
         }
     }
@@ -172,13 +203,21 @@ mod zenoh {
                 std::process::id(),
                 N.fetch_add(1, Ordering::Relaxed)
             );
+            let certs = self
+                .tls_members
+                .map(|m| SwarmCerts::new(m.max(specs.len() as u16)));
+            let scheme = if certs.is_some() { "tls" } else { "tcp" };
             let mut ports = Vec::new();
             let mut ts = Vec::new();
             for (i, spec) in specs.iter().enumerate() {
                 let port = free_port();
                 let mut c = self.config(i as u16, &prefix);
-                c.listen = vec![format!("tcp/127.0.0.1:{port}")];
-                c.connect = ports.iter().map(|p| format!("tcp/127.0.0.1:{p}")).collect();
+                c.listen = vec![format!("{scheme}/127.0.0.1:{port}")];
+                c.connect = ports
+                    .iter()
+                    .map(|p| format!("{scheme}/127.0.0.1:{p}"))
+                    .collect();
+                c.tls = certs.as_ref().map(|k| k.pair(i as u16, Validity::Days(1)));
                 ports.push(port);
                 let mut ep = ZenohEndpoint::open(c).expect("zenoh session");
                 for (name, role) in spec.iter() {
@@ -200,7 +239,12 @@ mod zenoh {
                 }
                 t.peer_events();
             }
-            ZenohSwarm { ts, ports, prefix }
+            ZenohSwarm {
+                ts,
+                ports,
+                prefix,
+                certs,
+            }
         }
     }
 

@@ -16,7 +16,7 @@ use super::checks::{DEADLINE, Got, Spec, collect, drain};
 use super::fabrics::Zenoh;
 
 /// Waits (in `wait` calls, not a spin) until `cond` holds for `t`.
-fn wait_until(
+pub(super) fn wait_until(
     t: &mut ZenohTransport,
     what: &str,
     mut cond: impl FnMut(&mut ZenohTransport) -> bool,
@@ -51,7 +51,7 @@ fn foreign_tampered_replayed_and_malformed_frames_are_rejected_and_counted() {
 
     let mallory = attacker(swarm.endpoints(), &swarm.prefix);
     let recorder = mallory
-        .declare_subscriber(bus.clone())
+        .declare_subscriber(format!("{bus}/*"))
         .wait()
         .expect("recorder");
     // Declared after the recorder: a member that sees the token knows the recorder too.
@@ -80,8 +80,9 @@ fn foreign_tampered_replayed_and_malformed_frames_are_rejected_and_counted() {
         vec![(LinkId(0), b"genuine".to_vec())]
     );
 
+    // On member 0's own key (without TLS nothing holds a publisher to its own keys).
     let publisher = mallory
-        .declare_publisher(bus.clone())
+        .declare_publisher(format!("{bus}/0"))
         .wait()
         .expect("publisher");
     let mut tampered = recorded.clone();
