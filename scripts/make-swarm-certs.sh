@@ -1,0 +1,63 @@
+#!/usr/bin/env bash
+# Makes a swarm's TLS certificates for zenoh between rovers: one CA and one certificate + key
+# per rover (CN member-<id>), with swarmrank-certs (rcgen; built here when missing).
+#
+# Usage: scripts/make-swarm-certs.sh DIR SIZE [--days N] [--ca-days N] [--expired ID]...
+#                                    [--bin PATH]
+#
+#   DIR           where the files go: DIR/ca.pem, DIR/ca.key (mode 0600), and per rover
+#                 DIR/member-<id>.pem + DIR/member-<id>.key (mode 0600), ids 0..SIZE-1
+#   --days N      rover certificates valid for N days (default 30); reissue before they run out
+#   --ca-days N   the CA valid for N days (default 365)
+#   --expired ID  make rover ID's certificate already expired (to see it refused); repeatable
+#   --bin PATH    the swarmrank-certs binary (default target/release/swarmrank-certs, built
+#                 with `cargo build --release -p swarmrank-agent --features zenoh --bin
+#                 swarmrank-certs` when missing)
+#
+# An existing DIR/ca.pem + DIR/ca.key is reused (more rovers, or new rover certificates for
+# the same CA); delete them to start a new CA. Give each rover ca.pem, its own member-<id>.pem
+# and member-<id>.key, never ca.key.
+#
+# Revocation: zenoh 1.10's TLS link checks no revocation list (CRL) and no OCSP, so a
+# certificate cannot be revoked. Keep rover certificates short-lived (--days), and for a lost
+# or compromised rover make a new CA (delete DIR/ca.*, rerun, hand out the new files): the
+# old certificates then fail at every rover.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+usage() { sed -n '2,24p' "$0" >&2; exit 2; }
+[ $# -ge 2 ] || usage
+dir=$1 size=$2
+shift 2
+[[ "$size" =~ ^[0-9]+$ ]] && [ "$size" -ge 1 ] && [ "$size" -le 64 ] ||
+    { echo "SIZE must be 1-64 rovers, not '$size'" >&2; exit 2; }
+days=30 ca_days=365 bin=target/release/swarmrank-certs
+expired=()
+while [ $# -gt 0 ]; do
+    case $1 in
+        --days) days=$2; shift 2 ;;
+        --ca-days) ca_days=$2; shift 2 ;;
+        --expired) expired+=("$2"); shift 2 ;;
+        --bin) bin=$2; shift 2 ;;
+        *) usage ;;
+    esac
+done
+
+if [ ! -x "$bin" ]; then
+    echo "building swarmrank-certs ..." >&2
+    cargo build --release -p swarmrank-agent --features zenoh --bin swarmrank-certs >&2
+fi
+
+if [ -f "$dir/ca.pem" ] && [ -f "$dir/ca.key" ]; then
+    echo "reusing the CA in $dir" >&2
+else
+    "$bin" ca --out "$dir" --days "$ca_days" >/dev/null
+fi
+for ((id = 0; id < size; id++)); do
+    validity=(--days "$days")
+    for e in "${expired[@]+"${expired[@]}"}"; do
+        [ "$e" = "$id" ] && validity=(--expired)
+    done
+    "$bin" member --ca "$dir" --member "$id" "${validity[@]}" >/dev/null
+done
+echo "$dir: ca.pem, ca.key and member-0..$((size - 1)) (.pem, .key)"
