@@ -113,6 +113,11 @@ fn another_ca_and_an_expired_certificate_are_refused_and_counted() {
     let _ = session.close().wait();
 }
 
+/// A frame as the transport sends it: the wake flag, then the payload.
+fn frame(payload: &[u8]) -> Vec<u8> {
+    [&[FLAG_WAKE][..], payload].concat()
+}
+
 /// Runs `attacks` (frames on `<bus>/<member>`) and a fence frame on `<bus>/1` from a rogue
 /// session holding member 1's certificate (if any), and returns what member 0 received.
 fn rogue_publishes(swarm: &mut ZenohSwarm, attacks: &[(u16, &[u8])]) -> Vec<Vec<u8>> {
@@ -135,8 +140,7 @@ fn rogue_publishes(swarm: &mut ZenohSwarm, attacks: &[(u16, &[u8])]) -> Vec<Vec<
         .recv_timeout(DEADLINE)
         .expect("liveliness channel")
         .expect("member 0's token");
-    let frame = |payload: &[u8]| [&[FLAG_WAKE][..], payload].concat();
-    for (member, payload) in attacks {
+    for &(member, payload) in attacks {
         rogue
             .put(format!("{bus}/{member}"), frame(payload))
             .wait()
@@ -160,7 +164,11 @@ fn rogue_publishes(swarm: &mut ZenohSwarm, attacks: &[(u16, &[u8])]) -> Vec<Vec<
     got
 }
 
-const ATTACKS: [(u16, &[u8]); 3] = [(2, b"as member 2"), (0, b"as member 0"), (2, b"again 2")];
+const ATTACKS: [(u16, &[u8]); 3] = [
+    (2, b"as member 2" as &[u8]),
+    (0, b"as member 0" as &[u8]),
+    (2, b"again 2" as &[u8]),
+];
 
 #[test]
 fn publishing_on_another_members_key_is_refused_by_the_acl_and_counted() {
