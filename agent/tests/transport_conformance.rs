@@ -73,7 +73,7 @@ conformance!(
 
 #[cfg(feature = "zenoh")]
 conformance!(
-    zenoh_tls,
+    zenoh_tls_conformance,
     super::fabrics::Zenoh {
         tls_members: Some(4),
         ..super::fabrics::Zenoh::default()

@@ -100,7 +100,7 @@ mod iox {
 }
 
 #[cfg(feature = "zenoh")]
-pub use self::zenoh::Zenoh;
+pub use self::zenoh::{SwarmCerts, Zenoh, ZenohSwarm};
 
 #[cfg(feature = "zenoh")]
 mod zenoh {
