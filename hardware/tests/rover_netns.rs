@@ -3,7 +3,8 @@
 //! rover's address only inside its namespace. Each rover's mock rosbridge listens on its own
 //! namespace's loopback (as rosbridge runs on a Leo Rover itself); its fake XBee stays a pty
 //! (a serial device is not networked); its `swarmrank-bridge run` and the agent it starts run
-//! inside its namespace, and the agents' `gbp` link is zenoh over TCP to the other rovers'
+//! inside its namespace, and the agents' `gbp` link is zenoh over TLS (a certificate per
+//! rover from a swarm CA made at run time, zenoh's access control) to the other rovers'
 //! namespace addresses.
 //!
 //! Every connection between two rovers goes through a link shaper's relay inside the
@@ -15,7 +16,8 @@
 //! Mid-patrol every link of rover 3 is cut (connections closed, reconnects refused) while the
 //! rovers keep measuring, then restored. Checks: the swarm ranks the lobby by the criteria of
 //! `rover_swarm`, every agent ends with every recorded measurement (nothing lost across the
-//! cut), the tee of one link saw the traffic, and afterwards no namespace, interface, process
+//! cut), the tee of one link saw the traffic and none of it in the clear (the swarm's key
+//! prefix appears nowhere in it), and afterwards no namespace, interface, process
 //! or shared-memory file of the test is left. Without root or `ip` the test prints
 //! `skipped: …` and passes, except under CI (`CI` set), where it fails.
 //!
@@ -32,7 +34,8 @@ use std::time::{Duration, Instant};
 
 use netns::enter::{command_in, in_netns};
 use netns::{Topology, Unavailable, leftovers};
-use rover_common::config::{BridgeFile, peers_text};
+use rover_common::config::{BridgeFile, peers_text, rover_tls};
+use swarmrank_agent::transport::zenoh::certs::SwarmCa;
 use rover_common::emulated::start_rover;
 use rover_common::procs::{agent_bin, bridge_bin};
 use rover_common::swarm::{Swarm, by_robot, per_node};
@@ -181,6 +184,7 @@ fn four_rovers_in_their_own_network_namespaces_rank_the_lobby_across_a_cut() {
         }
     }
 
+    let ca = SwarmCa::generate("rover netns test CA", 1).expect("swarm CA");
     let epoch = Instant::now();
     for r in 0..ROVERS {
         let ns = net.topo.rover(r);
@@ -189,14 +193,15 @@ fn four_rovers_in_their_own_network_namespaces_rank_the_lobby_across_a_cut() {
         });
         let dir = root.path().join(format!("r{r}"));
         std::fs::create_dir_all(&dir).unwrap();
-        let listen = [format!("tcp/127.0.0.1:{}", ZENOH_PORT + r as u16)];
+        let listen = [format!("tls/127.0.0.1:{}", ZENOH_PORT + r as u16)];
         let connect: Vec<String> = (0..r)
-            .map(|to| format!("tcp/{}:{}", Topology::addr(to), relay_port(r, to)))
+            .map(|to| format!("tls/{}:{}", Topology::addr(to), relay_port(r, to)))
             .collect();
         let peers = dir.join("peers.toml");
+        let tls = rover_tls(&dir, &ca, r);
         std::fs::write(
             &peers,
-            peers_text(&listen, &connect, &key_prefix, &key_file),
+            peers_text(&listen, &connect, &key_prefix, &key_file, &tls),
         )
         .unwrap();
         let cfg = dir.join("bridge.toml");
@@ -273,9 +278,9 @@ fn four_rovers_in_their_own_network_namespaces_rank_the_lobby_across_a_cut() {
     for (from, to, relay) in &net.relays {
         println!("link {from}->{to}: {:?}", relay.counts());
     }
-    // The tee saw the link's traffic both ways. Without TLS the swarm's key expressions
-    // cross it in the clear (zenoh declares them by name); with TLS this check is what
-    // `check_unreadable(...).is_ok()` must turn into.
+    // The tee saw the link's traffic both ways, and none of it in the clear: without TLS the
+    // swarm's key expressions cross the link by name (zenoh declares them so), over TLS they
+    // must not be found anywhere in the captured bytes.
     let cap = net.teed().capture();
     assert!(cap.seen_forward > 0 && cap.seen_back > 0, "{cap:?}");
     let clear = cap.check_unreadable(key_prefix.as_bytes());
@@ -290,6 +295,9 @@ fn four_rovers_in_their_own_network_namespaces_rank_the_lobby_across_a_cut() {
             Err(e) => e.to_string(),
         }
     );
+    if let Err(e) = &clear {
+        panic!("the link carried the key prefix in the clear over TLS: {e}");
+    }
     checks::check_summaries(&summaries);
     checks::check_outcome(&trials, &graph, &truth, patrol_s);
 

@@ -27,7 +27,9 @@ use std::path::Path;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use rover_common::config::{BridgeFile, peers_text};
+use rover_common::config::{BridgeFile, peers_text, rover_tls};
+use swarmrank_agent::transport::zenoh::ZenohTls;
+use swarmrank_agent::transport::zenoh::certs::SwarmCa;
 use rover_common::emulated::start_rover;
 use rover_common::procs::agent_bin;
 use rover_common::swarm::{Swarm, per_node};
@@ -58,14 +60,20 @@ fn free_port() -> u16 {
 }
 
 /// Rover `robot`'s zenoh peers file: it listens on its own port and connects to the rovers
-/// before it (a full mesh once all are up), all with the same key prefix and swarm key.
-fn loopback_peers(robot: usize, ports: &[u16], key_prefix: &str, key_file: &Path) -> String {
+/// before it (a full mesh once all are up) over TLS, all with the same key prefix and swarm key.
+fn loopback_peers(
+    robot: usize,
+    ports: &[u16],
+    key_prefix: &str,
+    key_file: &Path,
+    tls: &ZenohTls,
+) -> String {
     let connect: Vec<String> = ports[..robot]
         .iter()
-        .map(|p| format!("tcp/127.0.0.1:{p}"))
+        .map(|p| format!("tls/127.0.0.1:{p}"))
         .collect();
-    let listen = [format!("tcp/127.0.0.1:{}", ports[robot])];
-    peers_text(&listen, &connect, key_prefix, key_file)
+    let listen = [format!("tls/127.0.0.1:{}", ports[robot])];
+    peers_text(&listen, &connect, key_prefix, key_file, tls)
 }
 
 #[test]
@@ -103,6 +111,7 @@ fn patrol_the_lobby(peers: Peers) {
     let ports: Vec<u16> = (0..ROVERS).map(|_| free_port()).collect();
     let key_file = root.path().join("swarm.key");
     std::fs::write(&key_file, SWARM_KEY_HEX).unwrap();
+    let ca = SwarmCa::generate("rover swarm test CA", 1).expect("swarm CA");
     let mut swarm = Swarm::new(&prefix, root.path());
     let epoch = Instant::now();
     for r in 0..ROVERS {
@@ -115,7 +124,9 @@ fn patrol_the_lobby(peers: Peers) {
             Peers::Zenoh => {
                 let f = dir.join("peers.toml");
                 let key_prefix = format!("swarmrank/{name}");
-                std::fs::write(&f, loopback_peers(r, &ports, &key_prefix, &key_file)).unwrap();
+                let tls = rover_tls(&dir, &ca, r);
+                let text = loopback_peers(r, &ports, &key_prefix, &key_file, &tls);
+                std::fs::write(&f, text).unwrap();
                 f.display().to_string()
             }
         };

@@ -2,15 +2,20 @@
 
 use std::path::Path;
 
+use swarmrank_agent::transport::zenoh::ZenohTls;
+use swarmrank_agent::transport::zenoh::certs::{SwarmCa, Validity, tls_pair};
+
 use super::{KAPPA, ROVERS, SIGMA_DB};
 
-/// A zenoh peers file: listen and connect endpoints (`tcp/ADDR:PORT`), the swarm's key
-/// prefix and swarm key, a 2 s lease.
+/// A zenoh peers file: listen and connect endpoints (`tls/ADDR:PORT`), the swarm's key
+/// prefix and swarm key, a 2 s lease, and the rover's certificate (`tls.members` left to the
+/// agent: the team), as a rover of a real swarm has them.
 pub fn peers_text(
     listen: &[String],
     connect: &[String],
     key_prefix: &str,
     key_file: &Path,
+    tls: &ZenohTls,
 ) -> String {
     let list = |v: &[String]| {
         v.iter()
@@ -20,11 +25,20 @@ pub fn peers_text(
     };
     format!(
         "key_prefix = \"{key_prefix}\"\nlisten = [{}]\nconnect = [{}]\n\
-         lease_ms = 2000\nswarm_key_file = \"{}\"\n",
+         lease_ms = 2000\nswarm_key_file = \"{}\"\n\n[tls]\nca = \"{}\"\ncert = \"{}\"\n\
+         key = \"{}\"\n",
         list(listen),
         list(connect),
-        key_file.display()
+        key_file.display(),
+        tls.ca.display(),
+        tls.cert.display(),
+        tls.key.display(),
     )
+}
+
+/// Rover `robot`'s certificate from `ca`, written under `dir`.
+pub fn rover_tls(dir: &Path, ca: &SwarmCa, robot: usize) -> ZenohTls {
+    tls_pair(&dir.join("tls"), ca, robot as u16, &[], Validity::Days(1)).expect("rover certificate")
 }
 
 /// One rover's bridge.
