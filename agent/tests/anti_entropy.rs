@@ -68,6 +68,7 @@ fn params(id: u16, team: usize, every: u64, cap: usize) -> AgentParams {
         relay_cap: 64,
         anti_entropy_every: every,
         anti_entropy_cap: cap,
+        fusion: Default::default(),
     }
 }
 

@@ -290,6 +290,7 @@ fn agent_factory() -> impl Fn(u16) -> Agent {
                 relay_cap: 64,
                 anti_entropy_every: 0,
                 anti_entropy_cap: 0,
+                fusion: Default::default(),
             },
         )
         .expect("agent")

@@ -159,6 +159,7 @@ fn params(id: u16, team: usize, fit: FitSettings, kappa: f64, precision: f64) ->
         relay_cap: 64,
         anti_entropy_every: 0,
         anti_entropy_cap: 0,
+        fusion: Default::default(),
     }
 }
 

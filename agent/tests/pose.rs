@@ -168,6 +168,7 @@ fn agent_params(id: u16) -> AgentParams {
         relay_cap: 64,
         anti_entropy_every: 0,
         anti_entropy_cap: 0,
+        fusion: Default::default(),
     }
 }
 

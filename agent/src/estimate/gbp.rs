@@ -174,6 +174,14 @@ impl GbpState {
         })
     }
 
+    /// Approximate heap bytes held (capacities).
+    pub fn heap_bytes(&self) -> usize {
+        self.edges.capacity() * std::mem::size_of::<EdgeRec>()
+            + self.node_start.capacity() * std::mem::size_of::<u32>()
+            + (self.msg.capacity() + self.unary.capacity() + self.belief.capacity())
+                * std::mem::size_of::<[f64; 2]>()
+    }
+
     pub fn node_count(&self) -> usize {
         self.unary.len()
     }

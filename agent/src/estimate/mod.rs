@@ -10,6 +10,8 @@
 //! * [`evidence`]: the type-II maximum-likelihood estimate of κ.
 //! * [`robust`]: Huber and DCS weights of measurement rows.
 //! * [`fusion`]: one replica's table, learned model and GBP, kept consistent.
+//! * [`fusion_mode`]: the `fusion` setting, `replica` or `gbp`.
+//! * [`distributed`]: fusion mode `gbp`, GBP messages between robots instead of a replica.
 //! * [`choice`]: the user's words for them (`auto` or a κ; none, huber or dcs).
 //! * [`model_fit`]: what a replica learns about its model (κ, noise scale, robust weights,
 //!   robots' reliability) and the unary factors that follow.
@@ -19,9 +21,11 @@
 //! * [`value`]: [`Estimate`], Unknown or Known { mean, var }.
 
 pub mod choice;
+pub mod distributed;
 pub mod evidence;
 pub mod exact;
 pub mod fusion;
+pub mod fusion_mode;
 pub mod gbp;
 pub mod kappa;
 pub mod means;
@@ -38,6 +42,7 @@ pub use choice::{AUTO_KAPPA_START, KappaName, KappaSetting, RobustName, fit_sett
 pub use evidence::{KappaFit, kappa_log_evidence, ml_kappa};
 pub use exact::exact_solve;
 pub use fusion::Fusion;
+pub use fusion_mode::FusionMode;
 pub use gbp::{ConvergenceReport, GbpState, Schedule, StopReason};
 pub use kappa::{KappaEstimate, variogram_kappa};
 pub use means::{simple_means, simple_means_into, visit_weighted_means, visit_weighted_means_into};

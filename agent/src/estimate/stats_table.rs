@@ -223,6 +223,12 @@ impl StatsTable {
         Ok(t)
     }
 
+    /// Approximate heap bytes held (capacities).
+    pub fn heap_bytes(&self) -> usize {
+        self.entries.capacity() * std::mem::size_of::<Entry>()
+            + (self.versions.capacity() + self.max_stamp.capacity()) * std::mem::size_of::<u64>()
+    }
+
     pub fn robots(&self) -> usize {
         self.robots
     }

@@ -3,15 +3,23 @@
 
 use std::sync::Arc;
 
+mod gbp_messages;
+
 use serde::Serialize;
 
 use super::anti_entropy::{AntiEntropy, MAX_DIGEST_ROWS, RESEND_ENTRIES_PER_MESSAGE};
+use super::gbp_mode::GbpMode;
 use super::params::AgentParams;
-use crate::estimate::{Entry, Estimate, Fusion, ModelFit, Reading, Schedule, StatsTable, means};
+use crate::estimate::distributed::DistributedError;
+use crate::estimate::{
+    Entry, Estimate, Fusion, FusionMode, ModelFit, Reading, Schedule, StatsTable, means,
+};
 use crate::map::NodeId;
 use crate::patrol::{PatrolContext, PatrolStrategy, make_strategy};
 use crate::rng::{SimRng, Stream, rng_for};
-use crate::wire::{DropCounters, Envelope, Header, PROTOCOL_VERSION, Payload, WireEntry, decode};
+use crate::wire::{
+    DropCounters, Envelope, Header, PROTOCOL_VERSION, Payload, WireEntry, decode, encode,
+};
 
 /// The estimators every agent computes on the same data.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]
@@ -63,6 +71,13 @@ pub struct AgentCounters {
     /// Own measurements re-recorded from the journal after a restart (not in
     /// `measurements_taken`: they were taken, and counted, before the crash).
     pub measurements_replayed: u64,
+    /// Encoded bytes of every message this agent sent (both fusion modes).
+    pub bytes_sent: u64,
+    /// Largest fusion state this agent held, in bytes (the replica's table and GBP, or the
+    /// distributed-GBP state; see [`Agent::fusion_state_bytes`]).
+    pub peak_fusion_bytes: u64,
+    /// GBP items sent (fusion mode `gbp`; 0 in replica mode).
+    pub gbp_items_sent: u64,
 }
 
 /// The most new measurements one update pays GBP iterations for (k per measurement). Far above
@@ -87,6 +102,9 @@ pub struct Agent {
     relay_queue: Vec<(u16, u16)>,
     relay_queued: Vec<bool>,
     anti_entropy: AntiEntropy,
+    /// Fusion mode `gbp`: the distributed-GBP state (the replica's GBP is then not run, and
+    /// its table holds this robot's row and, at the nodes it owns, the rows it was sent).
+    gbp_mode: Option<GbpMode>,
     seq: u64,
     counters: AgentCounters,
 }
@@ -107,6 +125,8 @@ pub enum AgentError {
         "anti-entropy digests of a team of {team} do not fit one message (at most {MAX_DIGEST_ROWS} robots)"
     )]
     TeamTooLargeForDigest { team: usize },
+    #[error("{0}")]
+    Distributed(#[from] DistributedError),
 }
 
 impl Agent {
@@ -122,7 +142,22 @@ impl Agent {
         if n > usize::from(u16::MAX) {
             return Err(AgentError::TooManyNodes(n));
         }
-        if params.anti_entropy_every > 0 && params.team_size > MAX_DIGEST_ROWS {
+        let gbp_mode = match params.fusion {
+            FusionMode::Replica => None,
+            FusionMode::Gbp => Some(GbpMode::new(
+                graph,
+                params.id,
+                params.team_size,
+                params.gbp,
+                params.fit,
+            )?),
+        };
+        // Anti-entropy repairs the replica; in mode `gbp` the messages' refresh does that.
+        let anti_entropy_every = match gbp_mode {
+            None => params.anti_entropy_every,
+            Some(_) => 0,
+        };
+        if anti_entropy_every > 0 && params.team_size > MAX_DIGEST_ROWS {
             return Err(AgentError::TeamTooLargeForDigest {
                 team: params.team_size,
             });
@@ -150,12 +185,21 @@ impl Agent {
             weighted: vec![Estimate::Unknown; n],
             gbp_estimates: vec![Estimate::Unknown; n],
             relay_queue: Vec::new(),
-            relay_queued: vec![false; params.team_size * n],
+            // Relaying is the replica's; mode `gbp` never queues an entry.
+            relay_queued: vec![
+                false;
+                if gbp_mode.is_some() {
+                    0
+                } else {
+                    params.team_size * n
+                }
+            ],
             anti_entropy: AntiEntropy::new(
-                params.anti_entropy_every,
+                anti_entropy_every,
                 params.anti_entropy_cap,
                 params.team_size,
             ),
+            gbp_mode,
             seq: 0,
             counters: AgentCounters::default(),
             params,
@@ -192,6 +236,32 @@ impl Agent {
     pub fn sigma(&self) -> f64 {
         self.fusion.fit().sigma(self.params.measurement_precision)
     }
+    /// The fusion mode this agent runs.
+    pub fn fusion_mode(&self) -> FusionMode {
+        self.params.fusion
+    }
+
+    /// The distributed-GBP state (fusion mode `gbp` only).
+    pub fn distributed(&self) -> Option<&crate::estimate::distributed::DistributedGbp> {
+        self.gbp_mode.as_ref().map(|g| &g.state)
+    }
+
+    /// Bytes of fusion state held now: in replica mode the statistics table and GBP's
+    /// messages; in mode `gbp` the distributed state (own factors, patch, heard beliefs,
+    /// outbox). The dense table that mode `gbp` still keeps for the ledger and the baselines
+    /// is bookkeeping outside the fusion and not counted.
+    pub fn fusion_state_bytes(&self) -> usize {
+        match &self.gbp_mode {
+            Some(g) => g.state.state_bytes(),
+            None => {
+                self.fusion.table().heap_bytes()
+                    + self.fusion.gbp().heap_bytes()
+                    + self.relay_queued.capacity()
+                    + self.relay_queue.capacity() * std::mem::size_of::<(u16, u16)>()
+            }
+        }
+    }
+
     pub fn estimates(&self, kind: EstimatorKind) -> &[Estimate] {
         match kind {
             EstimatorKind::Simple => &self.simple,
@@ -260,6 +330,7 @@ impl Agent {
     /// and the resends peers' digests asked for — so lost messages are made up before the
     /// tables are checked.
     pub fn settle(&mut self, step: u64, out: &mut Vec<Envelope>) {
+        self.send_gbp(step, out);
         self.anti_entropy_messages(step, false, out);
     }
 
@@ -300,8 +371,8 @@ impl Agent {
                     self.counters.entries_refused += 1;
                 }
             }
-            Payload::Stats { entries } => self.merge_entries(entries),
-            Payload::Digest { rows } => {
+            Payload::Stats { entries } if self.gbp_mode.is_none() => self.merge_entries(entries),
+            Payload::Digest { rows } if self.gbp_mode.is_none() => {
                 if rows.len() == self.params.team_size {
                     self.counters.digests_received += 1;
                     self.anti_entropy.on_digest(self.fusion.table(), rows);
@@ -309,6 +380,11 @@ impl Agent {
                     self.counters.entries_refused += 1;
                 }
             }
+            Payload::Gbp { hello, items } if self.gbp_mode.is_some() => {
+                self.on_gbp(&env.header, *hello, items);
+            }
+            // A message of the other fusion mode (a misconfigured peer): refused, counted.
+            _ => self.counters.entries_refused += 1,
         }
     }
 
@@ -380,8 +456,15 @@ impl Agent {
             // precision are checked at start): a broken sensor reading is not data.
             return false;
         }
+        if let Some(g) = self.gbp_mode.as_mut() {
+            // The table took it, so it is data: node in range, value and precision finite.
+            let _ = g
+                .state
+                .record_own(node, reading.value, self.params.measurement_precision);
+        }
         self.refresh_baselines(node);
         self.run_gbp(1);
+        self.note_fusion_size();
         true
     }
 
@@ -393,6 +476,12 @@ impl Agent {
     }
 
     fn run_gbp(&mut self, new_measurements: u64) {
+        if let Some(g) = self.gbp_mode.as_mut() {
+            let report = g.state.update(self.params.schedule);
+            self.counters.gbp_iterations += u64::from(report.iterations);
+            g.estimates_into(&mut self.gbp_estimates);
+            return;
+        }
         let schedule = match self.params.schedule {
             Schedule::PerMeasurement(k) => {
                 // A peer's entry can claim any count up to u32::MAX: without a cap one 40-byte
@@ -418,6 +507,15 @@ impl Agent {
             self.relay_queued[k] = true;
             self.relay_queue.push((robot, node));
         }
+    }
+
+    /// Queues one message with the next header, counting it and its encoded bytes.
+    pub(super) fn send(&mut self, step: u64, payload: Payload, out: &mut Vec<Envelope>) {
+        let header = self.header(step);
+        let env = Envelope { header, payload };
+        self.counters.bytes_sent += encode(&env).map_or(0, |b| b.len() as u64);
+        self.counters.messages_sent += 1;
+        out.push(env);
     }
 
     fn header(&mut self, step: u64) -> Header {
@@ -459,16 +557,16 @@ impl Agent {
         measured: bool,
         out: &mut Vec<Envelope>,
     ) {
-        let header = self.header(step);
         // Node ids fit u16: checked in `new`.
-        out.push(Envelope {
-            header,
-            payload: Payload::Visit {
-                node: node as u16,
-                next: next as u16,
-            },
-        });
-        self.counters.messages_sent += 1;
+        let visit = Payload::Visit {
+            node: node as u16,
+            next: next as u16,
+        };
+        self.send(step, visit, out);
+        if self.gbp_mode.is_some() {
+            self.send_gbp(step, out);
+            return;
+        }
         if !measured {
             return;
         }
@@ -482,12 +580,7 @@ impl Agent {
             self.relay_queued[usize::from(r) * nodes + usize::from(n)] = false;
         }
         self.relay_queue.drain(..take);
-        let header = self.header(step);
-        out.push(Envelope {
-            header,
-            payload: Payload::Stats { entries },
-        });
-        self.counters.messages_sent += 1;
+        self.send(step, Payload::Stats { entries }, out);
     }
 
     /// After an announcement's normal messages: a digest when due, then resends of rows
@@ -495,28 +588,17 @@ impl Agent {
     /// anti-entropy is off, so those runs send exactly what they did before it existed.
     fn anti_entropy_messages(&mut self, step: u64, at_start: bool, out: &mut Vec<Envelope>) {
         if self.anti_entropy.digest_due(step, at_start) {
-            let header = self.header(step);
-            out.push(Envelope {
-                header,
-                payload: Payload::Digest {
-                    rows: self.fusion.table().row_sums(),
-                },
-            });
+            let rows = self.fusion.table().row_sums();
+            self.send(step, Payload::Digest { rows }, out);
             self.anti_entropy.digest_sent(step);
             self.counters.digests_sent += 1;
-            self.counters.messages_sent += 1;
         }
         let keys = self.anti_entropy.take_resend(self.fusion.table());
         for chunk in keys.chunks(RESEND_ENTRIES_PER_MESSAGE) {
             let entries: Vec<WireEntry> =
                 chunk.iter().map(|&(r, n)| self.wire_entry(r, n)).collect();
             self.counters.entries_resent += entries.len() as u64;
-            let header = self.header(step);
-            out.push(Envelope {
-                header,
-                payload: Payload::Stats { entries },
-            });
-            self.counters.messages_sent += 1;
+            self.send(step, Payload::Stats { entries }, out);
         }
     }
 }

@@ -1,7 +1,7 @@
 //! What an agent is told at start-up.
 
 use super::anti_entropy::RESEND_ENTRIES_PER_MESSAGE;
-use crate::estimate::{FitSettings, GbpParams, Schedule};
+use crate::estimate::{FitSettings, FusionMode, GbpParams, Schedule};
 use crate::patrol::{PatrolKind, PatrolParams};
 use serde::{Deserialize, Serialize};
 
@@ -38,6 +38,9 @@ pub struct AgentParams {
     /// for the next announcement), bounding the extra traffic of one step.
     #[serde(default)]
     pub anti_entropy_cap: usize,
+    /// How robots share what they measured: the replica (default) or GBP messages.
+    #[serde(default)]
+    pub fusion: FusionMode,
 }
 
 impl AgentParams {
@@ -45,6 +48,9 @@ impl AgentParams {
     /// plus, with anti-entropy, a digest and the resend chunks of `anti_entropy_cap`
     /// entries. What a transport sizing per-step buffers must allow for.
     pub fn max_envelopes_per_announcement(&self) -> usize {
+        if self.fusion == FusionMode::Gbp {
+            return 1 + super::gbp_mode::GBP_MESSAGES_PER_ANNOUNCEMENT;
+        }
         let digest = usize::from(self.anti_entropy_every > 0);
         2 + digest + self.anti_entropy_cap.div_ceil(RESEND_ENTRIES_PER_MESSAGE)
     }

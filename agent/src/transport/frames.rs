@@ -490,6 +490,9 @@ pub struct WireCounters {
     pub digests_received: u64,
     pub entries_resent: u64,
     pub measurements_replayed: u64,
+    pub bytes_sent: u64,
+    pub peak_fusion_bytes: u64,
+    pub gbp_items_sent: u64,
 }
 
 impl From<&AgentCounters> for WireCounters {
@@ -507,6 +510,9 @@ impl From<&AgentCounters> for WireCounters {
             digests_received,
             entries_resent,
             measurements_replayed,
+            bytes_sent,
+            peak_fusion_bytes,
+            gbp_items_sent,
         } = *c;
         let DropCounters {
             malformed,
@@ -529,6 +535,9 @@ impl From<&AgentCounters> for WireCounters {
             digests_received,
             entries_resent,
             measurements_replayed,
+            bytes_sent,
+            peak_fusion_bytes,
+            gbp_items_sent,
         }
     }
 }
@@ -552,6 +561,9 @@ impl From<WireCounters> for AgentCounters {
             digests_received: w.digests_received,
             entries_resent: w.entries_resent,
             measurements_replayed: w.measurements_replayed,
+            bytes_sent: w.bytes_sent,
+            peak_fusion_bytes: w.peak_fusion_bytes,
+            gbp_items_sent: w.gbp_items_sent,
         }
     }
 }

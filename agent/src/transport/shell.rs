@@ -479,6 +479,7 @@ mod tests {
                 relay_cap: 64,
                 anti_entropy_every: 0,
                 anti_entropy_cap: 0,
+                fusion: Default::default(),
             };
             Agent::new(&c, params).expect("agent")
         };

@@ -2,9 +2,11 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::gbp::GbpItem;
+
 /// Bumped whenever the encoding of [`Envelope`] changes; receivers drop other versions.
-/// 2: [`Payload::Digest`] (anti-entropy).
-pub const PROTOCOL_VERSION: u16 = 3;
+/// 2: [`Payload::Digest`] (anti-entropy). 4: [`Payload::Gbp`] (distributed-GBP fusion).
+pub const PROTOCOL_VERSION: u16 = 4;
 
 /// Fixed header on every message.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -48,6 +50,10 @@ pub enum Payload {
     /// that holds more of some row resends that row's entries, so a replica that missed
     /// messages catches up. Last variant, so the tags of the others stay as they were.
     Digest { rows: Vec<u64> },
+    /// Distributed-GBP messages (fusion mode `gbp`, see [`super::gbp`]); `hello` says the
+    /// sender has just (re)started and holds nothing from its peers, so they resend what they
+    /// owe it. Last variant, so the tags of the others stay as they were.
+    Gbp { hello: bool, items: Vec<GbpItem> },
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

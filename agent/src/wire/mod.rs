@@ -5,9 +5,11 @@
 //! drop anything from another protocol version, another run, or a corrupt buffer, and count it.
 
 pub mod codec;
+pub mod gbp;
 pub mod message;
 pub mod settle;
 
 pub use codec::{DecodeError, DropCounters, MAX_MESSAGE_BYTES, decode, encode};
+pub use gbp::{GBP_ITEMS_PER_MESSAGE, GbpItem};
 pub use message::{Envelope, Header, PROTOCOL_VERSION, Payload, WireEntry};
 pub use settle::fold_counts;

@@ -6,7 +6,8 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 
 use crate::config::{
-    Attribution, GbpIterations, KappaSetting, Preset, RobustName, RunConfig, StartPlacement,
+    Attribution, FusionMode, GbpIterations, KappaSetting, Preset, RobustName, RunConfig,
+    StartPlacement,
 };
 use crate::observe::{FrameCadence, ObservedTrace, WatchOptions, finish_observers};
 use crate::output::{CsvTrace, ResultDir, RunFiles, Runtime};
@@ -54,6 +55,10 @@ pub struct SwarmFlags {
     /// agent learns κ and σ from its data).
     #[arg(long)]
     pub smoothness_kappa: Option<KappaSetting>,
+    /// How robots share what they measured: replica (default) or gbp (GBP messages; needs a
+    /// fixed --smoothness-kappa and --robust none).
+    #[arg(long)]
+    pub fusion: Option<FusionMode>,
     /// Robust kernel on measurement rows: none, huber or dcs.
     #[arg(long)]
     pub robust: Option<RobustName>,
@@ -154,6 +159,9 @@ impl SwarmFlags {
         }
         if let Some(v) = self.robust {
             c.estimators.robust = v;
+        }
+        if let Some(v) = self.fusion {
+            c.estimators.fusion = v;
         }
         if let Some(v) = self.robust_threshold {
             c.estimators.robust_threshold = v;

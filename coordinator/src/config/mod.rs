@@ -4,7 +4,7 @@
 pub mod run_config;
 
 pub use run_config::{
-    Attribution, ConsensusConfig, EstimatorConfig, EvaluateAt, FieldConfig, GbpIterations,
-    KappaName, KappaSetting, MeasurementPrecision, NoiseSpec, PoseErrorParams, Preset, RobustName,
-    RunConfig, StartPlacement,
+    Attribution, ConsensusConfig, EstimatorConfig, EvaluateAt, FieldConfig, FusionMode,
+    GbpIterations, KappaName, KappaSetting, MeasurementPrecision, NoiseSpec, PoseErrorParams,
+    Preset, RobustName, RunConfig, StartPlacement,
 };

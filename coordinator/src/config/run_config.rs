@@ -8,7 +8,7 @@ use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use swarmrank_agent::estimate::FitSettings;
-pub use swarmrank_agent::estimate::{Attribution, KappaName, KappaSetting, RobustName};
+pub use swarmrank_agent::estimate::{Attribution, FusionMode, KappaName, KappaSetting, RobustName};
 use swarmrank_sim_world::channel::CommsConfig;
 use swarmrank_sim_world::faults::{FaultPlan, FaultSpec};
 pub use swarmrank_sim_world::pose_error::PoseErrorParams;
@@ -240,6 +240,11 @@ pub struct EstimatorConfig {
     /// is ever missed there, and the paper's message counts stay), 50 otherwise.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub anti_entropy_every: Option<u64>,
+    /// How robots share what they measured: `replica` (default: every robot replicates the
+    /// statistics table) or `gbp` (GBP messages between the robots holding the factors).
+    /// Left out of the serialised config at its default, so replica runs keep their identity.
+    #[serde(skip_serializing_if = "FusionMode::is_replica")]
+    pub fusion: FusionMode,
 }
 
 impl EstimatorConfig {
@@ -272,6 +277,7 @@ impl Default for EstimatorConfig {
             measurement_precision: MeasurementPrecision::Named(PrecisionName::InverseVariance),
             relay: true,
             anti_entropy_every: None,
+            fusion: FusionMode::Replica,
         }
     }
 }
@@ -316,6 +322,35 @@ impl Default for ConsensusConfig {
 }
 
 impl RunConfig {
+    /// Fusion mode `gbp` solves the model exactly as configured: nothing it would need every
+    /// robot's data to learn or re-weigh.
+    fn check_fusion(&self) -> Result<()> {
+        let e = &self.estimators;
+        if e.fusion != FusionMode::Gbp {
+            return Ok(());
+        }
+        if e.smoothness_kappa.calibration() != swarmrank_agent::estimate::Calibration::Fixed {
+            bail!(
+                "`estimators.fusion = \"gbp\"` needs a fixed `estimators.smoothness_kappa` \
+                 (a learned κ and σ would need every robot's data): give a number, e.g. 1"
+            );
+        }
+        if e.robust != RobustName::None {
+            bail!(
+                "`estimators.fusion = \"gbp\"` does not support `estimators.robust = \"{}\"` \
+                 (a kernel re-weighs factors against data one robot does not hold): use \"none\"",
+                e.robust.as_str()
+            );
+        }
+        if self.pose.sigma_m > 0.0 && e.attribution == Attribution::PoseAware {
+            bail!(
+                "`estimators.fusion = \"gbp\"` attributes readings naively: with `pose.sigma_m` \
+                 > 0 set `estimators.attribution = \"naive\"`"
+            );
+        }
+        Ok(())
+    }
+
     /// Reads a TOML file; errors name the file and, from the TOML parser, line and key.
     pub fn from_toml_file(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path)
@@ -400,6 +435,7 @@ impl RunConfig {
                 e.gbp_max_iterations
             );
         }
+        self.check_fusion()?;
         let eps = self.consensus.epsilon;
         if !(eps.is_finite() && eps > 0.0) {
             bail!("`consensus.epsilon` must be a finite positive number, got {eps}");

@@ -54,7 +54,8 @@ impl Assembly<'_> {
         // collector revived it); one that stayed dead does not.
         let alive_at_end: Vec<bool> = (0..n).map(|a| !collector.dead_now(a)).collect();
         if let Some(d) = &s.done {
-            report.ledger = faults::ledger(d, &s.tables, &alive_at_end);
+            let holders = crate::run::swarm::ledger_holders(&p.run);
+            report.ledger = faults::ledger(d, &s.tables, &alive_at_end, &holders);
             report.faults = faults::applied(&p.run.plan, &d.faults);
         }
         let paths = trace.finish()?;

@@ -16,7 +16,7 @@ use swarmrank_sim_world::channel::ChannelStats;
 
 use crate::run::setup::ResolvedRun;
 use crate::run::swarm::ClosedStep;
-use crate::run::swarm::record_step;
+use crate::run::swarm::{central_data, record_step};
 use crate::run::{AgentModelView, MetricsTracker, RunReport, TraceSink};
 use swarmrank_agent::estimate::Estimate;
 use swarmrank_sim_world::faults::FaultPlan;
@@ -62,7 +62,7 @@ impl Collector {
         Collector {
             steps: run.config.steps,
             stop_at_consensus: run.config.consensus.stop_at_consensus,
-            metrics: MetricsTracker::new(run.config.consensus, truth.clone()),
+            metrics: MetricsTracker::new(run.config.consensus, truth.clone(), central_data(run)),
             monitor: IdlenessMonitor::new(run.bundle.graph.node_count()),
             truth,
             view: SwarmView::new(n),
@@ -131,6 +131,7 @@ impl Collector {
         self.records_missing += rec.step - expected;
         record_step(
             &mut self.monitor,
+            self.metrics.central_mut(),
             trace,
             &self.truth,
             rec.step,

@@ -22,7 +22,7 @@ use swarmrank_sim_world::faults::{FaultAction, FaultPlan};
 use super::children::{Children, Role, libc_sig};
 use super::collector::Collector;
 use crate::run::AppliedFault;
-use crate::run::ledger::LedgerReport;
+use crate::run::ledger::{Holders, LedgerReport};
 use swarmrank_sim_world::world_core::{EventOutcome, SettleReport, applied_faults};
 
 /// Journal durability of launched agents: a SIGKILL is a process crash, which loses nothing
@@ -107,6 +107,7 @@ pub fn ledger(
     done: &WorldSummary,
     tables: &[Option<Vec<u32>>],
     alive_at_end: &[bool],
+    holders: &Holders,
 ) -> Option<LedgerReport> {
     if done.ledger.is_empty() {
         return None;
@@ -123,5 +124,5 @@ pub fn ledger(
         pending_at_stop: done.measurements_pending_at_stop,
         complete: false,
     });
-    Some(LedgerReport::check(&done.ledger, &checked).with_settle(settle))
+    Some(LedgerReport::check_held(&done.ledger, &checked, holders).with_settle(settle))
 }

@@ -139,6 +139,8 @@ pub struct RunReport {
     pub series: Vec<SeriesPoint>,
     /// Each live agent's κ and σ at every series step.
     pub calibration: Vec<super::models::CalibrationPoint>,
+    /// The fusion mode's costs and its distance from the centralised solve.
+    pub fusion: super::fusion_report::FusionReport,
     /// What the simulated channel dropped and delivered (absent for the ideal channel).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub channel: Option<swarmrank_sim_world::channel::ChannelStats>,

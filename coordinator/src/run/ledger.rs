@@ -10,6 +10,30 @@
 use serde::Serialize;
 use swarmrank_sim_world::world_core::SettleReport;
 
+/// Which surviving agents must hold each ledger entry.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Holders {
+    /// Every one (the replica: every table is the whole table).
+    Everyone,
+    /// Fusion mode `gbp`: the robot that took the measurement and the owner of its node
+    /// (`owner[node]`); nobody else keeps other robots' factors.
+    MeasurerAndOwner { owner: Vec<u16> },
+}
+
+impl Holders {
+    /// Whether `agent` must hold entry `index` (`robot * nodes + node`).
+    fn must_hold(&self, agent: usize, index: usize) -> bool {
+        match self {
+            Holders::Everyone => true,
+            Holders::MeasurerAndOwner { owner } => {
+                let nodes = owner.len().max(1);
+                let (robot, node) = (index / nodes, index % nodes);
+                robot == agent || owner.get(node).is_some_and(|&o| usize::from(o) == agent)
+            }
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
 pub struct LedgerReport {
     /// Measurements the world handed out.
@@ -33,6 +57,15 @@ impl LedgerReport {
     /// length; `tables` holds (agent id, counts) of the agents alive at the end. A table of
     /// the wrong length counts as holding nothing (and not identical).
     pub fn check(ledger: &[u32], tables: &[(usize, Vec<u32>)]) -> LedgerReport {
+        Self::check_held(ledger, tables, &Holders::Everyone)
+    }
+
+    /// [`LedgerReport::check`] where an entry is missing only from agents that must hold it.
+    pub fn check_held(
+        ledger: &[u32],
+        tables: &[(usize, Vec<u32>)],
+        holders: &Holders,
+    ) -> LedgerReport {
         let taken = ledger.iter().map(|&c| u64::from(c)).sum();
         let missing = ledger
             .iter()
@@ -40,6 +73,7 @@ impl LedgerReport {
             .map(|(i, &n)| {
                 tables
                     .iter()
+                    .filter(|(a, _)| holders.must_hold(*a, i))
                     .map(|(_, t)| n.saturating_sub(t.get(i).copied().unwrap_or(0)))
                     .max()
                     .map_or(0, u64::from)
@@ -91,6 +125,23 @@ mod tests {
         // Entry 0: max(0, 1) = 1; entry 2: max(1, 0) = 1; entry 3: max(2, 0) = 2.
         assert_eq!(r.measurements_lost, 4);
         assert!(!r.tables_identical);
+    }
+
+    #[test]
+    fn in_gbp_mode_only_the_measurer_and_the_owner_must_hold_an_entry() {
+        // 2 robots × 2 nodes; robot 0 owns node 0, robot 1 node 1.
+        let ledger = vec![1, 1, 0, 2];
+        let holders = Holders::MeasurerAndOwner { owner: vec![0, 1] };
+        // Agent 0 holds its row and robot 1's factor at node 0 (none); agent 1 its row and
+        // robot 0's factor at node 1.
+        let a = vec![1, 1, 0, 0];
+        let b = vec![0, 1, 0, 2];
+        let r = LedgerReport::check_held(&ledger, &[(0, a.clone()), (1, b)], &holders);
+        assert_eq!(r.measurements_lost, 0);
+        // Agent 1 missing one of robot 0's readings at node 1 (its own node) is a loss.
+        let short = vec![0, 0, 0, 2];
+        let r = LedgerReport::check_held(&ledger, &[(0, a), (1, short)], &holders);
+        assert_eq!(r.measurements_lost, 1);
     }
 
     #[test]

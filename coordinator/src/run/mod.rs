@@ -4,6 +4,7 @@
 //! multi-process launcher must reproduce its outputs byte for byte in lockstep mode.
 
 pub mod evaluation;
+pub mod fusion_report;
 pub mod ledger;
 pub mod models;
 pub mod setup;
@@ -11,6 +12,7 @@ pub mod swarm;
 pub mod tracking;
 
 pub use evaluation::{EstimatorResult, RunReport, SeriesPoint};
+pub use fusion_report::{CentralData, FusionReport};
 pub use ledger::LedgerReport;
 pub use models::{AgentModel, AgentModelView, CalibrationPoint};
 pub use setup::{ResolvedRun, resolve};

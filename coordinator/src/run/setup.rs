@@ -184,6 +184,7 @@ pub fn resolve_with_sigma(config: &RunConfig, sigma: Option<f64>) -> Result<Reso
             relay_cap: 64,
             anti_entropy_every: config.anti_entropy_period(),
             anti_entropy_cap: ANTI_ENTROPY_CAP,
+            fusion: config.estimators.fusion,
         })
         .collect();
     let mut warnings = bundle.warnings.clone();

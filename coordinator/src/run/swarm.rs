@@ -24,10 +24,13 @@ use swarmrank_sim_world::world_core::{
 };
 
 use super::evaluation::{RunReport, SeriesPoint};
-use super::ledger::LedgerReport;
+use super::fusion_report::CentralData;
+use super::ledger::{Holders, LedgerReport};
 use super::models::AgentModelView;
 use super::setup::ResolvedRun;
 use super::tracking::MetricsTracker;
+use swarmrank_agent::estimate::FusionMode;
+use swarmrank_agent::estimate::distributed::Ownership;
 
 /// Receives the per-step trace (positions) and every visit; the CSV writer implements it, the
 /// sweep passes [`NoTrace`].
@@ -78,6 +81,7 @@ impl TraceSink for NoTrace {
 /// outside the graph is skipped.
 pub fn record_step(
     monitor: &mut IdlenessMonitor,
+    central: &mut CentralData,
     trace: &mut dyn TraceSink,
     truth: &[f64],
     step: u64,
@@ -90,6 +94,7 @@ pub fn record_step(
             continue;
         };
         monitor.record_visit(node, v.step, u32::from(v.agent))?;
+        central.visit(usize::from(v.agent), node, v.value);
         let m = Measurement {
             step: v.step,
             agent: usize::from(v.agent),
@@ -102,6 +107,36 @@ pub fn record_step(
         trace.position(step, a, p.x_m, p.y_m, p.target as usize)?;
     }
     Ok(())
+}
+
+/// An empty [`CentralData`] for `run` (its fusion mode, each robot's precision, its map).
+pub fn central_data(run: &ResolvedRun) -> CentralData {
+    let precision = run
+        .agent_params
+        .iter()
+        .map(|p| p.measurement_precision)
+        .collect();
+    CentralData::new(
+        run.config.estimators.fusion,
+        precision,
+        run.bundle.graph.node_count(),
+    )
+}
+
+/// Who must hold each measurement at the end of `run` (see [`Holders`]).
+pub fn ledger_holders(run: &ResolvedRun) -> Holders {
+    match run.config.estimators.fusion {
+        FusionMode::Replica => Holders::Everyone,
+        FusionMode::Gbp => {
+            let graph = &run.bundle.graph;
+            let own = Ownership::new(graph, run.config.agents);
+            Holders::MeasurerAndOwner {
+                owner: (0..graph.node_count())
+                    .map(|i| own.owner_of_node(i))
+                    .collect(),
+            }
+        }
+    }
 }
 
 /// The core's configuration for a run (the world process builds the same from its spec).
@@ -152,7 +187,7 @@ impl Swarm {
             hosts,
             core,
             retired: Vec::new(),
-            metrics: MetricsTracker::new(run.config.consensus, truth.clone()),
+            metrics: MetricsTracker::new(run.config.consensus, truth.clone(), central_data(&run)),
             monitor: IdlenessMonitor::new(run.bundle.graph.node_count()),
             truth,
             run,
@@ -316,6 +351,7 @@ impl Swarm {
     fn record(&mut self, event: &StepEvent, trace: &mut dyn TraceSink) -> Result<()> {
         record_step(
             &mut self.monitor,
+            self.metrics.central_mut(),
             trace,
             &self.truth,
             event.step,
@@ -378,7 +414,13 @@ impl Swarm {
                 (i, counts)
             })
             .collect();
-        LedgerReport::check(&ledger, &tables).with_settle(self.core.settle_report())
+        LedgerReport::check_held(&ledger, &tables, &self.holders())
+            .with_settle(self.core.settle_report())
+    }
+
+    /// Who must hold what in this run's fusion mode.
+    fn holders(&self) -> Holders {
+        ledger_holders(&self.run)
     }
 
     /// Every live agent's model now.

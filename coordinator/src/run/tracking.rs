@@ -11,6 +11,7 @@ use swarmrank_agent::metrics::{ConsensusParams, SwarmConsensus};
 use swarmrank_agent::patrol::PatrolMetrics;
 
 use super::evaluation::{EstimatorResult, FinalRanking, RunReport, SeriesPoint, evaluate};
+use super::fusion_report::{CentralData, fusion_report};
 use super::models::{AgentModel, AgentModelView, CalibrationPoint};
 use crate::config::{ConsensusConfig, EvaluateAt};
 
@@ -23,6 +24,8 @@ pub struct MetricsTracker {
     at_consensus: Vec<Option<EstimatorResult>>,
     series: Vec<SeriesPoint>,
     calibration: Vec<CalibrationPoint>,
+    /// Every measurement handed out, for the fusion figures' centralised solve.
+    central: CentralData,
 }
 
 /// The consensus criterion of a run's configuration.
@@ -34,8 +37,10 @@ pub fn consensus_params(cfg: &ConsensusConfig) -> ConsensusParams {
 }
 
 impl MetricsTracker {
-    pub fn new(cfg: ConsensusConfig, truth: Vec<f64>) -> Self {
+    /// `central` starts empty and is fed by the step records ([`Self::central_mut`]).
+    pub fn new(cfg: ConsensusConfig, truth: Vec<f64>, central: CentralData) -> Self {
         MetricsTracker {
+            central,
             consensus: SwarmConsensus::new(consensus_params(&cfg)),
             at_consensus: vec![None; EstimatorKind::ALL.len()],
             cfg,
@@ -47,6 +52,11 @@ impl MetricsTracker {
 
     pub fn truth(&self) -> &[f64] {
         &self.truth
+    }
+
+    /// Where the step records' measurements go.
+    pub fn central_mut(&mut self) -> &mut CentralData {
+        &mut self.central
     }
 
     /// Checks every estimator at `step`; `views(kind)` gives each live agent's estimates in agent
@@ -124,13 +134,15 @@ impl MetricsTracker {
     pub fn report<'a>(
         &self,
         step: u64,
-        views: impl FnMut(EstimatorKind) -> Vec<&'a [Estimate]>,
+        mut views: impl FnMut(EstimatorKind) -> Vec<&'a [Estimate]>,
         graph: &PatrolGraph,
         models: &[AgentModelView],
         counters: &[AgentCounters],
         patrol: PatrolMetrics,
         channel: Option<swarmrank_sim_world::channel::ChannelStats>,
     ) -> RunReport {
+        let gbp_now = views(EstimatorKind::Gbp);
+        let fusion = fusion_report(&self.central, step, graph, models, &gbp_now, counters);
         let (estimators, gbp_err, final_ranking) = self.finish(step, views, graph, models);
         let kappa = models
             .first()
@@ -156,6 +168,7 @@ impl MetricsTracker {
             series: self.series.clone(),
             calibration: self.calibration.clone(),
             channel,
+            fusion,
             ledger: None,
             faults: Vec::new(),
         }

@@ -14,6 +14,7 @@
 //! Supported axes, in the order conditions are expanded (the first varies slowest, values in
 //! file order, so output order never depends on scheduling): `scenario` (see below), `map`,
 //! `patrol`, `agents`, `misorder`, `sigma`, `smoothness_kappa` (label `kappa`), `robust`,
+//! `fusion` (`replica` or `gbp`),
 //! `gbp_iterations` (numbers or "until-converged"), `epsilon`, `measurement_precision`
 //! (numbers or "inverse-variance", label `precision`), `pose_sigma_m` (the robots'
 //! localisation error, `pose.sigma_m`), `attribution` (naive or pose-aware), `loss`
@@ -40,7 +41,8 @@ use swarmrank_sim_world::faults::FaultSpec;
 
 use super::range_value::RangeValue;
 use crate::config::{
-    Attribution, GbpIterations, KappaSetting, MeasurementPrecision, RobustName, RunConfig,
+    Attribution, FusionMode, GbpIterations, KappaSetting, MeasurementPrecision, RobustName,
+    RunConfig,
 };
 
 /// Largest grid of conditions an experiment may ask for (the paper's has 80).
@@ -56,6 +58,7 @@ pub struct Axes {
     pub agents: Vec<usize>,
     pub smoothness_kappa: Vec<KappaSetting>,
     pub robust: Vec<RobustName>,
+    pub fusion: Vec<FusionMode>,
     pub gbp_iterations: Vec<GbpIterations>,
     pub epsilon: Vec<f64>,
     pub measurement_precision: Vec<MeasurementPrecision>,
@@ -155,6 +158,7 @@ impl Experiment {
             a.agents.len(),
             a.smoothness_kappa.len(),
             a.robust.len(),
+            a.fusion.len(),
             a.gbp_iterations.len(),
             a.epsilon.len(),
             a.measurement_precision.len(),
@@ -282,6 +286,13 @@ impl Experiment {
             "robust",
             &a.robust,
             |c, v| c.estimators.robust = *v,
+            |v| v.as_str().to_owned(),
+        );
+        expand(
+            &mut out,
+            "fusion",
+            &a.fusion,
+            |c, v| c.estimators.fusion = *v,
             |v| v.as_str().to_owned(),
         );
         expand(

@@ -306,6 +306,12 @@ pub(crate) mod tests {
             spearman_q3: Some(1.0),
             kendall_median: None,
             topk_median: None,
+            fusion: "replica".into(),
+            bytes_per_robot_step_median: None,
+            peak_state_bytes_median: None,
+            max_abs_error_vs_centralised_median: None,
+            kendall_vs_centralised_mean_median: None,
+            kendall_vs_centralised_min_median: None,
         }
     }
 

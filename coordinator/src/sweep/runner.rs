@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 
 use super::experiment::{Condition, Experiment};
 use super::sweep_row::{
-    ChannelColumns, PoseColumns, ScenarioColumn, SweepRow, write_sweep_runs_csv,
+    ChannelColumns, FusionColumns, PoseColumns, ScenarioColumn, SweepRow, write_sweep_runs_csv,
 };
 use crate::output::{RunsRow, runs_rows, write_runs_csv, write_whole};
 use crate::run::setup::{resolve_with_sigma, sigma_for_misorder};
@@ -36,6 +36,11 @@ pub struct SweepOutcome {
 
 fn part_path(parts: &Path, key: &str) -> PathBuf {
     parts.join(format!("{key}.csv"))
+}
+
+/// The run's fusion figures, written before its part (so a part implies its fusion file).
+fn fusion_part_path(parts: &Path, key: &str) -> PathBuf {
+    parts.join(format!("{key}.fusion.csv"))
 }
 
 /// σ per (map, mis-ordering level), calibrated once for the whole sweep.
@@ -129,6 +134,11 @@ pub fn run_sweep(exp: &Experiment, opts: &SweepOptions) -> Result<SweepOutcome> 
             let mut swarm = Swarm::new(resolved)?;
             let report = swarm.run_to_end(&mut NoTrace, |_| {})?;
             let rows = runs_rows(&cfg, &setup, &report);
+            let fusion_path = fusion_part_path(&parts, &key);
+            let fusion_tmp = fusion_path.with_extension("csv.tmp");
+            FusionColumns::of(&cfg, Some(&report.fusion)).write(&fusion_tmp)?;
+            std::fs::rename(&fusion_tmp, &fusion_path)
+                .with_context(|| format!("saving {}", fusion_path.display()))?;
             let final_path = part_path(&parts, &key);
             let tmp = final_path.with_extension("csv.tmp");
             write_runs_csv(&tmp, &rows)?;
@@ -152,6 +162,9 @@ pub fn run_sweep(exp: &Experiment, opts: &SweepOptions) -> Result<SweepOutcome> 
                 .map(|(_, v)| v.clone())
                 .unwrap_or_default(),
         };
+        let key = conditions[c].key(s);
+        let fusion = FusionColumns::read(&fusion_part_path(&parts, &key))?
+            .unwrap_or_else(|| FusionColumns::of(&conditions[c].config, None));
         let mut r =
             csv::Reader::from_path(&p).with_context(|| format!("reading {}", p.display()))?;
         for (i, row) in r.deserialize::<RunsRow>().enumerate() {
@@ -160,6 +173,7 @@ pub fn run_sweep(exp: &Experiment, opts: &SweepOptions) -> Result<SweepOutcome> 
                 channel,
                 pose: pose.clone(),
                 scenario: scenario.clone(),
+                fusion: fusion.clone(),
             });
         }
     }

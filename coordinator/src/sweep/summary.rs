@@ -36,6 +36,8 @@ pub struct SummaryRow {
     pub attribution: String,
     /// The fault scenario (empty without a scenario axis).
     pub scenario: String,
+    /// `replica` or `gbp`.
+    pub fusion: String,
     pub runs: usize,
     /// Runs without consensus by the step limit; their consensus time counts as the limit, so
     /// the consensus quantiles are lower bounds when this is > 0.
@@ -51,6 +53,12 @@ pub struct SummaryRow {
     pub spearman_q3: Option<f64>,
     pub kendall_median: Option<f64>,
     pub topk_median: Option<f64>,
+    /// Medians over the runs of their fusion figures (empty for parts written before them).
+    pub bytes_per_robot_step_median: Option<f64>,
+    pub peak_state_bytes_median: Option<f64>,
+    pub max_abs_error_vs_centralised_median: Option<f64>,
+    pub kendall_vs_centralised_mean_median: Option<f64>,
+    pub kendall_vs_centralised_min_median: Option<f64>,
 }
 
 /// Sort key of a scenario: `none` (the fault-free baseline) first, then by name.
@@ -87,7 +95,7 @@ type Key = (
     Option<u64>,
     u64,
     (u64, Option<u64>),
-    (u64, String, String),
+    (u64, String, String, String),
 );
 
 fn key(row: &SweepRow) -> Key {
@@ -111,6 +119,7 @@ fn key(row: &SweepRow) -> Key {
             row.pose.pose_sigma_m.to_bits(),
             row.pose.attribution.clone(),
             row.scenario.scenario.clone(),
+            row.fusion.fusion.clone(),
         ),
     )
 }
@@ -139,6 +148,10 @@ pub fn summarise(rows: &[SweepRow]) -> Vec<SummaryRow> {
             });
             let mse = col(&|r| Some(r.mse_sum));
             let sp = col(&|r| r.spearman);
+            let fu = |get: &dyn Fn(&super::sweep_row::FusionColumns) -> Option<f64>| {
+                let v: Vec<f64> = rows.iter().filter_map(|r| get(&r.fusion)).collect();
+                quantile(&v, 0.5)
+            };
             SummaryRow {
                 map: f.map.clone(),
                 patrol: f.patrol.clone(),
@@ -156,6 +169,7 @@ pub fn summarise(rows: &[SweepRow]) -> Vec<SummaryRow> {
                 pose_sigma_m: pose.pose_sigma_m,
                 attribution: pose.attribution,
                 scenario: rows[0].scenario.scenario.clone(),
+                fusion: rows[0].fusion.fusion.clone(),
                 runs: g.len(),
                 censored: g.iter().filter(|r| r.censored).count(),
                 consensus_median: quantile(&cons, 0.5),
@@ -169,6 +183,11 @@ pub fn summarise(rows: &[SweepRow]) -> Vec<SummaryRow> {
                 spearman_q3: quantile(&sp, 0.75),
                 kendall_median: quantile(&col(&|r| r.kendall), 0.5),
                 topk_median: quantile(&col(&|r| r.topk_precision), 0.5),
+                bytes_per_robot_step_median: fu(&|f| f.bytes_per_robot_step_mean),
+                peak_state_bytes_median: fu(&|f| f.peak_state_bytes_per_robot.map(|b| b as f64)),
+                max_abs_error_vs_centralised_median: fu(&|f| f.max_abs_error_vs_centralised),
+                kendall_vs_centralised_mean_median: fu(&|f| f.kendall_vs_centralised_mean),
+                kendall_vs_centralised_min_median: fu(&|f| f.kendall_vs_centralised_min),
             }
         })
         .collect();
@@ -207,6 +226,7 @@ pub fn summarise(rows: &[SweepRow]) -> Vec<SummaryRow> {
             )
             .then(a.pose_sigma_m.total_cmp(&b.pose_sigma_m))
             .then(scenario_order(&a.scenario).cmp(&scenario_order(&b.scenario)))
+            .then(a.fusion.cmp(&b.fusion))
     });
     out
 }

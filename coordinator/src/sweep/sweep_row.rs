@@ -14,6 +14,7 @@ use std::path::Path;
 
 use crate::config::RunConfig;
 use crate::output::RunsRow;
+use crate::run::FusionReport;
 
 /// The channel settings a sweep varies.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -51,6 +52,55 @@ impl PoseColumns {
     }
 }
 
+/// The fusion mode and its per-run figures (run.json's `fusion`). The figures come from the
+/// run's fusion part file; they are empty for a part written before that file existed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FusionColumns {
+    /// `replica` or `gbp`.
+    pub fusion: String,
+    pub bytes_per_robot_step_mean: Option<f64>,
+    pub bytes_per_robot_step_max: Option<f64>,
+    pub peak_state_bytes_per_robot: Option<u64>,
+    pub gbp_iterations_per_robot: Option<f64>,
+    pub max_abs_error_vs_centralised: Option<f64>,
+    pub kendall_vs_centralised_mean: Option<f64>,
+    pub kendall_vs_centralised_min: Option<f64>,
+}
+
+impl FusionColumns {
+    pub fn of(cfg: &RunConfig, report: Option<&FusionReport>) -> Self {
+        FusionColumns {
+            fusion: cfg.estimators.fusion.as_str().to_owned(),
+            bytes_per_robot_step_mean: report.map(|r| r.bytes_per_robot_step_mean),
+            bytes_per_robot_step_max: report.map(|r| r.bytes_per_robot_step_max),
+            peak_state_bytes_per_robot: report.map(|r| r.peak_state_bytes_per_robot),
+            gbp_iterations_per_robot: report.map(|r| r.gbp_iterations_per_robot),
+            max_abs_error_vs_centralised: report.and_then(|r| r.max_abs_error_vs_centralised),
+            kendall_vs_centralised_mean: report.and_then(|r| r.kendall_vs_centralised_mean),
+            kendall_vs_centralised_min: report.and_then(|r| r.kendall_vs_centralised_min),
+        }
+    }
+
+    /// The figures of a run's fusion part file (`None` when the part predates them).
+    pub fn read(path: &Path) -> Result<Option<FusionColumns>> {
+        if !path.exists() {
+            return Ok(None);
+        }
+        let mut r =
+            csv::Reader::from_path(path).with_context(|| format!("reading {}", path.display()))?;
+        let row = r.deserialize::<FusionColumns>().next().transpose();
+        row.with_context(|| format!("{} line 2", path.display()))
+    }
+
+    pub fn write(&self, path: &Path) -> Result<()> {
+        let mut w =
+            csv::Writer::from_path(path).with_context(|| format!("creating {}", path.display()))?;
+        w.serialize(self)
+            .and_then(|_| w.flush().map_err(csv::Error::from))
+            .with_context(|| format!("writing {}", path.display()))
+    }
+}
+
 /// The fault scenario of the `scenario` axis (empty without one).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ScenarioColumn {
@@ -63,16 +113,17 @@ pub struct SweepRow {
     pub channel: ChannelColumns,
     pub pose: PoseColumns,
     pub scenario: ScenarioColumn,
+    pub fusion: FusionColumns,
 }
 
 /// Writes `runs.csv`: the `RunsRow` columns, then `loss` and `range_m`, then `pose_sigma_m`
-/// and `attribution`, then `scenario`.
+/// and `attribution`, then `scenario`, then `fusion` and its figures.
 pub fn write_sweep_runs_csv(path: &Path, rows: &[SweepRow]) -> Result<()> {
     let mut w =
         csv::Writer::from_path(path).with_context(|| format!("creating {}", path.display()))?;
     for r in rows {
         // csv writes a tuple of structs as their fields side by side, headers included.
-        w.serialize((&r.run, &r.channel, &r.pose, &r.scenario))
+        w.serialize((&r.run, &r.channel, &r.pose, &r.scenario, &r.fusion))
             .with_context(|| format!("writing {}", path.display()))?;
     }
     w.flush()

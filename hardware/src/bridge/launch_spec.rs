@@ -88,6 +88,7 @@ pub fn launch_spec(config: &BridgeConfig, graph: &PatrolGraph) -> Result<LaunchS
         relay_cap: 64,
         anti_entropy_every: 0,
         anti_entropy_cap: 0,
+        fusion: Default::default(),
     };
     Ok(LaunchSpec {
         run_id: id,

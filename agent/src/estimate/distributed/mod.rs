@@ -1,0 +1,97 @@
+//! Distributed GBP: fusion mode `gbp`, where robots exchange GBP messages over the radio
+//! instead of replicating everyone's statistics ([`super::stats_table`], mode `replica`).
+//!
+//! # Who holds what (the Robot Web rule)
+//!
+//! Every factor lives on exactly one robot, and a message crosses the radio only along a
+//! factor–variable edge whose two ends live on different robots (Murai et al., "A Robot Web
+//! for Distributed Many-Device Localisation", T-RO 2024):
+//!
+//! * **Variables by spatial ownership.** Node `i`'s variable lives on one robot, chosen by a
+//!   deterministic partition of the patrol graph into connected breadth-first patches of
+//!   near-equal size ([`ownership`]), computed by every robot from the map and the team size
+//!   alone. It does not migrate and there is no takeover: a dead owner's nodes keep the last
+//!   beliefs their peers heard until it restarts.
+//! * **Measurement factors on the robot that measured.** Robot `r` holds one factor per node
+//!   it visited, the sum of its readings there `(P_ri, S_ri)`. A unary factor's message to its
+//!   variable is the factor itself, so `r` sends it to the owner ([`crate::wire::GbpItem::Unary`],
+//!   latest-wins by reading count) unless `r` is the owner. The owner adds the latest factor of
+//!   each robot: every reading counts exactly once, which is the "no double counting" rule.
+//! * **Edge (smoothness) factors on the owner of their lower-id end.** An edge inside one
+//!   patch is entirely local; a *cut* edge exchanges a variable → factor message one way and
+//!   a factor → variable message the other, each computed only by the robot that holds its
+//!   source.
+//! * **Beliefs broadcast for ranking.** Every robot ranks every node: its own beliefs where it
+//!   owns the node, else the latest belief the owner broadcast
+//!   ([`crate::wire::GbpItem::Belief`]), Unknown where it heard none. A heard belief is an
+//!   estimate only; it never enters a factor, so it cannot be counted twice.
+//!
+//! **Why this scheme and not robot-local copies tied by inter-robot factors:** copies of one
+//! node on several robots are tied by equality (infinite-precision) factors, which GBP handles
+//! only approximately (a finite tie precision moves the fixed point away from the exact solve;
+//! a very stiff one destroys the diagonal dominance that guarantees convergence, gbp.md §7).
+//! With ownership the distributed factor graph *is* the centralised one, cut into patches, so
+//! its fixed point is exactly the centralised GBP fixed point, whose means are the exact solve
+//! (walk-summable model: any asynchronous schedule, with stale or lost messages, converges,
+//! gbp.md §7). Static ownership was chosen over migrating ownership because migration must
+//! hand over the owner's state (everyone's factors at those nodes) under loss, and a
+//! half-finished hand-over is exactly the double-counting hazard; static ownership costs
+//! convergence speed when an owner is far away, not correctness.
+//!
+//! # Messages
+//!
+//! Canonical `(η, Λ)` items in [`crate::wire::Payload::Gbp`] (versioned postcard, bounded by
+//! [`crate::wire::MAX_MESSAGE_BYTES`], at most [`crate::wire::GBP_ITEMS_PER_MESSAGE`] items).
+//! Every item is soft state replacing the receiver's copy: duplicates are harmless, a lost
+//! item leaves the old one in place, a stale reordered one is refused by its version (the
+//! reading count for unary factors, the sender's `(step, seq)` [`Stamp`] for the rest). A
+//! robot sends what changed since it last sent it ([`outbox`]) plus a small round-robin
+//! refresh of everything, which is what repairs loss without acknowledgements. A robot that
+//! (re)starts says hello; its peers then resend all they owe it, and it rebuilds its own
+//! factors from its journal.
+//!
+//! # What this mode does not do
+//!
+//! A learned κ or noise scale, and robust kernels, are refused ([`DistributedError::UnsupportedFit`]):
+//! each re-weighs factors from data no single robot holds, so the fixed point would no longer
+//! be the exact solve of all measurements. Readings are attributed to their node as they are
+//! (no pose-variance inflation). The simple and visit-weighted baselines are computed from the
+//! factors a robot holds (its own at every node, everyone's at the nodes it owns).
+
+mod local;
+mod outbox;
+pub mod ownership;
+pub mod peer;
+#[cfg(test)]
+mod tests;
+
+pub use outbox::SEND_REL_TOL;
+pub use ownership::Ownership;
+pub use peer::{DistributedGbp, ItemTally};
+
+use crate::estimate::model::ModelError;
+
+/// Version of a non-unary item: the sender's header `(step, seq)`, compared
+/// lexicographically. A restarted robot resumes at a later step, so its messages supersede
+/// its previous incarnation's.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub struct Stamp {
+    pub step: u64,
+    pub seq: u64,
+}
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DistributedError {
+    #[error("fusion = \"gbp\" does not support {0}")]
+    UnsupportedFit(&'static str),
+    #[error("robot id {id} is outside a team of {team} (at most 65536)")]
+    BadId { id: u16, team: usize },
+    #[error("graph has {0} nodes; the wire protocol addresses at most 65535")]
+    TooManyNodes(usize),
+    #[error("node {node} out of range ({nodes} nodes)")]
+    NodeOutOfRange { node: usize, nodes: usize },
+    #[error("reading {value} with precision {precision} is not data (need finite, precision > 0)")]
+    BadReading { value: f64, precision: f64 },
+    #[error("model: {0}")]
+    Model(#[from] ModelError),
+}

@@ -1,0 +1,517 @@
+//! One robot's distributed-GBP state: its own measurement factors, its patch of the factor
+//! graph ([`LocalGraph`]), the beliefs it heard from the other owners, and what it owes its
+//! peers ([`Outbox`]). Sans I/O: items in, items out, no clock.
+
+use super::local::{LocalGraph, UnaryRow};
+use super::outbox::{Outbox, moved};
+use super::ownership::Ownership;
+use super::{DistributedError, Stamp};
+use crate::estimate::gbp::{ConvergenceReport, Schedule, StopReason};
+use crate::estimate::model::{GbpParams, check_unary};
+use crate::estimate::model_fit::{Calibration, FitSettings};
+use crate::estimate::value::Estimate;
+use crate::map::{NodeId, PatrolGraph};
+use crate::wire::GbpItem;
+
+/// A belief heard from the owner of a node this robot does not own.
+#[derive(Debug, Clone, Copy)]
+struct Heard {
+    stamp: Stamp,
+    eta: f64,
+    lam: f64,
+}
+
+/// What became of the items of one message.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct ItemTally {
+    /// Items that replaced what this robot held.
+    pub accepted: u64,
+    /// Items no newer than what it held (duplicates, reordered stale copies).
+    pub stale: u64,
+    /// Items addressed to other robots (every message is a broadcast).
+    pub not_mine: u64,
+    /// Items that cannot be right: ids out of range, a sender that does not hold what it
+    /// speaks for, non-finite or negative precision.
+    pub refused: u64,
+}
+
+impl ItemTally {
+    pub fn add(&mut self, o: ItemTally) {
+        self.accepted += o.accepted;
+        self.stale += o.stale;
+        self.not_mine += o.not_mine;
+        self.refused += o.refused;
+    }
+}
+
+#[derive(Debug, Clone)]
+pub struct DistributedGbp {
+    me: u16,
+    ownership: Ownership,
+    /// This robot's own measurement factor at every node (count 0: none).
+    own: Vec<UnaryRow>,
+    local: LocalGraph,
+    heard: Vec<Option<Heard>>,
+    outbox: Outbox,
+    /// `true` until the first message after (re)start has been taken.
+    hello: bool,
+    iterations: u64,
+}
+
+/// How an item's value is compared with the last one sent (counts for unary factors).
+fn unary_key(count: u32) -> [f64; 2] {
+    [f64::from(count), 0.0]
+}
+
+impl DistributedGbp {
+    /// Robot `me` of a team of `team` on `graph`. Learned κ or noise scale and robust kernels
+    /// are refused: each would make a robot's factors depend on data it does not hold, and
+    /// the fixed point would no longer be the exact solve of everyone's measurements.
+    pub fn new(
+        graph: &PatrolGraph,
+        me: u16,
+        team: usize,
+        params: GbpParams,
+        fit: FitSettings,
+    ) -> Result<DistributedGbp, DistributedError> {
+        if fit.calibration == Calibration::Auto {
+            return Err(DistributedError::UnsupportedFit(
+                "a learned κ and noise scale (smoothness_kappa = auto); give a fixed κ",
+            ));
+        }
+        if !fit.robust.is_none() {
+            return Err(DistributedError::UnsupportedFit(
+                "robust kernels (robust = huber | dcs); use robust = none",
+            ));
+        }
+        if usize::from(me) >= team || team > usize::from(u16::MAX) + 1 {
+            return Err(DistributedError::BadId { id: me, team });
+        }
+        let n = graph.node_count();
+        if n > usize::from(u16::MAX) {
+            return Err(DistributedError::TooManyNodes(n));
+        }
+        let ownership = Ownership::new(graph, team);
+        let local = LocalGraph::new(graph, params, |i| ownership.owner_of_node(i), me)?;
+        let slots = n + 2 * local.edges.len() + local.vars.len();
+        let empty = UnaryRow {
+            robot: me,
+            count: 0,
+            prec: 0.0,
+            sum: 0.0,
+        };
+        Ok(DistributedGbp {
+            me,
+            ownership,
+            own: vec![empty; n],
+            local,
+            heard: vec![None; n],
+            outbox: Outbox::new(slots),
+            hello: true,
+            iterations: 0,
+        })
+    }
+
+    pub fn ownership(&self) -> &Ownership {
+        &self.ownership
+    }
+    pub fn nodes(&self) -> usize {
+        self.own.len()
+    }
+    /// GBP iterations of this robot's patch so far.
+    pub fn iterations(&self) -> u64 {
+        self.iterations
+    }
+    /// This robot's own factor at `node` as `(count, P, S)`.
+    pub fn own_unary(&self, node: NodeId) -> (u32, f64, f64) {
+        let r = self.own[node];
+        (r.count, r.prec, r.sum)
+    }
+    /// The measurement factors this robot holds at `node` (all robots' when it owns the
+    /// node, else its own only) as `(robot, count, P, S)`.
+    pub fn rows_at(&self, node: NodeId) -> Vec<(u16, u32, f64, f64)> {
+        match self.local.var_of[node] {
+            u32::MAX => {
+                let r = self.own[node];
+                (r.count > 0)
+                    .then_some((r.robot, r.count, r.prec, r.sum))
+                    .into_iter()
+                    .collect()
+            }
+            v => self.local.vars[v as usize]
+                .rows
+                .iter()
+                .map(|r| (r.robot, r.count, r.prec, r.sum))
+                .collect(),
+        }
+    }
+
+    /// Adds one of this robot's own measurements (precision `precision`) at `node`.
+    pub fn record_own(
+        &mut self,
+        node: NodeId,
+        value: f64,
+        precision: f64,
+    ) -> Result<(), DistributedError> {
+        if node >= self.own.len() {
+            return Err(DistributedError::NodeOutOfRange {
+                node,
+                nodes: self.own.len(),
+            });
+        }
+        if !(value.is_finite() && precision.is_finite() && precision > 0.0) {
+            return Err(DistributedError::BadReading { value, precision });
+        }
+        let r = &mut self.own[node];
+        r.count = r.count.saturating_add(1);
+        r.prec += precision;
+        r.sum += precision * value;
+        let row = *r;
+        let v = self.local.var_of[node];
+        if v != u32::MAX {
+            self.local.set_row(v as usize, row);
+        }
+        Ok(())
+    }
+
+    /// Runs the local part of `schedule` on this robot's patch with the messages it holds.
+    pub fn update(&mut self, schedule: Schedule) -> ConvergenceReport {
+        self.local.recompute_beliefs();
+        let (max, tol) = match schedule {
+            Schedule::PerMeasurement(k) => (k, None),
+            Schedule::UntilConverged { tol, max_iters } => (max_iters, Some(tol)),
+        };
+        let mut residual = f64::INFINITY;
+        for it in 1..=max {
+            residual = self.local.iterate();
+            self.iterations += 1;
+            if tol.is_some_and(|t| residual < t) {
+                return ConvergenceReport {
+                    iterations: it,
+                    residual,
+                    stopped_by: StopReason::Tolerance,
+                };
+            }
+        }
+        ConvergenceReport {
+            iterations: max,
+            residual,
+            stopped_by: match tol {
+                Some(_) => StopReason::IterationCap,
+                None => StopReason::Budget,
+            },
+        }
+    }
+
+    /// This robot's estimate of `node`: its own belief where it owns the node, the owner's
+    /// latest belief it heard elsewhere, Unknown where it heard nothing.
+    pub fn estimate(&self, node: NodeId) -> Estimate {
+        match self.local.var_of[node] {
+            u32::MAX => self.heard[node].map_or(Estimate::Unknown, |h| {
+                Estimate::from_information(h.eta, h.lam)
+            }),
+            v => {
+                let b = self.local.vars[v as usize].belief;
+                Estimate::from_information(b[0], b[1])
+            }
+        }
+    }
+
+    /// Every node's estimate into `out` (one per node).
+    pub fn estimates_into(&self, out: &mut [Estimate]) {
+        for (i, o) in out.iter_mut().enumerate() {
+            *o = self.estimate(i);
+        }
+    }
+
+    /// Approximate bytes of fusion state this robot holds (heap capacities plus the struct).
+    pub fn state_bytes(&self) -> usize {
+        use std::mem::size_of;
+        size_of::<Self>()
+            + self.own.capacity() * size_of::<UnaryRow>()
+            + self.heard.capacity() * size_of::<Option<Heard>>()
+            + self.local.heap_bytes()
+            + self.outbox.heap_bytes()
+            + self.ownership.heap_bytes()
+    }
+
+    /// Takes the items to send now: at most `max_due` of those that changed since last sent
+    /// (or that a peer's hello asked for again), then `refresh` more resent round-robin. The
+    /// first call after construction also returns `hello = true`.
+    pub fn take_items(&mut self, max_due: usize, refresh: usize) -> (bool, Vec<GbpItem>) {
+        let hello = std::mem::replace(&mut self.hello, false);
+        let slots = self.outbox.slots();
+        let mut items = Vec::new();
+        if slots == 0 {
+            return (hello, items);
+        }
+        let start = self.outbox.scan;
+        for i in 0..slots {
+            let k = (start + i) % slots;
+            if items.len() == max_due {
+                self.outbox.scan = k;
+                break;
+            }
+            if let Some((item, key)) = self.item(k)
+                && moved(key, self.outbox.last[k])
+            {
+                items.push(item);
+                self.outbox.last[k] = key;
+            }
+        }
+        let mut sent = 0;
+        for _ in 0..slots {
+            if sent == refresh {
+                break;
+            }
+            let k = self.outbox.refresh % slots;
+            self.outbox.refresh = (k + 1) % slots;
+            if let Some((item, key)) = self.item(k) {
+                items.push(item);
+                self.outbox.last[k] = key;
+                sent += 1;
+            }
+        }
+        (hello, items)
+    }
+
+    /// The item of slot `k` and its comparison key, if there is anything to send there.
+    fn item(&self, k: usize) -> Option<(GbpItem, [f64; 2])> {
+        let n = self.own.len();
+        let edge_slots = 2 * self.local.edges.len();
+        if k < n {
+            let r = self.own[k];
+            if r.count == 0 || self.ownership.owner_of_node(k) == self.me {
+                return None;
+            }
+            let item = GbpItem::Unary {
+                node: k as u16,
+                count: r.count,
+                prec: r.prec,
+                sum: r.sum,
+            };
+            return Some((item, unary_key(r.count)));
+        }
+        if k < n + edge_slots {
+            let (le, end) = ((k - n) / 2, (k - n) % 2);
+            let e = &self.local.edges[le];
+            let node = e.ends[end] as u16;
+            return if e.end_here[end] && !e.factor_here {
+                let m = e.from_end[end];
+                let item = GbpItem::ToFactor {
+                    edge: e.edge,
+                    node,
+                    eta: m[0],
+                    lam: m[1],
+                };
+                Some((item, m))
+            } else if e.factor_here && !e.end_here[end] {
+                let m = e.to_end[end];
+                let item = GbpItem::ToVariable {
+                    edge: e.edge,
+                    node,
+                    eta: m[0],
+                    lam: m[1],
+                };
+                Some((item, m))
+            } else {
+                None
+            };
+        }
+        let v = &self.local.vars[k - n - edge_slots];
+        (v.belief[1] > 0.0).then(|| {
+            let item = GbpItem::Belief {
+                node: v.node as u16,
+                eta: v.belief[0],
+                lam: v.belief[1],
+            };
+            (item, v.belief)
+        })
+    }
+
+    /// A peer said hello (it has just started and holds nothing): every slot whose receiver
+    /// is that peer, and every belief, is due again.
+    fn on_hello(&mut self, graph: &PatrolGraph, sender: u16) {
+        let n = self.own.len();
+        for k in 0..n {
+            if self.ownership.owner_of_node(k) == sender {
+                self.outbox.clear(k);
+            }
+        }
+        for (le, e) in self.local.edges.iter().enumerate() {
+            for end in 0..2 {
+                let to = if e.factor_here {
+                    self.ownership.owner_of_node(e.ends[end] as usize)
+                } else {
+                    self.ownership.owner_of_edge(graph, e.edge as usize)
+                };
+                if to == sender {
+                    self.outbox.clear(n + 2 * le + end);
+                }
+            }
+        }
+        let beliefs = n + 2 * self.local.edges.len();
+        for k in beliefs..self.outbox.slots() {
+            self.outbox.clear(k);
+        }
+    }
+
+    /// The items of one message from `sender`, stamped with its header's `(step, seq)`.
+    pub fn on_items(
+        &mut self,
+        graph: &PatrolGraph,
+        sender: u16,
+        stamp: Stamp,
+        hello: bool,
+        items: &[GbpItem],
+    ) -> ItemTally {
+        let mut tally = ItemTally::default();
+        if sender == self.me {
+            return tally;
+        }
+        if usize::from(sender) >= self.ownership.team() {
+            tally.refused = items.len() as u64;
+            return tally;
+        }
+        if hello {
+            self.on_hello(graph, sender);
+        }
+        for item in items {
+            match self.on_item(graph, sender, stamp, item) {
+                Fate::Accepted => tally.accepted += 1,
+                Fate::Stale => tally.stale += 1,
+                Fate::NotMine => tally.not_mine += 1,
+                Fate::Refused => tally.refused += 1,
+            }
+        }
+        tally
+    }
+
+    fn on_item(&mut self, graph: &PatrolGraph, sender: u16, stamp: Stamp, item: &GbpItem) -> Fate {
+        let n = self.own.len();
+        match *item {
+            GbpItem::Unary {
+                node,
+                count,
+                prec,
+                sum,
+            } => {
+                let node = usize::from(node);
+                if node >= n || count == 0 || prec <= 0.0 || check_unary(node, prec, sum).is_err() {
+                    return Fate::Refused;
+                }
+                let v = self.local.var_of[node];
+                if v == u32::MAX {
+                    return Fate::NotMine;
+                }
+                let held = self.local.row(v as usize, sender).map_or(0, |r| r.count);
+                if count <= held {
+                    return Fate::Stale;
+                }
+                let row = UnaryRow {
+                    robot: sender,
+                    count,
+                    prec,
+                    sum,
+                };
+                self.local.set_row(v as usize, row);
+                Fate::Accepted
+            }
+            GbpItem::ToFactor {
+                edge,
+                node,
+                eta,
+                lam,
+            } => self.on_edge_item(graph, sender, stamp, edge, node, [eta, lam], false),
+            GbpItem::ToVariable {
+                edge,
+                node,
+                eta,
+                lam,
+            } => self.on_edge_item(graph, sender, stamp, edge, node, [eta, lam], true),
+            GbpItem::Belief { node, eta, lam } => {
+                let node = usize::from(node);
+                if node >= n || !eta.is_finite() || !(lam.is_finite() && lam >= 0.0) {
+                    return Fate::Refused;
+                }
+                if self.ownership.owner_of_node(node) != sender {
+                    return Fate::Refused;
+                }
+                if self.local.var_of[node] != u32::MAX {
+                    return Fate::NotMine;
+                }
+                match self.heard[node] {
+                    Some(h) if h.stamp >= stamp => Fate::Stale,
+                    _ => {
+                        self.heard[node] = Some(Heard { stamp, eta, lam });
+                        Fate::Accepted
+                    }
+                }
+            }
+        }
+    }
+
+    /// A variable → factor (`to_variable` false) or factor → variable message on `edge`.
+    #[allow(clippy::too_many_arguments)]
+    fn on_edge_item(
+        &mut self,
+        graph: &PatrolGraph,
+        sender: u16,
+        stamp: Stamp,
+        edge: u32,
+        node: u16,
+        m: [f64; 2],
+        to_variable: bool,
+    ) -> Fate {
+        let (edge, node) = (edge as usize, usize::from(node));
+        if edge >= graph.edge_count() || !m[0].is_finite() || !(m[1].is_finite() && m[1] >= 0.0) {
+            return Fate::Refused;
+        }
+        let g = graph.edge(edge);
+        let end = match node {
+            x if x == g.a && x != g.b => 0,
+            x if x == g.b => 1,
+            _ => return Fate::Refused,
+        };
+        // The sender must be the one that computes this message.
+        let computes = if to_variable {
+            self.ownership.owner_of_edge(graph, edge)
+        } else {
+            self.ownership.owner_of_node(node)
+        };
+        if computes != sender {
+            return Fate::Refused;
+        }
+        let le = self.local.edge_of[edge];
+        if le == u32::MAX {
+            return Fate::NotMine;
+        }
+        let e = &mut self.local.edges[le as usize];
+        let mine = if to_variable {
+            e.end_here[end]
+        } else {
+            e.factor_here
+        };
+        if !mine {
+            return Fate::NotMine;
+        }
+        let (slot, held) = if to_variable {
+            (&mut e.to_end[end], &mut e.to_stamp[end])
+        } else {
+            (&mut e.from_end[end], &mut e.from_stamp[end])
+        };
+        if held.is_some_and(|h| h >= stamp) {
+            return Fate::Stale;
+        }
+        *held = Some(stamp);
+        *slot = m;
+        Fate::Accepted
+    }
+}
+
+enum Fate {
+    Accepted,
+    Stale,
+    NotMine,
+    Refused,
+}

@@ -1,0 +1,413 @@
+//! Exactness of the distributed fusion against the centralised exact solve, through the real
+//! wire codec: every robot's means equal `exact_solve` over all robots' measurements to 1e-6
+//! on an ideal channel (cumberland, and broughton with other settings), after a restart that
+//! rebuilds a robot from its journal, and on a lossy, duplicating, reordering channel.
+
+use rand::{RngExt, SeedableRng};
+
+use super::*;
+use crate::estimate::gbp::Schedule;
+use crate::estimate::model::GbpParams;
+use crate::estimate::model_fit::FitSettings;
+use crate::estimate::robust::RobustKernel;
+use crate::estimate::{Estimate, exact_solve};
+use crate::map::{PatrolGraph, embedded};
+use crate::rng::SimRng;
+use crate::wire::{
+    Envelope, GBP_ITEMS_PER_MESSAGE, GbpItem, Header, PROTOCOL_VERSION, Payload, decode, encode,
+};
+
+const RUN: u64 = 0xD6B9;
+const TOL: f64 = 1e-6;
+const LOCAL: Schedule = Schedule::UntilConverged {
+    tol: 1e-11,
+    max_iters: 200,
+};
+
+fn plain() -> FitSettings {
+    FitSettings {
+        attribution: crate::estimate::Attribution::Naive,
+        ..FitSettings::default()
+    }
+}
+
+/// A team on one graph, exchanging encoded envelopes.
+struct Net {
+    graph: PatrolGraph,
+    params: GbpParams,
+    peers: Vec<DistributedGbp>,
+    journals: Vec<Vec<(usize, f64, f64)>>,
+    seq: Vec<u64>,
+    step: u64,
+}
+
+/// What the channel does to one round's bytes.
+struct Channel {
+    loss: f64,
+    duplicate: f64,
+    shuffle: bool,
+    rng: SimRng,
+}
+
+impl Channel {
+    fn ideal() -> Channel {
+        Channel {
+            loss: 0.0,
+            duplicate: 0.0,
+            shuffle: false,
+            rng: SimRng::seed_from_u64(1),
+        }
+    }
+}
+
+impl Net {
+    fn new(map: &str, team: usize, params: GbpParams) -> Net {
+        let graph = embedded::load(map).unwrap().graph;
+        let peers = (0..team)
+            .map(|r| DistributedGbp::new(&graph, r as u16, team, params, plain()).unwrap())
+            .collect();
+        Net {
+            graph,
+            params,
+            peers,
+            journals: vec![Vec::new(); team],
+            seq: vec![0; team],
+            step: 0,
+        }
+    }
+
+    fn measure(&mut self, robot: usize, node: usize, value: f64, precision: f64) {
+        self.journals[robot].push((node, value, precision));
+        self.peers[robot]
+            .record_own(node, value, precision)
+            .unwrap();
+    }
+
+    /// `count` random measurements by random robots.
+    fn measure_random(&mut self, rng: &mut SimRng, count: usize) {
+        let n = self.graph.node_count();
+        for _ in 0..count {
+            let r = rng.random_range(0..self.peers.len());
+            // Leave the last nodes unvisited: they must come out by smoothing alone.
+            let node = rng.random_range(0..n - 3);
+            let sigma: f64 = rng.random_range(0.05..0.3);
+            self.measure(r, node, rng.random_range(0.0..1.0), 1.0 / (sigma * sigma));
+        }
+    }
+
+    /// A fresh incarnation of `robot` that replays its journal (its peers' messages do the
+    /// rest).
+    fn restart(&mut self, robot: usize) {
+        let team = self.peers.len();
+        let mut fresh =
+            DistributedGbp::new(&self.graph, robot as u16, team, self.params, plain()).unwrap();
+        for &(node, value, precision) in &self.journals[robot] {
+            fresh.record_own(node, value, precision).unwrap();
+        }
+        self.peers[robot] = fresh;
+        self.seq[robot] = 0;
+    }
+
+    /// One radio round: every robot sends, every message crosses `ch`, everyone iterates.
+    /// Returns the number of items sent.
+    fn round(&mut self, ch: &mut Channel, refresh: usize) -> usize {
+        self.step += 1;
+        let mut wire: Vec<(usize, Vec<u8>)> = Vec::new();
+        let mut sent = 0;
+        for r in 0..self.peers.len() {
+            let (hello, items) = self.peers[r].take_items(4 * GBP_ITEMS_PER_MESSAGE, refresh);
+            sent += items.len();
+            let mut first = true;
+            for chunk in items.chunks(GBP_ITEMS_PER_MESSAGE) {
+                let env = Envelope {
+                    header: Header {
+                        version: PROTOCOL_VERSION,
+                        run_id: RUN,
+                        sender: r as u16,
+                        seq: self.seq[r],
+                        step: self.step,
+                    },
+                    payload: Payload::Gbp {
+                        hello: hello && first,
+                        items: chunk.to_vec(),
+                    },
+                };
+                first = false;
+                self.seq[r] += 1;
+                wire.push((r, encode(&env).unwrap()));
+            }
+        }
+        let mut deliveries = Vec::new();
+        for (from, bytes) in &wire {
+            for to in 0..self.peers.len() {
+                if to == *from || ch.rng.random_bool(ch.loss) {
+                    continue;
+                }
+                deliveries.push((to, bytes.clone()));
+                if ch.rng.random_bool(ch.duplicate) {
+                    deliveries.push((to, bytes.clone()));
+                }
+            }
+        }
+        if ch.shuffle {
+            for i in (1..deliveries.len()).rev() {
+                let j = ch.rng.random_range(0..=i);
+                deliveries.swap(i, j);
+            }
+        }
+        for (to, bytes) in deliveries {
+            let env = decode(&bytes, RUN).unwrap();
+            let Payload::Gbp { hello, items } = &env.payload else {
+                panic!("not a GBP message");
+            };
+            let stamp = Stamp {
+                step: env.header.step,
+                seq: env.header.seq,
+            };
+            let tally =
+                self.peers[to].on_items(&self.graph, env.header.sender, stamp, *hello, items);
+            assert_eq!(tally.refused, 0, "a well-formed item was refused");
+        }
+        for p in &mut self.peers {
+            p.update(LOCAL);
+        }
+        sent
+    }
+
+    /// Rounds on an ideal channel without refresh until nobody has anything to send.
+    fn run_quiet(&mut self, cap: usize) -> usize {
+        let mut ch = Channel::ideal();
+        for k in 0..cap {
+            if self.round(&mut ch, 0) == 0 {
+                return k;
+            }
+        }
+        panic!("not quiet after {cap} rounds");
+    }
+
+    /// The exact solve of all robots' measurements.
+    fn exact(&self) -> Vec<Estimate> {
+        let n = self.graph.node_count();
+        let mut unaries = vec![(0.0, 0.0); n];
+        for p in &self.peers {
+            for (i, u) in unaries.iter_mut().enumerate() {
+                let (_, prec, sum) = p.own_unary(i);
+                u.0 += prec;
+                u.1 += sum;
+            }
+        }
+        exact_solve(&self.graph, &self.params, &unaries).unwrap()
+    }
+
+    /// Every robot's estimate of every node against the exact solve; returns the largest
+    /// |mean − exact|.
+    fn check_exact(&self) -> f64 {
+        let exact = self.exact();
+        let mut worst = 0.0f64;
+        for (r, p) in self.peers.iter().enumerate() {
+            for (i, x) in exact.iter().enumerate() {
+                match (p.estimate(i), x) {
+                    (Estimate::Known { mean, .. }, Estimate::Known { mean: m, .. }) => {
+                        worst = worst.max((mean - m).abs());
+                    }
+                    (Estimate::Unknown, Estimate::Unknown) => {}
+                    (got, want) => panic!("robot {r} node {i}: {got:?}, exact {want:?}"),
+                }
+            }
+        }
+        assert!(worst <= TOL, "max |mean - exact| = {worst:e}");
+        worst
+    }
+}
+
+fn streamed(net: &mut Net, seed: u64, rounds: usize, per_round: usize) {
+    let mut rng = SimRng::seed_from_u64(seed);
+    let mut ch = Channel::ideal();
+    for _ in 0..rounds {
+        net.measure_random(&mut rng, per_round);
+        net.round(&mut ch, 0);
+    }
+}
+
+#[test]
+fn cumberland_converges_to_the_exact_solve_and_after_a_restart() {
+    let mut net = Net::new("cumberland", 8, GbpParams::default());
+    streamed(&mut net, 7, 40, 8);
+    net.run_quiet(2000);
+    net.check_exact();
+    // Robot 3 dies and comes back from its journal; measurements go on, its own included.
+    net.restart(3);
+    let mut rng = SimRng::seed_from_u64(8);
+    net.measure_random(&mut rng, 20);
+    net.measure(3, 5, 0.9, 100.0);
+    net.run_quiet(2000);
+    net.check_exact();
+}
+
+#[test]
+fn broughton_with_stiff_smoothing_and_no_damping_is_exact() {
+    let params = GbpParams {
+        kappa: 60.0,
+        damping: 0.0,
+        ..GbpParams::default()
+    };
+    let mut net = Net::new("broughton", 13, params);
+    streamed(&mut net, 21, 30, 10);
+    net.run_quiet(5000);
+    net.check_exact();
+    // The owner of most nodes restarts with its whole patch lost.
+    net.restart(0);
+    net.run_quiet(5000);
+    net.check_exact();
+}
+
+#[test]
+fn more_robots_than_nodes_is_exact() {
+    let mut net = Net::new("cumberland", 64, GbpParams::default());
+    assert!(net.graph.node_count() < 64);
+    streamed(&mut net, 3, 10, 30);
+    net.run_quiet(2000);
+    net.check_exact();
+}
+
+#[test]
+fn lossy_duplicating_reordering_channel_still_reaches_the_exact_solve() {
+    let mut net = Net::new("cumberland", 8, GbpParams::default());
+    let mut rng = SimRng::seed_from_u64(11);
+    let mut ch = Channel {
+        loss: 0.5,
+        duplicate: 0.2,
+        shuffle: true,
+        rng: SimRng::seed_from_u64(12),
+    };
+    for _ in 0..40 {
+        net.measure_random(&mut rng, 8);
+        net.round(&mut ch, 8);
+    }
+    net.restart(5);
+    for _ in 0..1500 {
+        net.round(&mut ch, 8);
+    }
+    net.check_exact();
+}
+
+#[test]
+fn duplicates_and_stale_items_change_nothing() {
+    let graph = crate::map::patrol_graph::test_graphs::chain(4);
+    let mk = |r| DistributedGbp::new(&graph, r, 2, GbpParams::default(), plain()).unwrap();
+    let (mut a, mut b) = (mk(0), mk(1));
+    // Robot 0 owns nodes 0, 1 and the factor of edge 1–2; robot 1 owns nodes 2 and 3.
+    b.record_own(3, 0.5, 10.0).unwrap();
+    a.record_own(1, 0.7, 10.0).unwrap();
+    a.record_own(3, 0.7, 10.0).unwrap();
+    a.update(LOCAL);
+    let (hello, first) = a.take_items(100, 0);
+    assert!(hello);
+    a.record_own(1, 0.9, 10.0).unwrap();
+    a.record_own(3, 0.9, 10.0).unwrap();
+    a.update(LOCAL);
+    let (hello, second) = a.take_items(100, 0);
+    assert!(!hello);
+    let kinds = |items: &[GbpItem]| {
+        items
+            .iter()
+            .filter(|i| matches!(i, GbpItem::Unary { .. } | GbpItem::ToVariable { .. }))
+            .count()
+    };
+    assert_eq!((kinds(&first), kinds(&second)), (2, 2));
+    let s = |step, seq| Stamp { step, seq };
+    // The factor at node 3, the message into node 2 and robot 0's beliefs of nodes 0 and 1.
+    let t = b.on_items(&graph, 0, s(2, 1), false, &second);
+    assert_eq!((t.accepted, t.refused, second.len()), (4, 0, 4));
+    b.update(LOCAL);
+    // The older message arrives late, and the newer one again: neither changes anything (a
+    // copy that never saw them iterates to the same bits).
+    let mut control = b.clone();
+    let late = b.on_items(&graph, 0, s(1, 0), false, &first);
+    let dup = b.on_items(&graph, 0, s(2, 1), false, &second);
+    assert_eq!((late.accepted, late.stale), (0, first.len() as u64));
+    assert_eq!((dup.accepted, dup.stale), (0, 4));
+    b.update(LOCAL);
+    control.update(LOCAL);
+    let est = |p: &DistributedGbp| (0..4).map(|i| p.estimate(i)).collect::<Vec<Estimate>>();
+    assert_eq!(est(&b), est(&control));
+    assert_eq!(b.rows_at(3), vec![(0, 2, 20.0, 16.0), (1, 1, 10.0, 5.0)]);
+}
+
+#[test]
+fn items_that_cannot_be_right_are_refused_not_applied() {
+    let graph = crate::map::patrol_graph::test_graphs::chain(4);
+    let mut b = DistributedGbp::new(&graph, 1, 2, GbpParams::default(), plain()).unwrap();
+    let st = Stamp { step: 1, seq: 0 };
+    let bad = [
+        GbpItem::Unary {
+            node: 99,
+            count: 1,
+            prec: 1.0,
+            sum: 0.5,
+        },
+        GbpItem::Unary {
+            node: 3,
+            count: 1,
+            prec: f64::NAN,
+            sum: 0.5,
+        },
+        GbpItem::Unary {
+            node: 3,
+            count: 0,
+            prec: 1.0,
+            sum: 0.5,
+        },
+        // Robot 0 does not own node 2, so it cannot speak for its belief.
+        GbpItem::Belief {
+            node: 2,
+            eta: 1.0,
+            lam: 1.0,
+        },
+        // Edge 99 does not exist; node 0 is not an end of edge 2 (2–3).
+        GbpItem::ToVariable {
+            edge: 99,
+            node: 2,
+            eta: 0.0,
+            lam: 1.0,
+        },
+        GbpItem::ToFactor {
+            edge: 2,
+            node: 0,
+            eta: 0.0,
+            lam: 1.0,
+        },
+        GbpItem::ToVariable {
+            edge: 1,
+            node: 2,
+            eta: 0.0,
+            lam: -1.0,
+        },
+    ];
+    let t = b.on_items(&graph, 0, st, false, &bad);
+    assert_eq!(t.refused, bad.len() as u64);
+    assert!(b.rows_at(3).is_empty());
+    // A sender outside the team: everything refused.
+    let t = b.on_items(&graph, 7, st, false, &bad[..1]);
+    assert_eq!(t.refused, 1);
+    for i in 0..4 {
+        assert_eq!(b.estimate(i), Estimate::Unknown);
+    }
+}
+
+#[test]
+fn learned_models_and_robust_kernels_are_refused() {
+    let graph = crate::map::patrol_graph::test_graphs::chain(4);
+    let auto = FitSettings {
+        calibration: crate::estimate::Calibration::Auto,
+        ..plain()
+    };
+    let robust = FitSettings {
+        robust: RobustKernel::Huber { k: 1.345 },
+        ..plain()
+    };
+    for fit in [auto, robust] {
+        let e = DistributedGbp::new(&graph, 0, 2, GbpParams::default(), fit).unwrap_err();
+        assert!(matches!(e, DistributedError::UnsupportedFit(_)), "{e}");
+    }
+}

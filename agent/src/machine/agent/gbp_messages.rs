@@ -1,0 +1,90 @@
+//! The agent's GBP messages in fusion mode `gbp` (see [`super::super::gbp_mode`]): what it
+//! sends at an announcement and what it does with a peer's. A child of `agent` so it sees
+//! the agent's fields; kept apart so the replica's path reads as it did.
+
+use super::Agent;
+use crate::estimate::distributed::Stamp;
+use crate::estimate::{Entry, means};
+use crate::wire::{Envelope, GbpItem, Header, Payload};
+
+impl Agent {
+    /// A peer's GBP message (mode `gbp`): applied to the distributed state, which iterates
+    /// its patch; the measurement factors of owned nodes also go into the table (the
+    /// baselines and the ledger read it).
+    pub(super) fn on_gbp(&mut self, header: &Header, hello: bool, items: &[GbpItem]) {
+        let Some(g) = self.gbp_mode.as_mut() else {
+            return;
+        };
+        let stamp = Stamp {
+            step: header.step,
+            seq: header.seq,
+        };
+        let (tally, iterations) = g.on_message(
+            self.ctx.graph(),
+            header.sender,
+            stamp,
+            hello,
+            items,
+            self.params.schedule,
+        );
+        self.counters.entries_refused += tally.refused;
+        self.counters.gbp_iterations += u64::from(iterations);
+        if iterations > 0 {
+            g.estimates_into(&mut self.gbp_estimates);
+        }
+        let me = self.params.id;
+        let nodes = self.fusion.table().nodes();
+        let sender = usize::from(header.sender);
+        for item in items {
+            let GbpItem::Unary {
+                node,
+                count,
+                prec,
+                sum,
+            } = *item
+            else {
+                continue;
+            };
+            let node = usize::from(node);
+            if node >= nodes || g.state.ownership().owner_of_node(node) != me {
+                continue;
+            }
+            let entry = Entry {
+                count,
+                prec_sum: prec,
+                weighted_sum: sum,
+                sq_sum: 0.0,
+                pose_var_sum: 0.0,
+                stamp: u64::from(count),
+            };
+            // Refused entries were counted by the tally already.
+            if let Ok(m) = self.fusion.merge_one(sender, node, &entry)
+                && m.new_measurements > 0
+            {
+                self.counters.measurements_learned += m.new_measurements;
+                let table = self.fusion.table();
+                self.simple[node] = means::simple_mean_at(table, node);
+                self.weighted[node] = means::visit_weighted_mean_at(table, node);
+            }
+        }
+        self.note_fusion_size();
+    }
+
+    pub(super) fn note_fusion_size(&mut self) {
+        let b = self.fusion_state_bytes() as u64;
+        self.counters.peak_fusion_bytes = self.counters.peak_fusion_bytes.max(b);
+    }
+
+    /// Mode `gbp`: the GBP messages due now (nothing in replica mode).
+    pub(super) fn send_gbp(&mut self, step: u64, out: &mut Vec<Envelope>) {
+        let Some(g) = self.gbp_mode.as_mut() else {
+            return;
+        };
+        let before = g.items_sent;
+        let messages = g.outgoing();
+        self.counters.gbp_items_sent += g.items_sent - before;
+        for (hello, items) in messages {
+            self.send(step, Payload::Gbp { hello, items }, out);
+        }
+    }
+}

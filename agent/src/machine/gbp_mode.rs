@@ -1,0 +1,86 @@
+//! The agent's side of fusion mode `gbp`: its [`DistributedGbp`] state, what it sends at an
+//! announcement (the items due plus a small refresh, chunked into bounded messages) and what
+//! it does with a peer's GBP message. The replica-side bookkeeping (its own row, and the rows
+//! of the nodes it owns, for the baselines and the ledger) stays in the agent.
+
+use crate::estimate::distributed::{DistributedError, DistributedGbp, ItemTally, Stamp};
+use crate::estimate::{Estimate, FitSettings, GbpParams, Schedule};
+use crate::map::PatrolGraph;
+use crate::wire::{GBP_ITEMS_PER_MESSAGE, GbpItem};
+
+/// GBP messages one announcement may send at most (each up to [`GBP_ITEMS_PER_MESSAGE`]).
+pub const GBP_MESSAGES_PER_ANNOUNCEMENT: usize = 2;
+
+/// Items resent round-robin at each announcement whatever their state: what repairs loss
+/// (there is no acknowledgement). A robot's own slots number about `nodes / team` beliefs
+/// plus its cut edges and visited nodes, so on cumberland with 8 robots every slot is
+/// refreshed within a few announcements.
+pub const GBP_REFRESH_PER_ANNOUNCEMENT: usize = 16;
+
+#[derive(Debug, Clone)]
+pub(crate) struct GbpMode {
+    pub state: DistributedGbp,
+    pub items_sent: u64,
+    pub tally: ItemTally,
+}
+
+impl GbpMode {
+    pub fn new(
+        graph: &PatrolGraph,
+        me: u16,
+        team: usize,
+        params: GbpParams,
+        fit: FitSettings,
+    ) -> Result<GbpMode, DistributedError> {
+        Ok(GbpMode {
+            state: DistributedGbp::new(graph, me, team, params, fit)?,
+            items_sent: 0,
+            tally: ItemTally::default(),
+        })
+    }
+
+    /// The messages of one announcement, as `(hello, items)` per message (hello on the first).
+    pub fn outgoing(&mut self) -> Vec<(bool, Vec<GbpItem>)> {
+        let cap = GBP_MESSAGES_PER_ANNOUNCEMENT * GBP_ITEMS_PER_MESSAGE;
+        let (hello, items) = self.state.take_items(
+            cap - GBP_REFRESH_PER_ANNOUNCEMENT,
+            GBP_REFRESH_PER_ANNOUNCEMENT,
+        );
+        self.items_sent += items.len() as u64;
+        let mut out: Vec<(bool, Vec<GbpItem>)> = items
+            .chunks(GBP_ITEMS_PER_MESSAGE)
+            .map(|c| (false, c.to_vec()))
+            .collect();
+        match out.first_mut() {
+            Some(first) => first.0 = hello,
+            None if hello => out.push((true, Vec::new())),
+            None => {}
+        }
+        out
+    }
+
+    /// A peer's GBP message: applied, then this robot's patch iterated under `schedule`
+    /// (when anything changed). Returns the tally and the iterations run.
+    pub fn on_message(
+        &mut self,
+        graph: &PatrolGraph,
+        sender: u16,
+        stamp: Stamp,
+        hello: bool,
+        items: &[GbpItem],
+        schedule: Schedule,
+    ) -> (ItemTally, u32) {
+        let tally = self.state.on_items(graph, sender, stamp, hello, items);
+        self.tally.add(tally);
+        let iterations = if tally.accepted > 0 {
+            self.state.update(schedule).iterations
+        } else {
+            0
+        };
+        (tally, iterations)
+    }
+
+    pub fn estimates_into(&self, out: &mut [Estimate]) {
+        self.state.estimates_into(out);
+    }
+}

@@ -1,0 +1,135 @@
+//! The messages of the distributed-GBP fusion mode ([`crate::estimate::distributed`]): what
+//! crosses the radio along a factor–variable edge whose two ends live on different robots,
+//! plus the owners' beliefs every robot ranks from.
+//!
+//! Every item is canonical `(η, Λ)` (a unary factor is its own message: `(S, P)`), and every
+//! item is *soft state*: the receiver replaces what it held under the same key, never adds.
+//! So a duplicate is harmless (it replaces a value by itself), a lost item leaves the previous
+//! one in place, and a reordered stale item is refused by its version: the measurement count
+//! for a unary factor (it only grows, like the replica's entries), the sender's `(step, seq)`
+//! header stamp for everything else (a restarted robot resumes at a later step).
+
+use serde::{Deserialize, Serialize};
+
+/// One GBP message. `node` and `edge` are patrol-graph ids (nodes fit u16: checked by the
+/// agent; edges are u32 because a graph may have more edges than nodes).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum GbpItem {
+    /// The sender's measurement factor at `node`, to the node's owner: `count` readings with
+    /// total precision `prec` and `Σ p z` = `sum`. Latest-wins by `count`.
+    Unary {
+        node: u16,
+        count: u32,
+        prec: f64,
+        sum: f64,
+    },
+    /// Variable → factor: the belief of `node` (owned by the sender) without the message of
+    /// edge factor `edge`, to the robot holding that factor.
+    ToFactor {
+        edge: u32,
+        node: u16,
+        eta: f64,
+        lam: f64,
+    },
+    /// Factor → variable: edge factor `edge` (held by the sender) to its end `node`, owned by
+    /// another robot.
+    ToVariable {
+        edge: u32,
+        node: u16,
+        eta: f64,
+        lam: f64,
+    },
+    /// The owner's belief of `node`, for every robot's ranking (not a factor–variable
+    /// message: nothing is computed from it but the receiver's estimate of that node).
+    Belief { node: u16, eta: f64, lam: f64 },
+}
+
+/// Items per message. A worst-case item encodes to 25 bytes (tag, u32 and u16 varints, two
+/// f64) and the worst-case header plus payload tag, flag and length to 40, so
+/// 40 + 162 × 25 = 4090 ≤ [`super::MAX_MESSAGE_BYTES`] (a unit test encodes that worst case,
+/// and that one item more does not fit).
+pub const GBP_ITEMS_PER_MESSAGE: usize = 162;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::wire::{Envelope, Header, Payload, decode, encode};
+
+    fn worst_header() -> Header {
+        Header {
+            version: u16::MAX,
+            run_id: u64::MAX,
+            sender: u16::MAX,
+            seq: u64::MAX,
+            step: u64::MAX,
+        }
+    }
+
+    fn env(items: Vec<GbpItem>) -> Envelope {
+        Envelope {
+            header: worst_header(),
+            payload: Payload::Gbp { hello: true, items },
+        }
+    }
+
+    #[test]
+    fn worst_case_message_fits_the_bound() {
+        let worst = [
+            GbpItem::Unary {
+                node: u16::MAX,
+                count: u32::MAX,
+                prec: f64::MAX,
+                sum: f64::MIN,
+            },
+            GbpItem::ToFactor {
+                edge: u32::MAX,
+                node: u16::MAX,
+                eta: f64::MIN,
+                lam: f64::MAX,
+            },
+            GbpItem::ToVariable {
+                edge: u32::MAX,
+                node: u16::MAX,
+                eta: f64::MIN,
+                lam: f64::MAX,
+            },
+        ];
+        for item in worst {
+            assert!(encode(&env(vec![item; GBP_ITEMS_PER_MESSAGE])).is_ok());
+            assert!(
+                encode(&env(vec![item; GBP_ITEMS_PER_MESSAGE + 1])).is_err(),
+                "the item cap is not the largest that fits"
+            );
+        }
+    }
+
+    #[test]
+    fn round_trip_and_malformed_bytes_are_errors() {
+        let mut e = env(vec![
+            GbpItem::Belief {
+                node: 3,
+                eta: 1.5,
+                lam: 2.0,
+            },
+            GbpItem::ToVariable {
+                edge: 7,
+                node: 4,
+                eta: -0.5,
+                lam: 0.25,
+            },
+        ]);
+        e.header.version = crate::wire::PROTOCOL_VERSION;
+        e.header.run_id = 9;
+        let bytes = encode(&e).unwrap();
+        assert_eq!(decode(&bytes, 9).unwrap(), e);
+        for cut in 0..bytes.len() {
+            assert!(decode(&bytes[..cut], 9).is_err(), "prefix {cut} decoded");
+        }
+        // An unknown item tag is malformed, not a panic.
+        let mut bad = bytes.clone();
+        // The last item is tag, edge 7 and node 4 (one byte each), then two f64.
+        let tag_at = bytes.len() - 19;
+        bad[tag_at] = 9;
+        assert!(decode(&bad, 9).is_err());
+    }
+}

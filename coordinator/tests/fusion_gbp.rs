@@ -1,0 +1,92 @@
+//! Fusion mode `gbp` in the in-process swarm: robots exchange GBP messages through the world's
+//! channel model. On the ideal channel, once the patrol stops and the settle phase has let the
+//! messages run, every robot's means equal the exact solve of *all* measurements (to 1e-6),
+//! also after a robot was killed and restarted from its journal; the ledger, checked against
+//! the robots that must hold each measurement, loses nothing; a learned κ is refused.
+
+use swarmrank_coordinator::config::{FusionMode, KappaSetting, RunConfig};
+use swarmrank_coordinator::run::{NoTrace, RunReport, Swarm, resolve};
+use swarmrank_sim_world::faults::parse_fault_flag;
+
+fn config(map: &str, agents: usize, steps: u64, faults: &[&str]) -> RunConfig {
+    let mut c = RunConfig {
+        map: map.into(),
+        agents,
+        steps,
+        ..RunConfig::default()
+    };
+    c.estimators.fusion = FusionMode::Gbp;
+    c.estimators.smoothness_kappa = KappaSetting::Fixed(450.0);
+    c.consensus.stop_at_consensus = false;
+    c.consensus.series_every = 0;
+    c.faults = faults
+        .iter()
+        .map(|f| parse_fault_flag(f).expect("valid flag"))
+        .collect();
+    c.validate().expect("valid config");
+    c
+}
+
+/// Runs to the end and the settle phase, then reports as of after settling.
+fn settled(c: &RunConfig) -> (RunReport, RunReport) {
+    let mut swarm = Swarm::new(resolve(c).expect("resolves")).expect("swarm");
+    let at_stop = swarm.run_to_end(&mut NoTrace, |_| {}).expect("runs");
+    (at_stop, swarm.report())
+}
+
+fn assert_exact(r: &RunReport, what: &str) {
+    let f = &r.fusion;
+    assert_eq!(f.mode, FusionMode::Gbp);
+    let err = f.max_abs_error_vs_centralised.expect("some node known");
+    assert!(err <= 1e-6, "{what}: max |mean - exact| = {err:e}");
+    assert_eq!(f.kendall_vs_centralised_min, Some(1.0), "{what}");
+    let l = r.ledger.as_ref().expect("ledger");
+    assert!(l.measurements_taken > 0);
+    assert_eq!(l.measurements_lost, 0, "{what}: {l:?}");
+}
+
+#[test]
+fn cumberland_settles_on_the_centralised_solve_also_after_a_restart() {
+    let (at_stop, settled_r) = settled(&config("cumberland", 8, 600, &[]));
+    assert!(at_stop.fusion.bytes_per_robot_step_mean > 0.0);
+    assert!(at_stop.fusion.peak_state_bytes_per_robot > 0);
+    assert_exact(&settled_r, "cumberland");
+
+    let faults = ["kill:3@200", "restart:3@260"];
+    let (_, r) = settled(&config("cumberland", 8, 600, &faults));
+    assert_exact(&r, "cumberland, robot 3 restarted");
+}
+
+#[test]
+fn broughton_with_a_larger_team_settles_on_the_centralised_solve() {
+    let (_, r) = settled(&config(
+        "broughton",
+        20,
+        800,
+        &["kill:0@300", "restart:0@400"],
+    ));
+    assert_exact(&r, "broughton");
+}
+
+#[test]
+fn a_learned_kappa_or_a_robust_kernel_is_refused_with_gbp() {
+    let mut c = config("cumberland", 8, 100, &[]);
+    c.estimators.smoothness_kappa = KappaSetting::default();
+    let e = c.validate().expect_err("auto κ refused").to_string();
+    assert!(e.contains("fixed `estimators.smoothness_kappa`"), "{e}");
+    let mut c = config("cumberland", 8, 100, &[]);
+    c.estimators.robust = swarmrank_coordinator::config::RobustName::Huber;
+    let e = c.validate().expect_err("kernel refused").to_string();
+    assert!(e.contains("robust"), "{e}");
+}
+
+#[test]
+fn replica_runs_report_their_fusion_figures_too() {
+    let mut c = config("cumberland", 8, 400, &[]);
+    c.estimators.fusion = FusionMode::Replica;
+    let (at_stop, _) = settled(&c);
+    let f = &at_stop.fusion;
+    assert_eq!(f.mode, FusionMode::Replica);
+    assert!(f.bytes_per_robot_step_mean > 0.0 && f.bytes_per_robot_step_max > 0.0);
+    assert!(f.kendall_vs_centralised_mean.is_some());
+}
