@@ -28,14 +28,14 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use rover_common::config::{BridgeFile, peers_text, rover_tls};
-use swarmrank_agent::transport::zenoh::ZenohTls;
-use swarmrank_agent::transport::zenoh::certs::SwarmCa;
 use rover_common::emulated::start_rover;
 use rover_common::procs::agent_bin;
 use rover_common::swarm::{Swarm, per_node};
 use rover_common::{ROVERS, SWARM_KEY_HEX, VISITS_PER_NODE, checks};
 use swarmrank_agent::map::embedded;
 use swarmrank_agent::transport::supervise::shm_files;
+use swarmrank_agent::transport::zenoh::ZenohTls;
+use swarmrank_agent::transport::zenoh::certs::SwarmCa;
 use swarmrank_hardware::emulation::MockRosbridge;
 use swarmrank_sim_world::field::{RssiField, RssiFieldParams};
 

@@ -26,9 +26,9 @@ pub const CALIBRATION_DRAWS: usize = 2000;
 pub const CALIBRATION_SEED: u64 = 0x5157_4152_4d52_4e4b;
 /// Smallest σ used for the inverse-variance precision (see [`resolve_with_sigma`]).
 pub const SIGMA_FLOOR: f64 = 1e-3;
-/// Table entries an agent resends per announcement when peers' digests show they lack them
-/// (two envelopes of the wire bound at most).
-pub const ANTI_ENTROPY_CAP: usize = 128;
+/// Table entries an agent resends per announcement (see
+/// [`swarmrank_agent::machine::params::DEFAULT_ANTI_ENTROPY_CAP`]).
+pub const ANTI_ENTROPY_CAP: usize = swarmrank_agent::machine::params::DEFAULT_ANTI_ENTROPY_CAP;
 
 /// A run ready to start.
 pub struct ResolvedRun {
@@ -184,6 +184,7 @@ pub fn resolve_with_sigma(config: &RunConfig, sigma: Option<f64>) -> Result<Reso
             relay_cap: 64,
             anti_entropy_every: config.anti_entropy_period(),
             anti_entropy_cap: ANTI_ENTROPY_CAP,
+            fusion: config.estimators.fusion,
         })
         .collect();
     let mut warnings = bundle.warnings.clone();

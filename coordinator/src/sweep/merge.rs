@@ -15,7 +15,9 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use super::experiment::{Condition, Experiment};
-use super::runner::{SweepOutcome, collect, job_keys, jobs, part_path, parts_dir};
+use super::runner::{
+    SweepOutcome, collect, fusion_part_path, job_keys, jobs, part_path, parts_dir,
+};
 use super::shard::Shard;
 use super::shard_manifest::{MANIFEST_FILE, ShardManifest};
 
@@ -292,13 +294,13 @@ pub fn merge_shards(dirs: &[PathBuf], out: &Path) -> Result<(Experiment, SweepOu
         .collect::<Result<_, _>>()?;
     let parts = parts_dir(out);
     std::fs::create_dir_all(&parts).with_context(|| format!("creating {}", parts.display()))?;
-    for (key, src) in keys.iter().zip(&from) {
-        let dest = part_path(&parts, key);
-        // Whole, like a sweep's own parts: a killed merge leaves no half part behind.
-        let tmp = dest.with_extension("csv.tmp");
-        std::fs::copy(src, &tmp)
-            .with_context(|| format!("copying {} to {}", src.display(), tmp.display()))?;
-        std::fs::rename(&tmp, &dest).with_context(|| format!("saving {}", dest.display()))?;
+    for ((key, src), dir) in keys.iter().zip(&from).zip(&plan.sources) {
+        // The fusion figures first, as a sweep writes them: a part implies its fusion file.
+        let fusion = fusion_part_path(&parts_dir(dir), key);
+        if fusion.is_file() {
+            copy_whole(&fusion, &fusion_part_path(&parts, key))?;
+        }
+        copy_whole(src, &part_path(&parts, key))?;
     }
     let rows = collect(&plan.conditions, &plan.jobs, &parts, out)?;
     let outcome = SweepOutcome {
@@ -307,6 +309,15 @@ pub fn merge_shards(dirs: &[PathBuf], out: &Path) -> Result<(Experiment, SweepOu
         skipped: plan.jobs.len(),
     };
     Ok((plan.experiment, outcome))
+}
+
+/// Copies `src` to `dest` whole, like a sweep's own parts: a killed merge leaves no half file.
+fn copy_whole(src: &Path, dest: &Path) -> Result<()> {
+    let tmp = dest.with_extension("csv.tmp");
+    std::fs::copy(src, &tmp)
+        .with_context(|| format!("copying {} to {}", src.display(), tmp.display()))?;
+    std::fs::rename(&tmp, dest).with_context(|| format!("saving {}", dest.display()))?;
+    Ok(())
 }
 
 #[cfg(test)]

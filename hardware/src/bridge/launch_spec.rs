@@ -18,6 +18,7 @@
 
 use swarmrank_agent::estimate::{GbpParams, Schedule};
 use swarmrank_agent::machine::AgentParams;
+use swarmrank_agent::machine::params::DEFAULT_ANTI_ENTROPY_CAP;
 use swarmrank_agent::map::PatrolGraph;
 use swarmrank_agent::patrol::{PatrolKind, PatrolParams};
 use swarmrank_agent::transport::spec::{ClockMode, LaunchSpec, WorldSpec};
@@ -88,9 +89,10 @@ pub fn launch_spec(config: &BridgeConfig, graph: &PatrolGraph) -> Result<LaunchS
         relay_cap: 64,
         // Rovers' links are never ideal (a peer not connected yet, a cut, a lease lost):
         // digests let peers resend what a rover missed. Every 2 steps (a bridge's agent
-        // steps once per arrival); the cap is the simulation's (coordinator ANTI_ENTROPY_CAP).
+        // steps once per arrival), at most the simulation's resend cap per announcement.
         anti_entropy_every: 2,
-        anti_entropy_cap: 128,
+        anti_entropy_cap: DEFAULT_ANTI_ENTROPY_CAP,
+        fusion: Default::default(),
     };
     Ok(LaunchSpec {
         run_id: id,
