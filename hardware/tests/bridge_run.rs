@@ -13,7 +13,10 @@ use std::time::{Duration, Instant};
 
 use serialport::SerialPort;
 use swarmrank_agent::map::embedded;
-use swarmrank_agent::transport::supervise::{is_management_file, remove_shm_files, shm_files};
+use swarmrank_agent::transport::supervise::{
+    is_management_file, process_running as alive, remove_shm_files,
+    running_children as children_of, shm_files,
+};
 use swarmrank_hardware::emulation::{
     FakeXbee, FakeXbeeConfig, MockRosbridge, MockRosbridgeConfig, SharedPosition, pty_pair,
 };
@@ -31,34 +34,6 @@ fn agent_bin() -> PathBuf {
         p.display()
     );
     p
-}
-
-fn alive(pid: u32) -> bool {
-    std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|stat| {
-        stat.rsplit_once(')')
-            .and_then(|(_, rest)| rest.split_whitespace().next())
-            .is_some_and(|s| s != "Z" && s != "X")
-    })
-}
-
-fn children_of(parent: u32) -> Vec<u32> {
-    let mut out = Vec::new();
-    for e in std::fs::read_dir("/proc").into_iter().flatten().flatten() {
-        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
-            continue;
-        };
-        let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
-            continue;
-        };
-        let ppid = stat
-            .rsplit_once(')')
-            .and_then(|(_, r)| r.split_whitespace().nth(1))
-            .and_then(|p| p.parse::<u32>().ok());
-        if ppid == Some(parent) && alive(pid) {
-            out.push(pid);
-        }
-    }
-    out
 }
 
 fn signal(pid: u32, sig: i32) {

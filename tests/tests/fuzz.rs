@@ -26,6 +26,7 @@ mod fuzz {
 use fuzz::harness::fuzz;
 use fuzz::{config, csv, harness, maps, wire};
 use proptest::prelude::*;
+use swarmrank_agent::estimate::plausible_reading;
 use swarmrank_agent::machine::{Agent, EstimatorKind};
 use swarmrank_agent::map::{
     GraphFormat, parse_graph, parse_initial_poses, parse_map_meta, parse_pgm,
@@ -354,7 +355,7 @@ fn fuzz_measurements_csv() {
                         prop_assert!(w[0].step.unwrap_or(0) <= w[1].step.unwrap_or(0));
                     }
                     for m in rows {
-                        prop_assert!(m.node < nodes && m.value.is_finite());
+                        prop_assert!(m.node < nodes && plausible_reading(m.value));
                         prop_assert!(m.robot <= usize::from(u16::MAX));
                     }
                 }

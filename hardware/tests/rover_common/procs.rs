@@ -21,35 +21,10 @@ pub fn agent_bin() -> PathBuf {
     p
 }
 
-/// A process that exists and is not a zombie.
-pub fn alive(pid: u32) -> bool {
-    std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|stat| {
-        stat.rsplit_once(')')
-            .and_then(|(_, rest)| rest.split_whitespace().next())
-            .is_some_and(|s| s != "Z" && s != "X")
-    })
-}
-
-/// Live children of `parent`.
-pub fn children_of(parent: u32) -> Vec<u32> {
-    let mut out = Vec::new();
-    for e in std::fs::read_dir("/proc").into_iter().flatten().flatten() {
-        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
-            continue;
-        };
-        let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
-            continue;
-        };
-        let ppid = stat
-            .rsplit_once(')')
-            .and_then(|(_, r)| r.split_whitespace().nth(1))
-            .and_then(|p| p.parse::<u32>().ok());
-        if ppid == Some(parent) && alive(pid) {
-            out.push(pid);
-        }
-    }
-    out
-}
+/// A process that runs (not a zombie), and the running children of a process.
+pub use swarmrank_agent::transport::supervise::{
+    process_running as alive, running_children as children_of,
+};
 
 pub fn signal(pid: u32, sig: i32) {
     swarmrank_agent::transport::supervise::signal(pid, sig);
