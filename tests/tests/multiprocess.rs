@@ -12,6 +12,7 @@ use multiprocess_support::{
 use swarmrank_agent::transport::Transport;
 use swarmrank_agent::transport::iox::{IoxEndpoint, SwarmQos, make_config, names};
 use swarmrank_agent::transport::memory::LinkRole;
+use swarmrank_agent::transport::supervise::remove_shm_files;
 use swarmrank_agent::wire::{Envelope, Header, PROTOCOL_VERSION, Payload, encode};
 
 const LIMIT: Duration = Duration::from_secs(120);
@@ -200,7 +201,15 @@ fn malformed_bytes_from_a_peer_are_dropped_and_counted() {
     );
     assert!(rj["launch"]["world"]["summary"]["frames_dropped"].as_u64() > Some(0));
     assert!(swarm.await_no_survivors(Duration::from_secs(5)).is_empty());
-    assert_eq!(leftover_shm(&p), Vec::<String>::new());
+    // The rogue node (this test's own) was alive when the coordinator finished, so the
+    // coordinator rightly left the prefix to it: exactly the prefix's management file remains,
+    // nothing of the run's services, and this test removes what its node kept.
+    let left = leftover_shm(&p);
+    assert!(
+        left.len() == 1 && left[0].ends_with(".global_mgmt"),
+        "more than the prefix's management file is left: {left:?}"
+    );
+    remove_shm_files(&p);
 }
 
 /// `run` and `launch --lockstep` under fault plans combined with a lossy channel: the same
