@@ -1,10 +1,13 @@
 //! Faults of the multi-process swarm: signals to the coordinator, SIGKILL of the coordinator
 //! and of one agent. Every test checks that no process and no shared-memory file of its run
-//! remains (iceoryx2's per-prefix management file aside, removed on teardown).
+//! remains, iceoryx2's per-prefix management file included (the coordinator removes its
+//! prefix once every process of the run is gone).
 
 mod multiprocess_support;
 
 use std::time::Duration;
+
+use swarmrank_agent::transport::supervise::is_management_file;
 
 /// SIGSTOP (Linux).
 const SIGSTOP: i32 = 19;
@@ -78,8 +81,12 @@ fn sigkill_of_the_coordinator_ends_the_children_and_the_next_launch_cleans_up() 
         Vec::<u32>::new(),
         "children outlived their coordinator: {kids:?}"
     );
-    // The coordinator's node died with it: its resources are stale now.
-    let stale = leftover_shm(&p);
+    // The coordinator's node died with it: its resources are stale now (the prefix's
+    // management file is no node's resource).
+    let stale: Vec<String> = leftover_shm(&p)
+        .into_iter()
+        .filter(|f| !is_management_file(f))
+        .collect();
     let mut next = Swarm::launch(&p, &["--steps", "50", "--no-stop-at-consensus"]);
     assert!(next.wait(LIMIT).success());
     let rj = next.run_json();
