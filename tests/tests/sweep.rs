@@ -52,9 +52,11 @@ fn resumed_sweep_skips_finished_runs() {
     let first = run_sweep(&exp, &opts).unwrap();
     let full = std::fs::read(dir.path().join("runs.csv")).unwrap();
     // Lose two runs, as if the sweep had been killed before them.
+    // One part per run (beside it the run's `.fusion.csv`, written first: a part implies it).
     let parts: Vec<_> = std::fs::read_dir(dir.path().join("parts"))
         .unwrap()
         .map(|e| e.unwrap().path())
+        .filter(|p| !p.to_string_lossy().ends_with(".fusion.csv"))
         .collect();
     assert_eq!(parts.len(), 8);
     let mut sorted = parts.clone();
@@ -135,7 +137,11 @@ loss = [0.0, 1.0]
     let csv = std::fs::read_to_string(dir.path().join("runs.csv")).unwrap();
     let header = csv.lines().next().unwrap();
     assert!(
-        header.ends_with(",loss,range_m,pose_sigma_m,attribution,scenario"),
+        header.ends_with(
+            ",loss,range_m,pose_sigma_m,attribution,scenario,fusion,bytes_per_robot_step_mean,\
+             bytes_per_robot_step_max,peak_state_bytes_per_robot,gbp_iterations_per_robot,\
+             max_abs_error_vs_centralised,kendall_vs_centralised_mean,kendall_vs_centralised_min"
+        ),
         "{header}"
     );
     assert!(

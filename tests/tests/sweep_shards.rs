@@ -96,7 +96,16 @@ fn three_shards_merge_into_the_unsharded_sweep_and_bad_sets_are_refused() {
             "misorder=0.3,loss=0.5,seed=8",
         ])
     );
-    let parts = |d: &Path| std::fs::read_dir(d.join("parts")).expect("parts").count();
+    // Runs per shard: one part each (its `.fusion.csv` beside it is not counted).
+    let parts = |d: &Path| {
+        std::fs::read_dir(d.join("parts"))
+            .expect("parts")
+            .filter(|e| {
+                !e.as_ref()
+                    .is_ok_and(|e| e.file_name().to_string_lossy().ends_with(".fusion.csv"))
+            })
+            .count()
+    };
     assert_eq!(
         [parts(&shard(0)), parts(&shard(1)), parts(&shard(2))],
         [3, 3, 2]
@@ -114,7 +123,11 @@ fn three_shards_merge_into_the_unsharded_sweep_and_bad_sets_are_refused() {
         names,
         ["comms-loss.png", "figure3.png", "runs.csv", "summary.csv"]
     );
-    assert_eq!(a.len(), 4 + 8, "four outputs and eight part files");
+    assert_eq!(
+        a.len(),
+        4 + 2 * 8,
+        "four outputs and eight runs' part and fusion files"
+    );
     assert_eq!(a.keys().collect::<Vec<_>>(), b.keys().collect::<Vec<_>>());
     for (name, bytes) in &a {
         assert!(
