@@ -144,11 +144,12 @@ loss = [0.0, 1.0]
         ),
         "{header}"
     );
-    assert!(
-        csv.lines()
-            .nth(1)
-            .unwrap()
-            .ends_with(",0.0,,0.0,pose-aware,"),
+    let names: Vec<&str> = header.split(',').collect();
+    let at = names.iter().position(|&n| n == "loss").unwrap();
+    let row: Vec<&str> = csv.lines().nth(1).unwrap().split(',').collect();
+    assert_eq!(
+        row[at..at + 6],
+        ["0.0", "", "0.0", "pose-aware", "", "replica"],
         "{csv}"
     );
 }
