@@ -18,7 +18,7 @@ use crate::map::NodeId;
 use crate::patrol::{PatrolContext, PatrolStrategy, make_strategy};
 use crate::rng::{SimRng, Stream, rng_for};
 use crate::wire::{
-    DropCounters, Envelope, Header, PROTOCOL_VERSION, Payload, WireEntry, decode, encode,
+    DropCounters, Envelope, Header, PROTOCOL_VERSION, Payload, WireEntry, decode, encoded_len,
 };
 
 /// The estimators every agent computes on the same data.
@@ -513,7 +513,7 @@ impl Agent {
     pub(super) fn send(&mut self, step: u64, payload: Payload, out: &mut Vec<Envelope>) {
         let header = self.header(step);
         let env = Envelope { header, payload };
-        self.counters.bytes_sent += encode(&env).map_or(0, |b| b.len() as u64);
+        self.counters.bytes_sent += encoded_len(&env).map_or(0, |n| n as u64);
         self.counters.messages_sent += 1;
         out.push(env);
     }

@@ -33,6 +33,13 @@ pub fn encode(msg: &Envelope) -> Result<Vec<u8>, EncodeError> {
     Ok(bytes)
 }
 
+/// The length [`encode`] would give `msg`, without building the bytes (a counter of bytes
+/// sent pays no second encoding on the agent's send path); `None` where `encode` fails.
+pub fn encoded_len(msg: &Envelope) -> Option<usize> {
+    let n = postcard::serialize_with_flavor(msg, postcard::ser_flavors::Size::default()).ok()?;
+    (n <= MAX_MESSAGE_BYTES).then_some(n)
+}
+
 /// Decodes and checks the header against the receiver's run. Trailing bytes are malformed.
 pub fn decode(bytes: &[u8], run_id: u64) -> Result<Envelope, DecodeError> {
     if bytes.len() > MAX_MESSAGE_BYTES {
@@ -87,6 +94,12 @@ impl DropCounters {
 mod tests {
     use super::super::message::{Header, Payload, WireEntry};
     use super::*;
+
+    #[test]
+    fn encoded_len_is_the_length_of_the_encoding() {
+        let env = sample();
+        assert_eq!(encoded_len(&env), Some(encode(&env).unwrap().len()));
+    }
 
     fn sample() -> Envelope {
         Envelope {
