@@ -100,30 +100,7 @@ enum Command {
     },
     /// Relay one TCP link, shaped (delay, jitter, loss as retransmission waits), until
     /// SIGINT/SIGTERM; sockets live in the namespace it runs in (`ip netns exec`).
-    Shape {
-        /// Where the connecting side connects.
-        #[arg(long)]
-        listen: std::net::SocketAddr,
-        /// Where each connection is relayed to.
-        #[arg(long)]
-        to: std::net::SocketAddr,
-        #[arg(long, default_value_t = 0)]
-        delay_ms: u64,
-        /// Half-width of the uniform jitter.
-        #[arg(long, default_value_t = 0)]
-        jitter_ms: u64,
-        /// Probability per relayed chunk of one emulated retransmission, in [0, 1).
-        #[arg(long, default_value_t = 0.0)]
-        loss: f64,
-        /// Retransmission timeout a "lost" chunk waits (doubling on each further loss).
-        #[arg(long, default_value_t = 200)]
-        rto_ms: u64,
-        #[arg(long, default_value_t = 7)]
-        seed: u64,
-        /// This link's random stream in the seed.
-        #[arg(long, default_value_t = 0)]
-        link: u32,
-    },
+    Shape(shape::ShapeArgs),
 }
 
 fn read_input(file: &str) -> Result<Vec<u8>> {
@@ -266,25 +243,7 @@ fn main() -> Result<()> {
             trial_dir,
             state_dir,
         }),
-        Command::Shape {
-            listen,
-            to,
-            delay_ms,
-            jitter_ms,
-            loss,
-            rto_ms,
-            seed,
-            link,
-        } => shape::shape(&shape::ShapeArgs {
-            listen,
-            to,
-            delay_ms,
-            jitter_ms,
-            loss,
-            rto_ms,
-            seed,
-            link,
-        }),
+        Command::Shape(args) => shape::shape(&args),
         Command::ExampleConfig => {
             let text = BridgeConfig::example_toml();
             if text.is_empty() {

@@ -11,14 +11,29 @@ use swarmrank_agent::transport::supervise;
 use swarmrank_hardware::emulation::link_shaper::{Relay, RelayConfig, ShapeParams};
 
 /// Options of `shape`.
+#[derive(clap::Args, Debug)]
 pub struct ShapeArgs {
+    /// Where the connecting side connects.
+    #[arg(long)]
     pub listen: SocketAddr,
+    /// Where each connection is relayed to.
+    #[arg(long)]
     pub to: SocketAddr,
+    #[arg(long, default_value_t = 0)]
     pub delay_ms: u64,
+    /// Half-width of the uniform jitter.
+    #[arg(long, default_value_t = 0)]
     pub jitter_ms: u64,
+    /// Probability per relayed chunk of one emulated retransmission, in [0, 1).
+    #[arg(long, default_value_t = 0.0)]
     pub loss: f64,
+    /// Retransmission timeout a "lost" chunk waits (doubling on each further loss).
+    #[arg(long, default_value_t = 200)]
     pub rto_ms: u64,
+    #[arg(long, default_value_t = 7)]
     pub seed: u64,
+    /// This link's random stream in the seed.
+    #[arg(long, default_value_t = 0)]
     pub link: u32,
 }
 
