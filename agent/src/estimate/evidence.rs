@@ -16,11 +16,11 @@
 //! The maximum is found by golden-section search over `ln κ` inside a bracket the caller
 //! chooses (the clamp that keeps a handful of readings from sending κ to 0 or ∞); the search is
 //! a fixed sequence of evaluations, so equal data give bit-identical κ on every robot. Each
-//! evaluation is a dense Cholesky per component, O(m³): about a millisecond for broughton's
-//! 163 nodes, which is why callers re-estimate at a bounded rate.
+//! evaluation is a banded LDLᵀ per component ([`super::component_system`]), O(m b²); callers
+//! still re-estimate at a bounded rate (a search is a dozen or more evaluations).
 
-use nalgebra::DMatrix;
-
+use super::band_order::BandOrder;
+use super::component_system::ComponentSystem;
 use super::model::{EdgePrecision, GbpParams};
 use crate::map::PatrolGraph;
 
@@ -41,6 +41,8 @@ pub struct KappaFit {
 struct Systems {
     members: Vec<Vec<usize>>,
     edges: Vec<Vec<(usize, usize, f64)>>,
+    /// Each component's RCM order: the pattern is the same at every κ.
+    orders: Vec<BandOrder>,
 }
 
 fn systems(graph: &PatrolGraph, model: EdgePrecision, unaries: &[(f64, f64)]) -> Option<Systems> {
@@ -77,41 +79,39 @@ fn systems(graph: &PatrolGraph, model: EdgePrecision, unaries: &[(f64, f64)]) ->
             .map(|(x, _)| x)
             .collect()
     }
+    let members = keep(members, &measured);
+    let edges = keep(edges, &measured);
+    let orders = members
+        .iter()
+        .zip(&edges)
+        .map(|(m, e)| ComponentSystem::order(m.len(), e))
+        .collect();
     Some(Systems {
-        members: keep(members, &measured),
-        edges: keep(edges, &measured),
+        members,
+        edges,
+        orders,
     })
 }
 
 /// The profile log evidence at `kappa`, or `None` if a system is not positive definite.
 fn log_evidence(sys: &Systems, unaries: &[(f64, f64)], kappa: f64) -> Option<f64> {
     let mut total = 0.0;
-    for (nodes, edges) in sys.members.iter().zip(&sys.edges) {
+    for ((nodes, edges), order) in sys.members.iter().zip(&sys.edges).zip(&sys.orders) {
         let m = nodes.len();
-        let mut a = DMatrix::<f64>::zeros(m, m);
-        let mut rhs = nalgebra::DVector::<f64>::zeros(m);
-        for (k, &i) in nodes.iter().enumerate() {
+        let mut precision = Vec::with_capacity(m);
+        let mut rhs = Vec::with_capacity(m);
+        for &i in nodes {
             let (p, s) = unaries.get(i).copied().unwrap_or((0.0, 0.0));
-            a[(k, k)] += p;
-            rhs[k] = s;
+            precision.push(p);
+            rhs.push(s);
         }
-        for &(p, q, b) in edges {
-            let w = kappa * b;
-            a[(p, p)] += w;
-            a[(q, q)] += w;
-            a[(p, q)] -= w;
-            a[(q, p)] -= w;
-        }
-        let chol = a.cholesky()?;
-        let log_det: f64 = 2.0
-            * chol
-                .l_dirty()
-                .diagonal()
-                .iter()
-                .map(|d| d.ln())
-                .sum::<f64>();
-        let mu = chol.solve(&rhs);
-        total += 0.5 * (m as f64 - 1.0) * kappa.ln() - 0.5 * log_det + 0.5 * rhs.dot(&mu);
+        let weighted: Vec<(usize, usize, f64)> =
+            edges.iter().map(|&(p, q, b)| (p, q, kappa * b)).collect();
+        let sys = ComponentSystem::factor_in(order.clone(), &precision, &weighted)?;
+        let log_det = sys.log_det();
+        let mu = sys.solve(&rhs);
+        let quad: f64 = rhs.iter().zip(&mu).map(|(s, x)| s * x).sum();
+        total += 0.5 * (m as f64 - 1.0) * kappa.ln() - 0.5 * log_det + 0.5 * quad;
     }
     total.is_finite().then_some(total)
 }

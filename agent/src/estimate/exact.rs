@@ -1,14 +1,14 @@
 //! Exact posterior of the patrol-graph model by a direct solve (gbp.md §3): the test oracle
 //! for GBP and an estimator in its own right on small graphs.
 //!
-//! `(L_w + diag P) x = S` is solved per connected component with a dense Cholesky
-//! factorisation (nalgebra); exact marginal variances are the diagonal of the inverse. A
-//! component without any measured node has a singular system (the Laplacian's null space is
-//! its indicator vector): every node in it is [`Estimate::Unknown`]. Cost is O(m³) per
-//! component of m nodes, fine for the shipped maps (≤ a few hundred nodes), not for 10⁴.
+//! `(L_w + diag P) x = S` is solved per connected component by a banded LDLᵀ in RCM order
+//! ([`super::component_system`]); exact marginal variances are the diagonal of the inverse
+//! (Takahashi). A component without any measured node has a singular system (the Laplacian's
+//! null space is its indicator vector): every node in it is [`Estimate::Unknown`]. Cost is
+//! O(m b²) per component of m nodes and RCM bandwidth b: microseconds on the shipped maps, a
+//! fraction of a second on a 100 × 100 grid (b ≈ 100).
 
-use nalgebra::{DMatrix, DVector};
-
+use super::component_system::ComponentSystem;
 use super::model::{GbpParams, ModelError, check_unary};
 use super::value::Estimate;
 use crate::map::PatrolGraph;
@@ -39,35 +39,25 @@ pub fn exact_solve(
         local[i] = members[c].len();
         members[c].push(i);
     }
+    let mut edges: Vec<Vec<(usize, usize, f64)>> = vec![Vec::new(); components];
+    for (e, edge) in graph.edges().iter().enumerate() {
+        if edge.a != edge.b {
+            edges[label[edge.a]].push((local[edge.a], local[edge.b], weights[e]));
+        }
+    }
     let mut out = vec![Estimate::Unknown; n];
-    for (c, nodes) in members.iter().enumerate() {
+    for (c, (nodes, edges)) in members.iter().zip(&edges).enumerate() {
         if !nodes.iter().any(|&i| unaries[i].0 > 0.0) {
             continue;
         }
-        let m = nodes.len();
-        let mut a = DMatrix::<f64>::zeros(m, m);
-        let mut rhs = DVector::<f64>::zeros(m);
-        for (k, &i) in nodes.iter().enumerate() {
-            a[(k, k)] += unaries[i].0;
-            rhs[k] = unaries[i].1;
-        }
-        for (e, edge) in graph.edges().iter().enumerate() {
-            if edge.a == edge.b || label[edge.a] != c {
-                continue;
-            }
-            let (p, q, w) = (local[edge.a], local[edge.b], weights[e]);
-            a[(p, p)] += w;
-            a[(q, q)] += w;
-            a[(p, q)] -= w;
-            a[(q, p)] -= w;
-        }
-        let chol = a
-            .cholesky()
+        let precision: Vec<f64> = nodes.iter().map(|&i| unaries[i].0).collect();
+        let rhs: Vec<f64> = nodes.iter().map(|&i| unaries[i].1).collect();
+        let sys = ComponentSystem::factor(nodes.len(), &precision, edges)
             .ok_or(ModelError::NotPositiveDefinite { component: c })?;
-        let x = chol.solve(&rhs);
-        let inv = chol.inverse();
+        let x = sys.solve(&rhs);
+        let var = sys.inverse_diagonal();
         for (k, &i) in nodes.iter().enumerate() {
-            let (mean, var) = (x[k], inv[(k, k)]);
+            let (mean, var) = (x[k], var[k]);
             out[i] = if mean.is_finite() && var.is_finite() && var > 0.0 {
                 Estimate::Known { mean, var }
             } else {

@@ -5,6 +5,8 @@
 //! * [`model`]: the scalar patrol-graph model's parameters (κ, damping, edge precision).
 //! * [`gbp`]: Gaussian belief propagation on the patrol graph (the paper's estimator).
 //! * [`exact`]: the exact posterior by a direct solve (test oracle).
+//! * [`band_order`], [`banded`], [`component_system`]: the banded LDLᵀ the exact solve and the
+//!   κ evidence factor the model's system with.
 //! * [`means`]: the non-spatial baselines (simple and visit-weighted means).
 //! * [`kappa`]: the variogram (moment) estimate of κ.
 //! * [`evidence`]: the type-II maximum-likelihood estimate of κ.
@@ -20,7 +22,10 @@
 //! * [`precision`]: how a measurement's σ becomes its precision (the caller's choice).
 //! * [`value`]: [`Estimate`], Unknown or Known { mean, var }.
 
+pub mod band_order;
+pub mod banded;
 pub mod choice;
+pub mod component_system;
 pub mod distributed;
 pub mod evidence;
 pub mod exact;
