@@ -113,22 +113,28 @@ impl Fusion {
         self.gbp.run(schedule)
     }
 
-    /// Node `node`'s factor `(P, S)` under the current model.
+    /// Node `node`'s factor `(P, S)` under the current model: the one GBP holds, which every
+    /// change to the table or the model keeps equal to [`ModelFit::unary`] (see the module
+    /// header). Reading it back is O(1); recomputing it is O(robots), and a replica asked for
+    /// every node's factor at every step (telemetry, the exact solve) made that O(robots ×
+    /// nodes) per robot per step: at 512 robots half a run's time.
     pub fn unary(&self, node: NodeId) -> (f64, f64) {
-        self.fit.unary(&self.table, node)
+        self.gbp.unary(node)
     }
 
     /// Every node's factor, into `out` (no allocation).
     pub fn model_unaries_into(&self, out: &mut [(f64, f64)]) {
-        for (i, o) in out.iter_mut().enumerate().take(self.table.nodes()) {
-            *o = self.fit.unary(&self.table, i);
+        for (i, o) in out.iter_mut().enumerate().take(self.gbp.node_count()) {
+            *o = self.gbp.unary(i);
         }
     }
 
     /// Every node's factor: with [`ModelFit::params`], the model whose exact solve is GBP's
     /// oracle.
     pub fn model_unaries(&self) -> Vec<(f64, f64)> {
-        self.fit.unaries(&self.table)
+        (0..self.gbp.node_count())
+            .map(|i| self.gbp.unary(i))
+            .collect()
     }
 
     /// The exact posterior of the current model.
