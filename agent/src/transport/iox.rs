@@ -135,6 +135,10 @@ impl SwarmQos {
         let batch = agents * 2 * (MAX_MESSAGE_BYTES + 8) + 256;
         let reply = 2 * (MAX_MESSAGE_BYTES + 8) + telemetry + 256;
         let record = agents * (telemetry + 64) + agents * 64 + 256;
+        // At the stop an agent sends its whole table (team × nodes counts, in chunks) and its
+        // final account at once; the overflow policy drops the oldest, so the queue holds
+        // them all (from 512 agents on broughton a table is more than 32 chunks).
+        let table_frames = (agents * nodes).div_ceil(super::table_chunks::chunk_len(nodes)) + 8;
         SwarmQos {
             // One frame per step, answered before the next: 16 is ample.
             down: LinkQos {
@@ -144,12 +148,13 @@ impl SwarmQos {
                 buffer: 16,
                 max_frame: batch,
             },
-            // At most one reply (+ one telemetry frame in realtime) per agent per step.
+            // At most one reply (+ one telemetry frame in realtime) per agent per step; the
+            // table at the stop.
             up: LinkQos {
                 max_publishers: agents + s,
                 max_subscribers: 1 + s,
                 max_nodes: nodes_all,
-                buffer: 32,
+                buffer: table_frames.max(32),
                 max_frame: reply,
             },
             // Realtime: two envelopes per arrival; peers drain at every wake-up.

@@ -31,9 +31,11 @@ pub struct LaunchArgs {
     /// Lockstep only: at most HZ steps per second (to watch a run; results unchanged).
     #[arg(long, value_name = "HZ", conflicts_with = "realtime")]
     pub pace: Option<f64>,
-    /// Lockstep: close a step after this long even if an agent has not answered.
-    #[arg(long, default_value_t = 2000)]
-    pub step_timeout_ms: u64,
+    /// Lockstep: close a step once no awaited reply came for this long (default: 2000, or
+    /// 50 per agent in bigger swarms: hundreds of agents sharing a few cores all finish a
+    /// heavy step at about the same time, long after it opened).
+    #[arg(long, value_name = "MS")]
+    pub step_timeout_ms: Option<u64>,
     /// iceoryx2 prefix of this run (default: a fresh `swarmrank_<pid>_<n>_`).
     #[arg(long)]
     pub iox_prefix: Option<String>,
@@ -60,7 +62,10 @@ pub fn run(args: LaunchArgs) -> Result<()> {
         Some(hz) if hz > 0.0 && hz.is_finite() => ClockMode::Realtime { hz },
         Some(hz) => bail!("--realtime needs a positive rate, got {hz}"),
         None => ClockMode::Lockstep {
-            step_timeout_ms: args.step_timeout_ms.max(1),
+            step_timeout_ms: args
+                .step_timeout_ms
+                .unwrap_or_else(|| default_step_timeout_ms(cfg.agents))
+                .max(1),
             pace_hz: args.pace,
         },
     };
@@ -161,4 +166,10 @@ fn fault_line(info: &crate::launch::report::LaunchInfo) -> Option<String> {
             String::new()
         },
     ))
+}
+
+/// The lockstep step timeout when none is given: a liveness guard (an agent that died is
+/// detected by its exit, not by this), so generous in big swarms.
+pub fn default_step_timeout_ms(agents: usize) -> u64 {
+    (50 * agents as u64).max(2000)
 }

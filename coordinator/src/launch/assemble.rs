@@ -105,6 +105,7 @@ impl Assembly<'_> {
             stop: s.stop_reason.unwrap_or(LaunchStop::Unknown),
             problems: Vec::new(),
             wall_s: wall,
+            startup_s: stepping_s.map(|s| (wall - s).max(0.0)),
             steps_per_s: stepping_s
                 .filter(|s| *s > 0.0)
                 .map(|s| report.steps_run as f64 / s),

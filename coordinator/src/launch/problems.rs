@@ -3,6 +3,8 @@
 //! Planned faults are the experiment, not problems; an agent that died or went silent on its
 //! own, a ledger that could not be checked or records that never arrived are.
 
+use swarmrank_agent::transport::spec::ClockMode;
+
 use crate::exit::Exit;
 use crate::run::RunReport;
 
@@ -23,12 +25,24 @@ pub fn problems(info: &LaunchInfo, report: &RunReport) -> Vec<String> {
                 a.id
             ));
         }
-        if a.alive_at_end && a.stats.is_none() && info.stop != LaunchStop::WorldDied {
-            out.push(format!(
-                "agent {} gave no final account (stopped from outside or unresponsive)",
-                a.id
-            ));
-        }
+    }
+    // One line for them all: a swarm that never started has a thousand of them.
+    let silent: Vec<String> = info
+        .agents
+        .iter()
+        .filter(|a| a.alive_at_end && a.stats.is_none() && info.stop != LaunchStop::WorldDied)
+        .map(|a| a.id.to_string())
+        .collect();
+    match silent.len() {
+        0 => {}
+        1 => out.push(format!(
+            "agent {} gave no final account (stopped from outside or unresponsive)",
+            silent[0]
+        )),
+        _ => out.push(format!(
+            "agents {} gave no final account (stopped from outside or unresponsive)",
+            list(&silent)
+        )),
     }
     let ledger_sent = info
         .world
@@ -51,6 +65,14 @@ pub fn problems(info: &LaunchInfo, report: &RunReport) -> Vec<String> {
             )
         });
     }
+    if let Some(n) = lockstep_timeouts(info) {
+        out.push(format!(
+            "{n} lockstep steps closed at the step timeout ({} ms without a reply) with a live \
+             agent's reply missing: the run is not the reproducible one (raise \
+             --step-timeout-ms)",
+            step_timeout_ms(info).unwrap_or_default()
+        ));
+    }
     if info.records_missing > 0 {
         out.push(format!(
             "{} step records never reached the coordinator",
@@ -70,6 +92,24 @@ pub fn problems(info: &LaunchInfo, report: &RunReport) -> Vec<String> {
         _ => {}
     }
     out
+}
+
+fn step_timeout_ms(info: &LaunchInfo) -> Option<u64> {
+    match info.clock_mode {
+        ClockMode::Lockstep {
+            step_timeout_ms, ..
+        } => Some(step_timeout_ms),
+        _ => None,
+    }
+}
+
+/// Lockstep steps that closed without a reply (realtime steps close at their tick by design).
+/// An agent killed from outside is detected and stops being awaited, so what remains is a
+/// live agent that did not answer in time: busy, stopped from outside or hung.
+fn lockstep_timeouts(info: &LaunchInfo) -> Option<u64> {
+    step_timeout_ms(info)?;
+    let n = info.world.summary.as_ref()?.step_timeouts;
+    (n > 0).then_some(n)
 }
 
 /// At most ten ids, then how many more.

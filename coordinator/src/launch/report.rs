@@ -93,6 +93,9 @@ pub struct LaunchInfo {
     /// What went wrong outside the plan (empty: a clean run); see `problems.rs`.
     pub problems: Vec<String>,
     pub wall_s: f64,
+    /// From the launch's start until every process was ready (spawning and connecting the
+    /// swarm: most of a big swarm's wall time); `None` if it never was.
+    pub startup_s: Option<f64>,
     /// Steps per second from the world's start of stepping to the end.
     pub steps_per_s: Option<f64>,
     pub world: WorldProcess,

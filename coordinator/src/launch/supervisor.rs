@@ -37,8 +37,11 @@ const STOP_GRACE: Duration = Duration::from_millis(500);
 const FINISH_GRACE: Duration = Duration::from_secs(30);
 /// After `Done`: how long the children get to exit before SIGTERM, then SIGKILL.
 const EXIT_GRACE: Duration = Duration::from_millis(200);
-/// Start-up: every agent must have said hello by then.
+/// Start-up: every agent must have said hello by then, plus [`READY_PER_AGENT`] each (1 024
+/// processes starting on two cores take over a minute; the world's own wait for hellos
+/// follows their progress).
 const READY_TIMEOUT: Duration = Duration::from_secs(60);
+const READY_PER_AGENT: Duration = Duration::from_millis(150);
 
 /// What supervision saw, for the report.
 pub struct Supervisor {
@@ -275,7 +278,8 @@ impl Supervisor {
         if self.world_failed.is_some() || self.done.is_some() {
             return true;
         }
-        if !self.ready && self.spawned.elapsed() > READY_TIMEOUT {
+        let ready_by = READY_TIMEOUT + READY_PER_AGENT * self.finals.len() as u32;
+        if !self.ready && self.spawned.elapsed() > ready_by {
             self.stop_reason.get_or_insert(LaunchStop::StartTimeout);
             return true;
         }

@@ -267,7 +267,7 @@ impl Swarm {
                 Output::Agent(input) => {
                     let (agent, step) = (input.agent, input.step);
                     if let Some(reply) = self.feed(input) {
-                        self.core.handle_reply(agent, step, reply);
+                        self.core.handle_reply(0, agent, step, reply);
                     }
                 }
                 Output::Step(event) if event.settle => {}

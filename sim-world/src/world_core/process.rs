@@ -49,8 +49,14 @@ pub struct Parked {
 }
 
 impl WorldCore {
-    /// Agent `a`'s reply for `step`.
-    pub fn handle_reply(&mut self, a: usize, step: u64, reply: Reply) -> ReplyFate {
+    /// Agent `a`'s reply for `step`, at `now`.
+    ///
+    /// A reply to the open step also pushes the step's deadline to `now` + the step timeout:
+    /// the timeout is a liveness guard (no awaited reply for that long), not a bound on the
+    /// whole step. Hundreds of agents on two cores answer one after another for seconds, and
+    /// a fixed deadline from the step's opening closed steps on agents that were alive and
+    /// busy, which a lockstep run must never do.
+    pub fn handle_reply(&mut self, now: u64, a: usize, step: u64, reply: Reply) -> ReplyFate {
         if a >= self.n || !matches!(self.procs[a], Process::Alive) {
             return ReplyFate::Ignored;
         }
@@ -62,6 +68,9 @@ impl WorldCore {
             && open.replies[a].is_none()
         {
             open.replies[a] = Some(reply);
+            open.deadline = open
+                .deadline
+                .max(now.saturating_add(self.cfg.step_timeout_ns));
             self.try_close();
             return ReplyFate::Taken;
         }

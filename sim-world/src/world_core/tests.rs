@@ -98,7 +98,7 @@ fn drive(c: &mut WorldCore, silent: &[usize], log: &mut Log) {
                         out: vec![marker(a, step)],
                     };
                     log.inputs.push(input);
-                    c.handle_reply(a, step, reply);
+                    c.handle_reply(0, a, step, reply);
                 } else {
                     log.inputs.push(input);
                 }
@@ -146,7 +146,7 @@ fn step_zero_starts_everyone_and_waits_for_every_reply() {
     }
     for a in 0..N {
         assert!(!c.is_closed());
-        c.handle_reply(a, 0, Reply::default());
+        c.handle_reply(0, a, 0, Reply::default());
     }
     assert!(c.is_closed());
     assert!(matches!(c.poll(), Some(Output::Step(ev)) if ev.step == 0 && !ev.positions.is_empty()));
@@ -203,6 +203,7 @@ fn an_unanswered_arrival_parks_the_robot_is_resent_and_a_late_reply_applies() {
     assert_eq!(c.counters().resends, 1);
     // The late reply sets the target and its envelope goes out as sent now.
     let fate = c.handle_reply(
+        0,
         1,
         parked_at,
         Reply {
@@ -215,7 +216,7 @@ fn an_unanswered_arrival_parks_the_robot_is_resent_and_a_late_reply_applies() {
     assert_eq!(c.counters().late_replies_applied, 1);
     // A second copy of the same reply is ignored.
     assert_eq!(
-        c.handle_reply(1, parked_at, Reply::default()),
+        c.handle_reply(0, 1, parked_at, Reply::default()),
         ReplyFate::Ignored
     );
 }
@@ -371,6 +372,34 @@ fn a_step_times_out_on_the_fake_clock_only() {
         panic!("the step closed")
     };
     assert_eq!(ev.missing, vec![0, 1, 2, 3]);
+    assert_eq!(c.counters().step_timeouts, 1);
+}
+
+#[test]
+fn each_reply_pushes_the_deadline_so_busy_agents_are_waited_for() {
+    let mut c = core(&[], CommsConfig::default());
+    let _ = std::iter::from_fn(|| c.poll()).count();
+    // Agents 0..3 answer the start one after another, each just before the deadline.
+    for a in 0..N - 1 {
+        let now = (a as u64 + 1) * (TIMEOUT - 1);
+        c.handle_timeout(now);
+        assert!(!c.is_closed(), "agent {a} answered in time");
+        assert_eq!(
+            c.handle_reply(now, a, 0, Reply::default()),
+            ReplyFate::Taken
+        );
+        assert_eq!(c.poll_timeout(), Some(now + TIMEOUT));
+    }
+    // The last agent stays silent: the step closes one timeout after the last reply.
+    let last = (N as u64 - 1) * (TIMEOUT - 1);
+    c.handle_timeout(last + TIMEOUT - 1);
+    assert!(!c.is_closed());
+    c.handle_timeout(last + TIMEOUT);
+    assert!(c.is_closed());
+    let Some(Output::Step(ev)) = c.poll() else {
+        panic!("the step closed")
+    };
+    assert_eq!(ev.missing, vec![N - 1]);
     assert_eq!(c.counters().step_timeouts, 1);
 }
 

@@ -218,9 +218,12 @@ impl Stepper {
         }
     }
 
-    /// Waits for every agent's hello; false if stopped first.
+    /// Waits for every agent's hello, for as long as hellos keep coming (HELLO_TIMEOUT
+    /// without a new one ends it: a thousand agents starting on two cores take minutes); false
+    /// if stopped first.
     fn await_hellos<T: Transport>(&mut self, t: &mut T) -> Result<bool> {
-        let deadline = Instant::now() + HELLO_TIMEOUT;
+        let mut deadline = Instant::now() + HELLO_TIMEOUT;
+        let mut said = 0;
         loop {
             self.drain(t)?;
             if self.stop.is_some() {
@@ -230,10 +233,14 @@ impl Stepper {
                 return Ok(true);
             }
             let now = Instant::now();
+            let count = self.hello.iter().filter(|h| **h).count();
+            if count > said {
+                said = count;
+                deadline = now + HELLO_TIMEOUT;
+            }
             anyhow::ensure!(
                 now < deadline,
-                "only {} of {} agents said hello within {:?}",
-                self.hello.iter().filter(|h| **h).count(),
+                "only {count} of {} agents said hello, none in the last {:?}",
                 self.n,
                 HELLO_TIMEOUT
             );

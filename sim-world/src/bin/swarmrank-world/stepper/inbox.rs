@@ -5,7 +5,7 @@
 use anyhow::{Context, Result};
 use swarmrank_agent::transport::frames::{Bytes, FromAgent, ToWorld, decode_frame};
 use swarmrank_agent::transport::table_chunks::TableAssembly;
-use swarmrank_agent::transport::{LinkId, Received, Transport};
+use swarmrank_agent::transport::{LinkId, Received, Transport, monotonic_ns};
 use swarmrank_agent::wire::{Envelope, decode};
 use swarmrank_sim_world::world_core::Reply;
 
@@ -163,7 +163,8 @@ impl Stepper {
     ) {
         let alive = self.core.exists(a);
         let out = self.decode_out(out);
-        self.core.handle_reply(a, step, Reply { next, out });
+        self.core
+            .handle_reply(monotonic_ns(), a, step, Reply { next, out });
         if !alive {
             // A killed incarnation's last words (or a dead agent's): not reported.
             return;
