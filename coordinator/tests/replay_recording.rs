@@ -13,7 +13,7 @@ use swarmrank_coordinator::measurements::{pooled_sigma, read_measurements};
 use swarmrank_coordinator::observe::WatchOptions;
 use swarmrank_coordinator::replay::recording::load_recording;
 use swarmrank_coordinator::replay::{EstimatorSet, resolve_sigma};
-use swarmrank_record::{McapRecorder, Recording, read_recording};
+use swarmrank_record::{McapRecorder, Recording, ValueUnit, read_recording};
 
 /// Runs a short simulation into `dir/run` with its recording at `dir/run.mcap`.
 fn record(dir: &Path) -> (PathBuf, PathBuf) {
@@ -84,14 +84,15 @@ fn conversion_is_visits_csv(mcap: &Path, visits: &[Vec<String>]) {
     assert!(trial.measurements.windows(2).all(|w| w[0].t_s <= w[1].t_s));
     // The truth comes from the scene, which is JSON: it must come back bit for bit (the
     // record crate parses with serde_json's `float_roundtrip`).
+    let truth = trial.truth.as_ref().expect("a simulated run has its truth");
     for (m, row) in trial.measurements.iter().zip(visits) {
         let t: f64 = row[4].parse().expect("true_value");
         assert_eq!(
-            trial.truth[m.node].to_bits(),
+            truth[m.node].to_bits(),
             t.to_bits(),
             "truth at node {}: {} vs {t}",
             m.node,
-            trial.truth[m.node]
+            truth[m.node]
         );
     }
 }
@@ -198,4 +199,83 @@ fn a_file_that_is_not_mcap_is_refused_naming_it() {
     let missing = tmp.path().join("missing.mcap");
     let e = error_of(&missing, &tmp.path().join("out"));
     assert!(e.contains("missing.mcap"), "{e}");
+}
+
+/// The sim recording turned into what a rover records: RSSI in dBm (an affine map of the
+/// severity), no truth in the scene; and the survey of that field, `node,rssi_dbm`.
+fn as_rover(rec: &Recording, path: &Path, survey: &Path) {
+    let dbm = |v: f64| -90.0 + 40.0 * v;
+    let mut rover = rec.clone();
+    rover.scene.unit = ValueUnit::Dbm;
+    let mut text = String::from("node,rssi_dbm\n");
+    for n in &mut rover.scene.nodes {
+        text.push_str(&format!("{},{}\n", n.id, dbm(n.truth)));
+        n.truth = f64::NAN;
+    }
+    std::fs::write(survey, text).expect("survey");
+    for v in rover.frames.iter_mut().flat_map(|f| &mut f.visits) {
+        v.value = dbm(v.value);
+        v.truth = f64::NAN;
+    }
+    rewrite(path, &rover, true);
+}
+
+/// A rover's recording (dBm, no truth) replays against a survey and stays in dBm: its
+/// values are the recorded ones, the outputs say `dBm`; a simulated run's say `severity`;
+/// without a survey it is refused, and so is a replay mixing the two units.
+#[test]
+fn a_rover_recording_replays_in_dbm_against_a_survey() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let (_, mcap) = record(tmp.path());
+    let rec = read_recording(&mcap).expect("reads");
+    let (rover, survey) = (tmp.path().join("rover.mcap"), tmp.path().join("survey.csv"));
+    as_rover(&rec, &rover, &survey);
+
+    let trial = load_recording(&rover).expect("loads");
+    assert_eq!(trial.unit, ValueUnit::Dbm);
+    assert!(trial.truth.is_none());
+    let sim = load_recording(&mcap).expect("loads");
+    assert_eq!(sim.unit, ValueUnit::Severity);
+    assert_eq!(trial.measurements.len(), sim.measurements.len());
+    for (r, s) in trial.measurements.iter().zip(&sim.measurements) {
+        assert_eq!(r.value, -90.0 + 40.0 * s.value, "kept in dBm as recorded");
+    }
+
+    let e = error_of(&rover, &tmp.path().join("o1"));
+    assert!(
+        e.contains("rover.mcap") && e.contains("--truth") && e.contains("dBm"),
+        "{e}"
+    );
+
+    let mut args = ReplayArgs::new(vec![rover.clone()], tmp.path().join("o2"));
+    args.truth = Some(survey.clone());
+    let r = &replay(&args).expect("replays")[0];
+    assert_eq!(r.unit, ValueUnit::Dbm);
+    assert!(r.sigma > 1.0, "σ in dB, not severity: {}", r.sigma);
+    let unit_column = |out: &Path| -> Vec<String> {
+        csv_rows(&out.join("replay.csv"))
+            .iter()
+            .map(|row| row.last().expect("cells").clone())
+            .collect()
+    };
+    assert!(
+        unit_column(&tmp.path().join("o2"))
+            .iter()
+            .all(|u| u == "dBm")
+    );
+    assert!(tmp.path().join("o2/replay.png").is_file());
+
+    let mut args = ReplayArgs::new(vec![mcap.clone()], tmp.path().join("o3"));
+    args.no_figure = true;
+    assert_eq!(replay(&args).expect("replays")[0].unit, ValueUnit::Severity);
+    assert!(
+        unit_column(&tmp.path().join("o3"))
+            .iter()
+            .all(|u| u == "severity")
+    );
+
+    let mut args = ReplayArgs::new(vec![mcap, rover], tmp.path().join("o4"));
+    args.truth = Some(survey);
+    let e = format!("{:#}", replay(&args).expect_err("mixed units"));
+    assert!(e.contains("severity") && e.contains("dBm"), "{e}");
 }

@@ -210,13 +210,27 @@ pub fn robot_pose(r: &RobotPose, log_time_ns: u64) -> PoseInFrame {
     }
 }
 
-/// The nodes coloured by one estimator's collective estimate (the truth's colour range).
+/// The nodes coloured by one estimator's collective estimate, on the truth's colour range
+/// `truth`; without a truth (a rover's recording, in dBm) on the estimate's own range, so
+/// RSSI values are not all clamped to one end of a [0, 1] ramp.
 pub fn estimate_scene(
     scene: &Scene,
     est: &EstimatorFrame,
-    (lo, hi): (f64, f64),
+    truth: (f64, f64),
     log_time_ns: u64,
 ) -> SceneUpdate {
+    let (lo, hi) = if truth.0 <= truth.1 {
+        truth
+    } else {
+        est.collective
+            .mean
+            .iter()
+            .flatten()
+            .filter(|m| m.is_finite())
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &m| {
+                (lo.min(m), hi.max(m))
+            })
+    };
     let spheres = scene
         .nodes
         .iter()

@@ -9,6 +9,45 @@ use serde::{Deserialize, Serialize};
 /// Bumped when a field changes meaning; a recording of another version is refused.
 pub const FRAME_FORMAT: u32 = 1;
 
+/// What the measured values are: a simulated run's severity, or a rover's RSSI.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum ValueUnit {
+    /// The simulation's severity of the hidden emitter, in [0, 1] (no physical unit).
+    #[default]
+    #[serde(rename = "severity")]
+    Severity,
+    /// Received signal strength in dBm (a rover's XBee RSSI, as in its `measurements.csv`).
+    #[serde(rename = "dBm")]
+    Dbm,
+}
+
+impl ValueUnit {
+    /// How a value is labelled (`severity`, `dBm`).
+    pub fn label(self) -> &'static str {
+        match self {
+            ValueUnit::Severity => "severity",
+            ValueUnit::Dbm => "dBm",
+        }
+    }
+
+    /// The unit of a squared difference (an MSE): `severity²`, `dBm²` (as trial outputs
+    /// have always labelled it).
+    pub fn squared(self) -> &'static str {
+        match self {
+            ValueUnit::Severity => "severity²",
+            ValueUnit::Dbm => "dBm²",
+        }
+    }
+
+    /// The unit of a difference or a standard deviation: `severity`, `dB`.
+    pub fn difference(self) -> &'static str {
+        match self {
+            ValueUnit::Severity => "severity",
+            ValueUnit::Dbm => "dB",
+        }
+    }
+}
+
 /// Everything that does not change during a run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Scene {
@@ -21,6 +60,10 @@ pub struct Scene {
     pub steps: u64,
     /// Recording time of one step (log times are `step × step_period_ns`; no wall clock).
     pub step_period_ns: u64,
+    /// The unit of the measured values, the truth and the estimates. Recordings made before
+    /// the field existed are all of simulated runs: severity.
+    #[serde(default)]
+    pub unit: ValueUnit,
     /// Estimator names in frame order (`simple`, `weighted`, `gbp`).
     pub estimators: Vec<String>,
     /// Patrol nodes in id order, positions in metres (map frame), with the true severity.

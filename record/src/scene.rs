@@ -3,7 +3,7 @@
 use swarmrank_agent::machine::EstimatorKind;
 use swarmrank_agent::map::MapBundle;
 
-use crate::frame::{FRAME_FORMAT, MapImage, Scene, SceneNode};
+use crate::frame::{FRAME_FORMAT, MapImage, Scene, SceneNode, ValueUnit};
 
 /// What a scene needs beyond the map.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -13,6 +13,8 @@ pub struct SceneParams {
     /// The step limit (0: none, a rover patrols until stopped).
     pub steps: u64,
     pub step_period_ns: u64,
+    /// What the measured values are.
+    pub unit: ValueUnit,
 }
 
 /// The scene of `bundle` with node `i`'s true severity `truth(i)` (NaN where unknown).
@@ -26,6 +28,7 @@ pub fn scene_of_map(bundle: &MapBundle, truth: impl Fn(usize) -> f64, p: ScenePa
         robots: id(p.robots),
         steps: p.steps,
         step_period_ns: p.step_period_ns,
+        unit: p.unit,
         estimators: EstimatorKind::ALL
             .iter()
             .map(|k| k.as_str().to_string())

@@ -6,7 +6,7 @@ use std::io::Cursor;
 use swarmrank_agent::estimate::Estimate;
 use swarmrank_record::{
     EventFrame, EventLevel, FRAME_FORMAT, MapImage, McapRecorder, MetricsFrame, RobotPose, Scene,
-    SceneNode, StepFrame, VisitFrame, estimator_frame, parse_recording, topics,
+    SceneNode, StepFrame, ValueUnit, VisitFrame, estimator_frame, parse_recording, topics,
 };
 
 fn scene() -> Scene {
@@ -17,6 +17,7 @@ fn scene() -> Scene {
         robots: 2,
         steps: 10,
         step_period_ns: 1_000_000_000,
+        unit: ValueUnit::Severity,
         estimators: vec!["simple".into(), "gbp".into()],
         nodes: (0..3)
             .map(|i| SceneNode {

@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use swarmrank_agent::map::files;
 use swarmrank_hardware::trial::{TrialReader, read_ground_truth};
+use swarmrank_record::ValueUnit;
 
 use crate::config::{Attribution, GbpIterations};
 use crate::replay::synthetic::{SynthParams, generate};
@@ -21,9 +22,10 @@ pub struct ReplayArgs {
     #[arg(required = true)]
     pub trials: Vec<PathBuf>,
     /// Ground truth: CSV `node,rssi_dbm[,std,samples]` (mean RSSI per node from a survey).
-    /// Default: each trial's own ground_truth.csv. Not used for a recording: its scene holds
-    /// the simulation's truth, the field its measurements were drawn from, which a survey
-    /// can only estimate.
+    /// Default: each trial's own ground_truth.csv. For a simulated run's recording it is not
+    /// used: its scene holds the simulation's truth, the field its measurements were drawn
+    /// from, which a survey can only estimate. A rover's recording (RSSI in dBm, no truth)
+    /// needs it.
     #[arg(long)]
     pub truth: Option<PathBuf>,
     /// Output folder for replay.csv, replay_series.csv and replay.png.
@@ -136,19 +138,52 @@ fn replay_recording(path: &Path, args: &ReplayArgs) -> Result<TrialReplay> {
             rec.bundle.name
         );
     }
-    if args.truth.is_some() {
-        tracing::warn!(
-            "{}: --truth ignored: the recording holds the simulation's own truth",
-            path.display()
-        );
-    }
-    replay_trial(
+    let truth = recording_truth(path, &rec, args)?;
+    let mut r = replay_trial(
         &rec.name,
         &rec.bundle.graph,
         &rec.measurements,
-        &rec.truth,
+        &truth,
         &args.params(),
-    )
+    )?;
+    r.unit = rec.unit;
+    Ok(r)
+}
+
+/// A recording's ground truth: the simulation's own (its scene's), or for a rover's
+/// recording, which has none, the survey `--truth` (RSSI in dBm, as its values are).
+fn recording_truth(
+    path: &Path,
+    rec: &recording::RecordedTrial,
+    args: &ReplayArgs,
+) -> Result<Vec<f64>> {
+    match (&rec.truth, &args.truth) {
+        (Some(truth), given) => {
+            if given.is_some() {
+                tracing::warn!(
+                    "{}: --truth ignored: the recording holds the simulation's own truth",
+                    path.display()
+                );
+            }
+            Ok(truth.clone())
+        }
+        (None, Some(survey)) => {
+            if rec.unit != ValueUnit::Dbm {
+                bail!(
+                    "{}: its values are {} but a survey (--truth) is RSSI in dBm",
+                    path.display(),
+                    rec.unit.label()
+                );
+            }
+            Ok(read_ground_truth(survey, rec.bundle.graph.node_count())?.rssi_dbm)
+        }
+        (None, None) => bail!(
+            "{}: the recording has no ground truth (a rover's: its values are RSSI in {}); \
+             give --truth FILE (node,rssi_dbm per node from a survey)",
+            path.display(),
+            rec.unit.label()
+        ),
+    }
 }
 
 /// Replays one trial folder.
@@ -212,6 +247,16 @@ pub fn replay(args: &ReplayArgs) -> Result<Vec<TrialReplay>> {
             k += 1;
         }
     }
+    let unit = replays.first().map_or(ValueUnit::Dbm, |r| r.unit);
+    if let Some(other) = replays.iter().find(|r| r.unit != unit) {
+        bail!(
+            "{} is in {} and {} in {}: one replay compares trials of one unit",
+            replays[0].trial,
+            unit.label(),
+            other.trial,
+            other.unit.label()
+        );
+    }
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
     output::write_replay_csv(&args.out.join("replay.csv"), &replays, args.top_k)?;
@@ -241,11 +286,13 @@ pub fn run(args: ReplayArgs) -> Result<()> {
     let replays = replay(&args)?;
     for r in &replays {
         println!(
-            "{}: {} measurements from {} robot(s), σ = {:.3} dB, κ = {}{}",
+            "{}: {} measurements ({}) from {} robot(s), σ = {:.3} {}, κ = {}{}",
             r.trial,
             r.measurements,
+            r.unit.label(),
             r.robots,
             r.sigma,
+            r.unit.difference(),
             r.kappa,
             r.kappa_edges
                 .map_or(String::new(), |e| format!(" (variogram, {e} edges)"))
@@ -256,9 +303,10 @@ pub fn run(args: ReplayArgs) -> Result<()> {
                 r.trial, r.gbp_cap_hits
             );
         }
+        let mse = format!("MSE {}", r.unit.squared());
         println!(
             "  {:<9} {:>10} {:>9} {:>9} {:>7} {:>14} {:>6}",
-            "estimator", "MSE dBm²", "spearman", "kendall", "top-k", "convergence s", "known"
+            "estimator", mse, "spearman", "kendall", "top-k", "convergence s", "known"
         );
         for e in &r.estimators {
             println!(

@@ -1,6 +1,6 @@
 //! The scene of a resolved run: map image, patrol graph with true severities, team, estimators.
 
-use swarmrank_record::{Scene, SceneParams, scene_of_map};
+use swarmrank_record::{Scene, SceneParams, ValueUnit, scene_of_map};
 
 use crate::run::ResolvedRun;
 
@@ -16,6 +16,7 @@ pub fn scene_of(run: &ResolvedRun) -> Scene {
         robots: run.config.agents,
         steps: run.config.steps,
         step_period_ns: STEP_PERIOD_NS,
+        unit: ValueUnit::Severity,
     };
     scene_of_map(
         &run.bundle,

@@ -9,6 +9,7 @@ use swarmrank_agent::estimate::{
 use swarmrank_agent::map::PatrolGraph;
 use swarmrank_agent::metrics::{RankingReport, rank_estimates};
 use swarmrank_hardware::trial::MeasurementRow;
+use swarmrank_record::ValueUnit;
 
 use super::estimators::{ESTIMATORS, EstimatorSet, hindsight_variogram, resolve_sigma};
 use crate::config::GbpIterations;
@@ -137,6 +138,9 @@ pub struct TrialReplay {
     pub gbp_cap_hits: usize,
     /// In [`ESTIMATORS`] order.
     pub estimators: Vec<EstimatorResult>,
+    /// What the values, σ and the MSE are in: RSSI (dBm) for a rover's trial, severity for a
+    /// simulated run's recording.
+    pub unit: ValueUnit,
 }
 
 impl TrialReplay {
@@ -270,6 +274,8 @@ pub fn replay_trial(
         kappa_edges,
         gbp_cap_hits: set.cap_hits(),
         estimators,
+        // A trial folder holds RSSI; a recording's replay sets its own unit.
+        unit: ValueUnit::Dbm,
     })
 }
 

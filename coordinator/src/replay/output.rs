@@ -9,13 +9,15 @@ use anyhow::{Context, Result};
 use super::estimators::ESTIMATORS;
 use super::evaluate::TrialReplay;
 use crate::figures::{StripGroup, StripPanel, draw_strips};
+use swarmrank_record::ValueUnit;
 
 fn opt(v: Option<f64>) -> String {
     v.map_or(String::new(), |x| format!("{x}"))
 }
 
 /// `replay.csv`: trial, estimator, mse, spearman, kendall, topk, convergence_s, then k, known,
-/// unknown, measurements, robots, sigma, kappa. Empty cells are undefined figures.
+/// unknown, measurements, robots, sigma, kappa, unit (what the values, σ and the MSE are in:
+/// `dBm` for a rover's RSSI, `severity` for a simulated run). Empty cells are undefined figures.
 pub fn write_replay_csv(path: &Path, replays: &[TrialReplay], top_k: usize) -> Result<()> {
     let mut w =
         csv::Writer::from_path(path).with_context(|| format!("creating {}", path.display()))?;
@@ -34,6 +36,7 @@ pub fn write_replay_csv(path: &Path, replays: &[TrialReplay], top_k: usize) -> R
         "robots",
         "sigma",
         "kappa",
+        "unit",
     ])?;
     for r in replays {
         for e in &r.estimators {
@@ -52,6 +55,7 @@ pub fn write_replay_csv(path: &Path, replays: &[TrialReplay], top_k: usize) -> R
                 r.robots.to_string(),
                 format!("{}", r.sigma),
                 format!("{}", r.kappa),
+                r.unit.label().to_owned(),
             ])?;
         }
     }
@@ -114,9 +118,18 @@ pub fn draw_replay_figure(path: &Path, replays: &[TrialReplay], footer: &str) ->
                 .collect(),
         };
     let last = |r: &TrialReplay, n: &str| r.estimator(n).map(|e| e.last);
+    // One unit per replay (`replay` refuses a mix): RSSI against a survey, or a simulated
+    // run's severity against its own truth.
+    let unit = replays.first().map_or(ValueUnit::Dbm, |r| r.unit);
+    let truth = match unit {
+        ValueUnit::Dbm => "the survey",
+        ValueUnit::Severity => "the truth",
+    };
     let panels = [
-        panel("MSE against the survey", "dBm²", &|r, n| last(r, n)?.mse),
-        panel("Spearman ρ against the survey", "ρ", &|r, n| {
+        panel(&format!("MSE against {truth}"), unit.squared(), &|r, n| {
+            last(r, n)?.mse
+        }),
+        panel(&format!("Spearman ρ against {truth}"), "ρ", &|r, n| {
             last(r, n)?.spearman
         }),
         panel("convergence time", "s from trial start", &|r, n| {

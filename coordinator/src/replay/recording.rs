@@ -8,7 +8,10 @@
 //! * the map: the scene's map name, resolved as `--map` would resolve it (embedded name or
 //!   path); its node count must be the scene's;
 //! * the ground truth: the scene's per-node `truth`, the simulation's own field, from which
-//!   the measurements were drawn (no survey needed);
+//!   the measurements were drawn (no survey needed). A rover's recording has none (every
+//!   truth NaN): its replay needs a survey (`--truth`), as a rover's trial folder does;
+//! * the unit of the values (the scene's `unit`): a simulated run's severity, or a rover's
+//!   RSSI in dBm, kept as recorded (never converted) and named in the replay's output;
 //! * the team size: the scene's `robots` bounds the robot ids.
 //!
 //! Estimates, metrics and poses in the recording are not read: the replay recomputes them.
@@ -18,7 +21,7 @@ use std::path::Path;
 use anyhow::{Context, Result, anyhow, bail};
 use swarmrank_agent::map::{MapBundle, files};
 use swarmrank_hardware::trial::MeasurementRow;
-use swarmrank_record::{Recording, Scene, read_recording};
+use swarmrank_record::{Recording, Scene, ValueUnit, read_recording};
 
 /// A recording turned into what [`super::replay_trial`] consumes.
 #[derive(Debug)]
@@ -28,8 +31,11 @@ pub struct RecordedTrial {
     pub bundle: MapBundle,
     /// In time order; `line` is the matching `visits.csv` line (1 = header).
     pub measurements: Vec<MeasurementRow>,
-    /// The scene's true value per node, in node id order.
-    pub truth: Vec<f64>,
+    /// The scene's true value per node, in node id order; `None` when it has none (a rover's
+    /// recording: the truth is a survey's, given separately).
+    pub truth: Option<Vec<f64>>,
+    /// What the values are (severity, or RSSI in dBm).
+    pub unit: ValueUnit,
     /// The scene's team size.
     pub robots: u32,
     /// Whether the recording holds run.json (written when the run finished).
@@ -82,13 +88,18 @@ fn convert(path: &Path, rec: Recording) -> Result<RecordedTrial> {
         bundle,
         measurements,
         truth,
+        unit: scene.unit,
         robots: scene.robots,
         finished: rec.report.is_some(),
     })
 }
 
-/// The scene's truth per node; the nodes must be `0..n` in order, as the recorder writes them.
-fn scene_truth(scene: &Scene) -> Result<Vec<f64>> {
+/// The scene's truth per node (`None`: no node has one); the nodes must be `0..n` in order,
+/// as the recorder writes them.
+fn scene_truth(scene: &Scene) -> Result<Option<Vec<f64>>> {
+    if scene.nodes.iter().all(|n| n.truth.is_nan()) {
+        return Ok(None);
+    }
     scene
         .nodes
         .iter()
@@ -105,7 +116,8 @@ fn scene_truth(scene: &Scene) -> Result<Vec<f64>> {
             }
             Ok(node.truth)
         })
-        .collect()
+        .collect::<Result<Vec<f64>>>()
+        .map(Some)
 }
 
 /// Every visit as a measurement row, with robot and node ids checked against the scene.
