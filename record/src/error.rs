@@ -25,4 +25,8 @@ pub enum RecordError {
     Missing(&'static str),
     #[error("recording format {found}, this build reads format {expected}")]
     Format { found: u32, expected: u32 },
+    #[error("the recording is already finished")]
+    Finished,
+    #[error("the recording's writer thread panicked")]
+    WriterPanicked,
 }

@@ -11,6 +11,7 @@ pub mod error;
 pub mod foxglove_scene;
 pub mod frame;
 pub mod mcap_reader;
+pub mod mcap_thread;
 pub mod mcap_writer;
 pub mod messages;
 pub mod scene;
@@ -20,9 +21,10 @@ pub mod values;
 pub use error::RecordError;
 pub use frame::{
     EstimatorFrame, EventFrame, EventLevel, FRAME_FORMAT, MapImage, MetricsFrame, NodeValues,
-    RobotPose, RobotValues, Scene, SceneNode, StepFrame, VisitFrame,
+    RobotPose, RobotValues, Scene, SceneNode, StepFrame, ValueUnit, VisitFrame,
 };
 pub use mcap_reader::{Recording, parse_recording, read_recording};
+pub use mcap_thread::{QUEUE_FRAMES, ThreadedRecorder};
 pub use mcap_writer::{McapRecorder, RecordStats};
 pub use scene::{SceneParams, scene_of_map};
 pub use values::{estimator_frame, order_by_mean};

@@ -1,0 +1,249 @@
+//! The MCAP recorder on a writer thread of its own, at low CPU priority, written beside its
+//! final name (`FILE.partial`) and renamed into place when finished, so a run that dies
+//! leaves no truncated file that looks whole. `swarmrank run|launch --mcap` and the rover
+//! bridge both record through it.
+//!
+//! Why a thread, and why a low priority: encoding and compressing a step costs about as much
+//! CPU as the step itself in process. `launch --lockstep` keeps the two cores of a small
+//! machine only half busy (the world and the agents wait for each other), so a writer that
+//! runs only on otherwise idle cycles costs the swarm little; at normal priority the
+//! scheduler gives it the cores the world and the agents are waiting for. The queue is
+//! bounded: when the writer falls that far behind, [`ThreadedRecorder::step`] blocks (a
+//! recording never drops a frame), and [`ThreadedRecorder::try_step`] refuses the frame (for
+//! a robot's control loop, which must not wait for its film).
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
+use std::thread::JoinHandle;
+
+use crate::error::RecordError;
+use crate::frame::{Scene, StepFrame};
+use crate::mcap_writer::{McapRecorder, RecordStats};
+
+/// Frames queued for the writer at most by default: enough to ride out a burst of busy
+/// steps (a frame of 8 robots on a 40-node map is about 10 kB in memory).
+pub const QUEUE_FRAMES: usize = 1024;
+
+/// The writer thread's nice value (Linux: per thread). 19 is the lowest priority that still
+/// gets some CPU when every core is busy, so a loaded machine slows a recording down
+/// without stopping it.
+const WRITER_NICE: i32 = 19;
+
+enum Job {
+    Scene(Box<Scene>),
+    Step(Arc<StepFrame>),
+    Finish(Option<Box<serde_json::Value>>),
+}
+
+type Writer = JoinHandle<Result<RecordStats, RecordError>>;
+
+pub struct ThreadedRecorder {
+    path: PathBuf,
+    partial: PathBuf,
+    jobs: Option<SyncSender<Job>>,
+    writer: Option<Writer>,
+}
+
+impl ThreadedRecorder {
+    /// Starts `path` (as `path.partial` until finished) with a queue of `queue` frames.
+    pub fn create(path: &Path, queue: usize) -> Result<ThreadedRecorder, RecordError> {
+        let mut partial = path.as_os_str().to_owned();
+        partial.push(".partial");
+        let partial = PathBuf::from(partial);
+        let recorder = McapRecorder::create(&partial)?;
+        let (tx, rx) = sync_channel(queue.max(1));
+        let writer = std::thread::Builder::new()
+            .name("mcap-writer".into())
+            .spawn(move || {
+                lower_priority();
+                write_all(recorder, rx)
+            })
+            .map_err(|source| RecordError::Io {
+                path: partial.clone(),
+                source,
+            })?;
+        Ok(ThreadedRecorder {
+            path: path.to_path_buf(),
+            partial,
+            jobs: Some(tx),
+            writer: Some(writer),
+        })
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The scene; must come first.
+    pub fn scene(&mut self, scene: &Scene) -> Result<(), RecordError> {
+        self.send(Job::Scene(Box::new(scene.clone())))
+    }
+
+    /// Queues a frame, waiting while the queue is full.
+    pub fn step(&mut self, frame: Arc<StepFrame>) -> Result<(), RecordError> {
+        self.send(Job::Step(frame))
+    }
+
+    /// Queues a frame unless the queue is full; whether it was queued.
+    pub fn try_step(&mut self, frame: Arc<StepFrame>) -> Result<bool, RecordError> {
+        let Some(tx) = &self.jobs else {
+            return Err(self.stopped());
+        };
+        match tx.try_send(Job::Step(frame)) {
+            Ok(()) => Ok(true),
+            Err(TrySendError::Full(_)) => Ok(false),
+            Err(TrySendError::Disconnected(_)) => Err(self.stopped()),
+        }
+    }
+
+    /// Writes `report` after the last frame, closes the file and moves it to its name.
+    pub fn finish(
+        mut self,
+        report: Option<&serde_json::Value>,
+    ) -> Result<RecordStats, RecordError> {
+        self.send(Job::Finish(report.map(|r| Box::new(r.clone()))))?;
+        self.jobs = None;
+        let stats = self.join()?;
+        std::fs::rename(&self.partial, &self.path).map_err(|source| RecordError::Io {
+            path: self.path.clone(),
+            source,
+        })?;
+        Ok(stats)
+    }
+
+    fn send(&mut self, job: Job) -> Result<(), RecordError> {
+        let sent = self.jobs.as_ref().is_some_and(|tx| tx.send(job).is_ok());
+        if sent { Ok(()) } else { Err(self.stopped()) }
+    }
+
+    /// The writer's error once it stopped (it stops only on an error or when finished).
+    fn stopped(&mut self) -> RecordError {
+        self.jobs = None;
+        match self.join() {
+            Err(e) => e,
+            Ok(_) => RecordError::Finished,
+        }
+    }
+
+    fn join(&mut self) -> Result<RecordStats, RecordError> {
+        let handle = self.writer.take().ok_or(RecordError::Finished)?;
+        handle.join().map_err(|_| RecordError::WriterPanicked)?
+    }
+}
+
+impl Drop for ThreadedRecorder {
+    /// Not finished (the run failed): the writer closes the `.partial` file and ends.
+    fn drop(&mut self) {
+        self.jobs = None;
+        if let Some(h) = self.writer.take() {
+            let _ = h.join();
+        }
+    }
+}
+
+fn write_all<W: std::io::Write + std::io::Seek>(
+    mut rec: McapRecorder<W>,
+    rx: Receiver<Job>,
+) -> Result<RecordStats, RecordError> {
+    while let Ok(job) = rx.recv() {
+        match job {
+            Job::Scene(s) => rec.scene(&s)?,
+            Job::Step(f) => rec.step(&f)?,
+            Job::Finish(report) => return rec.finish(report.as_deref()),
+        }
+    }
+    // Dropped without a finish: the file is closed whole but stays `.partial`.
+    rec.finish(None)
+}
+
+/// Best effort: a writer at normal priority is slower for the run, never wrong.
+fn lower_priority() {
+    #[cfg(target_os = "linux")]
+    // SAFETY: setpriority takes no pointers; on Linux, `who` = 0 with PRIO_PROCESS is the
+    // calling thread only (nice values are per thread).
+    unsafe {
+        libc::setpriority(libc::PRIO_PROCESS, 0, WRITER_NICE);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::frame::{SceneNode, VisitFrame};
+
+    fn scene() -> Scene {
+        Scene {
+            format: crate::frame::FRAME_FORMAT,
+            map: "m".into(),
+            seed: 1,
+            robots: 1,
+            steps: 3,
+            step_period_ns: 10,
+            unit: crate::frame::ValueUnit::Severity,
+            estimators: vec!["gbp".into()],
+            nodes: vec![SceneNode {
+                id: 0,
+                x: 0.0,
+                y: 0.0,
+                truth: 0.5,
+            }],
+            edges: Vec::new(),
+            image: None,
+        }
+    }
+
+    fn frame(step: u64) -> Arc<StepFrame> {
+        Arc::new(StepFrame {
+            step,
+            visits: vec![VisitFrame {
+                robot: 0,
+                node: 0,
+                value: step as f64,
+                truth: 0.5,
+            }],
+            ..StepFrame::default()
+        })
+    }
+
+    /// Frames and the report reach the file in order, and the file appears only when
+    /// finished; a recorder dropped unfinished leaves its `.partial`.
+    #[test]
+    fn a_finished_recording_holds_every_frame_and_the_report() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("r.mcap");
+        let mut r = ThreadedRecorder::create(&path, 1).unwrap();
+        r.scene(&scene()).unwrap();
+        for s in 1..=3 {
+            r.step(frame(s)).unwrap();
+        }
+        assert!(!path.exists());
+        let report = serde_json::json!({"done": true});
+        let stats = r.finish(Some(&report)).unwrap();
+        assert!(stats.messages >= 5);
+        let back = crate::read_recording(&path).unwrap();
+        let steps: Vec<u64> = back.frames.iter().map(|f| f.step).collect();
+        assert_eq!(steps, [1, 2, 3]);
+        assert_eq!(back.report, Some(report));
+
+        let other = dir.path().join("o.mcap");
+        let mut r = ThreadedRecorder::create(&other, 4).unwrap();
+        r.scene(&scene()).unwrap();
+        assert!(r.try_step(frame(1)).unwrap());
+        drop(r);
+        assert!(!other.exists());
+        let partial = crate::read_recording(&dir.path().join("o.mcap.partial")).unwrap();
+        assert_eq!(partial.frames.len(), 1);
+        assert!(partial.report.is_none());
+    }
+
+    #[test]
+    fn a_file_that_cannot_be_created_is_an_error() {
+        let dir = tempfile::tempdir().unwrap();
+        let bad = dir.path().join("no/such/dir/r.mcap");
+        assert!(matches!(
+            ThreadedRecorder::create(&bad, 4),
+            Err(RecordError::Io { .. })
+        ));
+    }
+}
