@@ -4,8 +4,11 @@
 //! poses, coloured nodes) are derived from them and skipped. A message that does not decode
 //! is an error naming its topic and index: a recording is our own output, so a bad message
 //! means a damaged file, not a peer to tolerate.
+//!
+//! A ranking is written only when it changed (see [`crate::mcap_writer`]): a step with an
+//! estimator's estimate and no ranking message has the last ranking read for it.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::path::{Path, PathBuf};
 
 use prost::Message as _;
@@ -73,6 +76,8 @@ struct Reader {
     frames: BTreeMap<u64, StepFrame>,
     counts: BTreeMap<String, u64>,
     channels: BTreeMap<String, (String, String)>,
+    /// The (step, estimator) pairs with a ranking message.
+    ranked: BTreeSet<(u64, String)>,
 }
 
 impl Reader {
@@ -124,15 +129,20 @@ impl Reader {
                     truth: v.truth,
                 });
             }
-            Topic::RobotState => {
-                let s = msg::RobotState::decode(data).map_err(|x| e(&x))?;
-                self.frame(s.step).robots.push(RobotPose {
-                    robot: s.robot,
-                    x: s.x,
-                    y: s.y,
-                    target: s.target,
-                    alive: s.alive,
+            Topic::RobotStates => {
+                let s = msg::RobotStates::decode(data).map_err(|x| e(&x))?;
+                let n = s.robot.len();
+                if [s.x.len(), s.y.len(), s.target.len(), s.alive.len()] != [n; 4] {
+                    return Err(format!("arrays of unequal lengths for {n} robots"));
+                }
+                let robots = (0..n).map(|i| RobotPose {
+                    robot: s.robot[i],
+                    x: s.x[i],
+                    y: s.y[i],
+                    target: s.target[i],
+                    alive: s.alive[i],
                 });
+                self.frame(s.step).robots.extend(robots);
             }
             Topic::RobotEstimates | Topic::Collective => {
                 let m = msg::NodeEstimates::decode(data).map_err(|x| e(&x))?;
@@ -152,6 +162,7 @@ impl Reader {
             }
             Topic::Ranking => {
                 let m = msg::Ranking::decode(data).map_err(|x| e(&x))?;
+                self.ranked.insert((m.step, m.estimator.clone()));
                 let est = self.estimator(m.step, &m.estimator);
                 est.ranking = m.nodes;
                 est.unknown = m.unknown;
@@ -173,7 +184,26 @@ impl Reader {
         Ok(())
     }
 
-    fn finish(self) -> Result<Recording, RecordError> {
+    /// Gives every estimate without a ranking message the last ranking of its estimator.
+    fn carry_rankings(&mut self) {
+        let mut last: HashMap<String, (Vec<u32>, Vec<u32>)> = HashMap::new();
+        for (step, f) in &mut self.frames {
+            for est in &mut f.estimates {
+                if self.ranked.contains(&(*step, est.estimator.clone())) {
+                    last.insert(
+                        est.estimator.clone(),
+                        (est.ranking.clone(), est.unknown.clone()),
+                    );
+                } else if let Some((r, u)) = last.get(&est.estimator) {
+                    est.ranking.clone_from(r);
+                    est.unknown.clone_from(u);
+                }
+            }
+        }
+    }
+
+    fn finish(mut self) -> Result<Recording, RecordError> {
+        self.carry_rankings();
         let scene = self.scene.ok_or(RecordError::Missing(topics::SCENE))?;
         if scene.format != FRAME_FORMAT {
             return Err(RecordError::Format {

@@ -4,6 +4,18 @@
 //! same seed gives the same bytes. Channels are created on first use (their ids follow the
 //! order of first use, which is itself deterministic). Chunks are LZ4-compressed: zstd
 //! shrinks more but costs more time per step than the run itself at lockstep speed.
+//!
+//! What is written at every step, and what less often (the cost of a recording is mostly
+//! the number of messages and their bytes, through LZ4 and its checksum):
+//! * every frame: each robot's pose (`/robot/N/pose`, Foxglove draws its path from them),
+//!   all robots' states in one message (`/robots/state`), the visits, each estimator's collective estimate with its variance, the metrics
+//!   and events the frame has;
+//! * a ranking (`/ranking/E`) when it differs from the last one written for that estimator
+//!   (most steps it does not): the reader carries the last one forward;
+//! * the two Foxglove scene views derived from the frame (`/robots`, cubes and labels, and
+//!   `/nodes/E`, the nodes coloured by estimate) at most once every [`DISPLAY_EVERY`] steps:
+//!   at every step they were more than a third of the file and of the writer's time, for
+//!   pictures that the poses and estimates at every step already hold.
 
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
@@ -30,13 +42,19 @@ pub struct RecordStats {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 enum TopicKey {
     Pose(u32),
-    State(u32),
+    RobotStates,
     RobotEstimates(u32, u32),
     Collective(u32),
     Ranking(u32),
     Nodes(u32),
     Metrics(u32),
+    Robots,
+    Visits,
+    Log,
 }
+
+/// The last ranking written for an estimator.
+type RankingKey = (Vec<u32>, Vec<u32>);
 
 pub struct McapRecorder<W: Write + Seek> {
     writer: mcap::Writer<W>,
@@ -52,13 +70,17 @@ pub struct McapRecorder<W: Write + Seek> {
     buf: Vec<u8>,
     stats: RecordStats,
     last_log_time: u64,
-    nodes_every: u64,
+    display_every: u64,
+    /// The steps `/robots` and `/nodes/*` were last written at.
+    last_robots: Option<u64>,
+    last_nodes: Option<u64>,
+    /// Per estimator index: the ranking last written.
+    rankings: HashMap<u32, RankingKey>,
 }
 
-/// The nodes coloured by estimate (`/nodes/*`, three Foxglove scene updates of a sphere per
-/// node) go into the recording every this many steps by default: at every step they would be
-/// half of the file and of the time spent recording, for a picture that changes slowly.
-pub const NODES_EVERY: u64 = 10;
+/// The Foxglove scene views (`/robots` and `/nodes/*`) go into the recording at most once
+/// every this many steps by default (module docs).
+pub const DISPLAY_EVERY: u64 = 10;
 
 impl McapRecorder<BufWriter<File>> {
     /// Creates (or replaces) the file at `path`.
@@ -89,14 +111,22 @@ impl<W: Write + Seek> McapRecorder<W> {
             buf: Vec::new(),
             stats: RecordStats::default(),
             last_log_time: 0,
-            nodes_every: NODES_EVERY,
+            display_every: DISPLAY_EVERY,
+            last_robots: None,
+            last_nodes: None,
+            rankings: HashMap::new(),
         })
     }
 
-    /// Writes the coloured nodes every `n` steps (at least 1).
-    pub fn with_nodes_every(mut self, n: u64) -> Self {
-        self.nodes_every = n.max(1);
+    /// Writes the scene views at most every `n` steps (at least 1).
+    pub fn with_display_every(mut self, n: u64) -> Self {
+        self.display_every = n.max(1);
         self
+    }
+
+    /// Whether a view last written at `last` is due again at `step`.
+    fn due(&self, last: Option<u64>, step: u64) -> bool {
+        last.is_none_or(|l| step >= l.saturating_add(self.display_every))
     }
 
     pub fn stats(&self) -> RecordStats {
@@ -150,7 +180,7 @@ impl<W: Write + Seek> McapRecorder<W> {
         Ok(())
     }
 
-    /// One protobuf message (a Foxglove schema or one of ours).
+    /// One protobuf message (a Foxglove schema or one of ours) on a topic written once.
     fn write<T: Encode>(&mut self, topic: &str, log_time: u64, m: &T) -> Result<(), RecordError> {
         let id = self.channel(topic, T::get_schema(), &T::get_message_encoding())?;
         self.buf.clear();
@@ -207,8 +237,10 @@ impl<W: Write + Seek> McapRecorder<W> {
 
     pub fn step(&mut self, f: &StepFrame) -> Result<(), RecordError> {
         let t = self.log_time(f.step);
-        if !f.robots.is_empty() {
-            self.write(topics::ROBOTS, t, &fx::robots_scene(&f.robots, t))?;
+        if !f.robots.is_empty() && self.due(self.last_robots, f.step) {
+            self.last_robots = Some(f.step);
+            let scene = fx::robots_scene(&f.robots, t);
+            self.write_keyed(TopicKey::Robots, || topics::ROBOTS.into(), t, &scene)?;
         }
         for r in &f.robots {
             let pose = fx::robot_pose(r, t);
@@ -218,16 +250,11 @@ impl<W: Write + Seek> McapRecorder<W> {
                 t,
                 &pose,
             )?;
-            let state = msg::RobotState {
-                step: f.step,
-                robot: r.robot,
-                x: r.x,
-                y: r.y,
-                target: r.target,
-                alive: r.alive,
-            };
-            let topic = || topics::robot_state(r.robot);
-            self.write_keyed(TopicKey::State(r.robot), topic, t, &state)?;
+        }
+        if !f.robots.is_empty() {
+            let states = robot_states(f);
+            let topic = || topics::ROBOT_STATES.into();
+            self.write_keyed(TopicKey::RobotStates, topic, t, &states)?;
         }
         for v in &f.visits {
             let visit = msg::Visit {
@@ -237,11 +264,15 @@ impl<W: Write + Seek> McapRecorder<W> {
                 value: v.value,
                 truth: v.truth,
             };
-            self.write(topics::VISITS, t, &visit)?;
+            self.write_keyed(TopicKey::Visits, || topics::VISITS.into(), t, &visit)?;
+        }
+        let nodes = !f.estimates.is_empty() && self.due(self.last_nodes, f.step);
+        if nodes {
+            self.last_nodes = Some(f.step);
         }
         for e in &f.estimates {
             let k = self.estimator_index(&e.estimator);
-            self.estimates(f.step, t, k, e)?;
+            self.estimates(f.step, t, k, e, nodes)?;
         }
         for m in &f.metrics {
             let metrics = msg::Metrics {
@@ -263,7 +294,8 @@ impl<W: Write + Seek> McapRecorder<W> {
             )?;
         }
         for e in &f.events {
-            self.write(topics::LOG, t, &fx::log_message(e, t))?;
+            let log = fx::log_message(e, t);
+            self.write_keyed(TopicKey::Log, || topics::LOG.into(), t, &log)?;
         }
         Ok(())
     }
@@ -285,6 +317,7 @@ impl<W: Write + Seek> McapRecorder<W> {
         t: u64,
         k: u32,
         e: &EstimatorFrame,
+        nodes: bool,
     ) -> Result<(), RecordError> {
         let name = e.estimator.as_str();
         let coll = node_estimates(step, COLLECTIVE, name, &e.collective);
@@ -294,16 +327,21 @@ impl<W: Write + Seek> McapRecorder<W> {
             t,
             &coll,
         )?;
-        let ranking = msg::Ranking {
-            step,
-            estimator: name.to_string(),
-            nodes: e.ranking.clone(),
-            unknown: e.unknown.clone(),
-        };
-        self.write_keyed(TopicKey::Ranking(k), || topics::ranking(name), t, &ranking)?;
-        if step.is_multiple_of(self.nodes_every)
-            && let Some(scene) = &self.scene
-        {
+        let same = self
+            .rankings
+            .get(&k)
+            .is_some_and(|(r, u)| *r == e.ranking && *u == e.unknown);
+        if !same {
+            let ranking = msg::Ranking {
+                step,
+                estimator: name.to_string(),
+                nodes: e.ranking.clone(),
+                unknown: e.unknown.clone(),
+            };
+            self.write_keyed(TopicKey::Ranking(k), || topics::ranking(name), t, &ranking)?;
+            self.rankings.insert(k, (ranking.nodes, ranking.unknown));
+        }
+        if nodes && let Some(scene) = &self.scene {
             let update = fx::estimate_scene(scene, e, self.truth_range, t);
             self.write_keyed(TopicKey::Nodes(k), || topics::nodes(name), t, &update)?;
         }
@@ -343,5 +381,18 @@ fn node_estimates(step: u64, robot: u32, estimator: &str, v: &NodeValues) -> msg
         estimator: estimator.to_string(),
         mean: v.mean.iter().map(|m| or_nan(*m)).collect(),
         var: v.var.iter().map(|m| or_nan(*m)).collect(),
+    }
+}
+
+/// All robots of a frame in one message.
+fn robot_states(f: &StepFrame) -> msg::RobotStates {
+    let r = &f.robots;
+    msg::RobotStates {
+        step: f.step,
+        robot: r.iter().map(|p| p.robot).collect(),
+        x: r.iter().map(|p| p.x).collect(),
+        y: r.iter().map(|p| p.y).collect(),
+        target: r.iter().map(|p| p.target).collect(),
+        alive: r.iter().map(|p| p.alive).collect(),
     }
 }

@@ -42,21 +42,23 @@ pub struct Ranking {
     pub unknown: Vec<u32>,
 }
 
-/// Where a robot is, where it is going and whether its process lives.
+/// Where each robot of a frame is, where it is going and whether its process lives: entry
+/// `i` of every array is one robot. One message per step for all robots, not one per robot:
+/// a recording's cost is mostly its number of messages (Foxglove plots `.x[2]` as well).
 #[derive(Clone, PartialEq, foxglove::Encode, prost::Message)]
-pub struct RobotState {
+pub struct RobotStates {
     #[prost(uint64, tag = "1")]
     pub step: u64,
-    #[prost(uint32, tag = "2")]
-    pub robot: u32,
-    #[prost(double, tag = "3")]
-    pub x: f64,
-    #[prost(double, tag = "4")]
-    pub y: f64,
-    #[prost(uint32, tag = "5")]
-    pub target: u32,
-    #[prost(bool, tag = "6")]
-    pub alive: bool,
+    #[prost(uint32, repeated, tag = "2")]
+    pub robot: Vec<u32>,
+    #[prost(double, repeated, tag = "3")]
+    pub x: Vec<f64>,
+    #[prost(double, repeated, tag = "4")]
+    pub y: Vec<f64>,
+    #[prost(uint32, repeated, tag = "5")]
+    pub target: Vec<u32>,
+    #[prost(bool, repeated, tag = "6")]
+    pub alive: Vec<bool>,
 }
 
 /// One measurement (a row of visits.csv).
@@ -137,13 +139,13 @@ mod tests {
             nodes: vec![3, 0, 2],
             unknown: vec![1],
         });
-        round_trip(RobotState {
+        round_trip(RobotStates {
             step: 1,
-            robot: 4,
-            x: -2.5,
-            y: 10.125,
-            target: 9,
-            alive: true,
+            robot: vec![4, 0],
+            x: vec![-2.5, 3.0],
+            y: vec![10.125, 0.0],
+            target: vec![9, u32::MAX],
+            alive: vec![true, false],
         });
         round_trip(Visit {
             step: 12,

@@ -5,14 +5,13 @@ pub const REPORT: &str = "/swarmrank/report";
 pub const MAP: &str = "/map";
 pub const GRAPH: &str = "/graph";
 pub const ROBOTS: &str = "/robots";
+/// Every robot's state of a frame, in one message.
+pub const ROBOT_STATES: &str = "/robots/state";
 pub const VISITS: &str = "/visits";
 pub const LOG: &str = "/log";
 
 pub fn robot_pose(robot: u32) -> String {
     format!("/robot/{robot}/pose")
-}
-pub fn robot_state(robot: u32) -> String {
-    format!("/robot/{robot}/state")
 }
 pub fn robot_estimates(robot: u32, estimator: &str) -> String {
     format!("/robot/{robot}/estimates/{estimator}")
@@ -37,7 +36,7 @@ pub enum Topic<'a> {
     Report,
     Log,
     Visits,
-    RobotState,
+    RobotStates,
     RobotEstimates,
     Collective,
     Ranking,
@@ -53,12 +52,12 @@ pub fn classify(topic: &str) -> Topic<'_> {
         REPORT => return Topic::Report,
         LOG => return Topic::Log,
         VISITS => return Topic::Visits,
+        ROBOT_STATES => return Topic::RobotStates,
         MAP | GRAPH | ROBOTS => return Topic::Display,
         _ => {}
     }
     let parts: Vec<&str> = topic.trim_start_matches('/').split('/').collect();
     match parts.as_slice() {
-        ["robot", _, "state"] => Topic::RobotState,
         ["robot", _, "pose"] => Topic::Display,
         ["robot", _, "estimates", _] => Topic::RobotEstimates,
         ["estimates", _] => Topic::Collective,
@@ -75,7 +74,7 @@ mod tests {
 
     #[test]
     fn every_written_topic_is_classified() {
-        assert_eq!(classify(&robot_state(3)), Topic::RobotState);
+        assert_eq!(classify(ROBOT_STATES), Topic::RobotStates);
         assert_eq!(classify(&robot_pose(3)), Topic::Display);
         assert_eq!(classify(&robot_estimates(0, "gbp")), Topic::RobotEstimates);
         assert_eq!(classify(&collective("gbp")), Topic::Collective);

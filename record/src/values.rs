@@ -31,7 +31,9 @@ pub fn order_by_mean(means: &[Option<f64>]) -> (Vec<u32>, Vec<u32>) {
             _ => unknown.push(id),
         }
     }
-    known.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+    // Ids are unique, so the order is total and an unstable sort gives the stable one's
+    // result (cheaper: it runs for every estimator at every recorded step).
+    known.sort_unstable_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
     (known.into_iter().map(|(i, _)| i).collect(), unknown)
 }
 
