@@ -68,7 +68,9 @@ fn measurement_rows(trial: &Path) -> Vec<(u32, f64)> {
 
 /// The recording of a finished run against its trial folder (issue 13): one `/visits`
 /// message per measurement row with the same node and value, the pose, the estimates.
-fn check_recording(trials: &Path, node_count: usize) {
+/// The recording of the trial: its visits are measurements.csv's, in dBm, and its report is
+/// the summary the bridge printed (but for the message count, which only the printed line has).
+fn check_recording(trials: &Path, node_count: usize, summary: &serde_json::Value) {
     let dirs: Vec<PathBuf> = std::fs::read_dir(trials)
         .unwrap()
         .map(|e| e.unwrap().path())
@@ -78,6 +80,14 @@ fn check_recording(trials: &Path, node_count: usize) {
     assert!(!dirs[0].join("recording.mcap.partial").exists());
     let rec = swarmrank_record::read_recording(&path).unwrap();
     assert_eq!(rec.scene.nodes.len(), node_count);
+    assert_eq!(rec.scene.unit, swarmrank_record::ValueUnit::Dbm);
+    let mut report = summary.clone();
+    let messages = report["recording"]
+        .as_object_mut()
+        .unwrap()
+        .remove("messages");
+    assert!(messages.and_then(|m| m.as_u64()).is_some_and(|m| m > 0));
+    assert_eq!(rec.report.as_ref(), Some(&report));
     let rows = measurement_rows(&dirs[0]);
     assert!(!rows.is_empty());
     assert_eq!(
@@ -287,7 +297,7 @@ fn a_killed_agent_is_restarted_and_the_patrol_goes_on() {
     assert_eq!(s["measurements"], rows["measurements"], "{s}");
     assert_eq!(s["arrivals"], rows["arrivals"], "{s}");
     assert_eq!(s["measurements"], measurements(&trials) as u64, "{s}");
-    check_recording(&trials, graph.node_count());
+    check_recording(&trials, graph.node_count(), &s);
     // The restart is in the recording's log, as a process event.
     let dir = std::fs::read_dir(&trials)
         .unwrap()
@@ -420,7 +430,8 @@ fn the_bridge_publishes_the_agents_ranking_and_markers_to_ros() {
     assert!(procs.agents.iter().all(|&p| !alive(p)));
     assert_eq!(s["recording"]["errors"], 0, "{s}");
     assert_eq!(s["recording"]["telemetry_refused"], 0, "{s}");
-    check_recording(&trials, n);
+    assert_eq!(s["recording"]["frames_dropped"], 0, "{s}");
+    check_recording(&trials, n, &s);
     fake.stop();
     mock.stop();
     drop(slave);

@@ -14,18 +14,23 @@
 //!   telemetry): a rover's bridge knows no other robot's estimates.
 //! * **Failures.** An I/O error stops the recording (logged at warn, counted) and never the
 //!   robot: the patrol matters more than its film.
+//! * **Off the control loop.** Frames are encoded, compressed and written on the recorder's
+//!   own low-priority thread ([`ThreadedRecorder`], as `swarmrank launch --mcap` records): a
+//!   slow card never holds up the loop. A frame that finds the writer's queue full is
+//!   dropped and counted ([`BridgeRecorder::frames_dropped`]), rather than wait.
+//! * **The report.** The bridge's summary (the JSON line it prints at the end) goes into the
+//!   recording after the last frame, as run.json does for `swarmrank run --mcap`.
 
-use std::fs::File;
-use std::io::BufWriter;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use swarmrank_agent::estimate::Estimate;
 use swarmrank_agent::machine::EstimatorKind;
 use swarmrank_agent::map::MapBundle;
 use swarmrank_agent::transport::frames::Telemetry;
 use swarmrank_record::{
-    EventFrame, EventLevel, McapRecorder, RecordError, RecordStats, RobotPose, Scene, SceneParams,
-    StepFrame, VisitFrame, estimator_frame, scene_of_map,
+    EventFrame, EventLevel, QUEUE_FRAMES, RecordError, RecordStats, RobotPose, Scene, SceneParams,
+    StepFrame, ThreadedRecorder, ValueUnit, VisitFrame, estimator_frame, scene_of_map,
 };
 
 use super::arrival::Observation;
@@ -43,6 +48,8 @@ pub fn bridge_scene(bundle: &MapBundle, team: usize, seed: u64) -> Scene {
         // A rover patrols until it is stopped: no step limit.
         steps: 0,
         step_period_ns: STEP_PERIOD_NS,
+        // The bridge records the RSSI (dBm) of each dwell, as its measurements.csv does.
+        unit: ValueUnit::Dbm,
     };
     scene_of_map(bundle, |_| f64::NAN, params)
 }
@@ -188,10 +195,11 @@ fn estimator_frames(robot: u32, t: &Telemetry) -> Vec<swarmrank_record::Estimato
 /// After an error it records nothing more; the error is kept for the caller to log once.
 pub struct BridgeRecorder {
     path: PathBuf,
-    partial: PathBuf,
-    rec: Option<McapRecorder<BufWriter<File>>>,
+    rec: Option<ThreadedRecorder>,
     /// Errors met (at most one stops the recording; finishing may add one).
     pub errors: u64,
+    /// Frames dropped because the writer's queue was full.
+    pub frames_dropped: u64,
     failure: Option<RecordError>,
 }
 
@@ -199,17 +207,21 @@ impl BridgeRecorder {
     /// Starts `path` with its scene. An error here is one like any other: the robot runs
     /// without a recording.
     pub fn start(path: &Path, scene: &Scene) -> Self {
-        let mut partial = path.as_os_str().to_owned();
-        partial.push(".partial");
-        let partial = PathBuf::from(partial);
+        Self::with_queue(path, scene, QUEUE_FRAMES)
+    }
+
+    /// [`Self::start`] with a writer queue of `queue` frames.
+    pub fn with_queue(path: &Path, scene: &Scene, queue: usize) -> Self {
         let mut r = BridgeRecorder {
             path: path.to_path_buf(),
-            partial: partial.clone(),
             rec: None,
             errors: 0,
+            frames_dropped: 0,
             failure: None,
         };
-        match McapRecorder::create(&partial).and_then(|mut rec| rec.scene(scene).map(|_| rec)) {
+        let started =
+            ThreadedRecorder::create(path, queue).and_then(|mut rec| rec.scene(scene).map(|_| rec));
+        match started {
             Ok(rec) => r.rec = Some(rec),
             Err(e) => r.fail(e),
         }
@@ -237,31 +249,29 @@ impl BridgeRecorder {
         self.failure.take()
     }
 
-    pub fn step(&mut self, f: &StepFrame) {
-        if let Some(rec) = &mut self.rec
-            && let Err(e) = rec.step(f)
-        {
-            self.fail(e);
+    /// Queues the frame for the writer; never waits (module docs).
+    pub fn step(&mut self, f: StepFrame) {
+        let Some(rec) = &mut self.rec else {
+            return;
+        };
+        match rec.try_step(Arc::new(f)) {
+            Ok(true) => {}
+            Ok(false) => self.frames_dropped += 1,
+            Err(e) => self.fail(e),
         }
     }
 
-    /// Closes the file and moves it to its name; what was written. A recording stopped by an
-    /// error stays `.partial` (it is not whole).
+    /// Writes `report` after the last frame, closes the file and moves it to its name; what
+    /// was written. A recording stopped by an error stays `.partial` (it is not whole).
     pub fn finish(&mut self, report: Option<&serde_json::Value>) -> Option<RecordStats> {
         let rec = self.rec.take()?;
-        let stats = match rec.finish(report) {
-            Ok(s) => s,
+        match rec.finish(report) {
+            Ok(s) => Some(s),
             Err(e) => {
                 self.fail(e);
-                return None;
+                None
             }
-        };
-        if let Err(source) = std::fs::rename(&self.partial, &self.path) {
-            let path = self.path.clone();
-            self.fail(RecordError::Io { path, source });
-            return None;
         }
-        Some(stats)
     }
 }
 
@@ -375,18 +385,44 @@ mod tests {
         assert!(r.recording() && !path.exists());
         let mut b = FrameBuilder::new(0, scene.nodes.len());
         b.on_observations(&[measurement(1, -50.0)]);
-        r.step(&b.frame(7, None).unwrap());
-        assert!(r.finish(None).is_some());
+        r.step(b.frame(7, None).unwrap());
+        let report = serde_json::json!({"robot": 0, "readings": 1});
+        assert!(r.finish(Some(&report)).is_some());
         assert_eq!(r.errors, 0);
         let back = swarmrank_record::read_recording(&path).unwrap();
         assert_eq!(back.frames.len(), 1);
         assert_eq!(back.frames[0].step, 7);
         assert_eq!(back.scene.step_period_ns, STEP_PERIOD_NS);
+        assert_eq!(back.scene.unit, ValueUnit::Dbm);
+        assert_eq!(
+            back.report,
+            Some(report),
+            "the summary is the recording's report"
+        );
         let mut bad = BridgeRecorder::start(&dir.path().join("no/such/dir/r.mcap"), &scene);
         assert!(!bad.recording());
         assert!(bad.take_failure().is_some());
-        bad.step(&StepFrame::default());
+        bad.step(StepFrame::default());
         assert!(bad.finish(None).is_none());
         assert_eq!(bad.errors, 1);
+    }
+
+    /// A full writer queue drops frames rather than wait; every frame is either in the file or
+    /// counted as dropped.
+    #[test]
+    fn frames_the_writer_cannot_take_are_counted_not_waited_for() {
+        let bundle = embedded::load("lobby").unwrap();
+        let scene = bridge_scene(&bundle, 1, 0);
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join(RECORDING_FILE);
+        let mut r = BridgeRecorder::with_queue(&path, &scene, 1);
+        let mut b = FrameBuilder::new(0, scene.nodes.len());
+        for t in 0..300 {
+            b.on_observations(&[measurement(1, -50.0)]);
+            r.step(b.frame(t, None).unwrap());
+        }
+        assert!(r.finish(None).is_some());
+        let back = swarmrank_record::read_recording(&path).unwrap();
+        assert_eq!(back.frames.len() as u64 + r.frames_dropped, 300);
     }
 }

@@ -393,8 +393,6 @@ pub fn run(config_path: &Path, mcap: Option<PathBuf>) -> Result<()> {
         &world,
         epoch.elapsed().as_millis() as u64,
     );
-    let recorded = recording.finish(None);
-    warn_recording(&mut recording);
     drop(t);
     drop(ep);
     let _ = cleanup_dead_nodes(&iox_cfg);
@@ -405,7 +403,7 @@ pub fn run(config_path: &Path, mcap: Option<PathBuf>) -> Result<()> {
     let trial_meta = recorder.finish()?;
 
     let s = world.stats();
-    let summary = serde_json::json!({
+    let mut summary = serde_json::json!({
         "robot": robot,
         "trial": dir.display().to_string(),
         "readings": counts.readings,
@@ -437,13 +435,19 @@ pub fn run(config_path: &Path, mcap: Option<PathBuf>) -> Result<()> {
         // The MCAP recording: an error there stopped it, never the robot.
         "recording": {
             "path": recording.path().display().to_string(),
-            "messages": recorded.map_or(0, |s| s.messages),
             "errors": recording.errors,
+            "frames_dropped": recording.frames_dropped,
             "telemetry_refused": frames.telemetry_refused,
         },
         "serial_frames": serial.decoder.frames,
         "rows": trial_meta.counts,
     });
+    // The summary is the recording's report (as run.json is a run's); only the printed line
+    // adds the message count, which the finished file alone knows.
+    let recorded = recording.finish(Some(&summary));
+    warn_recording(&mut recording);
+    summary["recording"]["messages"] = recorded.map_or(0, |s| s.messages).into();
+    summary["recording"]["errors"] = recording.errors.into();
     println!("{summary}");
     if let Some(e) = fatal {
         return Err(e);
@@ -495,7 +499,7 @@ fn record_frame(
     }
     frames.set_target(world.target());
     if let Some(f) = frames.frame(now_ms, world.telemetry_bytes()) {
-        recording.step(&f);
+        recording.step(f);
         warn_recording(recording);
     }
 }
