@@ -110,6 +110,12 @@ pub fn supervise(
         Some(StopReason::NoAgents) => {
             s.stop_reason.get_or_insert(LaunchStop::AllAgentsDead);
         }
+        // The world's `Done` can overtake the last step records when the coordinator lags
+        // (a recording's writer slows it): the collector then sees the step limit only in the
+        // drains below, after the loop, and without this the stop would read `unknown`.
+        Some(StopReason::StepLimit) => {
+            s.stop_reason.get_or_insert(LaunchStop::StepLimit);
+        }
         _ => {}
     }
     // Whatever is still in the report buffer (records, finals, done) is taken in.
