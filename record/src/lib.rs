@@ -24,7 +24,7 @@ pub use frame::{
     RobotPose, RobotValues, Scene, SceneNode, StepFrame, ValueUnit, VisitFrame,
 };
 pub use mcap_reader::{Recording, parse_recording, read_recording};
-pub use mcap_thread::{QUEUE_FRAMES, ThreadedRecorder};
+pub use mcap_thread::{QUEUE_FRAMES, ThreadedRecorder, WriterPriority};
 pub use mcap_writer::{McapRecorder, RecordStats};
 pub use scene::{SceneParams, scene_of_map};
 pub use values::{estimator_frame, order_by_mean};

@@ -3,11 +3,13 @@
 //! leaves no truncated file that looks whole. `swarmrank run|launch --mcap` and the rover
 //! bridge both record through it.
 //!
-//! Why a thread, and why a low priority: encoding and compressing a step costs about as much
-//! CPU as the step itself in process. `launch --lockstep` keeps the two cores of a small
-//! machine only half busy (the world and the agents wait for each other), so a writer that
-//! runs only on otherwise idle cycles costs the swarm little; at normal priority the
-//! scheduler gives it the cores the world and the agents are waiting for. The queue is
+//! Why a thread, and why a low priority ([`WriterPriority::Low`]): encoding and compressing
+//! a step costs about as much CPU as the step itself in process. `launch --lockstep` keeps
+//! the two cores of a small machine only half busy (the world and the agents wait for each
+//! other), so a writer that runs only on otherwise idle cycles costs the swarm little; at
+//! normal priority the scheduler gives it the cores the world and the agents are waiting
+//! for. The in-process `run` keeps one core busy and its writer has the other: there a low
+//! priority only starves the writer on a loaded machine, so `run` writes at normal priority. The queue is
 //! bounded: when the writer falls that far behind, [`ThreadedRecorder::step`] blocks (a
 //! recording never drops a frame), and [`ThreadedRecorder::try_step`] refuses the frame (for
 //! a robot's control loop, which must not wait for its film).
@@ -30,6 +32,14 @@ pub const QUEUE_FRAMES: usize = 1024;
 /// without stopping it.
 const WRITER_NICE: i32 = 19;
 
+/// The writer thread's CPU priority (module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WriterPriority {
+    Normal,
+    /// Nice 19 (Linux; elsewhere normal).
+    Low,
+}
+
 enum Job {
     Scene(Box<Scene>),
     Step(Arc<StepFrame>),
@@ -47,7 +57,11 @@ pub struct ThreadedRecorder {
 
 impl ThreadedRecorder {
     /// Starts `path` (as `path.partial` until finished) with a queue of `queue` frames.
-    pub fn create(path: &Path, queue: usize) -> Result<ThreadedRecorder, RecordError> {
+    pub fn create(
+        path: &Path,
+        queue: usize,
+        priority: WriterPriority,
+    ) -> Result<ThreadedRecorder, RecordError> {
         let mut partial = path.as_os_str().to_owned();
         partial.push(".partial");
         let partial = PathBuf::from(partial);
@@ -56,7 +70,9 @@ impl ThreadedRecorder {
         let writer = std::thread::Builder::new()
             .name("mcap-writer".into())
             .spawn(move || {
-                lower_priority();
+                if priority == WriterPriority::Low {
+                    lower_priority();
+                }
                 write_all(recorder, rx)
             })
             .map_err(|source| RecordError::Io {
@@ -212,7 +228,7 @@ mod tests {
     fn a_finished_recording_holds_every_frame_and_the_report() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("r.mcap");
-        let mut r = ThreadedRecorder::create(&path, 1).unwrap();
+        let mut r = ThreadedRecorder::create(&path, 1, WriterPriority::Low).unwrap();
         r.scene(&scene()).unwrap();
         for s in 1..=3 {
             r.step(frame(s)).unwrap();
@@ -227,7 +243,7 @@ mod tests {
         assert_eq!(back.report, Some(report));
 
         let other = dir.path().join("o.mcap");
-        let mut r = ThreadedRecorder::create(&other, 4).unwrap();
+        let mut r = ThreadedRecorder::create(&other, 4, WriterPriority::Normal).unwrap();
         r.scene(&scene()).unwrap();
         assert!(r.try_step(frame(1)).unwrap());
         drop(r);
@@ -242,7 +258,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let bad = dir.path().join("no/such/dir/r.mcap");
         assert!(matches!(
-            ThreadedRecorder::create(&bad, 4),
+            ThreadedRecorder::create(&bad, 4, WriterPriority::Normal),
             Err(RecordError::Io { .. })
         ));
     }

@@ -14,6 +14,7 @@ use crate::output::{CsvTrace, ResultDir, RunFiles, Runtime};
 use crate::run::setup::SetupSummary;
 use crate::run::{RunReport, Swarm, resolve};
 use crate::view::{ViewSession, ViewSettings};
+use swarmrank_record::WriterPriority;
 use swarmrank_sim_world::faults::{FaultSpec, parse_fault_flag};
 
 /// Flags shared by `run` and `launch`: each overrides the same key of the TOML file.
@@ -340,7 +341,7 @@ fn run_into(
 ) -> Result<RunOutcome> {
     let resolved = resolve(cfg)?;
     let setup = resolved.summary();
-    let (mut observers, builder) = watch.start(&resolved)?;
+    let (mut observers, builder) = watch.start(&resolved, WriterPriority::Normal)?;
     let mut swarm = Swarm::new(resolved)?;
     let mut csv = CsvTrace::create(out, cfg.agents)?;
     let mut trace = ObservedTrace::new(&mut csv, builder, &mut observers);

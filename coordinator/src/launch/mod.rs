@@ -50,6 +50,7 @@ use assemble::{Assembly, Started};
 use collector::Collector;
 use progress::Progress;
 use report::{LaunchInfo, LaunchStop};
+use swarmrank_record::WriterPriority;
 
 /// How a launch runs.
 #[derive(Debug, Clone)]
@@ -137,7 +138,7 @@ fn launch_into(
 ) -> Result<LaunchOutcome> {
     let mut prepared = prepare::prepare(cfg, opts, out)?;
     let mut csv = CsvTrace::create(out, cfg.agents)?;
-    let (mut observers, builder) = opts.watch.start(&prepared.run)?;
+    let (mut observers, builder) = opts.watch.start(&prepared.run, WriterPriority::Low)?;
     let mut trace = ObservedTrace::new(&mut csv, builder, &mut observers);
     let mut collector = Collector::new(&prepared.run);
     let progress = Progress::new(opts.progress, cfg.steps);

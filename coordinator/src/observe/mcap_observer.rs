@@ -1,12 +1,14 @@
-//! The MCAP recorder as an observer: [`ThreadedRecorder`] (its own low-priority writer
-//! thread, `FILE.partial` until the run finished) fed every frame. A full queue blocks the
+//! The MCAP recorder as an observer: [`ThreadedRecorder`] (its own writer thread, low
+//! priority under `launch`, `FILE.partial` until the run finished) fed every frame. A full queue blocks the
 //! run: a recording never drops a frame.
 
 use std::path::Path;
 use std::sync::Arc;
 
 use anyhow::{Context, Result, anyhow};
-use swarmrank_record::{QUEUE_FRAMES, RecordStats, Scene, StepFrame, ThreadedRecorder};
+use swarmrank_record::{
+    QUEUE_FRAMES, RecordStats, Scene, StepFrame, ThreadedRecorder, WriterPriority,
+};
 
 use super::RunObserver;
 
@@ -19,10 +21,11 @@ pub struct McapObserver {
 }
 
 impl McapObserver {
-    /// Starts `path` (as `path.partial` until the run finished).
-    pub fn create(path: &Path) -> Result<McapObserver> {
+    /// Starts `path` (as `path.partial` until the run finished), its writer at `priority`
+    /// (low for `launch`, normal in process: see [`WriterPriority`]).
+    pub fn create(path: &Path, priority: WriterPriority) -> Result<McapObserver> {
         let name = path.display().to_string();
-        let recorder = ThreadedRecorder::create(path, QUEUE_FRAMES)
+        let recorder = ThreadedRecorder::create(path, QUEUE_FRAMES, priority)
             .with_context(|| format!("starting the recording {name}"))?;
         Ok(McapObserver {
             recorder: Some(recorder),

@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use anyhow::{Context, Result};
-use swarmrank_record::{Scene, StepFrame};
+use swarmrank_record::{Scene, StepFrame, WriterPriority};
 
 use crate::run::ResolvedRun;
 
@@ -92,11 +92,16 @@ impl WatchOptions {
         Ok(())
     }
 
-    /// The observers of a run, each given the scene, with the frame builder they need.
-    pub fn start(&self, run: &ResolvedRun) -> Result<(Observers, FrameBuilder)> {
+    /// The observers of a run, each given the scene, with the frame builder they need; a
+    /// recording's writer at `writer` priority.
+    pub fn start(
+        &self,
+        run: &ResolvedRun,
+        writer: WriterPriority,
+    ) -> Result<(Observers, FrameBuilder)> {
         let mut observers = Observers::default();
         if let Some(path) = &self.mcap {
-            observers.push(Box::new(McapObserver::create(path)?));
+            observers.push(Box::new(McapObserver::create(path, writer)?));
         }
         if let Some(hub) = &self.view {
             observers.push(Box::new(crate::view::ViewObserver::new(Arc::clone(hub))));

@@ -30,7 +30,8 @@ use swarmrank_agent::map::MapBundle;
 use swarmrank_agent::transport::frames::Telemetry;
 use swarmrank_record::{
     EventFrame, EventLevel, QUEUE_FRAMES, RecordError, RecordStats, RobotPose, Scene, SceneParams,
-    StepFrame, ThreadedRecorder, ValueUnit, VisitFrame, estimator_frame, scene_of_map,
+    StepFrame, ThreadedRecorder, ValueUnit, VisitFrame, WriterPriority, estimator_frame,
+    scene_of_map,
 };
 
 use super::arrival::Observation;
@@ -219,8 +220,8 @@ impl BridgeRecorder {
             frames_dropped: 0,
             failure: None,
         };
-        let started =
-            ThreadedRecorder::create(path, queue).and_then(|mut rec| rec.scene(scene).map(|_| rec));
+        let started = ThreadedRecorder::create(path, queue, WriterPriority::Low)
+            .and_then(|mut rec| rec.scene(scene).map(|_| rec));
         match started {
             Ok(rec) => r.rec = Some(rec),
             Err(e) => r.fail(e),
