@@ -169,6 +169,9 @@ pub enum MapError {
     // ---- looking maps up ----
     #[error("unknown map {name:?}; embedded maps: {known}")]
     UnknownMap { name: String, known: String },
+    /// A generated map's name (`grid:WxH`) whose size is not one.
+    #[error("map `{name}`: {reason}")]
+    BadGeneratedMap { name: String, reason: String },
     #[error("{path}: not a patrol map: {reason}")]
     NotAMap { path: String, reason: String },
     #[error("{path}: {source}")]

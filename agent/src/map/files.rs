@@ -74,11 +74,14 @@ pub fn load_path_with(path: impl AsRef<Path>, format: GraphFormat) -> Result<Map
     Ok(MapBundle::assemble(name, parsed, meta, image, warnings))
 }
 
-/// An embedded map name or a path. A bare word (no `/` or `\`, not ending in `.graph`) that is
+/// An embedded map name, a generated map (`grid:WxH`, [`super::generated`]) or a path. A bare word (no `/` or `\`, not ending in `.graph`) that is
 /// an embedded name loads the embedded map even if a folder of that name exists (write
 /// `./cumberland` for the folder); anything else is read from disk if it exists. Unknown names
 /// produce [`MapError::UnknownMap`], which lists the embedded names.
 pub fn resolve(name_or_path: &str) -> Result<MapBundle, MapError> {
+    if let Some(generated) = super::generated::resolve(name_or_path) {
+        return generated;
+    }
     let looks_like_path = name_or_path.contains(['/', '\\'])
         || name_or_path.ends_with(".graph")
         || name_or_path == "."
