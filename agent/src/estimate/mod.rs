@@ -24,6 +24,7 @@ pub mod choice;
 pub mod distributed;
 pub mod evidence;
 pub mod exact;
+mod exact_banded;
 pub mod fusion;
 pub mod fusion_mode;
 pub mod gbp;

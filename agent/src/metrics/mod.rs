@@ -3,6 +3,7 @@
 //! swarm as its telemetry shows it ([`swarm_view`]).
 
 pub mod consensus;
+mod kendall;
 pub mod ranking;
 pub mod swarm_consensus;
 pub mod swarm_view;

@@ -5,8 +5,8 @@
 //! * **Spearman ρ** = Pearson correlation of the *average* ranks (tied values share the mean
 //!   of the ranks they span).
 //! * **Kendall τ-b** = `(n_c − n_d) / sqrt((n₀ − n₁)(n₀ − n₂))`, `n₀ = n(n−1)/2`, `n₁`, `n₂` the
-//!   pairs tied in the first / second argument. O(n²): fine for patrol graphs (≤ a few
-//!   hundred nodes).
+//!   pairs tied in the first / second argument. O(n log n) by Knight's algorithm
+//!   ([`super::kendall`]), which counts the same integers as the definition.
 //! * Both are `None` when undefined (fewer than 2 values, or one side constant).
 //! * **Top-k precision** = `|top-k by estimate ∩ top-k by truth| / k`, "top" meaning highest
 //!   value. Ties are broken by the lower node id, on both sides, so the sets are always exactly
@@ -81,27 +81,10 @@ pub fn kendall_tau_b(truth: &[f64], estimate: &[f64]) -> Option<f64> {
     if estimate.len() != n || n < 2 || !all_finite(truth) || !all_finite(estimate) {
         return None;
     }
-    let sign = |v: f64| (v > 0.0) as i64 - (v < 0.0) as i64;
-    let (mut concordant, mut discordant, mut ties_x, mut ties_y) = (0i64, 0i64, 0i64, 0i64);
-    for i in 0..n {
-        for j in i + 1..n {
-            let s = sign(truth[i] - truth[j]) * sign(estimate[i] - estimate[j]);
-            if truth[i] == truth[j] {
-                ties_x += 1;
-            }
-            if estimate[i] == estimate[j] {
-                ties_y += 1;
-            }
-            match s {
-                1 => concordant += 1,
-                -1 => discordant += 1,
-                _ => {}
-            }
-        }
-    }
+    let (net, ties_x, ties_y) = super::kendall::pair_counts(truth, estimate);
     let n0 = (n * (n - 1) / 2) as i64;
     let denom = ((n0 - ties_x) as f64) * ((n0 - ties_y) as f64);
-    (denom > 0.0).then(|| ((concordant - discordant) as f64 / denom.sqrt()).clamp(-1.0, 1.0))
+    (denom > 0.0).then(|| (net as f64 / denom.sqrt()).clamp(-1.0, 1.0))
 }
 
 /// Indices of the `k` largest values among `candidates`, ties to the lower index.

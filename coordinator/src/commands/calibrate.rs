@@ -40,9 +40,11 @@ pub fn run(args: CalibrateArgs) -> Result<()> {
     };
     let nodes = match args.nodes {
         Some(n) => n,
+        // A map's fields are capped as a run caps them (the printout says the size used).
         None => swarmrank_agent::map::files::resolve(&args.map)?
             .graph
-            .node_count(),
+            .node_count()
+            .min(crate::run::setup::CALIBRATION_MAX_FIELD_NODES),
     };
     let mut rng = rng_for(CALIBRATION_SEED, Stream::Calibration);
     let cal = Calibration::new(

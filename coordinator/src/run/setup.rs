@@ -71,6 +71,14 @@ pub struct SetupSummary {
     pub warnings: Vec<String>,
 }
 
+/// Nodes per Monte Carlo field of the mis-ordering calibration at most: broughton's 163, the
+/// largest shipped map (whose σ stays what it was). The calibration keeps every pair gap of
+/// every field (`draws · n(n−1)/2`, 211 MB at 163 nodes), so a 10 000-node map would need
+/// 800 GB; and each pair is two independent Beta values whatever the field's size, so the
+/// mean pair probability does not depend on the node count — fewer nodes per field only
+/// means fewer samples.
+pub const CALIBRATION_MAX_FIELD_NODES: usize = 163;
+
 /// σ for a mis-ordering level on a graph of `n_nodes` nodes (Bayes-error definition).
 pub fn sigma_for_misorder(n_nodes: usize, alpha: f64, beta: f64, misorder: f64) -> Result<f64> {
     if misorder == 0.0 {
@@ -78,7 +86,7 @@ pub fn sigma_for_misorder(n_nodes: usize, alpha: f64, beta: f64, misorder: f64) 
     }
     let mut rng = rng_for(CALIBRATION_SEED, Stream::Calibration);
     let cal = Calibration::new(
-        n_nodes,
+        n_nodes.min(CALIBRATION_MAX_FIELD_NODES),
         alpha,
         beta,
         CALIBRATION_DRAWS,
