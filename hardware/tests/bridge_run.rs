@@ -313,6 +313,72 @@ fn a_killed_agent_is_restarted_and_the_patrol_goes_on() {
     assert!(left.is_empty(), "{left:?}");
 }
 
+/// `[agent] fusion = "gbp"`: the bridge hands the mode to its agent (the launch spec it
+/// writes says so), the agent runs it and the patrol and the recording go on as in the
+/// replica.
+#[test]
+fn a_rover_in_fusion_mode_gbp_starts_its_agent_in_that_mode() {
+    let Rover {
+        root,
+        trials,
+        cfg,
+        prefix,
+        graph,
+        mock,
+        fake,
+        slave,
+    } = emulated_rover(
+        "gbp",
+        "",
+        "fusion = \"gbp\"\nkappa = 0.001\nattribution = \"naive\"\n",
+        "flush_s = 0.3\n",
+    );
+    let child = Command::new(bridge_bin())
+        .args(["run", "--config"])
+        .arg(&cfg)
+        .current_dir(root.path())
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let bridge_pid = child.id();
+    let mut procs = Procs {
+        bridge: Some(child),
+        agents: Vec::new(),
+        prefix: prefix.clone(),
+    };
+    assert!(
+        wait_until(Duration::from_secs(60), || measurements(&trials) >= 3),
+        "no measurements"
+    );
+    procs.agents.extend(children_of(bridge_pid));
+    let spec = swarmrank_agent::transport::spec::LaunchSpec::read(
+        &root.path().join("swarmrank-state").join("launch-r0.spec"),
+    )
+    .unwrap();
+    assert!(
+        spec.agent_params
+            .iter()
+            .all(|p| p.fusion == swarmrank_agent::estimate::FusionMode::Gbp),
+        "the agent was not started in mode gbp"
+    );
+    signal(bridge_pid, 2);
+    let mut b = procs.bridge.take().unwrap();
+    let status = b.wait().unwrap();
+    assert!(status.success(), "{status}");
+    assert!(procs.agents.iter().all(|&p| !alive(p)));
+    check_recording(&trials, graph.node_count());
+    fake.stop();
+    mock.stop();
+    drop(slave);
+    let left: Vec<String> = shm_files(&prefix)
+        .into_iter()
+        .filter(|f| !is_management_file(f))
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
+}
+
 /// The rover's ros_out end to end: the real bridge, its agent and the emulated rover; the
 /// mock rosbridge records what arrives on the two topics.
 #[test]
@@ -456,6 +522,8 @@ fn bad_configs_are_refused_naming_the_key_and_the_example_is_valid() {
         ("tick_hz = 10.0", "tick_hz = 0.0", "agent.tick_hz"),
         ("size = 1", "size = 0", "swarm.size"),
         ("robot = 0", "robot = 3", "patrol.robot"),
+        // Mode gbp with the default learned κ.
+        ("fusion = \"replica\"", "fusion = \"gbp\"", "agent.fusion"),
     ] {
         assert!(text.contains(from), "{from} not in the example:\n{text}");
         let bad = root.path().join("bad.toml");

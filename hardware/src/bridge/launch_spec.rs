@@ -92,7 +92,7 @@ pub fn launch_spec(config: &BridgeConfig, graph: &PatrolGraph) -> Result<LaunchS
         // steps once per arrival), at most the simulation's resend cap per announcement.
         anti_entropy_every: 2,
         anti_entropy_cap: DEFAULT_ANTI_ENTROPY_CAP,
-        fusion: Default::default(),
+        fusion: a.fusion,
     };
     Ok(LaunchSpec {
         run_id: id,
@@ -122,6 +122,7 @@ pub fn launch_spec(config: &BridgeConfig, graph: &PatrolGraph) -> Result<LaunchS
 #[cfg(test)]
 mod tests {
     use super::*;
+    use swarmrank_agent::estimate::FusionMode;
     use swarmrank_agent::map::embedded;
 
     #[test]
@@ -144,8 +145,32 @@ mod tests {
         let ctx =
             swarmrank_agent::patrol::PatrolContext::new(&g, &spec.edge_cost_steps, 4).unwrap();
         swarmrank_agent::machine::Agent::new(&ctx, spec.agent_params[3].clone()).unwrap();
+        assert_eq!(spec.agent_params[3].fusion, FusionMode::Replica);
         // A second rover of the same swarm agrees on the run id.
         c.patrol.robot = 0;
         assert_eq!(launch_spec(&c, &g).unwrap().run_id, spec.run_id);
+    }
+
+    #[test]
+    fn fusion_gbp_reaches_every_agent_and_the_agent_runs_it() {
+        let mut c = BridgeConfig::default();
+        c.serial.port = "/dev/null".into();
+        c.swarm.size = 3;
+        c.agent.fusion = FusionMode::Gbp;
+        c.agent.kappa = swarmrank_agent::estimate::KappaSetting::Fixed(0.001);
+        c.agent.attribution = swarmrank_agent::estimate::Attribution::Naive;
+        let g = embedded::load("lobby").unwrap().graph;
+        let spec = launch_spec(&c, &g).unwrap();
+        assert!(
+            spec.agent_params
+                .iter()
+                .all(|p| p.fusion == FusionMode::Gbp)
+        );
+        let ctx =
+            swarmrank_agent::patrol::PatrolContext::new(&g, &spec.edge_cost_steps, 3).unwrap();
+        let agent =
+            swarmrank_agent::machine::Agent::new(&ctx, spec.agent_params[1].clone()).unwrap();
+        assert_eq!(agent.fusion_mode(), FusionMode::Gbp);
+        assert!(agent.distributed().is_some());
     }
 }

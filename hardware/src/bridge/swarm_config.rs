@@ -17,6 +17,8 @@
 //! kappa = "auto"         # or a number in m·dBm⁻² (the rover trial used 0.001)
 //! robust = "none"         # or "huber" / "dcs" (robust_threshold = 1.345)
 //! attribution = "pose-aware"  # or "naive": whether the pose covariance widens a reading
+//! fusion = "replica"       # or "gbp": GBP messages between rovers (needs a fixed kappa,
+//!                          # robust = "none" and attribution = "naive"); same on every rover
 //! peers = ""               # zenoh peers file for the gbp link (rovers on separate hosts)
 //!
 //! [trial]
@@ -28,7 +30,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::config::ConfigError;
-use swarmrank_agent::estimate::{Attribution, KappaSetting, RobustName};
+use swarmrank_agent::estimate::{Attribution, FusionMode, KappaSetting, RobustName};
 
 /// `[swarm]`: what must be identical on every rover of one trial.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -89,6 +91,10 @@ pub struct AgentSection {
     /// First restart delay after the agent died, s (doubles up to `restart_max_s`).
     pub restart_initial_s: f64,
     pub restart_max_s: f64,
+    /// How rovers fuse what they measured: `replica` (every rover replicates every rover's
+    /// statistics) or `gbp` (GBP messages between the rovers that own the nodes; see the
+    /// README's "Fusion modes"). Must be the same on every rover of a swarm.
+    pub fusion: FusionMode,
     /// A zenoh peers file handed to the agent as `--peers FILE`, so its `gbp` link reaches
     /// rovers on other hosts. Empty: the gbp link stays on iceoryx2 (peers only on a shared
     /// prefix). The bridge refuses to start if the agent binary's `--capabilities` lack `zenoh`.
@@ -111,6 +117,7 @@ impl Default for AgentSection {
             relay: true,
             restart_initial_s: 0.5,
             restart_max_s: 30.0,
+            fusion: FusionMode::Replica,
             peers: String::new(),
         }
     }
@@ -202,6 +209,7 @@ pub fn validate_run_sections(
         positive("agent.kappa", k)?;
     }
     positive("agent.robust_threshold", agent.robust_threshold)?;
+    check_fusion(agent)?;
     if !(agent.damping.is_finite() && (0.0..1.0).contains(&agent.damping)) {
         return Err(invalid("agent.damping", agent.damping, "must be in [0, 1)"));
     }
@@ -269,6 +277,32 @@ pub fn run_id(swarm: &SwarmSection) -> u64 {
     h
 }
 
+/// Mode `gbp` solves exactly the measurements as given, with one fixed model on every rover:
+/// a learned κ, a robust kernel or pose-aware widening would re-weigh factors from data no
+/// single rover holds (the agent refuses the first two; the third it would silently drop).
+fn check_fusion(agent: &AgentSection) -> Result<(), ConfigError> {
+    if agent.fusion != FusionMode::Gbp {
+        return Ok(());
+    }
+    let why = |what: &str| {
+        invalid(
+            "agent.fusion",
+            "\"gbp\"",
+            &format!("needs {what} (GBP messages solve one fixed model of the readings as given)"),
+        )
+    };
+    if !matches!(agent.kappa, KappaSetting::Fixed(_)) {
+        return Err(why("a fixed agent.kappa, not \"auto\""));
+    }
+    if agent.robust != RobustName::None {
+        return Err(why("agent.robust = \"none\""));
+    }
+    if agent.attribution != Attribution::Naive {
+        return Err(why("agent.attribution = \"naive\""));
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -311,6 +345,47 @@ mod tests {
             field(validate_run_sections(&s, &bad_kappa, &t, 0).unwrap_err()),
             "agent.kappa"
         );
+    }
+
+    #[test]
+    fn fusion_gbp_needs_a_fixed_kappa_no_kernel_and_naive_attribution() {
+        let (s, t) = (SwarmSection::default(), TrialSection::default());
+        let gbp = AgentSection {
+            fusion: FusionMode::Gbp,
+            kappa: KappaSetting::Fixed(0.001),
+            attribution: Attribution::Naive,
+            ..AgentSection::default()
+        };
+        validate_run_sections(&s, &gbp, &t, 0).unwrap();
+        let refused = [
+            AgentSection {
+                kappa: KappaSetting::default(),
+                ..gbp.clone()
+            },
+            AgentSection {
+                robust: RobustName::Huber,
+                ..gbp.clone()
+            },
+            AgentSection {
+                attribution: Attribution::PoseAware,
+                ..gbp.clone()
+            },
+        ];
+        for (a, needle) in refused.iter().zip(["auto", "robust", "naive"]) {
+            match validate_run_sections(&s, a, &t, 0).unwrap_err() {
+                ConfigError::Invalid { field, reason, .. } => {
+                    assert_eq!(field, "agent.fusion");
+                    assert!(reason.contains(needle), "{reason}");
+                }
+                other => panic!("{other}"),
+            }
+        }
+        // The TOML spelling.
+        let a: AgentSection =
+            toml::from_str("fusion = \"gbp\"\nkappa = 0.001\nattribution = \"naive\"\n").unwrap();
+        assert_eq!(a, gbp);
+        let a: AgentSection = toml::from_str("").unwrap();
+        assert_eq!(a.fusion, FusionMode::Replica);
     }
 
     #[test]
