@@ -27,11 +27,30 @@ fn config(map: &str, agents: usize, steps: u64, faults: &[&str]) -> RunConfig {
     c
 }
 
-/// Runs to the end and the settle phase, then reports as of after settling.
+/// Runs to the end and the settle phase, then reports as of after settling. The settle
+/// phase must have ended on its own (everything held, GBP quiet), before its bound.
 fn settled(c: &RunConfig) -> (RunReport, RunReport) {
     let mut swarm = Swarm::new(resolve(c).expect("resolves")).expect("swarm");
     let at_stop = swarm.run_to_end(&mut NoTrace, |_| {}).expect("runs");
-    (at_stop, swarm.report())
+    let after = swarm.report();
+    let l = at_stop.ledger.as_ref().expect("ledger");
+    assert!(
+        l.settle_steps > 0 && l.settle_steps < c.settle_max_steps,
+        "the settle phase ran {} of at most {} steps",
+        l.settle_steps,
+        c.settle_max_steps
+    );
+    // run.json's after-settle figures are the settled swarm's.
+    let a = at_stop.fusion_after_settle.as_ref().expect("after settle");
+    assert_eq!(
+        a.max_abs_error_vs_centralised,
+        after.fusion.max_abs_error_vs_centralised
+    );
+    assert_eq!(
+        a.kendall_vs_centralised_min,
+        after.fusion.kendall_vs_centralised_min
+    );
+    (at_stop, after)
 }
 
 fn assert_exact(r: &RunReport, what: &str) {
@@ -50,6 +69,13 @@ fn cumberland_settles_on_the_centralised_solve_also_after_a_restart() {
     let (at_stop, settled_r) = settled(&config("cumberland", 8, 600, &[]));
     assert!(at_stop.fusion.bytes_per_robot_step_mean > 0.0);
     assert!(at_stop.fusion.peak_state_bytes_per_robot > 0);
+    // The dense table mode `gbp` still allocates is reported beside its fusion state.
+    let table = 8 * 40 * std::mem::size_of::<swarmrank_agent::estimate::Entry>() as u64;
+    assert!(
+        at_stop.fusion.peak_table_bytes_per_robot >= table,
+        "{} < {table}",
+        at_stop.fusion.peak_table_bytes_per_robot
+    );
     assert_exact(&settled_r, "cumberland");
 
     let faults = ["kill:3@200", "restart:3@260"];
@@ -87,6 +113,29 @@ fn replica_runs_report_their_fusion_figures_too() {
     let (at_stop, _) = settled(&c);
     let f = &at_stop.fusion;
     assert_eq!(f.mode, FusionMode::Replica);
+    assert_eq!(
+        f.peak_table_bytes_per_robot, 0,
+        "the table is the replica's state"
+    );
     assert!(f.bytes_per_robot_step_mean > 0.0 && f.bytes_per_robot_step_max > 0.0);
     assert!(f.kendall_vs_centralised_mean.is_some());
+}
+
+/// Half the messages lost until the last step: the settle phase (still losing half) ends on
+/// its own once every owner holds every factor it must and the GBP messages stopped
+/// changing anything, before the bound, with nothing lost.
+#[test]
+fn at_half_loss_the_settle_phase_ends_before_its_bound_with_nothing_lost() {
+    let mut c = config("cumberland", 8, 500, &[]);
+    c.comms.loss = 0.5;
+    c.validate().expect("valid config");
+    let (at_stop, after) = settled(&c);
+    let l = at_stop.ledger.as_ref().expect("ledger");
+    assert!(l.measurements_taken > 0);
+    assert!(
+        l.measurements_pending_at_stop > Some(0),
+        "nothing was pending at the stop: {l:?}"
+    );
+    assert_eq!(l.measurements_lost, 0, "{l:?}");
+    assert!(after.fusion.max_abs_error_vs_centralised.is_some());
 }

@@ -76,6 +76,10 @@ pub struct AgentCounters {
     /// Largest fusion state this agent held, in bytes (the replica's table and GBP, or the
     /// distributed-GBP state; see [`Agent::fusion_state_bytes`]).
     pub peak_fusion_bytes: u64,
+    /// Fusion mode `gbp`: the largest dense statistics table (and unused replica GBP state)
+    /// this agent allocated besides its fusion state, for the ledger check and the baselines
+    /// (bytes; see [`Agent::table_bytes`]). 0 in replica mode, where they are the fusion state.
+    pub peak_table_bytes: u64,
     /// GBP items sent (fusion mode `gbp`; 0 in replica mode).
     pub gbp_items_sent: u64,
 }

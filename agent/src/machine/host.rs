@@ -63,6 +63,15 @@ pub struct AgentHost {
     outbox: Vec<Envelope>,
 }
 
+/// What a settle frame's answer tells the world besides the messages.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SettleAnswer {
+    /// Measurements of each robot the table holds, by robot id.
+    pub rows: Vec<u64>,
+    /// No news was sent (see [`Agent::settle_quiet`]).
+    pub quiet: bool,
+}
+
 impl AgentHost {
     pub fn new(agent: Agent) -> AgentHost {
         AgentHost {
@@ -163,13 +172,17 @@ impl AgentHost {
         Ok(next)
     }
 
-    /// A settle frame (after its batch): anti-entropy only. Returns how many measurements of
-    /// each robot the table holds (its row sums), for the world's completeness check; the
+    /// A settle frame (after its batch): anti-entropy (and, in fusion mode `gbp`, the GBP
+    /// messages due) only. Returns how many measurements of each robot the table holds (its
+    /// row sums) and whether the agent had no news, for the world's completeness check; the
     /// messages are in [`AgentHost::outbox`].
-    pub fn settle(&mut self, step: u64) -> Vec<u64> {
+    pub fn settle(&mut self, step: u64) -> SettleAnswer {
         self.outbox.clear();
         self.agent.settle(step, &mut self.outbox);
-        self.agent.table().row_sums()
+        SettleAnswer {
+            rows: self.agent.table().row_sums(),
+            quiet: self.agent.settle_quiet(),
+        }
     }
 
     /// The messages of the last visit, in send order.

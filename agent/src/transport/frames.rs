@@ -236,6 +236,15 @@ pub enum FromAgent<'a> {
         #[serde(borrow)]
         out: Vec<Bytes<'a>>,
         rows: Vec<u64>,
+        /// It had no news to send (fusion mode `gbp`; see `AgentHost::settle`).
+        quiet: bool,
+    },
+    /// The agent's [`Telemetry`] as the run left it (after the settle phase), just before its
+    /// end-of-run table: the estimates the report's after-settle figures are computed from.
+    FinalTelemetry {
+        agent: u16,
+        #[serde(borrow)]
+        telemetry: Bytes<'a>,
     },
 }
 
@@ -391,6 +400,12 @@ pub enum ToCoordinator<'a> {
         counts: Vec<u32>,
     },
     Done(WorldSummary),
+    /// An agent's [`FromAgent::FinalTelemetry`], forwarded (before its table).
+    FinalTelemetry {
+        agent: u16,
+        #[serde(borrow)]
+        telemetry: Bytes<'a>,
+    },
     /// Carry out `request` on agent `agent` at the start of `step`, then answer
     /// [`ToWorld::ControlDone`].
     Control {
@@ -493,6 +508,7 @@ pub struct WireCounters {
     pub bytes_sent: u64,
     pub peak_fusion_bytes: u64,
     pub gbp_items_sent: u64,
+    pub peak_table_bytes: u64,
 }
 
 impl From<&AgentCounters> for WireCounters {
@@ -513,6 +529,7 @@ impl From<&AgentCounters> for WireCounters {
             bytes_sent,
             peak_fusion_bytes,
             gbp_items_sent,
+            peak_table_bytes,
         } = *c;
         let DropCounters {
             malformed,
@@ -538,6 +555,7 @@ impl From<&AgentCounters> for WireCounters {
             bytes_sent,
             peak_fusion_bytes,
             gbp_items_sent,
+            peak_table_bytes,
         }
     }
 }
@@ -564,6 +582,7 @@ impl From<WireCounters> for AgentCounters {
             bytes_sent: w.bytes_sent,
             peak_fusion_bytes: w.peak_fusion_bytes,
             gbp_items_sent: w.gbp_items_sent,
+            peak_table_bytes: w.peak_table_bytes,
         }
     }
 }
@@ -626,7 +645,7 @@ impl Telemetry {
 pub fn telemetry_bound(nodes: usize, robots: usize) -> usize {
     // Per estimate: tag + two f64; per unary: two f64; κ and σ; reliabilities; plus lengths
     // and counters (varints).
-    3 * (nodes * 17 + 10) + nodes * 16 + 10 + 16 + robots * 8 + 10 + 14 * 10
+    3 * (nodes * 17 + 10) + nodes * 16 + 10 + 16 + robots * 8 + 10 + 18 * 10
 }
 
 #[cfg(test)]

@@ -189,7 +189,22 @@ impl AgentShell {
             self.journal_errors += 1;
             tracing::warn!(agent = self.host.agent().id(), "{e}");
         }
-        // The table's counts for the end-of-run ledger check, then the final account.
+        // The estimates as the run left them, the table's counts for the end-of-run ledger
+        // check, then the final account.
+        self.encode_telemetry();
+        let last = FromAgent::FinalTelemetry {
+            agent: self.id(),
+            telemetry: Bytes(&self.telemetry),
+        };
+        let mut buf = Vec::new();
+        if encode_frame(self.opts.run_id, &last, &mut buf).is_ok()
+            && let Err(e) = t.send(self.links.up, &buf, false)
+        {
+            tracing::warn!(
+                agent = self.host.agent().id(),
+                "final telemetry not sent: {e}"
+            );
+        }
         for buf in self.table_frames(None) {
             if let Err(e) = t.send(self.links.up, &buf, false) {
                 // A chunk that cannot go must not cost the final account.
@@ -362,7 +377,7 @@ impl AgentShell {
         for bytes in batch {
             self.host.deliver_bytes(step, bytes);
         }
-        let rows = self.host.settle(step);
+        let answer = self.host.settle(step);
         let encoded: Vec<Vec<u8>> = self
             .host
             .outbox()
@@ -378,7 +393,8 @@ impl AgentShell {
             agent: self.host.agent().id(),
             step,
             out: encoded.iter().map(|b| Bytes(b)).collect(),
-            rows,
+            rows: answer.rows,
+            quiet: answer.quiet,
         };
         let mut buf = Vec::new();
         if encode_frame(self.opts.run_id, &reply, &mut buf).is_ok() {
@@ -563,6 +579,7 @@ mod tests {
         let mut replies = Vec::new();
         let mut final_stats = None;
         let mut table = None;
+        let mut last_telemetry = None;
         let mut assembly = crate::transport::table_chunks::TableAssembly::default();
         world
             .receive(
@@ -589,6 +606,9 @@ mod tests {
                         assembly.add(offset, total, &counts);
                         table = assembly.complete().map(<[u32]>::to_vec);
                     }
+                    FromAgent::FinalTelemetry { telemetry, .. } => {
+                        last_telemetry = Some(Telemetry::decode(&telemetry).unwrap());
+                    }
                     FromAgent::Hello { .. } | FromAgent::Telemetry { .. } => {}
                     FromAgent::Settled { .. } => panic!("no settle frame was sent"),
                 },
@@ -596,6 +616,8 @@ mod tests {
             .unwrap();
         assert_eq!(replies.len(), 3);
         assert_eq!(final_stats.map(|s| s.frames_dropped), Some(1));
+        // The estimates as the run left them went ahead of the table.
+        assert_eq!(last_telemetry.as_ref(), Some(&replies[2].3));
 
         // The same inputs straight into a state machine.
         let mut direct = make(0);

@@ -7,7 +7,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use anyhow::Result;
-use swarmrank_agent::transport::frames::ProcessStats;
+use swarmrank_agent::transport::frames::{ProcessStats, Telemetry};
 use swarmrank_agent::transport::iox::{cleanup_dead_nodes, make_config};
 use swarmrank_agent::transport::spec::ClockMode;
 use swarmrank_agent::transport::supervise;
@@ -56,6 +56,11 @@ impl Assembly<'_> {
         if let Some(d) = &s.done {
             let holders = crate::run::swarm::ledger_holders(&p.run);
             report.ledger = faults::ledger(d, &s.tables, &alive_at_end, &holders);
+            let finals: Vec<(usize, Telemetry)> = (0..n)
+                .filter(|&a| alive_at_end[a])
+                .filter_map(|a| Some((a, s.final_telemetry[a].clone()?)))
+                .collect();
+            report.fusion_after_settle = Some(collector.after_settle(&p.run, &finals));
             report.faults = faults::applied(&p.run.plan, &d.faults);
         }
         let paths = trace.finish()?;

@@ -14,6 +14,7 @@ use swarmrank_agent::patrol::IdlenessMonitor;
 use swarmrank_agent::transport::frames::{StepRecord, Telemetry, WireChannelStats};
 use swarmrank_sim_world::channel::ChannelStats;
 
+use crate::run::fusion_report::AfterSettle;
 use crate::run::setup::ResolvedRun;
 use crate::run::swarm::ClosedStep;
 use crate::run::swarm::{central_data, record_step};
@@ -216,6 +217,17 @@ impl Collector {
             .live(step)
             .map(|(a, t)| AgentModelView::of_telemetry(a, t, self.base_params))
             .collect()
+    }
+
+    /// The after-settle figures from each agent's final telemetry (`finals[a]`, of the agents
+    /// alive at the end), as [`crate::run::Swarm::after_settle`] computes them in process.
+    pub fn after_settle(&self, run: &ResolvedRun, finals: &[(usize, Telemetry)]) -> AfterSettle {
+        let models: Vec<AgentModelView> = finals
+            .iter()
+            .map(|(a, t)| AgentModelView::of_telemetry(*a, t, self.base_params))
+            .collect();
+        let gbp: Vec<&[Estimate]> = finals.iter().map(|(_, t)| t.gbp.as_slice()).collect();
+        AfterSettle::of(self.metrics.central(), &run.bundle.graph, &models, &gbp)
     }
 
     /// Agent `a`'s last known counters.

@@ -125,6 +125,7 @@ fn world_plan(cfg: &RunConfig, run: &ResolvedRun) -> WorldPlan {
             .consensus
             .stop_at_consensus
             .then(|| consensus_params(&cfg.consensus)),
+        settle_rule: crate::run::swarm::settle_rule(run),
     }
 }
 

@@ -12,8 +12,8 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use swarmrank_agent::transport::frames::{
-    ControlRequest, FINAL_WAIT_PER_AGENT, ProcessStats, StopReason, ToCoordinator, ToWorld,
-    WorldSummary, decode_frame, encode_frame,
+    ControlRequest, FINAL_WAIT_PER_AGENT, ProcessStats, StopReason, Telemetry, ToCoordinator,
+    ToWorld, WorldSummary, decode_frame, encode_frame,
 };
 use swarmrank_agent::transport::iox::IoxTransport;
 use swarmrank_agent::transport::table_chunks::TableAssembly;
@@ -52,6 +52,8 @@ pub struct Supervisor {
     pub finals: Vec<Option<ProcessStats>>,
     /// Each agent's table counts at the end, settled with what was travelling to it.
     pub tables: Vec<Option<Vec<u32>>>,
+    /// Each agent's telemetry as the run left it (after the settle phase).
+    pub final_telemetry: Vec<Option<Telemetry>>,
     /// The tables' chunks as they come.
     chunks: Vec<TableAssembly>,
     /// Per agent: the last step processed before its unplanned death was noticed.
@@ -130,6 +132,7 @@ impl Supervisor {
             done: None,
             finals: vec![None; n],
             tables: vec![None; n],
+            final_telemetry: vec![None; n],
             chunks: vec![TableAssembly::default(); n],
             died: vec![None; n],
             commands: Vec::new(),
@@ -338,6 +341,15 @@ impl Supervisor {
                     }
                 }
                 Ok(ToCoordinator::Done(summary)) => self.done = Some(summary),
+                Ok(ToCoordinator::FinalTelemetry { agent, telemetry }) => {
+                    match (
+                        self.final_telemetry.get_mut(usize::from(agent)),
+                        Telemetry::decode(telemetry.0),
+                    ) {
+                        (Some(slot), Ok(t)) => *slot = Some(t),
+                        _ => self.frames_dropped += 1,
+                    }
+                }
                 Ok(ToCoordinator::Table {
                     agent,
                     offset,

@@ -141,6 +141,10 @@ pub struct RunReport {
     pub calibration: Vec<super::models::CalibrationPoint>,
     /// The fusion mode's costs and its distance from the centralised solve.
     pub fusion: super::fusion_report::FusionReport,
+    /// The fusion's accuracy after the settle phase (absent when no settle phase ran to the
+    /// end of a run: a report taken at the stop).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fusion_after_settle: Option<super::fusion_report::AfterSettle>,
     /// What the simulated channel dropped and delivered (absent for the ideal channel).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub channel: Option<swarmrank_sim_world::channel::ChannelStats>,

@@ -59,6 +59,10 @@ pub struct FusionReport {
     pub bytes_per_robot_step_max: f64,
     /// The largest fusion state any robot held (bytes).
     pub peak_state_bytes_per_robot: u64,
+    /// Mode `gbp`: the largest dense statistics table (plus the unused replica GBP state) any
+    /// robot still allocated outside its fusion state, for the ledger check and the baselines
+    /// (bytes; grows with the team size). 0 in replica mode, where it is the fusion state.
+    pub peak_table_bytes_per_robot: u64,
     /// GBP iterations per robot (mean over incarnations).
     pub gbp_iterations_per_robot: f64,
     /// Largest |GBP mean − centralised exact mean| over live robots and nodes both know, the
@@ -118,10 +122,42 @@ pub fn fusion_report(
             .map(|c| c.peak_fusion_bytes)
             .max()
             .unwrap_or(0),
+        peak_table_bytes_per_robot: counters
+            .iter()
+            .map(|c| c.peak_table_bytes)
+            .max()
+            .unwrap_or(0),
         gbp_iterations_per_robot: counters.iter().map(|c| c.gbp_iterations).sum::<u64>() as f64 / k,
         max_abs_error_vs_centralised: err,
         kendall_vs_centralised_mean: (!taus.is_empty())
             .then(|| taus.iter().sum::<f64>() / taus.len() as f64),
         kendall_vs_centralised_min: taus.iter().copied().reduce(f64::min),
+    }
+}
+
+/// How close every live robot's GBP is to the centralised solve once the settle phase let the
+/// messages run (run.json's `fusion_after_settle`): the figures of [`FusionReport`] that do
+/// not count costs. The target "max |mean − exact| ≤ 1e-6 after settle" is read here.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct AfterSettle {
+    pub max_abs_error_vs_centralised: Option<f64>,
+    pub kendall_vs_centralised_mean: Option<f64>,
+    pub kendall_vs_centralised_min: Option<f64>,
+}
+
+impl AfterSettle {
+    /// The accuracy figures of the live robots' GBP estimates `gbp` now.
+    pub fn of(
+        central: &CentralData,
+        graph: &PatrolGraph,
+        models: &[AgentModelView],
+        gbp: &[&[Estimate]],
+    ) -> AfterSettle {
+        let r = fusion_report(central, 1, graph, models, gbp, &[]);
+        AfterSettle {
+            max_abs_error_vs_centralised: r.max_abs_error_vs_centralised,
+            kendall_vs_centralised_mean: r.kendall_vs_centralised_mean,
+            kendall_vs_centralised_min: r.kendall_vs_centralised_min,
+        }
     }
 }

@@ -10,29 +10,7 @@
 use serde::Serialize;
 use swarmrank_sim_world::world_core::SettleReport;
 
-/// Which surviving agents must hold each ledger entry.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub enum Holders {
-    /// Every one (the replica: every table is the whole table).
-    Everyone,
-    /// Fusion mode `gbp`: the robot that took the measurement and the owner of its node
-    /// (`owner[node]`); nobody else keeps other robots' factors.
-    MeasurerAndOwner { owner: Vec<u16> },
-}
-
-impl Holders {
-    /// Whether `agent` must hold entry `index` (`robot * nodes + node`).
-    fn must_hold(&self, agent: usize, index: usize) -> bool {
-        match self {
-            Holders::Everyone => true,
-            Holders::MeasurerAndOwner { owner } => {
-                let nodes = owner.len().max(1);
-                let (robot, node) = (index / nodes, index % nodes);
-                robot == agent || owner.get(node).is_some_and(|&o| usize::from(o) == agent)
-            }
-        }
-    }
-}
+pub use swarmrank_sim_world::world_core::Holders;
 
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
 pub struct LedgerReport {

@@ -20,11 +20,12 @@ use swarmrank_agent::transport::frames::{ControlRequest, Position, VisitRecord};
 use swarmrank_sim_world::faults::FaultEvent;
 use swarmrank_sim_world::world::{Measurement, World};
 use swarmrank_sim_world::world_core::{
-    AgentInput, AppliedFault, Control, CoreConfig, Output, Reply, StepEvent, WorldCore,
+    AgentInput, AppliedFault, Control, CoreConfig, Output, Reply, SettleRule, SettledAnswer,
+    StepEvent, WorldCore,
 };
 
 use super::evaluation::{RunReport, SeriesPoint};
-use super::fusion_report::CentralData;
+use super::fusion_report::{AfterSettle, CentralData};
 use super::ledger::{Holders, LedgerReport};
 use super::models::AgentModelView;
 use super::setup::ResolvedRun;
@@ -139,6 +140,15 @@ pub fn ledger_holders(run: &ResolvedRun) -> Holders {
     }
 }
 
+/// When the run's settle phase is complete: its fusion mode's holders and, in mode `gbp`,
+/// quiet GBP messages (the world process gets the same rule in its plan).
+pub fn settle_rule(run: &ResolvedRun) -> SettleRule {
+    SettleRule {
+        holders: ledger_holders(run),
+        quiet: run.config.estimators.fusion == FusionMode::Gbp,
+    }
+}
+
 /// The core's configuration for a run (the world process builds the same from its spec).
 pub fn core_config(run: &ResolvedRun) -> CoreConfig {
     CoreConfig {
@@ -181,7 +191,8 @@ impl Swarm {
             run.plan.clone(),
             run.config.seed,
             run.config.agents,
-        );
+        )
+        .with_settle_rule(settle_rule(&run));
         Ok(Swarm {
             journals: vec![Vec::new(); hosts.len()],
             hosts,
@@ -306,14 +317,18 @@ impl Swarm {
         for env in input.batch.as_slice() {
             host.deliver(input.step, env);
         }
-        let rows = host.settle(input.step);
-        let counts = input.census.then(|| host.agent().table().counts());
+        let settled = host.settle(input.step);
+        let answer = SettledAnswer {
+            rows: settled.rows,
+            quiet: settled.quiet,
+            counts: input.census.then(|| host.agent().table().counts()),
+        };
         let out = Reply {
             next: None,
             out: host.take_outbox(),
         };
         self.core
-            .handle_settled(input.agent, input.step, out, rows, counts);
+            .handle_settled(input.agent, input.step, out, answer);
     }
 
     /// After the patrol: messages and anti-entropy go on until every table is whole (see
@@ -398,7 +413,22 @@ impl Swarm {
         let mut report = self.report();
         self.settle(trace)?;
         report.ledger = Some(self.ledger());
+        report.fusion_after_settle = Some(self.after_settle());
         Ok(report)
+    }
+
+    /// The live agents' GBP against the centralised solve now (after the settle phase).
+    pub fn after_settle(&self) -> AfterSettle {
+        let gbp: Vec<&[Estimate]> = self
+            .agents()
+            .map(|(_, a)| a.estimates(EstimatorKind::Gbp))
+            .collect();
+        AfterSettle::of(
+            self.metrics.central(),
+            &self.run.bundle.graph,
+            &self.models(),
+            &gbp,
+        )
     }
 
     /// The world's ledger against the tables of the agents alive now, once the messages

@@ -55,6 +55,10 @@ impl MetricsTracker {
     }
 
     /// Where the step records' measurements go.
+    pub fn central(&self) -> &CentralData {
+        &self.central
+    }
+
     pub fn central_mut(&mut self) -> &mut CentralData {
         &mut self.central
     }
@@ -169,6 +173,7 @@ impl MetricsTracker {
             calibration: self.calibration.clone(),
             channel,
             fusion,
+            fusion_after_settle: None,
             ledger: None,
             faults: Vec::new(),
         }

@@ -97,6 +97,17 @@ pub struct StepEvent {
     pub settle: bool,
 }
 
+/// An agent's answer to a settle frame besides its envelopes.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct SettledAnswer {
+    /// Measurements of each robot its table holds (row sums, by robot id).
+    pub rows: Vec<u64>,
+    /// It had no news to send (fusion mode `gbp`; always true in the replica).
+    pub quiet: bool,
+    /// Its table counts, at the census step.
+    pub counts: Option<Vec<u32>>,
+}
+
 /// What the settle phase did.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
 pub struct SettleReport {

@@ -27,6 +27,7 @@
 //! robot waits on the node), so a pause is the same in every driver. Agents that only receive
 //! a batch are not waited for: their answers carry nothing the world needs.
 
+pub mod holders;
 pub mod io;
 pub mod plan;
 pub mod process;
@@ -47,9 +48,10 @@ use swarmrank_agent::transport::frames::{Position, Visit};
 use crate::channel::CommsConfig;
 use crate::faults::{FaultAction, FaultPlan};
 use crate::world::{Measurement, World};
+pub use holders::{Holders, SettleRule};
 pub use io::{
     AgentInput, AppliedFault, Control, CoreConfig, CoreCounters, DEFAULT_SETTLE_MAX_STEPS,
-    EventOutcome, Output, Reply, ReplyFate, SettleReport, StepEvent,
+    EventOutcome, Output, Reply, ReplyFate, SettleReport, SettledAnswer, StepEvent,
 };
 use process::{Parked, Process};
 pub use relay::{Batch, Relay, batch_budget};
@@ -104,6 +106,11 @@ pub struct WorldCore {
     outcomes: Vec<EventOutcome>,
     /// The settle phase, once begun.
     settling: Option<settle::Settling>,
+    /// When the settle phase is complete (the fusion mode's holders, quiet or not).
+    settle_rule: SettleRule,
+    /// Settle steps a message can take to arrive (1 + latency + jitter): how long every agent
+    /// must stay quiet before the GBP messages count as settled.
+    quiet_window: u64,
     counters: CoreCounters,
     out: VecDeque<Output>,
 }
@@ -146,10 +153,18 @@ impl WorldCore {
             pending_event: None,
             outcomes: Vec::new(),
             settling: None,
+            settle_rule: SettleRule::default(),
+            quiet_window: 1 + u64::from(comms.latency_steps) + u64::from(comms.jitter_steps),
             counters: CoreCounters::default(),
             out: VecDeque::new(),
             plan,
         }
+    }
+
+    /// The settle phase ends by `rule` (default: every table whole, the replica's rule).
+    pub fn with_settle_rule(mut self, rule: SettleRule) -> WorldCore {
+        self.settle_rule = rule;
+        self
     }
 
     /// The next output, oldest first.

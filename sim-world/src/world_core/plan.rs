@@ -9,6 +9,7 @@
 //!
 //! [`LaunchSpec`]: swarmrank_agent::transport::spec::LaunchSpec
 
+use super::holders::SettleRule;
 use crate::channel::CommsConfig;
 use crate::faults::FaultPlan;
 use serde::{Deserialize, Serialize};
@@ -28,6 +29,9 @@ pub struct WorldPlan {
     /// (`None`: run every step). The lockstep world decides it itself, from the telemetry it
     /// forwards, so it stops at exactly the step `swarmrank run` stops at.
     pub stop_at_consensus: Option<ConsensusParams>,
+    /// When the settle phase is complete (who must hold what; whether GBP must be quiet):
+    /// the fusion mode's rule, the same as `swarmrank run`'s.
+    pub settle_rule: SettleRule,
 }
 
 /// The file name, next to the launch spec.
@@ -40,6 +44,7 @@ impl Default for WorldPlan {
             faults: FaultPlan::default(),
             settle_max_steps: super::DEFAULT_SETTLE_MAX_STEPS,
             stop_at_consensus: None,
+            settle_rule: SettleRule::default(),
         }
     }
 }

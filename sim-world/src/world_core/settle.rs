@@ -4,11 +4,22 @@
 //! channel, or waiting for an anti-entropy round to be resent). Settling, robots stay put and
 //! measure nothing; each step every live, unpaused agent gets a settle frame — the envelopes
 //! the relay delivers, then anti-entropy only (digests when due, resends owed) — and answers
-//! with its messages and its table's row sums. The channel stays what it was at the stop
-//! (loss, range, partitions). It ends when every surviving table holds every measurement of
-//! the ledger (row sums equal: a table never counts more than the world handed out), when a
-//! step times out (an agent that does not answer cannot catch up), or after
-//! `settle_max_steps`.
+//! with its messages, its table's row sums and whether it is quiet (had no news to send).
+//! The channel stays what it was at the stop (loss, range, partitions). It ends when every
+//! surviving table holds every measurement of the ledger it must hold (row sums equal to the
+//! ledger's over those entries, [`Holders::expected_rows`]: a table never counts more than
+//! the world handed out), when a step times out (an agent that does not answer cannot catch
+//! up), or after `settle_max_steps`.
+//!
+//! In fusion mode `gbp` ([`SettleRule::quiet`]) a whole table is not enough: the GBP messages
+//! must also have stopped changing anything. An agent is quiet at a settle step when, after
+//! the step's deliveries, none of its outgoing items moved since it last sent them (it sends
+//! only the round-robin refresh). The phase is complete once every surviving agent held its
+//! entries and every answer was quiet for the quiet window (1 + latency + jitter steps, the
+//! longest a message travels): then every item that did change was delivered and changed
+//! nothing more. On an ideal channel that is GBP's fixed point; on a lossy one an item lost in
+//! that window is repaired by the refresh later, so "quiet" there means "nobody learned
+//! anything for a window", not convergence.
 //!
 //! The first settle step is a census with no deliveries: the agents answer with their tables
 //! as the patrol left them, so `pending_at_stop` counts what was still propagating at the
@@ -17,7 +28,8 @@
 //! Settle steps continue the world's step numbers; they make no records and change no figure
 //! of the run (those are the stop's).
 
-use super::io::{Reply, SettleReport};
+use super::holders::Holders;
+use super::io::{Reply, SettleReport, SettledAnswer};
 use super::{AgentInput, Batch, OpenStep, Output, Phase, WorldCore};
 
 /// The settle phase's state.
@@ -31,6 +43,11 @@ pub(super) struct Settling {
     pub done: bool,
     /// Settle steps in a row that closed at their deadline with an answer missing.
     pub timeouts_in_a_row: u64,
+    /// Per agent, the row sums of the ledger entries it must hold (the ledger does not change
+    /// while settling; computed at the first settle step).
+    pub expected: Option<Vec<Vec<u64>>>,
+    /// The last settle step at which some agent was not quiet (the census counts as one).
+    pub last_loud: u64,
 }
 
 /// Settle steps in a row that may close at their deadline before the phase gives up: a
@@ -47,6 +64,7 @@ impl WorldCore {
         let mut s = Settling {
             rows: vec![None; self.n],
             census: vec![None; self.n],
+            last_loud: self.step + 1,
             ..Settling::default()
         };
         s.done = self.cfg.settle_max_steps == 0;
@@ -73,15 +91,9 @@ impl WorldCore {
         self.settling.as_ref().map(|s| s.report)
     }
 
-    /// Agent `a`'s answer to the settle frame of `step` (`counts`: its table, to the census).
-    pub fn handle_settled(
-        &mut self,
-        a: usize,
-        step: u64,
-        out: Reply,
-        rows: Vec<u64>,
-        counts: Option<Vec<u32>>,
-    ) {
+    /// Agent `a`'s answer to the settle frame of `step` (`counts`: its table, to the census;
+    /// `quiet`: it had no news to send, see the module header).
+    pub fn handle_settled(&mut self, a: usize, step: u64, out: Reply, answer: SettledAnswer) {
         if a >= self.n || self.phase != Phase::Replies {
             return;
         }
@@ -93,9 +105,12 @@ impl WorldCore {
         }
         open.replies[a] = Some(out);
         if let Some(s) = self.settling.as_mut() {
-            s.rows[a] = Some(rows);
-            if counts.is_some() {
-                s.census[a] = counts;
+            s.rows[a] = Some(answer.rows);
+            if !answer.quiet {
+                s.last_loud = s.last_loud.max(step);
+            }
+            if answer.counts.is_some() {
+                s.census[a] = answer.counts;
             }
         }
         self.try_close();
@@ -140,26 +155,39 @@ impl WorldCore {
 
     /// After a settle step closed (`timed_out`: some agent did not answer).
     pub(super) fn settle_step_closed(&mut self, timed_out: bool) {
-        let ledger_counts = self.ledger_counts();
-        // Measurements handed out per robot (the ledger's rows).
         let nodes = self.world.truth().len().max(1);
-        let ledger: Vec<u64> = ledger_counts
-            .chunks(nodes)
-            .map(|row| row.iter().map(|&c| u64::from(c)).sum())
-            .collect();
         let survivors: Vec<usize> = (0..self.n).filter(|&a| self.exists(a)).collect();
         let max = self.cfg.settle_max_steps;
+        let (step, window) = (self.step, self.quiet_window);
+        let needs_quiet = self.settle_rule.quiet;
+        let ledger_counts = match self.settling.as_ref() {
+            Some(s) if s.expected.is_some() => Vec::new(),
+            _ => self.ledger_counts(),
+        };
+        let holders = &self.settle_rule.holders;
+        let n = self.n;
         let Some(s) = self.settling.as_mut() else {
             return;
         };
         s.report.steps += 1;
         if s.report.steps == 1 {
-            s.report.pending_at_stop = Some(entry_shortfall(&ledger_counts, &survivors, &s.census));
+            s.report.pending_at_stop = Some(entry_shortfall(
+                &ledger_counts,
+                &survivors,
+                &s.census,
+                holders,
+            ));
         }
-        // A table never counts more than the world handed out: equal row sums, whole table.
-        s.report.complete = survivors
+        let expected = s
+            .expected
+            .get_or_insert_with(|| holders.expected_rows(&ledger_counts, n, nodes));
+        // A table never counts more than the world handed out: equal row sums over the
+        // entries it must hold, every one of them held.
+        let whole = survivors
             .iter()
-            .all(|&a| s.rows[a].as_deref() == Some(ledger.as_slice()));
+            .all(|&a| s.rows[a].as_deref() == Some(expected[a].as_slice()));
+        let quiet = !needs_quiet || step.saturating_sub(s.last_loud) >= window;
+        s.report.complete = whole && quiet;
         s.timeouts_in_a_row = if timed_out {
             s.timeouts_in_a_row + 1
         } else {
@@ -172,14 +200,21 @@ impl WorldCore {
 }
 
 /// Measurements of `ledger` (robot-major counts) absent from at least one of the `survivors`'
-/// tables that are known: per entry, the largest shortfall (the ledger check's rule).
-fn entry_shortfall(ledger: &[u32], survivors: &[usize], tables: &[Option<Vec<u32>>]) -> u64 {
+/// known tables that must hold them: per entry, the largest shortfall (the ledger check's
+/// rule).
+fn entry_shortfall(
+    ledger: &[u32],
+    survivors: &[usize],
+    tables: &[Option<Vec<u32>>],
+    holders: &Holders,
+) -> u64 {
     ledger
         .iter()
         .enumerate()
         .map(|(i, &n)| {
             survivors
                 .iter()
+                .filter(|&&a| holders.must_hold(a, i))
                 .filter_map(|&a| tables[a].as_ref())
                 .map(|t| n.saturating_sub(t.get(i).copied().unwrap_or(0)))
                 .max()

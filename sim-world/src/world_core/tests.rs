@@ -410,8 +410,12 @@ fn answer_settle(c: &mut WorldCore, empty: &[usize]) -> Vec<AgentInput> {
             .chunks(nodes)
             .map(|r| r.iter().map(|&c| u64::from(c)).sum())
             .collect();
-        let census = i.census.then_some(counts);
-        c.handle_settled(i.agent, i.step, Reply::default(), rows, census);
+        let answer = SettledAnswer {
+            rows,
+            quiet: true,
+            counts: i.census.then_some(counts),
+        };
+        c.handle_settled(i.agent, i.step, Reply::default(), answer);
     }
     inputs
 }

@@ -56,6 +56,9 @@ pub struct DistributedGbp {
     /// `true` until the first message after (re)start has been taken.
     hello: bool,
     iterations: u64,
+    /// The last [`DistributedGbp::take_items`] sent no hello and nothing that had changed
+    /// (refresh only): this robot had no news (the settle phase's "quiet").
+    quiet: bool,
 }
 
 /// How an item's value is compared with the last one sent (counts for unary factors).
@@ -109,6 +112,7 @@ impl DistributedGbp {
             outbox: Outbox::new(slots),
             hello: true,
             iterations: 0,
+            quiet: false,
         })
     }
 
@@ -224,6 +228,12 @@ impl DistributedGbp {
         }
     }
 
+    /// Whether the last [`DistributedGbp::take_items`] had no news: no hello, and no item had
+    /// moved since it was last sent (only the refresh went out).
+    pub fn quiet(&self) -> bool {
+        self.quiet
+    }
+
     /// Approximate bytes of fusion state this robot holds (heap capacities plus the struct).
     pub fn state_bytes(&self) -> usize {
         use std::mem::size_of;
@@ -243,6 +253,7 @@ impl DistributedGbp {
         let slots = self.outbox.slots();
         let mut items = Vec::new();
         if slots == 0 {
+            self.quiet = !hello;
             return (hello, items);
         }
         let start = self.outbox.scan;
@@ -259,6 +270,7 @@ impl DistributedGbp {
                 self.outbox.last[k] = key;
             }
         }
+        self.quiet = !hello && items.is_empty();
         let mut sent = 0;
         for _ in 0..slots {
             if sent == refresh {

@@ -1,5 +1,6 @@
 //! The agent's GBP messages in fusion mode `gbp` (see [`super::super::gbp_mode`]): what it
-//! sends at an announcement and what it does with a peer's. A child of `agent` so it sees
+//! sends at an announcement and what it does with a peer's, whether it had news at a settle
+//! step, and the sizes it reports (fusion state, and the table it keeps outside it). A child of `agent` so it sees
 //! the agent's fields; kept apart so the replica's path reads as it did.
 
 use super::Agent;
@@ -70,9 +71,28 @@ impl Agent {
         self.note_fusion_size();
     }
 
+    /// Mode `gbp`: bytes of what it allocates outside its fusion state — the dense R × N
+    /// statistics table the ledger check and the baselines read, and the replica's GBP state
+    /// it never runs. Grows with the team size. 0 in replica mode (counted as fusion state).
+    pub fn table_bytes(&self) -> usize {
+        match &self.gbp_mode {
+            Some(_) => self.fusion.table().heap_bytes() + self.fusion.gbp().heap_bytes(),
+            None => 0,
+        }
+    }
+
+    /// Whether the last settle frame had no news to send: in fusion mode `gbp`, no GBP item
+    /// had moved since it was last sent (only the refresh went out); the replica's settle
+    /// is judged by its table alone, so always true there.
+    pub fn settle_quiet(&self) -> bool {
+        self.gbp_mode.as_ref().is_none_or(|g| g.state.quiet())
+    }
+
     pub(super) fn note_fusion_size(&mut self) {
         let b = self.fusion_state_bytes() as u64;
         self.counters.peak_fusion_bytes = self.counters.peak_fusion_bytes.max(b);
+        let t = self.table_bytes() as u64;
+        self.counters.peak_table_bytes = self.counters.peak_table_bytes.max(t);
     }
 
     /// Mode `gbp`: the GBP messages due now (nothing in replica mode).

@@ -148,7 +148,8 @@ fn run() -> Result<()> {
         plan.faults,
         spec.world.seed,
         spec.agents,
-    );
+    )
+    .with_settle_rule(plan.settle_rule);
     let mut stepper = Stepper::new(spec, core, links, parent, plan.stop_at_consensus);
     stepper.run(&mut transport)
 }

@@ -114,6 +114,8 @@ pub struct Stepper {
     released: Vec<bool>,
     /// Each agent's table counts at the end (`FromAgent::Table` chunks).
     tables: Vec<TableAssembly>,
+    /// Each agent's telemetry at the end (`FromAgent::FinalTelemetry`).
+    final_telemetry: Vec<Option<Vec<u8>>>,
     /// Each agent's table at the settle census, with the census step.
     census: Vec<(u64, TableAssembly)>,
     acked: u64,
@@ -161,6 +163,7 @@ impl Stepper {
             finals: vec![None; n],
             released: vec![false; n],
             tables: vec![TableAssembly::default(); n],
+            final_telemetry: vec![None; n],
             census: vec![(0, TableAssembly::default()); n],
             acked: 0,
             stop: None,

@@ -7,7 +7,7 @@ use swarmrank_agent::transport::frames::{Bytes, FromAgent, ToWorld, decode_frame
 use swarmrank_agent::transport::table_chunks::TableAssembly;
 use swarmrank_agent::transport::{LinkId, Received, Transport};
 use swarmrank_agent::wire::{Envelope, decode};
-use swarmrank_sim_world::world_core::Reply;
+use swarmrank_sim_world::world_core::{Reply, SettledAnswer};
 
 use super::{Stepper, StopReason};
 
@@ -81,7 +81,8 @@ impl Stepper {
             | FromAgent::Telemetry { agent, .. }
             | FromAgent::Final { agent, .. }
             | FromAgent::Table { agent, .. }
-            | FromAgent::Settled { agent, .. } => usize::from(*agent),
+            | FromAgent::Settled { agent, .. }
+            | FromAgent::FinalTelemetry { agent, .. } => usize::from(*agent),
         };
         if agent >= self.n {
             self.frames_dropped += 1;
@@ -90,6 +91,9 @@ impl Stepper {
         match frame {
             FromAgent::Hello { .. } => self.on_hello(agent),
             FromAgent::Final { stats, .. } => self.finals[agent] = Some(stats),
+            FromAgent::FinalTelemetry { telemetry, .. } => {
+                self.final_telemetry[agent] = Some(telemetry.0.to_vec());
+            }
             FromAgent::Table {
                 census_step,
                 offset,
@@ -112,14 +116,23 @@ impl Stepper {
                 }
             }
             FromAgent::Settled {
-                step, out, rows, ..
+                step,
+                out,
+                rows,
+                quiet,
+                ..
             } => {
                 let out = self.decode_out(&out);
                 let reply = Reply { next: None, out };
                 // At the census its table came ahead, in chunks.
                 let (at, t) = &mut self.census[agent];
                 let counts = if *at == step { t.take() } else { None };
-                self.core.handle_settled(agent, step, reply, rows, counts);
+                let answer = SettledAnswer {
+                    rows,
+                    quiet,
+                    counts,
+                };
+                self.core.handle_settled(agent, step, reply, answer);
             }
             // Direct realtime: estimates changed by peer messages, sent on a tick.
             FromAgent::Telemetry {

@@ -139,6 +139,13 @@ impl Stepper {
         self.release_reported(t);
         let nodes = self.spec.world.truth.len();
         for a in 0..self.n {
+            if let Some(bytes) = self.final_telemetry[a].take() {
+                let last = ToCoordinator::FinalTelemetry {
+                    agent: a as u16,
+                    telemetry: Bytes(&bytes),
+                };
+                let _ = self.send_coordinator(t, &last, false);
+            }
             if let Some(mut counts) = self.tables[a].take() {
                 self.core.fold_in_flight(a, nodes, &mut counts);
                 for (offset, part) in chunks(&counts, report_chunk_len(self.n, nodes)) {
