@@ -2,209 +2,22 @@
 //! (SIGKILL) and the patrol goes on; it publishes the agent's ranking and estimates back to
 //! ROS (`[ros_out]`) at its bounded rate; a bad configuration is refused naming its key; the
 //! example configuration is accepted; the run's MCAP recording holds the trial's
-//! measurements, the rover's pose and its agent's estimates. Every process is reaped and the rover's iceoryx2
-//! prefix leaves nothing in `/dev/shm` but its management file.
+//! measurements, the rover's pose and its agent's estimates; `[agent] fusion = "gbp"` starts
+//! the agent in that mode. Every process is reaped and the rover's iceoryx2 prefix leaves
+//! nothing in `/dev/shm` but its management file. Helpers in `bridge_support/`.
 //!
 //! Needs `swarmrank-agent` next to `swarmrank-bridge` (see rover_swarm.rs).
 
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use serialport::SerialPort;
-use swarmrank_agent::map::embedded;
 use swarmrank_agent::transport::supervise::{
-    is_management_file, process_running as alive, remove_shm_files,
-    running_children as children_of, shm_files,
+    is_management_file, process_running as alive, running_children as children_of, shm_files,
 };
-use swarmrank_hardware::emulation::{
-    FakeXbee, FakeXbeeConfig, MockRosbridge, MockRosbridgeConfig, SharedPosition, pty_pair,
-};
-use swarmrank_hardware::rosbridge::PoseMsgType;
 
-fn bridge_bin() -> PathBuf {
-    PathBuf::from(env!("CARGO_BIN_EXE_swarmrank-bridge"))
-}
+mod bridge_support;
 
-fn agent_bin() -> PathBuf {
-    let p = bridge_bin().parent().unwrap().join("swarmrank-agent");
-    assert!(
-        p.is_file(),
-        "{} missing: cargo build --release -p swarmrank-agent --bins",
-        p.display()
-    );
-    p
-}
-
-fn signal(pid: u32, sig: i32) {
-    swarmrank_agent::transport::supervise::signal(pid, sig);
-}
-
-/// Complete lines of the rover's `measurements.csv`.
-fn measurements(trials: &Path) -> usize {
-    let mut n = 0;
-    for e in std::fs::read_dir(trials).into_iter().flatten().flatten() {
-        if let Ok(t) = std::fs::read_to_string(e.path().join("measurements.csv")) {
-            n += t.matches('\n').count().saturating_sub(1);
-        }
-    }
-    n
-}
-
-/// `(node, value)` of every row of the one trial folder's `measurements.csv`, in order.
-fn measurement_rows(trial: &Path) -> Vec<(u32, f64)> {
-    let text = std::fs::read_to_string(trial.join("measurements.csv")).unwrap();
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
-    let (node, value) = (col("node"), col("value"));
-    lines
-        .map(|l| {
-            let f: Vec<&str> = l.split(',').collect();
-            (f[node].parse().unwrap(), f[value].parse().unwrap())
-        })
-        .collect()
-}
-
-/// The recording of a finished run against its trial folder (issue 13): one `/visits`
-/// message per measurement row with the same node and value, the pose, the estimates.
-fn check_recording(trials: &Path, node_count: usize) {
-    let dirs: Vec<PathBuf> = std::fs::read_dir(trials)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .collect();
-    assert_eq!(dirs.len(), 1, "{dirs:?}");
-    let path = dirs[0].join("recording.mcap");
-    assert!(!dirs[0].join("recording.mcap.partial").exists());
-    let rec = swarmrank_record::read_recording(&path).unwrap();
-    assert_eq!(rec.scene.nodes.len(), node_count);
-    let rows = measurement_rows(&dirs[0]);
-    assert!(!rows.is_empty());
-    assert_eq!(
-        rec.counts.get("/visits").copied().unwrap_or(0),
-        rows.len() as u64
-    );
-    let visits: Vec<(u32, f64)> = rec
-        .frames
-        .iter()
-        .flat_map(|f| f.visits.iter().map(|v| (v.node, v.value)))
-        .collect();
-    assert_eq!(visits, rows);
-    assert!(
-        rec.frames
-            .iter()
-            .any(|f| f.robots.iter().any(|r| r.robot == 0))
-    );
-    let estimates: Vec<_> = rec.frames.iter().flat_map(|f| &f.estimates).collect();
-    assert!(!estimates.is_empty());
-    for e in estimates {
-        assert_eq!(e.collective.mean.len(), node_count, "{}", e.estimator);
-        assert_eq!(e.robots.len(), 1);
-    }
-}
-
-/// Kills and reaps on drop.
-struct Procs {
-    bridge: Option<Child>,
-    agents: Vec<u32>,
-    prefix: String,
-}
-
-impl Drop for Procs {
-    fn drop(&mut self) {
-        if let Some(b) = &mut self.bridge {
-            let _ = b.kill();
-            let _ = b.wait();
-        }
-        for &a in &self.agents {
-            if alive(a) {
-                signal(a, 9);
-            }
-        }
-        remove_shm_files(&self.prefix);
-    }
-}
-
-fn wait_until(limit: Duration, mut f: impl FnMut() -> bool) -> bool {
-    let deadline = Instant::now() + limit;
-    while Instant::now() < deadline {
-        if f() {
-            return true;
-        }
-        std::thread::sleep(Duration::from_millis(100));
-    }
-    false
-}
-
-/// One emulated rover for the bridge: a mock rosbridge driving to node 3 of `lobby`, a fake
-/// XBee on a pty reading an RSSI field there, and the bridge's TOML. `ros_out` is a whole
-/// section (or empty); `agent_extra` and `trial_extra` are lines added to those sections.
-struct Rover {
-    root: tempfile::TempDir,
-    trials: PathBuf,
-    cfg: PathBuf,
-    prefix: String,
-    graph: swarmrank_agent::map::PatrolGraph,
-    mock: MockRosbridge,
-    fake: FakeXbee,
-    /// The bridge's end of the pty, kept open for the test's length.
-    slave: serialport::TTYPort,
-}
-
-fn emulated_rover(tag: &str, ros_out: &str, agent_extra: &str, trial_extra: &str) -> Rover {
-    let agent = agent_bin();
-    let graph = embedded::load("lobby").unwrap().graph;
-    let root = tempfile::tempdir().unwrap();
-    let trials = root.path().join("trials");
-    let name = format!("{tag}{}", std::process::id());
-    // The per-rover prefix the bridge derives (swarm.prefix empty).
-    let prefix = format!("sr_{name}_r0_");
-    remove_shm_files(&prefix);
-    let position = SharedPosition::default();
-    let mock = MockRosbridge::start_with_position(
-        MockRosbridgeConfig {
-            pose_type: PoseMsgType::Odometry,
-            speed_mps: 2.0,
-            start: (graph.node(3).x, graph.node(3).y + 0.5),
-            ..MockRosbridgeConfig::default()
-        },
-        position.clone(),
-    )
-    .unwrap();
-    let (master, slave) = pty_pair().unwrap();
-    let port = slave.name().unwrap();
-    let fake = FakeXbee::spawn(
-        Box::new(master),
-        FakeXbeeConfig::default(),
-        |x: f64, y: f64| Some(-40.0 - 2.0 * (x - 10.0).hypot(y - 7.0)),
-        move || position.get(),
-    )
-    .unwrap();
-    let cfg = root.path().join("bridge.toml");
-    std::fs::write(
-        &cfg,
-        format!(
-            "[serial]\nport = \"{port}\"\n\n[rosbridge]\nurl = \"{url}\"\npose_topic = \
-             \"/merged_odom\"\npose_type = \"odometry\"\n\n{ros_out}[arrival]\nradius_m = 0.3\n\
-             dwell_s = 0.5\n\n[patrol]\nspeed_mps = 2.0\n\n[swarm]\nname = \"{name}\"\n\n[agent]\n\
-             binary = \"{agent}\"\n{agent_extra}\n[trial]\ndir = \"{trials}\"\n{trial_extra}",
-            url = mock.url(),
-            agent = agent.display(),
-            trials = trials.display()
-        ),
-    )
-    .unwrap();
-    Rover {
-        root,
-        trials,
-        cfg,
-        prefix,
-        graph,
-        mock,
-        fake,
-        slave,
-    }
-}
+use bridge_support::*;
 
 #[test]
 fn a_killed_agent_is_restarted_and_the_patrol_goes_on() {
