@@ -107,23 +107,25 @@ impl BandLdl {
     /// x with A x = rhs (`rhs.len()` must be the size).
     pub fn solve(&self, rhs: &[f64]) -> Vec<f64> {
         let (n, b) = (self.l.n, self.l.b);
+        let width = b + 1;
         let mut x = rhs.to_vec();
         for i in 0..n {
-            let mut s = x[i];
-            for k in i.saturating_sub(b)..i {
-                s -= self.l(i, k) * x[k];
-            }
-            x[i] = s;
+            let lo = i.saturating_sub(b);
+            let row = &self.l.data[i * width + b + lo - i..i * width + b];
+            let dot: f64 = row.iter().zip(&x[lo..i]).map(|(l, y)| l * y).sum();
+            x[i] -= dot;
         }
         for (xi, di) in x.iter_mut().zip(&self.d) {
             *xi /= di;
         }
         for i in (0..n).rev() {
-            let mut s = x[i];
-            for k in i + 1..n.min(i + b + 1) {
-                s -= self.l(k, i) * x[k];
-            }
-            x[i] = s;
+            let hi = n.min(i + b + 1);
+            let dot: f64 = x[i + 1..hi]
+                .iter()
+                .enumerate()
+                .map(|(o, xk)| self.l(i + 1 + o, i) * xk)
+                .sum();
+            x[i] -= dot;
         }
         x
     }

@@ -420,10 +420,16 @@ impl Transport for IoxTransport<'_> {
         let mut count = 0;
         for (i, l) in self.ep.links.iter().enumerate() {
             let Some(sub) = &l.subscriber else { continue };
-            while let Some(sample) = sub
-                .receive()
-                .map_err(iox_lazy(|| format!("receive on `{}`", l.name)))?
+            // At most what the queues can hold: senders that never pause (a thousand agents
+            // repeating their hello) must not keep one call draining for ever.
+            let cap = l.qos.max_publishers.max(1) * l.qos.buffer.max(1);
+            let mut taken = 0;
+            while taken < cap
+                && let Some(sample) = sub
+                    .receive()
+                    .map_err(iox_lazy(|| format!("receive on `{}`", l.name)))?
             {
+                taken += 1;
                 count += 1;
                 f(Received {
                     link: LinkId(i),

@@ -22,6 +22,9 @@ use crate::journal::{Journal, JournalRecord};
 use crate::machine::{Agent, AgentHost, EstimatorKind, MeasurementLog};
 use crate::wire::encode;
 
+/// The longest pause between two hellos before the world answered.
+const HELLO_BACKOFF_MAX: Duration = Duration::from_secs(1);
+
 /// How long an agent waits, after its final account, for the world's [`ToAgent::Release`]
 /// (a driver that never sends one costs this much at the end).
 pub const RELEASE_TIMEOUT: Duration = Duration::from_secs(2);
@@ -148,11 +151,15 @@ impl AgentShell {
     ) -> Result<ShellExit, T::Error> {
         let started = monotonic_ns();
         self.hello(t)?;
+        // Until the world's first frame the hello is repeated (it may have been sent before
+        // the world listened), 20 ms apart at first, then backing off to a second: a thousand
+        // agents repeating every 20 ms flooded the world while it was still starting.
+        let mut hello_every = Duration::from_millis(20);
         let exit = loop {
             let timeout = if self.greeted {
                 self.opts.poll
             } else {
-                self.opts.poll.min(Duration::from_millis(20))
+                self.opts.poll.min(hello_every)
             };
             match t.wait(timeout)? {
                 Wake::Stop => break ShellExit::Signal,
@@ -162,6 +169,7 @@ impl AgentShell {
                     }
                     if !self.greeted {
                         self.hello(t)?;
+                        hello_every = (hello_every * 2).min(HELLO_BACKOFF_MAX);
                     }
                 }
                 Wake::Activity => self.wakeups += 1,
