@@ -7,10 +7,11 @@
 #
 # Per size, the in-process run first, then the launch (same flags); both must write the same
 # runs.csv (the launch's lockstep promise), else the script says so in the table.
-# Figures: in-process steps/s (steps / wall of the whole command, setup included) and its
-# peak RSS; the launch's stepping steps/s (`launch.steps_per_s`), its start-up (`launch.
-# startup_s`: from the command's start until every process was ready), wall, and memory: the
-# sum of every process's peak RSS (world, agents, coordinator) and the largest agent's.
+# Figures: the wall time of each whole command (setup included) and the in-process peak RSS;
+# the launch's start-up (`launch.startup_s`: from the command's start until every process was
+# ready), its stepping rate (`launch.steps_per_s`), and memory: the sum of every process's
+# peak RSS (world, agents, coordinator; shared memory mapped by several is counted in each)
+# and the largest agent's.
 # Prints a markdown table on stdout; details go to stderr. Needs `ulimit -n` ≥ 8 × agents.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -26,7 +27,7 @@ echo "nproc $(nproc), $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2), $(fr
   "ulimit -n $(ulimit -n), load before $(cut -d' ' -f1-3 /proc/loadavg)" >&2
 common=(--map broughton --steps "$STEPS" --no-stop-at-consensus --no-picture)
 
-echo "| agents | run steps/s | run peak RSS (MB) | launch steps/s | launch/run | start-up (s) | launch wall (s) | RSS all processes (MB) | largest agent (MB) | same runs.csv | exit |"
+echo "| agents | run wall (s) | run peak RSS (MB) | launch wall (s) | launch/run wall | start-up (s) | launch stepping (steps/s) | RSS all processes (MB) | largest agent (MB) | same runs.csv | exit |"
 echo "|---|---|---|---|---|---|---|---|---|---|---|"
 for n in $SIZES; do
   echo "== $n agents: run" >&2
@@ -42,7 +43,7 @@ for n in $SIZES; do
 import json, sys
 out, n, steps, s, e, same, code = sys.argv[1:]
 steps = int(steps)
-run_sps = steps / (float(e) - float(s))
+run_wall = float(e) - float(s)
 run_rss = int(open(f"{out}/run{n}.rss").read().split()[-1]) / 1024
 l = json.load(open(f"{out}/launch{n}/run.json"))["launch"]
 def rss(p):
@@ -52,8 +53,8 @@ agents = [rss(a) for a in l["agents"]]
 world = (l["world"].get("summary") or {}).get("stats") or {}
 total = sum(agents) + l["coordinator"]["max_rss_kib"] / 1024 + world.get("max_rss_kib", 0) / 1024
 sps = l.get("steps_per_s") or 0
-print(f"| {n} | {run_sps:.1f} | {run_rss:.0f} | {sps:.1f} | {sps / run_sps:.2f} | "
-      f"{l.get('startup_s', float('nan')):.1f} | {l['wall_s']:.1f} | {total:.0f} | "
+print(f"| {n} | {run_wall:.1f} | {run_rss:.0f} | {l['wall_s']:.1f} | {l['wall_s'] / run_wall:.2f} | "
+      f"{l.get('startup_s') or float('nan'):.1f} | {sps:.2f} | {total:.0f} | "
       f"{max(agents):.1f} | {same} | {code} |")
 EOF
 done

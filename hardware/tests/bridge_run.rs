@@ -8,7 +8,7 @@
 //!
 //! Needs `swarmrank-agent` next to `swarmrank-bridge` (see rover_swarm.rs).
 
-use std::process::{Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 use swarmrank_agent::transport::supervise::{
@@ -36,21 +36,7 @@ fn a_killed_agent_is_restarted_and_the_patrol_goes_on() {
         "restart_initial_s = 0.2\n",
         "flush_s = 0.3\n",
     );
-    let child = Command::new(bridge_bin())
-        .args(["run", "--config"])
-        .arg(&cfg)
-        .current_dir(root.path())
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let bridge_pid = child.id();
-    let mut procs = Procs {
-        bridge: Some(child),
-        agents: Vec::new(),
-        prefix: prefix.clone(),
-    };
+    let (mut procs, bridge_pid) = spawn_bridge(root.path(), &cfg, &prefix);
     assert!(
         wait_until(Duration::from_secs(60), || measurements(&trials) >= 2),
         "no measurements"
@@ -146,21 +132,7 @@ fn a_rover_in_fusion_mode_gbp_starts_its_agent_in_that_mode() {
         "fusion = \"gbp\"\nkappa = 0.001\nattribution = \"naive\"\n",
         "flush_s = 0.3\n",
     );
-    let child = Command::new(bridge_bin())
-        .args(["run", "--config"])
-        .arg(&cfg)
-        .current_dir(root.path())
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let bridge_pid = child.id();
-    let mut procs = Procs {
-        bridge: Some(child),
-        agents: Vec::new(),
-        prefix: prefix.clone(),
-    };
+    let (mut procs, bridge_pid) = spawn_bridge(root.path(), &cfg, &prefix);
     assert!(
         wait_until(Duration::from_secs(60), || measurements(&trials) >= 3),
         "no measurements"
@@ -214,21 +186,7 @@ fn the_bridge_publishes_the_agents_ranking_and_markers_to_ros() {
     } = emulated_rover("rosout", "[ros_out]\nrate_hz = 2.0\n\n", "", "");
     let n = graph.node_count();
     let started = Instant::now();
-    let child = Command::new(bridge_bin())
-        .args(["run", "--config"])
-        .arg(&cfg)
-        .current_dir(root.path())
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let bridge_pid = child.id();
-    let mut procs = Procs {
-        bridge: Some(child),
-        agents: Vec::new(),
-        prefix: prefix.clone(),
-    };
+    let (mut procs, bridge_pid) = spawn_bridge(root.path(), &cfg, &prefix);
     let ranking_topic = "/swarmrank/ranking";
     let ranked = |m: &serde_json::Value| {
         serde_json::from_str::<serde_json::Value>(m["data"].as_str().unwrap_or(""))

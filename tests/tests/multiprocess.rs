@@ -3,11 +3,10 @@
 
 mod multiprocess_support;
 
-use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use multiprocess_support::{
-    SAME_BYTES, Swarm, comparable_run_json, launcher, leftover_shm, prefix,
+    SAME_BYTES, Swarm, comparable_run_json, leftover_shm, prefix, reference,
 };
 use swarmrank_agent::transport::Transport;
 use swarmrank_agent::transport::iox::{IoxEndpoint, SwarmQos, make_config, names};
@@ -16,22 +15,6 @@ use swarmrank_agent::transport::supervise::remove_shm_files;
 use swarmrank_agent::wire::{Envelope, Header, PROTOCOL_VERSION, Payload, encode};
 
 const LIMIT: Duration = Duration::from_secs(120);
-
-/// `swarmrank run` with `args` into a fresh directory.
-fn reference(args: &[&str]) -> tempfile::TempDir {
-    let dir = tempfile::tempdir().expect("temp dir");
-    let status = Command::new(launcher())
-        .arg("run")
-        .arg("--out")
-        .arg(dir.path())
-        .arg("--no-picture")
-        .args(args)
-        .stdout(Stdio::null())
-        .status()
-        .expect("running swarmrank run");
-    assert!(status.success(), "swarmrank run {args:?} failed");
-    dir
-}
 
 fn assert_same_as_reference(swarm: &Swarm, reference: &tempfile::TempDir, what: &str) {
     for f in SAME_BYTES {

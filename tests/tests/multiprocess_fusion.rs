@@ -7,11 +7,10 @@
 
 mod multiprocess_support;
 
-use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use multiprocess_support::{
-    SAME_BYTES, Swarm, comparable_run_json, launcher, leftover_shm, prefix,
+    SAME_BYTES, Swarm, comparable_run_json, leftover_shm, prefix, reference,
 };
 
 const LIMIT: Duration = Duration::from_secs(180);
@@ -27,22 +26,6 @@ const GBP: [&str; 6] = [
     "400",
 ];
 const SETTLE_BOUND: u64 = 400;
-
-/// `swarmrank run` with `args` into a fresh directory.
-fn reference(args: &[&str]) -> tempfile::TempDir {
-    let dir = tempfile::tempdir().expect("temp dir");
-    let status = Command::new(launcher())
-        .arg("run")
-        .arg("--out")
-        .arg(dir.path())
-        .arg("--no-picture")
-        .args(args)
-        .stdout(Stdio::null())
-        .status()
-        .expect("running swarmrank run");
-    assert!(status.success(), "swarmrank run {args:?} failed");
-    dir
-}
 
 /// Runs `args` both ways and checks the bytes; returns the launch's run.json.
 fn same_both_ways(args: &[&str]) -> serde_json::Value {

@@ -10,11 +10,10 @@
 
 mod multiprocess_support;
 
-use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use multiprocess_support::{
-    SAME_BYTES, SIGKILL, Swarm, comparable_run_json, kill, launcher, leftover_shm, prefix,
+    SAME_BYTES, SIGKILL, Swarm, comparable_run_json, kill, leftover_shm, prefix, reference,
 };
 use serde_json::Value;
 
@@ -28,22 +27,6 @@ const FAST: [&str; 4] = [
     "200",
     "--no-stop-at-consensus",
 ];
-
-/// `swarmrank run` with `args` into a fresh directory.
-fn reference(args: &[&str]) -> tempfile::TempDir {
-    let dir = tempfile::tempdir().expect("temp dir");
-    let status = Command::new(launcher())
-        .arg("run")
-        .arg("--out")
-        .arg(dir.path())
-        .arg("--no-picture")
-        .args(args)
-        .stdout(Stdio::null())
-        .status()
-        .expect("running swarmrank run");
-    assert!(status.success(), "swarmrank run {args:?} failed");
-    dir
-}
 
 /// A config file in `dir` (kept alive by the caller).
 fn config(dir: &tempfile::TempDir, toml: &str) -> String {

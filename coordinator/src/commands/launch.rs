@@ -32,7 +32,7 @@ pub struct LaunchArgs {
     #[arg(long, value_name = "HZ", conflicts_with = "realtime")]
     pub pace: Option<f64>,
     /// Lockstep: close a step once no awaited reply came for this long (default: 2000, or
-    /// 50 per agent in bigger swarms: hundreds of agents sharing a few cores all finish a
+    /// 150 per agent in bigger swarms: hundreds of agents sharing a few cores all finish a
     /// heavy step at about the same time, long after it opened).
     #[arg(long, value_name = "MS")]
     pub step_timeout_ms: Option<u64>,
@@ -171,5 +171,5 @@ fn fault_line(info: &crate::launch::report::LaunchInfo) -> Option<String> {
 /// The lockstep step timeout when none is given: a liveness guard (an agent that died is
 /// detected by its exit, not by this), so generous in big swarms.
 pub fn default_step_timeout_ms(agents: usize) -> u64 {
-    (50 * agents as u64).max(2000)
+    (150 * agents as u64).max(2000)
 }

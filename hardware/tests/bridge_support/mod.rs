@@ -111,6 +111,27 @@ pub struct Procs {
     pub prefix: String,
 }
 
+/// `swarmrank-bridge run --config cfg` in `dir`, its summary on a piped stdout: the
+/// processes to clean up, and the bridge's pid.
+pub fn spawn_bridge(dir: &Path, cfg: &Path, prefix: &str) -> (Procs, u32) {
+    let child = std::process::Command::new(bridge_bin())
+        .args(["run", "--config"])
+        .arg(cfg)
+        .current_dir(dir)
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let pid = child.id();
+    let procs = Procs {
+        bridge: Some(child),
+        agents: Vec::new(),
+        prefix: prefix.to_string(),
+    };
+    (procs, pid)
+}
+
 impl Drop for Procs {
     fn drop(&mut self) {
         if let Some(b) = &mut self.bridge {

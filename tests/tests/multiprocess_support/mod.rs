@@ -16,6 +16,23 @@ use std::time::{Duration, Instant};
 
 use swarmrank_agent::transport::supervise::{remove_shm_files, shm_files};
 
+/// The in-process reference: `swarmrank run` with `args` into a fresh directory (what a
+/// lockstep launch must reproduce byte for byte).
+pub fn reference(args: &[&str]) -> tempfile::TempDir {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let status = Command::new(launcher())
+        .arg("run")
+        .arg("--out")
+        .arg(dir.path())
+        .arg("--no-picture")
+        .args(args)
+        .stdout(Stdio::null())
+        .status()
+        .expect("running swarmrank run");
+    assert!(status.success(), "swarmrank run {args:?} failed");
+    dir
+}
+
 pub fn launcher() -> PathBuf {
     PathBuf::from(env!("CARGO_BIN_EXE_swarmrank-launcher"))
 }
