@@ -273,7 +273,7 @@ fn a_planned_pause_then_resume() {
 }
 
 #[test]
-fn an_agent_stopped_from_outside_longer_than_the_step_timeout_catches_up() {
+fn an_agent_stopped_from_outside_longer_than_the_step_timeout_catches_up_and_is_a_problem() {
     let cfg_dir = tempfile::tempdir().expect("temp dir");
     let cfg = config(&cfg_dir, "[estimators]\nanti_entropy_every = 50\n");
     let p = prefix();
@@ -291,12 +291,30 @@ fn an_agent_stopped_from_outside_longer_than_the_step_timeout_catches_up() {
     kill(victim, SIGSTOP);
     std::thread::sleep(Duration::from_millis(1500));
     kill(victim, SIGCONT);
-    let (_swarm, rj) = finish(swarm, 900);
+    // Stopped from outside: the steps it missed closed without it, so the run is no longer
+    // the reproducible one, and the launch says so (exit 4, degraded) with that one problem.
+    let mut swarm = swarm;
+    let status = swarm.wait(LIMIT);
+    let out = swarm.stdout();
+    assert_eq!(status.code(), Some(4), "{out}");
+    let rj = swarm.run_json();
     let summary = &rj["launch"]["world"]["summary"];
-    assert!(
-        summary["step_timeouts"].as_u64() > Some(0),
-        "the stop went unnoticed: {summary}"
+    let timeouts = summary["step_timeouts"].as_u64().unwrap_or(0);
+    assert!(timeouts > 0, "the stop went unnoticed: {summary}");
+    assert_eq!(
+        rj["launch"]["problems"],
+        serde_json::json!([format!(
+            "{timeouts} lockstep steps closed at the step timeout (200 ms without a reply) with \
+             a live agent's reply missing: the run is not the reproducible one (raise \
+             --step-timeout-ms)"
+        )]),
+        "{out}"
     );
+    assert_eq!(rj["launch"]["stop"], "step-limit", "{out}");
+    assert_eq!(rj["report"]["steps_run"], 900);
+    assert_eq!(rj["launch"]["records_missing"], 0);
+    assert!(swarm.await_no_survivors(Duration::from_secs(5)).is_empty());
+    assert_eq!(leftover_shm(&swarm.prefix), Vec::<String>::new());
     assert_eq!(rj["launch"]["agents"][6]["exit"], "exit 0");
     assert_eq!(rj["launch"]["dead_agents"], serde_json::json!([]));
     assert_complete_tables(&rj, &all_but(8, &[]));
