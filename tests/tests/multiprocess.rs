@@ -6,7 +6,7 @@ mod multiprocess_support;
 use std::time::Duration;
 
 use multiprocess_support::{
-    SAME_BYTES, Swarm, comparable_run_json, leftover_shm, prefix, reference,
+    Swarm, assert_same_files, comparable_run_json, leftover_shm, prefix, reference,
 };
 use swarmrank_agent::transport::Transport;
 use swarmrank_agent::transport::iox::{IoxEndpoint, SwarmQos, make_config, names};
@@ -17,20 +17,7 @@ use swarmrank_agent::wire::{Envelope, Header, PROTOCOL_VERSION, Payload, encode}
 const LIMIT: Duration = Duration::from_secs(120);
 
 fn assert_same_as_reference(swarm: &Swarm, reference: &tempfile::TempDir, what: &str) {
-    for f in SAME_BYTES {
-        let a = std::fs::read(reference.path().join(f)).expect("reference file");
-        let b = swarm.file(f);
-        assert!(
-            a == b,
-            "{what}: {f} differs between `run` and `launch --lockstep`"
-        );
-    }
-    let a = comparable_run_json(&reference.path().join("run.json"));
-    let b = comparable_run_json(&swarm.out.path().join("run.json"));
-    assert_eq!(
-        a, b,
-        "{what}: run.json differs beyond `runtime` and `launch`"
-    );
+    assert_same_files(swarm, reference, what);
     let rj = swarm.run_json();
     assert_eq!(rj["runtime"], "multi-process");
     assert_eq!(rj["launch"]["clock"], "lockstep");
@@ -276,10 +263,7 @@ fn lockstep_launch_reproduces_the_in_process_run_under_fault_plans() {
         let mut swarm = Swarm::launch(&p, &[&["--lockstep"], args].concat());
         let status = swarm.wait(LIMIT);
         assert!(status.success(), "launch {args:?} failed: {status:?}");
-        for f in SAME_BYTES {
-            let a = std::fs::read(want.path().join(f)).expect("reference file");
-            assert!(a == swarm.file(f), "{args:?}: {f} differs");
-        }
+        assert_same_files(&swarm, &want, &format!("{args:?}"));
         let a = comparable_run_json(&want.path().join("run.json"));
         let b = comparable_run_json(&swarm.out.path().join("run.json"));
         assert!(
@@ -291,10 +275,6 @@ fn lockstep_launch_reproduces_the_in_process_run_under_fault_plans() {
                 .as_array()
                 .is_some_and(|f| !f.is_empty()),
             "{args:?}: no fault took effect"
-        );
-        assert_eq!(
-            a, b,
-            "{args:?}: run.json differs beyond `runtime` and `launch`"
         );
         // Every fault heals before the end: after settling nothing is lost.
         let l = &b["report"]["ledger"];

@@ -9,9 +9,7 @@ mod multiprocess_support;
 
 use std::time::Duration;
 
-use multiprocess_support::{
-    SAME_BYTES, Swarm, comparable_run_json, leftover_shm, prefix, reference,
-};
+use multiprocess_support::{Swarm, assert_same_files, leftover_shm, prefix, reference};
 
 const LIMIT: Duration = Duration::from_secs(180);
 
@@ -38,16 +36,7 @@ fn same_both_ways(args: &[&str]) -> serde_json::Value {
         status.success(),
         "launch {args:?} failed: {status:?}\n{out}"
     );
-    for f in SAME_BYTES {
-        let a = std::fs::read(want.path().join(f)).expect("reference file");
-        assert!(a == swarm.file(f), "{args:?}: {f} differs from `run`");
-    }
-    let a = comparable_run_json(&want.path().join("run.json"));
-    let b = comparable_run_json(&swarm.out.path().join("run.json"));
-    assert_eq!(
-        a, b,
-        "{args:?}: run.json differs beyond `runtime` and `launch`"
-    );
+    assert_same_files(&swarm, &want, &format!("{args:?}"));
     let rj = swarm.run_json();
     assert_eq!(rj["report"]["fusion"]["mode"], "gbp", "{args:?}");
     assert_eq!(rj["launch"]["records_missing"], 0, "{args:?}");

@@ -13,7 +13,7 @@ mod multiprocess_support;
 use std::time::Duration;
 
 use multiprocess_support::{
-    SAME_BYTES, SIGKILL, Swarm, comparable_run_json, kill, leftover_shm, prefix, reference,
+    SIGKILL, Swarm, assert_same_files, kill, leftover_shm, prefix, reference,
 };
 use serde_json::Value;
 
@@ -116,16 +116,7 @@ fn channel_model_launch_reproduces_the_in_process_run_byte_for_byte() {
         let mut swarm = Swarm::launch(&p, &[&["--lockstep"], args.as_slice()].concat());
         let status = swarm.wait(LIMIT);
         assert!(status.success(), "launch {args:?} failed: {status:?}");
-        for f in SAME_BYTES {
-            let a = std::fs::read(want.path().join(f)).expect("reference file");
-            assert!(a == swarm.file(f), "{args:?}: {f} differs from `run`");
-        }
-        let a = comparable_run_json(&want.path().join("run.json"));
-        let b = comparable_run_json(&swarm.out.path().join("run.json"));
-        assert_eq!(
-            a, b,
-            "{args:?}: run.json differs beyond `runtime` and `launch`"
-        );
+        assert_same_files(&swarm, &want, &format!("{args:?}"));
         let rj = swarm.run_json();
         assert!(
             rj["report"]["channel"]["dropped_loss"].as_u64() > Some(0)

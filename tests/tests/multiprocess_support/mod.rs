@@ -337,6 +337,21 @@ pub fn leftover_shm(prefix: &str) -> Vec<String> {
 }
 
 /// The output files that must match `swarmrank run` byte for byte.
+/// `swarm`'s output files are the bytes of the in-process `reference` ([`SAME_BYTES`]), and
+/// its run.json is the reference's beyond `runtime` and `launch`.
+pub fn assert_same_files(swarm: &Swarm, reference: &tempfile::TempDir, what: &str) {
+    for f in SAME_BYTES {
+        let a = std::fs::read(reference.path().join(f)).expect("reference file");
+        assert!(a == swarm.file(f), "{what}: {f} differs from `run`");
+    }
+    let a = comparable_run_json(&reference.path().join("run.json"));
+    let b = comparable_run_json(&swarm.out.path().join("run.json"));
+    assert_eq!(
+        a, b,
+        "{what}: run.json differs beyond `runtime` and `launch`"
+    );
+}
+
 pub const SAME_BYTES: [&str; 5] = [
     "runs.csv",
     "series.csv",
