@@ -67,6 +67,61 @@ fn sigint_or_sigterm_stops_every_child_and_writes_what_was_collected() {
     }
 }
 
+/// SIGINT while the coordinator is still spawning a big swarm: it stops spawning, stops what
+/// it started, writes no result and leaves nothing in /dev/shm (1 024 agents take a minute
+/// to start here; the signal comes after the first few).
+#[test]
+fn an_interrupt_while_starting_stops_what_was_started_and_writes_nothing() {
+    let root = tempfile::tempdir().expect("temp dir");
+    let out = root.path().join("out");
+    let p = prefix();
+    let mut swarm = Swarm::launch_into(&p, &out, &["--agents", "1024", "--steps", "10"]);
+    let started = swarm.wait_for_children(8, Duration::from_secs(60)).len();
+    kill(swarm.pid(), SIGINT);
+    let status = swarm.wait(LIMIT);
+    assert_eq!(status.code(), Some(3), "an interrupted start exits 3");
+    assert!(
+        started < 1025,
+        "the signal came after every child was spawned"
+    );
+    assert_eq!(
+        swarm.await_no_survivors(Duration::from_secs(10)),
+        Vec::<u32>::new()
+    );
+    assert!(
+        !out.exists(),
+        "an interrupted start wrote {}",
+        out.display()
+    );
+    assert!(!swarm.staging().exists(), "the staging folder is left");
+    assert_eq!(leftover_shm(&p), Vec::<String>::new());
+}
+
+/// A launch that cannot open the files it needs (`ulimit -n 64`, 200 agents) fails before
+/// any agent runs: it says to raise the limit, writes nothing and leaves nothing in
+/// /dev/shm, not even the prefix's management file.
+#[test]
+fn a_launch_without_enough_file_descriptors_says_so_and_leaves_nothing() {
+    let p = prefix();
+    let mut swarm = Swarm::launch_with_fd_limit(&p, 64, &["--agents", "200", "--steps", "10"]);
+    let status = swarm.wait(LIMIT);
+    let err = swarm.stderr();
+    assert_eq!(status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("ulimit -n"),
+        "no hint to raise the limit: {err}"
+    );
+    assert_eq!(
+        swarm.await_no_survivors(Duration::from_secs(10)),
+        Vec::<u32>::new()
+    );
+    assert!(
+        !swarm.out.path().exists(),
+        "a failed start wrote its folder"
+    );
+    assert_eq!(leftover_shm(&p), Vec::<String>::new());
+}
+
 #[test]
 fn sigkill_of_the_coordinator_ends_the_children_and_the_next_launch_cleans_up() {
     let p = prefix();

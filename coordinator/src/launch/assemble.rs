@@ -8,7 +8,6 @@ use std::time::Instant;
 
 use anyhow::Result;
 use swarmrank_agent::transport::frames::{ProcessStats, Telemetry};
-use swarmrank_agent::transport::iox::{cleanup_dead_nodes, make_config};
 use swarmrank_agent::transport::spec::ClockMode;
 use swarmrank_agent::transport::supervise;
 
@@ -16,6 +15,7 @@ use super::LaunchOutcome;
 use super::children::{Role, describe};
 use super::collector::Collector;
 use super::faults;
+use super::janitor;
 use super::prepare::Prepared;
 use super::problems::problems;
 use super::report::{self, AgentProcess, LaunchInfo, LaunchSection, LaunchStop, WorldProcess};
@@ -47,7 +47,7 @@ impl Assembly<'_> {
         collector: Collector,
         trace: CsvTrace,
     ) -> Result<LaunchOutcome> {
-        let leftover = release(&mut p);
+        let leftover = janitor::release_prefix(&p.prefix, &mut p.ep, p.kids.all_reaped());
         let mut report = collector.report(&p.run);
         let n = self.cfg.agents;
         // An agent that died outside the plan and was restarted by it counts again (the
@@ -157,30 +157,4 @@ fn agent_process(
         stats: s.finals[a],
         counters: collector.counters(a),
     }
-}
-
-/// Drops the coordinator's endpoint and cleans dead nodes before and after; returns the
-/// shared-memory files of the prefix still present besides iceoryx2's management file.
-/// Releases the run's iceoryx2 resources and returns the files iceoryx2's own cleanup left
-/// (besides the prefix's management file).
-///
-/// A process SIGKILLed in the middle of creating or dropping a port (an agent that did not
-/// exit in time on a loaded machine) can leave a file that no node owns any more, so the
-/// dead-node cleanup never finds it. With every process of the run reaped and no node of the
-/// prefix alive, the prefix belongs to no one: its remaining files, the management file
-/// included, are removed, so a finished launch leaves nothing in `/dev/shm`.
-fn release(p: &mut Prepared) -> Vec<String> {
-    let mut alive = None;
-    if let Ok(cfg) = make_config(&p.prefix) {
-        let _ = cleanup_dead_nodes(&cfg);
-        drop(p.ep.take());
-        alive = cleanup_dead_nodes(&cfg).ok().map(|c| c.alive);
-    }
-    let left = supervise::shm_files(&p.prefix);
-    if p.kids.all_reaped() && alive == Some(0) {
-        supervise::remove_shm_files(&p.prefix);
-    }
-    left.into_iter()
-        .filter(|f| !supervise::is_management_file(f))
-        .collect()
 }

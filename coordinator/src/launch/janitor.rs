@@ -13,7 +13,9 @@ use std::sync::atomic::{AtomicU32, Ordering};
 
 use anyhow::Result;
 use serde::Serialize;
-use swarmrank_agent::transport::iox::{cleanup_dead_nodes, make_config, with_errors_only};
+use swarmrank_agent::transport::iox::{
+    IoxEndpoint, cleanup_dead_nodes, make_config, with_errors_only,
+};
 use swarmrank_agent::transport::supervise::{
     is_management_file, process_exists, remove_shm_files, shm_files,
 };
@@ -81,6 +83,34 @@ pub fn clean_stale(own_prefix: &str) -> Result<CleanupReport> {
         report.stale_prefixes_cleaned.push(p);
     }
     Ok(report)
+}
+
+/// Releases a launch's own prefix: drops the coordinator's endpoint (`ep`) with dead-node
+/// cleanups before and after, and returns the shared-memory files iceoryx2's own cleanup
+/// left (besides the prefix's management file).
+///
+/// A process SIGKILLed in the middle of creating or dropping a port (an agent that did not
+/// exit in time on a loaded machine) can leave a file that no node owns any more, so the
+/// dead-node cleanup never finds it. With every process of the run reaped (`all_reaped`) and
+/// no node of the prefix alive, the prefix belongs to no one: its remaining files, the
+/// management file included, are removed. Used at the end of every launch and when one fails
+/// or is interrupted while starting, so neither leaves anything in `/dev/shm`.
+pub fn release_prefix(prefix: &str, ep: &mut Option<IoxEndpoint>, all_reaped: bool) -> Vec<String> {
+    let mut alive = None;
+    if let Ok(cfg) = make_config(prefix) {
+        let _ = cleanup_dead_nodes(&cfg);
+        drop(ep.take());
+        alive = cleanup_dead_nodes(&cfg).ok().map(|c| c.alive);
+    } else {
+        drop(ep.take());
+    }
+    let left = shm_files(prefix);
+    if all_reaped && alive == Some(0) {
+        remove_shm_files(prefix);
+    }
+    left.into_iter()
+        .filter(|f| !is_management_file(f))
+        .collect()
 }
 
 #[cfg(test)]

@@ -4,6 +4,7 @@
 //! each is released on every path out of the launch.
 
 use std::path::{Path, PathBuf};
+use std::time::Duration;
 
 use anyhow::{Context, Result};
 use swarmrank_agent::transport::iox::{IoxEndpoint, SwarmQos, make_config, names};
@@ -17,6 +18,7 @@ use super::faults;
 use super::janitor::{self, CleanupReport};
 use super::world_plan::{self, WorldPlan};
 use crate::config::RunConfig;
+use crate::exit::{Exit, RunEnded};
 use crate::run::resolve;
 use crate::run::setup::{ResolvedRun, SetupSummary};
 use crate::run::tracking::consensus_params;
@@ -181,58 +183,118 @@ fn fd_hint(agents: usize, what: &str) -> String {
     }
 }
 
+/// How long children started before a failed or interrupted start get to exit (they are
+/// SIGTERMed, then SIGKILLed: see [`Children::stop_all`]).
+const ABANDON_GRACE: Duration = Duration::from_millis(200);
+
 /// Resolves `cfg`, writes the spec and plan, creates the services and spawns the children.
+///
+/// A start that fails (no file descriptors left, a binary that will not run) or is
+/// interrupted by SIGINT/SIGTERM (checked before each child is spawned: 1 024 of them take
+/// a minute) stops whatever it had started and removes its prefix from `/dev/shm`, the
+/// management file included; an interrupted one ends with [`Exit::Interrupted`].
 pub fn prepare(cfg: &RunConfig, opts: &LaunchOptions, out: &Path) -> Result<Prepared> {
     let run = resolve(cfg)?;
-    let setup = run.summary();
+    let prefix = opts.prefix.clone().unwrap_or_else(janitor::fresh_prefix);
+    let cleanup = janitor::clean_stale(&prefix).context("cleaning stale iceoryx2 resources")?;
+    let mut ep = None;
+    let mut kids = Children::default();
+    match start(cfg, opts, out, &run, &prefix, &mut ep, &mut kids) {
+        Ok(started) => Ok(Prepared {
+            setup: run.summary(),
+            run,
+            prefix,
+            cleanup,
+            ep,
+            control_link: started.control_link,
+            kids,
+            agent_bin: started.agent_bin,
+            args: started.args,
+            _run_dir: started.run_dir,
+        }),
+        Err(e) => {
+            kids.stop_all(ABANDON_GRACE);
+            janitor::release_prefix(&prefix, &mut ep, kids.all_reaped());
+            Err(e)
+        }
+    }
+}
+
+/// What [`start`] made besides the endpoint and the children.
+struct Started {
+    control_link: LinkId,
+    agent_bin: PathBuf,
+    args: ChildArgs,
+    run_dir: RunDir,
+}
+
+/// The spec, the plan, the services (into `ep`) and the children (into `kids`), so that the
+/// caller can release them whichever step fails.
+fn start(
+    cfg: &RunConfig,
+    opts: &LaunchOptions,
+    out: &Path,
+    run: &ResolvedRun,
+    prefix: &str,
+    ep: &mut Option<IoxEndpoint>,
+    kids: &mut Children,
+) -> Result<Started> {
     let n = cfg.agents;
     let world_bin = locate("swarmrank-world", opts.bin_dir.as_deref())?;
     let agent_bin = locate("swarmrank-agent", opts.bin_dir.as_deref())?;
-    let prefix = opts.prefix.clone().unwrap_or_else(janitor::fresh_prefix);
-    let cleanup = janitor::clean_stale(&prefix).context("cleaning stale iceoryx2 resources")?;
-
     let run_dir = RunDir(std::env::temp_dir().join(format!("{prefix}run")));
     std::fs::create_dir_all(&run_dir.0)
         .with_context(|| format!("creating {}", run_dir.0.display()))?;
-    let spec = spec_for(&run, opts.clock, opts.report_window);
+    let spec = spec_for(run, opts.clock, opts.report_window);
     let spec_path = run_dir.0.join("launch.spec");
     write(&spec_path, &spec.to_bytes()?)?;
-    let plan = world_plan(cfg, &run).to_bytes(run.run_id);
+    let plan = world_plan(cfg, run).to_bytes(run.run_id);
     write(
         &run_dir.0.join(world_plan::FILE_NAME),
         &plan.map_err(anyhow::Error::msg)?,
     )?;
 
     // Every service first, with the final QoS; children open them with the same values.
-    let (ep, control_link) = create_services(&prefix, n, &run, opts, spec.realtime())
+    let (endpoint, control_link) = create_services(prefix, n, run, opts, spec.realtime())
         .with_context(|| fd_hint(n, "creating the iceoryx2 services"))?;
+    *ep = Some(endpoint);
 
     let state_dir = faults::needs_journal(&run.plan)
         .then(|| fresh_state_dir(out))
         .transpose()?;
     let args = ChildArgs {
         spec_path,
-        prefix: prefix.clone(),
+        prefix: prefix.to_string(),
         parent: std::process::id().to_string(),
         state_dir,
     };
-    let mut kids = Children::default();
+    interrupted_at(0, n)?;
     kids.spawn(Role::World, &world_bin, &args.world())
         .with_context(|| fd_hint(n, "starting the world"))?;
     for a in 0..n {
+        interrupted_at(a, n)?;
         kids.spawn(Role::Agent(a as u16), &agent_bin, &args.agent(a))
             .with_context(|| fd_hint(n, "starting the agents"))?;
     }
-    Ok(Prepared {
-        run,
-        setup,
-        prefix,
-        cleanup,
-        ep: Some(ep),
+    Ok(Started {
         control_link,
-        kids,
         agent_bin,
         args,
-        _run_dir: run_dir,
+        run_dir,
     })
+}
+
+/// An error if SIGINT/SIGTERM arrived while `started` of `n` agents were running.
+fn interrupted_at(started: usize, n: usize) -> Result<()> {
+    if !supervise::stop_requested() {
+        return Ok(());
+    }
+    Err(RunEnded {
+        exit: Exit::Interrupted,
+        summary: format!(
+            "interrupted while starting the swarm ({started} of {n} agents started): they \
+             were stopped, nothing ran and no result was written"
+        ),
+    }
+    .into())
 }

@@ -151,8 +151,30 @@ impl Swarm {
         Swarm::launch_at(prefix, out, args)
     }
 
+    /// Starts `launch` with `args` under an open-file limit of `limit` (`ulimit -n`), its
+    /// stderr captured (read it with [`Swarm::stderr`]).
+    pub fn launch_with_fd_limit(prefix: &str, limit: u32, args: &[&str]) -> Swarm {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let out = OutDir {
+            path: dir.path().join("out"),
+            _owned: Some(dir),
+        };
+        let mut cmd = Command::new("sh");
+        cmd.arg("-c")
+            .arg("ulimit -n \"$0\" && exec \"$@\"")
+            .arg(limit.to_string())
+            .arg(launcher())
+            .stderr(Stdio::piped());
+        Swarm::spawn(cmd, prefix, out, args)
+    }
+
     fn launch_at(prefix: &str, out: OutDir, args: &[&str]) -> Swarm {
-        let child = Command::new(launcher())
+        Swarm::spawn(Command::new(launcher()), prefix, out, args)
+    }
+
+    /// `cmd` (the launcher, or a wrapper that execs it) with the launch arguments.
+    fn spawn(mut cmd: Command, prefix: &str, out: OutDir, args: &[&str]) -> Swarm {
+        let child = cmd
             .arg("launch")
             .arg("--out")
             .arg(out.path())
@@ -266,6 +288,16 @@ impl Swarm {
         let mut s = String::new();
         if let Some(o) = self.child.stdout.as_mut() {
             let _ = o.read_to_string(&mut s);
+        }
+        s
+    }
+
+    /// What the coordinator printed on stderr, if it was captured (after it exited).
+    pub fn stderr(&mut self) -> String {
+        use std::io::Read;
+        let mut s = String::new();
+        if let Some(e) = self.child.stderr.as_mut() {
+            let _ = e.read_to_string(&mut s);
         }
         s
     }
