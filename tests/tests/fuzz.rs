@@ -351,6 +351,11 @@ fn fuzz_measurements_csv() {
             match &got {
                 Ok(rows) => {
                     harness::accepted();
+                    prop_assert!(
+                        !csv::header_repeats_a_column(&text),
+                        "a header naming a column twice was accepted:\n{}",
+                        text
+                    );
                     for w in rows.windows(2) {
                         prop_assert!(w[0].step.unwrap_or(0) <= w[1].step.unwrap_or(0));
                     }

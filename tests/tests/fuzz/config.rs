@@ -1,7 +1,7 @@
 //! Generators and checks for the TOML configs: `RunConfig` (+ `validate`) and `Experiment`.
 
 use proptest::prelude::*;
-use swarmrank_coordinator::config::{KappaSetting, MeasurementPrecision, RunConfig};
+use swarmrank_coordinator::config::{GbpIterations, KappaSetting, MeasurementPrecision, RunConfig};
 use swarmrank_coordinator::sweep::Experiment;
 use swarmrank_coordinator::sweep::experiment::MAX_CONDITIONS;
 
@@ -155,6 +155,7 @@ const TOML_LINES: &[&str] = &[
     "beta = inf",
     "centre = [1.0]",
     "centre = [nan, 1.0]",
+    "centre = [1, 2, 3]",
     "[estimators]",
     "damping = 1.0",
     "smoothness_kappa = -1",
@@ -162,7 +163,12 @@ const TOML_LINES: &[&str] = &[
     "gbp_iterations = \"sometimes\"",
     "gbp_iterations = -3",
     "gbp_tolerance = -1",
+    "gbp_tolerance = nan",
+    "gbp_tolerance = -1e-9",
     "gbp_max_iterations = 0",
+    "gbp_max_iterations = 3",
+    "gbp_iterations = 4294967295",
+    "gbp_iterations = 50",
     "measurement_precision = \"inverse-variance\"",
     "measurement_precision = 0",
     "measurement_precision = -inf",
@@ -170,6 +176,7 @@ const TOML_LINES: &[&str] = &[
     "[consensus]",
     "epsilon = 0",
     "epsilon = nan",
+    "epsilon = inf",
     "top_k = 0",
     "hold = 18446744073709551615",
     "evaluate_at = \"never\"",
@@ -308,7 +315,18 @@ pub fn check_valid_run(c: &RunConfig) -> Result<(), String> {
         && e.robust_threshold > 0.0
         && (0.0..1.0).contains(&e.damping)
         && precision_ok
+        && c.consensus.epsilon.is_finite()
         && c.consensus.epsilon > 0.0
+        && e.gbp_tolerance.is_finite()
+        && e.gbp_tolerance >= 0.0
+        && e.gbp_max_iterations >= 1
+        && match e.gbp_iterations {
+            GbpIterations::Fixed(n) => n <= e.gbp_max_iterations,
+            GbpIterations::Named(_) => true,
+        }
+        && c.field
+            .centre
+            .is_none_or(|p| p.iter().all(|v| v.is_finite()))
         && c.consensus.top_k >= 1
         && c.trace_every >= 1
         && c.sebs_g2.is_none_or(|g| g.is_finite() && g > 0.0)

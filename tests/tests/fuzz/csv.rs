@@ -108,6 +108,7 @@ const CSV_LINES: &[&str] = &[
     "robot,node,value,step",
     "robot,node,value",
     "robot,robot,node,value",
+    "robot,node,value,value",
     "0,1,0.5,3",
     "0,1,nan,3",
     "0,1,inf",
@@ -115,6 +116,8 @@ const CSV_LINES: &[&str] = &[
     "0,-1,0.5,1",
     "99999999999999999999999,0,0.5,1",
     "0,0,1e309,1",
+    "0,0,1e200,1",
+    "0,0,-1e200,1",
     "0,0,0.5,-1",
     "0,0,0.5,18446744073709551616",
     "0,0",
@@ -138,6 +141,17 @@ impl CsvInput {
             CsvInput::Mutated(s) => s.clone(),
         }
     }
+}
+
+/// Whether the header (the first line) names a column twice: such a file must be refused
+/// (issue 15: a second `value` column was read silently).
+pub fn header_repeats_a_column(text: &str) -> bool {
+    let header = text.lines().next().unwrap_or_default();
+    let mut names: Vec<&str> = header.split(',').map(str::trim).collect();
+    let all = names.len();
+    names.sort_unstable();
+    names.dedup();
+    names.len() < all
 }
 
 pub fn csv_input() -> impl Strategy<Value = (CsvInput, usize)> {
