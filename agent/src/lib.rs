@@ -8,6 +8,7 @@
 //! [`transport`]: its trait and frames are I/O-free, while its iceoryx2 backend and process
 //! helpers (feature `ipc`, on by default) and the `swarmrank-agent` binary are the agent's process shell.
 
+pub mod error_text;
 pub mod estimate;
 pub mod journal;
 pub mod machine;

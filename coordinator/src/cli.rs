@@ -64,21 +64,9 @@ pub fn main() -> ExitCode {
     crate::exit::code(&result)
 }
 
-/// An error and its causes, `: `-separated, each cause left out when the text before it
-/// already says it (many errors print their source in their own message).
+/// An error and its causes on one line (see [`swarmrank_agent::error_text`]).
 pub fn describe(e: &anyhow::Error) -> String {
-    let mut out = String::new();
-    for cause in e.chain() {
-        let text = cause.to_string();
-        if out.contains(&text) {
-            continue;
-        }
-        if !out.is_empty() {
-            out.push_str(": ");
-        }
-        out.push_str(&text);
-    }
-    out
+    swarmrank_agent::error_text::describe(e.as_ref())
 }
 
 #[cfg(test)]

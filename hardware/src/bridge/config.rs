@@ -71,6 +71,12 @@ pub enum ConfigError {
         path: String,
         source: std::io::Error,
     },
+    /// What [`BridgeConfig::load`] found wrong in a file, with the file named.
+    #[error("in {path}: {source}")]
+    InFile {
+        path: String,
+        source: Box<ConfigError>,
+    },
 }
 
 pub(super) fn invalid(
@@ -255,7 +261,10 @@ impl BridgeConfig {
             path: path.display().to_string(),
             source,
         })?;
-        Self::from_toml_str(&text)
+        Self::from_toml_str(&text).map_err(|e| ConfigError::InFile {
+            path: path.display().to_string(),
+            source: Box::new(e),
+        })
     }
 
     /// A complete example with every default filled in.

@@ -310,7 +310,10 @@ fn main() -> ExitCode {
             ExitCode::from(3)
         }
         Err(e) => {
-            eprintln!("swarmrank-agent: error: {e:#}");
+            eprintln!(
+                "swarmrank-agent: error: {}",
+                swarmrank_agent::error_text::describe(e.as_ref())
+            );
             ExitCode::FAILURE
         }
     }

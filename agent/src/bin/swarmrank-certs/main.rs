@@ -99,7 +99,10 @@ fn main() -> ExitCode {
     match run() {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("swarmrank-certs: {e:#}");
+            eprintln!(
+                "swarmrank-certs: {}",
+                swarmrank_agent::error_text::describe(e.as_ref())
+            );
             ExitCode::FAILURE
         }
     }

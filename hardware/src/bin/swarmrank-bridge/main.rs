@@ -218,8 +218,23 @@ fn ros_out_summary(config: &BridgeConfig) -> String {
     }
 }
 
-fn main() -> Result<()> {
-    let cli = Cli::parse();
+/// Errors print as one line with their context chain (`error: …`), as the other binaries
+/// do, and exit 1; returning them from `main` would print anyhow's debug form (with a
+/// backtrace wherever `RUST_BACKTRACE` is set).
+fn main() -> std::process::ExitCode {
+    match dispatch(Cli::parse()) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!(
+                "swarmrank-bridge: error: {}",
+                swarmrank_agent::error_text::describe(e.as_ref())
+            );
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn dispatch(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Decode {
             file,

@@ -158,7 +158,10 @@ fn main() -> ExitCode {
     match run() {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("swarmrank-world: error: {e:#}");
+            eprintln!(
+                "swarmrank-world: error: {}",
+                swarmrank_agent::error_text::describe(e.as_ref())
+            );
             ExitCode::FAILURE
         }
     }
