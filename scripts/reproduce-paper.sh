@@ -36,5 +36,12 @@ for exp in auto-kappa auto-kappa-consensus auto-kappa-ladder robust pose; do
     cp "out/$exp/summary.csv" "out/$exp"/*.png "experiments/results/$exp/"
 done
 cp out/auto-kappa-ladder/runs.csv experiments/results/auto-kappa-ladder/
+# Replica against GBP messages (issue 12), with the exact solve: runs.csv, summary.csv and
+# fusion-modes.png (its comms-*.png put every condition in one tall grid and are not kept).
+rm -rf out/fusion-modes
+./target/release/swarmrank sweep experiments/fusion-modes.toml --out out/fusion-modes "$@"
+mkdir -p experiments/results/fusion-modes
+cp out/fusion-modes/runs.csv out/fusion-modes/summary.csv out/fusion-modes/fusion-modes.png \
+    experiments/results/fusion-modes/
 # Pose error on the RSSI field: synthetic trials replayed naive and pose-aware.
 bash scripts/pose-rssi.sh 10 >/dev/null

@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 use crate::config::EvaluateAt;
 use crate::output::{lock_folder, write_whole};
 use crate::sweep::axis_figure::{FigureAxis, draw_axis_figure};
+use crate::sweep::fusion_figure;
 use crate::sweep::merge::read_shards;
 use crate::sweep::shard_manifest::MANIFEST_FILE;
 use crate::sweep::summary::{draw_figure3, write_summary_csv};
@@ -153,6 +154,12 @@ fn write_summary_and_figures(
             draw_axis_figure(p, &summary, axis, include_exact, &note)
         })?;
         figures.push(axis.file_name());
+    }
+    if fusion_figure::varies(&summary) {
+        write_whole(&out.join(fusion_figure::FILE_NAME), |p| {
+            fusion_figure::draw_fusion_figure(p, &summary, &note)
+        })?;
+        figures.push(fusion_figure::FILE_NAME);
     }
     Ok(figures)
 }

@@ -78,7 +78,10 @@ pub fn series_ids(rows: &[SummaryRow], x: XVar) -> Vec<SeriesId> {
         format!("p={p}")
     };
     let attribution = |r: &SummaryRow| r.attribution.clone();
-    let facet_parts: [Part; 8] = [
+    let fusion = |r: &SummaryRow| format!("fusion={}", r.fusion);
+    // Fusion is a facet, not a variant: it changes what the baselines are computed from
+    // too, and without it rows of both modes would share (and drop) one line.
+    let facet_parts: [Part; 9] = [
         (varies(&map), &map),
         (varies(&agents), &agents),
         (x != XVar::Noise && varies(&noise), &noise),
@@ -87,6 +90,7 @@ pub fn series_ids(rows: &[SummaryRow], x: XVar) -> Vec<SeriesId> {
         (x != XVar::Range && varies(&range), &range),
         (x != XVar::PoseError && varies(&pose), &pose),
         (x != XVar::Scenario && varies(&scenario), &scenario),
+        (varies(&fusion), &fusion),
     ];
     let variant_parts: [Part; 5] = [
         (varies(&kappa), &kappa),
