@@ -12,7 +12,7 @@
 # ready), its stepping rate (`launch.steps_per_s`), and memory: the sum of every process's
 # peak RSS (world, agents, coordinator; shared memory mapped by several is counted in each)
 # and the largest agent's.
-# Prints a markdown table on stdout; details go to stderr. Needs `ulimit -n` ≥ 8 × agents.
+# Prints a markdown table on stdout; details (and a degraded launch's problems) go to stderr. Needs `ulimit -n` ≥ 8 × agents.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -53,6 +53,8 @@ agents = [rss(a) for a in l["agents"]]
 world = (l["world"].get("summary") or {}).get("stats") or {}
 total = sum(agents) + l["coordinator"]["max_rss_kib"] / 1024 + world.get("max_rss_kib", 0) / 1024
 sps = l.get("steps_per_s") or 0
+for problem in l.get("problems", []):
+    print(f"  {n} agents: problem: {problem}", file=sys.stderr)
 print(f"| {n} | {run_wall:.1f} | {run_rss:.0f} | {l['wall_s']:.1f} | {l['wall_s'] / run_wall:.2f} | "
       f"{l.get('startup_s') or float('nan'):.1f} | {sps:.2f} | {total:.0f} | "
       f"{max(agents):.1f} | {same} | {code} |")

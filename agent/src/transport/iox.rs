@@ -88,6 +88,22 @@ pub fn make_config(prefix: &str) -> Result<Config, IoxError> {
     Ok(cfg)
 }
 
+/// [`make_config`] for a process of a swarm of `agents`: each subscriber keeps the unread
+/// samples of as many publishers that disconnected as the swarm has
+/// (`subscriber_expired_connection_buffer`; iceoryx2's default is 128). At the end of a run
+/// every agent exits once the world read its account or after a bounded wait; with more
+/// than 128 gone before the world read them, iceoryx2 discarded the rest ("Expired
+/// connection buffer exceeded"): 440 of 1 024 final accounts and tables were lost on a
+/// loaded machine.
+pub fn make_swarm_config(prefix: &str, agents: usize) -> Result<Config, IoxError> {
+    let mut cfg = make_config(prefix)?;
+    let ps = &mut cfg.defaults.publish_subscribe;
+    ps.subscriber_expired_connection_buffer = ps
+        .subscriber_expired_connection_buffer
+        .max(agents + SwarmQos::SPARE);
+    Ok(cfg)
+}
+
 /// Limits of one link's services.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct LinkQos {

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use anyhow::{Context, Result};
-use swarmrank_agent::transport::iox::{IoxEndpoint, SwarmQos, make_config, names};
+use swarmrank_agent::transport::iox::{IoxEndpoint, SwarmQos, make_swarm_config, names};
 use swarmrank_agent::transport::memory::LinkRole;
 use swarmrank_agent::transport::spec::{ClockMode, LaunchSpec, WorldSpec};
 use swarmrank_agent::transport::{LinkId, supervise};
@@ -155,7 +155,7 @@ fn create_services(
     opts: &LaunchOptions,
     realtime: bool,
 ) -> Result<(IoxEndpoint, LinkId)> {
-    let iox_cfg = make_config(prefix)?;
+    let iox_cfg = make_swarm_config(prefix, n)?;
     let nodes = run.bundle.graph.node_count();
     let qos = SwarmQos::for_swarm(n, nodes, opts.report_window as usize);
     let mut ep = IoxEndpoint::new(&iox_cfg, "coordinator")?;

@@ -28,7 +28,9 @@ use swarmrank_agent::journal::{FsyncPolicy, Journal, Recovery};
 use swarmrank_agent::machine::Agent;
 use swarmrank_agent::map::files;
 use swarmrank_agent::patrol::PatrolContext;
-use swarmrank_agent::transport::iox::{IoxEndpoint, SwarmQos, make_config, names, quiet_logs};
+use swarmrank_agent::transport::iox::{
+    IoxEndpoint, SwarmQos, make_swarm_config, names, quiet_logs,
+};
 use swarmrank_agent::transport::memory::LinkRole;
 use swarmrank_agent::transport::shell::{AgentShell, ShellExit, ShellLinks, ShellOptions};
 use swarmrank_agent::transport::spec::LaunchSpec;
@@ -245,7 +247,7 @@ fn run() -> Result<ShellExit> {
         .context("building the patrol context")?;
     let agent = Agent::new(&ctx, params).context("creating the agent")?;
 
-    let cfg = make_config(&args.prefix)?;
+    let cfg = make_swarm_config(&args.prefix, spec.agents)?;
     let qos = SwarmQos::for_swarm(spec.agents, graph.node_count(), spec.report_window as usize);
     let mut ep = IoxEndpoint::new(&cfg, &format!("agent-{}", args.id))?;
     let down = ep.add_link(&names::down(args.id), LinkRole::Receive, &qos.down)?;

@@ -22,7 +22,9 @@ use std::process::ExitCode;
 use anyhow::{Context, Result, bail};
 use clap::Parser;
 use swarmrank_agent::map::files;
-use swarmrank_agent::transport::iox::{IoxEndpoint, SwarmQos, make_config, names, quiet_logs};
+use swarmrank_agent::transport::iox::{
+    IoxEndpoint, SwarmQos, make_swarm_config, names, quiet_logs,
+};
 use swarmrank_agent::transport::memory::LinkRole;
 use swarmrank_agent::transport::spec::{ClockMode, LaunchSpec};
 use swarmrank_agent::transport::supervise;
@@ -109,7 +111,7 @@ fn run() -> Result<()> {
     let world = build_world(&spec)?;
     let nodes = spec.world.truth.len();
 
-    let cfg = make_config(&args.prefix)?;
+    let cfg = make_swarm_config(&args.prefix, spec.agents)?;
     let qos = SwarmQos::for_swarm(spec.agents, nodes, spec.report_window as usize);
     let mut ep = IoxEndpoint::new(&cfg, "world")?;
     let mut down = Vec::with_capacity(spec.agents);
