@@ -343,6 +343,8 @@ pub struct WorldSummary {
     /// Measurements not yet in every surviving table when the patrol stopped (`None`: no
     /// settle phase).
     pub measurements_pending_at_stop: Option<u64>,
+    /// Surviving agents the census at the stop did not see (paused, or silent).
+    pub pending_unchecked_agents: Vec<u16>,
     /// Steps before which the lockstep world waited for every record to decide whether the
     /// previous step reached consensus (the cost of stopping at exactly that step).
     pub consensus_waits: u64,
@@ -399,7 +401,9 @@ pub enum ToCoordinator<'a> {
         total: u32,
         counts: Vec<u32>,
     },
-    Done(WorldSummary),
+    /// Boxed: the summary is far larger than every other variant (postcard encodes a box
+    /// as its contents, so the bytes are the same).
+    Done(Box<WorldSummary>),
     /// An agent's [`FromAgent::FinalTelemetry`], forwarded (before its table).
     FinalTelemetry {
         agent: u16,

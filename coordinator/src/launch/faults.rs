@@ -122,6 +122,7 @@ pub fn ledger(
     let settle = (done.settle_steps > 0).then_some(SettleReport {
         steps: done.settle_steps,
         pending_at_stop: done.measurements_pending_at_stop,
+        unchecked_at_stop: done.pending_unchecked_agents.clone(),
         complete: false,
     });
     Some(LedgerReport::check_held(&done.ledger, &checked, holders).with_settle(settle))

@@ -350,7 +350,7 @@ impl Supervisor {
                         *f = Some(stats);
                     }
                 }
-                Ok(ToCoordinator::Done(summary)) => self.done = Some(summary),
+                Ok(ToCoordinator::Done(summary)) => self.done = Some(*summary),
                 Ok(ToCoordinator::FinalTelemetry { agent, telemetry }) => {
                     match (
                         self.final_telemetry.get_mut(usize::from(agent)),

@@ -22,6 +22,9 @@ pub struct LedgerReport {
     /// Measurements not yet in every surviving table when the patrol stopped (`None`: no
     /// settle phase ran).
     pub measurements_pending_at_stop: Option<u64>,
+    /// Surviving agents whose tables the census at the stop did not see (paused then, or
+    /// silent): `measurements_pending_at_stop` does not count what they lacked.
+    pub pending_unchecked_agents: Vec<u16>,
     /// Steps of the settle phase (0: none).
     pub settle_steps: u64,
     /// Every surviving agent holds exactly the same table.
@@ -64,6 +67,7 @@ impl LedgerReport {
             measurements_taken: taken,
             measurements_lost: missing,
             measurements_pending_at_stop: None,
+            pending_unchecked_agents: Vec::new(),
             settle_steps: 0,
             tables_identical: identical && tables.iter().all(|(_, t)| t.len() == ledger.len()),
             surviving_agents: tables.iter().map(|(a, _)| *a).collect(),
@@ -75,6 +79,7 @@ impl LedgerReport {
         if let Some(s) = settle {
             self.settle_steps = s.steps;
             self.measurements_pending_at_stop = s.pending_at_stop;
+            self.pending_unchecked_agents = s.unchecked_at_stop;
         }
         self
     }

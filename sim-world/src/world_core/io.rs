@@ -109,13 +109,16 @@ pub struct SettledAnswer {
 }
 
 /// What the settle phase did.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
 pub struct SettleReport {
     /// Settle steps run (the census step included; 0: no settle phase).
     pub steps: u64,
     /// Measurements not yet in every surviving table when the patrol stopped (per robot, the
     /// largest shortfall over the agents that answered; `None`: no census).
     pub pending_at_stop: Option<u64>,
+    /// Surviving agents whose table the census did not see (paused at the stop, or silent):
+    /// `pending_at_stop` could not count what they lacked.
+    pub unchecked_at_stop: Vec<u16>,
     /// Every surviving table held every measurement when the phase ended.
     pub complete: bool,
 }

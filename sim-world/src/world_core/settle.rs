@@ -24,7 +24,9 @@
 //! The first settle step is a census with no deliveries: the agents answer with their tables
 //! as the patrol left them, so `pending_at_stop` counts what was still propagating at the
 //! stop — by the ledger check's rule (per entry, the largest shortfall over the survivors that
-//! answered), so it is comparable with the check's `measurements_lost` after settling.
+//! answered), so it is comparable with the check's `measurements_lost` after settling. A
+//! surviving agent that gave no census (paused at the stop, or silent) is named in
+//! `unchecked_at_stop`: what its table lacked is not in that count.
 //! Settle steps continue the world's step numbers; they make no records and change no figure
 //! of the run (those are the stop's).
 
@@ -88,7 +90,7 @@ impl WorldCore {
 
     /// What the settle phase did (`None` before it began).
     pub fn settle_report(&self) -> Option<SettleReport> {
-        self.settling.as_ref().map(|s| s.report)
+        self.settling.as_ref().map(|s| s.report.clone())
     }
 
     /// Agent `a`'s answer to the settle frame of `step` (`counts`: its table, to the census;
@@ -177,6 +179,11 @@ impl WorldCore {
                 &s.census,
                 holders,
             ));
+            s.report.unchecked_at_stop = survivors
+                .iter()
+                .filter(|&&a| s.census[a].is_none())
+                .map(|&a| a as u16)
+                .collect();
         }
         let expected = s
             .expected

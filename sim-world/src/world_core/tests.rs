@@ -491,6 +491,32 @@ fn the_settle_phase_takes_a_census_then_ends_when_every_table_is_whole() {
     assert_eq!(c.world().now(), stop, "robots stay put while settling");
 }
 
+/// An agent paused at the stop gives no census: the pending count leaves it out, and the
+/// report names it rather than pretending its table was checked.
+#[test]
+fn an_agent_paused_at_the_stop_is_named_as_unchecked_by_the_census() {
+    let mut c = core(&["pause:2@10..1000"], CommsConfig::default());
+    let mut log = Log::default();
+    run_to(&mut c, 20, &[], &mut log);
+    assert!(c.is_paused(2));
+    c.begin_settle(0);
+    let census = answer_settle(&mut c, &[]);
+    assert!(
+        census.iter().all(|i| i.agent != 2),
+        "a paused agent gets no frame"
+    );
+    let r = c.settle_report().expect("settling");
+    assert_eq!(r.unchecked_at_stop, [2]);
+    assert_eq!(r.pending_at_stop, Some(0), "the others held everything");
+    // With every agent answering, nobody is unchecked.
+    let mut c = core(&[], CommsConfig::default());
+    run_to(&mut c, 20, &[], &mut log);
+    c.begin_settle(0);
+    answer_settle(&mut c, &[]);
+    let r = c.settle_report().expect("settling");
+    assert!(r.unchecked_at_stop.is_empty());
+}
+
 #[test]
 fn settling_stops_at_its_bound_or_after_repeated_timeouts() {
     let mut c = core(&[], CommsConfig::default());

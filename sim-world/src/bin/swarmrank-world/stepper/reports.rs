@@ -167,7 +167,7 @@ impl Stepper {
             }
         }
         let summary = self.summary(reason, last);
-        self.send_coordinator(t, &ToCoordinator::Done(summary), true)
+        self.send_coordinator(t, &ToCoordinator::Done(Box::new(summary)), true)
     }
 
     /// Lets every agent whose final account is in exit ([`ToAgent::Release`]), once.
@@ -217,6 +217,11 @@ impl Stepper {
             stats,
             settle_steps: self.core.settle_report().map_or(0, |s| s.steps),
             measurements_pending_at_stop: self.core.settle_report().and_then(|s| s.pending_at_stop),
+            pending_unchecked_agents: self
+                .core
+                .settle_report()
+                .map(|s| s.unchecked_at_stop)
+                .unwrap_or_default(),
         }
     }
 }
