@@ -7,6 +7,7 @@
 //! agent crate only (for its estimate type), so the coordinator and the rover bridge can both
 //! record.
 
+pub mod compression;
 pub mod error;
 pub mod foxglove_scene;
 pub mod frame;
@@ -18,6 +19,7 @@ pub mod scene;
 pub mod topics;
 pub mod values;
 
+pub use compression::{ChunkCompression, UnknownCompression};
 pub use error::RecordError;
 pub use frame::{
     EstimatorFrame, EventFrame, EventLevel, FRAME_FORMAT, MapImage, MetricsFrame, NodeValues,
@@ -27,4 +29,4 @@ pub use mcap_reader::{Recording, parse_recording, read_recording};
 pub use mcap_thread::{QUEUE_FRAMES, ThreadedRecorder, WriterPriority};
 pub use mcap_writer::{McapRecorder, RecordStats};
 pub use scene::{SceneParams, scene_of_map};
-pub use values::{estimator_frame, order_by_mean};
+pub use values::{estimator_frame, estimator_frame_after, order_by_mean, order_by_mean_hinted};

@@ -19,6 +19,7 @@ use std::sync::Arc;
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
 use std::thread::JoinHandle;
 
+use crate::compression::ChunkCompression;
 use crate::error::RecordError;
 use crate::frame::{Scene, StepFrame};
 use crate::mcap_writer::{McapRecorder, RecordStats};
@@ -56,16 +57,27 @@ pub struct ThreadedRecorder {
 }
 
 impl ThreadedRecorder {
-    /// Starts `path` (as `path.partial` until finished) with a queue of `queue` frames.
+    /// Starts `path` (as `path.partial` until finished) with a queue of `queue` frames,
+    /// LZ4-compressed.
     pub fn create(
         path: &Path,
         queue: usize,
         priority: WriterPriority,
     ) -> Result<ThreadedRecorder, RecordError> {
+        ThreadedRecorder::create_with(path, queue, priority, ChunkCompression::default())
+    }
+
+    /// [`Self::create`] with chunks compressed with `compression`.
+    pub fn create_with(
+        path: &Path,
+        queue: usize,
+        priority: WriterPriority,
+        compression: ChunkCompression,
+    ) -> Result<ThreadedRecorder, RecordError> {
         let mut partial = path.as_os_str().to_owned();
         partial.push(".partial");
         let partial = PathBuf::from(partial);
-        let recorder = McapRecorder::create(&partial)?;
+        let recorder = McapRecorder::create_with(&partial, compression)?;
         let (tx, rx) = sync_channel(queue.max(1));
         let writer = std::thread::Builder::new()
             .name("mcap-writer".into())

@@ -2,8 +2,8 @@
 //!
 //! Log times are the step number × the scene's step period, never the wall clock, so the
 //! same seed gives the same bytes. Channels are created on first use (their ids follow the
-//! order of first use, which is itself deterministic). Chunks are LZ4-compressed: zstd
-//! shrinks more but costs more time per step than the run itself at lockstep speed.
+//! order of first use, which is itself deterministic). Chunks are LZ4-compressed unless the
+//! caller chooses otherwise ([`ChunkCompression`]: what each costs).
 //!
 //! What is written at every step, and what less often (the cost of a recording is mostly
 //! the number of messages and their bytes, through LZ4 and its checksum):
@@ -24,6 +24,7 @@ use std::path::{Path, PathBuf};
 
 use foxglove::Encode;
 
+use crate::compression::ChunkCompression;
 use crate::error::RecordError;
 use crate::foxglove_scene as fx;
 use crate::frame::{EstimatorFrame, NodeValues, Scene, StepFrame};
@@ -83,21 +84,36 @@ pub struct McapRecorder<W: Write + Seek> {
 pub const DISPLAY_EVERY: u64 = 10;
 
 impl McapRecorder<BufWriter<File>> {
-    /// Creates (or replaces) the file at `path`.
+    /// Creates (or replaces) the file at `path`, LZ4-compressed.
     pub fn create(path: &Path) -> Result<Self, RecordError> {
+        McapRecorder::create_with(path, ChunkCompression::default())
+    }
+
+    /// [`Self::create`] with chunks compressed with `compression`.
+    pub fn create_with(path: &Path, compression: ChunkCompression) -> Result<Self, RecordError> {
         let io = |source| RecordError::Io {
             path: PathBuf::from(path),
             source,
         };
         let file = File::create(path).map_err(io)?;
-        McapRecorder::new(BufWriter::new(file))
+        McapRecorder::with_compression(BufWriter::new(file), compression)
     }
 }
 
 impl<W: Write + Seek> McapRecorder<W> {
     pub fn new(out: W) -> Result<Self, RecordError> {
+        McapRecorder::with_compression(out, ChunkCompression::default())
+    }
+
+    /// A recorder whose chunks are compressed with `compression`. Chunk CRCs stay on: a reader
+    /// can tell a damaged chunk (they cost about 3 % of the writer's instructions).
+    pub fn with_compression(out: W, compression: ChunkCompression) -> Result<Self, RecordError> {
         let options = mcap::WriteOptions::new()
-            .compression(Some(mcap::Compression::Lz4))
+            .compression(compression.mcap())
+            .compression_level(compression.level())
+            // Compression on the writer thread itself: the machine this runs on has the
+            // run's thread, and at most one core for the writer.
+            .compression_threads(0)
             .profile("")
             .library(concat!("swarmrank-record ", env!("CARGO_PKG_VERSION")));
         Ok(McapRecorder {
@@ -189,6 +205,38 @@ impl<W: Write + Seek> McapRecorder<W> {
         self.put(id, log_time)
     }
 
+    /// [`Self::write_keyed`] for swarmrank's own messages ([`crate::messages`]): the channel's
+    /// schema is the foxglove derive's, the bytes are prost's. Both derives agree field by
+    /// field (tested there); prost writes repeated numbers packed, which proto3 (the schema's
+    /// syntax) makes the default and every reader accepts, where the foxglove derive tags each
+    /// element: the estimates' arrays are a third of the bytes and most of the encoding time.
+    fn write_own<T: Encode + prost::Message>(
+        &mut self,
+        key: TopicKey,
+        topic: impl FnOnce() -> String,
+        log_time: u64,
+        m: &T,
+    ) -> Result<(), RecordError> {
+        let id = self.keyed_channel::<T>(key, topic)?;
+        self.buf.clear();
+        prost::Message::encode(m, &mut self.buf).map_err(|e| RecordError::Encode(e.to_string()))?;
+        self.put(id, log_time)
+    }
+
+    /// The channel of a keyed topic, made the first time.
+    fn keyed_channel<T: Encode>(
+        &mut self,
+        key: TopicKey,
+        topic: impl FnOnce() -> String,
+    ) -> Result<u16, RecordError> {
+        if let Some(&id) = self.keyed.get(&key) {
+            return Ok(id);
+        }
+        let id = self.channel(&topic(), T::get_schema(), &T::get_message_encoding())?;
+        self.keyed.insert(key, id);
+        Ok(id)
+    }
+
     /// [`Self::write`] on a keyed topic, whose name `topic` makes only the first time.
     fn write_keyed<T: Encode>(
         &mut self,
@@ -197,14 +245,7 @@ impl<W: Write + Seek> McapRecorder<W> {
         log_time: u64,
         m: &T,
     ) -> Result<(), RecordError> {
-        let id = match self.keyed.get(&key) {
-            Some(&id) => id,
-            None => {
-                let id = self.channel(&topic(), T::get_schema(), &T::get_message_encoding())?;
-                self.keyed.insert(key, id);
-                id
-            }
-        };
+        let id = self.keyed_channel::<T>(key, topic)?;
         self.buf.clear();
         m.encode(&mut self.buf)
             .map_err(|e| RecordError::Encode(e.to_string()))?;
@@ -254,7 +295,7 @@ impl<W: Write + Seek> McapRecorder<W> {
         if !f.robots.is_empty() {
             let states = robot_states(f);
             let topic = || topics::ROBOT_STATES.into();
-            self.write_keyed(TopicKey::RobotStates, topic, t, &states)?;
+            self.write_own(TopicKey::RobotStates, topic, t, &states)?;
         }
         for v in &f.visits {
             let visit = msg::Visit {
@@ -264,7 +305,7 @@ impl<W: Write + Seek> McapRecorder<W> {
                 value: v.value,
                 truth: v.truth,
             };
-            self.write_keyed(TopicKey::Visits, || topics::VISITS.into(), t, &visit)?;
+            self.write_own(TopicKey::Visits, || topics::VISITS.into(), t, &visit)?;
         }
         let nodes = !f.estimates.is_empty() && self.due(self.last_nodes, f.step);
         if nodes {
@@ -286,7 +327,7 @@ impl<W: Write + Seek> McapRecorder<W> {
                 topk_precision: or_nan(m.topk_precision),
             };
             let k = self.estimator_index(&m.estimator);
-            self.write_keyed(
+            self.write_own(
                 TopicKey::Metrics(k),
                 || topics::metrics(&m.estimator),
                 t,
@@ -321,7 +362,7 @@ impl<W: Write + Seek> McapRecorder<W> {
     ) -> Result<(), RecordError> {
         let name = e.estimator.as_str();
         let coll = node_estimates(step, COLLECTIVE, name, &e.collective);
-        self.write_keyed(
+        self.write_own(
             TopicKey::Collective(k),
             || topics::collective(name),
             t,
@@ -338,7 +379,7 @@ impl<W: Write + Seek> McapRecorder<W> {
                 nodes: e.ranking.clone(),
                 unknown: e.unknown.clone(),
             };
-            self.write_keyed(TopicKey::Ranking(k), || topics::ranking(name), t, &ranking)?;
+            self.write_own(TopicKey::Ranking(k), || topics::ranking(name), t, &ranking)?;
             self.rankings.insert(k, (ranking.nodes, ranking.unknown));
         }
         if nodes && let Some(scene) = &self.scene {
@@ -348,7 +389,7 @@ impl<W: Write + Seek> McapRecorder<W> {
         for r in &e.robots {
             let m = node_estimates(step, r.robot, name, &r.values);
             let topic = || topics::robot_estimates(r.robot, name);
-            self.write_keyed(TopicKey::RobotEstimates(r.robot, k), topic, t, &m)?;
+            self.write_own(TopicKey::RobotEstimates(r.robot, k), topic, t, &m)?;
         }
         Ok(())
     }

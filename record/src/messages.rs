@@ -112,12 +112,18 @@ mod tests {
     use super::*;
     use foxglove::Encode;
 
-    /// Encodes with the foxglove derive, decodes with prost: equal only if the tags agree.
+    /// Encodes with the foxglove derive, decodes with prost: equal only if the tags agree
+    /// (the schema is the foxglove derive's, the recorder's bytes are prost's).
     fn round_trip<T: Encode + prost::Message + Default + PartialEq + std::fmt::Debug>(m: T) {
         let mut buf = Vec::new();
         Encode::encode(&m, &mut buf).expect("encode");
         let back = T::decode(buf.as_slice()).expect("decode");
         assert_eq!(back, m);
+        // What the recorder writes (prost: repeated numbers packed) reads back too, in no
+        // more bytes.
+        let packed = prost::Message::encode_to_vec(&m);
+        assert_eq!(T::decode(packed.as_slice()).expect("decode packed"), m);
+        assert!(packed.len() <= buf.len());
         assert_eq!(T::get_message_encoding(), "protobuf");
         let schema = T::get_schema().expect("a schema");
         assert_eq!(schema.encoding, "protobuf");

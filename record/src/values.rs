@@ -37,6 +37,47 @@ pub fn order_by_mean(means: &[Option<f64>]) -> (Vec<u32>, Vec<u32>) {
     (known.into_iter().map(|(i, _)| i).collect(), unknown)
 }
 
+/// [`order_by_mean`], given the order it gave last time (`hint`, e.g. the previous step's
+/// ranking): when `hint` holds exactly the known nodes, each once, it is put in order by
+/// insertion, which costs one pass when it is still in order and little more when a few
+/// nodes swapped places. Most steps leave a ranking as it was or nearly, and a recorded run
+/// ranks every estimator at every step on the run's own thread. Any other hint (a node
+/// became known, or a hint of another run) falls back to the sort.
+///
+/// The same result as [`order_by_mean`] for any `hint`: the order is total (ids are unique).
+pub fn order_by_mean_hinted(means: &[Option<f64>], hint: &[u32]) -> (Vec<u32>, Vec<u32>) {
+    let mut unknown = Vec::new();
+    for (i, m) in means.iter().enumerate() {
+        if !m.is_some_and(|m| !m.is_nan()) {
+            unknown.push(u32::try_from(i).unwrap_or(u32::MAX));
+        }
+    }
+    if hint.len() + unknown.len() != means.len() {
+        return order_by_mean(means);
+    }
+    let mut seen = vec![false; means.len()];
+    let mut known: Vec<(u32, f64)> = Vec::with_capacity(hint.len());
+    for &id in hint {
+        let i = id as usize;
+        match (means.get(i), seen.get_mut(i)) {
+            (Some(Some(m)), Some(seen)) if !m.is_nan() && !*seen => {
+                *seen = true;
+                known.push((id, *m));
+            }
+            _ => return order_by_mean(means),
+        }
+    }
+    let before = |a: &(u32, f64), b: &(u32, f64)| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)).is_lt();
+    for j in 1..known.len() {
+        let mut k = j;
+        while k > 0 && before(&known[k], &known[k - 1]) {
+            known.swap(k, k - 1);
+            k -= 1;
+        }
+    }
+    (known.into_iter().map(|(i, _)| i).collect(), unknown)
+}
+
 /// One estimator's frame: `collective` (the run's collective estimate, computed by the
 /// caller so the figures and the frame share one definition) and, when `robots` is given,
 /// each live robot's own estimates.
@@ -45,8 +86,19 @@ pub fn estimator_frame(
     collective: &[Estimate],
     robots: Option<&[(u32, &[Estimate])]>,
 ) -> EstimatorFrame {
+    estimator_frame_after(estimator, collective, robots, &[])
+}
+
+/// [`estimator_frame`], ranked with the estimator's previous ranking as the hint of
+/// [`order_by_mean_hinted`] (same result, cheaper when the ranking did not change).
+pub fn estimator_frame_after(
+    estimator: &str,
+    collective: &[Estimate],
+    robots: Option<&[(u32, &[Estimate])]>,
+    previous_ranking: &[u32],
+) -> EstimatorFrame {
     let collective = NodeValues::of(collective);
-    let (ranking, unknown) = order_by_mean(&collective.mean);
+    let (ranking, unknown) = order_by_mean_hinted(&collective.mean, previous_ranking);
     EstimatorFrame {
         estimator: estimator.to_string(),
         collective,
@@ -80,6 +132,62 @@ mod tests {
         let (known, unknown) = order_by_mean(&means);
         assert_eq!(known, vec![2, 0, 3, 5]);
         assert_eq!(unknown, vec![1, 4]);
+    }
+
+    /// A small deterministic generator (no RNG crate here): means with ties, NaNs and gaps.
+    fn means_of(seed: u64, n: usize) -> Vec<Option<f64>> {
+        let mut x = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (0..n)
+            .map(|_| {
+                x = x
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                match (x >> 60) % 8 {
+                    0 => None,
+                    1 => Some(f64::NAN),
+                    2 => Some(0.5),
+                    3 => Some(-0.0),
+                    4 => Some(0.0),
+                    _ => Some(((x >> 20) % 1000) as f64 / 997.0),
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_hint_never_changes_the_order() {
+        for seed in 0..400 {
+            let n = (seed % 13) as usize;
+            let means = means_of(seed, n);
+            let sorted = order_by_mean(&means);
+            let stale = order_by_mean(&means_of(seed + 1, n)).0;
+            let mut reversed = sorted.0.clone();
+            reversed.reverse();
+            let mut doubled = sorted.0.clone();
+            if let (Some(&first), Some(&second)) = (doubled.first(), doubled.get(1)) {
+                // Twice the first, without the second: the right length, not a permutation.
+                doubled[1] = first;
+                assert_ne!(first, second);
+            }
+            let all: Vec<u32> = (0..n as u32).collect();
+            for hint in [
+                &sorted.0,
+                &stale,
+                &reversed,
+                &doubled,
+                &all,
+                &vec![],
+                &vec![99],
+            ] {
+                assert_eq!(
+                    order_by_mean_hinted(&means, hint),
+                    sorted,
+                    "{means:?} {hint:?}"
+                );
+            }
+        }
     }
 
     #[test]

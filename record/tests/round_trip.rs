@@ -5,8 +5,9 @@ use std::io::Cursor;
 
 use swarmrank_agent::estimate::Estimate;
 use swarmrank_record::{
-    EventFrame, EventLevel, FRAME_FORMAT, MapImage, McapRecorder, MetricsFrame, RobotPose, Scene,
-    SceneNode, StepFrame, ValueUnit, VisitFrame, estimator_frame, parse_recording, topics,
+    ChunkCompression, EventFrame, EventLevel, FRAME_FORMAT, MapImage, McapRecorder, MetricsFrame,
+    RobotPose, Scene, SceneNode, StepFrame, ValueUnit, VisitFrame, estimator_frame,
+    parse_recording, topics,
 };
 
 fn scene() -> Scene {
@@ -107,7 +108,11 @@ fn frames() -> Vec<StepFrame> {
 }
 
 fn write(scene: &Scene, frames: &[StepFrame]) -> Vec<u8> {
-    let mut rec = McapRecorder::new(Cursor::new(Vec::new())).expect("writer");
+    write_with(scene, frames, ChunkCompression::default())
+}
+
+fn write_with(scene: &Scene, frames: &[StepFrame], c: ChunkCompression) -> Vec<u8> {
+    let mut rec = McapRecorder::with_compression(Cursor::new(Vec::new()), c).expect("writer");
     rec.scene(scene).expect("scene");
     for f in frames {
         rec.step(f).expect("step");
@@ -137,6 +142,22 @@ fn frames_come_back_exactly() {
 fn same_frames_same_bytes() {
     let (s, f) = (scene(), frames());
     assert_eq!(write(&s, &f), write(&s, &f));
+}
+
+#[test]
+fn every_compression_reads_back_the_same_frames_and_bytes() {
+    let (s, f) = (scene(), frames());
+    let lz4 = parse_recording(&write(&s, &f)).expect("lz4 reads");
+    for c in [ChunkCompression::Zstd, ChunkCompression::None] {
+        let bytes = write_with(&s, &f, c);
+        assert_eq!(bytes, write_with(&s, &f, c), "{c}: same frames, same bytes");
+        let rec = parse_recording(&bytes).expect("reads");
+        assert_eq!(rec.scene, s, "{c}");
+        assert_eq!(rec.frames, f, "{c}");
+        assert_eq!(rec.report, lz4.report, "{c}");
+        assert_eq!(rec.counts, lz4.counts, "{c}");
+        assert_eq!(rec.channels, lz4.channels, "{c}");
+    }
 }
 
 #[test]

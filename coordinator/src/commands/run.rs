@@ -14,7 +14,7 @@ use crate::output::{CsvTrace, ResultDir, RunFiles, Runtime};
 use crate::run::setup::SetupSummary;
 use crate::run::{RunReport, Swarm, resolve};
 use crate::view::{ViewSession, ViewSettings};
-use swarmrank_record::WriterPriority;
+use swarmrank_record::{ChunkCompression, WriterPriority};
 use swarmrank_sim_world::faults::{FaultSpec, parse_fault_flag};
 
 /// Flags shared by `run` and `launch`: each overrides the same key of the TOML file.
@@ -226,6 +226,10 @@ pub struct WatchFlags {
     /// most of the file and of the time spent recording.
     #[arg(long, value_name = "N", default_value_t = 10)]
     pub mcap_robot_every: u64,
+    /// How the recording's chunks are compressed: lz4, zstd (smallest, slowest) or none
+    /// (cheapest, about 4× the bytes of lz4).
+    #[arg(long, value_name = "lz4|zstd|none", default_value_t = ChunkCompression::Lz4)]
+    pub mcap_compression: ChunkCompression,
     /// Watch the run in a browser: serves a page on 127.0.0.1 (the URL is printed) with play,
     /// pause and speed; the run starts at --view-speed.
     #[arg(long)]
@@ -279,6 +283,7 @@ impl WatchFlags {
     pub fn options(&self, view: Option<&ViewSession>) -> WatchOptions {
         WatchOptions {
             mcap: self.mcap.clone(),
+            compression: self.mcap_compression,
             cadence: FrameCadence {
                 robot_estimates_every: self.mcap_robot_every,
             },

@@ -3,7 +3,7 @@
 use swarmrank_agent::estimate::Estimate;
 use swarmrank_agent::machine::EstimatorKind;
 use swarmrank_record::{
-    EventFrame, EventLevel, MetricsFrame, RobotPose, StepFrame, VisitFrame, estimator_frame,
+    EventFrame, EventLevel, MetricsFrame, RobotPose, StepFrame, VisitFrame, estimator_frame_after,
 };
 use swarmrank_sim_world::faults::{FaultAction, FaultEvent};
 
@@ -32,6 +32,9 @@ pub struct FrameBuilder {
     cadence: FrameCadence,
     robots: Vec<RobotPose>,
     visits: Vec<VisitFrame>,
+    /// Per estimator, the ranking of the last frame: the next frame's hint (see
+    /// [`swarmrank_record::order_by_mean_hinted`]).
+    rankings: [Vec<u32>; 3],
 }
 
 fn id(i: usize) -> u32 {
@@ -45,6 +48,7 @@ impl FrameBuilder {
             cadence,
             robots: Vec::new(),
             visits: Vec::new(),
+            rankings: Default::default(),
         }
     }
 
@@ -83,7 +87,10 @@ impl FrameBuilder {
                 let coll = collective(&views, self.nodes);
                 let own: Vec<(u32, &[Estimate])> =
                     c.agents.iter().map(|(a, e)| (id(*a), e[k])).collect();
-                estimator_frame(kind.as_str(), &coll, with_robots.then_some(own.as_slice()))
+                let robots = with_robots.then_some(own.as_slice());
+                let frame = estimator_frame_after(kind.as_str(), &coll, robots, &self.rankings[k]);
+                self.rankings[k].clone_from(&frame.ranking);
+                frame
             })
             .collect();
         let mut events: Vec<EventFrame> = c.faults.iter().map(fault_event).collect();

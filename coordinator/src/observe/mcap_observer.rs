@@ -7,7 +7,7 @@ use std::sync::Arc;
 
 use anyhow::{Context, Result, anyhow};
 use swarmrank_record::{
-    QUEUE_FRAMES, RecordStats, Scene, StepFrame, ThreadedRecorder, WriterPriority,
+    ChunkCompression, QUEUE_FRAMES, RecordStats, Scene, StepFrame, ThreadedRecorder, WriterPriority,
 };
 
 use super::RunObserver;
@@ -23,9 +23,13 @@ pub struct McapObserver {
 impl McapObserver {
     /// Starts `path` (as `path.partial` until the run finished), its writer at `priority`
     /// (low for `launch`, normal in process: see [`WriterPriority`]).
-    pub fn create(path: &Path, priority: WriterPriority) -> Result<McapObserver> {
+    pub fn create(
+        path: &Path,
+        priority: WriterPriority,
+        compression: ChunkCompression,
+    ) -> Result<McapObserver> {
         let name = path.display().to_string();
-        let recorder = ThreadedRecorder::create(path, QUEUE_FRAMES, priority)
+        let recorder = ThreadedRecorder::create_with(path, QUEUE_FRAMES, priority, compression)
             .with_context(|| format!("starting the recording {name}"))?;
         Ok(McapObserver {
             recorder: Some(recorder),

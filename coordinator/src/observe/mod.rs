@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use anyhow::{Context, Result};
-use swarmrank_record::{Scene, StepFrame, WriterPriority};
+use swarmrank_record::{ChunkCompression, Scene, StepFrame, WriterPriority};
 
 use crate::run::ResolvedRun;
 
@@ -65,6 +65,8 @@ impl Observers {
 pub struct WatchOptions {
     /// Record the run as MCAP into this file.
     pub mcap: Option<PathBuf>,
+    /// How the recording's chunks are compressed.
+    pub compression: ChunkCompression,
     pub cadence: FrameCadence,
     /// Serve the run to the live view through this hub.
     pub view: Option<Arc<crate::view::ViewHub>>,
@@ -101,7 +103,11 @@ impl WatchOptions {
     ) -> Result<(Observers, FrameBuilder)> {
         let mut observers = Observers::default();
         if let Some(path) = &self.mcap {
-            observers.push(Box::new(McapObserver::create(path, writer)?));
+            observers.push(Box::new(McapObserver::create(
+                path,
+                writer,
+                self.compression,
+            )?));
         }
         if let Some(hub) = &self.view {
             observers.push(Box::new(crate::view::ViewObserver::new(Arc::clone(hub))));

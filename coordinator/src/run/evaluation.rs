@@ -41,16 +41,20 @@ pub struct SeriesPoint {
 /// knows the node), summed in agent order so equal inputs give equal bits. Its variance is the
 /// mean of the agents' variances: the agents share data, so averaging them adds no information.
 pub fn collective<A: AsRef<[Estimate]>>(agents: &[A], n: usize) -> Vec<Estimate> {
-    (0..n)
-        .map(|i| {
-            let (mut sum, mut var, mut k) = (0.0, 0.0, 0usize);
-            for a in agents {
-                if let Estimate::Known { mean, var: v } = a.as_ref()[i] {
-                    sum += mean;
-                    var += v;
-                    k += 1;
-                }
+    // Agent by agent over contiguous slices (each node's sums still run in agent order, so
+    // the bits are those of a node-by-node loop); the recording computes this every step.
+    let mut acc = vec![(0.0, 0.0, 0usize); n];
+    for a in agents {
+        for (slot, e) in acc.iter_mut().zip(a.as_ref()) {
+            if let Estimate::Known { mean, var } = *e {
+                slot.0 += mean;
+                slot.1 += var;
+                slot.2 += 1;
             }
+        }
+    }
+    acc.into_iter()
+        .map(|(sum, var, k)| {
             if k == 0 {
                 Estimate::Unknown
             } else {
