@@ -16,6 +16,9 @@ const ROBOTS: &str =
 const RANKING: &str = "[...document.querySelectorAll('#ranking tr')]\
     .filter(r => !r.classList.contains('unknown')).map(r => Number(r.dataset.node))";
 const TIMELINE: &str = "document.getElementById('timeline').textContent";
+const UNITS: &str = "[document.body.dataset.unit, document.getElementById('th-estimate').textContent, \
+    document.getElementById('th-true').textContent]";
+const RAMP: &str = "document.getElementById('ramp-hi').textContent";
 
 fn wait_for_server(port: u16) {
     let start = std::time::Instant::now();
@@ -91,6 +94,17 @@ fn a_browser_watches_a_paced_launch_pauses_reloads_and_ends_on_run_jsons_ranking
     );
     let png = b.screenshot();
     assert!(png.starts_with(b"\x89PNG\r\n\x1a\n") && png.len() > 10_000);
+    // Values carry the scene's unit (a simulated run: severity) where the page shows them.
+    let units = b.eval(UNITS);
+    assert_eq!(
+        units,
+        serde_json::json!(["severity", "estimate (severity)", "true (severity)"]),
+        "units shown"
+    );
+    assert!(
+        b.eval(RAMP).to_string().ends_with(" severity\""),
+        "ramp label"
+    );
 
     eprintln!("live_view: robots moved; pausing");
     // Pause holds the swarm (the world waits on the coordinator's flow control).
