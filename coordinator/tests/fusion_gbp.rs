@@ -69,13 +69,11 @@ fn cumberland_settles_on_the_centralised_solve_also_after_a_restart() {
     let (at_stop, settled_r) = settled(&config("cumberland", 8, 600, &[]));
     assert!(at_stop.fusion.bytes_per_robot_step_mean > 0.0);
     assert!(at_stop.fusion.peak_state_bytes_per_robot > 0);
-    // The dense table mode `gbp` still allocates is reported beside its fusion state.
+    // The statistics mode `gbp` holds besides its fusion state are reported beside it, and
+    // are sparse: below the dense R × N table the replica holds.
     let table = 8 * 40 * std::mem::size_of::<swarmrank_agent::estimate::Entry>() as u64;
-    assert!(
-        at_stop.fusion.peak_table_bytes_per_robot >= table,
-        "{} < {table}",
-        at_stop.fusion.peak_table_bytes_per_robot
-    );
+    let held = at_stop.fusion.peak_table_bytes_per_robot;
+    assert!(held > 0 && held < table, "{held} vs dense {table}");
     assert_exact(&settled_r, "cumberland");
 
     let faults = ["kill:3@200", "restart:3@260"];

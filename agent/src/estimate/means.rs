@@ -9,19 +9,33 @@
 //! The reported variance is that of the combination, treating robots' estimates as
 //! independent with variances `1 / P_ri`: `Σ_r a_r² / P_ri` for weights `a_r` summing to 1.
 
+use super::sparse_stats::SparseStats;
 use super::stats_table::StatsTable;
 use super::value::Estimate;
 
 /// Combines the robots' own estimates at `node` with weights chosen by `weight(count)`.
 fn combine_at(table: &StatsTable, node: usize, weight: impl Fn(u32) -> f64) -> Estimate {
+    combine(
+        (0..table.robots()).map(|r| {
+            let e = table.entry(r, node);
+            (e.count, e.prec_sum, e.weighted_sum)
+        }),
+        weight,
+    )
+}
+
+/// Combines the robots' `(count, P, S)` at one node, in the order given, with weights chosen
+/// by `weight(count)`; rows without data (`count = 0` or `P ≤ 0`) take no part.
+fn combine(rows: impl Iterator<Item = (u32, f64, f64)>, weight: impl Fn(u32) -> f64) -> Estimate {
     let (mut wsum, mut acc, mut var_acc) = (0.0, 0.0, 0.0);
-    for r in 0..table.robots() {
-        let e = table.entry(r, node);
-        if let Some(m) = e.mean() {
-            let w = weight(e.count);
+    for (count, prec_sum, weighted_sum) in rows {
+        // `Entry::mean`, on the row's parts.
+        if count > 0 && prec_sum > 0.0 {
+            let m = weighted_sum / prec_sum;
+            let w = weight(count);
             wsum += w;
             acc += w * m;
-            var_acc += w * w / e.prec_sum;
+            var_acc += w * w / prec_sum;
         }
     }
     if wsum > 0.0 {
@@ -33,6 +47,25 @@ fn combine_at(table: &StatsTable, node: usize, weight: impl Fn(u32) -> f64) -> E
         }
     }
     Estimate::Unknown
+}
+
+/// The held entries' `(count, P, S)`, by robot id.
+fn held_rows(stats: &SparseStats, node: usize) -> impl Iterator<Item = (u32, f64, f64)> + '_ {
+    stats
+        .at(node)
+        .iter()
+        .map(|e| (e.count, e.prec_sum, e.weighted_sum))
+}
+
+/// [`simple_mean_at`] over the entries a robot in fusion mode `gbp` holds (the same figure the
+/// dense table gives: empty entries take no part in either).
+pub fn simple_mean_held(stats: &SparseStats, node: usize) -> Estimate {
+    combine(held_rows(stats, node), |_| 1.0)
+}
+
+/// [`visit_weighted_mean_at`] over the entries a robot in fusion mode `gbp` holds.
+pub fn visit_weighted_mean_held(stats: &SparseStats, node: usize) -> Estimate {
+    combine(held_rows(stats, node), f64::from)
 }
 
 /// Combines, at every node, the robots' own estimates with weights chosen by `weight(count)`.

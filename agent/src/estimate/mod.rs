@@ -2,6 +2,8 @@
 //!
 //! * [`stats_table`]: the per-(robot, node) sufficient-statistics CRDT every robot replicates
 //!   (gbp.md §10(b)); its node totals are the unary factors of the model.
+//! * [`sparse_stats`]: the non-empty entries a robot holds in fusion mode `gbp` (its own and,
+//!   at the nodes it owns, its peers'), for the baselines and the ledger.
 //! * [`model`]: the scalar patrol-graph model's parameters (κ, damping, edge precision).
 //! * [`gbp`]: Gaussian belief propagation on the patrol graph (the paper's estimator).
 //! * [`exact`]: the exact posterior by a direct solve (test oracle).
@@ -40,6 +42,7 @@ pub mod pose;
 pub mod precision;
 pub mod reading;
 pub mod robust;
+pub mod sparse_stats;
 pub mod stats_table;
 pub mod value;
 
@@ -57,5 +60,6 @@ pub use pose::Attribution;
 pub use precision::MeasurementPrecision;
 pub use reading::{MAX_READING_MAGNITUDE, Reading, plausible_reading};
 pub use robust::RobustKernel;
+pub use sparse_stats::{HeldEntry, SparseStats};
 pub use stats_table::{Entry, MergeStats, NodeTotals, RobotId, RowDelta, StatsError, StatsTable};
 pub use value::Estimate;

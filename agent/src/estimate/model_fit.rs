@@ -114,6 +114,14 @@ impl ModelFit {
         }
     }
 
+    /// A model that is never fitted or re-weighed (fusion mode `gbp`, which refuses learning
+    /// and kernels): the configured parameters and noise scale 1, with none of the per-row
+    /// state [`ModelFit::new`] allocates (R × N weights). Only its parameters, σ and
+    /// reliabilities (none reported) are read; the table methods are the replica's.
+    pub fn fixed(settings: FitSettings, params: GbpParams) -> Self {
+        ModelFit::new(settings, params, 0, 0)
+    }
+
     pub fn settings(&self) -> FitSettings {
         self.settings
     }

@@ -85,7 +85,7 @@ impl Entry {
     }
 
     /// Whether an entry received from elsewhere is internally consistent.
-    fn is_valid(&self) -> bool {
+    pub(crate) fn is_valid(&self) -> bool {
         if self.count == 0 {
             return self.prec_sum == 0.0
                 && self.weighted_sum == 0.0

@@ -1,25 +1,25 @@
-//! One robot: patrol decisions, its replica of the swarm's statistics table, and the three
-//! estimators computed side by side on that one replica.
+//! One robot: patrol decisions, the data its estimates come from (in fusion mode `replica`
+//! its replica of the swarm's statistics table; in mode `gbp` its distributed-GBP state and
+//! the statistics it holds), and the three estimators computed side by side on that data.
 
 use std::sync::Arc;
 
 mod gbp_messages;
+mod replica_messages;
 
 use serde::Serialize;
 
-use super::anti_entropy::{AntiEntropy, MAX_DIGEST_ROWS, RESEND_ENTRIES_PER_MESSAGE};
+use super::anti_entropy::{AntiEntropy, MAX_DIGEST_ROWS};
 use super::gbp_mode::GbpMode;
 use super::params::AgentParams;
 use crate::estimate::distributed::DistributedError;
 use crate::estimate::{
-    Entry, Estimate, Fusion, FusionMode, ModelFit, Reading, Schedule, StatsTable, means,
+    Estimate, Fusion, FusionMode, ModelFit, Reading, Schedule, SparseStats, StatsTable, means,
 };
 use crate::map::NodeId;
 use crate::patrol::{PatrolContext, PatrolStrategy, make_strategy};
 use crate::rng::{SimRng, Stream, rng_for};
-use crate::wire::{
-    DropCounters, Envelope, Header, PROTOCOL_VERSION, Payload, WireEntry, decode, encoded_len,
-};
+use crate::wire::{DropCounters, Envelope, Header, PROTOCOL_VERSION, Payload, decode, encoded_len};
 
 /// The estimators every agent computes on the same data.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]
@@ -76,9 +76,9 @@ pub struct AgentCounters {
     /// Largest fusion state this agent held, in bytes (the replica's table and GBP, or the
     /// distributed-GBP state; see [`Agent::fusion_state_bytes`]).
     pub peak_fusion_bytes: u64,
-    /// Fusion mode `gbp`: the largest dense statistics table (and unused replica GBP state)
-    /// this agent allocated besides its fusion state, for the ledger check and the baselines
-    /// (bytes; see [`Agent::table_bytes`]). 0 in replica mode, where they are the fusion state.
+    /// Fusion mode `gbp`: the largest statistics it held besides its fusion state, for the
+    /// ledger check and the baselines (bytes of its sparse entries; see
+    /// [`Agent::table_bytes`]). 0 in replica mode, where the table is the fusion state.
     pub peak_table_bytes: u64,
     /// GBP items sent (fusion mode `gbp`; 0 in replica mode).
     pub gbp_items_sent: u64,
@@ -89,15 +89,24 @@ pub struct AgentCounters {
 /// few measurements newer), so it only bounds hostile or corrupt counts.
 pub const GBP_MEASUREMENTS_PER_UPDATE: u64 = 1000;
 
+/// What an agent's estimates are computed from, by fusion mode.
+#[derive(Debug)]
+enum Held {
+    /// The replica's table, the model learned from it (κ, noise scale, robust weights) and
+    /// GBP on that model.
+    Replica(Box<Fusion>),
+    /// The distributed-GBP state, and the statistics the robot holds besides it (its own
+    /// entries and, at the nodes it owns, the entries it was sent; no R × N table).
+    Gbp(Box<GbpMode>),
+}
+
 #[derive(Debug)]
 pub struct Agent {
     params: AgentParams,
     ctx: Arc<PatrolContext>,
     strategy: Box<dyn PatrolStrategy>,
     rng: SimRng,
-    /// The replica's table, the model learned from it (κ, noise scale, robust weights) and
-    /// GBP on that model.
-    fusion: Fusion,
+    held: Held,
     simple: Vec<Estimate>,
     weighted: Vec<Estimate>,
     gbp_estimates: Vec<Estimate>,
@@ -106,9 +115,6 @@ pub struct Agent {
     relay_queue: Vec<(u16, u16)>,
     relay_queued: Vec<bool>,
     anti_entropy: AntiEntropy,
-    /// Fusion mode `gbp`: the distributed-GBP state (the replica's GBP is then not run, and
-    /// its table holds this robot's row and, at the nodes it owns, the rows it was sent).
-    gbp_mode: Option<GbpMode>,
     seq: u64,
     counters: AgentCounters,
 }
@@ -146,20 +152,27 @@ impl Agent {
         if n > usize::from(u16::MAX) {
             return Err(AgentError::TooManyNodes(n));
         }
-        let gbp_mode = match params.fusion {
-            FusionMode::Replica => None,
-            FusionMode::Gbp => Some(GbpMode::new(
+        let me = usize::from(params.id);
+        let held = match params.fusion {
+            FusionMode::Replica => {
+                let table = StatsTable::for_robot(params.team_size, n, me)?;
+                Held::Replica(Box::new(Fusion::new(graph, table, params.gbp, params.fit)?))
+            }
+            FusionMode::Gbp => Held::Gbp(Box::new(GbpMode::new(
                 graph,
                 params.id,
                 params.team_size,
                 params.gbp,
                 params.fit,
-            )?),
+                SparseStats::for_robot(params.team_size, n, me)?,
+            )?)),
         };
+        let replica = matches!(held, Held::Replica(_));
         // Anti-entropy repairs the replica; in mode `gbp` the messages' refresh does that.
-        let anti_entropy_every = match gbp_mode {
-            None => params.anti_entropy_every,
-            Some(_) => 0,
+        let anti_entropy_every = if replica {
+            params.anti_entropy_every
+        } else {
+            0
         };
         if anti_entropy_every > 0 && params.team_size > MAX_DIGEST_ROWS {
             return Err(AgentError::TeamTooLargeForDigest {
@@ -178,32 +191,22 @@ impl Agent {
                 agent: u32::from(params.id),
             },
         );
-        let table = StatsTable::for_robot(params.team_size, n, usize::from(params.id))?;
-        let fusion = Fusion::new(graph, table, params.gbp, params.fit)?;
         Ok(Agent {
             ctx: Arc::clone(ctx),
             strategy,
             rng,
-            fusion,
+            held,
             simple: vec![Estimate::Unknown; n],
             weighted: vec![Estimate::Unknown; n],
             gbp_estimates: vec![Estimate::Unknown; n],
             relay_queue: Vec::new(),
             // Relaying is the replica's; mode `gbp` never queues an entry.
-            relay_queued: vec![
-                false;
-                if gbp_mode.is_some() {
-                    0
-                } else {
-                    params.team_size * n
-                }
-            ],
+            relay_queued: vec![false; if replica { params.team_size * n } else { 0 }],
             anti_entropy: AntiEntropy::new(
                 anti_entropy_every,
                 params.anti_entropy_cap,
                 params.team_size,
             ),
-            gbp_mode,
             seq: 0,
             counters: AgentCounters::default(),
             params,
@@ -216,29 +219,80 @@ impl Agent {
     pub fn params(&self) -> &AgentParams {
         &self.params
     }
+    /// The replica's statistics table (fusion mode `replica`; `None` in mode `gbp`, which
+    /// holds [`Agent::held_stats`] instead).
+    pub fn replica_table(&self) -> Option<&StatsTable> {
+        match &self.held {
+            Held::Replica(f) => Some(f.table()),
+            Held::Gbp(_) => None,
+        }
+    }
+    /// The replica's statistics table.
+    ///
+    /// # Panics
+    /// In fusion mode `gbp`, which keeps no table: read [`Agent::counts`],
+    /// [`Agent::row_sums`] or [`Agent::held_stats`] there.
     pub fn table(&self) -> &StatsTable {
-        self.fusion.table()
+        match &self.held {
+            Held::Replica(f) => f.table(),
+            Held::Gbp(_) => panic!("fusion mode gbp keeps no statistics table"),
+        }
+    }
+    /// Fusion mode `gbp`: the statistics held besides the distributed state.
+    pub fn held_stats(&self) -> Option<&SparseStats> {
+        match &self.held {
+            Held::Replica(_) => None,
+            Held::Gbp(g) => Some(&g.stats),
+        }
+    }
+    /// Nodes of the patrol graph.
+    pub fn node_count(&self) -> usize {
+        self.ctx.graph().node_count()
+    }
+    /// How many of each robot's measurements this agent holds, robot-major (`robot * nodes +
+    /// node`): what the ledger checks, in either fusion mode.
+    pub fn counts(&self) -> Vec<u32> {
+        match &self.held {
+            Held::Replica(f) => f.table().counts(),
+            Held::Gbp(g) => g.stats.counts(),
+        }
+    }
+    /// How many measurements of each robot this agent holds, by robot id.
+    pub fn row_sums(&self) -> Vec<u64> {
+        match &self.held {
+            Held::Replica(f) => f.table().row_sums(),
+            Held::Gbp(g) => g.stats.row_sums(),
+        }
     }
     pub fn counters(&self) -> &AgentCounters {
         &self.counters
     }
     /// The model this agent's GBP currently solves (κ, noise scale, reliabilities).
     pub fn fit(&self) -> &ModelFit {
-        self.fusion.fit()
+        match &self.held {
+            Held::Replica(f) => f.fit(),
+            Held::Gbp(g) => &g.fit,
+        }
     }
     /// The unary factors of that model, one `(P, S)` per node: what the exact solve with
-    /// `fit().params()` must be given to be GBP's oracle.
+    /// `fit().params()` must be given to be GBP's oracle. In mode `gbp`, the sums of the
+    /// entries this robot holds.
     pub fn model_unaries(&self) -> Vec<(f64, f64)> {
-        self.fusion.model_unaries()
+        let mut v = vec![(0.0, 0.0); self.node_count()];
+        self.model_unaries_into(&mut v);
+        v
     }
     /// [`Agent::model_unaries`] into `out` (one entry per node, no allocation).
     pub fn model_unaries_into(&self, out: &mut [(f64, f64)]) {
-        self.fusion.model_unaries_into(out);
+        match &self.held {
+            Held::Replica(f) => f.model_unaries_into(out),
+            Held::Gbp(g) => g.stats.unaries_into(out),
+        }
     }
     /// This robot's measurement σ under the current model (the configured one times the
     /// learned noise scale).
     pub fn sigma(&self) -> f64 {
-        self.fusion.fit().sigma(self.params.measurement_precision)
+        self.fit().sigma(self.params.measurement_precision)
     }
     /// The fusion mode this agent runs.
     pub fn fusion_mode(&self) -> FusionMode {
@@ -247,19 +301,22 @@ impl Agent {
 
     /// The distributed-GBP state (fusion mode `gbp` only).
     pub fn distributed(&self) -> Option<&crate::estimate::distributed::DistributedGbp> {
-        self.gbp_mode.as_ref().map(|g| &g.state)
+        match &self.held {
+            Held::Replica(_) => None,
+            Held::Gbp(g) => Some(&g.state),
+        }
     }
 
     /// Bytes of fusion state held now: in replica mode the statistics table and GBP's
     /// messages; in mode `gbp` the distributed state (own factors, patch, heard beliefs,
-    /// outbox). The dense table that mode `gbp` still keeps for the ledger and the baselines
-    /// is bookkeeping outside the fusion and not counted.
+    /// outbox). The sparse statistics that mode `gbp` keeps for the ledger and the baselines
+    /// are bookkeeping outside the fusion, reported apart ([`Agent::table_bytes`]).
     pub fn fusion_state_bytes(&self) -> usize {
-        match &self.gbp_mode {
-            Some(g) => g.state.state_bytes(),
-            None => {
-                self.fusion.table().heap_bytes()
-                    + self.fusion.gbp().heap_bytes()
+        match &self.held {
+            Held::Gbp(g) => g.state.state_bytes(),
+            Held::Replica(f) => {
+                f.table().heap_bytes()
+                    + f.gbp().heap_bytes()
                     + self.relay_queued.capacity()
                     + self.relay_queue.capacity() * std::mem::size_of::<(u16, u16)>()
             }
@@ -367,7 +424,7 @@ impl Agent {
         match &env.payload {
             Payload::Visit { node, next } => {
                 let (node, next) = (usize::from(*node), usize::from(*next));
-                let n = self.table().nodes();
+                let n = self.node_count();
                 if node < n && next < n {
                     self.strategy
                         .on_peer_visit(u32::from(sender), node, next, step);
@@ -375,52 +432,13 @@ impl Agent {
                     self.counters.entries_refused += 1;
                 }
             }
-            Payload::Stats { entries } if self.gbp_mode.is_none() => self.merge_entries(entries),
-            Payload::Digest { rows } if self.gbp_mode.is_none() => {
-                if rows.len() == self.params.team_size {
-                    self.counters.digests_received += 1;
-                    self.anti_entropy.on_digest(self.fusion.table(), rows);
-                } else {
-                    self.counters.entries_refused += 1;
-                }
-            }
-            Payload::Gbp { hello, items } if self.gbp_mode.is_some() => {
+            Payload::Stats { entries } if self.is_replica() => self.merge_entries(entries),
+            Payload::Digest { rows } if self.is_replica() => self.on_digest(rows),
+            Payload::Gbp { hello, items } if !self.is_replica() => {
                 self.on_gbp(&env.header, *hello, items);
             }
             // A message of the other fusion mode (a misconfigured peer): refused, counted.
             _ => self.counters.entries_refused += 1,
-        }
-    }
-
-    fn merge_entries(&mut self, entries: &[WireEntry]) {
-        let mut learned = 0u64;
-        for w in entries {
-            let (robot, node) = (usize::from(w.robot), usize::from(w.node));
-            if robot == usize::from(self.params.id) {
-                // Our own row: we are its only writer, so an echo carries nothing new.
-                continue;
-            }
-            let entry = Entry {
-                count: w.count,
-                prec_sum: w.prec_sum,
-                weighted_sum: w.weighted_sum,
-                sq_sum: w.sq_sum,
-                pose_var_sum: w.pose_var_sum,
-                stamp: w.stamp,
-            };
-            match self.fusion.merge_one(robot, node, &entry) {
-                Ok(stats) if stats.new_measurements > 0 => {
-                    learned += stats.new_measurements;
-                    self.refresh_baselines(node);
-                    self.queue_relay(w.robot, w.node);
-                }
-                Ok(_) => {}
-                Err(_) => self.counters.entries_refused += 1,
-            }
-        }
-        if learned > 0 {
-            self.counters.measurements_learned += learned;
-            self.run_gbp(learned);
         }
     }
 
@@ -451,20 +469,26 @@ impl Agent {
 
     fn record_in_table(&mut self, node: NodeId, reading: Reading) -> bool {
         let me = usize::from(self.params.id);
-        if self
-            .fusion
-            .record_reading(me, node, reading, self.params.measurement_precision)
-            .is_err()
-        {
+        let precision = self.params.measurement_precision;
+        let recorded = match &mut self.held {
+            Held::Replica(f) => f.record_reading(me, node, reading, precision).is_ok(),
+            Held::Gbp(g) => {
+                let ok = g
+                    .stats
+                    .record_reading(node, reading.value, precision, reading.pose_var)
+                    .is_ok();
+                if ok {
+                    // The statistics took it, so it is data: node in range, value and
+                    // precision finite.
+                    let _ = g.state.record_own(node, reading.value, precision);
+                }
+                ok
+            }
+        };
+        if !recorded {
             // Only a non-finite value or pose variance reaches here from a visit (node and
             // precision are checked at start): a broken sensor reading is not data.
             return false;
-        }
-        if let Some(g) = self.gbp_mode.as_mut() {
-            // The table took it, so it is data: node in range, value and precision finite.
-            let _ = g
-                .state
-                .record_own(node, reading.value, self.params.measurement_precision);
         }
         self.refresh_baselines(node);
         self.run_gbp(1);
@@ -472,20 +496,34 @@ impl Agent {
         true
     }
 
+    fn is_replica(&self) -> bool {
+        matches!(self.held, Held::Replica(_))
+    }
+
     /// Recomputes the baselines at `node` (GBP's factor there is the fusion's business).
-    fn refresh_baselines(&mut self, node: NodeId) {
-        let table = self.fusion.table();
-        self.simple[node] = means::simple_mean_at(table, node);
-        self.weighted[node] = means::visit_weighted_mean_at(table, node);
+    pub(super) fn refresh_baselines(&mut self, node: NodeId) {
+        (self.simple[node], self.weighted[node]) = match &self.held {
+            Held::Replica(f) => (
+                means::simple_mean_at(f.table(), node),
+                means::visit_weighted_mean_at(f.table(), node),
+            ),
+            Held::Gbp(g) => (
+                means::simple_mean_held(&g.stats, node),
+                means::visit_weighted_mean_held(&g.stats, node),
+            ),
+        };
     }
 
     fn run_gbp(&mut self, new_measurements: u64) {
-        if let Some(g) = self.gbp_mode.as_mut() {
-            let report = g.state.update(self.params.schedule);
-            self.counters.gbp_iterations += u64::from(report.iterations);
-            g.estimates_into(&mut self.gbp_estimates);
-            return;
-        }
+        let fusion = match &mut self.held {
+            Held::Replica(f) => f,
+            Held::Gbp(g) => {
+                let report = g.state.update(self.params.schedule);
+                self.counters.gbp_iterations += u64::from(report.iterations);
+                g.estimates_into(&mut self.gbp_estimates);
+                return;
+            }
+        };
         let schedule = match self.params.schedule {
             Schedule::PerMeasurement(k) => {
                 // A peer's entry can claim any count up to u32::MAX: without a cap one 40-byte
@@ -497,20 +535,9 @@ impl Agent {
             }
             s @ Schedule::UntilConverged { .. } => s,
         };
-        let report = self.fusion.update(self.ctx.graph(), schedule);
+        let report = fusion.update(self.ctx.graph(), schedule);
         self.counters.gbp_iterations += u64::from(report.iterations);
-        self.fusion.gbp().estimates_into(&mut self.gbp_estimates);
-    }
-
-    fn queue_relay(&mut self, robot: u16, node: u16) {
-        if !self.params.relay {
-            return;
-        }
-        let k = usize::from(robot) * self.table().nodes() + usize::from(node);
-        if !self.relay_queued[k] {
-            self.relay_queued[k] = true;
-            self.relay_queue.push((robot, node));
-        }
+        fusion.gbp().estimates_into(&mut self.gbp_estimates);
     }
 
     /// Queues one message with the next header, counting it and its encoded bytes.
@@ -532,77 +559,5 @@ impl Agent {
         };
         self.seq += 1;
         h
-    }
-
-    fn wire_entry(&self, robot: u16, node: u16) -> WireEntry {
-        let e = self
-            .fusion
-            .table()
-            .entry(usize::from(robot), usize::from(node));
-        WireEntry {
-            robot,
-            node,
-            count: e.count,
-            prec_sum: e.prec_sum,
-            weighted_sum: e.weighted_sum,
-            sq_sum: e.sq_sum,
-            pose_var_sum: e.pose_var_sum,
-            stamp: e.stamp,
-        }
-    }
-
-    /// Queues "(node reached, next)" and, after a measurement, the robot's new entry plus the
-    /// relayed entries ("upon new data").
-    fn announce(
-        &mut self,
-        step: u64,
-        node: NodeId,
-        next: NodeId,
-        measured: bool,
-        out: &mut Vec<Envelope>,
-    ) {
-        // Node ids fit u16: checked in `new`.
-        let visit = Payload::Visit {
-            node: node as u16,
-            next: next as u16,
-        };
-        self.send(step, visit, out);
-        if self.gbp_mode.is_some() {
-            self.send_gbp(step, out);
-            return;
-        }
-        if !measured {
-            return;
-        }
-        let mut entries = Vec::with_capacity(1 + self.relay_queue.len().min(self.params.relay_cap));
-        entries.push(self.wire_entry(self.params.id, node as u16));
-        let take = self.relay_queue.len().min(self.params.relay_cap);
-        let nodes = self.table().nodes();
-        for i in 0..take {
-            let (r, n) = self.relay_queue[i];
-            entries.push(self.wire_entry(r, n));
-            self.relay_queued[usize::from(r) * nodes + usize::from(n)] = false;
-        }
-        self.relay_queue.drain(..take);
-        self.send(step, Payload::Stats { entries }, out);
-    }
-
-    /// After an announcement's normal messages: a digest when due, then resends of rows
-    /// peers' digests showed them behind on, chunked to fit the wire bound. Nothing when
-    /// anti-entropy is off, so those runs send exactly what they did before it existed.
-    fn anti_entropy_messages(&mut self, step: u64, at_start: bool, out: &mut Vec<Envelope>) {
-        if self.anti_entropy.digest_due(step, at_start) {
-            let rows = self.fusion.table().row_sums();
-            self.send(step, Payload::Digest { rows }, out);
-            self.anti_entropy.digest_sent(step);
-            self.counters.digests_sent += 1;
-        }
-        let keys = self.anti_entropy.take_resend(self.fusion.table());
-        for chunk in keys.chunks(RESEND_ENTRIES_PER_MESSAGE) {
-            let entries: Vec<WireEntry> =
-                chunk.iter().map(|&(r, n)| self.wire_entry(r, n)).collect();
-            self.counters.entries_resent += entries.len() as u64;
-            self.send(step, Payload::Stats { entries }, out);
-        }
     }
 }

@@ -1,10 +1,11 @@
 //! The agent's side of fusion mode `gbp`: its [`DistributedGbp`] state, what it sends at an
 //! announcement (the items due plus a small refresh, chunked into bounded messages) and what
-//! it does with a peer's GBP message. The replica-side bookkeeping (its own row, and the rows
-//! of the nodes it owns, for the baselines and the ledger) stays in the agent.
+//! it does with a peer's GBP message; and, beside the fusion state, the statistics it holds
+//! ([`SparseStats`]: its own entries, and the entries at the nodes it owns, for the baselines
+//! and the ledger) and its fixed model (mode `gbp` learns none).
 
 use crate::estimate::distributed::{DistributedError, DistributedGbp, ItemTally, Stamp};
-use crate::estimate::{Estimate, FitSettings, GbpParams, Schedule};
+use crate::estimate::{Estimate, FitSettings, GbpParams, ModelFit, Schedule, SparseStats};
 use crate::map::PatrolGraph;
 use crate::wire::{GBP_ITEMS_PER_MESSAGE, GbpItem};
 
@@ -20,6 +21,10 @@ pub const GBP_REFRESH_PER_ANNOUNCEMENT: usize = 16;
 #[derive(Debug, Clone)]
 pub(crate) struct GbpMode {
     pub state: DistributedGbp,
+    /// The non-empty entries this robot holds (not fusion state: bookkeeping).
+    pub stats: SparseStats,
+    /// The configured model: κ and σ as given, never refitted.
+    pub fit: ModelFit,
     pub items_sent: u64,
     pub tally: ItemTally,
 }
@@ -31,9 +36,12 @@ impl GbpMode {
         team: usize,
         params: GbpParams,
         fit: FitSettings,
+        stats: SparseStats,
     ) -> Result<GbpMode, DistributedError> {
         Ok(GbpMode {
             state: DistributedGbp::new(graph, me, team, params, fit)?,
+            stats,
+            fit: ModelFit::fixed(fit, params),
             items_sent: 0,
             tally: ItemTally::default(),
         })
@@ -80,7 +88,9 @@ impl GbpMode {
         (tally, iterations)
     }
 
-    pub fn estimates_into(&self, out: &mut [Estimate]) {
-        self.state.estimates_into(out);
+    /// Brings `out`, the agent's GBP estimates, up to date (see
+    /// [`DistributedGbp::refresh_estimates`]; only this call may write them).
+    pub fn estimates_into(&mut self, out: &mut [Estimate]) {
+        self.state.refresh_estimates(out);
     }
 }

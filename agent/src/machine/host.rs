@@ -128,7 +128,7 @@ impl AgentHost {
     ) -> Result<u32, VisitError> {
         self.outbox.clear();
         let (Visit::Start { node, .. } | Visit::Arrive { node, .. }) = visit;
-        let nodes = self.agent.table().nodes();
+        let nodes = self.agent.node_count();
         if node as usize >= nodes {
             return Err(VisitError::NodeOutsideGraph { node, nodes });
         }
@@ -180,7 +180,7 @@ impl AgentHost {
         self.outbox.clear();
         self.agent.settle(step, &mut self.outbox);
         SettleAnswer {
-            rows: self.agent.table().row_sums(),
+            rows: self.agent.row_sums(),
             quiet: self.agent.settle_quiet(),
         }
     }

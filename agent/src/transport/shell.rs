@@ -85,7 +85,7 @@ pub struct AgentShell {
 
 impl AgentShell {
     pub fn new(agent: Agent, links: ShellLinks, opts: ShellOptions) -> Self {
-        let n = agent.table().nodes();
+        let n = agent.node_count();
         AgentShell {
             host: AgentHost::new(agent),
             opts,
@@ -412,8 +412,8 @@ impl AgentShell {
 
     /// The table's counts as [`FromAgent::Table`] frames of one chunk each.
     fn table_frames(&self, census_step: Option<u64>) -> Vec<Vec<u8>> {
-        let counts = self.host.agent().table().counts();
-        let len = chunk_len(self.host.agent().table().nodes());
+        let counts = self.host.agent().counts();
+        let len = chunk_len(self.host.agent().node_count());
         chunks(&counts, len)
             .into_iter()
             .filter_map(|(offset, part)| {

@@ -321,7 +321,7 @@ impl Swarm {
         let answer = SettledAnswer {
             rows: settled.rows,
             quiet: settled.quiet,
-            counts: input.census.then(|| host.agent().table().counts()),
+            counts: input.census.then(|| host.agent().counts()),
         };
         let out = Reply {
             next: None,
@@ -439,7 +439,7 @@ impl Swarm {
         let tables: Vec<(usize, Vec<u32>)> = self
             .agents()
             .map(|(i, a)| {
-                let mut counts = a.table().counts();
+                let mut counts = a.counts();
                 self.core.fold_in_flight(i, nodes, &mut counts);
                 (i, counts)
             })

@@ -52,6 +52,11 @@ pub struct DistributedGbp {
     own: Vec<UnaryRow>,
     local: LocalGraph,
     heard: Vec<Option<Heard>>,
+    /// Nodes whose heard belief changed since the last [`DistributedGbp::refresh_estimates`].
+    heard_changed: Vec<u32>,
+    /// Every estimate must be recomputed at the next refresh (at the start, or when more
+    /// heard beliefs changed than there are nodes).
+    all_changed: bool,
     outbox: Outbox,
     /// `true` until the first message after (re)start has been taken.
     hello: bool,
@@ -109,6 +114,8 @@ impl DistributedGbp {
             own: vec![empty; n],
             local,
             heard: vec![None; n],
+            heard_changed: Vec::new(),
+            all_changed: true,
             outbox: Outbox::new(slots),
             hello: true,
             iterations: 0,
@@ -228,6 +235,30 @@ impl DistributedGbp {
         }
     }
 
+    /// Brings `out` — what this call (or [`DistributedGbp::estimates_into`]) last wrote there
+    /// — up to date with the same values [`DistributedGbp::estimates_into`] writes, touching
+    /// only what can have moved since: the owned nodes and the nodes whose heard belief
+    /// changed. Writing every node after every message was most of a large team's time
+    /// (O(nodes) per message, at 128 robots half the stepping).
+    pub fn refresh_estimates(&mut self, out: &mut [Estimate]) {
+        if std::mem::take(&mut self.all_changed) {
+            self.estimates_into(out);
+        } else {
+            for v in &self.local.vars {
+                let node = v.node as usize;
+                if let Some(o) = out.get_mut(node) {
+                    *o = self.estimate(node);
+                }
+            }
+            for &node in &self.heard_changed {
+                if let Some(o) = out.get_mut(node as usize) {
+                    *o = self.estimate(node as usize);
+                }
+            }
+        }
+        self.heard_changed.clear();
+    }
+
     /// Whether the last [`DistributedGbp::take_items`] had no news: no hello, and no item had
     /// moved since it was last sent (only the refresh went out).
     pub fn quiet(&self) -> bool {
@@ -240,6 +271,7 @@ impl DistributedGbp {
         size_of::<Self>()
             + self.own.capacity() * size_of::<UnaryRow>()
             + self.heard.capacity() * size_of::<Option<Heard>>()
+            + self.heard_changed.capacity() * size_of::<u32>()
             + self.local.heap_bytes()
             + self.outbox.heap_bytes()
             + self.ownership.heap_bytes()
@@ -456,6 +488,11 @@ impl DistributedGbp {
                     Some(h) if h.stamp >= stamp => Fate::Stale,
                     _ => {
                         self.heard[node] = Some(Heard { stamp, eta, lam });
+                        if self.heard_changed.len() < n {
+                            self.heard_changed.push(node as u32);
+                        } else {
+                            self.all_changed = true;
+                        }
                         Fate::Accepted
                     }
                 }

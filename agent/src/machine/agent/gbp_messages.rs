@@ -1,19 +1,20 @@
 //! The agent's GBP messages in fusion mode `gbp` (see [`super::super::gbp_mode`]): what it
 //! sends at an announcement and what it does with a peer's, whether it had news at a settle
-//! step, and the sizes it reports (fusion state, and the table it keeps outside it). A child of `agent` so it sees
-//! the agent's fields; kept apart so the replica's path reads as it did.
+//! step, and the sizes it reports (fusion state, and the statistics it keeps outside it). A
+//! child of `agent` so it sees the agent's fields; kept apart so the replica's path reads as
+//! it did.
 
-use super::Agent;
+use super::{Agent, Held};
 use crate::estimate::distributed::Stamp;
 use crate::estimate::{Entry, means};
 use crate::wire::{Envelope, GbpItem, Header, Payload};
 
 impl Agent {
     /// A peer's GBP message (mode `gbp`): applied to the distributed state, which iterates
-    /// its patch; the measurement factors of owned nodes also go into the table (the
-    /// baselines and the ledger read it).
+    /// its patch; the measurement factors of owned nodes also go into the held statistics
+    /// (the baselines and the ledger read them).
     pub(super) fn on_gbp(&mut self, header: &Header, hello: bool, items: &[GbpItem]) {
-        let Some(g) = self.gbp_mode.as_mut() else {
+        let Held::Gbp(g) = &mut self.held else {
             return;
         };
         let stamp = Stamp {
@@ -34,7 +35,7 @@ impl Agent {
             g.estimates_into(&mut self.gbp_estimates);
         }
         let me = self.params.id;
-        let nodes = self.fusion.table().nodes();
+        let nodes = g.stats.nodes();
         let sender = usize::from(header.sender);
         for item in items {
             let GbpItem::Unary {
@@ -59,25 +60,24 @@ impl Agent {
                 stamp: u64::from(count),
             };
             // Refused entries were counted by the tally already.
-            if let Ok(m) = self.fusion.merge_one(sender, node, &entry)
+            if let Ok(m) = g.stats.merge_one(sender, node, &entry)
                 && m.new_measurements > 0
             {
                 self.counters.measurements_learned += m.new_measurements;
-                let table = self.fusion.table();
-                self.simple[node] = means::simple_mean_at(table, node);
-                self.weighted[node] = means::visit_weighted_mean_at(table, node);
+                self.simple[node] = means::simple_mean_held(&g.stats, node);
+                self.weighted[node] = means::visit_weighted_mean_held(&g.stats, node);
             }
         }
         self.note_fusion_size();
     }
 
-    /// Mode `gbp`: bytes of what it allocates outside its fusion state — the dense R × N
-    /// statistics table the ledger check and the baselines read, and the replica's GBP state
-    /// it never runs. Grows with the team size. 0 in replica mode (counted as fusion state).
+    /// Mode `gbp`: bytes of what it holds outside its fusion state — the sparse statistics
+    /// the ledger check and the baselines read (its own entries and those at the nodes it
+    /// owns, plus one count per robot). 0 in replica mode (the table is its fusion state).
     pub fn table_bytes(&self) -> usize {
-        match &self.gbp_mode {
-            Some(_) => self.fusion.table().heap_bytes() + self.fusion.gbp().heap_bytes(),
-            None => 0,
+        match &self.held {
+            Held::Gbp(g) => g.stats.heap_bytes(),
+            Held::Replica(_) => 0,
         }
     }
 
@@ -85,7 +85,10 @@ impl Agent {
     /// had moved since it was last sent (only the refresh went out); the replica's settle
     /// is judged by its table alone, so always true there.
     pub fn settle_quiet(&self) -> bool {
-        self.gbp_mode.as_ref().is_none_or(|g| g.state.quiet())
+        match &self.held {
+            Held::Gbp(g) => g.state.quiet(),
+            Held::Replica(_) => true,
+        }
     }
 
     pub(super) fn note_fusion_size(&mut self) {
@@ -97,7 +100,7 @@ impl Agent {
 
     /// Mode `gbp`: the GBP messages due now (nothing in replica mode).
     pub(super) fn send_gbp(&mut self, step: u64, out: &mut Vec<Envelope>) {
-        let Some(g) = self.gbp_mode.as_mut() else {
+        let Held::Gbp(g) = &mut self.held else {
             return;
         };
         let before = g.items_sent;
