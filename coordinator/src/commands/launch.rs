@@ -97,7 +97,12 @@ pub fn run(args: LaunchArgs) -> Result<()> {
         info.dead_agents.len(),
         dropped,
         info.steps_per_s
-            .map(|s| format!(", {s:.0} steps/s"))
+            // Slow swarms (1 024 agents step at 0.1/s) would print "0 steps/s".
+            .map(|s| if s < 10.0 {
+                format!(", {s:.2} steps/s")
+            } else {
+                format!(", {s:.0} steps/s")
+            })
             .unwrap_or_default()
     );
     if let Some(line) = fault_line(info) {
