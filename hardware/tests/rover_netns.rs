@@ -214,6 +214,7 @@ fn four_rovers_in_their_own_network_namespaces_rank_the_lobby_across_a_cut() {
             peers: &peers.display().to_string(),
             root: root.path(),
             agent: &agent,
+            fusion: "replica",
         }
         .text();
         std::fs::write(&cfg, text).unwrap();
@@ -299,7 +300,7 @@ fn four_rovers_in_their_own_network_namespaces_rank_the_lobby_across_a_cut() {
         panic!("the link carried the key prefix in the clear over TLS: {e}");
     }
     checks::check_summaries(&summaries);
-    checks::check_outcome(&trials, &graph, &truth, patrol_s);
+    checks::check_outcome(&trials, &graph, &truth, patrol_s, checks::Fusion::Replica);
 
     let inodes = net.topo.inodes();
     let shm_prefix = net.swarm.prefix.clone();

@@ -12,7 +12,9 @@
 //! * the ranking computed from the recorded measurements (visit-weighted means and the exact
 //!   GBP posterior) correlates with the field's ground truth far better than a shuffled one;
 //! * every agent ended with the same statistics table, equal to all recorded measurements
-//!   (they exchanged their data);
+//!   (they exchanged their data); in fusion mode `gbp` (zenoh only), where no robot holds the
+//!   whole table, every node's owner holds every recorded measurement of it, and every agent
+//!   ranks every node;
 //! * no process and no shared-memory file is left.
 //!
 //! The zenoh variant needs an agent built with the `zenoh` feature: the workspace test build
@@ -27,6 +29,7 @@ use std::path::Path;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+use rover_common::checks::Fusion;
 use rover_common::config::{BridgeFile, peers_text, rover_tls};
 use rover_common::emulated::start_rover;
 use rover_common::procs::agent_bin;
@@ -78,15 +81,22 @@ fn loopback_peers(
 
 #[test]
 fn four_emulated_rovers_patrol_the_lobby_and_rank_its_nodes() {
-    patrol_the_lobby(Peers::SharedPrefix);
+    patrol_the_lobby(Peers::SharedPrefix, Fusion::Replica);
 }
 
 #[test]
 fn four_emulated_rovers_on_separate_prefixes_talk_over_zenoh() {
-    patrol_the_lobby(Peers::Zenoh);
+    patrol_the_lobby(Peers::Zenoh, Fusion::Replica);
 }
 
-fn patrol_the_lobby(peers: Peers) {
+/// Fusion mode `gbp` between rovers (issue 12): the agents exchange GBP messages over zenoh
+/// instead of replicating each other's tables.
+#[test]
+fn four_emulated_rovers_in_fusion_mode_gbp_rank_the_lobby_over_zenoh() {
+    patrol_the_lobby(Peers::Zenoh, Fusion::Gbp);
+}
+
+fn patrol_the_lobby(peers: Peers, fusion: Fusion) {
     let agent = agent_bin();
     let graph = embedded::load("lobby").expect("lobby").graph;
     let n = graph.node_count();
@@ -104,7 +114,8 @@ fn patrol_the_lobby(peers: Peers) {
             ("rover-swarm-test".to_string(), p.clone(), p)
         }
         Peers::Zenoh => {
-            let name = format!("rsz{pid}");
+            // One name per test of this process: the zenoh tests run in parallel.
+            let name = format!("rsz{pid}{}", &fusion.name()[..1]);
             (name.clone(), format!("sr_{name}_"), String::new())
         }
     };
@@ -139,6 +150,7 @@ fn patrol_the_lobby(peers: Peers) {
             peers: &peers_file,
             root: root.path(),
             agent: &agent,
+            fusion: fusion.name(),
         }
         .text();
         std::fs::write(&cfg, text).unwrap();
@@ -159,7 +171,7 @@ fn patrol_the_lobby(peers: Peers) {
     assert_eq!(swarm.agents_seen.len(), ROVERS, "one agent per bridge");
     let summaries = swarm.stop();
     checks::check_summaries(&summaries);
-    checks::check_outcome(&trials, &graph, &truth, patrol_s);
+    checks::check_outcome(&trials, &graph, &truth, patrol_s, fusion);
     drop(swarm);
     assert!(shm_files(&prefix).is_empty());
 }

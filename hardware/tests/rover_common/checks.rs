@@ -1,10 +1,13 @@
 //! The end of an emulated swarm run, judged from the trial folders alone: the bridges'
 //! summaries are clean, every node was visited and measured, the ranking from the recording
-//! correlates with the field's ground truth far better than a shuffled one, and every agent
-//! ended with the statistics table of all recorded measurements (nothing lost between them).
+//! correlates with the field's ground truth far better than a shuffled one, every agent
+//! ended with the statistics table of all recorded measurements (nothing lost between them;
+//! in fusion mode `gbp`, where measurement factors go to a node's owner only, every owner
+//! with all of its nodes'), and every agent ranks every node.
 
 use std::path::{Path, PathBuf};
 
+use swarmrank_agent::estimate::distributed::Ownership;
 use swarmrank_agent::estimate::{
     Estimate, GbpParams, StatsTable, exact_solve, visit_weighted_means,
 };
@@ -13,6 +16,24 @@ use swarmrank_agent::metrics::ranking::spearman;
 use swarmrank_hardware::trial::{TrialReader, read_agent_estimates};
 
 use super::{KAPPA, ROVERS, SIGMA_DB};
+
+/// How the rovers' agents fuse what they measured (`[agent] fusion`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Fusion {
+    /// Every agent replicates every agent's statistics table.
+    Replica,
+    /// GBP messages; a node's measurement factors go to its owner only.
+    Gbp,
+}
+
+impl Fusion {
+    pub fn name(self) -> &'static str {
+        match self {
+            Fusion::Replica => "replica",
+            Fusion::Gbp => "gbp",
+        }
+    }
+}
 
 /// A deterministic permutation (xorshift Fisher-Yates).
 fn shuffled(v: &[f64], seed: u64) -> Vec<f64> {
@@ -52,7 +73,13 @@ pub fn check_summaries(summaries: &[serde_json::Value]) {
 
 /// The recording and every agent's final table (see the module header); `patrol_s` only
 /// goes into the printed line.
-pub fn check_outcome(trials: &Path, graph: &PatrolGraph, truth: &[f64], patrol_s: f64) {
+pub fn check_outcome(
+    trials: &Path,
+    graph: &PatrolGraph,
+    truth: &[f64],
+    patrol_s: f64,
+    fusion: Fusion,
+) {
     let n = graph.node_count();
     let folders: Vec<PathBuf> = {
         let mut v: Vec<PathBuf> = std::fs::read_dir(trials)
@@ -124,12 +151,16 @@ pub fn check_outcome(trials: &Path, graph: &PatrolGraph, truth: &[f64], patrol_s
     );
     assert!(rho_random.abs() < 0.2, "{rho_random}");
 
-    // Every agent ended with the whole swarm's table.
+    // Every agent ended with the whole swarm's table (in mode gbp: at the nodes it owns).
     let want = table.unaries();
-    for dir in &folders {
+    let owners = Ownership::new(graph, ROVERS);
+    for (robot, dir) in folders.iter().enumerate() {
         let rows = read_agent_estimates(dir).expect("agent_estimates.csv");
         assert_eq!(rows.len(), n, "{}", dir.display());
-        for (row, &(p, s)) in rows.iter().zip(&want) {
+        let holds_all = |node: usize| {
+            fusion == Fusion::Replica || usize::from(owners.owner_of_node(node)) == robot
+        };
+        for (row, &(p, s)) in rows.iter().zip(&want).filter(|(r, _)| holds_all(r.node)) {
             let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * b.abs().max(1.0);
             assert!(
                 close(row.unary_prec, p) && close(row.unary_sum, s),
@@ -140,7 +171,13 @@ pub fn check_outcome(trials: &Path, graph: &PatrolGraph, truth: &[f64], patrol_s
                 row.unary_sum
             );
         }
-        // The agent's own GBP ranks as well as the replay.
+        // The agent's own GBP ranks every node (in mode gbp from the beliefs it heard), as
+        // well as the replay.
+        assert!(
+            rows.iter().all(|r| r.gbp_mean.is_some()),
+            "{}: a node without an estimate",
+            dir.display()
+        );
         let gbp: Vec<f64> = rows
             .iter()
             .map(|r| r.gbp_mean.unwrap_or(f64::NAN))

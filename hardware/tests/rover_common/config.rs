@@ -56,6 +56,8 @@ pub struct BridgeFile<'a> {
     /// Holds `state/` and `trials/`.
     pub root: &'a Path,
     pub agent: &'a Path,
+    /// `[agent] fusion`: "replica" or "gbp".
+    pub fusion: &'a str,
 }
 
 impl BridgeFile<'_> {
@@ -97,6 +99,7 @@ kappa = {KAPPA}
 # would use to widen rows by the field's gradient; the naive model keeps the agents' unaries
 # the table's totals, so the end of this test can compare them with the recording exactly.
 attribution = "naive"
+fusion = "{fusion}"
 peers = "{peers}"
 
 [trial]
@@ -109,6 +112,7 @@ flush_s = 0.5
             name = self.name,
             prefix = self.prefix,
             peers = self.peers,
+            fusion = self.fusion,
             agent = self.agent.display(),
             state = self.root.join("state").display(),
             trials = self.root.join("trials").display(),

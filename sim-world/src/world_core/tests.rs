@@ -495,7 +495,7 @@ fn the_settle_phase_takes_a_census_then_ends_when_every_table_is_whole() {
 /// report names it rather than pretending its table was checked.
 #[test]
 fn an_agent_paused_at_the_stop_is_named_as_unchecked_by_the_census() {
-    let mut c = core(&["pause:2@10..1000"], CommsConfig::default());
+    let mut c = core(&["pause:2@10..300"], CommsConfig::default());
     let mut log = Log::default();
     run_to(&mut c, 20, &[], &mut log);
     assert!(c.is_paused(2));
