@@ -199,9 +199,18 @@ impl<W: Write + Seek> McapRecorder<W> {
     /// One protobuf message (a Foxglove schema or one of ours) on a topic written once.
     fn write<T: Encode>(&mut self, topic: &str, log_time: u64, m: &T) -> Result<(), RecordError> {
         let id = self.channel(topic, T::get_schema(), &T::get_message_encoding())?;
+        self.put_encoded(id, log_time, |b| m.encode(b).map_err(|e| e.to_string()))
+    }
+
+    /// `encode` into the reused buffer, then [`Self::put`] on channel `id`.
+    fn put_encoded(
+        &mut self,
+        id: u16,
+        log_time: u64,
+        encode: impl FnOnce(&mut Vec<u8>) -> Result<(), String>,
+    ) -> Result<(), RecordError> {
         self.buf.clear();
-        m.encode(&mut self.buf)
-            .map_err(|e| RecordError::Encode(e.to_string()))?;
+        encode(&mut self.buf).map_err(RecordError::Encode)?;
         self.put(id, log_time)
     }
 
@@ -218,9 +227,9 @@ impl<W: Write + Seek> McapRecorder<W> {
         m: &T,
     ) -> Result<(), RecordError> {
         let id = self.keyed_channel::<T>(key, topic)?;
-        self.buf.clear();
-        prost::Message::encode(m, &mut self.buf).map_err(|e| RecordError::Encode(e.to_string()))?;
-        self.put(id, log_time)
+        self.put_encoded(id, log_time, |b| {
+            prost::Message::encode(m, b).map_err(|e| e.to_string())
+        })
     }
 
     /// The channel of a keyed topic, made the first time.
@@ -246,10 +255,7 @@ impl<W: Write + Seek> McapRecorder<W> {
         m: &T,
     ) -> Result<(), RecordError> {
         let id = self.keyed_channel::<T>(key, topic)?;
-        self.buf.clear();
-        m.encode(&mut self.buf)
-            .map_err(|e| RecordError::Encode(e.to_string()))?;
-        self.put(id, log_time)
+        self.put_encoded(id, log_time, |b| m.encode(b).map_err(|e| e.to_string()))
     }
 
     /// One JSON message (the scene and the report: read once, by people too).
@@ -260,9 +266,9 @@ impl<W: Write + Seek> McapRecorder<W> {
         m: &T,
     ) -> Result<(), RecordError> {
         let id = self.channel(topic, None, "json")?;
-        self.buf.clear();
-        serde_json::to_writer(&mut self.buf, m).map_err(|e| RecordError::Encode(e.to_string()))?;
-        self.put(id, log_time)
+        self.put_encoded(id, log_time, |b| {
+            serde_json::to_writer(b, m).map_err(|e| e.to_string())
+        })
     }
 
     /// The scene, the map and the graph, at time 0. Must come first.

@@ -56,8 +56,10 @@ impl FigureAxis {
     }
 }
 
-/// The distinct ranges in increasing order, global last.
-fn range_categories(rows: &[SummaryRow]) -> Vec<Option<f64>> {
+/// The distinct ranges in increasing order, global last (also the fusion figure's x axis).
+pub(super) fn range_categories<'a>(
+    rows: impl IntoIterator<Item = &'a SummaryRow>,
+) -> Vec<Option<f64>> {
     let mut v: Vec<Option<f64>> = Vec::new();
     for r in rows {
         if !v.contains(&r.range_m) {

@@ -11,6 +11,7 @@
 use anyhow::Result;
 use std::path::Path;
 
+use super::axis_figure::range_categories;
 use super::facet_series::{Grouped, Metric, SeriesId, faceted_panels, range_label};
 use super::summary::SummaryRow;
 use crate::figures::style::VARIANT_COLOURS;
@@ -105,11 +106,7 @@ pub fn draw_fusion_figure(path: &Path, rows: &[SummaryRow], note: &str) -> Resul
     if gbp.is_empty() {
         anyhow::bail!("no GBP summary rows to draw");
     }
-    let mut ranges = distinct(&gbp, |r| r.range_m);
-    ranges.sort_by(|a, b| {
-        a.unwrap_or(f64::INFINITY)
-            .total_cmp(&b.unwrap_or(f64::INFINITY))
-    });
+    let ranges = range_categories(gbp.iter().copied());
     let x = |r: &SummaryRow| ranges.iter().position(|v| *v == r.range_m).unwrap_or(0) as f64;
     let groups = series(&gbp, &x);
     let metrics = [

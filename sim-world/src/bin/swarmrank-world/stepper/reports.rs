@@ -191,6 +191,8 @@ impl Stepper {
         stats.wall_s = monotonic_ns().saturating_sub(self.started_ns) as f64 / 1e9;
         stats.wakeups = self.wakeups;
         stats.frames_dropped = frames_dropped;
+        // No settle phase: 0 steps, no census (the default report).
+        let settle = self.core.settle_report().unwrap_or_default();
         WorldSummary {
             last_step: last,
             reason,
@@ -215,13 +217,9 @@ impl Stepper {
                 })
                 .collect(),
             stats,
-            settle_steps: self.core.settle_report().map_or(0, |s| s.steps),
-            measurements_pending_at_stop: self.core.settle_report().and_then(|s| s.pending_at_stop),
-            pending_unchecked_agents: self
-                .core
-                .settle_report()
-                .map(|s| s.unchecked_at_stop)
-                .unwrap_or_default(),
+            settle_steps: settle.steps,
+            measurements_pending_at_stop: settle.pending_at_stop,
+            pending_unchecked_agents: settle.unchecked_at_stop,
         }
     }
 }
