@@ -29,4 +29,6 @@ pub enum RecordError {
     Finished,
     #[error("the recording's writer thread panicked")]
     WriterPanicked,
+    #[error("Foxglove live server: {0}")]
+    Live(String),
 }

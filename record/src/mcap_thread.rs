@@ -14,6 +14,8 @@
 //! recording never drops a frame), and [`ThreadedRecorder::try_step`] refuses the frame (for
 //! a robot's control loop, which must not wait for its film).
 
+use std::fs::File;
+use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
@@ -22,7 +24,8 @@ use std::thread::JoinHandle;
 use crate::compression::ChunkCompression;
 use crate::error::RecordError;
 use crate::frame::{Scene, StepFrame};
-use crate::mcap_writer::{McapRecorder, RecordStats};
+use crate::mcap_writer::{McapRecorder, RecordStats, Recorder};
+use crate::sink::MessageSink;
 
 /// Frames queued for the writer at most by default: enough to ride out a burst of busy
 /// steps (a frame of 8 robots on a 40-node map is about 10 kB in memory).
@@ -47,60 +50,39 @@ enum Job {
     Finish(Option<Box<serde_json::Value>>),
 }
 
-type Writer = JoinHandle<Result<RecordStats, RecordError>>;
+type Writer<O> = JoinHandle<Result<(RecordStats, O), RecordError>>;
 
-pub struct ThreadedRecorder {
-    path: PathBuf,
-    partial: PathBuf,
+/// A [`Recorder`] on a thread of its own, fed through a bounded queue: what a file recording
+/// ([`ThreadedRecorder`]) and a live Foxglove server (`crate::foxglove_live`) share.
+pub struct RecorderThread<O> {
     jobs: Option<SyncSender<Job>>,
-    writer: Option<Writer>,
+    writer: Option<Writer<O>>,
 }
 
-impl ThreadedRecorder {
-    /// Starts `path` (as `path.partial` until finished) with a queue of `queue` frames,
-    /// LZ4-compressed.
-    pub fn create(
-        path: &Path,
+impl<O: Send + 'static> RecorderThread<O> {
+    /// Starts `recorder` on a thread named `name` with a queue of `queue` frames.
+    pub fn spawn<S>(
+        recorder: Recorder<S>,
+        name: &str,
         queue: usize,
         priority: WriterPriority,
-    ) -> Result<ThreadedRecorder, RecordError> {
-        ThreadedRecorder::create_with(path, queue, priority, ChunkCompression::default())
-    }
-
-    /// [`Self::create`] with chunks compressed with `compression`.
-    pub fn create_with(
-        path: &Path,
-        queue: usize,
-        priority: WriterPriority,
-        compression: ChunkCompression,
-    ) -> Result<ThreadedRecorder, RecordError> {
-        let mut partial = path.as_os_str().to_owned();
-        partial.push(".partial");
-        let partial = PathBuf::from(partial);
-        let recorder = McapRecorder::create_with(&partial, compression)?;
+    ) -> std::io::Result<RecorderThread<O>>
+    where
+        S: MessageSink<Output = O> + Send + 'static,
+    {
         let (tx, rx) = sync_channel(queue.max(1));
         let writer = std::thread::Builder::new()
-            .name("mcap-writer".into())
+            .name(name.into())
             .spawn(move || {
                 if priority == WriterPriority::Low {
                     lower_priority();
                 }
                 write_all(recorder, rx)
-            })
-            .map_err(|source| RecordError::Io {
-                path: partial.clone(),
-                source,
             })?;
-        Ok(ThreadedRecorder {
-            path: path.to_path_buf(),
-            partial,
+        Ok(RecorderThread {
             jobs: Some(tx),
             writer: Some(writer),
         })
-    }
-
-    pub fn path(&self) -> &Path {
-        &self.path
     }
 
     /// The scene; must come first.
@@ -125,19 +107,14 @@ impl ThreadedRecorder {
         }
     }
 
-    /// Writes `report` after the last frame, closes the file and moves it to its name.
+    /// Writes `report` after the last frame and ends the output; what it gave back.
     pub fn finish(
         mut self,
         report: Option<&serde_json::Value>,
-    ) -> Result<RecordStats, RecordError> {
+    ) -> Result<(RecordStats, O), RecordError> {
         self.send(Job::Finish(report.map(|r| Box::new(r.clone()))))?;
         self.jobs = None;
-        let stats = self.join()?;
-        std::fs::rename(&self.partial, &self.path).map_err(|source| RecordError::Io {
-            path: self.path.clone(),
-            source,
-        })?;
-        Ok(stats)
+        self.join()
     }
 
     fn send(&mut self, job: Job) -> Result<(), RecordError> {
@@ -154,14 +131,14 @@ impl ThreadedRecorder {
         }
     }
 
-    fn join(&mut self) -> Result<RecordStats, RecordError> {
+    fn join(&mut self) -> Result<(RecordStats, O), RecordError> {
         let handle = self.writer.take().ok_or(RecordError::Finished)?;
         handle.join().map_err(|_| RecordError::WriterPanicked)?
     }
 }
 
-impl Drop for ThreadedRecorder {
-    /// Not finished (the run failed): the writer closes the `.partial` file and ends.
+impl<O> Drop for RecorderThread<O> {
+    /// Not finished (the run failed): the writer ends its output as it is and stops.
     fn drop(&mut self) {
         self.jobs = None;
         if let Some(h) = self.writer.take() {
@@ -170,19 +147,93 @@ impl Drop for ThreadedRecorder {
     }
 }
 
-fn write_all<W: std::io::Write + std::io::Seek>(
-    mut rec: McapRecorder<W>,
+/// A file recording on its own thread (module docs).
+pub struct ThreadedRecorder {
+    path: PathBuf,
+    partial: PathBuf,
+    thread: RecorderThread<BufWriter<File>>,
+}
+
+impl ThreadedRecorder {
+    /// Starts `path` (as `path.partial` until finished) with a queue of `queue` frames,
+    /// LZ4-compressed.
+    pub fn create(
+        path: &Path,
+        queue: usize,
+        priority: WriterPriority,
+    ) -> Result<ThreadedRecorder, RecordError> {
+        ThreadedRecorder::create_with(path, queue, priority, ChunkCompression::default())
+    }
+
+    /// [`Self::create`] with chunks compressed with `compression`.
+    pub fn create_with(
+        path: &Path,
+        queue: usize,
+        priority: WriterPriority,
+        compression: ChunkCompression,
+    ) -> Result<ThreadedRecorder, RecordError> {
+        let mut partial = path.as_os_str().to_owned();
+        partial.push(".partial");
+        let partial = PathBuf::from(partial);
+        let recorder = McapRecorder::create_with(&partial, compression)?;
+        let thread =
+            RecorderThread::spawn(recorder, "mcap-writer", queue, priority).map_err(|source| {
+                RecordError::Io {
+                    path: partial.clone(),
+                    source,
+                }
+            })?;
+        Ok(ThreadedRecorder {
+            path: path.to_path_buf(),
+            partial,
+            thread,
+        })
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The scene; must come first.
+    pub fn scene(&mut self, scene: &Scene) -> Result<(), RecordError> {
+        self.thread.scene(scene)
+    }
+
+    /// Queues a frame, waiting while the queue is full.
+    pub fn step(&mut self, frame: Arc<StepFrame>) -> Result<(), RecordError> {
+        self.thread.step(frame)
+    }
+
+    /// Queues a frame unless the queue is full; whether it was queued.
+    pub fn try_step(&mut self, frame: Arc<StepFrame>) -> Result<bool, RecordError> {
+        self.thread.try_step(frame)
+    }
+
+    /// Writes `report` after the last frame, closes the file and moves it to its name.
+    /// (Dropped unfinished, the file is closed whole but stays `.partial`.)
+    pub fn finish(self, report: Option<&serde_json::Value>) -> Result<RecordStats, RecordError> {
+        let (stats, _) = self.thread.finish(report)?;
+        std::fs::rename(&self.partial, &self.path).map_err(|source| RecordError::Io {
+            path: self.path.clone(),
+            source,
+        })?;
+        Ok(stats)
+    }
+}
+
+fn write_all<S: MessageSink>(
+    mut rec: Recorder<S>,
     rx: Receiver<Job>,
-) -> Result<RecordStats, RecordError> {
+) -> Result<(RecordStats, S::Output), RecordError> {
     while let Ok(job) = rx.recv() {
         match job {
             Job::Scene(s) => rec.scene(&s)?,
             Job::Step(f) => rec.step(&f)?,
-            Job::Finish(report) => return rec.finish(report.as_deref()),
+            Job::Finish(report) => return rec.finish_into(report.as_deref()),
         }
     }
-    // Dropped without a finish: the file is closed whole but stays `.partial`.
-    rec.finish(None)
+    // Dropped without a finish: the output is ended as it is (a file stays `.partial`).
+    rec.finish_into(None)
 }
 
 /// Best effort: a writer at normal priority is slower for the run, never wrong.

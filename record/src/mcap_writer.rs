@@ -29,6 +29,7 @@ use crate::error::RecordError;
 use crate::foxglove_scene as fx;
 use crate::frame::{EstimatorFrame, NodeValues, Scene, StepFrame};
 use crate::messages::{self as msg, COLLECTIVE, or_nan};
+use crate::sink::{McapSink, MessageMeta, MessageSink};
 use crate::topics;
 
 /// What was written, for the run's report and the benchmarks.
@@ -57,8 +58,9 @@ enum TopicKey {
 /// The last ranking written for an estimator.
 type RankingKey = (Vec<u32>, Vec<u32>);
 
-pub struct McapRecorder<W: Write + Seek> {
-    writer: mcap::Writer<W>,
+/// Turns a run's scene and frames into messages on topics, for one [`MessageSink`].
+pub struct Recorder<S: MessageSink> {
+    sink: S,
     /// Topic → channel id.
     channels: BTreeMap<String, u16>,
     /// Per-robot and per-estimator topics → channel id, so no topic is formatted per message.
@@ -83,6 +85,9 @@ pub struct McapRecorder<W: Write + Seek> {
 /// every this many steps by default (module docs).
 pub const DISPLAY_EVERY: u64 = 10;
 
+/// The recorder of an MCAP file (or any seekable output).
+pub type McapRecorder<W> = Recorder<McapSink<W>>;
+
 impl McapRecorder<BufWriter<File>> {
     /// Creates (or replaces) the file at `path`, LZ4-compressed.
     pub fn create(path: &Path) -> Result<Self, RecordError> {
@@ -105,19 +110,17 @@ impl<W: Write + Seek> McapRecorder<W> {
         McapRecorder::with_compression(out, ChunkCompression::default())
     }
 
-    /// A recorder whose chunks are compressed with `compression`. Chunk CRCs stay on: a reader
-    /// can tell a damaged chunk (they cost about 3 % of the writer's instructions).
+    /// A recorder whose chunks are compressed with `compression`.
     pub fn with_compression(out: W, compression: ChunkCompression) -> Result<Self, RecordError> {
-        let options = mcap::WriteOptions::new()
-            .compression(compression.mcap())
-            .compression_level(compression.level())
-            // Compression on the writer thread itself: the machine this runs on has the
-            // run's thread, and at most one core for the writer.
-            .compression_threads(0)
-            .profile("")
-            .library(concat!("swarmrank-record ", env!("CARGO_PKG_VERSION")));
-        Ok(McapRecorder {
-            writer: options.create(out)?,
+        Ok(Recorder::to_sink(McapSink::new(out, compression)?))
+    }
+}
+
+impl<S: MessageSink> Recorder<S> {
+    /// A recorder that puts its messages into `sink`.
+    pub fn to_sink(sink: S) -> Self {
+        Recorder {
+            sink,
             channels: BTreeMap::new(),
             keyed: HashMap::new(),
             schemas: BTreeMap::new(),
@@ -131,7 +134,7 @@ impl<W: Write + Seek> McapRecorder<W> {
             last_robots: None,
             last_nodes: None,
             rankings: HashMap::new(),
-        })
+        }
     }
 
     /// Writes the scene views at most every `n` steps (at least 1).
@@ -168,31 +171,28 @@ impl<W: Write + Seek> McapRecorder<W> {
             Some(s) => match self.schemas.get(&s.name) {
                 Some(&id) => id,
                 None => {
-                    let id = self.writer.add_schema(&s.name, &s.encoding, &s.data)?;
+                    let id = self.sink.add_schema(&s.name, &s.encoding, &s.data)?;
                     self.schemas.insert(s.name, id);
                     id
                 }
             },
         };
-        let id = self
-            .writer
-            .add_channel(schema_id, topic, encoding, &BTreeMap::new())?;
+        let id = self.sink.add_channel(schema_id, topic, encoding)?;
         self.channels.insert(topic.to_string(), id);
         Ok(id)
     }
 
     fn put(&mut self, channel_id: u16, log_time: u64) -> Result<(), RecordError> {
-        let header = mcap::records::MessageHeader {
-            channel_id,
+        let meta = MessageMeta {
+            channel: channel_id,
             sequence: self.sequence,
             log_time,
-            publish_time: log_time,
         };
         self.sequence = self.sequence.wrapping_add(1);
         self.stats.messages += 1;
         self.stats.payload_bytes += self.buf.len() as u64;
         self.last_log_time = self.last_log_time.max(log_time);
-        self.writer.write_to_known_channel(&header, &self.buf)?;
+        self.sink.message(&meta, &self.buf)?;
         Ok(())
     }
 
@@ -409,14 +409,12 @@ impl<W: Write + Seek> McapRecorder<W> {
     pub fn finish_into(
         mut self,
         report: Option<&serde_json::Value>,
-    ) -> Result<(RecordStats, W), RecordError> {
+    ) -> Result<(RecordStats, S::Output), RecordError> {
         if let Some(report) = report {
             let t = self.last_log_time;
             self.write_json(topics::REPORT, t, report)?;
         }
-        self.writer.finish()?;
-        let mut out = self.writer.into_inner();
-        out.flush().map_err(RecordError::Write)?;
+        let out = self.sink.finish()?;
         Ok((self.stats, out))
     }
 }

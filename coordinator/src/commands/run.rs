@@ -237,10 +237,20 @@ pub struct WatchFlags {
     /// The view's port (0: any free port).
     #[arg(long, value_name = "PORT", default_value_t = 8765)]
     pub view_port: u16,
-    /// Steps per second the viewed run starts at (`max`: as fast as it goes).
+    /// Serve the run live to the Foxglove app (Foxglove's WebSocket protocol on 127.0.0.1, the
+    /// URL is printed): the channels and schemas of an `--mcap` recording; a client that
+    /// connects late gets every channel's latest message. The run is paced at --view-speed.
+    #[arg(long)]
+    pub foxglove: bool,
+    /// The Foxglove server's port (0: any free port).
+    #[arg(long, value_name = "PORT", default_value_t = 8766)]
+    pub foxglove_port: u16,
+    /// Steps per second a watched run (--view, --foxglove) starts at (`max`: as fast as it
+    /// goes).
     #[arg(long, value_name = "HZ|max", default_value = "20", value_parser = parse_speed)]
     pub view_speed: Speed,
-    /// After the run, keep serving the view this many seconds (default: until Ctrl-C).
+    /// After the run, keep serving the view and the Foxglove server this many seconds
+    /// (default: until Ctrl-C).
     #[arg(long, value_name = "SECONDS")]
     pub view_hold: Option<f64>,
 }
@@ -262,9 +272,10 @@ pub fn parse_speed(s: &str) -> Result<Speed, String> {
 }
 
 impl WatchFlags {
-    /// The view session, when `--view` was given (started now: the URL is printed).
+    /// The view session, when `--view` or `--foxglove` was given (started now: the URLs are
+    /// printed).
     pub fn start_view(&self) -> Result<Option<ViewSession>> {
-        if !self.view {
+        if !self.view && !self.foxglove {
             return Ok(None);
         }
         let hold = match self.view_hold {
@@ -273,7 +284,8 @@ impl WatchFlags {
             None => None,
         };
         ViewSession::start(ViewSettings {
-            port: self.view_port,
+            page_port: self.view.then_some(self.view_port),
+            foxglove_port: self.foxglove.then_some(self.foxglove_port),
             speed_hz: self.view_speed.0,
             hold,
         })
@@ -288,6 +300,7 @@ impl WatchFlags {
                 robot_estimates_every: self.mcap_robot_every,
             },
             view: view.map(|v| std::sync::Arc::clone(&v.hub)),
+            foxglove: view.and_then(|v| v.foxglove.clone()),
         }
     }
 }

@@ -36,7 +36,8 @@ pub fn run(args: ViewArgs) -> Result<()> {
         None => None,
     };
     let session = ViewSession::start(ViewSettings {
-        port: args.port,
+        page_port: Some(args.port),
+        foxglove_port: None,
         speed_hz: args.speed.0,
         hold,
     })?;

@@ -1,11 +1,12 @@
 //! Watching a run while it happens: the scene and per-step frames (`swarmrank-record`'s
 //! model) built from what `run` and `launch` already compute, handed to observers — the MCAP
-//! recorder and the live view.
+//! recorder, the live view and the live Foxglove server.
 //!
 //! One builder serves both runtimes: it listens on the [`crate::run::TraceSink`] that both
 //! already feed (positions, visits and [`crate::run::swarm::ClosedStep`]), so a recording of
 //! `run` and of `launch --lockstep` hold the same frames.
 
+pub mod foxglove_observer;
 pub mod frame_builder;
 pub mod mcap_observer;
 pub mod observed_trace;
@@ -15,10 +16,11 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use anyhow::{Context, Result};
-use swarmrank_record::{ChunkCompression, Scene, StepFrame, WriterPriority};
+use swarmrank_record::{ChunkCompression, LiveServer, Scene, StepFrame, WriterPriority};
 
 use crate::run::ResolvedRun;
 
+pub use foxglove_observer::FoxgloveObserver;
 pub use frame_builder::{FrameBuilder, FrameCadence};
 pub use mcap_observer::McapObserver;
 pub use observed_trace::ObservedTrace;
@@ -68,8 +70,11 @@ pub struct WatchOptions {
     /// How the recording's chunks are compressed.
     pub compression: ChunkCompression,
     pub cadence: FrameCadence,
-    /// Serve the run to the live view through this hub.
+    /// Serve the run to the live view through this hub (also the playback gate that paces a
+    /// watched run).
     pub view: Option<Arc<crate::view::ViewHub>>,
+    /// Serve the run live to the Foxglove app through this server.
+    pub foxglove: Option<Arc<LiveServer>>,
 }
 
 impl WatchOptions {
@@ -108,6 +113,9 @@ impl WatchOptions {
                 writer,
                 self.compression,
             )?));
+        }
+        if let Some(server) = &self.foxglove {
+            observers.push(Box::new(FoxgloveObserver::new(server, writer)?));
         }
         if let Some(hub) = &self.view {
             observers.push(Box::new(crate::view::ViewObserver::new(Arc::clone(hub))));
