@@ -11,6 +11,7 @@ pub mod compression;
 pub mod error;
 pub mod foxglove_scene;
 pub mod frame;
+pub mod mcap_file;
 pub mod mcap_reader;
 pub mod mcap_thread;
 pub mod mcap_writer;
@@ -25,6 +26,7 @@ pub use frame::{
     EstimatorFrame, EventFrame, EventLevel, FRAME_FORMAT, MapImage, MetricsFrame, NodeValues,
     RobotPose, RobotValues, Scene, SceneNode, StepFrame, ValueUnit, VisitFrame,
 };
+pub use mcap_file::McapFile;
 pub use mcap_reader::{Recording, parse_recording, read_recording};
 pub use mcap_thread::{QUEUE_FRAMES, ThreadedRecorder, WriterPriority};
 pub use mcap_writer::{McapRecorder, RecordStats};

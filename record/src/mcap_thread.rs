@@ -1,7 +1,7 @@
-//! The MCAP recorder on a writer thread of its own, at low CPU priority, written beside its
-//! final name (`FILE.partial`) and renamed into place when finished, so a run that dies
-//! leaves no truncated file that looks whole. `swarmrank run|launch --mcap` and the rover
-//! bridge both record through it.
+//! The MCAP recorder on a writer thread of its own, at low CPU priority, into an
+//! [`McapFile`] (`FILE.partial` until finished). The rover bridge records through it;
+//! `swarmrank run|launch --mcap` have a recording thread of their own that also builds the
+//! frames (the coordinator's `observe` module), at the [`WriterPriority`] chosen here.
 //!
 //! Why a thread, and why a low priority ([`WriterPriority::Low`]): encoding and compressing
 //! a step costs about as much CPU as the step itself in process. `launch --lockstep` keeps
@@ -22,7 +22,8 @@ use std::thread::JoinHandle;
 use crate::compression::ChunkCompression;
 use crate::error::RecordError;
 use crate::frame::{Scene, StepFrame};
-use crate::mcap_writer::{McapRecorder, RecordStats};
+use crate::mcap_file::McapFile;
+use crate::mcap_writer::RecordStats;
 
 /// Frames queued for the writer at most by default: enough to ride out a burst of busy
 /// steps (a frame of 8 robots on a 40-node map is about 10 kB in memory).
@@ -51,7 +52,6 @@ type Writer = JoinHandle<Result<RecordStats, RecordError>>;
 
 pub struct ThreadedRecorder {
     path: PathBuf,
-    partial: PathBuf,
     jobs: Option<SyncSender<Job>>,
     writer: Option<Writer>,
 }
@@ -74,26 +74,20 @@ impl ThreadedRecorder {
         priority: WriterPriority,
         compression: ChunkCompression,
     ) -> Result<ThreadedRecorder, RecordError> {
-        let mut partial = path.as_os_str().to_owned();
-        partial.push(".partial");
-        let partial = PathBuf::from(partial);
-        let recorder = McapRecorder::create_with(&partial, compression)?;
+        let file = McapFile::create(path, compression)?;
         let (tx, rx) = sync_channel(queue.max(1));
         let writer = std::thread::Builder::new()
             .name("mcap-writer".into())
             .spawn(move || {
-                if priority == WriterPriority::Low {
-                    lower_priority();
-                }
-                write_all(recorder, rx)
+                priority.apply();
+                write_all(file, rx)
             })
             .map_err(|source| RecordError::Io {
-                path: partial.clone(),
+                path: path.to_path_buf(),
                 source,
             })?;
         Ok(ThreadedRecorder {
             path: path.to_path_buf(),
-            partial,
             jobs: Some(tx),
             writer: Some(writer),
         })
@@ -132,12 +126,7 @@ impl ThreadedRecorder {
     ) -> Result<RecordStats, RecordError> {
         self.send(Job::Finish(report.map(|r| Box::new(r.clone()))))?;
         self.jobs = None;
-        let stats = self.join()?;
-        std::fs::rename(&self.partial, &self.path).map_err(|source| RecordError::Io {
-            path: self.path.clone(),
-            source,
-        })?;
-        Ok(stats)
+        self.join()
     }
 
     fn send(&mut self, job: Job) -> Result<(), RecordError> {
@@ -170,28 +159,30 @@ impl Drop for ThreadedRecorder {
     }
 }
 
-fn write_all<W: std::io::Write + std::io::Seek>(
-    mut rec: McapRecorder<W>,
-    rx: Receiver<Job>,
-) -> Result<RecordStats, RecordError> {
+fn write_all(mut file: McapFile, rx: Receiver<Job>) -> Result<RecordStats, RecordError> {
     while let Ok(job) = rx.recv() {
         match job {
-            Job::Scene(s) => rec.scene(&s)?,
-            Job::Step(f) => rec.step(&f)?,
-            Job::Finish(report) => return rec.finish(report.as_deref()),
+            Job::Scene(s) => file.scene(&s)?,
+            Job::Step(f) => file.step(&f)?,
+            Job::Finish(report) => return file.finish(report.as_deref()),
         }
     }
     // Dropped without a finish: the file is closed whole but stays `.partial`.
-    rec.finish(None)
+    file.abandon()
 }
 
-/// Best effort: a writer at normal priority is slower for the run, never wrong.
-fn lower_priority() {
-    #[cfg(target_os = "linux")]
-    // SAFETY: setpriority takes no pointers; on Linux, `who` = 0 with PRIO_PROCESS is the
-    // calling thread only (nice values are per thread).
-    unsafe {
-        libc::setpriority(libc::PRIO_PROCESS, 0, WRITER_NICE);
+impl WriterPriority {
+    /// Gives the calling thread this priority. Best effort: a writer at normal priority is
+    /// slower for the run, never wrong.
+    pub fn apply(self) {
+        #[cfg(target_os = "linux")]
+        if self == WriterPriority::Low {
+            // SAFETY: setpriority takes no pointers; on Linux, `who` = 0 with PRIO_PROCESS is
+            // the calling thread only (nice values are per thread).
+            unsafe {
+                libc::setpriority(libc::PRIO_PROCESS, 0, WRITER_NICE);
+            }
+        }
     }
 }
 

@@ -346,10 +346,10 @@ fn run_into(
 ) -> Result<RunOutcome> {
     let resolved = resolve(cfg)?;
     let setup = resolved.summary();
-    let (mut observers, builder) = watch.start(&resolved, WriterPriority::Normal)?;
+    let mut observers = watch.start(&resolved, WriterPriority::Normal)?;
     let mut swarm = Swarm::new(resolved)?;
     let mut csv = CsvTrace::create(out, cfg.agents)?;
-    let mut trace = ObservedTrace::new(&mut csv, builder, &mut observers);
+    let mut trace = ObservedTrace::new(&mut csv, &mut observers);
     let bar = if std::io::stderr().is_terminal() {
         let b = ProgressBar::new(cfg.steps);
         b.set_style(

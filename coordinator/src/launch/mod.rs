@@ -138,8 +138,8 @@ fn launch_into(
 ) -> Result<LaunchOutcome> {
     let mut prepared = prepare::prepare(cfg, opts, out)?;
     let mut csv = CsvTrace::create(out, cfg.agents)?;
-    let (mut observers, builder) = opts.watch.start(&prepared.run, WriterPriority::Low)?;
-    let mut trace = ObservedTrace::new(&mut csv, builder, &mut observers);
+    let mut observers = opts.watch.start(&prepared.run, WriterPriority::Low)?;
+    let mut trace = ObservedTrace::new(&mut csv, &mut observers);
     let mut collector = Collector::new(&prepared.run);
     let progress = Progress::new(opts.progress, cfg.steps);
     let supervised = supervisor::supervise(&mut prepared, &progress, &mut collector, &mut trace)?;

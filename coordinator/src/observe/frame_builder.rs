@@ -1,15 +1,13 @@
-//! Builds each step's [`StepFrame`] from what the run already computes.
+//! Builds each step's [`StepFrame`] from its [`StepSnapshot`]: the collective estimate and
+//! ranking per estimator, and every few steps each robot's own values. It runs on the
+//! recording thread when only a recording watches, on the run's thread for the live view.
 
 use swarmrank_agent::estimate::Estimate;
 use swarmrank_agent::machine::EstimatorKind;
-use swarmrank_record::{
-    EventFrame, EventLevel, MetricsFrame, RobotPose, StepFrame, VisitFrame, estimator_frame_after,
-};
-use swarmrank_sim_world::faults::{FaultAction, FaultEvent};
+use swarmrank_record::{StepFrame, estimator_frame_after};
 
-use crate::run::SeriesPoint;
+use super::snapshot::StepSnapshot;
 use crate::run::evaluation::collective;
-use crate::run::swarm::ClosedStep;
 
 /// How often the frames carry every robot's own estimates (the collective and the ranking
 /// are in every frame). Each robot's estimates are most of a frame's bytes.
@@ -30,15 +28,9 @@ impl Default for FrameCadence {
 pub struct FrameBuilder {
     nodes: usize,
     cadence: FrameCadence,
-    robots: Vec<RobotPose>,
-    visits: Vec<VisitFrame>,
     /// Per estimator, the ranking of the last frame: the next frame's hint (see
     /// [`swarmrank_record::order_by_mean_hinted`]).
     rankings: [Vec<u32>; 3],
-}
-
-fn id(i: usize) -> u32 {
-    u32::try_from(i).unwrap_or(u32::MAX)
 }
 
 impl FrameBuilder {
@@ -46,93 +38,36 @@ impl FrameBuilder {
         FrameBuilder {
             nodes,
             cadence,
-            robots: Vec::new(),
-            visits: Vec::new(),
             rankings: Default::default(),
         }
     }
 
-    pub fn position(&mut self, agent: usize, x: f64, y: f64, target: usize) {
-        self.robots.push(RobotPose {
-            robot: id(agent),
-            x,
-            y,
-            target: id(target),
-            alive: true,
-        });
-    }
-
-    pub fn visit(&mut self, agent: usize, node: usize, value: f64, truth: f64) {
-        self.visits.push(VisitFrame {
-            robot: id(agent),
-            node: id(node),
-            value,
-            truth,
-        });
-    }
-
-    /// The frame of the step that closed; positions and visits since the last one go into it.
-    pub fn close(&mut self, c: &ClosedStep<'_>) -> StepFrame {
-        let mut robots = std::mem::take(&mut self.robots);
-        for r in &mut robots {
-            r.alive = c.alive.get(r.robot as usize).copied().unwrap_or(false);
-        }
+    /// The frame of a closed step, from its snapshot. Frames must be built in step order
+    /// (each ranking starts from the last one's order; the result does not depend on it).
+    pub fn build(&mut self, s: &StepSnapshot) -> StepFrame {
         let every = self.cadence.robot_estimates_every;
-        let with_robots = every > 0 && c.step.is_multiple_of(every);
+        let with_robots = every > 0 && s.step.is_multiple_of(every);
         let estimates = EstimatorKind::ALL
             .iter()
             .enumerate()
             .map(|(k, kind)| {
-                let views: Vec<&[Estimate]> = c.agents.iter().map(|(_, e)| e[k]).collect();
+                let views: Vec<&[Estimate]> =
+                    (0..s.agents.len()).map(|a| s.estimates_of(a, k)).collect();
                 let coll = collective(&views, self.nodes);
-                let own: Vec<(u32, &[Estimate])> =
-                    c.agents.iter().map(|(a, e)| (id(*a), e[k])).collect();
+                let own: Vec<(u32, &[Estimate])> = s.agents.iter().copied().zip(views).collect();
                 let robots = with_robots.then_some(own.as_slice());
                 let frame = estimator_frame_after(kind.as_str(), &coll, robots, &self.rankings[k]);
                 self.rankings[k].clone_from(&frame.ranking);
                 frame
             })
             .collect();
-        let mut events: Vec<EventFrame> = c.faults.iter().map(fault_event).collect();
-        events.extend(c.notes.iter().map(|n| EventFrame {
-            level: EventLevel::Error,
-            source: "process".into(),
-            text: n.clone(),
-        }));
         StepFrame {
-            step: c.step,
-            robots,
-            visits: std::mem::take(&mut self.visits),
+            step: s.step,
+            robots: s.robots.clone(),
+            visits: s.visits.clone(),
             estimates,
-            metrics: c.series.iter().map(metrics_frame).collect(),
-            events,
+            metrics: s.metrics.clone(),
+            events: s.events.clone(),
         }
-    }
-}
-
-fn fault_event(e: &FaultEvent) -> EventFrame {
-    let level = match e.action {
-        FaultAction::Restart { .. }
-        | FaultAction::Resume { .. }
-        | FaultAction::PartitionHeal { .. }
-        | FaultAction::SensorClear { .. } => EventLevel::Info,
-        _ => EventLevel::Warning,
-    };
-    EventFrame {
-        level,
-        source: "fault".into(),
-        text: e.action.to_string(),
-    }
-}
-
-fn metrics_frame(p: &SeriesPoint) -> MetricsFrame {
-    MetricsFrame {
-        estimator: p.estimator.to_string(),
-        max_std: p.max_std,
-        unknown_entries: p.unknown_entries as u64,
-        mse_sum: p.mse_sum,
-        spearman: p.spearman,
-        kendall: p.kendall,
-        topk_precision: p.topk_precision,
     }
 }

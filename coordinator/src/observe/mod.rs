@@ -4,12 +4,15 @@
 //!
 //! One builder serves both runtimes: it listens on the [`crate::run::TraceSink`] that both
 //! already feed (positions, visits and [`crate::run::swarm::ClosedStep`]), so a recording of
-//! `run` and of `launch --lockstep` hold the same frames.
+//! `run` and of `launch --lockstep` hold the same frames. The run's thread only copies each
+//! closed step ([`snapshot`]); a recording builds and writes its frames on its own thread
+//! ([`mcap_observer`]).
 
 pub mod frame_builder;
 pub mod mcap_observer;
 pub mod observed_trace;
 pub mod scene;
+pub mod snapshot;
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -23,8 +26,10 @@ pub use frame_builder::{FrameBuilder, FrameCadence};
 pub use mcap_observer::McapObserver;
 pub use observed_trace::ObservedTrace;
 pub use scene::scene_of;
+pub use snapshot::{StepCopy, StepSnapshot};
 
-/// Something that watches a run: given the scene first, then every closed step, then run.json.
+/// Something that watches a run on the run's own thread: given the scene first, then every
+/// closed step's frame, then run.json.
 pub trait RunObserver {
     fn scene(&mut self, scene: &Scene) -> Result<()>;
     fn step(&mut self, frame: &Arc<StepFrame>) -> Result<()>;
@@ -32,10 +37,18 @@ pub trait RunObserver {
     fn finish(&mut self, report: &serde_json::Value) -> Result<()>;
 }
 
-/// The observers of one run (possibly none: then no frame is built).
+/// The observers of one run (possibly none: then nothing is copied or built): those that
+/// need the frame on the run's thread (the live view, which holds the run at its playback
+/// gate), and the recording, which builds the frames on its own thread when nothing else
+/// needs them.
 #[derive(Default)]
 pub struct Observers {
     list: Vec<Box<dyn RunObserver>>,
+    recorder: Option<McapObserver>,
+    /// The run's frame builder, for `list`.
+    builder: Option<FrameBuilder>,
+    /// A snapshot to fill when the recorder does not take it (frames built here).
+    spare: Box<StepSnapshot>,
 }
 
 impl Observers {
@@ -44,18 +57,49 @@ impl Observers {
     }
 
     pub fn is_empty(&self) -> bool {
-        self.list.is_empty()
+        self.list.is_empty() && self.recorder.is_none()
     }
 
     pub fn scene(&mut self, scene: &Scene) -> Result<()> {
+        if let Some(r) = &mut self.recorder {
+            r.scene(scene)?;
+        }
         self.list.iter_mut().try_for_each(|o| o.scene(scene))
     }
 
-    pub fn step(&mut self, frame: &Arc<StepFrame>) -> Result<()> {
-        self.list.iter_mut().try_for_each(|o| o.step(frame))
+    /// A snapshot for [`Self::step`] to fill.
+    pub fn spare(&mut self) -> Box<StepSnapshot> {
+        match &mut self.recorder {
+            Some(r) if self.list.is_empty() => r.spare(),
+            _ => std::mem::take(&mut self.spare),
+        }
+    }
+
+    /// A closed step: to the recorder as it is when only the recorder watches, otherwise
+    /// built into a frame here for every observer.
+    pub fn step(&mut self, s: Box<StepSnapshot>) -> Result<()> {
+        if self.list.is_empty() {
+            return match &mut self.recorder {
+                Some(r) => r.snapshot(s),
+                None => Ok(()),
+            };
+        }
+        let builder = self
+            .builder
+            .as_mut()
+            .context("observers without a frame builder")?;
+        let frame = Arc::new(builder.build(&s));
+        self.spare = s;
+        if let Some(r) = &mut self.recorder {
+            r.frame(&frame)?;
+        }
+        self.list.iter_mut().try_for_each(|o| o.step(&frame))
     }
 
     pub fn finish(&mut self, report: &serde_json::Value) -> Result<()> {
+        if let Some(r) = &mut self.recorder {
+            r.finish(report)?;
+        }
         self.list.iter_mut().try_for_each(|o| o.finish(report))
     }
 }
@@ -95,28 +139,22 @@ impl WatchOptions {
     }
 
     /// The observers of a run, each given the scene, with the frame builder they need; a
-    /// recording's writer at `writer` priority.
-    pub fn start(
-        &self,
-        run: &ResolvedRun,
-        writer: WriterPriority,
-    ) -> Result<(Observers, FrameBuilder)> {
+    /// recording's thread at `writer` priority.
+    pub fn start(&self, run: &ResolvedRun, writer: WriterPriority) -> Result<Observers> {
+        let builder = || FrameBuilder::new(run.bundle.graph.node_count(), self.cadence);
         let mut observers = Observers::default();
         if let Some(path) = &self.mcap {
-            observers.push(Box::new(McapObserver::create(
-                path,
-                writer,
-                self.compression,
-            )?));
+            let rec = McapObserver::create(path, writer, self.compression, builder())?;
+            observers.recorder = Some(rec);
         }
         if let Some(hub) = &self.view {
             observers.push(Box::new(crate::view::ViewObserver::new(Arc::clone(hub))));
+            observers.builder = Some(builder());
         }
         if !observers.is_empty() {
             observers.scene(&scene_of(run))?;
         }
-        let builder = FrameBuilder::new(run.bundle.graph.node_count(), self.cadence);
-        Ok((observers, builder))
+        Ok(observers)
     }
 }
 

@@ -1,28 +1,24 @@
-//! A [`TraceSink`] that feeds the CSV trace as before and, beside it, builds frames for the
-//! observers.
+//! A [`TraceSink`] that feeds the CSV trace as before and, beside it, copies each closed
+//! step for the observers.
 
 use anyhow::Result;
 use swarmrank_sim_world::world::Measurement;
 
-use super::{FrameBuilder, Observers};
+use super::{Observers, StepCopy};
 use crate::run::TraceSink;
 use crate::run::swarm::ClosedStep;
 
 pub struct ObservedTrace<'a> {
     inner: &'a mut dyn TraceSink,
-    builder: FrameBuilder,
+    copy: StepCopy,
     observers: &'a mut Observers,
 }
 
 impl<'a> ObservedTrace<'a> {
-    pub fn new(
-        inner: &'a mut dyn TraceSink,
-        builder: FrameBuilder,
-        observers: &'a mut Observers,
-    ) -> Self {
+    pub fn new(inner: &'a mut dyn TraceSink, observers: &'a mut Observers) -> Self {
         ObservedTrace {
             inner,
-            builder,
+            copy: StepCopy::default(),
             observers,
         }
     }
@@ -30,12 +26,12 @@ impl<'a> ObservedTrace<'a> {
 
 impl TraceSink for ObservedTrace<'_> {
     fn position(&mut self, step: u64, agent: usize, x: f64, y: f64, target: usize) -> Result<()> {
-        self.builder.position(agent, x, y, target);
+        self.copy.position(agent, x, y, target);
         self.inner.position(step, agent, x, y, target)
     }
 
     fn visit(&mut self, m: &Measurement, truth: f64, next: usize) -> Result<()> {
-        self.builder.visit(m.agent, m.node, m.value, truth);
+        self.copy.visit(m.agent, m.node, m.value, truth);
         self.inner.visit(m, truth, next)
     }
 
@@ -48,7 +44,8 @@ impl TraceSink for ObservedTrace<'_> {
         if self.observers.is_empty() {
             return Ok(());
         }
-        let frame = std::sync::Arc::new(self.builder.close(closed));
-        self.observers.step(&frame)
+        let mut snapshot = self.observers.spare();
+        self.copy.close(closed, &mut snapshot);
+        self.observers.step(snapshot)
     }
 }
