@@ -4,7 +4,8 @@
 //! [`WriterPriority`]); the run's own thread only copies the step.
 //!
 //! The queue is bounded: when the thread falls [`QUEUE_FRAMES`] steps behind, the run waits
-//! (a recording never drops a frame). Used snapshots come back through a second channel to
+//! (a recording never drops a frame). A snapshot of 8 agents on a 40-node map is about 23 kB
+//! (8 × 3 tables × 40 estimates of 24 bytes), so a full queue holds about 24 MB. Used snapshots come back through a second channel to
 //! be filled again. With the live view watching too, the frame is built on the run's thread
 //! (the view needs it there) and the thread is given the frame instead.
 
