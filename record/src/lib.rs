@@ -14,6 +14,7 @@ pub mod error;
 pub mod foxglove_live;
 pub mod foxglove_scene;
 pub mod frame;
+pub mod mcap_file;
 pub mod mcap_reader;
 pub mod mcap_thread;
 pub mod mcap_writer;
@@ -31,8 +32,9 @@ pub use frame::{
     EstimatorFrame, EventFrame, EventLevel, FRAME_FORMAT, MapImage, MetricsFrame, NodeValues,
     RobotPose, RobotValues, Scene, SceneNode, StepFrame, ValueUnit, VisitFrame,
 };
+pub use mcap_file::McapFile;
 pub use mcap_reader::{Recording, parse_recording, read_recording};
-pub use mcap_thread::{QUEUE_FRAMES, RecorderThread, ThreadedRecorder, WriterPriority};
+pub use mcap_thread::{FrameWriter, QUEUE_FRAMES, ThreadedRecorder, WriterPriority};
 pub use mcap_writer::{McapRecorder, RecordStats, Recorder};
 pub use scene::{SceneParams, scene_of_map};
 pub use sink::{McapSink, MessageMeta, MessageSink};

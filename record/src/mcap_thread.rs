@@ -1,7 +1,9 @@
-//! The MCAP recorder on a writer thread of its own, at low CPU priority, written beside its
-//! final name (`FILE.partial`) and renamed into place when finished, so a run that dies
-//! leaves no truncated file that looks whole. `swarmrank run|launch --mcap` and the rover
-//! bridge both record through it.
+//! A frame writer on a thread of its own ([`ThreadedRecorder`]), at low CPU priority: an
+//! [`McapFile`] (`FILE.partial` until finished) for the rover bridge, or a [`Recorder`] whose
+//! sink is the live Foxglove server (`swarmrank run|launch --foxglove`, which drop frames
+//! with [`ThreadedRecorder::try_step`] rather than wait). `swarmrank run|launch --mcap` have
+//! a recording thread of their own that also builds the frames (the coordinator's `observe`
+//! module), at the [`WriterPriority`] chosen here.
 //!
 //! Why a thread, and why a low priority ([`WriterPriority::Low`]): encoding and compressing
 //! a step costs about as much CPU as the step itself in process. `launch --lockstep` keeps
@@ -14,8 +16,6 @@
 //! recording never drops a frame), and [`ThreadedRecorder::try_step`] refuses the frame (for
 //! a robot's control loop, which must not wait for its film).
 
-use std::fs::File;
-use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
@@ -24,7 +24,8 @@ use std::thread::JoinHandle;
 use crate::compression::ChunkCompression;
 use crate::error::RecordError;
 use crate::frame::{Scene, StepFrame};
-use crate::mcap_writer::{McapRecorder, RecordStats, Recorder};
+use crate::mcap_file::McapFile;
+use crate::mcap_writer::{RecordStats, Recorder};
 use crate::sink::MessageSink;
 
 /// Frames queued for the writer at most by default: enough to ride out a burst of busy
@@ -50,39 +51,111 @@ enum Job {
     Finish(Option<Box<serde_json::Value>>),
 }
 
-type Writer<O> = JoinHandle<Result<(RecordStats, O), RecordError>>;
+type Writer = JoinHandle<Result<RecordStats, RecordError>>;
 
-/// A [`Recorder`] on a thread of its own, fed through a bounded queue: what a file recording
-/// ([`ThreadedRecorder`]) and a live Foxglove server (`crate::foxglove_live`) share.
-pub struct RecorderThread<O> {
-    jobs: Option<SyncSender<Job>>,
-    writer: Option<Writer<O>>,
+/// What a writer thread writes frames into: a recording file ([`McapFile`]), or a
+/// [`Recorder`] over another sink (the live Foxglove server).
+pub trait FrameWriter: Send + 'static {
+    fn scene(&mut self, scene: &Scene) -> Result<(), RecordError>;
+    fn step(&mut self, frame: &StepFrame) -> Result<(), RecordError>;
+    /// Writes `report` after the last frame and ends the output.
+    fn finish(self, report: Option<&serde_json::Value>) -> Result<RecordStats, RecordError>;
+    /// Ends the output of a run that did not finish (a file stays `.partial`).
+    fn abandon(self) -> Result<RecordStats, RecordError>;
 }
 
-impl<O: Send + 'static> RecorderThread<O> {
-    /// Starts `recorder` on a thread named `name` with a queue of `queue` frames.
-    pub fn spawn<S>(
-        recorder: Recorder<S>,
+impl FrameWriter for McapFile {
+    fn scene(&mut self, scene: &Scene) -> Result<(), RecordError> {
+        McapFile::scene(self, scene)
+    }
+    fn step(&mut self, frame: &StepFrame) -> Result<(), RecordError> {
+        McapFile::step(self, frame)
+    }
+    fn finish(self, report: Option<&serde_json::Value>) -> Result<RecordStats, RecordError> {
+        McapFile::finish(self, report)
+    }
+    fn abandon(self) -> Result<RecordStats, RecordError> {
+        McapFile::abandon(self)
+    }
+}
+
+impl<S: MessageSink + Send + 'static> FrameWriter for Recorder<S> {
+    fn scene(&mut self, scene: &Scene) -> Result<(), RecordError> {
+        Recorder::scene(self, scene)
+    }
+    fn step(&mut self, frame: &StepFrame) -> Result<(), RecordError> {
+        Recorder::step(self, frame)
+    }
+    fn finish(self, report: Option<&serde_json::Value>) -> Result<RecordStats, RecordError> {
+        self.finish_into(report).map(|(stats, _)| stats)
+    }
+    fn abandon(self) -> Result<RecordStats, RecordError> {
+        self.finish_into(None).map(|(stats, _)| stats)
+    }
+}
+
+/// A [`FrameWriter`] on a thread of its own, fed through a bounded queue.
+pub struct ThreadedRecorder {
+    /// The file, for a recording ([`Self::create`]).
+    path: Option<PathBuf>,
+    jobs: Option<SyncSender<Job>>,
+    writer: Option<Writer>,
+}
+
+impl ThreadedRecorder {
+    /// Starts `path` (as `path.partial` until finished) with a queue of `queue` frames,
+    /// LZ4-compressed.
+    pub fn create(
+        path: &Path,
+        queue: usize,
+        priority: WriterPriority,
+    ) -> Result<ThreadedRecorder, RecordError> {
+        ThreadedRecorder::create_with(path, queue, priority, ChunkCompression::default())
+    }
+
+    /// [`Self::create`] with chunks compressed with `compression`.
+    pub fn create_with(
+        path: &Path,
+        queue: usize,
+        priority: WriterPriority,
+        compression: ChunkCompression,
+    ) -> Result<ThreadedRecorder, RecordError> {
+        let file = McapFile::create(path, compression)?;
+        let mut rec =
+            ThreadedRecorder::spawn(file, "mcap-writer", queue, priority).map_err(|source| {
+                RecordError::Io {
+                    path: path.to_path_buf(),
+                    source,
+                }
+            })?;
+        rec.path = Some(path.to_path_buf());
+        Ok(rec)
+    }
+
+    /// Starts `writer` on a thread named `name` with a queue of `queue` frames.
+    pub fn spawn<F: FrameWriter>(
+        writer: F,
         name: &str,
         queue: usize,
         priority: WriterPriority,
-    ) -> std::io::Result<RecorderThread<O>>
-    where
-        S: MessageSink<Output = O> + Send + 'static,
-    {
+    ) -> std::io::Result<ThreadedRecorder> {
         let (tx, rx) = sync_channel(queue.max(1));
         let writer = std::thread::Builder::new()
             .name(name.into())
             .spawn(move || {
-                if priority == WriterPriority::Low {
-                    lower_priority();
-                }
-                write_all(recorder, rx)
+                priority.apply();
+                write_all(writer, rx)
             })?;
-        Ok(RecorderThread {
+        Ok(ThreadedRecorder {
+            path: None,
             jobs: Some(tx),
             writer: Some(writer),
         })
+    }
+
+    /// The recording's file (none for a writer that is not a file).
+    pub fn path(&self) -> Option<&Path> {
+        self.path.as_deref()
     }
 
     /// The scene; must come first.
@@ -107,11 +180,11 @@ impl<O: Send + 'static> RecorderThread<O> {
         }
     }
 
-    /// Writes `report` after the last frame and ends the output; what it gave back.
+    /// Writes `report` after the last frame, closes the file and moves it to its name.
     pub fn finish(
         mut self,
         report: Option<&serde_json::Value>,
-    ) -> Result<(RecordStats, O), RecordError> {
+    ) -> Result<RecordStats, RecordError> {
         self.send(Job::Finish(report.map(|r| Box::new(r.clone()))))?;
         self.jobs = None;
         self.join()
@@ -131,14 +204,14 @@ impl<O: Send + 'static> RecorderThread<O> {
         }
     }
 
-    fn join(&mut self) -> Result<(RecordStats, O), RecordError> {
+    fn join(&mut self) -> Result<RecordStats, RecordError> {
         let handle = self.writer.take().ok_or(RecordError::Finished)?;
         handle.join().map_err(|_| RecordError::WriterPanicked)?
     }
 }
 
-impl<O> Drop for RecorderThread<O> {
-    /// Not finished (the run failed): the writer ends its output as it is and stops.
+impl Drop for ThreadedRecorder {
+    /// Not finished (the run failed): the writer closes the `.partial` file and ends.
     fn drop(&mut self) {
         self.jobs = None;
         if let Some(h) = self.writer.take() {
@@ -147,102 +220,30 @@ impl<O> Drop for RecorderThread<O> {
     }
 }
 
-/// A file recording on its own thread (module docs).
-pub struct ThreadedRecorder {
-    path: PathBuf,
-    partial: PathBuf,
-    thread: RecorderThread<BufWriter<File>>,
-}
-
-impl ThreadedRecorder {
-    /// Starts `path` (as `path.partial` until finished) with a queue of `queue` frames,
-    /// LZ4-compressed.
-    pub fn create(
-        path: &Path,
-        queue: usize,
-        priority: WriterPriority,
-    ) -> Result<ThreadedRecorder, RecordError> {
-        ThreadedRecorder::create_with(path, queue, priority, ChunkCompression::default())
-    }
-
-    /// [`Self::create`] with chunks compressed with `compression`.
-    pub fn create_with(
-        path: &Path,
-        queue: usize,
-        priority: WriterPriority,
-        compression: ChunkCompression,
-    ) -> Result<ThreadedRecorder, RecordError> {
-        let mut partial = path.as_os_str().to_owned();
-        partial.push(".partial");
-        let partial = PathBuf::from(partial);
-        let recorder = McapRecorder::create_with(&partial, compression)?;
-        let thread =
-            RecorderThread::spawn(recorder, "mcap-writer", queue, priority).map_err(|source| {
-                RecordError::Io {
-                    path: partial.clone(),
-                    source,
-                }
-            })?;
-        Ok(ThreadedRecorder {
-            path: path.to_path_buf(),
-            partial,
-            thread,
-        })
-    }
-
-    pub fn path(&self) -> &Path {
-        &self.path
-    }
-
-    /// The scene; must come first.
-    pub fn scene(&mut self, scene: &Scene) -> Result<(), RecordError> {
-        self.thread.scene(scene)
-    }
-
-    /// Queues a frame, waiting while the queue is full.
-    pub fn step(&mut self, frame: Arc<StepFrame>) -> Result<(), RecordError> {
-        self.thread.step(frame)
-    }
-
-    /// Queues a frame unless the queue is full; whether it was queued.
-    pub fn try_step(&mut self, frame: Arc<StepFrame>) -> Result<bool, RecordError> {
-        self.thread.try_step(frame)
-    }
-
-    /// Writes `report` after the last frame, closes the file and moves it to its name.
-    /// (Dropped unfinished, the file is closed whole but stays `.partial`.)
-    pub fn finish(self, report: Option<&serde_json::Value>) -> Result<RecordStats, RecordError> {
-        let (stats, _) = self.thread.finish(report)?;
-        std::fs::rename(&self.partial, &self.path).map_err(|source| RecordError::Io {
-            path: self.path.clone(),
-            source,
-        })?;
-        Ok(stats)
-    }
-}
-
-fn write_all<S: MessageSink>(
-    mut rec: Recorder<S>,
-    rx: Receiver<Job>,
-) -> Result<(RecordStats, S::Output), RecordError> {
+fn write_all<F: FrameWriter>(mut out: F, rx: Receiver<Job>) -> Result<RecordStats, RecordError> {
     while let Ok(job) = rx.recv() {
         match job {
-            Job::Scene(s) => rec.scene(&s)?,
-            Job::Step(f) => rec.step(&f)?,
-            Job::Finish(report) => return rec.finish_into(report.as_deref()),
+            Job::Scene(s) => out.scene(&s)?,
+            Job::Step(f) => out.step(&f)?,
+            Job::Finish(report) => return out.finish(report.as_deref()),
         }
     }
-    // Dropped without a finish: the output is ended as it is (a file stays `.partial`).
-    rec.finish_into(None)
+    // Dropped without a finish: a file is closed whole but stays `.partial`.
+    out.abandon()
 }
 
-/// Best effort: a writer at normal priority is slower for the run, never wrong.
-fn lower_priority() {
-    #[cfg(target_os = "linux")]
-    // SAFETY: setpriority takes no pointers; on Linux, `who` = 0 with PRIO_PROCESS is the
-    // calling thread only (nice values are per thread).
-    unsafe {
-        libc::setpriority(libc::PRIO_PROCESS, 0, WRITER_NICE);
+impl WriterPriority {
+    /// Gives the calling thread this priority. Best effort: a writer at normal priority is
+    /// slower for the run, never wrong.
+    pub fn apply(self) {
+        #[cfg(target_os = "linux")]
+        if self == WriterPriority::Low {
+            // SAFETY: setpriority takes no pointers; on Linux, `who` = 0 with PRIO_PROCESS is
+            // the calling thread only (nice values are per thread).
+            unsafe {
+                libc::setpriority(libc::PRIO_PROCESS, 0, WRITER_NICE);
+            }
+        }
     }
 }
 

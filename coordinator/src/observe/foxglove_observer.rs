@@ -6,7 +6,7 @@
 use std::sync::Arc;
 
 use anyhow::{Context, Result, anyhow};
-use swarmrank_record::{LiveServer, Recorder, RecorderThread, Scene, StepFrame, WriterPriority};
+use swarmrank_record::{LiveServer, Recorder, Scene, StepFrame, ThreadedRecorder, WriterPriority};
 
 use super::RunObserver;
 
@@ -15,7 +15,7 @@ const QUEUE_FRAMES: usize = 256;
 
 pub struct FoxgloveObserver {
     /// `None` once finished.
-    thread: Option<RecorderThread<()>>,
+    thread: Option<ThreadedRecorder>,
     /// Kept so the server outlives the run's frames.
     _server: Arc<LiveServer>,
     /// Frames left out because the queue was full.
@@ -26,7 +26,7 @@ impl FoxgloveObserver {
     /// Feeds `server` from a thread at `priority` (as a recording's writer).
     pub fn new(server: &Arc<LiveServer>, priority: WriterPriority) -> Result<FoxgloveObserver> {
         let recorder = Recorder::to_sink(server.sink());
-        let thread = RecorderThread::spawn(recorder, "foxglove-live", QUEUE_FRAMES, priority)
+        let thread = ThreadedRecorder::spawn(recorder, "foxglove-live", QUEUE_FRAMES, priority)
             .context("starting the Foxglove server's writer thread")?;
         Ok(FoxgloveObserver {
             thread: Some(thread),
@@ -35,7 +35,7 @@ impl FoxgloveObserver {
         })
     }
 
-    fn thread(&mut self) -> Result<&mut RecorderThread<()>> {
+    fn thread(&mut self) -> Result<&mut ThreadedRecorder> {
         self.thread
             .as_mut()
             .ok_or_else(|| anyhow!("the Foxglove server's feed is already finished"))
