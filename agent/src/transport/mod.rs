@@ -15,10 +15,12 @@
 //!   swarm key ([`auth`]: HMAC-SHA256, replay marks; pure and always built).
 //!
 //! [`frames`] defines what the world, the agents and the coordinator say to each other,
+//! [`contact`] how a world contacts one agent process (hello, re-sent visits, restarts),
 //! [`spec`] what a spawned process is told at start-up, and [`shell`] the agent process's loop:
 //! a thin shell that feeds frames to the sans-IO [`crate::machine::Agent`].
 
 pub mod auth;
+pub mod contact;
 pub mod frames;
 pub mod memory;
 pub mod shell;
