@@ -53,8 +53,9 @@ pub use io::{
     AgentInput, AppliedFault, Control, CoreConfig, CoreCounters, DEFAULT_SETTLE_MAX_STEPS,
     EventOutcome, Output, Reply, ReplyFate, SettleReport, SettledAnswer, StepEvent,
 };
-use process::{Parked, Process};
+use process::Process;
 pub use relay::{Batch, Relay, batch_budget};
+use swarmrank_agent::transport::contact::VisitChannel;
 
 /// Where the core is within a step.
 #[derive(Debug, Clone, PartialEq)]
@@ -95,7 +96,8 @@ pub struct WorldCore {
     step: u64,
     phase: Phase,
     procs: Vec<Process>,
-    parked: Vec<Option<Parked>>,
+    /// Per agent: its arrival parked unanswered, if any, with its re-send schedule.
+    parked: Vec<VisitChannel>,
     relay: Relay,
     open: Option<OpenStep>,
     /// Agents restarted / resumed in the step being opened.
@@ -145,7 +147,7 @@ impl WorldCore {
             step: 0,
             phase: Phase::New,
             procs: vec![Process::Alive; agents],
-            parked: vec![None; agents],
+            parked: vec![process::parking(); agents],
             relay: Relay::new(comms, model, seed, agents),
             open: None,
             restarted: Vec::new(),

@@ -15,9 +15,12 @@
 //! stopped from outside can be overwritten in its full buffer); the agent host de-duplicates
 //! by step, so a re-send never records a measurement twice. A late reply for the parked
 //! arrival applies its target and its envelopes go onto the relay as sent at the step it is
-//! handled.
+//! handled. The unanswered visit, its re-send schedule and the matching of replies by step are
+//! the agent crate's [`VisitChannel`] (the rover bridge uses the same); parking the robot on
+//! its node is the core's (only a simulated world moves the robot).
 
-use swarmrank_agent::transport::frames::{ControlRequest, Visit};
+use swarmrank_agent::transport::contact::VisitChannel;
+use swarmrank_agent::transport::frames::ControlRequest;
 use swarmrank_agent::wire::Envelope;
 
 use super::io::{Reply, ReplyFate};
@@ -39,13 +42,10 @@ pub enum Process {
     Dead,
 }
 
-/// An arrival whose step closed without the agent's reply.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Parked {
-    pub step: u64,
-    pub visit: Visit,
-    /// Step at which it was last sent.
-    pub sent_at: u64,
+/// Agent `a`'s contact: its parked arrival (sent at its step, unanswered when the step closed),
+/// re-sent every [`RESEND_EVERY`] steps.
+pub(super) fn parking() -> VisitChannel {
+    VisitChannel::new(RESEND_EVERY)
 }
 
 impl WorldCore {
@@ -74,18 +74,15 @@ impl WorldCore {
             self.try_close();
             return ReplyFate::Taken;
         }
-        match self.parked[a] {
-            Some(p) if p.step == step => {
-                self.counters.late_replies_applied += 1;
-                self.parked[a] = None;
-                self.apply_next(a, reply.next);
-                let (positions, alive) = self.channel_view();
-                self.relay
-                    .post(self.world.now(), a, reply.out, &positions, &alive);
-                ReplyFate::Late
-            }
-            _ => ReplyFate::Ignored,
+        if self.parked[a].answer(step).is_none() {
+            return ReplyFate::Ignored;
         }
+        self.counters.late_replies_applied += 1;
+        self.apply_next(a, reply.next);
+        let (positions, alive) = self.channel_view();
+        self.relay
+            .post(self.world.now(), a, reply.out, &positions, &alive);
+        ReplyFate::Late
     }
 
     /// The agent's process died (reported from outside the plan): the robot stops as if
@@ -102,7 +99,7 @@ impl WorldCore {
 
     pub(super) fn mark_dead(&mut self, a: usize) {
         self.procs[a] = Process::Dead;
-        self.parked[a] = None;
+        self.parked[a].clear();
         let _ = self.world.apply(&FaultAction::Kill { agent: a });
         self.relay.forget_receiver(a);
     }
@@ -120,10 +117,12 @@ impl WorldCore {
     /// Sends every parked arrival that is due again (live, unpaused agents only).
     pub(super) fn resend_parked(&mut self, now_step: u64) {
         for a in 0..self.n {
-            let Some(p) = self.parked[a] else { continue };
-            if !matches!(self.procs[a], Process::Alive) || now_step < p.sent_at + RESEND_EVERY {
+            if !matches!(self.procs[a], Process::Alive) {
                 continue;
             }
+            let Some(p) = self.parked[a].due(now_step) else {
+                continue;
+            };
             self.out.push_back(Output::Agent(AgentInput {
                 agent: a,
                 step: p.step,
@@ -133,10 +132,6 @@ impl WorldCore {
                 census: false,
             }));
             self.counters.resends += 1;
-            self.parked[a] = Some(Parked {
-                sent_at: now_step,
-                ..p
-            });
         }
     }
 

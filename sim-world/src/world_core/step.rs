@@ -1,8 +1,9 @@
 //! One step's deliveries, movement and close (items 1–4 of the order in [`super`]).
 
+use swarmrank_agent::transport::contact::FirstVisit;
 use swarmrank_agent::transport::frames::{Visit, VisitRecord};
 
-use super::process::{Parked, Process};
+use super::process::Process;
 use super::{AgentInput, Batch, OpenStep, Output, Phase, StepEvent, WorldCore};
 use crate::world::Measurement;
 
@@ -34,18 +35,11 @@ impl WorldCore {
             }
         }
         for &a in &self.restarted {
-            if visits[a].is_none() {
-                let node = self.world.target(a) as u32;
-                let pose_var = self.world.pose_variance();
-                visits[a] = Some((
-                    Visit::Start {
-                        node,
-                        value: None,
-                        pose_var,
-                    },
-                    None,
-                ));
-            }
+            // The new incarnation's first visit: its arrival, else a start at its target.
+            let (arrival, measured) = visits[a].map_or((None, None), |(v, m)| (Some(v), m));
+            let node = self.world.target(a) as u32;
+            let first = FirstVisit::AsIs.visit(arrival, node, self.world.pose_variance());
+            visits[a] = Some((first, measured));
         }
         let mut batches: Vec<Batch> = batches;
         for &a in &self.resumed {
@@ -159,15 +153,12 @@ impl WorldCore {
                 Some(reply) => {
                     self.relay.post(step, a, reply.out, &positions, &alive);
                     self.apply_next(a, reply.next);
-                    self.parked[a] = None;
+                    self.parked[a].clear();
                 }
                 None if matches!(self.procs[a], Process::Alive) => {
                     missing.push(a);
-                    self.parked[a] = Some(Parked {
-                        step,
-                        visit,
-                        sent_at: step,
-                    });
+                    // Sent at its step, unanswered: parked.
+                    self.parked[a].sent(step, visit, step);
                 }
                 None => {}
             }

@@ -33,6 +33,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use swarmrank_agent::metrics::ConsensusParams;
+use swarmrank_agent::transport::contact::HelloGate;
 use swarmrank_agent::transport::frames::{
     Bytes, ProcessStats, StopReason, ToAgent, ToCoordinator, encode_frame,
 };
@@ -97,7 +98,8 @@ pub struct Stepper {
     links: WorldLinks,
     parent: u32,
     n: usize,
-    hello: Vec<bool>,
+    /// Per agent: whether its current process said hello (nothing is sent to it before).
+    hello: Vec<HelloGate>,
     control: Option<ControlWait>,
     records: VecDeque<Record>,
     pipeline: usize,
@@ -153,7 +155,7 @@ impl Stepper {
             links,
             parent,
             n,
-            hello: vec![false; n],
+            hello: vec![HelloGate::default(); n],
             control: None,
             records: VecDeque::new(),
             pipeline: pipeline_depth(),
@@ -232,11 +234,11 @@ impl Stepper {
             if self.stop.is_some() {
                 return Ok(false);
             }
-            if (0..self.n).all(|a| self.hello[a] || !self.core.exists(a)) {
+            if (0..self.n).all(|a| self.hello[a].is_open() || !self.core.exists(a)) {
                 return Ok(true);
             }
             let now = Instant::now();
-            let count = self.hello.iter().filter(|h| **h).count();
+            let count = self.hello.iter().filter(|h| h.is_open()).count();
             if count > said {
                 said = count;
                 deadline = now + HELLO_TIMEOUT;

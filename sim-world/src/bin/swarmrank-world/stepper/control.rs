@@ -47,7 +47,7 @@ fn after(d: Duration) -> u64 {
 impl Stepper {
     pub(super) fn ask<T: Transport>(&mut self, t: &mut T, control: Control) -> Result<()> {
         match control.request {
-            ControlRequest::Restart => self.hello[control.agent] = false,
+            ControlRequest::Restart => self.hello[control.agent].close(),
             // Every frame sent before a kill or a pause is handled (and its telemetry
             // recorded) first, as in process: the stopped incarnation's state is complete.
             // Only the record of the step being opened stays.
@@ -90,7 +90,7 @@ impl Stepper {
                 _ => {}
             }
         }
-        if ok && request == ControlRequest::Restart && !self.hello[control.agent] {
+        if ok && request == ControlRequest::Restart && !self.hello[control.agent].is_open() {
             self.control = Some(ControlWait::Hello {
                 control,
                 deadline: after(HELLO_TIMEOUT),
@@ -100,9 +100,10 @@ impl Stepper {
         self.finish_control(control, ok);
     }
 
-    /// An agent said hello: the restart waiting for it is done.
-    pub(super) fn on_hello(&mut self, agent: usize) {
-        self.hello[agent] = true;
+    /// An agent's process `pid` said hello: the restart waiting for it is done.
+    pub(super) fn on_hello(&mut self, agent: usize, pid: u32) {
+        // No pid is expected (the coordinator owns the processes): every hello opens.
+        self.hello[agent].on_hello(pid);
         if let Some(ControlWait::Hello { control, .. }) = self.control
             && control.agent == agent
         {
@@ -127,7 +128,7 @@ impl Stepper {
         self.control = None;
         let a = control.agent;
         if ok && control.request == ControlRequest::Kill {
-            self.hello[a] = false;
+            self.hello[a].close();
             self.late_telemetry[a] = None;
             self.unwoken[a] = 0;
         }

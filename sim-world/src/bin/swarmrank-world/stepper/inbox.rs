@@ -89,7 +89,7 @@ impl Stepper {
             return;
         }
         match frame {
-            FromAgent::Hello { .. } => self.on_hello(agent),
+            FromAgent::Hello { pid, .. } => self.on_hello(agent, pid),
             FromAgent::Final { stats, .. } => self.finals[agent] = Some(stats),
             FromAgent::FinalTelemetry { telemetry, .. } => {
                 self.final_telemetry[agent] = Some(telemetry.0.to_vec());
