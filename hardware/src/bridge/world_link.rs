@@ -17,10 +17,16 @@
 //!   visit is a `Start` again — the queued one if any, else `Start { last node, None }`.
 //! * Frames of other agents (a shared iceoryx2 prefix carries every rover's `up` link) are
 //!   ignored; frames that do not decode are dropped and counted.
+//!
+//! The hello gate, the outstanding visit with its re-send schedule, the matching of replies
+//! by step and the first-visit rule are the agent crate's [`AgentContact`] (the world core
+//! uses the same parts for its simulated robots); the queue of arrivals, the ticks and the
+//! goals are the bridge's.
 
 use std::collections::VecDeque;
 
 use swarmrank_agent::map::{NodeId, PatrolGraph};
+use swarmrank_agent::transport::contact::{AgentContact, FirstVisit, Hello};
 use swarmrank_agent::transport::frames::{
     FromAgent, ProcessStats, Telemetry, ToAgent, Visit, decode_frame, encode_frame,
 };
@@ -58,14 +64,12 @@ pub struct WorldLink {
     robot: u16,
     run_id: u64,
     nodes: Vec<(f64, f64)>,
-    /// Process id the supervisor started (Hellos of other pids are ignored), if known.
-    expected_pid: Option<u32>,
-    agent_pid: Option<u32>,
-    started: bool,
+    /// The agent process: its hello, its outstanding `Step` (re-sent every
+    /// [`WorldLink::RESEND_MS`]), whether its incarnation started.
+    contact: AgentContact,
     step: u64,
     last_tick: Option<u64>,
     queue: VecDeque<Visit>,
-    pending: Option<(u64, u64, Visit)>,
     target: Option<NodeId>,
     last_node: Option<NodeId>,
     initial_goal: bool,
@@ -85,13 +89,10 @@ impl WorldLink {
             robot,
             run_id,
             nodes: graph.nodes().iter().map(|n| (n.x, n.y)).collect(),
-            expected_pid: None,
-            agent_pid: None,
-            started: false,
+            contact: AgentContact::new(Self::RESEND_MS, FirstVisit::Start),
             step: 0,
             last_tick: None,
             queue: VecDeque::new(),
-            pending: None,
             target: None,
             last_node: None,
             initial_goal: false,
@@ -113,12 +114,12 @@ impl WorldLink {
 
     /// Whether the agent process has said hello and got its `Start`.
     pub fn agent_started(&self) -> bool {
-        self.agent_pid.is_some() && self.started
+        self.contact.greeted() && self.contact.started()
     }
 
     /// Visits not yet answered (queued or outstanding).
     pub fn backlog(&self) -> usize {
-        self.queue.len() + usize::from(self.pending.is_some())
+        self.queue.len() + usize::from(self.contact.awaiting())
     }
 
     /// The agent's latest telemetry (estimates, table unaries, counters), decoded.
@@ -141,7 +142,7 @@ impl WorldLink {
 
     /// The supervisor (re)started the agent as `pid`: only its Hello counts from now on.
     pub fn expect_agent(&mut self, pid: u32) {
-        self.expected_pid = Some(pid);
+        self.contact.expect(pid);
     }
 
     fn nearest_node(&self, x: f64, y: f64) -> Option<NodeId> {
@@ -215,31 +216,14 @@ impl WorldLink {
         match frame {
             FromAgent::Hello { agent, pid } if agent == self.robot => {
                 self.stats.hellos += 1;
-                if self.expected_pid.is_some_and(|p| p != pid) {
-                    self.stats.frames_dropped += 1;
-                    return;
-                }
-                if self.agent_pid != Some(pid) {
-                    if self.agent_pid.is_some() {
+                match self.contact.on_hello(pid) {
+                    Hello::Refused => self.stats.frames_dropped += 1,
+                    Hello::Repeat => {}
+                    Hello::First => self.new_incarnation(),
+                    Hello::NewIncarnation => {
                         self.stats.agent_restarts_seen += 1;
+                        self.new_incarnation();
                     }
-                    self.agent_pid = Some(pid);
-                    self.started = false;
-                    if let Some((_, _, visit)) = self.pending.take() {
-                        // The old process may have died before answering: ask the new one.
-                        self.queue.push_front(visit);
-                    }
-                    if self.queue.is_empty()
-                        && let Some(node) = self.last_node
-                    {
-                        self.queue.push_back(Visit::Start {
-                            node: node as u32,
-                            value: None,
-                            pose_var: 0.0,
-                        });
-                    }
-                    // Greet it at once, so it stops repeating its hello.
-                    self.last_tick = None;
                 }
             }
             FromAgent::Reply {
@@ -251,16 +235,14 @@ impl WorldLink {
             } if agent == self.robot => {
                 self.stats.replies += 1;
                 self.telemetry = Some((step, telemetry.to_vec()));
-                if self.pending.is_some_and(|(s, _, _)| s == step) {
-                    self.pending = None;
-                    if let Some(n) = next {
-                        let n = n as usize;
-                        if n < self.nodes.len() {
-                            self.target = Some(n);
-                            out.push(Output::Goal(n));
-                        } else {
-                            self.stats.frames_dropped += 1;
-                        }
+                let answered = self.contact.answer(step).is_some();
+                if answered && let Some(n) = next {
+                    let n = n as usize;
+                    if n < self.nodes.len() {
+                        self.target = Some(n);
+                        out.push(Output::Goal(n));
+                    } else {
+                        self.stats.frames_dropped += 1;
                     }
                 }
             }
@@ -281,6 +263,22 @@ impl WorldLink {
         }
     }
 
+    /// A first or new agent process: its first visit is a `Start` (the contact's rule) — the
+    /// one the old process left unanswered, else the queued one, else one at the last node.
+    fn new_incarnation(&mut self) {
+        if let Some(visit) = self.contact.take_unanswered() {
+            // The old process may have died before answering: ask the new one.
+            self.queue.push_front(visit);
+        }
+        if self.queue.is_empty()
+            && let Some(node) = self.last_node
+        {
+            self.queue.push_back(self.contact.idle_start(node as u32));
+        }
+        // Greet it at once, so it stops repeating its hello.
+        self.last_tick = None;
+    }
+
     fn send(&mut self, frame: &ToAgent<'_>, out: &mut Vec<Output>) {
         if encode_frame(self.run_id, frame, &mut self.buf).is_ok() {
             out.push(Output::Frame(self.buf.clone()));
@@ -290,41 +288,23 @@ impl WorldLink {
     /// Advances the clock to `step` (ticks since the start) at `now_ms`; sends what is due.
     pub fn poll(&mut self, step: u64, now_ms: u64, out: &mut Vec<Output>) {
         self.step = self.step.max(step);
-        if self.agent_pid.is_none() {
+        if !self.contact.greeted() {
             return;
         }
-        if let Some((s, sent, visit)) = self.pending
-            && now_ms.saturating_sub(sent) >= Self::RESEND_MS
-        {
+        if let Some(u) = self.contact.due(now_ms) {
             self.stats.steps_resent += 1;
-            self.pending = Some((s, now_ms, visit));
             let f = ToAgent::Step {
-                step: s,
-                visit: Some(visit),
+                step: u.step,
+                visit: Some(u.visit),
                 batch: Vec::new(),
             };
             self.send(&f, out);
         }
-        if self.pending.is_none()
-            && let Some(mut visit) = self.queue.pop_front()
+        if !self.contact.awaiting()
+            && let Some(visit) = self.queue.pop_front()
         {
-            if !self.started {
-                visit = match visit {
-                    Visit::Arrive {
-                        node,
-                        value,
-                        pose_var,
-                    } => Visit::Start {
-                        node,
-                        value: Some(value),
-                        pose_var,
-                    },
-                    start => start,
-                };
-                self.started = true;
-            }
             let step = self.step;
-            self.pending = Some((step, now_ms, visit));
+            let visit = self.contact.send(step, visit, now_ms);
             self.stats.steps_sent += 1;
             self.last_tick = Some(step);
             let f = ToAgent::Step {
@@ -556,5 +536,47 @@ mod tests {
             }]
         );
         assert!(!w.stop_frame().is_empty());
+    }
+
+    #[test]
+    fn a_step_left_unanswered_by_a_dead_agent_goes_to_its_successor_as_a_start() {
+        let g = embedded::load("lobby").unwrap().graph;
+        let mut w = WorldLink::new(&g, 2, RUN);
+        let mut out = Vec::new();
+        let hello = |pid| agent_frame(&FromAgent::Hello { agent: 2, pid });
+        w.on_agent_frame(&hello(10), &mut out);
+        w.on_observations(&arrival(4, Some(-50.0)), &mut out);
+        w.poll(1, 0, &mut out);
+        w.on_agent_frame(&reply(1, 6), &mut out);
+        w.on_observations(&arrival(6, Some(-40.0)), &mut out);
+        w.poll(2, 100, &mut out);
+        assert!(w.agent_started());
+        assert_eq!(w.backlog(), 1, "the arrival at 6 is outstanding");
+        // The agent dies unanswered; its successor greets: it gets that arrival as its start.
+        w.on_agent_frame(&hello(11), &mut out);
+        assert!(!w.agent_started());
+        assert_eq!(w.backlog(), 1, "queued again, not lost");
+        out.clear();
+        w.poll(3, 200, &mut out);
+        let start = Visit::Start {
+            node: 6,
+            value: Some(-40.0),
+            pose_var: 0.0,
+        };
+        assert_eq!(
+            frames(&out),
+            vec![ToAgent::Step {
+                step: 3,
+                visit: Some(start),
+                batch: vec![]
+            }]
+        );
+        // The old process's late reply for step 2 answers nothing.
+        out.clear();
+        w.on_agent_frame(&reply(2, 9), &mut out);
+        assert!(goals(&out).is_empty());
+        w.on_agent_frame(&reply(3, 1), &mut out);
+        assert_eq!(goals(&out), vec![1]);
+        assert_eq!((w.backlog(), w.stats().agent_restarts_seen), (0, 1));
     }
 }
