@@ -11,7 +11,7 @@
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use swarmrank_agent::transport::supervise::{
+use swarmrank_protocol::transport::supervise::{
     is_management_file, process_running as alive, running_children as children_of, shm_files,
 };
 
@@ -138,7 +138,7 @@ fn a_rover_in_fusion_mode_gbp_starts_its_agent_in_that_mode() {
         "no measurements"
     );
     procs.agents.extend(children_of(bridge_pid));
-    let spec = swarmrank_agent::transport::spec::LaunchSpec::read(
+    let spec = swarmrank_protocol::launch_spec::LaunchSpec::read(
         &root.path().join("swarmrank-state").join("launch-r0.spec"),
     )
     .unwrap();

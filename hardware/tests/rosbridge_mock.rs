@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 
 use swarmrank_agent::estimate::Estimate;
 use swarmrank_agent::map::embedded;
-use swarmrank_agent::transport::frames::{TelemetryRef, WireCounters};
+use swarmrank_protocol::frames::{TelemetryRef, WireCounters};
 use swarmrank_hardware::bridge::ros_out::{RosOut, RosOutSection, rank_order};
 use swarmrank_hardware::emulation::{MockRosbridge, MockRosbridgeConfig};
 use swarmrank_hardware::rosbridge::viz::SPHERE;

@@ -36,9 +36,9 @@ use rover_common::procs::agent_bin;
 use rover_common::swarm::{Swarm, per_node};
 use rover_common::{ROVERS, SWARM_KEY_HEX, VISITS_PER_NODE, checks};
 use swarmrank_agent::map::embedded;
-use swarmrank_agent::transport::supervise::shm_files;
-use swarmrank_agent::transport::zenoh::ZenohTls;
-use swarmrank_agent::transport::zenoh::certs::SwarmCa;
+use swarmrank_protocol::transport::supervise::shm_files;
+use swarmrank_protocol::transport::zenoh::ZenohTls;
+use swarmrank_protocol::transport::zenoh::certs::SwarmCa;
 use swarmrank_hardware::emulation::MockRosbridge;
 use swarmrank_sim_world::field::{RssiField, RssiFieldParams};
 

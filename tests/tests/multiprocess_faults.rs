@@ -7,7 +7,7 @@ mod multiprocess_support;
 
 use std::time::Duration;
 
-use swarmrank_agent::transport::supervise::is_management_file;
+use swarmrank_protocol::transport::supervise::is_management_file;
 
 /// SIGSTOP (Linux).
 const SIGSTOP: i32 = 19;

@@ -1,5 +1,5 @@
 //! The agent host: what every loop that drives an [`Agent`] for a world must do around it,
-//! written once. The agent process's shell (`transport/shell.rs`), the in-process runner and
+//! written once. The agent process (protocol crate, `agent_process`), the in-process runner and
 //! the rover drive this type; only how frames arrive differs.
 //!
 //! It owns three rules:
@@ -17,8 +17,29 @@ use super::Agent;
 use crate::estimate::Reading;
 use crate::journal::{Journal, JournalRecord};
 use crate::map::NodeId;
-use crate::transport::frames::Visit;
 use crate::wire::Envelope;
+use serde::{Deserialize, Serialize};
+
+/// What the robot found when it reached a node: the host's input from its world (the
+/// protocol carries it in `ToAgent::Step` as is).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum Visit {
+    /// Step 0: the robot stands on its start node; `value` is `None` when it was displaced
+    /// from the node's cell and measured nothing.
+    Start {
+        node: u32,
+        value: Option<f64>,
+        /// Per-axis variance (m²) of the robot's believed position (0: exact).
+        pose_var: f64,
+    },
+    /// The robot (believes it) reached its target `node` and measured `value`.
+    Arrive {
+        node: u32,
+        value: f64,
+        /// Per-axis variance (m²) of the robot's believed position (0: exact).
+        pose_var: f64,
+    },
+}
 
 /// Where a host appends its robot's measurements (the on-disk [`Journal`] in a process, a
 /// `Vec` in process memory, `()` for none).

@@ -14,5 +14,5 @@ pub mod params;
 pub use agent::{Agent, AgentCounters, EstimatorKind};
 pub use anti_entropy::{MAX_DIGEST_ROWS, RESEND_ENTRIES_PER_MESSAGE};
 pub use gbp_mode::{GBP_MESSAGES_PER_ANNOUNCEMENT, GBP_REFRESH_PER_ANNOUNCEMENT};
-pub use host::{AgentHost, MeasurementLog, SettleAnswer, VisitError};
+pub use host::{AgentHost, MeasurementLog, SettleAnswer, Visit, VisitError};
 pub use params::AgentParams;

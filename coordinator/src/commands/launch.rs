@@ -6,8 +6,8 @@ use std::path::PathBuf;
 use super::run::{SwarmFlags, WatchFlags, print_summary};
 use crate::exit::RunEnded;
 use crate::launch::{LaunchOptions, launch, problems};
-use swarmrank_agent::transport::spec::ClockMode;
-use swarmrank_agent::transport::supervise;
+use swarmrank_protocol::launch_spec::ClockMode;
+use swarmrank_protocol::transport::supervise;
 
 #[derive(clap::Args, Debug)]
 pub struct LaunchArgs {

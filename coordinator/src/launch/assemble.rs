@@ -7,9 +7,9 @@ use std::path::Path;
 use std::time::Instant;
 
 use anyhow::Result;
-use swarmrank_agent::transport::frames::{ProcessStats, Telemetry};
-use swarmrank_agent::transport::spec::ClockMode;
-use swarmrank_agent::transport::supervise;
+use swarmrank_protocol::frames::{ProcessStats, Telemetry};
+use swarmrank_protocol::launch_spec::ClockMode;
+use swarmrank_protocol::transport::supervise;
 
 use super::LaunchOutcome;
 use super::children::{Role, describe};

@@ -11,7 +11,7 @@ use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
-use swarmrank_agent::transport::supervise;
+use swarmrank_protocol::transport::supervise;
 
 /// Which process a child is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

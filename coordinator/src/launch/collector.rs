@@ -9,9 +9,9 @@
 use anyhow::Result;
 use swarmrank_agent::estimate::GbpParams;
 use swarmrank_agent::machine::{AgentCounters, EstimatorKind};
-use swarmrank_agent::metrics::SwarmView;
+use swarmrank_protocol::swarm_view::SwarmView;
 use swarmrank_agent::patrol::IdlenessMonitor;
-use swarmrank_agent::transport::frames::{StepRecord, Telemetry, WireChannelStats};
+use swarmrank_protocol::frames::{StepRecord, Telemetry, WireChannelStats};
 use swarmrank_sim_world::channel::ChannelStats;
 
 use crate::run::fusion_report::AfterSettle;

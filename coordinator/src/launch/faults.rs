@@ -9,12 +9,12 @@
 //!   replays its journal); it counts again from step T on;
 //! * pause / resume: SIGSTOP / SIGCONT.
 //!
-//! [`ToCoordinator::Control`]: swarmrank_agent::transport::frames::ToCoordinator::Control
+//! [`ToCoordinator::Control`]: swarmrank_protocol::frames::ToCoordinator::Control
 
 use std::path::Path;
 
 use serde::Serialize;
-use swarmrank_agent::transport::frames::{
+use swarmrank_protocol::frames::{
     AppliedFault as WorldApplied, ControlRequest, WorldSummary,
 };
 use swarmrank_sim_world::faults::{FaultAction, FaultPlan};

@@ -13,10 +13,10 @@ use std::sync::atomic::{AtomicU32, Ordering};
 
 use anyhow::Result;
 use serde::Serialize;
-use swarmrank_agent::transport::iox::{
+use swarmrank_protocol::transport::iox::{
     IoxEndpoint, cleanup_dead_nodes, make_config, with_errors_only,
 };
-use swarmrank_agent::transport::supervise::{
+use swarmrank_protocol::transport::supervise::{
     is_management_file, process_exists, remove_shm_files, shm_files,
 };
 

@@ -36,9 +36,9 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::Result;
-use swarmrank_agent::transport::iox::quiet_logs;
-use swarmrank_agent::transport::spec::ClockMode;
-use swarmrank_agent::transport::supervise as transport_supervise;
+use swarmrank_protocol::transport::iox::quiet_logs;
+use swarmrank_protocol::launch_spec::ClockMode;
+use swarmrank_protocol::transport::supervise as transport_supervise;
 
 use crate::config::RunConfig;
 use crate::exit::{Exit, RunEnded};

@@ -3,7 +3,7 @@
 //! Planned faults are the experiment, not problems; an agent that died or went silent on its
 //! own, a ledger that could not be checked or records that never arrived are.
 
-use swarmrank_agent::transport::spec::ClockMode;
+use swarmrank_protocol::launch_spec::ClockMode;
 
 use crate::exit::Exit;
 use crate::run::RunReport;

@@ -2,8 +2,8 @@
 
 use serde::Serialize;
 use swarmrank_agent::machine::AgentCounters;
-use swarmrank_agent::transport::frames::{ProcessStats, WorldSummary};
-use swarmrank_agent::transport::spec::ClockMode;
+use swarmrank_protocol::frames::{ProcessStats, WorldSummary};
+use swarmrank_protocol::launch_spec::ClockMode;
 
 use super::faults::ProcessFault;
 use super::janitor::CleanupReport;

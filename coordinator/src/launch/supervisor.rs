@@ -11,13 +11,13 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
-use swarmrank_agent::transport::frames::{
+use swarmrank_protocol::frames::{
     ControlRequest, FINAL_WAIT_PER_AGENT, ProcessStats, StopReason, Telemetry, ToCoordinator,
     ToWorld, WorldSummary, decode_frame, encode_frame,
 };
-use swarmrank_agent::transport::iox::IoxTransport;
-use swarmrank_agent::transport::table_chunks::TableAssembly;
-use swarmrank_agent::transport::{LinkId, Received, Transport, Wake, supervise};
+use swarmrank_protocol::transport::iox::IoxTransport;
+use swarmrank_protocol::table_chunks::TableAssembly;
+use swarmrank_protocol::transport::{LinkId, Received, Transport, Wake, supervise};
 
 use super::children::{Children, Role, describe};
 use super::collector::{Collector, Finish};

@@ -8,7 +8,7 @@
 use serde::Serialize;
 use swarmrank_agent::estimate::GbpParams;
 use swarmrank_agent::machine::Agent;
-use swarmrank_agent::transport::frames::Telemetry;
+use swarmrank_protocol::frames::Telemetry;
 
 /// One live agent's model at one step.
 #[derive(Debug, Clone, PartialEq)]

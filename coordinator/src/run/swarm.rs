@@ -16,7 +16,7 @@ use swarmrank_agent::estimate::Estimate;
 use swarmrank_agent::journal::JournalRecord;
 use swarmrank_agent::machine::{Agent, AgentCounters, AgentHost, EstimatorKind};
 use swarmrank_agent::patrol::IdlenessMonitor;
-use swarmrank_agent::transport::frames::{ControlRequest, Position, VisitRecord};
+use swarmrank_protocol::frames::{ControlRequest, Position, VisitRecord};
 use swarmrank_sim_world::faults::FaultEvent;
 use swarmrank_sim_world::world::{Measurement, World};
 use swarmrank_sim_world::world_core::{

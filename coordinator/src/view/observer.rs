@@ -3,7 +3,7 @@
 use std::sync::Arc;
 
 use anyhow::Result;
-use swarmrank_agent::transport::supervise;
+use swarmrank_protocol::transport::supervise;
 use swarmrank_record::{Scene, StepFrame};
 
 use super::hub::ViewHub;

@@ -2,7 +2,7 @@
 
 use std::sync::Arc;
 
-use swarmrank_agent::transport::supervise;
+use swarmrank_protocol::transport::supervise;
 use swarmrank_record::Recording;
 
 use super::hub::ViewHub;

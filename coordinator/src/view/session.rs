@@ -4,7 +4,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use anyhow::Result;
-use swarmrank_agent::transport::supervise;
+use swarmrank_protocol::transport::supervise;
 
 use super::{ViewHub, ViewServer};
 

@@ -21,7 +21,7 @@ use swarmrank_agent::machine::AgentParams;
 use swarmrank_agent::machine::params::DEFAULT_ANTI_ENTROPY_CAP;
 use swarmrank_agent::map::PatrolGraph;
 use swarmrank_agent::patrol::{PatrolKind, PatrolParams};
-use swarmrank_agent::transport::spec::{ClockMode, LaunchSpec, WorldSpec};
+use swarmrank_protocol::launch_spec::{ClockMode, LaunchSpec, WorldSpec};
 
 use super::config::{BridgeConfig, ConfigError};
 use super::swarm_config::run_id;

@@ -27,7 +27,7 @@ use std::sync::Arc;
 use swarmrank_agent::estimate::Estimate;
 use swarmrank_agent::machine::EstimatorKind;
 use swarmrank_agent::map::MapBundle;
-use swarmrank_agent::transport::frames::Telemetry;
+use swarmrank_protocol::frames::Telemetry;
 use swarmrank_record::{
     EventFrame, EventLevel, QUEUE_FRAMES, RecordError, RecordStats, RobotPose, Scene, SceneParams,
     StepFrame, ThreadedRecorder, ValueUnit, VisitFrame, WriterPriority, estimator_frame,
@@ -280,7 +280,7 @@ impl BridgeRecorder {
 mod tests {
     use super::*;
     use swarmrank_agent::map::embedded;
-    use swarmrank_agent::transport::frames::{TelemetryRef, WireCounters};
+    use swarmrank_protocol::frames::{TelemetryRef, WireCounters};
 
     fn blob(n: usize, known: usize) -> Vec<u8> {
         let mut gbp = vec![Estimate::Unknown; n];

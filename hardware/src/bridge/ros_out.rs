@@ -33,7 +33,7 @@ use serde_json::Value;
 use swarmrank_agent::estimate::Estimate;
 use swarmrank_agent::machine::EstimatorKind;
 use swarmrank_agent::map::PatrolGraph;
-use swarmrank_agent::transport::frames::Telemetry;
+use swarmrank_protocol::frames::Telemetry;
 
 use super::config::{ConfigError, invalid, topic_ok};
 use crate::rosbridge::msg::{RosDistro, RosTime};

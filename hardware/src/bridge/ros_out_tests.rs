@@ -5,7 +5,7 @@ use super::*;
 use crate::bridge::BridgeConfig;
 use swarmrank_agent::map::embedded;
 use swarmrank_agent::metrics::ranking::average_ranks;
-use swarmrank_agent::transport::frames::{TelemetryRef, WireCounters};
+use swarmrank_protocol::frames::{TelemetryRef, WireCounters};
 
 const STAMP: RosTime = RosTime {
     sec: 1_700_000_000,

@@ -21,7 +21,7 @@
 use std::collections::VecDeque;
 
 use swarmrank_agent::map::{NodeId, PatrolGraph};
-use swarmrank_agent::transport::frames::{
+use swarmrank_protocol::frames::{
     FromAgent, ProcessStats, Telemetry, ToAgent, Visit, decode_frame, encode_frame,
 };
 
@@ -358,7 +358,7 @@ impl WorldLink {
 mod tests {
     use super::*;
     use swarmrank_agent::map::embedded;
-    use swarmrank_agent::transport::frames::Bytes;
+    use swarmrank_protocol::frames::Bytes;
 
     const RUN: u64 = 77;
 

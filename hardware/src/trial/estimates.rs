@@ -13,7 +13,7 @@ use std::io::Write;
 use std::path::Path;
 
 use swarmrank_agent::estimate::Estimate;
-use swarmrank_agent::transport::frames::Telemetry;
+use swarmrank_protocol::frames::Telemetry;
 
 use super::error::TrialError;
 

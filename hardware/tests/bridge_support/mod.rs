@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 
 use serialport::SerialPort;
 use swarmrank_agent::map::embedded;
-use swarmrank_agent::transport::supervise::{process_running as alive, remove_shm_files};
+use swarmrank_protocol::transport::supervise::{process_running as alive, remove_shm_files};
 use swarmrank_hardware::emulation::{
     FakeXbee, FakeXbeeConfig, MockRosbridge, MockRosbridgeConfig, SharedPosition, pty_pair,
 };
@@ -29,7 +29,7 @@ pub fn agent_bin() -> PathBuf {
 }
 
 pub fn signal(pid: u32, sig: i32) {
-    swarmrank_agent::transport::supervise::signal(pid, sig);
+    swarmrank_protocol::transport::supervise::signal(pid, sig);
 }
 
 /// Complete lines of the rover's `measurements.csv`.

@@ -2,8 +2,8 @@
 
 use std::path::Path;
 
-use swarmrank_agent::transport::zenoh::ZenohTls;
-use swarmrank_agent::transport::zenoh::certs::{SwarmCa, Validity, tls_pair};
+use swarmrank_protocol::transport::zenoh::ZenohTls;
+use swarmrank_protocol::transport::zenoh::certs::{SwarmCa, Validity, tls_pair};
 
 use super::{KAPPA, ROVERS, SIGMA_DB};
 

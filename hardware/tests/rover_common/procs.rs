@@ -22,10 +22,10 @@ pub fn agent_bin() -> PathBuf {
 }
 
 /// A process that runs (not a zombie), and the running children of a process.
-pub use swarmrank_agent::transport::supervise::{
+pub use swarmrank_protocol::transport::supervise::{
     process_running as alive, running_children as children_of,
 };
 
 pub fn signal(pid: u32, sig: i32) {
-    swarmrank_agent::transport::supervise::signal(pid, sig);
+    swarmrank_protocol::transport::supervise::signal(pid, sig);
 }

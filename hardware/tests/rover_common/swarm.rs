@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use swarmrank_agent::transport::supervise::{is_management_file, remove_shm_files, shm_files};
+use swarmrank_protocol::transport::supervise::{is_management_file, remove_shm_files, shm_files};
 
 use super::emulated::EmulatedRover;
 use super::procs::{alive, bridge_bin, children_of, signal};

@@ -15,7 +15,7 @@
 //! A process fault that does not apply (a kill of a dead agent, a resume of one not paused)
 //! or that the driver could not carry out is recorded as not taking effect.
 
-use swarmrank_agent::transport::frames::ControlRequest;
+use swarmrank_protocol::frames::ControlRequest;
 
 use super::process::Process;
 use super::{Control, EventOutcome, Output, Phase, WorldCore};

@@ -3,7 +3,7 @@
 //! agents, process faults to carry out, closed steps).
 
 use serde::Serialize;
-use swarmrank_agent::transport::frames::{ControlRequest, Position, Visit, VisitRecord};
+use swarmrank_protocol::frames::{ControlRequest, Position, Visit, VisitRecord};
 use swarmrank_agent::wire::Envelope;
 
 use super::relay::Batch;

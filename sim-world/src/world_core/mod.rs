@@ -43,7 +43,7 @@ mod tests;
 use std::collections::VecDeque;
 
 use swarmrank_agent::map::NodeId;
-use swarmrank_agent::transport::frames::{Position, Visit};
+use swarmrank_protocol::frames::{Position, Visit};
 
 use crate::channel::CommsConfig;
 use crate::faults::{FaultAction, FaultPlan};

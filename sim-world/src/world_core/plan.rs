@@ -7,14 +7,14 @@
 //! encoded as a link frame ([`encode_frame`]: postcard behind the protocol version and
 //! run id), so every float arrives bit for bit and a plan of another run is refused.
 //!
-//! [`LaunchSpec`]: swarmrank_agent::transport::spec::LaunchSpec
+//! [`LaunchSpec`]: swarmrank_protocol::launch_spec::LaunchSpec
 
 use super::holders::SettleRule;
 use crate::channel::CommsConfig;
 use crate::faults::FaultPlan;
 use serde::{Deserialize, Serialize};
 use swarmrank_agent::metrics::ConsensusParams;
-use swarmrank_agent::transport::frames::{decode_frame, encode_frame};
+use swarmrank_protocol::frames::{decode_frame, encode_frame};
 
 /// The world's channel and its fault timeline.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

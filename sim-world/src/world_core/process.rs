@@ -17,7 +17,7 @@
 //! arrival applies its target and its envelopes go onto the relay as sent at the step it is
 //! handled.
 
-use swarmrank_agent::transport::frames::{ControlRequest, Visit};
+use swarmrank_protocol::frames::{ControlRequest, Visit};
 use swarmrank_agent::wire::Envelope;
 
 use super::io::{Reply, ReplyFate};

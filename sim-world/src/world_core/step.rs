@@ -1,6 +1,6 @@
 //! One step's deliveries, movement and close (items 1–4 of the order in [`super`]).
 
-use swarmrank_agent::transport::frames::{Visit, VisitRecord};
+use swarmrank_protocol::frames::{Visit, VisitRecord};
 
 use super::process::{Parked, Process};
 use super::{AgentInput, Batch, OpenStep, Output, Phase, StepEvent, WorldCore};

@@ -2,7 +2,7 @@
 //! marker envelope per visit) answered by hand, a fake clock.
 
 use swarmrank_agent::map::embedded;
-use swarmrank_agent::transport::frames::{ControlRequest, Visit};
+use swarmrank_protocol::frames::{ControlRequest, Visit};
 use swarmrank_agent::wire::{Envelope, Header, PROTOCOL_VERSION, Payload};
 
 use super::process::RESEND_EVERY;

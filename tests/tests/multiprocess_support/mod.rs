@@ -14,7 +14,7 @@ use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::{Duration, Instant};
 
-use swarmrank_agent::transport::supervise::{remove_shm_files, shm_files};
+use swarmrank_protocol::transport::supervise::{remove_shm_files, shm_files};
 
 /// The in-process reference: `swarmrank run` with `args` into a fresh directory (what a
 /// lockstep launch must reproduce byte for byte).
@@ -101,7 +101,7 @@ pub fn children_of(parent: u32) -> Vec<(u32, String)> {
 }
 
 pub fn kill(pid: u32, sig: i32) {
-    swarmrank_agent::transport::supervise::signal(pid, sig);
+    swarmrank_protocol::transport::supervise::signal(pid, sig);
 }
 
 pub const SIGINT: i32 = 2;

@@ -10,7 +10,7 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
-use swarmrank_agent::transport::supervise;
+use swarmrank_protocol::transport::supervise;
 use swarmrank_hardware::bridge::{BridgeConfig, RestartPolicy};
 
 /// How to start the agent.

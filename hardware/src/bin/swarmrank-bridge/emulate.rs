@@ -10,7 +10,7 @@ use std::time::Duration;
 
 use anyhow::{Context, Result};
 use serialport::SerialPort;
-use swarmrank_agent::transport::supervise;
+use swarmrank_protocol::transport::supervise;
 use swarmrank_hardware::bridge::BridgeConfig;
 use swarmrank_hardware::emulation::{
     FakeXbee, FakeXbeeConfig, MockRosbridge, MockRosbridgeConfig, SharedPosition, pty_pair,

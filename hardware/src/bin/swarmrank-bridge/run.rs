@@ -27,11 +27,11 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use anyhow::{Context, Result, bail};
-use swarmrank_agent::transport::iox::{
+use swarmrank_protocol::transport::iox::{
     IoxEndpoint, LinkQos, SwarmQos, cleanup_dead_nodes, make_config, names, quiet_logs,
 };
-use swarmrank_agent::transport::memory::LinkRole;
-use swarmrank_agent::transport::{Transport, Wake, supervise};
+use swarmrank_protocol::transport::memory::LinkRole;
+use swarmrank_protocol::transport::{Transport, Wake, supervise};
 use swarmrank_hardware::bridge::swarm_config::{iox_prefix, run_id};
 use swarmrank_hardware::bridge::{
     ArrivalDetector, BridgeConfig, BridgeRecorder, FrameBuilder, Observation, Output,

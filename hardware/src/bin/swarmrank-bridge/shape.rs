@@ -7,7 +7,7 @@ use std::net::SocketAddr;
 use std::time::Duration;
 
 use anyhow::{Context, Result};
-use swarmrank_agent::transport::supervise;
+use swarmrank_protocol::transport::supervise;
 use swarmrank_hardware::emulation::link_shaper::{Relay, RelayConfig, ShapeParams};
 
 /// Options of `shape`.

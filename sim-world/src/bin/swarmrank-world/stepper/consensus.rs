@@ -12,8 +12,9 @@
 
 use swarmrank_agent::estimate::Estimate;
 use swarmrank_agent::machine::EstimatorKind;
-use swarmrank_agent::metrics::{ConsensusParams, SwarmConsensus, SwarmView};
-use swarmrank_agent::transport::frames::Telemetry;
+use swarmrank_agent::metrics::{ConsensusParams, SwarmConsensus};
+use swarmrank_protocol::swarm_view::SwarmView;
+use swarmrank_protocol::frames::Telemetry;
 use swarmrank_sim_world::world::Measurement;
 
 pub struct ConsensusStop {
@@ -141,7 +142,7 @@ mod tests {
 
     fn telemetry(mean: f64) -> Vec<u8> {
         let known = [Estimate::Known { mean, var: 1.0 }; 2];
-        let t = swarmrank_agent::transport::frames::TelemetryRef {
+        let t = swarmrank_protocol::frames::TelemetryRef {
             simple: &known,
             weighted: &known,
             gbp: &known,

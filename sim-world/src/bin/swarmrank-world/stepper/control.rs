@@ -1,7 +1,7 @@
 //! Process faults: the core asks ([`Output::Control`](swarmrank_sim_world::world_core::Output)),
 //! the world forwards to the coordinator, which owns the processes
 //! ([`ToCoordinator::Control`]), and tells the core once it answered
-//! ([`ToWorld::ControlDone`](swarmrank_agent::transport::frames::ToWorld::ControlDone)) — for
+//! ([`ToWorld::ControlDone`](swarmrank_protocol::frames::ToWorld::ControlDone)) — for
 //! a restart, once the new process also said hello (it has replayed its journal by then).
 //! No answer within [`CONTROL_TIMEOUT`] (or no hello within the hello timeout) counts as not
 //! carried out.
@@ -9,8 +9,8 @@
 use std::time::Duration;
 
 use anyhow::Result;
-use swarmrank_agent::transport::frames::{ControlRequest, ToCoordinator};
-use swarmrank_agent::transport::{Transport, monotonic_ns};
+use swarmrank_protocol::frames::{ControlRequest, ToCoordinator};
+use swarmrank_protocol::transport::{Transport, monotonic_ns};
 use swarmrank_sim_world::world_core::Control;
 
 use super::{HELLO_TIMEOUT, Stepper};

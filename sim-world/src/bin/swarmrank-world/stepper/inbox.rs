@@ -3,9 +3,9 @@
 //! that does not decode, or names an agent outside the team, is dropped and counted.
 
 use anyhow::{Context, Result};
-use swarmrank_agent::transport::frames::{Bytes, FromAgent, ToWorld, decode_frame};
-use swarmrank_agent::transport::table_chunks::TableAssembly;
-use swarmrank_agent::transport::{LinkId, Received, Transport, monotonic_ns};
+use swarmrank_protocol::frames::{Bytes, FromAgent, ToWorld, decode_frame};
+use swarmrank_protocol::table_chunks::TableAssembly;
+use swarmrank_protocol::transport::{LinkId, Received, Transport, monotonic_ns};
 use swarmrank_agent::wire::{Envelope, decode};
 use swarmrank_sim_world::world_core::{Reply, SettledAnswer};
 

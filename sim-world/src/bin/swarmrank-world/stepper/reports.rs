@@ -6,16 +6,16 @@
 use std::time::Instant;
 
 use anyhow::Result;
-use swarmrank_agent::transport::frames::{
+use swarmrank_protocol::frames::{
     AppliedFault, Bytes, StepRecord, StopReason, ToAgent, ToCoordinator, WireChannelStats,
     WorldSummary, encode_frame,
 };
-use swarmrank_agent::transport::table_chunks::{chunks, report_chunk_len};
-use swarmrank_agent::transport::{Transport, monotonic_ns, supervise};
+use swarmrank_protocol::table_chunks::{chunks, report_chunk_len};
+use swarmrank_protocol::transport::{Transport, monotonic_ns, supervise};
 use swarmrank_sim_world::channel::ChannelStats;
 
 use super::{FINAL_TIMEOUT, NOTIFY_EVERY, POLL, Record, Stepper};
-use swarmrank_agent::transport::frames::FINAL_WAIT_PER_AGENT;
+use swarmrank_protocol::frames::FINAL_WAIT_PER_AGENT;
 
 pub fn wire_stats(s: ChannelStats) -> WireChannelStats {
     WireChannelStats {

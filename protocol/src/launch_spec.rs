@@ -7,7 +7,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::machine::AgentParams;
+use swarmrank_agent::machine::AgentParams;
 
 /// How simulated time advances.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

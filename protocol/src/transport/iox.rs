@@ -142,11 +142,11 @@ impl SwarmQos {
     /// `report_window`: how many step records the world may send ahead of the coordinator's
     /// ack; the report buffer holds it with room to spare.
     pub fn for_swarm(agents: usize, nodes: usize, report_window: usize) -> SwarmQos {
-        use crate::wire::MAX_MESSAGE_BYTES;
+        use swarmrank_agent::wire::MAX_MESSAGE_BYTES;
         let s = Self::SPARE;
         // world + coordinator + agents, plus spare.
         let nodes_all = agents + 2 + s;
-        let telemetry = super::frames::telemetry_bound(nodes, agents);
+        let telemetry = crate::frames::telemetry_bound(nodes, agents);
         // A step batch holds at most two envelopes per agent (visit + stats).
         let batch = agents * 2 * (MAX_MESSAGE_BYTES + 8) + 256;
         let reply = 2 * (MAX_MESSAGE_BYTES + 8) + telemetry + 256;
@@ -154,7 +154,7 @@ impl SwarmQos {
         // At the stop an agent sends its whole table (team × nodes counts, in chunks) and its
         // final account at once; the overflow policy drops the oldest, so the queue holds
         // them all (from 512 agents on broughton a table is more than 32 chunks).
-        let table_frames = (agents * nodes).div_ceil(super::table_chunks::chunk_len(nodes)) + 8;
+        let table_frames = (agents * nodes).div_ceil(crate::table_chunks::chunk_len(nodes)) + 8;
         SwarmQos {
             // One frame per step, answered before the next: 16 is ample.
             down: LinkQos {

@@ -21,11 +21,11 @@
 
 use std::time::{Duration, Instant};
 
-use swarmrank_agent::transport::memory::LinkRole;
-use swarmrank_agent::transport::zenoh::certs::{SwarmCa, Validity};
-use swarmrank_agent::transport::zenoh::inbox::FLAG_WAKE;
-use swarmrank_agent::transport::zenoh::{ZenohConfig, ZenohEndpoint, ZenohTls};
-use swarmrank_agent::transport::{LinkId, Transport};
+use swarmrank_protocol::transport::memory::LinkRole;
+use swarmrank_protocol::transport::zenoh::certs::{SwarmCa, Validity};
+use swarmrank_protocol::transport::zenoh::inbox::FLAG_WAKE;
+use swarmrank_protocol::transport::zenoh::{ZenohConfig, ZenohEndpoint, ZenohTls};
+use swarmrank_protocol::transport::{LinkId, Transport};
 use zenoh::Wait;
 
 use super::checks::{DEADLINE, Spec, collect};
@@ -74,7 +74,7 @@ fn another_ca_and_an_expired_certificate_are_refused_and_counted() {
     // Member 2 with a certificate of another CA (same CN), trusting the swarm CA.
     let foreign_ca = SwarmCa::generate("another swarm", 1).expect("CA");
     let foreign_dir = k.dir.path().join("foreign");
-    let mut foreign = swarmrank_agent::transport::zenoh::certs::tls_pair(
+    let mut foreign = swarmrank_protocol::transport::zenoh::certs::tls_pair(
         &foreign_dir,
         &foreign_ca,
         2,

@@ -13,7 +13,7 @@
 //!
 //! With `--zenoh-config` (feature `zenoh`, realtime mode: a rover) the `gbp` link to the other
 //! robots goes over zenoh instead of iceoryx2, while `down`/`up` stay on iceoryx2 to the
-//! bridge on the same computer ([`swarmrank_agent::transport::split`]).
+//! bridge on the same computer ([`swarmrank_protocol::transport::split`]).
 //!
 //! With `--state-dir` the robot's own measurements are journaled to `DIR/agent-<id>.journal`
 //! before it acts on them, and a restarted process replays that journal first, so a crash
@@ -28,13 +28,13 @@ use swarmrank_agent::journal::{FsyncPolicy, Journal, Recovery};
 use swarmrank_agent::machine::Agent;
 use swarmrank_agent::map::files;
 use swarmrank_agent::patrol::PatrolContext;
-use swarmrank_agent::transport::iox::{
+use swarmrank_protocol::transport::iox::{
     IoxEndpoint, SwarmQos, make_swarm_config, names, quiet_logs,
 };
-use swarmrank_agent::transport::memory::LinkRole;
-use swarmrank_agent::transport::shell::{AgentShell, ShellExit, ShellLinks, ShellOptions};
-use swarmrank_agent::transport::spec::LaunchSpec;
-use swarmrank_agent::transport::supervise;
+use swarmrank_protocol::transport::memory::LinkRole;
+use swarmrank_protocol::agent_process::{AgentShell, ShellExit, ShellLinks, ShellOptions};
+use swarmrank_protocol::launch_spec::LaunchSpec;
+use swarmrank_protocol::transport::supervise;
 
 struct Args {
     spec: PathBuf,
@@ -157,8 +157,8 @@ fn peer_endpoint(
     path: &std::path::Path,
     id: usize,
     team: usize,
-) -> Result<swarmrank_agent::transport::zenoh::ZenohEndpoint> {
-    use swarmrank_agent::transport::zenoh::{ZenohEndpoint, ZenohSettings};
+) -> Result<swarmrank_protocol::transport::zenoh::ZenohEndpoint> {
+    use swarmrank_protocol::transport::zenoh::{ZenohEndpoint, ZenohSettings};
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("reading the zenoh config {}", path.display()))?;
     let mut table: toml::Table =
@@ -286,7 +286,7 @@ fn run() -> Result<ShellExit> {
         Some(mut peers) => {
             let peer_gbp = peers.add_link(names::GBP, LinkRole::Both)?;
             let mut split =
-                swarmrank_agent::transport::split::Split::new(ep.transport()?, peers.start()?);
+                swarmrank_protocol::transport::split::Split::new(ep.transport()?, peers.start()?);
             // The shell's links, renumbered: down and up on iceoryx2, gbp on zenoh.
             let down = split.primary_link(down);
             let up = split.primary_link(up);

@@ -5,7 +5,7 @@
 //! the agents' `up` link holds one reply (a telemetry blob and two envelopes), so a chunk is
 //! bounded by the telemetry bound (at most 5 bytes per count as a varint).
 
-use super::frames::telemetry_bound;
+use crate::frames::telemetry_bound;
 
 /// Counts per chunk for a graph of `nodes` nodes: fits any slot sized for a reply.
 pub fn chunk_len(nodes: usize) -> usize {
@@ -123,7 +123,7 @@ mod tests {
     #[cfg(feature = "ipc")]
     #[test]
     fn the_largest_chunk_frame_fits_the_up_link() {
-        use crate::transport::frames::{FromAgent, encode_frame};
+        use crate::frames::{FromAgent, encode_frame};
         use crate::transport::iox::SwarmQos;
         for nodes in [1, 14, 40, 163, 1000] {
             for agents in [1, 8, 256, 1024] {

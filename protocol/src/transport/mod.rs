@@ -1,5 +1,5 @@
-//! How an agent's bytes leave and reach the process: a small [`Transport`] trait, with no I/O of
-//! its own, plus the frames the multi-process runtime exchanges over it.
+//! How a process's bytes leave and reach it: a small [`Transport`] trait, with no I/O of its
+//! own, and its backends, each behind the feature that pulls its dependencies.
 //!
 //! A transport is a set of *links*, each a named, one-directional-or-both broadcast channel:
 //! [`Transport::send`] puts one frame on a link for every receiver on the far side,
@@ -7,24 +7,20 @@
 //! something may be pending (never a busy loop). Frames are opaque bytes (postcard), so every
 //! backend carries the same bytes:
 //!
-//! * [`memory`]: in-process queues (tests of the agent shell, single-process experiments);
+//! * [`memory`]: in-process queues (tests of the agent process, single-process experiments);
+//! * [`split`]: two transports as one (the rover's agent: the bridge on iceoryx2, peers on zenoh);
 //! * [`iox`] (feature `ipc`): iceoryx2 0.10 shared memory, one pub-sub `[u8]` service plus an
 //!   event service of the same name per link, waited on with a `WaitSet`;
 //! * [`zenoh`] (feature `zenoh`): zenoh 1.x in peer mode across hosts (the rovers), one key
 //!   expression per link, liveliness tokens for peer death, frames optionally sealed with the
 //!   swarm key ([`auth`]: HMAC-SHA256, replay marks; pure and always built).
 //!
-//! [`frames`] defines what the world, the agents and the coordinator say to each other,
-//! [`spec`] what a spawned process is told at start-up, and [`shell`] the agent process's loop:
-//! a thin shell that feeds frames to the sans-IO [`crate::machine::Agent`].
+//! [`supervise`] (feature `ipc`) holds the process helpers every binary shares (signals,
+//! resource use, the monotonic clock). What travels over a transport is [`crate::frames`].
 
 pub mod auth;
-pub mod frames;
 pub mod memory;
-pub mod shell;
-pub mod spec;
 pub mod split;
-pub mod table_chunks;
 
 #[cfg(feature = "ipc")]
 pub mod iox;

@@ -1,5 +1,5 @@
 //! The conformance checks, written once over a [`Fabric`]: what every backend of
-//! `swarmrank_agent::transport::Transport` must do for the agent shell to run on it.
+//! `swarmrank_protocol::transport::Transport` must do for the agent shell to run on it.
 //!
 //! Backends deliver asynchronously (zenoh) or synchronously (memory, iceoryx2), so a check
 //! that expects frames collects them until they are all there, with a generous deadline
@@ -8,8 +8,8 @@
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
-use swarmrank_agent::transport::memory::LinkRole;
-use swarmrank_agent::transport::{LinkId, Transport, Wake};
+use swarmrank_protocol::transport::memory::LinkRole;
+use swarmrank_protocol::transport::{LinkId, Transport, Wake};
 use swarmrank_agent::wire::MAX_MESSAGE_BYTES;
 
 /// The links of one endpoint, attached in this order (so `LinkId(i)` is the i-th).

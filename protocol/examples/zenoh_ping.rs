@@ -26,10 +26,10 @@ fn main() {
 mod zenoh_ping {
     use std::time::{Duration, Instant};
 
-    use swarmrank_agent::transport::auth::SwarmKey;
-    use swarmrank_agent::transport::memory::LinkRole;
-    use swarmrank_agent::transport::zenoh::{ZenohConfig, ZenohEndpoint};
-    use swarmrank_agent::transport::{Transport, Wake};
+    use swarmrank_protocol::transport::auth::SwarmKey;
+    use swarmrank_protocol::transport::memory::LinkRole;
+    use swarmrank_protocol::transport::zenoh::{ZenohConfig, ZenohEndpoint};
+    use swarmrank_protocol::transport::{Transport, Wake};
 
     struct Args {
         ping: bool,

@@ -6,10 +6,10 @@
 
 use std::time::{Duration, Instant};
 
-use swarmrank_agent::transport::auth::{AuthCounters, Sealer, SwarmKey};
-use swarmrank_agent::transport::memory::LinkRole;
-use swarmrank_agent::transport::zenoh::{PeerEvent, ZenohEndpoint, ZenohTransport};
-use swarmrank_agent::transport::{LinkId, Transport, Wake};
+use swarmrank_protocol::transport::auth::{AuthCounters, Sealer, SwarmKey};
+use swarmrank_protocol::transport::memory::LinkRole;
+use swarmrank_protocol::transport::zenoh::{PeerEvent, ZenohEndpoint, ZenohTransport};
+use swarmrank_protocol::transport::{LinkId, Transport, Wake};
 use zenoh::Wait;
 
 use super::checks::{DEADLINE, Got, Spec, collect, drain};

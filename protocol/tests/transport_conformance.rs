@@ -64,7 +64,7 @@ conformance!(zenoh, super::fabrics::Zenoh::default());
 conformance!(
     zenoh_keyed,
     super::fabrics::Zenoh {
-        key: Some(swarmrank_agent::transport::auth::SwarmKey::from_bytes(
+        key: Some(swarmrank_protocol::transport::auth::SwarmKey::from_bytes(
             [9; 32]
         )),
         ..super::fabrics::Zenoh::default()
@@ -86,9 +86,9 @@ conformance!(
 #[test]
 fn zenoh_loopback_latency() {
     use std::time::{Duration, Instant};
-    use swarmrank_agent::transport::auth::SwarmKey;
-    use swarmrank_agent::transport::memory::LinkRole;
-    use swarmrank_agent::transport::{LinkId, Transport, Wake};
+    use swarmrank_protocol::transport::auth::SwarmKey;
+    use swarmrank_protocol::transport::memory::LinkRole;
+    use swarmrank_protocol::transport::{LinkId, Transport, Wake};
 
     const ROUNDS: usize = 300;
     for (label, key) in [

@@ -18,7 +18,7 @@ use super::ZenohError;
 use super::acl::access_control;
 use super::tls::{TlsError, TlsSettings, ZenohTls, json_string};
 use crate::transport::auth::{KeyError, SwarmKey};
-use crate::wire::MAX_MESSAGE_BYTES;
+use swarmrank_agent::wire::MAX_MESSAGE_BYTES;
 
 /// One zenoh endpoint of a swarm.
 #[derive(Debug, Clone)]

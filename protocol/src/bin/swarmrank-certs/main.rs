@@ -1,5 +1,5 @@
 //! `swarmrank-certs`: a swarm's TLS certificates (a thin shell over
-//! `swarmrank_agent::transport::zenoh::certs`; `scripts/make-swarm-certs.sh` runs it).
+//! `swarmrank_protocol::transport::zenoh::certs`; `scripts/make-swarm-certs.sh` runs it).
 //!
 //! ```text
 //! swarmrank-certs ca --out DIR [--name NAME] [--days N]
@@ -16,7 +16,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
-use swarmrank_agent::transport::zenoh::certs::{SwarmCa, Validity};
+use swarmrank_protocol::transport::zenoh::certs::{SwarmCa, Validity};
 
 const USAGE: &str = "usage: swarmrank-certs ca --out DIR [--name NAME] [--days N]
        swarmrank-certs member --ca DIR --member ID [--out DIR] [--days N | --expired]";

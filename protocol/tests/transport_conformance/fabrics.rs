@@ -2,8 +2,8 @@
 //! zenoh (feature `zenoh`, peers on 127.0.0.1 with explicit TCP or TLS endpoints; TLS
 //! certificates are made at run time in a temporary folder, removed afterwards).
 
-use swarmrank_agent::transport::Transport;
-use swarmrank_agent::transport::memory::{MemoryError, MemoryHub, MemoryTransport};
+use swarmrank_protocol::transport::Transport;
+use swarmrank_protocol::transport::memory::{MemoryError, MemoryHub, MemoryTransport};
 
 use super::checks::{Check, Endpoint, Fabric, Spec};
 
@@ -41,11 +41,11 @@ pub use self::iox::Iox;
 mod iox {
     use std::sync::atomic::{AtomicU32, Ordering};
 
-    use swarmrank_agent::transport::Transport;
-    use swarmrank_agent::transport::iox::{
+    use swarmrank_protocol::transport::Transport;
+    use swarmrank_protocol::transport::iox::{
         IoxEndpoint, IoxError, IoxTransport, LinkQos, make_config,
     };
-    use swarmrank_agent::transport::supervise::remove_shm_files;
+    use swarmrank_protocol::transport::supervise::remove_shm_files;
 
     use super::super::checks::{AGENT_FRAME, Check, Endpoint, Fabric, Spec};
 
@@ -108,10 +108,10 @@ mod zenoh {
     use std::sync::atomic::{AtomicU32, Ordering};
     use std::time::{Duration, Instant};
 
-    use swarmrank_agent::transport::Transport;
-    use swarmrank_agent::transport::auth::SwarmKey;
-    use swarmrank_agent::transport::zenoh::certs::{SwarmCa, Validity, tls_pair};
-    use swarmrank_agent::transport::zenoh::{
+    use swarmrank_protocol::transport::Transport;
+    use swarmrank_protocol::transport::auth::SwarmKey;
+    use swarmrank_protocol::transport::zenoh::certs::{SwarmCa, Validity, tls_pair};
+    use swarmrank_protocol::transport::zenoh::{
         ZenohConfig, ZenohEndpoint, ZenohError, ZenohTls, ZenohTransport,
     };
 

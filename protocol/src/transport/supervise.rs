@@ -9,7 +9,7 @@
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use super::frames::ProcessStats;
+use crate::frames::ProcessStats;
 
 static STOP: AtomicBool = AtomicBool::new(false);
 

@@ -1,0 +1,25 @@
+//! What swarmrank's processes say to each other and how.
+//!
+//! The agent crate is the pure core; this crate owns everything between processes:
+//! * [`frames`]: the link protocol, one module per direction (world ↔ agent, world ↔
+//!   coordinator, the telemetry carried inside both), with its version and framing;
+//! * [`launch_spec`]: what a spawned process is told at start-up, and [`world_plan`]: what the
+//!   world process is told besides (the channel model, the fault plan, the settle rule);
+//! * the data those frames name that the world also uses: [`channel_stats`], [`comms`] (the
+//!   `[comms]` table), [`faults`] (fault specs, flags and their seeded plan) and
+//!   [`settle_rule`];
+//! * [`transport`]: the `Transport` trait and its backends (memory and split always, iceoryx2
+//!   behind feature `ipc`, zenoh behind feature `zenoh`) and the swarm key;
+//! * [`table_chunks`]: how a statistics table travels in frames;
+//! * [`agent_process`]: the agent process's loop around the core's `AgentHost`, and
+//!   [`swarm_view`]: the swarm as the coordinator sees it through telemetry.
+//!
+//! The binaries `swarmrank-agent` (feature `ipc`) and `swarmrank-certs` (feature `zenoh`) live
+//! here. The dependency graph is one way: agent ← protocol ← sim-world ← coordinator.
+
+pub mod agent_process;
+pub mod frames;
+pub mod launch_spec;
+pub mod swarm_view;
+pub mod table_chunks;
+pub mod transport;
