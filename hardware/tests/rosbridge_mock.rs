@@ -8,7 +8,8 @@ use std::time::{Duration, Instant};
 
 use swarmrank_agent::estimate::Estimate;
 use swarmrank_agent::map::embedded;
-use swarmrank_protocol::frames::{TelemetryRef, WireCounters};
+use swarmrank_agent::machine::AgentCounters;
+use swarmrank_protocol::frames::TelemetryRef;
 use swarmrank_hardware::bridge::ros_out::{RosOut, RosOutSection, rank_order};
 use swarmrank_hardware::emulation::{MockRosbridge, MockRosbridgeConfig};
 use swarmrank_hardware::rosbridge::viz::SPHERE;
@@ -252,7 +253,7 @@ fn telemetry_blob(gbp: &[Estimate]) -> Vec<u8> {
         kappa: 1.0,
         sigma: 2.0,
         reliability: &[],
-        counters: WireCounters::default(),
+        counters: AgentCounters::default(),
     }
     .encode_into(Vec::new())
 }

@@ -82,7 +82,7 @@ impl SwarmView {
             .iter()
             .any(|&(from, _)| before < from && from <= step);
         if killed && let Some(old) = self.snapshots[agent].take() {
-            self.retired.push(AgentCounters::from(old.counters));
+            self.retired.push(old.counters);
         }
         self.snapshots[agent] = Some(t);
         self.snapshot_step[agent] = step;
@@ -119,7 +119,7 @@ impl SwarmView {
         self.snapshots
             .iter()
             .flatten()
-            .map(|t| AgentCounters::from(t.counters))
+            .map(|t| t.counters)
             .chain(self.retired.iter().copied())
             .collect()
     }

@@ -7,7 +7,7 @@ use std::sync::Arc;
 mod gbp_messages;
 mod replica_messages;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::anti_entropy::{AntiEntropy, MAX_DIGEST_ROWS};
 use super::gbp_mode::GbpMode;
@@ -49,8 +49,10 @@ impl EstimatorKind {
     }
 }
 
-/// What an agent did and refused, for the run summary.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+/// What an agent did and refused, for the run summary. It also travels in the protocol's
+/// telemetry as is (postcard: the fields in declaration order, `dropped` inline), so a field
+/// added, removed or moved here changes the link encoding: bump the protocol's `LINK_VERSION`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct AgentCounters {
     pub measurements_taken: u64,
     pub messages_sent: u64,
@@ -76,12 +78,12 @@ pub struct AgentCounters {
     /// Largest fusion state this agent held, in bytes (the replica's table and GBP, or the
     /// distributed-GBP state; see [`Agent::fusion_state_bytes`]).
     pub peak_fusion_bytes: u64,
+    /// GBP items sent (fusion mode `gbp`; 0 in replica mode).
+    pub gbp_items_sent: u64,
     /// Fusion mode `gbp`: the largest statistics it held besides its fusion state, for the
     /// ledger check and the baselines (bytes of its sparse entries; see
     /// [`Agent::table_bytes`]). 0 in replica mode, where the table is the fusion state.
     pub peak_table_bytes: u64,
-    /// GBP items sent (fusion mode `gbp`; 0 in replica mode).
-    pub gbp_items_sent: u64,
 }
 
 /// The most new measurements one update pays GBP iterations for (k per measurement). Far above

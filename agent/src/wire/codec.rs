@@ -1,7 +1,7 @@
 //! postcard encoding with a size bound, and the counters of what a receiver dropped.
 
 use super::message::{Envelope, PROTOCOL_VERSION};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Upper bound of one encoded message. A full 8 × 40 table relay would be 320 entries of
 /// about 30 bytes; the sender caps relayed entries so a message stays under this bound, which
@@ -68,7 +68,7 @@ pub fn decode(bytes: &[u8], run_id: u64) -> Result<Envelope, DecodeError> {
 }
 
 /// What a receiver dropped, by reason; reported in the run summary.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct DropCounters {
     pub malformed: u64,
     pub too_large: u64,

@@ -11,7 +11,7 @@ use swarmrank_agent::estimate::GbpParams;
 use swarmrank_agent::machine::{AgentCounters, EstimatorKind};
 use swarmrank_protocol::swarm_view::SwarmView;
 use swarmrank_agent::patrol::IdlenessMonitor;
-use swarmrank_protocol::frames::{StepRecord, Telemetry, WireChannelStats};
+use swarmrank_protocol::frames::{StepRecord, Telemetry};
 use swarmrank_sim_world::channel::ChannelStats;
 
 use crate::run::fusion_report::AfterSettle;
@@ -39,7 +39,7 @@ pub struct Collector {
     /// counters kept, as `Swarm::report` keeps them).
     view: SwarmView,
     /// The channel model's totals at the last processed step (`None`: ideal channel).
-    channel: Option<WireChannelStats>,
+    channel: Option<ChannelStats>,
     last_step: Option<u64>,
     finished: Option<Finish>,
     /// The model parameters telemetry does not carry (damping, edge model; κ it does).
@@ -207,7 +207,7 @@ impl Collector {
             &models,
             &counters,
             self.monitor.metrics(),
-            self.channel.map(channel_stats),
+            self.channel,
         )
     }
 
@@ -234,19 +234,6 @@ impl Collector {
     pub fn counters(&self, a: usize) -> Option<AgentCounters> {
         self.view
             .snapshot(a)
-            .map(|t| AgentCounters::from(t.counters))
-    }
-}
-
-/// The channel model's totals as the world sent them.
-pub fn channel_stats(w: WireChannelStats) -> ChannelStats {
-    ChannelStats {
-        delivered: w.delivered,
-        dropped_range: w.dropped_range,
-        dropped_loss: w.dropped_loss,
-        dropped_partition: w.dropped_partition,
-        dropped_bandwidth: w.dropped_bandwidth,
-        duplicated: w.duplicated,
-        dropped_dead: w.dropped_dead,
+            .map(|t| t.counters)
     }
 }

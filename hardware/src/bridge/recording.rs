@@ -280,7 +280,8 @@ impl BridgeRecorder {
 mod tests {
     use super::*;
     use swarmrank_agent::map::embedded;
-    use swarmrank_protocol::frames::{TelemetryRef, WireCounters};
+    use swarmrank_agent::machine::AgentCounters;
+use swarmrank_protocol::frames::TelemetryRef;
 
     fn blob(n: usize, known: usize) -> Vec<u8> {
         let mut gbp = vec![Estimate::Unknown; n];
@@ -296,7 +297,7 @@ mod tests {
             kappa: 1.0,
             sigma: 2.0,
             reliability: &[],
-            counters: WireCounters::default(),
+            counters: AgentCounters::default(),
         }
         .encode_into(Vec::new())
     }

@@ -5,7 +5,8 @@ use super::*;
 use crate::bridge::BridgeConfig;
 use swarmrank_agent::map::embedded;
 use swarmrank_agent::metrics::ranking::average_ranks;
-use swarmrank_protocol::frames::{TelemetryRef, WireCounters};
+use swarmrank_agent::machine::AgentCounters;
+use swarmrank_protocol::frames::TelemetryRef;
 
 const STAMP: RosTime = RosTime {
     sec: 1_700_000_000,
@@ -27,7 +28,7 @@ fn blob(gbp: &[Estimate]) -> Vec<u8> {
         kappa: 1.0,
         sigma: 2.0,
         reliability: &[],
-        counters: WireCounters::default(),
+        counters: AgentCounters::default(),
     }
     .encode_into(Vec::new())
 }

@@ -14,7 +14,7 @@
 use std::time::Duration;
 
 use crate::frames::{
-    Bytes, FromAgent, LatencySummary, ProcessStats, TelemetryRef, ToAgent, Visit, WireCounters,
+    Bytes, FromAgent, LatencySummary, ProcessStats, TelemetryRef, ToAgent, Visit,
     decode_frame, encode_frame,
 };
 use crate::table_chunks::{chunk_len, chunks};
@@ -459,7 +459,7 @@ impl AgentShell {
             kappa: fit.params().kappa,
             sigma: agent.sigma(),
             reliability: fit.reported_reliability(),
-            counters: WireCounters::from(agent.counters()),
+            counters: *agent.counters(),
         };
         self.telemetry = t.encode_into(std::mem::take(&mut self.telemetry));
     }

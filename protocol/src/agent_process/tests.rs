@@ -189,7 +189,7 @@ fn shell_over_memory_transport_matches_the_state_machine() {
     assert_eq!(tel.gbp, direct.estimates(EstimatorKind::Gbp));
     assert_eq!(tel.unaries, direct.table().unaries());
     assert_eq!(
-        swarmrank_agent::machine::AgentCounters::from(tel.counters),
+        tel.counters,
         *direct.counters()
     );
     assert_eq!(table, Some(direct.table().counts()));

@@ -38,10 +38,10 @@ use serde::{Deserialize, Serialize};
 
 pub use agent_world::{FromAgent, LatencySummary, ProcessStats, ToAgent};
 pub use swarmrank_agent::machine::Visit;
-pub use telemetry::{Telemetry, TelemetryRef, WireCounters, telemetry_bound};
+pub use telemetry::{Telemetry, TelemetryRef, telemetry_bound};
 pub use world_coordinator::{
     AppliedFault, ControlRequest, FINAL_WAIT_PER_AGENT, Position, StepRecord, StopReason,
-    ToCoordinator, ToWorld, VisitRecord, WireChannelStats, WorldSummary,
+    ToCoordinator, ToWorld, VisitRecord, WorldSummary,
 };
 
 /// A borrowed byte string that serde writes as *bytes* (length + raw copy) rather than as a
@@ -184,34 +184,5 @@ mod tests {
         padded.push(0);
         assert!(decode_frame::<ToWorld>(&padded, 7).is_err());
         assert!(decode_frame::<ToWorld>(&[0xff; 40], 7).is_err());
-    }
-
-    #[test]
-    fn telemetry_fits_its_bound() {
-        let est = vec![
-            Estimate::Known {
-                mean: 1.0,
-                var: 2.0
-            };
-            40
-        ];
-        let un = vec![(1.0, 2.0); 40];
-        let t = TelemetryRef {
-            simple: &est,
-            weighted: &est,
-            gbp: &est,
-            unaries: &un,
-            kappa: 450.0,
-            sigma: 0.1,
-            reliability: &[0.5; 8],
-            counters: WireCounters {
-                gbp_iterations: u64::MAX,
-                ..WireCounters::default()
-            },
-        };
-        let bytes = postcard::to_allocvec(&t).unwrap();
-        assert!(bytes.len() <= telemetry_bound(40, 8));
-        let back = Telemetry::decode(&bytes).unwrap();
-        assert_eq!(back.gbp, est);
     }
 }

@@ -4,108 +4,8 @@
 use serde::{Deserialize, Serialize};
 use swarmrank_agent::estimate::Estimate;
 use swarmrank_agent::machine::{AgentCounters, EstimatorKind};
-use swarmrank_agent::wire::DropCounters;
 
 use super::FrameError;
-
-/// [`AgentCounters`] on the wire (a mirror: the state machine's type stays serialise-only).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-pub struct WireCounters {
-    pub measurements_taken: u64,
-    pub messages_sent: u64,
-    pub messages_received: u64,
-    pub measurements_learned: u64,
-    pub gbp_iterations: u64,
-    pub malformed: u64,
-    pub too_large: u64,
-    pub wrong_version: u64,
-    pub wrong_run: u64,
-    pub entries_refused: u64,
-    pub digests_sent: u64,
-    pub digests_received: u64,
-    pub entries_resent: u64,
-    pub measurements_replayed: u64,
-    pub bytes_sent: u64,
-    pub peak_fusion_bytes: u64,
-    pub gbp_items_sent: u64,
-    pub peak_table_bytes: u64,
-}
-
-impl From<&AgentCounters> for WireCounters {
-    fn from(c: &AgentCounters) -> Self {
-        // Destructured in full: a new counter is a compile error here, not a silent omission.
-        let AgentCounters {
-            measurements_taken,
-            messages_sent,
-            messages_received,
-            measurements_learned,
-            gbp_iterations,
-            dropped,
-            entries_refused,
-            digests_sent,
-            digests_received,
-            entries_resent,
-            measurements_replayed,
-            bytes_sent,
-            peak_fusion_bytes,
-            gbp_items_sent,
-            peak_table_bytes,
-        } = *c;
-        let DropCounters {
-            malformed,
-            too_large,
-            wrong_version,
-            wrong_run,
-        } = dropped;
-        WireCounters {
-            measurements_taken,
-            messages_sent,
-            messages_received,
-            measurements_learned,
-            gbp_iterations,
-            malformed,
-            too_large,
-            wrong_version,
-            wrong_run,
-            entries_refused,
-            digests_sent,
-            digests_received,
-            entries_resent,
-            measurements_replayed,
-            bytes_sent,
-            peak_fusion_bytes,
-            gbp_items_sent,
-            peak_table_bytes,
-        }
-    }
-}
-
-impl From<WireCounters> for AgentCounters {
-    fn from(w: WireCounters) -> Self {
-        AgentCounters {
-            measurements_taken: w.measurements_taken,
-            messages_sent: w.messages_sent,
-            messages_received: w.messages_received,
-            measurements_learned: w.measurements_learned,
-            gbp_iterations: w.gbp_iterations,
-            dropped: DropCounters {
-                malformed: w.malformed,
-                too_large: w.too_large,
-                wrong_version: w.wrong_version,
-                wrong_run: w.wrong_run,
-            },
-            entries_refused: w.entries_refused,
-            digests_sent: w.digests_sent,
-            digests_received: w.digests_received,
-            entries_resent: w.entries_resent,
-            measurements_replayed: w.measurements_replayed,
-            bytes_sent: w.bytes_sent,
-            peak_fusion_bytes: w.peak_fusion_bytes,
-            gbp_items_sent: w.gbp_items_sent,
-            peak_table_bytes: w.peak_table_bytes,
-        }
-    }
-}
 
 /// An agent's observable state after a step: its three estimates, the model its GBP solves
 /// (unary factors, κ, σ and, with a robust kernel, each robot's reliability — what the exact
@@ -121,7 +21,7 @@ pub struct TelemetryRef<'a> {
     pub sigma: f64,
     /// Empty without a robust kernel.
     pub reliability: &'a [f64],
-    pub counters: WireCounters,
+    pub counters: AgentCounters,
 }
 
 impl TelemetryRef<'_> {
@@ -142,7 +42,7 @@ pub struct Telemetry {
     pub kappa: f64,
     pub sigma: f64,
     pub reliability: Vec<f64>,
-    pub counters: WireCounters,
+    pub counters: AgentCounters,
 }
 
 impl Telemetry {
@@ -166,4 +66,71 @@ pub fn telemetry_bound(nodes: usize, robots: usize) -> usize {
     // Per estimate: tag + two f64; per unary: two f64; κ and σ; reliabilities; plus lengths
     // and counters (varints).
     3 * (nodes * 17 + 10) + nodes * 16 + 10 + 16 + robots * 8 + 10 + 18 * 10
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use swarmrank_agent::wire::DropCounters;
+
+    #[test]
+    fn telemetry_fits_its_bound() {
+        let est = vec![
+            Estimate::Known {
+                mean: 1.0,
+                var: 2.0
+            };
+            40
+        ];
+        let un = vec![(1.0, 2.0); 40];
+        let t = TelemetryRef {
+            simple: &est,
+            weighted: &est,
+            gbp: &est,
+            unaries: &un,
+            kappa: 450.0,
+            sigma: 0.1,
+            reliability: &[0.5; 8],
+            counters: AgentCounters {
+                gbp_iterations: u64::MAX,
+                ..AgentCounters::default()
+            },
+        };
+        let bytes = postcard::to_allocvec(&t).unwrap();
+        assert!(bytes.len() <= telemetry_bound(40, 8));
+        let back = Telemetry::decode(&bytes).unwrap();
+        assert_eq!(back.gbp, est);
+    }
+
+    /// The counters travel as the agent's own type: postcard writes its fields in declaration
+    /// order with `dropped` inline, the order the link has carried since version 3 (18
+    /// varints). Values 1..=18 in that order must encode as the bytes 1..=18.
+    #[test]
+    fn counters_keep_the_link_order() {
+        let c = AgentCounters {
+            measurements_taken: 1,
+            messages_sent: 2,
+            messages_received: 3,
+            measurements_learned: 4,
+            gbp_iterations: 5,
+            dropped: DropCounters {
+                malformed: 6,
+                too_large: 7,
+                wrong_version: 8,
+                wrong_run: 9,
+            },
+            entries_refused: 10,
+            digests_sent: 11,
+            digests_received: 12,
+            entries_resent: 13,
+            measurements_replayed: 14,
+            bytes_sent: 15,
+            peak_fusion_bytes: 16,
+            gbp_items_sent: 17,
+            peak_table_bytes: 18,
+        };
+        let bytes = postcard::to_allocvec(&c).unwrap();
+        assert_eq!(bytes, (1..=18).collect::<Vec<u8>>());
+        assert_eq!(postcard::from_bytes::<AgentCounters>(&bytes).unwrap(), c);
+    }
 }

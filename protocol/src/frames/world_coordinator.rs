@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 
 use super::Bytes;
 use super::agent_world::ProcessStats;
+use crate::channel_stats::ChannelStats;
 
 /// One visit as the trace and the idleness monitor need it.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -39,21 +40,7 @@ pub struct StepRecord<'a> {
     pub missing: Vec<u16>,
     /// The channel model's totals once the step closed (`None`: ideal channel). The
     /// coordinator reports those of the step it finished at, as `swarmrank run` does.
-    pub channel: Option<WireChannelStats>,
-}
-
-/// `swarmrank_sim_world::channel::ChannelStats` on the wire (the agent crate cannot name it;
-/// the fields mirror it one to one).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-pub struct WireChannelStats {
-    pub delivered: u64,
-    pub dropped_range: u64,
-    pub dropped_loss: u64,
-    pub dropped_partition: u64,
-    pub dropped_bandwidth: u64,
-    pub duplicated: u64,
-    /// Copies travelling to an agent when it was killed.
-    pub dropped_dead: u64,
+    pub channel: Option<ChannelStats>,
 }
 
 /// Why the world stopped.
@@ -87,7 +74,7 @@ pub struct WorldSummary {
     /// Steps closed by the per-step timeout with an answer missing.
     pub step_timeouts: u64,
     /// The channel model's totals at the last step (`None`: ideal channel).
-    pub channel: Option<WireChannelStats>,
+    pub channel: Option<ChannelStats>,
     /// Envelopes the channel model could not decode (dropped by the world).
     pub envelopes_undecodable: u64,
     /// Envelopes held back a step because a receiver's batch was full.

@@ -5,27 +5,14 @@
 use std::collections::BTreeMap;
 
 use rand::RngExt;
-use serde::Serialize;
 use swarmrank_agent::rng::{SimRng, Stream, rng_for};
 use swarmrank_agent::wire::{Envelope, encode};
 
 use super::comms::{CommsConfig, Partition};
 use crate::faults::FaultAction;
-
-/// What the channel did, for the run summary.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
-pub struct ChannelStats {
-    /// Message copies handed to receivers.
-    pub delivered: u64,
-    pub dropped_range: u64,
-    pub dropped_loss: u64,
-    pub dropped_partition: u64,
-    pub dropped_bandwidth: u64,
-    pub duplicated: u64,
-    /// Message copies for receivers that were not alive: skipped at send time, or queued and
-    /// dropped when the receiver was killed ([`Channel::forget_receiver`]).
-    pub dropped_dead: u64,
-}
+/// The channel's totals: defined in the protocol (the world reports them to the coordinator
+/// in each step record), re-exported here where the channel keeps them.
+pub use swarmrank_protocol::channel_stats::ChannelStats;
 
 pub struct Channel {
     cfg: CommsConfig,

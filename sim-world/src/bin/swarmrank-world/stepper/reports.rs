@@ -7,27 +7,14 @@ use std::time::Instant;
 
 use anyhow::Result;
 use swarmrank_protocol::frames::{
-    AppliedFault, Bytes, StepRecord, StopReason, ToAgent, ToCoordinator, WireChannelStats,
+    AppliedFault, Bytes, StepRecord, StopReason, ToAgent, ToCoordinator,
     WorldSummary, encode_frame,
 };
 use swarmrank_protocol::table_chunks::{chunks, report_chunk_len};
 use swarmrank_protocol::transport::{Transport, monotonic_ns, supervise};
-use swarmrank_sim_world::channel::ChannelStats;
 
 use super::{FINAL_TIMEOUT, NOTIFY_EVERY, POLL, Record, Stepper};
 use swarmrank_protocol::frames::FINAL_WAIT_PER_AGENT;
-
-pub fn wire_stats(s: ChannelStats) -> WireChannelStats {
-    WireChannelStats {
-        delivered: s.delivered,
-        dropped_range: s.dropped_range,
-        dropped_loss: s.dropped_loss,
-        dropped_partition: s.dropped_partition,
-        dropped_bandwidth: s.dropped_bandwidth,
-        duplicated: s.duplicated,
-        dropped_dead: s.dropped_dead,
-    }
-}
 
 impl Stepper {
     /// True when every contacted agent the world waits for has sent its telemetry.
@@ -86,7 +73,7 @@ impl Stepper {
                 })
                 .collect(),
             missing,
-            channel: closed.channel.map(wire_stats),
+            channel: closed.channel,
         };
         if let Some(c) = &mut self.consensus_stop {
             c.read_ledger(self.core.world().ledger());
@@ -201,7 +188,7 @@ impl Stepper {
             late_replies_applied: counters.late_replies_applied,
             resends: counters.resends,
             step_timeouts: counters.step_timeouts,
-            channel: self.core.relay().stats().map(wire_stats),
+            channel: self.core.relay().stats(),
             envelopes_undecodable: self.envelopes_undecodable,
             envelopes_deferred: self.core.relay().deferred(),
             ledger: self.core.ledger_counts(),
