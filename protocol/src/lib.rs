@@ -3,8 +3,12 @@
 //! The agent crate is the pure core; this crate owns everything between processes:
 //! * [`frames`]: the link protocol, one module per direction (world ↔ agent, world ↔
 //!   coordinator, the telemetry carried inside both), with its version and framing;
-//! * [`launch_spec`]: what a spawned process is told at start-up;
-//! * the data those frames name that the world also uses: [`channel_stats`];
+//! * [`launch_spec`]: what a spawned process is told at start-up, and [`world_plan`]: what the
+//!   world process is told besides (the channel model, the fault plan, the settle rule);
+//! * the data those frames and the plan name, which the world also uses: [`channel_stats`],
+//!   [`comms`] (the `[comms]` table), [`faults`] (fault specs, the `--fault` flags and their
+//!   seeded plan; no runtime state) and [`holders`] (who must hold each ledger entry, the
+//!   settle rule);
 //! * [`transport`]: the `Transport` trait and its backends (memory and split always, iceoryx2
 //!   behind feature `ipc`, zenoh behind feature `zenoh`) and the swarm key;
 //! * [`table_chunks`]: how a statistics table travels in frames;
@@ -16,8 +20,12 @@
 
 pub mod agent_process;
 pub mod channel_stats;
+pub mod comms;
+pub mod faults;
 pub mod frames;
+pub mod holders;
 pub mod launch_spec;
 pub mod swarm_view;
 pub mod table_chunks;
 pub mod transport;
+pub mod world_plan;

@@ -2,7 +2,9 @@
 //! measurements a robot takes when it reaches a patrol node. It owns ground truth.
 
 pub mod channel;
-pub mod faults;
+/// The fault types (specs, flags, the seeded plan), defined in the protocol: the world plan
+/// and the coordinator name them too. The world carries them out (`world_core`, `channel`).
+pub use swarmrank_protocol::faults;
 pub mod field;
 pub mod grid;
 pub mod pose_error;

@@ -1,4 +1,4 @@
 //! The world process's plan file (`world-plan.bin`: the channel model and the fault plan),
-//! defined once in the world core's library.
+//! defined once in the protocol crate.
 
-pub use swarmrank_sim_world::world_core::plan::{FILE_NAME, WorldPlan};
+pub use swarmrank_protocol::world_plan::{FILE_NAME, WorldPlan};

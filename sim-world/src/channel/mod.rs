@@ -6,7 +6,8 @@
 //! sent at step t reaches every other agent at step t + 1 in send order — the paper's "upon new
 //! data" channel — and the in-process runner skips the model entirely.
 
-pub mod comms;
+/// The `[comms]` table, defined in the protocol (it travels in the world plan).
+pub use swarmrank_protocol::comms;
 pub mod link;
 
 pub use comms::{CommsConfig, Partition};

@@ -3,8 +3,8 @@
 //! agents, process faults to carry out, closed steps).
 
 use serde::Serialize;
-use swarmrank_protocol::frames::{ControlRequest, Position, Visit, VisitRecord};
 use swarmrank_agent::wire::Envelope;
+use swarmrank_protocol::frames::{ControlRequest, Position, Visit, VisitRecord};
 
 use super::relay::Batch;
 use crate::channel::ChannelStats;
@@ -31,8 +31,7 @@ pub struct CoreConfig {
     pub settle_max_steps: u64,
 }
 
-/// How many settle steps a run gets unless told otherwise.
-pub const DEFAULT_SETTLE_MAX_STEPS: u64 = 1000;
+pub use swarmrank_protocol::world_plan::DEFAULT_SETTLE_MAX_STEPS;
 
 /// One frame for one agent: handle `batch` in order, then `visit`; answer with
 /// [`WorldCore::handle_reply`](super::WorldCore::handle_reply) for `step`.

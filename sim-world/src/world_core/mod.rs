@@ -27,9 +27,12 @@
 //! robot waits on the node), so a pause is the same in every driver. Agents that only receive
 //! a batch are not waited for: their answers carry nothing the world needs.
 
-pub mod holders;
+/// Who must hold each ledger entry and the settle rule: data of the world plan, defined in
+/// the protocol.
+pub use swarmrank_protocol::holders;
 pub mod io;
-pub mod plan;
+/// The world process's plan file, defined in the protocol (the coordinator writes it).
+pub use swarmrank_protocol::world_plan as plan;
 pub mod process;
 pub mod relay;
 

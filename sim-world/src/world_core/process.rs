@@ -17,8 +17,8 @@
 //! arrival applies its target and its envelopes go onto the relay as sent at the step it is
 //! handled.
 
-use swarmrank_protocol::frames::{ControlRequest, Visit};
 use swarmrank_agent::wire::Envelope;
+use swarmrank_protocol::frames::{ControlRequest, Visit};
 
 use super::io::{Reply, ReplyFate};
 use super::{AgentInput, Batch, Output, Phase, WorldCore};

@@ -2,8 +2,8 @@
 //! marker envelope per visit) answered by hand, a fake clock.
 
 use swarmrank_agent::map::embedded;
-use swarmrank_protocol::frames::{ControlRequest, Visit};
 use swarmrank_agent::wire::{Envelope, Header, PROTOCOL_VERSION, Payload};
+use swarmrank_protocol::frames::{ControlRequest, Visit};
 
 use super::process::RESEND_EVERY;
 use super::settle::SETTLE_TIMEOUTS_IN_A_ROW;

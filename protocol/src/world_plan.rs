@@ -1,20 +1,23 @@
 //! What the world process is told besides the [`LaunchSpec`]: the channel model and the fault
 //! plan, in a second postcard file (`world-plan.bin` next to `launch.spec`).
 //!
-//! Why a second file: the agent crate (which defines `LaunchSpec`, read by every agent)
-//! cannot name sim-world types, and agents need neither the channel nor the plan. The type is
-//! defined once, here, for the coordinator (writer) and the world process (reader). It is
-//! encoded as a link frame ([`encode_frame`]: postcard behind the protocol version and
-//! run id), so every float arrives bit for bit and a plan of another run is refused.
+//! Why a second file: agents read the launch spec and need neither the channel nor the plan.
+//! The type is defined once, here, for the coordinator (writer) and the world process
+//! (reader). It is encoded as a link frame ([`encode_frame`]: postcard behind the protocol
+//! version and run id), so every float arrives bit for bit and a plan of another run is
+//! refused.
 //!
-//! [`LaunchSpec`]: swarmrank_protocol::launch_spec::LaunchSpec
+//! [`LaunchSpec`]: crate::launch_spec::LaunchSpec
 
-use super::holders::SettleRule;
-use crate::channel::CommsConfig;
+use crate::comms::CommsConfig;
 use crate::faults::FaultPlan;
+use crate::frames::{decode_frame, encode_frame};
+use crate::holders::SettleRule;
 use serde::{Deserialize, Serialize};
 use swarmrank_agent::metrics::ConsensusParams;
-use swarmrank_protocol::frames::{decode_frame, encode_frame};
+
+/// How many settle steps a run gets unless told otherwise.
+pub const DEFAULT_SETTLE_MAX_STEPS: u64 = 1000;
 
 /// The world's channel and its fault timeline.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -42,7 +45,7 @@ impl Default for WorldPlan {
         WorldPlan {
             comms: CommsConfig::default(),
             faults: FaultPlan::default(),
-            settle_max_steps: super::DEFAULT_SETTLE_MAX_STEPS,
+            settle_max_steps: DEFAULT_SETTLE_MAX_STEPS,
             stop_at_consensus: None,
             settle_rule: SettleRule::default(),
         }

@@ -71,7 +71,7 @@ impl Holders {
 pub struct SettleRule {
     pub holders: Holders,
     /// Fusion mode `gbp`: the phase also waits until the GBP messages stopped changing
-    /// anything (every agent answered "quiet" for [`super::WorldCore`]'s quiet window).
+    /// anything (every agent answered "quiet" for the world core's quiet window).
     pub quiet: bool,
 }
 

@@ -2,8 +2,10 @@
 //! `--fault` flag syntax), their resolution into a seeded timeline ([`FaultPlan`] of
 //! [`FaultEvent`]s), and the actions the channel and the world apply ([`FaultAction`]).
 //!
-//! This module owns no runtime state: the channel (`Channel::apply`) and the world
-//! (`World::apply`) carry out the actions; the world process signals agent processes.
+//! This module owns no runtime state: it lives in the protocol because the world plan carries
+//! the resolved plan to the world process and the coordinator reports it. sim-world's channel
+//! (`Channel::apply`) and world (`World::apply`) carry out the actions (sim-world re-exports
+//! this module as `swarmrank_sim_world::faults`); the coordinator signals agent processes.
 
 pub mod action;
 pub mod flag;
