@@ -10,7 +10,7 @@
 # CPU <= 5 % of one core.
 #
 # Usage: scripts/bench-rover.sh [BIN_DIR]   (default target/release; build first with
-#   cargo build --release -p swarmrank-hardware --bins && cargo build --release -p swarmrank-agent --bins)
+#   cargo build --release -p swarmrank-hardware --bins && cargo build --release -p swarmrank-protocol --bins)
 # Environment: RATE_HZ (20), WARMUP_S (5), SAMPLE_S (20), SPEED (0.4 m/s).
 set -euo pipefail
 

@@ -28,9 +28,9 @@
 # and exits 1 (unless --soft). It never touches the normal test command (.ci/run,
 # `cargo test --workspace`): it builds into target/<triple>/ only.
 #
-# Binaries: the agent is built without the embedded map images (`--no-default-features
-# --features ipc`: the rover loads its map by name without the 5 MB of PGMs, or from a path);
-# the bridge as is.
+# Binaries: the agent (package swarmrank-protocol) is built without the embedded map images
+# (`--no-default-features --features ipc`: the rover loads its map by name without the 5 MB
+# of PGMs, or from a path); the bridge as is.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 
@@ -127,11 +127,11 @@ ensure_tools() { # target
 
 # The rover binaries that exist in the workspace: "package|binary|cargo flags".
 bins=()
-[ -f agent/src/bin/swarmrank-agent/main.rs ] &&
+[ -f protocol/src/bin/swarmrank-agent/main.rs ] &&
     if [ "$zenoh" -eq 1 ]; then
-        bins+=("swarmrank-agent|swarmrank-agent|--no-default-features --features ipc,zenoh")
+        bins+=("swarmrank-protocol|swarmrank-agent|--no-default-features --features ipc,zenoh")
     else
-        bins+=("swarmrank-agent|swarmrank-agent|--no-default-features --features ipc")
+        bins+=("swarmrank-protocol|swarmrank-agent|--no-default-features --features ipc")
     fi
 { [ -f hardware/src/bin/swarmrank-bridge.rs ] || [ -f hardware/src/bin/swarmrank-bridge/main.rs ]; } &&
     bins+=("swarmrank-hardware|swarmrank-bridge|")

@@ -11,7 +11,7 @@
 #   --ca-days N   the CA valid for N days (default 365)
 #   --expired ID  make rover ID's certificate already expired (to see it refused); repeatable
 #   --bin PATH    the swarmrank-certs binary (default target/release/swarmrank-certs, built
-#                 with `cargo build --release -p swarmrank-agent --features zenoh --bin
+#                 with `cargo build --release -p swarmrank-protocol --features zenoh --bin
 #                 swarmrank-certs` when missing)
 #
 # An existing DIR/ca.pem + DIR/ca.key is reused (more rovers, or new rover certificates for
@@ -45,7 +45,7 @@ done
 
 if [ ! -x "$bin" ]; then
     echo "building swarmrank-certs ..." >&2
-    cargo build --release -p swarmrank-agent --features zenoh --bin swarmrank-certs >&2
+    cargo build --release -p swarmrank-protocol --features zenoh --bin swarmrank-certs >&2
 fi
 
 if [ -f "$dir/ca.pem" ] && [ -f "$dir/ca.key" ]; then

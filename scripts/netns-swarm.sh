@@ -18,7 +18,7 @@
 #   namespaces' prefix and the swarm name), DELAY_MS (20), JITTER_MS (10), LOSS (0.02),
 #   SPEED (2.0 m/s). Where `tc qdisc … netem` works, it shapes the veths instead of the relays.
 # Build first: cargo build --release -p swarmrank-hardware --bins &&
-#   cargo build --release -p swarmrank-agent --bins --features zenoh
+#   cargo build --release -p swarmrank-protocol --bins --features zenoh
 set -euo pipefail
 
 BIN_DIR=$(realpath "${BIN_DIR:-target/release}")

@@ -7,9 +7,8 @@
 use std::time::{Duration, Instant};
 
 use swarmrank_agent::estimate::Estimate;
-use swarmrank_agent::map::embedded;
 use swarmrank_agent::machine::AgentCounters;
-use swarmrank_protocol::frames::TelemetryRef;
+use swarmrank_agent::map::embedded;
 use swarmrank_hardware::bridge::ros_out::{RosOut, RosOutSection, rank_order};
 use swarmrank_hardware::emulation::{MockRosbridge, MockRosbridgeConfig};
 use swarmrank_hardware::rosbridge::viz::SPHERE;
@@ -17,6 +16,7 @@ use swarmrank_hardware::rosbridge::{
     ClientEvent, Goal, PoseMsgType, PoseUpdate, RosDistro, RosTime, RosbridgeClient,
     RosbridgeConfig,
 };
+use swarmrank_protocol::frames::TelemetryRef;
 
 const DEADLINE: Duration = Duration::from_secs(15);
 

@@ -22,7 +22,7 @@
 //! `skipped: …` and passes, except under CI (`CI` set), where it fails.
 //!
 //! Needs `swarmrank-agent` built with the `zenoh` feature next to `swarmrank-bridge` (the
-//! workspace test build has it; alone: `cargo build --release -p swarmrank-agent --bins
+//! workspace test build has it; alone: `cargo build --release -p swarmrank-protocol --bins
 //! --features zenoh`).
 
 mod netns;
@@ -40,10 +40,10 @@ use rover_common::procs::{agent_bin, bridge_bin};
 use rover_common::swarm::{Swarm, by_robot, per_node};
 use rover_common::{ROVERS, SWARM_KEY_HEX, VISITS_PER_NODE, checks};
 use swarmrank_agent::map::embedded;
-use swarmrank_protocol::transport::supervise::shm_files;
-use swarmrank_protocol::transport::zenoh::certs::SwarmCa;
 use swarmrank_hardware::emulation::MockRosbridge;
 use swarmrank_hardware::emulation::link_shaper::{LinkState, Relay, RelayConfig, ShapeParams};
+use swarmrank_protocol::transport::supervise::shm_files;
+use swarmrank_protocol::transport::zenoh::certs::SwarmCa;
 use swarmrank_sim_world::field::{RssiField, RssiFieldParams};
 
 /// Guard against a hang only; the assertions are on what was recorded.

@@ -21,7 +21,7 @@
 //! (`cargo test --workspace`) has it through a dev-dependency of `tests/`.
 //!
 //! Needs `swarmrank-agent` next to `swarmrank-bridge` (`cargo build --release -p
-//! swarmrank-agent --bins`, or the debug equivalent for a debug test run).
+//! swarmrank-protocol --bins`, or the debug equivalent for a debug test run).
 
 mod rover_common;
 
@@ -36,10 +36,10 @@ use rover_common::procs::agent_bin;
 use rover_common::swarm::{Swarm, per_node};
 use rover_common::{ROVERS, SWARM_KEY_HEX, VISITS_PER_NODE, checks};
 use swarmrank_agent::map::embedded;
+use swarmrank_hardware::emulation::MockRosbridge;
 use swarmrank_protocol::transport::supervise::shm_files;
 use swarmrank_protocol::transport::zenoh::ZenohTls;
 use swarmrank_protocol::transport::zenoh::certs::SwarmCa;
-use swarmrank_hardware::emulation::MockRosbridge;
 use swarmrank_sim_world::field::{RssiField, RssiFieldParams};
 
 /// Guard against a hang only; the assertions are on what was recorded.

@@ -6,9 +6,9 @@
 //! coordinator's collector (figures) and the world process's stop at consensus both read the
 //! swarm through this type, so they see the same agents with the same estimates at every step.
 
+use crate::frames::Telemetry;
 use swarmrank_agent::estimate::Estimate;
 use swarmrank_agent::machine::{AgentCounters, EstimatorKind};
-use crate::frames::Telemetry;
 
 #[derive(Debug, Clone, Default)]
 pub struct SwarmView {

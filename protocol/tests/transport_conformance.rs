@@ -4,7 +4,7 @@
 //! Zenoh-only behaviour (swarm-key rejections, liveliness) is in `zenoh_only.rs`, TLS
 //! refusals (another CA, an expired certificate, the access control) in `zenoh_tls.rs`.
 //!
-//! `cargo test -p swarmrank-agent --release --features zenoh --test transport_conformance`;
+//! `cargo test -p swarmrank-protocol --release --features zenoh --test transport_conformance`;
 //! add `-- --nocapture zenoh_loopback_latency` for the latency printout.
 
 #[path = "transport_conformance/checks.rs"]

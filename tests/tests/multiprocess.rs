@@ -8,11 +8,11 @@ use std::time::Duration;
 use multiprocess_support::{
     Swarm, assert_same_files, comparable_run_json, leftover_shm, prefix, reference,
 };
+use swarmrank_agent::wire::{Envelope, Header, PROTOCOL_VERSION, Payload, encode};
 use swarmrank_protocol::transport::Transport;
 use swarmrank_protocol::transport::iox::{IoxEndpoint, SwarmQos, make_config, names};
 use swarmrank_protocol::transport::memory::LinkRole;
 use swarmrank_protocol::transport::supervise::remove_shm_files;
-use swarmrank_agent::wire::{Envelope, Header, PROTOCOL_VERSION, Payload, encode};
 
 const LIMIT: Duration = Duration::from_secs(120);
 

@@ -9,9 +9,9 @@
 use anyhow::Result;
 use swarmrank_agent::estimate::GbpParams;
 use swarmrank_agent::machine::{AgentCounters, EstimatorKind};
-use swarmrank_protocol::swarm_view::SwarmView;
 use swarmrank_agent::patrol::IdlenessMonitor;
 use swarmrank_protocol::frames::{StepRecord, Telemetry};
+use swarmrank_protocol::swarm_view::SwarmView;
 use swarmrank_sim_world::channel::ChannelStats;
 
 use crate::run::fusion_report::AfterSettle;
@@ -232,8 +232,6 @@ impl Collector {
 
     /// Agent `a`'s last known counters.
     pub fn counters(&self, a: usize) -> Option<AgentCounters> {
-        self.view
-            .snapshot(a)
-            .map(|t| t.counters)
+        self.view.snapshot(a).map(|t| t.counters)
     }
 }

@@ -14,9 +14,7 @@
 use std::path::Path;
 
 use serde::Serialize;
-use swarmrank_protocol::frames::{
-    AppliedFault as WorldApplied, ControlRequest, WorldSummary,
-};
+use swarmrank_protocol::frames::{AppliedFault as WorldApplied, ControlRequest, WorldSummary};
 use swarmrank_sim_world::faults::{FaultAction, FaultPlan};
 
 use super::children::{Children, Role, libc_sig};

@@ -36,8 +36,8 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::Result;
-use swarmrank_protocol::transport::iox::quiet_logs;
 use swarmrank_protocol::launch_spec::ClockMode;
+use swarmrank_protocol::transport::iox::quiet_logs;
 use swarmrank_protocol::transport::supervise as transport_supervise;
 
 use crate::config::RunConfig;

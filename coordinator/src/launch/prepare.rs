@@ -7,9 +7,9 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use anyhow::{Context, Result};
+use swarmrank_protocol::launch_spec::{ClockMode, LaunchSpec, WorldSpec};
 use swarmrank_protocol::transport::iox::{IoxEndpoint, SwarmQos, make_swarm_config, names};
 use swarmrank_protocol::transport::memory::LinkRole;
-use swarmrank_protocol::launch_spec::{ClockMode, LaunchSpec, WorldSpec};
 use swarmrank_protocol::transport::{LinkId, supervise};
 
 use super::LaunchOptions;

@@ -15,8 +15,8 @@ use swarmrank_protocol::frames::{
     ControlRequest, FINAL_WAIT_PER_AGENT, ProcessStats, StopReason, Telemetry, ToCoordinator,
     ToWorld, WorldSummary, decode_frame, encode_frame,
 };
-use swarmrank_protocol::transport::iox::IoxTransport;
 use swarmrank_protocol::table_chunks::TableAssembly;
+use swarmrank_protocol::transport::iox::IoxTransport;
 use swarmrank_protocol::transport::{LinkId, Received, Transport, Wake, supervise};
 
 use super::children::{Children, Role, describe};

@@ -279,9 +279,9 @@ impl BridgeRecorder {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use swarmrank_agent::map::embedded;
     use swarmrank_agent::machine::AgentCounters;
-use swarmrank_protocol::frames::TelemetryRef;
+    use swarmrank_agent::map::embedded;
+    use swarmrank_protocol::frames::TelemetryRef;
 
     fn blob(n: usize, known: usize) -> Vec<u8> {
         let mut gbp = vec![Estimate::Unknown; n];

@@ -3,9 +3,9 @@
 
 use super::*;
 use crate::bridge::BridgeConfig;
+use swarmrank_agent::machine::AgentCounters;
 use swarmrank_agent::map::embedded;
 use swarmrank_agent::metrics::ranking::average_ranks;
-use swarmrank_agent::machine::AgentCounters;
 use swarmrank_protocol::frames::TelemetryRef;
 
 const STAMP: RosTime = RosTime {

@@ -8,11 +8,11 @@ use std::time::{Duration, Instant};
 
 use serialport::SerialPort;
 use swarmrank_agent::map::embedded;
-use swarmrank_protocol::transport::supervise::{process_running as alive, remove_shm_files};
 use swarmrank_hardware::emulation::{
     FakeXbee, FakeXbeeConfig, MockRosbridge, MockRosbridgeConfig, SharedPosition, pty_pair,
 };
 use swarmrank_hardware::rosbridge::PoseMsgType;
+use swarmrank_protocol::transport::supervise::{process_running as alive, remove_shm_files};
 
 pub fn bridge_bin() -> PathBuf {
     PathBuf::from(env!("CARGO_BIN_EXE_swarmrank-bridge"))
@@ -22,7 +22,7 @@ pub fn agent_bin() -> PathBuf {
     let p = bridge_bin().parent().unwrap().join("swarmrank-agent");
     assert!(
         p.is_file(),
-        "{} missing: cargo build --release -p swarmrank-agent --bins",
+        "{} missing: cargo build --release -p swarmrank-protocol --bins",
         p.display()
     );
     p

@@ -14,7 +14,7 @@ pub fn agent_bin() -> PathBuf {
         .join("swarmrank-agent");
     assert!(
         p.is_file(),
-        "{} missing: build it with `cargo build --release -p swarmrank-agent --bins` (the \
+        "{} missing: build it with `cargo build --release -p swarmrank-protocol --bins` (the \
          same profile as this test)",
         p.display()
     );

@@ -14,8 +14,8 @@
 use std::time::Duration;
 
 use crate::frames::{
-    Bytes, FromAgent, LatencySummary, ProcessStats, TelemetryRef, ToAgent, Visit,
-    decode_frame, encode_frame,
+    Bytes, FromAgent, LatencySummary, ProcessStats, TelemetryRef, ToAgent, Visit, decode_frame,
+    encode_frame,
 };
 use crate::table_chunks::{chunk_len, chunks};
 use crate::transport::{LinkId, Received, Transport, Wake, monotonic_ns};

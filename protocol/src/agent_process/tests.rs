@@ -4,12 +4,12 @@
 use std::sync::Arc;
 
 use super::*;
+use crate::frames::{FromAgent, Telemetry};
+use crate::transport::memory::{LinkRole, MemoryHub};
 use swarmrank_agent::estimate::{GbpParams, Schedule};
 use swarmrank_agent::machine::AgentParams;
 use swarmrank_agent::map::embedded;
 use swarmrank_agent::patrol::{PatrolContext, PatrolKind, PatrolParams};
-use crate::frames::{FromAgent, Telemetry};
-use crate::transport::memory::{LinkRole, MemoryHub};
 
 const RUN: u64 = 9;
 
@@ -188,20 +188,14 @@ fn shell_over_memory_transport_matches_the_state_machine() {
     assert_eq!(tel.weighted, direct.estimates(EstimatorKind::Weighted));
     assert_eq!(tel.gbp, direct.estimates(EstimatorKind::Gbp));
     assert_eq!(tel.unaries, direct.table().unaries());
-    assert_eq!(
-        tel.counters,
-        *direct.counters()
-    );
+    assert_eq!(tel.counters, *direct.counters());
     assert_eq!(table, Some(direct.table().counts()));
     let _ = w_up;
 }
 
 /// Replies (step, next, envelopes) and the measurements the agent took, after running a
 /// shell over `inputs` then Stop.
-fn run_frames(
-    shell: &mut AgentShell,
-    inputs: &[ToAgent<'_>],
-) -> Vec<(u64, Option<u32>, usize)> {
+fn run_frames(shell: &mut AgentShell, inputs: &[ToAgent<'_>]) -> Vec<(u64, Option<u32>, usize)> {
     let hub = MemoryHub::new();
     let mut world = hub.endpoint().unwrap();
     let w_down = world.add_link("down/0", LinkRole::Send).unwrap();

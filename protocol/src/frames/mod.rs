@@ -1,9 +1,10 @@
 //! The link protocol of the multi-process runtime: what the world, the agents and the
 //! coordinator say to each other, as postcard frames.
 //!
-//! Agent-to-agent messages stay [`swarmrank_agent::wire::Envelope`] bytes; the frames here carry them
-//! verbatim (`&[u8]`), so the world relays exactly the bytes an agent encoded and every receiver
-//! decodes (and drop-counts) them with [`swarmrank_agent::machine::Agent::on_bytes`], as on any bus.
+//! Agent-to-agent messages stay [`swarmrank_agent::wire::Envelope`] bytes; the frames here
+//! carry them verbatim (`&[u8]`), so the world relays exactly the bytes an agent encoded and
+//! every receiver decodes (and drop-counts) them with
+//! [`swarmrank_agent::machine::Agent::on_bytes`], as on any bus.
 //!
 //! Every frame starts with a [`FrameHeader`] (link protocol version, run id). A frame with
 //! another version or run, or bytes that do not decode, is refused with a [`FrameError`]; the
@@ -24,6 +25,7 @@
 //!   processes).
 //!
 //! In realtime mode agents also broadcast their envelopes on `gbp` directly to each other, and
+//! the world sends every agent a `Tick` per step.
 //!
 //! One module per direction: [`agent_world`] (world ↔ agent), [`world_coordinator`] (world ↔
 //! coordinator) and [`telemetry`] (an agent's observable state, carried opaque inside both).

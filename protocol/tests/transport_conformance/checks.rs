@@ -8,9 +8,9 @@
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
+use swarmrank_agent::wire::MAX_MESSAGE_BYTES;
 use swarmrank_protocol::transport::memory::LinkRole;
 use swarmrank_protocol::transport::{LinkId, Transport, Wake};
-use swarmrank_agent::wire::MAX_MESSAGE_BYTES;
 
 /// The links of one endpoint, attached in this order (so `LinkId(i)` is the i-th).
 pub type Spec<'a> = &'a [(&'a str, LinkRole)];

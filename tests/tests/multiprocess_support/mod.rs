@@ -4,7 +4,7 @@
 //! Binaries: `swarmrank-launcher` (this crate's copy of the `swarmrank` CLI) is located with
 //! `CARGO_BIN_EXE_…`, which cargo guarantees to have built. It finds `swarmrank-agent` and
 //! `swarmrank-world` next to itself in the target directory; cargo builds those for the
-//! integration tests of `swarmrank-agent` and `swarmrank-sim-world`, so `cargo test
+//! integration tests of `swarmrank-protocol` and `swarmrank-sim-world`, so `cargo test
 //! --workspace` always has them (`cargo build --release --workspace --bins` otherwise).
 #![allow(dead_code)]
 

@@ -10,8 +10,8 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
-use swarmrank_protocol::transport::supervise;
 use swarmrank_hardware::bridge::{BridgeConfig, RestartPolicy};
+use swarmrank_protocol::transport::supervise;
 
 /// How to start the agent.
 #[derive(Debug, Clone)]
@@ -40,7 +40,7 @@ pub fn locate_agent(configured: &str) -> Result<PathBuf> {
     if !path.is_file() {
         bail!(
             "agent binary {} not found (config key `agent.binary`; empty = next to swarmrank-bridge). \
-             Build it with `cargo build --release -p swarmrank-agent --bins` or scripts/build-rover.sh",
+             Build it with `cargo build --release -p swarmrank-protocol --bins` or scripts/build-rover.sh",
             path.display()
         );
     }
@@ -255,7 +255,7 @@ impl Drop for AgentChild {
     }
 }
 
-/// SIGTERM's number on Linux (the agent crate's supervise helpers take raw signal numbers).
+/// SIGTERM's number on Linux (the protocol's supervise helpers take raw signal numbers).
 fn libc_sigterm() -> i32 {
     15
 }

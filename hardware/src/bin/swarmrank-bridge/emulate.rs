@@ -10,12 +10,12 @@ use std::time::Duration;
 
 use anyhow::{Context, Result};
 use serialport::SerialPort;
-use swarmrank_protocol::transport::supervise;
 use swarmrank_hardware::bridge::BridgeConfig;
 use swarmrank_hardware::emulation::{
     FakeXbee, FakeXbeeConfig, MockRosbridge, MockRosbridgeConfig, SharedPosition, pty_pair,
 };
 use swarmrank_hardware::rosbridge::{PoseMsgType, RosDistro};
+use swarmrank_protocol::transport::supervise;
 
 /// Options of `emulate`.
 pub struct EmulateArgs {

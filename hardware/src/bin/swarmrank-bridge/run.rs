@@ -27,11 +27,6 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use anyhow::{Context, Result, bail};
-use swarmrank_protocol::transport::iox::{
-    IoxEndpoint, LinkQos, SwarmQos, cleanup_dead_nodes, make_config, names, quiet_logs,
-};
-use swarmrank_protocol::transport::memory::LinkRole;
-use swarmrank_protocol::transport::{Transport, Wake, supervise};
 use swarmrank_hardware::bridge::swarm_config::{iox_prefix, run_id};
 use swarmrank_hardware::bridge::{
     ArrivalDetector, BridgeConfig, BridgeRecorder, FrameBuilder, Observation, Output,
@@ -43,6 +38,11 @@ use swarmrank_hardware::trial::{
     FolderRecorder, RecorderOptions, RssiOrigin, TrialMeta, create_trial_folder, utc_string,
     write_agent_estimates,
 };
+use swarmrank_protocol::transport::iox::{
+    IoxEndpoint, LinkQos, SwarmQos, cleanup_dead_nodes, make_config, names, quiet_logs,
+};
+use swarmrank_protocol::transport::memory::LinkRole;
+use swarmrank_protocol::transport::{Transport, Wake, supervise};
 use swarmrank_record::EventLevel;
 
 use crate::agent_child::{AgentChild, AgentCommand, ChildEvent, agent_setup};

@@ -7,8 +7,8 @@ use std::net::SocketAddr;
 use std::time::Duration;
 
 use anyhow::{Context, Result};
-use swarmrank_protocol::transport::supervise;
 use swarmrank_hardware::emulation::link_shaper::{Relay, RelayConfig, ShapeParams};
+use swarmrank_protocol::transport::supervise;
 
 /// Options of `shape`.
 #[derive(clap::Args, Debug)]

@@ -28,12 +28,12 @@ use swarmrank_agent::journal::{FsyncPolicy, Journal, Recovery};
 use swarmrank_agent::machine::Agent;
 use swarmrank_agent::map::files;
 use swarmrank_agent::patrol::PatrolContext;
+use swarmrank_protocol::agent_process::{AgentShell, ShellExit, ShellLinks, ShellOptions};
+use swarmrank_protocol::launch_spec::LaunchSpec;
 use swarmrank_protocol::transport::iox::{
     IoxEndpoint, SwarmQos, make_swarm_config, names, quiet_logs,
 };
 use swarmrank_protocol::transport::memory::LinkRole;
-use swarmrank_protocol::agent_process::{AgentShell, ShellExit, ShellLinks, ShellOptions};
-use swarmrank_protocol::launch_spec::LaunchSpec;
 use swarmrank_protocol::transport::supervise;
 
 struct Args {

@@ -19,7 +19,7 @@
 //! Anything else, from anyone, on any key, is denied. zenoh logs each denial at `trace`
 //! level only and counts them only with its `stats` feature (not built here), so a
 //! refusal shows as a frame that never arrives (see the tests in
-//! `agent/tests/transport_conformance/zenoh_tls.rs`).
+//! `protocol/tests/transport_conformance/zenoh_tls.rs`).
 
 use super::tls::{common_name, json_string};
 

@@ -22,11 +22,11 @@ use std::process::ExitCode;
 use anyhow::{Context, Result, bail};
 use clap::Parser;
 use swarmrank_agent::map::files;
+use swarmrank_protocol::launch_spec::{ClockMode, LaunchSpec};
 use swarmrank_protocol::transport::iox::{
     IoxEndpoint, SwarmQos, make_swarm_config, names, quiet_logs,
 };
 use swarmrank_protocol::transport::memory::LinkRole;
-use swarmrank_protocol::launch_spec::{ClockMode, LaunchSpec};
 use swarmrank_protocol::transport::supervise;
 use swarmrank_sim_world::field::{BetaFieldParams, Centre};
 use swarmrank_sim_world::pose_error::PoseErrorParams;

@@ -33,13 +33,13 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use swarmrank_agent::metrics::ConsensusParams;
+use swarmrank_agent::wire::{Envelope, encode};
 use swarmrank_protocol::frames::{
     Bytes, ProcessStats, StopReason, ToAgent, ToCoordinator, encode_frame,
 };
 use swarmrank_protocol::launch_spec::{ClockMode, LaunchSpec};
 use swarmrank_protocol::table_chunks::TableAssembly;
 use swarmrank_protocol::transport::{LinkId, Transport, Wake, monotonic_ns, supervise};
-use swarmrank_agent::wire::{Envelope, encode};
 use swarmrank_sim_world::world_core::{AgentInput, Batch, Output, StepEvent, WorldCore};
 
 use consensus::ConsensusStop;

@@ -13,8 +13,8 @@
 use swarmrank_agent::estimate::Estimate;
 use swarmrank_agent::machine::EstimatorKind;
 use swarmrank_agent::metrics::{ConsensusParams, SwarmConsensus};
-use swarmrank_protocol::swarm_view::SwarmView;
 use swarmrank_protocol::frames::Telemetry;
+use swarmrank_protocol::swarm_view::SwarmView;
 use swarmrank_sim_world::world::Measurement;
 
 pub struct ConsensusStop {

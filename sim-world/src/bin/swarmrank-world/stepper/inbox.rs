@@ -3,10 +3,10 @@
 //! that does not decode, or names an agent outside the team, is dropped and counted.
 
 use anyhow::{Context, Result};
+use swarmrank_agent::wire::{Envelope, decode};
 use swarmrank_protocol::frames::{Bytes, FromAgent, ToWorld, decode_frame};
 use swarmrank_protocol::table_chunks::TableAssembly;
 use swarmrank_protocol::transport::{LinkId, Received, Transport, monotonic_ns};
-use swarmrank_agent::wire::{Envelope, decode};
 use swarmrank_sim_world::world_core::{Reply, SettledAnswer};
 
 use super::{Stepper, StopReason};

@@ -7,8 +7,7 @@ use std::time::Instant;
 
 use anyhow::Result;
 use swarmrank_protocol::frames::{
-    AppliedFault, Bytes, StepRecord, StopReason, ToAgent, ToCoordinator,
-    WorldSummary, encode_frame,
+    AppliedFault, Bytes, StepRecord, StopReason, ToAgent, ToCoordinator, WorldSummary, encode_frame,
 };
 use swarmrank_protocol::table_chunks::{chunks, report_chunk_len};
 use swarmrank_protocol::transport::{Transport, monotonic_ns, supervise};
