@@ -7,8 +7,8 @@
 use std::time::{Duration, Instant};
 
 use swarmrank_agent::estimate::Estimate;
+use swarmrank_agent::machine::AgentCounters;
 use swarmrank_agent::map::embedded;
-use swarmrank_agent::transport::frames::{TelemetryRef, WireCounters};
 use swarmrank_hardware::bridge::ros_out::{RosOut, RosOutSection, rank_order};
 use swarmrank_hardware::emulation::{MockRosbridge, MockRosbridgeConfig};
 use swarmrank_hardware::rosbridge::viz::SPHERE;
@@ -16,6 +16,7 @@ use swarmrank_hardware::rosbridge::{
     ClientEvent, Goal, PoseMsgType, PoseUpdate, RosDistro, RosTime, RosbridgeClient,
     RosbridgeConfig,
 };
+use swarmrank_protocol::frames::TelemetryRef;
 
 const DEADLINE: Duration = Duration::from_secs(15);
 
@@ -252,7 +253,7 @@ fn telemetry_blob(gbp: &[Estimate]) -> Vec<u8> {
         kappa: 1.0,
         sigma: 2.0,
         reliability: &[],
-        counters: WireCounters::default(),
+        counters: AgentCounters::default(),
     }
     .encode_into(Vec::new())
 }

@@ -5,7 +5,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
-use swarmrank_agent::transport::supervise;
+use swarmrank_protocol::transport::supervise;
 use swarmrank_record::LiveServer;
 
 use super::{ViewHub, ViewServer};

@@ -26,8 +26,8 @@
 use std::collections::VecDeque;
 
 use swarmrank_agent::map::{NodeId, PatrolGraph};
-use swarmrank_agent::transport::contact::{AgentContact, FirstVisit, Hello};
-use swarmrank_agent::transport::frames::{
+use swarmrank_protocol::contact::{AgentContact, FirstVisit, Hello};
+use swarmrank_protocol::frames::{
     FromAgent, ProcessStats, Telemetry, ToAgent, Visit, decode_frame, encode_frame,
 };
 
@@ -338,7 +338,7 @@ impl WorldLink {
 mod tests {
     use super::*;
     use swarmrank_agent::map::embedded;
-    use swarmrank_agent::transport::frames::Bytes;
+    use swarmrank_protocol::frames::Bytes;
 
     const RUN: u64 = 77;
 

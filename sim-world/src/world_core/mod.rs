@@ -27,9 +27,12 @@
 //! robot waits on the node), so a pause is the same in every driver. Agents that only receive
 //! a batch are not waited for: their answers carry nothing the world needs.
 
-pub mod holders;
+/// Who must hold each ledger entry and the settle rule: data of the world plan, defined in
+/// the protocol.
+pub use swarmrank_protocol::holders;
 pub mod io;
-pub mod plan;
+/// The world process's plan file, defined in the protocol (the coordinator writes it).
+pub use swarmrank_protocol::world_plan as plan;
 pub mod process;
 pub mod relay;
 
@@ -43,7 +46,7 @@ mod tests;
 use std::collections::VecDeque;
 
 use swarmrank_agent::map::NodeId;
-use swarmrank_agent::transport::frames::{Position, Visit};
+use swarmrank_protocol::frames::{Position, Visit};
 
 use crate::channel::CommsConfig;
 use crate::faults::{FaultAction, FaultPlan};
@@ -55,7 +58,7 @@ pub use io::{
 };
 use process::Process;
 pub use relay::{Batch, Relay, batch_budget};
-use swarmrank_agent::transport::contact::VisitChannel;
+use swarmrank_protocol::contact::VisitChannel;
 
 /// Where the core is within a step.
 #[derive(Debug, Clone, PartialEq)]

@@ -19,9 +19,9 @@
 //! the agent crate's [`VisitChannel`] (the rover bridge uses the same); parking the robot on
 //! its node is the core's (only a simulated world moves the robot).
 
-use swarmrank_agent::transport::contact::VisitChannel;
-use swarmrank_agent::transport::frames::ControlRequest;
 use swarmrank_agent::wire::Envelope;
+use swarmrank_protocol::contact::VisitChannel;
+use swarmrank_protocol::frames::ControlRequest;
 
 use super::io::{Reply, ReplyFate};
 use super::{AgentInput, Batch, Output, Phase, WorldCore};

@@ -4,7 +4,7 @@
 //! Binaries: `swarmrank-launcher` (this crate's copy of the `swarmrank` CLI) is located with
 //! `CARGO_BIN_EXE_…`, which cargo guarantees to have built. It finds `swarmrank-agent` and
 //! `swarmrank-world` next to itself in the target directory; cargo builds those for the
-//! integration tests of `swarmrank-agent` and `swarmrank-sim-world`, so `cargo test
+//! integration tests of `swarmrank-protocol` and `swarmrank-sim-world`, so `cargo test
 //! --workspace` always has them (`cargo build --release --workspace --bins` otherwise).
 #![allow(dead_code)]
 
@@ -14,7 +14,7 @@ use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::{Duration, Instant};
 
-use swarmrank_agent::transport::supervise::{remove_shm_files, shm_files};
+use swarmrank_protocol::transport::supervise::{remove_shm_files, shm_files};
 
 /// The in-process reference: `swarmrank run` with `args` into a fresh directory (what a
 /// lockstep launch must reproduce byte for byte).
@@ -101,7 +101,7 @@ pub fn children_of(parent: u32) -> Vec<(u32, String)> {
 }
 
 pub fn kill(pid: u32, sig: i32) {
-    swarmrank_agent::transport::supervise::signal(pid, sig);
+    swarmrank_protocol::transport::supervise::signal(pid, sig);
 }
 
 pub const SIGINT: i32 = 2;

@@ -1,0 +1,322 @@
+//! `swarmrank-agent`: one robot as its own process.
+//!
+//! A thin shell around the sans-IO [`Agent`]: it reads the coordinator's launch spec, opens its
+//! iceoryx2 links (`down/<id>` from the world, `up` to the world, `gbp` to its peers in realtime
+//! mode) in the run's prefix, and hands every frame to [`AgentShell`]. Started by
+//! `swarmrank launch`; exits when the world says stop, on SIGINT/SIGTERM, or when its parent
+//! (the coordinator) dies (parent-death signal plus a periodic parent check).
+//!
+//! ```text
+//! swarmrank-agent --spec <run dir>/launch.spec --id 3 --prefix <iceoryx2 prefix> [--parent <pid>]
+//!                 [--state-dir DIR] [--fsync always|every:N|never] [--zenoh-config FILE]
+//! ```
+//!
+//! With `--zenoh-config` (feature `zenoh`, realtime mode: a rover) the `gbp` link to the other
+//! robots goes over zenoh instead of iceoryx2, while `down`/`up` stay on iceoryx2 to the
+//! bridge on the same computer ([`swarmrank_protocol::transport::split`]).
+//!
+//! With `--state-dir` the robot's own measurements are journaled to `DIR/agent-<id>.journal`
+//! before it acts on them, and a restarted process replays that journal first, so a crash
+//! loses none of them (see [`swarmrank_agent::journal`]).
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+use anyhow::{Context, Result, bail};
+use swarmrank_agent::journal::{FsyncPolicy, Journal, Recovery};
+use swarmrank_agent::machine::Agent;
+use swarmrank_agent::map::files;
+use swarmrank_agent::patrol::PatrolContext;
+use swarmrank_protocol::agent_process::{AgentShell, ShellExit, ShellLinks, ShellOptions};
+use swarmrank_protocol::launch_spec::LaunchSpec;
+use swarmrank_protocol::transport::iox::{
+    IoxEndpoint, SwarmQos, make_swarm_config, names, quiet_logs,
+};
+use swarmrank_protocol::transport::memory::LinkRole;
+use swarmrank_protocol::transport::supervise;
+
+struct Args {
+    spec: PathBuf,
+    id: usize,
+    prefix: String,
+    parent: Option<u32>,
+    state_dir: Option<PathBuf>,
+    fsync: FsyncPolicy,
+    zenoh_config: Option<PathBuf>,
+}
+
+const USAGE: &str = "\
+swarmrank-agent --spec FILE --id N --prefix PREFIX [--parent PID]
+                [--state-dir DIR] [--fsync always|every:N|never]
+swarmrank-agent --capabilities   (what this build supports, one word a line: state-dir,
+                                  fsync, zenoh)
+
+  --state-dir DIR  journal this robot's measurements to DIR/agent-<id>.journal and replay
+                   it at start-up (default: no journal)
+  --fsync POLICY   when journal appends are synced to disk: always (default: a measurement
+                   the world saw answered survives a power cut), every:N (every N-th
+                   record), never (left to the OS; survives a process crash only)
+  --zenoh-config FILE, --peers FILE
+                   realtime mode: talk to the other robots over zenoh (a TOML file with the
+                   keys key_prefix, listen, connect, multicast_scouting, lease_ms,
+                   swarm_key_file, and a [tls] table: ca, cert, key, members; member
+                   defaults to --id, tls.members to 0..team). Needs the `zenoh` feature.";
+
+/// What this build supports, one word a line (`--capabilities`): a supervisor (the rover
+/// bridge) asks instead of reading `--help`, which lists options the build may lack.
+fn capabilities() -> Vec<&'static str> {
+    let mut c = vec!["state-dir", "fsync"];
+    if cfg!(feature = "zenoh") {
+        c.push("zenoh");
+    }
+    c
+}
+
+fn parse_args() -> Result<Args> {
+    let mut spec = None;
+    let mut id = None;
+    let mut prefix = None;
+    let mut parent = None;
+    let mut state_dir = None;
+    let mut fsync = FsyncPolicy::Always;
+    let mut zenoh_config = None;
+    let mut it = std::env::args().skip(1);
+    while let Some(flag) = it.next() {
+        let mut value = || it.next().with_context(|| format!("{flag} needs a value"));
+        match flag.as_str() {
+            "--spec" => spec = Some(PathBuf::from(value()?)),
+            "--id" => id = Some(value()?.parse().context("--id")?),
+            "--prefix" => prefix = Some(value()?),
+            "--parent" => parent = Some(value()?.parse().context("--parent")?),
+            "--state-dir" => state_dir = Some(PathBuf::from(value()?)),
+            "--fsync" => fsync = value()?.parse().context("--fsync")?,
+            "--zenoh-config" | "--peers" => zenoh_config = Some(PathBuf::from(value()?)),
+            "--help" | "-h" => {
+                println!("{USAGE}");
+                std::process::exit(0);
+            }
+            "--capabilities" => {
+                for c in capabilities() {
+                    println!("{c}");
+                }
+                std::process::exit(0);
+            }
+            other => bail!("unknown argument `{other}`"),
+        }
+    }
+    Ok(Args {
+        spec: spec.context("--spec is required")?,
+        id: id.context("--id is required")?,
+        prefix: prefix.context("--prefix is required")?,
+        parent,
+        state_dir,
+        fsync,
+        zenoh_config,
+    })
+}
+
+/// Replays the robot's journal in `dir` into the shell and journals from now on.
+fn with_journal(
+    shell: AgentShell,
+    dir: &std::path::Path,
+    run_id: u64,
+    fsync: FsyncPolicy,
+) -> Result<AgentShell> {
+    let id = shell.agent().id();
+    let (journal, rec) = open_journal(dir, run_id, id, fsync)?;
+    let shell = shell.with_journal(journal, &rec.records);
+    let replayed = shell.agent().counters().measurements_replayed;
+    if !rec.records.is_empty() {
+        tracing::info!(
+            agent = id,
+            replayed,
+            refused = rec.records.len() as u64 - replayed,
+            "own measurements replayed from the journal"
+        );
+    }
+    Ok(shell)
+}
+
+/// Without the `zenoh` feature there is no peer endpoint to open.
+#[cfg(not(feature = "zenoh"))]
+enum NoPeers {}
+
+#[cfg(not(feature = "zenoh"))]
+fn peer_endpoint(path: &std::path::Path, _id: usize, _team: usize) -> Result<NoPeers> {
+    bail!(
+        "--zenoh-config {}: this swarmrank-agent was built without the `zenoh` feature",
+        path.display()
+    )
+}
+
+/// The zenoh endpoint to the other robots, from a TOML file of [`ZenohSettings`] keys
+/// (`member` defaults to this robot's id, `tls.members` to every robot of the team).
+#[cfg(feature = "zenoh")]
+fn peer_endpoint(
+    path: &std::path::Path,
+    id: usize,
+    team: usize,
+) -> Result<swarmrank_protocol::transport::zenoh::ZenohEndpoint> {
+    use swarmrank_protocol::transport::zenoh::{ZenohEndpoint, ZenohSettings};
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("reading the zenoh config {}", path.display()))?;
+    let mut table: toml::Table =
+        toml::from_str(&text).with_context(|| format!("in zenoh config {}", path.display()))?;
+    table
+        .entry("member")
+        .or_insert_with(|| toml::Value::Integer(id as i64));
+    if let Some(toml::Value::Table(tls)) = table.get_mut("tls") {
+        tls.entry("members").or_insert_with(|| {
+            toml::Value::Array((0..team as i64).map(toml::Value::Integer).collect())
+        });
+    }
+    let settings: ZenohSettings = table
+        .try_into()
+        .with_context(|| format!("in zenoh config {}", path.display()))?;
+    let cfg = settings
+        .to_config()
+        .with_context(|| format!("the swarm key or TLS files named in {}", path.display()))?;
+    ZenohEndpoint::open(cfg).with_context(|| format!("opening zenoh from {}", path.display()))
+}
+
+/// Opens (or starts) this robot's journal in `dir`, logging what recovery found.
+fn open_journal(
+    dir: &std::path::Path,
+    run_id: u64,
+    id: u16,
+    fsync: FsyncPolicy,
+) -> Result<(Journal, Recovery)> {
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("creating the state directory {}", dir.display()))?;
+    let path = dir.join(format!("agent-{id}.journal"));
+    let (journal, rec) = Journal::open(&path, run_id, id, fsync)
+        .with_context(|| format!("opening the journal {}", path.display()))?;
+    if let Some(stale) = &rec.stale {
+        tracing::warn!(
+            agent = id,
+            "journal {} set aside as {} ({}); starting a new one",
+            path.display(),
+            stale.display(),
+            rec.stale_reason.as_deref().unwrap_or("unreadable"),
+        );
+    }
+    if let Some(d) = &rec.damage {
+        tracing::warn!(
+            agent = id,
+            truncated_bytes = rec.truncated_bytes,
+            "journal {}: {d}; cut back to the last whole record",
+            path.display()
+        );
+    }
+    tracing::info!(
+        agent = id,
+        records = rec.records.len(),
+        created = rec.created,
+        fsync = %fsync,
+        "journal {}",
+        path.display()
+    );
+    Ok((journal, rec))
+}
+
+fn run() -> Result<ShellExit> {
+    let args = parse_args()?;
+    supervise::install_stop_handler().context("installing signal handlers")?;
+    let parent = args
+        .parent
+        .unwrap_or_else(std::os::unix::process::parent_id);
+    if !supervise::die_with_parent(parent) {
+        return Ok(ShellExit::ParentGone);
+    }
+    quiet_logs();
+    let _ = tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_target(false)
+        .try_init();
+    let spec = LaunchSpec::read(&args.spec)?;
+    let params = spec
+        .agent_params
+        .get(args.id)
+        .with_context(|| format!("agent {} is not in a team of {}", args.id, spec.agents))?
+        .clone();
+    let bundle =
+        files::resolve(&spec.map).with_context(|| format!("loading map `{}`", spec.map))?;
+    let graph = &bundle.graph;
+    let ctx = PatrolContext::new(graph, &spec.edge_cost_steps, spec.agents)
+        .context("building the patrol context")?;
+    let agent = Agent::new(&ctx, params).context("creating the agent")?;
+
+    let cfg = make_swarm_config(&args.prefix, spec.agents)?;
+    let qos = SwarmQos::for_swarm(spec.agents, graph.node_count(), spec.report_window as usize);
+    let mut ep = IoxEndpoint::new(&cfg, &format!("agent-{}", args.id))?;
+    let down = ep.add_link(&names::down(args.id), LinkRole::Receive, &qos.down)?;
+    let up = ep.add_link(names::UP, LinkRole::Send, &qos.up)?;
+    let zenoh = match &args.zenoh_config {
+        Some(_) if !spec.realtime() => {
+            bail!("--zenoh-config needs a realtime launch spec (the peers run free on rovers)")
+        }
+        Some(path) => Some(peer_endpoint(path, args.id, spec.agents)?),
+        None => None,
+    };
+    let gbp = if spec.realtime() && zenoh.is_none() {
+        Some(ep.add_link(names::GBP, LinkRole::Both, &qos.gbp)?)
+    } else {
+        None
+    };
+    let shell = AgentShell::new(
+        agent,
+        ShellLinks { down, up, gbp },
+        ShellOptions {
+            run_id: spec.run_id,
+            poll: Duration::from_millis(200),
+        },
+    );
+    let mut shell = match &args.state_dir {
+        Some(dir) => with_journal(shell, dir, spec.run_id, args.fsync)?,
+        None => shell,
+    };
+    let mut alive = || supervise::parent_alive(parent);
+    let exit = match zenoh {
+        None => {
+            let mut transport = ep.transport()?;
+            shell.run(&mut transport, &mut alive, &mut supervise::resource_usage)?
+        }
+        #[cfg(feature = "zenoh")]
+        Some(mut peers) => {
+            let peer_gbp = peers.add_link(names::GBP, LinkRole::Both)?;
+            let mut split =
+                swarmrank_protocol::transport::split::Split::new(ep.transport()?, peers.start()?);
+            // The shell's links, renumbered: down and up on iceoryx2, gbp on zenoh.
+            let down = split.primary_link(down);
+            let up = split.primary_link(up);
+            let gbp = split.secondary_link(peer_gbp);
+            shell.relink(ShellLinks {
+                down,
+                up,
+                gbp: Some(gbp),
+            });
+            shell.run(&mut split, &mut alive, &mut supervise::resource_usage)?
+        }
+        #[cfg(not(feature = "zenoh"))]
+        Some(never) => match never {},
+    };
+    Ok(exit)
+}
+
+fn main() -> ExitCode {
+    match run() {
+        Ok(ShellExit::Stopped | ShellExit::Signal) => ExitCode::SUCCESS,
+        Ok(ShellExit::ParentGone) => {
+            eprintln!("swarmrank-agent: parent gone, exiting");
+            ExitCode::from(3)
+        }
+        Err(e) => {
+            eprintln!(
+                "swarmrank-agent: error: {}",
+                swarmrank_agent::error_text::describe(e.as_ref())
+            );
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,288 @@
+//! What a zenoh endpoint is told: its member id, endpoints, scouting, lease, swarm key and
+//! TLS identity, and their translation into a zenoh [`::zenoh::Config`] built from
+//! compiled-in defaults (no zenoh config file is read, so a rover's behaviour is what this
+//! struct says). [`ZenohSettings`] is the same as a config file states it (serde).
+//!
+//! With [`ZenohConfig::tls`] every endpoint must be `tls/host:port` (a `tcp/` one would be
+//! a way around the certificates and the access control, so it is refused), and the access
+//! control of [`super::acl`] is on; without it a `tls/` endpoint is refused (zenoh would
+//! fail on it without certificates).
+
+use std::path::PathBuf;
+use std::str::FromStr;
+use std::time::Duration;
+
+use serde::Deserialize;
+
+use super::ZenohError;
+use super::acl::access_control;
+use super::tls::{TlsError, TlsSettings, ZenohTls, json_string};
+use crate::transport::auth::{KeyError, SwarmKey};
+use swarmrank_agent::wire::MAX_MESSAGE_BYTES;
+
+/// One zenoh endpoint of a swarm.
+#[derive(Debug, Clone)]
+pub struct ZenohConfig {
+    /// This endpoint's id in the swarm (an agent's id; the world or a coordinator pick ids
+    /// no agent uses). Unique per swarm: it names the liveliness token and, with a swarm
+    /// key, the replay mark receivers keep.
+    pub member: u16,
+    /// Endpoints to listen on, e.g. `tcp/0.0.0.0:7447`. Empty: accept no connections.
+    pub listen: Vec<String>,
+    /// Peers to connect to, e.g. `tcp/192.168.1.12:7447`. A peer that is not up yet is
+    /// retried in the background (zenoh's peer default), so start order does not matter.
+    pub connect: Vec<String>,
+    /// UDP multicast scouting. Off by default: lab and lobby Wi-Fi often drops multicast, and
+    /// explicit endpoints make a swarm's membership a configuration fact. Gossip over the
+    /// connections that exist stays on.
+    pub multicast_scouting: bool,
+    /// Prefix of every key expression, e.g. `swarmrank/lobby`: a link `gbp` becomes
+    /// `swarmrank/lobby/gbp`. Two swarms with different prefixes never see each other.
+    pub key_prefix: String,
+    /// How long a silent peer's session lives on: a peer that vanished (power, Wi-Fi) is
+    /// reported as left within about this time. Keep-alives go out 4 times per lease.
+    pub lease: Duration,
+    /// When set, every frame on every link is sealed and checked (see
+    /// [`crate::transport::auth`]); frames that fail never reach `receive`.
+    pub swarm_key: Option<SwarmKey>,
+    /// Largest frame accepted, before sealing (larger sends fail, larger arrivals are
+    /// dropped and counted).
+    pub max_frame: usize,
+    /// Frames held for `receive` before the oldest is dropped (and counted): a stalled
+    /// agent loses old frames rather than growing without bound.
+    pub queue_frames: usize,
+    /// zenoh TLS with mutual authentication and the swarm's access control (see
+    /// [`super::tls`]); `None`: plain TCP.
+    pub tls: Option<ZenohTls>,
+}
+
+impl ZenohConfig {
+    /// Defaults: no endpoints, no multicast, a 5 s lease, no key, frames up to 8 KiB
+    /// (twice the agent's message bound), 4096 queued frames.
+    pub fn new(member: u16, key_prefix: impl Into<String>) -> ZenohConfig {
+        ZenohConfig {
+            member,
+            listen: Vec::new(),
+            connect: Vec::new(),
+            multicast_scouting: false,
+            key_prefix: key_prefix.into(),
+            lease: Duration::from_secs(5),
+            swarm_key: None,
+            max_frame: 2 * MAX_MESSAGE_BYTES,
+            queue_frames: 4096,
+            tls: None,
+        }
+    }
+
+    /// The key expression of link `name` (what a frame's seal authenticates as its
+    /// context); publications go to [`ZenohConfig::publish_key`], subscriptions to
+    /// [`ZenohConfig::subscribe_key`].
+    pub fn link_key(&self, name: &str) -> String {
+        format!("{}/{}", self.key_prefix, name)
+    }
+
+    /// Where this member publishes on link `name`: `<link key>/<member>`, a key of its own,
+    /// so that the access control can tell members' publications apart.
+    pub fn publish_key(&self, name: &str) -> String {
+        format!("{}/{}", self.link_key(name), self.member)
+    }
+
+    /// What a receiver of link `name` subscribes to: every member's `<link key>/*`.
+    pub fn subscribe_key(&self, name: &str) -> String {
+        format!("{}/*", self.link_key(name))
+    }
+
+    /// The liveliness token of member `member`.
+    pub fn alive_key(&self, member: u16) -> String {
+        format!("{}/alive/{member}", self.key_prefix)
+    }
+
+    /// The expression matching every member's token.
+    pub fn alive_pattern(&self) -> String {
+        format!("{}/alive/*", self.key_prefix)
+    }
+
+    /// The zenoh configuration: peer mode, these endpoints, this lease, and with TLS its
+    /// files and the access control.
+    pub fn to_zenoh(&self) -> Result<::zenoh::Config, ZenohError> {
+        let mut c = ::zenoh::Config::default();
+        let lease_ms = self.lease.as_millis().max(1);
+        self.check_schemes()?;
+        let mut settings = vec![
+            ("mode", "\"peer\"".to_string()),
+            ("listen/endpoints", endpoint_list(&self.listen)?),
+            ("connect/endpoints", endpoint_list(&self.connect)?),
+            (
+                "scouting/multicast/enabled",
+                self.multicast_scouting.to_string(),
+            ),
+            ("transport/link/tx/lease", lease_ms.to_string()),
+            ("transport/link/tx/keep_alive", "4".to_string()),
+        ];
+        if let Some(tls) = &self.tls {
+            settings.extend(tls.zenoh_settings());
+            settings.push((
+                "access_control",
+                access_control(&self.key_prefix, &tls.members),
+            ));
+        }
+        for (key, value) in settings {
+            c.insert_json5(key, &value)
+                .map_err(|e| ZenohError::Config {
+                    key: key.to_string(),
+                    detail: e.to_string(),
+                })?;
+        }
+        Ok(c)
+    }
+
+    /// `tls/` endpoints with TLS and only then (see the module docs).
+    fn check_schemes(&self) -> Result<(), ZenohError> {
+        for e in self.listen.iter().chain(&self.connect) {
+            let tls = e.starts_with("tls/");
+            let detail = match (&self.tls, tls) {
+                (Some(_), false) => "with [tls] every endpoint must be `tls/host:port`",
+                (None, true) => "a `tls/` endpoint needs [tls] (ca, cert, key)",
+                _ => continue,
+            };
+            return Err(ZenohError::Endpoint {
+                endpoint: e.clone(),
+                detail: detail.into(),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// [`ZenohConfig`] as a configuration file states it (any serde format, e.g. a `[zenoh]`
+/// TOML table). The key itself never sits in the file: `swarm_key_file` names a file with
+/// its 64 hex digits, which can have tighter permissions than the config.
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ZenohSettings {
+    pub member: u16,
+    pub key_prefix: String,
+    #[serde(default)]
+    pub listen: Vec<String>,
+    #[serde(default)]
+    pub connect: Vec<String>,
+    #[serde(default)]
+    pub multicast_scouting: bool,
+    #[serde(default = "default_lease_ms")]
+    pub lease_ms: u64,
+    #[serde(default)]
+    pub swarm_key_file: Option<PathBuf>,
+    /// `[tls]`: the swarm CA, this member's certificate and key (see [`super::tls`]).
+    #[serde(default)]
+    pub tls: Option<TlsSettings>,
+}
+
+/// Why a settings file's key or TLS files were refused.
+#[derive(Debug, thiserror::Error, PartialEq, Eq)]
+pub enum SettingsError {
+    #[error(transparent)]
+    Key(#[from] KeyError),
+    #[error(transparent)]
+    Tls(#[from] TlsError),
+}
+
+fn default_lease_ms() -> u64 {
+    5000
+}
+
+impl ZenohSettings {
+    /// The endpoint configuration, with the swarm key read from its file and the TLS files
+    /// checked ([`ZenohTls::check`]).
+    pub fn to_config(&self) -> Result<ZenohConfig, SettingsError> {
+        let mut c = ZenohConfig::new(self.member, self.key_prefix.clone());
+        c.listen = self.listen.clone();
+        c.connect = self.connect.clone();
+        c.multicast_scouting = self.multicast_scouting;
+        c.lease = Duration::from_millis(self.lease_ms.max(1));
+        c.swarm_key = self
+            .swarm_key_file
+            .as_deref()
+            .map(SwarmKey::from_file)
+            .transpose()?;
+        if let Some(t) = &self.tls {
+            let tls = t.to_tls();
+            tls.check(self.member)?;
+            c.tls = Some(tls);
+        }
+        Ok(c)
+    }
+}
+
+/// A JSON array of validated endpoint strings.
+fn endpoint_list(endpoints: &[String]) -> Result<String, ZenohError> {
+    let mut items = Vec::with_capacity(endpoints.len());
+    for e in endpoints {
+        ::zenoh::config::EndPoint::from_str(e).map_err(|err| ZenohError::Endpoint {
+            endpoint: e.clone(),
+            detail: err.to_string(),
+        })?;
+        if e.chars().any(char::is_control) {
+            return Err(ZenohError::Endpoint {
+                endpoint: e.clone(),
+                detail: "control character".into(),
+            });
+        }
+        items.push(json_string(e));
+    }
+    Ok(format!("[{}]", items.join(",")))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn keys_and_zenoh_config() {
+        let mut c = ZenohConfig::new(3, "swarmrank/lobby");
+        assert_eq!(c.link_key("down/3"), "swarmrank/lobby/down/3");
+        assert_eq!(c.alive_key(3), "swarmrank/lobby/alive/3");
+        c.listen = vec!["tcp/127.0.0.1:17447".into()];
+        c.connect = vec!["tcp/127.0.0.1:17448".into()];
+        assert!(c.to_zenoh().is_ok());
+        c.connect = vec!["not an endpoint".into()];
+        assert!(matches!(c.to_zenoh(), Err(ZenohError::Endpoint { .. })));
+        c.connect = vec!["tls/127.0.0.1:17448".into()];
+        match c.to_zenoh() {
+            Err(ZenohError::Endpoint { detail, .. }) => assert!(detail.contains("needs [tls]")),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn per_member_keys() {
+        let c = ZenohConfig::new(3, "swarmrank/lobby");
+        assert_eq!(c.publish_key("gbp"), "swarmrank/lobby/gbp/3");
+        assert_eq!(c.subscribe_key("gbp"), "swarmrank/lobby/gbp/*");
+    }
+
+    #[test]
+    fn settings_read_the_key_file() {
+        let path = std::env::temp_dir().join(format!("swarmrank-zkey-{}", std::process::id()));
+        std::fs::write(&path, "ab".repeat(32)).unwrap();
+        let mut s = ZenohSettings {
+            member: 2,
+            key_prefix: "swarmrank/lobby".into(),
+            listen: vec!["tcp/0.0.0.0:7447".into()],
+            connect: vec![],
+            multicast_scouting: false,
+            lease_ms: 2000,
+            swarm_key_file: Some(path.clone()),
+            tls: None,
+        };
+        let c = s.to_config().unwrap();
+        assert_eq!(c.swarm_key, Some(SwarmKey::from_bytes([0xab; 32])));
+        assert_eq!((c.member, c.lease), (2, Duration::from_secs(2)));
+        std::fs::remove_file(&path).unwrap();
+        assert!(matches!(
+            s.to_config(),
+            Err(SettingsError::Key(KeyError::Io { .. }))
+        ));
+        s.swarm_key_file = None;
+        assert_eq!(s.to_config().unwrap().swarm_key, None);
+    }
+}
