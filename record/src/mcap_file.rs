@@ -1,7 +1,7 @@
 //! A recording on disk, written beside its final name (`FILE.partial`) and moved into place
-//! only when finished, so a run that dies leaves no truncated file that looks whole. The
-//! writer thread of [`crate::ThreadedRecorder`] and the coordinator's recording thread both
-//! write through it.
+//! only when finished, so a run that dies leaves no truncated file that looks whole. Every
+//! recording's writer thread ([`crate::ThreadedRecorder`]: the rover bridge's, and the
+//! coordinator's, which builds its frames there) writes through it.
 
 use std::fs::File;
 use std::io::BufWriter;

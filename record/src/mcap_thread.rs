@@ -1,9 +1,9 @@
 //! A frame writer on a thread of its own ([`ThreadedRecorder`]), at low CPU priority: an
 //! [`McapFile`] (`FILE.partial` until finished) for the rover bridge, or a [`Recorder`] whose
 //! sink is the live Foxglove server (`swarmrank run|launch --foxglove`, which drop frames
-//! with [`ThreadedRecorder::try_step`] rather than wait). `swarmrank run|launch --mcap` have
-//! a recording thread of their own that also builds the frames (the coordinator's `observe`
-//! module), at the [`WriterPriority`] chosen here.
+//! with [`ThreadedRecorder::try_step`] rather than wait), or, for `swarmrank run|launch
+//! --mcap`, a writer that also builds each frame from the step the run's thread copied (the
+//! coordinator's `observe::mcap_observer`).
 //!
 //! Why a thread, and why a low priority ([`WriterPriority::Low`]): encoding and compressing
 //! a step costs about as much CPU as the step itself in process. `launch --lockstep` keeps
@@ -45,19 +45,22 @@ pub enum WriterPriority {
     Low,
 }
 
-enum Job {
+enum Job<S> {
     Scene(Box<Scene>),
-    Step(Arc<StepFrame>),
+    Step(S),
     Finish(Option<Box<serde_json::Value>>),
 }
 
 type Writer = JoinHandle<Result<RecordStats, RecordError>>;
 
-/// What a writer thread writes frames into: a recording file ([`McapFile`]), or a
-/// [`Recorder`] over another sink (the live Foxglove server).
+/// What a writer thread writes frames into: a recording file ([`McapFile`]), a [`Recorder`]
+/// over another sink (the live Foxglove server), or a writer that builds each frame itself
+/// from what the run's thread copied (the coordinator's recording).
 pub trait FrameWriter: Send + 'static {
+    /// What one step arrives as: a built frame, or what the writer builds it from.
+    type Step: Send + 'static;
     fn scene(&mut self, scene: &Scene) -> Result<(), RecordError>;
-    fn step(&mut self, frame: &StepFrame) -> Result<(), RecordError>;
+    fn step(&mut self, step: Self::Step) -> Result<(), RecordError>;
     /// Writes `report` after the last frame and ends the output.
     fn finish(self, report: Option<&serde_json::Value>) -> Result<RecordStats, RecordError>;
     /// Ends the output of a run that did not finish (a file stays `.partial`).
@@ -65,11 +68,12 @@ pub trait FrameWriter: Send + 'static {
 }
 
 impl FrameWriter for McapFile {
+    type Step = Arc<StepFrame>;
     fn scene(&mut self, scene: &Scene) -> Result<(), RecordError> {
         McapFile::scene(self, scene)
     }
-    fn step(&mut self, frame: &StepFrame) -> Result<(), RecordError> {
-        McapFile::step(self, frame)
+    fn step(&mut self, frame: Arc<StepFrame>) -> Result<(), RecordError> {
+        McapFile::step(self, &frame)
     }
     fn finish(self, report: Option<&serde_json::Value>) -> Result<RecordStats, RecordError> {
         McapFile::finish(self, report)
@@ -80,11 +84,12 @@ impl FrameWriter for McapFile {
 }
 
 impl<S: MessageSink + Send + 'static> FrameWriter for Recorder<S> {
+    type Step = Arc<StepFrame>;
     fn scene(&mut self, scene: &Scene) -> Result<(), RecordError> {
         Recorder::scene(self, scene)
     }
-    fn step(&mut self, frame: &StepFrame) -> Result<(), RecordError> {
-        Recorder::step(self, frame)
+    fn step(&mut self, frame: Arc<StepFrame>) -> Result<(), RecordError> {
+        Recorder::step(self, &frame)
     }
     fn finish(self, report: Option<&serde_json::Value>) -> Result<RecordStats, RecordError> {
         self.finish_into(report).map(|(stats, _)| stats)
@@ -94,11 +99,12 @@ impl<S: MessageSink + Send + 'static> FrameWriter for Recorder<S> {
     }
 }
 
-/// A [`FrameWriter`] on a thread of its own, fed through a bounded queue.
-pub struct ThreadedRecorder {
+/// A [`FrameWriter`] on a thread of its own, fed through a bounded queue; `S` is what a step
+/// is handed over as.
+pub struct ThreadedRecorder<S = Arc<StepFrame>> {
     /// The file, for a recording ([`Self::create`]).
     path: Option<PathBuf>,
-    jobs: Option<SyncSender<Job>>,
+    jobs: Option<SyncSender<Job<S>>>,
     writer: Option<Writer>,
 }
 
@@ -131,14 +137,16 @@ impl ThreadedRecorder {
         rec.path = Some(path.to_path_buf());
         Ok(rec)
     }
+}
 
+impl<S: Send + 'static> ThreadedRecorder<S> {
     /// Starts `writer` on a thread named `name` with a queue of `queue` frames.
-    pub fn spawn<F: FrameWriter>(
+    pub fn spawn<F: FrameWriter<Step = S>>(
         writer: F,
         name: &str,
         queue: usize,
         priority: WriterPriority,
-    ) -> std::io::Result<ThreadedRecorder> {
+    ) -> std::io::Result<ThreadedRecorder<S>> {
         let (tx, rx) = sync_channel(queue.max(1));
         let writer = std::thread::Builder::new()
             .name(name.into())
@@ -163,17 +171,17 @@ impl ThreadedRecorder {
         self.send(Job::Scene(Box::new(scene.clone())))
     }
 
-    /// Queues a frame, waiting while the queue is full.
-    pub fn step(&mut self, frame: Arc<StepFrame>) -> Result<(), RecordError> {
-        self.send(Job::Step(frame))
+    /// Queues a step, waiting while the queue is full.
+    pub fn step(&mut self, step: S) -> Result<(), RecordError> {
+        self.send(Job::Step(step))
     }
 
-    /// Queues a frame unless the queue is full; whether it was queued.
-    pub fn try_step(&mut self, frame: Arc<StepFrame>) -> Result<bool, RecordError> {
+    /// Queues a step unless the queue is full; whether it was queued.
+    pub fn try_step(&mut self, step: S) -> Result<bool, RecordError> {
         let Some(tx) = &self.jobs else {
             return Err(self.stopped());
         };
-        match tx.try_send(Job::Step(frame)) {
+        match tx.try_send(Job::Step(step)) {
             Ok(()) => Ok(true),
             Err(TrySendError::Full(_)) => Ok(false),
             Err(TrySendError::Disconnected(_)) => Err(self.stopped()),
@@ -190,7 +198,7 @@ impl ThreadedRecorder {
         self.join()
     }
 
-    fn send(&mut self, job: Job) -> Result<(), RecordError> {
+    fn send(&mut self, job: Job<S>) -> Result<(), RecordError> {
         let sent = self.jobs.as_ref().is_some_and(|tx| tx.send(job).is_ok());
         if sent { Ok(()) } else { Err(self.stopped()) }
     }
@@ -210,7 +218,7 @@ impl ThreadedRecorder {
     }
 }
 
-impl Drop for ThreadedRecorder {
+impl<S> Drop for ThreadedRecorder<S> {
     /// Not finished (the run failed): the writer closes the `.partial` file and ends.
     fn drop(&mut self) {
         self.jobs = None;
@@ -220,11 +228,14 @@ impl Drop for ThreadedRecorder {
     }
 }
 
-fn write_all<F: FrameWriter>(mut out: F, rx: Receiver<Job>) -> Result<RecordStats, RecordError> {
+fn write_all<F: FrameWriter>(
+    mut out: F,
+    rx: Receiver<Job<F::Step>>,
+) -> Result<RecordStats, RecordError> {
     while let Ok(job) = rx.recv() {
         match job {
             Job::Scene(s) => out.scene(&s)?,
-            Job::Step(f) => out.step(&f)?,
+            Job::Step(step) => out.step(step)?,
             Job::Finish(report) => return out.finish(report.as_deref()),
         }
     }

@@ -1,42 +1,77 @@
-//! The MCAP recording of `run` and `launch`: a recording thread of its own that builds each
-//! step's frame from the run's [`StepSnapshot`] and writes it into an [`McapFile`]
-//! (`FILE.partial` until the run finished). Under `launch` it runs at low priority (see
-//! [`WriterPriority`]); the run's own thread only copies the step.
+//! The MCAP recording of `run` and `launch`: a recording thread of its own (the record
+//! crate's [`ThreadedRecorder`]) that builds each step's frame from the run's
+//! [`StepSnapshot`] and writes it into an [`McapFile`] (`FILE.partial` until the run
+//! finished). Under `launch` it runs at low priority (see [`WriterPriority`]); the run's own
+//! thread only copies the step.
 //!
 //! The queue is bounded: when the thread falls [`QUEUE_FRAMES`] steps behind, the run waits
 //! (a recording never drops a frame). A snapshot of 8 agents on a 40-node map is about 23 kB
-//! (8 × 3 tables × 40 estimates of 24 bytes), so a full queue holds about 24 MB. Used snapshots come back through a second channel to
-//! be filled again. With the live view watching too, the frame is built on the run's thread
-//! (the view needs it there) and the thread is given the frame instead.
+//! (8 × 3 tables × 40 estimates of 24 bytes), so a full queue holds about 24 MB. Used
+//! snapshots come back through a second channel to be filled again. With the live view
+//! watching too, the frame is built on the run's thread (the view needs it there) and the
+//! thread is given the frame instead.
 
 use std::path::Path;
 use std::sync::Arc;
-use std::sync::mpsc::{Receiver, Sender, SyncSender, channel, sync_channel};
-use std::thread::JoinHandle;
+use std::sync::mpsc::{Receiver, Sender, channel};
 
 use anyhow::{Context, Result, anyhow};
 use swarmrank_record::{
-    ChunkCompression, McapFile, QUEUE_FRAMES, RecordError, RecordStats, Scene, StepFrame,
-    WriterPriority,
+    ChunkCompression, FrameWriter, McapFile, QUEUE_FRAMES, RecordError, RecordStats, Scene,
+    StepFrame, ThreadedRecorder, WriterPriority,
 };
 
 use super::{FrameBuilder, StepSnapshot};
 
-enum Job {
-    Scene(Box<Scene>),
+/// A step as the run's thread hands it over.
+enum ObservedStep {
+    /// Copied only: the recording thread builds the frame.
     Snapshot(Box<StepSnapshot>),
+    /// Built already (for the live view).
     Frame(Arc<StepFrame>),
-    Finish(Box<serde_json::Value>),
 }
 
-type Writer = JoinHandle<Result<RecordStats, RecordError>>;
+/// The recording thread's writer: the file, and the builder of frames from snapshots.
+struct SnapshotRecording {
+    file: McapFile,
+    builder: FrameBuilder,
+    /// Snapshots done with, back to the run's thread.
+    spare: Sender<Box<StepSnapshot>>,
+}
+
+impl FrameWriter for SnapshotRecording {
+    type Step = ObservedStep;
+
+    fn scene(&mut self, scene: &Scene) -> Result<(), RecordError> {
+        self.file.scene(scene)
+    }
+
+    fn step(&mut self, step: ObservedStep) -> Result<(), RecordError> {
+        match step {
+            ObservedStep::Snapshot(s) => {
+                self.file.step(&self.builder.build(&s))?;
+                // The run may have finished already; the snapshot is then just dropped.
+                let _ = self.spare.send(s);
+                Ok(())
+            }
+            ObservedStep::Frame(f) => self.file.step(&f),
+        }
+    }
+
+    fn finish(self, report: Option<&serde_json::Value>) -> Result<RecordStats, RecordError> {
+        self.file.finish(report)
+    }
+
+    fn abandon(self) -> Result<RecordStats, RecordError> {
+        self.file.abandon()
+    }
+}
 
 pub struct McapObserver {
-    /// `None` once finished (or the thread stopped).
-    jobs: Option<SyncSender<Job>>,
+    /// `None` once finished.
+    thread: Option<ThreadedRecorder<ObservedStep>>,
     /// Snapshots the thread is done with.
     spare: Receiver<Box<StepSnapshot>>,
-    writer: Option<Writer>,
     name: String,
     /// What was written, once finished.
     pub stats: Option<RecordStats>,
@@ -54,19 +89,17 @@ impl McapObserver {
         let name = path.display().to_string();
         let file = McapFile::create(path, compression)
             .with_context(|| format!("starting the recording {name}"))?;
-        let (tx, rx) = sync_channel(QUEUE_FRAMES);
         let (spare_tx, spare) = channel();
-        let writer = std::thread::Builder::new()
-            .name("mcap-writer".into())
-            .spawn(move || {
-                priority.apply();
-                record_all(file, builder, rx, spare_tx)
-            })
+        let writer = SnapshotRecording {
+            file,
+            builder,
+            spare: spare_tx,
+        };
+        let thread = ThreadedRecorder::spawn(writer, "mcap-writer", QUEUE_FRAMES, priority)
             .with_context(|| format!("starting the recording thread of {name}"))?;
         Ok(McapObserver {
-            jobs: Some(tx),
+            thread: Some(thread),
             spare,
-            writer: Some(writer),
             name,
             stats: None,
         })
@@ -77,78 +110,40 @@ impl McapObserver {
         self.spare.try_recv().unwrap_or_default()
     }
 
+    fn thread(&mut self) -> Result<&mut ThreadedRecorder<ObservedStep>> {
+        self.thread
+            .as_mut()
+            .ok_or_else(|| anyhow!("the recording {} is already finished", self.name))
+    }
+
     pub fn scene(&mut self, scene: &Scene) -> Result<()> {
-        self.send(Job::Scene(Box::new(scene.clone())))
+        let name = self.name.clone();
+        self.thread()?.scene(scene).context(name)
     }
 
     /// Queues a closed step (the thread builds its frame), waiting while the queue is full.
     pub fn snapshot(&mut self, s: Box<StepSnapshot>) -> Result<()> {
-        self.send(Job::Snapshot(s))
+        let name = self.name.clone();
+        self.thread()?.step(ObservedStep::Snapshot(s)).context(name)
     }
 
     /// Queues a frame built already (for the live view).
     pub fn frame(&mut self, frame: &Arc<StepFrame>) -> Result<()> {
-        self.send(Job::Frame(Arc::clone(frame)))
+        let name = self.name.clone();
+        let step = ObservedStep::Frame(Arc::clone(frame));
+        self.thread()?.step(step).context(name)
     }
 
     /// Writes the report after the last frame, closes the file and moves it to its name.
     pub fn finish(&mut self, report: &serde_json::Value) -> Result<()> {
-        self.send(Job::Finish(Box::new(report.clone())))?;
-        self.jobs = None;
-        let stats = self
-            .join()
+        let thread = self
+            .thread
+            .take()
+            .ok_or_else(|| anyhow!("the recording {} is already finished", self.name))?;
+        let stats = thread
+            .finish(Some(report))
             .with_context(|| format!("finishing the recording {}", self.name))?;
         self.stats = Some(stats);
         Ok(())
     }
-
-    fn send(&mut self, job: Job) -> Result<()> {
-        let sent = self.jobs.as_ref().is_some_and(|tx| tx.send(job).is_ok());
-        if sent {
-            return Ok(());
-        }
-        // The thread stopped: on an error, or finished already.
-        self.jobs = None;
-        Err(match self.join() {
-            Err(e) => anyhow::Error::new(e).context(self.name.clone()),
-            Ok(_) => anyhow!("the recording {} is already finished", self.name),
-        })
-    }
-
-    fn join(&mut self) -> Result<RecordStats, RecordError> {
-        let handle = self.writer.take().ok_or(RecordError::Finished)?;
-        handle.join().map_err(|_| RecordError::WriterPanicked)?
-    }
-}
-
-impl Drop for McapObserver {
-    /// Not finished (the run failed): the thread closes the `.partial` file and ends.
-    fn drop(&mut self) {
-        self.jobs = None;
-        if let Some(h) = self.writer.take() {
-            let _ = h.join();
-        }
-    }
-}
-
-fn record_all(
-    mut file: McapFile,
-    mut builder: FrameBuilder,
-    rx: Receiver<Job>,
-    spare: Sender<Box<StepSnapshot>>,
-) -> Result<RecordStats, RecordError> {
-    while let Ok(job) = rx.recv() {
-        match job {
-            Job::Scene(s) => file.scene(&s)?,
-            Job::Snapshot(s) => {
-                file.step(&builder.build(&s))?;
-                // The run may have finished already; the snapshot is then just dropped.
-                let _ = spare.send(s);
-            }
-            Job::Frame(f) => file.step(&f)?,
-            Job::Finish(report) => return file.finish(Some(&report)),
-        }
-    }
-    // Dropped without a finish: the file is closed whole but stays `.partial`.
-    file.abandon()
 }
