@@ -1,5 +1,5 @@
 //! The statistics table as a CRDT: semilattice laws, convergence of replicas over a lossy,
-//! duplicating, reordering channel, and no double counting (gbp.md §10(b), §12.8).
+//! duplicating, reordering channel, and no double counting (docs/model.md §10(b), §12.8).
 
 use proptest::prelude::*;
 use rand::RngExt;
@@ -305,7 +305,7 @@ fn echoes_and_self_merges_never_double_count() {
     let copy = me.clone();
     assert_eq!(me.merge(&copy).unwrap().entries_changed, 0);
     assert_eq!(me.node_totals(1), before);
-    // Five rounds of exchange in both directions (gbp.md §10: fused totals would inflate to
+    // Five rounds of exchange in both directions (docs/model.md §10: fused totals would inflate to
     // 16× the precision); the totals stay at the sum of the two robots' own data.
     for _ in 0..5 {
         let m = me.clone();

@@ -1,4 +1,4 @@
-//! GBP against the exact solve, and the estimators' invariants (gbp.md §12).
+//! GBP against the exact solve, and the estimators' invariants (docs/model.md §12).
 
 use rand::RngExt;
 use rand::seq::SliceRandom;

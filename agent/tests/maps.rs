@@ -1,5 +1,5 @@
-//! Integration tests of the patrol-map file layer: every embedded map against the counts in
-//! `/work/shared/data/patrol-maps/README.md`, the pixel convention, error positions, the
+//! Integration tests of the patrol-map file layer: every embedded map against the counts of
+//! patrolling_sim's map data (docs/layout.md, "Maps"), the pixel convention, error positions, the
 //! legacy format, start vertices and loading from disk; the lobby map and "no panic on any
 //! input" are in the submodules below.
 
@@ -17,8 +17,8 @@ use swarmrank_agent::map::{
     parse_initial_poses, parse_map_meta, parse_pgm,
 };
 
-/// (name, vertices, edges, Σ edge length m, max degree), from the data README, except
-/// move_base_arena's Σ: the README sums cost 83 for edge 3–12, we use the smaller listing, 49
+/// (name, vertices, edges, Σ edge length m, max degree), from the map data's notes, except
+/// move_base_arena's Σ: the notes sum cost 83 for edge 3–12, we use the smaller listing, 49
 /// (73.15 − 34 px × 0.05 m = 71.45).
 const COUNTS: [(&str, usize, usize, f64, usize); 10] = [
     ("cumberland", 40, 44, 250.9, 4),

@@ -1,4 +1,4 @@
-//! The learned model (gbp.md §14–§15): type-II ML recovers a known κ from a field drawn from
+//! The learned model (docs/model.md §13–§14): type-II ML recovers a known κ from a field drawn from
 //! the GMRF itself, agents learn κ and the noise σ while patrolling, robust GBP equals plain
 //! GBP bit for bit when no residual exceeds the threshold, a stuck robot is discounted and
 //! reported, a robot with a noisier sensor gets its own noise scale, a retuned GBP state

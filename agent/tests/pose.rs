@@ -1,4 +1,4 @@
-//! Pose-aware attribution (gbp.md §16): without pose variance it is the naive model bit for
+//! Pose-aware attribution (docs/model.md §15): without pose variance it is the naive model bit for
 //! bit; with it, a row's precision shrinks by exactly `1 / (1 + |∇f|² v̄ p̄ / s²)` at the
 //! model's gradient, means stay, GBP converges to the exact solve of the widened model, and a
 //! journal replay rebuilds a row with pose variances bit for bit.

@@ -1,7 +1,7 @@
 //! Banded LDLᵀ of a symmetric positive-definite system: solve, log-determinant and the
 //! diagonal of the inverse, all in O(m b²) for m unknowns and bandwidth b.
 //!
-//! The model's systems (`κ L + diag P`, gbp.md §3) are as sparse as the patrol graph; in the
+//! The model's systems (`κ L + diag P`, docs/model.md §3) are as sparse as the patrol graph; in the
 //! order of [`super::band_order`] they are banded. The exact solve needs the means and the
 //! marginal variances (the diagonal of the inverse), the κ evidence the means and log det. A
 //! dense Cholesky and a full inverse did both in O(m³): at 512 robots every robot re-solving

@@ -31,7 +31,7 @@ impl Default for KappaSetting {
     }
 }
 
-/// κ an `auto` agent starts from before its first refit: the paper's, a weak prior (gbp.md
+/// κ an `auto` agent starts from before its first refit: the paper's, a weak prior (docs/model.md
 /// §8) under which visited nodes show their own data.
 pub const AUTO_KAPPA_START: f64 = 1.0;
 
@@ -73,7 +73,7 @@ impl std::str::FromStr for KappaSetting {
     }
 }
 
-/// `robust`: the kernel on measurement rows (gbp.md §15).
+/// `robust`: the kernel on measurement rows (docs/model.md §14).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum RobustName {

@@ -1,5 +1,5 @@
 //! One connected component's model system `A = Σ_e w_e (1_a − 1_b)(1_a − 1_b)ᵀ + diag P`
-//! (gbp.md §3), numbered in RCM order and factored banded: what the exact solve and the κ
+//! (docs/model.md §3), numbered in RCM order and factored banded: what the exact solve and the κ
 //! evidence share.
 
 use super::band_order::{BandOrder, rcm};

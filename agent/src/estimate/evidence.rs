@@ -1,4 +1,4 @@
-//! Type-II maximum likelihood of the smoothness scale κ (gbp.md §14): the κ under which the
+//! Type-II maximum likelihood of the smoothness scale κ (docs/model.md §13): the κ under which the
 //! data a replica holds are most probable once the field itself is integrated out.
 //!
 //! Model: an intrinsic GMRF prior with precision `κ L_b` (`L_b` the Laplacian with the edge

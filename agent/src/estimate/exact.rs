@@ -1,4 +1,4 @@
-//! Exact posterior of the patrol-graph model by a direct solve (gbp.md §3): the test oracle
+//! Exact posterior of the patrol-graph model by a direct solve (docs/model.md §3): the test oracle
 //! for GBP and an estimator in its own right on small graphs.
 //!
 //! `(L_w + diag P) x = S` is solved per connected component by a banded LDLᵀ in RCM order

@@ -1,4 +1,4 @@
-//! Scalar Gaussian belief propagation on the patrol graph (gbp.md §2–§6, §9).
+//! Scalar Gaussian belief propagation on the patrol graph (docs/model.md §2–§6, §9).
 //!
 //! * **Factors.** One unary factor per node in canonical form `(η, Λ) = (S_i, P_i)` (all of
 //!   the node's measurements already added, zero-precision prior), one pairwise smoothness
@@ -20,7 +20,7 @@
 //!   from the same beliefs, one hop per iteration. [`GbpState::iterate_sequential`] updates one
 //!   directed message at a time (Gauss–Seidel like) and [`GbpState::iterate_lossy`] drops
 //!   chosen messages (the receiver keeps the old one); all reach the same fixed point because
-//!   the model is attractive and diagonally dominant (walk-summable, gbp.md §7).
+//!   the model is attractive and diagonally dominant (walk-summable, docs/model.md §7).
 //!
 //! Measurement precision is not GBP's business: it arrives inside `(P, S)`. The caller picks
 //! the model ([`super::precision::MeasurementPrecision`]): `p = 1/σ²` (default, data dominate

@@ -1,5 +1,5 @@
 //! Calibrating the smoothness scale κ from the data: the variogram (method-of-moments)
-//! estimate of gbp.md §8, calibration 1.
+//! estimate of docs/model.md §8, calibration 1.
 //!
 //! Under the model, for an edge whose two ends are both visited,
 //! `E[(z̄_i − z̄_j)²] = d_ij / κ + 1/P_i + 1/P_j`, where `z̄_i = S_i / P_i` and `1/P_i` is the

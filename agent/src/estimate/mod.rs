@@ -1,7 +1,7 @@
 //! Estimators of the per-node signal level and the swarm's shared data.
 //!
 //! * [`stats_table`]: the per-(robot, node) sufficient-statistics CRDT every robot replicates
-//!   (gbp.md §10(b)); its node totals are the unary factors of the model.
+//!   (docs/model.md §10(b)); its node totals are the unary factors of the model.
 //! * [`sparse_stats`]: the non-empty entries a robot holds in fusion mode `gbp` (its own and,
 //!   at the nodes it owns, its peers'), for the baselines and the ledger.
 //! * [`model`]: the scalar patrol-graph model's parameters (κ, damping, edge precision).

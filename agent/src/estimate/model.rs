@@ -1,4 +1,4 @@
-//! The scalar patrol-graph model shared by GBP and the exact solver (gbp.md §1–§3, §8):
+//! The scalar patrol-graph model shared by GBP and the exact solver (docs/model.md §1–§3, §8):
 //! its parameters, the edge (smoothness) precisions, and the checks on its inputs.
 //!
 //! Energy: `E(x) = Σ_i (P_i/2)(x_i - S_i/P_i)² + Σ_edges (w_ij/2)(x_i - x_j)²`, with the unary

@@ -1,5 +1,5 @@
 //! What a replica learns about its own model: the smoothness scale κ, the measurement-noise
-//! scale, robust weights of the rows, and each robot's reliability (gbp.md §14–§15).
+//! scale, robust weights of the rows, and each robot's reliability (docs/model.md §13–§14).
 //!
 //! * **κ** (`Calibration::Auto`): at each refit, the variogram estimate
 //!   ([`super::kappa::variogram_kappa`]) centres a bracket of ×/÷ [`KAPPA_BRACKET`] (the clamp

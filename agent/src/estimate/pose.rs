@@ -1,4 +1,4 @@
-//! Pose-aware attribution (gbp.md §16): a robot attributes each reading to the node it
+//! Pose-aware attribution (docs/model.md §15): a robot attributes each reading to the node it
 //! believes it is at, but it may stand up to a pose error away. Where the field is flat that
 //! costs nothing; where it is steep the reading is of a different value than the node's.
 //!

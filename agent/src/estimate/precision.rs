@@ -3,7 +3,7 @@
 //! GBP itself never sees a sigma: it receives per-node sufficient statistics
 //! `(P_i, S_i) = (Σ p_k, Σ p_k z_k)`. Which `p` a measurement gets is the caller's modelling
 //! choice, and it changes the balance between data and the smoothness prior completely
-//! (gbp.md §8): with `p = 1/σ²` and σ in 0.05–0.3, one measurement outweighs a 10 m edge at
+//! (docs/model.md §8): with `p = 1/σ²` and σ in 0.05–0.3, one measurement outweighs a 10 m edge at
 //! κ = 1 by a factor 100–4000; with `p = 1` the smoothing is far stronger.
 
 use serde::{Deserialize, Serialize};

@@ -1,4 +1,4 @@
-//! Robust measurement factors by reweighting (gbp.md §15): Huber and dynamic covariance
+//! Robust measurement factors by reweighting (docs/model.md §14): Huber and dynamic covariance
 //! scaling (DCS, Agarwal et al., ICRA 2013).
 //!
 //! A factor with residual `r` and standard error `se` has `χ = |r| / se`; its precision is

@@ -1,5 +1,5 @@
 //! The shared data of the swarm: per-(robot, node) sufficient statistics as a state-based
-//! CRDT (gbp.md §10, option (b)).
+//! CRDT (docs/model.md §10, option (b)).
 //!
 //! Every robot holds a replica of an R × N table. Entry `T[r][i]` summarises the measurements
 //! robot `r` itself took at node `i`: their count, `P = Σ p`, `S = Σ p z` and `Σ p z²`.

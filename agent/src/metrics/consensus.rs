@@ -7,8 +7,8 @@
 //!
 //! **Default ε = 0.01 severity units** (1 % of the [0, 1] signal range): well below the
 //! differences a ranking has to resolve, and at the upper end of the GBP lag of paper mode
-//! (1e-5 – 1e-2, gbp.md §9), so with `PerMeasurement(3)` part of the time-to-consensus can be
-//! GBP lag rather than disagreement in the data; report results under both schedules.
+//! (1e-5 – 1e-2, docs/model.md §9), so with `PerMeasurement(3)` part of the time-to-consensus can
+//! be GBP lag rather than disagreement in the data; report results under both schedules.
 //!
 //! **Hold window H** (default 1): consensus must hold at H consecutive checks; the reported
 //! step is the first step of the first such window. Until then the run is censored (`None`).

@@ -134,8 +134,8 @@ pub struct RunReport {
     pub measurements_replayed: u64,
     /// Largest |GBP − exact| over agents and nodes at the end (GBP lag of the schedule).
     pub gbp_max_abs_error_vs_exact: Option<f64>,
-    /// Variogram estimate of κ from the pooled data at the end (gbp.md §8), with the number of
-    /// edges it used: how strong the smoothing prior "should" be for this field.
+    /// Variogram estimate of κ from the pooled data at the end (docs/model.md §8), with the number
+    /// of edges it used: how strong the smoothing prior "should" be for this field.
     pub kappa_variogram: Option<f64>,
     pub kappa_variogram_edges: usize,
     /// Each live agent's model at the end: κ, σ and (robust kernels) robots' reliability.

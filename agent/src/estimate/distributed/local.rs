@@ -1,6 +1,6 @@
 //! One robot's share of the factor graph: the variables it owns, the edge factors it holds,
 //! and the messages on every factor–variable edge that touches either, with GBP's update
-//! rules on them (the same formulas as [`crate::estimate::gbp`], gbp.md §4–§5).
+//! rules on them (the same formulas as [`crate::estimate::gbp`], docs/model.md §4–§5).
 //!
 //! An edge touching an owned node is kept here whatever holds its factor. Its four messages
 //! (factor → a, factor → b, a → factor, b → factor) are each either *computed here* (the
@@ -10,7 +10,7 @@
 //! as they stand, so between radio rounds a robot can iterate its own patch to its local fixed
 //! point. At the fixed point of every robot's patch the messages are those of centralised GBP
 //! on the whole graph, hence the exact means (Weiss and Freeman; walk-summable, so any
-//! asynchronous schedule with stale messages converges, gbp.md §7).
+//! asynchronous schedule with stale messages converges, docs/model.md §7).
 
 use super::Stamp;
 use crate::estimate::model::{GbpParams, ModelError};
@@ -67,7 +67,7 @@ pub(super) struct LocalGraph {
 }
 
 /// The factor → variable message of an edge of precision `w` given the other end's variable
-/// → factor message (gbp.md §4: a 2×2 Schur complement); zero precision in, zero out.
+/// → factor message (docs/model.md §4: a 2×2 Schur complement); zero precision in, zero out.
 #[inline]
 fn through_factor(w: f64, from: [f64; 2]) -> [f64; 2] {
     if from[1] > 0.0 {

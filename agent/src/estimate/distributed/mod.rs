@@ -29,11 +29,11 @@
 //! **Why this scheme and not robot-local copies tied by inter-robot factors:** copies of one
 //! node on several robots are tied by equality (infinite-precision) factors, which GBP handles
 //! only approximately (a finite tie precision moves the fixed point away from the exact solve;
-//! a very stiff one destroys the diagonal dominance that guarantees convergence, gbp.md §7).
+//! a very stiff one destroys the diagonal dominance that guarantees convergence, docs/model.md §7).
 //! With ownership the distributed factor graph *is* the centralised one, cut into patches, so
 //! its fixed point is exactly the centralised GBP fixed point, whose means are the exact solve
 //! (walk-summable model: any asynchronous schedule, with stale or lost messages, converges,
-//! gbp.md §7). Static ownership was chosen over migrating ownership because migration must
+//! docs/model.md §7). Static ownership was chosen over migrating ownership because migration must
 //! hand over the owner's state (everyone's factors at those nodes) under loss, and a
 //! half-finished hand-over is exactly the double-counting hazard; static ownership costs
 //! convergence speed when an owner is far away, not correctness.

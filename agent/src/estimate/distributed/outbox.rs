@@ -12,7 +12,7 @@
 
 /// An item is due when it moved by more than this fraction of its magnitude since it was last
 /// sent. Far below the 1e-6 exactness target: the fixed point the peers see differs from the
-/// exact one by about this times the GBP condition number (tiny here, gbp.md §7).
+/// exact one by about this times the GBP condition number (tiny here, docs/model.md §7).
 pub const SEND_REL_TOL: f64 = 1e-12;
 
 /// The value last sent in one slot (NaN: never sent, or cleared by a hello).
