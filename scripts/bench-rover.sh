@@ -6,7 +6,7 @@
 # spawns its agent), lets it settle for WARMUP_S, and samples both processes over SAMPLE_S:
 # CPU from /proc/<pid>/stat (utime + stime, in % of one core over the window) and RSS from
 # /proc/<pid>/status (VmRSS at the end, VmHWM peak). The emulator's own CPU is not counted
-# (it stands in for the radio and ROS). Targets (rover.md §7): RSS <= 30 MB together,
+# (it stands in for the radio and ROS). Targets (docs/hardware.md): RSS <= 30 MB together,
 # CPU <= 5 % of one core.
 #
 # Usage: scripts/bench-rover.sh [BIN_DIR]   (default target/release; build first with

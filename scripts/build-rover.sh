@@ -12,7 +12,7 @@
 #   --test        also run the hardware crate's tests for each built target: natively for
 #                 x86_64-musl, under qemu-aarch64 user emulation for aarch64 (installs qemu-user)
 #   --no-install  never call rustup target add or apt-get; use what is installed
-#   --soft        exit 0 even when a target was skipped (rover.md's fail-soft mode for CI jobs)
+#   --soft        exit 0 even when a target was skipped (the fail-soft mode of docs/hardware.md, for CI)
 #   --out DIR     where the stripped binaries go (default out/rover/<target>/)
 #   --zenoh       build the agent with the zenoh transport (rovers on separate computers:
 #                 `agent.peers`); adds about 9 MB and ~1 000 s of CPU to the build

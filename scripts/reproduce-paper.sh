@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Runs the paper's sweep and the two variations the README discusses, and copies each
-# summary.csv and figure3.png into experiments/results/<name>/ (what the README shows); then
+# Runs the paper's sweep and the two variations docs/paper.md discusses, and copies each
+# summary.csv and figure3.png into experiments/results/<name>/ (what docs/paper.md shows); then
 # the communication-limits sweeps (experiments/comms-*.toml), whose runs.csv, summary.csv and
 # comms-loss.png / comms-range.png go to experiments/results/comms/<loss|range|...>/; then the
 # learned-model sweeps (auto-kappa*, robust, pose: summary.csv and their figures, the ladder's runs.csv).

@@ -1,5 +1,5 @@
 //! How a command ends, as an exit code a script can branch on. 0 only for a clean run; every
-//! other end is a documented code (the README lists them).
+//! other end is a documented code (docs/results.md lists them).
 
 use std::process::ExitCode;
 

@@ -1,5 +1,5 @@
 //! `swarmrank-bridge decode` on the committed captures in `tests/data/`, which are built from the
-//! xbee.md vectors: 7 bytes of transparent-mode text, V1..V19 with the negative vector N1 after
+//! XBee vectors of docs/hardware.md: 7 bytes of transparent-mode text, V1..V19 with the negative vector N1 after
 //! V7, and a frame cut short at the end. `capture_ap1.bin` is the AP=1 form, `capture_ap2.bin`
 //! the AP=2 form (escaped). Regenerate with `SWARMRANK_REGEN_CAPTURES=1 cargo test -p
 //! swarmrank-hardware --test bridge_decode`.

@@ -1,4 +1,4 @@
-//! The XBee codec against the test vectors of xbee.md section 9: every vector whole, split at
+//! The XBee codec against the test vectors of docs/hardware.md: every vector whole, split at
 //! every offset, concatenated, behind garbage, in AP=1 and AP=2; the negative vector; and
 //! property tests (round trips, random bytes never panic, byte accounting).
 

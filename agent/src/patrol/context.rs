@@ -193,7 +193,7 @@ impl FromStr for G2Rule {
     }
 }
 
-/// SEBS / GBS constants (reference section 8), costs and idleness in steps.
+/// SEBS / GBS constants (docs/patrolling.md), costs and idleness in steps.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SebsParams {
     /// Posterior at zero gain, in (0, 1). patrolling_sim: 0.1.

@@ -1,4 +1,4 @@
-//! Patrol metrics, as patrolling_sim's monitor defines them (reference section 5), in steps.
+//! Patrol metrics, as patrolling_sim's monitor defines them (docs/patrolling.md), in steps.
 //!
 //! The monitor records every visit (node, step, robot). A node's *first* visit only starts its
 //! clock: time before it is never counted. Each later visit closes one inter-visit interval (the

@@ -1,5 +1,5 @@
 //! SEBS (State Exchange Bayesian Strategy, Portugal & Rocha) and GBS (the same without the
-//! intention term), as in patrolling_sim (reference section 8), with time in steps.
+//! intention term), as in patrolling_sim (docs/patrolling.md), with time in steps.
 //!
 //! At a vertex the robot scores each adjacent vertex u reached over an edge of cost c steps:
 //! gain `g = idleness[u] / max(c, edge_min)`; posterior `P = G1 · exp(ln(1/G1) · g / G2)` for

@@ -190,7 +190,7 @@ pub fn group_series<'a>(
         .collect()
 }
 
-/// The colour slot a variant asks for, by its first setting, so the settings the README's
+/// The colour slot a variant asks for, by its first setting, so the settings docs/paper.md's
 /// figures share look alike in all of them: κ = 1 (the paper's) is GBP's own colour, as is
 /// the plain (non-robust) factor; κ = 450 and learned κ come next.
 fn preferred_slot(variant: &str) -> Option<usize> {

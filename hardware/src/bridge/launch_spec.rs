@@ -3,7 +3,7 @@
 //! On a rover there is no coordinator: every bridge builds the spec of its own agent from its
 //! own TOML. Agents of one trial must agree on everything that goes into a message or a
 //! decision — the run id, the team size, the map, the strategy and its edge costs — so all of
-//! it derives from `[swarm]`/`[patrol]` keys that the README asks to keep identical on every
+//! it derives from `[swarm]`/`[patrol]` keys that docs/rovers.md asks to keep identical on every
 //! rover; only `patrol.robot` differs.
 //!
 //! * **Clock.** Realtime at `agent.tick_hz`: the bridge ticks the agent, and a "step" is one

@@ -92,8 +92,8 @@ pub struct AgentSection {
     pub restart_initial_s: f64,
     pub restart_max_s: f64,
     /// How rovers fuse what they measured: `replica` (every rover replicates every rover's
-    /// statistics) or `gbp` (GBP messages between the rovers that own the nodes; see the
-    /// README's "Fusion modes"). Must be the same on every rover of a swarm.
+    /// statistics) or `gbp` (GBP messages between the rovers that own the nodes; see
+    /// docs/fusion.md). Must be the same on every rover of a swarm.
     pub fusion: FusionMode,
     /// A zenoh peers file handed to the agent as `--peers FILE`, so its `gbp` link reaches
     /// rovers on other hosts. Empty: the gbp link stays on iceoryx2 (peers only on a shared

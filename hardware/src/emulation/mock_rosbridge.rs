@@ -8,7 +8,7 @@
 //! topic ([`MockRosbridge::advertised`], [`MockRosbridge::published`]; the newest
 //! [`MockRosbridge::RECORD_LIMIT`] publishes), so tests can check what a client sent to ROS.
 //!
-//! Test hooks (rover.md 4.6): a subscribe to an unknown topic gets an error `status`; a
+//! Test hooks (docs/hardware.md, the mock): a subscribe to an unknown topic gets an error `status`; a
 //! `status` warning can be injected every N pose messages; covariances can carry bare `NaN`
 //! tokens; publishing can be paused (stale pose); all connections can be dropped (reconnect).
 //!

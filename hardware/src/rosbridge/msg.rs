@@ -2,7 +2,7 @@
 //! advertise, publish) and parsing the server's (publish, status), plus the ROS message shapes
 //! swarmrank needs (nav_msgs/Odometry, geometry_msgs/PoseWithCovarianceStamped in,
 //! geometry_msgs/PoseStamped out) with both ROS 1 (`secs`/`nsecs`) and ROS 2 (`sec`/`nanosec`)
-//! time stamps. rover.md section 4.
+//! time stamps (docs/hardware.md, Leo rovers).
 //!
 //! Some rosbridge servers encode a NaN covariance as a bare `NaN` token, which strict JSON
 //! parsers reject; [`sanitize_non_finite`] turns bare `NaN`, `Infinity` and `-Infinity` tokens

@@ -3,7 +3,7 @@
 //! averages readings over a time window. Time is passed in as milliseconds on the caller's
 //! monotonic clock, so every decision is reproducible in a unit test.
 //!
-//! # `DB` after `0x90` (Zigbee firmware, xbee.md section 5.1)
+//! # `DB` after `0x90` (Zigbee firmware, docs/hardware.md)
 //! After each `0x90` from the beacon the tracker asks for a local `DB` query with a fresh
 //! non-zero frame id. The answer counts only if it carries that frame id, status OK and one
 //! non-zero byte, and arrives before the next received packet (from anyone: `DB` reports the

@@ -1,7 +1,7 @@
 //! Framing: the encoder (frame → bytes on the wire) and the incremental, resynchronising
 //! [`Decoder`] (bytes → [`Event`]s), for API mode 1 (no escaping) and 2 (escaped).
 //!
-//! Wire format (xbee.md sections 1-2): `7E`, length (2 bytes, big-endian, counting the unescaped
+//! Wire format (docs/hardware.md, XBee): `7E`, length (2 bytes, big-endian, counting the unescaped
 //! frame data), frame data, checksum `0xFF - (sum of frame data & 0xFF)`. In AP=2 every byte after
 //! the delimiter (length, data and checksum) has `7E 7D 11 13` escaped as `7D (b ^ 0x20)`.
 //!

@@ -2,7 +2,7 @@
 //! (the frame type byte plus the frame-specific bytes, i.e. what sits between the length and the
 //! checksum). Framing, escaping and checksums live in [`super::codec`].
 //!
-//! Byte layouts follow xbee.md section 4 (Digi's user guides). Multi-byte fields are big-endian.
+//! Byte layouts follow Digi's user guides (docs/hardware.md, XBee). Multi-byte fields are big-endian.
 //! Parsing is total: any byte string either becomes a [`Frame`] or a [`FrameError`], never a
 //! panic. Unknown frame types become [`Frame::Raw`]; a known type whose body is too short (or,
 //! for fixed-size frames, the wrong size) is a [`FrameError::Malformed`].

@@ -1,4 +1,4 @@
-//! The test vectors of xbee.md section 9, shared by the codec and decode-tool tests.
+//! The XBee test vectors (docs/hardware.md), shared by the codec and decode-tool tests.
 #![allow(dead_code)]
 
 pub fn unhex(s: &str) -> Vec<u8> {

@@ -1,5 +1,5 @@
 //! A simulated received-signal-strength field from one static 2.4 GHz transmitter
-//! (rssi-model.md): the paper's hardware setup, one XBee beacon at +5 dBm in a lobby.
+//! (docs/hardware.md): the paper's hardware setup, one XBee beacon at +5 dBm in a lobby.
 //!
 //! For a receiver at p and time t:
 //!
@@ -56,7 +56,7 @@ pub enum TxPosition {
     UniformInBounds,
 }
 
-/// Parameters of an [`RssiField`]; defaults are rssi-model.md's (section 3).
+/// Parameters of an [`RssiField`]; defaults and ranges: docs/hardware.md.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct RssiFieldParams {
@@ -664,8 +664,8 @@ mod tests {
         assert!(lost > 100 && got > 100, "lost {lost}, got {got}");
     }
 
-    /// rssi-model.md's validation: fit n and sigma back from a simulated patrol log (least
-    /// squares on RSS = A - 10 n log10 d) and check they fall in the ranges of section 3
+    /// The validation of docs/hardware.md: fit n and sigma back from a simulated patrol log (least
+    /// squares on RSS = A - 10 n log10 d) and check they fall in the plausible ranges
     /// (n 2.0-3.0 give or take the single-room spread, sigma 4-9 dB including fading).
     #[test]
     fn rssi_fit_recovers_path_loss_exponent_and_sigma() {

@@ -10,7 +10,7 @@
 //! writes `member-ID.pem` and `member-ID.key` (CN `member-ID`) signed by the CA of `--ca`,
 //! into `--out` (default: the CA's folder). Default validity: CA 365 days, member 30 days.
 //! `--expired` makes a certificate that expired an hour ago (to see a rover refused).
-//! zenoh checks no revocation list, so there is no revoke: see the README.
+//! zenoh checks no revocation list, so there is no revoke: see docs/rovers.md.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
