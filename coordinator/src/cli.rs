@@ -42,6 +42,7 @@ pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let _ = tracing_subscriber::fmt()
         .with_writer(std::io::stderr)
+        .with_ansi(swarmrank_protocol::log_style::colour_on_stderr())
         .with_target(false)
         .try_init();
     let result = match cli.command {

@@ -9,6 +9,7 @@ pub mod launch;
 pub mod measurements;
 pub mod observe;
 pub mod output;
+pub mod progress;
 pub mod replay;
 pub mod run;
 pub mod sweep;

@@ -14,6 +14,7 @@
 //! * [`contact`]: how a world contacts one agent process (the hello gate, the re-sent visit
 //!   matched by step, the first visit of an incarnation), shared by the world core and the
 //!   rover bridge;
+//! * [`log_style`]: colour in log lines only for a terminal (and never with `NO_COLOR`);
 //! * [`table_chunks`]: how a statistics table travels in frames;
 //! * [`agent_process`]: the agent process's loop around the core's `AgentHost`, and
 //!   [`swarm_view`]: the swarm as the coordinator sees it through telemetry.
@@ -29,6 +30,7 @@ pub mod faults;
 pub mod frames;
 pub mod holders;
 pub mod launch_spec;
+pub mod log_style;
 pub mod swarm_view;
 pub mod table_chunks;
 pub mod transport;

@@ -1,8 +1,6 @@
 //! `swarmrank run`: one swarm in this process.
 
 use anyhow::Result;
-use indicatif::{ProgressBar, ProgressStyle};
-use std::io::IsTerminal;
 use std::path::PathBuf;
 
 use crate::config::{
@@ -11,11 +9,12 @@ use crate::config::{
 };
 use crate::observe::{FrameCadence, ObservedTrace, WatchOptions, finish_observers};
 use crate::output::{CsvTrace, ResultDir, RunFiles, Runtime};
+use crate::progress::{Progress, consensus_note};
 use crate::run::setup::SetupSummary;
 use crate::run::{RunReport, Swarm, resolve};
 use crate::view::{ViewSession, ViewSettings};
 use swarmrank_record::{ChunkCompression, WriterPriority};
-use swarmrank_sim_world::faults::{FaultSpec, parse_fault_flag};
+use swarmrank_sim_world::faults::{FaultSpec, as_flags, parse_fault_flag};
 
 /// Flags shared by `run` and `launch`: each overrides the same key of the TOML file.
 #[derive(clap::Args, Debug, Clone, Default)]
@@ -363,22 +362,14 @@ fn run_into(
     let mut swarm = Swarm::new(resolved)?;
     let mut csv = CsvTrace::create(out, cfg.agents)?;
     let mut trace = ObservedTrace::new(&mut csv, &mut observers);
-    let bar = if std::io::stderr().is_terminal() {
-        let b = ProgressBar::new(cfg.steps);
-        b.set_style(
-            ProgressStyle::with_template("{bar:40} {pos}/{len} steps {elapsed_precise}")
-                .unwrap_or_else(|_| ProgressStyle::default_bar()),
-        );
-        b
-    } else {
-        ProgressBar::hidden()
-    };
+    let progress = Progress::new("run", "steps", cfg.steps, true);
     let report = swarm.run_to_end(&mut trace, |s| {
-        if s % 256 == 0 {
-            bar.set_position(s)
+        let step = s.step();
+        if step % 256 == 0 {
+            progress.set(step, &consensus_note(&s.consensus_status()))
         }
     })?;
-    bar.finish_and_clear();
+    progress.finish();
     drop(trace);
     let paths = csv.finish()?;
     RunFiles::<()> {
@@ -453,11 +444,7 @@ pub fn print_summary(setup: &SetupSummary, report: &RunReport, cfg: &RunConfig) 
         );
     }
     if !report.faults.is_empty() {
-        let list: Vec<String> = report
-            .faults
-            .iter()
-            .map(|f| format!("{:?}@{}", f.action, f.step))
-            .collect();
-        println!("faults: {}", list.join(", "));
+        let flags = as_flags(report.faults.iter().map(|f| (f.step, f.spec, &f.action)));
+        println!("faults: {}", flags.join(", "));
     }
 }

@@ -1,48 +1,33 @@
-//! Live progress of a launch on a terminal: the step and each estimator's consensus.
-
-use std::io::IsTerminal;
-
-use indicatif::{ProgressBar, ProgressStyle};
+//! A launch's progress: the step the collector has reached and each estimator's consensus,
+//! through the shared [`crate::progress::Progress`] (a bar on a terminal, plain lines
+//! otherwise), with the unplanned deaths seen so far.
 
 use super::collector::Collector;
+use crate::progress::{self, consensus_note};
 
-/// Live progress on a terminal: step and consensus per estimator.
+/// Live progress of a launch.
 pub struct Progress {
-    bar: ProgressBar,
+    inner: progress::Progress,
 }
 
 impl Progress {
     pub fn new(enabled: bool, steps: u64) -> Progress {
-        let bar = if enabled && std::io::stderr().is_terminal() {
-            let b = ProgressBar::new(steps);
-            b.set_style(
-                ProgressStyle::with_template("{bar:30} {pos}/{len} steps {elapsed_precise}  {msg}")
-                    .unwrap_or_else(|_| ProgressStyle::default_bar()),
-            );
-            b
-        } else {
-            ProgressBar::hidden()
-        };
-        Progress { bar }
+        Progress {
+            inner: progress::Progress::new("launch", "steps", steps, enabled),
+        }
     }
 
-    pub fn draw(&self, c: &Collector) {
-        if self.bar.is_hidden() {
-            return;
+    /// `deaths`: agents that died outside the plan so far (the problems a watcher can act on
+    /// before the run's end; the full list is run.json's `launch.problems`).
+    pub fn draw(&self, c: &Collector, deaths: usize) {
+        let mut note = consensus_note(&c.consensus_status());
+        if deaths > 0 {
+            note.push_str(&format!("  {deaths} unplanned deaths so far"));
         }
-        self.bar.set_position(c.last_step().unwrap_or(0));
-        let status: Vec<String> = c
-            .consensus_status()
-            .iter()
-            .map(|(k, s)| match s {
-                Some(s) => format!("{} ✓{s}", k.as_str()),
-                None => format!("{} …", k.as_str()),
-            })
-            .collect();
-        self.bar.set_message(status.join("  "));
+        self.inner.set(c.last_step().unwrap_or(0), &note);
     }
 
     pub fn finish(&self) {
-        self.bar.finish_and_clear();
+        self.inner.finish();
     }
 }

@@ -103,7 +103,7 @@ pub fn supervise(
             break;
         }
         if last_draw.elapsed() > Duration::from_millis(200) {
-            progress.draw(collector);
+            progress.draw(collector, s.died.iter().flatten().count());
             last_draw = Instant::now();
         }
     }

@@ -396,18 +396,18 @@ impl Swarm {
         self.metrics.status()
     }
 
-    /// Runs to consensus or the step limit.
+    /// Runs to consensus or the step limit; `progress` sees the swarm after every step.
     pub fn run_to_end(
         &mut self,
         trace: &mut dyn TraceSink,
-        mut progress: impl FnMut(u64),
+        mut progress: impl FnMut(&Swarm),
     ) -> Result<RunReport> {
         self.start(trace)?;
         while self.core.step() < self.run.config.steps {
             if self.advance(trace)? {
                 break;
             }
-            progress(self.core.step());
+            progress(self);
         }
         // The figures are the stop's; the ledger check is the settled one.
         let mut report = self.report();

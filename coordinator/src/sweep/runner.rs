@@ -9,10 +9,8 @@
 //! half-written part that would be mistaken for a finished run.
 
 use anyhow::{Context, Result, bail};
-use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use std::collections::BTreeMap;
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
 use super::experiment::{Condition, Experiment};
@@ -22,6 +20,7 @@ use super::sweep_row::{
     ChannelColumns, FusionColumns, PoseColumns, ScenarioColumn, SweepRow, write_sweep_runs_csv,
 };
 use crate::output::{RunsRow, runs_rows, write_runs_csv, write_whole};
+use crate::progress::Progress;
 use crate::run::setup::{resolve_with_sigma, sigma_for_misorder};
 use crate::run::{NoTrace, Swarm};
 
@@ -183,16 +182,7 @@ pub fn run_parts(
     let mut used: Vec<usize> = jobs.iter().map(|&(c, _)| c).collect();
     used.dedup();
     let sigmas = calibrate(used.iter().map(|&c| &conditions[c]))?;
-    let bar = if std::io::stderr().is_terminal() {
-        let b = ProgressBar::new(pending.len() as u64);
-        b.set_style(
-            ProgressStyle::with_template("{bar:40} {pos}/{len} runs {elapsed_precise} eta {eta}")
-                .unwrap_or_else(|_| ProgressStyle::default_bar()),
-        );
-        b
-    } else {
-        ProgressBar::hidden()
-    };
+    let bar = Progress::new("sweep", "runs", pending.len() as u64, true);
     let pool = {
         let mut b = rayon::ThreadPoolBuilder::new();
         if let Some(j) = threads {
@@ -234,11 +224,11 @@ pub fn run_parts(
             write_runs_csv(&tmp, &rows)?;
             std::fs::rename(&tmp, &final_path)
                 .with_context(|| format!("saving {}", final_path.display()))?;
-            bar.inc(1);
+            bar.inc("");
             Ok(())
         })
     })?;
-    bar.finish_and_clear();
+    bar.finish();
     Ok((pending.len(), skipped))
 }
 

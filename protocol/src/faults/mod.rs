@@ -8,12 +8,14 @@
 //! this module as `swarmrank_sim_world::faults`); the coordinator signals agent processes.
 
 pub mod action;
+mod as_flags;
 pub mod flag;
 pub mod plan;
 mod random;
 pub mod spec;
 
 pub use action::{FaultAction, FaultEvent, SensorFault};
+pub use as_flags::as_flags;
 pub use flag::parse_fault_flag;
 pub use plan::FaultPlan;
 pub use spec::{

@@ -232,6 +232,7 @@ fn run() -> Result<ShellExit> {
     quiet_logs();
     let _ = tracing_subscriber::fmt()
         .with_writer(std::io::stderr)
+        .with_ansi(swarmrank_protocol::log_style::colour_on_stderr())
         .with_target(false)
         .try_init();
     let spec = LaunchSpec::read(&args.spec)?;

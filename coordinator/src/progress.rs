@@ -1,0 +1,170 @@
+//! Progress of a long command for the person waiting on it, shared by `run`, `launch`,
+//! `replay` and `sweep`: a bar when stderr is a terminal, otherwise one plain line every
+//! [`PLAIN_EVERY`] (what a log file or a Slurm job keeps: a bar there is either nothing or
+//! one line rewritten thousands of times). Plain lines carry no ANSI codes.
+
+use std::io::IsTerminal;
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+use indicatif::{ProgressBar, ProgressStyle};
+
+/// How often a plain progress line is printed when stderr is not a terminal.
+pub const PLAIN_EVERY: Duration = Duration::from_secs(5);
+
+/// A command's progress: `pos` of `total` units (steps, runs, trials).
+pub struct Progress {
+    what: &'static str,
+    unit: &'static str,
+    total: u64,
+    bar: ProgressBar,
+    /// `Some` when progress is printed as plain lines.
+    plain: Option<Mutex<Plain>>,
+}
+
+struct Plain {
+    start: Instant,
+    next: Instant,
+}
+
+impl Progress {
+    /// Progress of `what` (the verb, e.g. "run") over `total` `unit`s; nothing at all when
+    /// `enabled` is false.
+    pub fn new(what: &'static str, unit: &'static str, total: u64, enabled: bool) -> Progress {
+        let terminal = std::io::stderr().is_terminal();
+        let bar = if enabled && terminal {
+            let b = ProgressBar::new(total);
+            let template = format!(
+                "{{bar:40}} {{pos}}/{{len}} {unit} {{elapsed_precise}} eta {{eta}}  {{msg}}"
+            );
+            b.set_style(
+                ProgressStyle::with_template(&template)
+                    .unwrap_or_else(|_| ProgressStyle::default_bar()),
+            );
+            b
+        } else {
+            ProgressBar::hidden()
+        };
+        let plain = (enabled && !terminal).then(|| {
+            let now = Instant::now();
+            Mutex::new(Plain {
+                start: now,
+                next: now + PLAIN_EVERY,
+            })
+        });
+        Progress {
+            what,
+            unit,
+            total,
+            bar,
+            plain,
+        }
+    }
+
+    /// Moves to `pos`; `note` is what else is worth knowing (consensus, problems so far).
+    pub fn set(&self, pos: u64, note: &str) {
+        self.bar.set_position(pos);
+        if !self.bar.is_hidden() {
+            self.bar.set_message(note.to_string());
+        }
+        self.plain_line(pos, note);
+    }
+
+    /// One more unit done (a sweep's finished run).
+    pub fn inc(&self, note: &str) {
+        self.bar.inc(1);
+        self.plain_line(self.bar.position(), note);
+    }
+
+    pub fn finish(&self) {
+        self.bar.finish_and_clear();
+    }
+
+    fn plain_line(&self, pos: u64, note: &str) {
+        let Some(plain) = &self.plain else { return };
+        let Ok(mut p) = plain.lock() else { return };
+        let now = Instant::now();
+        if now < p.next {
+            return;
+        }
+        p.next = now + PLAIN_EVERY;
+        let line = plain_text(self.what, self.unit, pos, self.total, now - p.start, note);
+        eprintln!("{line}");
+    }
+}
+
+/// Each estimator's consensus for a progress note: `gbp ✓81  simple …` (✓ and the step where
+/// it was reached, … while it has not been).
+pub fn consensus_note(status: &[(swarmrank_agent::machine::EstimatorKind, Option<u64>)]) -> String {
+    let parts: Vec<String> = status
+        .iter()
+        .map(|(k, s)| match s {
+            Some(s) => format!("{} ✓{s}", k.as_str()),
+            None => format!("{} …", k.as_str()),
+        })
+        .collect();
+    parts.join("  ")
+}
+
+/// `run: 1200/30000 steps (4 %), 812 steps/s, eta 35 s, consensus …`.
+fn plain_text(
+    what: &str,
+    unit: &str,
+    pos: u64,
+    total: u64,
+    elapsed: Duration,
+    note: &str,
+) -> String {
+    let secs = elapsed.as_secs_f64();
+    let rate = if secs > 0.0 { pos as f64 / secs } else { 0.0 };
+    let pct = if total > 0 {
+        100.0 * pos as f64 / total as f64
+    } else {
+        0.0
+    };
+    let eta = if rate > 0.0 && total >= pos {
+        format!("{:.0} s", (total - pos) as f64 / rate)
+    } else {
+        "unknown".to_string()
+    };
+    let rate = if rate >= 10.0 {
+        format!("{rate:.0}")
+    } else {
+        format!("{rate:.2}")
+    };
+    let mut s = format!("{what}: {pos}/{total} {unit} ({pct:.0} %), {rate} {unit}/s, eta {eta}");
+    if !note.is_empty() {
+        s.push_str(", ");
+        s.push_str(note);
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_plain_line_says_where_how_fast_and_how_long() {
+        let line = plain_text(
+            "run",
+            "steps",
+            1200,
+            30_000,
+            Duration::from_secs(2),
+            "0 problems",
+        );
+        assert_eq!(
+            line,
+            "run: 1200/30000 steps (4 %), 600 steps/s, eta 48 s, 0 problems"
+        );
+    }
+
+    #[test]
+    fn a_slow_start_has_no_eta_and_two_decimals() {
+        let line = plain_text("launch", "steps", 0, 100, Duration::from_secs(3), "");
+        assert_eq!(line, "launch: 0/100 steps (0 %), 0.00 steps/s, eta unknown");
+        let line = plain_text("sweep", "runs", 1, 10, Duration::from_secs(4), "");
+        assert_eq!(line, "sweep: 1/10 runs (10 %), 0.25 runs/s, eta 36 s");
+    }
+}
