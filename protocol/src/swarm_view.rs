@@ -70,9 +70,11 @@ impl SwarmView {
         })
     }
 
-    /// A new snapshot of `agent` at `step`; one of an incarnation killed since the last
-    /// snapshot retires that snapshot's counters first. Out-of-range agents are ignored
-    /// (false).
+    /// A new snapshot of `agent` at `step`; one of a new incarnation (the agent was restarted
+    /// since the last snapshot) retires that snapshot's counters first. A snapshot of the
+    /// same incarnation replaces the last — also one that arrives after its death was
+    /// noticed (records lag behind the processes): its counters include the old ones, so
+    /// retiring them would count them twice. Out-of-range agents are ignored (false).
     pub fn take(&mut self, agent: usize, step: u64, t: Telemetry) -> bool {
         if agent >= self.snapshots.len() {
             return false;
@@ -80,7 +82,7 @@ impl SwarmView {
         let before = self.snapshot_step[agent];
         let killed = self.dead[agent]
             .iter()
-            .any(|&(from, _)| before < from && from <= step);
+            .any(|&(_, until)| until.is_some_and(|u| before < u && u <= step));
         if killed && let Some(old) = self.snapshots[agent].take() {
             self.retired.push(old.counters);
         }
@@ -152,5 +154,36 @@ mod tests {
         v.take(1, 9, tel(0.3));
         assert_eq!(v.all_counters().len(), 3);
         assert!(!v.take(7, 9, tel(0.0)), "out of range is ignored");
+    }
+
+    fn counted(m: u64) -> Telemetry {
+        let mut t = tel(0.0);
+        t.counters.measurements_taken = m;
+        t
+    }
+
+    fn taken(v: &SwarmView) -> u64 {
+        v.all_counters().iter().map(|c| c.measurements_taken).sum()
+    }
+
+    #[test]
+    fn a_late_snapshot_of_a_dead_incarnation_is_counted_once() {
+        let mut v = SwarmView::new(2);
+        v.take(0, 5, counted(3));
+        v.take(1, 5, counted(2));
+        // Agent 0 dies outside the plan; its death is noticed before the record of step 7,
+        // which still carries its last telemetry (cumulative: 4 measurements).
+        v.mark_dead_from(0, 6);
+        v.take(0, 7, counted(4));
+        assert_eq!(taken(&v), 4 + 2, "the late snapshot replaces, it does not add");
+        // Restarted at 9: the new incarnation counts from zero, the old one's 4 stay.
+        v.revive(0, 9);
+        v.take(0, 9, counted(1));
+        assert_eq!(taken(&v), 4 + 1 + 2);
+        // A planned kill and restart with no late snapshot: retired once.
+        v.mark_dead_from(1, 10);
+        v.revive(1, 12);
+        v.take(1, 12, counted(5));
+        assert_eq!(taken(&v), 4 + 1 + 2 + 5);
     }
 }

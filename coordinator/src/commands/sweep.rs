@@ -111,7 +111,10 @@ fn merge(args: &SweepArgs, started: std::time::Instant) -> Result<()> {
         None => {
             let shards = read_shards(&args.merge)?;
             let name = shards.first().map(|s| s.manifest.experiment.clone());
-            PathBuf::from("out").join(name.context("no shard folders to merge")?)
+            let name = name.context("no shard folders to merge")?;
+            crate::sweep::experiment::check_name(&name)
+                .context("the shards' manifest names the experiment")?;
+            PathBuf::from("out").join(name)
         }
     };
     let _lock = lock_folder(&out)?;

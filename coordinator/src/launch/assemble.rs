@@ -62,6 +62,9 @@ impl Assembly<'_> {
                 .collect();
             report.fusion_after_settle = Some(collector.after_settle(&p.run, &finals));
             report.faults = faults::applied(&p.run.plan, &d.faults);
+        } else {
+            // The world died before its account: its records still told what it carried out.
+            report.faults = faults::applied(&p.run.plan, collector.faults());
         }
         let paths = trace.finish()?;
         let mut info = self.info(&p, &s, &collector, &report, &alive_at_end, leftover);

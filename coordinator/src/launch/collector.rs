@@ -10,7 +10,7 @@ use anyhow::Result;
 use swarmrank_agent::estimate::GbpParams;
 use swarmrank_agent::machine::{AgentCounters, EstimatorKind};
 use swarmrank_agent::patrol::IdlenessMonitor;
-use swarmrank_protocol::frames::{StepRecord, Telemetry};
+use swarmrank_protocol::frames::{AppliedFault as WorldFault, StepRecord, Telemetry};
 use swarmrank_protocol::swarm_view::SwarmView;
 use swarmrank_sim_world::channel::ChannelStats;
 
@@ -54,6 +54,9 @@ pub struct Collector {
     plan: FaultPlan,
     /// Deaths nobody planned, not yet reported with a closed step.
     notes: Vec<String>,
+    /// The plan events the world carried out, as its records told them (what `report.faults`
+    /// lists when the world died before its own account).
+    faults: Vec<WorldFault>,
 }
 
 impl Collector {
@@ -76,6 +79,7 @@ impl Collector {
             steps_with_missing_replies: 0,
             plan: run.plan.clone(),
             notes: Vec::new(),
+            faults: Vec::new(),
         }
     }
 
@@ -130,6 +134,7 @@ impl Collector {
             return Ok(None); // a duplicate; cannot happen with one FIFO publisher
         }
         self.records_missing += rec.step - expected;
+        self.faults.extend_from_slice(&rec.faults);
         record_step(
             &mut self.monitor,
             self.metrics.central_mut(),
@@ -228,6 +233,11 @@ impl Collector {
             .collect();
         let gbp: Vec<&[Estimate]> = finals.iter().map(|(_, t)| t.gbp.as_slice()).collect();
         AfterSettle::of(self.metrics.central(), &run.bundle.graph, &models, &gbp)
+    }
+
+    /// The plan events carried out in the steps whose records arrived.
+    pub fn faults(&self) -> &[WorldFault] {
+        &self.faults
     }
 
     /// Agent `a`'s last known counters.

@@ -7,8 +7,12 @@
 //!   before creating its services;
 //! * for every other `swarmrank_<pid>_…` prefix whose process is gone, does the same and then
 //!   removes the rest of the prefix (its management file, and files no node owned) once no
-//!   node of it is alive.
+//!   node of it is alive;
+//! * removes the per-run folder (`<prefix>run` in the temporary directory: the spec and the
+//!   world's plan) of every `swarmrank_<pid>_…` launch whose process is gone (SIGKILL, SIGQUIT
+//!   or a crash give it no chance to remove its own), only the files a launch writes there.
 
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU32, Ordering};
 
 use anyhow::Result;
@@ -20,7 +24,20 @@ use swarmrank_protocol::transport::supervise::{
     is_management_file, process_exists, remove_shm_files, shm_files,
 };
 
+use super::world_plan;
+
 pub const PREFIX_STEM: &str = "swarmrank_";
+
+/// The per-run folder of the launch with `prefix`, in the temporary directory.
+pub fn run_dir(temp: &Path, prefix: &str) -> PathBuf {
+    temp.join(format!("{prefix}{RUN_DIR_SUFFIX}"))
+}
+
+const RUN_DIR_SUFFIX: &str = "run";
+/// The launch spec in the per-run folder.
+pub const SPEC_FILE: &str = "launch.spec";
+/// Everything a launch writes into its per-run folder.
+const RUN_DIR_FILES: [&str; 2] = [SPEC_FILE, world_plan::FILE_NAME];
 
 static COUNTER: AtomicU32 = AtomicU32::new(0);
 
@@ -51,6 +68,8 @@ pub struct CleanupReport {
     pub stale_dead_nodes_cleaned: usize,
     /// Files of dead launches' prefixes that belonged to no node (removed).
     pub stale_orphans_removed: usize,
+    /// Per-run folders of dead launches removed from the temporary directory.
+    pub stale_run_dirs_removed: usize,
 }
 
 /// Cleans dead nodes in `own_prefix` and whatever dead launches left in other prefixes.
@@ -82,7 +101,40 @@ pub fn clean_stale(own_prefix: &str) -> Result<CleanupReport> {
         remove_shm_files(&p);
         report.stale_prefixes_cleaned.push(p);
     }
+    report.stale_run_dirs_removed = clean_stale_run_dirs(&std::env::temp_dir(), me);
     Ok(report)
+}
+
+/// Removes the per-run folders in `temp` of dead launches (not `me`'s): a folder named
+/// `swarmrank_<pid>_<n>_run` whose pid is gone loses the files a launch writes there, then is
+/// removed if that left it empty (anything else in it is kept). Returns how many went.
+pub fn clean_stale_run_dirs(temp: &Path, me: u32) -> usize {
+    let Ok(entries) = std::fs::read_dir(temp) else {
+        return 0;
+    };
+    let mut removed = 0;
+    for e in entries.flatten() {
+        let name = e.file_name();
+        let Some(name) = name.to_str() else { continue };
+        let Some((pid, prefix)) = owner_pid(name) else {
+            continue;
+        };
+        let is_dir = e.file_type().is_ok_and(|t| t.is_dir());
+        if !is_dir || name != format!("{prefix}{RUN_DIR_SUFFIX}") || pid == me {
+            continue;
+        }
+        if process_exists(pid) {
+            continue;
+        }
+        let dir = e.path();
+        for f in RUN_DIR_FILES {
+            let _ = std::fs::remove_file(dir.join(f));
+        }
+        if std::fs::remove_dir(&dir).is_ok() {
+            removed += 1;
+        }
+    }
+    removed
 }
 
 /// Releases a launch's own prefix: drops the coordinator's endpoint (`ep`) with dead-node
@@ -116,6 +168,28 @@ pub fn release_prefix(prefix: &str, ep: &mut Option<IoxEndpoint>, all_reaped: bo
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn run_dirs_of_dead_launches_go_and_only_theirs() {
+        let temp = tempfile::tempdir().expect("temp dir");
+        // A pid above the kernel's limit (4 194 304) never runs.
+        let dead = run_dir(temp.path(), "swarmrank_4999999_0_");
+        let live = run_dir(temp.path(), &format!("swarmrank_{}_0_", std::process::id()));
+        let foreign_inside = run_dir(temp.path(), "swarmrank_4999998_1_");
+        let not_ours = temp.path().join("swarmrank_4999999_0_other");
+        for d in [&dead, &live, &foreign_inside, &not_ours] {
+            std::fs::create_dir_all(d).unwrap();
+            std::fs::write(d.join(SPEC_FILE), "spec").unwrap();
+        }
+        std::fs::write(dead.join(world_plan::FILE_NAME), "plan").unwrap();
+        std::fs::write(foreign_inside.join("notes.txt"), "mine").unwrap();
+        let removed = clean_stale_run_dirs(temp.path(), std::process::id());
+        assert_eq!(removed, 1);
+        assert!(!dead.exists());
+        assert!(live.join(SPEC_FILE).exists(), "a live launch's folder stays");
+        assert!(foreign_inside.join("notes.txt").exists(), "what we did not write stays");
+        assert!(not_ours.join(SPEC_FILE).exists(), "a name not of our shape stays");
+    }
 
     #[test]
     fn owner_pids_are_parsed_only_from_our_shape() {

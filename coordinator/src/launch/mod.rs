@@ -30,6 +30,7 @@ pub mod problems;
 mod progress;
 pub mod report;
 mod supervisor;
+pub mod watchdog;
 pub mod world_plan;
 
 use std::path::{Path, PathBuf};

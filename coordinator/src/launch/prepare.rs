@@ -87,6 +87,8 @@ pub struct Prepared {
     pub kids: Children,
     pub agent_bin: PathBuf,
     pub args: ChildArgs,
+    /// The world's clock (the watchdog's bound follows it).
+    pub clock: ClockMode,
     /// The spec's directory, removed when the launch ends.
     _run_dir: RunDir,
 }
@@ -210,6 +212,7 @@ pub fn prepare(cfg: &RunConfig, opts: &LaunchOptions, out: &Path) -> Result<Prep
             kids,
             agent_bin: started.agent_bin,
             args: started.args,
+            clock: opts.clock,
             _run_dir: started.run_dir,
         }),
         Err(e) => {
@@ -242,11 +245,11 @@ fn start(
     let n = cfg.agents;
     let world_bin = locate("swarmrank-world", opts.bin_dir.as_deref())?;
     let agent_bin = locate("swarmrank-agent", opts.bin_dir.as_deref())?;
-    let run_dir = RunDir(std::env::temp_dir().join(format!("{prefix}run")));
+    let run_dir = RunDir(janitor::run_dir(&std::env::temp_dir(), prefix));
     std::fs::create_dir_all(&run_dir.0)
         .with_context(|| format!("creating {}", run_dir.0.display()))?;
     let spec = spec_for(run, opts.clock, opts.report_window);
-    let spec_path = run_dir.0.join("launch.spec");
+    let spec_path = run_dir.0.join(janitor::SPEC_FILE);
     write(&spec_path, &spec.to_bytes()?)?;
     let plan = world_plan(cfg, run).to_bytes(run.run_id);
     write(

@@ -85,6 +85,9 @@ pub fn problems(info: &LaunchInfo, report: &RunReport) -> Vec<String> {
             info.telemetry_malformed
         ));
     }
+    if let Some(f) = &info.world.failed {
+        out.push(format!("the world process ended outside the plan: {f}"));
+    }
     match info.stop {
         LaunchStop::StartTimeout => out.push("not every process was ready in time".into()),
         LaunchStop::AllAgentsDead => out.push("every agent died: the run stopped early".into()),

@@ -15,6 +15,7 @@ use swarmrank_protocol::frames::{
     ControlRequest, FINAL_WAIT_PER_AGENT, ProcessStats, StopReason, Telemetry, ToCoordinator,
     ToWorld, WorldSummary, decode_frame, encode_frame,
 };
+use swarmrank_protocol::launch_spec::ClockMode;
 use swarmrank_protocol::table_chunks::TableAssembly;
 use swarmrank_protocol::transport::iox::IoxTransport;
 use swarmrank_protocol::transport::{LinkId, Received, Transport, Wake, supervise};
@@ -25,6 +26,7 @@ use super::faults::{self, AgentCommand, ProcessFault};
 use super::prepare::{ChildArgs, Prepared};
 use super::progress::Progress;
 use super::report::LaunchStop;
+use super::watchdog::Watchdog;
 use crate::run::TraceSink;
 
 /// How long the coordinator blocks in one wait (children are checked between waits).
@@ -72,6 +74,7 @@ pub struct Supervisor {
     pub wakeups: u64,
     spawned: Instant,
     stop_deadline: Option<Instant>,
+    watchdog: Watchdog,
 }
 
 /// Runs the swarm of `p` to its end, feeding `collector` and `trace`; the children are
@@ -83,7 +86,7 @@ pub fn supervise(
     trace: &mut dyn TraceSink,
 ) -> Result<Supervisor> {
     let n = p.run.config.agents;
-    let mut s = Supervisor::new(p.run.run_id, p.control_link, n);
+    let mut s = Supervisor::new(p.run.run_id, p.control_link, n, &p.clock);
     let ep =
         p.ep.as_ref()
             .context("the coordinator's endpoint is gone")?;
@@ -99,7 +102,8 @@ pub fn supervise(
         }
         s.follow_collector(&mut t, collector)?;
         s.watch_children(&mut t, &mut p.kids, collector, trace)?;
-        if s.over() {
+        s.watch_world(&p.kids);
+        if s.over(&p.kids) {
             break;
         }
         if last_draw.elapsed() > Duration::from_millis(200) {
@@ -131,7 +135,7 @@ pub fn supervise(
 }
 
 impl Supervisor {
-    fn new(run_id: u64, control_link: LinkId, n: usize) -> Supervisor {
+    fn new(run_id: u64, control_link: LinkId, n: usize, clock: &ClockMode) -> Supervisor {
         Supervisor {
             run_id,
             control_link,
@@ -154,6 +158,7 @@ impl Supervisor {
             wakeups: 0,
             spawned: Instant::now(),
             stop_deadline: None,
+            watchdog: Watchdog::new(clock),
         }
     }
 
@@ -282,8 +287,25 @@ impl Supervisor {
         Ok(())
     }
 
+    /// A world that stopped answering (see [`super::watchdog`]) ends the run as failed.
+    fn watch_world(&mut self, kids: &Children) {
+        if self.done.is_some() || self.world_failed.is_some() {
+            return;
+        }
+        let Some(pid) = kids.get(Role::World).filter(|p| p.status.is_none()).map(|p| p.pid) else {
+            return;
+        };
+        let listening = self.ready && !self.stop_sent;
+        if let Some(why) = self.watchdog.check(pid, listening) {
+            self.world_failed = Some(why);
+            self.stop_reason.get_or_insert(LaunchStop::WorldFailed);
+            // Hung: it gets no grace (a stopped process would only wake to a SIGCONT).
+            supervise::signal(pid, libc::SIGKILL);
+        }
+    }
+
     /// Whether supervision is over.
-    fn over(&mut self) -> bool {
+    fn over(&mut self, kids: &Children) -> bool {
         if self.world_failed.is_some() || self.done.is_some() {
             return true;
         }
@@ -303,7 +325,21 @@ impl Supervisor {
             let d = *self
                 .stop_deadline
                 .get_or_insert_with(|| Instant::now() + grace);
-            return Instant::now() > d;
+            let over = Instant::now() > d;
+            if over && self.world_failed.is_none() {
+                // A world stopped from outside cannot answer the stop: say so (it is
+                // continued and stopped with the rest), rather than report a clean stop.
+                let pid = kids.get(Role::World).filter(|p| p.status.is_none());
+                if let Some(p) = pid.filter(|p| Watchdog::stopped(p.pid)) {
+                    supervise::signal(p.pid, libc::SIGKILL);
+                    self.world_failed = Some(format!(
+                        "was stopped from outside (state T, e.g. kill -STOP) and did not \
+                         answer the stop request within {:.1} s",
+                        grace.as_secs_f64()
+                    ));
+                }
+            }
+            return over;
         }
         false
     }
@@ -341,9 +377,13 @@ impl Supervisor {
                 Ok(ToCoordinator::Step(rec)) => {
                     collector.on_record(&rec, trace)?;
                     self.processed += 1;
-                    if self.processed.is_multiple_of(ACK_EVERY) {
-                        ack = Some(rec.step);
+                    if self.processed.is_multiple_of(ACK_EVERY) && self.done.is_none() {
+                        // At once, not after the batch: a batch paced by the live view takes
+                        // seconds, and the world times a process fault from our progress.
+                        self.send_control(t, &ToWorld::Ack { step: rec.step })?;
+                        self.watchdog.heard();
                     }
+                    ack = Some(rec.step);
                 }
                 Ok(ToCoordinator::Final { agent, stats }) => {
                     if let Some(f) = self.finals.get_mut(usize::from(agent)) {
@@ -395,6 +435,10 @@ impl Supervisor {
         }) && self.done.is_none()
         {
             self.send_control(t, &ToWorld::Ack { step })?;
+        }
+        if !frames.is_empty() {
+            // Heard, and everything it sent is acknowledged: its silence counts from now.
+            self.watchdog.heard();
         }
         Ok(())
     }

@@ -1,34 +1,27 @@
 //! Whole result folders: a run's files appear at `--out` all at once, or not at all.
 //!
 //! A run writes into a fresh staging folder beside `--out` (`.NAME.partial-PID`) and, once
-//! every file is written, swaps it into place: the previous result is renamed aside
-//! (`.NAME.previous-PID`), the staging folder renamed to `--out`, and the previous result
-//! removed. A reader therefore sees either the previous complete result or the new one, never
-//! a mix; a run killed before the swap leaves the previous result untouched (and its staging
-//! folder, removed by the next run on the same `--out`). A kill between the two renames leaves
-//! `--out` missing and the previous result aside: the next run on that `--out` puts it back
-//! first.
+//! every file is written, swaps it into place with one atomic exchange of the two folders
+//! (Linux `renameat2(RENAME_EXCHANGE)`), so `--out` never stops existing; the previous
+//! result, now at the staging name, is then removed. A reader therefore sees either the
+//! previous complete result or the new one, never a mix; a run killed before the swap leaves
+//! the previous result untouched (and its staging folder, removed by the next run on the same
+//! `--out`). Where the file system cannot exchange, the swap is two renames (the previous
+//! result aside as `.NAME.previous-PID`, then the new one into place): a kill between them
+//! leaves `--out` missing and the previous result aside, and the next run on that `--out`
+//! puts it back first.
 //!
 //! `--out` is locked for the whole run (an advisory lock on `.NAME.lock`, holding the owner's
 //! pid, released by the OS whatever way the process ends): a second run on the same `--out`
-//! is refused. The folder may hold only what runs write ([`RESULT_FILES`]); anything else in
-//! it is refused rather than deleted with the previous result.
+//! is refused. The folder may hold only what runs write ([`result_contents`], at any
+//! depth); anything else is refused before any work, and removing a previous result deletes
+//! only what that rule allows, so nothing a run did not write is ever deleted.
 
 use std::fs::{File, OpenOptions, TryLockError};
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 
-/// What a run or launch writes into its folder (a folder holding anything else is refused).
-pub const RESULT_FILES: [&str; 8] = [
-    "run.json",
-    "runs.csv",
-    "series.csv",
-    "calibration.csv",
-    "trace.csv",
-    "visits.csv",
-    "map.png",
-    "state",
-];
+use super::result_contents;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ResultDirError {
@@ -41,6 +34,15 @@ pub enum ResultDirError {
          it was changed)"
     )]
     Foreign { path: PathBuf, entry: String },
+    #[error(
+        "the new result is at {out}, but the previous one, kept at {kept}, holds {entry:?}, \
+         which no run writes (it appeared during the run): move it out and remove {kept}"
+    )]
+    KeptPrevious {
+        out: PathBuf,
+        kept: PathBuf,
+        entry: String,
+    },
     #[error(
         "{path} is in use by another swarmrank run{owner} (lock {lock}); wait for it or choose another --out"
     )]
@@ -57,7 +59,10 @@ pub enum ResultDirError {
     },
 }
 
-fn io(what: &'static str, path: &Path) -> impl FnOnce(std::io::Error) -> ResultDirError {
+pub(super) fn io(
+    what: &'static str,
+    path: &Path,
+) -> impl FnOnce(std::io::Error) -> ResultDirError {
     let path = path.to_path_buf();
     move |source| ResultDirError::Io { what, path, source }
 }
@@ -79,7 +84,7 @@ impl ResultDir {
         let (name, parent) = name_and_parent(out)?;
         let lock = take_lock(out, &parent.join(format!(".{name}.lock")))?;
         recover(out, &parent, &name)?;
-        check_contents(out)?;
+        result_contents::check(out)?;
         let pid = std::process::id();
         let staging = parent.join(format!(".{name}.partial-{pid}"));
         std::fs::create_dir_all(&staging).map_err(io("creating", &staging))?;
@@ -104,16 +109,28 @@ impl ResultDir {
 
     /// Swaps the finished folder into place (module docs).
     pub fn commit(mut self) -> Result<(), ResultDirError> {
-        let previous = self.out.exists();
-        if previous {
+        let previous = if !self.out.exists() {
+            std::fs::rename(&self.staging, &self.out)
+                .map_err(io("moving into place", &self.out))?;
+            None
+        } else if exchange(&self.staging, &self.out)? {
+            Some(self.staging.clone())
+        } else {
             std::fs::rename(&self.out, &self.aside).map_err(io("moving aside", &self.out))?;
-        }
-        std::fs::rename(&self.staging, &self.out).map_err(io("moving into place", &self.out))?;
+            std::fs::rename(&self.staging, &self.out)
+                .map_err(io("moving into place", &self.out))?;
+            Some(self.aside.clone())
+        };
         self.committed = true;
-        if previous {
-            std::fs::remove_dir_all(&self.aside).map_err(io("removing", &self.aside))?;
+        let Some(kept) = previous else { return Ok(()) };
+        match result_contents::remove(&kept) {
+            Err(ResultDirError::Foreign { entry, .. }) => Err(ResultDirError::KeptPrevious {
+                out: self.out.clone(),
+                kept,
+                entry,
+            }),
+            other => other,
         }
-        Ok(())
     }
 }
 
@@ -122,9 +139,45 @@ impl Drop for ResultDir {
     /// the previous result as it was.
     fn drop(&mut self) {
         if !self.committed {
-            let _ = std::fs::remove_dir_all(&self.staging);
+            let _ = result_contents::remove(&self.staging);
         }
     }
+}
+
+/// Exchanges the folders `a` and `b` atomically; false where the file system cannot (the
+/// caller then renames twice).
+#[cfg(target_os = "linux")]
+fn exchange(a: &Path, b: &Path) -> Result<bool, ResultDirError> {
+    use std::os::unix::ffi::OsStrExt;
+    let c = |p: &Path| {
+        std::ffi::CString::new(p.as_os_str().as_bytes()).map_err(|e| {
+            io("moving into place", p)(std::io::Error::new(std::io::ErrorKind::InvalidInput, e))
+        })
+    };
+    let (ca, cb) = (c(a)?, c(b)?);
+    // SAFETY: both paths are NUL-terminated C strings that outlive the call.
+    let rc = unsafe {
+        libc::renameat2(
+            libc::AT_FDCWD,
+            ca.as_ptr(),
+            libc::AT_FDCWD,
+            cb.as_ptr(),
+            libc::RENAME_EXCHANGE,
+        )
+    };
+    if rc == 0 {
+        return Ok(true);
+    }
+    let e = std::io::Error::last_os_error();
+    match e.raw_os_error() {
+        Some(libc::EINVAL | libc::ENOSYS | libc::ENOTSUP) => Ok(false),
+        _ => Err(io("moving into place", b)(e)),
+    }
+}
+
+#[cfg(not(target_os = "linux"))]
+fn exchange(_: &Path, _: &Path) -> Result<bool, ResultDirError> {
+    Ok(false)
 }
 
 /// Locks a folder that is updated in place (a sweep's, resumable part by part) for the life of
@@ -156,11 +209,8 @@ pub fn write_whole(
     write: impl FnOnce(&Path) -> anyhow::Result<()>,
 ) -> anyhow::Result<()> {
     use anyhow::Context;
-    let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("file");
-    let tmp = match path.extension().and_then(|e| e.to_str()) {
-        Some(ext) => path.with_file_name(format!(".{stem}.partial.{ext}")),
-        None => path.with_file_name(format!(".{stem}.partial")),
-    };
+    let name = path.file_name().and_then(|s| s.to_str()).unwrap_or("file");
+    let tmp = path.with_file_name(result_contents::partial_name(name));
     write(&tmp)?;
     std::fs::rename(&tmp, path).with_context(|| format!("saving {}", path.display()))
 }
@@ -197,39 +247,24 @@ fn take_lock(out: &Path, path: &Path) -> Result<File, ResultDirError> {
 }
 
 /// With the lock held no other run is writing: a previous result left aside by a killed swap
-/// goes back into place, staging folders of killed runs go.
+/// goes back into place, staging folders of killed runs go (only what runs write in them).
 fn recover(out: &Path, parent: &Path, name: &str) -> Result<(), ResultDirError> {
     let entries = std::fs::read_dir(parent).map_err(io("reading", parent))?;
     let (partial, previous) = (format!(".{name}.partial-"), format!(".{name}.previous-"));
-    for e in entries.flatten() {
-        let file = e.file_name();
-        let Some(f) = file.to_str() else { continue };
-        let path = e.path();
-        if f.starts_with(&previous) && !out.exists() {
-            std::fs::rename(&path, out).map_err(io("restoring", &path))?;
-        } else if f.starts_with(&partial) || f.starts_with(&previous) {
-            std::fs::remove_dir_all(&path).map_err(io("removing", &path))?;
-        }
-    }
-    Ok(())
-}
-
-fn check_contents(out: &Path) -> Result<(), ResultDirError> {
-    match std::fs::metadata(out) {
-        Err(_) => return Ok(()),
-        Ok(m) if !m.is_dir() => return Err(ResultDirError::NotAFolder(out.to_path_buf())),
-        Ok(_) => {}
-    }
-    for e in std::fs::read_dir(out)
-        .map_err(io("reading", out))?
+    let mut left: Vec<(PathBuf, bool)> = entries
         .flatten()
-    {
-        let entry = e.file_name().to_string_lossy().into_owned();
-        if !RESULT_FILES.contains(&entry.as_str()) {
-            return Err(ResultDirError::Foreign {
-                path: out.to_path_buf(),
-                entry,
-            });
+        .filter_map(|e| {
+            let f = e.file_name().to_str()?.to_string();
+            let aside = f.starts_with(&previous);
+            (aside || f.starts_with(&partial)).then(|| (e.path(), aside))
+        })
+        .collect();
+    left.sort();
+    for (path, aside) in left {
+        if aside && !out.exists() {
+            std::fs::rename(&path, out).map_err(io("restoring", &path))?;
+        } else {
+            result_contents::remove(&path)?;
         }
     }
     Ok(())
@@ -293,6 +328,56 @@ mod tests {
         );
         assert!(!stale.exists() && !aside.exists());
         drop(d);
+    }
+
+    #[test]
+    fn nothing_a_run_did_not_write_is_deleted_at_any_depth() {
+        let root = tempfile::tempdir().expect("temp dir");
+        let out = root.path().join("o1");
+        let first = ResultDir::begin(&out).expect("begin");
+        std::fs::create_dir_all(first.path().join("state")).unwrap();
+        write(first.path(), "run.json", "first");
+        write(&first.path().join("state"), "agent-1.journal", "j");
+        first.commit().expect("commit");
+        // Foreign entries below `--out` are refused before any work, naming them.
+        write(&out.join("state"), "thesis.tex", "mine");
+        std::fs::create_dir_all(out.join("state/mydata")).unwrap();
+        let err = ResultDir::begin(&out).expect_err("foreign file in state/");
+        assert!(matches!(err, ResultDirError::Foreign { .. }), "{err}");
+        assert!(err.to_string().contains("state/mydata"), "{err}");
+        std::fs::remove_dir(out.join("state/mydata")).unwrap();
+        let err = ResultDir::begin(&out).expect_err("foreign file in state/");
+        assert!(err.to_string().contains("state/thesis.tex"), "{err}");
+        assert_eq!(
+            std::fs::read_to_string(out.join("state/thesis.tex")).unwrap(),
+            "mine"
+        );
+        std::fs::remove_file(out.join("state/thesis.tex")).unwrap();
+        // One that appears while a run is writing is kept with the previous result.
+        let second = ResultDir::begin(&out).expect("begin");
+        write(second.path(), "run.json", "second");
+        write(&out.join("state"), "thesis.tex", "mine, later");
+        let err = second.commit().expect_err("kept");
+        assert!(matches!(err, ResultDirError::KeptPrevious { .. }), "{err}");
+        assert!(err.to_string().contains("state/thesis.tex"), "{err}");
+        assert_eq!(
+            std::fs::read_to_string(out.join("run.json")).unwrap(),
+            "second"
+        );
+        let ResultDirError::KeptPrevious { kept, .. } = err else {
+            unreachable!()
+        };
+        assert_eq!(
+            std::fs::read_to_string(kept.join("state/thesis.tex")).unwrap(),
+            "mine, later"
+        );
+        assert!(!kept.join("run.json").exists() && !kept.join("state/agent-1.journal").exists());
+        // The next run refuses to remove it too, naming it, until it is moved out.
+        let err = ResultDir::begin(&out).expect_err("kept folder holds a foreign file");
+        assert!(err.to_string().contains("thesis.tex"), "{err}");
+        std::fs::remove_file(kept.join("state/thesis.tex")).unwrap();
+        drop(ResultDir::begin(&out).expect("begin"));
+        assert!(!kept.exists());
     }
 
     #[test]

@@ -236,14 +236,14 @@ impl Swarm {
     }
 
     /// Advances one step; returns true when the run should stop (consensus everywhere, or no
-    /// agent left alive).
+    /// agent left alive and none coming back by the plan).
     pub fn advance(&mut self, trace: &mut dyn TraceSink) -> Result<bool> {
         self.core.advance(0);
         self.drive(trace)?;
         let step = self.core.step();
         let stop = self.check_consensus(step);
         self.close_step(step, trace)?;
-        Ok(stop || self.core.all_dead())
+        Ok(stop || self.core.all_dead_for_good())
     }
 
     /// Tells `trace` the step closed, when it listens.

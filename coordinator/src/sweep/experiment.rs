@@ -142,6 +142,7 @@ impl Experiment {
 
     pub fn from_toml_str(text: &str) -> Result<Self> {
         let e: Experiment = toml::from_str(text).map_err(|e| anyhow::anyhow!("{e}"))?;
+        check_name(&e.name)?;
         if e.runs == 0 {
             bail!("`runs` must be at least 1");
         }
@@ -383,6 +384,23 @@ fn expand<T>(
     *out = next;
 }
 
+/// The sweep's `name` is the default output folder's name under `out/` (and a shard's
+/// `NAME-shard-K-of-N`): one plain folder name, so the default never lands outside `out/`.
+pub fn check_name(name: &str) -> Result<()> {
+    let plain = !name.is_empty()
+        && name != "."
+        && name != ".."
+        && !name.contains(['/', '\\', '\0'])
+        && std::path::Path::new(name).components().count() == 1;
+    if !plain {
+        bail!(
+            "`name` = {name:?} must be a plain folder name (no `/`, `\\`, `..` or absolute \
+             path): it names the default output folder under out/"
+        );
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -416,6 +434,16 @@ mod tests {
         let bad = text.replace("[\"none\", \"stuck\"]", "[\"none\", \"stuk\"]");
         let err = format!("{:#}", Experiment::from_toml_str(&bad).unwrap_err());
         assert!(err.contains("stuk") && err.contains("none, stuck"), "{err}");
+    }
+
+    #[test]
+    fn a_name_that_leaves_out_is_refused_naming_the_field() {
+        for bad in ["../../evil", "/tmp/evil", "..", ".", "", "a/b", "a\\b"] {
+            let text = format!("name = {bad:?}\nruns = 1\n");
+            let e = Experiment::from_toml_str(&text).expect_err(bad).to_string();
+            assert!(e.contains("`name`") && e.contains("plain folder name"), "{bad}: {e}");
+        }
+        Experiment::from_toml_str("name = \"paper-v2.1\"\nruns = 1\n").expect("a plain name");
     }
 
     #[test]

@@ -41,6 +41,9 @@ pub struct StepRecord<'a> {
     /// The channel model's totals once the step closed (`None`: ideal channel). The
     /// coordinator reports those of the step it finished at, as `swarmrank run` does.
     pub channel: Option<ChannelStats>,
+    /// The plan events carried out at this step, taking effect or not (the same entries as
+    /// `Done`'s `faults`): a world that dies before `Done` still leaves its faults known.
+    pub faults: Vec<AppliedFault>,
 }
 
 /// Why the world stopped.

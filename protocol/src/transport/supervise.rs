@@ -1,6 +1,6 @@
 //! Process supervision helpers shared by the coordinator, the world and the agents (Linux).
 //!
-//! * [`install_stop_handler`]: SIGINT/SIGTERM set a flag that [`stop_requested`] reads and
+//! * [`install_stop_handler`]: SIGINT/SIGTERM/SIGHUP set a flag that [`stop_requested`] reads and
 //!   that makes [`super::iox::IoxTransport::wait`] return `Wake::Stop`.
 //! * [`die_with_parent`]: `PR_SET_PDEATHSIG` so a child gets SIGTERM when its parent dies, plus
 //!   [`parent_alive`] for the periodic check that covers the race before the prctl.
@@ -17,9 +17,10 @@ extern "C" fn on_stop_signal(_: libc::c_int) {
     STOP.store(true, Ordering::SeqCst);
 }
 
-/// Routes SIGINT and SIGTERM to the stop flag (no `SA_RESTART`: blocking waits return).
+/// Routes SIGINT, SIGTERM and SIGHUP (a closed terminal) to the stop flag (no `SA_RESTART`:
+/// blocking waits return): each ends a run the same way, with what was collected written.
 pub fn install_stop_handler() -> std::io::Result<()> {
-    for sig in [libc::SIGINT, libc::SIGTERM] {
+    for sig in [libc::SIGINT, libc::SIGTERM, libc::SIGHUP] {
         // SAFETY: a zeroed sigaction is a valid starting value; the handler only stores an
         // atomic, which is async-signal-safe.
         unsafe {
@@ -35,7 +36,7 @@ pub fn install_stop_handler() -> std::io::Result<()> {
     Ok(())
 }
 
-/// True once SIGINT or SIGTERM arrived (or [`request_stop`] was called).
+/// True once SIGINT, SIGTERM or SIGHUP arrived (or [`request_stop`] was called).
 pub fn stop_requested() -> bool {
     STOP.load(Ordering::SeqCst)
 }
@@ -96,11 +97,15 @@ pub fn process_exists(pid: u32) -> bool {
 /// Whether `pid` runs: it exists and is neither a zombie nor dead (`/proc/PID/stat`'s state),
 /// unlike [`process_exists`], which also counts a child its parent has not reaped yet.
 pub fn process_running(pid: u32) -> bool {
-    std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|stat| {
-        stat.rsplit_once(')')
-            .and_then(|(_, rest)| rest.split_whitespace().next())
-            .is_some_and(|s| s != "Z" && s != "X")
-    })
+    process_state(pid).is_some_and(|s| s != 'Z' && s != 'X')
+}
+
+/// `pid`'s state letter in `/proc/PID/stat` (`R`, `S`, `T` stopped by a signal, `Z`, ...);
+/// `None` when it does not exist.
+pub fn process_state(pid: u32) -> Option<char> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    let (_, rest) = stat.rsplit_once(')')?;
+    rest.split_whitespace().next()?.chars().next()
 }
 
 /// The running children of `parent`, read from `/proc` (what a supervisor or a test checks

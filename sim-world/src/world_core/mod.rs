@@ -208,6 +208,17 @@ impl WorldCore {
         self.procs.iter().all(|p| matches!(p, Process::Dead))
     }
 
+    /// True when no agent is alive and the plan brings none back after the last step opened:
+    /// the run has nothing left to do. While a planned restart is ahead the steps go on
+    /// (robots stand, the clock runs), so every driver reaches it alike.
+    pub fn all_dead_for_good(&self) -> bool {
+        self.all_dead()
+            && !self.plan.events().iter().any(|e| {
+                e.step > self.step
+                    && matches!(e.action, FaultAction::Restart { agent } if agent < self.n)
+            })
+    }
+
     pub fn world(&self) -> &World {
         &self.world
     }

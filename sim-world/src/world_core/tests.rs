@@ -561,3 +561,29 @@ fn settling_stops_at_its_bound_or_after_repeated_timeouts() {
         Some((2, true))
     );
 }
+
+#[test]
+fn every_agent_down_with_a_restart_planned_is_not_the_end_of_the_run() {
+    let kills: Vec<String> = (0..N).map(|a| format!("kill:{a}@50")).collect();
+    let mut flags: Vec<&str> = kills.iter().map(String::as_str).collect();
+    flags.push("restart:1@60");
+    let mut c = core(&flags, CommsConfig::default());
+    let mut log = Log::default();
+    run_to(&mut c, 50, &[], &mut log);
+    assert!(c.all_dead(), "every agent is down at 50");
+    assert!(
+        !c.all_dead_for_good(),
+        "agent 1 comes back at 60: the steps must go on"
+    );
+    run_to(&mut c, 59, &[], &mut log);
+    assert!(c.all_dead() && !c.all_dead_for_good());
+    run_to(&mut c, 60, &[], &mut log);
+    assert!(c.is_alive(1) && !c.all_dead());
+    let restarted = inputs_to(&log, 1).into_iter().any(|i| i.step == 60);
+    assert!(restarted, "the restarted agent gets its frame at 60");
+    // Without a restart ahead, everyone down is the end.
+    let mut c = core(&flags[..N], CommsConfig::default());
+    let mut log = Log::default();
+    run_to(&mut c, 50, &[], &mut log);
+    assert!(c.all_dead_for_good());
+}

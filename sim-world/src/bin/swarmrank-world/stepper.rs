@@ -509,7 +509,7 @@ impl Stepper {
             if self.stop.is_some() {
                 return Ok(());
             }
-            if self.core.all_dead() {
+            if self.core.all_dead_for_good() {
                 self.stop = Some(StopReason::NoAgents);
                 return Ok(());
             }

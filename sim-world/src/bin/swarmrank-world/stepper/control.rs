@@ -3,8 +3,8 @@
 //! ([`ToCoordinator::Control`]), and tells the core once it answered
 //! ([`ToWorld::ControlDone`](swarmrank_protocol::frames::ToWorld::ControlDone)) — for
 //! a restart, once the new process also said hello (it has replayed its journal by then).
-//! No answer within [`CONTROL_TIMEOUT`] (or no hello within the hello timeout) counts as not
-//! carried out.
+//! No answer within [`CONTROL_TIMEOUT`] once the coordinator has caught up with the records
+//! before the fault's step (or no hello within the hello timeout) counts as not carried out.
 
 use std::time::Duration;
 
@@ -115,11 +115,22 @@ impl Stepper {
         self.control.map(|c| c.deadline())
     }
 
-    /// A process fault that was not answered in time did not take effect.
+    /// A process fault that was not answered in time did not take effect. The time counts
+    /// only once the coordinator has acknowledged every record before the fault's step: one
+    /// that is still working through them (a watched run paced by its live view) has not
+    /// read the request yet.
     pub(super) fn check_control_deadline(&mut self, now: u64) {
-        if let Some(wait) = self.control
-            && now >= wait.deadline()
+        let Some(wait) = self.control else { return };
+        if let ControlWait::Asked { control, .. } = wait
+            && self.acked.saturating_add(1) < control.step
         {
+            self.control = Some(ControlWait::Asked {
+                control,
+                deadline: after(CONTROL_TIMEOUT),
+            });
+            return;
+        }
+        if now >= wait.deadline() {
             self.finish_control(wait.control(), false);
         }
     }

@@ -14,6 +14,7 @@ use swarmrank_protocol::transport::{Transport, monotonic_ns, supervise};
 
 use super::{FINAL_TIMEOUT, NOTIFY_EVERY, POLL, Record, Stepper};
 use swarmrank_protocol::frames::FINAL_WAIT_PER_AGENT;
+use swarmrank_sim_world::world_core::EventOutcome;
 
 impl Stepper {
     /// True when every contacted agent the world waits for has sent its telemetry.
@@ -38,6 +39,12 @@ impl Stepper {
             self.send_record(t, r)?;
         }
         Ok(())
+    }
+
+    /// The plan events of `step` (carried out when it opened, before its record goes).
+    fn step_faults(&self, step: u64) -> Vec<AppliedFault> {
+        let outcomes = self.core.outcomes().iter();
+        outcomes.filter(|o| o.step == step).map(wire_fault).collect()
     }
 
     fn send_record<T: Transport>(&mut self, t: &mut T, r: Record) -> Result<()> {
@@ -73,6 +80,7 @@ impl Stepper {
                 .collect(),
             missing,
             channel: closed.channel,
+            faults: self.step_faults(r.step),
         };
         if let Some(c) = &mut self.consensus_stop {
             c.read_ledger(self.core.world().ledger());
@@ -192,20 +200,20 @@ impl Stepper {
             envelopes_deferred: self.core.relay().deferred(),
             ledger: self.core.ledger_counts(),
             consensus_waits: self.consensus_stop.as_ref().map_or(0, |c| c.waits),
-            faults: self
-                .core
-                .outcomes()
-                .iter()
-                .map(|o| AppliedFault {
-                    step: o.step,
-                    event: o.event as u32,
-                    ok: o.ok,
-                })
-                .collect(),
+            faults: self.core.outcomes().iter().map(wire_fault).collect(),
             stats,
             settle_steps: settle.steps,
             measurements_pending_at_stop: settle.pending_at_stop,
             pending_unchecked_agents: settle.unchecked_at_stop,
         }
+    }
+}
+
+/// One outcome as the frames carry it.
+fn wire_fault(o: &EventOutcome) -> AppliedFault {
+    AppliedFault {
+        step: o.step,
+        event: o.event as u32,
+        ok: o.ok,
     }
 }
