@@ -175,7 +175,11 @@ mod tests {
         // which still carries its last telemetry (cumulative: 4 measurements).
         v.mark_dead_from(0, 6);
         v.take(0, 7, counted(4));
-        assert_eq!(taken(&v), 4 + 2, "the late snapshot replaces, it does not add");
+        assert_eq!(
+            taken(&v),
+            4 + 2,
+            "the late snapshot replaces, it does not add"
+        );
         // Restarted at 9: the new incarnation counts from zero, the old one's 4 stay.
         v.revive(0, 9);
         v.take(0, 9, counted(1));

@@ -42,7 +42,14 @@ fn world_pid(swarm: &Swarm) -> u32 {
 /// too.
 #[test]
 fn a_planned_restart_comes_when_every_agent_is_down_in_every_runtime() {
-    let gbp = ["--fusion", "gbp", "--smoothness-kappa", "1", "--robust", "none"];
+    let gbp = [
+        "--fusion",
+        "gbp",
+        "--smoothness-kappa",
+        "1",
+        "--robust",
+        "none",
+    ];
     let one: &[&str] = &[
         "--agents",
         "1",
@@ -119,7 +126,10 @@ fn counters_after_outside_deaths_are_each_agents_counted_once() {
     };
     let taken = rj["report"]["measurements_taken"].as_u64();
     assert_eq!(taken, Some(sum("measurements_taken")));
-    assert_eq!(rj["report"]["messages_sent"].as_u64(), Some(sum("messages_sent")));
+    assert_eq!(
+        rj["report"]["messages_sent"].as_u64(),
+        Some(sum("messages_sent"))
+    );
     let runs = String::from_utf8(swarm.file("runs.csv")).expect("utf-8");
     let row = runs.lines().nth(1).expect("a row");
     assert!(row.ends_with(&format!(",{}", taken.unwrap())), "{row}");
@@ -143,7 +153,13 @@ fn a_stopped_world_is_detected_and_the_launch_exits_5_naming_it() {
         let p = prefix();
         let mut swarm = Swarm::launch(
             &p,
-            &["--pace", "100", "--steps", "100000", "--no-stop-at-consensus"],
+            &[
+                "--pace",
+                "100",
+                "--steps",
+                "100000",
+                "--no-stop-at-consensus",
+            ],
         );
         swarm.wait_for_children(9, Duration::from_secs(30));
         swarm.wait_for_progress(Duration::from_secs(60));
@@ -158,7 +174,10 @@ fn a_stopped_world_is_detected_and_the_launch_exits_5_naming_it() {
         assert_eq!(status.code(), Some(5), "interrupt {interrupt}: {status:?}");
         let rj = swarm.run_json();
         let failed = rj["launch"]["world"]["failed"].as_str().unwrap_or_default();
-        assert!(failed.contains("stopped from outside"), "{interrupt}: {failed}");
+        assert!(
+            failed.contains("stopped from outside"),
+            "{interrupt}: {failed}"
+        );
         assert_ne!(rj["launch"]["world"]["exit"], "exit 0", "{interrupt}");
         let problems = rj["launch"]["problems"].to_string();
         assert!(problems.contains("the world process"), "{problems}");
@@ -263,7 +282,14 @@ fn user_files_anywhere_below_out_are_refused_and_kept() {
     let mut swarm = Swarm::launch_into(
         &p,
         &out,
-        &["--steps", "40", "--fault", "kill:1@10", "--fault", "restart:1@20"],
+        &[
+            "--steps",
+            "40",
+            "--fault",
+            "kill:1@10",
+            "--fault",
+            "restart:1@20",
+        ],
     );
     assert!(swarm.wait(LIMIT).success());
     finish(&mut swarm, &p);
@@ -273,7 +299,10 @@ fn user_files_anywhere_below_out_are_refused_and_kept() {
     assert_eq!(r.status.code(), Some(1));
     let err = String::from_utf8_lossy(&r.stderr);
     assert!(err.contains("state/thesis.tex"), "{err}");
-    assert_eq!(std::fs::read_to_string(out.join("state/thesis.tex")).unwrap(), "mine");
+    assert_eq!(
+        std::fs::read_to_string(out.join("state/thesis.tex")).unwrap(),
+        "mine"
+    );
     std::fs::remove_file(out.join("state/thesis.tex")).unwrap();
     std::fs::create_dir_all(out.join("state/mydata")).unwrap();
     let r = run_into(&out);
@@ -282,8 +311,14 @@ fn user_files_anywhere_below_out_are_refused_and_kept() {
     assert!(err.contains("state/mydata"), "{err}");
     assert!(out.join("state/mydata").is_dir() && out.join("run.json").is_file());
     std::fs::remove_dir(out.join("state/mydata")).unwrap();
-    assert!(run_into(&out).status.success(), "only what runs write: replaced");
-    assert!(!out.join("state").exists(), "the launch's journals went with its result");
+    assert!(
+        run_into(&out).status.success(),
+        "only what runs write: replaced"
+    );
+    assert!(
+        !out.join("state").exists(),
+        "the launch's journals went with its result"
+    );
 }
 
 /// A launcher killed by SIGKILL leaves its per-run folder in the temporary directory; the
@@ -297,7 +332,15 @@ fn the_per_run_folder_of_a_killed_launcher_is_removed_by_the_next_launch() {
     std::fs::write(stale.join("launch.spec"), "spec").unwrap();
     let out = tempfile::tempdir().expect("temp dir");
     let status = Command::new(launcher())
-        .args(["launch", "--steps", "5", "--agents", "2", "--no-picture", "--out"])
+        .args([
+            "launch",
+            "--steps",
+            "5",
+            "--agents",
+            "2",
+            "--no-picture",
+            "--out",
+        ])
         .arg(out.path().join("r"))
         .arg("--bin-dir")
         .arg(bin_dir())

@@ -186,9 +186,18 @@ mod tests {
         let removed = clean_stale_run_dirs(temp.path(), std::process::id());
         assert_eq!(removed, 1);
         assert!(!dead.exists());
-        assert!(live.join(SPEC_FILE).exists(), "a live launch's folder stays");
-        assert!(foreign_inside.join("notes.txt").exists(), "what we did not write stays");
-        assert!(not_ours.join(SPEC_FILE).exists(), "a name not of our shape stays");
+        assert!(
+            live.join(SPEC_FILE).exists(),
+            "a live launch's folder stays"
+        );
+        assert!(
+            foreign_inside.join("notes.txt").exists(),
+            "what we did not write stays"
+        );
+        assert!(
+            not_ours.join(SPEC_FILE).exists(),
+            "a name not of our shape stays"
+        );
     }
 
     #[test]

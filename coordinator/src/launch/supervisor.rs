@@ -292,7 +292,11 @@ impl Supervisor {
         if self.done.is_some() || self.world_failed.is_some() {
             return;
         }
-        let Some(pid) = kids.get(Role::World).filter(|p| p.status.is_none()).map(|p| p.pid) else {
+        let Some(pid) = kids
+            .get(Role::World)
+            .filter(|p| p.status.is_none())
+            .map(|p| p.pid)
+        else {
             return;
         };
         let listening = self.ready && !self.stop_sent;
@@ -332,6 +336,7 @@ impl Supervisor {
                 let pid = kids.get(Role::World).filter(|p| p.status.is_none());
                 if let Some(p) = pid.filter(|p| Watchdog::stopped(p.pid)) {
                     supervise::signal(p.pid, libc::SIGKILL);
+                    self.stop_reason = Some(LaunchStop::WorldFailed);
                     self.world_failed = Some(format!(
                         "was stopped from outside (state T, e.g. kill -STOP) and did not \
                          answer the stop request within {:.1} s",

@@ -113,7 +113,10 @@ mod tests {
         };
         assert_eq!(silence_limit(&lock), SILENCE_FLOOR + Duration::from_secs(4));
         let rt = ClockMode::Realtime { hz: 10.0 };
-        assert_eq!(silence_limit(&rt), SILENCE_FLOOR + Duration::from_millis(100));
+        assert_eq!(
+            silence_limit(&rt),
+            SILENCE_FLOOR + Duration::from_millis(100)
+        );
         let zero = ClockMode::Realtime { hz: 0.0 };
         assert_eq!(silence_limit(&zero), SILENCE_FLOOR);
     }
@@ -140,7 +143,10 @@ mod tests {
             assert!(t0.elapsed() < STOPPED_LIMIT * 3, "not detected in time");
             std::thread::sleep(Duration::from_millis(100));
         };
-        assert!(t0.elapsed() >= STOPPED_LIMIT && why.contains("state T"), "{why}");
+        assert!(
+            t0.elapsed() >= STOPPED_LIMIT && why.contains("state T"),
+            "{why}"
+        );
         supervise::signal(pid, libc::SIGCONT);
         std::thread::sleep(Duration::from_millis(100));
         assert_eq!(w.check(pid, true), None, "continued: running again");

@@ -170,7 +170,11 @@ mod tests {
 
     #[test]
     fn journal_names_are_exact() {
-        for ok in ["agent-0.journal", "agent-17.journal", "agent-3.journal.stale-2"] {
+        for ok in [
+            "agent-0.journal",
+            "agent-17.journal",
+            "agent-3.journal.stale-2",
+        ] {
             assert!(is_journal(ok), "{ok}");
         }
         for no in [

@@ -59,10 +59,7 @@ pub enum ResultDirError {
     },
 }
 
-pub(super) fn io(
-    what: &'static str,
-    path: &Path,
-) -> impl FnOnce(std::io::Error) -> ResultDirError {
+pub(super) fn io(what: &'static str, path: &Path) -> impl FnOnce(std::io::Error) -> ResultDirError {
     let path = path.to_path_buf();
     move |source| ResultDirError::Io { what, path, source }
 }

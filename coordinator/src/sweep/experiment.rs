@@ -441,7 +441,10 @@ mod tests {
         for bad in ["../../evil", "/tmp/evil", "..", ".", "", "a/b", "a\\b"] {
             let text = format!("name = {bad:?}\nruns = 1\n");
             let e = Experiment::from_toml_str(&text).expect_err(bad).to_string();
-            assert!(e.contains("`name`") && e.contains("plain folder name"), "{bad}: {e}");
+            assert!(
+                e.contains("`name`") && e.contains("plain folder name"),
+                "{bad}: {e}"
+            );
         }
         Experiment::from_toml_str("name = \"paper-v2.1\"\nruns = 1\n").expect("a plain name");
     }

@@ -44,7 +44,10 @@ impl Stepper {
     /// The plan events of `step` (carried out when it opened, before its record goes).
     fn step_faults(&self, step: u64) -> Vec<AppliedFault> {
         let outcomes = self.core.outcomes().iter();
-        outcomes.filter(|o| o.step == step).map(wire_fault).collect()
+        outcomes
+            .filter(|o| o.step == step)
+            .map(wire_fault)
+            .collect()
     }
 
     fn send_record<T: Transport>(&mut self, t: &mut T, r: Record) -> Result<()> {
