@@ -17,4 +17,5 @@ pub mod map;
 pub mod metrics;
 pub mod patrol;
 pub mod rng;
+pub mod run_id;
 pub mod wire;

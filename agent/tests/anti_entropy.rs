@@ -7,7 +7,7 @@ use std::sync::Arc;
 
 use swarmrank_agent::estimate::{Entry, GbpParams, Schedule, StatsTable};
 use swarmrank_agent::machine::{Agent, AgentParams, RESEND_ENTRIES_PER_MESSAGE};
-use swarmrank_agent::map::{Edge, MapFrame, Node, PatrolGraph};
+use swarmrank_agent::map::{PatrolGraph, fixtures};
 use swarmrank_agent::patrol::{PatrolContext, PatrolKind, PatrolParams};
 use swarmrank_agent::wire::{
     Envelope, Header, MAX_MESSAGE_BYTES, PROTOCOL_VERSION, Payload, encode,
@@ -17,35 +17,7 @@ const RUN: u64 = 77;
 
 /// A `w` × `h` grid graph, 1 m edges.
 fn grid(w: usize, h: usize) -> PatrolGraph {
-    let frame = MapFrame {
-        image_width_px: 1,
-        image_height_px: 1,
-        resolution: 1.0,
-        offset_x: 0.0,
-        offset_y: 0.0,
-    };
-    let nodes = (0..w * h)
-        .map(|i| Node {
-            id: i,
-            x: (i % w) as f64,
-            y: (i / w) as f64,
-        })
-        .collect();
-    let mut edges = Vec::new();
-    for i in 0..w * h {
-        let (x, y) = (i % w, i / w);
-        for (nx, ny) in [(x + 1, y), (x, y + 1)] {
-            if nx < w && ny < h {
-                edges.push(Edge {
-                    a: i,
-                    b: ny * w + nx,
-                    cost_px: 1.0,
-                    length_m: 1.0,
-                });
-            }
-        }
-    }
-    PatrolGraph::new("grid", frame, nodes, edges)
+    fixtures::grid(w, h)
 }
 
 fn context(g: &PatrolGraph, team: usize) -> Arc<PatrolContext> {

@@ -4,7 +4,7 @@
 use proptest::prelude::*;
 use rand::RngExt;
 use swarmrank_agent::estimate::{GbpParams, GbpState, RowDelta, StatsError, StatsTable};
-use swarmrank_agent::map::{Edge, MapFrame, Node, PatrolGraph};
+use swarmrank_agent::map::{PatrolGraph, fixtures};
 use swarmrank_agent::rng::{SimRng, Stream, rng_for};
 
 const ROBOTS: usize = 3;
@@ -266,32 +266,8 @@ fn replicas_converge_under_loss_duplication_and_reordering() {
 
 /// A ring of `n` nodes, 5 m edges.
 fn ring(n: usize) -> PatrolGraph {
-    let frame = MapFrame {
-        image_width_px: 1,
-        image_height_px: 1,
-        resolution: 1.0,
-        offset_x: 0.0,
-        offset_y: 0.0,
-    };
-    let nodes = (0..n)
-        .map(|i| Node {
-            id: i,
-            x: i as f64,
-            y: 0.0,
-        })
-        .collect();
-    let edges = (0..n)
-        .map(|i| {
-            let (a, b) = (i, (i + 1) % n);
-            Edge {
-                a: a.min(b),
-                b: a.max(b),
-                cost_px: 5.0,
-                length_m: 5.0,
-            }
-        })
-        .collect();
-    PatrolGraph::new("ring", frame, nodes, edges)
+    let edges: Vec<_> = (0..n).map(|i| (i, (i + 1) % n, 5.0)).collect();
+    fixtures::graph("ring", &fixtures::on_a_line(n), &edges)
 }
 
 #[test]

@@ -7,38 +7,12 @@ use swarmrank_agent::estimate::{
     EdgePrecision, Estimate, GbpParams, GbpState, Schedule, StatsTable, StopReason, exact_solve,
     variogram_kappa,
 };
-use swarmrank_agent::map::{Edge, MapFrame, Node, PatrolGraph};
+use swarmrank_agent::map::{PatrolGraph, fixtures};
 use swarmrank_agent::rng::{SimRng, Stream, rng_for};
-
-fn frame() -> MapFrame {
-    MapFrame {
-        image_width_px: 1,
-        image_height_px: 1,
-        resolution: 1.0,
-        offset_x: 0.0,
-        offset_y: 0.0,
-    }
-}
 
 /// A graph from `(a, b, length_m)` triples; nodes on a line (positions are irrelevant).
 fn graph(n: usize, edges: &[(usize, usize, f64)]) -> PatrolGraph {
-    let nodes = (0..n)
-        .map(|i| Node {
-            id: i,
-            x: i as f64,
-            y: 0.0,
-        })
-        .collect();
-    let edges = edges
-        .iter()
-        .map(|&(a, b, d)| Edge {
-            a: a.min(b),
-            b: a.max(b),
-            cost_px: d,
-            length_m: d,
-        })
-        .collect();
-    PatrolGraph::new("test", frame(), nodes, edges)
+    fixtures::graph("test", &fixtures::on_a_line(n), edges)
 }
 
 /// Random spanning tree (node i joins a random earlier node) plus `extra` random edges

@@ -5,7 +5,7 @@ use std::sync::Arc;
 
 use proptest::prelude::*;
 use rand::{RngExt, SeedableRng};
-use swarmrank_agent::map::{Edge, MapFrame, Node, NodeId, PatrolGraph, embedded};
+use swarmrank_agent::map::{NodeId, PatrolGraph, embedded, fixtures};
 use swarmrank_agent::patrol::sebs::{gain_posterior, intention_factor};
 use swarmrank_agent::patrol::{
     CggStart, CggStrategy, CggWalk, Conscientious, G2Rule, IdlenessMonitor, PatrolContext,
@@ -16,58 +16,14 @@ use swarmrank_agent::rng::{SimRng, Stream, rng_for};
 // ---------------------------------------------------------------------------------------------
 // Graph builders (parser-free).
 
-fn frame() -> MapFrame {
-    MapFrame {
-        image_width_px: 1,
-        image_height_px: 1,
-        resolution: 1.0,
-        offset_x: 0.0,
-        offset_y: 0.0,
-    }
-}
-
 /// A graph on points (metres) with Euclidean edge lengths.
 fn geometric(name: &str, pts: &[(f64, f64)], edges: &[(usize, usize)]) -> PatrolGraph {
-    let nodes = pts
-        .iter()
-        .enumerate()
-        .map(|(id, &(x, y))| Node { id, x, y })
-        .collect();
-    let edges = edges
-        .iter()
-        .map(|&(a, b)| {
-            let (p, q) = (pts[a], pts[b]);
-            let l = (p.0 - q.0).hypot(p.1 - q.1);
-            Edge {
-                a: a.min(b),
-                b: a.max(b),
-                cost_px: l,
-                length_m: l,
-            }
-        })
-        .collect();
-    PatrolGraph::new(name, frame(), nodes, edges)
+    fixtures::geometric(name, pts, edges)
 }
 
 /// A graph with explicit edge lengths (positions irrelevant).
 fn weighted(n: usize, edges: &[(usize, usize, f64)]) -> PatrolGraph {
-    let nodes = (0..n)
-        .map(|id| Node {
-            id,
-            x: id as f64,
-            y: 0.0,
-        })
-        .collect();
-    let edges = edges
-        .iter()
-        .map(|&(a, b, l)| Edge {
-            a: a.min(b),
-            b: a.max(b),
-            cost_px: l,
-            length_m: l,
-        })
-        .collect();
-    PatrolGraph::new("weighted", frame(), nodes, edges)
+    fixtures::graph("weighted", &fixtures::on_a_line(n), edges)
 }
 
 /// The real Cumberland graph (40 nodes, 44 edges) from the maps shipped in the crate.

@@ -1,9 +1,10 @@
 //! Recorded measurements as CSV (`robot,node,value[,step]`): what a real trial or a run's
-//! `visits.csv` provides, read with errors that name the file, line and field.
+//! `visits.csv` provides, read with errors that name the file, line and field (by the trial
+//! format's CSV reader, [`swarmrank_hardware::trial::csvread`]).
 
 use anyhow::{Result, bail};
 use std::path::Path;
-use swarmrank_agent::estimate::{MAX_READING_MAGNITUDE, plausible_reading};
+use swarmrank_hardware::trial::csvread::CsvTable;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Recorded {
@@ -34,81 +35,34 @@ pub fn read_measurements(path: &Path, node_count: usize) -> Result<Vec<Recorded>
 }
 
 pub fn parse_measurements(text: &str, source: &str, node_count: usize) -> Result<Vec<Recorded>> {
-    let mut rdr = csv::ReaderBuilder::new()
-        .trim(csv::Trim::All)
-        .from_reader(text.as_bytes());
-    let headers = rdr
-        .headers()
-        .map_err(|e| anyhow::anyhow!("{source} line 1: {e}"))?
-        .clone();
-    let col = |name: &str| headers.iter().position(|h| h == name);
+    let table = CsvTable::parse(text, source)?;
     for name in ["robot", "node", "value", "step"] {
-        if headers.iter().filter(|h| *h == name).count() > 1 {
+        if table.headers().iter().filter(|h| *h == name).count() > 1 {
             bail!("{source} line 1: the header names column `{name}` more than once");
         }
     }
-    let (Some(c_robot), Some(c_node), Some(c_value)) = (col("robot"), col("node"), col("value"))
+    let (Some(c_robot), Some(c_node), Some(c_value)) =
+        (table.col("robot"), table.col("node"), table.col("value"))
     else {
         bail!(
             "{source} line 1: header must name the columns robot, node and value (optionally step); found {:?}",
-            headers.iter().collect::<Vec<_>>()
+            table.headers()
         );
     };
-    let c_step = col("step");
-    let mut out = Vec::new();
-    for (i, rec) in rdr.records().enumerate() {
-        let line = rec
-            .as_ref()
-            .ok()
-            .and_then(|r| r.position())
-            .map_or(i as u64 + 2, |p| p.line());
-        let rec = rec.map_err(|e| anyhow::anyhow!("{source} line {line}: {e}"))?;
-        let field = |c: usize, name: &str| -> Result<&str> {
-            rec.get(c)
-                .ok_or_else(|| anyhow::anyhow!("{source} line {line}: missing field `{name}`"))
-        };
-        let robot: usize = field(c_robot, "robot")?.parse().map_err(|_| {
-            anyhow::anyhow!(
-                "{source} line {line}, field `robot`: expected a robot index, got `{}`",
-                rec.get(c_robot).unwrap_or("")
-            )
-        })?;
-        let node: usize = field(c_node, "node")?.parse().map_err(|_| {
-            anyhow::anyhow!(
-                "{source} line {line}, field `node`: expected a node id, got `{}`",
-                rec.get(c_node).unwrap_or("")
-            )
-        })?;
-        if node >= node_count {
-            bail!(
-                "{source} line {line}, field `node`: node {node} is not on the map ({node_count} nodes)"
-            );
-        }
-        let value: f64 = field(c_value, "value")?
-            .parse()
-            .ok()
-            .filter(|v: &f64| plausible_reading(*v))
-            .ok_or_else(|| {
-                anyhow::anyhow!(
-                    "{source} line {line}, field `value`: expected a finite number of magnitude \
-                     at most {MAX_READING_MAGNITUDE:e}, got `{}`",
-                    rec.get(c_value).unwrap_or("")
-                )
-            })?;
+    let c_step = table.col("step");
+    let mut out = Vec::with_capacity(table.rows.len());
+    for (line, rec) in &table.rows {
+        let row = table.row(*line, rec);
+        let robot: u16 = row.uint(c_robot, "robot", "a robot index")?;
+        let node = row.node(c_node, "node", Some(node_count))?;
+        let value = row.reading(c_value, "value")?;
+        // A step column, once given, is given on every row.
         let step = match c_step {
-            Some(c) => Some(field(c, "step")?.parse::<u64>().map_err(|_| {
-                anyhow::anyhow!(
-                    "{source} line {line}, field `step`: expected a whole number, got `{}`",
-                    rec.get(c).unwrap_or("")
-                )
-            })?),
+            Some(c) => Some(row.uint(c, "step", "a step")?),
             None => None,
         };
-        if robot > u16::MAX as usize {
-            bail!("{source} line {line}, field `robot`: {robot} is too large");
-        }
         out.push(Recorded {
-            robot,
+            robot: usize::from(robot),
             node,
             value,
             step,

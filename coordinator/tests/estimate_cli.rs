@@ -3,7 +3,7 @@
 use swarmrank_agent::estimate::Estimate;
 use swarmrank_coordinator::commands::estimate::{EstimateArgs, estimate, ranks};
 use swarmrank_coordinator::config::GbpIterations;
-use swarmrank_coordinator::replay::KappaChoice;
+use swarmrank_coordinator::config::KappaSetting;
 
 /// A chain 0 — 1 — 2, edges of 10 px at 0.1 m/px = 1 m.
 const CHAIN: &str = "3\n100 100 0.1 0 0\n\
@@ -17,7 +17,7 @@ fn args(dir: &std::path::Path, csv: &str, iters: GbpIterations) -> EstimateArgs 
     EstimateArgs {
         map: dir.join("chain.graph").display().to_string(),
         measurements: dir.join("m.csv"),
-        smoothness_kappa: KappaChoice::Fixed(1.0),
+        smoothness_kappa: KappaSetting::Fixed(1.0),
         measurement_sigma: Some(0.1),
         gbp_iterations: iters,
         damping: 0.25,

@@ -13,8 +13,9 @@ use swarmrank_agent::metrics::spearman;
 use swarmrank_agent::rng::SimRng;
 use swarmrank_coordinator::commands::replay::{ReplayArgs, replay};
 use swarmrank_coordinator::config::GbpIterations;
+use swarmrank_coordinator::config::KappaSetting;
+use swarmrank_coordinator::replay::ESTIMATORS;
 use swarmrank_coordinator::replay::synthetic::{SynthParams, generate};
-use swarmrank_coordinator::replay::{ESTIMATORS, KappaChoice};
 
 fn synth(dir: &Path, seed: u64, per_rover: bool) -> Vec<f64> {
     let p = SynthParams {
@@ -50,7 +51,7 @@ fn synthetic_trial_ranks_far_better_than_chance_and_gbp_matches_exact() {
 
     let mut args = ReplayArgs::new(vec![dir.clone()], tmp.path().join("out"));
     args.gbp_iterations = "until-converged".parse::<GbpIterations>().unwrap();
-    args.smoothness_kappa = KappaChoice::Fixed(0.05);
+    args.smoothness_kappa = KappaSetting::Fixed(0.05);
     let replays = replay(&args).unwrap();
     let r = &replays[0];
     assert_eq!(r.trial, "trial-a");

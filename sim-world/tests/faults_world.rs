@@ -1,6 +1,6 @@
 //! World-side faults: inactive (killed) robots, sensor faults, the ledger counts.
 
-use swarmrank_agent::map::{Edge, MapFrame, Node, PatrolGraph, embedded};
+use swarmrank_agent::map::{PatrolGraph, embedded, fixtures};
 use swarmrank_agent::rng::{Stream, rng_for};
 use swarmrank_sim_world::faults::{FaultAction, SensorFault};
 use swarmrank_sim_world::field::BetaFieldParams;
@@ -297,31 +297,12 @@ fn ledger_counts_are_robot_major() {
 /// bottom), chained by edges.
 fn ascii_world(art: &str, cells: &[(u32, u32)]) -> GridWorld {
     let grid = Grid::from_ascii(art, 1.0, [0.0, 0.0]).unwrap();
-    let frame = MapFrame {
-        image_width_px: 1,
-        image_height_px: 1,
-        resolution: 1.0,
-        offset_x: 0.0,
-        offset_y: 0.0,
-    };
-    let nodes = cells
+    let points: Vec<(f64, f64)> = cells
         .iter()
-        .enumerate()
-        .map(|(id, &(c, r))| Node {
-            id,
-            x: f64::from(c) + 0.5,
-            y: f64::from(r) + 0.5,
-        })
+        .map(|&(c, r)| (f64::from(c) + 0.5, f64::from(r) + 0.5))
         .collect();
-    let edges = (1..cells.len())
-        .map(|i| Edge {
-            a: i - 1,
-            b: i,
-            cost_px: 1.0,
-            length_m: 1.0,
-        })
-        .collect();
-    let graph = PatrolGraph::new("hand-made", frame, nodes, edges);
+    let edges = fixtures::chain_edges(cells.len(), 1.0);
+    let graph = fixtures::graph("hand-made", &points, &edges);
     GridWorld::new(grid, &graph, 1.0, MoveConfig::default()).unwrap()
 }
 

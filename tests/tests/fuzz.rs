@@ -425,6 +425,9 @@ fn fuzz_fault_flag() {
         "stuck:3=1.0@0..900",
         "bias:2=-0.1@5..6",
         "noise:3=2.5@0..100",
+        "stuck:1=1e300@0..300",
+        "bias:2=1e308@5..6",
+        "noise:3=1e300@0..100",
         "random-kill:3@500..1500+restart:300",
         "random-pause:2@100..900+200",
     ];
@@ -479,6 +482,11 @@ fn fuzz_experiment() {
             match Experiment::from_toml_str(&text) {
                 Ok(e) => {
                     harness::accepted();
+                    prop_assert!(
+                        !config::has_empty_axis(&text),
+                        "an empty axis was accepted:\n{}",
+                        text
+                    );
                     config::check_experiment(&e).map_err(fail)?
                 }
                 Err(e) => config::check_message(&e).map_err(fail)?,
@@ -697,4 +705,77 @@ fn regression_silently_accepted_config_values_are_refused_naming_their_field() {
         msg.contains("`consensus.top_k` (41)") && msg.contains("40 nodes"),
         "{msg}"
     );
+}
+
+/// Values that broke the data silently or were refused without naming their field (issue 30,
+/// items 8 and 10) are refused, naming it.
+#[test]
+fn regression_values_that_broke_data_silently_are_refused_naming_their_field() {
+    let cases = [
+        (
+            "[estimators]\nsmoothness_kappa = 1e50\n",
+            "`estimators.smoothness_kappa`",
+        ),
+        (
+            "[estimators]\nsmoothness_kappa = 1e100\n",
+            "`estimators.smoothness_kappa`",
+        ),
+        (
+            "[estimators]\nsmoothness_kappa = \"variogram\"\n",
+            "`estimators.smoothness_kappa`",
+        ),
+        (
+            "[estimators]\ngbp_iterations = 0\n",
+            "`estimators.gbp_iterations`",
+        ),
+        // A word where a number or `auto` goes: named, without serde's "untagged enum".
+        (
+            "[estimators]\nsmoothness_kappa = \"lots\"\n",
+            "smoothness_kappa",
+        ),
+        (
+            "[estimators]\ngbp_iterations = \"lots\"\n",
+            "gbp_iterations",
+        ),
+        (
+            "[estimators]\nmeasurement_precision = \"lots\"\n",
+            "measurement_precision",
+        ),
+    ];
+    for (text, field) in cases {
+        let refused = RunConfig::from_toml_str(text).and_then(|c| c.validate().map(|()| c));
+        let msg = format!("{:#}", refused.expect_err(text));
+        assert!(msg.contains(field), "{text}: {msg}");
+        assert!(!msg.contains("untagged"), "{text}: {msg}");
+    }
+    // Sensor faults whose readings every robot would refuse (and lose).
+    for flag in [
+        "stuck:1=1e300@0..300",
+        "bias:1=1e308@0..300",
+        "noise:1=1e300@0..300",
+    ] {
+        let spec = swarmrank_sim_world::faults::parse_fault_flag(flag).unwrap();
+        let e = swarmrank_sim_world::faults::FaultPlan::resolve(&[spec], 8, 2000, 1).unwrap_err();
+        assert!(
+            e.contains("faults[0]") && e.contains("beyond"),
+            "{flag}: {e}"
+        );
+    }
+    // An empty sweep axis.
+    let e = Experiment::from_toml_str("name = \"t\"\n[axes]\npatrol = []\n").unwrap_err();
+    assert!(format!("{e:#}").contains("`axes.patrol`"), "{e:#}");
+    // Known only once the map is: a pose error larger than the map, a cell too small for a
+    // grid (the message once showed 18446744073709551615 cells).
+    for (text, field) in [
+        ("map = \"lobby\"\n[pose]\nsigma_m = 1e6\n", "`pose.sigma_m`"),
+        ("map = \"lobby\"\ncell_size = 1e-300\n", "`cell_size`"),
+    ] {
+        let c = RunConfig::from_toml_str(text).unwrap();
+        let msg = format!(
+            "{:#}",
+            swarmrank_coordinator::run::resolve(&c).err().expect(text)
+        );
+        assert!(msg.contains(field), "{text}: {msg}");
+        assert!(!msg.contains("18446744073709551615"), "{text}: {msg}");
+    }
 }

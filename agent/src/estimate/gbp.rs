@@ -29,6 +29,7 @@
 //! A node whose belief has zero precision (no measurement within reach, or not yet reached
 //! by enough iterations) is [`Estimate::Unknown`].
 
+use super::gbp_message::{cavity, damped, through_edge};
 use serde::{Deserialize, Serialize};
 
 use super::model::{GbpParams, ModelError, check_unary};
@@ -110,13 +111,7 @@ pub struct GbpState {
 /// node is `back`, for edge precision `w`.
 #[inline(always)]
 fn fresh_message(w: f64, bel: [f64; 2], back: [f64; 2]) -> [f64; 2] {
-    let lam_in = bel[1] - back[1];
-    if lam_in > 0.0 {
-        let k = w / (w + lam_in);
-        [k * (bel[0] - back[0]), k * lam_in]
-    } else {
-        [0.0, 0.0]
-    }
+    through_edge(w, cavity(bel, back))
 }
 
 /// `max` without NaN handling (a single `maxsd`): inputs are validated finite, and the
@@ -290,7 +285,6 @@ impl GbpState {
     #[inline(always)]
     fn sync_step(&mut self, mut deliver: impl FnMut(usize) -> bool) -> f64 {
         let alpha = self.damping;
-        let beta = 1.0 - alpha;
         let mut residual = 0.0f64;
         for (e, r) in self.edges.iter().enumerate() {
             let (ia, ib) = (r.slot_a as usize, r.slot_b as usize);
@@ -299,16 +293,10 @@ impl GbpState {
             let to_a = fresh_message(r.w, self.belief[r.b as usize], old_b);
             residual = fmax(residual, fmax(diff(to_b, old_b), diff(to_a, old_a)));
             if deliver(2 * e) {
-                self.msg[ib] = [
-                    beta * to_b[0] + alpha * old_b[0],
-                    beta * to_b[1] + alpha * old_b[1],
-                ];
+                self.msg[ib] = damped(to_b, old_b, alpha);
             }
             if deliver(2 * e + 1) {
-                self.msg[ia] = [
-                    beta * to_a[0] + alpha * old_a[0],
-                    beta * to_a[1] + alpha * old_a[1],
-                ];
+                self.msg[ia] = damped(to_a, old_a, alpha);
             }
         }
         self.recompute_beliefs();
@@ -338,7 +326,6 @@ impl GbpState {
     /// change. Beliefs are recomputed from scratch at the end to stay a function of the state.
     pub fn iterate_sequential(&mut self, order: &[usize]) -> f64 {
         let alpha = self.damping;
-        let beta = 1.0 - alpha;
         let mut residual = 0.0f64;
         for &d in order {
             let Some(r) = self.edges.get(d / 2).copied() else {
@@ -352,10 +339,7 @@ impl GbpState {
             let fresh = fresh_message(r.w, self.belief[from as usize], self.msg[back as usize]);
             let old = self.msg[slot as usize];
             residual = fmax(residual, diff(fresh, old));
-            let new = [
-                beta * fresh[0] + alpha * old[0],
-                beta * fresh[1] + alpha * old[1],
-            ];
+            let new = damped(fresh, old, alpha);
             self.msg[slot as usize] = new;
             let b = &mut self.belief[to as usize];
             b[0] += new[0] - old[0];

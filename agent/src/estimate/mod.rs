@@ -6,6 +6,8 @@
 //!   at the nodes it owns, its peers'), for the baselines and the ledger.
 //! * [`model`]: the scalar patrol-graph model's parameters (κ, damping, edge precision).
 //! * [`gbp`]: Gaussian belief propagation on the patrol graph (the paper's estimator).
+//! * [`gbp_message`]: its edge messages (cavity, through the edge factor, damping), shared
+//!   with [`distributed`].
 //! * [`exact`]: the exact posterior by a direct solve (test oracle).
 //! * [`band_order`], [`banded`], [`component_system`]: the banded LDLᵀ the exact solve and the
 //!   κ evidence factor the model's system with.
@@ -16,7 +18,8 @@
 //! * [`fusion`]: one replica's table, learned model and GBP, kept consistent.
 //! * [`fusion_mode`]: the `fusion` setting, `replica` or `gbp`.
 //! * [`distributed`]: fusion mode `gbp`, GBP messages between robots instead of a replica.
-//! * [`choice`]: the user's words for them (`auto` or a κ; none, huber or dcs).
+//! * [`choice`]: the user's words for them (`auto`, `variogram` or a κ; none, huber or dcs).
+//! * [`settings`]: the estimator settings' one home: type, defaults, ranges, the `gbp` rule.
 //! * [`model_fit`]: what a replica learns about its model (κ, noise scale, robust weights,
 //!   robots' reliability) and the unary factors that follow.
 //! * [`pose`]: pose-aware attribution (the field's gradient widens a reading's variance).
@@ -34,6 +37,7 @@ pub mod exact;
 pub mod fusion;
 pub mod fusion_mode;
 pub mod gbp;
+pub mod gbp_message;
 pub mod kappa;
 pub mod means;
 pub mod model;
@@ -42,11 +46,12 @@ pub mod pose;
 pub mod precision;
 pub mod reading;
 pub mod robust;
+pub mod settings;
 pub mod sparse_stats;
 pub mod stats_table;
 pub mod value;
 
-pub use choice::{AUTO_KAPPA_START, KappaName, KappaSetting, RobustName, fit_settings};
+pub use choice::{AUTO_KAPPA_START, KappaSetting, RobustName, fit_settings};
 pub use evidence::{KappaFit, kappa_log_evidence, ml_kappa};
 pub use exact::exact_solve;
 pub use fusion::Fusion;
@@ -60,6 +65,10 @@ pub use pose::Attribution;
 pub use precision::MeasurementPrecision;
 pub use reading::{MAX_READING_MAGNITUDE, Reading, plausible_reading};
 pub use robust::RobustKernel;
+pub use settings::{
+    EstimatorSettings, FieldNames, GbpIterations, GbpUnsupported, MAX_KAPPA, SettingsError,
+    gbp_unsupported,
+};
 pub use sparse_stats::{HeldEntry, SparseStats};
 pub use stats_table::{Entry, MergeStats, NodeTotals, RobotId, RowDelta, StatsError, StatsTable};
 pub use value::Estimate;

@@ -28,7 +28,8 @@ pub enum EdgePrecision {
 pub struct GbpParams {
     /// Smoothness scale κ (`smoothness_kappa`), > 0. Default 1.0 (the paper).
     pub kappa: f64,
-    /// Damping α in [0, 1): weight on the OLD message, applied to both η and Λ. Default 0.25.
+    /// Damping α in [0, 1): weight on the OLD message, applied to both η and Λ (default
+    /// [`super::settings::DEFAULT_DAMPING`]).
     pub damping: f64,
     pub edge_precision: EdgePrecision,
 }
@@ -37,7 +38,7 @@ impl Default for GbpParams {
     fn default() -> Self {
         GbpParams {
             kappa: 1.0,
-            damping: 0.25,
+            damping: super::settings::DEFAULT_DAMPING,
             edge_precision: EdgePrecision::InverseDistance,
         }
     }

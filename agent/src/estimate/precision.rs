@@ -8,8 +8,11 @@
 
 use serde::{Deserialize, Serialize};
 
-/// The measurement precision model.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+use super::choice::NumberOrWord;
+
+/// The measurement precision model (`measurement_precision`): written as a number (a constant
+/// precision) or `inverse-variance`, in TOML and on the command line alike.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub enum MeasurementPrecision {
     /// `p = 1 / σ²` (default): the statistically correct weight for Gaussian noise of std σ.
     #[default]
@@ -28,6 +31,48 @@ impl MeasurementPrecision {
             MeasurementPrecision::Constant(p) => p,
         };
         (p.is_finite() && p > 0.0).then_some(p)
+    }
+
+    /// `inverse-variance` or the number, as runs.csv and sweep labels write it.
+    pub fn label(self) -> String {
+        match self {
+            MeasurementPrecision::InverseVariance => "inverse-variance".to_owned(),
+            MeasurementPrecision::Constant(p) => p.to_string(),
+        }
+    }
+}
+
+impl Serialize for MeasurementPrecision {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            MeasurementPrecision::Constant(p) => s.serialize_f64(*p),
+            MeasurementPrecision::InverseVariance => s.serialize_str("inverse-variance"),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for MeasurementPrecision {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        d.deserialize_any(NumberOrWord::<MeasurementPrecision>::new(
+            "`measurement_precision`: a positive number or \"inverse-variance\"",
+            |p| Some(MeasurementPrecision::Constant(p)),
+            |w| (w == "inverse-variance").then_some(MeasurementPrecision::InverseVariance),
+        ))
+    }
+}
+
+impl std::str::FromStr for MeasurementPrecision {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        if s == "inverse-variance" {
+            return Ok(MeasurementPrecision::InverseVariance);
+        }
+        match s.parse::<f64>() {
+            Ok(p) if p.is_finite() && p > 0.0 => Ok(MeasurementPrecision::Constant(p)),
+            _ => Err(format!(
+                "expected `inverse-variance` or a positive number, got `{s}`"
+            )),
+        }
     }
 }
 

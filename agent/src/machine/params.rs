@@ -1,7 +1,7 @@
 //! What an agent is told at start-up.
 
 use super::anti_entropy::RESEND_ENTRIES_PER_MESSAGE;
-use crate::estimate::{FitSettings, FusionMode, GbpParams, Schedule};
+use crate::estimate::{EstimatorSettings, FitSettings, FusionMode, GbpParams, Schedule};
 use crate::patrol::{PatrolKind, PatrolParams};
 use serde::{Deserialize, Serialize};
 
@@ -46,6 +46,51 @@ pub struct AgentParams {
 /// Table entries an agent resends per announcement when peers' digests show they lack them
 /// (two envelopes of the wire bound at most): the simulation's and the rovers' cap.
 pub const DEFAULT_ANTI_ENTROPY_CAP: usize = 128;
+
+/// Relayed entries per message at most (`relay_cap`): keeps a stats message under the wire
+/// bound. The same in the simulation and on rovers.
+pub const RELAY_CAP: usize = 64;
+
+/// What the whole team shares besides the estimator settings, as the caller resolved it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TeamSettings {
+    pub team_size: usize,
+    pub run_id: u64,
+    pub seed: u64,
+    pub patrol: PatrolKind,
+    pub patrol_params: PatrolParams,
+    /// Precision of one measurement (resolved from the sensor model and
+    /// `measurement_precision`).
+    pub measurement_precision: f64,
+    /// Anti-entropy period in steps (0: off).
+    pub anti_entropy_every: u64,
+    /// GBP's schedule (the run's, or a caller's own tolerance).
+    pub schedule: Schedule,
+}
+
+impl AgentParams {
+    /// Robot `id`'s parameters: the one place an agent's parameters are assembled from the
+    /// estimator settings ([`EstimatorSettings`]) and the team's.
+    pub fn for_team(id: u16, team: &TeamSettings, est: &EstimatorSettings) -> AgentParams {
+        AgentParams {
+            id,
+            team_size: team.team_size,
+            run_id: team.run_id,
+            seed: team.seed,
+            patrol: team.patrol,
+            patrol_params: team.patrol_params,
+            measurement_precision: team.measurement_precision,
+            gbp: est.gbp_params(),
+            fit: est.fit_settings(),
+            schedule: team.schedule,
+            relay: est.relay,
+            relay_cap: RELAY_CAP,
+            anti_entropy_every: team.anti_entropy_every,
+            anti_entropy_cap: DEFAULT_ANTI_ENTROPY_CAP,
+            fusion: est.fusion,
+        }
+    }
+}
 
 impl AgentParams {
     /// The most envelopes one announcement (start or arrival) can queue: visit and stats,

@@ -108,9 +108,21 @@ pub enum MapError {
         from: usize,
         to: usize,
     },
-    /// `GraphFormat::Detect` could not pick exactly one format.
-    #[error("{file}: cannot tell the .graph format (ambiguous; pass the format): {detail}")]
+    /// `GraphFormat::Detect` read the file both ways (cannot happen, see
+    /// [`super::graph_file::GraphFormat::Detect`]).
+    #[error("{file}: cannot tell the .graph format: {detail}")]
     AmbiguousFormat { file: String, detail: String },
+    /// `GraphFormat::Detect` read the file neither way: the first error of each reading.
+    #[error(
+        "{file}: not a .graph file in either header format; read with the current \
+         6-number header `N W H resolution offset_x offset_y`: {current}; with the legacy \
+         4-number header `N W H resolution`: {legacy}"
+    )]
+    UnreadableGraph {
+        file: String,
+        current: Box<MapError>,
+        legacy: Box<MapError>,
+    },
 
     // ---- .pgm bytes ----
     #[error("{file}: byte {offset}: not a binary PGM (magic {found:?}, expected \"P5\")")]

@@ -33,7 +33,7 @@ pub enum GraphFormat {
     /// This never accepts a file both ways: a file of `N` vertices with `K` neighbour listings has
     /// `6 + 4N + 3K` tokens in the current format and `4 + 4N + 3K'` in the legacy one, and
     /// `3(K' − K) = 2` has no integer solution. If neither reading works the error is
-    /// [`MapError::AmbiguousFormat`] with both reasons.
+    /// [`MapError::UnreadableGraph`] with both reasons.
     Detect,
 }
 
@@ -63,9 +63,10 @@ pub fn parse_graph(text: &str, file: &str, format: GraphFormat) -> Result<Parsed
                              and the legacy (4-number header) format"
                         .to_owned(),
                 }),
-                (Err(c), Err(l)) => Err(MapError::AmbiguousFormat {
+                (Err(c), Err(l)) => Err(MapError::UnreadableGraph {
                     file: file.to_owned(),
-                    detail: format!("neither format reads it; as current: {c}; as legacy: {l}"),
+                    current: Box::new(c),
+                    legacy: Box::new(l),
                 }),
             }
         }
@@ -335,8 +336,13 @@ mod tests {
         let bad = TRIANGLE.replace("SE 5", "SE 5 7");
         let e = parse_graph(&bad, "tri.graph", GraphFormat::Detect).unwrap_err();
         let msg = e.to_string();
-        assert!(matches!(e, MapError::AmbiguousFormat { .. }));
-        assert!(msg.contains("ambiguous; pass the format"), "{msg}");
+        assert!(matches!(e, MapError::UnreadableGraph { .. }));
+        // No option to "pass the format" exists: the message names both headers instead.
+        assert!(!msg.contains("pass the format"), "{msg}");
+        assert!(
+            msg.contains("6-number header") && msg.contains("4-number header"),
+            "{msg}"
+        );
         assert!(msg.contains("tri.graph: line 4, token 11"), "{msg}");
     }
 

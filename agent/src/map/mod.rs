@@ -10,6 +10,7 @@ pub mod bundle;
 pub mod embedded;
 pub mod error;
 pub mod files;
+pub mod fixtures;
 pub mod generated;
 pub mod graph_file;
 pub mod initial_poses;

@@ -211,32 +211,7 @@ impl PatrolGraph {
 pub(crate) mod test_graphs {
     use super::*;
 
-    /// A chain 0 - 1 - ... - (n-1), 1 m apart along x.
-    pub fn chain(n: usize) -> PatrolGraph {
-        let frame = MapFrame {
-            image_width_px: 1,
-            image_height_px: 1,
-            resolution: 1.0,
-            offset_x: 0.0,
-            offset_y: 0.0,
-        };
-        let nodes = (0..n)
-            .map(|i| Node {
-                id: i,
-                x: i as f64,
-                y: 0.0,
-            })
-            .collect();
-        let edges = (1..n)
-            .map(|i| Edge {
-                a: i - 1,
-                b: i,
-                cost_px: 1.0,
-                length_m: 1.0,
-            })
-            .collect();
-        PatrolGraph::new("chain", frame, nodes, edges)
-    }
+    pub use crate::map::fixtures::chain;
 
     #[test]
     fn chain_adjacency() {

@@ -8,12 +8,13 @@
 
 use anyhow::{Context, Result};
 use std::path::PathBuf;
-use swarmrank_agent::estimate::{Estimate, GbpParams};
+use swarmrank_agent::estimate::settings::DEFAULT_DAMPING;
+use swarmrank_agent::estimate::{Estimate, FieldNames, GbpParams};
 use swarmrank_agent::map::files;
 
-use crate::config::GbpIterations;
+use crate::config::{EstimatorSettings, GbpIterations, KappaSetting};
 use crate::measurements::{pooled_sigma, read_measurements};
-use crate::replay::{EstimatorSet, KappaChoice, hindsight_variogram, resolve_sigma};
+use crate::replay::{EstimatorSet, hindsight_variogram, replay_fit, resolve_sigma};
 
 #[derive(clap::Args, Debug)]
 pub struct EstimateArgs {
@@ -26,16 +27,29 @@ pub struct EstimateArgs {
     /// κ in w = κ / d (d in m): `auto` (the default: learned with σ as the measurements are
     /// added, as an agent learns it), a number, or `variogram` (from the final data).
     #[arg(long, default_value = "auto")]
-    pub smoothness_kappa: KappaChoice,
+    pub smoothness_kappa: KappaSetting,
     /// Sensor noise σ giving each measurement precision 1/σ²; default: the pooled std of repeat
     /// measurements of one node by one robot (1 if there are none).
     #[arg(long)]
     pub measurement_sigma: Option<f64>,
     /// GBP iterations after each measurement, or `until-converged`.
-    #[arg(long, default_value = "3")]
+    #[arg(long, default_value_t = GbpIterations::default())]
     pub gbp_iterations: GbpIterations,
-    #[arg(long, default_value_t = 0.25)]
+    #[arg(long, default_value_t = DEFAULT_DAMPING)]
     pub damping: f64,
+}
+
+impl EstimateArgs {
+    /// The estimator settings these flags give (readings attributed as every command's
+    /// default does).
+    pub fn estimators(&self) -> EstimatorSettings {
+        EstimatorSettings {
+            smoothness_kappa: self.smoothness_kappa,
+            damping: self.damping,
+            gbp_iterations: self.gbp_iterations,
+            ..EstimatorSettings::default()
+        }
+    }
 }
 
 /// The per-node table `estimate` prints.
@@ -49,6 +63,10 @@ pub struct EstimateTable {
 }
 
 pub fn estimate(args: &EstimateArgs) -> Result<EstimateTable> {
+    let settings = args.estimators();
+    settings
+        .validate(FieldNames::Flags, false, true)
+        .map_err(|e| anyhow::anyhow!(e))?;
     let bundle =
         files::resolve(&args.map).with_context(|| format!("loading map `{}`", args.map))?;
     let graph = &bundle.graph;
@@ -57,7 +75,7 @@ pub fn estimate(args: &EstimateArgs) -> Result<EstimateTable> {
         .with_context(|| format!("{}", args.measurements.display()))?;
     let robots = ms.iter().map(|m| m.robot + 1).max().unwrap_or(1);
     let hindsight = match args.smoothness_kappa {
-        KappaChoice::Variogram => hindsight_variogram(graph, robots, &ms, sigma)?
+        KappaSetting::Variogram => hindsight_variogram(graph, robots, &ms, sigma)?
             .ok_or_else(|| {
                 anyhow::anyhow!(
                     "{}: κ cannot be estimated by the variogram (no edge with both ends measured, \
@@ -68,13 +86,10 @@ pub fn estimate(args: &EstimateArgs) -> Result<EstimateTable> {
             .kappa,
         _ => 0.0,
     };
-    let (kappa, fit) = args
-        .smoothness_kappa
-        .fit(hindsight, swarmrank_agent::estimate::Attribution::default());
+    let (kappa, fit) = replay_fit(&settings, hindsight);
     let params = GbpParams {
         kappa,
-        damping: args.damping,
-        ..GbpParams::default()
+        ..settings.gbp_params()
     };
     let mut set = EstimatorSet::new(graph, robots, params, fit, args.gbp_iterations, sigma)?;
     for m in &ms {

@@ -49,6 +49,14 @@ pub struct LaunchArgs {
 
 pub fn run(args: LaunchArgs) -> Result<()> {
     let cfg = args.swarm.to_config()?;
+    if let Some(p) = &args.iox_prefix
+        && let Some(why) = swarmrank_protocol::transport::prefix_problem(p)
+    {
+        bail!("`--iox-prefix` {p:?}: {why}");
+    }
+    if args.step_timeout_ms == Some(0) {
+        bail!("`--step-timeout-ms` must be at least 1 (milliseconds), got 0");
+    }
     if let Some(p) = args.pace
         && !(p.is_finite() && p > 0.0)
     {
@@ -64,8 +72,7 @@ pub fn run(args: LaunchArgs) -> Result<()> {
         None => ClockMode::Lockstep {
             step_timeout_ms: args
                 .step_timeout_ms
-                .unwrap_or_else(|| default_step_timeout_ms(cfg.agents))
-                .max(1),
+                .unwrap_or_else(|| default_step_timeout_ms(cfg.agents)),
             pace_hz: args.pace,
         },
     };

@@ -11,9 +11,11 @@ use swarmrank_agent::map::files;
 use swarmrank_hardware::trial::{TrialReader, read_ground_truth};
 use swarmrank_record::ValueUnit;
 
-use crate::config::{Attribution, GbpIterations};
+use crate::config::{Attribution, EstimatorSettings, GbpIterations, KappaSetting};
 use crate::replay::synthetic::{SynthParams, generate};
-use crate::replay::{KappaChoice, ReplayParams, TrialReplay, output, recording, replay_trial};
+use crate::replay::{ReplayParams, TrialReplay, output, recording, replay_trial};
+use swarmrank_agent::estimate::FieldNames;
+use swarmrank_agent::estimate::settings::DEFAULT_DAMPING;
 
 #[derive(clap::Args, Debug, Clone)]
 pub struct ReplayArgs {
@@ -40,15 +42,15 @@ pub struct ReplayArgs {
     /// each trial's final data, i.e. hindsight). A fixed κ = 1 in dBm² is a much stronger prior
     /// than the paper's κ = 1 on [0, 1] severities.
     #[arg(long, default_value = "auto")]
-    pub smoothness_kappa: KappaChoice,
+    pub smoothness_kappa: KappaSetting,
     /// Measurement σ in dB (precision 1/σ²); default: each trial's pooled std of repeat
     /// visits of one node by one robot (1 if there are none).
     #[arg(long)]
     pub measurement_sigma: Option<f64>,
     /// GBP iterations after each measurement, or `until-converged`.
-    #[arg(long, default_value = "3")]
+    #[arg(long, default_value_t = GbpIterations::default())]
     pub gbp_iterations: GbpIterations,
-    #[arg(long, default_value_t = 0.25)]
+    #[arg(long, default_value_t = DEFAULT_DAMPING)]
     pub damping: f64,
     /// k of the top-k precision.
     #[arg(long, default_value_t = 5)]
@@ -77,10 +79,10 @@ impl ReplayArgs {
             truth: None,
             out,
             map: None,
-            smoothness_kappa: KappaChoice::Auto,
+            smoothness_kappa: KappaSetting::Auto,
             measurement_sigma: None,
-            gbp_iterations: GbpIterations::Fixed(3),
-            damping: 0.25,
+            gbp_iterations: GbpIterations::default(),
+            damping: DEFAULT_DAMPING,
             top_k: 5,
             convergence_band: 0.05,
             no_figure: false,
@@ -89,23 +91,43 @@ impl ReplayArgs {
         }
     }
 
+    /// The estimator settings these flags give.
+    pub fn estimators(&self) -> EstimatorSettings {
+        EstimatorSettings {
+            smoothness_kappa: self.smoothness_kappa,
+            damping: self.damping,
+            gbp_iterations: self.gbp_iterations,
+            attribution: self.attribution,
+            ..EstimatorSettings::default()
+        }
+    }
+
     fn params(&self) -> ReplayParams {
         ReplayParams {
-            kappa: self.smoothness_kappa,
-            damping: self.damping,
-            iterations: self.gbp_iterations,
+            estimators: self.estimators(),
             sigma: self.measurement_sigma,
             top_k: self.top_k,
             band: self.convergence_band,
-            attribution: self.attribution,
         }
     }
-}
 
-fn iterations_label(i: GbpIterations) -> String {
-    match i {
-        GbpIterations::Fixed(k) => k.to_string(),
-        GbpIterations::Named(_) => "until-converged".into(),
+    /// Refuses bad flags and a trial given twice before anything is read.
+    fn validate(&self) -> Result<()> {
+        self.estimators()
+            .validate(FieldNames::Flags, false, true)
+            .map_err(|e| anyhow::anyhow!(e))?;
+        let mut seen = std::collections::BTreeMap::new();
+        for t in &self.trials {
+            let key = std::fs::canonicalize(t).unwrap_or_else(|_| t.clone());
+            if let Some(first) = seen.insert(key, t) {
+                bail!(
+                    "trial {} is given twice (also as {}): its measurements would count twice",
+                    t.display(),
+                    first.display()
+                );
+            }
+        }
+        Ok(())
     }
 }
 
@@ -232,6 +254,7 @@ fn replay_folder(dir: &Path, args: &ReplayArgs) -> Result<TrialReplay> {
 
 /// Replays every trial and writes the outputs; returns the replays.
 pub fn replay(args: &ReplayArgs) -> Result<Vec<TrialReplay>> {
+    args.validate()?;
     let mut replays = Vec::with_capacity(args.trials.len());
     for dir in &args.trials {
         replays
@@ -263,14 +286,14 @@ pub fn replay(args: &ReplayArgs) -> Result<Vec<TrialReplay>> {
     output::write_series_csv(&args.out.join("replay_series.csv"), &replays)?;
     if !args.no_figure {
         let kappa = match args.smoothness_kappa {
-            KappaChoice::Fixed(k) => format!("κ = {k}"),
-            KappaChoice::Variogram => "κ: variogram per trial".into(),
-            KappaChoice::Auto => "κ, σ: learned online".into(),
+            KappaSetting::Fixed(k) => format!("κ = {k}"),
+            KappaSetting::Variogram => "κ: variogram per trial".into(),
+            KappaSetting::Auto => "κ, σ: learned online".into(),
         };
         let footer = format!(
             "{} trial(s); {kappa}; GBP iterations {}; convergence band {}",
             replays.len(),
-            iterations_label(args.gbp_iterations),
+            args.gbp_iterations.label(),
             args.convergence_band
         );
         output::draw_replay_figure(&args.out.join("replay.png"), &replays, &footer)?;

@@ -5,6 +5,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::PathBuf;
 
+use crate::config::overrides::{Override, apply_all};
 use crate::config::{
     Attribution, FusionMode, GbpIterations, KappaSetting, Preset, RobustName, RunConfig,
     StartPlacement,
@@ -17,7 +18,10 @@ use crate::view::{ViewSession, ViewSettings};
 use swarmrank_record::{ChunkCompression, WriterPriority};
 use swarmrank_sim_world::faults::{FaultSpec, parse_fault_flag};
 
-/// Flags shared by `run` and `launch`: each overrides the same key of the TOML file.
+/// Flags shared by `run` and `launch`: each overrides the same key of the TOML file (the
+/// flag is named after the key, `--smoothness-kappa` for `estimators.smoothness_kappa`; see
+/// [`crate::config::overrides`]). Numbers may be negative on the command line, so that
+/// `--steps -1` is refused naming the flag instead of being taken for an unknown flag `-1`.
 #[derive(clap::Args, Debug, Clone, Default)]
 pub struct SwarmFlags {
     /// TOML file with the run configuration (flags override it).
@@ -26,24 +30,24 @@ pub struct SwarmFlags {
     /// Embedded map name (see `swarmrank maps`) or a path to a .graph file or map folder.
     #[arg(long)]
     pub map: Option<String>,
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub agents: Option<usize>,
     /// Patrol strategy: cgg, sebs, gbs, rand, cr, hcr.
     #[arg(long)]
     pub patrol: Option<String>,
     /// Mis-ordering level as a fraction (0.35 is 35 %); calibrated to σ.
-    #[arg(long, conflicts_with = "sigma")]
+    #[arg(long, allow_negative_numbers = true, conflicts_with = "sigma")]
     pub misorder: Option<f64>,
     /// Sensor noise standard deviation (severity units).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub sigma: Option<f64>,
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub seed: Option<u64>,
     /// Step limit.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub steps: Option<u64>,
     /// Grid cell size in metres.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub cell_size: Option<f64>,
     /// Start placement: auto, even, poses.
     #[arg(long, value_parser = parse_start)]
@@ -54,7 +58,7 @@ pub struct SwarmFlags {
     pub preset: Option<Preset>,
     /// κ of the smoothness factors (w = κ / d, d in metres), or `auto` (the default: each
     /// agent learns κ and σ from its data).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub smoothness_kappa: Option<KappaSetting>,
     /// How robots share what they measured: replica (default) or gbp (GBP messages; needs a
     /// fixed --smoothness-kappa and --robust none).
@@ -64,15 +68,15 @@ pub struct SwarmFlags {
     #[arg(long)]
     pub robust: Option<RobustName>,
     /// Threshold of the robust kernel on the normalised residual (default 1.345).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub robust_threshold: Option<f64>,
     /// Per-axis std (m) of the robots' localisation error (`pose.sigma_m`, default 0): a
     /// robot reads the field where it really is and attributes the reading to the node it
     /// believes it is at.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub pose_sigma_m: Option<f64>,
     /// Correlation time of the localisation error in steps (`pose.tau_steps`, default 20).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub pose_tau_steps: Option<f64>,
     /// How readings with pose uncertainty enter the model: pose-aware (default) or naive.
     #[arg(long)]
@@ -81,19 +85,19 @@ pub struct SwarmFlags {
     #[arg(long)]
     pub gbp_iterations: Option<GbpIterations>,
     /// Consensus threshold ε on the across-agent standard deviation.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub epsilon: Option<f64>,
     /// Keep running to the step limit after consensus.
     #[arg(long)]
     pub no_stop_at_consensus: bool,
     /// After the patrol, at most this many settle steps before the ledger check (0: none).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub settle_max_steps: Option<u64>,
     /// Probability that a message to one receiver is lost (`comms.loss`).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub loss: Option<f64>,
     /// Communication range in metres (`comms.range_m`).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub range: Option<f64>,
     /// A fault, added to the config's `[[faults]]` (repeatable): kill:K@T, restart:K@T,
     /// pause:K@T1..T2, partition:0,1,2|3,4@T1..T2, loss:P@T, range:M@T, range:global@T,
@@ -117,83 +121,49 @@ fn parse_start(s: &str) -> Result<StartPlacement, String> {
 }
 
 impl SwarmFlags {
+    /// The settings these flags give, each an [`Override`] of the key it is named after.
+    pub fn overrides(&self) -> Vec<Override> {
+        let mut o = Vec::new();
+        let mut add = |v: Option<Override>| o.extend(v);
+        add(self.map.clone().map(Override::Map));
+        add(self.agents.map(Override::Agents));
+        add(self.patrol.clone().map(Override::Patrol));
+        add(self.misorder.map(Override::Misorder));
+        add(self.sigma.map(Override::Sigma));
+        add(self.seed.map(Override::Seed));
+        add(self.steps.map(Override::Steps));
+        add(self.cell_size.map(Override::CellSize));
+        add(self.start.map(Override::Start));
+        add(self.smoothness_kappa.map(Override::SmoothnessKappa));
+        add(self.robust.map(Override::Robust));
+        add(self.fusion.map(Override::Fusion));
+        add(self.robust_threshold.map(Override::RobustThreshold));
+        add(self.pose_sigma_m.map(Override::PoseSigmaM));
+        add(self.pose_tau_steps.map(Override::PoseTauSteps));
+        add(self.attribution.map(Override::Attribution));
+        add(self.gbp_iterations.map(Override::GbpIterations));
+        add(self.epsilon.map(Override::Epsilon));
+        add(self
+            .no_stop_at_consensus
+            .then_some(Override::StopAtConsensus(false)));
+        add(self.settle_max_steps.map(Override::SettleMaxSteps));
+        add(self.loss.map(Override::Loss));
+        add(self.range.map(|m| Override::Range(Some(m))));
+        o
+    }
+
     /// The TOML file (if any) with these flags applied on top.
     pub fn to_config(&self) -> Result<RunConfig> {
         let mut c = match &self.config {
             Some(p) => RunConfig::from_toml_file(p)?,
             None => RunConfig::default(),
         };
-        if let Some(v) = &self.map {
-            c.map = v.clone();
-        }
-        if let Some(v) = self.agents {
-            c.agents = v;
-        }
-        if let Some(v) = &self.patrol {
-            c.patrol = v.clone();
-        }
-        if let Some(v) = self.misorder {
-            c.noise.misorder = Some(v);
-            c.noise.sigma = None;
-        }
-        if let Some(v) = self.sigma {
-            c.noise.sigma = Some(v);
-            c.noise.misorder = None;
-        }
-        if let Some(v) = self.seed {
-            c.seed = v;
-        }
-        if let Some(v) = self.steps {
-            c.steps = v;
-        }
-        if let Some(v) = self.cell_size {
-            c.cell_size = Some(v);
-        }
-        if let Some(v) = self.start {
-            c.start = v;
-        }
+        // The preset only sets κ and the kernel, which no earlier flag touches: applied
+        // first, the flags after it win as before.
         if let Some(p) = self.preset {
             p.apply(&mut c.estimators);
         }
-        if let Some(v) = self.smoothness_kappa {
-            c.estimators.smoothness_kappa = v;
-        }
-        if let Some(v) = self.robust {
-            c.estimators.robust = v;
-        }
-        if let Some(v) = self.fusion {
-            c.estimators.fusion = v;
-        }
-        if let Some(v) = self.robust_threshold {
-            c.estimators.robust_threshold = v;
-        }
-        if let Some(v) = self.pose_sigma_m {
-            c.pose.sigma_m = v;
-        }
-        if let Some(v) = self.pose_tau_steps {
-            c.pose.tau_steps = v;
-        }
-        if let Some(v) = self.attribution {
-            c.estimators.attribution = v;
-        }
-        if let Some(v) = self.gbp_iterations {
-            c.estimators.gbp_iterations = v;
-        }
-        if let Some(v) = self.epsilon {
-            c.consensus.epsilon = v;
-        }
-        if self.no_stop_at_consensus {
-            c.consensus.stop_at_consensus = false;
-        }
-        if let Some(v) = self.settle_max_steps {
-            c.settle_max_steps = v;
-        }
-        if let Some(v) = self.loss {
-            c.comms.loss = v;
-        }
-        if let Some(v) = self.range {
-            c.comms.range_m = Some(v);
-        }
+        apply_all(&mut c, &self.overrides());
         c.faults.extend(self.faults.iter().cloned());
         c.validate()?;
         Ok(c)
@@ -415,9 +385,16 @@ pub fn print_summary(setup: &SetupSummary, report: &RunReport, cfg: &RunConfig) 
         "estimator", "consensus", "MSE sum", "spearman", "kendall", "top-k"
     );
     let opt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3}"));
+    // An estimator that knows no node has no error to sum: "-", not a perfect 0.
+    let all_unknown = |e: &crate::run::EstimatorResult| e.unknown_nodes >= setup.nodes;
     for e in &report.estimators {
+        let mse = if all_unknown(e) {
+            "-".to_owned()
+        } else {
+            format!("{:.4}", e.mse_sum)
+        };
         println!(
-            "{:<9} {:>10} {:>10.4} {:>9} {:>9} {:>6}",
+            "{:<9} {:>10} {:>10} {:>9} {:>9} {:>6}",
             e.estimator,
             e.consensus_step.map_or_else(
                 || if e.estimator == "exact" {
@@ -427,10 +404,16 @@ pub fn print_summary(setup: &SetupSummary, report: &RunReport, cfg: &RunConfig) 
                 },
                 |s| s.to_string()
             ),
-            e.mse_sum,
+            mse,
             opt(e.spearman),
             opt(e.kendall),
             opt(e.topk_precision)
+        );
+    }
+    if report.estimators.iter().any(all_unknown) {
+        println!(
+            "(MSE sum -: that estimator knows none of the {} nodes, there is nothing to score)",
+            setup.nodes
         );
     }
     println!(

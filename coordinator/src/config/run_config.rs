@@ -7,8 +7,11 @@
 use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
-use swarmrank_agent::estimate::FitSettings;
-pub use swarmrank_agent::estimate::{Attribution, FusionMode, KappaName, KappaSetting, RobustName};
+use swarmrank_agent::estimate::FieldNames;
+pub use swarmrank_agent::estimate::{
+    Attribution, EstimatorSettings, FusionMode, GbpIterations, KappaSetting, MeasurementPrecision,
+    RobustName,
+};
 use swarmrank_sim_world::channel::CommsConfig;
 use swarmrank_sim_world::faults::{FaultPlan, FaultSpec};
 pub use swarmrank_sim_world::pose_error::PoseErrorParams;
@@ -152,48 +155,6 @@ impl Default for FieldConfig {
     }
 }
 
-/// How many GBP iterations follow each new measurement.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(untagged)]
-pub enum GbpIterations {
-    Fixed(u32),
-    Named(GbpIterationsName),
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum GbpIterationsName {
-    UntilConverged,
-}
-
-impl std::str::FromStr for GbpIterations {
-    type Err = String;
-    fn from_str(s: &str) -> std::result::Result<Self, String> {
-        if s == "until-converged" {
-            return Ok(GbpIterations::Named(GbpIterationsName::UntilConverged));
-        }
-        s.parse::<u32>()
-            .map(GbpIterations::Fixed)
-            .map_err(|_| format!("expected a number of iterations or `until-converged`, got `{s}`"))
-    }
-}
-
-/// The unary precision given to one measurement.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(untagged)]
-pub enum MeasurementPrecision {
-    /// A fixed precision for every measurement (the paper may have used 1).
-    Constant(f64),
-    /// `inverse-variance`: 1/σ² of the sensor model.
-    Named(PrecisionName),
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum PrecisionName {
-    InverseVariance,
-}
-
 /// Named groups of settings (`--preset`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Preset {
@@ -212,75 +173,9 @@ impl Preset {
     }
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct EstimatorConfig {
-    /// κ in w_ij = κ / d_ij (d in metres), or `auto` (learned, the default).
-    pub smoothness_kappa: KappaSetting,
-    /// Robust kernel on measurement rows: none (default), huber or dcs.
-    pub robust: RobustName,
-    /// Its threshold on the normalised residual χ (Huber's k; DCS uses Φ = k²).
-    pub robust_threshold: f64,
-    /// How readings taken with pose uncertainty are attributed: `pose-aware` (the default:
-    /// variance widened by the field's gradient) or `naive`. Without pose error both are the
-    /// same model; left out of the serialised config at its default.
-    #[serde(skip_serializing_if = "is_pose_aware")]
-    pub attribution: Attribution,
-    pub damping: f64,
-    pub gbp_iterations: GbpIterations,
-    /// Tolerance and cap of the until-converged mode.
-    pub gbp_tolerance: f64,
-    pub gbp_max_iterations: u32,
-    pub measurement_precision: MeasurementPrecision,
-    /// Forward other robots' newly learned entries on one's own messages.
-    pub relay: bool,
-    /// Anti-entropy: every this many steps (at an arrival) an agent sends a digest of its
-    /// table and peers resend what it lacks, so a replica that missed messages catches up.
-    /// 0 = off; absent = automatic: off on the paper's ideal channel without faults (nothing
-    /// is ever missed there, and the paper's message counts stay), 50 otherwise.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub anti_entropy_every: Option<u64>,
-    /// How robots share what they measured: `replica` (default: every robot replicates the
-    /// statistics table) or `gbp` (GBP messages between the robots holding the factors).
-    /// Left out of the serialised config at its default, so replica runs keep their identity.
-    #[serde(skip_serializing_if = "FusionMode::is_replica")]
-    pub fusion: FusionMode,
-}
-
-impl EstimatorConfig {
-    /// What every agent is told to learn and how to weigh its rows.
-    pub fn fit_settings(&self) -> FitSettings {
-        swarmrank_agent::estimate::fit_settings(
-            self.smoothness_kappa,
-            self.robust,
-            self.robust_threshold,
-            self.attribution,
-        )
-    }
-}
-
-fn is_pose_aware(a: &Attribution) -> bool {
-    *a == Attribution::PoseAware
-}
-
-impl Default for EstimatorConfig {
-    fn default() -> Self {
-        EstimatorConfig {
-            smoothness_kappa: KappaSetting::default(),
-            robust: RobustName::None,
-            robust_threshold: swarmrank_agent::estimate::robust::DEFAULT_THRESHOLD,
-            attribution: Attribution::PoseAware,
-            damping: 0.25,
-            gbp_iterations: GbpIterations::Fixed(3),
-            gbp_tolerance: 1e-10,
-            gbp_max_iterations: 1000,
-            measurement_precision: MeasurementPrecision::Named(PrecisionName::InverseVariance),
-            relay: true,
-            anti_entropy_every: None,
-            fusion: FusionMode::Replica,
-        }
-    }
-}
+/// `[estimators]`: the agent crate's estimator settings, their one home
+/// ([`swarmrank_agent::estimate::settings`]).
+pub type EstimatorConfig = EstimatorSettings;
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -322,35 +217,6 @@ impl Default for ConsensusConfig {
 }
 
 impl RunConfig {
-    /// Fusion mode `gbp` solves the model exactly as configured: nothing it would need every
-    /// robot's data to learn or re-weigh.
-    fn check_fusion(&self) -> Result<()> {
-        let e = &self.estimators;
-        if e.fusion != FusionMode::Gbp {
-            return Ok(());
-        }
-        if e.smoothness_kappa.calibration() != swarmrank_agent::estimate::Calibration::Fixed {
-            bail!(
-                "`estimators.fusion = \"gbp\"` needs a fixed `estimators.smoothness_kappa` \
-                 (a learned κ and σ would need every robot's data): give a number, e.g. 1"
-            );
-        }
-        if e.robust != RobustName::None {
-            bail!(
-                "`estimators.fusion = \"gbp\"` does not support `estimators.robust = \"{}\"` \
-                 (a kernel re-weighs factors against data one robot does not hold): use \"none\"",
-                e.robust.as_str()
-            );
-        }
-        if self.pose.sigma_m > 0.0 && e.attribution == Attribution::PoseAware {
-            bail!(
-                "`estimators.fusion = \"gbp\"` attributes readings naively: with `pose.sigma_m` \
-                 > 0 set `estimators.attribution = \"naive\"`"
-            );
-        }
-        Ok(())
-    }
-
     /// Reads a TOML file; errors name the file and, from the TOML parser, line and key.
     pub fn from_toml_file(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path)
@@ -397,45 +263,13 @@ impl RunConfig {
             bail!("`field.alpha` and `field.beta` must be positive");
         }
         self.pose.validate()?;
-        let e = &self.estimators;
-        if let KappaSetting::Fixed(k) = e.smoothness_kappa
-            && !(k.is_finite() && k > 0.0)
-        {
-            bail!("`estimators.smoothness_kappa` must be positive or \"auto\", got {k}");
-        }
-        if !(e.robust_threshold.is_finite() && e.robust_threshold > 0.0) {
-            bail!(
-                "`estimators.robust_threshold` must be a positive number, got {}",
-                e.robust_threshold
-            );
-        }
-        if !(0.0..1.0).contains(&e.damping) {
-            bail!("`estimators.damping` must be in [0, 1), got {}", e.damping);
-        }
-        if let MeasurementPrecision::Constant(p) = e.measurement_precision
-            && !(p.is_finite() && p > 0.0)
-        {
-            bail!("`estimators.measurement_precision` must be positive, got {p}");
-        }
-        if !(e.gbp_tolerance.is_finite() && e.gbp_tolerance >= 0.0) {
-            bail!(
-                "`estimators.gbp_tolerance` must be a finite number ≥ 0, got {}",
-                e.gbp_tolerance
-            );
-        }
-        if e.gbp_max_iterations == 0 {
-            bail!("`estimators.gbp_max_iterations` must be at least 1");
-        }
-        if let GbpIterations::Fixed(n) = e.gbp_iterations
-            && n > e.gbp_max_iterations
-        {
-            bail!(
-                "`estimators.gbp_iterations` ({n}) is more than `estimators.gbp_max_iterations` \
-                 ({}): raise the cap to run that many",
-                e.gbp_max_iterations
-            );
-        }
-        self.check_fusion()?;
+        self.estimators
+            .validate(
+                FieldNames::Table("estimators"),
+                self.pose.sigma_m > 0.0,
+                false,
+            )
+            .map_err(|e| anyhow::anyhow!(e))?;
         let eps = self.consensus.epsilon;
         if !(eps.is_finite() && eps > 0.0) {
             bail!("`consensus.epsilon` must be a finite positive number, got {eps}");
@@ -493,10 +327,7 @@ mod tests {
         assert_eq!(cfg.map, "grid");
         assert_eq!(cfg.noise.sigma, Some(0.1));
         assert_eq!(cfg.noise.misorder, None);
-        assert_eq!(
-            cfg.estimators.gbp_iterations,
-            GbpIterations::Named(GbpIterationsName::UntilConverged)
-        );
+        assert_eq!(cfg.estimators.gbp_iterations, GbpIterations::UntilConverged);
         assert_eq!(
             cfg.estimators.measurement_precision,
             MeasurementPrecision::Constant(1.0)

@@ -124,8 +124,16 @@ pub struct WatchOptions {
 impl WatchOptions {
     /// Refuses a recording inside the result folder: the folder is replaced as a whole at
     /// the end of the run, and would either refuse or swallow a file it did not write.
+    /// An existing folder of that name is refused too (the recording could never be moved
+    /// to its name, and only after the whole run).
     pub fn check(&self, out: &Path) -> Result<()> {
         if let Some(m) = &self.mcap {
+            anyhow::ensure!(
+                !m.is_dir(),
+                "--mcap {}: is a folder; name the recording's file (e.g. {})",
+                m.display(),
+                m.join("run.mcap").display()
+            );
             let parent = m.parent().filter(|p| !p.as_os_str().is_empty());
             let parent = parent.map_or_else(|| Path::new(".").to_path_buf(), Path::to_path_buf);
             let inside = match (parent.canonicalize(), out.canonicalize()) {

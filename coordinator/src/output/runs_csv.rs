@@ -49,10 +49,7 @@ pub fn runs_rows(
     setup: &SetupSummary,
     report: &RunReport,
 ) -> Vec<RunsRow> {
-    let iters = match cfg.estimators.gbp_iterations {
-        crate::config::GbpIterations::Fixed(k) => k.to_string(),
-        crate::config::GbpIterations::Named(_) => "until-converged".to_string(),
-    };
+    let iters = cfg.estimators.gbp_iterations.label();
     report
         .estimators
         .iter()
@@ -67,10 +64,7 @@ pub fn runs_rows(
             kappa: cfg.estimators.smoothness_kappa.label(),
             robust: cfg.estimators.robust.as_str().to_owned(),
             gbp_iterations: iters.clone(),
-            precision: match cfg.estimators.measurement_precision {
-                crate::config::MeasurementPrecision::Constant(p) => p.to_string(),
-                crate::config::MeasurementPrecision::Named(_) => "inverse-variance".to_string(),
-            },
+            precision: cfg.estimators.measurement_precision.label(),
             epsilon: cfg.consensus.epsilon,
             consensus_step: e.consensus_step,
             censored: e.consensus_step.is_none() && e.estimator != "exact",

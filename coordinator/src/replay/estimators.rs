@@ -119,13 +119,8 @@ impl<'g> EstimatorSet<'g> {
     }
 
     fn schedule(&self) -> Schedule {
-        match self.iterations {
-            GbpIterations::Fixed(k) => Schedule::PerMeasurement(k),
-            GbpIterations::Named(_) => Schedule::UntilConverged {
-                tol: UNTIL_CONVERGED_TOL * self.scale,
-                max_iters: UNTIL_CONVERGED_MAX_ITERS,
-            },
-        }
+        self.iterations
+            .schedule(UNTIL_CONVERGED_TOL * self.scale, UNTIL_CONVERGED_MAX_ITERS)
     }
 
     /// Adds robot `robot`'s `reading` at `node`, then runs GBP's schedule.

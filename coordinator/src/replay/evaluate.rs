@@ -4,7 +4,7 @@
 use anyhow::{Context, Result, bail};
 use swarmrank_agent::estimate::robust::DEFAULT_THRESHOLD;
 use swarmrank_agent::estimate::{
-    Attribution, Estimate, FitSettings, GbpParams, KappaSetting, RobustName, fit_settings,
+    Estimate, EstimatorSettings, FitSettings, GbpParams, KappaSetting, RobustName, fit_settings,
 };
 use swarmrank_agent::map::PatrolGraph;
 use swarmrank_agent::metrics::{RankingReport, rank_estimates};
@@ -12,74 +12,42 @@ use swarmrank_hardware::trial::MeasurementRow;
 use swarmrank_record::ValueUnit;
 
 use super::estimators::{ESTIMATORS, EstimatorSet, hindsight_variogram, resolve_sigma};
-use crate::config::GbpIterations;
 use crate::measurements::{Recorded, pooled_sigma};
 
-/// How κ is chosen: as every other command chooses it ([`KappaSetting`]: a number or `auto`),
-/// or `variogram`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum KappaChoice {
-    Fixed(f64),
-    /// The variogram estimate from the trial's final data (hindsight).
-    Variogram,
-    /// Learned online as the measurements arrive, as an agent learns it (with σ).
-    Auto,
-}
-
-impl std::str::FromStr for KappaChoice {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        if s == "variogram" {
-            return Ok(KappaChoice::Variogram);
-        }
-        match s.parse::<KappaSetting>() {
-            Ok(KappaSetting::Fixed(k)) => Ok(KappaChoice::Fixed(k)),
-            Ok(KappaSetting::Named(_)) => Ok(KappaChoice::Auto),
-            Err(e) => Err(format!("{e} (or `variogram`)")),
-        }
-    }
-}
-
-impl KappaChoice {
-    /// What the estimators learn, and the κ they start from, given the variogram κ̂ (only
-    /// read for [`KappaChoice::Variogram`]) and the attribution of readings with a pose
-    /// variance. Replays use plain factors.
-    pub fn fit(self, variogram: f64, attribution: Attribution) -> (f64, FitSettings) {
-        let setting = match self {
-            KappaChoice::Fixed(k) => KappaSetting::Fixed(k),
-            KappaChoice::Variogram => KappaSetting::Fixed(variogram),
-            KappaChoice::Auto => KappaSetting::default(),
-        };
-        let fit = fit_settings(setting, RobustName::None, DEFAULT_THRESHOLD, attribution);
-        (setting.initial(), fit)
-    }
+/// What the estimators learn, and the κ they start from, for the estimator settings of a
+/// replay (κ `variogram` resolved to the hindsight estimate `variogram`, only read for it).
+/// Replays use the settings' attribution and plain factors.
+pub fn replay_fit(settings: &EstimatorSettings, variogram: f64) -> (f64, FitSettings) {
+    let kappa = settings.smoothness_kappa.resolve(variogram);
+    let fit = fit_settings(
+        kappa,
+        RobustName::None,
+        DEFAULT_THRESHOLD,
+        settings.attribution,
+    );
+    (kappa.initial(), fit)
 }
 
 /// Replay settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ReplayParams {
-    pub kappa: KappaChoice,
-    pub damping: f64,
-    pub iterations: GbpIterations,
+    /// κ (a number, `auto` or `variogram`), damping, GBP iterations and the attribution of
+    /// readings recorded with a pose variance, as every command takes them.
+    pub estimators: EstimatorSettings,
     /// Measurement σ (dB); `None`: the trial's pooled repeat-visit std.
     pub sigma: Option<f64>,
     pub top_k: usize,
     /// Convergence band on Spearman ρ.
     pub band: f64,
-    /// How readings recorded with a pose variance are attributed.
-    pub attribution: Attribution,
 }
 
 impl Default for ReplayParams {
     fn default() -> Self {
         ReplayParams {
-            kappa: KappaChoice::Auto,
-            damping: 0.25,
-            iterations: GbpIterations::Fixed(3),
+            estimators: EstimatorSettings::default(),
             sigma: None,
             top_k: 5,
             band: 0.05,
-            attribution: Attribution::default(),
         }
     }
 }
@@ -205,9 +173,9 @@ pub fn replay_trial(
         .collect();
     let sigma = resolve_sigma(p.sigma, pooled_sigma(&recorded))?;
     let robots = recorded.iter().map(|m| m.robot + 1).max().unwrap_or(1);
-    let (variogram, kappa_edges) = match p.kappa {
-        KappaChoice::Fixed(_) | KappaChoice::Auto => (0.0, None),
-        KappaChoice::Variogram => {
+    let (variogram, kappa_edges) = match p.estimators.smoothness_kappa {
+        KappaSetting::Fixed(_) | KappaSetting::Auto => (0.0, None),
+        KappaSetting::Variogram => {
             let Some(k) = hindsight_variogram(graph, robots, &recorded, sigma)? else {
                 bail!(
                     "trial {name}: κ cannot be estimated by the variogram (no edge with both ends \
@@ -218,14 +186,20 @@ pub fn replay_trial(
             (k.kappa, Some(k.edges_used))
         }
     };
-    let (kappa, fit) = p.kappa.fit(variogram, p.attribution);
+    let (kappa, fit) = replay_fit(&p.estimators, variogram);
     let params = GbpParams {
         kappa,
-        damping: p.damping,
-        ..GbpParams::default()
+        ..p.estimators.gbp_params()
     };
-    let mut set = EstimatorSet::new(graph, robots, params, fit, p.iterations, sigma)
-        .with_context(|| format!("trial {name}"))?;
+    let mut set = EstimatorSet::new(
+        graph,
+        robots,
+        params,
+        fit,
+        p.estimators.gbp_iterations,
+        sigma,
+    )
+    .with_context(|| format!("trial {name}"))?;
     let mut series: Vec<Vec<SeriesPoint>> = vec![Vec::new(); ESTIMATORS.len()];
     let mut i = 0;
     while i < recorded.len() {
@@ -313,14 +287,5 @@ mod tests {
         // Not every node known at the end: no convergence.
         assert_eq!(convergence_time(&s, 4, 1.0), None);
         assert_eq!(convergence_time(&[], 3, 1.0), None);
-    }
-
-    #[test]
-    fn kappa_choice_parses() {
-        assert_eq!("variogram".parse(), Ok(KappaChoice::Variogram));
-        assert_eq!("auto".parse(), Ok(KappaChoice::Auto));
-        assert_eq!("0.001".parse(), Ok(KappaChoice::Fixed(0.001)));
-        assert!("0".parse::<KappaChoice>().is_err());
-        assert!("-1".parse::<KappaChoice>().is_err());
     }
 }

@@ -55,6 +55,6 @@ pub mod synthetic;
 
 pub use estimators::{ESTIMATORS, EstimatorSet, hindsight_variogram, resolve_sigma};
 pub use evaluate::{
-    EstimatorResult, KappaChoice, ReplayParams, SeriesPoint, TrialReplay, convergence_time,
+    EstimatorResult, ReplayParams, SeriesPoint, TrialReplay, convergence_time, replay_fit,
     replay_trial,
 };

@@ -5,8 +5,8 @@ use std::sync::Arc;
 
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
-use swarmrank_agent::estimate::{GbpParams, MeasurementPrecision as Precision, Schedule};
 use swarmrank_agent::machine::AgentParams;
+use swarmrank_agent::machine::params::TeamSettings;
 use swarmrank_agent::map::{MapBundle, NodeId, files};
 use swarmrank_agent::patrol::{
     CggStart, G2Rule, PatrolContext, PatrolKind, PatrolParams, SebsParams,
@@ -17,7 +17,7 @@ use swarmrank_sim_world::field::{BetaFieldParams, Calibration, Centre, MisorderD
 use swarmrank_sim_world::grid::GridConfig;
 use swarmrank_sim_world::world::{World, WorldParams};
 
-use crate::config::{GbpIterations, MeasurementPrecision, RunConfig, StartPlacement};
+use crate::config::{RunConfig, StartPlacement};
 
 /// Monte Carlo draws behind a mis-ordering → σ conversion. The calibration uses its own fixed
 /// seed, so σ depends only on (node count, α, β, level), never on the run seed: every seed of a
@@ -26,9 +26,6 @@ pub const CALIBRATION_DRAWS: usize = 2000;
 pub const CALIBRATION_SEED: u64 = 0x5157_4152_4d52_4e4b;
 /// Smallest σ used for the inverse-variance precision (see [`resolve_with_sigma`]).
 pub const SIGMA_FLOOR: f64 = 1e-3;
-/// Table entries an agent resends per announcement (see
-/// [`swarmrank_agent::machine::params::DEFAULT_ANTI_ENTROPY_CAP`]).
-pub const ANTI_ENTROPY_CAP: usize = swarmrank_agent::machine::params::DEFAULT_ANTI_ENTROPY_CAP;
 
 /// A run ready to start.
 pub struct ResolvedRun {
@@ -106,6 +103,12 @@ pub fn resolve_with_sigma(config: &RunConfig, sigma: Option<f64>) -> Result<Reso
     let bundle =
         files::resolve(&config.map).with_context(|| format!("loading map `{}`", config.map))?;
     let nodes = bundle.graph.node_count();
+    if nodes == 0 {
+        bail!(
+            "`map` = `{}`: the map has no nodes (a patrol graph needs at least one vertex)",
+            config.map
+        );
+    }
     if config.consensus.top_k > nodes {
         bail!(
             "`consensus.top_k` ({}) is more than the {nodes} nodes of `{}`",
@@ -113,6 +116,7 @@ pub fn resolve_with_sigma(config: &RunConfig, sigma: Option<f64>) -> Result<Reso
             bundle.name
         );
     }
+    check_pose_error(config, &bundle)?;
     let patrol: PatrolKind = config
         .patrol
         .parse()
@@ -126,10 +130,7 @@ pub fn resolve_with_sigma(config: &RunConfig, sigma: Option<f64>) -> Result<Reso
         }
         (None, None, None) => bail!("no noise level given"),
     };
-    let precision = match config.estimators.measurement_precision {
-        MeasurementPrecision::Constant(p) => Precision::Constant(p),
-        MeasurementPrecision::Named(_) => Precision::InverseVariance,
-    };
+    let precision = config.estimators.measurement_precision;
     // σ = 0 (0 % mis-ordering) would give infinite precision: exact readings are weighted as
     // readings with σ = SIGMA_FLOOR instead, which changes no mean (all readings are equal).
     let p = precision.precision(sigma.max(SIGMA_FLOOR)).with_context(|| {
@@ -158,13 +159,6 @@ pub fn resolve_with_sigma(config: &RunConfig, sigma: Option<f64>) -> Result<Reso
     let (start_nodes, start_rule, cgg_start) = choose_starts(config, &bundle, &ctx, patrol)?;
     world.place_agents(&start_nodes)?;
     let run_id = run_id(config);
-    let schedule = match config.estimators.gbp_iterations {
-        GbpIterations::Fixed(k) => Schedule::PerMeasurement(k),
-        GbpIterations::Named(_) => Schedule::UntilConverged {
-            tol: config.estimators.gbp_tolerance,
-            max_iters: config.estimators.gbp_max_iterations,
-        },
-    };
     let patrol_params = PatrolParams {
         sebs: SebsParams {
             g2: config.sebs_g2.map_or(G2Rule::Auto, G2Rule::Fixed),
@@ -172,30 +166,29 @@ pub fn resolve_with_sigma(config: &RunConfig, sigma: Option<f64>) -> Result<Reso
         },
         cgg_start,
     };
+    let team = TeamSettings {
+        team_size: config.agents,
+        run_id,
+        seed: config.seed,
+        patrol,
+        patrol_params,
+        measurement_precision: p,
+        anti_entropy_every: config.anti_entropy_period(),
+        schedule: config.estimators.schedule(),
+    };
     let agent_params = (0..config.agents)
-        .map(|id| AgentParams {
-            id: id as u16,
-            team_size: config.agents,
-            run_id,
-            seed: config.seed,
-            patrol,
-            patrol_params,
-            measurement_precision: p,
-            gbp: GbpParams {
-                kappa: config.estimators.smoothness_kappa.initial(),
-                damping: config.estimators.damping,
-                ..GbpParams::default()
-            },
-            fit: config.estimators.fit_settings(),
-            schedule,
-            relay: config.estimators.relay,
-            relay_cap: 64,
-            anti_entropy_every: config.anti_entropy_period(),
-            anti_entropy_cap: ANTI_ENTROPY_CAP,
-            fusion: config.estimators.fusion,
-        })
+        .map(|id| AgentParams::for_team(id as u16, &team, &config.estimators))
         .collect();
     let mut warnings = bundle.warnings.clone();
+    for snap in world.grid().snaps() {
+        if let Some(first) = snap.displaced_by {
+            warnings.push(format!(
+                "vertices {first} and {} of `{}` are at one position: vertex {} was moved {} \
+                 cell(s) to the nearest free cell",
+                snap.node, bundle.name, snap.node, snap.moved_cells
+            ));
+        }
+    }
     let used = world.grid().cell_m();
     let asked = config.cell_size.unwrap_or(GridConfig::DEFAULT_CELL_M);
     if used != asked {
@@ -222,6 +215,27 @@ pub fn resolve_with_sigma(config: &RunConfig, sigma: Option<f64>) -> Result<Reso
         run_id,
         plan: config.fault_plan()?,
     })
+}
+
+/// A localisation error larger than the whole map attributes every reading to a node the
+/// robot may be nowhere near: refused, naming `pose.sigma_m` (`--pose-sigma-m`).
+fn check_pose_error(config: &RunConfig, bundle: &MapBundle) -> Result<()> {
+    let nodes = bundle.graph.nodes();
+    let span = |f: fn(&swarmrank_agent::map::Node) -> f64| {
+        let lo = nodes.iter().map(f).fold(f64::INFINITY, f64::min);
+        let hi = nodes.iter().map(f).fold(f64::NEG_INFINITY, f64::max);
+        hi - lo
+    };
+    let extent = span(|n| n.x).hypot(span(|n| n.y));
+    let sigma = config.pose.sigma_m;
+    if extent > 0.0 && sigma > extent {
+        bail!(
+            "`pose.sigma_m` = {sigma} m is more than the whole map `{}` ({extent:.1} m corner to \
+             corner): every reading would be attributed to a node the robot may be nowhere near",
+            bundle.name
+        );
+    }
+    Ok(())
 }
 
 fn choose_starts(
@@ -286,13 +300,7 @@ pub fn spread_nodes(graph: &swarmrank_agent::map::PatrolGraph, n: usize) -> Vec<
 /// runs of different seeds or conditions never accept each other's messages.
 fn run_id(config: &RunConfig) -> u64 {
     let text = toml::to_string(config).unwrap_or_default();
-    // FNV-1a: stable across Rust versions, unlike the standard hasher.
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in text.bytes() {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x0100_0000_01b3);
-    }
-    h
+    swarmrank_agent::run_id::fnv1a64(text.bytes())
 }
 
 impl ResolvedRun {

@@ -40,6 +40,7 @@ use std::path::Path;
 use swarmrank_sim_world::faults::FaultSpec;
 
 use super::range_value::RangeValue;
+use crate::config::overrides::Override;
 use crate::config::{
     Attribution, FusionMode, GbpIterations, KappaSetting, MeasurementPrecision, RobustName,
     RunConfig,
@@ -142,6 +143,7 @@ impl Experiment {
 
     pub fn from_toml_str(text: &str) -> Result<Self> {
         let e: Experiment = toml::from_str(text).map_err(|e| anyhow::anyhow!("{e}"))?;
+        refuse_empty_axes(text)?;
         if e.runs == 0 {
             bail!("`runs` must be at least 1");
         }
@@ -156,29 +158,11 @@ impl Experiment {
             bail!("`axes.misorder` and `axes.sigma` cannot both be given");
         }
         // The grid is expanded eagerly: a 600-byte file could ask for 10⁹ conditions (OOM).
-        let a = &e.axes;
-        let lens = [
-            a.scenario.len(),
-            a.patrol.len(),
-            a.misorder.len(),
-            a.sigma.len(),
-            a.agents.len(),
-            a.smoothness_kappa.len(),
-            a.robust.len(),
-            a.fusion.len(),
-            a.gbp_iterations.len(),
-            a.epsilon.len(),
-            a.measurement_precision.len(),
-            a.pose_sigma_m.len(),
-            a.attribution.len(),
-            a.map.len(),
-            a.loss.len(),
-            a.range.len(),
-        ];
-        let grid = lens
+        let grid = e
+            .axis_values()
             .iter()
-            .filter(|&&n| n > 0)
-            .fold(1usize, |p, &n| p.saturating_mul(n));
+            .filter(|(_, v)| !v.is_empty())
+            .fold(1usize, |p, (_, v)| p.saturating_mul(v.len()));
         if grid > MAX_CONDITIONS {
             bail!("the axes give {grid} conditions; at most {MAX_CONDITIONS} are supported");
         }
@@ -223,151 +207,87 @@ impl Experiment {
         (0..self.runs).map(|i| self.seed_base + i)
     }
 
+    /// Every axis by its TOML key, in the documented order, with its values as
+    /// [`Override`]s (empty: the axis is not varied).
+    pub fn axis_values(&self) -> Vec<(&'static str, Vec<Override>)> {
+        let a = &self.axes;
+        fn each<T>(v: &[T], f: impl Fn(&T) -> Override) -> Vec<Override> {
+            v.iter().map(f).collect()
+        }
+        vec![
+            (
+                "scenario",
+                each(&a.scenario, |v| {
+                    let faults = self.scenarios.get(v).cloned().unwrap_or_default();
+                    Override::Scenario(v.clone(), faults)
+                }),
+            ),
+            ("map", each(&a.map, |v| Override::Map(v.clone()))),
+            ("patrol", each(&a.patrol, |v| Override::Patrol(v.clone()))),
+            ("agents", each(&a.agents, |v| Override::Agents(*v))),
+            ("misorder", each(&a.misorder, |v| Override::Misorder(*v))),
+            ("sigma", each(&a.sigma, |v| Override::Sigma(*v))),
+            (
+                "smoothness_kappa",
+                each(&a.smoothness_kappa, |v| Override::SmoothnessKappa(*v)),
+            ),
+            ("robust", each(&a.robust, |v| Override::Robust(*v))),
+            ("fusion", each(&a.fusion, |v| Override::Fusion(*v))),
+            (
+                "gbp_iterations",
+                each(&a.gbp_iterations, |v| Override::GbpIterations(*v)),
+            ),
+            ("epsilon", each(&a.epsilon, |v| Override::Epsilon(*v))),
+            (
+                "measurement_precision",
+                each(&a.measurement_precision, |v| {
+                    Override::MeasurementPrecision(*v)
+                }),
+            ),
+            (
+                "pose_sigma_m",
+                each(&a.pose_sigma_m, |v| Override::PoseSigmaM(*v)),
+            ),
+            (
+                "attribution",
+                each(&a.attribution, |v| Override::Attribution(*v)),
+            ),
+            ("loss", each(&a.loss, |v| Override::Loss(*v))),
+            ("range", each(&a.range, |v| Override::Range(v.range_m()))),
+        ]
+    }
+
     /// Every condition, in the documented order.
     pub fn conditions(&self) -> Vec<Condition> {
         let mut out = vec![Condition {
             label: Vec::new(),
             config: self.base.clone(),
         }];
-        let a = &self.axes;
-        expand(
-            &mut out,
-            "scenario",
-            &a.scenario,
-            |c, v| {
-                c.faults
-                    .extend(self.scenarios.get(v).into_iter().flatten().cloned())
-            },
-            |v| v.clone(),
-        );
-        expand(
-            &mut out,
-            "map",
-            &a.map,
-            |c, v| c.map = v.clone(),
-            |v| v.clone(),
-        );
-        expand(
-            &mut out,
-            "patrol",
-            &a.patrol,
-            |c, v| c.patrol = v.clone(),
-            |v| v.clone(),
-        );
-        expand(
-            &mut out,
-            "agents",
-            &a.agents,
-            |c, v| c.agents = *v,
-            |v| v.to_string(),
-        );
-        expand(
-            &mut out,
-            "misorder",
-            &a.misorder,
-            |c, v| {
-                c.noise.misorder = Some(*v);
-                c.noise.sigma = None;
-            },
-            |v| v.to_string(),
-        );
-        expand(
-            &mut out,
-            "sigma",
-            &a.sigma,
-            |c, v| {
-                c.noise.sigma = Some(*v);
-                c.noise.misorder = None;
-            },
-            |v| v.to_string(),
-        );
-        expand(
-            &mut out,
-            "kappa",
-            &a.smoothness_kappa,
-            |c, v| c.estimators.smoothness_kappa = *v,
-            |v| v.label(),
-        );
-        expand(
-            &mut out,
-            "robust",
-            &a.robust,
-            |c, v| c.estimators.robust = *v,
-            |v| v.as_str().to_owned(),
-        );
-        expand(
-            &mut out,
-            "fusion",
-            &a.fusion,
-            |c, v| c.estimators.fusion = *v,
-            |v| v.as_str().to_owned(),
-        );
-        expand(
-            &mut out,
-            "gbp_iterations",
-            &a.gbp_iterations,
-            |c, v| c.estimators.gbp_iterations = *v,
-            |v| match v {
-                GbpIterations::Fixed(k) => k.to_string(),
-                GbpIterations::Named(_) => "until-converged".into(),
-            },
-        );
-        expand(
-            &mut out,
-            "epsilon",
-            &a.epsilon,
-            |c, v| c.consensus.epsilon = *v,
-            |v| v.to_string(),
-        );
-        expand(
-            &mut out,
-            "precision",
-            &a.measurement_precision,
-            |c, v| c.estimators.measurement_precision = *v,
-            |v| match v {
-                MeasurementPrecision::Constant(p) => p.to_string(),
-                MeasurementPrecision::Named(_) => "inverse-variance".into(),
-            },
-        );
-        expand(
-            &mut out,
-            "pose_sigma_m",
-            &a.pose_sigma_m,
-            |c, v| c.pose.sigma_m = *v,
-            |v| v.to_string(),
-        );
-        expand(
-            &mut out,
-            "attribution",
-            &a.attribution,
-            |c, v| c.estimators.attribution = *v,
-            |v| v.as_str().to_owned(),
-        );
-        expand(
-            &mut out,
-            "loss",
-            &a.loss,
-            |c, v| c.comms.loss = *v,
-            |v| v.to_string(),
-        );
-        expand(
-            &mut out,
-            "range",
-            &a.range,
-            |c, v| c.comms.range_m = v.range_m(),
-            |v| v.to_string(),
-        );
+        for (_, values) in self.axis_values() {
+            expand(&mut out, &values);
+        }
         out
     }
 }
 
-fn expand<T>(
-    out: &mut Vec<Condition>,
-    name: &str,
-    values: &[T],
-    apply: impl Fn(&mut RunConfig, &T),
-    show: impl Fn(&T) -> String,
-) {
+/// An axis written with no value (`patrol = []`) would silently not be varied: refused.
+fn refuse_empty_axes(text: &str) -> Result<()> {
+    let table: toml::Table = toml::from_str(text).map_err(|e| anyhow::anyhow!("{e}"))?;
+    if let Some(toml::Value::Table(axes)) = table.get("axes") {
+        for (key, value) in axes {
+            if matches!(value, toml::Value::Array(a) if a.is_empty()) {
+                bail!(
+                    "`axes.{key}` is empty: give it at least one value, or leave the axis out \
+                     to keep the base's"
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Every condition of `out` once per value of one axis (none: unchanged).
+fn expand(out: &mut Vec<Condition>, values: &[Override]) {
     if values.is_empty() {
         return;
     }
@@ -375,8 +295,9 @@ fn expand<T>(
     for c in out.iter() {
         for v in values {
             let mut n = c.clone();
-            apply(&mut n.config, v);
-            n.label.push((name.to_string(), show(v)));
+            v.apply(&mut n.config);
+            let (name, shown) = v.label();
+            n.label.push((name.to_string(), shown));
             next.push(n);
         }
     }
@@ -454,6 +375,15 @@ mod tests {
         assert_eq!(c[1].config.comms.range_m, Some(12.5));
         assert_eq!(c[2].config.comms.range_m, None);
         assert_eq!(c[4].config.comms.loss, 0.5);
+    }
+
+    #[test]
+    fn an_empty_axis_is_refused_naming_it() {
+        let err = format!(
+            "{:#}",
+            Experiment::from_toml_str("name = \"t\"\n[axes]\npatrol = []\n").unwrap_err()
+        );
+        assert!(err.contains("`axes.patrol` is empty"), "{err}");
     }
 
     #[test]

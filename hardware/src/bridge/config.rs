@@ -61,6 +61,10 @@ pub enum ConfigError {
         value: String,
         reason: String,
     },
+    /// An estimator setting of `[agent]` out of range (checked where every configuration
+    /// checks it, [`swarmrank_agent::estimate::settings`]).
+    #[error("config field {0}")]
+    Setting(#[from] swarmrank_agent::estimate::SettingsError),
     #[error("config field `patrol.map` = {value:?}: {source}")]
     Map {
         value: String,
@@ -250,7 +254,11 @@ fn non_negative(field: &'static str, v: f64) -> Result<(), ConfigError> {
 impl BridgeConfig {
     /// Reads and validates TOML text.
     pub fn from_toml_str(text: &str) -> Result<BridgeConfig, ConfigError> {
-        let c: BridgeConfig = toml::from_str(text).map_err(|e| ConfigError::Toml(e.to_string()))?;
+        let mut c: BridgeConfig =
+            toml::from_str(text).map_err(|e| ConfigError::Toml(e.to_string()))?;
+        if let Some(warning) = c.agent.take_deprecated()? {
+            tracing::warn!("{warning}");
+        }
         c.validate()?;
         Ok(c)
     }

@@ -12,13 +12,12 @@
 //! * **Measurement unit.** The value of a visit is the mean RSSI of the dwell window **in
 //!   dBm** (as recorded in `measurements.csv` and read by `swarmrank replay`), so the
 //!   measurement precision is `1 / agent.measurement_sigma_db²` in dBm⁻² and κ is in
-//!   m·dBm⁻² (`agent.kappa`: `auto`, the default, learns it; a fixed 0.001 ≈ 1/R² for a
+//!   m·dBm⁻² (`agent.smoothness_kappa`: `auto`, the default, learns it; a fixed 0.001 ≈ 1/R² for a
 //!   30 dB span reproduces the paper's relative prior strength).
 //! * **World fields** are unused by an agent; they are filled with neutral values.
 
-use swarmrank_agent::estimate::{GbpParams, Schedule};
 use swarmrank_agent::machine::AgentParams;
-use swarmrank_agent::machine::params::DEFAULT_ANTI_ENTROPY_CAP;
+use swarmrank_agent::machine::params::TeamSettings;
 use swarmrank_agent::map::PatrolGraph;
 use swarmrank_agent::patrol::{PatrolKind, PatrolParams};
 use swarmrank_protocol::launch_spec::{ClockMode, LaunchSpec, WorldSpec};
@@ -65,35 +64,21 @@ pub fn launch_spec(config: &BridgeConfig, graph: &PatrolGraph) -> Result<LaunchS
     let s = &config.swarm;
     let id = run_id(s);
     let sigma = a.measurement_sigma_db;
-    let params = |robot: usize| AgentParams {
-        id: robot as u16,
+    let est = a.estimator_settings();
+    let team = TeamSettings {
         team_size: s.size,
         run_id: id,
         seed: s.seed,
         patrol,
         patrol_params: PatrolParams::default(),
         measurement_precision: 1.0 / (sigma * sigma),
-        gbp: GbpParams {
-            kappa: a.kappa.initial(),
-            damping: a.damping,
-            ..GbpParams::default()
-        },
-        fit: swarmrank_agent::estimate::fit_settings(
-            a.kappa,
-            a.robust,
-            a.robust_threshold,
-            a.attribution,
-        ),
-        schedule: Schedule::PerMeasurement(a.gbp_iterations),
-        relay: a.relay,
-        relay_cap: 64,
         // Rovers' links are never ideal (a peer not connected yet, a cut, a lease lost):
         // digests let peers resend what a rover missed. Every 2 steps (a bridge's agent
         // steps once per arrival), at most the simulation's resend cap per announcement.
         anti_entropy_every: 2,
-        anti_entropy_cap: DEFAULT_ANTI_ENTROPY_CAP,
-        fusion: a.fusion,
+        schedule: est.schedule(),
     };
+    let params = |robot: usize| AgentParams::for_team(robot as u16, &team, &est);
     Ok(LaunchSpec {
         run_id: id,
         map: map_reference(&config.patrol.map),
@@ -157,7 +142,7 @@ mod tests {
         c.serial.port = "/dev/null".into();
         c.swarm.size = 3;
         c.agent.fusion = FusionMode::Gbp;
-        c.agent.kappa = swarmrank_agent::estimate::KappaSetting::Fixed(0.001);
+        c.agent.smoothness_kappa = swarmrank_agent::estimate::KappaSetting::Fixed(0.001);
         c.agent.attribution = swarmrank_agent::estimate::Attribution::Naive;
         let g = embedded::load("lobby").unwrap().graph;
         let spec = launch_spec(&c, &g).unwrap();

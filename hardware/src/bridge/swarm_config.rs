@@ -14,23 +14,30 @@
 //! state_dir = "swarmrank-state"
 //! tick_hz = 10.0           # the realtime clock the bridge ticks the agent with
 //! measurement_sigma_db = 2.0
-//! kappa = "auto"         # or a number in m·dBm⁻² (the rover trial used 0.001)
+//! smoothness_kappa = "auto"  # or a number in m·dBm⁻² (the rover trial used 0.001);
+//!                          # `kappa` is the old spelling (still read, with a warning)
 //! robust = "none"         # or "huber" / "dcs" (robust_threshold = 1.345)
 //! attribution = "pose-aware"  # or "naive": whether the pose covariance widens a reading
-//! fusion = "replica"       # or "gbp": GBP messages between rovers (needs a fixed kappa,
-//!                          # robust = "none" and attribution = "naive"); same on every rover
+//! fusion = "replica"       # or "gbp": GBP messages between rovers (needs a fixed
+//!                          # smoothness_kappa, robust = "none" and attribution = "naive");
+//!                          # same on every rover
 //! peers = ""               # zenoh peers file for the gbp link (rovers on separate hosts)
 //!
 //! [trial]
 //! dir = "trials"           # trial folders go to <dir>/<swarm.name>-r<robot>-<UTC time>/
 //! ```
 //!
-//! Every value has a default; [`validate_run_sections`] names the first bad key.
+//! Every value has a default; [`validate_run_sections`] names the first bad key. The
+//! estimator keys are those of a run config's `[estimators]`, read into and checked by the
+//! agent crate's [`EstimatorSettings`] (their one home).
 
 use serde::{Deserialize, Serialize};
 
 use super::config::ConfigError;
-use swarmrank_agent::estimate::{Attribution, FusionMode, KappaSetting, RobustName};
+use swarmrank_agent::estimate::settings::{DEFAULT_DAMPING, DEFAULT_GBP_ITERATIONS, FieldNames};
+use swarmrank_agent::estimate::{
+    Attribution, EstimatorSettings, FusionMode, GbpIterations, KappaSetting, RobustName,
+};
 
 /// `[swarm]`: what must be identical on every rover of one trial.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -76,7 +83,11 @@ pub struct AgentSection {
     /// GBP smoothness κ in m·dBm⁻², or `auto` (the default: the agent learns κ and σ from
     /// its data; see `swarmrank replay`'s notes: a fixed ≈ 1/R² for a span of R dB
     /// reproduces the paper's relative prior strength).
-    pub kappa: KappaSetting,
+    pub smoothness_kappa: KappaSetting,
+    /// The old spelling of `smoothness_kappa`, still read ([`AgentSection::take_deprecated`]
+    /// moves it over with a warning); never written.
+    #[serde(skip_serializing)]
+    pub kappa: Option<KappaSetting>,
     /// Robust kernel on measurement rows: none, huber or dcs.
     pub robust: RobustName,
     pub robust_threshold: f64,
@@ -84,8 +95,8 @@ pub struct AgentSection {
     /// each reading's variance by the field's gradient; `naive`: readings are the node's.
     pub attribution: Attribution,
     pub damping: f64,
-    /// GBP iterations after each new measurement.
-    pub gbp_iterations: u32,
+    /// GBP iterations after each new measurement (or `until-converged`).
+    pub gbp_iterations: GbpIterations,
     /// Forward peers' entries (spreads data when not every rover hears every other).
     pub relay: bool,
     /// First restart delay after the agent died, s (doubles up to `restart_max_s`).
@@ -108,18 +119,58 @@ impl Default for AgentSection {
             state_dir: "swarmrank-state".into(),
             tick_hz: 10.0,
             measurement_sigma_db: 2.0,
-            kappa: KappaSetting::default(),
+            smoothness_kappa: KappaSetting::default(),
+            kappa: None,
             robust: RobustName::None,
             robust_threshold: swarmrank_agent::estimate::robust::DEFAULT_THRESHOLD,
             attribution: Attribution::default(),
-            damping: 0.25,
-            gbp_iterations: 3,
+            damping: DEFAULT_DAMPING,
+            gbp_iterations: GbpIterations::Fixed(DEFAULT_GBP_ITERATIONS),
             relay: true,
             restart_initial_s: 0.5,
             restart_max_s: 30.0,
             fusion: FusionMode::Replica,
             peers: String::new(),
         }
+    }
+}
+
+impl AgentSection {
+    /// The estimator settings these keys give (the rest at their defaults).
+    pub fn estimator_settings(&self) -> EstimatorSettings {
+        EstimatorSettings {
+            smoothness_kappa: self.kappa.unwrap_or(self.smoothness_kappa),
+            robust: self.robust,
+            robust_threshold: self.robust_threshold,
+            attribution: self.attribution,
+            damping: self.damping,
+            gbp_iterations: self.gbp_iterations,
+            relay: self.relay,
+            fusion: self.fusion,
+            ..EstimatorSettings::default()
+        }
+    }
+
+    /// Moves the old spelling `kappa` into `smoothness_kappa`, returning the deprecation
+    /// line to show; both given is refused (which one was meant?).
+    pub fn take_deprecated(&mut self) -> Result<Option<String>, ConfigError> {
+        let Some(k) = self.kappa.take() else {
+            return Ok(None);
+        };
+        if self.smoothness_kappa != KappaSetting::default() {
+            return Err(invalid(
+                "agent.kappa",
+                k.label(),
+                "is the old spelling of agent.smoothness_kappa, which is given too: keep only \
+                 smoothness_kappa",
+            ));
+        }
+        self.smoothness_kappa = k;
+        Ok(Some(
+            "`agent.kappa` is deprecated: write `smoothness_kappa` (the key of a run config's \
+             [estimators] and of --smoothness-kappa)"
+                .to_owned(),
+        ))
     }
 }
 
@@ -161,14 +212,6 @@ fn positive(field: &'static str, v: f64) -> Result<(), ConfigError> {
     }
 }
 
-/// A prefix iceoryx2 accepts as a file-name prefix and that cannot escape `/dev/shm`.
-fn prefix_ok(p: &str) -> bool {
-    !p.is_empty()
-        && p.len() <= 64
-        && p.chars()
-            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
-}
-
 /// Checks `[swarm]`, `[agent]` and `[trial]` against this rover's `patrol.robot`.
 pub fn validate_run_sections(
     swarm: &SwarmSection,
@@ -193,7 +236,9 @@ pub fn validate_run_sections(
             "must be below swarm.size (robot ids are 0..size)",
         ));
     }
-    if !swarm.prefix.is_empty() && !prefix_ok(&swarm.prefix) {
+    if !swarm.prefix.is_empty()
+        && swarmrank_protocol::transport::prefix_problem(&swarm.prefix).is_some()
+    {
         return Err(invalid(
             "swarm.prefix",
             format!("{:?}", swarm.prefix),
@@ -205,17 +250,10 @@ pub fn validate_run_sections(
         return Err(invalid("agent.tick_hz", agent.tick_hz, "must be <= 200"));
     }
     positive("agent.measurement_sigma_db", agent.measurement_sigma_db)?;
-    if let KappaSetting::Fixed(k) = agent.kappa {
-        positive("agent.kappa", k)?;
-    }
-    positive("agent.robust_threshold", agent.robust_threshold)?;
-    check_fusion(agent)?;
-    if !(agent.damping.is_finite() && (0.0..1.0).contains(&agent.damping)) {
-        return Err(invalid("agent.damping", agent.damping, "must be in [0, 1)"));
-    }
-    if agent.gbp_iterations == 0 {
-        return Err(invalid("agent.gbp_iterations", 0, "must be >= 1"));
-    }
+    // A rover's readings always come with a pose covariance.
+    agent
+        .estimator_settings()
+        .validate(FieldNames::Table("agent"), true, false)?;
     positive("agent.restart_initial_s", agent.restart_initial_s)?;
     positive("agent.restart_max_s", agent.restart_max_s)?;
     if agent.restart_max_s < agent.restart_initial_s {
@@ -263,44 +301,8 @@ pub fn iox_prefix(swarm: &SwarmSection, robot: u32) -> String {
 
 /// The run id of a swarm: FNV-1a (64 bit) of its name and seed, identical on every rover.
 pub fn run_id(swarm: &SwarmSection) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in swarm
-        .name
-        .as_bytes()
-        .iter()
-        .chain(&[0u8])
-        .chain(&swarm.seed.to_le_bytes())
-    {
-        h ^= u64::from(*b);
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    h
-}
-
-/// Mode `gbp` solves exactly the measurements as given, with one fixed model on every rover:
-/// a learned κ, a robust kernel or pose-aware widening would re-weigh factors from data no
-/// single rover holds (the agent refuses the first two; the third it would silently drop).
-fn check_fusion(agent: &AgentSection) -> Result<(), ConfigError> {
-    if agent.fusion != FusionMode::Gbp {
-        return Ok(());
-    }
-    let why = |what: &str| {
-        invalid(
-            "agent.fusion",
-            "\"gbp\"",
-            &format!("needs {what} (GBP messages solve one fixed model of the readings as given)"),
-        )
-    };
-    if !matches!(agent.kappa, KappaSetting::Fixed(_)) {
-        return Err(why("a fixed agent.kappa, not \"auto\""));
-    }
-    if agent.robust != RobustName::None {
-        return Err(why("agent.robust = \"none\""));
-    }
-    if agent.attribution != Attribution::Naive {
-        return Err(why("agent.attribution = \"naive\""));
-    }
-    Ok(())
+    let bytes = swarm.name.as_bytes().iter().copied();
+    swarmrank_agent::run_id::fnv1a64(bytes.chain([0u8]).chain(swarm.seed.to_le_bytes()))
 }
 
 #[cfg(test)]
@@ -316,7 +318,8 @@ mod tests {
         );
         validate_run_sections(&s, &a, &t, 0).unwrap();
         let field = |e: ConfigError| match e {
-            ConfigError::Invalid { field, .. } => field,
+            ConfigError::Invalid { field, .. } => field.to_owned(),
+            ConfigError::Setting(s) => s.field,
             other => panic!("{other}"),
         };
         let e = validate_run_sections(&s, &a, &t, 1).unwrap_err();
@@ -337,13 +340,23 @@ mod tests {
             field(validate_run_sections(&s, &bad_hz, &t, 0).unwrap_err()),
             "agent.tick_hz"
         );
-        let bad_kappa = AgentSection {
-            kappa: KappaSetting::Fixed(f64::NAN),
+        for k in [f64::NAN, 1e50] {
+            let bad_kappa = AgentSection {
+                smoothness_kappa: KappaSetting::Fixed(k),
+                ..a.clone()
+            };
+            assert_eq!(
+                field(validate_run_sections(&s, &bad_kappa, &t, 0).unwrap_err()),
+                "agent.smoothness_kappa"
+            );
+        }
+        let zero = AgentSection {
+            gbp_iterations: GbpIterations::Fixed(0),
             ..a.clone()
         };
         assert_eq!(
-            field(validate_run_sections(&s, &bad_kappa, &t, 0).unwrap_err()),
-            "agent.kappa"
+            field(validate_run_sections(&s, &zero, &t, 0).unwrap_err()),
+            "agent.gbp_iterations"
         );
     }
 
@@ -352,14 +365,14 @@ mod tests {
         let (s, t) = (SwarmSection::default(), TrialSection::default());
         let gbp = AgentSection {
             fusion: FusionMode::Gbp,
-            kappa: KappaSetting::Fixed(0.001),
+            smoothness_kappa: KappaSetting::Fixed(0.001),
             attribution: Attribution::Naive,
             ..AgentSection::default()
         };
         validate_run_sections(&s, &gbp, &t, 0).unwrap();
         let refused = [
             AgentSection {
-                kappa: KappaSetting::default(),
+                smoothness_kappa: KappaSetting::default(),
                 ..gbp.clone()
             },
             AgentSection {
@@ -373,17 +386,26 @@ mod tests {
         ];
         for (a, needle) in refused.iter().zip(["auto", "robust", "naive"]) {
             match validate_run_sections(&s, a, &t, 0).unwrap_err() {
-                ConfigError::Invalid { field, reason, .. } => {
-                    assert_eq!(field, "agent.fusion");
-                    assert!(reason.contains(needle), "{reason}");
+                ConfigError::Setting(e) => {
+                    assert_eq!(e.field, "agent.fusion");
+                    assert!(e.reason.contains(needle), "{e}");
                 }
                 other => panic!("{other}"),
             }
         }
-        // The TOML spelling.
+        // The TOML spelling, and the old one (moved over with a deprecation line).
         let a: AgentSection =
-            toml::from_str("fusion = \"gbp\"\nkappa = 0.001\nattribution = \"naive\"\n").unwrap();
+            toml::from_str("fusion = \"gbp\"\nsmoothness_kappa = 0.001\nattribution = \"naive\"\n")
+                .unwrap();
         assert_eq!(a, gbp);
+        let mut old: AgentSection =
+            toml::from_str("fusion = \"gbp\"\nkappa = 0.001\nattribution = \"naive\"\n").unwrap();
+        let warning = old.take_deprecated().unwrap().unwrap();
+        assert!(warning.contains("smoothness_kappa"), "{warning}");
+        assert_eq!(old, gbp);
+        let mut both: AgentSection =
+            toml::from_str("kappa = 0.001\nsmoothness_kappa = 0.002\n").unwrap();
+        assert!(both.take_deprecated().is_err());
         let a: AgentSection = toml::from_str("").unwrap();
         assert_eq!(a.fusion, FusionMode::Replica);
     }

@@ -1,11 +1,12 @@
 //! A CSV file read into memory with its header, and typed field access whose errors name the
-//! file, the line and the column.
+//! file, the line and the column: the one CSV reader of recorded data (a trial's files here,
+//! `swarmrank estimate`'s measurement CSV in the coordinator).
 
 use csv::StringRecord;
 
 use super::error::TrialError;
 
-pub(super) struct CsvTable {
+pub struct CsvTable {
     pub file: String,
     headers: Vec<String>,
     pub rows: Vec<(u64, StringRecord)>,
@@ -53,6 +54,11 @@ impl CsvTable {
         })
     }
 
+    /// The header's column names (a leading byte-order mark removed).
+    pub fn headers(&self) -> &[String] {
+        &self.headers
+    }
+
     pub fn col(&self, name: &str) -> Option<usize> {
         self.headers.iter().position(|h| h == name)
     }
@@ -79,7 +85,7 @@ impl CsvTable {
     }
 }
 
-pub(super) struct Row<'a> {
+pub struct Row<'a> {
     file: &'a str,
     pub line: u64,
     rec: &'a StringRecord,
@@ -116,8 +122,10 @@ impl Row<'_> {
             return Err(self.error(
                 name,
                 format!(
-                    "{v:e} is not a plausible reading (magnitude above {:e})",
-                    swarmrank_agent::estimate::MAX_READING_MAGNITUDE
+                    "expected a finite number of magnitude at most {:e}, got `{}` (not a \
+                     plausible reading)",
+                    swarmrank_agent::estimate::MAX_READING_MAGNITUDE,
+                    self.raw(c)
                 ),
             ));
         }

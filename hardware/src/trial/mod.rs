@@ -65,7 +65,7 @@
 //! merges them, shifting each rover's times by its `start_unix_ms` so they share one clock
 //! (keep the rovers' clocks synchronised, e.g. chrony against one of them).
 
-mod csvread;
+pub mod csvread;
 mod error;
 mod estimates;
 mod meta;

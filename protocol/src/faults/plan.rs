@@ -358,6 +358,12 @@ fn check_groups(i: usize, p: &PartitionSpec, agents: usize) -> Result<(), String
     Ok(())
 }
 
+/// The largest `stuck` value, `bias` and `noise_factor` of a sensor fault. The signal is a
+/// severity in [0, 1] (or an RSSI near −60 dBm); a fault beyond 10⁶ of it would push the
+/// readings towards [`swarmrank_agent::estimate::MAX_READING_MAGNITUDE`] (10⁹), past which
+/// every robot refuses them: the run would lose them silently instead of showing a fault.
+pub const MAX_SENSOR_FAULT_MAGNITUDE: f64 = 1e6;
+
 fn sensor_fault(i: usize, s: &SensorSpec) -> Result<SensorFault, String> {
     let given: Vec<(&str, f64)> = [
         ("stuck", s.stuck),
@@ -385,6 +391,12 @@ fn sensor_fault(i: usize, s: &SensorSpec) -> Result<SensorFault, String> {
     };
     if !v.is_finite() {
         return Err(format!("faults[{i}]: `{key}` must be finite, got {v}"));
+    }
+    if key != "outliers" && v.abs() > MAX_SENSOR_FAULT_MAGNITUDE {
+        return Err(format!(
+            "faults[{i}]: `{key}` = {v:e} is beyond ±{MAX_SENSOR_FAULT_MAGNITUDE:e} (its \
+             readings would be refused as implausible by every robot, and lost)"
+        ));
     }
     if s.outlier_sigmas.is_some() && key != "outliers" {
         return Err(format!(

@@ -31,6 +31,18 @@ pub mod zenoh;
 
 use std::time::Duration;
 
+/// The rule for a shared-memory prefix (`--iox-prefix`, a rover's `swarm.prefix`): what
+/// iceoryx2 accepts as a file-name prefix and what cannot escape `/dev/shm`. `None` if
+/// `prefix` keeps it, else what is wrong, for the caller to name its field with.
+pub fn prefix_problem(prefix: &str) -> Option<&'static str> {
+    let ok = !prefix.is_empty()
+        && prefix.len() <= 64
+        && prefix
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+    (!ok).then_some("letters, digits, `_` and `-` only, 1 to 64 of them")
+}
+
 /// One link of a transport, numbered in the order the transport was built with.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct LinkId(pub usize);

@@ -209,25 +209,11 @@ impl SignalField for BetaField {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use swarmrank_agent::map::{MapFrame, Node};
+    use swarmrank_agent::map::fixtures;
     use swarmrank_agent::rng::{Stream, rng_for};
 
     fn line(n: usize) -> PatrolGraph {
-        let frame = MapFrame {
-            image_width_px: 1,
-            image_height_px: 1,
-            resolution: 1.0,
-            offset_x: 0.0,
-            offset_y: 0.0,
-        };
-        let nodes = (0..n)
-            .map(|i| Node {
-                id: i,
-                x: i as f64,
-                y: 0.0,
-            })
-            .collect();
-        PatrolGraph::new("line", frame, nodes, Vec::new())
+        fixtures::graph("line", &fixtures::on_a_line(n), &[])
     }
 
     #[test]

@@ -14,6 +14,15 @@ fn metres(v: f64) -> String {
     }
 }
 
+/// A cell count for a message: whole, or scientific notation when it is huge or infinite.
+fn count(v: f64) -> String {
+    if v.is_finite() && v < 1e12 {
+        format!("{v:.0}")
+    } else {
+        format!("{v:.3e}")
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum GridError {
     #[error("cell size must be a positive finite number of metres, got {}", metres(*.0))]
@@ -22,6 +31,32 @@ pub enum GridError {
     InvalidMeta(String),
     #[error("grid of {width} x {height} cells is empty or too large")]
     BadDimensions { width: u64, height: u64 },
+    /// A cell size so small that the map would need more cells than a grid may hold.
+    #[error(
+        "a {} m cell would make a grid of {} x {} cells, more than the {max} a grid may hold: \
+         give a larger `cell_size`",
+        metres(*cell_m),
+        count(*width),
+        count(*height)
+    )]
+    TooManyCells {
+        cell_m: f64,
+        width: f64,
+        height: f64,
+        max: u64,
+    },
+    /// A cell larger than the whole map: every node would share it.
+    #[error(
+        "a {} m cell is larger than the whole map ({} x {} m)",
+        metres(*cell_m),
+        metres(*width_m),
+        metres(*height_m)
+    )]
+    CellLargerThanMap {
+        cell_m: f64,
+        width_m: f64,
+        height_m: f64,
+    },
     #[error("row {line} of the ASCII grid: {reason}")]
     BadAscii { line: usize, reason: String },
     #[error("the patrol graph has no nodes")]

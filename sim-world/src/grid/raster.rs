@@ -187,12 +187,23 @@ impl Grid {
             )));
         }
         let ratio = cell_m / meta.resolution;
+        if ratio >= w.max(h) as f64 {
+            // One cell would hold the whole image (and counting its pixel positions below
+            // would take `ratio` steps: 10⁹ m cells took minutes).
+            return Err(GridError::CellLargerThanMap {
+                cell_m,
+                width_m: w as f64 * meta.resolution,
+                height_m: h as f64 * meta.resolution,
+            });
+        }
         let cells_along = |px: usize| ((px as f64) / ratio - 1e-9).ceil().max(1.0);
         let (gw, gh) = (cells_along(w), cells_along(h));
-        if gw * gh > MAX_CELLS as f64 {
-            return Err(GridError::BadDimensions {
-                width: gw as u64,
-                height: gh as u64,
+        if !(gw * gh <= MAX_CELLS as f64) {
+            return Err(GridError::TooManyCells {
+                cell_m,
+                width: gw,
+                height: gh,
+                max: MAX_CELLS,
             });
         }
         let (gw, gh) = (gw as usize, gh as usize);
@@ -261,10 +272,12 @@ impl Grid {
         }
         let span = |a: f64, b: f64| ((b - a + 2.0 * margin_m) / cell_m).floor() + 1.0;
         let (w, h) = (span(x0, x1), span(y0, y1));
-        if w * h > MAX_CELLS as f64 {
-            return Err(GridError::BadDimensions {
-                width: w as u64,
-                height: h as u64,
+        if !(w * h <= MAX_CELLS as f64) {
+            return Err(GridError::TooManyCells {
+                cell_m,
+                width: w,
+                height: h,
+                max: MAX_CELLS,
             });
         }
         Grid::from_fn(
@@ -499,6 +512,19 @@ mod tests {
         assert!(!g.is_free(Cell::new(1, 0)));
         let lax = Grid::rasterise(&img, &meta(0.5), 1.0, &CellRule::DEFAULT).unwrap();
         assert!(lax.is_free(Cell::new(1, 0)));
+    }
+
+    #[test]
+    fn a_cell_larger_than_the_map_or_too_small_is_refused_at_once_naming_cell_size() {
+        let img = image(&["...", "..."]);
+        // 1e9 m at 0.5 m/px once counted 2·10⁹ pixel positions before failing.
+        let e = Grid::rasterise(&img, &meta(0.5), 1e9, &CellRule::DEFAULT).unwrap_err();
+        assert!(matches!(e, GridError::CellLargerThanMap { .. }), "{e}");
+        let e = Grid::rasterise(&img, &meta(0.5), 1e-300, &CellRule::DEFAULT)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("`cell_size`"), "{e}");
+        assert!(!e.contains("18446744073709551615"), "{e}");
     }
 
     #[test]

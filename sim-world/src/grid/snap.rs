@@ -210,30 +210,10 @@ fn nearest_free(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use swarmrank_agent::map::{Edge, MapFrame, Node};
+    use swarmrank_agent::map::fixtures;
 
     fn graph(points: &[(f64, f64)]) -> PatrolGraph {
-        let frame = MapFrame {
-            image_width_px: 1,
-            image_height_px: 1,
-            resolution: 1.0,
-            offset_x: 0.0,
-            offset_y: 0.0,
-        };
-        let nodes = points
-            .iter()
-            .enumerate()
-            .map(|(id, &(x, y))| Node { id, x, y })
-            .collect();
-        let edges = (1..points.len())
-            .map(|i| Edge {
-                a: i - 1,
-                b: i,
-                cost_px: 1.0,
-                length_m: 1.0,
-            })
-            .collect();
-        PatrolGraph::new("t", frame, nodes, edges)
+        fixtures::graph("t", points, &fixtures::chain_edges(points.len(), 1.0))
     }
 
     #[test]

@@ -109,16 +109,17 @@ impl GridWorld {
         let sizes = std::iter::once(config.cell_m).chain(config.fallback_cell_m.iter().copied());
         for cell_m in sizes {
             let grid = match image {
-                Some((img, meta)) => Grid::rasterise(img, meta, cell_m, &config.rule)?,
-                None => Grid::open_rectangle(graph, cell_m, config.open_margin_m)?,
+                Some((img, meta)) => Grid::rasterise(img, meta, cell_m, &config.rule),
+                None => Grid::open_rectangle(graph, cell_m, config.open_margin_m),
             };
             tried.push(cell_m);
-            match GridWorld::new(grid, graph, config.max_snap_m, config.movement) {
+            match grid.and_then(|g| GridWorld::new(g, graph, config.max_snap_m, config.movement)) {
                 Ok(world) => return Ok(world),
                 Err(
                     e @ (GridError::NodesShareCell { .. }
                     | GridError::NoFreeCellNear { .. }
-                    | GridError::Unreachable { .. }),
+                    | GridError::Unreachable { .. }
+                    | GridError::CellLargerThanMap { .. }),
                 ) => {
                     tracing::debug!(cell_m, error = %e, "grid cell size does not fit the map");
                     last = Some(e);

@@ -5,7 +5,7 @@ use std::collections::HashSet;
 
 use rand::{RngExt, SeedableRng, seq::SliceRandom};
 use swarmrank_agent::map::{
-    Edge, MapBundle, MapFrame, MapMeta, Node, NodeId, OccupancyImage, PatrolGraph, embedded,
+    Edge, MapBundle, MapMeta, NodeId, OccupancyImage, PatrolGraph, embedded, fixtures,
 };
 use swarmrank_agent::rng::{SimRng, Stream, rng_for};
 use swarmrank_sim_world::grid::{Cell, Dir, Grid, GridConfig, GridWorld, MoveConfig};
@@ -37,31 +37,8 @@ pub fn build_default(b: &MapBundle) -> GridWorld {
 
 /// A graph on the given points (metres), edges chaining them in order.
 pub fn graph_at(points: &[(f64, f64)]) -> PatrolGraph {
-    let frame = MapFrame {
-        image_width_px: 1,
-        image_height_px: 1,
-        resolution: 1.0,
-        offset_x: 0.0,
-        offset_y: 0.0,
-    };
-    let nodes = points
-        .iter()
-        .enumerate()
-        .map(|(id, &(x, y))| Node { id, x, y })
-        .collect();
-    let edges = (1..points.len())
-        .map(|i| {
-            let (a, b) = (points[i - 1], points[i]);
-            let len = (a.0 - b.0).hypot(a.1 - b.1);
-            Edge {
-                a: i - 1,
-                b: i,
-                cost_px: len,
-                length_m: len,
-            }
-        })
-        .collect();
-    PatrolGraph::new("hand-made", frame, nodes, edges)
+    let pairs: Vec<(usize, usize)> = (1..points.len()).map(|i| (i - 1, i)).collect();
+    fixtures::geometric("hand-made", points, &pairs)
 }
 
 /// A world on an ASCII drawing with 1 m cells; nodes at the centres of `cells`.

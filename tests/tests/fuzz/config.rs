@@ -1,6 +1,7 @@
 //! Generators and checks for the TOML configs: `RunConfig` (+ `validate`) and `Experiment`.
 
 use proptest::prelude::*;
+use swarmrank_agent::estimate::MAX_KAPPA;
 use swarmrank_coordinator::config::{GbpIterations, KappaSetting, MeasurementPrecision, RunConfig};
 use swarmrank_coordinator::sweep::Experiment;
 use swarmrank_coordinator::sweep::experiment::MAX_CONDITIONS;
@@ -159,6 +160,13 @@ const TOML_LINES: &[&str] = &[
     "[estimators]",
     "damping = 1.0",
     "smoothness_kappa = -1",
+    "smoothness_kappa = 1e50",
+    "smoothness_kappa = 1e100",
+    "smoothness_kappa = \"lots\"",
+    "smoothness_kappa = \"variogram\"",
+    "gbp_iterations = 0",
+    "cell_size = 1e-300",
+    "cell_size = 1e9",
     "gbp_iterations = \"until-converged\"",
     "gbp_iterations = \"sometimes\"",
     "gbp_iterations = -3",
@@ -191,6 +199,8 @@ const TOML_LINES: &[&str] = &[
     "runs = 18446744073709551615",
     "seed_base = 18446744073709551615",
     "patrol = [\"cgg\", \"sebs\", \"rand\"]",
+    "patrol = []",
+    "smoothness_kappa = [1e50]",
     "sigma = [0.1, 0.2]",
     "misorder = [0.0, 0.6]",
     "agents = [0, 4, 70000]",
@@ -299,7 +309,7 @@ pub fn check_valid_run(c: &RunConfig) -> Result<(), String> {
     };
     let precision_ok = match e.measurement_precision {
         MeasurementPrecision::Constant(p) => p.is_finite() && p > 0.0,
-        MeasurementPrecision::Named(_) => true,
+        MeasurementPrecision::InverseVariance => true,
     };
     let ok = (1..=usize::from(u16::MAX)).contains(&c.agents)
         && c.steps >= 1
@@ -308,8 +318,9 @@ pub fn check_valid_run(c: &RunConfig) -> Result<(), String> {
         && c.field.alpha > 0.0
         && c.field.beta > 0.0
         && match e.smoothness_kappa {
-            KappaSetting::Fixed(k) => k.is_finite() && k > 0.0,
-            KappaSetting::Named(_) => true,
+            KappaSetting::Fixed(k) => k.is_finite() && k > 0.0 && k <= MAX_KAPPA,
+            KappaSetting::Auto => true,
+            KappaSetting::Variogram => false,
         }
         && e.robust_threshold.is_finite()
         && e.robust_threshold > 0.0
@@ -321,8 +332,8 @@ pub fn check_valid_run(c: &RunConfig) -> Result<(), String> {
         && e.gbp_tolerance >= 0.0
         && e.gbp_max_iterations >= 1
         && match e.gbp_iterations {
-            GbpIterations::Fixed(n) => n <= e.gbp_max_iterations,
-            GbpIterations::Named(_) => true,
+            GbpIterations::Fixed(n) => n >= 1 && n <= e.gbp_max_iterations,
+            GbpIterations::UntilConverged => true,
         }
         && c.field
             .centre
@@ -389,6 +400,20 @@ pub fn check_experiment(e: &Experiment) -> Result<(), String> {
         check_valid_run(&c.config)?;
     }
     Ok(())
+}
+
+/// Whether the text writes an axis with no value (`patrol = []`), which must be refused
+/// (the typed form cannot tell it from an axis left out).
+pub fn has_empty_axis(text: &str) -> bool {
+    let Ok(t) = text.parse::<toml::Table>() else {
+        return false;
+    };
+    match t.get("axes") {
+        Some(toml::Value::Table(axes)) => axes
+            .values()
+            .any(|v| matches!(v, toml::Value::Array(a) if a.is_empty())),
+        _ => false,
+    }
 }
 
 /// A refused config says why, naming something.

@@ -1,6 +1,6 @@
 //! One robot's share of the factor graph: the variables it owns, the edge factors it holds,
 //! and the messages on every factor–variable edge that touches either, with GBP's update
-//! rules on them (the same formulas as [`crate::estimate::gbp`], gbp.md §4–§5).
+//! rules on them (the same formulas as [`crate::estimate::gbp`]: [`crate::estimate::gbp_message`]).
 //!
 //! An edge touching an owned node is kept here whatever holds its factor. Its four messages
 //! (factor → a, factor → b, a → factor, b → factor) are each either *computed here* (the
@@ -13,6 +13,7 @@
 //! asynchronous schedule with stale messages converges, gbp.md §7).
 
 use super::Stamp;
+use crate::estimate::gbp_message::{cavity, damped, through_edge};
 use crate::estimate::model::{GbpParams, ModelError};
 use crate::map::{NodeId, PatrolGraph};
 
@@ -64,18 +65,6 @@ pub(super) struct LocalGraph {
     /// Local edge index of every graph edge (`u32::MAX`: touches no owned node).
     pub edge_of: Vec<u32>,
     damping: f64,
-}
-
-/// The factor → variable message of an edge of precision `w` given the other end's variable
-/// → factor message (gbp.md §4: a 2×2 Schur complement); zero precision in, zero out.
-#[inline]
-fn through_factor(w: f64, from: [f64; 2]) -> [f64; 2] {
-    if from[1] > 0.0 {
-        let k = w / (w + from[1]);
-        [k * from[0], k * from[1]]
-    } else {
-        [0.0, 0.0]
-    }
 }
 
 #[inline]
@@ -194,26 +183,17 @@ impl LocalGraph {
                 }
                 let v = self.var_of[e.ends[end] as usize] as usize;
                 let bel = self.vars[v].belief;
-                let back = e.to_end[end];
-                let lam = bel[1] - back[1];
-                let fresh = if lam > 0.0 {
-                    [bel[0] - back[0], lam]
-                } else {
-                    [0.0, 0.0]
-                };
+                let fresh = cavity(bel, e.to_end[end]);
                 residual = residual.max(change(fresh, e.from_end[end]));
                 e.from_end[end] = fresh;
             }
         }
         for e in self.edges.iter_mut().filter(|e| e.factor_here) {
             for end in 0..2 {
-                let fresh = through_factor(e.w, e.from_end[1 - end]);
+                let fresh = through_edge(e.w, e.from_end[1 - end]);
                 let old = e.to_end[end];
                 residual = residual.max(change(fresh, old));
-                e.to_end[end] = [
-                    (1.0 - alpha) * fresh[0] + alpha * old[0],
-                    (1.0 - alpha) * fresh[1] + alpha * old[1],
-                ];
+                e.to_end[end] = damped(fresh, old, alpha);
             }
         }
         self.recompute_beliefs();

@@ -82,7 +82,7 @@ pub struct Stamp {
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum DistributedError {
-    #[error("fusion = \"gbp\" does not support {0}")]
+    #[error("fusion = \"gbp\" needs {0}")]
     UnsupportedFit(&'static str),
     #[error("robot id {id} is outside a team of {team} (at most 65536)")]
     BadId { id: u16, team: usize },

@@ -8,7 +8,7 @@ use super::ownership::Ownership;
 use super::{DistributedError, Stamp};
 use crate::estimate::gbp::{ConvergenceReport, Schedule, StopReason};
 use crate::estimate::model::{GbpParams, check_unary};
-use crate::estimate::model_fit::{Calibration, FitSettings};
+use crate::estimate::model_fit::FitSettings;
 use crate::estimate::value::Estimate;
 use crate::map::{NodeId, PatrolGraph};
 use crate::wire::GbpItem;
@@ -82,15 +82,9 @@ impl DistributedGbp {
         params: GbpParams,
         fit: FitSettings,
     ) -> Result<DistributedGbp, DistributedError> {
-        if fit.calibration == Calibration::Auto {
-            return Err(DistributedError::UnsupportedFit(
-                "a learned κ and noise scale (smoothness_kappa = auto); give a fixed κ",
-            ));
-        }
-        if !fit.robust.is_none() {
-            return Err(DistributedError::UnsupportedFit(
-                "robust kernels (robust = huber | dcs); use robust = none",
-            ));
+        // The agent has no pose error of its own to judge; its configuration checked that.
+        if let Some(u) = crate::estimate::settings::gbp_unsupported(&fit, false) {
+            return Err(DistributedError::UnsupportedFit(u.describe()));
         }
         if usize::from(me) >= team || team > usize::from(u16::MAX) + 1 {
             return Err(DistributedError::BadId { id: me, team });

@@ -103,17 +103,16 @@ enum Command {
     Shape(shape::ShapeArgs),
 }
 
-fn read_input(file: &str) -> Result<Vec<u8>> {
-    let mut bytes = Vec::new();
-    if file == "-" {
-        io::stdin()
-            .lock()
-            .read_to_end(&mut bytes)
-            .context("reading standard input")?;
+/// Bytes `--ap auto` judges the mode on: a capture's first MiB (tens of thousands of
+/// frames), so the rest can be decoded as it arrives, in bounded memory.
+const GUESS_BYTES: u64 = 1 << 20;
+
+fn open_input(file: &str) -> Result<Box<dyn Read>> {
+    Ok(if file == "-" {
+        Box::new(io::stdin().lock())
     } else {
-        bytes = std::fs::read(file).with_context(|| format!("reading capture {file}"))?;
-    }
-    Ok(bytes)
+        Box::new(std::fs::File::open(file).with_context(|| format!("reading capture {file}"))?)
+    })
 }
 
 /// Writes a line; a closed pipe (`| head`) ends the program quietly.
@@ -125,13 +124,23 @@ fn emit(out: &mut impl Write, v: &serde_json::Value) -> Result<bool> {
     }
 }
 
+/// Decodes as the bytes arrive (an endless stream — a live port, `/dev/urandom` — is
+/// decoded, not first read whole into memory); stops reading once the output is closed.
 fn decode(file: &str, ap: ApArg, summary_only: bool) -> Result<()> {
-    let bytes = read_input(file)?;
+    let mut input = open_input(file)?;
+    let mut head = Vec::new();
+    if matches!(ap, ApArg::Auto) {
+        input
+            .by_ref()
+            .take(GUESS_BYTES)
+            .read_to_end(&mut head)
+            .with_context(|| format!("reading capture {file}"))?;
+    }
     let mode = match ap {
         ApArg::One => ApiMode::Ap1,
         ApArg::Two => ApiMode::Ap2,
         ApArg::Auto => {
-            let m = guess_mode(&bytes).unwrap_or(ApiMode::Ap2);
+            let m = guess_mode(&head).unwrap_or(ApiMode::Ap2);
             eprintln!("decode: --ap auto chose {m}");
             m
         }
@@ -140,7 +149,24 @@ fn decode(file: &str, ap: ApArg, summary_only: bool) -> Result<()> {
     let mut out = BufWriter::new(stdout.lock());
     let mut decoder = Decoder::with_mode(mode);
     let mut open = true;
-    for chunk in bytes.chunks(4096) {
+    let mut buf = vec![0u8; 4096];
+    let mut pending = head.as_slice();
+    while open {
+        let chunk = if pending.is_empty() {
+            let n = match input.read(&mut buf) {
+                Ok(n) => n,
+                Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
+                Err(e) => return Err(e).with_context(|| format!("reading capture {file}")),
+            };
+            if n == 0 {
+                break;
+            }
+            &buf[..n]
+        } else {
+            let (c, rest) = pending.split_at(pending.len().min(4096));
+            pending = rest;
+            c
+        };
         decoder.push(chunk);
         while let Some(ev) = decoder.next_event() {
             if open && !summary_only {
