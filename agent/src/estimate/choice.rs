@@ -27,7 +27,7 @@ pub enum KappaSetting {
 }
 
 /// κ an `auto` agent starts from before its first refit: the paper's, a weak prior
-/// (`docs/model.md`) under which visited nodes show their own data.
+/// (docs/model.md §8) under which visited nodes show their own data.
 pub const AUTO_KAPPA_START: f64 = 1.0;
 
 impl KappaSetting {
@@ -149,7 +149,7 @@ impl<T> serde::de::Visitor<'_> for NumberOrWord<T> {
     }
 }
 
-/// `robust`: the kernel on measurement rows (`docs/model.md`, robust factors).
+/// `robust`: the kernel on measurement rows (docs/model.md §14).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum RobustName {

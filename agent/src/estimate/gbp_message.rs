@@ -1,4 +1,4 @@
-//! GBP's messages along one edge factor of the scalar model (`docs/model.md`, the message
+//! GBP's messages along one edge factor of the scalar model (docs/model.md §4–§5, the message
 //! updates), written once for the whole-graph solver ([`super::gbp`]) and a robot's patch in
 //! fusion mode `gbp` ([`super::distributed`]). Messages are `[η, Λ]` (information form).
 

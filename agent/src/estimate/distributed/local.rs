@@ -1,6 +1,7 @@
 //! One robot's share of the factor graph: the variables it owns, the edge factors it holds,
 //! and the messages on every factor–variable edge that touches either, with GBP's update
-//! rules on them (the same formulas as [`crate::estimate::gbp`]: [`crate::estimate::gbp_message`]).
+//! rules on them (the same formulas as [`crate::estimate::gbp`], docs/model.md §4–§5, written
+//! once in [`crate::estimate::gbp_message`]).
 //!
 //! An edge touching an owned node is kept here whatever holds its factor. Its four messages
 //! (factor → a, factor → b, a → factor, b → factor) are each either *computed here* (the
@@ -10,7 +11,7 @@
 //! as they stand, so between radio rounds a robot can iterate its own patch to its local fixed
 //! point. At the fixed point of every robot's patch the messages are those of centralised GBP
 //! on the whole graph, hence the exact means (Weiss and Freeman; walk-summable, so any
-//! asynchronous schedule with stale messages converges, gbp.md §7).
+//! asynchronous schedule with stale messages converges, docs/model.md §7).
 
 use super::Stamp;
 use crate::estimate::gbp_message::{cavity, damped, through_edge};
