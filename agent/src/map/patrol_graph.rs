@@ -209,8 +209,6 @@ impl PatrolGraph {
 
 #[cfg(test)]
 pub(crate) mod test_graphs {
-    use super::*;
-
     pub use crate::map::fixtures::chain;
 
     #[test]
