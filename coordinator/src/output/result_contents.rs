@@ -6,9 +6,9 @@
 //!   its own, `agent-N.journal.stale-K` (N, K decimal numbers).
 //!
 //! Files must be plain files and folders plain folders (a link is never ours). Anything else,
-//! at any depth, is foreign: [`check`] names it, and [`remove`] deletes only what the rule
-//! allows, entry by entry, so a foreign file that appears after the check is still kept (the
-//! folder holding it is then not removed).
+//! at any depth, is foreign: [`check`] names it, and [`remove`] deletes nothing of a folder
+//! that holds one, and otherwise only what the rule allows, entry by entry (never
+//! recursively), so a foreign file that appears after the check is still kept.
 
 use std::path::{Path, PathBuf};
 

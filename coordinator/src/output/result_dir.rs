@@ -368,7 +368,11 @@ mod tests {
             std::fs::read_to_string(kept.join("state/thesis.tex")).unwrap(),
             "mine, later"
         );
-        assert!(!kept.join("run.json").exists() && !kept.join("state/agent-1.journal").exists());
+        // The previous result is kept whole with it (nothing of it deleted).
+        assert_eq!(
+            std::fs::read_to_string(kept.join("run.json")).unwrap(),
+            "first"
+        );
         // The next run refuses to remove it too, naming it, until it is moved out.
         let err = ResultDir::begin(&out).expect_err("kept folder holds a foreign file");
         assert!(err.to_string().contains("thesis.tex"), "{err}");
