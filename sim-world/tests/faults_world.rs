@@ -1,6 +1,6 @@
 //! World-side faults: inactive (killed) robots, sensor faults, the ledger counts.
 
-use swarmrank_agent::map::{PatrolGraph, embedded, fixtures};
+use swarmrank_agent::map::{embedded, fixtures};
 use swarmrank_agent::rng::{Stream, rng_for};
 use swarmrank_sim_world::faults::{FaultAction, SensorFault};
 use swarmrank_sim_world::field::BetaFieldParams;
