@@ -236,14 +236,14 @@ impl Swarm {
     }
 
     /// Advances one step; returns true when the run should stop (consensus everywhere, or no
-    /// agent left alive).
+    /// agent left alive and none coming back by the plan).
     pub fn advance(&mut self, trace: &mut dyn TraceSink) -> Result<bool> {
         self.core.advance(0);
         self.drive(trace)?;
         let step = self.core.step();
         let stop = self.check_consensus(step);
         self.close_step(step, trace)?;
-        Ok(stop || self.core.all_dead())
+        Ok(stop || self.core.all_dead_for_good())
     }
 
     /// Tells `trace` the step closed, when it listens.
@@ -396,18 +396,18 @@ impl Swarm {
         self.metrics.status()
     }
 
-    /// Runs to consensus or the step limit.
+    /// Runs to consensus or the step limit; `progress` sees the swarm after every step.
     pub fn run_to_end(
         &mut self,
         trace: &mut dyn TraceSink,
-        mut progress: impl FnMut(u64),
+        mut progress: impl FnMut(&Swarm),
     ) -> Result<RunReport> {
         self.start(trace)?;
         while self.core.step() < self.run.config.steps {
             if self.advance(trace)? {
                 break;
             }
-            progress(self.core.step());
+            progress(self);
         }
         // The figures are the stop's; the ledger check is the settled one.
         let mut report = self.report();
