@@ -305,6 +305,32 @@ fn cgg_even_starts_on_a_ring_are_exact() {
 }
 
 #[test]
+fn a_cgg_walk_rebuilt_from_its_cycle_is_the_same_walk() {
+    let g = cumberland();
+    let costs = step_costs(&g, 0.5);
+    let built = CggWalk::build_with_costs(&g, &costs).unwrap();
+    let given = CggWalk::from_cycle(&g, &costs, built.cycle()).unwrap();
+    assert_eq!(given, built);
+    // A context given the walk uses it, and keeps it.
+    let c = ctx(&g, 8);
+    assert!(c.cgg_walk_if_built().is_none());
+    assert!(c.give_cgg_walk(given.clone()));
+    assert!(!c.give_cgg_walk(given));
+    assert_eq!(**c.cgg_walk(), built);
+    for tiny in [weighted(1, &[]), weighted(2, &[(0, 1, 3.0)])] {
+        let w = CggWalk::build(&tiny).unwrap();
+        let costs: Vec<f64> = tiny.edges().iter().map(|e| e.length_m).collect();
+        assert_eq!(CggWalk::from_cycle(&tiny, &costs, w.cycle()).unwrap(), w);
+    }
+    // A cycle from a broken file is refused, not followed.
+    assert!(CggWalk::from_cycle(&g, &costs, &[]).is_err());
+    assert!(CggWalk::from_cycle(&g, &costs, &[0, 10_000]).is_err());
+    let path = weighted(3, &[(0, 1, 1.0), (1, 2, 1.0)]);
+    assert!(CggWalk::from_cycle(&path, &[1.0, 1.0], &[0, 2]).is_err());
+    assert!(CggWalk::from_cycle(&path, &[1.0], &[0, 1, 2, 1]).is_err());
+}
+
+#[test]
 fn cgg_walk_is_deterministic_and_handles_tiny_graphs() {
     let g = random_connected(3, 20, 6);
     assert_eq!(CggWalk::build(&g).unwrap(), CggWalk::build(&g).unwrap());

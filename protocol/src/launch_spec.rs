@@ -62,6 +62,10 @@ pub struct LaunchSpec {
     pub agent_params: Vec<AgentParams>,
     /// Flow control: the world stays at most this many steps ahead of the coordinator's ack.
     pub report_window: u64,
+    /// The run's CGG walk (its open cycle) when the patrol uses one (CGG, or SEBS/GBS with an
+    /// automatic G2): the coordinator searched for it once, so the agents do not all search
+    /// for the same walk again (`None`: an agent builds it if it needs it).
+    pub cgg_cycle: Option<Vec<u32>>,
 }
 
 #[derive(Debug, thiserror::Error)]

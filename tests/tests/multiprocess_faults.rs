@@ -122,6 +122,37 @@ fn a_launch_without_enough_file_descriptors_says_so_and_leaves_nothing() {
     assert_eq!(leftover_shm(&p), Vec::<String>::new());
 }
 
+/// The coordinator has the files it needs but the world runs out while opening its links
+/// (`ulimit -n 100`, 8 agents): the start failed, so the launch exits 1 with the world's
+/// reason and how to raise the limit, `--out` is not written (no run with empty files and
+/// agents blamed), and nothing is left running or in /dev/shm.
+#[test]
+fn a_world_out_of_file_descriptors_at_start_up_is_a_failed_start() {
+    let p = prefix();
+    let mut swarm = Swarm::launch_with_fd_limit(&p, 100, &["--steps", "50"]);
+    let status = swarm.wait(LIMIT);
+    let err = swarm.stderr();
+    assert_eq!(status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("swarmrank-world: error") && err.contains("out of file descriptors"),
+        "the world does not say it ran out: {err}"
+    );
+    assert!(
+        err.contains("failed while starting") && err.contains("ulimit -n"),
+        "no hint to raise the limit: {err}"
+    );
+    assert_eq!(
+        swarm.await_no_survivors(Duration::from_secs(10)),
+        Vec::<u32>::new()
+    );
+    assert!(
+        !swarm.out.path().exists(),
+        "a failed start wrote its folder"
+    );
+    assert!(!swarm.staging().exists(), "the staging folder is left");
+    assert_eq!(leftover_shm(&p), Vec::<String>::new());
+}
+
 #[test]
 fn sigkill_of_the_coordinator_ends_the_children_and_the_next_launch_cleans_up() {
     let p = prefix();

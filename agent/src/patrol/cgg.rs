@@ -93,7 +93,48 @@ impl CggWalk {
             .zip(weights)
             .map(|(e, &w)| (e.a, e.b, w))
             .collect();
-        let cycle = covering_walk(n, &weighted);
+        Self::from_cycle_validated(graph, weights, covering_walk(n, &weighted))
+    }
+
+    /// The walk along `cycle` (an open cycle as [`Self::cycle`] gives it), for a walk built
+    /// elsewhere: a process of a launch takes the coordinator's instead of searching for it
+    /// again (the search is the bulk of an agent's start-up on a big map). Equal to the walk
+    /// [`Self::build_with_costs`] gives when `cycle` is that walk's cycle.
+    ///
+    /// # Errors
+    /// A weight table that does not fit the graph, or a cycle that is empty, names a node
+    /// outside the graph, or steps between two nodes no edge joins.
+    pub fn from_cycle(
+        graph: &PatrolGraph,
+        weights: &[f64],
+        cycle: &[NodeId],
+    ) -> Result<Self, PatrolError> {
+        validate_costs(graph, weights)?;
+        let n = graph.node_count();
+        let bad = |node: NodeId| PatrolError::UnknownNode {
+            node,
+            node_count: n,
+        };
+        let (&first, _) = cycle.split_first().ok_or(PatrolError::EmptyGraph)?;
+        if let Some(&v) = cycle.iter().find(|&&v| v >= n) {
+            return Err(bad(v));
+        }
+        if n > 1 {
+            for (i, &u) in cycle.iter().enumerate() {
+                let v = cycle.get(i + 1).copied().unwrap_or(first);
+                if lightest_edge(graph, weights, u, v) == usize::MAX {
+                    return Err(PatrolError::BadParameter {
+                        name: "cgg walk",
+                        value: format!("no edge joins nodes {u} and {v}"),
+                    });
+                }
+            }
+        }
+        Ok(Self::from_cycle_validated(graph, weights, cycle.to_vec()))
+    }
+
+    fn from_cycle_validated(graph: &PatrolGraph, weights: &[f64], cycle: Vec<NodeId>) -> Self {
+        let n = graph.node_count();
         let period = cycle.len();
         let mut edges = Vec::with_capacity(period);
         let mut arc = Vec::with_capacity(period + 1);

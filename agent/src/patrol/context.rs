@@ -99,6 +99,18 @@ impl PatrolContext {
             .get_or_init(|| Arc::new(CggWalk::build_validated(&self.graph, &self.edge_cost_steps)))
     }
 
+    /// Uses `walk` as the run's CGG walk instead of building it on first use (a launch's
+    /// agents take the coordinator's: every process would otherwise search for the same
+    /// walk). False if the walk was built or given already (it is left as it was).
+    pub fn give_cgg_walk(&self, walk: CggWalk) -> bool {
+        self.cgg.set(Arc::new(walk)).is_ok()
+    }
+
+    /// The run's CGG walk if it was built or given already (never builds it).
+    pub fn cgg_walk_if_built(&self) -> Option<&Arc<CggWalk>> {
+        self.cgg.get()
+    }
+
     /// Mean edge cost in steps with every edge floored at `edge_min` (the SEBS weight).
     pub fn mean_edge_weight(&self, edge_min: f64) -> f64 {
         if self.edge_cost_steps.is_empty() {

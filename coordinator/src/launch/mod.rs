@@ -107,7 +107,7 @@ pub fn launch(
     quiet_logs();
     opts.watch.check(out)?;
     let dir = ResultDir::begin(out)?;
-    let outcome = launch_into(cfg, opts, dir.path(), picture, started)?;
+    let outcome = launch_into(cfg, opts, &dir, picture, started)?;
     dir.commit()?;
     if let Some(f) = &outcome.info.world.failed {
         let how = if outcome.info.stop == LaunchStop::WorldDied {
@@ -132,10 +132,11 @@ pub fn launch(
 fn launch_into(
     cfg: &RunConfig,
     opts: &LaunchOptions,
-    out: &Path,
+    dir: &ResultDir,
     picture: bool,
     started: Started,
 ) -> Result<LaunchOutcome> {
+    let out = dir.path();
     let mut prepared = prepare::prepare(cfg, opts, out)?;
     let mut csv = CsvTrace::create(out, cfg.agents)?;
     let mut observers = opts.watch.start(&prepared.run, WriterPriority::Low)?;
@@ -144,6 +145,27 @@ fn launch_into(
     let progress = Progress::new(opts.progress, cfg.steps);
     let supervised = supervisor::supervise(&mut prepared, &progress, &mut collector, &mut trace)?;
     drop(trace);
+    if let Some(status) = supervised.start_failure(&prepared.kids) {
+        // Nothing ran: an error like any other failed start (exit 1, `--out` untouched), not
+        // a run that ended with its world.
+        janitor::release_prefix(
+            &prepared.prefix,
+            &mut prepared.ep,
+            prepared.kids.all_reaped(),
+        );
+        let limit = transport_supervise::open_files_limit().map_or(String::new(), |l| {
+            format!(
+                " (the open-file limit is {l} and a swarm of {} agents holds many: if the \
+                 error says it ran out, raise it with `ulimit -n`, e.g. `ulimit -n 65536`)",
+                cfg.agents
+            )
+        });
+        anyhow::bail!(
+            "the world process failed while starting ({status}; its error is above): nothing \
+             ran and {} was left as it was{limit}",
+            dir.out().display()
+        );
+    }
     let assembly = Assembly {
         cfg,
         out,

@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use anyhow::{Context, Result};
+use swarmrank_agent::patrol::{G2Rule, PatrolKind};
 use swarmrank_protocol::launch_spec::{ClockMode, LaunchSpec, WorldSpec};
 use swarmrank_protocol::transport::iox::{IoxEndpoint, SwarmQos, make_swarm_config, names};
 use swarmrank_protocol::transport::memory::LinkRole;
@@ -115,7 +116,27 @@ fn spec_for(run: &ResolvedRun, clock: ClockMode, report_window: u64) -> LaunchSp
         },
         agent_params: run.agent_params.clone(),
         report_window,
+        cgg_cycle: cgg_cycle(run),
     }
+}
+
+/// The run's CGG walk for the agents, if any of them follows it or derives its G2 from it
+/// (see [`LaunchSpec::cgg_cycle`]); never built for a patrol that does not use it (a big
+/// grid's walk search is costly).
+fn cgg_cycle(run: &ResolvedRun) -> Option<Vec<u32>> {
+    let uses_walk = run.agent_params.iter().any(|p| match p.patrol {
+        PatrolKind::Cgg => true,
+        PatrolKind::Sebs | PatrolKind::Gbs => p.patrol_params.sebs.g2 == G2Rule::Auto,
+        _ => false,
+    });
+    uses_walk.then(|| {
+        run.ctx
+            .cgg_walk()
+            .cycle()
+            .iter()
+            .map(|&v| v as u32)
+            .collect()
+    })
 }
 
 fn world_plan(cfg: &RunConfig, run: &ResolvedRun) -> WorldPlan {

@@ -308,6 +308,21 @@ impl Supervisor {
         false
     }
 
+    /// The world's exit status when it failed before the swarm was ready (nothing ran): it
+    /// died or failed, or it said `Done` and then exited with an error (its wait for every
+    /// agent's hello ran out). Asked once the children are reaped.
+    pub fn start_failure(&self, kids: &Children) -> Option<String> {
+        if self.ready {
+            return None;
+        }
+        let status = kids.get(Role::World).and_then(|p| p.status);
+        match (&self.world_failed, status) {
+            (Some(f), _) => Some(f.clone()),
+            (None, Some(s)) if !s.success() => Some(describe(Some(s))),
+            _ => None,
+        }
+    }
+
     fn send_control<T: Transport>(&mut self, t: &mut T, msg: &ToWorld) -> Result<()> {
         encode_frame(self.run_id, msg, &mut self.buf)?;
         t.send(self.control_link, &self.buf, true)

@@ -116,6 +116,8 @@ pub fn launch_spec(config: &BridgeConfig, graph: &PatrolGraph) -> Result<LaunchS
         },
         agent_params: (0..s.size).map(params).collect(),
         report_window: 128,
+        // One agent per computer: it builds the walk itself if it needs it.
+        cgg_cycle: None,
     })
 }
 

@@ -71,7 +71,18 @@ fn iox<E: std::fmt::Debug>(what: impl Into<String>) -> impl FnOnce(E) -> IoxErro
     }
 }
 
-/// Compiled-in defaults (no config file is read) with a per-run prefix.
+/// Where iceoryx2's shared memory lives (a tmpfs on Linux).
+const SHM_DIR: &str = "/dev/shm";
+
+/// The folder of iceoryx2's service and node files (every run's, told apart by its prefix).
+/// iceoryx2 puts it in the system temp directory by default and creates, and syncs, a few
+/// files there per service and port: with `/tmp` on a disk that was a large share of a
+/// launch's start-up (two thousand services and their ports for a thousand agents, each file
+/// created on ext4 and `fsync`ed). On the shared-memory tmpfs it costs next to nothing.
+pub const ROOT_PATH: &str = "/dev/shm/swarmrank-iceoryx2/";
+
+/// Compiled-in defaults (no config file is read) with a per-run prefix, and the service
+/// files on tmpfs ([`ROOT_PATH`], when `/dev/shm` exists).
 ///
 /// iceoryx2's automatic dead-node cleanup (on node creation, service open and node drop) is
 /// switched off: with nine processes creating nodes at once, one process's cleanup met
@@ -82,6 +93,11 @@ pub fn make_config(prefix: &str) -> Result<Config, IoxError> {
     let mut cfg = Config::default();
     cfg.global.prefix =
         FileName::new(prefix.as_bytes()).map_err(iox_lazy(|| format!("prefix `{prefix}`")))?;
+    if std::path::Path::new(SHM_DIR).is_dir() {
+        let root = Path::new(ROOT_PATH.as_bytes())
+            .map_err(iox_lazy(|| format!("root path `{ROOT_PATH}`")))?;
+        cfg.global.set_root_path(&root);
+    }
     cfg.global.node.cleanup_dead_nodes_on_creation = false;
     cfg.global.node.cleanup_dead_nodes_on_destruction = false;
     cfg.global.service.cleanup_dead_nodes_on_open = false;

@@ -181,6 +181,31 @@ pub fn open_files_limit() -> Option<u64> {
     ok.then_some(u64::from(r.rlim_cur))
 }
 
+/// How many files this process has open (`/proc/self/fd`), if it can be read.
+pub fn open_files() -> Option<u64> {
+    let rd = std::fs::read_dir("/proc/self/fd").ok()?;
+    // The directory handle being read is one of them.
+    Some((rd.count() as u64).saturating_sub(1))
+}
+
+/// Files a process may still open before it counts as out of them: iceoryx2 opens a few at
+/// a time per port, so a failure this close to the limit is the limit's.
+const FD_HEADROOM: u64 = 16;
+
+/// When this process has (nearly) run out of file descriptors, a sentence that says so and
+/// how to raise the limit; `None` otherwise. iceoryx2 reports running out as an "internal
+/// failure" only, so a process that fails to open its ports asks this.
+pub fn out_of_files_note() -> Option<String> {
+    let limit = open_files_limit()?;
+    let open = open_files()?;
+    (open + FD_HEADROOM >= limit).then(|| {
+        format!(
+            "out of file descriptors: {open} open, the limit is {limit} (`ulimit -n`); raise \
+             it, e.g. `ulimit -n 65536`, before launching a swarm this big"
+        )
+    })
+}
+
 /// Names of the files in `/dev/shm` that start with `prefix`, sorted.
 pub fn shm_files(prefix: &str) -> Vec<String> {
     let mut out: Vec<String> = std::fs::read_dir("/dev/shm")

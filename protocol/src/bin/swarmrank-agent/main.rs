@@ -27,7 +27,7 @@ use anyhow::{Context, Result, bail};
 use swarmrank_agent::journal::{FsyncPolicy, Journal, Recovery};
 use swarmrank_agent::machine::Agent;
 use swarmrank_agent::map::files;
-use swarmrank_agent::patrol::PatrolContext;
+use swarmrank_agent::patrol::{CggWalk, PatrolContext};
 use swarmrank_protocol::agent_process::{AgentShell, ShellExit, ShellLinks, ShellOptions};
 use swarmrank_protocol::launch_spec::LaunchSpec;
 use swarmrank_protocol::transport::iox::{
@@ -220,6 +220,15 @@ fn open_journal(
     Ok((journal, rec))
 }
 
+/// `e` with the reason when this process ran out of file descriptors (iceoryx2 says only
+/// "internal failure").
+fn with_fd_note(e: anyhow::Error) -> anyhow::Error {
+    match supervise::out_of_files_note() {
+        Some(note) => e.context(note),
+        None => e,
+    }
+}
+
 fn run() -> Result<ShellExit> {
     let args = parse_args()?;
     supervise::install_stop_handler().context("installing signal handlers")?;
@@ -245,13 +254,24 @@ fn run() -> Result<ShellExit> {
     let graph = &bundle.graph;
     let ctx = PatrolContext::new(graph, &spec.edge_cost_steps, spec.agents)
         .context("building the patrol context")?;
+    if let Some(cycle) = &spec.cgg_cycle {
+        let cycle: Vec<usize> = cycle.iter().map(|&v| v as usize).collect();
+        let walk = CggWalk::from_cycle(graph, &spec.edge_cost_steps, &cycle)
+            .context("the launch spec's CGG walk")?;
+        ctx.give_cgg_walk(walk);
+    }
     let agent = Agent::new(&ctx, params).context("creating the agent")?;
 
     let cfg = make_swarm_config(&args.prefix, spec.agents)?;
     let qos = SwarmQos::for_swarm(spec.agents, graph.node_count(), spec.report_window as usize);
-    let mut ep = IoxEndpoint::new(&cfg, &format!("agent-{}", args.id))?;
-    let down = ep.add_link(&names::down(args.id), LinkRole::Receive, &qos.down)?;
-    let up = ep.add_link(names::UP, LinkRole::Send, &qos.up)?;
+    let mut ep = IoxEndpoint::new(&cfg, &format!("agent-{}", args.id))
+        .map_err(|e| with_fd_note(e.into()))?;
+    let down = ep
+        .add_link(&names::down(args.id), LinkRole::Receive, &qos.down)
+        .map_err(|e| with_fd_note(e.into()))?;
+    let up = ep
+        .add_link(names::UP, LinkRole::Send, &qos.up)
+        .map_err(|e| with_fd_note(e.into()))?;
     let zenoh = match &args.zenoh_config {
         Some(_) if !spec.realtime() => {
             bail!("--zenoh-config needs a realtime launch spec (the peers run free on rovers)")

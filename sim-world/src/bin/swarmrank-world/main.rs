@@ -87,6 +87,20 @@ fn build_world(spec: &LaunchSpec) -> Result<World> {
     Ok(world)
 }
 
+/// The world's links: one `down` per agent, `up`, `report` and `control`.
+fn open_links(ep: &mut IoxEndpoint, agents: usize, qos: &SwarmQos) -> Result<WorldLinks> {
+    let mut down = Vec::with_capacity(agents);
+    for a in 0..agents {
+        down.push(ep.add_link(&names::down(a), LinkRole::Send, &qos.down)?);
+    }
+    Ok(WorldLinks {
+        down,
+        up: ep.add_link(names::UP, LinkRole::Receive, &qos.up)?,
+        report: ep.add_link(names::REPORT, LinkRole::Send, &qos.report)?,
+        control: ep.add_link(names::CONTROL, LinkRole::Receive, &qos.control)?,
+    })
+}
+
 fn run() -> Result<()> {
     let args = Args::parse();
     supervise::install_stop_handler().context("installing signal handlers")?;
@@ -114,20 +128,17 @@ fn run() -> Result<()> {
     let cfg = make_swarm_config(&args.prefix, spec.agents)?;
     let qos = SwarmQos::for_swarm(spec.agents, nodes, spec.report_window as usize);
     let mut ep = IoxEndpoint::new(&cfg, "world")?;
-    let mut down = Vec::with_capacity(spec.agents);
-    for a in 0..spec.agents {
-        down.push(ep.add_link(&names::down(a), LinkRole::Send, &qos.down)?);
-    }
-    let up = ep.add_link(names::UP, LinkRole::Receive, &qos.up)?;
-    let report = ep.add_link(names::REPORT, LinkRole::Send, &qos.report)?;
-    let control = ep.add_link(names::CONTROL, LinkRole::Receive, &qos.control)?;
+    let links = open_links(&mut ep, spec.agents, &qos).map_err(|e| {
+        // Asked while the ports opened so far are still held.
+        match supervise::out_of_files_note() {
+            Some(note) => e.context(format!(
+                "opening the links to {} agents: {note}",
+                spec.agents
+            )),
+            None => e.context(format!("opening the links to {} agents", spec.agents)),
+        }
+    })?;
     let mut transport = ep.transport()?;
-    let links = WorldLinks {
-        down,
-        up,
-        report,
-        control,
-    };
     let timeout_ms = match spec.clock {
         ClockMode::Lockstep {
             step_timeout_ms, ..
