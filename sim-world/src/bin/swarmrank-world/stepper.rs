@@ -50,6 +50,10 @@ use control::ControlWait;
 const NOTIFY_EVERY: u64 = 32;
 /// How long the world waits for every agent's hello, and for final accounts at the end.
 const HELLO_TIMEOUT: Duration = Duration::from_secs(30);
+/// Added to [`HELLO_TIMEOUT`] per agent while waiting for hellos: the coordinator spawns the
+/// agents one after the other, and on a loaded machine a thousand spawns stalled for more
+/// than 30 s between two hellos (958 of 1 024 agents had said hello when the world gave up).
+const HELLO_PER_AGENT: Duration = Duration::from_millis(100);
 /// At the end: how long without a new final account before the world stops waiting.
 const FINAL_TIMEOUT: Duration = Duration::from_millis(1500);
 /// Longest single wait (between parent checks).
@@ -227,7 +231,8 @@ impl Stepper {
     /// without a new one ends it: a thousand agents starting on two cores take minutes); false
     /// if stopped first.
     fn await_hellos<T: Transport>(&mut self, t: &mut T) -> Result<bool> {
-        let mut deadline = Instant::now() + HELLO_TIMEOUT;
+        let quiet = HELLO_TIMEOUT + HELLO_PER_AGENT * self.n as u32;
+        let mut deadline = Instant::now() + quiet;
         let mut said = 0;
         loop {
             self.drain(t)?;
@@ -241,13 +246,13 @@ impl Stepper {
             let count = self.hello.iter().filter(|h| h.is_open()).count();
             if count > said {
                 said = count;
-                deadline = now + HELLO_TIMEOUT;
+                deadline = now + quiet;
             }
             anyhow::ensure!(
                 now < deadline,
                 "only {count} of {} agents said hello, none in the last {:?}",
                 self.n,
-                HELLO_TIMEOUT
+                quiet
             );
             self.wait(t, (deadline - now).min(POLL))?;
         }
