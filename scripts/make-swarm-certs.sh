@@ -2,11 +2,13 @@
 # Makes a swarm's TLS certificates for zenoh between rovers: one CA and one certificate + key
 # per rover (CN member-<id>), with swarmrank-certs (rcgen; built here when missing).
 #
-# Usage: scripts/make-swarm-certs.sh DIR SIZE [--days N] [--ca-days N] [--expired ID]...
-#                                    [--bin PATH]
+# Usage: scripts/make-swarm-certs.sh DIR SIZE [--host ID=ADDR]... [--days N] [--ca-days N]
+#                                    [--expired ID]... [--bin PATH]
 #
 #   DIR           where the files go: DIR/ca.pem, DIR/ca.key (mode 0600), and per rover
 #                 DIR/member-<id>.pem + DIR/member-<id>.key (mode 0600), ids 0..SIZE-1
+#   --host ID=ADDR  an address (IP or DNS name) the other rovers dial rover ID at; connecting
+#                 rovers check it (server-name check), so give every rover's; repeatable
 #   --days N      rover certificates valid for N days (default 30); reissue before they run out
 #   --ca-days N   the CA valid for N days (default 365)
 #   --expired ID  make rover ID's certificate already expired (to see it refused); repeatable
@@ -25,16 +27,17 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-usage() { sed -n '2,24p' "$0" >&2; exit 2; }
+usage() { sed -n '2,26p' "$0" >&2; exit 2; }
 [ $# -ge 2 ] || usage
 dir=$1 size=$2
 shift 2
 [[ "$size" =~ ^[0-9]+$ ]] && [ "$size" -ge 1 ] && [ "$size" -le 64 ] ||
     { echo "SIZE must be 1-64 rovers, not '$size'" >&2; exit 2; }
 days=30 ca_days=365 bin=target/release/swarmrank-certs
-expired=()
+expired=() hosts=()
 while [ $# -gt 0 ]; do
     case $1 in
+        --host) hosts+=("$2"); shift 2 ;;
         --days) days=$2; shift 2 ;;
         --ca-days) ca_days=$2; shift 2 ;;
         --expired) expired+=("$2"); shift 2 ;;
@@ -58,6 +61,10 @@ for ((id = 0; id < size; id++)); do
     for e in "${expired[@]+"${expired[@]}"}"; do
         [ "$e" = "$id" ] && validity=(--expired)
     done
-    "$bin" member --ca "$dir" --member "$id" "${validity[@]}" >/dev/null
+    names=()
+    for h in "${hosts[@]+"${hosts[@]}"}"; do
+        [ "${h%%=*}" = "$id" ] && names+=(--host "${h#*=}")
+    done
+    "$bin" member --ca "$dir" --member "$id" "${names[@]+"${names[@]}"}" "${validity[@]}" >/dev/null
 done
 echo "$dir: ca.pem, ca.key and member-0..$((size - 1)) (.pem, .key)"

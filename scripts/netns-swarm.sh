@@ -6,6 +6,9 @@
 # (which starts its agent) inside the namespace, and per link (rover i connecting to rover
 # j < i) a `swarmrank-bridge shape` relay inside rover j's namespace; zenoh listens on each
 # namespace's loopback, so every byte between rovers crosses the bridge and a relay.
+# The rovers talk zenoh TLS: `up` makes a swarm CA and a certificate per rover (for its
+# address) with scripts/make-swarm-certs.sh in $WORK/certs, and a swarm key (0600).
+# INSECURE=1 runs plain tcp instead (`insecure = true`: every bridge warns, trials record it).
 #
 # Usage (as root):
 #   scripts/netns-swarm.sh up [N]      start N rovers (default 4)
@@ -16,7 +19,8 @@
 #                                      delete the namespaces and the shared-memory files
 # Environment: BIN_DIR (target/release), WORK (/tmp/netns-swarm), NAME (srnet: the
 #   namespaces' prefix and the swarm name), DELAY_MS (20), JITTER_MS (10), LOSS (0.02),
-#   SPEED (2.0 m/s). Where `tc qdisc … netem` works, it shapes the veths instead of the relays.
+#   SPEED (2.0 m/s), INSECURE (0). Where `tc qdisc … netem` works, it shapes the veths instead
+#   of the relays.
 # Build first: cargo build --release -p swarmrank-hardware --bins &&
 #   cargo build --release -p swarmrank-protocol --bins --features zenoh
 set -euo pipefail
@@ -28,6 +32,7 @@ DELAY_MS=${DELAY_MS:-20}
 JITTER_MS=${JITTER_MS:-10}
 LOSS=${LOSS:-0.02}
 SPEED=${SPEED:-2.0}
+INSECURE=${INSECURE:-0}
 BRIDGE="$BIN_DIR/swarmrank-bridge"
 AGENT="$BIN_DIR/swarmrank-agent"
 ZENOH_PORT=7447
@@ -48,6 +53,8 @@ up() {
   [[ $(id -u) == 0 ]] || die "needs root (network namespaces)"
   command -v ip >/dev/null || die "needs iproute2 (ip)"
   for b in "$BRIDGE" "$AGENT"; do [[ -x $b ]] || die "missing $b (build it first)"; done
+  [[ $INSECURE == 1 || -x $BIN_DIR/swarmrank-certs ]] ||
+    die "missing $BIN_DIR/swarmrank-certs (cargo build --release -p swarmrank-protocol --bins --features zenoh)"
   "$AGENT" --capabilities | grep -q zenoh || die "$AGENT lacks zenoh (--features zenoh)"
   [[ -e $WORK/rovers ]] && die "already up (run down first): $WORK"
   mkdir -p "$WORK"
@@ -76,7 +83,16 @@ up() {
   else
     echo "link shaping: user-space relays (no netem qdisc in this kernel)"
   fi
-  od -An -tx1 -N32 /dev/urandom | tr -d ' \n' >"$WORK/swarm.key"
+  (umask 077 && od -An -tx1 -N32 /dev/urandom | tr -d ' \n' >"$WORK/swarm.key")
+  local scheme=tls
+  if [[ $INSECURE == 1 ]]; then
+    scheme=tcp
+  else
+    local hosts=()
+    for ((k = 0; k < n; k++)); do hosts+=(--host "$k=$(addr $k)"); done
+    "$(dirname "$0")/make-swarm-certs.sh" "$WORK/certs" "$n" "${hosts[@]}" \
+      --bin "$BIN_DIR/swarmrank-certs"
+  fi
   for ((i = 1; i < n; i++)); do
     for ((j = 0; j < i; j++)); do
       start "relay-$i-$j" ip netns exec "$(ns $j)" "$BRIDGE" shape \
@@ -95,15 +111,26 @@ up() {
     port=$(sed -n 's/^port = "\(.*\)"$/\1/p' "$dir/emulated.toml" | head -1)
     url=$(sed -n 's/^url = "\(.*\)"$/\1/p' "$dir/emulated.toml" | head -1)
     for ((j = 0; j < k; j++)); do
-      connect+="${connect:+, }\"tcp/$(addr $j):$(relay_port $k $j)\""
+      connect+="${connect:+, }\"$scheme/$(addr $j):$(relay_port $k $j)\""
     done
     cat >"$dir/peers.toml" <<TOML
 key_prefix = "swarmrank/$NAME"
-listen = ["tcp/127.0.0.1:$((ZENOH_PORT + k))"]
+listen = ["$scheme/127.0.0.1:$((ZENOH_PORT + k))"]
 connect = [$connect]
 lease_ms = 2000
 swarm_key_file = "$WORK/swarm.key"
 TOML
+    if [[ $scheme == tls ]]; then
+      cat >>"$dir/peers.toml" <<TOML
+
+[tls]
+ca = "$WORK/certs/ca.pem"
+cert = "$WORK/certs/member-$k.pem"
+key = "$WORK/certs/member-$k.key"
+TOML
+    else
+      echo "insecure = true" >>"$dir/peers.toml"
+    fi
     cat >"$dir/bridge.toml" <<TOML
 [serial]
 port = "$port"

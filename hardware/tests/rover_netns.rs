@@ -43,6 +43,7 @@ use swarmrank_agent::map::embedded;
 use swarmrank_hardware::emulation::MockRosbridge;
 use swarmrank_hardware::emulation::link_shaper::{LinkState, Relay, RelayConfig, ShapeParams};
 use swarmrank_protocol::transport::supervise::shm_files;
+use swarmrank_protocol::transport::secret_file::write_private;
 use swarmrank_protocol::transport::zenoh::certs::SwarmCa;
 use swarmrank_sim_world::field::{RssiField, RssiFieldParams};
 
@@ -159,7 +160,8 @@ fn four_rovers_in_their_own_network_namespaces_rank_the_lobby_across_a_cut() {
     let name = format!("rsn{pid}");
     let key_prefix = format!("swarmrank/{name}");
     let key_file = root.path().join("swarm.key");
-    std::fs::write(&key_file, SWARM_KEY_HEX).unwrap();
+    // A key others may read is refused: the swarm key is written owner-only.
+    write_private(&key_file, SWARM_KEY_HEX.as_bytes()).unwrap();
     let mut net = Net {
         swarm: Swarm::new(&format!("sr_{name}_"), root.path()),
         relays: Vec::new(),
@@ -198,7 +200,7 @@ fn four_rovers_in_their_own_network_namespaces_rank_the_lobby_across_a_cut() {
             .map(|to| format!("tls/{}:{}", Topology::addr(to), relay_port(r, to)))
             .collect();
         let peers = dir.join("peers.toml");
-        let tls = rover_tls(&dir, &ca, r);
+        let tls = rover_tls(&dir, &ca, r, &[Topology::addr(r).to_string()]);
         std::fs::write(
             &peers,
             peers_text(&listen, &connect, &key_prefix, &key_file, &tls),

@@ -39,7 +39,8 @@ use swarmrank_agent::map::embedded;
 use swarmrank_hardware::emulation::MockRosbridge;
 use swarmrank_protocol::transport::supervise::shm_files;
 use swarmrank_protocol::transport::zenoh::ZenohTls;
-use swarmrank_protocol::transport::zenoh::certs::SwarmCa;
+use swarmrank_protocol::transport::secret_file::write_private;
+use swarmrank_protocol::transport::zenoh::certs::{LOOPBACK_HOSTS, SwarmCa};
 use swarmrank_sim_world::field::{RssiField, RssiFieldParams};
 
 /// Guard against a hang only; the assertions are on what was recorded.
@@ -121,7 +122,8 @@ fn patrol_the_lobby(peers: Peers, fusion: Fusion) {
     };
     let ports: Vec<u16> = (0..ROVERS).map(|_| free_port()).collect();
     let key_file = root.path().join("swarm.key");
-    std::fs::write(&key_file, SWARM_KEY_HEX).unwrap();
+    // A key others may read is refused: the swarm key is written owner-only.
+    write_private(&key_file, SWARM_KEY_HEX.as_bytes()).unwrap();
     let ca = SwarmCa::generate("rover swarm test CA", 1).expect("swarm CA");
     let mut swarm = Swarm::new(&prefix, root.path());
     let epoch = Instant::now();
@@ -135,7 +137,8 @@ fn patrol_the_lobby(peers: Peers, fusion: Fusion) {
             Peers::Zenoh => {
                 let f = dir.join("peers.toml");
                 let key_prefix = format!("swarmrank/{name}");
-                let tls = rover_tls(&dir, &ca, r);
+                let loopback = LOOPBACK_HOSTS.map(String::from);
+                let tls = rover_tls(&dir, &ca, r, &loopback);
                 let text = loopback_peers(r, &ports, &key_prefix, &key_file, &tls);
                 std::fs::write(&f, text).unwrap();
                 f.display().to_string()

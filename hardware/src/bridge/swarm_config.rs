@@ -19,7 +19,8 @@
 //! attribution = "pose-aware"  # or "naive": whether the pose covariance widens a reading
 //! fusion = "replica"       # or "gbp": GBP messages between rovers (needs a fixed kappa,
 //!                          # robust = "none" and attribution = "naive"); same on every rover
-//! peers = ""               # zenoh peers file for the gbp link (rovers on separate hosts)
+//! peers = ""               # zenoh peers file for the gbp link (rovers on separate hosts;
+//!                          # TLS by default, see PEERS_EXAMPLE)
 //!
 //! [trial]
 //! dir = "trials"           # trial folders go to <dir>/<swarm.name>-r<robot>-<UTC time>/
@@ -122,6 +123,31 @@ impl Default for AgentSection {
         }
     }
 }
+
+/// A peers file for `agent.peers` (what `example-config` prints after the bridge's
+/// configuration, as comments): zenoh TLS with the swarm CA, the default between rovers.
+/// Plain `tcp/` endpoints need `insecure = true` instead of `[tls]` (warned at start and
+/// recorded in the trial).
+pub const PEERS_EXAMPLE: &str = "\
+# agent.peers names a zenoh peers file like this one (rover 1 of a swarm; TLS by default;
+# scripts/make-swarm-certs.sh DIR SIZE --host 1=192.168.1.11 ... makes the files):
+#
+#   key_prefix = \"swarmrank/lobby\"
+#   listen = [\"tls/0.0.0.0:7447\"]
+#   connect = [\"tls/192.168.1.10:7447\"]     # rovers with lower ids, by the address
+#                                            # their certificate names
+#   lease_ms = 5000
+#   swarm_key_file = \"/etc/swarmrank/swarm.key\"  # optional; mode 0600
+#
+#   [tls]
+#   ca = \"/etc/swarmrank/ca.pem\"
+#   cert = \"/etc/swarmrank/member-1.pem\"
+#   key = \"/etc/swarmrank/member-1.key\"      # mode 0600, or the rover refuses it
+#
+# Plain tcp/ endpoints instead need `insecure = true` and no [tls] table: anyone on the
+# network can then read and forge the rovers' traffic (warned at start, recorded in the
+# trial's trial.toml).
+";
 
 /// `[trial]`: where the recording goes.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -45,6 +45,24 @@ pub struct TrialMeta {
     /// Parameters of a synthetic trial.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub generator: Option<toml::Table>,
+    /// How the rover's agent talked to the other rovers (absent: no peers file).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub peers: Option<PeerLinks>,
+}
+
+/// `[peers]` of `trial.toml`: the peers file and how it protects the links, so a trial run
+/// with `insecure = true` says so in its own folder.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct PeerLinks {
+    pub file: String,
+    /// `tls`, `tls-no-name-check` or `insecure` (plain tcp).
+    pub security: String,
+    /// The warnings printed at start for this setting.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<String>,
+    /// The agent's refusal counts (kind, peer, reason, count), in this folder.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub refusals_file: String,
 }
 
 impl TrialMeta {
@@ -63,6 +81,7 @@ impl TrialMeta {
             counts: None,
             bridge: None,
             generator: None,
+            peers: None,
         }
     }
 

@@ -78,7 +78,7 @@ pub use error::TrialError;
 pub use estimates::{
     AGENT_ESTIMATES, EstimateRow, read_agent_estimates, rows_of, write_agent_estimates,
 };
-pub use meta::{FORMAT_VERSION, RowCounts, TrialMeta, utc_string};
+pub use meta::{FORMAT_VERSION, PeerLinks, RowCounts, TrialMeta, utc_string};
 pub use reader::{Trial, TrialReader};
 pub use recorder::{
     FolderRecorder, RecorderOptions, TrialRecorder, TrialSinks, create_trial_folder,

@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use swarmrank_protocol::transport::zenoh::ZenohTls;
-use swarmrank_protocol::transport::zenoh::certs::{SwarmCa, Validity, tls_pair};
+use swarmrank_protocol::transport::zenoh::certs::{SwarmCa, Validity, tls_pair_for};
 
 use super::{KAPPA, ROVERS, SIGMA_DB};
 
@@ -36,9 +36,11 @@ pub fn peers_text(
     )
 }
 
-/// Rover `robot`'s certificate from `ca`, written under `dir`.
-pub fn rover_tls(dir: &Path, ca: &SwarmCa, robot: usize) -> ZenohTls {
-    tls_pair(&dir.join("tls"), ca, robot as u16, &[], Validity::Days(1)).expect("rover certificate")
+/// Rover `robot`'s certificate from `ca` for the addresses its peers dial (`hosts`),
+/// written under `dir`.
+pub fn rover_tls(dir: &Path, ca: &SwarmCa, robot: usize, hosts: &[String]) -> ZenohTls {
+    tls_pair_for(&dir.join("tls"), ca, robot as u16, &[], Validity::Days(1), hosts)
+        .expect("rover certificate")
 }
 
 /// One rover's bridge.

@@ -64,6 +64,8 @@ pub enum KeyError {
     NotHex { position: usize },
     #[error("reading swarm key file {path}: {detail}")]
     Io { path: String, detail: String },
+    #[error("swarm key file {0}")]
+    Readable(String),
 }
 
 impl SwarmKey {
@@ -90,8 +92,15 @@ impl SwarmKey {
         Ok(SwarmKey(key))
     }
 
-    /// Reads a key file holding the 64 hex digits (e.g. made with `openssl rand -hex 32`).
+    /// Reads a key file holding the 64 hex digits (e.g. made with `umask 077; openssl rand
+    /// -hex 32 > FILE`); a file the group or others may read is refused
+    /// ([`crate::transport::secret_file::check_private`]).
     pub fn from_file(path: &Path) -> Result<SwarmKey, KeyError> {
+        use crate::transport::secret_file::{SecretFileError, check_private};
+        match check_private(path) {
+            Err(e @ SecretFileError::Readable { .. }) => return Err(KeyError::Readable(e.to_string())),
+            Err(SecretFileError::Io { .. }) | Ok(()) => {}
+        }
         let text = std::fs::read_to_string(path).map_err(|e| KeyError::Io {
             path: path.display().to_string(),
             detail: e.to_string(),
@@ -491,6 +500,14 @@ mod tests {
         ));
         let path = std::env::temp_dir().join(format!("swarmrank-key-{}", std::process::id()));
         std::fs::write(&path, format!("{hex}\n")).unwrap();
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o644)).unwrap();
+        assert!(matches!(
+            SwarmKey::from_file(&path),
+            Err(KeyError::Readable(why)) if why.contains("chmod 600")
+        ));
+        crate::transport::secret_file::write_private(&path, format!("{hex}\n").as_bytes())
+            .unwrap();
         assert_eq!(SwarmKey::from_file(&path).unwrap(), k);
         std::fs::remove_file(&path).unwrap();
         assert!(matches!(

@@ -26,7 +26,7 @@ use iceoryx2::service::port_factory::{event, publish_subscribe};
 use iceoryx2::waitset::WaitSetRunResult;
 
 use super::memory::LinkRole;
-use super::supervise::{clock_monotonic_ns, stop_requested};
+use super::supervise::{self, clock_monotonic_ns, stop_requested};
 use super::{LinkId, Received, Transport, Wake};
 
 pub type Svc = ipc::Service;
@@ -86,6 +86,36 @@ pub fn make_config(prefix: &str) -> Result<Config, IoxError> {
     cfg.global.node.cleanup_dead_nodes_on_destruction = false;
     cfg.global.service.cleanup_dead_nodes_on_open = false;
     Ok(cfg)
+}
+
+/// Sets the prefix's iceoryx2 management segment (`/dev/shm/<prefix>…global_mgmt`) to 0600.
+///
+/// iceoryx2 0.10 creates that segment — the domain's node counter, from which node ids are
+/// made — with mode 0666, hard-coded: `GlobalManagementSegment::open_or_create` asks its
+/// dynamic storage for global access, and no configuration key changes it (every other
+/// file of a prefix is 0600). Every process of a swarm runs as one user, so each node's
+/// process narrows it right after creating its node: another local user can then neither
+/// read nor reset the counter (which would make node ids repeat). A file this user does
+/// not own is left alone (chmod would fail anyway).
+fn narrow_management_file(prefix: &str) {
+    use std::os::unix::fs::{MetadataExt, PermissionsExt};
+    // SAFETY: geteuid has no preconditions and cannot fail.
+    let me = unsafe { libc::geteuid() };
+    for name in supervise::shm_files(prefix) {
+        if !supervise::is_management_file(&name) {
+            continue;
+        }
+        let path = std::path::Path::new("/dev/shm").join(&name);
+        let Ok(meta) = std::fs::metadata(&path) else {
+            continue;
+        };
+        if meta.uid() == me && meta.permissions().mode() & 0o077 != 0 {
+            let narrowed = std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o600));
+            if let Err(e) = narrowed {
+                tracing::debug!("chmod 600 {}: {e}", path.display());
+            }
+        }
+    }
 }
 
 /// [`make_config`] for a process of a swarm of `agents`: each subscriber keeps the unread
@@ -237,6 +267,7 @@ impl IoxEndpoint {
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<Svc>()
             .map_err(iox("creating the node"))?;
+        narrow_management_file(&String::from_utf8_lossy(cfg.global.prefix.as_bytes()));
         let waitset = WaitSetBuilder::new()
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<Svc>()

@@ -15,11 +15,13 @@
 //!   expression per link, liveliness tokens for peer death, frames optionally sealed with the
 //!   swarm key ([`auth`]: HMAC-SHA256, replay marks; pure and always built).
 //!
+//! [`secret_file`] writes key files owner-only and refuses readable ones.
 //! [`supervise`] (feature `ipc`) holds the process helpers every binary shares (signals,
 //! resource use, the monotonic clock). What travels over a transport is [`crate::frames`].
 
 pub mod auth;
 pub mod memory;
+pub mod secret_file;
 pub mod split;
 
 #[cfg(feature = "ipc")]

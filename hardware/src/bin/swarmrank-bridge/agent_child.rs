@@ -47,17 +47,31 @@ pub fn locate_agent(configured: &str) -> Result<PathBuf> {
     Ok(path)
 }
 
-/// The agent binary of `config`, what it supports, and its peers file (canonical) if one is
-/// set: the checks `run` makes before starting and `check-config` makes without starting.
-pub fn agent_setup(config: &BridgeConfig) -> Result<(PathBuf, AgentOptions, Option<PathBuf>)> {
+/// The agent's peers file, checked by the agent binary itself (`--check-peers`: the one
+/// reader of peers files, which has zenoh; the bridge does not link it).
+#[derive(Debug, Clone)]
+pub struct Peers {
+    /// Canonical path.
+    pub path: PathBuf,
+    /// How the links are protected: `tls`, `tls-no-name-check` or `insecure`.
+    pub security: String,
+    /// What to warn about at start (an insecure setting).
+    pub warnings: Vec<String>,
+}
+
+/// The agent binary of `config`, what it supports, and its peers file (canonical, checked)
+/// if one is set: the checks `run` makes before starting and `check-config` makes without
+/// starting.
+pub fn agent_setup(config: &BridgeConfig) -> Result<(PathBuf, AgentOptions, Option<Peers>)> {
     let agent_bin = locate_agent(&config.agent.binary)?;
     let options = agent_options(&agent_bin)?;
     let peers = match config.agent.peers.trim() {
         "" => None,
-        p if options.peers => Some(
-            std::fs::canonicalize(p)
-                .with_context(|| format!("agent.peers = {p:?}: cannot find the peers file"))?,
-        ),
+        p if options.peers => {
+            let path = std::fs::canonicalize(p)
+                .with_context(|| format!("agent.peers = {p:?}: cannot find the peers file"))?;
+            Some(check_peers(&agent_bin, &path, config)?)
+        }
         p => bail!(
             "agent.peers = {p:?}, but {} was built without the zenoh transport (its \
              --capabilities answer lacks `zenoh`); build it with scripts/build-rover.sh --zenoh, \
@@ -66,6 +80,43 @@ pub fn agent_setup(config: &BridgeConfig) -> Result<(PathBuf, AgentOptions, Opti
         ),
     };
     Ok((agent_bin, options, peers))
+}
+
+/// Asks `agent --check-peers` about `path` for this rover (see [`Peers`]); its refusal
+/// (naming the file, the field and the reason) becomes the error.
+fn check_peers(agent: &Path, path: &Path, config: &BridgeConfig) -> Result<Peers> {
+    let out = Command::new(agent)
+        .arg("--check-peers")
+        .arg(path)
+        .args(["--id", &config.patrol.robot.to_string()])
+        .args(["--team", &config.swarm.size.to_string()])
+        .stdin(Stdio::null())
+        .output()
+        .with_context(|| format!("running {} --check-peers", agent.display()))?;
+    if !out.status.success() {
+        bail!(
+            "agent.peers = {:?}: refused: {}",
+            path.display().to_string(),
+            String::from_utf8_lossy(&out.stderr).trim()
+        );
+    }
+    let text = String::from_utf8_lossy(&out.stdout);
+    let mut security = None;
+    let mut warnings = Vec::new();
+    for line in text.lines() {
+        if let Some(s) = line.strip_prefix("security ") {
+            security = Some(s.trim().to_string());
+        } else if let Some(w) = line.strip_prefix("warning ") {
+            warnings.push(w.trim().to_string());
+        }
+    }
+    Ok(Peers {
+        path: path.to_path_buf(),
+        security: security.with_context(|| {
+            format!("{} --check-peers said no `security` line", agent.display())
+        })?,
+        warnings,
+    })
 }
 
 /// What the agent binary supports, from its `--capabilities` answer (one word a line).

@@ -5,7 +5,10 @@
 //!   one JSON line per frame (offset, type, name, checksum status, fields, RSSI in dBm when
 //!   present) or per dropped run of bytes (reason, length), then one summary line with the
 //!   drops by reason. The first tool to reach for when a radio "sends nothing".
-//! * `check-config FILE`: validates a bridge configuration and loads its patrol map.
+//! * `check-config FILE`: validates a bridge configuration, loads its patrol map, and has
+//!   the agent binary check the peers file and every file it names (TLS certificate, key
+//!   and CA, swarm key: present, parseable, chained to the CA, unexpired, this rover's,
+//!   private keys owner-only).
 //! * `example-config`: prints a complete configuration with every default.
 //! * `run --config FILE`: the rover's bridge: XBee + rosbridge + its `swarmrank-agent` child
 //!   over iceoryx2, recording a trial folder and its MCAP recording (`--mcap FILE` elsewhere;
@@ -178,9 +181,13 @@ fn check_config(file: &Path) -> Result<()> {
     for w in &map.warnings {
         eprintln!("warning: {w}");
     }
-    // What `run` would refuse at start: the agent binary, its capabilities, the peers file.
+    // What `run` would refuse at start: the agent binary, its capabilities, the peers file
+    // and every file it names (checked by the agent binary, the one reader of peers files).
     let (agent_bin, _, peers) =
         agent_child::agent_setup(&config).with_context(|| format!("in {}", file.display()))?;
+    for w in peers.iter().flat_map(|p| &p.warnings) {
+        eprintln!("warning: {w}");
+    }
     println!(
         "{}: ok (serial {} at {} baud, {}, rssi {:?}; rosbridge {} pose {} -> goals {}; {}; map {} with {} nodes; agent {}{})",
         file.display(),
@@ -196,7 +203,7 @@ fn check_config(file: &Path) -> Result<()> {
         map.graph.node_count(),
         agent_bin.display(),
         peers
-            .map(|p| format!(", peers {}", p.display()))
+            .map(|p| format!(", peers {} ({})", p.path.display(), p.security))
             .unwrap_or_default()
     );
     Ok(())
@@ -264,7 +271,10 @@ fn dispatch(cli: Cli) -> Result<()> {
             if text.is_empty() {
                 bail!("could not render the example configuration");
             }
-            print!("{text}");
+            print!(
+                "{text}\n{}",
+                swarmrank_hardware::bridge::swarm_config::PEERS_EXAMPLE
+            );
             Ok(())
         }
     }

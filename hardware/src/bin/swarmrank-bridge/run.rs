@@ -35,7 +35,8 @@ use swarmrank_hardware::bridge::{
 use swarmrank_hardware::rosbridge::{ClientEvent, RosTime, RosbridgeClient};
 use swarmrank_hardware::serial::{LinkEvent, XbeeLink};
 use swarmrank_hardware::trial::{
-    FolderRecorder, RecorderOptions, RssiOrigin, TrialMeta, create_trial_folder, utc_string,
+    FolderRecorder, PeerLinks, RecorderOptions, RssiOrigin, TrialMeta, create_trial_folder,
+    utc_string,
     write_agent_estimates,
 };
 use swarmrank_protocol::transport::iox::{
@@ -122,6 +123,9 @@ pub fn run(config_path: &Path, mcap: Option<PathBuf>) -> Result<()> {
     std::fs::write(&spec_path, spec.to_bytes()?)
         .with_context(|| format!("writing {}", spec_path.display()))?;
     let (agent_bin, options, peers) = agent_setup(&config)?;
+    for w in peers.iter().flat_map(|p| &p.warnings) {
+        eprintln!("swarmrank-bridge: WARNING: {w}");
+    }
 
     // iceoryx2: this rover's links, created before the agent opens them.
     let prefix = iox_prefix(&config.swarm, robot);
@@ -152,6 +156,17 @@ pub fn run(config_path: &Path, mcap: Option<PathBuf>) -> Result<()> {
         TrialMeta::new(spec.map.clone(), vec![robot], start_unix_ms).with_bridge_config(&config)?;
     meta.name = config.swarm.name.clone();
     meta.notes = config.trial.notes.clone();
+    let refusals_file = format!("agent-{robot}.refusals.csv");
+    meta.peers = peers.as_ref().map(|p| PeerLinks {
+        file: p.path.display().to_string(),
+        security: p.security.clone(),
+        warnings: p.warnings.clone(),
+        refusals_file: if options.state_dir {
+            refusals_file.clone()
+        } else {
+            String::new()
+        },
+    });
     let mut recorder = create_trial_folder(&dir, meta, RecorderOptions::default())?;
     // The agent's journal lives in the trial folder: replayed when the supervisor restarts
     // the agent during this run, never carried into the next trial.
@@ -183,7 +198,7 @@ pub fn run(config_path: &Path, mcap: Option<PathBuf>) -> Result<()> {
             id: robot,
             prefix: prefix.clone(),
             state_dir: journal_dir.clone(),
-            peers: peers.clone(),
+            peers: peers.as_ref().map(|p| p.path.clone()),
         },
         RestartPolicy::new(config.agent.restart_initial_s, config.agent.restart_max_s),
     );
@@ -206,7 +221,10 @@ pub fn run(config_path: &Path, mcap: Option<PathBuf>) -> Result<()> {
         } else {
             ""
         },
-        if peers.is_some() { " and --peers" } else { "" },
+        peers
+            .as_ref()
+            .map(|p| format!(" and --peers ({})", p.security))
+            .unwrap_or_default(),
         dir.display()
     );
     eprintln!("swarmrank-bridge: {}", crate::ros_out_summary(&config));
@@ -441,6 +459,10 @@ pub fn run(config_path: &Path, mcap: Option<PathBuf>) -> Result<()> {
         },
         "serial_frames": serial.decoder.frames,
         "rows": trial_meta.counts,
+        "peers": peers.as_ref().map(|p| serde_json::json!({
+            "security": p.security,
+            "refusals": read_refusals(&dir.join(&refusals_file)),
+        })),
     });
     // The summary is the recording's report (as run.json is a run's); only the printed line
     // adds the message count, which the finished file alone knows.
@@ -460,6 +482,32 @@ pub fn run(config_path: &Path, mcap: Option<PathBuf>) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// The agent's refusal counts (`kind,peer,reason,count` rows; see the agent's
+/// `--state-dir`) as JSON: `{"total": n, "rows": [{kind, peer, reason, count}, ...]}`;
+/// `null` when the agent wrote none. A refusal is also printed as a warning here.
+fn read_refusals(path: &Path) -> serde_json::Value {
+    let Ok(mut reader) = csv::Reader::from_path(path) else {
+        return serde_json::Value::Null;
+    };
+    let mut rows = Vec::new();
+    let mut total = 0u64;
+    for rec in reader.records().flatten() {
+        let count: u64 = rec.get(3).and_then(|c| c.parse().ok()).unwrap_or(0);
+        total += count;
+        let field = |i| rec.get(i).unwrap_or("").to_string();
+        eprintln!(
+            "swarmrank-bridge: refused {count}x: {} {} from {}",
+            field(0),
+            field(2),
+            field(1)
+        );
+        rows.push(serde_json::json!({
+            "kind": field(0), "peer": field(1), "reason": field(2), "count": count,
+        }));
+    }
+    serde_json::json!({ "total": total, "rows": rows })
 }
 
 /// The wall-clock time, for the headers of what goes to ROS (the rover's ROS clock is its

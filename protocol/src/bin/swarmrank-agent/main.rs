@@ -50,7 +50,9 @@ const USAGE: &str = "\
 swarmrank-agent --spec FILE --id N --prefix PREFIX [--parent PID]
                 [--state-dir DIR] [--fsync always|every:N|never]
 swarmrank-agent --capabilities   (what this build supports, one word a line: state-dir,
-                                  fsync, zenoh)
+                                  fsync, zenoh, check-peers)
+swarmrank-agent --check-peers FILE --id N --team M
+                                 (checks a peers file and the files it names, opens nothing)
 
   --state-dir DIR  journal this robot's measurements to DIR/agent-<id>.journal and replay
                    it at start-up (default: no journal)
@@ -60,17 +62,69 @@ swarmrank-agent --capabilities   (what this build supports, one word a line: sta
   --zenoh-config FILE, --peers FILE
                    realtime mode: talk to the other robots over zenoh (a TOML file with the
                    keys key_prefix, listen, connect, multicast_scouting, lease_ms,
-                   swarm_key_file, and a [tls] table: ca, cert, key, members; member
-                   defaults to --id, tls.members to 0..team). Needs the `zenoh` feature.";
+                   swarm_key_file, and a [tls] table: ca, cert, key, members, verify_name;
+                   member defaults to --id, tls.members to 0..team; without [tls] it needs
+                   `insecure = true`). Needs the `zenoh` feature.";
 
 /// What this build supports, one word a line (`--capabilities`): a supervisor (the rover
 /// bridge) asks instead of reading `--help`, which lists options the build may lack.
 fn capabilities() -> Vec<&'static str> {
     let mut c = vec!["state-dir", "fsync"];
     if cfg!(feature = "zenoh") {
-        c.push("zenoh");
+        c.extend(["zenoh", "check-peers"]);
     }
     c
+}
+
+/// `--check-peers FILE --id N --team M`: every check opening the peers file makes (the
+/// file, `[tls]` or `insecure = true`, the swarm key's and TLS files, permissions, the
+/// certificate's chain, expiry, identity and key), without opening anything. Prints
+/// `security <tls|tls-no-name-check|insecure>` (and `warning <text>` lines) on success; the
+/// bridge's `check-config` and `run` ask this instead of linking zenoh themselves.
+#[cfg(feature = "zenoh")]
+fn check_peers(path: &std::path::Path, id: u16, team: u16) -> Result<()> {
+    use swarmrank_protocol::transport::zenoh::{Security, ZenohSettings};
+    let settings = ZenohSettings::read_peers_file(path, id, team)?;
+    settings.to_config()?;
+    let security = settings.security();
+    let word = match security {
+        Security::Tls => "tls",
+        Security::TlsNoNameCheck => "tls-no-name-check",
+        Security::Insecure => "insecure",
+    };
+    println!("security {word}");
+    if let Some(w) = security.warning() {
+        println!("warning {w}");
+    }
+    Ok(())
+}
+
+#[cfg(not(feature = "zenoh"))]
+fn check_peers(path: &std::path::Path, _id: u16, _team: u16) -> Result<()> {
+    bail!(
+        "--check-peers {}: this swarmrank-agent was built without the `zenoh` feature",
+        path.display()
+    )
+}
+
+/// Runs `--check-peers` if it is among the arguments (it needs `--id` and `--team`, not
+/// `--spec`).
+fn check_peers_mode() -> Option<Result<()>> {
+    let argv: Vec<String> = std::env::args().skip(1).collect();
+    let at = argv.iter().position(|a| a == "--check-peers")?;
+    let value = |flag: &str| {
+        argv.iter()
+            .position(|a| a == flag)
+            .and_then(|i| argv.get(i + 1))
+            .with_context(|| format!("--check-peers needs {flag}"))
+    };
+    Some((|| {
+        let file = argv.get(at + 1).context("--check-peers needs a file")?;
+        let id = value("--id")?.parse().context("--id")?;
+        let team = value("--team")?.parse().context("--team")?;
+        check_peers(std::path::Path::new(file), id, team)
+            .with_context(|| format!("peers file {file}"))
+    })())
 }
 
 fn parse_args() -> Result<Args> {
@@ -159,25 +213,80 @@ fn peer_endpoint(
     team: usize,
 ) -> Result<swarmrank_protocol::transport::zenoh::ZenohEndpoint> {
     use swarmrank_protocol::transport::zenoh::{ZenohEndpoint, ZenohSettings};
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("reading the zenoh config {}", path.display()))?;
-    let mut table: toml::Table =
-        toml::from_str(&text).with_context(|| format!("in zenoh config {}", path.display()))?;
-    table
-        .entry("member")
-        .or_insert_with(|| toml::Value::Integer(id as i64));
-    if let Some(toml::Value::Table(tls)) = table.get_mut("tls") {
-        tls.entry("members").or_insert_with(|| {
-            toml::Value::Array((0..team as i64).map(toml::Value::Integer).collect())
-        });
-    }
-    let settings: ZenohSettings = table
-        .try_into()
+    let settings = ZenohSettings::read_peers_file(path, id as u16, team as u16)
         .with_context(|| format!("in zenoh config {}", path.display()))?;
     let cfg = settings
         .to_config()
         .with_context(|| format!("the swarm key or TLS files named in {}", path.display()))?;
+    if let Some(w) = settings.security().warning() {
+        tracing::warn!("{}: {w}", path.display());
+    }
     ZenohEndpoint::open(cfg).with_context(|| format!("opening zenoh from {}", path.display()))
+}
+
+/// Logs at info level to stderr; with zenoh also the [`RefusalLayer`] that counts the TLS
+/// and access-control refusals zenoh reports only in its logs (its events reach nothing
+/// else).
+///
+/// [`RefusalLayer`]: swarmrank_protocol::transport::zenoh::refusals::RefusalLayer
+fn init_logs() {
+    use tracing_subscriber::filter::LevelFilter;
+    use tracing_subscriber::prelude::*;
+    let fmt = tracing_subscriber::fmt::layer()
+        .with_writer(std::io::stderr)
+        .with_target(false)
+        .with_filter(LevelFilter::INFO);
+    let registry = tracing_subscriber::registry().with(fmt);
+    #[cfg(feature = "zenoh")]
+    let registry = {
+        use swarmrank_protocol::transport::zenoh::refusals::RefusalLayer;
+        registry.with(RefusalLayer.with_filter(tracing_subscriber::filter::filter_fn(|m| {
+            RefusalLayer::wants(m.target(), m.level())
+        })))
+    };
+    let _ = registry.try_init();
+}
+
+/// Without the `zenoh` feature there are no refusals to count.
+#[cfg(not(feature = "zenoh"))]
+fn watch_refusals(_path: PathBuf) {}
+
+#[cfg(not(feature = "zenoh"))]
+fn write_refusals(_path: &std::path::Path) {}
+
+/// Replaces `path` with the current counts (whole: a reader never sees half a file).
+#[cfg(feature = "zenoh")]
+fn write_refusals(path: &std::path::Path) -> Vec<swarmrank_protocol::transport::zenoh::refusals::RefusalCount> {
+    use swarmrank_protocol::transport::zenoh::refusals::{RefusalLog, to_csv};
+    let rows = RefusalLog::global().snapshot();
+    let tmp = path.with_extension("csv.tmp");
+    let ok = std::fs::write(&tmp, to_csv(&rows)).and_then(|()| std::fs::rename(&tmp, path));
+    if let Err(e) = ok {
+        tracing::warn!("writing {}: {e}", path.display());
+    }
+    rows
+}
+
+/// Keeps `path` (`refusals.csv` rows: kind, peer, reason, count) up to date with the
+/// process's refusal counts, checked every second and replaced whole (a reader never sees
+/// half a file); the bridge reads it for its summary.
+#[cfg(feature = "zenoh")]
+fn watch_refusals(path: PathBuf) {
+    use swarmrank_protocol::transport::zenoh::refusals::RefusalLog;
+    let spawned = std::thread::Builder::new()
+        .name("refusals".into())
+        .spawn(move || {
+            let mut written = write_refusals(&path);
+            loop {
+                std::thread::sleep(Duration::from_secs(1));
+                if RefusalLog::global().snapshot() != written {
+                    written = write_refusals(&path);
+                }
+            }
+        });
+    if let Err(e) = spawned {
+        tracing::warn!("no refusal file: {e}");
+    }
 }
 
 /// Opens (or starts) this robot's journal in `dir`, logging what recovery found.
@@ -230,10 +339,7 @@ fn run() -> Result<ShellExit> {
         return Ok(ShellExit::ParentGone);
     }
     quiet_logs();
-    let _ = tracing_subscriber::fmt()
-        .with_writer(std::io::stderr)
-        .with_target(false)
-        .try_init();
+    init_logs();
     let spec = LaunchSpec::read(&args.spec)?;
     let params = spec
         .agent_params
@@ -252,11 +358,22 @@ fn run() -> Result<ShellExit> {
     let mut ep = IoxEndpoint::new(&cfg, &format!("agent-{}", args.id))?;
     let down = ep.add_link(&names::down(args.id), LinkRole::Receive, &qos.down)?;
     let up = ep.add_link(names::UP, LinkRole::Send, &qos.up)?;
+    let mut refusals_file = None;
     let zenoh = match &args.zenoh_config {
         Some(_) if !spec.realtime() => {
             bail!("--zenoh-config needs a realtime launch spec (the peers run free on rovers)")
         }
-        Some(path) => Some(peer_endpoint(path, args.id, spec.agents)?),
+        Some(path) => {
+            let ep = peer_endpoint(path, args.id, spec.agents)?;
+            refusals_file = args
+                .state_dir
+                .as_ref()
+                .map(|dir| dir.join(format!("agent-{}.refusals.csv", args.id)));
+            if let Some(file) = &refusals_file {
+                watch_refusals(file.clone());
+            }
+            Some(ep)
+        }
         None => None,
     };
     let gbp = if spec.realtime() && zenoh.is_none() {
@@ -301,10 +418,22 @@ fn run() -> Result<ShellExit> {
         #[cfg(not(feature = "zenoh"))]
         Some(never) => match never {},
     };
+    if let Some(file) = &refusals_file {
+        write_refusals(file);
+    }
     Ok(exit)
 }
 
 fn main() -> ExitCode {
+    if let Some(checked) = check_peers_mode() {
+        return match checked {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("{}", swarmrank_agent::error_text::describe(e.as_ref()));
+                ExitCode::FAILURE
+            }
+        };
+    }
     match run() {
         Ok(ShellExit::Stopped | ShellExit::Signal) => ExitCode::SUCCESS,
         Ok(ShellExit::ParentGone) => {

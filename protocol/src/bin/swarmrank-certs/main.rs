@@ -3,12 +3,15 @@
 //!
 //! ```text
 //! swarmrank-certs ca --out DIR [--name NAME] [--days N]
-//! swarmrank-certs member --ca DIR --member ID [--out DIR] [--days N | --expired]
+//! swarmrank-certs member --ca DIR --member ID [--host H]... [--out DIR] [--days N | --expired]
 //! ```
 //!
 //! `ca` writes `DIR/ca.pem` and `DIR/ca.key` (mode 0600; keep it off the rovers); `member`
 //! writes `member-ID.pem` and `member-ID.key` (CN `member-ID`) signed by the CA of `--ca`,
 //! into `--out` (default: the CA's folder). Default validity: CA 365 days, member 30 days.
+//! `--host` (repeatable) adds an IP address or DNS name its peers dial it at: connecting
+//! rovers check it (server-name check), so a certificate without the rover's address is
+//! refused by them unless they set `tls.verify_name = false`.
 //! `--expired` makes a certificate that expired an hour ago (to see a rover refused).
 //! zenoh checks no revocation list, so there is no revoke: see the README.
 
@@ -19,7 +22,7 @@ use anyhow::{Context, Result, bail};
 use swarmrank_protocol::transport::zenoh::certs::{SwarmCa, Validity};
 
 const USAGE: &str = "usage: swarmrank-certs ca --out DIR [--name NAME] [--days N]
-       swarmrank-certs member --ca DIR --member ID [--out DIR] [--days N | --expired]";
+       swarmrank-certs member --ca DIR --member ID [--host H]... [--out DIR] [--days N | --expired]";
 
 #[derive(Default)]
 struct Args {
@@ -28,6 +31,7 @@ struct Args {
     name: Option<String>,
     days: Option<u32>,
     member: Option<u16>,
+    hosts: Vec<String>,
     expired: bool,
 }
 
@@ -46,6 +50,7 @@ fn parse(rest: &[String]) -> Result<Args> {
             "--out" => a.out = Some(value.into()),
             "--ca" => a.ca = Some(value.into()),
             "--name" => a.name = Some(value.clone()),
+            "--host" => a.hosts.push(value.clone()),
             "--days" => a.days = Some(value.parse().with_context(|| format!("--days {value}"))?),
             "--member" => {
                 a.member = Some(value.parse().with_context(|| format!("--member {value}"))?)
@@ -87,7 +92,13 @@ fn run() -> Result<()> {
             let ca = SwarmCa::load(&ca_dir)
                 .with_context(|| format!("loading the CA in {}", ca_dir.display()))?;
             let out = a.out.unwrap_or(ca_dir);
-            let (cert, key) = ca.write_member(&out, member, validity)?;
+            if a.hosts.is_empty() {
+                eprintln!(
+                    "swarmrank-certs: note: no --host: peers that check server names will \
+                     refuse member {member} at any address"
+                );
+            }
+            let (cert, key) = ca.write_member(&out, member, validity, &a.hosts)?;
             println!("{}\n{}", cert.display(), key.display());
         }
         _ => bail!("unknown command {verb}\n{USAGE}"),

@@ -4,20 +4,30 @@
 //! which make theirs at run time in a temporary folder ([`tls_pair`]) instead of committing
 //! private keys.
 //!
-//! Keys are ECDSA P-256 (rcgen's default; rustls and zenoh take PKCS#8). A member
-//! certificate has both TLS usages (client and server auth): a rover listens and connects.
-//! There is no revocation list: zenoh's TLS link reads none (see [`super::tls`]), so
-//! validity is kept short ([`Validity`]) and a compromised swarm gets a new CA.
+//! Keys are ECDSA P-384 with SHA-384 ([`KEY_ALGORITHM`], named here rather than left to
+//! rcgen's default; rustls and zenoh take the PKCS#8 PEM). A member certificate has both TLS
+//! usages (client and server auth): a rover listens and connects. Its subject alternative
+//! names are `member-<id>` and the hosts (IP addresses or DNS names) its peers connect to:
+//! a connecting rover checks the name (see [`super::tls`]). Private keys are written 0600
+//! every time ([`crate::transport::secret_file::write_private`]). There is no revocation
+//! list: zenoh's TLS link reads none (see [`super::tls`]), so validity is kept short
+//! ([`Validity`]) and a compromised swarm gets a new CA.
 
 use std::path::{Path, PathBuf};
 
 use rcgen::{
     BasicConstraints, CertificateParams, DnType, ExtendedKeyUsagePurpose, IsCa, Issuer, KeyPair,
-    KeyUsagePurpose,
+    KeyUsagePurpose, PKCS_ECDSA_P384_SHA384, SignatureAlgorithm,
 };
 use time::{Duration, OffsetDateTime};
 
 use super::tls::{ZenohTls, common_name};
+
+/// The key type of the CA and of every member: ECDSA on P-384, signed with SHA-384.
+pub const KEY_ALGORITHM: &SignatureAlgorithm = &PKCS_ECDSA_P384_SHA384;
+
+/// The hosts a test swarm on one machine connects to (`tls/127.0.0.1:port`).
+pub const LOOPBACK_HOSTS: [&str; 2] = ["127.0.0.1", "localhost"];
 
 /// File names inside a certificate folder.
 pub const CA_CERT: &str = "ca.pem";
@@ -76,7 +86,7 @@ pub struct SwarmCa {
 impl SwarmCa {
     /// A new CA named `name` (its CN), valid for `days`.
     pub fn generate(name: &str, days: u32) -> Result<SwarmCa, CertError> {
-        let key = KeyPair::generate()?;
+        let key = KeyPair::generate_for(KEY_ALGORITHM)?;
         let mut p = CertificateParams::new(Vec::<String>::new())?;
         p.distinguished_name.push(DnType::CommonName, name);
         p.is_ca = IsCa::Ca(BasicConstraints::Constrained(0));
@@ -107,10 +117,18 @@ impl SwarmCa {
         write_file(&dir.join(CA_KEY), &self.issuer.key().serialize_pem(), true)
     }
 
-    /// A certificate and key for `member`: (certificate PEM, key PEM).
-    pub fn issue(&self, member: u16, validity: Validity) -> Result<(String, String), CertError> {
-        let key = KeyPair::generate()?;
-        let mut p = CertificateParams::new(Vec::<String>::new())?;
+    /// A certificate and key for `member`, valid for the name `member-<id>` and `hosts`
+    /// (IP addresses or DNS names): (certificate PEM, key PEM).
+    pub fn issue(
+        &self,
+        member: u16,
+        validity: Validity,
+        hosts: &[String],
+    ) -> Result<(String, String), CertError> {
+        let key = KeyPair::generate_for(KEY_ALGORITHM)?;
+        let mut names = vec![common_name(member)];
+        names.extend(hosts.iter().cloned());
+        let mut p = CertificateParams::new(names)?;
         p.distinguished_name
             .push(DnType::CommonName, common_name(member));
         p.is_ca = IsCa::ExplicitNoCa;
@@ -132,8 +150,9 @@ impl SwarmCa {
         dir: &Path,
         member: u16,
         validity: Validity,
+        hosts: &[String],
     ) -> Result<(PathBuf, PathBuf), CertError> {
-        let (cert, key) = self.issue(member, validity)?;
+        let (cert, key) = self.issue(member, validity, hosts)?;
         std::fs::create_dir_all(dir).map_err(io_err(dir))?;
         let cert_path = dir.join(member_cert_file(member));
         let key_path = dir.join(member_key_file(member));
@@ -143,21 +162,18 @@ impl SwarmCa {
     }
 }
 
+/// A certificate 0644, a key 0600 (also over an existing file with a wider mode).
 fn write_file(path: &Path, text: &str, secret: bool) -> Result<(), CertError> {
-    use std::io::Write;
-    use std::os::unix::fs::OpenOptionsExt;
-    let mut f = std::fs::OpenOptions::new()
-        .write(true)
-        .create(true)
-        .truncate(true)
-        .mode(if secret { 0o600 } else { 0o644 })
-        .open(path)
-        .map_err(io_err(path))?;
-    f.write_all(text.as_bytes()).map_err(io_err(path))
+    if secret {
+        return crate::transport::secret_file::write_private(path, text.as_bytes())
+            .map_err(io_err(path));
+    }
+    std::fs::write(path, text).map_err(io_err(path))
 }
 
 /// Member `member`'s TLS files in `dir`, issued by `ca` (whose `ca.pem` is written there
-/// too), for a swarm of `members`: what a test hands to [`super::ZenohConfig::tls`].
+/// too) for the [`LOOPBACK_HOSTS`], for a swarm of `members`: what a test hands to
+/// [`super::ZenohConfig::tls`].
 pub fn tls_pair(
     dir: &Path,
     ca: &SwarmCa,
@@ -165,15 +181,29 @@ pub fn tls_pair(
     members: &[u16],
     validity: Validity,
 ) -> Result<ZenohTls, CertError> {
+    let hosts: Vec<String> = LOOPBACK_HOSTS.iter().map(|h| h.to_string()).collect();
+    tls_pair_for(dir, ca, member, members, validity, &hosts)
+}
+
+/// [`tls_pair`] for a member its peers dial at `hosts`.
+pub fn tls_pair_for(
+    dir: &Path,
+    ca: &SwarmCa,
+    member: u16,
+    members: &[u16],
+    validity: Validity,
+    hosts: &[String],
+) -> Result<ZenohTls, CertError> {
     std::fs::create_dir_all(dir).map_err(io_err(dir))?;
     let ca_path = dir.join(CA_CERT);
     write_file(&ca_path, &ca.cert_pem, false)?;
-    let (cert, key) = ca.write_member(dir, member, validity)?;
+    let (cert, key) = ca.write_member(dir, member, validity, hosts)?;
     Ok(ZenohTls {
         ca: ca_path,
         cert,
         key,
         members: members.to_vec(),
+        verify_name: true,
     })
 }
 
@@ -234,5 +264,58 @@ mod tests {
         ));
         assert!(matches!(tls.check(7), Err(TlsError::Members(_))));
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    fn refusal(tls: &ZenohTls, member: u16) -> (&'static str, String) {
+        match tls.check(member) {
+            Err(TlsError::Invalid { field, detail, .. }) => (field, detail),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    /// What the peers would refuse is refused at load, with the reason: a certificate of
+    /// another CA, a key that is not the certificate's, a key file others may read; a
+    /// re-issued key is 0600 even over a 0644 file; the keys are P-384.
+    #[test]
+    fn foreign_mismatched_and_readable_are_refused_at_load() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = tempfile::tempdir().unwrap();
+        let ca = SwarmCa::generate("swarm", 1).unwrap();
+        let other = SwarmCa::generate("another swarm", 1).unwrap();
+        let good = tls_pair(&dir.path().join("good"), &ca, 1, &[0, 1], Validity::Days(1)).unwrap();
+        good.check(1).unwrap();
+        let mut foreign =
+            tls_pair(&dir.path().join("foreign"), &other, 1, &[0, 1], Validity::Days(1)).unwrap();
+        foreign.ca = good.ca.clone();
+        let (field, why) = refusal(&foreign, 1);
+        assert_eq!(field, "tls.cert");
+        assert!(why.contains("not signed by the swarm CA") && why.contains("UnknownIssuer"), "{why}");
+        let mut mismatched = good.clone();
+        mismatched.key = foreign.key.clone();
+        let (field, why) = refusal(&mismatched, 1);
+        assert_eq!(field, "tls.key");
+        assert!(why.contains("does not belong to the certificate"), "{why}");
+        std::fs::set_permissions(&good.key, std::fs::Permissions::from_mode(0o644)).unwrap();
+        let (field, why) = refusal(&good, 1);
+        assert_eq!(field, "tls.key");
+        assert!(why.contains("mode 0644") && why.contains("chmod 600"), "{why}");
+        // Re-issuing over the 0644 key makes it 0600 again.
+        let again = tls_pair(&dir.path().join("good"), &ca, 1, &[0, 1], Validity::Days(1)).unwrap();
+        let mode = std::fs::metadata(&again.key).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode, 0o600);
+        again.check(1).unwrap();
+        let pem = std::fs::read_to_string(&again.cert).unwrap();
+        let (_, block) = x509_parser::pem::parse_x509_pem(pem.as_bytes()).unwrap();
+        let cert = block.parse_x509().unwrap();
+        let spki = cert.public_key();
+        let curve = spki.algorithm.parameters.as_ref().and_then(|p| p.as_oid().ok());
+        assert_eq!(curve.map(|o| o.to_id_string()).as_deref(), Some("1.3.132.0.34"), "P-384");
+    }
+
+    /// The workspace's patch leaves zenoh's TLS client no public web roots (the swarm CA is
+    /// its only trust anchor).
+    #[test]
+    fn no_public_web_roots_are_compiled_in() {
+        assert!(webpki_roots::TLS_SERVER_ROOTS.is_empty());
     }
 }

@@ -7,12 +7,17 @@
 //! a way around the certificates and the access control, so it is refused), and the access
 //! control of [`super::acl`] is on; without it a `tls/` endpoint is refused (zenoh would
 //! fail on it without certificates).
+//!
+//! **Secure by default.** A settings file (a rover's peers file) must have a `[tls]` table;
+//! plain `tcp/` between rovers — readable and forgeable by anyone on the network — needs
+//! an explicit `insecure = true`, which [`ZenohSettings::security`] reports so that the
+//! agent and the bridge warn at start and the trial records it.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::str::FromStr;
 use std::time::Duration;
 
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 use super::ZenohError;
 use super::acl::access_control;
@@ -175,15 +180,57 @@ pub struct ZenohSettings {
     /// `[tls]`: the swarm CA, this member's certificate and key (see [`super::tls`]).
     #[serde(default)]
     pub tls: Option<TlsSettings>,
+    /// Plain `tcp/` without `[tls]`: must be said explicitly (see the module docs).
+    #[serde(default)]
+    pub insecure: bool,
 }
 
-/// Why a settings file's key or TLS files were refused.
+/// How the links of a settings file are protected.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Security {
+    /// zenoh TLS with the swarm CA, server names checked.
+    Tls,
+    /// zenoh TLS with the swarm CA, server names not checked (`tls.verify_name = false`).
+    TlsNoNameCheck,
+    /// Plain TCP (`insecure = true`).
+    Insecure,
+}
+
+impl Security {
+    /// The warning to print at start, if this setting deserves one.
+    pub fn warning(self) -> Option<&'static str> {
+        match self {
+            Security::Tls => None,
+            Security::TlsNoNameCheck => Some(
+                "tls.verify_name = false: a rover does not check which swarm member answers \
+                 at the address it dials (the CA and the access control still hold)",
+            ),
+            Security::Insecure => Some(
+                "insecure = true: plain tcp between rovers; anyone on the network can read \
+                 every visit and statistic and speak for any rover (see docs/rovers.md)",
+            ),
+        }
+    }
+}
+
+/// Why a settings file, its key or its TLS files were refused.
 #[derive(Debug, thiserror::Error, PartialEq, Eq)]
 pub enum SettingsError {
     #[error(transparent)]
     Key(#[from] KeyError),
     #[error(transparent)]
     Tls(#[from] TlsError),
+    #[error(
+        "no [tls] table: rovers talk zenoh TLS with the swarm CA by default (tls.ca, \
+         tls.cert, tls.key; scripts/make-swarm-certs.sh makes them); plain tcp/ needs an \
+         explicit `insecure = true`"
+    )]
+    NoTls,
+    #[error("`insecure = true` and a [tls] table: choose one")]
+    InsecureWithTls,
+    #[error("{path}: {detail}")]
+    File { path: String, detail: String },
 }
 
 fn default_lease_ms() -> u64 {
@@ -191,9 +238,45 @@ fn default_lease_ms() -> u64 {
 }
 
 impl ZenohSettings {
+    /// Reads a rover's peers file (TOML) for robot `id` of a team of `team`: `member`
+    /// defaults to `id` and `tls.members` to `0..team`. What the agent opens and what the
+    /// bridge's `check-config` and `run` check, so both read it the same way.
+    pub fn read_peers_file(path: &Path, id: u16, team: u16) -> Result<ZenohSettings, SettingsError> {
+        let file_err = |detail: String| SettingsError::File {
+            path: path.display().to_string(),
+            detail,
+        };
+        let text = std::fs::read_to_string(path).map_err(|e| file_err(e.to_string()))?;
+        let mut table: toml::Table = toml::from_str(&text).map_err(|e| file_err(e.to_string()))?;
+        table
+            .entry("member")
+            .or_insert_with(|| toml::Value::Integer(id.into()));
+        if let Some(toml::Value::Table(tls)) = table.get_mut("tls") {
+            tls.entry("members").or_insert_with(|| {
+                toml::Value::Array((0..team).map(|m| toml::Value::Integer(m.into())).collect())
+            });
+        }
+        table.try_into().map_err(|e: toml::de::Error| file_err(e.to_string()))
+    }
+
+    /// How these settings protect the links ([`ZenohSettings::to_config`] refuses a file
+    /// that says neither `[tls]` nor `insecure = true`).
+    pub fn security(&self) -> Security {
+        match &self.tls {
+            None => Security::Insecure,
+            Some(t) if t.verify_name => Security::Tls,
+            Some(_) => Security::TlsNoNameCheck,
+        }
+    }
+
     /// The endpoint configuration, with the swarm key read from its file and the TLS files
-    /// checked ([`ZenohTls::check`]).
+    /// checked ([`ZenohTls::check`]); refused without `[tls]` unless `insecure = true`.
     pub fn to_config(&self) -> Result<ZenohConfig, SettingsError> {
+        match (&self.tls, self.insecure) {
+            (None, false) => return Err(SettingsError::NoTls),
+            (Some(_), true) => return Err(SettingsError::InsecureWithTls),
+            _ => {}
+        }
         let mut c = ZenohConfig::new(self.member, self.key_prefix.clone());
         c.listen = self.listen.clone();
         c.connect = self.connect.clone();
@@ -263,7 +346,7 @@ mod tests {
     #[test]
     fn settings_read_the_key_file() {
         let path = std::env::temp_dir().join(format!("swarmrank-zkey-{}", std::process::id()));
-        std::fs::write(&path, "ab".repeat(32)).unwrap();
+        crate::transport::secret_file::write_private(&path, "ab".repeat(32).as_bytes()).unwrap();
         let mut s = ZenohSettings {
             member: 2,
             key_prefix: "swarmrank/lobby".into(),
@@ -273,6 +356,7 @@ mod tests {
             lease_ms: 2000,
             swarm_key_file: Some(path.clone()),
             tls: None,
+            insecure: true,
         };
         let c = s.to_config().unwrap();
         assert_eq!(c.swarm_key, Some(SwarmKey::from_bytes([0xab; 32])));
@@ -284,5 +368,32 @@ mod tests {
         ));
         s.swarm_key_file = None;
         assert_eq!(s.to_config().unwrap().swarm_key, None);
+    }
+
+    /// A peers file without [tls] is refused unless it says `insecure = true`; both at once
+    /// are refused too; the defaults for member and tls.members come from the rover.
+    #[test]
+    fn tls_by_default_and_insecure_only_when_said() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("peers.toml");
+        let write = |text: &str| std::fs::write(&path, text).unwrap();
+        write("key_prefix = \"s\"\nlisten = [\"tcp/127.0.0.1:1\"]\n");
+        let s = ZenohSettings::read_peers_file(&path, 2, 4).unwrap();
+        assert_eq!((s.member, s.security()), (2, Security::Insecure));
+        assert_eq!(s.to_config().unwrap_err(), SettingsError::NoTls);
+        write("key_prefix = \"s\"\ninsecure = true\n");
+        let s = ZenohSettings::read_peers_file(&path, 2, 4).unwrap();
+        assert!(s.to_config().is_ok());
+        assert!(Security::Insecure.warning().unwrap().contains("plain tcp"));
+        write("key_prefix = \"s\"\ninsecure = true\n[tls]\nca = \"a\"\ncert = \"b\"\nkey = \"c\"\n");
+        let s = ZenohSettings::read_peers_file(&path, 2, 4).unwrap();
+        assert_eq!(s.tls.as_ref().unwrap().members, vec![0, 1, 2, 3]);
+        assert_eq!(s.security(), Security::Tls);
+        assert_eq!(s.to_config().unwrap_err(), SettingsError::InsecureWithTls);
+        write("key_prefix = 3\n");
+        assert!(matches!(
+            ZenohSettings::read_peers_file(&path, 0, 1),
+            Err(SettingsError::File { .. })
+        ));
     }
 }

@@ -18,6 +18,7 @@ use std::time::{Duration, Instant};
 use serde::Serialize;
 
 use crate::transport::Wake;
+use super::refusals::{KeyReason, Refusal, RefusalLog};
 use crate::transport::auth::{AuthCounters, Opener};
 
 pub const FLAG_WAKE: u8 = 1;
@@ -111,14 +112,26 @@ impl Inbox {
         self.state.lock().unwrap_or_else(|p| p.into_inner())
     }
 
-    /// Called by link `link`'s subscriber with the bytes as they arrived. `opener` and
-    /// `context` (the link's key expression) check the seal when the swarm has a key.
-    pub fn on_frame(&self, link: usize, wire: &[u8], opener: Option<&mut Opener>, context: &[u8]) {
+    /// Called by link `link`'s subscriber with the bytes as they arrived on key `key`
+    /// (`<link key>/<member>`). `opener` and `context` (the link's key expression) check the
+    /// seal when the swarm has a key; a reject is also counted in the [`RefusalLog`] against
+    /// the member the key claims.
+    pub fn on_frame(
+        &self,
+        link: usize,
+        key: &str,
+        wire: &[u8],
+        opener: Option<&mut Opener>,
+        context: &[u8],
+    ) {
         let inner = match opener {
             Some(o) => match o.open(context, wire) {
                 Ok(opened) => opened.payload,
                 Err(e) => {
                     self.lock().counters.auth.count(&e);
+                    let claimed = key.rsplit('/').next().unwrap_or(key);
+                    RefusalLog::global()
+                        .record(Refusal::SwarmKey(KeyReason::from(&e)), &format!("member-{claimed}"));
                     return;
                 }
             },
@@ -240,18 +253,18 @@ mod tests {
     #[test]
     fn flags_wake_and_bounds() {
         let inbox = Inbox::new(2, 8);
-        inbox.on_frame(0, &[0, 1, 2], None, b"");
+        inbox.on_frame(0, "k/1", &[0, 1, 2], None, b"");
         assert_eq!(inbox.wait(Duration::ZERO), Wake::Timeout, "no wake flag");
-        inbox.on_frame(1, &[FLAG_WAKE, 3], None, b"");
+        inbox.on_frame(1, "k/1", &[FLAG_WAKE, 3], None, b"");
         assert_eq!(inbox.wait(Duration::ZERO), Wake::Activity);
-        inbox.on_frame(1, &[FLAG_WAKE_ONLY], None, b"");
+        inbox.on_frame(1, "k/1", &[FLAG_WAKE_ONLY], None, b"");
         assert_eq!(inbox.wait(Duration::ZERO), Wake::Activity);
         // Overflow drops the oldest; bad flags, empty and oversized frames are counted.
-        inbox.on_frame(0, &[0, 4], None, b"");
-        inbox.on_frame(0, &[], None, b"");
-        inbox.on_frame(0, &[0x80, 1], None, b"");
-        inbox.on_frame(0, &[FLAG_WAKE_ONLY, 1], None, b"");
-        inbox.on_frame(0, &[0; 10], None, b"");
+        inbox.on_frame(0, "k/1", &[0, 4], None, b"");
+        inbox.on_frame(0, "k/1", &[], None, b"");
+        inbox.on_frame(0, "k/1", &[0x80, 1], None, b"");
+        inbox.on_frame(0, "k/1", &[FLAG_WAKE_ONLY, 1], None, b"");
+        inbox.on_frame(0, "k/1", &[0; 10], None, b"");
         let mut out = VecDeque::new();
         inbox.drain_into(&mut out);
         assert_eq!(out, VecDeque::from([(1, vec![3]), (0, vec![4])]));
@@ -271,11 +284,15 @@ mod tests {
         let mut opener = Opener::new(&key);
         let inbox = Inbox::new(8, 64);
         let good = sealer.seal(b"k", &[FLAG_WAKE, 9]);
-        inbox.on_frame(0, &good, Some(&mut opener), b"k");
-        inbox.on_frame(0, &good, Some(&mut opener), b"k");
-        inbox.on_frame(0, &[FLAG_WAKE, 9], Some(&mut opener), b"k");
+        inbox.on_frame(0, "k/1", &good, Some(&mut opener), b"k");
+        inbox.on_frame(0, "k/1", &good, Some(&mut opener), b"k");
+        inbox.on_frame(0, "k/1", &[FLAG_WAKE, 9], Some(&mut opener), b"k");
         let c = inbox.counters();
         assert_eq!((c.delivered, c.auth.replayed, c.auth.malformed), (1, 1, 1));
+        // Also in the refusal log, against the member the key claims.
+        inbox.on_frame(0, "k/77", &good, Some(&mut opener), b"k");
+        let log = super::super::refusals::RefusalLog::global();
+        assert_eq!(log.count(Refusal::SwarmKey(KeyReason::Replayed), "member-77"), 1);
     }
 
     #[test]

@@ -45,7 +45,9 @@ pub mod acl;
 pub mod certs;
 mod config;
 pub mod inbox;
+pub mod refusals;
 pub mod tls;
+pub mod verify;
 
 use std::collections::VecDeque;
 use std::sync::Arc;
@@ -57,7 +59,7 @@ use ::zenoh::pubsub::{Publisher, Subscriber};
 use ::zenoh::sample::{Locality, Sample, SampleKind};
 use ::zenoh::{Session, key_expr::KeyExpr};
 
-pub use config::{SettingsError, ZenohConfig, ZenohSettings};
+pub use config::{Security, SettingsError, ZenohConfig, ZenohSettings};
 pub use inbox::{PeerEvent, ZenohCounters};
 pub use tls::{TlsError, TlsSettings, ZenohTls};
 
@@ -187,7 +189,13 @@ impl ZenohEndpoint {
                     .allowed_origin(Locality::Remote)
                     .callback_mut(move |s: Sample| {
                         let wire = s.payload().to_bytes();
-                        inbox.on_frame(index, &wire, opener.as_mut(), &context);
+                        inbox.on_frame(
+                            index,
+                            s.key_expr().as_str(),
+                            &wire,
+                            opener.as_mut(),
+                            &context,
+                        );
                     })
                     .wait()
                     .map_err(zerr(|| format!("subscriber on `{every}`")))?,

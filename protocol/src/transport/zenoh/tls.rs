@@ -7,10 +7,17 @@
 //!   connects (`listen_certificate` = `connect_certificate`), and `enable_mtls` makes the
 //!   listener demand a certificate from the swarm CA of every connecting member. TLS 1.3
 //!   only (zenoh's choice under mTLS).
+//! * **Only the swarm CA is trusted**, as listener and as client: the listener's only root
+//!   is `root_ca_certificate`; zenoh's client would add Mozilla's public web roots, which the
+//!   workspace patches out (`patches/webpki-roots`).
 //! * **Identity is the common name.** A member's certificate carries CN `member-<id>`
-//!   ([`common_name`]); the access control keys its rules on it. The name of the host is
-//!   not checked (`verify_name_on_connect = false`): rovers change addresses (DHCP on lab
-//!   Wi-Fi), and a certificate names a member, not a host.
+//!   ([`common_name`]); the access control keys its rules on it.
+//! * **Server names are checked** (`verify_name_on_connect`, [`ZenohTls::verify_name`]): a
+//!   connecting rover accepts only a certificate naming the host it dialled (an IP address
+//!   or DNS name among its subject alternative names, given when it is issued), so a
+//!   member cannot answer in another's place. Rovers on DHCP without reserved addresses
+//!   can turn it off (`tls.verify_name = false`, with a warning at start): the CA and the
+//!   access control still hold.
 //! * **Expiry.** rustls refuses an expired certificate at the handshake, and
 //!   `close_link_on_expiration` closes a live link when its peer's certificate expires, so
 //!   short-lived certificates take effect without a restart.
@@ -19,13 +26,19 @@
 //!   (days, reissued before each trial) and, for a lost or compromised rover, a new CA for
 //!   the swarm (every rover gets a new certificate; the old CA's ones stop working).
 //! * **Checked at load.** [`ZenohTls::check`] reads every file and refuses, naming the
-//!   field and the file, one that is missing, holds no PEM block of the right kind, has a
-//!   certificate whose CN is not this member's, or one that has already expired: a rover
+//!   field, the file and the reason, one that is missing, holds no PEM block of the right
+//!   kind, a certificate whose CN is not this member's, one its peers would refuse (not
+//!   signed by the swarm CA, expired: [`super::verify`] runs rustls' own verifiers), a key
+//!   that is not the certificate's, or a key file the group or others may read: a rover
 //!   would otherwise start and never connect, with zenoh retrying in the background.
 
 use std::path::{Path, PathBuf};
 
+use rustls::pki_types::UnixTime;
 use serde::Deserialize;
+
+use super::verify::{verify_chain, verify_key_matches};
+use crate::transport::secret_file::{SecretFileError, check_private};
 
 /// The certificate common name of member `member`.
 pub fn common_name(member: u16) -> String {
@@ -43,6 +56,8 @@ pub struct ZenohTls {
     pub key: PathBuf,
     /// Every member id of the swarm: the access control names each one's key expressions.
     pub members: Vec<u16>,
+    /// Check the server's name when connecting (see the module docs).
+    pub verify_name: bool,
 }
 
 /// `[tls]` of a zenoh settings file: paths, and optionally the swarm's member ids (the
@@ -55,6 +70,13 @@ pub struct TlsSettings {
     pub key: PathBuf,
     #[serde(default)]
     pub members: Vec<u16>,
+    /// `false` turns the server-name check off (warned at start; see the module docs).
+    #[serde(default = "yes")]
+    pub verify_name: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 impl TlsSettings {
@@ -64,6 +86,7 @@ impl TlsSettings {
             cert: self.cert.clone(),
             key: self.key.clone(),
             members: self.members.clone(),
+            verify_name: self.verify_name,
         }
     }
 }
@@ -106,6 +129,13 @@ impl ZenohTls {
         if !ca_facts.is_ca {
             return Err(invalid("tls.ca", &self.ca, "is not a CA certificate"));
         }
+        if ca_facts.expired {
+            return Err(invalid(
+                "tls.ca",
+                &self.ca,
+                &format!("the CA expired on {}", ca_facts.not_after),
+            ));
+        }
         let cert = read("tls.cert", &self.cert)?;
         let facts = cert_facts("tls.cert", &self.cert, &cert)?;
         let want = common_name(member);
@@ -126,10 +156,22 @@ impl ZenohTls {
                 &format!("expired on {}", facts.not_after),
             ));
         }
+        verify_chain(ca.as_bytes(), cert.as_bytes(), member, UnixTime::now())
+            .map_err(|e| invalid("tls.cert", &self.cert, &e.to_string()))?;
+        check_private(&self.key).map_err(|e| match e {
+            SecretFileError::Io { detail, .. } => TlsError::Read {
+                field: "tls.key",
+                path: self.key.display().to_string(),
+                detail,
+            },
+            readable => invalid("tls.key", &self.key, &readable.to_string()),
+        })?;
         let key = read("tls.key", &self.key)?;
         if !key.contains("PRIVATE KEY-----") {
             return Err(invalid("tls.key", &self.key, "holds no PEM private key"));
         }
+        verify_key_matches(cert.as_bytes(), key.as_bytes())
+            .map_err(|e| invalid("tls.key", &self.key, &e.to_string()))?;
         Ok(())
     }
 
@@ -143,7 +185,10 @@ impl ZenohTls {
             ("transport/link/tls/connect_certificate", path(&self.cert)),
             ("transport/link/tls/connect_private_key", path(&self.key)),
             ("transport/link/tls/enable_mtls", "true".into()),
-            ("transport/link/tls/verify_name_on_connect", "false".into()),
+            (
+                "transport/link/tls/verify_name_on_connect",
+                self.verify_name.to_string(),
+            ),
             ("transport/link/tls/close_link_on_expiration", "true".into()),
         ]
     }
