@@ -13,7 +13,7 @@
 //! rovers check it (server-name check), so a certificate without the rover's address is
 //! refused by them unless they set `tls.verify_name = false`.
 //! `--expired` makes a certificate that expired an hour ago (to see a rover refused).
-//! zenoh checks no revocation list, so there is no revoke: see the README.
+//! zenoh checks no revocation list, so there is no revoke: see docs/rovers.md.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
