@@ -42,8 +42,8 @@ use rover_common::{ROVERS, SWARM_KEY_HEX, VISITS_PER_NODE, checks};
 use swarmrank_agent::map::embedded;
 use swarmrank_hardware::emulation::MockRosbridge;
 use swarmrank_hardware::emulation::link_shaper::{LinkState, Relay, RelayConfig, ShapeParams};
-use swarmrank_protocol::transport::supervise::shm_files;
 use swarmrank_protocol::transport::secret_file::write_private;
+use swarmrank_protocol::transport::supervise::shm_files;
 use swarmrank_protocol::transport::zenoh::certs::SwarmCa;
 use swarmrank_sim_world::field::{RssiField, RssiFieldParams};
 
@@ -286,9 +286,13 @@ fn four_rovers_in_their_own_network_namespaces_rank_the_lobby_across_a_cut() {
     // must not be found anywhere in the captured bytes.
     let cap = net.teed().capture();
     assert!(cap.seen_forward > 0 && cap.seen_back > 0, "{cap:?}");
-    let clear = cap.check_unreadable(key_prefix.as_bytes());
+    // Known payloads: the key prefix, the liveliness keys' segment and the swarm's name.
+    let clear = [key_prefix.as_str(), "/alive/", name.as_str()]
+        .iter()
+        .try_for_each(|known| cap.check_unreadable(known.as_bytes()));
     println!(
-        "tee on link {}->{}: {} bytes forward, {} back; key prefix {key_prefix:?}: {}",
+        "tee on link {}->{}: {} bytes forward, {} back; key prefix {key_prefix:?}, \
+         `/alive/`, swarm name {name:?}: {}",
         TEED.0,
         TEED.1,
         cap.seen_forward,
@@ -299,9 +303,10 @@ fn four_rovers_in_their_own_network_namespaces_rank_the_lobby_across_a_cut() {
         }
     );
     if let Err(e) = &clear {
-        panic!("the link carried the key prefix in the clear over TLS: {e}");
+        panic!("the link carried a known payload in the clear over TLS: {e}");
     }
     checks::check_summaries(&summaries);
+    checks::check_tls_summaries(&summaries);
     checks::check_outcome(&trials, &graph, &truth, patrol_s, checks::Fusion::Replica);
 
     let inodes = net.topo.inodes();

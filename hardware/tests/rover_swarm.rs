@@ -37,9 +37,9 @@ use rover_common::swarm::{Swarm, per_node};
 use rover_common::{ROVERS, SWARM_KEY_HEX, VISITS_PER_NODE, checks};
 use swarmrank_agent::map::embedded;
 use swarmrank_hardware::emulation::MockRosbridge;
+use swarmrank_protocol::transport::secret_file::write_private;
 use swarmrank_protocol::transport::supervise::shm_files;
 use swarmrank_protocol::transport::zenoh::ZenohTls;
-use swarmrank_protocol::transport::secret_file::write_private;
 use swarmrank_protocol::transport::zenoh::certs::{LOOPBACK_HOSTS, SwarmCa};
 use swarmrank_sim_world::field::{RssiField, RssiFieldParams};
 
@@ -174,6 +174,9 @@ fn patrol_the_lobby(peers: Peers, fusion: Fusion) {
     assert_eq!(swarm.agents_seen.len(), ROVERS, "one agent per bridge");
     let summaries = swarm.stop();
     checks::check_summaries(&summaries);
+    if let Peers::Zenoh = peers {
+        checks::check_tls_summaries(&summaries);
+    }
     checks::check_outcome(&trials, &graph, &truth, patrol_s, fusion);
     drop(swarm);
     assert!(shm_files(&prefix).is_empty());

@@ -71,6 +71,25 @@ pub fn check_summaries(summaries: &[serde_json::Value]) {
     }
 }
 
+/// Every rover ran zenoh TLS with server names checked, and its summary carries the agent's
+/// refusal counts (the rows of its `agent-<robot>.refusals.csv`); no swarm-key or
+/// access-control refusal between genuine rovers.
+pub fn check_tls_summaries(summaries: &[serde_json::Value]) {
+    for (r, s) in summaries.iter().enumerate() {
+        assert_eq!(s["peers"]["security"], "tls", "rover {r}: {s}");
+        let rows = s["peers"]["refusals"]["rows"]
+            .as_array()
+            .unwrap_or_else(|| panic!("rover {r} has no refusal counts: {s}"));
+        for row in rows {
+            let kind = row["kind"].as_str().unwrap_or("");
+            assert!(
+                kind.starts_with("tls-"),
+                "rover {r}: a genuine rover was refused: {row}"
+            );
+        }
+    }
+}
+
 /// The recording and every agent's final table (see the module header); `patrol_s` only
 /// goes into the printed line.
 pub fn check_outcome(

@@ -39,8 +39,15 @@ pub fn peers_text(
 /// Rover `robot`'s certificate from `ca` for the addresses its peers dial (`hosts`),
 /// written under `dir`.
 pub fn rover_tls(dir: &Path, ca: &SwarmCa, robot: usize, hosts: &[String]) -> ZenohTls {
-    tls_pair_for(&dir.join("tls"), ca, robot as u16, &[], Validity::Days(1), hosts)
-        .expect("rover certificate")
+    tls_pair_for(
+        &dir.join("tls"),
+        ca,
+        robot as u16,
+        &[],
+        Validity::Days(1),
+        hosts,
+    )
+    .expect("rover certificate")
 }
 
 /// One rover's bridge.

@@ -98,7 +98,9 @@ impl SwarmKey {
     pub fn from_file(path: &Path) -> Result<SwarmKey, KeyError> {
         use crate::transport::secret_file::{SecretFileError, check_private};
         match check_private(path) {
-            Err(e @ SecretFileError::Readable { .. }) => return Err(KeyError::Readable(e.to_string())),
+            Err(e @ SecretFileError::Readable { .. }) => {
+                return Err(KeyError::Readable(e.to_string()));
+            }
             Err(SecretFileError::Io { .. }) | Ok(()) => {}
         }
         let text = std::fs::read_to_string(path).map_err(|e| KeyError::Io {
@@ -506,8 +508,7 @@ mod tests {
             SwarmKey::from_file(&path),
             Err(KeyError::Readable(why)) if why.contains("chmod 600")
         ));
-        crate::transport::secret_file::write_private(&path, format!("{hex}\n").as_bytes())
-            .unwrap();
+        crate::transport::secret_file::write_private(&path, format!("{hex}\n").as_bytes()).unwrap();
         assert_eq!(SwarmKey::from_file(&path).unwrap(), k);
         std::fs::remove_file(&path).unwrap();
         assert!(matches!(

@@ -53,10 +53,8 @@ fn refusals() -> &'static RefusalLog {
         let layer = RefusalLayer.with_filter(tracing_subscriber::filter::filter_fn(|m| {
             RefusalLayer::wants(m.target(), m.level())
         }));
-        tracing_subscriber::registry()
-            .with(layer)
-            .try_init()
-            .expect("the test's tracing subscriber");
+        // Should another test have installed one, the counts below stay 0 and say so.
+        let _ = tracing_subscriber::registry().with(layer).try_init();
     });
     RefusalLog::global()
 }
@@ -115,7 +113,10 @@ fn counted(
     let log = refusals();
     let incoming = Refusal::TlsIncoming(reason);
     let outgoing = Refusal::TlsOutgoing(reason);
-    let before = (log.count(incoming, UNKNOWN_PEER), log.count(outgoing, endpoint));
+    let before = (
+        log.count(incoming, UNKNOWN_PEER),
+        log.count(outgoing, endpoint),
+    );
     if let Ok(s) = attempt() {
         let _ = s.close().wait();
         panic!("the {reason:?} attempt was let in");
@@ -153,7 +154,10 @@ fn a_client_without_a_certificate_is_refused_for_want_of_one() {
         c.insert_json5(key, &value).expect("intruder config");
     }
     let (incoming, _) = counted(|| open_raw(c), &endpoint, TlsReason::NoCertificate);
-    assert_eq!(incoming, 1, "member 0 counts one refusal for want of a certificate");
+    assert_eq!(
+        incoming, 1,
+        "member 0 counts one refusal for want of a certificate"
+    );
 }
 
 #[test]
@@ -174,10 +178,16 @@ fn another_ca_and_an_expired_certificate_are_refused_for_that_reason_and_counted
     .expect("foreign pair");
     foreign.ca = k.pair(2, Validity::Days(1)).ca;
     // The load checks refuse both, naming the reason; the handshakes below bypass them.
-    let why = foreign.check(2).expect_err("a foreign certificate loads").to_string();
+    let why = foreign
+        .check(2)
+        .expect_err("a foreign certificate loads")
+        .to_string();
     assert!(why.contains("not signed by the swarm CA"), "{why}");
     let expired = k.pair(2, Validity::Expired);
-    let why = expired.check(2).expect_err("an expired one loads").to_string();
+    let why = expired
+        .check(2)
+        .expect_err("an expired one loads")
+        .to_string();
     assert!(why.contains("expired"), "{why}");
     let valid = k.pair(2, Validity::Days(1));
     let endpoint = swarm.endpoints()[0].clone();
@@ -243,20 +253,22 @@ fn a_rover_refuses_a_server_of_another_ca_or_for_another_host() {
 
     // A server with another CA's certificate for member 2 (and for 127.0.0.1).
     let foreign_ca = SwarmCa::generate("another swarm", 1).expect("CA");
-    let mut foreign =
-        swarmrank_protocol::transport::zenoh::certs::tls_pair(
-            &k.dir.path().join("server-foreign"),
-            &foreign_ca,
-            2,
-            &k.members,
-            Validity::Days(1),
-        )
-        .expect("foreign server");
+    let mut foreign = swarmrank_protocol::transport::zenoh::certs::tls_pair(
+        &k.dir.path().join("server-foreign"),
+        &foreign_ca,
+        2,
+        &k.members,
+        Validity::Days(1),
+    )
+    .expect("foreign server");
     foreign.ca = k.pair(2, Validity::Days(1)).ca;
     let (server, endpoint) = listener(&swarm.prefix, 2, foreign);
     let refused = Refusal::TlsOutgoing(TlsReason::UnknownIssuer);
     let before = log.count(refused, &endpoint);
-    assert!(open_or_refused(&dialler(&endpoint)).is_err(), "a foreign server is trusted");
+    assert!(
+        open_or_refused(&dialler(&endpoint)).is_err(),
+        "a foreign server is trusted"
+    );
     assert_eq!(log.count(refused, &endpoint) - before, 1);
     let _ = server.close().wait();
 
@@ -273,7 +285,10 @@ fn a_rover_refuses_a_server_of_another_ca_or_for_another_host() {
     let (server, endpoint) = listener(&swarm.prefix, 2, elsewhere);
     let refused = Refusal::TlsOutgoing(TlsReason::NameMismatch);
     let before = log.count(refused, &endpoint);
-    assert!(open_or_refused(&dialler(&endpoint)).is_err(), "a misnamed server is trusted");
+    assert!(
+        open_or_refused(&dialler(&endpoint)).is_err(),
+        "a misnamed server is trusted"
+    );
     assert_eq!(log.count(refused, &endpoint) - before, 1);
     let _ = server.close().wait();
 }
@@ -368,7 +383,11 @@ fn publishing_on_another_members_key_and_faking_its_presence_are_refused_and_cou
         Refusal::AccessDenied(AclMessage::LivelinessToken, Flow::Ingress),
         &peer,
     );
-    assert_eq!(puts % 3, 0, "{puts} puts refused: 3 per member the rogue reached");
+    assert_eq!(
+        puts % 3,
+        0,
+        "{puts} puts refused: 3 per member the rogue reached"
+    );
     assert!(puts >= 3, "member 0 counted {puts} of the 3 refused puts");
     assert!(tokens >= 1, "the faked presence was not counted");
     assert_eq!(swarm.ts[0].peers_alive(), vec![1], "member 2 faked alive");

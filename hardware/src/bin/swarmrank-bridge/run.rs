@@ -36,8 +36,7 @@ use swarmrank_hardware::rosbridge::{ClientEvent, RosTime, RosbridgeClient};
 use swarmrank_hardware::serial::{LinkEvent, XbeeLink};
 use swarmrank_hardware::trial::{
     FolderRecorder, PeerLinks, RecorderOptions, RssiOrigin, TrialMeta, create_trial_folder,
-    utc_string,
-    write_agent_estimates,
+    utc_string, write_agent_estimates,
 };
 use swarmrank_protocol::transport::iox::{
     IoxEndpoint, LinkQos, SwarmQos, cleanup_dead_nodes, make_config, names, quiet_logs,

@@ -240,9 +240,11 @@ fn init_logs() {
     #[cfg(feature = "zenoh")]
     let registry = {
         use swarmrank_protocol::transport::zenoh::refusals::RefusalLayer;
-        registry.with(RefusalLayer.with_filter(tracing_subscriber::filter::filter_fn(|m| {
-            RefusalLayer::wants(m.target(), m.level())
-        })))
+        registry.with(
+            RefusalLayer.with_filter(tracing_subscriber::filter::filter_fn(|m| {
+                RefusalLayer::wants(m.target(), m.level())
+            })),
+        )
     };
     let _ = registry.try_init();
 }
@@ -256,7 +258,9 @@ fn write_refusals(_path: &std::path::Path) {}
 
 /// Replaces `path` with the current counts (whole: a reader never sees half a file).
 #[cfg(feature = "zenoh")]
-fn write_refusals(path: &std::path::Path) -> Vec<swarmrank_protocol::transport::zenoh::refusals::RefusalCount> {
+fn write_refusals(
+    path: &std::path::Path,
+) -> Vec<swarmrank_protocol::transport::zenoh::refusals::RefusalCount> {
     use swarmrank_protocol::transport::zenoh::refusals::{RefusalLog, to_csv};
     let rows = RefusalLog::global().snapshot();
     let tmp = path.with_extension("csv.tmp");

@@ -284,12 +284,21 @@ mod tests {
         let other = SwarmCa::generate("another swarm", 1).unwrap();
         let good = tls_pair(&dir.path().join("good"), &ca, 1, &[0, 1], Validity::Days(1)).unwrap();
         good.check(1).unwrap();
-        let mut foreign =
-            tls_pair(&dir.path().join("foreign"), &other, 1, &[0, 1], Validity::Days(1)).unwrap();
+        let mut foreign = tls_pair(
+            &dir.path().join("foreign"),
+            &other,
+            1,
+            &[0, 1],
+            Validity::Days(1),
+        )
+        .unwrap();
         foreign.ca = good.ca.clone();
         let (field, why) = refusal(&foreign, 1);
         assert_eq!(field, "tls.cert");
-        assert!(why.contains("not signed by the swarm CA") && why.contains("UnknownIssuer"), "{why}");
+        assert!(
+            why.contains("not signed by the swarm CA") && why.contains("UnknownIssuer"),
+            "{why}"
+        );
         let mut mismatched = good.clone();
         mismatched.key = foreign.key.clone();
         let (field, why) = refusal(&mismatched, 1);
@@ -298,7 +307,10 @@ mod tests {
         std::fs::set_permissions(&good.key, std::fs::Permissions::from_mode(0o644)).unwrap();
         let (field, why) = refusal(&good, 1);
         assert_eq!(field, "tls.key");
-        assert!(why.contains("mode 0644") && why.contains("chmod 600"), "{why}");
+        assert!(
+            why.contains("mode 0644") && why.contains("chmod 600"),
+            "{why}"
+        );
         // Re-issuing over the 0644 key makes it 0600 again.
         let again = tls_pair(&dir.path().join("good"), &ca, 1, &[0, 1], Validity::Days(1)).unwrap();
         let mode = std::fs::metadata(&again.key).unwrap().permissions().mode() & 0o777;
@@ -308,8 +320,16 @@ mod tests {
         let (_, block) = x509_parser::pem::parse_x509_pem(pem.as_bytes()).unwrap();
         let cert = block.parse_x509().unwrap();
         let spki = cert.public_key();
-        let curve = spki.algorithm.parameters.as_ref().and_then(|p| p.as_oid().ok());
-        assert_eq!(curve.map(|o| o.to_id_string()).as_deref(), Some("1.3.132.0.34"), "P-384");
+        let curve = spki
+            .algorithm
+            .parameters
+            .as_ref()
+            .and_then(|p| p.as_oid().ok());
+        assert_eq!(
+            curve.map(|o| o.to_id_string()).as_deref(),
+            Some("1.3.132.0.34"),
+            "P-384"
+        );
     }
 
     /// The workspace's patch leaves zenoh's TLS client no public web roots (the swarm CA is

@@ -241,7 +241,11 @@ impl ZenohSettings {
     /// Reads a rover's peers file (TOML) for robot `id` of a team of `team`: `member`
     /// defaults to `id` and `tls.members` to `0..team`. What the agent opens and what the
     /// bridge's `check-config` and `run` check, so both read it the same way.
-    pub fn read_peers_file(path: &Path, id: u16, team: u16) -> Result<ZenohSettings, SettingsError> {
+    pub fn read_peers_file(
+        path: &Path,
+        id: u16,
+        team: u16,
+    ) -> Result<ZenohSettings, SettingsError> {
         let file_err = |detail: String| SettingsError::File {
             path: path.display().to_string(),
             detail,
@@ -256,7 +260,9 @@ impl ZenohSettings {
                 toml::Value::Array((0..team).map(|m| toml::Value::Integer(m.into())).collect())
             });
         }
-        table.try_into().map_err(|e: toml::de::Error| file_err(e.to_string()))
+        table
+            .try_into()
+            .map_err(|e: toml::de::Error| file_err(e.to_string()))
     }
 
     /// How these settings protect the links ([`ZenohSettings::to_config`] refuses a file
@@ -385,7 +391,9 @@ mod tests {
         let s = ZenohSettings::read_peers_file(&path, 2, 4).unwrap();
         assert!(s.to_config().is_ok());
         assert!(Security::Insecure.warning().unwrap().contains("plain tcp"));
-        write("key_prefix = \"s\"\ninsecure = true\n[tls]\nca = \"a\"\ncert = \"b\"\nkey = \"c\"\n");
+        write(
+            "key_prefix = \"s\"\ninsecure = true\n[tls]\nca = \"a\"\ncert = \"b\"\nkey = \"c\"\n",
+        );
         let s = ZenohSettings::read_peers_file(&path, 2, 4).unwrap();
         assert_eq!(s.tls.as_ref().unwrap().members, vec![0, 1, 2, 3]);
         assert_eq!(s.security(), Security::Tls);

@@ -17,8 +17,8 @@ use std::time::{Duration, Instant};
 
 use serde::Serialize;
 
-use crate::transport::Wake;
 use super::refusals::{KeyReason, Refusal, RefusalLog};
+use crate::transport::Wake;
 use crate::transport::auth::{AuthCounters, Opener};
 
 pub const FLAG_WAKE: u8 = 1;
@@ -130,8 +130,10 @@ impl Inbox {
                 Err(e) => {
                     self.lock().counters.auth.count(&e);
                     let claimed = key.rsplit('/').next().unwrap_or(key);
-                    RefusalLog::global()
-                        .record(Refusal::SwarmKey(KeyReason::from(&e)), &format!("member-{claimed}"));
+                    RefusalLog::global().record(
+                        Refusal::SwarmKey(KeyReason::from(&e)),
+                        &format!("member-{claimed}"),
+                    );
                     return;
                 }
             },
@@ -292,7 +294,10 @@ mod tests {
         // Also in the refusal log, against the member the key claims.
         inbox.on_frame(0, "k/77", &good, Some(&mut opener), b"k");
         let log = super::super::refusals::RefusalLog::global();
-        assert_eq!(log.count(Refusal::SwarmKey(KeyReason::Replayed), "member-77"), 1);
+        assert_eq!(
+            log.count(Refusal::SwarmKey(KeyReason::Replayed), "member-77"),
+            1
+        );
     }
 
     #[test]

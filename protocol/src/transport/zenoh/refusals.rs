@@ -199,7 +199,10 @@ impl RefusalLog {
     /// The count of `refusal` from `peer` so far.
     pub fn count(&self, refusal: Refusal, peer: &str) -> u64 {
         let counts = self.counts.lock().unwrap_or_else(|p| p.into_inner());
-        counts.get(&(refusal, peer.to_string())).copied().unwrap_or(0)
+        counts
+            .get(&(refusal, peer.to_string()))
+            .copied()
+            .unwrap_or(0)
     }
 
     /// Every count of `refusal`, any peer.
@@ -331,8 +334,7 @@ fn classify(target: &str, message: &str) -> Option<(Refusal, String)> {
     if target.starts_with(ACL_TARGET) {
         return acl_denial(message);
     }
-    if target.starts_with(TLS_TARGET) && message.contains("Hint: increase the system open file")
-    {
+    if target.starts_with(TLS_TARGET) && message.contains("Hint: increase the system open file") {
         let reason = tls_reason(message).unwrap_or(TlsReason::Other);
         return Some((Refusal::TlsIncoming(reason), UNKNOWN_PEER.to_string()));
     }
@@ -355,7 +357,9 @@ fn acl_denial(message: &str) -> Option<(Refusal, String)> {
         return None;
     }
     let cached = message.starts_with("Using cached result: ");
-    let body = message.strip_prefix("Using cached result: ").unwrap_or(message);
+    let body = message
+        .strip_prefix("Using cached result: ")
+        .unwrap_or(message);
     let (who, denied) = match body.split_once(" is unauthorized to ") {
         Some(split) => (split.0, true),
         None => match body.split_once(" is authorized to ") {
@@ -367,9 +371,13 @@ fn acl_denial(message: &str) -> Option<(Refusal, String)> {
         },
     };
     let (what, key) = if denied {
-        body.split_once(" is unauthorized to ")?.1.rsplit_once(" on ")?
+        body.split_once(" is unauthorized to ")?
+            .1
+            .rsplit_once(" on ")?
     } else {
-        body.split_once(" is authorized to ")?.1.rsplit_once(" on ")?
+        body.split_once(" is authorized to ")?
+            .1
+            .rsplit_once(" on ")?
     };
     if !cached {
         let in_cache = CACHING.with(|c| c.borrow().as_deref() == Some(key.trim_matches('"')));
@@ -406,15 +414,27 @@ mod tests {
     #[test]
     fn tls_reasons_from_rustls_texts() {
         let cases = [
-            ("invalid peer certificate: UnknownIssuer", Some(TlsReason::UnknownIssuer)),
-            ("received fatal alert: UnknownCA", Some(TlsReason::UnknownIssuer)),
+            (
+                "invalid peer certificate: UnknownIssuer",
+                Some(TlsReason::UnknownIssuer),
+            ),
+            (
+                "received fatal alert: UnknownCA",
+                Some(TlsReason::UnknownIssuer),
+            ),
             (
                 "invalid peer certificate: certificate expired: verification time 5 (UNIX), \
                  but certificate is not valid after 4 (1 seconds ago)",
                 Some(TlsReason::Expired),
             ),
-            ("received fatal alert: CertificateExpired", Some(TlsReason::Expired)),
-            ("received fatal alert: CertificateRequired", Some(TlsReason::NoCertificate)),
+            (
+                "received fatal alert: CertificateExpired",
+                Some(TlsReason::Expired),
+            ),
+            (
+                "received fatal alert: CertificateRequired",
+                Some(TlsReason::NoCertificate),
+            ),
             ("peer sent no certificates", Some(TlsReason::NoCertificate)),
             (
                 "invalid peer certificate: certificate not valid for name \"10.0.0.9\"; \
@@ -455,7 +475,10 @@ mod tests {
         );
         assert_eq!(
             listen,
-            Some((Refusal::TlsIncoming(TlsReason::Expired), UNKNOWN_PEER.into()))
+            Some((
+                Refusal::TlsIncoming(TlsReason::Expired),
+                UNKNOWN_PEER.into()
+            ))
         );
         let acl = "zenoh::net::routing::interceptor::access_control";
         let deny = "abc on member-1 is unauthorized to Put (ingress) on s/bus/2";
@@ -467,10 +490,16 @@ mod tests {
             ))
         );
         // Evaluations while caching a key's permissions are skipped, until another event.
-        assert_eq!(classify(acl, "ACL (ingress): caching permissions for `s/bus/2` ..."), None);
+        assert_eq!(
+            classify(acl, "ACL (ingress): caching permissions for `s/bus/2` ..."),
+            None
+        );
         assert_eq!(classify(acl, deny), None);
         assert_eq!(
-            classify(acl, "Using cached result: abc is unauthorized to Liveliness Token (ingress) on s/alive/2"),
+            classify(
+                acl,
+                "Using cached result: abc is unauthorized to Liveliness Token (ingress) on s/alive/2"
+            ),
             Some((
                 Refusal::AccessDenied(AclMessage::LivelinessToken, Flow::Ingress),
                 "zid abc".into()

@@ -8,11 +8,10 @@
 
 use std::sync::Arc;
 
-use rustls::client::danger::ServerCertVerifier;
 use rustls::client::WebPkiServerVerifier;
+use rustls::client::danger::ServerCertVerifier;
 use rustls::pki_types::pem::PemObject;
 use rustls::pki_types::{CertificateDer, PrivateKeyDer, ServerName, UnixTime};
-use rustls::server::danger::ClientCertVerifier;
 use rustls::server::WebPkiClientVerifier;
 use rustls::sign::CertifiedKey;
 use rustls::{CertificateError, RootCertStore};
@@ -55,6 +54,13 @@ fn refused(e: rustls::Error) -> ChainError {
     }
 }
 
+/// rustls' ring provider, the one zenoh's TLS link installs (deprecated in rustls 0.23 only
+/// for lacking post-quantum key exchange, which certificate checks do not use).
+#[allow(deprecated)]
+fn provider() -> rustls::crypto::CryptoProvider {
+    rustls::crypto::ring::default_provider()
+}
+
 /// Checks the certificate `cert_pem` of `member` against the CA `ca_pem` as both kinds of
 /// peer do (see the module docs), at `now`.
 pub fn verify_chain(
@@ -63,13 +69,16 @@ pub fn verify_chain(
     member: u16,
     now: UnixTime,
 ) -> Result<(), ChainError> {
-    let ca = CertificateDer::from_pem_slice(ca_pem).map_err(|e| ChainError::Anchor(e.to_string()))?;
+    let ca =
+        CertificateDer::from_pem_slice(ca_pem).map_err(|e| ChainError::Anchor(e.to_string()))?;
     let cert =
         CertificateDer::from_pem_slice(cert_pem).map_err(|e| ChainError::CertPem(e.to_string()))?;
     let mut roots = RootCertStore::empty();
-    roots.add(ca).map_err(|e| ChainError::Anchor(e.to_string()))?;
+    roots
+        .add(ca)
+        .map_err(|e| ChainError::Anchor(e.to_string()))?;
     let roots = Arc::new(roots);
-    let provider = Arc::new(rustls::crypto::ring::default_provider());
+    let provider = Arc::new(provider());
     let as_client = WebPkiClientVerifier::builder_with_provider(roots.clone(), provider.clone())
         .build()
         .map_err(|e| ChainError::Anchor(e.to_string()))?;
@@ -93,7 +102,7 @@ pub fn verify_key_matches(cert_pem: &[u8], key_pem: &[u8]) -> Result<(), ChainEr
         CertificateDer::from_pem_slice(cert_pem).map_err(|e| ChainError::CertPem(e.to_string()))?;
     let key =
         PrivateKeyDer::from_pem_slice(key_pem).map_err(|e| ChainError::KeyPem(e.to_string()))?;
-    let provider = rustls::crypto::ring::default_provider();
+    let provider = provider();
     let signer = provider
         .key_provider
         .load_private_key(key)
