@@ -68,6 +68,17 @@ pub fn visit_weighted_mean_held(stats: &SparseStats, node: usize) -> Estimate {
     combine(held_rows(stats, node), f64::from)
 }
 
+/// The simple mean of robots' `(count, P, S)` at one node, by robot id (what the node's owner
+/// in fusion mode `gbp` computes from the factors it holds and carries with its belief).
+pub fn simple_mean_rows(rows: impl Iterator<Item = (u32, f64, f64)>) -> Estimate {
+    combine(rows, |_| 1.0)
+}
+
+/// The visit-weighted mean of robots' `(count, P, S)` at one node, by robot id.
+pub fn visit_weighted_mean_rows(rows: impl Iterator<Item = (u32, f64, f64)>) -> Estimate {
+    combine(rows, f64::from)
+}
+
 /// Combines, at every node, the robots' own estimates with weights chosen by `weight(count)`.
 fn combine_into(table: &StatsTable, out: &mut [Estimate], weight: impl Fn(u32) -> f64 + Copy) {
     for (i, o) in out.iter_mut().enumerate().take(table.nodes()) {

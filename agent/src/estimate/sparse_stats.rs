@@ -207,6 +207,16 @@ impl SparseStats {
         })
     }
 
+    /// Keeps only the entries `keep(robot, node)` says this robot must still hold (fusion
+    /// mode `gbp` after its view of who owns what changed), recounting the row sums.
+    pub fn retain(&mut self, mut keep: impl FnMut(RobotId, NodeId) -> bool) {
+        self.entries.retain(|e| keep(e.robot(), e.node()));
+        self.versions.fill(0);
+        for e in &self.entries {
+            self.versions[e.robot()] += u64::from(e.count);
+        }
+    }
+
     /// The entries held at `node`, by ascending robot id.
     pub fn at(&self, node: NodeId) -> &[HeldEntry] {
         let lo = self.entries.partition_point(|e| e.key < Self::key(0, node));

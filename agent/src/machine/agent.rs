@@ -437,7 +437,7 @@ impl Agent {
             Payload::Stats { entries } if self.is_replica() => self.merge_entries(entries),
             Payload::Digest { rows } if self.is_replica() => self.on_digest(rows),
             Payload::Gbp { hello, items } if !self.is_replica() => {
-                self.on_gbp(&env.header, *hello, items);
+                self.on_gbp(step, &env.header, *hello, items);
             }
             // A message of the other fusion mode (a misconfigured peer): refused, counted.
             _ => self.counters.entries_refused += 1,
@@ -509,10 +509,7 @@ impl Agent {
                 means::simple_mean_at(f.table(), node),
                 means::visit_weighted_mean_at(f.table(), node),
             ),
-            Held::Gbp(g) => (
-                means::simple_mean_held(&g.stats, node),
-                means::visit_weighted_mean_held(&g.stats, node),
-            ),
+            Held::Gbp(g) => Self::gbp_baselines(g, node),
         };
     }
 

@@ -7,7 +7,7 @@
 use crate::estimate::distributed::{DistributedError, DistributedGbp, ItemTally, Stamp};
 use crate::estimate::{Estimate, FitSettings, GbpParams, ModelFit, Schedule, SparseStats};
 use crate::map::PatrolGraph;
-use crate::wire::{GBP_ITEMS_PER_MESSAGE, GbpItem};
+use crate::wire::{GBP_ITEMS_PER_MESSAGE, GbpItem, chunk_items};
 
 /// GBP messages one announcement may send at most (each up to [`GBP_ITEMS_PER_MESSAGE`]).
 pub const GBP_MESSAGES_PER_ANNOUNCEMENT: usize = 2;
@@ -47,6 +47,19 @@ impl GbpMode {
         })
     }
 
+    /// Advances the distributed state's clock to `now`; when its view of who owns what
+    /// changed, drops the statistics this robot no longer holds under it (the ledger's rule:
+    /// its own, everyone's at the nodes it owns, the owner's own where it is the backup).
+    /// Returns whether the view changed (every baseline may have moved).
+    pub fn tick(&mut self, graph: &PatrolGraph, now: u64) -> bool {
+        if !self.state.tick(graph, now) {
+            return false;
+        }
+        let state = &mut self.state;
+        self.stats.retain(|robot, node| state.must_hold(robot as u16, node));
+        true
+    }
+
     /// The messages of one announcement, as `(hello, items)` per message (hello on the first).
     pub fn outgoing(&mut self) -> Vec<(bool, Vec<GbpItem>)> {
         let cap = GBP_MESSAGES_PER_ANNOUNCEMENT * GBP_ITEMS_PER_MESSAGE;
@@ -55,9 +68,9 @@ impl GbpMode {
             GBP_REFRESH_PER_ANNOUNCEMENT,
         );
         self.items_sent += items.len() as u64;
-        let mut out: Vec<(bool, Vec<GbpItem>)> = items
-            .chunks(GBP_ITEMS_PER_MESSAGE)
-            .map(|c| (false, c.to_vec()))
+        let mut out: Vec<(bool, Vec<GbpItem>)> = chunk_items(&items)
+            .into_iter()
+            .map(|c| (false, c))
             .collect();
         match out.first_mut() {
             Some(first) => first.0 = hello,
@@ -80,6 +93,7 @@ impl GbpMode {
     ) -> (ItemTally, u32) {
         let tally = self.state.on_items(graph, sender, stamp, hello, items);
         self.tally.add(tally);
+        // Carried beliefs, heartbeats and digests change no factor: nothing to iterate.
         let iterations = if tally.accepted > 0 {
             self.state.update(schedule).iterations
         } else {

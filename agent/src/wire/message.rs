@@ -6,7 +6,8 @@ use super::gbp::GbpItem;
 
 /// Bumped whenever the encoding of [`Envelope`] changes; receivers drop other versions.
 /// 2: [`Payload::Digest`] (anti-entropy). 4: [`Payload::Gbp`] (distributed-GBP fusion).
-pub const PROTOCOL_VERSION: u16 = 4;
+/// 5: carried beliefs, heartbeats, belief digests and relayed factors in [`Payload::Gbp`].
+pub const PROTOCOL_VERSION: u16 = 5;
 
 /// Fixed header on every message.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

@@ -41,12 +41,15 @@ impl LedgerReport {
         Self::check_held(ledger, tables, &Holders::Everyone)
     }
 
-    /// [`LedgerReport::check`] where an entry is missing only from agents that must hold it.
+    /// [`LedgerReport::check`] where an entry is missing only from agents that must hold it
+    /// (with the agents of `tables` as the survivors: in fusion mode `gbp` who owns and who
+    /// backs up a patch follows who is alive).
     pub fn check_held(
         ledger: &[u32],
         tables: &[(usize, Vec<u32>)],
         holders: &Holders,
     ) -> LedgerReport {
+        let holders = &holders.with_survivors(tables.iter().map(|(a, _)| *a));
         let taken = ledger.iter().map(|&c| u64::from(c)).sum();
         let missing = ledger
             .iter()

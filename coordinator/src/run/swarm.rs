@@ -131,11 +131,10 @@ pub fn ledger_holders(run: &ResolvedRun) -> Holders {
         FusionMode::Gbp => {
             let graph = &run.bundle.graph;
             let own = Ownership::new(graph, run.config.agents);
-            Holders::MeasurerAndOwner {
-                owner: (0..graph.node_count())
-                    .map(|i| own.owner_of_node(i))
-                    .collect(),
-            }
+            let patch = (0..graph.node_count())
+                .map(|i| own.patch_of_node(i))
+                .collect();
+            Holders::rendezvous(patch, run.config.agents)
         }
     }
 }

@@ -166,7 +166,15 @@ impl WorldCore {
             Some(s) if s.expected.is_some() => Vec::new(),
             _ => self.ledger_counts(),
         };
-        let holders = &self.settle_rule.holders;
+        // Who owns and backs up what follows who survived (fusion mode `gbp`); only the
+        // first settle step reads it (the census, and the rows each table must reach).
+        let holders = &if ledger_counts.is_empty() {
+            self.settle_rule.holders.clone()
+        } else {
+            self.settle_rule
+                .holders
+                .with_survivors(survivors.iter().copied())
+        };
         let n = self.n;
         let Some(s) = self.settling.as_mut() else {
             return;

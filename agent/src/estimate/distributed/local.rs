@@ -143,6 +143,17 @@ impl LocalGraph {
         })
     }
 
+    /// A patch of nothing (a placeholder while a new patch is built).
+    pub fn empty() -> LocalGraph {
+        LocalGraph {
+            vars: Vec::new(),
+            edges: Vec::new(),
+            var_of: Vec::new(),
+            edge_of: Vec::new(),
+            damping: 0.0,
+        }
+    }
+
     /// Sets `robot`'s measurement factor at owned variable `var` (kept in robot order).
     pub fn set_row(&mut self, var: usize, row: UnaryRow) {
         let rows = &mut self.vars[var].rows;

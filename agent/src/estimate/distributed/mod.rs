@@ -58,10 +58,16 @@
 //! (no pose-variance inflation). The simple and visit-weighted baselines are computed from the
 //! factors a robot holds (its own at every node, everyone's at the nodes it owns).
 
+pub mod carried;
+#[cfg(test)]
+mod carry_tests;
+mod custody;
 mod local;
+pub mod membership;
 mod outbox;
 pub mod ownership;
 pub mod peer;
+pub mod rendezvous;
 #[cfg(test)]
 mod tests;
 

@@ -11,14 +11,24 @@
 //!
 //! The edge factor between `a` and `b` lives on the owner of its `a` end (the lower node id),
 //! so an edge with both ends on one robot is entirely local.
+//!
+//! Robot `r`'s run is *patch* `r`. A patch has an owner only as a function of the live set
+//! ([`Ownership::reassign`], by [`super::rendezvous`]): with everyone alive patch `r` is robot
+//! `r`'s; when robots are believed dead their patches move to the next live robot of each
+//! patch's own order, and back when they return.
 
+use super::rendezvous;
 use crate::map::{EdgeId, NodeId, PatrolGraph};
 
-/// Owner of every node, from the map and the team size.
+/// Owner of every node, from the map, the team size and the live set.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Ownership {
     team: usize,
     owner: Vec<u16>,
+    /// The patch of every node (its owner when everyone is alive).
+    patch: Vec<u16>,
+    /// The owner of every patch.
+    patch_owner: Vec<u16>,
 }
 
 impl Ownership {
@@ -33,7 +43,43 @@ impl Ownership {
             // p < n, so p · team / n < team ≤ 65536.
             owner[node] = ((p * team) / n.max(1)) as u16;
         }
-        Ownership { team, owner }
+        Ownership {
+            team,
+            patch: owner.clone(),
+            owner,
+            patch_owner: (0..team).map(|p| p as u16).collect(),
+        }
+    }
+
+    /// The partition of [`Ownership::new`] among the robots believed alive (`live[r]`, one
+    /// per team member): every patch to its rendezvous owner. With nobody alive the nodes keep
+    /// their home owners (there is nobody to give them to).
+    pub fn reassign(&mut self, live: &[bool]) {
+        let patch_owner: Vec<u16> = (0..self.team)
+            .map(|p| rendezvous::owner(p as u16, live).unwrap_or(p as u16))
+            .collect();
+        for (o, &p) in self.owner.iter_mut().zip(&self.patch) {
+            *o = patch_owner[usize::from(p)];
+        }
+        self.patch_owner = patch_owner;
+    }
+
+    /// The owner of patch `patch` (under the live set last given to [`Ownership::reassign`]).
+    pub fn owner_of_patch(&self, patch: u16) -> u16 {
+        self.patch_owner
+            .get(usize::from(patch))
+            .copied()
+            .unwrap_or(patch)
+    }
+
+    /// The patch of `node` (its owner when everyone is alive).
+    pub fn patch_of_node(&self, node: NodeId) -> u16 {
+        self.patch[node]
+    }
+
+    /// The backup of `node`'s patch among `live` (see [`super::rendezvous::backup`]).
+    pub fn backup_of_node(&self, node: NodeId, live: &[bool]) -> Option<u16> {
+        rendezvous::backup(self.patch[node], live)
     }
 
     pub fn team(&self) -> usize {
@@ -50,7 +96,8 @@ impl Ownership {
     }
 
     pub fn heap_bytes(&self) -> usize {
-        self.owner.capacity() * std::mem::size_of::<u16>()
+        (self.owner.capacity() + self.patch.capacity() + self.patch_owner.capacity())
+            * std::mem::size_of::<u16>()
     }
 
     /// The nodes `robot` owns, ascending.
@@ -124,5 +171,27 @@ mod tests {
             .find(|&e| graph.edge(e).a == 1 && graph.edge(e).b == 2)
             .unwrap();
         assert_eq!(own.owner_of_edge(&graph, e), 0);
+    }
+
+    #[test]
+    fn a_dead_robots_patch_moves_whole_and_comes_back() {
+        let graph = embedded::load("cumberland").unwrap().graph;
+        let home = Ownership::new(&graph, 8);
+        let mut own = home.clone();
+        let mut live = vec![true; 8];
+        live[3] = false;
+        own.reassign(&live);
+        let heir = rendezvous::owner(3, &live).unwrap();
+        for i in 0..graph.node_count() {
+            let want = match home.owner_of_node(i) {
+                3 => heir,
+                o => o,
+            };
+            assert_eq!(own.owner_of_node(i), want);
+            assert_eq!(own.patch_of_node(i), home.owner_of_node(i));
+        }
+        assert_eq!(own.backup_of_node(home.nodes_of(3)[0], &[true; 8]), Some(heir));
+        own.reassign(&[true; 8]);
+        assert_eq!(own, home);
     }
 }

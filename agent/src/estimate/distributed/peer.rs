@@ -1,34 +1,42 @@
 //! One robot's distributed-GBP state: its own measurement factors, its patch of the factor
-//! graph ([`LocalGraph`]), the beliefs it heard from the other owners, and what it owes its
-//! peers ([`Outbox`]). Sans I/O: items in, items out, no clock.
+//! graph ([`LocalGraph`]), the owners' beliefs it carries ([`Carried`]), who it believes
+//! alive ([`Membership`]) and so who owns what, the factors it keeps as a patch's backup, and
+//! what it owes its peers ([`Outbox`]). Sans I/O: items and steps in, items out.
 
+#[path = "takeover.rs"]
+mod takeover;
+
+use takeover::BACKUP_UNKNOWN;
+
+use super::carried::{
+    Carried, CarriedBelief, DIGESTS_PER_ANNOUNCEMENT, FORWARDS_PER_ANNOUNCEMENT, PatchDigest,
+    baseline,
+};
+use super::custody::{CUSTODY_PER_ANNOUNCEMENT, Custody, IN_CONTACT_STEPS};
 use super::local::{LocalGraph, UnaryRow};
+use super::membership::{HEARTBEATS_PER_ANNOUNCEMENT, Membership};
 use super::outbox::{Outbox, moved};
 use super::ownership::Ownership;
 use super::{DistributedError, Stamp};
 use crate::estimate::gbp::{ConvergenceReport, Schedule, StopReason};
+use crate::estimate::means;
 use crate::estimate::model::{GbpParams, check_unary};
 use crate::estimate::model_fit::{Calibration, FitSettings};
 use crate::estimate::value::Estimate;
 use crate::map::{NodeId, PatrolGraph};
 use crate::wire::GbpItem;
 
-/// A belief heard from the owner of a node this robot does not own.
-#[derive(Debug, Clone, Copy)]
-struct Heard {
-    stamp: Stamp,
-    eta: f64,
-    lam: f64,
-}
-
 /// What became of the items of one message.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
 pub struct ItemTally {
-    /// Items that replaced what this robot held.
+    /// Factors and edge messages that replaced what this robot held (its patch must iterate).
     pub accepted: u64,
+    /// Carried state taken (newer owner beliefs, heartbeats, digests): no factor changed.
+    pub carried: u64,
     /// Items no newer than what it held (duplicates, reordered stale copies).
     pub stale: u64,
-    /// Items addressed to other robots (every message is a broadcast).
+    /// Items addressed to other robots (every message is a broadcast), or computed under
+    /// another view of who owns what.
     pub not_mine: u64,
     /// Items that cannot be right: ids out of range, a sender that does not hold what it
     /// speaks for, non-finite or negative precision.
@@ -38,6 +46,7 @@ pub struct ItemTally {
 impl ItemTally {
     pub fn add(&mut self, o: ItemTally) {
         self.accepted += o.accepted;
+        self.carried += o.carried;
         self.stale += o.stale;
         self.not_mine += o.not_mine;
         self.refused += o.refused;
@@ -47,11 +56,31 @@ impl ItemTally {
 #[derive(Debug, Clone)]
 pub struct DistributedGbp {
     me: u16,
+    params: GbpParams,
     ownership: Ownership,
     /// This robot's own measurement factor at every node (count 0: none).
     own: Vec<UnaryRow>,
     local: LocalGraph,
-    heard: Vec<Option<Heard>>,
+    /// The newest owner belief of every node (this robot's own publications at its nodes).
+    carried: Carried,
+    membership: Membership,
+    /// Other robots' factors carried towards their owners.
+    custody: Custody,
+    /// Per node, the owner's own factor there, held because this robot backs up its patch.
+    backup_rows: Vec<Option<UnaryRow>>,
+    /// Per patch, its backup under the current view (`BACKUP_UNKNOWN`: not computed yet,
+    /// `BACKUP_NONE`: nobody else alive).
+    backup_cache: Vec<u32>,
+    /// Publications so far (the second half of this robot's belief versions).
+    round: u64,
+    /// Nodes whose carried belief changed since the last [`DistributedGbp::take_baseline_changes`].
+    baseline_changed: Vec<u32>,
+    all_baselines_changed: bool,
+    /// Announcements since this robot's carried state last changed (a carried belief taken
+    /// or forwarded): it is quiet only after a whole round of digests found nothing.
+    calm: u64,
+    /// The view of who owns what changed since the last [`DistributedGbp::tick`] reported it.
+    view_changed: bool,
     /// Nodes whose heard belief changed since the last [`DistributedGbp::refresh_estimates`].
     heard_changed: Vec<u32>,
     /// Every estimate must be recomputed at the next refresh (at the start, or when more
@@ -64,11 +93,6 @@ pub struct DistributedGbp {
     /// The last [`DistributedGbp::take_items`] sent no hello and nothing that had changed
     /// (refresh only): this robot had no news (the settle phase's "quiet").
     quiet: bool,
-}
-
-/// How an item's value is compared with the last one sent (counts for unary factors).
-fn unary_key(count: u32) -> [f64; 2] {
-    [f64::from(count), 0.0]
 }
 
 impl DistributedGbp {
@@ -108,12 +132,23 @@ impl DistributedGbp {
             prec: 0.0,
             sum: 0.0,
         };
+        let carried = Carried::new(n, team, |i| ownership.patch_of_node(i));
         Ok(DistributedGbp {
             me,
+            params,
             ownership,
             own: vec![empty; n],
             local,
-            heard: vec![None; n],
+            carried,
+            membership: Membership::new(team, me),
+            custody: Custody::default(),
+            backup_rows: vec![None; n],
+            backup_cache: vec![BACKUP_UNKNOWN; team],
+            round: 0,
+            baseline_changed: Vec::new(),
+            all_baselines_changed: true,
+            view_changed: false,
+            calm: 0,
             heard_changed: Vec::new(),
             all_changed: true,
             outbox: Outbox::new(slots),
@@ -214,13 +249,15 @@ impl DistributedGbp {
         }
     }
 
-    /// This robot's estimate of `node`: its own belief where it owns the node, the owner's
-    /// latest belief it heard elsewhere, Unknown where it heard nothing.
+    /// This robot's estimate of `node`: its own belief where it owns the node, the newest
+    /// owner belief it carries elsewhere (heard directly or carried to it), Unknown where it
+    /// has none.
     pub fn estimate(&self, node: NodeId) -> Estimate {
         match self.local.var_of[node] {
-            u32::MAX => self.heard[node].map_or(Estimate::Unknown, |h| {
-                Estimate::from_information(h.eta, h.lam)
-            }),
+            u32::MAX => self
+                .carried
+                .get(node)
+                .map_or(Estimate::Unknown, CarriedBelief::estimate),
             v => {
                 let b = self.local.vars[v as usize].belief;
                 Estimate::from_information(b[0], b[1])
@@ -259,6 +296,11 @@ impl DistributedGbp {
         self.heard_changed.clear();
     }
 
+    /// Carried factors dropped because this robot's custody store was full.
+    pub fn custody_dropped(&self) -> u64 {
+        self.custody.dropped
+    }
+
     /// Whether the last [`DistributedGbp::take_items`] had no news: no hello, and no item had
     /// moved since it was last sent (only the refresh went out).
     pub fn quiet(&self) -> bool {
@@ -270,23 +312,50 @@ impl DistributedGbp {
         use std::mem::size_of;
         size_of::<Self>()
             + self.own.capacity() * size_of::<UnaryRow>()
-            + self.heard.capacity() * size_of::<Option<Heard>>()
-            + self.heard_changed.capacity() * size_of::<u32>()
+            + self.carried.heap_bytes()
+            + self.membership.heap_bytes()
+            + self.custody.heap_bytes()
+            + self.backup_rows.capacity() * size_of::<Option<UnaryRow>>()
+            + self.backup_cache.capacity() * size_of::<u32>()
+            + (self.heard_changed.capacity() + self.baseline_changed.capacity())
+                * size_of::<u32>()
             + self.local.heap_bytes()
             + self.outbox.heap_bytes()
             + self.ownership.heap_bytes()
     }
 
     /// Takes the items to send now: at most `max_due` of those that changed since last sent
-    /// (or that a peer's hello asked for again), then `refresh` more resent round-robin. The
-    /// first call after construction also returns `hello = true`.
+    /// (or that a peer's hello asked for again), then `refresh` more resent round-robin, then
+    /// the carried state's share (heartbeats, belief digests, owed beliefs; a few of each,
+    /// whatever the team size). The first call after construction also returns `hello = true`.
     pub fn take_items(&mut self, max_due: usize, refresh: usize) -> (bool, Vec<GbpItem>) {
         let hello = std::mem::replace(&mut self.hello, false);
+        self.round += 1;
+        let mut items = self.take_own_items(hello, max_due, refresh);
+        for item in &items {
+            self.note_published(item);
+        }
+        let forwards = self.carried.take_forwards(FORWARDS_PER_ANNOUNCEMENT);
+        self.calm = if forwards.is_empty() { self.calm + 1 } else { 0 };
+        let cycle = self.ownership.team().div_ceil(DIGESTS_PER_ANNOUNCEMENT) as u64;
+        self.quiet = self.quiet && self.calm > cycle;
+        items.extend(forwards);
+        let (membership, ownership) = (&self.membership, &self.ownership);
+        let in_contact = |node: u16| {
+            let owner = ownership.owner_of_node(usize::from(node));
+            membership.heard_directly(owner, IN_CONTACT_STEPS)
+        };
+        items.extend(self.custody.take(CUSTODY_PER_ANNOUNCEMENT, in_contact));
+        self.carry_items(&mut items);
+        (hello, items)
+    }
+
+    fn take_own_items(&mut self, hello: bool, max_due: usize, refresh: usize) -> Vec<GbpItem> {
         let slots = self.outbox.slots();
         let mut items = Vec::new();
         if slots == 0 {
             self.quiet = !hello;
-            return (hello, items);
+            return items;
         }
         let start = self.outbox.scan;
         for i in 0..slots {
@@ -316,7 +385,7 @@ impl DistributedGbp {
                 sent += 1;
             }
         }
-        (hello, items)
+        items
     }
 
     /// The item of slot `k` and its comparison key, if there is anything to send there.
@@ -325,16 +394,33 @@ impl DistributedGbp {
         let edge_slots = 2 * self.local.edges.len();
         if k < n {
             let r = self.own[k];
-            if r.count == 0 || self.ownership.owner_of_node(k) == self.me {
+            // At an owned node the factor goes to the patch's backup (any other live robot
+            // may be it: the receivers tell).
+            let alone = self.membership.live().iter().filter(|&&l| l).count() < 2;
+            if r.count == 0 || (self.ownership.owner_of_node(k) == self.me && alone) {
                 return None;
             }
-            let item = GbpItem::Unary {
-                node: k as u16,
-                count: r.count,
-                prec: r.prec,
-                sum: r.sum,
+            let owner = self.ownership.owner_of_node(k);
+            // Out of contact with the owner: ask whoever hears it to carry it there.
+            let plain = owner == self.me || self.membership.heard_directly(owner, IN_CONTACT_STEPS);
+            let item = if plain {
+                GbpItem::Unary {
+                    node: k as u16,
+                    count: r.count,
+                    prec: r.prec,
+                    sum: r.sum,
+                }
+            } else {
+                GbpItem::Factor {
+                    robot: self.me,
+                    node: k as u16,
+                    count: r.count,
+                    prec: r.prec,
+                    sum: r.sum,
+                }
             };
-            return Some((item, unary_key(r.count)));
+            // Sent again when its kind changes (in contact again: to the owner directly).
+            return Some((item, [f64::from(r.count), f64::from(u8::from(!plain))]));
         }
         if k < n + edge_slots {
             let (le, end) = ((k - n) / 2, (k - n) % 2);
@@ -363,14 +449,7 @@ impl DistributedGbp {
             };
         }
         let v = &self.local.vars[k - n - edge_slots];
-        (v.belief[1] > 0.0).then(|| {
-            let item = GbpItem::Belief {
-                node: v.node as u16,
-                eta: v.belief[0],
-                lam: v.belief[1],
-            };
-            (item, v.belief)
-        })
+        (v.belief[1] > 0.0).then(|| (self.own_belief(v.node as usize).item(v.node as u16), v.belief))
     }
 
     /// A peer said hello (it has just started and holds nothing): every slot whose receiver
@@ -378,7 +457,11 @@ impl DistributedGbp {
     fn on_hello(&mut self, graph: &PatrolGraph, sender: u16) {
         let n = self.own.len();
         for k in 0..n {
-            if self.ownership.owner_of_node(k) == sender {
+            let to = match self.ownership.owner_of_node(k) {
+                o if o == self.me => self.backup_of_node(k),
+                o => Some(o),
+            };
+            if to == Some(sender) {
                 self.outbox.clear(k);
             }
         }
@@ -417,12 +500,14 @@ impl DistributedGbp {
             tally.refused = items.len() as u64;
             return tally;
         }
+        self.membership.heard(sender, stamp.step, true);
         if hello {
             self.on_hello(graph, sender);
         }
         for item in items {
             match self.on_item(graph, sender, stamp, item) {
                 Fate::Accepted => tally.accepted += 1,
+                Fate::Carried => tally.carried += 1,
                 Fate::Stale => tally.stale += 1,
                 Fate::NotMine => tally.not_mine += 1,
                 Fate::Refused => tally.refused += 1,
@@ -432,7 +517,6 @@ impl DistributedGbp {
     }
 
     fn on_item(&mut self, graph: &PatrolGraph, sender: u16, stamp: Stamp, item: &GbpItem) -> Fate {
-        let n = self.own.len();
         match *item {
             GbpItem::Unary {
                 node,
@@ -440,26 +524,31 @@ impl DistributedGbp {
                 prec,
                 sum,
             } => {
-                let node = usize::from(node);
-                if node >= n || count == 0 || prec <= 0.0 || check_unary(node, prec, sum).is_err() {
-                    return Fate::Refused;
-                }
-                let v = self.local.var_of[node];
-                if v == u32::MAX {
-                    return Fate::NotMine;
-                }
-                let held = self.local.row(v as usize, sender).map_or(0, |r| r.count);
-                if count <= held {
-                    return Fate::Stale;
-                }
                 let row = UnaryRow {
                     robot: sender,
                     count,
                     prec,
                     sum,
                 };
-                self.local.set_row(v as usize, row);
-                Fate::Accepted
+                self.on_factor(usize::from(node), row, None)
+            }
+            GbpItem::Factor {
+                robot,
+                node,
+                count,
+                prec,
+                sum,
+            } => {
+                if usize::from(robot) >= self.ownership.team() {
+                    return Fate::Refused;
+                }
+                let row = UnaryRow {
+                    robot,
+                    count,
+                    prec,
+                    sum,
+                };
+                self.on_factor(usize::from(node), row, Some(sender))
             }
             GbpItem::ToFactor {
                 edge,
@@ -473,29 +562,56 @@ impl DistributedGbp {
                 eta,
                 lam,
             } => self.on_edge_item(graph, sender, stamp, edge, node, [eta, lam], true),
-            GbpItem::Belief { node, eta, lam } => {
-                let node = usize::from(node);
-                if node >= n || !eta.is_finite() || !(lam.is_finite() && lam >= 0.0) {
+            GbpItem::Belief {
+                node,
+                owner,
+                step,
+                seq,
+                eta,
+                lam,
+                simple,
+                weighted,
+            } => {
+                let b = CarriedBelief {
+                    owner,
+                    version: Stamp { step, seq },
+                    eta,
+                    lam,
+                    simple,
+                    weighted,
+                };
+                self.on_belief(usize::from(node), b)
+            }
+            GbpItem::Heartbeat { robot, step } => {
+                if usize::from(robot) >= self.ownership.team() {
                     return Fate::Refused;
                 }
-                if self.ownership.owner_of_node(node) != sender {
+                self.membership.heard(robot, step, false);
+                Fate::Carried
+            }
+            GbpItem::Digest {
+                patch,
+                owner,
+                held,
+                step,
+                seq,
+                sum,
+            } => {
+                if usize::from(patch) >= self.ownership.team()
+                    || usize::from(owner) >= self.ownership.team()
+                {
                     return Fate::Refused;
                 }
-                if self.local.var_of[node] != u32::MAX {
-                    return Fate::NotMine;
-                }
-                match self.heard[node] {
-                    Some(h) if h.stamp >= stamp => Fate::Stale,
-                    _ => {
-                        self.heard[node] = Some(Heard { stamp, eta, lam });
-                        if self.heard_changed.len() < n {
-                            self.heard_changed.push(node as u32);
-                        } else {
-                            self.all_changed = true;
-                        }
-                        Fate::Accepted
-                    }
-                }
+                let d = PatchDigest {
+                    patch,
+                    owner,
+                    held,
+                    newest: Stamp { step, seq },
+                    sum,
+                };
+                self.carried
+                    .on_digest(d, self.ownership.owner_of_patch(patch));
+                Fate::Carried
             }
         }
     }
@@ -529,7 +645,9 @@ impl DistributedGbp {
             self.ownership.owner_of_node(node)
         };
         if computes != sender {
-            return Fate::Refused;
+            // Plausible under another view of the owners (one robot heard of a death or a
+            // restart before the other): not this robot's to take.
+            return Fate::NotMine;
         }
         let le = self.local.edge_of[edge];
         if le == u32::MAX {
@@ -560,6 +678,7 @@ impl DistributedGbp {
 
 enum Fate {
     Accepted,
+    Carried,
     Stale,
     NotMine,
     Refused,

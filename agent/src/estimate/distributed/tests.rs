@@ -14,17 +14,18 @@ use crate::estimate::{Estimate, exact_solve};
 use crate::map::{PatrolGraph, embedded};
 use crate::rng::SimRng;
 use crate::wire::{
-    Envelope, GBP_ITEMS_PER_MESSAGE, GbpItem, Header, PROTOCOL_VERSION, Payload, decode, encode,
+    Envelope, GBP_ITEMS_PER_MESSAGE, GbpItem, Header, PROTOCOL_VERSION, Payload, chunk_items,
+    decode, encode,
 };
 
 const RUN: u64 = 0xD6B9;
-const TOL: f64 = 1e-6;
-const LOCAL: Schedule = Schedule::UntilConverged {
+pub(super) const TOL: f64 = 1e-6;
+pub(super) const LOCAL: Schedule = Schedule::UntilConverged {
     tol: 1e-11,
     max_iters: 200,
 };
 
-fn plain() -> FitSettings {
+pub(super) fn plain() -> FitSettings {
     FitSettings {
         attribution: crate::estimate::Attribution::Naive,
         ..FitSettings::default()
@@ -32,17 +33,21 @@ fn plain() -> FitSettings {
 }
 
 /// A team on one graph, exchanging encoded envelopes.
-struct Net {
-    graph: PatrolGraph,
+pub(super) struct Net {
+    pub graph: PatrolGraph,
     params: GbpParams,
-    peers: Vec<DistributedGbp>,
+    pub peers: Vec<DistributedGbp>,
     journals: Vec<Vec<(usize, f64, f64)>>,
     seq: Vec<u64>,
-    step: u64,
+    pub step: u64,
+    /// Robots that neither send, receive nor iterate (killed).
+    pub dead: Vec<bool>,
+    /// Whether robot `to` hears robot `from` (the radio's range).
+    pub hears: fn(usize, usize) -> bool,
 }
 
 /// What the channel does to one round's bytes.
-struct Channel {
+pub(super) struct Channel {
     loss: f64,
     duplicate: f64,
     shuffle: bool,
@@ -50,7 +55,7 @@ struct Channel {
 }
 
 impl Channel {
-    fn ideal() -> Channel {
+    pub fn ideal() -> Channel {
         Channel {
             loss: 0.0,
             duplicate: 0.0,
@@ -61,7 +66,7 @@ impl Channel {
 }
 
 impl Net {
-    fn new(map: &str, team: usize, params: GbpParams) -> Net {
+    pub fn new(map: &str, team: usize, params: GbpParams) -> Net {
         let graph = embedded::load(map).unwrap().graph;
         let peers = (0..team)
             .map(|r| DistributedGbp::new(&graph, r as u16, team, params, plain()).unwrap())
@@ -73,10 +78,12 @@ impl Net {
             journals: vec![Vec::new(); team],
             seq: vec![0; team],
             step: 0,
+            dead: vec![false; team],
+            hears: |_, _| true,
         }
     }
 
-    fn measure(&mut self, robot: usize, node: usize, value: f64, precision: f64) {
+    pub fn measure(&mut self, robot: usize, node: usize, value: f64, precision: f64) {
         self.journals[robot].push((node, value, precision));
         self.peers[robot]
             .record_own(node, value, precision)
@@ -84,10 +91,13 @@ impl Net {
     }
 
     /// `count` random measurements by random robots.
-    fn measure_random(&mut self, rng: &mut SimRng, count: usize) {
+    pub fn measure_random(&mut self, rng: &mut SimRng, count: usize) {
         let n = self.graph.node_count();
         for _ in 0..count {
             let r = rng.random_range(0..self.peers.len());
+            if self.dead[r] {
+                continue;
+            }
             // Leave the last nodes unvisited: they must come out by smoothing alone.
             let node = rng.random_range(0..n - 3);
             let sigma: f64 = rng.random_range(0.05..0.3);
@@ -97,7 +107,7 @@ impl Net {
 
     /// A fresh incarnation of `robot` that replays its journal (its peers' messages do the
     /// rest).
-    fn restart(&mut self, robot: usize) {
+    pub fn restart(&mut self, robot: usize) {
         let team = self.peers.len();
         let mut fresh =
             DistributedGbp::new(&self.graph, robot as u16, team, self.params, plain()).unwrap();
@@ -106,19 +116,25 @@ impl Net {
         }
         self.peers[robot] = fresh;
         self.seq[robot] = 0;
+        self.dead[robot] = false;
     }
 
     /// One radio round: every robot sends, every message crosses `ch`, everyone iterates.
     /// Returns the number of items sent.
-    fn round(&mut self, ch: &mut Channel, refresh: usize) -> usize {
+    pub fn round(&mut self, ch: &mut Channel, refresh: usize) -> usize {
         self.step += 1;
         let mut wire: Vec<(usize, Vec<u8>)> = Vec::new();
         let mut sent = 0;
         for r in 0..self.peers.len() {
+            if self.dead[r] {
+                continue;
+            }
+            self.peers[r].tick(&self.graph, self.step);
             let (hello, items) = self.peers[r].take_items(4 * GBP_ITEMS_PER_MESSAGE, refresh);
-            sent += items.len();
+            // Heartbeats, digests and carried items are news of the carried state only.
+            sent += items.iter().filter(|i| own_news(i)).count();
             let mut first = true;
-            for chunk in items.chunks(GBP_ITEMS_PER_MESSAGE) {
+            for chunk in chunk_items(&items) {
                 let env = Envelope {
                     header: Header {
                         version: PROTOCOL_VERSION,
@@ -129,7 +145,7 @@ impl Net {
                     },
                     payload: Payload::Gbp {
                         hello: hello && first,
-                        items: chunk.to_vec(),
+                        items: chunk,
                     },
                 };
                 first = false;
@@ -140,7 +156,10 @@ impl Net {
         let mut deliveries = Vec::new();
         for (from, bytes) in &wire {
             for to in 0..self.peers.len() {
-                if to == *from || ch.rng.random_bool(ch.loss) {
+                if to == *from || self.dead[to] || !(self.hears)(*from, to) {
+                    continue;
+                }
+                if ch.rng.random_bool(ch.loss) {
                     continue;
                 }
                 deliveries.push((to, bytes.clone()));
@@ -164,29 +183,32 @@ impl Net {
                 step: env.header.step,
                 seq: env.header.seq,
             };
+            self.peers[to].tick(&self.graph, self.step);
             let tally =
                 self.peers[to].on_items(&self.graph, env.header.sender, stamp, *hello, items);
             assert_eq!(tally.refused, 0, "a well-formed item was refused");
         }
-        for p in &mut self.peers {
-            p.update(LOCAL);
+        for (r, p) in self.peers.iter_mut().enumerate() {
+            if !self.dead[r] {
+                p.update(LOCAL);
+            }
         }
         sent
     }
 
     /// Rounds on an ideal channel without refresh until nobody has anything to send.
-    fn run_quiet(&mut self, cap: usize) -> usize {
+    pub fn run_quiet(&mut self, cap: usize) -> usize {
         let mut ch = Channel::ideal();
         for k in 0..cap {
-            if self.round(&mut ch, 0) == 0 {
+            if self.round(&mut ch, 0) == 0 && self.peers.iter().all(|p| p.quiet()) {
                 return k;
             }
         }
         panic!("not quiet after {cap} rounds");
     }
 
-    /// The exact solve of all robots' measurements.
-    fn exact(&self) -> Vec<Estimate> {
+    /// The exact solve of all robots' measurements (the dead robots' too).
+    pub fn exact(&self) -> Vec<Estimate> {
         let n = self.graph.node_count();
         let mut unaries = vec![(0.0, 0.0); n];
         for p in &self.peers {
@@ -201,10 +223,13 @@ impl Net {
 
     /// Every robot's estimate of every node against the exact solve; returns the largest
     /// |mean − exact|.
-    fn check_exact(&self) -> f64 {
+    pub fn check_exact(&self) -> f64 {
         let exact = self.exact();
         let mut worst = 0.0f64;
         for (r, p) in self.peers.iter().enumerate() {
+            if self.dead[r] {
+                continue;
+            }
             for (i, x) in exact.iter().enumerate() {
                 match (p.estimate(i), x) {
                     (Estimate::Known { mean, .. }, Estimate::Known { mean: m, .. }) => {
@@ -220,7 +245,16 @@ impl Net {
     }
 }
 
-fn streamed(net: &mut Net, seed: u64, rounds: usize, per_round: usize) {
+/// Whether `item` is news of the sender's own patch (a factor, an edge message, an owned
+/// belief) rather than carried state it relays or a digest.
+fn own_news(item: &GbpItem) -> bool {
+    !matches!(
+        item,
+        GbpItem::Heartbeat { .. } | GbpItem::Digest { .. } | GbpItem::Factor { .. }
+    )
+}
+
+pub(super) fn streamed(net: &mut Net, seed: u64, rounds: usize, per_round: usize) {
     let mut rng = SimRng::seed_from_u64(seed);
     let mut ch = Channel::ideal();
     for _ in 0..rounds {
@@ -296,7 +330,10 @@ fn duplicates_and_stale_items_change_nothing() {
     let graph = crate::map::patrol_graph::test_graphs::chain(4);
     let mk = |r| DistributedGbp::new(&graph, r, 2, GbpParams::default(), plain()).unwrap();
     let (mut a, mut b) = (mk(0), mk(1));
-    // Robot 0 owns nodes 0, 1 and the factor of edge 1–2; robot 1 owns nodes 2 and 3.
+    // Robot 0 owns nodes 0, 1 and the factor of edge 1–2; robot 1 owns nodes 2 and 3. Robot
+    // 0 has heard robot 1 (so it sends it its factors plainly, not for carrying).
+    let zero = Stamp { step: 0, seq: 0 };
+    assert_eq!(a.on_items(&graph, 1, zero, false, &[]), ItemTally::default());
     b.record_own(3, 0.5, 10.0).unwrap();
     a.record_own(1, 0.7, 10.0).unwrap();
     a.record_own(3, 0.7, 10.0).unwrap();
@@ -314,19 +351,34 @@ fn duplicates_and_stale_items_change_nothing() {
             .filter(|i| matches!(i, GbpItem::Unary { .. } | GbpItem::ToVariable { .. }))
             .count()
     };
-    assert_eq!((kinds(&first), kinds(&second)), (2, 2));
+    // Its factors at nodes 1 (its own node: to the backup, robot 1) and 3, and the message
+    // into node 2.
+    assert_eq!((kinds(&first), kinds(&second)), (3, 3));
+    // Digests and the relayed heartbeat of robot 1 are always taken.
+    let always = |items: &[GbpItem]| {
+        items
+            .iter()
+            .filter(|i| matches!(i, GbpItem::Digest { .. } | GbpItem::Heartbeat { .. }))
+            .count() as u64
+    };
+    assert_eq!(always(&first), 3);
     let s = |step, seq| Stamp { step, seq };
-    // The factor at node 3, the message into node 2 and robot 0's beliefs of nodes 0 and 1.
+    // The factors at nodes 1 and 3 and the message into node 2 change b's patch; robot 0's
+    // beliefs of nodes 0 and 1 are carried.
     let t = b.on_items(&graph, 0, s(2, 1), false, &second);
-    assert_eq!((t.accepted, t.refused, second.len()), (4, 0, 4));
+    assert_eq!((t.accepted, t.carried, t.refused), (3, 2 + 3, 0));
+    assert_eq!(second.len(), 8);
     b.update(LOCAL);
     // The older message arrives late, and the newer one again: neither changes anything (a
     // copy that never saw them iterates to the same bits).
     let mut control = b.clone();
     let late = b.on_items(&graph, 0, s(1, 0), false, &first);
     let dup = b.on_items(&graph, 0, s(2, 1), false, &second);
-    assert_eq!((late.accepted, late.stale), (0, first.len() as u64));
-    assert_eq!((dup.accepted, dup.stale), (0, 4));
+    assert_eq!(
+        (late.accepted, late.stale),
+        (0, first.len() as u64 - always(&first))
+    );
+    assert_eq!((dup.accepted, dup.stale, dup.carried), (0, 5, 3));
     b.update(LOCAL);
     control.update(LOCAL);
     let est = |p: &DistributedGbp| (0..4).map(|i| p.estimate(i)).collect::<Vec<Estimate>>();
@@ -358,11 +410,44 @@ fn items_that_cannot_be_right_are_refused_not_applied() {
             prec: 1.0,
             sum: 0.5,
         },
-        // Robot 0 does not own node 2, so it cannot speak for its belief.
+        // A belief whose owner is not a robot of the team, or with a negative precision.
         GbpItem::Belief {
-            node: 2,
+            node: 0,
+            owner: 7,
+            step: 1,
+            seq: 0,
             eta: 1.0,
             lam: 1.0,
+            simple: None,
+            weighted: None,
+        },
+        GbpItem::Belief {
+            node: 0,
+            owner: 0,
+            step: 1,
+            seq: 0,
+            eta: 1.0,
+            lam: -1.0,
+            simple: None,
+            weighted: None,
+        },
+        // A heartbeat or a relayed factor of a robot outside the team, a digest of a patch
+        // that does not exist.
+        GbpItem::Heartbeat { robot: 9, step: 1 },
+        GbpItem::Factor {
+            robot: 9,
+            node: 3,
+            count: 1,
+            prec: 1.0,
+            sum: 0.5,
+        },
+        GbpItem::Digest {
+            patch: 9,
+            owner: 0,
+            held: 1,
+            step: 0,
+            seq: 0,
+            sum: 0,
         },
         // Edge 99 does not exist; node 0 is not an end of edge 2 (2–3).
         GbpItem::ToVariable {

@@ -6,14 +6,15 @@
 
 use super::{Agent, Held};
 use crate::estimate::distributed::Stamp;
-use crate::estimate::{Entry, means};
+use crate::estimate::{Entry, Estimate, means};
+use crate::machine::gbp_mode::GbpMode;
 use crate::wire::{Envelope, GbpItem, Header, Payload};
 
 impl Agent {
     /// A peer's GBP message (mode `gbp`): applied to the distributed state, which iterates
     /// its patch; the measurement factors of owned nodes also go into the held statistics
     /// (the baselines and the ledger read them).
-    pub(super) fn on_gbp(&mut self, header: &Header, hello: bool, items: &[GbpItem]) {
+    pub(super) fn on_gbp(&mut self, step: u64, header: &Header, hello: bool, items: &[GbpItem]) {
         let Held::Gbp(g) = &mut self.held else {
             return;
         };
@@ -21,6 +22,7 @@ impl Agent {
             step: header.step,
             seq: header.seq,
         };
+        let view_changed = g.tick(self.ctx.graph(), step);
         let (tally, iterations) = g.on_message(
             self.ctx.graph(),
             header.sender,
@@ -31,24 +33,35 @@ impl Agent {
         );
         self.counters.entries_refused += tally.refused;
         self.counters.gbp_iterations += u64::from(iterations);
-        if iterations > 0 {
+        if iterations > 0 || tally.carried > 0 || view_changed {
             g.estimates_into(&mut self.gbp_estimates);
         }
         let me = self.params.id;
         let nodes = g.stats.nodes();
-        let sender = usize::from(header.sender);
+        let mut baselines = Vec::new();
         for item in items {
-            let GbpItem::Unary {
-                node,
-                count,
-                prec,
-                sum,
-            } = *item
-            else {
-                continue;
+            let (robot, node, count, prec, sum) = match *item {
+                GbpItem::Unary {
+                    node,
+                    count,
+                    prec,
+                    sum,
+                } => (header.sender, node, count, prec, sum),
+                GbpItem::Factor {
+                    robot,
+                    node,
+                    count,
+                    prec,
+                    sum,
+                } => (robot, node, count, prec, sum),
+                _ => continue,
             };
             let node = usize::from(node);
-            if node >= nodes || g.state.ownership().owner_of_node(node) != me {
+            if robot == me
+                || node >= nodes
+                || usize::from(robot) >= g.stats.robots()
+                || !g.state.must_hold(robot, node)
+            {
                 continue;
             }
             let entry = Entry {
@@ -60,15 +73,33 @@ impl Agent {
                 stamp: u64::from(count),
             };
             // Refused entries were counted by the tally already.
-            if let Ok(m) = g.stats.merge_one(sender, node, &entry)
+            if let Ok(m) = g.stats.merge_one(usize::from(robot), node, &entry)
                 && m.new_measurements > 0
             {
                 self.counters.measurements_learned += m.new_measurements;
-                self.simple[node] = means::simple_mean_held(&g.stats, node);
-                self.weighted[node] = means::visit_weighted_mean_held(&g.stats, node);
+                baselines.push(node);
             }
         }
+        if view_changed {
+            baselines.extend(0..nodes);
+        }
+        g.state.take_baseline_changes(|node| baselines.push(node));
+        for node in baselines {
+            self.refresh_baselines(node);
+        }
         self.note_fusion_size();
+    }
+
+    /// Mode `gbp`: the baselines at `node` are the owner's, carried with its belief (the
+    /// swarm's, as in the replica); where this robot owns the node, or carries no baseline
+    /// there, they are computed from the factors it holds.
+    pub(super) fn gbp_baselines(g: &GbpMode, node: usize) -> (Estimate, Estimate) {
+        g.state.carried_baselines(node).unwrap_or_else(|| {
+            (
+                means::simple_mean_held(&g.stats, node),
+                means::visit_weighted_mean_held(&g.stats, node),
+            )
+        })
     }
 
     /// Mode `gbp`: bytes of what it holds outside its fusion state — the sparse statistics
@@ -100,6 +131,15 @@ impl Agent {
 
     /// Mode `gbp`: the GBP messages due now (nothing in replica mode).
     pub(super) fn send_gbp(&mut self, step: u64, out: &mut Vec<Envelope>) {
+        let Held::Gbp(g) = &mut self.held else {
+            return;
+        };
+        if g.tick(self.ctx.graph(), step) {
+            g.estimates_into(&mut self.gbp_estimates);
+            for node in 0..self.simple.len() {
+                self.refresh_baselines(node);
+            }
+        }
         let Held::Gbp(g) = &mut self.held else {
             return;
         };
