@@ -137,3 +137,29 @@ fn at_half_loss_the_settle_phase_ends_before_its_bound_with_nothing_lost() {
     assert_eq!(l.measurements_lost, 0, "{l:?}");
     assert!(after.fusion.max_abs_error_vs_centralised.is_some());
 }
+
+/// An owner killed for good: once its peers suspect it, its patch goes to its backup, which
+/// held its own factors; after settling every survivor's means are the centralised solve of
+/// *all* measurements (the dead robot's included) and the ledger — measurer, owner, backup
+/// among the survivors — loses nothing.
+#[test]
+fn an_owner_killed_for_good_is_taken_over_and_loses_no_measurement() {
+    let (_, r) = settled(&config("cumberland", 8, 1500, &["kill:3@300"]));
+    assert_exact(&r, "cumberland, robot 3 killed for good");
+    let l = r.ledger.as_ref().expect("ledger");
+    assert_eq!(l.surviving_agents.len(), 7, "{l:?}");
+}
+
+/// The same on a map these tests were not tuned on, and with the owner restarted after its
+/// patch was taken over (it gets it back).
+#[test]
+fn a_held_out_map_is_exact_after_a_takeover_and_after_the_owner_restarts() {
+    let (_, r) = settled(&config("DIAG_floor1", 12, 1200, &["kill:0@200"]));
+    assert_exact(&r, "DIAG_floor1, robot 0 killed for good");
+    let faults = ["kill:0@200", "restart:0@700"];
+    let (_, r) = settled(&config("DIAG_floor1", 12, 1200, &faults));
+    assert_exact(&r, "DIAG_floor1, robot 0 restarted after the takeover");
+    let faults = ["kill:3@200", "restart:3@600"];
+    let (_, r) = settled(&config("cumberland", 8, 1000, &faults));
+    assert_exact(&r, "cumberland, robot 3 restarted after the takeover");
+}

@@ -3,7 +3,8 @@
 //! every output file and run.json (minus how it was executed) are the bytes of `swarmrank
 //! run` — on an ideal channel, where after the settle phase every robot's means are the
 //! exact solve of all measurements to 1e-6, and with loss and a kill/restart plan, where the
-//! restarted agent rebuilds from its journal and its peers' messages.
+//! restarted agent rebuilds from its journal and its peers' messages, and with an owner
+//! killed for good, whose patch its backup takes over.
 
 mod multiprocess_support;
 
@@ -112,4 +113,32 @@ fn gbp_launch_with_loss_and_a_kill_restart_plan_is_the_in_process_run() {
         rj["report"]["measurements_replayed"].as_u64() > Some(0),
         "the restarted agent replayed nothing from its journal"
     );
+}
+
+/// A permanent kill: the survivors take the dead owner's patch over (its backup held its own
+/// factors), deterministically, so the launch writes the bytes of the in-process run, and the
+/// settle phase ends exactly with nothing lost.
+#[test]
+fn gbp_launch_with_a_permanent_kill_is_the_in_process_run_and_loses_nothing() {
+    let args = [
+        &GBP[..],
+        &[
+            "--seed",
+            "3",
+            "--fault",
+            "kill:3@100",
+            "--steps",
+            "500",
+            "--no-stop-at-consensus",
+        ],
+    ]
+    .concat();
+    let rj = same_both_ways(&args);
+    settled_whole(&rj, "permanent kill");
+    let after = &rj["report"]["fusion_after_settle"];
+    let err = after["max_abs_error_vs_centralised"]
+        .as_f64()
+        .expect("every robot knows some node");
+    assert!(err <= 1e-6, "after settle: max |mean - exact| = {err:e}");
+    assert_eq!(after["kendall_vs_centralised_min"], 1.0, "{after}");
 }

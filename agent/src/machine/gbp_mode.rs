@@ -56,7 +56,8 @@ impl GbpMode {
             return false;
         }
         let state = &mut self.state;
-        self.stats.retain(|robot, node| state.must_hold(robot as u16, node));
+        self.stats
+            .retain(|robot, node| state.must_hold(robot as u16, node));
         true
     }
 

@@ -100,7 +100,9 @@ pub struct PatchDigest {
 
 /// A node's version, mixed for the digest checksum.
 fn version_hash(node: u32, v: Stamp) -> u64 {
-    let mut z = (u64::from(node) << 40) ^ v.step.rotate_left(17) ^ v.seq.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    let mut z = (u64::from(node) << 40)
+        ^ v.step.rotate_left(17)
+        ^ v.seq.wrapping_mul(0x9E37_79B9_7F4A_7C15);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
     z ^ (z >> 31)
@@ -190,7 +192,11 @@ impl Carried {
     }
 
     /// The next `k` patches' digests, round-robin (`owner_of_patch`: this robot's view).
-    pub fn take_digests(&mut self, k: usize, owner_of_patch: impl Fn(u16) -> u16) -> Vec<PatchDigest> {
+    pub fn take_digests(
+        &mut self,
+        k: usize,
+        owner_of_patch: impl Fn(u16) -> u16,
+    ) -> Vec<PatchDigest> {
         let patches = self.start.len() - 1;
         let mut out = Vec::new();
         for _ in 0..k.min(patches) {
@@ -210,7 +216,10 @@ impl Carried {
             return false;
         }
         let mine = self.digest_of(p, view_owner);
-        let same = PatchDigest { patch: d.patch, ..mine } == d;
+        let same = PatchDigest {
+            patch: d.patch,
+            ..mine
+        } == d;
         if same || mine.held == 0 {
             return true;
         }
@@ -234,17 +243,37 @@ impl Carried {
         true
     }
 
+    /// Another robot was heard sending `b` at `node`: if this robot owed a copy no newer, that
+    /// one has answered for it (in range, the peer that asked heard it too; out of range its
+    /// next digest asks again), so one forward answers a digest rather than every listener's.
+    pub fn heard_sent(&mut self, node: usize, b: &CarriedBelief) {
+        if self.owed.get(node).copied().unwrap_or(false)
+            && self.beliefs[node]
+                .as_ref()
+                .is_some_and(|h| h.owner == b.owner && h.version <= b.version)
+        {
+            self.owed[node] = false;
+        }
+    }
+
     /// Up to `k` owed beliefs to forward, oldest-owed first.
     pub fn take_forwards(&mut self, k: usize) -> Vec<GbpItem> {
-        let take = k.min(self.owed_list.len());
-        let mut out = Vec::with_capacity(take);
-        for i in self.owed_list.drain(..take) {
+        let mut out = Vec::new();
+        let mut used = 0;
+        for &i in &self.owed_list {
+            if out.len() == k {
+                break;
+            }
+            used += 1;
             let i = i as usize;
-            self.owed[i] = false;
+            if !std::mem::replace(&mut self.owed[i], false) {
+                continue; // answered by another robot
+            }
             if let Some(b) = &self.beliefs[i] {
                 out.push(b.item(i as u16));
             }
         }
+        self.owed_list.drain(..used);
         out
     }
 

@@ -40,7 +40,10 @@ fn nothing_of_lost(net: &mut Net, dead: usize) {
                 .iter()
                 .any(|&(robot, c, _, _)| usize::from(robot) == dead && c == count)
         });
-        assert!(held, "robot {dead}'s {count} readings at node {node} are lost");
+        assert!(
+            held,
+            "robot {dead}'s {count} readings at node {node} are lost"
+        );
     }
 }
 
@@ -54,7 +57,10 @@ fn takeover_then_restart(map: &str, team: usize, dead: usize) {
     outlast_suspicion(&mut net, 12);
     net.run_quiet(5000);
     for r in (0..team).filter(|&r| r != dead) {
-        assert!(!net.peers[r].live()[dead], "robot {r} still believes {dead} alive");
+        assert!(
+            !net.peers[r].live()[dead],
+            "robot {r} still believes {dead} alive"
+        );
     }
     nothing_of_lost(&mut net, dead);
     let err = net.check_exact();
@@ -98,9 +104,8 @@ fn apart(net: &Net) -> (usize, usize) {
     let all = vec![true; team];
     for a in 0..team {
         for b in a + 1..team {
-            let backs = |p: usize, r: usize| {
-                super::rendezvous::backup(p as u16, &all) == Some(r as u16)
-            };
+            let backs =
+                |p: usize, r: usize| super::rendezvous::backup(p as u16, &all) == Some(r as u16);
             if !touches(a, b) && !backs(a, b) && !backs(b, a) {
                 return (a, b);
             }
@@ -128,7 +133,10 @@ fn robots_that_never_meet_an_owner_rank_its_nodes_exactly() {
         let err = net.check_exact();
         assert!(err <= 1e-6, "{map}: {err:e}");
         for r in [a, b] {
-            assert!(net.peers[r].live().iter().all(|&l| l), "{map}: {r} suspects");
+            assert!(
+                net.peers[r].live().iter().all(|&l| l),
+                "{map}: {r} suspects"
+            );
         }
     }
 }
@@ -163,13 +171,17 @@ fn on_a_line_every_robot_carries_every_owners_belief() {
             let got = net.peers[r].estimate(i);
             match (got, want) {
                 (Estimate::Known { mean: g, .. }, Estimate::Known { mean: w, .. }) => {
-                    assert!((g - w).abs() <= 1e-9 * w.abs().max(1.0), "robot {r}, node {i}");
+                    assert!(
+                        (g - w).abs() <= 1e-9 * w.abs().max(1.0),
+                        "robot {r}, node {i}"
+                    );
                 }
                 _ => assert_eq!(got, want, "robot {r}, node {i}"),
             }
             if r != owner {
                 assert!(
-                    matches!(want, Estimate::Known { .. }) == net.peers[r].carried_baselines(i).is_some()
+                    matches!(want, Estimate::Known { .. })
+                        == net.peers[r].carried_baselines(i).is_some()
                         || net.peers[owner].rows_at(i).is_empty(),
                     "robot {r} lacks the owner's baselines at node {i}"
                 );

@@ -190,7 +190,10 @@ mod tests {
             assert_eq!(own.owner_of_node(i), want);
             assert_eq!(own.patch_of_node(i), home.owner_of_node(i));
         }
-        assert_eq!(own.backup_of_node(home.nodes_of(3)[0], &[true; 8]), Some(heir));
+        assert_eq!(
+            own.backup_of_node(home.nodes_of(3)[0], &[true; 8]),
+            Some(heir)
+        );
         own.reassign(&[true; 8]);
         assert_eq!(own, home);
     }

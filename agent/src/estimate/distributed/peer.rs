@@ -317,8 +317,7 @@ impl DistributedGbp {
             + self.custody.heap_bytes()
             + self.backup_rows.capacity() * size_of::<Option<UnaryRow>>()
             + self.backup_cache.capacity() * size_of::<u32>()
-            + (self.heard_changed.capacity() + self.baseline_changed.capacity())
-                * size_of::<u32>()
+            + (self.heard_changed.capacity() + self.baseline_changed.capacity()) * size_of::<u32>()
             + self.local.heap_bytes()
             + self.outbox.heap_bytes()
             + self.ownership.heap_bytes()
@@ -336,7 +335,11 @@ impl DistributedGbp {
             self.note_published(item);
         }
         let forwards = self.carried.take_forwards(FORWARDS_PER_ANNOUNCEMENT);
-        self.calm = if forwards.is_empty() { self.calm + 1 } else { 0 };
+        self.calm = if forwards.is_empty() {
+            self.calm + 1
+        } else {
+            0
+        };
         let cycle = self.ownership.team().div_ceil(DIGESTS_PER_ANNOUNCEMENT) as u64;
         self.quiet = self.quiet && self.calm > cycle;
         items.extend(forwards);
@@ -449,7 +452,12 @@ impl DistributedGbp {
             };
         }
         let v = &self.local.vars[k - n - edge_slots];
-        (v.belief[1] > 0.0).then(|| (self.own_belief(v.node as usize).item(v.node as u16), v.belief))
+        (v.belief[1] > 0.0).then(|| {
+            (
+                self.own_belief(v.node as usize).item(v.node as u16),
+                v.belief,
+            )
+        })
     }
 
     /// A peer said hello (it has just started and holds nothing): every slot whose receiver

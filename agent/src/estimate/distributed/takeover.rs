@@ -64,8 +64,7 @@ impl DistributedGbp {
         let mut ownership = self.ownership.clone();
         ownership.reassign(self.membership.live());
         let me = self.me;
-        let Ok(mut local) =
-            LocalGraph::new(graph, self.params, |i| ownership.owner_of_node(i), me)
+        let Ok(mut local) = LocalGraph::new(graph, self.params, |i| ownership.owner_of_node(i), me)
         else {
             return; // The same parameters built the first patch: cannot fail.
         };
@@ -130,7 +129,8 @@ impl DistributedGbp {
                 self.backup_rows[node] = None;
             }
         }
-        self.outbox = Outbox::new(self.own.len() + 2 * self.local.edges.len() + self.local.vars.len());
+        self.outbox =
+            Outbox::new(self.own.len() + 2 * self.local.edges.len() + self.local.vars.len());
         self.all_changed = true;
         self.all_baselines_changed = true;
         self.view_changed = true;
@@ -197,6 +197,7 @@ impl DistributedGbp {
             return Fate::NotMine;
         }
         let view_owner = self.ownership.owner_of_node(node);
+        self.carried.heard_sent(node, &b);
         if !self.carried.offer(node, b, view_owner) {
             return Fate::Stale;
         }
@@ -216,13 +217,14 @@ impl DistributedGbp {
     }
 
     /// This robot's belief of owned `node` as it publishes it: a new version when the value
-    /// moved since its last publication, with its baselines there.
+    /// moved since its last publication (by more than the send tolerance), with its baselines
+    /// there.
     pub(super) fn own_belief(&self, node: NodeId) -> CarriedBelief {
         let v = &self.local.vars[self.local.var_of[node] as usize];
+        // The version moves with the value (beyond the send tolerance: a fixed point that
+        // flickers in its last bits must not look new at every refresh).
         let version = match self.carried.get(node) {
-            Some(b) if b.owner == self.me && b.eta == v.belief[0] && b.lam == v.belief[1] => {
-                b.version
-            }
+            Some(b) if b.owner == self.me && !moved(v.belief, [b.eta, b.lam]) => b.version,
             _ => Stamp {
                 step: self.membership.now(),
                 seq: self.round,

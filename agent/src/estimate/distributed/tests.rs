@@ -333,7 +333,10 @@ fn duplicates_and_stale_items_change_nothing() {
     // Robot 0 owns nodes 0, 1 and the factor of edge 1–2; robot 1 owns nodes 2 and 3. Robot
     // 0 has heard robot 1 (so it sends it its factors plainly, not for carrying).
     let zero = Stamp { step: 0, seq: 0 };
-    assert_eq!(a.on_items(&graph, 1, zero, false, &[]), ItemTally::default());
+    assert_eq!(
+        a.on_items(&graph, 1, zero, false, &[]),
+        ItemTally::default()
+    );
     b.record_own(3, 0.5, 10.0).unwrap();
     a.record_own(1, 0.7, 10.0).unwrap();
     a.record_own(3, 0.7, 10.0).unwrap();
