@@ -1,4 +1,4 @@
-//! Store–carry–forward of the owners' beliefs (`docs/model.md`, "Carried beliefs").
+//! Store–carry–forward of the owners' beliefs (docs/model.md §17).
 //!
 //! Every robot keeps, per node, the newest owner belief it has seen, with the owner's
 //! identity and version (the owner's `(step, round)` when the value last moved), and the

@@ -1,5 +1,5 @@
 //! Measurement factors carried for other robots towards their owners (custody;
-//! `docs/model.md`, "Carried beliefs").
+//! docs/model.md §17).
 //!
 //! A robot that has not heard a node's owner directly for a while sends its factor there as
 //! [`crate::wire::GbpItem::Factor`] (its own id inside), asking whoever hears it to carry it;
@@ -66,10 +66,12 @@ impl Custody {
         true
     }
 
+    #[cfg(test)]
     pub fn len(&self) -> usize {
         self.held.len()
     }
 
+    #[cfg(test)]
     pub fn is_empty(&self) -> bool {
         self.held.is_empty()
     }

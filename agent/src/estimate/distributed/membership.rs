@@ -1,4 +1,4 @@
-//! Who a robot believes alive, from what it hears (`docs/model.md`, "Takeover").
+//! Who a robot believes alive, from what it hears (docs/model.md §17).
 //!
 //! A heartbeat is a robot's step: every message's header is its sender's, heard directly, and
 //! robots relay the newest heartbeat they know of others ([`crate::wire::GbpItem::Heartbeat`],

@@ -10,21 +10,26 @@
 //! * **Variables by spatial ownership.** Node `i`'s variable lives on one robot, chosen by a
 //!   deterministic partition of the patrol graph into connected breadth-first patches of
 //!   near-equal size ([`ownership`]), computed by every robot from the map and the team size
-//!   alone. It does not migrate and there is no takeover: a dead owner's nodes keep the last
-//!   beliefs their peers heard until it restarts.
+//!   alone. Who owns a patch is a function of who is believed alive ([`membership`],
+//!   [`rendezvous`]): robot `p` while it lives, otherwise the next live robot of the patch's
+//!   rendezvous order, and back to `p` when it restarts (docs/model.md §17).
 //! * **Measurement factors on the robot that measured.** Robot `r` holds one factor per node
 //!   it visited, the sum of its readings there `(P_ri, S_ri)`. A unary factor's message to its
 //!   variable is the factor itself, so `r` sends it to the owner ([`crate::wire::GbpItem::Unary`],
-//!   latest-wins by reading count) unless `r` is the owner. The owner adds the latest factor of
-//!   each robot: every reading counts exactly once, which is the "no double counting" rule.
+//!   latest-wins by reading count) — or, as the owner, to the patch's backup, which keeps it so
+//!   an owner's death loses none; to an owner out of contact it goes as a carried factor that
+//!   other robots take custody of ([`GbpItem::Factor`](crate::wire::GbpItem::Factor)). The owner
+//!   adds the latest factor of each robot: every reading counts exactly once, which is the "no
+//!   double counting" rule.
 //! * **Edge (smoothness) factors on the owner of their lower-id end.** An edge inside one
 //!   patch is entirely local; a *cut* edge exchanges a variable → factor message one way and
 //!   a factor → variable message the other, each computed only by the robot that holds its
 //!   source.
-//! * **Beliefs broadcast for ranking.** Every robot ranks every node: its own beliefs where it
-//!   owns the node, else the latest belief the owner broadcast
-//!   ([`crate::wire::GbpItem::Belief`]), Unknown where it heard none. A heard belief is an
-//!   estimate only; it never enters a factor, so it cannot be counted twice.
+//! * **Beliefs carried for ranking.** Every robot ranks every node: its own beliefs where it
+//!   owns the node, else the newest owner belief it carries ([`carried`]: from the owner or
+//!   relayed by any robot, with digests and anti-entropy), Unknown where it has none. A
+//!   carried belief is an estimate only; it never enters a factor, so it cannot be counted
+//!   twice. It brings the owner's simple and visit-weighted baselines with it.
 //!
 //! **Why this scheme and not robot-local copies tied by inter-robot factors:** copies of one
 //! node on several robots are tied by equality (infinite-precision) factors, which GBP handles
@@ -33,10 +38,10 @@
 //! With ownership the distributed factor graph *is* the centralised one, cut into patches, so
 //! its fixed point is exactly the centralised GBP fixed point, whose means are the exact solve
 //! (walk-summable model: any asynchronous schedule, with stale or lost messages, converges,
-//! docs/model.md §7). Static ownership was chosen over migrating ownership because migration must
-//! hand over the owner's state (everyone's factors at those nodes) under loss, and a
-//! half-finished hand-over is exactly the double-counting hazard; static ownership costs
-//! convergence speed when an owner is far away, not correctness.
+//! docs/model.md §7). A takeover hands over no state: every robot resends its own factors to
+//! the new owner (and the backup already held the old owner's), and every owner keeps only the
+//! latest factor per robot, so a half-finished hand-over can delay the fixed point but never
+//! count a reading twice.
 //!
 //! # Messages
 //!
@@ -55,8 +60,8 @@
 //! A learned κ or noise scale, and robust kernels, are refused ([`DistributedError::UnsupportedFit`]):
 //! each re-weighs factors from data no single robot holds, so the fixed point would no longer
 //! be the exact solve of all measurements. Readings are attributed to their node as they are
-//! (no pose-variance inflation). The simple and visit-weighted baselines are computed from the
-//! factors a robot holds (its own at every node, everyone's at the nodes it owns).
+//! (no pose-variance inflation). Cut-edge messages cross one radio hop only (they are not
+//! carried).
 
 pub mod carried;
 #[cfg(test)]

@@ -1,5 +1,5 @@
 //! Who owns a patch, and who backs it up, as a function of the live set (rendezvous hashing
-//! with a home robot; `docs/model.md`, "Takeover").
+//! with a home robot; docs/model.md §17).
 //!
 //! Patch `p` is the breadth-first patch [`super::Ownership`] cuts for robot `p`. Its
 //! preference order is its home robot `p` first, then every other robot by descending

@@ -1,4 +1,4 @@
-//! The part of [`DistributedGbp`] that follows who is alive (`docs/model.md`, "Takeover"):
+//! The part of [`DistributedGbp`] that follows who is alive (docs/model.md §17):
 //! the membership clock, the rebuild of a robot's patch when its view of the owners changes,
 //! the factors a patch's backup keeps, what a robot must hold (the ledger's rule), and the
 //! owners' beliefs it carries. A child of `peer`, so it sees the state's fields.
@@ -184,13 +184,14 @@ impl DistributedGbp {
     /// An owner's belief, from the owner or carried.
     pub(super) fn on_belief(&mut self, node: NodeId, b: CarriedBelief) -> Fate {
         let finite_pair = |x: Option<[f64; 2]>| x.is_none_or(|[m, v]| m.is_finite() && v >= 0.0);
-        if node >= self.own.len()
-            || usize::from(b.owner) >= self.ownership.team()
-            || !b.eta.is_finite()
-            || !(b.lam.is_finite() && b.lam >= 0.0)
-            || !finite_pair(b.simple)
-            || !finite_pair(b.weighted)
-        {
+        let valid = node < self.own.len()
+            && usize::from(b.owner) < self.ownership.team()
+            && b.eta.is_finite()
+            && b.lam.is_finite()
+            && b.lam >= 0.0
+            && finite_pair(b.simple)
+            && finite_pair(b.weighted);
+        if !valid {
             return Fate::Refused;
         }
         if self.local.var_of[node] != u32::MAX {
