@@ -66,10 +66,12 @@ impl Custody {
         true
     }
 
+    #[cfg(test)]
     pub fn len(&self) -> usize {
         self.held.len()
     }
 
+    #[cfg(test)]
     pub fn is_empty(&self) -> bool {
         self.held.is_empty()
     }
