@@ -12,7 +12,7 @@ use swarmrank_coordinator::config::RunConfig;
 use swarmrank_coordinator::measurements::{pooled_sigma, read_measurements};
 use swarmrank_coordinator::observe::WatchOptions;
 use swarmrank_coordinator::replay::recording::load_recording;
-use swarmrank_coordinator::replay::{EstimatorSet, resolve_sigma};
+use swarmrank_coordinator::replay::{EstimatorSet, replay_fit, resolve_sigma};
 use swarmrank_record::{McapRecorder, Recording, ValueUnit, read_recording};
 
 /// Runs a short simulation into `dir/run` with its recording at `dir/run.mcap`.
@@ -109,11 +109,11 @@ fn replay_ends_where_the_direct_estimators_end(tmp: &Path, out: &Path, mcap: &Pa
     let graph = &trial.bundle.graph;
     let recorded = read_measurements(&out.join("visits.csv"), graph.node_count()).expect("csv");
     let sigma = resolve_sigma(None, pooled_sigma(&recorded)).expect("σ");
-    let (kappa, fit) = args.smoothness_kappa.fit(0.0, args.attribution);
+    let estimators = args.estimators();
+    let (kappa, fit) = replay_fit(&estimators, 0.0);
     let params = GbpParams {
         kappa,
-        damping: args.damping,
-        ..GbpParams::default()
+        ..estimators.gbp_params()
     };
     let robots = recorded.iter().map(|m| m.robot + 1).max().expect("visits");
     let mut set = EstimatorSet::new(graph, robots, params, fit, args.gbp_iterations, sigma)

@@ -198,7 +198,8 @@ impl Grid {
         }
         let cells_along = |px: usize| ((px as f64) / ratio - 1e-9).ceil().max(1.0);
         let (gw, gh) = (cells_along(w), cells_along(h));
-        if !(gw * gh <= MAX_CELLS as f64) {
+        // NaN or too many: both refused.
+        if (gw * gh).is_nan() || gw * gh > MAX_CELLS as f64 {
             return Err(GridError::TooManyCells {
                 cell_m,
                 width: gw,
@@ -272,7 +273,8 @@ impl Grid {
         }
         let span = |a: f64, b: f64| ((b - a + 2.0 * margin_m) / cell_m).floor() + 1.0;
         let (w, h) = (span(x0, x1), span(y0, y1));
-        if !(w * h <= MAX_CELLS as f64) {
+        // NaN or too many: both refused.
+        if (w * h).is_nan() || w * h > MAX_CELLS as f64 {
             return Err(GridError::TooManyCells {
                 cell_m,
                 width: w,
