@@ -184,13 +184,14 @@ impl DistributedGbp {
     /// An owner's belief, from the owner or carried.
     pub(super) fn on_belief(&mut self, node: NodeId, b: CarriedBelief) -> Fate {
         let finite_pair = |x: Option<[f64; 2]>| x.is_none_or(|[m, v]| m.is_finite() && v >= 0.0);
-        if node >= self.own.len()
-            || usize::from(b.owner) >= self.ownership.team()
-            || !b.eta.is_finite()
-            || !(b.lam.is_finite() && b.lam >= 0.0)
-            || !finite_pair(b.simple)
-            || !finite_pair(b.weighted)
-        {
+        let sound = node < self.own.len()
+            && usize::from(b.owner) < self.ownership.team()
+            && b.eta.is_finite()
+            && b.lam.is_finite()
+            && b.lam >= 0.0
+            && finite_pair(b.simple)
+            && finite_pair(b.weighted);
+        if !sound {
             return Fate::Refused;
         }
         if self.local.var_of[node] != u32::MAX {
