@@ -30,7 +30,7 @@ pub fn problems(info: &LaunchInfo, report: &RunReport) -> Vec<String> {
     let silent: Vec<String> = info
         .agents
         .iter()
-        .filter(|a| a.alive_at_end && a.stats.is_none() && info.stop != LaunchStop::WorldDied)
+        .filter(|a| a.alive_at_end && a.stats.is_none() && !world_gone(info))
         .map(|a| a.id.to_string())
         .collect();
     match silent.len() {
@@ -95,6 +95,11 @@ pub fn problems(info: &LaunchInfo, report: &RunReport) -> Vec<String> {
         _ => {}
     }
     out
+}
+
+/// The world died or failed: the agents' final accounts, which travel through it, cannot come.
+fn world_gone(info: &LaunchInfo) -> bool {
+    matches!(info.stop, LaunchStop::WorldDied | LaunchStop::WorldFailed)
 }
 
 fn step_timeout_ms(info: &LaunchInfo) -> Option<u64> {
