@@ -188,9 +188,11 @@ pub fn open_files() -> Option<u64> {
     Some((rd.count() as u64).saturating_sub(1))
 }
 
-/// Files a process may still open before it counts as out of them: iceoryx2 opens a few at
-/// a time per port, so a failure this close to the limit is the limit's.
-const FD_HEADROOM: u64 = 16;
+/// Files a process may still have free after a failed open and count as out of them: the
+/// open that failed closed what it had opened (opening a link takes a dozen or more: the
+/// service, its ports, their shared memory and sockets), so the count is read after the fact.
+/// At least this many, or an eighth of the limit.
+const FD_HEADROOM: u64 = 32;
 
 /// When this process has (nearly) run out of file descriptors, a sentence that says so and
 /// how to raise the limit; `None` otherwise. iceoryx2 reports running out as an "internal
@@ -198,7 +200,7 @@ const FD_HEADROOM: u64 = 16;
 pub fn out_of_files_note() -> Option<String> {
     let limit = open_files_limit()?;
     let open = open_files()?;
-    (open + FD_HEADROOM >= limit).then(|| {
+    (open + FD_HEADROOM.max(limit / 8) >= limit).then(|| {
         format!(
             "out of file descriptors: {open} open, the limit is {limit} (`ulimit -n`); raise \
              it, e.g. `ulimit -n 65536`, before launching a swarm this big"
