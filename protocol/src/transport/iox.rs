@@ -597,3 +597,35 @@ pub fn with_errors_only<R>(f: impl FnOnce() -> R) -> R {
     quiet_logs();
     r
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The prefix's management segment, which iceoryx2 creates with mode 0666, is owner-only
+    /// once a node of the prefix exists; so is every other file of the prefix.
+    #[test]
+    fn no_shared_memory_file_of_a_prefix_is_readable_by_others() {
+        use std::os::unix::fs::PermissionsExt;
+        let prefix = format!("srmgmt_{}_", std::process::id());
+        let cfg = make_config(&prefix).expect("config");
+        let ep = IoxEndpoint::new(&cfg, "mgmt").expect("node");
+        let files = supervise::shm_files(&prefix);
+        assert!(
+            files.iter().any(|f| supervise::is_management_file(f)),
+            "no management segment among {files:?}"
+        );
+        let modes: Vec<(String, u32)> = files
+            .iter()
+            .filter_map(|f| {
+                let meta = std::fs::metadata(std::path::Path::new("/dev/shm").join(f)).ok()?;
+                Some((f.clone(), meta.permissions().mode() & 0o777))
+            })
+            .collect();
+        drop(ep);
+        supervise::remove_shm_files(&prefix);
+        for (f, mode) in modes {
+            assert_eq!(mode & 0o077, 0, "{f} is {mode:o}");
+        }
+    }
+}

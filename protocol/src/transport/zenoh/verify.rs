@@ -29,6 +29,11 @@ pub enum ChainError {
     KeyPem(String),
     #[error("is not signed by the swarm CA of tls.ca: every peer would refuse it (UnknownIssuer)")]
     UnknownIssuer,
+    #[error(
+        "is not signed by the swarm CA of tls.ca (its issuer bears the CA's name but another \
+         key): every peer would refuse it (BadSignature)"
+    )]
+    ForeignSigner,
     #[error("has expired: every peer would refuse it (Expired)")]
     Expired,
     #[error("is not valid yet: every peer would refuse it (NotValidYet)")]
@@ -43,6 +48,9 @@ fn refused(e: rustls::Error) -> ChainError {
     match e {
         rustls::Error::InvalidCertificate(CertificateError::UnknownIssuer) => {
             ChainError::UnknownIssuer
+        }
+        rustls::Error::InvalidCertificate(CertificateError::BadSignature) => {
+            ChainError::ForeignSigner
         }
         rustls::Error::InvalidCertificate(
             CertificateError::Expired | CertificateError::ExpiredContext { .. },
