@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use anyhow::{Context, Result};
+use swarmrank_agent::patrol::{G2Rule, PatrolKind};
 use swarmrank_protocol::launch_spec::{ClockMode, LaunchSpec, WorldSpec};
 use swarmrank_protocol::transport::iox::{IoxEndpoint, SwarmQos, make_swarm_config, names};
 use swarmrank_protocol::transport::memory::LinkRole;
@@ -87,6 +88,8 @@ pub struct Prepared {
     pub kids: Children,
     pub agent_bin: PathBuf,
     pub args: ChildArgs,
+    /// The world's clock (the watchdog's bound follows it).
+    pub clock: ClockMode,
     /// The spec's directory, removed when the launch ends.
     _run_dir: RunDir,
 }
@@ -115,7 +118,27 @@ fn spec_for(run: &ResolvedRun, clock: ClockMode, report_window: u64) -> LaunchSp
         },
         agent_params: run.agent_params.clone(),
         report_window,
+        cgg_cycle: cgg_cycle(run),
     }
+}
+
+/// The run's CGG walk for the agents, if any of them follows it or derives its G2 from it
+/// (see [`LaunchSpec::cgg_cycle`]); never built for a patrol that does not use it (a big
+/// grid's walk search is costly).
+fn cgg_cycle(run: &ResolvedRun) -> Option<Vec<u32>> {
+    let uses_walk = run.agent_params.iter().any(|p| match p.patrol {
+        PatrolKind::Cgg => true,
+        PatrolKind::Sebs | PatrolKind::Gbs => p.patrol_params.sebs.g2 == G2Rule::Auto,
+        _ => false,
+    });
+    uses_walk.then(|| {
+        run.ctx
+            .cgg_walk()
+            .cycle()
+            .iter()
+            .map(|&v| v as u32)
+            .collect()
+    })
 }
 
 fn world_plan(cfg: &RunConfig, run: &ResolvedRun) -> WorldPlan {
@@ -210,6 +233,7 @@ pub fn prepare(cfg: &RunConfig, opts: &LaunchOptions, out: &Path) -> Result<Prep
             kids,
             agent_bin: started.agent_bin,
             args: started.args,
+            clock: opts.clock,
             _run_dir: started.run_dir,
         }),
         Err(e) => {
@@ -242,11 +266,11 @@ fn start(
     let n = cfg.agents;
     let world_bin = locate("swarmrank-world", opts.bin_dir.as_deref())?;
     let agent_bin = locate("swarmrank-agent", opts.bin_dir.as_deref())?;
-    let run_dir = RunDir(std::env::temp_dir().join(format!("{prefix}run")));
+    let run_dir = RunDir(janitor::run_dir(&std::env::temp_dir(), prefix));
     std::fs::create_dir_all(&run_dir.0)
         .with_context(|| format!("creating {}", run_dir.0.display()))?;
     let spec = spec_for(run, opts.clock, opts.report_window);
-    let spec_path = run_dir.0.join("launch.spec");
+    let spec_path = run_dir.0.join(janitor::SPEC_FILE);
     write(&spec_path, &spec.to_bytes()?)?;
     let plan = world_plan(cfg, run).to_bytes(run.run_id);
     write(

@@ -131,11 +131,10 @@ pub fn ledger_holders(run: &ResolvedRun) -> Holders {
         FusionMode::Gbp => {
             let graph = &run.bundle.graph;
             let own = Ownership::new(graph, run.config.agents);
-            Holders::MeasurerAndOwner {
-                owner: (0..graph.node_count())
-                    .map(|i| own.owner_of_node(i))
-                    .collect(),
-            }
+            let patch = (0..graph.node_count())
+                .map(|i| own.patch_of_node(i))
+                .collect();
+            Holders::rendezvous(patch, run.config.agents)
         }
     }
 }
@@ -236,14 +235,14 @@ impl Swarm {
     }
 
     /// Advances one step; returns true when the run should stop (consensus everywhere, or no
-    /// agent left alive).
+    /// agent left alive and none coming back by the plan).
     pub fn advance(&mut self, trace: &mut dyn TraceSink) -> Result<bool> {
         self.core.advance(0);
         self.drive(trace)?;
         let step = self.core.step();
         let stop = self.check_consensus(step);
         self.close_step(step, trace)?;
-        Ok(stop || self.core.all_dead())
+        Ok(stop || self.core.all_dead_for_good())
     }
 
     /// Tells `trace` the step closed, when it listens.
@@ -396,18 +395,18 @@ impl Swarm {
         self.metrics.status()
     }
 
-    /// Runs to consensus or the step limit.
+    /// Runs to consensus or the step limit; `progress` sees the swarm after every step.
     pub fn run_to_end(
         &mut self,
         trace: &mut dyn TraceSink,
-        mut progress: impl FnMut(u64),
+        mut progress: impl FnMut(&Swarm),
     ) -> Result<RunReport> {
         self.start(trace)?;
         while self.core.step() < self.run.config.steps {
             if self.advance(trace)? {
                 break;
             }
-            progress(self.core.step());
+            progress(self);
         }
         // The figures are the stop's; the ledger check is the settled one.
         let mut report = self.report();

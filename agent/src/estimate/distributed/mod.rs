@@ -58,10 +58,16 @@
 //! (no pose-variance inflation). The simple and visit-weighted baselines are computed from the
 //! factors a robot holds (its own at every node, everyone's at the nodes it owns).
 
+pub mod carried;
+#[cfg(test)]
+mod carry_tests;
+mod custody;
 mod local;
+pub mod membership;
 mod outbox;
 pub mod ownership;
 pub mod peer;
+pub mod rendezvous;
 #[cfg(test)]
 mod tests;
 
@@ -82,7 +88,7 @@ pub struct Stamp {
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum DistributedError {
-    #[error("fusion = \"gbp\" does not support {0}")]
+    #[error("fusion = \"gbp\" needs {0}")]
     UnsupportedFit(&'static str),
     #[error("robot id {id} is outside a team of {team} (at most 65536)")]
     BadId { id: u16, team: usize },
