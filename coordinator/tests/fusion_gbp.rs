@@ -97,7 +97,9 @@ fn a_learned_kappa_or_a_robust_kernel_is_refused_with_gbp() {
     let mut c = config("cumberland", 8, 100, &[]);
     c.estimators.smoothness_kappa = KappaSetting::default();
     let e = c.validate().expect_err("auto κ refused").to_string();
-    assert!(e.contains("fixed `estimators.smoothness_kappa`"), "{e}");
+    // The one home's refusal names the setting and the key it was read from.
+    assert!(e.contains("needs a fixed smoothness_kappa"), "{e}");
+    assert!(e.contains("`estimators.smoothness_kappa`"), "{e}");
     let mut c = config("cumberland", 8, 100, &[]);
     c.estimators.robust = swarmrank_coordinator::config::RobustName::Huber;
     let e = c.validate().expect_err("kernel refused").to_string();
