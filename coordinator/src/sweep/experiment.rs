@@ -273,7 +273,12 @@ impl Experiment {
 
 /// An axis written with no value (`patrol = []`) would silently not be varied: refused.
 fn refuse_empty_axes(text: &str) -> Result<()> {
-    let table: toml::Table = toml::from_str(text).map_err(|e| anyhow::anyhow!("{e}"))?;
+    // The typed parse has already accepted `text`; an untyped table cannot hold every value
+    // it takes (an integer above i64::MAX, such as `seed_base = u64::MAX`), so where it fails
+    // there is nothing more to check here.
+    let Ok(table) = toml::from_str::<toml::Table>(text) else {
+        return Ok(());
+    };
     if let Some(toml::Value::Table(axes)) = table.get("axes") {
         for (key, value) in axes {
             if matches!(value, toml::Value::Array(a) if a.is_empty()) {

@@ -40,7 +40,8 @@ pub fn fixtures() -> Vec<Fixture> {
             "cgg",
             "[estimators]\ngbp_iterations = \"until-converged\"\ngbp_max_iterations = 200\n",
         ),
-        ("rand", "[estimators]\ngbp_iterations = 0\n"),
+        // One GBP sweep per message (0 is refused: GBP would never run).
+        ("rand", "[estimators]\ngbp_iterations = 1\n"),
         ("cr", "[noise]\nmisorder = 0.0\n"),
         ("hcr", "[estimators]\nmeasurement_precision = 1.0\n"),
     ];
