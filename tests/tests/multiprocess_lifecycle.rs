@@ -259,7 +259,7 @@ fn a_restart_in_a_run_paced_by_the_view_takes_effect() {
         .filter_map(|f| f["step"].as_u64())
         .collect();
     assert_eq!(faults, vec![80, 200]);
-    assert!(swarm.stdout().contains("Restart { agent: 1 }@200"));
+    assert!(swarm.stdout().contains("restart:1@200"));
     finish(&mut swarm, &p);
 }
 
