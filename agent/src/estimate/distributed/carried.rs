@@ -38,6 +38,36 @@ pub struct CarriedBelief {
 }
 
 impl CarriedBelief {
+    /// The node and belief a [`GbpItem::Belief`] carries (`None` for any other item): the one
+    /// place the wire item becomes the carried register, for received and published beliefs.
+    pub fn from_item(item: &GbpItem) -> Option<(u16, CarriedBelief)> {
+        let GbpItem::Belief {
+            node,
+            owner,
+            step,
+            seq,
+            eta,
+            lam,
+            simple,
+            weighted,
+        } = *item
+        else {
+            return None;
+        };
+        let version = Stamp { step, seq };
+        Some((
+            node,
+            CarriedBelief {
+                owner,
+                version,
+                eta,
+                lam,
+                simple,
+                weighted,
+            },
+        ))
+    }
+
     pub fn estimate(&self) -> Estimate {
         Estimate::from_information(self.eta, self.lam)
     }

@@ -564,26 +564,10 @@ impl DistributedGbp {
                 eta,
                 lam,
             } => self.on_edge_item(graph, sender, stamp, edge, node, [eta, lam], true),
-            GbpItem::Belief {
-                node,
-                owner,
-                step,
-                seq,
-                eta,
-                lam,
-                simple,
-                weighted,
-            } => {
-                let b = CarriedBelief {
-                    owner,
-                    version: Stamp { step, seq },
-                    eta,
-                    lam,
-                    simple,
-                    weighted,
-                };
-                self.on_belief(usize::from(node), b)
-            }
+            GbpItem::Belief { .. } => match CarriedBelief::from_item(item) {
+                Some((node, b)) => self.on_belief(usize::from(node), b),
+                None => Fate::Refused,
+            },
             GbpItem::Heartbeat { robot, step } => {
                 if usize::from(robot) >= self.ownership.team() {
                     return Fate::Refused;

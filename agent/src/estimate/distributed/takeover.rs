@@ -245,26 +245,9 @@ impl DistributedGbp {
     /// Keeps this robot's own published beliefs in its carried store (digests and forwards
     /// treat them as any other).
     pub(super) fn note_published(&mut self, item: &GbpItem) {
-        if let GbpItem::Belief {
-            node,
-            owner,
-            step,
-            seq,
-            eta,
-            lam,
-            simple,
-            weighted,
-        } = *item
-            && owner == self.me
+        if let Some((node, b)) = CarriedBelief::from_item(item)
+            && b.owner == self.me
         {
-            let b = CarriedBelief {
-                owner,
-                version: Stamp { step, seq },
-                eta,
-                lam,
-                simple,
-                weighted,
-            };
             self.carried.publish(usize::from(node), b);
         }
     }
