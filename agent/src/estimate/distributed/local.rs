@@ -1,18 +1,21 @@
 //! One robot's share of the factor graph: the variables it owns, the edge factors it holds,
 //! and the messages on every factor–variable edge that touches either, with GBP's update
-//! rules on them (the same formulas as [`crate::estimate::gbp`], gbp.md §4–§5).
+//! rules on the cut edges (the same formulas as [`crate::estimate::gbp`]) and an exact solve
+//! of the patch inside ([`super::patch_solve`]).
 //!
-//! An edge touching an owned node is kept here whatever holds its factor. Its four messages
-//! (factor → a, factor → b, a → factor, b → factor) are each either *computed here* (the
-//! factor's outputs when the factor is here; an owned end's variable → factor message) or
-//! *received* (the rest, from the robot that computes them, latest stamp wins). A local
-//! iteration recomputes only what is computed here, from the beliefs and the received copies
-//! as they stand, so between radio rounds a robot can iterate its own patch to its local fixed
-//! point. At the fixed point of every robot's patch the messages are those of centralised GBP
-//! on the whole graph, hence the exact means (Weiss and Freeman; walk-summable, so any
-//! asynchronous schedule with stale messages converges, gbp.md §7).
+//! An edge touching an owned node is kept here whatever holds its factor. On a *cut* edge
+//! (one end owned here, the other elsewhere) its messages are each either *computed here*
+//! (the factor's outputs when the factor is here; the owned end's variable → factor message,
+//! the cavity of its patch marginal) or *received* (the rest, from the robot that computes
+//! them, latest stamp wins). An edge with both ends here is an exact coupling of the patch
+//! system and carries no message. A local iteration takes the received copies as they stand,
+//! solves the patch exactly, and recomputes what is computed here, so every message a robot
+//! handles brings its whole patch to equilibrium with its boundary. At the fixed point of
+//! every patch the means are the exact solve of the whole graph (see [`super::patch_solve`]
+//! for why; walk-summable, so asynchronous schedules with stale messages converge).
 
 use super::Stamp;
+use super::patch_solve::PatchSolve;
 use crate::estimate::model::{GbpParams, ModelError};
 use crate::map::{NodeId, PatrolGraph};
 
@@ -64,6 +67,12 @@ pub(super) struct LocalGraph {
     /// Local edge index of every graph edge (`u32::MAX`: touches no owned node).
     pub edge_of: Vec<u32>,
     damping: f64,
+    patch: PatchSolve,
+    /// Each variable's `[Σ η, Σ Λ]` of measurement factors and incoming cut-edge messages
+    /// as of the last patch solve (its input).
+    unary: Vec<[f64; 2]>,
+    /// That solve's output (empty before the first).
+    solved: Vec<[f64; 2]>,
 }
 
 /// The factor → variable message of an edge of precision `w` given the other end's variable
@@ -134,7 +143,15 @@ impl LocalGraph {
                 v.incident.push((le, end));
             }
         }
+        let internal: Vec<(u32, u32, f64)> = edges
+            .iter()
+            .filter(|e| e.end_here == [true, true])
+            .map(|e| (var_of[e.ends[0] as usize], var_of[e.ends[1] as usize], e.w))
+            .collect();
         Ok(LocalGraph {
+            patch: PatchSolve::new(vars.len(), &internal),
+            unary: vec![[0.0; 2]; vars.len()],
+            solved: Vec::new(),
             vars,
             edges,
             var_of,
@@ -143,14 +160,14 @@ impl LocalGraph {
         })
     }
 
-    /// Sets `robot`'s measurement factor at owned variable `var` (kept in robot order).
+    /// Sets `robot`'s measurement factor at owned variable `var` (kept in robot order). The
+    /// beliefs move at the next [`LocalGraph::iterate`].
     pub fn set_row(&mut self, var: usize, row: UnaryRow) {
         let rows = &mut self.vars[var].rows;
         match rows.binary_search_by_key(&row.robot, |r| r.robot) {
             Ok(k) => rows[k] = row,
             Err(k) => rows.insert(k, row),
         }
-        self.recompute_belief(var);
     }
 
     pub fn row(&self, var: usize, robot: u16) -> Option<&UnaryRow> {
@@ -160,64 +177,83 @@ impl LocalGraph {
             .map(|k| &rows[k])
     }
 
-    pub fn recompute_belief(&mut self, var: usize) {
-        let v = &self.vars[var];
-        let mut b = [0.0; 2];
-        for r in &v.rows {
-            b[0] += r.sum;
-            b[1] += r.prec;
-        }
-        for &(le, end) in &v.incident {
-            let m = self.edges[le as usize].to_end[usize::from(end)];
-            b[0] += m[0];
-            b[1] += m[1];
-        }
-        self.vars[var].belief = b;
-    }
-
-    pub fn recompute_beliefs(&mut self) {
-        for v in 0..self.vars.len() {
-            self.recompute_belief(v);
-        }
-    }
-
-    /// One synchronous local iteration: every variable → factor message of an owned end from
-    /// the current beliefs, then every held factor's outputs from its inputs (damped with α on
-    /// the old message), then the beliefs. Returns the undamped residual of what it computed.
+    /// One local iteration: every held cut factor's message into the patch from the remote
+    /// end's received variable → factor message (damped with α on the old message), the
+    /// exact patch solve for the beliefs, then every owned cut end's cavity and every held
+    /// cut factor's message out of the patch (damped). Returns the undamped residual of what
+    /// it computed.
     pub fn iterate(&mut self) -> f64 {
         let alpha = self.damping;
+        let damp = |fresh: [f64; 2], old: [f64; 2]| {
+            [
+                (1.0 - alpha) * fresh[0] + alpha * old[0],
+                (1.0 - alpha) * fresh[1] + alpha * old[1],
+            ]
+        };
         let mut residual = 0.0f64;
-        for e in &mut self.edges {
-            for end in 0..2 {
-                if !e.end_here[end] {
-                    continue;
-                }
-                let v = self.var_of[e.ends[end] as usize] as usize;
-                let bel = self.vars[v].belief;
-                let back = e.to_end[end];
-                let lam = bel[1] - back[1];
-                let fresh = if lam > 0.0 {
-                    [bel[0] - back[0], lam]
-                } else {
-                    [0.0, 0.0]
-                };
-                residual = residual.max(change(fresh, e.from_end[end]));
-                e.from_end[end] = fresh;
-            }
-        }
         for e in self.edges.iter_mut().filter(|e| e.factor_here) {
-            for end in 0..2 {
-                let fresh = through_factor(e.w, e.from_end[1 - end]);
-                let old = e.to_end[end];
-                residual = residual.max(change(fresh, old));
-                e.to_end[end] = [
-                    (1.0 - alpha) * fresh[0] + alpha * old[0],
-                    (1.0 - alpha) * fresh[1] + alpha * old[1],
-                ];
+            if e.end_here[1] {
+                continue; // internal
+            }
+            let fresh = through_factor(e.w, e.from_end[1]);
+            residual = residual.max(change(fresh, e.to_end[0]));
+            e.to_end[0] = damp(fresh, e.to_end[0]);
+        }
+        self.solve_patch();
+        for e in &mut self.edges {
+            if e.end_here == [true, true] {
+                continue;
+            }
+            let end = usize::from(e.end_here[1]);
+            let bel = self.vars[self.var_of[e.ends[end] as usize] as usize].belief;
+            let back = e.to_end[end];
+            let lam = bel[1] - back[1];
+            let fresh = if lam > 0.0 {
+                [bel[0] - back[0], lam]
+            } else {
+                [0.0, 0.0]
+            };
+            residual = residual.max(change(fresh, e.from_end[end]));
+            e.from_end[end] = fresh;
+            if e.factor_here {
+                let out = through_factor(e.w, fresh);
+                residual = residual.max(change(out, e.to_end[1]));
+                e.to_end[1] = damp(out, e.to_end[1]);
             }
         }
-        self.recompute_beliefs();
         residual
+    }
+
+    /// The beliefs of every owned variable: the exact marginals of the patch given its
+    /// measurement factors and the incoming cut-edge messages. Skipped when those are what
+    /// the last solve had (the beliefs are then already its output).
+    fn solve_patch(&mut self) {
+        let mut same = self.solved.len() == self.vars.len();
+        for (u, v) in self.unary.iter_mut().zip(&self.vars) {
+            let mut b = [0.0; 2];
+            for r in &v.rows {
+                b[0] += r.sum;
+                b[1] += r.prec;
+            }
+            for &(le, end) in &v.incident {
+                let e = &self.edges[le as usize];
+                if e.end_here != [true, true] {
+                    let m = e.to_end[usize::from(end)];
+                    b[0] += m[0];
+                    b[1] += m[1];
+                }
+            }
+            same &= *u == b;
+            *u = b;
+        }
+        if same {
+            return;
+        }
+        self.solved.resize(self.vars.len(), [0.0; 2]);
+        self.patch.solve(&self.unary, &mut self.solved);
+        for (v, b) in self.vars.iter_mut().zip(&self.solved) {
+            v.belief = *b;
+        }
     }
 
     /// Approximate heap bytes held (capacities, not lengths).
@@ -234,5 +270,7 @@ impl LocalGraph {
                 .sum::<usize>()
             + self.edges.capacity() * size_of::<EdgeState>()
             + (self.var_of.capacity() + self.edge_of.capacity()) * size_of::<u32>()
+            + (self.unary.capacity() + self.solved.capacity()) * size_of::<[f64; 2]>()
+            + self.patch.heap_bytes()
     }
 }

@@ -61,6 +61,7 @@
 mod local;
 mod outbox;
 pub mod ownership;
+mod patch_solve;
 pub mod peer;
 #[cfg(test)]
 mod tests;

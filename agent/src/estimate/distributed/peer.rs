@@ -187,7 +187,6 @@ impl DistributedGbp {
 
     /// Runs the local part of `schedule` on this robot's patch with the messages it holds.
     pub fn update(&mut self, schedule: Schedule) -> ConvergenceReport {
-        self.local.recompute_beliefs();
         let (max, tol) = match schedule {
             Schedule::PerMeasurement(k) => (k, None),
             Schedule::UntilConverged { tol, max_iters } => (max_iters, Some(tol)),
