@@ -3,6 +3,7 @@
 //! This is the reference execution. `swarmrank run` and the sweep use it directly; the
 //! multi-process launcher must reproduce its outputs byte for byte in lockstep mode.
 
+pub mod delivery;
 pub mod evaluation;
 pub mod fusion_report;
 pub mod ledger;

@@ -24,6 +24,7 @@ use swarmrank_sim_world::world_core::{
     StepEvent, WorldCore,
 };
 
+use super::delivery::Delivery;
 use super::evaluation::{RunReport, SeriesPoint};
 use super::fusion_report::{AfterSettle, CentralData};
 use super::ledger::{Holders, LedgerReport};
@@ -174,6 +175,8 @@ pub struct Swarm {
     truth: Vec<f64>,
     monitor: IdlenessMonitor,
     metrics: MetricsTracker,
+    /// Which envelopes of a batch each robot is handed.
+    delivery: Delivery,
 }
 
 impl Swarm {
@@ -200,6 +203,11 @@ impl Swarm {
             retired: Vec::new(),
             metrics: MetricsTracker::new(run.config.consensus, truth.clone(), central_data(&run)),
             monitor: IdlenessMonitor::new(run.bundle.graph.node_count()),
+            delivery: Delivery::new(
+                &run.bundle.graph,
+                run.config.agents,
+                run.config.estimators.fusion == FusionMode::Gbp,
+            ),
             truth,
             run,
         })
@@ -296,9 +304,11 @@ impl Swarm {
     /// One frame to one agent; the reply when it had a visit.
     fn feed(&mut self, input: AgentInput) -> Option<Reply> {
         let host = self.hosts[input.agent].as_mut()?;
-        for env in input.batch.as_slice() {
-            host.deliver(input.step, env);
-        }
+        let graph = &self.run.bundle.graph;
+        self.delivery
+            .each(graph, input.step, input.agent, &input.batch, |env| {
+                host.deliver(input.step, env)
+            });
         let visit = input.visit?;
         let next = host
             .visit(input.step, visit, &mut self.journals[input.agent])
@@ -314,9 +324,11 @@ impl Swarm {
         let Some(host) = self.hosts[input.agent].as_mut() else {
             return;
         };
-        for env in input.batch.as_slice() {
-            host.deliver(input.step, env);
-        }
+        let graph = &self.run.bundle.graph;
+        self.delivery
+            .each(graph, input.step, input.agent, &input.batch, |env| {
+                host.deliver(input.step, env)
+            });
         let settled = host.settle(input.step);
         let answer = SettledAnswer {
             rows: settled.rows,

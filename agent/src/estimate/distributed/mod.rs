@@ -58,6 +58,7 @@
 //! (no pose-variance inflation). The simple and visit-weighted baselines are computed from the
 //! factors a robot holds (its own at every node, everyone's at the nodes it owns).
 
+pub mod audience;
 mod local;
 mod outbox;
 pub mod ownership;
@@ -66,6 +67,7 @@ pub mod peer;
 #[cfg(test)]
 mod tests;
 
+pub use audience::{Audience, audience};
 pub use outbox::SEND_REL_TOL;
 pub use ownership::Ownership;
 pub use peer::{DistributedGbp, ItemTally};
