@@ -1,4 +1,4 @@
-//! The scalar patrol-graph model shared by GBP and the exact solver (gbp.md §1–§3, §8):
+//! The scalar patrol-graph model shared by GBP and the exact solver (docs/model.md §1–§3, §8):
 //! its parameters, the edge (smoothness) precisions, and the checks on its inputs.
 //!
 //! Energy: `E(x) = Σ_i (P_i/2)(x_i - S_i/P_i)² + Σ_edges (w_ij/2)(x_i - x_j)²`, with the unary
@@ -28,7 +28,8 @@ pub enum EdgePrecision {
 pub struct GbpParams {
     /// Smoothness scale κ (`smoothness_kappa`), > 0. Default 1.0 (the paper).
     pub kappa: f64,
-    /// Damping α in [0, 1): weight on the OLD message, applied to both η and Λ. Default 0.25.
+    /// Damping α in [0, 1): weight on the OLD message, applied to both η and Λ (default
+    /// [`super::settings::DEFAULT_DAMPING`]).
     pub damping: f64,
     pub edge_precision: EdgePrecision,
 }
@@ -37,7 +38,7 @@ impl Default for GbpParams {
     fn default() -> Self {
         GbpParams {
             kappa: 1.0,
-            damping: 0.25,
+            damping: super::settings::DEFAULT_DAMPING,
             edge_precision: EdgePrecision::InverseDistance,
         }
     }

@@ -1,7 +1,8 @@
 //! One robot's share of the factor graph: the variables it owns, the edge factors it holds,
 //! and the messages on every factor–variable edge that touches either, with GBP's update
-//! rules on the cut edges (the same formulas as [`crate::estimate::gbp`]) and an exact solve
-//! of the patch inside ([`super::patch_solve`]).
+//! rules on the cut edges (the same formulas as [`crate::estimate::gbp`], docs/model.md
+//! §4–§5, written once in [`crate::estimate::gbp_message`]) and an exact solve of the patch
+//! inside ([`super::patch_solve`]).
 //!
 //! An edge touching an owned node is kept here whatever holds its factor. On a *cut* edge
 //! (one end owned here, the other elsewhere) its messages are each either *computed here*
@@ -16,6 +17,7 @@
 
 use super::Stamp;
 use super::patch_solve::PatchSolve;
+use crate::estimate::gbp_message::{cavity, damped, through_edge};
 use crate::estimate::model::{GbpParams, ModelError};
 use crate::map::{NodeId, PatrolGraph};
 
@@ -73,18 +75,6 @@ pub(super) struct LocalGraph {
     unary: Vec<[f64; 2]>,
     /// That solve's output (empty before the first).
     solved: Vec<[f64; 2]>,
-}
-
-/// The factor → variable message of an edge of precision `w` given the other end's variable
-/// → factor message (gbp.md §4: a 2×2 Schur complement); zero precision in, zero out.
-#[inline]
-fn through_factor(w: f64, from: [f64; 2]) -> [f64; 2] {
-    if from[1] > 0.0 {
-        let k = w / (w + from[1]);
-        [k * from[0], k * from[1]]
-    } else {
-        [0.0, 0.0]
-    }
 }
 
 #[inline]
@@ -184,20 +174,14 @@ impl LocalGraph {
     /// it computed.
     pub fn iterate(&mut self) -> f64 {
         let alpha = self.damping;
-        let damp = |fresh: [f64; 2], old: [f64; 2]| {
-            [
-                (1.0 - alpha) * fresh[0] + alpha * old[0],
-                (1.0 - alpha) * fresh[1] + alpha * old[1],
-            ]
-        };
         let mut residual = 0.0f64;
         for e in self.edges.iter_mut().filter(|e| e.factor_here) {
             if e.end_here[1] {
                 continue; // internal
             }
-            let fresh = through_factor(e.w, e.from_end[1]);
+            let fresh = through_edge(e.w, e.from_end[1]);
             residual = residual.max(change(fresh, e.to_end[0]));
-            e.to_end[0] = damp(fresh, e.to_end[0]);
+            e.to_end[0] = damped(fresh, e.to_end[0], alpha);
         }
         self.solve_patch();
         for e in &mut self.edges {
@@ -206,19 +190,13 @@ impl LocalGraph {
             }
             let end = usize::from(e.end_here[1]);
             let bel = self.vars[self.var_of[e.ends[end] as usize] as usize].belief;
-            let back = e.to_end[end];
-            let lam = bel[1] - back[1];
-            let fresh = if lam > 0.0 {
-                [bel[0] - back[0], lam]
-            } else {
-                [0.0, 0.0]
-            };
+            let fresh = cavity(bel, e.to_end[end]);
             residual = residual.max(change(fresh, e.from_end[end]));
             e.from_end[end] = fresh;
             if e.factor_here {
-                let out = through_factor(e.w, fresh);
+                let out = through_edge(e.w, fresh);
                 residual = residual.max(change(out, e.to_end[1]));
-                e.to_end[1] = damp(out, e.to_end[1]);
+                e.to_end[1] = damped(out, e.to_end[1], alpha);
             }
         }
         residual
