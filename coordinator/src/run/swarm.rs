@@ -24,7 +24,6 @@ use swarmrank_sim_world::world_core::{
     StepEvent, WorldCore,
 };
 
-use super::delivery::Delivery;
 use super::evaluation::{RunReport, SeriesPoint};
 use super::fusion_report::{AfterSettle, CentralData};
 use super::ledger::{Holders, LedgerReport};
@@ -132,11 +131,10 @@ pub fn ledger_holders(run: &ResolvedRun) -> Holders {
         FusionMode::Gbp => {
             let graph = &run.bundle.graph;
             let own = Ownership::new(graph, run.config.agents);
-            Holders::MeasurerAndOwner {
-                owner: (0..graph.node_count())
-                    .map(|i| own.owner_of_node(i))
-                    .collect(),
-            }
+            let patch = (0..graph.node_count())
+                .map(|i| own.patch_of_node(i))
+                .collect();
+            Holders::rendezvous(patch, run.config.agents)
         }
     }
 }
@@ -175,8 +173,6 @@ pub struct Swarm {
     truth: Vec<f64>,
     monitor: IdlenessMonitor,
     metrics: MetricsTracker,
-    /// Which envelopes of a batch each robot is handed.
-    delivery: Delivery,
 }
 
 impl Swarm {
@@ -203,11 +199,6 @@ impl Swarm {
             retired: Vec::new(),
             metrics: MetricsTracker::new(run.config.consensus, truth.clone(), central_data(&run)),
             monitor: IdlenessMonitor::new(run.bundle.graph.node_count()),
-            delivery: Delivery::new(
-                &run.bundle.graph,
-                run.config.agents,
-                run.config.estimators.fusion == FusionMode::Gbp,
-            ),
             truth,
             run,
         })
@@ -304,11 +295,9 @@ impl Swarm {
     /// One frame to one agent; the reply when it had a visit.
     fn feed(&mut self, input: AgentInput) -> Option<Reply> {
         let host = self.hosts[input.agent].as_mut()?;
-        let graph = &self.run.bundle.graph;
-        self.delivery
-            .each(graph, input.step, input.agent, &input.batch, |env| {
-                host.deliver(input.step, env)
-            });
+        for env in input.batch.as_slice() {
+            host.deliver(input.step, env);
+        }
         let visit = input.visit?;
         let next = host
             .visit(input.step, visit, &mut self.journals[input.agent])
@@ -324,11 +313,9 @@ impl Swarm {
         let Some(host) = self.hosts[input.agent].as_mut() else {
             return;
         };
-        let graph = &self.run.bundle.graph;
-        self.delivery
-            .each(graph, input.step, input.agent, &input.batch, |env| {
-                host.deliver(input.step, env)
-            });
+        for env in input.batch.as_slice() {
+            host.deliver(input.step, env);
+        }
         let settled = host.settle(input.step);
         let answer = SettledAnswer {
             rows: settled.rows,

@@ -150,6 +150,20 @@ impl LocalGraph {
         })
     }
 
+    /// A patch of nothing (a placeholder while a new patch is built).
+    pub fn empty() -> LocalGraph {
+        LocalGraph {
+            vars: Vec::new(),
+            edges: Vec::new(),
+            var_of: Vec::new(),
+            edge_of: Vec::new(),
+            damping: 0.0,
+            patch: PatchSolve::default(),
+            unary: Vec::new(),
+            solved: Vec::new(),
+        }
+    }
+
     /// Sets `robot`'s measurement factor at owned variable `var` (kept in robot order). The
     /// beliefs move at the next [`LocalGraph::iterate`].
     pub fn set_row(&mut self, var: usize, row: UnaryRow) {
@@ -200,6 +214,14 @@ impl LocalGraph {
             }
         }
         residual
+    }
+
+    /// Every owned variable's belief from the factors and messages held as they stand (no
+    /// message recomputed): the patch solve, run even if its input looks unchanged (after a
+    /// patch was rebuilt around new nodes).
+    pub fn recompute_beliefs(&mut self) {
+        self.solved.clear();
+        self.solve_patch();
     }
 
     /// The beliefs of every owned variable: the exact marginals of the patch given its

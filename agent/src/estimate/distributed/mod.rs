@@ -58,16 +58,20 @@
 //! (no pose-variance inflation). The simple and visit-weighted baselines are computed from the
 //! factors a robot holds (its own at every node, everyone's at the nodes it owns).
 
-pub mod audience;
+pub mod carried;
+#[cfg(test)]
+mod carry_tests;
+mod custody;
 mod local;
+pub mod membership;
 mod outbox;
 pub mod ownership;
 mod patch_solve;
 pub mod peer;
+pub mod rendezvous;
 #[cfg(test)]
 mod tests;
 
-pub use audience::{Audience, audience};
 pub use outbox::SEND_REL_TOL;
 pub use ownership::Ownership;
 pub use peer::{DistributedGbp, ItemTally};
