@@ -71,6 +71,7 @@ mod local;
 pub mod membership;
 mod outbox;
 pub mod ownership;
+mod patch_solve;
 pub mod peer;
 pub mod rendezvous;
 #[cfg(test)]
