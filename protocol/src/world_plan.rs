@@ -35,6 +35,10 @@ pub struct WorldPlan {
     /// When the settle phase is complete (who must hold what; whether GBP must be quiet):
     /// the fusion mode's rule, the same as `swarmrank run`'s.
     pub settle_rule: SettleRule,
+    /// Exchange rounds per patrol step (0: frames for visits and batches only; fusion mode
+    /// `gbp`: every live agent gets a frame each round and is waited for, its owners announce
+    /// their GBP items every round), as `swarmrank run` does.
+    pub rounds_per_step: u32,
 }
 
 /// The file name, next to the launch spec.
@@ -48,6 +52,7 @@ impl Default for WorldPlan {
             settle_max_steps: DEFAULT_SETTLE_MAX_STEPS,
             stop_at_consensus: None,
             settle_rule: SettleRule::default(),
+            rounds_per_step: 0,
         }
     }
 }

@@ -389,6 +389,14 @@ impl Agent {
         next
     }
 
+    /// An exchange round without an arrival (the world core's rounds): in fusion mode `gbp`
+    /// the GBP items that moved since last sent (an owner announces its beliefs and edge
+    /// messages every round, not only at its robot's visits, see docs/fusion.md); nothing in
+    /// the replica, which speaks only at visits.
+    pub fn tick(&mut self, step: u64, out: &mut Vec<Envelope>) {
+        self.send_gbp_due(step, out);
+    }
+
     /// After the patrol (the settle phase): no arrival, only anti-entropy — a digest when due
     /// and the resends peers' digests asked for — so lost messages are made up before the
     /// tables are checked.

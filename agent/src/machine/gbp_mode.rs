@@ -18,6 +18,20 @@ pub const GBP_MESSAGES_PER_ANNOUNCEMENT: usize = 2;
 /// refreshed within a few announcements.
 pub const GBP_REFRESH_PER_ANNOUNCEMENT: usize = 16;
 
+/// Exchange rounds per world step in fusion mode `gbp` (the world core's
+/// `with_rounds_per_step`): every round each robot sends the GBP items that moved since it
+/// last sent them ([`GbpMode::outgoing_due`]), so a change crosses this many patches per step
+/// while the robots move once (the radio is faster than the robots). Each round costs at
+/// most [`GBP_MESSAGES_PER_ANNOUNCEMENT`] messages per robot, and nothing once its items are
+/// still.
+pub const GBP_ROUNDS_PER_STEP: u32 = 4;
+
+/// Items resent round-robin in each exchange round besides those that moved: on a lossy
+/// channel a changed belief a receiver missed is otherwise stale until it moves again or
+/// the robot's next visit; with a patch's few dozen slots every one is resent within a few
+/// steps.
+pub const GBP_REFRESH_PER_ROUND: usize = 4;
+
 #[derive(Debug, Clone)]
 pub(crate) struct GbpMode {
     pub state: DistributedGbp,
@@ -79,6 +93,21 @@ impl GbpMode {
             None => {}
         }
         out
+    }
+
+    /// The messages of a round without a visit: the items that moved since they were last
+    /// sent and a small refresh ([`GBP_REFRESH_PER_ROUND`]); no carried state (the
+    /// announcements at visits and in the settle phase carry it).
+    pub fn outgoing_due(&mut self) -> Vec<(bool, Vec<GbpItem>)> {
+        let cap = GBP_MESSAGES_PER_ANNOUNCEMENT * GBP_ITEMS_PER_MESSAGE;
+        let items = self
+            .state
+            .take_due_items(cap - GBP_REFRESH_PER_ROUND, GBP_REFRESH_PER_ROUND);
+        self.items_sent += items.len() as u64;
+        chunk_items(&items)
+            .into_iter()
+            .map(|c| (false, c))
+            .collect()
     }
 
     /// A peer's GBP message: applied, then this robot's patch iterated under `schedule`

@@ -193,6 +193,14 @@ impl AgentHost {
         Ok(next)
     }
 
+    /// A patrol frame without a visit (after its batch): in fusion mode `gbp` the GBP
+    /// messages due, as every step; nothing in the replica. The messages are in
+    /// [`AgentHost::outbox`].
+    pub fn tick(&mut self, step: u64) {
+        self.outbox.clear();
+        self.agent.tick(step, &mut self.outbox);
+    }
+
     /// A settle frame (after its batch): anti-entropy (and, in fusion mode `gbp`, the GBP
     /// messages due) only. Returns how many measurements of each robot the table holds (its
     /// row sums) and whether the agent had no news, for the world's completeness check; the

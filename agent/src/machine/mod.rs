@@ -13,6 +13,8 @@ pub mod params;
 
 pub use agent::{Agent, AgentCounters, EstimatorKind};
 pub use anti_entropy::{MAX_DIGEST_ROWS, RESEND_ENTRIES_PER_MESSAGE};
-pub use gbp_mode::{GBP_MESSAGES_PER_ANNOUNCEMENT, GBP_REFRESH_PER_ANNOUNCEMENT};
+pub use gbp_mode::{
+    GBP_MESSAGES_PER_ANNOUNCEMENT, GBP_REFRESH_PER_ANNOUNCEMENT, GBP_ROUNDS_PER_STEP,
+};
 pub use host::{AgentHost, MeasurementLog, SettleAnswer, Visit, VisitError};
 pub use params::AgentParams;

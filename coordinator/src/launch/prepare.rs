@@ -151,6 +151,7 @@ fn world_plan(cfg: &RunConfig, run: &ResolvedRun) -> WorldPlan {
             .stop_at_consensus
             .then(|| consensus_params(&cfg.consensus)),
         settle_rule: crate::run::swarm::settle_rule(run),
+        rounds_per_step: crate::run::swarm::rounds_per_step(run),
     }
 }
 

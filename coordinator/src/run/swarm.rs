@@ -14,7 +14,9 @@
 use anyhow::{Context, Result};
 use swarmrank_agent::estimate::Estimate;
 use swarmrank_agent::journal::JournalRecord;
-use swarmrank_agent::machine::{Agent, AgentCounters, AgentHost, EstimatorKind};
+use swarmrank_agent::machine::{
+    Agent, AgentCounters, AgentHost, EstimatorKind, GBP_ROUNDS_PER_STEP,
+};
 use swarmrank_agent::patrol::IdlenessMonitor;
 use swarmrank_protocol::frames::{ControlRequest, Position, VisitRecord};
 use swarmrank_sim_world::faults::FaultEvent;
@@ -148,6 +150,17 @@ pub fn settle_rule(run: &ResolvedRun) -> SettleRule {
     }
 }
 
+/// The world core's exchange rounds per patrol step: in fusion mode `gbp`, whose owners
+/// announce their GBP items every round, [`GBP_ROUNDS_PER_STEP`] (every live agent gets a
+/// frame each round and is waited for); 0 in the replica, which speaks only at visits (the
+/// world process gets the same from its plan).
+pub fn rounds_per_step(run: &ResolvedRun) -> u32 {
+    match run.config.estimators.fusion {
+        FusionMode::Gbp => GBP_ROUNDS_PER_STEP,
+        FusionMode::Replica => 0,
+    }
+}
+
 /// The core's configuration for a run (the world process builds the same from its spec).
 pub fn core_config(run: &ResolvedRun) -> CoreConfig {
     CoreConfig {
@@ -191,7 +204,8 @@ impl Swarm {
             run.config.seed,
             run.config.agents,
         )
-        .with_settle_rule(settle_rule(&run));
+        .with_settle_rule(settle_rule(&run))
+        .with_rounds_per_step(rounds_per_step(&run));
         Ok(Swarm {
             journals: vec![Vec::new(); hosts.len()],
             hosts,
@@ -292,13 +306,24 @@ impl Swarm {
         Ok(())
     }
 
-    /// One frame to one agent; the reply when it had a visit.
+    /// One frame to one agent, and its reply (a frame without a visit answers with the
+    /// messages of [`AgentHost::tick`]; the core takes them only when it waits for every
+    /// agent, see [`rounds_per_step`]).
     fn feed(&mut self, input: AgentInput) -> Option<Reply> {
         let host = self.hosts[input.agent].as_mut()?;
         for env in input.batch.as_slice() {
             host.deliver(input.step, env);
         }
-        let visit = input.visit?;
+        let Some(visit) = input.visit else {
+            if rounds_per_step(&self.run) == 0 {
+                return None;
+            }
+            host.tick(input.step);
+            return Some(Reply {
+                next: None,
+                out: host.take_outbox(),
+            });
+        };
         let next = host
             .visit(input.step, visit, &mut self.journals[input.agent])
             .ok();

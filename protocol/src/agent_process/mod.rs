@@ -347,7 +347,12 @@ impl AgentShell {
                     }
                 }
             }
-            None => None,
+            None => {
+                // In fusion mode `gbp` the world waits for every agent each step and takes
+                // its GBP messages; in the replica this sends nothing.
+                self.host.tick(step);
+                None
+            }
         };
         self.encoded.clear();
         for env in self.host.outbox() {

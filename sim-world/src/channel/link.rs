@@ -26,6 +26,8 @@ pub struct Channel {
     stats: ChannelStats,
     /// Partitions started at run time, by id, until healed (id order: deterministic).
     runtime_partitions: BTreeMap<u32, Partition>,
+    /// Radio rounds per world step (see [`Channel::set_rounds`]).
+    rounds: u64,
 }
 
 impl Channel {
@@ -39,7 +41,17 @@ impl Channel {
             sent_step: 0,
             stats: ChannelStats::default(),
             runtime_partitions: BTreeMap::new(),
+            rounds: 1,
         }
+    }
+
+    /// The channel's clock runs at `rounds` radio rounds per world step: the `step` of
+    /// [`Channel::send`] and [`Channel::deliver`] is then a round, `world step × rounds +
+    /// round`. A message sent in one round arrives in the next (plus the latency and jitter,
+    /// which stay in world steps); the bandwidth cap and the partitions stay per world step.
+    /// With 1 (the default) rounds are world steps.
+    pub fn set_rounds(&mut self, rounds: u32) {
+        self.rounds = u64::from(rounds.max(1));
     }
 
     /// The loss probability from now on (a probability; the plan validated it).
@@ -125,6 +137,7 @@ impl Channel {
         positions: &[[f64; 2]],
         alive: &[bool],
     ) {
+        let (round, step) = (step, step / self.rounds);
         if step != self.sent_step {
             self.sent_step = step;
             self.sent_bytes.iter_mut().for_each(|b| *b = 0);
@@ -172,11 +185,12 @@ impl Channel {
             } else {
                 0
             };
-            let at = step + 1 + u64::from(self.cfg.latency_steps) + u64::from(jitter);
+            let late = (u64::from(self.cfg.latency_steps) + u64::from(jitter)) * self.rounds;
+            let at = round + 1 + late;
             self.push(at, receiver, env.clone());
             if self.cfg.duplicate > 0.0 && self.rng.random_bool(self.cfg.duplicate) {
                 self.stats.duplicated += 1;
-                self.push(at + 1, receiver, env.clone());
+                self.push(at + self.rounds, receiver, env.clone());
             }
         }
     }

@@ -25,7 +25,16 @@
 //!
 //! A paused agent gets nothing: the core queues its envelopes and holds its arrival (its
 //! robot waits on the node), so a pause is the same in every driver. Agents that only receive
-//! a batch are not waited for: their answers carry nothing the world needs.
+//! a batch are not waited for: their answers carry nothing the world needs — unless the core
+//! runs in exchange rounds ([`WorldCore::with_rounds_per_step`], fusion mode `gbp`): then
+//! every live, unpaused agent gets a frame at every step, visit or not, and the step waits
+//! for every one of them; the envelopes of a reply without a visit go onto the relay like an
+//! arrival's (by agent id), so an owner's GBP items travel every step, not only when its
+//! robot reaches a node. With r rounds per step, after item 4 the step runs r − 1 more
+//! exchange rounds before it closes: each delivers what the previous round sent (the
+//! channel's clock runs in rounds, [`Relay::set_rounds`]), every live, unpaused agent gets
+//! a frame without a visit and is waited for, and its envelopes go onto the relay. The radio
+//! is faster than the robots: messages hop r times per step while the robots move once.
 
 /// Who must hold each ledger entry and the settle rule: data of the world plan, defined in
 /// the protocol.
@@ -113,6 +122,13 @@ pub struct WorldCore {
     settling: Option<settle::Settling>,
     /// When the settle phase is complete (the fusion mode's holders, quiet or not).
     settle_rule: SettleRule,
+    /// Exchange rounds per patrol step (0: frames only for visits and batches, the replica;
+    /// see the module header).
+    rounds: u32,
+    /// The round of the open step (0: the step's own frames).
+    round: u32,
+    /// The open step's event, held while its further rounds run.
+    rounds_event: Option<StepEvent>,
     /// Settle steps a message can take to arrive (1 + latency + jitter): how long every agent
     /// must stay quiet before the GBP messages count as settled.
     quiet_window: u64,
@@ -159,6 +175,9 @@ impl WorldCore {
             outcomes: Vec::new(),
             settling: None,
             settle_rule: SettleRule::default(),
+            rounds: 0,
+            round: 0,
+            rounds_event: None,
             quiet_window: 1 + u64::from(comms.latency_steps) + u64::from(comms.jitter_steps),
             counters: CoreCounters::default(),
             out: VecDeque::new(),
@@ -170,6 +189,25 @@ impl WorldCore {
     pub fn with_settle_rule(mut self, rule: SettleRule) -> WorldCore {
         self.settle_rule = rule;
         self
+    }
+
+    /// With `rounds` ≥ 1, every live, unpaused agent gets a frame at every patrol step (its
+    /// batch, empty or not, and its visit if it arrived), the step waits for all of them, and
+    /// `rounds − 1` further exchange rounds follow before it closes (see the module header).
+    /// Fusion mode `gbp` asks for it: its owners announce their GBP items every round instead
+    /// of at their robots' visits. 0 (the default): frames for visits and batches only.
+    pub fn with_rounds_per_step(mut self, rounds: u32) -> WorldCore {
+        self.rounds = rounds;
+        self.relay.set_rounds(rounds);
+        self
+    }
+
+    /// The channel's clock at `step` and the open round (world steps when not in rounds).
+    fn radio_time(&self, step: u64) -> u64 {
+        match self.rounds {
+            0 => step,
+            r => step * u64::from(r) + u64::from(self.round),
+        }
     }
 
     /// The next output, oldest first.

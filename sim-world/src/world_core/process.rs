@@ -64,7 +64,7 @@ impl WorldCore {
             && let Some(open) = self.open.as_mut()
             && open.step == step
             && open.awaited[a]
-            && open.visits[a].is_some()
+            && (open.visits[a].is_some() || (self.rounds > 0 && self.settling.is_none()))
             && open.replies[a].is_none()
         {
             open.replies[a] = Some(reply);
@@ -80,8 +80,8 @@ impl WorldCore {
         self.counters.late_replies_applied += 1;
         self.apply_next(a, reply.next);
         let (positions, alive) = self.channel_view();
-        self.relay
-            .post(self.world.now(), a, reply.out, &positions, &alive);
+        let at = self.radio_time(self.world.now());
+        self.relay.post(at, a, reply.out, &positions, &alive);
         ReplyFate::Late
     }
 

@@ -83,6 +83,15 @@ impl Relay {
         }
     }
 
+    /// The channel's clock runs at `rounds` radio rounds per world step ([`Channel::set_rounds`]):
+    /// [`Relay::post`] and [`Relay::take`] are then given rounds, not steps. The ideal relay
+    /// hands on everything at the next take whatever the clock.
+    pub fn set_rounds(&mut self, rounds: u32) {
+        if let Relay::Channel { channel, .. } = self {
+            channel.set_rounds(rounds);
+        }
+    }
+
     /// Agent `sender` sent `out` at `step`; `positions` (metres) and `alive` (who can
     /// receive) are those of `step`.
     pub fn post(

@@ -121,7 +121,7 @@ impl WorldCore {
     /// The next settle step: this step's deliveries, no movement.
     pub(super) fn advance_settle(&mut self, now: u64) {
         self.step += 1;
-        let batches = self.relay.take(self.step, self.n);
+        let batches = self.relay.take(self.radio_time(self.step), self.n);
         self.open_settle(now, batches);
     }
 

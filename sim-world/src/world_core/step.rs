@@ -12,7 +12,8 @@ impl WorldCore {
     pub(super) fn deliver_and_move(&mut self, now: u64) {
         let step = self.step;
         self.resend_parked(step);
-        let batches = self.relay.take(step, self.n);
+        self.round = 0;
+        let batches = self.relay.take(self.radio_time(step), self.n);
         let arrivals: Vec<Measurement> = self.world.step().to_vec();
         let mut visits: Vec<Option<(Visit, Option<Measurement>)>> = vec![None; self.n];
         let mut held = Vec::new();
@@ -73,15 +74,17 @@ impl WorldCore {
         batches: Vec<Batch>,
     ) {
         let mut contacted = vec![false; self.n];
+        let mut awaited: Vec<bool> = visits.iter().map(Option::is_some).collect();
         for (a, batch) in batches.into_iter().enumerate() {
             let Some(batch) = self.batch_for(a, batch) else {
                 continue;
             };
             let visit = visits[a].map(|(v, _)| v);
-            if batch.is_empty() && visit.is_none() {
+            if batch.is_empty() && visit.is_none() && self.rounds == 0 {
                 continue;
             }
             contacted[a] = true;
+            awaited[a] |= self.rounds > 0;
             self.out.push_back(Output::Agent(AgentInput {
                 agent: a,
                 step: self.step,
@@ -91,7 +94,6 @@ impl WorldCore {
                 census: false,
             }));
         }
-        let awaited = visits.iter().map(Option::is_some).collect();
         self.open = Some(OpenStep {
             step: self.step,
             contacted,
@@ -141,17 +143,25 @@ impl WorldCore {
         if self.settling.is_some() {
             return self.close_settle(open);
         }
+        if self.round > 0 {
+            return self.close_round(open);
+        }
         let step = open.step;
+        let at = self.radio_time(step);
         let (positions, alive) = self.channel_view();
         let mut missing = Vec::new();
         let mut records = Vec::new();
         for a in 0..self.n {
             let Some((visit, measured)) = open.visits[a] else {
+                // A frame without a visit (frames every step): its envelopes only.
+                if let Some(reply) = open.replies[a].take() {
+                    self.relay.post(at, a, reply.out, &positions, &alive);
+                }
                 continue;
             };
             match open.replies[a].take() {
                 Some(reply) => {
-                    self.relay.post(step, a, reply.out, &positions, &alive);
+                    self.relay.post(at, a, reply.out, &positions, &alive);
                     self.apply_next(a, reply.next);
                     self.parked[a].clear();
                 }
@@ -173,8 +183,7 @@ impl WorldCore {
         if !missing.is_empty() {
             self.counters.step_timeouts += 1;
         }
-        self.phase = Phase::Closed;
-        self.out.push_back(Output::Step(StepEvent {
+        let event = StepEvent {
             step,
             visits: records,
             positions: self.positions(step),
@@ -182,7 +191,75 @@ impl WorldCore {
             contacted: open.contacted,
             missing,
             settle: false,
-        }));
+        };
+        if self.rounds > 1 {
+            self.rounds_event = Some(event);
+            self.round = 1;
+            return self.open_round(open.deadline);
+        }
+        self.phase = Phase::Closed;
+        self.out.push_back(Output::Step(event));
+    }
+
+    /// One further exchange round of the open step: what the last round sent, delivered to
+    /// every live, unpaused agent, each waited for (no visit). `deadline`: the last round's.
+    fn open_round(&mut self, deadline: u64) {
+        let batches = self.relay.take(self.radio_time(self.step), self.n);
+        let mut contacted = vec![false; self.n];
+        for (a, batch) in batches.into_iter().enumerate() {
+            let Some(batch) = self.batch_for(a, batch) else {
+                continue;
+            };
+            contacted[a] = true;
+            self.out.push_back(Output::Agent(AgentInput {
+                agent: a,
+                step: self.step,
+                batch,
+                visit: None,
+                settle: false,
+                census: false,
+            }));
+        }
+        self.open = Some(OpenStep {
+            step: self.step,
+            awaited: contacted.clone(),
+            contacted,
+            visits: vec![None; self.n],
+            held: Vec::new(),
+            replies: vec![None; self.n],
+            deadline,
+        });
+        self.phase = Phase::Replies;
+        self.try_close();
+    }
+
+    /// A further round closed: its envelopes onto the relay by agent id; the next round, or
+    /// the step's close.
+    fn close_round(&mut self, mut open: OpenStep) {
+        let (positions, alive) = self.channel_view();
+        let at = self.radio_time(open.step);
+        for a in 0..self.n {
+            if let Some(reply) = open.replies[a].take() {
+                self.relay.post(at, a, reply.out, &positions, &alive);
+            }
+        }
+        let mut event = self.rounds_event.take();
+        if let Some(e) = event.as_mut() {
+            for (c, &now) in e.contacted.iter_mut().zip(&open.contacted) {
+                *c |= now;
+            }
+        }
+        self.round += 1;
+        if self.round < self.rounds {
+            self.rounds_event = event;
+            return self.open_round(open.deadline);
+        }
+        self.round = 0;
+        self.phase = Phase::Closed;
+        if let Some(mut e) = event {
+            e.channel = self.relay.stats();
+            self.out.push_back(Output::Step(e));
+        }
     }
 
     /// A settle step's close: messages onto the relay by agent id; no record.
@@ -191,7 +268,10 @@ impl WorldCore {
         let mut missing = Vec::new();
         for a in 0..self.n {
             match open.replies[a].take() {
-                Some(reply) => self.relay.post(open.step, a, reply.out, &positions, &alive),
+                Some(reply) => {
+                    let at = self.radio_time(open.step);
+                    self.relay.post(at, a, reply.out, &positions, &alive);
+                }
                 None if open.awaited[a] && self.exists(a) => missing.push(a),
                 None => {}
             }

@@ -24,14 +24,26 @@ pub(super) struct Outbox {
     pub refresh: usize,
 }
 
+/// The coarser tolerance of an exchange round between announcements: a round sends only
+/// what moved by more than this fraction, so the tail of a patch's convergence (changes far
+/// below any ranking's resolution) does not cost a message every round. The announcements
+/// at visits and in the settle phase still send at [`SEND_REL_TOL`], so the fixed point the
+/// peers end on is the same.
+pub const ROUND_REL_TOL: f64 = 1e-6;
+
 /// Whether `new` differs enough from `old` (as last sent) to be sent again.
 pub(super) fn moved(new: [f64; 2], old: [f64; 2]) -> bool {
+    moved_by(new, old, SEND_REL_TOL)
+}
+
+/// [`moved`] under the relative tolerance `tol`.
+pub(super) fn moved_by(new: [f64; 2], old: [f64; 2], tol: f64) -> bool {
     if old[0].is_nan() {
         return true;
     }
     (0..2).any(|k| {
         let d = (new[k] - old[k]).abs();
-        d > SEND_REL_TOL * new[k].abs().max(old[k].abs()) && d > 0.0
+        d > tol * new[k].abs().max(old[k].abs()) && d > 0.0
     })
 }
 
@@ -70,5 +82,7 @@ mod tests {
         assert!(moved([1.0 + 1e-9, 2.0], [1.0, 2.0]));
         assert!(moved([0.0, 1e-300], [0.0, 0.0]));
         assert!(!moved([0.0, 0.0], [0.0, 0.0]));
+        assert!(!moved_by([1.0 + 1e-9, 2.0], [1.0, 2.0], ROUND_REL_TOL));
+        assert!(moved_by([1.0 + 1e-5, 2.0], [1.0, 2.0], ROUND_REL_TOL));
     }
 }

@@ -15,7 +15,7 @@ use super::carried::{
 use super::custody::{CUSTODY_PER_ANNOUNCEMENT, Custody, IN_CONTACT_STEPS};
 use super::local::{LocalGraph, UnaryRow};
 use super::membership::{HEARTBEATS_PER_ANNOUNCEMENT, Membership};
-use super::outbox::{Outbox, moved};
+use super::outbox::{Outbox, ROUND_REL_TOL, SEND_REL_TOL, moved_by};
 use super::ownership::Ownership;
 use super::{DistributedError, Stamp};
 use crate::estimate::gbp::{ConvergenceReport, Schedule, StopReason};
@@ -323,7 +323,7 @@ impl DistributedGbp {
     pub fn take_items(&mut self, max_due: usize, refresh: usize) -> (bool, Vec<GbpItem>) {
         let hello = std::mem::replace(&mut self.hello, false);
         self.round += 1;
-        let mut items = self.take_own_items(hello, max_due, refresh);
+        let mut items = self.take_own_items(hello, max_due, refresh, SEND_REL_TOL);
         for item in &items {
             self.note_published(item);
         }
@@ -346,7 +346,28 @@ impl DistributedGbp {
         (hello, items)
     }
 
-    fn take_own_items(&mut self, hello: bool, max_due: usize, refresh: usize) -> Vec<GbpItem> {
+    /// At most `max_due` of this robot's own items that moved by more than
+    /// [`ROUND_REL_TOL`] since last sent (beliefs, edge messages, its measurement factors),
+    /// then `refresh` more round-robin, nothing else: an exchange round between
+    /// announcements. Leaves the hello, the refresh cursor and the settle phase's `quiet`
+    /// to [`DistributedGbp::take_items`].
+    pub fn take_due_items(&mut self, max_due: usize, refresh: usize) -> Vec<GbpItem> {
+        let quiet = self.quiet;
+        let items = self.take_own_items(false, max_due, refresh, ROUND_REL_TOL);
+        self.quiet = quiet;
+        for item in &items {
+            self.note_published(item);
+        }
+        items
+    }
+
+    fn take_own_items(
+        &mut self,
+        hello: bool,
+        max_due: usize,
+        refresh: usize,
+        tol: f64,
+    ) -> Vec<GbpItem> {
         let slots = self.outbox.slots();
         let mut items = Vec::new();
         if slots == 0 {
@@ -361,7 +382,7 @@ impl DistributedGbp {
                 break;
             }
             if let Some((item, key)) = self.item(k)
-                && moved(key, self.outbox.last[k])
+                && moved_by(key, self.outbox.last[k], tol)
             {
                 items.push(item);
                 self.outbox.last[k] = key;

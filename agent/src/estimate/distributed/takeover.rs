@@ -13,6 +13,7 @@
 
 use super::*;
 use crate::estimate::distributed::carried::baseline_estimate;
+use crate::estimate::distributed::outbox::moved;
 
 /// `backup_cache` entry: not computed under the current view.
 pub(super) const BACKUP_UNKNOWN: u32 = u32::MAX;

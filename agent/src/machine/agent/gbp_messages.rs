@@ -129,8 +129,18 @@ impl Agent {
         self.counters.peak_table_bytes = self.counters.peak_table_bytes.max(t);
     }
 
-    /// Mode `gbp`: the GBP messages due now (nothing in replica mode).
+    /// Mode `gbp`: the GBP messages of an announcement (nothing in replica mode).
     pub(super) fn send_gbp(&mut self, step: u64, out: &mut Vec<Envelope>) {
+        self.send_gbp_items(step, false, out);
+    }
+
+    /// Mode `gbp`, an exchange round without a visit: the GBP items that moved since last
+    /// sent, if any (nothing in replica mode).
+    pub(super) fn send_gbp_due(&mut self, step: u64, out: &mut Vec<Envelope>) {
+        self.send_gbp_items(step, true, out);
+    }
+
+    fn send_gbp_items(&mut self, step: u64, due_only: bool, out: &mut Vec<Envelope>) {
         let Held::Gbp(g) = &mut self.held else {
             return;
         };
@@ -144,7 +154,11 @@ impl Agent {
             return;
         };
         let before = g.items_sent;
-        let messages = g.outgoing();
+        let messages = if due_only {
+            g.outgoing_due()
+        } else {
+            g.outgoing()
+        };
         self.counters.gbp_items_sent += g.items_sent - before;
         for (hello, items) in messages {
             self.send(step, Payload::Gbp { hello, items }, out);

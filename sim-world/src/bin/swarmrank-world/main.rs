@@ -162,7 +162,8 @@ fn run() -> Result<()> {
         spec.world.seed,
         spec.agents,
     )
-    .with_settle_rule(plan.settle_rule);
+    .with_settle_rule(plan.settle_rule)
+    .with_rounds_per_step(plan.rounds_per_step);
     let mut stepper = Stepper::new(spec, core, links, parent, plan.stop_at_consensus);
     stepper.run(&mut transport)
 }
