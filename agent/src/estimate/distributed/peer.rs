@@ -353,6 +353,9 @@ impl DistributedGbp {
     /// to [`DistributedGbp::take_items`].
     pub fn take_due_items(&mut self, max_due: usize, refresh: usize) -> Vec<GbpItem> {
         let quiet = self.quiet;
+        // A new publication round: a belief that moved gets a version no earlier one had
+        // (versions are (step, round); several rounds share a step).
+        self.round += 1;
         let items = self.take_own_items(false, max_due, refresh, ROUND_REL_TOL);
         self.quiet = quiet;
         for item in &items {

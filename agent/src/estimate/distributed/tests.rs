@@ -123,6 +123,22 @@ impl Net {
     /// Returns the number of items sent.
     pub fn round(&mut self, ch: &mut Channel, refresh: usize) -> usize {
         self.step += 1;
+        self.exchange(ch, |p| p.take_items(4 * GBP_ITEMS_PER_MESSAGE, refresh))
+    }
+
+    /// One exchange round within the current step (the world core's rounds between
+    /// announcements): every robot sends only what moved ([`DistributedGbp::take_due_items`]).
+    pub fn due_round(&mut self, ch: &mut Channel) -> usize {
+        self.exchange(ch, |p| {
+            (false, p.take_due_items(4 * GBP_ITEMS_PER_MESSAGE, 0))
+        })
+    }
+
+    fn exchange(
+        &mut self,
+        ch: &mut Channel,
+        mut take: impl FnMut(&mut DistributedGbp) -> (bool, Vec<GbpItem>),
+    ) -> usize {
         let mut wire: Vec<(usize, Vec<u8>)> = Vec::new();
         let mut sent = 0;
         for r in 0..self.peers.len() {
@@ -130,7 +146,7 @@ impl Net {
                 continue;
             }
             self.peers[r].tick(&self.graph, self.step);
-            let (hello, items) = self.peers[r].take_items(4 * GBP_ITEMS_PER_MESSAGE, refresh);
+            let (hello, items) = take(&mut self.peers[r]);
             // Heartbeats, digests and carried items are news of the carried state only.
             sent += items.iter().filter(|i| own_news(i)).count();
             let mut first = true;
@@ -275,6 +291,25 @@ fn cumberland_converges_to_the_exact_solve_and_after_a_restart() {
     net.measure_random(&mut rng, 20);
     net.measure(3, 5, 0.9, 100.0);
     net.run_quiet(2000);
+    net.check_exact();
+}
+
+#[test]
+fn exchange_rounds_within_a_step_end_on_the_exact_solve() {
+    // Four rounds a step, as the world core runs mode gbp: beliefs published twice in one
+    // step must still supersede each other (a version per round), or receivers keep the
+    // first and the settled means are off.
+    let mut net = Net::new("cumberland", 8, GbpParams::default());
+    let mut rng = SimRng::seed_from_u64(11);
+    let mut ch = Channel::ideal();
+    for _ in 0..40 {
+        net.measure_random(&mut rng, 3);
+        net.round(&mut ch, 4);
+        for _ in 1..4 {
+            net.due_round(&mut ch);
+        }
+    }
+    net.run_quiet(400);
     net.check_exact();
 }
 
