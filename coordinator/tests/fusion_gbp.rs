@@ -128,6 +128,9 @@ fn replica_runs_report_their_fusion_figures_too() {
 fn at_half_loss_the_settle_phase_ends_before_its_bound_with_nothing_lost() {
     let mut c = config("cumberland", 8, 500, &[]);
     c.comms.loss = 0.5;
+    // A step of latency, so the last steps' messages are still travelling at the stop (mode
+    // gbp's exchange rounds deliver a latency-free message within its own step).
+    c.comms.latency_steps = 1;
     c.validate().expect("valid config");
     let (at_stop, after) = settled(&c);
     let l = at_stop.ledger.as_ref().expect("ledger");
