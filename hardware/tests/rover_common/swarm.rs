@@ -60,8 +60,8 @@ impl Swarm {
     }
 
     /// Notes new agents and fails if a bridge exited. Only a child that already runs
-    /// `swarmrank-agent` counts: not the bridge's short-lived `--capabilities` probe at
-    /// start, nor a child caught between fork and exec.
+    /// `swarmrank-agent --spec …` counts: not the bridge's short-lived probes at start
+    /// (`--capabilities`, `--check-peers`), nor a child caught between fork and exec.
     pub fn poll(&mut self) {
         for b in &self.bridges {
             for pid in children_of(b.id()) {
@@ -69,7 +69,7 @@ impl Swarm {
                     let args: Vec<&[u8]> = c.split(|&b| b == 0).collect();
                     args.first()
                         .is_some_and(|a| a.ends_with(b"swarmrank-agent"))
-                        && !args.contains(&&b"--capabilities"[..])
+                        && args.contains(&&b"--spec"[..])
                 });
                 if agent && !self.agents_seen.contains(&pid) {
                     self.agents_seen.push(pid);
