@@ -377,13 +377,10 @@ pub fn print_summary(setup: &SetupSummary, report: &RunReport, cfg: &RunConfig) 
     );
     let opt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3}"));
     // An estimator that knows no node has no error to sum: "-", not a perfect 0.
-    let all_unknown = |e: &crate::run::EstimatorResult| e.unknown_nodes >= setup.nodes;
     for e in &report.estimators {
-        let mse = if all_unknown(e) {
-            "-".to_owned()
-        } else {
-            format!("{:.4}", e.mse_sum)
-        };
+        let mse = e
+            .mse_sum
+            .map_or_else(|| "-".to_owned(), |m| format!("{m:.4}"));
         println!(
             "{:<9} {:>10} {:>10} {:>9} {:>9} {:>6}",
             e.estimator,
@@ -401,7 +398,7 @@ pub fn print_summary(setup: &SetupSummary, report: &RunReport, cfg: &RunConfig) 
             opt(e.topk_precision)
         );
     }
-    if report.estimators.iter().any(all_unknown) {
+    if report.estimators.iter().any(|e| e.mse_sum.is_none()) {
         println!(
             "(MSE sum -: that estimator knows none of the {} nodes, there is nothing to score)",
             setup.nodes
@@ -425,6 +422,12 @@ pub fn print_summary(setup: &SetupSummary, report: &RunReport, cfg: &RunConfig) 
                 "differ"
             }
         );
+        if report.measurements_unreported > 0 {
+            println!(
+                "  of those, {} went to agents that died before reporting them (the agents count {})",
+                report.measurements_unreported, report.measurements_taken
+            );
+        }
     }
     if !report.faults.is_empty() {
         let flags = as_flags(report.faults.iter().map(|f| (f.step, f.spec, &f.action)));

@@ -34,7 +34,8 @@ pub struct RunsRow {
     pub censored: bool,
     pub evaluated_at: u64,
     pub steps_run: u64,
-    pub mse_sum: f64,
+    /// Empty when the estimator knows no node (nothing to score).
+    pub mse_sum: Option<f64>,
     pub spearman: Option<f64>,
     pub kendall: Option<f64>,
     pub topk_precision: Option<f64>,

@@ -12,8 +12,9 @@ pub struct EstimatorResult {
     pub consensus_step: Option<u64>,
     /// Step at which the figures below were taken (consensus confirmation, or the run's end).
     pub evaluated_at: u64,
-    /// Σ over agents and nodes of (estimate − truth)², Known entries only.
-    pub mse_sum: f64,
+    /// Σ over agents and nodes of (estimate − truth)², Known entries only; `None` when no agent
+    /// knows any node (nothing to score: not a perfect 0).
+    pub mse_sum: Option<f64>,
     pub unknown_entries: usize,
     /// Of the collective ranking (mean of the agents' estimates) against ground truth.
     pub spearman: Option<f64>,
@@ -82,7 +83,7 @@ pub fn evaluate<A: AsRef<[Estimate]>>(
         estimator,
         consensus_step,
         evaluated_at,
-        mse_sum: err.sum_sq,
+        mse_sum: (rank.unknown < truth.len()).then_some(err.sum_sq),
         unknown_entries: err.unknown_entries,
         spearman: rank.spearman,
         kendall: rank.kendall_tau_b,
@@ -155,7 +156,28 @@ pub struct RunReport {
     /// The world's ledger against the surviving agents' tables ("lose nothing").
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ledger: Option<super::ledger::LedgerReport>,
+    /// Visits the world handed out (its ledger, one row each in `visits.csv`) that no agent's
+    /// final account counts: handed to an agent that died outside the plan before it next
+    /// reported, so whether it measured them is unknown. `measurements_taken` plus this is the
+    /// ledger's count; absent when zero (always, without deaths outside the plan).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub measurements_unreported: u64,
     /// Every fault of the plan as it happened, with its step.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub faults: Vec<swarmrank_sim_world::world_core::AppliedFault>,
+}
+
+fn is_zero(v: &u64) -> bool {
+    *v == 0
+}
+
+impl RunReport {
+    /// Sets the ledger check and what reconciles it with the agents' own counts: the visits
+    /// handed out that no final account counts ([`RunReport::measurements_unreported`]).
+    pub fn set_ledger(&mut self, ledger: Option<super::ledger::LedgerReport>) {
+        self.measurements_unreported = ledger.as_ref().map_or(0, |l| {
+            l.measurements_taken.saturating_sub(self.measurements_taken)
+        });
+        self.ledger = ledger;
+    }
 }

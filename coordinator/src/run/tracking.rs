@@ -86,7 +86,7 @@ impl MetricsTracker {
                     estimator: r.estimator,
                     max_std: seen.check.max_std,
                     unknown_entries: seen.check.unknown_entries,
-                    mse_sum: r.mse_sum,
+                    mse_sum: r.mse_sum.unwrap_or(0.0),
                     spearman: r.spearman,
                     kendall: r.kendall,
                     topk_precision: r.topk_precision,
@@ -175,6 +175,7 @@ impl MetricsTracker {
             fusion,
             fusion_after_settle: None,
             ledger: None,
+            measurements_unreported: 0,
             faults: Vec::new(),
         }
     }

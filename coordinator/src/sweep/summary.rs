@@ -146,7 +146,7 @@ pub fn summarise(rows: &[SweepRow]) -> Vec<SummaryRow> {
                     Some(r.consensus_step.map_or(r.steps_run as f64, |s| s as f64))
                 }
             });
-            let mse = col(&|r| Some(r.mse_sum));
+            let mse = col(&|r| r.mse_sum);
             let sp = col(&|r| r.spearman);
             let fu = |get: &dyn Fn(&super::sweep_row::FusionColumns) -> Option<f64>| {
                 let v: Vec<f64> = rows.iter().filter_map(|r| get(&r.fusion)).collect();
