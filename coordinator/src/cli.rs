@@ -23,7 +23,7 @@ pub enum Command {
     Calibrate(commands::calibrate::CalibrateArgs),
     /// Run one swarm in this process (deterministic for a seed).
     Run(commands::run::RunArgs),
-    /// Estimate every node from recorded measurements (robot,node,value[,step] CSV).
+    /// Estimate every node from recorded measurements (`robot,node,value[,step]` CSV).
     Estimate(commands::estimate::EstimateArgs),
     /// Run an experiment grid (conditions × seeds) in parallel; resumable.
     Sweep(commands::sweep::SweepArgs),

@@ -8,7 +8,7 @@ use std::process::ExitCode;
 pub enum Exit {
     /// An error: nothing, or not everything, was written (1).
     Failed = 1,
-    /// SIGINT / SIGTERM / SIGHUP: the outputs hold what was collected until then (3).
+    /// SIGINT / SIGTERM / SIGHUP / SIGQUIT: the outputs hold what was collected until then (3).
     Interrupted = 3,
     /// The run finished and its outputs are whole, but something outside the plan happened:
     /// an agent died or gave no final account, the ledger could not be checked, records were

@@ -13,7 +13,7 @@ use swarmrank_protocol::transport::supervise::is_management_file;
 const SIGSTOP: i32 = 19;
 
 use multiprocess_support::{
-    SIGINT, SIGKILL, SIGTERM, Swarm, bin_dir, kill, launcher, leftover_shm, prefix,
+    SIGHUP, SIGINT, SIGKILL, SIGQUIT, SIGTERM, Swarm, bin_dir, kill, launcher, leftover_shm, prefix,
 };
 
 const LIMIT: Duration = Duration::from_secs(120);
@@ -28,8 +28,9 @@ const LONG: [&str; 6] = [
 ];
 
 #[test]
-fn sigint_or_sigterm_stops_every_child_and_writes_what_was_collected() {
-    for sig in [SIGINT, SIGTERM] {
+fn an_interrupting_signal_stops_every_child_and_writes_what_was_collected() {
+    // SIGHUP: a closed terminal; SIGQUIT: Ctrl-\.
+    for sig in [SIGINT, SIGTERM, SIGHUP, SIGQUIT] {
         let p = prefix();
         let mut swarm = Swarm::launch(&p, &LONG);
         swarm.wait_for_children(9, Duration::from_secs(30));

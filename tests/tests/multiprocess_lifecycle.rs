@@ -142,6 +142,12 @@ fn counters_after_outside_deaths_are_each_agents_counted_once() {
         rj["report"]["ledger"]["measurements_taken"].as_u64(),
         Some(handed)
     );
+    // The report reconciles the two: what the agents counted plus what went to agents that
+    // died before reporting it is what the world handed out (the field is absent at zero).
+    let unreported = rj["report"]["measurements_unreported"]
+        .as_u64()
+        .unwrap_or(0);
+    assert_eq!(taken.unwrap() + unreported, handed);
     finish(&mut swarm, &p);
 }
 

@@ -55,7 +55,7 @@ impl Assembly<'_> {
         let alive_at_end: Vec<bool> = (0..n).map(|a| !collector.dead_now(a)).collect();
         if let Some(d) = &s.done {
             let holders = crate::run::swarm::ledger_holders(&p.run);
-            report.ledger = faults::ledger(d, &s.tables, &alive_at_end, &holders);
+            report.set_ledger(faults::ledger(d, &s.tables, &alive_at_end, &holders));
             let finals: Vec<(usize, Telemetry)> = (0..n)
                 .filter(|&a| alive_at_end[a])
                 .filter_map(|a| Some((a, s.final_telemetry[a].clone()?)))

@@ -9,7 +9,7 @@
 //!   removes the rest of the prefix (its management file, and files no node owned) once no
 //!   node of it is alive;
 //! * removes the per-run folder (`<prefix>run` in the temporary directory: the spec and the
-//!   world's plan) of every `swarmrank_<pid>_…` launch whose process is gone (SIGKILL, SIGQUIT
+//!   world's plan) of every `swarmrank_<pid>_…` launch whose process is gone (SIGKILL
 //!   or a crash give it no chance to remove its own), only the files a launch writes there.
 
 use std::path::{Path, PathBuf};

@@ -16,9 +16,10 @@
 //! `world-died`) and the launch fails.
 //!
 //! Faults: the world carries out the plan (it is the clock) and asks for the process faults
-//! ([`ToCoordinator::Control`]); the coordinator SIGKILLs (and cleans the dead node),
+//! ([`ToCoordinator::Control`](swarmrank_protocol::frames::ToCoordinator::Control)); the coordinator SIGKILLs (and cleans the dead node),
 //! respawns with the same spec, prefix and state directory (the agent replays its journal),
-//! SIGSTOPs or SIGCONTs, then answers [`ToWorld::ControlDone`]. See [`faults`].
+//! SIGSTOPs or SIGCONTs, then answers
+//! [`ToWorld::ControlDone`](swarmrank_protocol::frames::ToWorld::ControlDone). See [`faults`].
 
 mod assemble;
 pub mod children;

@@ -9,7 +9,7 @@
 //!   sensitivity cut) is sampled at `rssi_hz` at the robot's position; poses go out at
 //!   `pose_hz`.
 //! * Readings and poses go through the bridge's own [`ArrivalDetector`] and
-//!   [`TrialRecorder`], so arrivals and measurements are made exactly as on a rover.
+//!   [`TrialRecorder`](swarmrank_hardware::trial::TrialRecorder), so arrivals and measurements are made exactly as on a rover.
 //! * `ground_truth.csv` is the field's noiseless mean at each node (path loss + shadowing):
 //!   the survey a real trial would need.
 //!

@@ -411,7 +411,7 @@ impl Swarm {
         // The figures are the stop's; the ledger check is the settled one.
         let mut report = self.report();
         self.settle(trace)?;
-        report.ledger = Some(self.ledger());
+        report.set_ledger(Some(self.ledger()));
         report.fusion_after_settle = Some(self.after_settle());
         Ok(report)
     }
@@ -484,7 +484,7 @@ impl Swarm {
             self.monitor.metrics(),
             self.core.relay().stats(),
         );
-        report.ledger = Some(self.ledger());
+        report.set_ledger(Some(self.ledger()));
         report.faults = self.core.applied_faults();
         report
     }

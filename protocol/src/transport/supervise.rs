@@ -1,6 +1,6 @@
 //! Process supervision helpers shared by the coordinator, the world and the agents (Linux).
 //!
-//! * [`install_stop_handler`]: SIGINT/SIGTERM/SIGHUP set a flag that [`stop_requested`] reads and
+//! * [`install_stop_handler`]: SIGINT/SIGTERM/SIGHUP/SIGQUIT set a flag that [`stop_requested`] reads and
 //!   that makes [`super::iox::IoxTransport::wait`] return `Wake::Stop`.
 //! * [`die_with_parent`]: `PR_SET_PDEATHSIG` so a child gets SIGTERM when its parent dies, plus
 //!   [`parent_alive`] for the periodic check that covers the race before the prctl.
@@ -17,10 +17,11 @@ extern "C" fn on_stop_signal(_: libc::c_int) {
     STOP.store(true, Ordering::SeqCst);
 }
 
-/// Routes SIGINT, SIGTERM and SIGHUP (a closed terminal) to the stop flag (no `SA_RESTART`:
-/// blocking waits return): each ends a run the same way, with what was collected written.
+/// Routes SIGINT, SIGTERM, SIGHUP (a closed terminal) and SIGQUIT (Ctrl-\\) to the stop flag (no
+/// `SA_RESTART`: blocking waits return): each ends a run the same way, with what was collected
+/// written (a quit that dumped core instead would leave the run's staging folder behind).
 pub fn install_stop_handler() -> std::io::Result<()> {
-    for sig in [libc::SIGINT, libc::SIGTERM, libc::SIGHUP] {
+    for sig in [libc::SIGINT, libc::SIGTERM, libc::SIGHUP, libc::SIGQUIT] {
         // SAFETY: a zeroed sigaction is a valid starting value; the handler only stores an
         // atomic, which is async-signal-safe.
         unsafe {
@@ -36,7 +37,7 @@ pub fn install_stop_handler() -> std::io::Result<()> {
     Ok(())
 }
 
-/// True once SIGINT, SIGTERM or SIGHUP arrived (or [`request_stop`] was called).
+/// True once SIGINT, SIGTERM, SIGHUP or SIGQUIT arrived (or [`request_stop`] was called).
 pub fn stop_requested() -> bool {
     STOP.load(Ordering::SeqCst)
 }

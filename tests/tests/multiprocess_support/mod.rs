@@ -104,7 +104,9 @@ pub fn kill(pid: u32, sig: i32) {
     swarmrank_protocol::transport::supervise::signal(pid, sig);
 }
 
+pub const SIGHUP: i32 = 1;
 pub const SIGINT: i32 = 2;
+pub const SIGQUIT: i32 = 3;
 pub const SIGKILL: i32 = 9;
 pub const SIGTERM: i32 = 15;
 
