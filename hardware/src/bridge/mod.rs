@@ -3,7 +3,7 @@
 //! * [`config`] / [`swarm_config`]: the TOML configuration;
 //! * [`arrival`]: the arrival detector that turns poses and RSSI readings into the
 //!   observations the world process publishes (position, arrival at a node, measurement);
-//! * [`launch_spec`]: the agent's launch spec for this rover;
+//! * [`launch_spec`](mod@launch_spec): the agent's launch spec for this rover;
 //! * [`world_link`]: the world's realtime role for one agent (frames in, frames and goals out);
 //! * [`restart`]: the agent's restart backoff;
 //! * [`ros_out`]: the ranking and estimates published back to ROS (a JSON string and RViz

@@ -1,6 +1,7 @@
 //! The link shaper's I/O edge: a TCP relay for one link. It listens on one address, connects
 //! every accepted connection on to an upstream address, and pumps both directions through
-//! their own [`Shaper`] (delay, jitter, retransmission waits) and the [`Tee`].
+//! their own [`Shaper`] (delay, jitter, retransmission waits) and the `Tee`
+//! (`capture.rs`).
 //!
 //! A cut ([`Relay::cut`]) closes every live connection of the link (both sockets shut down,
 //! so each side sees its peer go) and stops listening, so a reconnect is refused as by a host
