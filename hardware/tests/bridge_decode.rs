@@ -174,3 +174,66 @@ fn check_config_and_example_config() {
     assert!(String::from_utf8_lossy(&e.stderr).contains("serial.baud"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `decode -` streams: the frames of a capture come out while its standard input is still
+/// open, and an endless stream of noise is decoded as it comes in bounded memory (it used to
+/// read everything before decoding anything).
+#[test]
+fn decode_from_stdin_streams_in_bounded_memory() {
+    use std::io::{BufRead, BufReader};
+    use std::sync::mpsc;
+    use std::time::Duration;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_swarmrank-bridge"))
+        .args(["decode", "-", "--ap", "2"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let stdout = child.stdout.take().unwrap();
+    let (tx, rx) = mpsc::channel::<bool>();
+    let reader = std::thread::spawn(move || {
+        for line in BufReader::new(stdout).lines() {
+            let v: Value = serde_json::from_str(&line.unwrap()).unwrap();
+            let _ = tx.send(v.get("name").is_some());
+        }
+    });
+    let mut stdin = child.stdin.take().unwrap();
+    // The capture without its cut-short last frame (which waits for more bytes).
+    let mut whole = capture(true);
+    whole.truncate(whole.len() - to_ap2(&unhex("7E 00 06 88 01")).len());
+    stdin.write_all(&whole).unwrap();
+    stdin.flush().unwrap();
+    // A bound for a hang, not a speed: without streaming nothing would ever come.
+    let mut frames = 0;
+    while frames < 19 {
+        let named = rx
+            .recv_timeout(Duration::from_secs(60))
+            .expect("frames while stdin is open");
+        frames += usize::from(named);
+    }
+    // 16 MiB of noise (a fixed LCG) while the output is drained.
+    let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
+    let mut chunk = vec![0u8; 1 << 16];
+    for _ in 0..256 {
+        for b in chunk.iter_mut() {
+            x = x.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+            *b = (x >> 56) as u8;
+        }
+        stdin.write_all(&chunk).unwrap();
+    }
+    let status = std::fs::read_to_string(format!("/proc/{}/status", child.id())).unwrap();
+    let rss_kb: u64 = status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmRSS:"))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+        .expect("VmRSS");
+    drop(stdin);
+    assert!(child.wait().unwrap().success());
+    reader.join().unwrap();
+    assert!(
+        rss_kb < 64 * 1024,
+        "decode held {rss_kb} kB after 16 MiB of input"
+    );
+    assert!(rx.try_iter().count() > 0, "the noise gave no drop lines");
+}

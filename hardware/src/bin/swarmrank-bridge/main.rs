@@ -127,6 +127,14 @@ fn emit(out: &mut impl Write, v: &serde_json::Value) -> Result<bool> {
     }
 }
 
+fn flushed(out: &mut impl Write) -> Result<bool> {
+    match out.flush() {
+        Ok(()) => Ok(true),
+        Err(e) if e.kind() == io::ErrorKind::BrokenPipe => Ok(false),
+        Err(e) => Err(e).context("writing output"),
+    }
+}
+
 /// Decodes as the bytes arrive (an endless stream — a live port, `/dev/urandom` — is
 /// decoded, not first read whole into memory); stops reading once the output is closed.
 fn decode(file: &str, ap: ApArg, summary_only: bool) -> Result<()> {
@@ -171,10 +179,17 @@ fn decode(file: &str, ap: ApArg, summary_only: bool) -> Result<()> {
             c
         };
         decoder.push(chunk);
+        let mut emitted = false;
         while let Some(ev) = decoder.next_event() {
             if open && !summary_only {
                 open = emit(&mut out, &describe::event_json(&ev))?;
+                emitted = true;
             }
+        }
+        // What a chunk decoded goes out before the next read may block: a live port's
+        // frames show as they come, not once the buffer fills.
+        if open && emitted {
+            open = flushed(&mut out)?;
         }
     }
     for ev in decoder.flush() {
@@ -186,11 +201,7 @@ fn decode(file: &str, ap: ApArg, summary_only: bool) -> Result<()> {
     if open {
         emit(&mut out, &describe::summary_json(&stats, mode))?;
     }
-    match out.flush() {
-        Ok(()) => {}
-        Err(e) if e.kind() == io::ErrorKind::BrokenPipe => {}
-        Err(e) => return Err(e).context("writing output"),
-    }
+    flushed(&mut out)?;
     if stats.frames == 0 && stats.bytes_in > 0 {
         eprintln!(
             "decode: no valid frame in {} bytes. {}",
