@@ -187,7 +187,9 @@ impl Stepper {
 
     /// Agent `a`'s telemetry as of `step`: into that step's record, or (its record gone)
     /// kept for the next record the agent does not answer. A newer one supersedes an older
-    /// one still waiting.
+    /// one still waiting, and a later reply of the same step (its next exchange round, fusion
+    /// mode `gbp`) the earlier: the record holds the agent as the step closed, as `run` reads
+    /// it.
     fn take_telemetry(&mut self, a: usize, step: u64, telemetry: &[u8], reply: bool) {
         if self.late_telemetry[a]
             .as_ref()
@@ -196,10 +198,7 @@ impl Stepper {
             self.late_telemetry[a] = None;
         }
         match self.records.iter_mut().find(|r| r.step == step) {
-            Some(r) if r.telemetry[a].is_none() || !reply => {
-                r.telemetry[a] = Some(telemetry.to_vec())
-            }
-            Some(_) => {}
+            Some(r) => r.telemetry[a] = Some(telemetry.to_vec()),
             None => {
                 if reply {
                     // Its record is gone: a late reply.
