@@ -587,3 +587,70 @@ fn every_agent_down_with_a_restart_planned_is_not_the_end_of_the_run() {
     run_to(&mut c, 50, &[], &mut log);
     assert!(c.all_dead_for_good());
 }
+
+/// Runs a core in `rounds` exchange rounds a step to `last`, every frame answered with a
+/// marker of its step (visit or not); returns every input.
+fn run_rounds(comms: CommsConfig, rounds: u32, last: u64) -> Vec<AgentInput> {
+    let plan = FaultPlan::resolve(&[], N, 400, 5).expect("plan");
+    let cfg = CoreConfig {
+        steps: 400,
+        trace_every: 10,
+        step_timeout_ns: TIMEOUT,
+        start_timeout_ns: TIMEOUT,
+        settle_timeout_ns: TIMEOUT,
+        settle_max_steps: 0,
+    };
+    let mut c = WorldCore::new(world(), cfg, &comms, plan, 5, N).with_rounds_per_step(rounds);
+    c.start(0, &[0, 2, 4, 6]);
+    let mut inputs = Vec::new();
+    loop {
+        while let Some(o) = c.poll() {
+            if let Output::Agent(input) = o {
+                let (a, step) = (input.agent, input.step);
+                let next = input.visit.map(|v| {
+                    let (Visit::Start { node, .. } | Visit::Arrive { node, .. }) = v;
+                    next_node(&c, a, node)
+                });
+                inputs.push(input);
+                let reply = Reply {
+                    next,
+                    out: vec![marker(a, step)],
+                };
+                assert_eq!(c.handle_reply(0, a, step, reply), ReplyFate::Taken);
+            }
+        }
+        assert!(c.is_closed(), "every frame was answered");
+        if c.step() >= last {
+            return inputs;
+        }
+        c.advance(0);
+    }
+}
+
+#[test]
+fn exchange_rounds_give_everyone_a_frame_each_round_and_hop_within_the_step() {
+    let inputs = run_rounds(CommsConfig::default(), 3, 20);
+    for step in 1..=20u64 {
+        let of_step: Vec<_> = inputs.iter().filter(|i| i.step == step).collect();
+        assert_eq!(
+            of_step.len(),
+            3 * N,
+            "step {step}: one frame per agent and round"
+        );
+        for (k, i) in of_step.iter().enumerate() {
+            let round = k / N;
+            let stamps: Vec<u64> = i.batch.as_slice().iter().map(|e| e.header.step).collect();
+            // Round 0 carries the last round of the step before; later rounds this step's.
+            let want = if round == 0 { step - 1 } else { step };
+            assert_eq!(stamps, vec![want; N], "step {step} round {round}");
+        }
+    }
+    // With a step of latency nothing sent in a step arrives within it.
+    let slow = CommsConfig {
+        latency_steps: 1,
+        ..CommsConfig::default()
+    };
+    for i in run_rounds(slow, 3, 20) {
+        assert!(i.batch.as_slice().iter().all(|e| e.header.step < i.step));
+    }
+}
