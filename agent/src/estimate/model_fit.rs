@@ -310,28 +310,16 @@ impl ModelFit {
 
     /// The team's and every robot's noise scale (see the module header).
     fn fit_noise_scales(&mut self, table: &StatsTable) {
-        let scatter = robot_scatter(table);
-        let ratios: Vec<f64> = scatter
-            .iter()
-            .filter(|(_, dof)| *dof > 0.0)
-            .map(|(ss, dof)| ss / dof)
-            .collect();
-        let total_dof: f64 = scatter.iter().map(|(_, dof)| dof).sum();
-        self.noise_scale = if ratios.is_empty() {
-            1.0
-        } else {
-            let med = median(ratios);
-            usable(
-                (NOISE_PRIOR_DOF + med * total_dof) / (NOISE_PRIOR_DOF + total_dof),
-                1.0,
-            )
-        };
-        // Never below the team's: scatter can show that a robot is noisier than the rest, not
-        // that it is better — a stuck sensor has none, and would otherwise outweigh the team.
-        for (r, (ss, dof)) in scatter.into_iter().enumerate() {
-            let own = (NOISE_PRIOR_DOF * self.noise_scale + ss) / (NOISE_PRIOR_DOF + dof);
-            self.robot_scale[r] = usable(own, self.noise_scale).max(self.noise_scale);
-        }
+        let (team, robots) = noise_scales(&robot_scatter(table));
+        self.noise_scale = team;
+        self.robot_scale.copy_from_slice(&robots);
+    }
+
+    /// Adopts a model learned elsewhere (fusion mode `gbp`, where the swarm learns κ and the
+    /// noise scale by epochs, [`crate::estimate::distributed`]): what κ and σ report.
+    pub(crate) fn adopt(&mut self, kappa: f64, noise_scale: f64) {
+        self.params.kappa = kappa;
+        self.noise_scale = noise_scale;
     }
 
     fn update_reliability(&mut self, table: &StatsTable) {
@@ -367,17 +355,51 @@ fn total_measurements(table: &StatsTable) -> u64 {
 /// The within-row scatter of every robot: `(Σ p (z − z̄)², Σ (n − 1))` by robot id.
 fn robot_scatter(table: &StatsTable) -> Vec<(f64, f64)> {
     (0..table.robots())
-        .map(|r| {
-            let (mut ss, mut dof) = (0.0, 0.0);
-            for e in table.row(r) {
-                if let Some(rss) = e.residual_ss() {
-                    ss += rss;
-                    dof += f64::from(e.count - 1);
-                }
-            }
-            (ss, dof)
-        })
+        .map(|r| scatter_of(table.row(r)))
         .collect()
+}
+
+/// One robot's within-row scatter `(Σ p (z − z̄)², Σ (n − 1))` over its rows `rows`.
+pub(crate) fn scatter_of<'a>(rows: impl IntoIterator<Item = &'a Entry>) -> (f64, f64) {
+    let (mut ss, mut dof) = (0.0, 0.0);
+    for e in rows {
+        if let Some(rss) = e.residual_ss() {
+            ss += rss;
+            dof += f64::from(e.count - 1);
+        }
+    }
+    (ss, dof)
+}
+
+/// The team's noise scale and every robot's from each robot's within-row scatter
+/// `(Σ p (z − z̄)², Σ (n − 1))`, by robot id (see the module header). Shared by the replica's
+/// refit and fusion mode `gbp`'s epochs, which gather the same scatter from every robot.
+pub(crate) fn noise_scales(scatter: &[(f64, f64)]) -> (f64, Vec<f64>) {
+    let ratios: Vec<f64> = scatter
+        .iter()
+        .filter(|(_, dof)| *dof > 0.0)
+        .map(|(ss, dof)| ss / dof)
+        .collect();
+    let total_dof: f64 = scatter.iter().map(|(_, dof)| dof).sum();
+    let team = if ratios.is_empty() {
+        1.0
+    } else {
+        let med = median(ratios);
+        usable(
+            (NOISE_PRIOR_DOF + med * total_dof) / (NOISE_PRIOR_DOF + total_dof),
+            1.0,
+        )
+    };
+    // Never below the team's: scatter can show that a robot is noisier than the rest, not
+    // that it is better — a stuck sensor has none, and would otherwise outweigh the team.
+    let robots = scatter
+        .iter()
+        .map(|&(ss, dof)| {
+            let own = (NOISE_PRIOR_DOF * team + ss) / (NOISE_PRIOR_DOF + dof);
+            usable(own, team).max(team)
+        })
+        .collect();
+    (team, robots)
 }
 
 /// The median of `v` (not empty), the mean of the middle two for an even count.

@@ -288,7 +288,7 @@ impl Agent {
     pub fn model_unaries_into(&self, out: &mut [(f64, f64)]) {
         match &self.held {
             Held::Replica(f) => f.model_unaries_into(out),
-            Held::Gbp(g) => g.stats.unaries_into(out),
+            Held::Gbp(g) => g.model_unaries_into(out),
         }
     }
     /// This robot's measurement σ under the current model (the configured one times the

@@ -2,7 +2,7 @@
 //! announcement (the items due plus a small refresh, chunked into bounded messages) and what
 //! it does with a peer's GBP message; and, beside the fusion state, the statistics it holds
 //! ([`SparseStats`]: its own entries, and the entries at the nodes it owns, for the baselines
-//! and the ledger) and its fixed model (mode `gbp` learns none).
+//! and the ledger) and its model (fixed, or learned by the swarm's epochs).
 
 use crate::estimate::distributed::{DistributedError, DistributedGbp, ItemTally, Stamp};
 use crate::estimate::{Estimate, FitSettings, GbpParams, ModelFit, Schedule, SparseStats};
@@ -23,7 +23,8 @@ pub(crate) struct GbpMode {
     pub state: DistributedGbp,
     /// The non-empty entries this robot holds (not fusion state: bookkeeping).
     pub stats: SparseStats,
-    /// The configured model: κ and σ as given, never refitted.
+    /// The model: κ and σ as configured, or as the swarm's current epoch learned them
+    /// ([`crate::estimate::distributed::epoch`]; only κ and the noise scale are read).
     pub fit: ModelFit,
     pub items_sent: u64,
     pub tally: ItemTally,
@@ -55,6 +56,7 @@ impl GbpMode {
             GBP_REFRESH_PER_ANNOUNCEMENT,
         );
         self.items_sent += items.len() as u64;
+        self.sync_fit();
         let mut out: Vec<(bool, Vec<GbpItem>)> = items
             .chunks(GBP_ITEMS_PER_MESSAGE)
             .map(|c| (false, c.to_vec()))
@@ -80,12 +82,42 @@ impl GbpMode {
     ) -> (ItemTally, u32) {
         let tally = self.state.on_items(graph, sender, stamp, hello, items);
         self.tally.add(tally);
+        self.sync_fit();
         let iterations = if tally.accepted > 0 {
             self.state.update(schedule).iterations
         } else {
             0
         };
         (tally, iterations)
+    }
+
+    /// The learned model's current κ and noise scale into [`GbpMode::fit`] (what the agent
+    /// reports); nothing for a fixed model.
+    fn sync_fit(&mut self) {
+        if let Some(l) = self.state.learner() {
+            let m = l.model();
+            self.fit.adopt(m.kappa, m.noise);
+        }
+    }
+
+    /// The unary factors of this robot's model, one `(P, S)` per node, from the entries it
+    /// holds: under a learned model each robot's rows at its noise scale, with the same
+    /// arithmetic as the patch's beliefs (so the exact solve of these is GBP's oracle).
+    pub fn model_unaries_into(&self, out: &mut [(f64, f64)]) {
+        let Some(l) = self.state.learner() else {
+            self.stats.unaries_into(out);
+            return;
+        };
+        let scales = l.scales();
+        for (i, o) in out.iter_mut().enumerate() {
+            let (mut p, mut s) = (0.0, 0.0);
+            for e in self.stats.at(i) {
+                let f = 1.0 / scales.get(e.robot()).copied().unwrap_or(1.0);
+                p += f * e.prec_sum;
+                s += f * e.weighted_sum;
+            }
+            *o = (p, s);
+        }
     }
 
     /// Brings `out`, the agent's GBP estimates, up to date (see

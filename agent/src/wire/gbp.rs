@@ -42,6 +42,16 @@ pub enum GbpItem {
     /// The owner's belief of `node`, for every robot's ranking (not a factor–variable
     /// message: nothing is computed from it but the receiver's estimate of that node).
     Belief { node: u16, eta: f64, lam: f64 },
+    /// Part `part` of robot `robot`'s record at `epoch` of a learned model (own or relayed;
+    /// immutable, first wins): the epoch's model and that robot's statistics, see
+    /// `estimate::distributed::epoch`. Only sent when κ is learned.
+    ModelStat {
+        robot: u16,
+        epoch: u16,
+        part: u8,
+        a: f64,
+        b: f64,
+    },
 }
 
 /// Items per message. A worst-case item encodes to 25 bytes (tag, u32 and u16 varints, two
@@ -92,6 +102,13 @@ mod tests {
                 node: u16::MAX,
                 eta: f64::MIN,
                 lam: f64::MAX,
+            },
+            GbpItem::ModelStat {
+                robot: u16::MAX,
+                epoch: u16::MAX,
+                part: u8::MAX,
+                a: f64::MIN,
+                b: f64::MAX,
             },
         ];
         for item in worst {

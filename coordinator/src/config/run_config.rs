@@ -322,18 +322,12 @@ impl Default for ConsensusConfig {
 }
 
 impl RunConfig {
-    /// Fusion mode `gbp` solves the model exactly as configured: nothing it would need every
-    /// robot's data to learn or re-weigh.
+    /// Fusion mode `gbp` learns κ and the noise scales by epochs (docs/model.md); robust
+    /// kernels and pose-aware widening are not built in that mode yet.
     fn check_fusion(&self) -> Result<()> {
         let e = &self.estimators;
         if e.fusion != FusionMode::Gbp {
             return Ok(());
-        }
-        if e.smoothness_kappa.calibration() != swarmrank_agent::estimate::Calibration::Fixed {
-            bail!(
-                "`estimators.fusion = \"gbp\"` needs a fixed `estimators.smoothness_kappa` \
-                 (a learned κ and σ would need every robot's data): give a number, e.g. 1"
-            );
         }
         if e.robust != RobustName::None {
             bail!(

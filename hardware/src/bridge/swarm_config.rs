@@ -17,8 +17,8 @@
 //! kappa = "auto"         # or a number in m·dBm⁻² (the rover trial used 0.001)
 //! robust = "none"         # or "huber" / "dcs" (robust_threshold = 1.345)
 //! attribution = "pose-aware"  # or "naive": whether the pose covariance widens a reading
-//! fusion = "replica"       # or "gbp": GBP messages between rovers (needs a fixed kappa,
-//!                          # robust = "none" and attribution = "naive"); same on every rover
+//! fusion = "replica"       # or "gbp": GBP messages between rovers (needs robust = "none"
+//!                          # and attribution = "naive"); same on every rover
 //! peers = ""               # zenoh peers file for the gbp link (rovers on separate hosts)
 //!
 //! [trial]
@@ -277,9 +277,9 @@ pub fn run_id(swarm: &SwarmSection) -> u64 {
     h
 }
 
-/// Mode `gbp` solves exactly the measurements as given, with one fixed model on every rover:
-/// a learned κ, a robust kernel or pose-aware widening would re-weigh factors from data no
-/// single rover holds (the agent refuses the first two; the third it would silently drop).
+/// Mode `gbp` learns κ by epochs the rovers agree on (docs/model.md), but a robust kernel or
+/// pose-aware widening is not built there yet (the agent refuses the first; the second it
+/// would silently drop).
 fn check_fusion(agent: &AgentSection) -> Result<(), ConfigError> {
     if agent.fusion != FusionMode::Gbp {
         return Ok(());
@@ -291,9 +291,6 @@ fn check_fusion(agent: &AgentSection) -> Result<(), ConfigError> {
             &format!("needs {what} (GBP messages solve one fixed model of the readings as given)"),
         )
     };
-    if !matches!(agent.kappa, KappaSetting::Fixed(_)) {
-        return Err(why("a fixed agent.kappa, not \"auto\""));
-    }
     if agent.robust != RobustName::None {
         return Err(why("agent.robust = \"none\""));
     }
@@ -348,7 +345,7 @@ mod tests {
     }
 
     #[test]
-    fn fusion_gbp_needs_a_fixed_kappa_no_kernel_and_naive_attribution() {
+    fn fusion_gbp_learns_kappa_but_needs_no_kernel_and_naive_attribution() {
         let (s, t) = (SwarmSection::default(), TrialSection::default());
         let gbp = AgentSection {
             fusion: FusionMode::Gbp,
@@ -357,11 +354,12 @@ mod tests {
             ..AgentSection::default()
         };
         validate_run_sections(&s, &gbp, &t, 0).unwrap();
+        let learned = AgentSection {
+            kappa: KappaSetting::default(),
+            ..gbp.clone()
+        };
+        validate_run_sections(&s, &learned, &t, 0).unwrap();
         let refused = [
-            AgentSection {
-                kappa: KappaSetting::default(),
-                ..gbp.clone()
-            },
             AgentSection {
                 robust: RobustName::Huber,
                 ..gbp.clone()
@@ -371,7 +369,7 @@ mod tests {
                 ..gbp.clone()
             },
         ];
-        for (a, needle) in refused.iter().zip(["auto", "robust", "naive"]) {
+        for (a, needle) in refused.iter().zip(["robust", "naive"]) {
             match validate_run_sections(&s, a, &t, 0).unwrap_err() {
                 ConfigError::Invalid { field, reason, .. } => {
                     assert_eq!(field, "agent.fusion");

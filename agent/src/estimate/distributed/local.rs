@@ -64,6 +64,10 @@ pub(super) struct LocalGraph {
     /// Local edge index of every graph edge (`u32::MAX`: touches no owned node).
     pub edge_of: Vec<u32>,
     damping: f64,
+    /// Learned precision factor of each robot's rows, by robot id (`1 / s²_r`, the learned
+    /// noise scale; [`super::epoch`]). Empty: every row as measured (a fixed model), which
+    /// keeps the fixed model's arithmetic exactly what it was.
+    pub row_factor: Vec<f64>,
 }
 
 /// The factor → variable message of an edge of precision `w` given the other end's variable
@@ -140,6 +144,7 @@ impl LocalGraph {
             var_of,
             edge_of,
             damping: params.damping,
+            row_factor: Vec::new(),
         })
     }
 
@@ -163,9 +168,18 @@ impl LocalGraph {
     pub fn recompute_belief(&mut self, var: usize) {
         let v = &self.vars[var];
         let mut b = [0.0; 2];
-        for r in &v.rows {
-            b[0] += r.sum;
-            b[1] += r.prec;
+        if self.row_factor.is_empty() {
+            for r in &v.rows {
+                b[0] += r.sum;
+                b[1] += r.prec;
+            }
+        } else {
+            for r in &v.rows {
+                let f = self.row_factor.get(usize::from(r.robot)).copied();
+                let f = f.unwrap_or(1.0);
+                b[0] += f * r.sum;
+                b[1] += f * r.prec;
+            }
         }
         for &(le, end) in &v.incident {
             let m = self.edges[le as usize].to_end[usize::from(end)];
@@ -178,6 +192,14 @@ impl LocalGraph {
     pub fn recompute_beliefs(&mut self) {
         for v in 0..self.vars.len() {
             self.recompute_belief(v);
+        }
+    }
+
+    /// A new κ (a learned model's epoch): every edge's precision from `weights` (by graph
+    /// edge id). The messages stay as they are, a warm start for the new fixed point.
+    pub fn set_weights(&mut self, weights: &[f64]) {
+        for e in &mut self.edges {
+            e.w = weights[e.edge as usize];
         }
     }
 

@@ -50,15 +50,28 @@
 //! (re)starts says hello; its peers then resend all they owe it, and it rebuilds its own
 //! factors from its journal.
 //!
+//! # The learned model
+//!
+//! With `smoothness_kappa = "auto"` the swarm learns κ and every robot's noise scale by
+//! *epochs* ([`epoch`], docs/model.md): each robot publishes, per epoch, a few sums computed
+//! where its factors live ([`model_stats`]: its edge factors' expected squared increments
+//! from their pairwise beliefs, which components it has data in, its own readings'
+//! scatter); once a robot holds every robot's record of an epoch it computes the next model
+//! from them, the same bits on every robot, and re-weighs its patch. Between epochs the
+//! model is fixed, so the fixed point is the exact solve of the current model.
+//!
 //! # What this mode does not do
 //!
-//! A learned κ or noise scale, and robust kernels, are refused ([`DistributedError::UnsupportedFit`]):
-//! each re-weighs factors from data no single robot holds, so the fixed point would no longer
-//! be the exact solve of all measurements. Readings are attributed to their node as they are
-//! (no pose-variance inflation). The simple and visit-weighted baselines are computed from the
-//! factors a robot holds (its own at every node, everyone's at the nodes it owns).
+//! Robust kernels are refused ([`DistributedError::UnsupportedFit`]). Readings are attributed
+//! to their node as they are (no pose-variance inflation). The simple and visit-weighted
+//! baselines are computed from the factors a robot holds (its own at every node, everyone's
+//! at the nodes it owns).
 
+pub mod epoch;
+#[cfg(test)]
+mod learn_tests;
 mod local;
+pub mod model_stats;
 mod outbox;
 pub mod ownership;
 pub mod peer;

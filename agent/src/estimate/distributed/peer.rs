@@ -2,6 +2,7 @@
 //! graph ([`LocalGraph`]), the beliefs it heard from the other owners, and what it owes its
 //! peers ([`Outbox`]). Sans I/O: items in, items out, no clock.
 
+use super::epoch::{Learner, PARTS, RecordFate};
 use super::local::{LocalGraph, UnaryRow};
 use super::outbox::{Outbox, moved};
 use super::ownership::Ownership;
@@ -64,6 +65,8 @@ pub struct DistributedGbp {
     /// The last [`DistributedGbp::take_items`] sent no hello and nothing that had changed
     /// (refresh only): this robot had no news (the settle phase's "quiet").
     quiet: bool,
+    /// The learned model's epochs (`smoothness_kappa = auto`; `None` for a fixed model).
+    learn: Option<Box<Learner>>,
 }
 
 /// How an item's value is compared with the last one sent (counts for unary factors).
@@ -72,9 +75,8 @@ fn unary_key(count: u32) -> [f64; 2] {
 }
 
 impl DistributedGbp {
-    /// Robot `me` of a team of `team` on `graph`. Learned κ or noise scale and robust kernels
-    /// are refused: each would make a robot's factors depend on data it does not hold, and
-    /// the fixed point would no longer be the exact solve of everyone's measurements.
+    /// Robot `me` of a team of `team` on `graph`. A learned κ and noise scale are learned by
+    /// epochs ([`super::epoch`]); robust kernels are refused (not built yet in this mode).
     pub fn new(
         graph: &PatrolGraph,
         me: u16,
@@ -82,11 +84,6 @@ impl DistributedGbp {
         params: GbpParams,
         fit: FitSettings,
     ) -> Result<DistributedGbp, DistributedError> {
-        if fit.calibration == Calibration::Auto {
-            return Err(DistributedError::UnsupportedFit(
-                "a learned κ and noise scale (smoothness_kappa = auto); give a fixed κ",
-            ));
-        }
         if !fit.robust.is_none() {
             return Err(DistributedError::UnsupportedFit(
                 "robust kernels (robust = huber | dcs); use robust = none",
@@ -99,6 +96,10 @@ impl DistributedGbp {
         if n > usize::from(u16::MAX) {
             return Err(DistributedError::TooManyNodes(n));
         }
+        let learn = match fit.calibration {
+            Calibration::Auto => Some(Box::new(Learner::new(graph, params, me, team)?)),
+            Calibration::Fixed => None,
+        };
         let ownership = Ownership::new(graph, team);
         let local = LocalGraph::new(graph, params, |i| ownership.owner_of_node(i), me)?;
         let slots = n + 2 * local.edges.len() + local.vars.len();
@@ -120,7 +121,13 @@ impl DistributedGbp {
             hello: true,
             iterations: 0,
             quiet: false,
+            learn,
         })
+    }
+
+    /// The learned model's epoch state (`None` for a fixed model).
+    pub fn learner(&self) -> Option<&Learner> {
+        self.learn.as_deref()
     }
 
     pub fn ownership(&self) -> &Ownership {
@@ -178,6 +185,9 @@ impl DistributedGbp {
         r.prec += precision;
         r.sum += precision * value;
         let row = *r;
+        if let Some(l) = &mut self.learn {
+            l.record_own(node, value, precision);
+        }
         let v = self.local.var_of[node];
         if v != u32::MAX {
             self.local.set_row(v as usize, row);
@@ -275,6 +285,7 @@ impl DistributedGbp {
             + self.local.heap_bytes()
             + self.outbox.heap_bytes()
             + self.ownership.heap_bytes()
+            + self.learn.as_ref().map_or(0, |l| l.heap_bytes())
     }
 
     /// Takes the items to send now: at most `max_due` of those that changed since last sent
@@ -284,7 +295,7 @@ impl DistributedGbp {
         let hello = std::mem::replace(&mut self.hello, false);
         let slots = self.outbox.slots();
         let mut items = Vec::new();
-        if slots == 0 {
+        if slots == 0 && self.learn.is_none() {
             self.quiet = !hello;
             return (hello, items);
         }
@@ -303,6 +314,18 @@ impl DistributedGbp {
             }
         }
         self.quiet = !hello && items.is_empty();
+        if let Some(l) = &mut self.learn {
+            l.poll(self.quiet, &self.local, &self.own);
+            let switched = l.advance();
+            // Room for one refreshed record (its parts) after the due ones.
+            let room = max_due.saturating_sub(items.len());
+            let (due, records) = l.take(room.saturating_sub(PARTS), usize::from(room >= PARTS));
+            self.quiet &= due == 0 && !l.pending() && !switched;
+            items.extend(records);
+            if switched {
+                self.apply_model();
+            }
+        }
         let mut sent = 0;
         for _ in 0..slots {
             if sent == refresh {
@@ -373,9 +396,24 @@ impl DistributedGbp {
         })
     }
 
+    /// The learned model of a new epoch into the patch: every edge's precision at the new κ
+    /// and every robot's rows at its noise scale; the messages stay (a warm start).
+    fn apply_model(&mut self) {
+        let Some(l) = &self.learn else {
+            return;
+        };
+        self.local.set_weights(&l.weights());
+        self.local.row_factor = l.scales().iter().map(|s| 1.0 / s).collect();
+        self.local.recompute_beliefs();
+        self.all_changed = true;
+    }
+
     /// A peer said hello (it has just started and holds nothing): every slot whose receiver
     /// is that peer, and every belief, is due again.
     fn on_hello(&mut self, graph: &PatrolGraph, sender: u16) {
+        if let Some(l) = &mut self.learn {
+            l.on_hello();
+        }
         let n = self.own.len();
         for k in 0..n {
             if self.ownership.owner_of_node(k) == sender {
@@ -428,6 +466,9 @@ impl DistributedGbp {
                 Fate::Refused => tally.refused += 1,
             }
         }
+        if self.learn.as_mut().is_some_and(|l| l.advance()) {
+            self.apply_model();
+        }
         tally
     }
 
@@ -473,6 +514,20 @@ impl DistributedGbp {
                 eta,
                 lam,
             } => self.on_edge_item(graph, sender, stamp, edge, node, [eta, lam], true),
+            GbpItem::ModelStat {
+                robot,
+                epoch,
+                part,
+                a,
+                b,
+            } => match &mut self.learn {
+                None => Fate::NotMine,
+                Some(l) => match l.on_item(robot, epoch, part, a, b) {
+                    RecordFate::Accepted => Fate::Accepted,
+                    RecordFate::Stale => Fate::Stale,
+                    RecordFate::Refused => Fate::Refused,
+                },
+            },
             GbpItem::Belief { node, eta, lam } => {
                 let node = usize::from(node);
                 if node >= n || !eta.is_finite() || !(lam.is_finite() && lam >= 0.0) {

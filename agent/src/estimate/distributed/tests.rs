@@ -32,17 +32,18 @@ fn plain() -> FitSettings {
 }
 
 /// A team on one graph, exchanging encoded envelopes.
-struct Net {
-    graph: PatrolGraph,
-    params: GbpParams,
-    peers: Vec<DistributedGbp>,
-    journals: Vec<Vec<(usize, f64, f64)>>,
+pub(super) struct Net {
+    pub graph: PatrolGraph,
+    pub params: GbpParams,
+    pub fit: FitSettings,
+    pub peers: Vec<DistributedGbp>,
+    pub journals: Vec<Vec<(usize, f64, f64)>>,
     seq: Vec<u64>,
     step: u64,
 }
 
 /// What the channel does to one round's bytes.
-struct Channel {
+pub(super) struct Channel {
     loss: f64,
     duplicate: f64,
     shuffle: bool,
@@ -50,7 +51,7 @@ struct Channel {
 }
 
 impl Channel {
-    fn ideal() -> Channel {
+    pub fn ideal() -> Channel {
         Channel {
             loss: 0.0,
             duplicate: 0.0,
@@ -62,13 +63,18 @@ impl Channel {
 
 impl Net {
     fn new(map: &str, team: usize, params: GbpParams) -> Net {
+        Net::with_fit(map, team, params, plain())
+    }
+
+    pub fn with_fit(map: &str, team: usize, params: GbpParams, fit: FitSettings) -> Net {
         let graph = embedded::load(map).unwrap().graph;
         let peers = (0..team)
-            .map(|r| DistributedGbp::new(&graph, r as u16, team, params, plain()).unwrap())
+            .map(|r| DistributedGbp::new(&graph, r as u16, team, params, fit).unwrap())
             .collect();
         Net {
             graph,
             params,
+            fit,
             peers,
             journals: vec![Vec::new(); team],
             seq: vec![0; team],
@@ -76,7 +82,7 @@ impl Net {
         }
     }
 
-    fn measure(&mut self, robot: usize, node: usize, value: f64, precision: f64) {
+    pub fn measure(&mut self, robot: usize, node: usize, value: f64, precision: f64) {
         self.journals[robot].push((node, value, precision));
         self.peers[robot]
             .record_own(node, value, precision)
@@ -97,10 +103,10 @@ impl Net {
 
     /// A fresh incarnation of `robot` that replays its journal (its peers' messages do the
     /// rest).
-    fn restart(&mut self, robot: usize) {
+    pub fn restart(&mut self, robot: usize) {
         let team = self.peers.len();
         let mut fresh =
-            DistributedGbp::new(&self.graph, robot as u16, team, self.params, plain()).unwrap();
+            DistributedGbp::new(&self.graph, robot as u16, team, self.params, self.fit).unwrap();
         for &(node, value, precision) in &self.journals[robot] {
             fresh.record_own(node, value, precision).unwrap();
         }
@@ -110,7 +116,7 @@ impl Net {
 
     /// One radio round: every robot sends, every message crosses `ch`, everyone iterates.
     /// Returns the number of items sent.
-    fn round(&mut self, ch: &mut Channel, refresh: usize) -> usize {
+    pub fn round(&mut self, ch: &mut Channel, refresh: usize) -> usize {
         self.step += 1;
         let mut wire: Vec<(usize, Vec<u8>)> = Vec::new();
         let mut sent = 0;
@@ -396,18 +402,12 @@ fn items_that_cannot_be_right_are_refused_not_applied() {
 }
 
 #[test]
-fn learned_models_and_robust_kernels_are_refused() {
+fn robust_kernels_are_refused() {
     let graph = crate::map::patrol_graph::test_graphs::chain(4);
-    let auto = FitSettings {
-        calibration: crate::estimate::Calibration::Auto,
-        ..plain()
-    };
     let robust = FitSettings {
         robust: RobustKernel::Huber { k: 1.345 },
         ..plain()
     };
-    for fit in [auto, robust] {
-        let e = DistributedGbp::new(&graph, 0, 2, GbpParams::default(), fit).unwrap_err();
-        assert!(matches!(e, DistributedError::UnsupportedFit(_)), "{e}");
-    }
+    let e = DistributedGbp::new(&graph, 0, 2, GbpParams::default(), robust).unwrap_err();
+    assert!(matches!(e, DistributedError::UnsupportedFit(_)), "{e}");
 }

@@ -1,0 +1,172 @@
+//! The learned model in fusion mode `gbp`: κ and the noise scales learned by epochs from
+//! statistics no robot holds all of, against the replica's refit of everyone's data, and the
+//! means against the exact solve of the learned model (docs/model.md).
+
+use rand::{RngExt, SeedableRng};
+
+use super::tests::{Channel, Net};
+use crate::estimate::gbp::GbpState;
+use crate::estimate::model::GbpParams;
+use crate::estimate::model_fit::{Calibration, FitSettings, ModelFit};
+use crate::estimate::stats_table::StatsTable;
+use crate::estimate::{Attribution, Estimate, exact_solve};
+use crate::rng::SimRng;
+
+fn learned() -> FitSettings {
+    FitSettings {
+        calibration: Calibration::Auto,
+        attribution: Attribution::Naive,
+        ..FitSettings::default()
+    }
+}
+
+/// A smooth field over the map's bounding box.
+fn field(net: &Net) -> Vec<f64> {
+    let nodes = net.graph.nodes();
+    let (x0, x1) = nodes
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(a, b), n| (a.min(n.x), b.max(n.x)));
+    let (y0, y1) = nodes
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(a, b), n| (a.min(n.y), b.max(n.y)));
+    nodes
+        .iter()
+        .map(|n| {
+            let (u, v) = ((n.x - x0) / (x1 - x0), (n.y - y0) / (y1 - y0));
+            (std::f64::consts::TAU * u).sin() * (std::f64::consts::PI * v).cos()
+        })
+        .collect()
+}
+
+/// `count` readings of the field by random robots at random nodes (the last three never
+/// visited), noise σ 0.1 (robot 1's sensor twice as noisy as configured).
+fn measure(net: &mut Net, truth: &[f64], rng: &mut SimRng, count: usize) {
+    let n = net.graph.node_count();
+    for _ in 0..count {
+        let r = rng.random_range(0..net.peers.len());
+        let node = rng.random_range(0..n - 3);
+        let (a, b): (f64, f64) = (rng.random_range(1e-12..1.0), rng.random_range(0.0..1.0));
+        let normal = (-2.0 * a.ln()).sqrt() * (std::f64::consts::TAU * b).cos();
+        let sigma = if r == 1 { 0.2 } else { 0.1 };
+        net.measure(r, node, truth[node] + sigma * normal, 100.0);
+    }
+}
+
+/// Rounds until every robot has been quiet (no GBP news, no record due or pending) for five
+/// rounds in a row; returns the rounds run.
+fn settle(net: &mut Net, ch: &mut Channel, refresh: usize, cap: usize) -> usize {
+    let mut streak = 0;
+    for k in 0..cap {
+        net.round(ch, refresh);
+        streak = if net.peers.iter().all(|p| p.quiet()) {
+            streak + 1
+        } else {
+            0
+        };
+        if streak == 5 {
+            return k;
+        }
+    }
+    panic!("not settled after {cap} rounds");
+}
+
+/// The replica's κ: its refit of a table holding every robot's readings.
+fn replica_kappa(net: &Net) -> (f64, f64) {
+    let (team, n) = (net.peers.len(), net.graph.node_count());
+    let mut table = StatsTable::new(team, n);
+    for (r, journal) in net.journals.iter().enumerate() {
+        for &(node, value, precision) in journal {
+            table.record_own(r, node, value, precision).unwrap();
+        }
+    }
+    let mut fit = ModelFit::new(learned(), net.params, team, n);
+    let gbp = GbpState::new(&net.graph, net.params).unwrap();
+    fit.refit(&net.graph, &table, &gbp).unwrap();
+    (fit.params().kappa, fit.noise_scale())
+}
+
+/// Every robot holds the same epoch, κ and noise scales (bit for bit); returns robot 0's.
+fn agreed(net: &Net) -> (GbpParams, Vec<f64>, u16) {
+    let l0 = net.peers[0].learner().unwrap();
+    for (r, p) in net.peers.iter().enumerate() {
+        let l = p.learner().unwrap();
+        assert_eq!(l.epoch(), l0.epoch(), "robot {r}'s epoch");
+        assert_eq!(l.model(), l0.model(), "robot {r}'s model");
+        assert_eq!(l.scales(), l0.scales(), "robot {r}'s noise scales");
+    }
+    assert!(l0.model().settled, "the run of epochs has not ended");
+    (l0.params(), l0.scales().to_vec(), l0.epoch())
+}
+
+/// Every robot's means against the exact solve of the learned model: κ, and every robot's
+/// readings at its noise scale. Returns the largest |mean − exact|.
+fn check_exact(net: &Net, params: GbpParams, scales: &[f64]) -> f64 {
+    let n = net.graph.node_count();
+    let mut unaries = vec![(0.0, 0.0); n];
+    for (r, p) in net.peers.iter().enumerate() {
+        let f = 1.0 / scales[r];
+        for (i, u) in unaries.iter_mut().enumerate() {
+            let (_, prec, sum) = p.own_unary(i);
+            u.0 += f * prec;
+            u.1 += f * sum;
+        }
+    }
+    let exact = exact_solve(&net.graph, &params, &unaries).unwrap();
+    let mut worst = 0.0f64;
+    for (r, p) in net.peers.iter().enumerate() {
+        for (i, x) in exact.iter().enumerate() {
+            match (p.estimate(i), x) {
+                (Estimate::Known { mean, .. }, Estimate::Known { mean: m, .. }) => {
+                    worst = worst.max((mean - m).abs());
+                }
+                (Estimate::Unknown, Estimate::Unknown) => {}
+                (got, want) => panic!("robot {r} node {i}: {got:?}, exact {want:?}"),
+            }
+        }
+    }
+    assert!(worst <= 1e-6, "max |mean - exact| = {worst:e}");
+    worst
+}
+
+/// Streams readings, settles, and checks agreement, κ against the replica's and exactness.
+fn learns_like_the_replica(map: &str, team: usize, seed: u64, readings: usize) -> (f64, f64) {
+    let params = GbpParams {
+        kappa: 1.0,
+        ..GbpParams::default()
+    };
+    let mut net = Net::with_fit(map, team, params, learned());
+    let truth = field(&net);
+    let mut rng = SimRng::seed_from_u64(seed);
+    let mut ch = Channel::ideal();
+    for _ in 0..40 {
+        measure(&mut net, &truth, &mut rng, readings / 40);
+        net.round(&mut ch, 0);
+    }
+    let rounds = settle(&mut net, &mut ch, 0, 20_000);
+    let (learned, scales, epoch) = agreed(&net);
+    let (replica, replica_noise) = replica_kappa(&net);
+    let ratio = learned.kappa / replica;
+    eprintln!(
+        "{map}: κ {:.4} (replica {replica:.4}, ratio {ratio:.4}), noise {:.4} (replica \
+         {replica_noise:.4}), scales {scales:.3?}, epoch {epoch}, settled in {rounds} rounds",
+        learned.kappa,
+        net.peers[0].learner().unwrap().model().noise
+    );
+    assert!(
+        (ratio - 1.0).abs() < 0.05,
+        "κ {} against the replica's {replica}",
+        learned.kappa
+    );
+    let worst = check_exact(&net, learned, &scales);
+    (ratio, worst)
+}
+
+#[test]
+fn cumberland_learns_the_replicas_kappa_and_solves_its_model_exactly() {
+    learns_like_the_replica("cumberland", 8, 41, 1200);
+}
+
+#[test]
+fn diag_floor1_learns_the_replicas_kappa_and_solves_its_model_exactly() {
+    learns_like_the_replica("DIAG_floor1", 6, 43, 1500);
+}
