@@ -170,3 +170,63 @@ fn cumberland_learns_the_replicas_kappa_and_solves_its_model_exactly() {
 fn diag_floor1_learns_the_replicas_kappa_and_solves_its_model_exactly() {
     learns_like_the_replica("DIAG_floor1", 6, 43, 1500);
 }
+
+/// Loss, duplicates and reordering, and a robot restarted from its journal in the middle of
+/// the learning: every robot still ends at the same epoch with the same κ (records are first
+/// wins and relayed; the restarted robot catches up from the records its peers keep), κ
+/// still within 5 % of the replica's, and the means the exact solve of that model.
+#[test]
+fn a_lossy_channel_and_a_restart_still_agree_on_one_learned_model() {
+    let mut net = Net::with_fit("cumberland", 8, GbpParams::default(), learned());
+    let truth = field(&net);
+    let mut rng = SimRng::seed_from_u64(51);
+    let mut ch = Channel {
+        loss: 0.3,
+        duplicate: 0.2,
+        shuffle: true,
+        rng: SimRng::seed_from_u64(52),
+    };
+    for k in 0..60 {
+        measure(&mut net, &truth, &mut rng, 20);
+        net.round(&mut ch, 8);
+        if k == 45 {
+            net.restart(5);
+        }
+    }
+    for _ in 0..3000 {
+        net.round(&mut ch, 8);
+    }
+    let (learned, scales, epoch) = agreed(&net);
+    let (replica, _) = replica_kappa(&net);
+    eprintln!(
+        "lossy: κ {} (replica {replica}), epoch {epoch}",
+        learned.kappa
+    );
+    assert!(epoch > 1, "the swarm learned nothing");
+    assert!(
+        (learned.kappa / replica - 1.0).abs() < 0.05,
+        "κ {} vs {replica}",
+        learned.kappa
+    );
+    check_exact(&net, learned, &scales);
+}
+
+/// Records carry only what can be right: a robot outside the team, an unknown part, a κ
+/// that is not positive or a count that is not a whole number are refused; a second copy of
+/// a part (a duplicate, or a conflicting one) does not replace the first.
+#[test]
+fn records_are_first_wins_and_bad_parts_are_refused() {
+    let graph = crate::map::patrol_graph::test_graphs::chain(4);
+    let mut l = super::epoch::Learner::new(&graph, GbpParams::default(), 0, 2).unwrap();
+    use super::epoch::RecordFate::*;
+    assert_eq!(l.on_item(2, 0, 0, 1.0, 1.0), Refused);
+    assert_eq!(l.on_item(1, 0, 6, 1.0, 1.0), Refused);
+    assert_eq!(l.on_item(1, 0, 0, -1.0, 1.0), Refused);
+    assert_eq!(l.on_item(1, 0, 5, 1.5, 1.0), Refused);
+    assert_eq!(l.on_item(1, 0, 4, f64::NAN, 1.0), Refused);
+    assert_eq!(l.on_item(1, 0, 0, 2.0, 1.0), Accepted);
+    assert_eq!(l.on_item(1, 0, 0, 2.0, 1.0), Stale);
+    assert_eq!(l.on_item(1, 0, 0, 3.0, 1.0), Stale);
+    assert!(!l.advance(), "one part of one robot's record is no epoch");
+    assert_eq!(l.epoch(), 0);
+}

@@ -44,10 +44,10 @@ pub(super) struct Net {
 
 /// What the channel does to one round's bytes.
 pub(super) struct Channel {
-    loss: f64,
-    duplicate: f64,
-    shuffle: bool,
-    rng: SimRng,
+    pub loss: f64,
+    pub duplicate: f64,
+    pub shuffle: bool,
+    pub rng: SimRng,
 }
 
 impl Channel {
