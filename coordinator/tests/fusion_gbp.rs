@@ -2,7 +2,8 @@
 //! channel model. On the ideal channel, once the patrol stops and the settle phase has let the
 //! messages run, every robot's means equal the exact solve of *all* measurements (to 1e-6),
 //! also after a robot was killed and restarted from its journal; the ledger, checked against
-//! the robots that must hold each measurement, loses nothing; a robust kernel is refused.
+//! the robots that must hold each measurement, loses nothing; a learned κ and a robust
+//! kernel are accepted, pose-aware attribution with pose error refused.
 
 use swarmrank_coordinator::config::{FusionMode, KappaSetting, RunConfig};
 use swarmrank_coordinator::run::{NoTrace, RunReport, Swarm, resolve};
@@ -93,15 +94,16 @@ fn broughton_with_a_larger_team_settles_on_the_centralised_solve() {
 }
 
 #[test]
-fn a_learned_kappa_is_accepted_and_a_robust_kernel_refused_with_gbp() {
+fn a_learned_kappa_and_a_robust_kernel_are_accepted_with_gbp() {
     let mut c = config("cumberland", 8, 100, &[]);
     c.estimators.smoothness_kappa = KappaSetting::default();
-    c.validate()
-        .expect("a learned κ is learned by epochs in mode gbp");
-    let mut c = config("cumberland", 8, 100, &[]);
     c.estimators.robust = swarmrank_coordinator::config::RobustName::Huber;
-    let e = c.validate().expect_err("kernel refused").to_string();
-    assert!(e.contains("robust"), "{e}");
+    c.validate()
+        .expect("mode gbp learns κ by epochs and re-weighs rows at their owners");
+    c.pose.sigma_m = 0.5;
+    c.estimators.attribution = swarmrank_agent::estimate::Attribution::PoseAware;
+    let e = c.validate().expect_err("pose-aware refused").to_string();
+    assert!(e.contains("naive"), "{e}");
 }
 
 #[test]

@@ -43,7 +43,7 @@ use super::gbp::GbpState;
 use super::kappa::variogram_kappa;
 use super::model::{GbpParams, ModelError};
 use super::pose::{Attribution, gradient_sq_into, pose_factor};
-use super::robust::RobustKernel;
+use super::robust::{RobustKernel, RowTerms, reweight_rows};
 use super::stats_table::{Entry, StatsTable};
 use crate::map::{NodeId, PatrolGraph};
 
@@ -225,36 +225,25 @@ impl ModelFit {
             return;
         }
         let stride = self.nodes;
-        // The node's belief at the current weights; each row's cavity takes only its own
-        // contribution out, so the rows can be re-weighted in place (every row is judged
-        // against the weights the node had on entry).
-        let (mut eta, mut lam) = inflow;
-        for r in 0..table.robots() {
-            let e = table.entry(r, node);
-            let f = self.reliability[r] * self.row_weight[r * stride + node];
-            let pw = self.pose_weight(e, r, node);
-            let scale = self.robot_scale[r];
-            eta += f * pw * e.weighted_sum / scale;
-            lam += f * pw * e.prec_sum / scale;
-        }
-        for r in 0..table.robots() {
-            let e = table.entry(r, node);
-            let Some(z) = e.mean() else {
-                continue;
-            };
-            let slot = r * stride + node;
-            let pw = self.pose_weight(e, r, node);
-            let scale = self.robot_scale[r];
-            let (p, f) = (
-                pw * e.prec_sum / scale,
-                self.reliability[r] * self.row_weight[slot],
-            );
-            let (ce, cl) = (eta - f * pw * e.weighted_sum / scale, lam - f * p);
-            if cl.partial_cmp(&(1e-12 * p)) != Some(std::cmp::Ordering::Greater) {
-                continue;
-            }
-            let chi = (z - ce / cl).abs() / (1.0 / p + 1.0 / cl).sqrt();
-            self.row_weight[slot] = kernel.weight(chi);
+        let rows: Vec<RowTerms> = (0..table.robots())
+            .map(|r| {
+                let e = table.entry(r, node);
+                RowTerms {
+                    mean: e.mean(),
+                    rel: self.reliability[r],
+                    pose: self.pose_weight(e, r, node),
+                    scale: self.robot_scale[r],
+                    sum: e.weighted_sum,
+                    prec: e.prec_sum,
+                }
+            })
+            .collect();
+        let mut weights: Vec<f64> = (0..rows.len())
+            .map(|r| self.row_weight[r * stride + node])
+            .collect();
+        reweight_rows(kernel, inflow, &rows, &mut weights);
+        for (r, w) in weights.into_iter().enumerate() {
+            self.row_weight[r * stride + node] = w;
         }
     }
 

@@ -76,6 +76,49 @@ impl RobustKernel {
     }
 }
 
+/// One measurement row at a node as the kernel judges it: its mean `S / P` (`None`: no
+/// readings), its robot's reliability, its pose factor and noise scale, and its raw sums.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct RowTerms {
+    pub mean: Option<f64>,
+    pub rel: f64,
+    pub pose: f64,
+    pub scale: f64,
+    pub sum: f64,
+    pub prec: f64,
+}
+
+/// Re-weights the rows at one node (`weights[k]` is row `k`'s, in and out) against their
+/// cavities: the messages flowing in (`inflow`, `(η, Λ)`) plus the other rows at the weights
+/// the node had on entry. `χ = |z̄ − m_cav| / √(1/p + v_cav)`; a cavity without information
+/// leaves the row's weight alone. The one rule of both fusion modes (the replica's rows,
+/// [`super::model_fit::ModelFit::reweight_node`], and an owner's in mode `gbp`).
+pub(crate) fn reweight_rows(
+    kernel: RobustKernel,
+    inflow: (f64, f64),
+    rows: &[RowTerms],
+    weights: &mut [f64],
+) {
+    let (mut eta, mut lam) = inflow;
+    for (r, w) in rows.iter().zip(weights.iter()) {
+        let f = r.rel * *w;
+        eta += f * r.pose * r.sum / r.scale;
+        lam += f * r.pose * r.prec / r.scale;
+    }
+    for (r, w) in rows.iter().zip(weights.iter_mut()) {
+        let Some(z) = r.mean else {
+            continue;
+        };
+        let (p, f) = (r.pose * r.prec / r.scale, r.rel * *w);
+        let (ce, cl) = (eta - f * r.pose * r.sum / r.scale, lam - f * p);
+        if cl.partial_cmp(&(1e-12 * p)) != Some(std::cmp::Ordering::Greater) {
+            continue;
+        }
+        let chi = (z - ce / cl).abs() / (1.0 / p + 1.0 / cl).sqrt();
+        *w = kernel.weight(chi);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -100,23 +100,16 @@ impl GbpMode {
         }
     }
 
-    /// The unary factors of this robot's model, one `(P, S)` per node, from the entries it
-    /// holds: under a learned model each robot's rows at its noise scale, with the same
-    /// arithmetic as the patch's beliefs (so the exact solve of these is GBP's oracle).
+    /// The unary factors of this robot's model, one `(P, S)` per node: the held entries'
+    /// sums for a plain model, else what the patch's beliefs add (each row at its robot's
+    /// noise scale and robust weight), so the exact solve of these is GBP's oracle.
     pub fn model_unaries_into(&self, out: &mut [(f64, f64)]) {
-        let Some(l) = self.state.learner() else {
+        if self.state.is_plain() {
             self.stats.unaries_into(out);
             return;
-        };
-        let scales = l.scales();
+        }
         for (i, o) in out.iter_mut().enumerate() {
-            let (mut p, mut s) = (0.0, 0.0);
-            for e in self.stats.at(i) {
-                let f = 1.0 / scales.get(e.robot()).copied().unwrap_or(1.0);
-                p += f * e.prec_sum;
-                s += f * e.weighted_sum;
-            }
-            *o = (p, s);
+            *o = self.state.model_unary(i);
         }
     }
 

@@ -322,19 +322,12 @@ impl Default for ConsensusConfig {
 }
 
 impl RunConfig {
-    /// Fusion mode `gbp` learns κ and the noise scales by epochs (docs/model.md); robust
-    /// kernels and pose-aware widening are not built in that mode yet.
+    /// Fusion mode `gbp` learns κ and the noise scales by epochs and applies robust kernels
+    /// at each node's owner (docs/model.md); pose-aware widening is not built there yet.
     fn check_fusion(&self) -> Result<()> {
         let e = &self.estimators;
         if e.fusion != FusionMode::Gbp {
             return Ok(());
-        }
-        if e.robust != RobustName::None {
-            bail!(
-                "`estimators.fusion = \"gbp\"` does not support `estimators.robust = \"{}\"` \
-                 (a kernel re-weighs factors against data one robot does not hold): use \"none\"",
-                e.robust.as_str()
-            );
         }
         if self.pose.sigma_m > 0.0 && e.attribution == Attribution::PoseAware {
             bail!(

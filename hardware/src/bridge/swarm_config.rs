@@ -17,8 +17,8 @@
 //! kappa = "auto"         # or a number in m·dBm⁻² (the rover trial used 0.001)
 //! robust = "none"         # or "huber" / "dcs" (robust_threshold = 1.345)
 //! attribution = "pose-aware"  # or "naive": whether the pose covariance widens a reading
-//! fusion = "replica"       # or "gbp": GBP messages between rovers (needs robust = "none"
-//!                          # and attribution = "naive"); same on every rover
+//! fusion = "replica"       # or "gbp": GBP messages between rovers (needs
+//!                          # attribution = "naive"); same on every rover
 //! peers = ""               # zenoh peers file for the gbp link (rovers on separate hosts)
 //!
 //! [trial]
@@ -277,9 +277,9 @@ pub fn run_id(swarm: &SwarmSection) -> u64 {
     h
 }
 
-/// Mode `gbp` learns κ by epochs the rovers agree on (docs/model.md), but a robust kernel or
-/// pose-aware widening is not built there yet (the agent refuses the first; the second it
-/// would silently drop).
+/// Mode `gbp` learns κ by epochs the rovers agree on and re-weighs rows at their owners
+/// (docs/model.md), but pose-aware widening is not built there yet (the agent would silently
+/// drop it).
 fn check_fusion(agent: &AgentSection) -> Result<(), ConfigError> {
     if agent.fusion != FusionMode::Gbp {
         return Ok(());
@@ -291,9 +291,6 @@ fn check_fusion(agent: &AgentSection) -> Result<(), ConfigError> {
             &format!("needs {what} (GBP messages solve one fixed model of the readings as given)"),
         )
     };
-    if agent.robust != RobustName::None {
-        return Err(why("agent.robust = \"none\""));
-    }
     if agent.attribution != Attribution::Naive {
         return Err(why("agent.attribution = \"naive\""));
     }
@@ -345,7 +342,7 @@ mod tests {
     }
 
     #[test]
-    fn fusion_gbp_learns_kappa_but_needs_no_kernel_and_naive_attribution() {
+    fn fusion_gbp_learns_kappa_and_reweighs_but_needs_naive_attribution() {
         let (s, t) = (SwarmSection::default(), TrialSection::default());
         let gbp = AgentSection {
             fusion: FusionMode::Gbp,
@@ -356,20 +353,15 @@ mod tests {
         validate_run_sections(&s, &gbp, &t, 0).unwrap();
         let learned = AgentSection {
             kappa: KappaSetting::default(),
+            robust: RobustName::Huber,
             ..gbp.clone()
         };
         validate_run_sections(&s, &learned, &t, 0).unwrap();
-        let refused = [
-            AgentSection {
-                robust: RobustName::Huber,
-                ..gbp.clone()
-            },
-            AgentSection {
-                attribution: Attribution::PoseAware,
-                ..gbp.clone()
-            },
-        ];
-        for (a, needle) in refused.iter().zip(["robust", "naive"]) {
+        let refused = [AgentSection {
+            attribution: Attribution::PoseAware,
+            ..gbp.clone()
+        }];
+        for (a, needle) in refused.iter().zip(["naive"]) {
             match validate_run_sections(&s, a, &t, 0).unwrap_err() {
                 ConfigError::Invalid { field, reason, .. } => {
                     assert_eq!(field, "agent.fusion");

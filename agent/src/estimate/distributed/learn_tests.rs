@@ -41,6 +41,17 @@ fn field(net: &Net) -> Vec<f64> {
 /// `count` readings of the field by random robots at random nodes (the last three never
 /// visited), noise σ 0.1 (robot 1's sensor twice as noisy as configured).
 fn measure(net: &mut Net, truth: &[f64], rng: &mut SimRng, count: usize) {
+    measure_with(net, truth, rng, count, None);
+}
+
+/// [`measure`], robot `stuck` (if any) reading 1.0 whatever the field.
+fn measure_with(
+    net: &mut Net,
+    truth: &[f64],
+    rng: &mut SimRng,
+    count: usize,
+    stuck: Option<usize>,
+) {
     let n = net.graph.node_count();
     for _ in 0..count {
         let r = rng.random_range(0..net.peers.len());
@@ -48,7 +59,12 @@ fn measure(net: &mut Net, truth: &[f64], rng: &mut SimRng, count: usize) {
         let (a, b): (f64, f64) = (rng.random_range(1e-12..1.0), rng.random_range(0.0..1.0));
         let normal = (-2.0 * a.ln()).sqrt() * (std::f64::consts::TAU * b).cos();
         let sigma = if r == 1 { 0.2 } else { 0.1 };
-        net.measure(r, node, truth[node] + sigma * normal, 100.0);
+        let value = if stuck == Some(r) {
+            1.0
+        } else {
+            truth[node] + sigma * normal
+        };
+        net.measure(r, node, value, 100.0);
     }
 }
 
@@ -229,4 +245,120 @@ fn records_are_first_wins_and_bad_parts_are_refused() {
     assert_eq!(l.on_item(1, 0, 0, 3.0, 1.0), Stale);
     assert!(!l.advance(), "one part of one robot's record is no epoch");
     assert_eq!(l.epoch(), 0);
+}
+
+fn huber(k: f64) -> FitSettings {
+    FitSettings {
+        robust: crate::estimate::robust::RobustKernel::Huber { k },
+        attribution: Attribution::Naive,
+        ..FitSettings::default()
+    }
+}
+
+/// The exact solve of the model the owners hold (each node's unary from its owner).
+fn owners_exact(net: &Net, params: GbpParams) -> Vec<Estimate> {
+    let own = net.peers[0].ownership().clone();
+    let unaries: Vec<(f64, f64)> = (0..net.graph.node_count())
+        .map(|i| net.peers[usize::from(own.owner_of_node(i))].model_unary(i))
+        .collect();
+    exact_solve(&net.graph, &params, &unaries).unwrap()
+}
+
+fn worst_against(net: &Net, exact: &[Estimate]) -> f64 {
+    let mut worst = 0.0f64;
+    for p in &net.peers {
+        for (i, x) in exact.iter().enumerate() {
+            if let (Some(g), Some(m)) = (p.estimate(i).mean(), x.mean()) {
+                worst = worst.max((g - m).abs());
+            }
+        }
+    }
+    worst
+}
+
+/// A kernel whose threshold no row exceeds is the plain model exactly: every weight 1.0 (bit
+/// for bit), the means the exact solve of the plain model (which is also the replica's
+/// robust solution then: its weights are 1 too).
+#[test]
+fn a_kernel_no_row_exceeds_is_the_plain_solve() {
+    let params = GbpParams {
+        kappa: 450.0,
+        ..GbpParams::default()
+    };
+    let mut net = Net::with_fit("cumberland", 8, params, huber(50.0));
+    let truth = field(&net);
+    let mut rng = SimRng::seed_from_u64(61);
+    let mut ch = Channel::ideal();
+    for _ in 0..30 {
+        measure(&mut net, &truth, &mut rng, 20);
+        net.round(&mut ch, 0);
+    }
+    settle(&mut net, &mut ch, 0, 5000);
+    let mut plain = vec![(0.0, 0.0); net.graph.node_count()];
+    for p in &net.peers {
+        for (i, u) in plain.iter_mut().enumerate() {
+            let (_, prec, sum) = p.own_unary(i);
+            u.0 += prec;
+            u.1 += sum;
+        }
+    }
+    let exact = exact_solve(&net.graph, &params, &plain).unwrap();
+    let worst = worst_against(&net, &exact);
+    assert!(worst <= 1e-6, "max |mean - plain exact| = {worst:e}");
+    assert_eq!(
+        owners_exact(&net, params),
+        exact,
+        "the owners' model is the plain one"
+    );
+}
+
+/// A stuck robot (robot 3 reads 1.0 everywhere) under Huber, κ learned: the owners discount
+/// it, every robot's means are the exact solve of the re-weighed learned model after settle,
+/// and the ranking error against the truth is smaller than without the kernel.
+#[test]
+fn a_stuck_robot_is_discounted_at_its_owners_and_the_weighted_model_solved_exactly() {
+    let run = |fit: FitSettings| {
+        let mut net = Net::with_fit("cumberland", 8, GbpParams::default(), fit);
+        let truth = field(&net);
+        let mut rng = SimRng::seed_from_u64(71);
+        let mut ch = Channel::ideal();
+        for _ in 0..40 {
+            measure_with(&mut net, &truth, &mut rng, 30, Some(3));
+            net.round(&mut ch, 0);
+        }
+        settle(&mut net, &mut ch, 0, 20_000);
+        let params = net.peers[0].learner().unwrap().params();
+        let worst = worst_against(&net, &owners_exact(&net, params));
+        assert!(worst <= 1e-6, "max |mean - exact of the model| = {worst:e}");
+        let mse = (0..net.graph.node_count())
+            .filter_map(|i| Some((net.peers[0].estimate(i).mean()? - truth[i]).powi(2)))
+            .sum::<f64>();
+        (net, mse)
+    };
+    let (net, robust_mse) = run(FitSettings {
+        calibration: Calibration::Auto,
+        ..huber(crate::estimate::robust::DEFAULT_THRESHOLD)
+    });
+    let (_, plain_mse) = run(learned());
+    agreed(&net);
+    let own = net.peers[0].ownership().clone();
+    let (mut w3, mut n3) = (0.0, 0.0);
+    for i in 0..net.graph.node_count() {
+        let owner = &net.peers[usize::from(own.owner_of_node(i))];
+        if let Some(w) = owner.row_weight(i, 3) {
+            w3 += w;
+            n3 += 1.0;
+        }
+    }
+    eprintln!(
+        "stuck: robot 3's mean weight {:.3} over {n3} nodes; summed squared error {robust_mse:.4} \
+         (plain {plain_mse:.4})",
+        w3 / n3
+    );
+    assert!(
+        w3 / n3 < 0.8,
+        "the stuck robot is not discounted: {}",
+        w3 / n3
+    );
+    assert!(robust_mse < plain_mse, "{robust_mse} vs {plain_mse}");
 }

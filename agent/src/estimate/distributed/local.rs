@@ -50,6 +50,8 @@ pub(super) struct Variable {
     pub node: u32,
     /// Measurement factors by robot id ascending (the fixed summation order).
     pub rows: Vec<UnaryRow>,
+    /// Robust weight of each row (aligned with `rows`; 1 without a kernel).
+    pub weights: Vec<f64>,
     /// Incident edges as (local edge index, this node's end), in neighbour order.
     pub incident: Vec<(u32, u8)>,
     pub belief: [f64; 2],
@@ -68,6 +70,9 @@ pub(super) struct LocalGraph {
     /// noise scale; [`super::epoch`]). Empty: every row as measured (a fixed model), which
     /// keeps the fixed model's arithmetic exactly what it was.
     pub row_factor: Vec<f64>,
+    /// Rows enter the beliefs through `row_factor` and `weights` (a learned model or a
+    /// robust kernel); `false`: as measured.
+    pub weighted: bool,
 }
 
 /// The factor → variable message of an edge of precision `w` given the other end's variable
@@ -104,6 +109,7 @@ impl LocalGraph {
             vars.push(Variable {
                 node: i as u32,
                 rows: Vec::new(),
+                weights: Vec::new(),
                 incident: Vec::new(),
                 belief: [0.0; 2],
             });
@@ -145,15 +151,19 @@ impl LocalGraph {
             edge_of,
             damping: params.damping,
             row_factor: Vec::new(),
+            weighted: false,
         })
     }
 
     /// Sets `robot`'s measurement factor at owned variable `var` (kept in robot order).
     pub fn set_row(&mut self, var: usize, row: UnaryRow) {
-        let rows = &mut self.vars[var].rows;
-        match rows.binary_search_by_key(&row.robot, |r| r.robot) {
-            Ok(k) => rows[k] = row,
-            Err(k) => rows.insert(k, row),
+        let v = &mut self.vars[var];
+        match v.rows.binary_search_by_key(&row.robot, |r| r.robot) {
+            Ok(k) => v.rows[k] = row,
+            Err(k) => {
+                v.rows.insert(k, row);
+                v.weights.insert(k, 1.0);
+            }
         }
         self.recompute_belief(var);
     }
@@ -165,23 +175,48 @@ impl LocalGraph {
             .map(|k| &rows[k])
     }
 
-    pub fn recompute_belief(&mut self, var: usize) {
+    /// The precision factor of `robot`'s rows under the learned model (1 for a fixed one).
+    pub fn factor_of(&self, robot: u16) -> f64 {
+        self.row_factor
+            .get(usize::from(robot))
+            .copied()
+            .unwrap_or(1.0)
+    }
+
+    /// Owned variable `var`'s unary factor `[S, P]` under the model: its rows as measured,
+    /// or each at its robot's factor times its robust weight.
+    pub fn unary_of(&self, var: usize) -> [f64; 2] {
         let v = &self.vars[var];
         let mut b = [0.0; 2];
-        if self.row_factor.is_empty() {
+        if self.weighted {
+            for (r, w) in v.rows.iter().zip(&v.weights) {
+                let f = self.factor_of(r.robot) * w;
+                b[0] += f * r.sum;
+                b[1] += f * r.prec;
+            }
+        } else {
             for r in &v.rows {
                 b[0] += r.sum;
                 b[1] += r.prec;
             }
-        } else {
-            for r in &v.rows {
-                let f = self.row_factor.get(usize::from(r.robot)).copied();
-                let f = f.unwrap_or(1.0);
-                b[0] += f * r.sum;
-                b[1] += f * r.prec;
-            }
         }
-        for &(le, end) in &v.incident {
+        b
+    }
+
+    /// The messages flowing into owned variable `var` from its edge factors, `[η, Λ]`.
+    pub fn inflow(&self, var: usize) -> [f64; 2] {
+        let mut b = [0.0; 2];
+        for &(le, end) in &self.vars[var].incident {
+            let m = self.edges[le as usize].to_end[usize::from(end)];
+            b[0] += m[0];
+            b[1] += m[1];
+        }
+        b
+    }
+
+    pub fn recompute_belief(&mut self, var: usize) {
+        let mut b = self.unary_of(var);
+        for &(le, end) in &self.vars[var].incident {
             let m = self.edges[le as usize].to_end[usize::from(end)];
             b[0] += m[0];
             b[1] += m[1];
@@ -251,6 +286,7 @@ impl LocalGraph {
                 .iter()
                 .map(|v| {
                     v.rows.capacity() * size_of::<UnaryRow>()
+                        + v.weights.capacity() * size_of::<f64>()
                         + v.incident.capacity() * size_of::<(u32, u8)>()
                 })
                 .sum::<usize>()

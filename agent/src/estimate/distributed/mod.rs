@@ -75,6 +75,7 @@ pub mod model_stats;
 mod outbox;
 pub mod ownership;
 pub mod peer;
+mod reweight;
 #[cfg(test)]
 mod tests;
 

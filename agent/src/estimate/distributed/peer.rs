@@ -6,6 +6,7 @@ use super::epoch::{Learner, PARTS, RecordFate};
 use super::local::{LocalGraph, UnaryRow};
 use super::outbox::{Outbox, moved};
 use super::ownership::Ownership;
+use super::reweight::{Reweighting, reweight_all, reweight_var};
 use super::{DistributedError, Stamp};
 use crate::estimate::gbp::{ConvergenceReport, Schedule, StopReason};
 use crate::estimate::model::{GbpParams, check_unary};
@@ -67,6 +68,8 @@ pub struct DistributedGbp {
     quiet: bool,
     /// The learned model's epochs (`smoothness_kappa = auto`; `None` for a fixed model).
     learn: Option<Box<Learner>>,
+    /// The robust kernel on the rows at owned nodes (`None`: plain factors).
+    robust: Option<Reweighting>,
 }
 
 /// How an item's value is compared with the last one sent (counts for unary factors).
@@ -76,7 +79,8 @@ fn unary_key(count: u32) -> [f64; 2] {
 
 impl DistributedGbp {
     /// Robot `me` of a team of `team` on `graph`. A learned κ and noise scale are learned by
-    /// epochs ([`super::epoch`]); robust kernels are refused (not built yet in this mode).
+    /// epochs ([`super::epoch`]); a robust kernel is applied by each node's owner
+    /// ([`super::reweight`]).
     pub fn new(
         graph: &PatrolGraph,
         me: u16,
@@ -84,11 +88,12 @@ impl DistributedGbp {
         params: GbpParams,
         fit: FitSettings,
     ) -> Result<DistributedGbp, DistributedError> {
-        if !fit.robust.is_none() {
+        if !fit.robust.is_valid() {
             return Err(DistributedError::UnsupportedFit(
-                "robust kernels (robust = huber | dcs); use robust = none",
+                "a robust kernel whose threshold is not a finite number > 0",
             ));
         }
+        let robust = (!fit.robust.is_none()).then(|| Reweighting::new(fit.robust));
         if usize::from(me) >= team || team > usize::from(u16::MAX) + 1 {
             return Err(DistributedError::BadId { id: me, team });
         }
@@ -101,7 +106,8 @@ impl DistributedGbp {
             Calibration::Fixed => None,
         };
         let ownership = Ownership::new(graph, team);
-        let local = LocalGraph::new(graph, params, |i| ownership.owner_of_node(i), me)?;
+        let mut local = LocalGraph::new(graph, params, |i| ownership.owner_of_node(i), me)?;
+        local.weighted = robust.is_some();
         let slots = n + 2 * local.edges.len() + local.vars.len();
         let empty = UnaryRow {
             robot: me,
@@ -122,6 +128,7 @@ impl DistributedGbp {
             iterations: 0,
             quiet: false,
             learn,
+            robust,
         })
     }
 
@@ -191,12 +198,20 @@ impl DistributedGbp {
         let v = self.local.var_of[node];
         if v != u32::MAX {
             self.local.set_row(v as usize, row);
+            self.reweight(v as usize);
         }
         Ok(())
     }
 
     /// Runs the local part of `schedule` on this robot's patch with the messages it holds.
     pub fn update(&mut self, schedule: Schedule) -> ConvergenceReport {
+        if let Some(rw) = &mut self.robust {
+            let held = self.local.vars.iter().flat_map(|v| &v.rows);
+            if rw.due(held.map(|r| u64::from(r.count)).sum()) {
+                let scales = self.learn.as_ref().map_or(&[][..], |l| l.scales());
+                reweight_all(&mut self.local, rw.kernel, scales);
+            }
+        }
         self.local.recompute_beliefs();
         let (max, tol) = match schedule {
             Schedule::PerMeasurement(k) => (k, None),
@@ -404,8 +419,56 @@ impl DistributedGbp {
         };
         self.local.set_weights(&l.weights());
         self.local.row_factor = l.scales().iter().map(|s| 1.0 / s).collect();
+        self.local.weighted = true;
         self.local.recompute_beliefs();
+        if let Some(rw) = self.robust {
+            reweight_all(&mut self.local, rw.kernel, l.scales());
+        }
         self.all_changed = true;
+    }
+
+    /// The robust kernel re-weighs the rows at owned variable `var` (their data changed).
+    fn reweight(&mut self, var: usize) {
+        if let Some(rw) = self.robust {
+            let scales = self.learn.as_ref().map_or(&[][..], |l| l.scales());
+            reweight_var(&mut self.local, rw.kernel, scales, var);
+        }
+    }
+
+    /// Node `node`'s unary factor `(P, S)` under this robot's model: at an owned node every
+    /// robot's row at its noise scale and robust weight (what the patch's belief adds), else
+    /// this robot's own row at its noise scale. The exact solve of these is GBP's oracle.
+    pub fn model_unary(&self, node: NodeId) -> (f64, f64) {
+        match self.local.var_of[node] {
+            u32::MAX => {
+                let r = self.own[node];
+                if self.local.weighted {
+                    let f = self.local.factor_of(self.me);
+                    (f * r.prec, f * r.sum)
+                } else {
+                    (r.prec, r.sum)
+                }
+            }
+            v => {
+                let u = self.local.unary_of(v as usize);
+                (u[1], u[0])
+            }
+        }
+    }
+
+    /// The robust weight of `robot`'s row at owned node `node` (`None`: not owned, or no row).
+    pub fn row_weight(&self, node: NodeId, robot: u16) -> Option<f64> {
+        let v = self
+            .local
+            .vars
+            .get(*self.local.var_of.get(node)? as usize)?;
+        let k = v.rows.binary_search_by_key(&robot, |r| r.robot).ok()?;
+        v.weights.get(k).copied()
+    }
+
+    /// Whether rows enter as measured (a fixed model without a kernel).
+    pub fn is_plain(&self) -> bool {
+        !self.local.weighted
     }
 
     /// A peer said hello (it has just started and holds nothing): every slot whose receiver
@@ -500,6 +563,7 @@ impl DistributedGbp {
                     sum,
                 };
                 self.local.set_row(v as usize, row);
+                self.reweight(v as usize);
                 Fate::Accepted
             }
             GbpItem::ToFactor {

@@ -402,10 +402,10 @@ fn items_that_cannot_be_right_are_refused_not_applied() {
 }
 
 #[test]
-fn robust_kernels_are_refused() {
+fn a_kernel_without_a_usable_threshold_is_refused() {
     let graph = crate::map::patrol_graph::test_graphs::chain(4);
     let robust = FitSettings {
-        robust: RobustKernel::Huber { k: 1.345 },
+        robust: RobustKernel::Huber { k: 0.0 },
         ..plain()
     };
     let e = DistributedGbp::new(&graph, 0, 2, GbpParams::default(), robust).unwrap_err();
