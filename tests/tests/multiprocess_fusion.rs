@@ -13,7 +13,7 @@ use multiprocess_support::{Swarm, assert_same_files, leftover_shm, prefix, refer
 
 const LIMIT: Duration = Duration::from_secs(180);
 
-/// Mode `gbp` needs a fixed κ (a learned one needs every robot's data); the settle phase
+/// Mode `gbp` with a fixed κ (as the fusion-modes experiment runs it); the settle phase
 /// gets an explicit bound, which it must end before.
 const GBP: [&str; 6] = [
     "--fusion",

@@ -56,8 +56,8 @@ pub struct SwarmFlags {
     /// agent learns κ and σ from its data).
     #[arg(long)]
     pub smoothness_kappa: Option<KappaSetting>,
-    /// How robots share what they measured: replica (default) or gbp (GBP messages; needs a
-    /// fixed --smoothness-kappa and --robust none).
+    /// How robots share what they measured: replica (default) or gbp (GBP messages; κ and
+    /// σ learned by epochs, kernels at each node's owner).
     #[arg(long)]
     pub fusion: Option<FusionMode>,
     /// Robust kernel on measurement rows: none, huber or dcs.
