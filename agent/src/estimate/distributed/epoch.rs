@@ -41,7 +41,7 @@ pub const PARTS: usize = 6;
 /// A robot publishes after this many announcements without GBP news...
 pub const QUIET_BEFORE_PUBLISH: u32 = 2;
 /// ... or after this many since it wanted to, whatever its patch does.
-pub const MAX_WAIT: u32 = 40;
+pub const MAX_WAIT: u32 = 10;
 /// Epochs of records kept per robot (its own epoch's, the one before, and one ahead).
 const KEPT_EPOCHS: usize = 3;
 

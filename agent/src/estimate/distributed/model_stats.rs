@@ -27,8 +27,8 @@ pub const KAPPA_TOL: f64 = 1e-4;
 /// ... or after this many epochs (the clamp on a slow or noisy iteration).
 pub const MAX_EPOCHS_PER_RUN: u32 = 30;
 /// κ moves at most this factor either way in one epoch: the clamp that keeps a handful of
-/// readings from sending κ to 0 or ∞ (the replica brackets its search likewise).
-pub const MAX_STEP_FACTOR: f64 = 10.0;
+/// readings from sending κ to 0 or ∞ (the replica's bracket around its variogram estimate).
+pub const MAX_STEP_FACTOR: f64 = 100.0;
 
 /// The model of one epoch, as every record of that epoch carries it, and the memory of the
 /// iteration that produced it (a secant on `ln κ`).
@@ -196,8 +196,8 @@ mod tests {
         assert_eq!(scales, vec![1.0, 1.0]);
         let (none, _) = next_model(&m, &[OwnerStats::default()], &[9]);
         assert_eq!((none.kappa, none.settled), (2.0, true));
-        // A big step is clamped to a factor of 10.
+        // A big step is clamped to a factor of 100.
         let (far, _) = next_model(&m, &[stats(1e-9)], &[9]);
-        assert!((far.kappa - 20.0).abs() < 1e-9, "{}", far.kappa);
+        assert!((far.kappa - 200.0).abs() < 1e-9, "{}", far.kappa);
     }
 }
