@@ -65,7 +65,7 @@
 //! merges them, shifting each rover's times by its `start_unix_ms` so they share one clock
 //! (keep the rovers' clocks synchronised, e.g. chrony against one of them).
 
-mod csvread;
+pub mod csvread;
 mod error;
 mod estimates;
 mod meta;
@@ -78,7 +78,7 @@ pub use error::TrialError;
 pub use estimates::{
     AGENT_ESTIMATES, EstimateRow, read_agent_estimates, rows_of, write_agent_estimates,
 };
-pub use meta::{FORMAT_VERSION, RowCounts, TrialMeta, utc_string};
+pub use meta::{FORMAT_VERSION, PeerLinks, RowCounts, TrialMeta, utc_string};
 pub use reader::{Trial, TrialReader};
 pub use recorder::{
     FolderRecorder, RecorderOptions, TrialRecorder, TrialSinks, create_trial_folder,

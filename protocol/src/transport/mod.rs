@@ -15,11 +15,13 @@
 //!   expression per link, liveliness tokens for peer death, frames optionally sealed with the
 //!   swarm key ([`auth`]: HMAC-SHA256, replay marks; pure and always built).
 //!
+//! [`secret_file`] writes key files owner-only and refuses readable ones.
 //! [`supervise`] (feature `ipc`) holds the process helpers every binary shares (signals,
 //! resource use, the monotonic clock). What travels over a transport is [`crate::frames`].
 
 pub mod auth;
 pub mod memory;
+pub mod secret_file;
 pub mod split;
 
 #[cfg(feature = "ipc")]
@@ -30,6 +32,18 @@ pub mod supervise;
 pub mod zenoh;
 
 use std::time::Duration;
+
+/// The rule for a shared-memory prefix (`--iox-prefix`, a rover's `swarm.prefix`): what
+/// iceoryx2 accepts as a file-name prefix and what cannot escape `/dev/shm`. `None` if
+/// `prefix` keeps it, else what is wrong, for the caller to name its field with.
+pub fn prefix_problem(prefix: &str) -> Option<&'static str> {
+    let ok = !prefix.is_empty()
+        && prefix.len() <= 64
+        && prefix
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+    (!ok).then_some("letters, digits, `_` and `-` only, 1 to 64 of them")
+}
 
 /// One link of a transport, numbered in the order the transport was built with.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]

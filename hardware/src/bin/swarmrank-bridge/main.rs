@@ -5,7 +5,10 @@
 //!   one JSON line per frame (offset, type, name, checksum status, fields, RSSI in dBm when
 //!   present) or per dropped run of bytes (reason, length), then one summary line with the
 //!   drops by reason. The first tool to reach for when a radio "sends nothing".
-//! * `check-config FILE`: validates a bridge configuration and loads its patrol map.
+//! * `check-config FILE`: validates a bridge configuration, loads its patrol map, and has
+//!   the agent binary check the peers file and every file it names (TLS certificate, key
+//!   and CA, swarm key: present, parseable, chained to the CA, unexpired, this rover's,
+//!   private keys owner-only).
 //! * `example-config`: prints a complete configuration with every default.
 //! * `run --config FILE`: the rover's bridge: XBee + rosbridge + its `swarmrank-agent` child
 //!   over iceoryx2, recording a trial folder and its MCAP recording (`--mcap FILE` elsewhere;
@@ -103,17 +106,16 @@ enum Command {
     Shape(shape::ShapeArgs),
 }
 
-fn read_input(file: &str) -> Result<Vec<u8>> {
-    let mut bytes = Vec::new();
-    if file == "-" {
-        io::stdin()
-            .lock()
-            .read_to_end(&mut bytes)
-            .context("reading standard input")?;
+/// Bytes `--ap auto` judges the mode on: a capture's first MiB (tens of thousands of
+/// frames), so the rest can be decoded as it arrives, in bounded memory.
+const GUESS_BYTES: u64 = 1 << 20;
+
+fn open_input(file: &str) -> Result<Box<dyn Read>> {
+    Ok(if file == "-" {
+        Box::new(io::stdin().lock())
     } else {
-        bytes = std::fs::read(file).with_context(|| format!("reading capture {file}"))?;
-    }
-    Ok(bytes)
+        Box::new(std::fs::File::open(file).with_context(|| format!("reading capture {file}"))?)
+    })
 }
 
 /// Writes a line; a closed pipe (`| head`) ends the program quietly.
@@ -125,13 +127,23 @@ fn emit(out: &mut impl Write, v: &serde_json::Value) -> Result<bool> {
     }
 }
 
+/// Decodes as the bytes arrive (an endless stream — a live port, `/dev/urandom` — is
+/// decoded, not first read whole into memory); stops reading once the output is closed.
 fn decode(file: &str, ap: ApArg, summary_only: bool) -> Result<()> {
-    let bytes = read_input(file)?;
+    let mut input = open_input(file)?;
+    let mut head = Vec::new();
+    if matches!(ap, ApArg::Auto) {
+        input
+            .by_ref()
+            .take(GUESS_BYTES)
+            .read_to_end(&mut head)
+            .with_context(|| format!("reading capture {file}"))?;
+    }
     let mode = match ap {
         ApArg::One => ApiMode::Ap1,
         ApArg::Two => ApiMode::Ap2,
         ApArg::Auto => {
-            let m = guess_mode(&bytes).unwrap_or(ApiMode::Ap2);
+            let m = guess_mode(&head).unwrap_or(ApiMode::Ap2);
             eprintln!("decode: --ap auto chose {m}");
             m
         }
@@ -140,7 +152,24 @@ fn decode(file: &str, ap: ApArg, summary_only: bool) -> Result<()> {
     let mut out = BufWriter::new(stdout.lock());
     let mut decoder = Decoder::with_mode(mode);
     let mut open = true;
-    for chunk in bytes.chunks(4096) {
+    let mut buf = vec![0u8; 4096];
+    let mut pending = head.as_slice();
+    while open {
+        let chunk = if pending.is_empty() {
+            let n = match input.read(&mut buf) {
+                Ok(n) => n,
+                Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
+                Err(e) => return Err(e).with_context(|| format!("reading capture {file}")),
+            };
+            if n == 0 {
+                break;
+            }
+            &buf[..n]
+        } else {
+            let (c, rest) = pending.split_at(pending.len().min(4096));
+            pending = rest;
+            c
+        };
         decoder.push(chunk);
         while let Some(ev) = decoder.next_event() {
             if open && !summary_only {
@@ -178,9 +207,13 @@ fn check_config(file: &Path) -> Result<()> {
     for w in &map.warnings {
         eprintln!("warning: {w}");
     }
-    // What `run` would refuse at start: the agent binary, its capabilities, the peers file.
+    // What `run` would refuse at start: the agent binary, its capabilities, the peers file
+    // and every file it names (checked by the agent binary, the one reader of peers files).
     let (agent_bin, _, peers) =
         agent_child::agent_setup(&config).with_context(|| format!("in {}", file.display()))?;
+    for w in peers.iter().flat_map(|p| &p.warnings) {
+        eprintln!("warning: {w}");
+    }
     println!(
         "{}: ok (serial {} at {} baud, {}, rssi {:?}; rosbridge {} pose {} -> goals {}; {}; map {} with {} nodes; agent {}{})",
         file.display(),
@@ -196,7 +229,7 @@ fn check_config(file: &Path) -> Result<()> {
         map.graph.node_count(),
         agent_bin.display(),
         peers
-            .map(|p| format!(", peers {}", p.display()))
+            .map(|p| format!(", peers {} ({})", p.path.display(), p.security))
             .unwrap_or_default()
     );
     Ok(())
@@ -264,7 +297,10 @@ fn dispatch(cli: Cli) -> Result<()> {
             if text.is_empty() {
                 bail!("could not render the example configuration");
             }
-            print!("{text}");
+            print!(
+                "{text}\n{}",
+                swarmrank_hardware::bridge::swarm_config::PEERS_EXAMPLE
+            );
             Ok(())
         }
     }
