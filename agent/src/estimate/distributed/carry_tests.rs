@@ -26,7 +26,7 @@ fn outlast_suspicion(net: &mut Net, seed: u64) {
 
 /// Every measurement robot `dead` took is held by a live robot: by the owner of its node
 /// under the live robots' (common) view, the old patch's backup included.
-fn nothing_of_lost(net: &mut Net, dead: usize) {
+pub(super) fn nothing_of_lost(net: &mut Net, dead: usize) {
     let n = net.graph.node_count();
     let live: Vec<usize> = (0..net.peers.len()).filter(|&r| !net.dead[r]).collect();
     for node in 0..n {

@@ -1,9 +1,12 @@
 //! The learned model in fusion mode `gbp`: κ and the noise scales learned by epochs from
 //! statistics no robot holds all of, against the replica's refit of everyone's data, and the
-//! means against the exact solve of the learned model (docs/model.md).
+//! means against the exact solve of the learned model (docs/model.md §16), also after an
+//! owner died for good and its patch was taken over (§17).
 
 use rand::{RngExt, SeedableRng};
 
+use super::carry_tests::nothing_of_lost;
+use super::membership::suspect_after;
 use super::tests::{Channel, Net};
 use crate::estimate::gbp::GbpState;
 use crate::estimate::model::GbpParams;
@@ -64,17 +67,25 @@ fn measure_with(
         } else {
             truth[node] + sigma * normal
         };
+        if net.dead[r] {
+            continue;
+        }
         net.measure(r, node, value, 100.0);
     }
 }
 
-/// Rounds until every robot has been quiet (no GBP news, no record due or pending) for five
-/// rounds in a row; returns the rounds run.
+/// The robots not killed, by id.
+fn live(net: &Net) -> Vec<usize> {
+    (0..net.peers.len()).filter(|&r| !net.dead[r]).collect()
+}
+
+/// Rounds until every live robot has been quiet (no GBP news, no record due or pending) for
+/// five rounds in a row; returns the rounds run.
 fn settle(net: &mut Net, ch: &mut Channel, refresh: usize, cap: usize) -> usize {
     let mut streak = 0;
     for k in 0..cap {
         net.round(ch, refresh);
-        streak = if net.peers.iter().all(|p| p.quiet()) {
+        streak = if live(net).iter().all(|&r| net.peers[r].quiet()) {
             streak + 1
         } else {
             0
@@ -101,11 +112,13 @@ fn replica_kappa(net: &Net) -> (f64, f64) {
     (fit.params().kappa, fit.noise_scale())
 }
 
-/// Every robot holds the same epoch, κ and noise scales (bit for bit); returns robot 0's.
+/// Every live robot holds the same epoch, κ and noise scales (bit for bit); returns the
+/// first one's.
 fn agreed(net: &Net) -> (GbpParams, Vec<f64>, u16) {
-    let l0 = net.peers[0].learner().unwrap();
-    for (r, p) in net.peers.iter().enumerate() {
-        let l = p.learner().unwrap();
+    let live = live(net);
+    let l0 = net.peers[live[0]].learner().unwrap();
+    for &r in &live {
+        let l = net.peers[r].learner().unwrap();
         assert_eq!(l.epoch(), l0.epoch(), "robot {r}'s epoch");
         assert_eq!(l.model(), l0.model(), "robot {r}'s model");
         assert_eq!(l.scales(), l0.scales(), "robot {r}'s noise scales");
@@ -114,8 +127,9 @@ fn agreed(net: &Net) -> (GbpParams, Vec<f64>, u16) {
     (l0.params(), l0.scales().to_vec(), l0.epoch())
 }
 
-/// Every robot's means against the exact solve of the learned model: κ, and every robot's
-/// readings at its noise scale. Returns the largest |mean − exact|.
+/// Every live robot's means against the exact solve of the learned model: κ, and every
+/// robot's readings (a dead robot's too) at its noise scale. Returns the largest
+/// |mean − exact|.
 fn check_exact(net: &Net, params: GbpParams, scales: &[f64]) -> f64 {
     let n = net.graph.node_count();
     let mut unaries = vec![(0.0, 0.0); n];
@@ -129,9 +143,9 @@ fn check_exact(net: &Net, params: GbpParams, scales: &[f64]) -> f64 {
     }
     let exact = exact_solve(&net.graph, &params, &unaries).unwrap();
     let mut worst = 0.0f64;
-    for (r, p) in net.peers.iter().enumerate() {
+    for r in live(net) {
         for (i, x) in exact.iter().enumerate() {
-            match (p.estimate(i), x) {
+            match (net.peers[r].estimate(i), x) {
                 (Estimate::Known { mean, .. }, Estimate::Known { mean: m, .. }) => {
                     worst = worst.max((mean - m).abs());
                 }
@@ -255,9 +269,10 @@ fn huber(k: f64) -> FitSettings {
     }
 }
 
-/// The exact solve of the model the owners hold (each node's unary from its owner).
+/// The exact solve of the model the owners hold (each node's unary from its owner under the
+/// live robots' view).
 fn owners_exact(net: &Net, params: GbpParams) -> Vec<Estimate> {
-    let own = net.peers[0].ownership().clone();
+    let own = net.peers[live(net)[0]].ownership().clone();
     let unaries: Vec<(f64, f64)> = (0..net.graph.node_count())
         .map(|i| net.peers[usize::from(own.owner_of_node(i))].model_unary(i))
         .collect();
@@ -266,9 +281,9 @@ fn owners_exact(net: &Net, params: GbpParams) -> Vec<Estimate> {
 
 fn worst_against(net: &Net, exact: &[Estimate]) -> f64 {
     let mut worst = 0.0f64;
-    for p in &net.peers {
+    for r in live(net) {
         for (i, x) in exact.iter().enumerate() {
-            if let (Some(g), Some(m)) = (p.estimate(i).mean(), x.mean()) {
+            if let (Some(g), Some(m)) = (net.peers[r].estimate(i).mean(), x.mean()) {
                 worst = worst.max((g - m).abs());
             }
         }
@@ -361,4 +376,89 @@ fn a_stuck_robot_is_discounted_at_its_owners_and_the_weighted_model_solved_exact
         w3 / n3
     );
     assert!(robust_mse < plain_mse, "{robust_mse} vs {plain_mse}");
+}
+
+/// Learns, settles, then kills robot `dead` for good and streams on until every live robot
+/// suspects it and its patch has been taken over. The epochs stop where they were (the dead
+/// robot's record never comes), every live robot keeps the same model, and after settle its
+/// means are the exact solve of that learned model: of every robot's readings, the dead
+/// robot's included, at their noise scales (`fit` without a kernel), or of the re-weighed
+/// model its owners hold (with one). A takeover rebuilds a patch at the configured κ, so this
+/// fails unless the rebuild re-applies the learned model and the weights.
+fn takeover_under_the_learned_model(map: &str, team: usize, dead: usize, fit: FitSettings) {
+    let params = GbpParams {
+        kappa: 1.0,
+        ..GbpParams::default()
+    };
+    let mut net = Net::with_fit(map, team, params, fit);
+    let truth = field(&net);
+    let mut rng = SimRng::seed_from_u64(81 + dead as u64);
+    let mut ch = Channel::ideal();
+    for _ in 0..40 {
+        measure(&mut net, &truth, &mut rng, 30);
+        net.round(&mut ch, 0);
+    }
+    settle(&mut net, &mut ch, 0, 20_000);
+    let (before, _, epoch_before) = agreed(&net);
+    assert!(epoch_before > 1, "{map}: nothing learned before the kill");
+    let home = net.peers[dead].ownership().nodes_of(dead as u16);
+    net.dead[dead] = true;
+    for _ in 0..=suspect_after(team) + 1 {
+        measure(&mut net, &truth, &mut rng, 2);
+        net.round(&mut ch, 0);
+    }
+    let rounds = settle(&mut net, &mut ch, 0, 20_000);
+    for r in live(&net) {
+        assert!(
+            !net.peers[r].live()[dead],
+            "{map}: robot {r} believes {dead} alive"
+        );
+        for &i in &home {
+            assert_ne!(net.peers[r].ownership().owner_of_node(i), dead as u16);
+        }
+    }
+    nothing_of_lost(&mut net, dead);
+    let (learned, scales, epoch) = agreed(&net);
+    assert_eq!(
+        epoch, epoch_before,
+        "{map}: an epoch completed without the dead robot"
+    );
+    assert_eq!(
+        learned.kappa, before.kappa,
+        "{map}: κ moved without the dead robot"
+    );
+    let worst = if fit.robust.is_none() {
+        check_exact(&net, learned, &scales)
+    } else {
+        let worst = worst_against(&net, &owners_exact(&net, learned));
+        assert!(
+            worst <= 1e-6,
+            "{map}: max |mean - exact of the model| = {worst:e}"
+        );
+        worst
+    };
+    eprintln!(
+        "{map}: takeover of robot {dead}'s patch under κ {:.4} (epoch {epoch}), settled in \
+         {rounds} rounds, max |mean - exact| {worst:e}",
+        learned.kappa
+    );
+}
+
+#[test]
+fn cumberland_is_the_exact_solve_of_the_learned_model_after_a_takeover() {
+    takeover_under_the_learned_model("cumberland", 8, 3, learned());
+}
+
+#[test]
+fn a_held_out_map_is_the_exact_solve_of_the_learned_model_after_a_takeover() {
+    takeover_under_the_learned_model("DIAG_floor1", 6, 0, learned());
+}
+
+#[test]
+fn a_takeover_under_a_learned_model_and_a_kernel_solves_the_reweighed_model_exactly() {
+    let fit = FitSettings {
+        calibration: Calibration::Auto,
+        ..huber(crate::estimate::robust::DEFAULT_THRESHOLD)
+    };
+    takeover_under_the_learned_model("cumberland", 8, 5, fit);
 }
