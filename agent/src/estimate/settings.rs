@@ -14,7 +14,7 @@ use super::choice::{KappaSetting, NumberOrWord, RobustName, fit_settings};
 use super::fusion_mode::FusionMode;
 use super::gbp::Schedule;
 use super::model::GbpParams;
-use super::model_fit::{Calibration, FitSettings};
+use super::model_fit::FitSettings;
 use super::pose::Attribution;
 use super::precision::MeasurementPrecision;
 use super::robust::DEFAULT_THRESHOLD;
@@ -174,15 +174,12 @@ pub struct SettingsError {
     pub reason: String,
 }
 
-/// What fusion mode `gbp` cannot do: each would make a robot's factors depend on data it
-/// does not hold, so the fixed point would no longer be the exact solve of everyone's
-/// measurements.
+/// What fusion mode `gbp` cannot do yet. A learned κ and noise scale (learned by epochs
+/// from every robot's statistics) and robust kernels (applied at each node's owner) it does
+/// (docs/model.md §16); pose-aware widening would need the field's gradient from every
+/// robot's means, which is not built there.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum GbpUnsupported {
-    /// `smoothness_kappa = "auto"`: κ and σ learned from every robot's data.
-    LearnedKappa,
-    /// `robust = huber | dcs`: rows re-weighed against data one robot does not hold.
-    RobustKernel,
     /// `attribution = "pose-aware"` with a pose error: widened by a gradient of every
     /// robot's means.
     PoseAware,
@@ -192,8 +189,6 @@ impl GbpUnsupported {
     /// The key to change.
     pub fn key(self) -> &'static str {
         match self {
-            GbpUnsupported::LearnedKappa => "smoothness_kappa",
-            GbpUnsupported::RobustKernel => "robust",
             GbpUnsupported::PoseAware => "attribution",
         }
     }
@@ -201,14 +196,6 @@ impl GbpUnsupported {
     /// What fusion mode `gbp` needs instead, and why.
     pub fn describe(self) -> &'static str {
         match self {
-            GbpUnsupported::LearnedKappa => {
-                "a fixed smoothness_kappa, not \"auto\" (a learned κ and noise scale would need \
-                 every robot's data): give a number, e.g. 1"
-            }
-            GbpUnsupported::RobustKernel => {
-                "robust = \"none\" (a robust kernel re-weighs factors against data one robot \
-                 does not hold)"
-            }
             GbpUnsupported::PoseAware => {
                 "attribution = \"naive\" with a pose error (pose-aware widening needs the \
                  field's gradient from every robot's means)"
@@ -221,12 +208,6 @@ impl GbpUnsupported {
 /// it cannot honour, or `None`. `pose_error`: readings come with a pose variance (a
 /// simulated `pose.sigma_m > 0`, or a rover's pose covariance).
 pub fn gbp_unsupported(fit: &FitSettings, pose_error: bool) -> Option<GbpUnsupported> {
-    if fit.calibration == Calibration::Auto {
-        return Some(GbpUnsupported::LearnedKappa);
-    }
-    if !fit.robust.is_none() {
-        return Some(GbpUnsupported::RobustKernel);
-    }
     if pose_error && fit.attribution == Attribution::PoseAware {
         return Some(GbpUnsupported::PoseAware);
     }
@@ -463,16 +444,20 @@ mod tests {
             .unwrap_err();
         assert_eq!(e.field, "agent.fusion");
         assert!(e.reason.contains("`agent.attribution`"), "{e}");
-        let auto = EstimatorSettings {
+        assert!(
+            e.reason.contains(GbpUnsupported::PoseAware.describe()),
+            "{e}"
+        );
+        // A learned κ and a robust kernel are mode gbp's too (docs/model.md §16).
+        let learned = EstimatorSettings {
             smoothness_kappa: KappaSetting::Auto,
+            robust: RobustName::Huber,
             ..gbp
         };
-        assert!(
-            auto.validate(FieldNames::Table("agent"), false, false)
-                .unwrap_err()
-                .reason
-                .contains("auto")
-        );
+        learned
+            .validate(FieldNames::Table("agent"), false, false)
+            .unwrap();
+        assert_eq!(gbp_unsupported(&learned.fit_settings(), false), None);
     }
 
     #[test]

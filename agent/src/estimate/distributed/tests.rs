@@ -35,9 +35,10 @@ pub(super) fn plain() -> FitSettings {
 /// A team on one graph, exchanging encoded envelopes.
 pub(super) struct Net {
     pub graph: PatrolGraph,
-    params: GbpParams,
+    pub params: GbpParams,
+    pub fit: FitSettings,
     pub peers: Vec<DistributedGbp>,
-    journals: Vec<Vec<(usize, f64, f64)>>,
+    pub journals: Vec<Vec<(usize, f64, f64)>>,
     seq: Vec<u64>,
     pub step: u64,
     /// Robots that neither send, receive nor iterate (killed).
@@ -48,10 +49,10 @@ pub(super) struct Net {
 
 /// What the channel does to one round's bytes.
 pub(super) struct Channel {
-    loss: f64,
-    duplicate: f64,
-    shuffle: bool,
-    rng: SimRng,
+    pub loss: f64,
+    pub duplicate: f64,
+    pub shuffle: bool,
+    pub rng: SimRng,
 }
 
 impl Channel {
@@ -67,13 +68,18 @@ impl Channel {
 
 impl Net {
     pub fn new(map: &str, team: usize, params: GbpParams) -> Net {
+        Net::with_fit(map, team, params, plain())
+    }
+
+    pub fn with_fit(map: &str, team: usize, params: GbpParams, fit: FitSettings) -> Net {
         let graph = embedded::load(map).unwrap().graph;
         let peers = (0..team)
-            .map(|r| DistributedGbp::new(&graph, r as u16, team, params, plain()).unwrap())
+            .map(|r| DistributedGbp::new(&graph, r as u16, team, params, fit).unwrap())
             .collect();
         Net {
             graph,
             params,
+            fit,
             peers,
             journals: vec![Vec::new(); team],
             seq: vec![0; team],
@@ -110,7 +116,7 @@ impl Net {
     pub fn restart(&mut self, robot: usize) {
         let team = self.peers.len();
         let mut fresh =
-            DistributedGbp::new(&self.graph, robot as u16, team, self.params, plain()).unwrap();
+            DistributedGbp::new(&self.graph, robot as u16, team, self.params, self.fit).unwrap();
         for &(node, value, precision) in &self.journals[robot] {
             fresh.record_own(node, value, precision).unwrap();
         }
@@ -484,18 +490,12 @@ fn items_that_cannot_be_right_are_refused_not_applied() {
 }
 
 #[test]
-fn learned_models_and_robust_kernels_are_refused() {
+fn a_kernel_without_a_usable_threshold_is_refused() {
     let graph = crate::map::patrol_graph::test_graphs::chain(4);
-    let auto = FitSettings {
-        calibration: crate::estimate::Calibration::Auto,
-        ..plain()
-    };
     let robust = FitSettings {
-        robust: RobustKernel::Huber { k: 1.345 },
+        robust: RobustKernel::Huber { k: 0.0 },
         ..plain()
     };
-    for fit in [auto, robust] {
-        let e = DistributedGbp::new(&graph, 0, 2, GbpParams::default(), fit).unwrap_err();
-        assert!(matches!(e, DistributedError::UnsupportedFit(_)), "{e}");
-    }
+    let e = DistributedGbp::new(&graph, 0, 2, GbpParams::default(), robust).unwrap_err();
+    assert!(matches!(e, DistributedError::UnsupportedFit(_)), "{e}");
 }
