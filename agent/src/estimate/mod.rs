@@ -22,6 +22,7 @@
 //! * [`settings`]: the estimator settings' one home: type, defaults, ranges, the `gbp` rule.
 //! * [`model_fit`]: what a replica learns about its model (κ, noise scale, robust weights,
 //!   robots' reliability) and the unary factors that follow.
+//! * [`joint_pose`]: the joint model of pose offsets and field (`attribution = "joint"`).
 //! * [`pose`]: pose-aware attribution (the field's gradient widens a reading's variance).
 //! * [`reading`]: one reading and the pose variance of its attribution.
 //! * [`precision`]: how a measurement's σ becomes its precision (the caller's choice).
@@ -38,6 +39,7 @@ pub mod fusion;
 pub mod fusion_mode;
 pub mod gbp;
 pub mod gbp_message;
+pub mod joint_pose;
 pub mod kappa;
 pub mod means;
 pub mod model;

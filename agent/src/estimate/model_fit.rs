@@ -194,8 +194,26 @@ impl ModelFit {
             let t = table.node_totals(node);
             return (t.prec_sum, t.weighted_sum);
         }
+        self.unary_with(table, node, |_| None)
+    }
+
+    /// [`ModelFit::unary`] with some robots' rows replaced: `replaced(r)` is `Some((P, S))`
+    /// for a row another part of the model gives its factor (the joint model's readings,
+    /// already under the robot's noise scale and not re-weighed), `None` for a row taken as
+    /// this model weighs it. With every row `None` it is the sum `unary` forms, bit for bit.
+    pub fn unary_with(
+        &self,
+        table: &StatsTable,
+        node: NodeId,
+        replaced: impl Fn(usize) -> Option<(f64, f64)>,
+    ) -> (f64, f64) {
         let (mut p, mut s) = (0.0, 0.0);
         for r in 0..table.robots() {
+            if let Some((rp, rs)) = replaced(r) {
+                p += rp;
+                s += rs;
+                continue;
+            }
             let e = table.entry(r, node);
             let f = self.reliability[r]
                 * self.row_weight[r * self.nodes + node]

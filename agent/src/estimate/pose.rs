@@ -39,6 +39,9 @@ pub enum Attribution {
     /// The reading's variance grows by the pose variance times the field's squared gradient.
     #[default]
     PoseAware,
+    /// Every reading's pose offset is a variable of the model, tied along its robot's
+    /// trajectory (docs/model.md §19, [`super::joint_pose`]).
+    Joint,
 }
 
 impl Attribution {
@@ -46,6 +49,7 @@ impl Attribution {
         match self {
             Attribution::Naive => "naive",
             Attribution::PoseAware => "pose-aware",
+            Attribution::Joint => "joint",
         }
     }
 }
@@ -56,7 +60,8 @@ impl std::str::FromStr for Attribution {
         match s {
             "naive" => Ok(Attribution::Naive),
             "pose-aware" => Ok(Attribution::PoseAware),
-            _ => Err(format!("expected naive or pose-aware, got `{s}`")),
+            "joint" => Ok(Attribution::Joint),
+            _ => Err(format!("expected naive, pose-aware or joint, got `{s}`")),
         }
     }
 }
@@ -160,6 +165,8 @@ mod tests {
             "pose-aware".parse::<Attribution>(),
             Ok(Attribution::PoseAware)
         );
+        assert_eq!("joint".parse::<Attribution>(), Ok(Attribution::Joint));
+        assert_eq!(Attribution::Joint.as_str(), "joint");
         assert!("soft".parse::<Attribution>().is_err());
     }
 }

@@ -186,6 +186,9 @@ pub enum GbpUnsupported {
     /// `attribution = "pose-aware"` with a pose error: widened by a gradient of every
     /// robot's means.
     PoseAware,
+    /// `attribution = "joint"`: pose offsets as variables (not yet on their robots in mode
+    /// `gbp`).
+    Joint,
 }
 
 impl GbpUnsupported {
@@ -194,7 +197,7 @@ impl GbpUnsupported {
         match self {
             GbpUnsupported::LearnedKappa => "smoothness_kappa",
             GbpUnsupported::RobustKernel => "robust",
-            GbpUnsupported::PoseAware => "attribution",
+            GbpUnsupported::PoseAware | GbpUnsupported::Joint => "attribution",
         }
     }
 
@@ -213,6 +216,11 @@ impl GbpUnsupported {
                 "attribution = \"naive\" with a pose error (pose-aware widening needs the \
                  field's gradient from every robot's means)"
             }
+            GbpUnsupported::Joint => {
+                "attribution = \"naive\" (the joint model of pose offsets runs in the replica's \
+                 estimator, for `estimate` and `replay`; its offsets do not yet live on their \
+                 robots in fusion mode gbp)"
+            }
         }
     }
 }
@@ -229,6 +237,9 @@ pub fn gbp_unsupported(fit: &FitSettings, pose_error: bool) -> Option<GbpUnsuppo
     }
     if pose_error && fit.attribution == Attribution::PoseAware {
         return Some(GbpUnsupported::PoseAware);
+    }
+    if fit.attribution == Attribution::Joint {
+        return Some(GbpUnsupported::Joint);
     }
     None
 }
@@ -264,13 +275,16 @@ fn positive(field: impl Fn(&str) -> String, key: &str, v: f64) -> Result<(), Set
 
 impl EstimatorSettings {
     /// Refuses a value out of range, naming it as `names` say. `pose_error`: see
-    /// [`gbp_unsupported`]. `variogram` is a κ of `estimate` and `replay` only; a run passes
-    /// `allow_variogram = false`.
+    /// [`gbp_unsupported`]. `hindsight`: every robot's readings of a finished trial are at
+    /// hand, one by one (`estimate` and `replay`); only then is κ `variogram` (a hindsight
+    /// estimate) or `attribution = "joint"` (offsets tied along each robot's readings in
+    /// order; a running robot holds its peers' data only as per-node sums) possible. A run
+    /// passes `false`.
     pub fn validate(
         &self,
         names: FieldNames<'_>,
         pose_error: bool,
-        allow_variogram: bool,
+        hindsight: bool,
     ) -> Result<(), SettingsError> {
         let field = |key: &str| names.name(key);
         let bad = |key: &str, value: String, reason: String| SettingsError {
@@ -289,7 +303,7 @@ impl EstimatorSettings {
                     ),
                 ));
             }
-            KappaSetting::Variogram if !allow_variogram => {
+            KappaSetting::Variogram if !hindsight => {
                 return Err(bad(
                     "smoothness_kappa",
                     "\"variogram\"".into(),
@@ -299,6 +313,28 @@ impl EstimatorSettings {
                 ));
             }
             _ => {}
+        }
+        if self.attribution == Attribution::Joint && self.fusion != FusionMode::Gbp {
+            if !hindsight {
+                return Err(bad(
+                    "attribution",
+                    "\"joint\"".into(),
+                    "is for `estimate` and `replay` for now (the joint model ties each robot's \
+                     pose offsets along its readings in order, and a running robot holds its \
+                     peers' data only as per-node sums): use \"pose-aware\" or \"naive\""
+                        .into(),
+                ));
+            }
+            if self.robust != RobustName::None {
+                return Err(bad(
+                    "attribution",
+                    "\"joint\"".into(),
+                    format!(
+                        "needs `{}` = \"none\" (joint rows are not re-weighed)",
+                        field("robust")
+                    ),
+                ));
+            }
         }
         positive(field, "robust_threshold", self.robust_threshold)?;
         if !(self.damping.is_finite() && (0.0..1.0).contains(&self.damping)) {
@@ -473,6 +509,45 @@ mod tests {
                 .reason
                 .contains("auto")
         );
+    }
+
+    #[test]
+    fn joint_is_for_hindsight_replicas_only() {
+        let joint = EstimatorSettings {
+            attribution: Attribution::Joint,
+            ..EstimatorSettings::default()
+        };
+        joint.validate(FieldNames::Flags, true, true).unwrap();
+        let run = joint
+            .validate(FieldNames::Table("estimators"), true, false)
+            .unwrap_err();
+        assert_eq!(run.field, "estimators.attribution");
+        assert!(run.reason.contains("replay"), "{run}");
+        let robust = EstimatorSettings {
+            robust: RobustName::Huber,
+            ..joint
+        };
+        assert_eq!(
+            robust
+                .validate(FieldNames::Flags, true, true)
+                .unwrap_err()
+                .field,
+            "--attribution"
+        );
+        let gbp = EstimatorSettings {
+            fusion: FusionMode::Gbp,
+            smoothness_kappa: KappaSetting::Fixed(1.0),
+            ..joint
+        };
+        // Refused in mode gbp with or without a pose error, naming the key to change.
+        for pose_error in [false, true] {
+            let e = gbp
+                .validate(FieldNames::Table("agent"), pose_error, true)
+                .unwrap_err();
+            assert_eq!(e.field, "agent.fusion");
+            assert!(e.reason.contains("`agent.attribution`"), "{e}");
+            assert!(e.reason.contains("joint"), "{e}");
+        }
     }
 
     #[test]
