@@ -372,3 +372,46 @@ fn a_synthetic_pose_error_reaches_the_recording_and_only_gbp_reads_it() {
     }
     assert_ne!(by(&naive, "gbp"), by(&aware, "gbp"));
 }
+
+#[test]
+fn joint_replays_a_pose_error_with_one_offset_per_measurement_and_is_naive_without_one() {
+    use swarmrank_coordinator::config::Attribution;
+    let tmp = tempfile::tempdir().unwrap();
+    let (exact, posed) = (tmp.path().join("exact"), tmp.path().join("posed"));
+    for (dir, sigma) in [(&exact, 0.0), (&posed, 0.5)] {
+        let p = SynthParams {
+            seed: 4,
+            duration_s: 120.0,
+            pose_sigma_m: sigma,
+            ..SynthParams::default()
+        };
+        generate(dir, &p).unwrap();
+    }
+    // The simulation's true errors are written only when there are some.
+    assert!(!exact.join("pose_errors.csv").exists());
+    let truth = std::fs::read_to_string(posed.join("pose_errors.csv")).unwrap();
+    assert!(truth.starts_with("robot,t_ms,ex_m,ey_m\n"), "{truth:.40}");
+    let run = |dir: &Path, attribution, out: &str| {
+        let mut args = ReplayArgs::new(vec![dir.to_path_buf()], tmp.path().join(out));
+        args.attribution = attribution;
+        args.no_figure = true;
+        let r = replay(&args).unwrap();
+        let csv = std::fs::read_to_string(tmp.path().join(out).join("replay.csv")).unwrap();
+        (r, csv)
+    };
+    // Without pose error joint is the naive model: the same file byte for byte, no offsets.
+    let (_, naive) = run(&exact, Attribution::Naive, "n0");
+    let (r, joint) = run(&exact, Attribution::Joint, "j0");
+    assert_eq!(naive, joint);
+    assert!(r[0].offsets.is_empty());
+    assert!(!tmp.path().join("j0").join("offsets.csv").exists());
+    // With one, every measurement gets its offset, finite and within a few σ of 0.
+    let (r, _) = run(&posed, Attribution::Joint, "j1");
+    assert_eq!(r[0].offsets.len(), r[0].measurements);
+    for o in &r[0].offsets {
+        assert!(o.ex_m.is_finite() && o.ey_m.is_finite());
+        assert!(o.ex_m.hypot(o.ey_m) < 2.5, "{o:?}");
+    }
+    let written = std::fs::read_to_string(tmp.path().join("j1").join("offsets.csv")).unwrap();
+    assert_eq!(written.lines().count(), r[0].measurements + 1);
+}

@@ -7,7 +7,7 @@
 //! recorded measurements), so a trial replays through the same steps a robot took.
 //!
 //! With `attribution = "joint"` the replica also holds the joint model of pose offsets
-//! ([`JointPose`], docs/model.md §19) for the readings it was given one by one
+//! ([`JointPose`], docs/model.md §18) for the readings it was given one by one
 //! ([`Fusion::record_reading_at`]); a row with pose variance whose every reading it holds
 //! takes its factor from the joint model, every other row (no pose variance, or merged from a
 //! peer as sums) stays the row the fitted model makes of it. Without pose variance nothing

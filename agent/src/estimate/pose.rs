@@ -40,7 +40,7 @@ pub enum Attribution {
     #[default]
     PoseAware,
     /// Every reading's pose offset is a variable of the model, tied along its robot's
-    /// trajectory (docs/model.md §19, [`super::joint_pose`]).
+    /// trajectory (docs/model.md §18, [`super::joint_pose`]).
     Joint,
 }
 

@@ -319,7 +319,7 @@ impl EstimatorSettings {
                 return Err(bad(
                     "attribution",
                     "\"joint\"".into(),
-                    "is for `estimate` and `replay` for now (the joint model ties each robot's \
+                    "is for `replay` for now (the joint model ties each robot's \
                      pose offsets along its readings in order, and a running robot holds its \
                      peers' data only as per-node sums): use \"pose-aware\" or \"naive\""
                         .into(),

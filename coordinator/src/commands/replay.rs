@@ -12,7 +12,7 @@ use swarmrank_hardware::trial::{TrialReader, read_ground_truth};
 use swarmrank_record::ValueUnit;
 
 use crate::config::{Attribution, EstimatorSettings, GbpIterations, KappaSetting};
-use crate::replay::synthetic::{SynthParams, generate};
+use crate::replay::synthetic::{DEFAULT_POSE_TAU_S, SynthParams, generate};
 use crate::replay::{ReplayParams, TrialReplay, output, recording, replay_trial};
 use swarmrank_agent::estimate::FieldNames;
 use swarmrank_agent::estimate::settings::DEFAULT_DAMPING;
@@ -62,9 +62,14 @@ pub struct ReplayArgs {
     #[arg(long)]
     pub no_figure: bool,
     /// How readings recorded with a pose variance (`pose_var_m2`) enter the model:
-    /// pose-aware (default) or naive.
+    /// pose-aware (default), naive, or joint (every reading's pose offset a variable of the
+    /// model, tied along its robot's trajectory; writes offsets.csv).
     #[arg(long, default_value = "pose-aware")]
     pub attribution: Attribution,
+    /// Correlation time (s) of the rovers' localisation error: the AR(1) that ties a robot's
+    /// consecutive pose offsets under `--attribution joint` (default: the synthetic trials').
+    #[arg(long, default_value_t = DEFAULT_POSE_TAU_S)]
+    pub pose_tau_s: f64,
     /// Replay a trial whose recorder never finished (trial.toml without `[counts]`: a rover
     /// stopped mid-trial) from what it flushed; refused otherwise.
     #[arg(long)]
@@ -87,6 +92,7 @@ impl ReplayArgs {
             convergence_band: 0.05,
             no_figure: false,
             attribution: Attribution::default(),
+            pose_tau_s: DEFAULT_POSE_TAU_S,
             allow_unfinished: false,
         }
     }
@@ -108,6 +114,7 @@ impl ReplayArgs {
             sigma: self.measurement_sigma,
             top_k: self.top_k,
             band: self.convergence_band,
+            pose_tau_s: self.pose_tau_s,
         }
     }
 
@@ -116,6 +123,12 @@ impl ReplayArgs {
         self.estimators()
             .validate(FieldNames::Flags, false, true)
             .map_err(|e| anyhow::anyhow!(e))?;
+        if !(self.pose_tau_s.is_finite() && self.pose_tau_s > 0.0) {
+            bail!(
+                "--pose-tau-s must be a finite number of seconds > 0, got {}",
+                self.pose_tau_s
+            );
+        }
         let mut seen = std::collections::BTreeMap::new();
         for t in &self.trials {
             let key = std::fs::canonicalize(t).unwrap_or_else(|_| t.clone());
@@ -284,6 +297,9 @@ pub fn replay(args: &ReplayArgs) -> Result<Vec<TrialReplay>> {
         .with_context(|| format!("creating {}", args.out.display()))?;
     output::write_replay_csv(&args.out.join("replay.csv"), &replays, args.top_k)?;
     output::write_series_csv(&args.out.join("replay_series.csv"), &replays)?;
+    if replays.iter().any(|r| !r.offsets.is_empty()) {
+        output::write_offsets_csv(&args.out.join("offsets.csv"), &replays)?;
+    }
     if !args.no_figure {
         let kappa = match args.smoothness_kappa {
             KappaSetting::Fixed(k) => format!("κ = {k}"),

@@ -123,6 +123,13 @@ impl<'g> EstimatorSet<'g> {
             .schedule(UNTIL_CONVERGED_TOL * self.scale, UNTIL_CONVERGED_MAX_ITERS)
     }
 
+    /// The joint model's error correlation time (`attribution = "joint"`), in the unit of the
+    /// times [`EstimatorSet::add_at`] is given; before the first measurement.
+    pub fn with_pose_tau(mut self, tau: f64) -> Self {
+        self.fusion.set_pose_tau(tau);
+        self
+    }
+
     /// Adds robot `robot`'s `reading` at `node`, then runs GBP's schedule.
     pub fn add(
         &mut self,
@@ -130,8 +137,20 @@ impl<'g> EstimatorSet<'g> {
         node: usize,
         reading: Reading,
     ) -> Result<ConvergenceReport> {
+        self.add_at(robot, node, reading, None)
+    }
+
+    /// [`EstimatorSet::add`] of a reading taken at time `t` (the joint model ties a robot's
+    /// consecutive offsets by the time between them).
+    pub fn add_at(
+        &mut self,
+        robot: usize,
+        node: usize,
+        reading: Reading,
+        t: Option<f64>,
+    ) -> Result<ConvergenceReport> {
         self.fusion
-            .record_reading(robot, node, reading, self.precision)
+            .record_reading_at(robot, node, reading, self.precision, t)
             .with_context(|| format!("measurement of robot {robot} at node {node}"))?;
         let (p, s) = self.fusion.unary(node);
         self.scale = self.scale.max(s.abs()).max(p.abs());
@@ -140,6 +159,16 @@ impl<'g> EstimatorSet<'g> {
             self.cap_hits += 1;
         }
         Ok(report)
+    }
+
+    /// The joint model's estimate of each of `robot`'s pose offsets (metres, believed minus
+    /// true position), in the order its readings were added; `None` without joint or without
+    /// any pose variance (every offset is then exactly 0).
+    pub fn offsets(&self, robot: usize) -> Option<Vec<[f64; 2]>> {
+        self.fusion
+            .joint()
+            .filter(|_| self.fusion.table().has_pose_variance())
+            .map(|j| j.offsets(robot))
     }
 
     /// Times `until-converged` stopped at its iteration cap instead of the tolerance.

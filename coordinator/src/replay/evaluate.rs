@@ -12,6 +12,7 @@ use swarmrank_hardware::trial::MeasurementRow;
 use swarmrank_record::ValueUnit;
 
 use super::estimators::{ESTIMATORS, EstimatorSet, hindsight_variogram, resolve_sigma};
+use super::synthetic::DEFAULT_POSE_TAU_S;
 use crate::measurements::{Recorded, pooled_sigma};
 
 /// What the estimators learn, and the κ they start from, for the estimator settings of a
@@ -39,6 +40,9 @@ pub struct ReplayParams {
     pub top_k: usize,
     /// Convergence band on Spearman ρ.
     pub band: f64,
+    /// Correlation time (s) of the rovers' localisation error, the AR(1) that ties a robot's
+    /// consecutive pose offsets in the joint model (`attribution = "joint"` only).
+    pub pose_tau_s: f64,
 }
 
 impl Default for ReplayParams {
@@ -48,6 +52,7 @@ impl Default for ReplayParams {
             sigma: None,
             top_k: 5,
             band: 0.05,
+            pose_tau_s: DEFAULT_POSE_TAU_S,
         }
     }
 }
@@ -109,6 +114,23 @@ pub struct TrialReplay {
     /// What the values, σ and the MSE are in: RSSI (dBm) for a rover's trial, severity for a
     /// simulated run's recording.
     pub unit: ValueUnit,
+    /// The joint model's pose offsets, one per measurement in replay order (empty without
+    /// `attribution = "joint"`).
+    pub offsets: Vec<OffsetEstimate>,
+}
+
+/// The joint model's estimate of one measurement's pose offset.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OffsetEstimate {
+    pub robot: u32,
+    pub node: usize,
+    pub t_s: f64,
+    /// The dwell window the measurement averaged, when the trial recorded it.
+    pub window_start_s: Option<f64>,
+    pub window_end_s: Option<f64>,
+    /// Believed minus true position, metres.
+    pub ex_m: f64,
+    pub ey_m: f64,
 }
 
 impl TrialReplay {
@@ -199,19 +221,21 @@ pub fn replay_trial(
         p.estimators.gbp_iterations,
         sigma,
     )
-    .with_context(|| format!("trial {name}"))?;
+    .with_context(|| format!("trial {name}"))?
+    .with_pose_tau(p.pose_tau_s);
     let mut series: Vec<Vec<SeriesPoint>> = vec![Vec::new(); ESTIMATORS.len()];
     let mut i = 0;
     while i < recorded.len() {
         let t = measurements[i].t_s;
         while i < recorded.len() && measurements[i].t_s == t {
             let m = &recorded[i];
-            set.add(m.robot, m.node, m.reading()).with_context(|| {
-                format!(
-                    "trial {name}, measurement at t = {t} s (line {})",
-                    measurements[i].line
-                )
-            })?;
+            set.add_at(m.robot, m.node, m.reading(), Some(t))
+                .with_context(|| {
+                    format!(
+                        "trial {name}, measurement at t = {t} s (line {})",
+                        measurements[i].line
+                    )
+                })?;
             i += 1;
         }
         for (s, est) in series.iter_mut().zip(set.current()?) {
@@ -223,6 +247,7 @@ pub fn replay_trial(
         }
     }
     let finals = set.current()?;
+    let offsets = offset_estimates(&set, measurements, &recorded, robots);
     let estimators = ESTIMATORS
         .iter()
         .zip(series)
@@ -250,7 +275,42 @@ pub fn replay_trial(
         estimators,
         // A trial folder holds RSSI; a recording's replay sets its own unit.
         unit: ValueUnit::Dbm,
+        offsets,
     })
+}
+
+/// The joint model's offsets matched to the measurements they belong to (each robot's in the
+/// order they were added); empty without joint.
+fn offset_estimates(
+    set: &EstimatorSet<'_>,
+    measurements: &[MeasurementRow],
+    recorded: &[Recorded],
+    robots: usize,
+) -> Vec<OffsetEstimate> {
+    let Some(per_robot) = (0..robots)
+        .map(|r| set.offsets(r))
+        .collect::<Option<Vec<_>>>()
+    else {
+        return Vec::new();
+    };
+    let mut next = vec![0usize; robots];
+    let mut out = Vec::with_capacity(recorded.len());
+    for (m, row) in recorded.iter().zip(measurements) {
+        let k = next[m.robot];
+        next[m.robot] += 1;
+        if let Some(&[ex_m, ey_m]) = per_robot[m.robot].get(k) {
+            out.push(OffsetEstimate {
+                robot: row.robot,
+                node: row.node,
+                t_s: row.t_s,
+                window_start_s: row.window_start_s,
+                window_end_s: row.window_end_s,
+                ex_m,
+                ey_m,
+            });
+        }
+    }
+    out
 }
 
 #[cfg(test)]

@@ -15,6 +15,41 @@ fn opt(v: Option<f64>) -> String {
     v.map_or(String::new(), |x| format!("{x}"))
 }
 
+/// `offsets.csv` (`attribution = "joint"`): per measurement, the joint model's estimate of
+/// the robot's pose offset (believed minus true position, metres) at the end of the replay:
+/// trial, robot, node, t_s, window_start_s, window_end_s, ex_m, ey_m.
+pub fn write_offsets_csv(path: &Path, replays: &[TrialReplay]) -> Result<()> {
+    let mut w =
+        csv::Writer::from_path(path).with_context(|| format!("creating {}", path.display()))?;
+    w.write_record([
+        "trial",
+        "robot",
+        "node",
+        "t_s",
+        "window_start_s",
+        "window_end_s",
+        "ex_m",
+        "ey_m",
+    ])?;
+    for r in replays {
+        for o in &r.offsets {
+            w.write_record([
+                r.trial.clone(),
+                o.robot.to_string(),
+                o.node.to_string(),
+                format!("{}", o.t_s),
+                opt(o.window_start_s),
+                opt(o.window_end_s),
+                format!("{}", o.ex_m),
+                format!("{}", o.ey_m),
+            ])?;
+        }
+    }
+    w.flush()
+        .with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}
+
 /// `replay.csv`: trial, estimator, mse, spearman, kendall, topk, convergence_s, then k, known,
 /// unknown, measurements, robots, sigma, kappa, unit (what the values, σ and the MSE are in:
 /// `dBm` for a rover's RSSI, `severity` for a simulated run). Empty cells are undefined figures.

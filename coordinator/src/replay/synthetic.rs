@@ -18,6 +18,10 @@
 //!   sampled at the believed position minus the error, and the arrival detector gets the
 //!   believed pose with variance `pose_sigma_m²` (as AMCL's covariance would give it).
 //!
+//!   The true errors (believed minus true position) go to `pose_errors.csv` (robot, t_ms,
+//!   ex_m, ey_m at every pose tick), the simulation's truth a joint model's offsets are
+//!   scored against; a rover's trial has no such file.
+//!
 //! Deterministic for a seed: the field uses `Stream::RssiField`, each robot's receiver its
 //! `Stream::RssiReceiver`, its pose error `Stream::PoseError`; the motion has no randomness.
 
@@ -69,6 +73,9 @@ fn is_default_tau(v: &f64) -> bool {
 
 /// Correlation time of the localisation error when not given, seconds.
 pub const DEFAULT_POSE_TAU_S: f64 = 10.0;
+
+/// The true pose errors of a synthetic trial with a pose error (see the module header).
+pub const POSE_ERRORS: &str = "pose_errors.csv";
 
 impl Default for SynthParams {
     fn default() -> Self {
@@ -217,6 +224,7 @@ pub fn generate(dir: &Path, p: &SynthParams) -> Result<SynthOutcome> {
 
     let dt = tick_ms as f64 / 1000.0;
     let mut readings = 0u64;
+    let mut true_errors = (p.pose_sigma_m > 0.0).then(|| String::from("robot,t_ms,ex_m,ey_m\n"));
     for tick in 0..=ticks {
         let t_ms = tick * tick_ms;
         let t_s = t_ms as f64 / 1000.0;
@@ -265,6 +273,9 @@ pub fn generate(dir: &Path, p: &SynthParams) -> Result<SynthOutcome> {
                     .on_rssi(t_ms, i16::try_from(dbm).unwrap_or(i16::MIN));
             }
             if tick % pose_every == 0 {
+                if let Some(out) = &mut true_errors {
+                    out.push_str(&format!("{},{t_ms},{ex},{ey}\n", r.id));
+                }
                 let yaw = match r.phase {
                     Phase::Moving { to, .. } => {
                         let goal = xy(graph, cycle[to]);
@@ -285,6 +296,10 @@ pub fn generate(dir: &Path, p: &SynthParams) -> Result<SynthOutcome> {
     for rec in recorders {
         measurements += rec.counts().measurements;
         rec.finish()?;
+    }
+    if let Some(out) = true_errors {
+        let path = dir.join(POSE_ERRORS);
+        std::fs::write(&path, out).with_context(|| format!("writing {}", path.display()))?;
     }
     let truth = field.values().to_vec();
     write_ground_truth(

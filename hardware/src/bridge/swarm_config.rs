@@ -437,6 +437,20 @@ mod tests {
     }
 
     #[test]
+    fn the_bridge_refuses_joint_attribution_naming_the_key() {
+        let (s, t) = (SwarmSection::default(), TrialSection::default());
+        let a: AgentSection = toml::from_str("attribution = \"joint\"\n").unwrap();
+        assert_eq!(a.attribution, Attribution::Joint);
+        match validate_run_sections(&s, &a, &t, 0).unwrap_err() {
+            ConfigError::Setting(e) => {
+                assert_eq!(e.field, "agent.attribution");
+                assert!(e.reason.contains("replay"), "{e}");
+            }
+            other => panic!("{other}"),
+        }
+    }
+
+    #[test]
     fn prefixes_and_run_ids() {
         let mut s = SwarmSection {
             name: "lobby trial/3".into(),

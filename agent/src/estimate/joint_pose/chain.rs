@@ -1,5 +1,5 @@
 //! One robot's chain of pose-offset variables and its exact message passing
-//! (docs/model.md §19).
+//! (docs/model.md §18).
 //!
 //! The chain holds one unit-variance 2-D variable `u_k` per visit; the visit's offset is
 //! `e_k = s_k u_k` with `s_k` the square root of the per-axis pose variance the robot reported.

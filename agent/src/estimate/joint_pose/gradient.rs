@@ -1,5 +1,5 @@
 //! The field's local gradient at every node, the linearisation point of the joint model's
-//! reading factors (docs/model.md §19).
+//! reading factors (docs/model.md §18).
 //!
 //! From GBP's current means: the least-squares plane through the node and its known
 //! neighbours, `min_g Σ_j w_j (μ_j − μ_i − g · d_j)²` with `d_j` the neighbour's offset in

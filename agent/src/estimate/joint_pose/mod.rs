@@ -1,4 +1,4 @@
-//! The joint model of pose and field (`attribution = "joint"`, docs/model.md §19): every
+//! The joint model of pose and field (`attribution = "joint"`, docs/model.md §18): every
 //! reading's pose offset is a variable, tied along its robot's trajectory by the localiser's
 //! AR(1), and every reading is a factor between its node's level and its offset.
 //!

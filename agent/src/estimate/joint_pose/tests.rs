@@ -54,7 +54,7 @@ const PRECISION: f64 = 4.0;
 const TAU: f64 = 3.0;
 
 /// The joint system's means by a dense Cholesky solve: unknowns the node levels, then two
-/// unit offset variables per reading in robot and visit order (docs/model.md §19).
+/// unit offset variables per reading in robot and visit order (docs/model.md §18).
 fn dense_joint(
     graph: &PatrolGraph,
     params: &GbpParams,
