@@ -300,7 +300,8 @@ fn bad_configs_are_refused_naming_the_key_and_the_example_is_valid() {
         ("tick_hz = 10.0", "tick_hz = 0.0", "agent.tick_hz"),
         ("size = 1", "size = 0", "swarm.size"),
         ("robot = 0", "robot = 3", "patrol.robot"),
-        // Mode gbp with the default learned κ.
+        // Mode gbp with the example's pose-aware attribution (a rover's readings carry a
+        // pose covariance).
         ("fusion = \"replica\"", "fusion = \"gbp\"", "agent.fusion"),
     ] {
         assert!(text.contains(from), "{from} not in the example:\n{text}");

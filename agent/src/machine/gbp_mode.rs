@@ -2,7 +2,7 @@
 //! announcement (the items due plus a small refresh, chunked into bounded messages) and what
 //! it does with a peer's GBP message; and, beside the fusion state, the statistics it holds
 //! ([`SparseStats`]: its own entries, and the entries at the nodes it owns, for the baselines
-//! and the ledger) and its fixed model (mode `gbp` learns none).
+//! and the ledger) and its model (fixed, or learned by the swarm's epochs).
 
 use crate::estimate::distributed::{DistributedError, DistributedGbp, ItemTally, Stamp};
 use crate::estimate::{Estimate, FitSettings, GbpParams, ModelFit, Schedule, SparseStats};
@@ -23,7 +23,8 @@ pub(crate) struct GbpMode {
     pub state: DistributedGbp,
     /// The non-empty entries this robot holds (not fusion state: bookkeeping).
     pub stats: SparseStats,
-    /// The configured model: κ and σ as given, never refitted.
+    /// The model: κ and σ as configured, or as the swarm's current epoch learned them
+    /// ([`crate::estimate::distributed::epoch`]; only κ and the noise scale are read).
     pub fit: ModelFit,
     pub items_sent: u64,
     pub tally: ItemTally,
@@ -69,6 +70,7 @@ impl GbpMode {
             GBP_REFRESH_PER_ANNOUNCEMENT,
         );
         self.items_sent += items.len() as u64;
+        self.sync_fit();
         let mut out: Vec<(bool, Vec<GbpItem>)> = chunk_items(&items)
             .into_iter()
             .map(|c| (false, c))
@@ -94,6 +96,7 @@ impl GbpMode {
     ) -> (ItemTally, u32) {
         let tally = self.state.on_items(graph, sender, stamp, hello, items);
         self.tally.add(tally);
+        self.sync_fit();
         // Carried beliefs, heartbeats and digests change no factor: nothing to iterate.
         let iterations = if tally.accepted > 0 {
             self.state.update(schedule).iterations
@@ -101,6 +104,28 @@ impl GbpMode {
             0
         };
         (tally, iterations)
+    }
+
+    /// The learned model's current κ and noise scale into [`GbpMode::fit`] (what the agent
+    /// reports); nothing for a fixed model.
+    fn sync_fit(&mut self) {
+        if let Some(l) = self.state.learner() {
+            let m = l.model();
+            self.fit.adopt(m.kappa, m.noise);
+        }
+    }
+
+    /// The unary factors of this robot's model, one `(P, S)` per node: the held entries'
+    /// sums for a plain model, else what the patch's beliefs add (each row at its robot's
+    /// noise scale and robust weight), so the exact solve of these is GBP's oracle.
+    pub fn model_unaries_into(&self, out: &mut [(f64, f64)]) {
+        if self.state.is_plain() {
+            self.stats.unaries_into(out);
+            return;
+        }
+        for (i, o) in out.iter_mut().enumerate() {
+            *o = self.state.model_unary(i);
+        }
     }
 
     /// Brings `out`, the agent's GBP estimates, up to date (see

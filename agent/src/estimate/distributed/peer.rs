@@ -3,6 +3,8 @@
 //! alive ([`Membership`]) and so who owns what, the factors it keeps as a patch's backup, and
 //! what it owes its peers ([`Outbox`]). Sans I/O: items and steps in, items out.
 
+#[path = "patch_model.rs"]
+mod patch_model;
 #[path = "takeover.rs"]
 mod takeover;
 
@@ -13,15 +15,17 @@ use super::carried::{
     baseline,
 };
 use super::custody::{CUSTODY_PER_ANNOUNCEMENT, Custody, IN_CONTACT_STEPS};
+use super::epoch::{Learner, PARTS, RecordFate};
 use super::local::{LocalGraph, UnaryRow};
 use super::membership::{HEARTBEATS_PER_ANNOUNCEMENT, Membership};
 use super::outbox::{Outbox, moved};
 use super::ownership::Ownership;
+use super::reweight::{Reweighting, reweight_all};
 use super::{DistributedError, Stamp};
 use crate::estimate::gbp::{ConvergenceReport, Schedule, StopReason};
 use crate::estimate::means;
 use crate::estimate::model::{GbpParams, check_unary};
-use crate::estimate::model_fit::FitSettings;
+use crate::estimate::model_fit::{Calibration, FitSettings};
 use crate::estimate::value::Estimate;
 use crate::map::{NodeId, PatrolGraph};
 use crate::wire::GbpItem;
@@ -93,12 +97,16 @@ pub struct DistributedGbp {
     /// The last [`DistributedGbp::take_items`] sent no hello and nothing that had changed
     /// (refresh only): this robot had no news (the settle phase's "quiet").
     quiet: bool,
+    /// The learned model's epochs (`smoothness_kappa = auto`; `None` for a fixed model).
+    learn: Option<Box<Learner>>,
+    /// The robust kernel on the rows at owned nodes (`None`: plain factors).
+    robust: Option<Reweighting>,
 }
 
 impl DistributedGbp {
-    /// Robot `me` of a team of `team` on `graph`. Learned κ or noise scale and robust kernels
-    /// are refused: each would make a robot's factors depend on data it does not hold, and
-    /// the fixed point would no longer be the exact solve of everyone's measurements.
+    /// Robot `me` of a team of `team` on `graph`. A learned κ and noise scale are learned by
+    /// epochs ([`super::epoch`]); a robust kernel is applied by each node's owner
+    /// ([`super::reweight`]).
     pub fn new(
         graph: &PatrolGraph,
         me: u16,
@@ -110,6 +118,12 @@ impl DistributedGbp {
         if let Some(u) = crate::estimate::settings::gbp_unsupported(&fit, false) {
             return Err(DistributedError::UnsupportedFit(u.describe()));
         }
+        if !fit.robust.is_valid() {
+            return Err(DistributedError::UnsupportedFit(
+                "a robust kernel whose threshold is not a finite number > 0",
+            ));
+        }
+        let robust = (!fit.robust.is_none()).then(|| Reweighting::new(fit.robust));
         if usize::from(me) >= team || team > usize::from(u16::MAX) + 1 {
             return Err(DistributedError::BadId { id: me, team });
         }
@@ -117,8 +131,13 @@ impl DistributedGbp {
         if n > usize::from(u16::MAX) {
             return Err(DistributedError::TooManyNodes(n));
         }
+        let learn = match fit.calibration {
+            Calibration::Auto => Some(Box::new(Learner::new(graph, params, me, team)?)),
+            Calibration::Fixed => None,
+        };
         let ownership = Ownership::new(graph, team);
-        let local = LocalGraph::new(graph, params, |i| ownership.owner_of_node(i), me)?;
+        let mut local = LocalGraph::new(graph, params, |i| ownership.owner_of_node(i), me)?;
+        local.weighted = robust.is_some();
         let slots = n + 2 * local.edges.len() + local.vars.len();
         let empty = UnaryRow {
             robot: me,
@@ -149,6 +168,8 @@ impl DistributedGbp {
             hello: true,
             iterations: 0,
             quiet: false,
+            learn,
+            robust,
         })
     }
 
@@ -207,15 +228,26 @@ impl DistributedGbp {
         r.prec += precision;
         r.sum += precision * value;
         let row = *r;
+        if let Some(l) = &mut self.learn {
+            l.record_own(node, value, precision);
+        }
         let v = self.local.var_of[node];
         if v != u32::MAX {
             self.local.set_row(v as usize, row);
+            self.reweight(v as usize);
         }
         Ok(())
     }
 
     /// Runs the local part of `schedule` on this robot's patch with the messages it holds.
     pub fn update(&mut self, schedule: Schedule) -> ConvergenceReport {
+        if let Some(rw) = &mut self.robust {
+            let held = self.local.vars.iter().flat_map(|v| &v.rows);
+            if rw.due(held.map(|r| u64::from(r.count)).sum()) {
+                let scales = self.learn.as_ref().map_or(&[][..], |l| l.scales());
+                reweight_all(&mut self.local, rw.kernel, scales);
+            }
+        }
         self.local.recompute_beliefs();
         let (max, tol) = match schedule {
             Schedule::PerMeasurement(k) => (k, None),
@@ -315,6 +347,7 @@ impl DistributedGbp {
             + self.local.heap_bytes()
             + self.outbox.heap_bytes()
             + self.ownership.heap_bytes()
+            + self.learn.as_ref().map_or(0, |l| l.heap_bytes())
     }
 
     /// Takes the items to send now: at most `max_due` of those that changed since last sent
@@ -350,7 +383,7 @@ impl DistributedGbp {
     fn take_own_items(&mut self, hello: bool, max_due: usize, refresh: usize) -> Vec<GbpItem> {
         let slots = self.outbox.slots();
         let mut items = Vec::new();
-        if slots == 0 {
+        if slots == 0 && self.learn.is_none() {
             self.quiet = !hello;
             return items;
         }
@@ -369,6 +402,18 @@ impl DistributedGbp {
             }
         }
         self.quiet = !hello && items.is_empty();
+        if let Some(l) = &mut self.learn {
+            l.poll(self.quiet, &self.local, &self.own);
+            let switched = l.advance();
+            // Room for one refreshed record (its parts) after the due ones.
+            let room = max_due.saturating_sub(items.len());
+            let (due, records) = l.take(room.saturating_sub(PARTS), usize::from(room >= PARTS));
+            self.quiet &= due == 0 && !l.pending() && !switched;
+            items.extend(records);
+            if switched {
+                self.apply_model();
+            }
+        }
         let mut sent = 0;
         for _ in 0..slots {
             if sent == refresh {
@@ -457,6 +502,9 @@ impl DistributedGbp {
     /// A peer said hello (it has just started and holds nothing): every slot whose receiver
     /// is that peer, and every belief, is due again.
     fn on_hello(&mut self, graph: &PatrolGraph, sender: u16) {
+        if let Some(l) = &mut self.learn {
+            l.on_hello();
+        }
         let n = self.own.len();
         for k in 0..n {
             let to = match self.ownership.owner_of_node(k) {
@@ -515,6 +563,9 @@ impl DistributedGbp {
                 Fate::Refused => tally.refused += 1,
             }
         }
+        if self.learn.as_mut().is_some_and(|l| l.advance()) {
+            self.apply_model();
+        }
         tally
     }
 
@@ -564,6 +615,20 @@ impl DistributedGbp {
                 eta,
                 lam,
             } => self.on_edge_item(graph, sender, stamp, edge, node, [eta, lam], true),
+            GbpItem::ModelStat {
+                robot,
+                epoch,
+                part,
+                a,
+                b,
+            } => match &mut self.learn {
+                None => Fate::NotMine,
+                Some(l) => match l.on_item(robot, epoch, part, a, b) {
+                    RecordFate::Accepted => Fate::Accepted,
+                    RecordFate::Stale => Fate::Stale,
+                    RecordFate::Refused => Fate::Refused,
+                },
+            },
             GbpItem::Belief { .. } => match CarriedBelief::from_item(item) {
                 Some((node, b)) => self.on_belief(usize::from(node), b),
                 None => Fate::Refused,

@@ -87,6 +87,7 @@ impl DistributedGbp {
                 ov => {
                     let o = &old.vars[ov as usize];
                     local.vars[v].rows = o.rows.clone();
+                    local.vars[v].weights = o.weights.clone();
                     local.vars[v].belief = o.belief;
                 }
             }
@@ -120,6 +121,7 @@ impl DistributedGbp {
         }
         local.recompute_beliefs();
         self.local = local;
+        self.reapply_model();
         // Backup rows of patches this robot no longer backs up, or of a previous owner.
         for node in 0..self.backup_rows.len() {
             if let Some(row) = self.backup_rows[node]
@@ -163,6 +165,7 @@ impl DistributedGbp {
                 return Fate::Stale;
             }
             self.local.set_row(v as usize, row);
+            self.reweight(v as usize);
             return Fate::Accepted;
         }
         if self.ownership.owner_of_node(node) == row.robot
