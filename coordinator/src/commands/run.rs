@@ -8,12 +8,15 @@ use crate::config::{
     Attribution, FusionMode, GbpIterations, KappaSetting, Preset, RobustName, RunConfig,
     StartPlacement,
 };
-use crate::observe::{FrameCadence, ObservedTrace, WatchOptions, finish_observers};
+use crate::observe::{
+    FrameCadence, ObservedTrace, RosSettings, RosSummary, WatchOptions, finish_observers,
+};
 use crate::output::{CsvTrace, ResultDir, RunFiles, Runtime};
 use crate::progress::{Progress, consensus_note};
 use crate::run::setup::SetupSummary;
 use crate::run::{RunReport, Swarm, resolve};
 use crate::view::{ViewSession, ViewSettings};
+use swarmrank_hardware::rosbridge::RosDistro;
 use swarmrank_record::{ChunkCompression, WriterPriority};
 use swarmrank_sim_world::faults::{FaultSpec, as_flags, parse_fault_flag};
 
@@ -222,6 +225,32 @@ pub struct WatchFlags {
     /// (default: until Ctrl-C).
     #[arg(long, value_name = "SECONDS")]
     pub view_hold: Option<f64>,
+    /// Publish the run to ROS through a rosbridge v2 server (`ws://HOST:PORT`, rosbridge's
+    /// port is 9090): the ranking, the estimates as markers, the robots' poses, paths and TF
+    /// frames (see docs/ros.md). An unreachable server does not stop the run: messages are
+    /// dropped and counted in run.json.
+    #[arg(long, value_name = "ws://HOST:PORT")]
+    pub rosbridge: Option<String>,
+    /// Publish rounds per second of wall time at most (0 < HZ <= 10), plus the last step's.
+    #[arg(
+        long,
+        value_name = "HZ",
+        default_value_t = 2.0,
+        allow_negative_numbers = true
+    )]
+    pub rosbridge_rate_hz: f64,
+    /// ROS message type names and time stamps: ros2 (`geometry_msgs/msg/PoseArray`,
+    /// `sec`/`nanosec`) or ros1 (`geometry_msgs/PoseArray`, `secs`/`nsecs`).
+    #[arg(long, value_name = "ros2|ros1", default_value = "ros2", value_parser = parse_ros_types)]
+    pub ros_types: RosDistro,
+}
+
+fn parse_ros_types(s: &str) -> Result<RosDistro, String> {
+    match s {
+        "ros2" => Ok(RosDistro::Ros2),
+        "ros1" => Ok(RosDistro::Ros1),
+        _ => Err(format!("expected ros2 or ros1, got `{s}`")),
+    }
 }
 
 /// Steps per second, or as fast as possible.
@@ -270,6 +299,11 @@ impl WatchFlags {
             },
             view: view.map(|v| std::sync::Arc::clone(&v.hub)),
             foxglove: view.and_then(|v| v.foxglove.clone()),
+            rosbridge: self.rosbridge.as_ref().map(|url| RosSettings {
+                url: url.clone(),
+                rate_hz: self.rosbridge_rate_hz,
+                distro: self.ros_types,
+            }),
         }
     }
 }
@@ -342,19 +376,29 @@ fn run_into(
     progress.finish();
     drop(trace);
     let paths = csv.finish()?;
-    RunFiles::<()> {
+    let ros = RosSection {
+        rosbridge: observers.finish_ros(),
+    };
+    RunFiles {
         runtime: Runtime::InProcess,
         cfg,
         run: &swarm.run,
         setup: &setup,
         report: &report,
-        extra: None,
+        extra: Some(&ros),
         paths: &paths,
         picture,
     }
     .write(out)?;
     finish_observers(&mut observers, out)?;
     Ok(RunOutcome { setup, report })
+}
+
+/// run.json's `rosbridge` section (none without `--rosbridge`).
+#[derive(serde::Serialize)]
+pub struct RosSection {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rosbridge: Option<RosSummary>,
 }
 
 pub fn print_summary(setup: &SetupSummary, report: &RunReport, cfg: &RunConfig) {

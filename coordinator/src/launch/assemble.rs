@@ -21,6 +21,7 @@ use super::problems::problems;
 use super::report::{self, AgentProcess, LaunchInfo, LaunchSection, LaunchStop, WorldProcess};
 use super::supervisor::Supervisor;
 use crate::config::RunConfig;
+use crate::observe::RosSummary;
 use crate::output::{CsvTrace, RunFiles, Runtime};
 use crate::run::RunReport;
 
@@ -37,6 +38,8 @@ pub struct Assembly<'a> {
     pub picture: bool,
     pub clock: ClockMode,
     pub started: Started,
+    /// What `--rosbridge` published (run.json's `rosbridge` section).
+    pub rosbridge: Option<RosSummary>,
 }
 
 impl Assembly<'_> {
@@ -75,7 +78,10 @@ impl Assembly<'_> {
             run: &p.run,
             setup: &p.setup,
             report: &report,
-            extra: Some(&LaunchSection { launch: &info }),
+            extra: Some(&LaunchSection {
+                launch: &info,
+                rosbridge: self.rosbridge.as_ref(),
+            }),
             paths: &paths,
             picture: self.picture,
         }

@@ -173,6 +173,7 @@ fn launch_into(
         picture,
         clock: opts.clock,
         started,
+        rosbridge: observers.finish_ros(),
     };
     let outcome = assembly.finish(prepared, supervised, collector, csv)?;
     finish_observers(&mut observers, out)?;

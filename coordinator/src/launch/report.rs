@@ -125,4 +125,7 @@ pub fn clock_name(c: &ClockMode) -> String {
 #[derive(Serialize)]
 pub struct LaunchSection<'a> {
     pub launch: &'a LaunchInfo,
+    /// `--rosbridge` (`swarmrank run`'s section of the same name).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rosbridge: Option<&'a crate::observe::RosSummary>,
 }

@@ -6,12 +6,14 @@
 //! already feed (positions, visits and [`crate::run::swarm::ClosedStep`]), so a recording of
 //! `run` and of `launch --lockstep` hold the same frames. The run's thread only copies each
 //! closed step ([`snapshot`]); a recording builds and writes its frames on its own thread
-//! ([`mcap_observer`]).
+//! ([`mcap_observer`]). `--rosbridge` publishes the frames to ROS ([`ros_observer`]).
 
 pub mod foxglove_observer;
 pub mod frame_builder;
 pub mod mcap_observer;
 pub mod observed_trace;
+pub mod ros_frames;
+pub mod ros_observer;
 pub mod scene;
 pub mod snapshot;
 
@@ -27,6 +29,7 @@ pub use foxglove_observer::FoxgloveObserver;
 pub use frame_builder::{FrameBuilder, FrameCadence};
 pub use mcap_observer::McapObserver;
 pub use observed_trace::ObservedTrace;
+pub use ros_observer::{RosObserver, RosSettings, RosSummary};
 pub use scene::scene_of;
 pub use snapshot::{StepCopy, StepSnapshot};
 
@@ -47,7 +50,9 @@ pub trait RunObserver {
 pub struct Observers {
     list: Vec<Box<dyn RunObserver>>,
     recorder: Option<McapObserver>,
-    /// The run's frame builder, for `list`.
+    /// `--rosbridge`: finished apart, before run.json (which says what it published).
+    ros: Option<RosObserver>,
+    /// The run's frame builder, for `list` and `ros`.
     builder: Option<FrameBuilder>,
     /// A snapshot to fill when the recorder does not take it (frames built here).
     spare: Box<StepSnapshot>,
@@ -59,11 +64,19 @@ impl Observers {
     }
 
     pub fn is_empty(&self) -> bool {
-        self.list.is_empty() && self.recorder.is_none()
+        self.list.is_empty() && self.recorder.is_none() && self.ros.is_none()
+    }
+
+    /// Whether frames are built on the run's thread (for someone besides the recorder).
+    fn builds_here(&self) -> bool {
+        !self.list.is_empty() || self.ros.is_some()
     }
 
     pub fn scene(&mut self, scene: &Scene) -> Result<()> {
         if let Some(r) = &mut self.recorder {
+            r.scene(scene)?;
+        }
+        if let Some(r) = &mut self.ros {
             r.scene(scene)?;
         }
         self.list.iter_mut().try_for_each(|o| o.scene(scene))
@@ -71,8 +84,9 @@ impl Observers {
 
     /// A snapshot for [`Self::step`] to fill.
     pub fn spare(&mut self) -> Box<StepSnapshot> {
+        let here = self.builds_here();
         match &mut self.recorder {
-            Some(r) if self.list.is_empty() => r.spare(),
+            Some(r) if !here => r.spare(),
             _ => std::mem::take(&mut self.spare),
         }
     }
@@ -80,7 +94,7 @@ impl Observers {
     /// A closed step: to the recorder as it is when only the recorder watches, otherwise
     /// built into a frame here for every observer.
     pub fn step(&mut self, s: Box<StepSnapshot>) -> Result<()> {
-        if self.list.is_empty() {
+        if !self.builds_here() {
             return match &mut self.recorder {
                 Some(r) => r.snapshot(s),
                 None => Ok(()),
@@ -95,7 +109,16 @@ impl Observers {
         if let Some(r) = &mut self.recorder {
             r.frame(&frame)?;
         }
+        if let Some(r) = &mut self.ros {
+            r.step(&frame);
+        }
         self.list.iter_mut().try_for_each(|o| o.step(&frame))
+    }
+
+    /// Ends the ROS output (the last state published, the client stopped) and says what it
+    /// published, for run.json; `None` without `--rosbridge`.
+    pub fn finish_ros(&mut self) -> Option<RosSummary> {
+        self.ros.take().map(|mut r| r.finish())
     }
 
     pub fn finish(&mut self, report: &serde_json::Value) -> Result<()> {
@@ -119,6 +142,8 @@ pub struct WatchOptions {
     pub view: Option<Arc<crate::view::ViewHub>>,
     /// Serve the run live to the Foxglove app through this server.
     pub foxglove: Option<Arc<LiveServer>>,
+    /// Publish the run to a rosbridge server.
+    pub rosbridge: Option<RosSettings>,
 }
 
 impl WatchOptions {
@@ -127,6 +152,9 @@ impl WatchOptions {
     /// An existing folder of that name is refused too (the recording could never be moved
     /// to its name, and only after the whole run).
     pub fn check(&self, out: &Path) -> Result<()> {
+        if let Some(r) = &self.rosbridge {
+            r.check()?;
+        }
         if let Some(m) = &self.mcap {
             anyhow::ensure!(
                 !m.is_dir(),
@@ -166,7 +194,10 @@ impl WatchOptions {
         if let Some(hub) = &self.view {
             observers.push(Box::new(crate::view::ViewObserver::new(Arc::clone(hub))));
         }
-        if !observers.list.is_empty() {
+        if let Some(r) = &self.rosbridge {
+            observers.ros = Some(RosObserver::new(r));
+        }
+        if observers.builds_here() {
             observers.builder = Some(builder());
         }
         if !observers.is_empty() {

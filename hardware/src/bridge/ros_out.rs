@@ -201,10 +201,13 @@ pub struct NodeDoc {
 /// The JSON document in the ranking topic's `data`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RankingDoc {
-    pub robot: u32,
-    /// The agent step of the telemetry.
+    /// The robot whose estimates these are; absent for the swarm's collective estimate
+    /// (`swarmrank run`/`launch --rosbridge`).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub robot: Option<u32>,
+    /// The agent step of the telemetry (the run's step for the collective).
     pub step: u64,
-    /// Seconds since the bridge started.
+    /// Seconds since the bridge (or the run) started.
     pub t_s: f64,
     pub estimator: String,
     /// Known node ids, highest estimate first.
@@ -373,7 +376,7 @@ impl RosOut {
             })
             .collect();
         RankingDoc {
-            robot: self.robot,
+            robot: Some(self.robot),
             step,
             t_s: now_ms as f64 / 1000.0,
             estimator: self.cfg.estimator.kind().as_str().to_owned(),
@@ -386,55 +389,64 @@ impl RosOut {
     /// The MarkerArray of a document: a sphere and a label per node.
     pub fn markers(&self, doc: &RankingDoc, stamp: RosTime) -> MarkerArray {
         let header = Header::new(&self.cfg.frame_id, stamp, self.distro);
-        let life = LIFETIME_PERIODS / self.cfg.rate_hz;
-        let lifetime = Stamp::new(
-            RosTime {
-                sec: life.trunc() as i64,
-                nanosec: (life.fract() * 1e9) as u32,
-            },
-            self.distro,
-        );
-        let means: Vec<f64> = doc.nodes.iter().filter_map(|n| n.mean).collect();
-        let lo = means.iter().copied().fold(f64::INFINITY, f64::min);
-        let hi = means.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let mut rank = vec![None; doc.nodes.len()];
-        for (r, &n) in doc.ranking.iter().enumerate() {
-            if let Some(slot) = rank.get_mut(n) {
-                *slot = Some(r + 1);
-            }
-        }
-        let mut markers = Vec::with_capacity(2 * doc.nodes.len());
-        for n in &doc.nodes {
-            let id = n.node as i32;
-            let at = |z| Vector3 { x: n.x, y: n.y, z };
-            let mut sphere = viz::marker(&header, NS_NODES, id, SPHERE, at(SPHERE_M / 2.0));
-            sphere.scale = Vector3 {
-                x: SPHERE_M,
-                y: SPHERE_M,
-                z: SPHERE_M,
-            };
-            sphere.color = n
-                .mean
-                .map_or(UNKNOWN_GREY, |m| viz::ramp(ramp_position(m, lo, hi)));
-            sphere.lifetime = lifetime;
-            let mut label = viz::marker(&header, NS_LABELS, id, TEXT_VIEW_FACING, at(SPHERE_M));
-            label.scale.z = TEXT_M;
-            label.text = match rank.get(n.node).copied().flatten() {
-                Some(r) => format!("{} #{r}", n.node),
-                None => format!("{} ?", n.node),
-            };
-            label.color = Color {
-                r: 1.0,
-                g: 1.0,
-                b: 1.0,
-                a: 1.0,
-            };
-            label.lifetime = lifetime;
-            markers.push(sphere);
-            markers.push(label);
-        }
-        MarkerArray { markers }
+        ranking_markers(doc, &header, LIFETIME_PERIODS / self.cfg.rate_hz)
     }
+}
+
+/// The MarkerArray of a ranking document (module docs), in `header`'s frame, stamp and
+/// distro; each marker lives `lifetime_s` without a refresh.
+pub fn ranking_markers(doc: &RankingDoc, header: &Header, lifetime_s: f64) -> MarkerArray {
+    let distro = match header.stamp {
+        Stamp::Ros1 { .. } => RosDistro::Ros1,
+        Stamp::Ros2 { .. } => RosDistro::Ros2,
+    };
+    let lifetime = Stamp::new(
+        RosTime {
+            sec: lifetime_s.trunc() as i64,
+            nanosec: (lifetime_s.fract() * 1e9) as u32,
+        },
+        distro,
+    );
+    let means: Vec<f64> = doc.nodes.iter().filter_map(|n| n.mean).collect();
+    let lo = means.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = means.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let mut rank = vec![None; doc.nodes.len()];
+    for (r, &n) in doc.ranking.iter().enumerate() {
+        if let Some(slot) = rank.get_mut(n) {
+            *slot = Some(r + 1);
+        }
+    }
+    let mut markers = Vec::with_capacity(2 * doc.nodes.len());
+    for n in &doc.nodes {
+        let id = n.node as i32;
+        let at = |z| Vector3 { x: n.x, y: n.y, z };
+        let mut sphere = viz::marker(header, NS_NODES, id, SPHERE, at(SPHERE_M / 2.0));
+        sphere.scale = Vector3 {
+            x: SPHERE_M,
+            y: SPHERE_M,
+            z: SPHERE_M,
+        };
+        sphere.color = n
+            .mean
+            .map_or(UNKNOWN_GREY, |m| viz::ramp(ramp_position(m, lo, hi)));
+        sphere.lifetime = lifetime;
+        let mut label = viz::marker(header, NS_LABELS, id, TEXT_VIEW_FACING, at(SPHERE_M));
+        label.scale.z = TEXT_M;
+        label.text = match rank.get(n.node).copied().flatten() {
+            Some(r) => format!("{} #{r}", n.node),
+            None => format!("{} ?", n.node),
+        };
+        label.color = Color {
+            r: 1.0,
+            g: 1.0,
+            b: 1.0,
+            a: 1.0,
+        };
+        label.lifetime = lifetime;
+        markers.push(sphere);
+        markers.push(label);
+    }
+    MarkerArray { markers }
 }
 
 /// Where `m` sits between the lowest and highest known mean (the middle when they are equal).

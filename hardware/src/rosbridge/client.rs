@@ -25,11 +25,26 @@ use super::msg::{
 };
 use super::timing::{Backoff, Freshness, StaleMonitor};
 
+/// What the client does on a connection besides publishing its [`RosbridgeConfig::advertise`]
+/// topics.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ClientRole {
+    /// A rover's bridge: subscribes to the pose topic (and watches it for staleness) and
+    /// advertises the goal topic.
+    #[default]
+    Rover,
+    /// Publishes only (`swarmrank run`/`launch --rosbridge`): no pose, no goal.
+    Publisher,
+}
+
 /// Client settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RosbridgeConfig {
     /// `ws://host:port[/path]`; rosbridge listens on 9090 on every Leo Rover.
     pub url: String,
+    #[serde(default)]
+    pub role: ClientRole,
     pub pose_topic: String,
     pub pose_type: PoseMsgType,
     pub distro: RosDistro,
@@ -63,6 +78,7 @@ impl RosbridgeConfig {
     ) -> Self {
         RosbridgeConfig {
             url: url.into(),
+            role: ClientRole::Rover,
             pose_topic: pose_topic.into(),
             pose_type,
             distro: RosDistro::Ros2,
@@ -77,6 +93,19 @@ impl RosbridgeConfig {
             connect_timeout: Duration::from_secs(2),
             epoch: None,
         }
+    }
+
+    /// A publish-only client of `url` advertising `advertise` (`(topic, type)`).
+    pub fn publisher(
+        url: impl Into<String>,
+        distro: RosDistro,
+        advertise: Vec<(String, String)>,
+    ) -> Self {
+        let mut c = RosbridgeConfig::new(url, "", PoseMsgType::Odometry);
+        c.role = ClientRole::Publisher;
+        c.distro = distro;
+        c.advertise = advertise;
+        c
     }
 }
 
@@ -197,6 +226,8 @@ pub struct PublishStats {
 
 #[derive(Debug, Default)]
 struct PublishCounters {
+    /// Handed to [`RosbridgeClient::publish`].
+    given: AtomicU64,
     sent: AtomicU64,
     dropped: AtomicU64,
 }
@@ -268,6 +299,7 @@ impl RosbridgeClient {
             topic: topic.to_owned(),
             msg,
         };
+        self.published.given.fetch_add(1, Ordering::Relaxed);
         if self.commands.send(c).is_err() {
             self.published.dropped.fetch_add(1, Ordering::Relaxed);
         }
@@ -277,6 +309,24 @@ impl RosbridgeClient {
         PublishStats {
             sent: self.published.sent.load(Ordering::Relaxed),
             dropped: self.published.dropped.load(Ordering::Relaxed),
+        }
+    }
+
+    /// Waits until every message given to [`Self::publish`] so far was sent or dropped, at
+    /// most `timeout`; whether they all were. (Stopping the client leaves queued messages
+    /// unsent: flush first to have the last state go out.)
+    pub fn flush(&self, timeout: Duration) -> bool {
+        let end = Instant::now() + timeout;
+        loop {
+            let p = &self.published;
+            let done = p.sent.load(Ordering::Relaxed) + p.dropped.load(Ordering::Relaxed);
+            if done >= p.given.load(Ordering::Relaxed) {
+                return true;
+            }
+            if Instant::now() >= end {
+                return false;
+            }
+            std::thread::sleep(Duration::from_millis(2));
         }
     }
 
@@ -399,6 +449,9 @@ impl Worker {
     }
 
     fn check_stale(&mut self) {
+        if self.config.role != ClientRole::Rover {
+            return;
+        }
         let now = self.now_ms();
         if let Some(Freshness::Stale { age_ms }) = self.stale.check(now) {
             tracing::warn!("pose on {} is stale ({age_ms} ms)", self.config.pose_topic);
@@ -452,15 +505,20 @@ impl Worker {
     fn session(&mut self, mut ws: WebSocket<TcpStream>) -> String {
         let c = &self.config;
         let type_name = c.pose_type.type_name(c.distro);
-        let mut setup = vec![
-            msg::advertise(ADV_ID, &c.goal_topic, &msg::pose_stamped_type(c.distro)),
-            msg::subscribe(
+        let mut setup = Vec::new();
+        if c.role == ClientRole::Rover {
+            setup.push(msg::advertise(
+                ADV_ID,
+                &c.goal_topic,
+                &msg::pose_stamped_type(c.distro),
+            ));
+            setup.push(msg::subscribe(
                 SUB_ID,
                 &c.pose_topic,
                 c.send_type.then_some(type_name.as_str()),
                 c.throttle_ms,
-            ),
-        ];
+            ));
+        }
         for (topic, type_name) in &c.advertise {
             setup.push(msg::advertise(&out_id(topic), topic, type_name));
         }
@@ -533,7 +591,9 @@ impl Worker {
 
     fn on_text(&mut self, text: &str) {
         match parse_server_message(text) {
-            Ok(ServerMessage::Publish { topic, msg }) if topic == self.config.pose_topic => {
+            Ok(ServerMessage::Publish { topic, msg })
+                if self.config.role == ClientRole::Rover && topic == self.config.pose_topic =>
+            {
                 match parse_pose(&msg) {
                     Ok(pose) => {
                         let t_ms = self.now_ms();

@@ -6,12 +6,13 @@
 
 pub mod client;
 pub mod msg;
+pub mod nav;
 pub mod timing;
 pub mod viz;
 
 pub use client::{
-    ClientEvent, PoseUpdate, PublishStats, RosbridgeClient, RosbridgeConfig, RosbridgeError, WsUrl,
-    parse_ws_url,
+    ClientEvent, ClientRole, PoseUpdate, PublishStats, RosbridgeClient, RosbridgeConfig,
+    RosbridgeError, WsUrl, parse_ws_url,
 };
 pub use msg::{Goal, PoseMsgType, PoseSample, RosDistro, RosTime};
 pub use timing::{Backoff, Freshness, StaleMonitor};

@@ -3,8 +3,11 @@
 //! `visualization_msgs/MarkerArray` (one sphere per patrol node coloured by its estimate,
 //! plus a text label with its rank) for RViz. Pure: building and colouring, no I/O.
 //!
-//! Only the Marker fields that ROS 1 and ROS 2 share are written; rosbridge fills the others
-//! (ROS 2's `texture*`, `uv_coordinates`, `mesh_file`) with their defaults.
+//! A ROS 2 Marker carries every field of its definition (ROS 2's `texture_resource`,
+//! `texture`, `uv_coordinates` and `mesh_file`, empty), so a client that checks messages
+//! against the definition (or a relay that does not fill defaults) gets a whole message; a
+//! ROS 1 Marker has none of them (Noetic's definition, which rosbridge would refuse them
+//! against).
 
 use serde::{Deserialize, Serialize};
 
@@ -27,7 +30,8 @@ pub fn marker_array_type(distro: RosDistro) -> String {
     styled("visualization_msgs", "MarkerArray", distro)
 }
 
-fn styled(package: &str, name: &str, distro: RosDistro) -> String {
+/// `package/name` (ROS 1) or `package/msg/name` (ROS 2).
+pub fn styled(package: &str, name: &str, distro: RosDistro) -> String {
     match distro {
         RosDistro::Ros1 => format!("{package}/{name}"),
         RosDistro::Ros2 => format!("{package}/msg/{name}"),
@@ -162,6 +166,53 @@ pub struct Marker {
     pub text: String,
     pub mesh_resource: String,
     pub mesh_use_embedded_materials: bool,
+    /// ROS 2 only (`None` in ROS 1).
+    #[serde(flatten, skip_serializing_if = "Option::is_none", default)]
+    pub ros2: Option<MarkerRos2Fields>,
+}
+
+/// The Marker fields ROS 2 has and ROS 1 does not, all empty here (no textures, no meshes).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct MarkerRos2Fields {
+    pub texture_resource: String,
+    /// `sensor_msgs/CompressedImage`.
+    pub texture: CompressedImage,
+    /// `visualization_msgs/UVCoordinate[]` (none: no texture).
+    pub uv_coordinates: Vec<UvCoordinate>,
+    /// `visualization_msgs/MeshFile`.
+    pub mesh_file: MeshFile,
+}
+
+/// `sensor_msgs/CompressedImage` (only ever empty here).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CompressedImage {
+    pub header: Header,
+    pub format: String,
+    pub data: Vec<u8>,
+}
+
+impl Default for CompressedImage {
+    fn default() -> Self {
+        CompressedImage {
+            header: Header::new("", RosTime { sec: 0, nanosec: 0 }, RosDistro::Ros2),
+            format: String::new(),
+            data: Vec::new(),
+        }
+    }
+}
+
+/// `visualization_msgs/UVCoordinate`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct UvCoordinate {
+    pub u: f32,
+    pub v: f32,
+}
+
+/// `visualization_msgs/MeshFile`.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct MeshFile {
+    pub filename: String,
+    pub data: Vec<u8>,
 }
 
 /// `visualization_msgs/MarkerArray`.
@@ -216,6 +267,7 @@ pub fn marker(header: &Header, ns: &str, id: i32, kind: i32, at: Vector3) -> Mar
         text: String::new(),
         mesh_resource: String::new(),
         mesh_use_embedded_materials: false,
+        ros2: matches!(header.stamp, Stamp::Ros2 { .. }).then(MarkerRos2Fields::default),
     }
 }
 
