@@ -1,20 +1,54 @@
 #!/usr/bin/env bash
-# What the test command needs beyond a Rust toolchain: Debian's Chromium, for the live view's
-# browser test (tests/tests/live_view.rs). Installed only where it is missing; needs root (or
-# sudo) and apt. Without it the browser test says it was skipped — except under CI, where it
+# What the test command needs beyond a Rust toolchain, each installed only where it is missing:
+# - Debian's Chromium, for the live view's browser test (tests/tests/live_view.rs); needs root
+#   (or sudo) and apt.
+# - A Python venv with the ROS client test's packages (tests/tests/ros_client.rs): roslibpy (a
+#   rosbridge client), rosbags (ROS 2 message definitions) and websockets (the test's relay),
+#   at pinned versions, in $SWARMRANK_TEST_DEPS/venv (default ~/.cache/swarmrank/test-deps);
+#   needs python3 with venv and pip, and PyPI.
+# Without one of them the test that needs it says it was skipped — except under CI, where it
 # fails, so CI always runs it.
 set -euo pipefail
-if command -v chromium >/dev/null 2>&1 || [ -x /usr/bin/chromium ]; then
-  exit 0
-fi
-if ! command -v apt-get >/dev/null 2>&1; then
-  echo "install-test-deps: no apt-get here; install Chromium yourself to run the browser test" >&2
-  exit 0
-fi
-SUDO=""
-if [ "$(id -u)" -ne 0 ]; then
-  SUDO="sudo"
-fi
-export DEBIAN_FRONTEND=noninteractive
-$SUDO apt-get update -q
-$SUDO apt-get install -y -q --no-install-recommends chromium
+
+install_chromium() {
+  if command -v chromium >/dev/null 2>&1 || [ -x /usr/bin/chromium ]; then
+    return 0
+  fi
+  if ! command -v apt-get >/dev/null 2>&1; then
+    echo "install-test-deps: no apt-get here; install Chromium yourself to run the browser test" >&2
+    return 0
+  fi
+  local sudo=""
+  if [ "$(id -u)" -ne 0 ]; then
+    sudo="sudo"
+  fi
+  export DEBIAN_FRONTEND=noninteractive
+  $sudo apt-get update -q
+  $sudo apt-get install -y -q --no-install-recommends chromium
+}
+
+# Pinned: the versions the ROS client test was written against.
+PY_PACKAGES=(roslibpy==2.1.0 rosbags==0.11.9 websockets==17.4)
+
+install_python() {
+  local dir="${SWARMRANK_TEST_DEPS:-$HOME/.cache/swarmrank/test-deps}"
+  local stamp="$dir/venv/.swarmrank-packages"
+  if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "${PY_PACKAGES[*]}" ]; then
+    return 0
+  fi
+  if ! command -v python3 >/dev/null 2>&1 || ! python3 -m venv --help >/dev/null 2>&1; then
+    echo "install-test-deps: no python3 with venv here; the ROS client test needs it" >&2
+    return 0
+  fi
+  mkdir -p "$dir"
+  python3 -m venv "$dir/venv"
+  if ! "$dir/venv/bin/python" -m pip --version >/dev/null 2>&1; then
+    echo "install-test-deps: the venv has no pip; the ROS client test needs it" >&2
+    return 0
+  fi
+  "$dir/venv/bin/python" -m pip install -q --disable-pip-version-check "${PY_PACKAGES[@]}"
+  echo "${PY_PACKAGES[*]}" >"$stamp"
+}
+
+install_chromium
+install_python
