@@ -230,7 +230,7 @@ fn assert_checked(run_json: &Value, watch: RosWatch, url: &str) {
     assert_eq!(ros["dropped"], 0, "{ros}");
     let published = ros["published"].as_u64().expect("published");
     let n = topics().len() as u64;
-    assert!(published >= n && published % n == 0, "{ros}");
+    assert!(published >= n && published.is_multiple_of(n), "{ros}");
     let (report, advertised) = watch.finish(published);
     assert_eq!(report["total"], published, "{report}");
     for (topic, ty) in topics() {
