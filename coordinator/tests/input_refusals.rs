@@ -195,3 +195,47 @@ fn a_cell_size_that_does_not_fit_warns_and_says_what_is_used() {
         "the warning is not in run.json"
     );
 }
+
+#[test]
+fn the_same_trial_given_twice_to_replay_is_refused_before_it_is_read() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    std::fs::create_dir(dir.path().join("trial")).unwrap();
+    let o = swarmrank(dir.path(), &["replay", "trial", "./trial", "--out", "out"]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("trial ./trial is given twice (also as trial)"),
+        "{err}"
+    );
+    assert!(!dir.path().join("out").exists(), "the replay went ahead");
+}
+
+/// Two vertices listed at one position: one is moved to the nearest free cell, and run.json's
+/// `setup.warnings` says which and how far.
+#[test]
+fn two_vertices_at_one_position_leave_a_setup_warning() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let o = swarmrank(
+        dir.path(),
+        &[
+            "run",
+            "--steps",
+            "5",
+            "--map",
+            "move_base_arena",
+            "--out",
+            "out",
+            "--no-picture",
+        ],
+    );
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let rj: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("out/run.json")).unwrap()).unwrap();
+    let warnings = rj["setup"]["warnings"].as_array().expect("setup.warnings");
+    assert!(
+        warnings.iter().any(|w| w.as_str().is_some_and(
+            |w| w.contains("vertices 0 and 2 of `move_base_arena` are at one position")
+        )),
+        "{warnings:?}"
+    );
+}
