@@ -43,7 +43,7 @@ use super::gbp::GbpState;
 use super::kappa::variogram_kappa;
 use super::model::{GbpParams, ModelError};
 use super::pose::{Attribution, gradient_sq_into, pose_factor};
-use super::robust::RobustKernel;
+use super::robust::{RobustKernel, RowTerms, reweight_rows};
 use super::stats_table::{Entry, StatsTable};
 use crate::map::{NodeId, PatrolGraph};
 
@@ -194,8 +194,26 @@ impl ModelFit {
             let t = table.node_totals(node);
             return (t.prec_sum, t.weighted_sum);
         }
+        self.unary_with(table, node, |_| None)
+    }
+
+    /// [`ModelFit::unary`] with some robots' rows replaced: `replaced(r)` is `Some((P, S))`
+    /// for a row another part of the model gives its factor (the joint model's readings,
+    /// already under the robot's noise scale and not re-weighed), `None` for a row taken as
+    /// this model weighs it. With every row `None` it is the sum `unary` forms, bit for bit.
+    pub fn unary_with(
+        &self,
+        table: &StatsTable,
+        node: NodeId,
+        replaced: impl Fn(usize) -> Option<(f64, f64)>,
+    ) -> (f64, f64) {
         let (mut p, mut s) = (0.0, 0.0);
         for r in 0..table.robots() {
+            if let Some((rp, rs)) = replaced(r) {
+                p += rp;
+                s += rs;
+                continue;
+            }
             let e = table.entry(r, node);
             let f = self.reliability[r]
                 * self.row_weight[r * self.nodes + node]
@@ -225,36 +243,25 @@ impl ModelFit {
             return;
         }
         let stride = self.nodes;
-        // The node's belief at the current weights; each row's cavity takes only its own
-        // contribution out, so the rows can be re-weighted in place (every row is judged
-        // against the weights the node had on entry).
-        let (mut eta, mut lam) = inflow;
-        for r in 0..table.robots() {
-            let e = table.entry(r, node);
-            let f = self.reliability[r] * self.row_weight[r * stride + node];
-            let pw = self.pose_weight(e, r, node);
-            let scale = self.robot_scale[r];
-            eta += f * pw * e.weighted_sum / scale;
-            lam += f * pw * e.prec_sum / scale;
-        }
-        for r in 0..table.robots() {
-            let e = table.entry(r, node);
-            let Some(z) = e.mean() else {
-                continue;
-            };
-            let slot = r * stride + node;
-            let pw = self.pose_weight(e, r, node);
-            let scale = self.robot_scale[r];
-            let (p, f) = (
-                pw * e.prec_sum / scale,
-                self.reliability[r] * self.row_weight[slot],
-            );
-            let (ce, cl) = (eta - f * pw * e.weighted_sum / scale, lam - f * p);
-            if cl.partial_cmp(&(1e-12 * p)) != Some(std::cmp::Ordering::Greater) {
-                continue;
-            }
-            let chi = (z - ce / cl).abs() / (1.0 / p + 1.0 / cl).sqrt();
-            self.row_weight[slot] = kernel.weight(chi);
+        let rows: Vec<RowTerms> = (0..table.robots())
+            .map(|r| {
+                let e = table.entry(r, node);
+                RowTerms {
+                    mean: e.mean(),
+                    rel: self.reliability[r],
+                    pose: self.pose_weight(e, r, node),
+                    scale: self.robot_scale[r],
+                    sum: e.weighted_sum,
+                    prec: e.prec_sum,
+                }
+            })
+            .collect();
+        let mut weights: Vec<f64> = (0..rows.len())
+            .map(|r| self.row_weight[r * stride + node])
+            .collect();
+        reweight_rows(kernel, inflow, &rows, &mut weights);
+        for (r, w) in weights.into_iter().enumerate() {
+            self.row_weight[r * stride + node] = w;
         }
     }
 
@@ -310,28 +317,16 @@ impl ModelFit {
 
     /// The team's and every robot's noise scale (see the module header).
     fn fit_noise_scales(&mut self, table: &StatsTable) {
-        let scatter = robot_scatter(table);
-        let ratios: Vec<f64> = scatter
-            .iter()
-            .filter(|(_, dof)| *dof > 0.0)
-            .map(|(ss, dof)| ss / dof)
-            .collect();
-        let total_dof: f64 = scatter.iter().map(|(_, dof)| dof).sum();
-        self.noise_scale = if ratios.is_empty() {
-            1.0
-        } else {
-            let med = median(ratios);
-            usable(
-                (NOISE_PRIOR_DOF + med * total_dof) / (NOISE_PRIOR_DOF + total_dof),
-                1.0,
-            )
-        };
-        // Never below the team's: scatter can show that a robot is noisier than the rest, not
-        // that it is better — a stuck sensor has none, and would otherwise outweigh the team.
-        for (r, (ss, dof)) in scatter.into_iter().enumerate() {
-            let own = (NOISE_PRIOR_DOF * self.noise_scale + ss) / (NOISE_PRIOR_DOF + dof);
-            self.robot_scale[r] = usable(own, self.noise_scale).max(self.noise_scale);
-        }
+        let (team, robots) = noise_scales(&robot_scatter(table));
+        self.noise_scale = team;
+        self.robot_scale.copy_from_slice(&robots);
+    }
+
+    /// Adopts a model learned elsewhere (fusion mode `gbp`, where the swarm learns κ and the
+    /// noise scale by epochs, [`crate::estimate::distributed`]): what κ and σ report.
+    pub(crate) fn adopt(&mut self, kappa: f64, noise_scale: f64) {
+        self.params.kappa = kappa;
+        self.noise_scale = noise_scale;
     }
 
     fn update_reliability(&mut self, table: &StatsTable) {
@@ -367,17 +362,51 @@ fn total_measurements(table: &StatsTable) -> u64 {
 /// The within-row scatter of every robot: `(Σ p (z − z̄)², Σ (n − 1))` by robot id.
 fn robot_scatter(table: &StatsTable) -> Vec<(f64, f64)> {
     (0..table.robots())
-        .map(|r| {
-            let (mut ss, mut dof) = (0.0, 0.0);
-            for e in table.row(r) {
-                if let Some(rss) = e.residual_ss() {
-                    ss += rss;
-                    dof += f64::from(e.count - 1);
-                }
-            }
-            (ss, dof)
-        })
+        .map(|r| scatter_of(table.row(r)))
         .collect()
+}
+
+/// One robot's within-row scatter `(Σ p (z − z̄)², Σ (n − 1))` over its rows `rows`.
+pub(crate) fn scatter_of<'a>(rows: impl IntoIterator<Item = &'a Entry>) -> (f64, f64) {
+    let (mut ss, mut dof) = (0.0, 0.0);
+    for e in rows {
+        if let Some(rss) = e.residual_ss() {
+            ss += rss;
+            dof += f64::from(e.count - 1);
+        }
+    }
+    (ss, dof)
+}
+
+/// The team's noise scale and every robot's from each robot's within-row scatter
+/// `(Σ p (z − z̄)², Σ (n − 1))`, by robot id (see the module header). Shared by the replica's
+/// refit and fusion mode `gbp`'s epochs, which gather the same scatter from every robot.
+pub(crate) fn noise_scales(scatter: &[(f64, f64)]) -> (f64, Vec<f64>) {
+    let ratios: Vec<f64> = scatter
+        .iter()
+        .filter(|(_, dof)| *dof > 0.0)
+        .map(|(ss, dof)| ss / dof)
+        .collect();
+    let total_dof: f64 = scatter.iter().map(|(_, dof)| dof).sum();
+    let team = if ratios.is_empty() {
+        1.0
+    } else {
+        let med = median(ratios);
+        usable(
+            (NOISE_PRIOR_DOF + med * total_dof) / (NOISE_PRIOR_DOF + total_dof),
+            1.0,
+        )
+    };
+    // Never below the team's: scatter can show that a robot is noisier than the rest, not
+    // that it is better — a stuck sensor has none, and would otherwise outweigh the team.
+    let robots = scatter
+        .iter()
+        .map(|&(ss, dof)| {
+            let own = (NOISE_PRIOR_DOF * team + ss) / (NOISE_PRIOR_DOF + dof);
+            usable(own, team).max(team)
+        })
+        .collect();
+    (team, robots)
 }
 
 /// The median of `v` (not empty), the mean of the middle two for an even count.

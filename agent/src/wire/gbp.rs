@@ -75,6 +75,16 @@ pub enum GbpItem {
         prec: f64,
         sum: f64,
     },
+    /// Part `part` of robot `robot`'s record at `epoch` of a learned model (own or relayed;
+    /// immutable, first wins): the epoch's model and that robot's statistics, see
+    /// `estimate::distributed::epoch`. Only sent when κ is learned.
+    ModelStat {
+        robot: u16,
+        epoch: u16,
+        part: u8,
+        a: f64,
+        b: f64,
+    },
 }
 
 /// Items per message of the 25-byte kinds (unary, edge messages). A worst-case item of those
@@ -97,6 +107,8 @@ impl GbpItem {
             GbpItem::Heartbeat { .. } => 1 + 3 + 10,
             GbpItem::Digest { .. } => 1 + 3 + 3 + 3 + 10 + 10 + 10,
             GbpItem::Factor { .. } => 1 + 3 + 3 + 5 + 16,
+            // tag, robot and epoch (3 each), part (one byte), two f64.
+            GbpItem::ModelStat { .. } => 1 + 3 + 3 + 1 + 16,
         }
     }
 }
@@ -207,6 +219,13 @@ mod tests {
                 prec: f64::MAX,
                 sum: f64::MIN,
             },
+            GbpItem::ModelStat {
+                robot: u16::MAX,
+                epoch: u16::MAX,
+                part: u8::MAX,
+                a: f64::MIN,
+                b: f64::MAX,
+            },
         ];
         for item in worst {
             let one = env(vec![item]);
@@ -224,7 +243,7 @@ mod tests {
             assert!(encode(&env(over)).is_err(), "{item:?}: chunk not full");
         }
         // Mixed kinds, in order.
-        let mixed: Vec<GbpItem> = (0..400).map(|k| worst[k % 4]).collect();
+        let mixed: Vec<GbpItem> = (0..400).map(|k| worst[k % worst.len()]).collect();
         let chunks = chunk_items(&mixed);
         assert_eq!(chunks.concat(), mixed);
         assert!(chunks.iter().all(|c| encode(&env(c.clone())).is_ok()));

@@ -18,9 +18,8 @@
 //!                          # `kappa` is the old spelling (still read, with a warning)
 //! robust = "none"         # or "huber" / "dcs" (robust_threshold = 1.345)
 //! attribution = "pose-aware"  # or "naive": whether the pose covariance widens a reading
-//! fusion = "replica"       # or "gbp": GBP messages between rovers (needs a fixed
-//!                          # smoothness_kappa, robust = "none" and attribution = "naive");
-//!                          # same on every rover
+//! fusion = "replica"       # or "gbp": GBP messages between rovers (needs
+//!                          # attribution = "naive"); same on every rover
 //! peers = ""               # zenoh peers file for the gbp link (rovers on separate hosts;
 //!                          # TLS by default, see PEERS_EXAMPLE)
 //!
@@ -387,7 +386,7 @@ mod tests {
     }
 
     #[test]
-    fn fusion_gbp_needs_a_fixed_kappa_no_kernel_and_naive_attribution() {
+    fn fusion_gbp_learns_kappa_and_reweighs_but_needs_naive_attribution() {
         let (s, t) = (SwarmSection::default(), TrialSection::default());
         let gbp = AgentSection {
             fusion: FusionMode::Gbp,
@@ -396,21 +395,17 @@ mod tests {
             ..AgentSection::default()
         };
         validate_run_sections(&s, &gbp, &t, 0).unwrap();
-        let refused = [
-            AgentSection {
-                smoothness_kappa: KappaSetting::default(),
-                ..gbp.clone()
-            },
-            AgentSection {
-                robust: RobustName::Huber,
-                ..gbp.clone()
-            },
-            AgentSection {
-                attribution: Attribution::PoseAware,
-                ..gbp.clone()
-            },
-        ];
-        for (a, needle) in refused.iter().zip(["auto", "robust", "naive"]) {
+        let learned = AgentSection {
+            smoothness_kappa: KappaSetting::default(),
+            robust: RobustName::Huber,
+            ..gbp.clone()
+        };
+        validate_run_sections(&s, &learned, &t, 0).unwrap();
+        let refused = [AgentSection {
+            attribution: Attribution::PoseAware,
+            ..gbp.clone()
+        }];
+        for (a, needle) in refused.iter().zip(["naive"]) {
             match validate_run_sections(&s, a, &t, 0).unwrap_err() {
                 ConfigError::Setting(e) => {
                     assert_eq!(e.field, "agent.fusion");
@@ -434,6 +429,20 @@ mod tests {
         assert!(both.take_deprecated().is_err());
         let a: AgentSection = toml::from_str("").unwrap();
         assert_eq!(a.fusion, FusionMode::Replica);
+    }
+
+    #[test]
+    fn the_bridge_refuses_joint_attribution_naming_the_key() {
+        let (s, t) = (SwarmSection::default(), TrialSection::default());
+        let a: AgentSection = toml::from_str("attribution = \"joint\"\n").unwrap();
+        assert_eq!(a.attribution, Attribution::Joint);
+        match validate_run_sections(&s, &a, &t, 0).unwrap_err() {
+            ConfigError::Setting(e) => {
+                assert_eq!(e.field, "agent.attribution");
+                assert!(e.reason.contains("replay"), "{e}");
+            }
+            other => panic!("{other}"),
+        }
     }
 
     #[test]

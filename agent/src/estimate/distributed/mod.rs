@@ -55,25 +55,42 @@
 //! (re)starts says hello; its peers then resend all they owe it, and it rebuilds its own
 //! factors from its journal.
 //!
+//! # The learned model
+//!
+//! With `smoothness_kappa = "auto"` the swarm learns κ and every robot's noise scale by
+//! *epochs* ([`epoch`], docs/model.md §16): each robot publishes, per epoch, a few sums
+//! computed where its factors live ([`model_stats`]: its edge factors' expected squared
+//! increments from their pairwise beliefs, which components it has data in, its own
+//! readings' scatter); once a robot holds every robot's record of an epoch it computes the
+//! next model from them, the same bits on every robot, and re-weighs its patch. Between
+//! epochs the model is fixed, so the fixed point is the exact solve of the current model. A
+//! robot dead for good stops the epochs at the last one every robot completed; a takeover
+//! rebuilds the patch under that model and its robust weights, so the fixed point is still
+//! the exact solve of the learned, weighted model.
+//!
 //! # What this mode does not do
 //!
-//! A learned κ or noise scale, and robust kernels, are refused ([`DistributedError::UnsupportedFit`]):
-//! each re-weighs factors from data no single robot holds, so the fixed point would no longer
-//! be the exact solve of all measurements. Readings are attributed to their node as they are
-//! (no pose-variance inflation). Cut-edge messages cross one radio hop only (they are not
-//! carried).
+//! Readings are attributed to their node as they are (pose-aware attribution is refused,
+//! [`DistributedError::UnsupportedFit`]: its widening needs the field's gradient from every
+//! robot's means). Robust kernels discount a robot only at the nodes where its rows disagree
+//! (no robot reliabilities, [`reweight`]). Cut-edge messages cross one radio hop only (they
+//! are not carried).
 
 pub mod carried;
 #[cfg(test)]
 mod carry_tests;
 mod custody;
+pub mod epoch;
+#[cfg(test)]
+mod learn_tests;
 mod local;
 pub mod membership;
+pub mod model_stats;
 mod outbox;
 pub mod ownership;
-mod patch_solve;
 pub mod peer;
 pub mod rendezvous;
+mod reweight;
 #[cfg(test)]
 mod tests;
 
