@@ -32,7 +32,7 @@
 
 use super::holders::Holders;
 use super::io::{Reply, SettleReport, SettledAnswer};
-use super::{AgentInput, Batch, OpenStep, Output, Phase, WorldCore};
+use super::{Batch, Phase, WorldCore};
 
 /// The settle phase's state.
 #[derive(Debug, Clone, Default)]
@@ -127,32 +127,8 @@ impl WorldCore {
 
     fn open_settle(&mut self, now: u64, batches: Vec<Batch>) {
         let census = self.settling.as_ref().is_some_and(|s| s.report.steps == 0);
-        let mut contacted = vec![false; self.n];
-        for (a, batch) in batches.into_iter().enumerate() {
-            let Some(batch) = self.batch_for(a, batch) else {
-                continue;
-            };
-            contacted[a] = true;
-            self.out.push_back(Output::Agent(AgentInput {
-                agent: a,
-                step: self.step,
-                batch,
-                visit: None,
-                settle: true,
-                census,
-            }));
-        }
-        self.open = Some(OpenStep {
-            step: self.step,
-            awaited: contacted.clone(),
-            contacted,
-            visits: vec![None; self.n],
-            held: Vec::new(),
-            replies: vec![None; self.n],
-            deadline: now.saturating_add(self.cfg.settle_timeout_ns),
-        });
-        self.phase = Phase::Replies;
-        self.try_close();
+        let deadline = now.saturating_add(self.cfg.settle_timeout_ns);
+        self.open_visitless(batches, true, census, deadline);
     }
 
     /// After a settle step closed (`timed_out`: some agent did not answer).

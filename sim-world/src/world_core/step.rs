@@ -205,6 +205,18 @@ impl WorldCore {
     /// every live, unpaused agent, each waited for (no visit). `deadline`: the last round's.
     fn open_round(&mut self, deadline: u64) {
         let batches = self.relay.take(self.radio_time(self.step), self.n);
+        self.open_visitless(batches, false, false, deadline);
+    }
+
+    /// Hands `batches` (one per agent) without a visit to every agent that can take a frame,
+    /// and opens the step awaiting exactly those: a further exchange round, or a settle step.
+    pub(super) fn open_visitless(
+        &mut self,
+        batches: Vec<Batch>,
+        settle: bool,
+        census: bool,
+        deadline: u64,
+    ) {
         let mut contacted = vec![false; self.n];
         for (a, batch) in batches.into_iter().enumerate() {
             let Some(batch) = self.batch_for(a, batch) else {
@@ -216,8 +228,8 @@ impl WorldCore {
                 step: self.step,
                 batch,
                 visit: None,
-                settle: false,
-                census: false,
+                settle,
+                census,
             }));
         }
         self.open = Some(OpenStep {
