@@ -7,7 +7,7 @@
 //! dropped ([`RosSummary`]).
 
 use std::sync::Arc;
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use serde::Serialize;
@@ -68,16 +68,6 @@ pub struct RosObserver {
     live: Option<(RosbridgeClient, RosFrames)>,
     last: Option<Arc<StepFrame>>,
     connections: u64,
-}
-
-fn wall_stamp() -> RosTime {
-    let d = SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .unwrap_or_default();
-    RosTime {
-        sec: d.as_secs() as i64,
-        nanosec: d.subsec_nanos(),
-    }
 }
 
 impl RosObserver {
@@ -144,7 +134,7 @@ impl RosObserver {
     pub fn step(&mut self, frame: &Arc<StepFrame>) {
         let now = self.now_ms();
         if let Some((client, frames)) = &mut self.live {
-            let pubs = frames.step(frame, now, wall_stamp());
+            let pubs = frames.step(frame, now, RosTime::wall_now());
             if !pubs.is_empty() {
                 Self::send(client, pubs);
                 self.drain_events();
@@ -158,7 +148,7 @@ impl RosObserver {
     pub fn finish(&mut self) -> RosSummary {
         let now = self.now_ms();
         if let (Some((client, frames)), Some(last)) = (&mut self.live, &self.last) {
-            Self::send(client, frames.last(last, now, wall_stamp()));
+            Self::send(client, frames.last(last, now, RosTime::wall_now()));
             client.flush(FLUSH_WAIT);
         }
         self.drain_events();

@@ -20,7 +20,7 @@ use std::net::{SocketAddr, TcpListener, TcpStream};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 
 use tungstenite::{Message, WebSocket};
 
@@ -300,22 +300,12 @@ fn sim_loop(shared: Arc<Shared>) {
     }
 }
 
-fn now_stamp() -> RosTime {
-    let d = SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .unwrap_or_default();
-    RosTime {
-        sec: d.as_secs() as i64,
-        nanosec: d.subsec_nanos(),
-    }
-}
-
 fn pose_text(shared: &Shared) -> String {
     let c = &shared.config;
     let (x, y) = shared.position.get();
     let r = *lock(&shared.rover);
     let pose = PoseSample {
-        stamp: Some(now_stamp()),
+        stamp: Some(RosTime::wall_now()),
         frame_id: c.frame_id.clone(),
         x,
         y,

@@ -73,6 +73,17 @@ pub struct RosTime {
 }
 
 impl RosTime {
+    /// The wall clock now (a rover's ROS clock is its system clock), for the edges that stamp
+    /// what they send; the builders take their stamp as an input.
+    pub fn wall_now() -> RosTime {
+        let d = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .unwrap_or_default();
+        RosTime {
+            sec: d.as_secs() as i64,
+            nanosec: d.subsec_nanos(),
+        }
+    }
     pub fn as_secs_f64(&self) -> f64 {
         self.sec as f64 + f64::from(self.nanosec) * 1e-9
     }

@@ -385,7 +385,7 @@ pub fn run(config_path: &Path, mcap: Option<PathBuf>) -> Result<()> {
         }
         let now_ms = epoch.elapsed().as_millis() as u64;
         record_frame(&mut frames, &mut recording, &world, now_ms);
-        for p in ros_out.poll(now_ms, wall_stamp(), world.telemetry_bytes()) {
+        for p in ros_out.poll(now_ms, RosTime::wall_now(), world.telemetry_bytes()) {
             client.publish(&p.topic, p.msg);
         }
         if last_flush.elapsed() >= flush_every {
@@ -507,18 +507,6 @@ fn read_refusals(path: &Path) -> serde_json::Value {
         }));
     }
     serde_json::json!({ "total": total, "rows": rows })
-}
-
-/// The wall-clock time, for the headers of what goes to ROS (the rover's ROS clock is its
-/// system clock).
-fn wall_stamp() -> RosTime {
-    let d = SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .unwrap_or_default();
-    RosTime {
-        sec: d.as_secs() as i64,
-        nanosec: d.subsec_nanos(),
-    }
 }
 
 /// Flushes the CSVs and rewrites `agent_estimates.csv` from the latest telemetry.
