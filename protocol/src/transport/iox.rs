@@ -21,6 +21,7 @@
 use std::time::Duration;
 
 use iceoryx2::node::NodeView;
+use iceoryx2::port::{DegradationAction, DegradationCause, DegradationInfo};
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::{event, publish_subscribe};
 use iceoryx2::waitset::WaitSetRunResult;
@@ -54,6 +55,35 @@ pub enum IoxError {
     NoLink(usize),
     #[error("link `{0}` is receive-only on this endpoint")]
     ReceiveOnly(String),
+    /// A port could not connect to a peer's port because this process has no file
+    /// descriptor left (iceoryx2 itself says only that the connection failed).
+    #[error("iceoryx2: {what}: a connection to a peer failed: {note}")]
+    OutOfFiles { what: String, note: String },
+}
+
+/// What a port does when it cannot connect to a peer's port: out of file descriptors, it
+/// fails the send or receive that tried (so the process stops and says why) instead of
+/// running on without that peer, which a swarm's start would only notice as a time-out.
+/// Otherwise (a peer that died while connecting) it warns and goes on, as iceoryx2 does.
+fn degradation(_: DegradationCause, _: &DegradationInfo) -> DegradationAction {
+    match supervise::out_of_files_note() {
+        Some(_) => DegradationAction::DegradeAndFail,
+        None => DegradationAction::Warn,
+    }
+}
+
+/// A send's or receive's error, naming the file-descriptor limit when that is the cause.
+fn io_failure<E: std::fmt::Debug>(what: impl FnOnce() -> String) -> impl FnOnce(E) -> IoxError {
+    move |e| {
+        let what = what();
+        match supervise::out_of_files_note() {
+            Some(note) => IoxError::OutOfFiles { what, note },
+            None => IoxError::Iox {
+                what,
+                detail: format!("{e:?}"),
+            },
+        }
+    }
 }
 
 /// Like [`iox`], formatting the context only when there is an error (hot paths).
@@ -361,6 +391,7 @@ impl IoxEndpoint {
                 .initial_max_slice_len(qos.max_frame)
                 .allocation_strategy(AllocationStrategy::Static)
                 .max_loaned_samples(2)
+                .set_degradation_handler(degradation)
                 .create()
                 .map_err(iox_lazy(|| format!("publisher on `{name}`")))?;
             let n = ev
@@ -375,6 +406,7 @@ impl IoxEndpoint {
             let s = ps
                 .subscriber_builder()
                 .buffer_size(qos.buffer)
+                .set_degradation_handler(degradation)
                 .create()
                 .map_err(iox_lazy(|| format!("subscriber on `{name}`")))?;
             let l = ev
@@ -462,7 +494,7 @@ impl Transport for IoxTransport<'_> {
         sample
             .write_from_slice(bytes)
             .send()
-            .map_err(iox_lazy(|| format!("send on `{}`", l.name)))?;
+            .map_err(io_failure(|| format!("send on `{}`", l.name)))?;
         if wake && let Some(n) = &l.notifier {
             n.notify()
                 .map_err(iox_lazy(|| format!("notify on `{}`", l.name)))?;
@@ -490,7 +522,7 @@ impl Transport for IoxTransport<'_> {
             while taken < cap
                 && let Some(sample) = sub
                     .receive()
-                    .map_err(iox_lazy(|| format!("receive on `{}`", l.name)))?
+                    .map_err(io_failure(|| format!("receive on `{}`", l.name)))?
             {
                 taken += 1;
                 count += 1;

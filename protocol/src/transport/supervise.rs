@@ -5,7 +5,8 @@
 //! * [`die_with_parent`]: `PR_SET_PDEATHSIG` so a child gets SIGTERM when its parent dies, plus
 //!   [`parent_alive`] for the periodic check that covers the race before the prctl.
 //! * [`resource_usage`]: CPU time, peak RSS and context switches of this process.
-//! * [`shm_files`] / [`remove_shm_files`]: the `/dev/shm` files of an iceoryx2 prefix.
+//! * [`shm_files`] / [`remove_shm_files`]: the `/dev/shm` files of an iceoryx2 prefix (its
+//!   shared memory and the service and node files under iceoryx2's root folder there).
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -189,41 +190,117 @@ pub fn open_files_limit() -> Option<u64> {
 
 /// How many files this process has open (`/proc/self/fd`), if it can be read.
 pub fn open_files() -> Option<u64> {
-    let rd = std::fs::read_dir("/proc/self/fd").ok()?;
+    count_open_files().ok()
+}
+
+fn count_open_files() -> std::io::Result<u64> {
+    let rd = std::fs::read_dir("/proc/self/fd")?;
     // The directory handle being read is one of them.
-    Some((rd.count() as u64).saturating_sub(1))
+    Ok((rd.count() as u64).saturating_sub(1))
 }
 
 /// Files a process may still have free after a failed open and count as out of them: the
 /// open that failed closed what it had opened (opening a link takes a dozen or more: the
 /// service, its ports, their shared memory and sockets), so the count is read after the fact.
-/// At least this many, or an eighth of the limit.
+/// At least this many, or an eighth of the limit, or the most one earlier open took.
 const FD_HEADROOM: u64 = 32;
 
-/// When this process has (nearly) run out of file descriptors, a sentence that says so and
-/// how to raise the limit; `None` otherwise. iceoryx2 reports running out as an "internal
-/// failure" only, so a process that fails to open its ports asks this.
-pub fn out_of_files_note() -> Option<String> {
-    let limit = open_files_limit()?;
-    let open = open_files()?;
-    (open + FD_HEADROOM.max(limit / 8) >= limit).then(|| {
-        format!(
-            "out of file descriptors: {open} open, the limit is {limit} (`ulimit -n`); raise \
-             it, e.g. `ulimit -n 65536`, before launching a swarm this big"
-        )
-    })
+/// Watches how many files a run of opens takes, so that a failed open can tell whether it
+/// ran out of them. iceoryx2 reports running out as an "internal failure" only; the count
+/// after the failure is the count of what is still held, so it must be read while the
+/// earlier opens' ports are alive (not after the function that held them returned).
+#[derive(Debug, Clone)]
+pub struct FdWatch {
+    last: Option<u64>,
+    most_per_open: u64,
 }
 
-/// Names of the files in `/dev/shm` that start with `prefix`, sorted.
-pub fn shm_files(prefix: &str) -> Vec<String> {
-    let mut out: Vec<String> = std::fs::read_dir("/dev/shm")
-        .map(|rd| {
-            rd.filter_map(|e| e.ok())
-                .filter_map(|e| e.file_name().into_string().ok())
-                .filter(|n| n.starts_with(prefix))
-                .collect()
+impl FdWatch {
+    /// Starts watching at the current count.
+    pub fn start() -> Self {
+        FdWatch {
+            last: open_files(),
+            most_per_open: 0,
+        }
+    }
+
+    /// One open succeeded: remembers how many files it took.
+    pub fn opened(&mut self) {
+        let now = open_files();
+        if let (Some(before), Some(now)) = (self.last, now) {
+            self.most_per_open = self.most_per_open.max(now.saturating_sub(before));
+        }
+        self.last = now;
+    }
+
+    /// After a failed open, with everything opened before it still held: a sentence that
+    /// says this process ran out of file descriptors and how to raise the limit, when the
+    /// files still free are fewer than one more open needs; `None` otherwise.
+    pub fn out_of_files_note(&self) -> Option<String> {
+        let limit = open_files_limit()?;
+        // Listing the open files takes one more: when none is left, that says it.
+        let open = match count_open_files() {
+            Ok(n) => n,
+            Err(e) if e.raw_os_error() == Some(libc::EMFILE) => limit,
+            Err(_) => return None,
+        };
+        let needed = FD_HEADROOM.max(limit / 8).max(self.most_per_open);
+        (open + needed >= limit).then(|| {
+            format!(
+                "out of file descriptors: {open} open, the limit is {limit} (`ulimit -n`); \
+                 raise it, e.g. `ulimit -n 65536`, before launching a swarm this big"
+            )
         })
-        .unwrap_or_default();
+    }
+}
+
+/// When this process has (nearly) run out of file descriptors, a sentence that says so and
+/// how to raise the limit; `None` otherwise. For a process that fails to open its ports and
+/// still holds the ones it opened before; a run of opens asks an [`FdWatch`] instead.
+pub fn out_of_files_note() -> Option<String> {
+    FdWatch::start().out_of_files_note()
+}
+
+const SHM: &str = "/dev/shm";
+
+/// Files of `prefix` in `dir` (relative to [`SHM`], `""` for itself), as paths relative to it.
+fn prefixed_in(dir: &str, prefix: &str, out: &mut Vec<String>) {
+    let Ok(rd) = std::fs::read_dir(std::path::Path::new(SHM).join(dir)) else {
+        return;
+    };
+    for e in rd.flatten() {
+        let Ok(name) = e.file_name().into_string() else {
+            continue;
+        };
+        if name.starts_with(prefix) && !e.file_type().is_ok_and(|t| t.is_dir()) {
+            out.push(if dir.is_empty() {
+                name
+            } else {
+                format!("{dir}/{name}")
+            });
+        }
+    }
+}
+
+/// The files of iceoryx2 prefix `prefix` in `/dev/shm`, as paths relative to it, sorted: the
+/// shared memory at the top (its name starts with the prefix) and the service and node files
+/// under the iceoryx2 root folder ([`super::iox::ROOT_PATH`]: `services/` and one folder per
+/// node under `nodes/`), whose names start with the prefix too.
+pub fn shm_files(prefix: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    prefixed_in("", prefix, &mut out);
+    let root = super::iox::ROOT_PATH
+        .trim_start_matches(SHM)
+        .trim_matches('/');
+    prefixed_in(&format!("{root}/services"), prefix, &mut out);
+    let nodes = format!("{root}/nodes");
+    if let Ok(rd) = std::fs::read_dir(std::path::Path::new(SHM).join(&nodes)) {
+        for e in rd.flatten() {
+            if let Ok(node) = e.file_name().into_string() {
+                prefixed_in(&format!("{nodes}/{node}"), prefix, &mut out);
+            }
+        }
+    }
     out.sort();
     out
 }
@@ -234,12 +311,21 @@ pub fn is_management_file(name: &str) -> bool {
     name.ends_with(".global_mgmt") || name.contains("global_mgmt")
 }
 
-/// Removes every `/dev/shm` file of `prefix`. Only safe when no process of the prefix is alive.
+/// Removes every `/dev/shm` file of `prefix` ([`shm_files`]) and the node folders that left
+/// empty. Only safe when no process of the prefix is alive.
 pub fn remove_shm_files(prefix: &str) -> usize {
     let mut n = 0;
     for f in shm_files(prefix) {
-        if std::fs::remove_file(std::path::Path::new("/dev/shm").join(&f)).is_ok() {
+        let path = std::path::Path::new(SHM).join(&f);
+        if std::fs::remove_file(&path).is_ok() {
             n += 1;
+        }
+        // A node's folder (`nodes/<id>/`) holds only that node's files: empty, it goes too
+        // (`remove_dir` refuses a folder that still holds anything).
+        if f.contains("/nodes/")
+            && let Some(dir) = path.parent()
+        {
+            let _ = std::fs::remove_dir(dir);
         }
     }
     n

@@ -24,7 +24,7 @@ use clap::Parser;
 use swarmrank_agent::map::files;
 use swarmrank_protocol::launch_spec::{ClockMode, LaunchSpec};
 use swarmrank_protocol::transport::iox::{
-    IoxEndpoint, SwarmQos, make_swarm_config, names, quiet_logs,
+    IoxEndpoint, LinkQos, SwarmQos, make_swarm_config, names, quiet_logs,
 };
 use swarmrank_protocol::transport::memory::LinkRole;
 use swarmrank_protocol::transport::supervise;
@@ -87,17 +87,31 @@ fn build_world(spec: &LaunchSpec) -> Result<World> {
     Ok(world)
 }
 
-/// The world's links: one `down` per agent, `up`, `report` and `control`.
+/// The world's links: one `down` per agent, `up`, `report` and `control`. A failed open says
+/// whether the world ran out of file descriptors, asked before the links opened so far are
+/// dropped (after, the count says nothing).
 fn open_links(ep: &mut IoxEndpoint, agents: usize, qos: &SwarmQos) -> Result<WorldLinks> {
+    let mut fds = supervise::FdWatch::start();
+    let mut open = |name: &str, role: LinkRole, q: &LinkQos| {
+        let link = ep.add_link(name, role, q).map_err(|e| {
+            let e = anyhow::Error::from(e);
+            match fds.out_of_files_note() {
+                Some(note) => e.context(format!("opening the links to {agents} agents: {note}")),
+                None => e.context(format!("opening the links to {agents} agents")),
+            }
+        })?;
+        fds.opened();
+        Ok::<_, anyhow::Error>(link)
+    };
     let mut down = Vec::with_capacity(agents);
     for a in 0..agents {
-        down.push(ep.add_link(&names::down(a), LinkRole::Send, &qos.down)?);
+        down.push(open(&names::down(a), LinkRole::Send, &qos.down)?);
     }
     Ok(WorldLinks {
         down,
-        up: ep.add_link(names::UP, LinkRole::Receive, &qos.up)?,
-        report: ep.add_link(names::REPORT, LinkRole::Send, &qos.report)?,
-        control: ep.add_link(names::CONTROL, LinkRole::Receive, &qos.control)?,
+        up: open(names::UP, LinkRole::Receive, &qos.up)?,
+        report: open(names::REPORT, LinkRole::Send, &qos.report)?,
+        control: open(names::CONTROL, LinkRole::Receive, &qos.control)?,
     })
 }
 
@@ -128,16 +142,7 @@ fn run() -> Result<()> {
     let cfg = make_swarm_config(&args.prefix, spec.agents)?;
     let qos = SwarmQos::for_swarm(spec.agents, nodes, spec.report_window as usize);
     let mut ep = IoxEndpoint::new(&cfg, "world")?;
-    let links = open_links(&mut ep, spec.agents, &qos).map_err(|e| {
-        // Asked while the ports opened so far are still held.
-        match supervise::out_of_files_note() {
-            Some(note) => e.context(format!(
-                "opening the links to {} agents: {note}",
-                spec.agents
-            )),
-            None => e.context(format!("opening the links to {} agents", spec.agents)),
-        }
-    })?;
+    let links = open_links(&mut ep, spec.agents, &qos)?;
     let mut transport = ep.transport()?;
     let timeout_ms = match spec.clock {
         ClockMode::Lockstep {
