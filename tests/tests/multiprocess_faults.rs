@@ -154,6 +154,41 @@ fn a_world_out_of_file_descriptors_at_start_up_is_a_failed_start() {
     assert_eq!(leftover_shm(&p), Vec::<String>::new());
 }
 
+/// With a little more room (`ulimit -n 150`, 8 agents) the world opens its links and runs
+/// out while connecting to the agents' ports, during the hellos or at the first step
+/// (iceoryx2 would only warn and run on without those agents): either way the world says it
+/// ran out and the launch fails: exit 1 with `--out` untouched when it was still starting,
+/// exit 5 (the world failed) when the swarm had started; nothing is left running or in
+/// /dev/shm.
+#[test]
+fn a_world_out_of_file_descriptors_while_connecting_says_so() {
+    let p = prefix();
+    let mut swarm = Swarm::launch_with_fd_limit(&p, 150, &["--steps", "50"]);
+    let status = swarm.wait(LIMIT);
+    let err = swarm.stderr();
+    assert!(
+        matches!(status.code(), Some(1) | Some(5)),
+        "neither a failed start nor a failed world: {status:?} {err}"
+    );
+    assert!(
+        err.contains("swarmrank-world: error") && err.contains("out of file descriptors"),
+        "the world does not say it ran out: {err}"
+    );
+    if status.code() == Some(5) {
+        assert!(err.contains("the world process failed (exit 1)"), "{err}");
+    } else {
+        assert!(
+            !swarm.out.path().exists(),
+            "a failed start wrote its folder"
+        );
+    }
+    assert_eq!(
+        swarm.await_no_survivors(Duration::from_secs(10)),
+        Vec::<u32>::new()
+    );
+    assert_eq!(leftover_shm(&p), Vec::<String>::new());
+}
+
 #[test]
 fn sigkill_of_the_coordinator_ends_the_children_and_the_next_launch_cleans_up() {
     let p = prefix();

@@ -131,6 +131,7 @@ pub fn supervise(
     s.drain(&mut t, collector, trace)?;
     p.kids.stop_all(EXIT_GRACE);
     s.drain(&mut t, collector, trace)?;
+    s.note_world_error_after_done(&p.kids);
     Ok(s)
 }
 
@@ -285,6 +286,21 @@ impl Supervisor {
             }
         }
         Ok(())
+    }
+
+    /// A world that said `Done` and then exited with an error code failed: it hit an error
+    /// mid-run (e.g. a send that ran out of file descriptors), forwarded the final accounts it
+    /// had and stopped. Its `Done` names the stop it had reached, not the failure. (A world
+    /// ended by a signal after `Done` was only slow to exit.)
+    fn note_world_error_after_done(&mut self, kids: &Children) {
+        if self.done.is_none() || self.world_failed.is_some() {
+            return;
+        }
+        let status = kids.get(Role::World).and_then(|p| p.status);
+        if status.is_some_and(|s| s.code().is_some_and(|c| c != 0)) {
+            self.world_failed = Some(describe(status));
+            self.stop_reason = Some(LaunchStop::WorldFailed);
+        }
     }
 
     /// A world that stopped answering (see [`super::watchdog`]) ends the run as failed.
