@@ -80,7 +80,7 @@ pub fn clean_stale(own_prefix: &str) -> Result<CleanupReport> {
     let me = std::process::id();
     let mut prefixes: Vec<String> = shm_files(PREFIX_STEM)
         .iter()
-        .filter_map(|f| owner_pid(f))
+        .filter_map(|f| owner_pid(f.rsplit('/').next().unwrap_or(f)))
         .filter(|(pid, p)| *pid != me && p != own_prefix && !process_exists(*pid))
         .map(|(_, p)| p)
         .collect();
