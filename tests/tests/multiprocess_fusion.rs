@@ -4,7 +4,8 @@
 //! run` — on an ideal channel, where after the settle phase every robot's means are the
 //! exact solve of all measurements to 1e-6, and with loss and a kill/restart plan, where the
 //! restarted agent rebuilds from its journal and its peers' messages, and with an owner
-//! killed for good, whose patch its backup takes over.
+//! killed for good, whose patch its backup takes over — also while the swarm learns its
+//! model (`--smoothness-kappa auto`), whose epochs go on without the dead robot.
 
 mod multiprocess_support;
 
@@ -141,4 +142,35 @@ fn gbp_launch_with_a_permanent_kill_is_the_in_process_run_and_loses_nothing() {
         .expect("every robot knows some node");
     assert!(err <= 1e-6, "after settle: max |mean - exact| = {err:e}");
     assert_eq!(after["kendall_vs_centralised_min"], 1.0, "{after}");
+}
+
+/// A permanent kill while the swarm learns κ and the noise scales (`auto`, the default): the
+/// survivors stop waiting for the dead robot's epoch records once they suspect it, and the
+/// epochs — which records arrive when, who is suspected when — are the in-process run's, so
+/// the launch writes its bytes; the settle phase ends before its bound with nothing lost.
+#[test]
+fn gbp_launch_learning_its_model_with_a_permanent_kill_is_the_in_process_run() {
+    let args = [
+        "--fusion",
+        "gbp",
+        "--smoothness-kappa",
+        "auto",
+        "--settle-max-steps",
+        "400",
+        "--seed",
+        "3",
+        "--fault",
+        "kill:3@100",
+        "--steps",
+        "600",
+        "--no-stop-at-consensus",
+    ];
+    let rj = same_both_ways(&args);
+    settled_whole(&rj, "learned κ, permanent kill");
+    let faults = rj["report"]["faults"].as_array().expect("faults");
+    assert_eq!(faults.len(), 1, "{faults:?}");
+    let survivors = rj["report"]["ledger"]["surviving_agents"]
+        .as_array()
+        .expect("survivors");
+    assert_eq!(survivors.len(), 7, "{survivors:?}");
 }

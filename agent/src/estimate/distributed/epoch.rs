@@ -21,9 +21,22 @@
 //!   replica's refit rule ([`REFIT_MIN_NEW`], [`REFIT_GROWTH`]), or when any peer has
 //!   published at its epoch. A settled swarm sends no records.
 //!
-//! A robot that never publishes (dead for good) stops the epochs: every live robot stays at
-//! the last epoch all completed, so their κ still agree and the means are still the exact
-//! solve of that model.
+//! * **Gone for good.** A robot this robot suspects ([`super::membership`]) is not waited
+//!   for: an epoch is complete once every robot not suspected has its complete record there
+//!   (and this robot its own at its own epoch, or at a later one that a peer's record at a
+//!   still later epoch shows the swarm went past without it: a restarted robot catching
+//!   up), a suspected robot's record entering if it is complete,
+//!   and a robot without one counting as no statistics (no edges, no scatter: the team's
+//!   noise scale for its readings, which its patch's new owner now holds). The dead
+//!   robot's patch is the new owner's, so its edges and readings enter that owner's record.
+//!   Robots that judged a dead robot at different moments may compute one epoch from
+//!   different sets; the next epoch heals that, because every set there is the same (a
+//!   dead robot publishes nothing new). So a switch whose set of robots left out differs
+//!   from the previous switch's makes every robot publish once more at the new epoch
+//!   ([`Learner::advance`]), settled or not: the epoch after it is computed from one set by
+//!   all, and the epochs end with one model on every live robot. A left-out robot heard
+//!   again (restarted) makes every robot publish at its epoch, settled or not, so the
+//!   restarted robot finds records past the last epoch it can complete and catches up.
 
 use std::collections::VecDeque;
 
@@ -91,6 +104,11 @@ pub struct Learner {
     wait: u32,
     quiet_streak: u32,
     wants: bool,
+    /// The robots the last switch left out (suspected, no complete record), by id.
+    left_out: Vec<u16>,
+    /// The last switch left out a different set than the one before: publish at this epoch
+    /// even if the model has settled (see the module header).
+    republish: bool,
 }
 
 fn threshold(x: u64) -> u64 {
@@ -186,6 +204,8 @@ impl Learner {
             wait: 0,
             quiet_streak: 0,
             wants: false,
+            left_out: Vec::new(),
+            republish: false,
         })
     }
 
@@ -221,11 +241,20 @@ impl Learner {
 
     /// Called at every announcement with whether the patch had GBP news: publishes this
     /// robot's record when due (see the module header).
-    pub(super) fn poll(&mut self, gbp_quiet: bool, local: &LocalGraph, own: &[UnaryRow]) {
+    /// `live` is who this robot believes alive: a robot the last switch left out that is
+    /// heard again makes it publish at its epoch (the restarted robot catches up on it).
+    pub(super) fn poll(
+        &mut self,
+        gbp_quiet: bool,
+        local: &LocalGraph,
+        own: &[UnaryRow],
+        live: &[bool],
+    ) {
         self.quiet_streak = if gbp_quiet { self.quiet_streak + 1 } else { 0 };
         let me = usize::from(self.me);
         if self.slot(me, self.epoch).is_some() {
             self.wants = false;
+            self.republish = false;
             return;
         }
         let own_count: u64 = own.iter().map(|r| u64::from(r.count)).sum();
@@ -238,7 +267,12 @@ impl Learner {
         let grew = own_count >= threshold(self.last.0) || held >= threshold(self.last.1);
         let peer_started =
             (0..self.table.len()).any(|r| r != me && self.slot(r, self.epoch).is_some());
-        if !(self.wants || !self.model.settled || grew || peer_started) {
+        let revived = self
+            .left_out
+            .iter()
+            .any(|&r| r != self.me && live.get(usize::from(r)).copied().unwrap_or(false));
+        let due = self.wants || !self.model.settled || grew || peer_started;
+        if !(due || self.republish || revived) {
             return;
         }
         if !self.wants {
@@ -263,6 +297,7 @@ impl Learner {
         debug_assert_eq!(stats.held, held);
         self.last = (own_count, held);
         self.wants = false;
+        self.republish = false;
         let parts = encode(&self.model, &stats);
         for (k, p) in parts.iter().enumerate() {
             self.insert(self.me, self.epoch, k, *p);
@@ -327,20 +362,27 @@ impl Learner {
     }
 
     /// Switches to the next epoch for every complete set of records at or above this
-    /// robot's epoch. Returns whether the model changed.
-    pub fn advance(&mut self) -> bool {
+    /// robot's epoch, `live` being who it believes alive (by robot id). Returns whether the
+    /// model changed.
+    pub fn advance(&mut self, live: &[bool]) -> bool {
         let mut changed = false;
-        while let Some(k) = self.complete_epoch() {
+        while let Some((k, included)) = self.complete_epoch(live) {
             let mut header = None;
             let mut stats = Vec::with_capacity(self.table.len());
-            for slots in &self.table {
-                let Some(slot) = slots.iter().find(|s| s.epoch == k) else {
-                    return changed;
-                };
-                let parts = slot.parts.map(|p| p.unwrap_or([0.0; 2]));
-                let (m, s) = decode(&parts);
-                header.get_or_insert(m);
-                stats.push(s);
+            let mut left_out = Vec::new();
+            for (r, slots) in self.table.iter().enumerate() {
+                let slot = slots.iter().find(|s| s.epoch == k);
+                match slot.filter(|_| included[r]) {
+                    Some(slot) => {
+                        let (m, s) = decode(&slot.parts.map(|p| p.unwrap_or([0.0; 2])));
+                        header.get_or_insert(m);
+                        stats.push(s);
+                    }
+                    None => {
+                        left_out.push(r as u16);
+                        stats.push(OwnerStats::default());
+                    }
+                }
             }
             let Some(header) = header else {
                 return changed;
@@ -351,6 +393,8 @@ impl Learner {
             self.scales = scales;
             self.epoch = k + 1;
             self.wants = false;
+            self.republish = left_out != self.left_out;
+            self.left_out = left_out;
             for slots in &mut self.table {
                 slots.retain(|s| s.epoch >= k);
             }
@@ -358,22 +402,46 @@ impl Learner {
         changed
     }
 
-    /// The lowest epoch at or above this robot's own at which every robot's record is
-    /// complete.
-    fn complete_epoch(&self) -> Option<u16> {
+    /// The lowest epoch at or above this robot's own that is complete (see the module
+    /// header), with which robots' records enter it.
+    fn complete_epoch(&self, live: &[bool]) -> Option<(u16, Vec<bool>)> {
         if self.epoch == u16::MAX {
             return None;
         }
-        let first = self.table.first()?;
-        first
+        let mut candidates: Vec<u16> = self
+            .table
             .iter()
+            .flatten()
             .map(|s| s.epoch)
             .filter(|&k| k >= self.epoch && k < u16::MAX)
-            .find(|&k| {
-                self.table
-                    .iter()
-                    .all(|slots| slots.iter().any(|s| s.epoch == k && s.complete()))
-            })
+            .collect();
+        candidates.sort_unstable();
+        candidates.dedup();
+        let me = usize::from(self.me);
+        let ahead = |k: u16| {
+            let later = |(r, slots): (usize, &Vec<Slot>)| {
+                r != me && slots.iter().any(|s| s.epoch > k && s.complete())
+            };
+            self.table.iter().enumerate().any(later)
+        };
+        candidates.into_iter().find_map(|k| {
+            let mut included = vec![false; self.table.len()];
+            for (r, slots) in self.table.iter().enumerate() {
+                included[r] = slots.iter().any(|s| s.epoch == k && s.complete());
+                // Who is not waited for at `k`: a robot this one suspects, and this robot
+                // itself past its own epoch once a peer's record at a later epoch shows the
+                // others went past `k` without it.
+                let excused = if r == me {
+                    k > self.epoch && ahead(k)
+                } else {
+                    !live.get(r).copied().unwrap_or(true)
+                };
+                if !included[r] && !excused {
+                    return None;
+                }
+            }
+            included.contains(&true).then_some((k, included))
+        })
     }
 
     /// Up to `max_due` queued parts, then `refresh` records resent round-robin (one robot's

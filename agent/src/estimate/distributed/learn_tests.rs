@@ -257,7 +257,10 @@ fn records_are_first_wins_and_bad_parts_are_refused() {
     assert_eq!(l.on_item(1, 0, 0, 2.0, 1.0), Accepted);
     assert_eq!(l.on_item(1, 0, 0, 2.0, 1.0), Stale);
     assert_eq!(l.on_item(1, 0, 0, 3.0, 1.0), Stale);
-    assert!(!l.advance(), "one part of one robot's record is no epoch");
+    assert!(
+        !l.advance(&[true; 2]),
+        "one part of one robot's record is no epoch"
+    );
     assert_eq!(l.epoch(), 0);
 }
 
@@ -379,12 +382,13 @@ fn a_stuck_robot_is_discounted_at_its_owners_and_the_weighted_model_solved_exact
 }
 
 /// Learns, settles, then kills robot `dead` for good and streams on until every live robot
-/// suspects it and its patch has been taken over. The epochs stop where they were (the dead
-/// robot's record never comes), every live robot keeps the same model, and after settle its
-/// means are the exact solve of that learned model: of every robot's readings, the dead
-/// robot's included, at their noise scales (`fit` without a kernel), or of the re-weighed
-/// model its owners hold (with one). A takeover rebuilds a patch at the configured κ, so this
-/// fails unless the rebuild re-applies the learned model and the weights.
+/// suspects it and its patch has been taken over. The epochs go on without the dead robot's
+/// record (the readings streamed since start a new run of epochs, which must end), every
+/// live robot ends on the same model, and after settle its means are the exact solve of
+/// that learned model: of every robot's readings, the dead robot's included, at their noise
+/// scales (`fit` without a kernel), or of the re-weighed model its owners hold (with one).
+/// A takeover rebuilds a patch at the configured κ, so this fails unless the rebuild
+/// re-applies the learned model and the weights.
 fn takeover_under_the_learned_model(map: &str, team: usize, dead: usize, fit: FitSettings) {
     let params = GbpParams {
         kappa: 1.0,
@@ -419,13 +423,20 @@ fn takeover_under_the_learned_model(map: &str, team: usize, dead: usize, fit: Fi
     }
     nothing_of_lost(&mut net, dead);
     let (learned, scales, epoch) = agreed(&net);
-    assert_eq!(
-        epoch, epoch_before,
-        "{map}: an epoch completed without the dead robot"
+    assert!(
+        epoch > epoch_before,
+        "{map}: no epoch completed without the dead robot (epoch {epoch})"
     );
-    assert_eq!(
-        learned.kappa, before.kappa,
-        "{map}: κ moved without the dead robot"
+    let (replica, _) = replica_kappa(&net);
+    eprintln!(
+        "{map}: κ {:.4} before the kill, {:.4} after (epoch {epoch_before} → {epoch}); the \
+         replica's refit of every reading {replica:.4}",
+        before.kappa, learned.kappa
+    );
+    assert!(
+        (learned.kappa / replica - 1.0).abs() < 0.05,
+        "{map}: κ {} after the kill, the replica's {replica}",
+        learned.kappa
     );
     let worst = if fit.robust.is_none() {
         check_exact(&net, learned, &scales)

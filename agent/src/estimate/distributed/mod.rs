@@ -64,9 +64,12 @@
 //! readings' scatter); once a robot holds every robot's record of an epoch it computes the
 //! next model from them, the same bits on every robot, and re-weighs its patch. Between
 //! epochs the model is fixed, so the fixed point is the exact solve of the current model. A
-//! robot dead for good stops the epochs at the last one every robot completed; a takeover
-//! rebuilds the patch under that model and its robust weights, so the fixed point is still
-//! the exact solve of the learned, weighted model.
+//! robot dead for good is not waited for once suspected: the epochs go on without its record
+//! (its patch, edges and readings, is its new owner's), and a switch that left out a
+//! different set of robots than the one before makes everyone publish once more, so robots
+//! that suspected it at different moments end on one model. A takeover rebuilds the patch
+//! under the current model and its robust weights, so the fixed point is still the exact
+//! solve of the learned, weighted model.
 //!
 //! # What this mode does not do
 //!

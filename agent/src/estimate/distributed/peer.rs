@@ -427,8 +427,8 @@ impl DistributedGbp {
         }
         self.quiet = !hello && items.is_empty();
         if let Some(l) = &mut self.learn {
-            l.poll(self.quiet, &self.local, &self.own);
-            let switched = l.advance();
+            l.poll(self.quiet, &self.local, &self.own, self.membership.live());
+            let switched = l.advance(self.membership.live());
             // Room for one refreshed record (its parts) after the due ones.
             let room = max_due.saturating_sub(items.len());
             let (due, records) = l.take(room.saturating_sub(PARTS), usize::from(room >= PARTS));
@@ -587,7 +587,11 @@ impl DistributedGbp {
                 Fate::Refused => tally.refused += 1,
             }
         }
-        if self.learn.as_mut().is_some_and(|l| l.advance()) {
+        if self
+            .learn
+            .as_mut()
+            .is_some_and(|l| l.advance(self.membership.live()))
+        {
             self.apply_model();
         }
         tally
