@@ -6,7 +6,8 @@
 //!
 //! Every test checks that no process and no shared-memory file of its run remains
 //! (iceoryx2's per-prefix management file aside, removed on teardown). Small step counts and
-//! `--step-timeout-ms 200` keep the file to a few minutes on a loaded 2-core machine.
+//! `--step-timeout-ms 200` where an agent stopped from outside misses steps keep the file to
+//! a few minutes on a loaded 2-core machine.
 
 mod multiprocess_support;
 
@@ -20,11 +21,22 @@ use serde_json::Value;
 const LIMIT: Duration = Duration::from_secs(150);
 const SIGSTOP: i32 = 19;
 const SIGCONT: i32 = 18;
-/// Scenario runs: every step waits at most 200 ms for an answer.
+/// Scenario runs in which an agent misses steps: every step waits at most 200 ms for an answer.
 const FAST: [&str; 4] = [
     "--lockstep",
     "--step-timeout-ms",
     "200",
+    "--no-stop-at-consensus",
+];
+/// Runs in which every live agent keeps answering (loss and partitions act on the agents'
+/// messages to each other, not on their replies to the world; a planned kill or pause is
+/// told to the world, which then waits for nobody): the step timeout never has to fire, so it
+/// is long enough that a loaded machine's slow reply is not taken for a missing one (with
+/// 200 ms, 11 swarms at once on 2 busy cores closed a step or two without a reply).
+const STEADY: [&str; 4] = [
+    "--lockstep",
+    "--step-timeout-ms",
+    "2000",
     "--no-stop-at-consensus",
 ];
 
@@ -135,7 +147,7 @@ fn a_planned_kill_of_one_agent_leaves_seven_complete_tables() {
     let p = prefix();
     let swarm = Swarm::launch(
         &p,
-        &[&FAST[..], &["--steps", "400", "--fault", "kill:3@100"]].concat(),
+        &[&STEADY[..], &["--steps", "400", "--fault", "kill:3@100"]].concat(),
     );
     let (_swarm, rj) = finish(swarm, 400);
     assert_eq!(
@@ -172,7 +184,7 @@ fn three_of_eight_killed_at_once() {
     let swarm = Swarm::launch(
         &p,
         &[
-            &FAST[..],
+            &STEADY[..],
             &[
                 "--steps",
                 "400",
@@ -204,7 +216,7 @@ fn a_killed_agent_restarts_from_its_journal_and_catches_up() {
     let swarm = Swarm::launch(
         &p,
         &[
-            &FAST[..],
+            &STEADY[..],
             &[
                 "--steps",
                 "600",
@@ -246,7 +258,7 @@ fn a_planned_pause_then_resume() {
     let swarm = Swarm::launch(
         &p,
         &[
-            &FAST[..],
+            &STEADY[..],
             &["--steps", "500", "--fault", "pause:5@100..200"],
         ]
         .concat(),
@@ -317,7 +329,7 @@ fn a_partition_into_halves_heals_and_the_tables_converge() {
     let swarm = Swarm::launch(
         &p,
         &[
-            &FAST[..],
+            &STEADY[..],
             &[
                 "--steps",
                 "1600",
@@ -342,7 +354,7 @@ fn heavy_loss_then_a_clear_channel_converges() {
         let swarm = Swarm::launch(
             &p,
             &[
-                &FAST[..],
+                &STEADY[..],
                 &[
                     "--loss",
                     loss,
