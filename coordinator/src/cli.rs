@@ -45,6 +45,11 @@ pub fn main() -> ExitCode {
         .with_ansi(swarmrank_protocol::log_style::colour_on_stderr())
         .with_target(false)
         .try_init();
+    // Checked before any work, so a typo is not found after an hour of `sweep`.
+    if let Err(e) = crate::progress::plain_every() {
+        eprintln!("error: {e}");
+        return crate::exit::code(&Err(anyhow::anyhow!(e)));
+    }
     let result = match cli.command {
         Command::Maps(a) => commands::maps::run(a),
         Command::Calibrate(a) => commands::calibrate::run(a),
@@ -72,7 +77,42 @@ pub fn describe(e: &anyhow::Error) -> String {
 
 #[cfg(test)]
 mod tests {
-    use super::describe;
+    use super::{Cli, describe};
+    use clap::CommandFactory;
+
+    /// Every flag and argument of every verb (hidden ones included) and of every nested
+    /// sub-command says what it is in `--help`.
+    #[test]
+    fn every_flag_of_every_verb_has_help_text() {
+        fn walk(cmd: &clap::Command, path: &str, missing: &mut Vec<String>) {
+            for arg in cmd.get_arguments() {
+                let id = arg.get_id().as_str();
+                // clap's own --help and --version.
+                if id == "help" || id == "version" {
+                    continue;
+                }
+                let said = arg.get_help().or(arg.get_long_help());
+                if said.is_none_or(|h| h.to_string().trim().is_empty()) {
+                    missing.push(format!("{path} {id}"));
+                }
+            }
+            for sub in cmd.get_subcommands() {
+                if sub.get_name() == "help" {
+                    continue;
+                }
+                let sub_path = format!("{path} {}", sub.get_name());
+                if sub.get_about().is_none() {
+                    missing.push(format!("{sub_path} (the verb itself)"));
+                }
+                walk(sub, &sub_path, missing);
+            }
+        }
+        let cmd = Cli::command();
+        let mut missing = Vec::new();
+        walk(&cmd, "swarmrank", &mut missing);
+        assert!(cmd.get_subcommands().count() >= 9, "the verbs are walked");
+        assert!(missing.is_empty(), "no help text: {missing:#?}");
+    }
 
     #[derive(Debug, thiserror::Error)]
     #[error("grid world: {0}")]

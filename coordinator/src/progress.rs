@@ -1,7 +1,9 @@
 //! Progress of a long command for the person waiting on it, shared by `run`, `launch`,
 //! `replay` and `sweep`: a bar when stderr is a terminal, otherwise one plain line every
 //! [`PLAIN_EVERY`] (what a log file or a Slurm job keeps: a bar there is either nothing or
-//! one line rewritten thousands of times). Plain lines carry no ANSI codes.
+//! one line rewritten thousands of times), and a last line at the end once any was printed.
+//! Plain lines carry no ANSI codes. `SWARMRANK_PROGRESS_EVERY=SECONDS` sets their interval
+//! (`off`: none). Progress goes to stderr only: no output file depends on it.
 
 use std::io::IsTerminal;
 use std::sync::Mutex;
@@ -12,9 +14,34 @@ use indicatif::{ProgressBar, ProgressStyle};
 /// How often a plain progress line is printed when stderr is not a terminal.
 pub const PLAIN_EVERY: Duration = Duration::from_secs(5);
 
+/// The environment variable that sets the plain lines' interval in seconds (or `off`).
+pub const EVERY_VAR: &str = "SWARMRANK_PROGRESS_EVERY";
+
+/// The plain lines' interval from [`EVERY_VAR`] (`None`: no plain lines); refused with a
+/// message naming the variable unless it is a positive number of seconds or `off`.
+pub fn plain_every() -> Result<Option<Duration>, String> {
+    match std::env::var(EVERY_VAR) {
+        Err(std::env::VarError::NotPresent) => Ok(Some(PLAIN_EVERY)),
+        Err(std::env::VarError::NotUnicode(v)) => {
+            Err(format!("{EVERY_VAR}={v:?}: expected seconds > 0 or `off`"))
+        }
+        Ok(v) => parse_every(&v).map_err(|e| format!("{EVERY_VAR}={v:?}: {e}")),
+    }
+}
+
+fn parse_every(v: &str) -> Result<Option<Duration>, String> {
+    if v.trim() == "off" {
+        return Ok(None);
+    }
+    match v.trim().parse::<f64>() {
+        Ok(s) if s.is_finite() && s > 0.0 && s < 1e9 => Ok(Some(Duration::from_secs_f64(s))),
+        _ => Err("expected seconds > 0 or `off`".to_string()),
+    }
+}
+
 /// A command's progress: `pos` of `total` units (steps, runs, trials).
 pub struct Progress {
-    what: &'static str,
+    what: String,
     unit: &'static str,
     total: u64,
     bar: ProgressBar,
@@ -23,14 +50,18 @@ pub struct Progress {
 }
 
 struct Plain {
+    every: Duration,
     start: Instant,
     next: Instant,
+    /// A line was printed: the end gets one too.
+    printed: bool,
 }
 
 impl Progress {
     /// Progress of `what` (the verb, e.g. "run") over `total` `unit`s; nothing at all when
     /// `enabled` is false.
-    pub fn new(what: &'static str, unit: &'static str, total: u64, enabled: bool) -> Progress {
+    pub fn new(what: impl Into<String>, unit: &'static str, total: u64, enabled: bool) -> Progress {
+        let what = what.into();
         let terminal = std::io::stderr().is_terminal();
         let bar = if enabled && terminal {
             let b = ProgressBar::new(total);
@@ -45,11 +76,15 @@ impl Progress {
         } else {
             ProgressBar::hidden()
         };
-        let plain = (enabled && !terminal).then(|| {
+        // A bad value was refused before any work (`cli::main`); here it only falls back.
+        let every = plain_every().unwrap_or(Some(PLAIN_EVERY));
+        let plain = every.filter(|_| enabled && !terminal).map(|every| {
             let now = Instant::now();
             Mutex::new(Plain {
+                every,
                 start: now,
-                next: now + PLAIN_EVERY,
+                next: now + every,
+                printed: false,
             })
         });
         Progress {
@@ -76,8 +111,28 @@ impl Progress {
         self.plain_line(self.bar.position(), note);
     }
 
+    /// Clears the bar; after plain lines, prints the last one (where it ended, how fast).
     pub fn finish(&self) {
+        self.finish_at(self.bar.position());
+    }
+
+    /// [`Progress::finish`] at `pos` (a caller that updates only now and then ends between).
+    pub fn finish_at(&self, pos: u64) {
+        self.bar.set_position(pos);
         self.bar.finish_and_clear();
+        let Some(plain) = &self.plain else { return };
+        let Ok(p) = plain.lock() else { return };
+        if p.printed {
+            let line = plain_text(
+                &self.what,
+                self.unit,
+                pos,
+                self.total,
+                p.start.elapsed(),
+                "",
+            );
+            eprintln!("{line} (done)");
+        }
     }
 
     fn plain_line(&self, pos: u64, note: &str) {
@@ -87,8 +142,9 @@ impl Progress {
         if now < p.next {
             return;
         }
-        p.next = now + PLAIN_EVERY;
-        let line = plain_text(self.what, self.unit, pos, self.total, now - p.start, note);
+        p.next = now + p.every;
+        p.printed = true;
+        let line = plain_text(&self.what, self.unit, pos, self.total, now - p.start, note);
         eprintln!("{line}");
     }
 }
@@ -158,6 +214,15 @@ mod tests {
             line,
             "run: 1200/30000 steps (4 %), 600 steps/s, eta 48 s, 0 problems"
         );
+    }
+
+    #[test]
+    fn the_interval_is_seconds_or_off() {
+        assert_eq!(parse_every("0.5"), Ok(Some(Duration::from_millis(500))));
+        assert_eq!(parse_every("off"), Ok(None));
+        for bad in ["0", "-1", "soon", "inf", ""] {
+            assert!(parse_every(bad).is_err(), "{bad}");
+        }
     }
 
     #[test]

@@ -17,8 +17,10 @@ pub struct CalibrateArgs {
     /// Map whose node count is used.
     #[arg(long, default_value = "cumberland")]
     pub map: String,
+    /// α of the Beta(α, β) the node values are drawn from.
     #[arg(long, default_value_t = 5.0)]
     pub alpha: f64,
+    /// β of the Beta(α, β) the node values are drawn from.
     #[arg(long, default_value_t = 5.0)]
     pub beta: f64,
     /// Monte Carlo field draws.

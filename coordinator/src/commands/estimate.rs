@@ -35,6 +35,8 @@ pub struct EstimateArgs {
     /// GBP iterations after each measurement, or `until-converged`.
     #[arg(long, default_value_t = GbpIterations::default())]
     pub gbp_iterations: GbpIterations,
+    /// GBP message damping in [0, 1): the share of a message's previous value kept at each
+    /// update (0: none).
     #[arg(long, default_value_t = DEFAULT_DAMPING)]
     pub damping: f64,
 }

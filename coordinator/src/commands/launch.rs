@@ -6,8 +6,10 @@ use std::path::PathBuf;
 use super::run::{SwarmFlags, WatchFlags, print_summary};
 use crate::exit::RunEnded;
 use crate::launch::{LaunchOptions, launch, problems};
+use swarmrank_protocol::frames::ControlRequest;
 use swarmrank_protocol::launch_spec::ClockMode;
 use swarmrank_protocol::transport::supervise;
+use swarmrank_sim_world::faults::{FaultAction, as_flags};
 
 #[derive(clap::Args, Debug)]
 pub struct LaunchArgs {
@@ -148,17 +150,20 @@ pub fn run(args: LaunchArgs) -> Result<()> {
 
 /// One line about the process faults and late answers, if there were any.
 fn fault_line(info: &crate::launch::report::LaunchInfo) -> Option<String> {
-    let mut done = Vec::new();
+    let mut carried = Vec::new();
     let mut failed = 0;
     for a in &info.agents {
         for f in &a.faults {
             if f.ok {
-                done.push(format!("{:?} {}@{}", f.request, a.id, f.step).to_lowercase());
+                carried.push((f.step, process_action(f.request, usize::from(a.id))));
             } else {
                 failed += 1;
             }
         }
     }
+    // One agent's pauses never overlap, so a pause pairs with the agent's next resume.
+    carried.sort_by_key(|&(step, _)| step);
+    let done = as_flags(carried.iter().map(|(step, action)| (*step, 0, action)));
     let s = info.world.summary.as_ref();
     let late = s.map_or(0, |s| s.late_replies_applied);
     let resends = s.map_or(0, |s| s.resends);
@@ -178,6 +183,16 @@ fn fault_line(info: &crate::launch::report::LaunchInfo) -> Option<String> {
             String::new()
         },
     ))
+}
+
+/// The fault action a process fault carried out.
+fn process_action(request: ControlRequest, agent: usize) -> FaultAction {
+    match request {
+        ControlRequest::Kill => FaultAction::Kill { agent },
+        ControlRequest::Restart => FaultAction::Restart { agent },
+        ControlRequest::Pause => FaultAction::Pause { agent },
+        ControlRequest::Resume => FaultAction::Resume { agent },
+    }
 }
 
 /// The lockstep step timeout when none is given: a liveness guard (an agent that died is

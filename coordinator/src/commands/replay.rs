@@ -50,6 +50,8 @@ pub struct ReplayArgs {
     /// GBP iterations after each measurement, or `until-converged`.
     #[arg(long, default_value_t = GbpIterations::default())]
     pub gbp_iterations: GbpIterations,
+    /// GBP message damping in [0, 1): the share of a message's previous value kept at each
+    /// update (0: none).
     #[arg(long, default_value_t = DEFAULT_DAMPING)]
     pub damping: f64,
     /// k of the top-k precision.
@@ -369,12 +371,16 @@ pub struct SynthTrialArgs {
     /// Folder to create (must not hold a trial yet).
     #[arg(long)]
     pub out: PathBuf,
+    /// Patrol map (embedded name or path).
     #[arg(long, default_value = "lobby")]
     pub map: String,
+    /// Number of simulated rovers.
     #[arg(long, default_value_t = 4)]
     pub robots: u32,
+    /// Seed of the field, the patrol and the readings.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Length of the trial in seconds.
     #[arg(long, default_value_t = 600.0)]
     pub duration_s: f64,
     /// One folder per robot (rover-K/), as real rovers record.

@@ -32,6 +32,7 @@ pub struct SwarmFlags {
     /// Embedded map name (see `swarmrank maps`) or a path to a .graph file or map folder.
     #[arg(long)]
     pub map: Option<String>,
+    /// Number of robots (agents) in the swarm.
     #[arg(long, allow_negative_numbers = true)]
     pub agents: Option<usize>,
     /// Patrol strategy: cgg, sebs, gbs, rand, cr, hcr.
@@ -43,6 +44,8 @@ pub struct SwarmFlags {
     /// Sensor noise standard deviation (severity units).
     #[arg(long, allow_negative_numbers = true)]
     pub sigma: Option<f64>,
+    /// Seed of every random draw of the run (placement, noise, channel, random faults): the
+    /// same seed gives the same run, byte for byte.
     #[arg(long, allow_negative_numbers = true)]
     pub seed: Option<u64>,
     /// Step limit.
@@ -103,8 +106,8 @@ pub struct SwarmFlags {
     pub range: Option<f64>,
     /// A fault, added to the config's `[[faults]]` (repeatable): kill:K@T, restart:K@T,
     /// pause:K@T1..T2, partition:0,1,2|3,4@T1..T2, loss:P@T, range:M@T, range:global@T,
-    /// stuck:K=V@T1..T2, bias:K=B@T1..T2, noise:K=F@T1..T2, random-kill:N@T1..T2[+restart:D],
-    /// random-pause:N@T1..T2+D.
+    /// stuck:K=V@T1..T2, bias:K=B@T1..T2, noise:K=F@T1..T2, outliers:K=R@T1..T2[+sigmas:S],
+    /// random-kill:N@T1..T2[+restart:D], random-pause:N@T1..T2+D.
     #[arg(long = "fault", value_name = "FAULT", value_parser = parse_fault)]
     pub faults: Vec<FaultSpec>,
 }
@@ -373,7 +376,7 @@ fn run_into(
             progress.set(step, &consensus_note(&s.consensus_status()))
         }
     })?;
-    progress.finish();
+    progress.finish_at(report.steps_run);
     drop(trace);
     let paths = csv.finish()?;
     let ros = RosSection {

@@ -62,7 +62,7 @@ pub struct LaunchOptions {
     pub prefix: Option<String>,
     /// Where `swarmrank-agent` and `swarmrank-world` are (see [`children::locate`]).
     pub bin_dir: Option<PathBuf>,
-    /// Live progress on stderr (only if it is a terminal).
+    /// Live progress on stderr (a bar on a terminal, plain lines otherwise).
     pub progress: bool,
     /// Steps the world may run ahead of the coordinator.
     pub report_window: u64,

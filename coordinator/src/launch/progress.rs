@@ -27,7 +27,8 @@ impl Progress {
         self.inner.set(c.last_step().unwrap_or(0), &note);
     }
 
-    pub fn finish(&self) {
-        self.inner.finish();
+    /// Ends at the step the collector reached.
+    pub fn finish(&self, c: &Collector) {
+        self.inner.finish_at(c.last_step().unwrap_or(0));
     }
 }

@@ -111,7 +111,7 @@ pub fn supervise(
             last_draw = Instant::now();
         }
     }
-    progress.finish();
+    progress.finish(collector);
     match s.done.as_ref().map(|d| d.reason) {
         Some(StopReason::Consensus) => {
             s.stop_reason.get_or_insert(LaunchStop::Consensus);

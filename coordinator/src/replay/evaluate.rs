@@ -14,6 +14,7 @@ use swarmrank_record::ValueUnit;
 use super::estimators::{ESTIMATORS, EstimatorSet, hindsight_variogram, resolve_sigma};
 use super::synthetic::DEFAULT_POSE_TAU_S;
 use crate::measurements::{Recorded, pooled_sigma};
+use crate::progress::Progress;
 
 /// What the estimators learn, and the κ they start from, for the estimator settings of a
 /// replay (κ `variogram` resolved to the hindsight estimate `variogram`, only read for it).
@@ -224,8 +225,11 @@ pub fn replay_trial(
     .with_context(|| format!("trial {name}"))?
     .with_pose_tau(p.pose_tau_s);
     let mut series: Vec<Vec<SeriesPoint>> = vec![Vec::new(); ESTIMATORS.len()];
+    let total = recorded.len() as u64;
+    let progress = Progress::new(format!("replay {name}"), "measurements", total, true);
     let mut i = 0;
     while i < recorded.len() {
+        progress.set(i as u64, &cap_note(set.cap_hits()));
         let t = measurements[i].t_s;
         while i < recorded.len() && measurements[i].t_s == t {
             let m = &recorded[i];
@@ -246,6 +250,7 @@ pub fn replay_trial(
             ));
         }
     }
+    progress.finish_at(total);
     let finals = set.current()?;
     let offsets = offset_estimates(&set, measurements, &recorded, robots);
     let estimators = ESTIMATORS
@@ -277,6 +282,14 @@ pub fn replay_trial(
         unit: ValueUnit::Dbm,
         offsets,
     })
+}
+
+/// The problems so far for a progress line: until-converged GBP stopping at its cap.
+fn cap_note(cap_hits: usize) -> String {
+    match cap_hits {
+        0 => String::new(),
+        n => format!("GBP stopped at its iteration cap {n} time(s)"),
+    }
 }
 
 /// The joint model's offsets matched to the measurements they belong to (each robot's in the

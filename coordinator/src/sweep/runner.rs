@@ -183,6 +183,10 @@ pub fn run_parts(
     used.dedup();
     let sigmas = calibrate(used.iter().map(|&c| &conditions[c]))?;
     let bar = Progress::new("sweep", "runs", pending.len() as u64, true);
+    let note = match skipped {
+        0 => String::new(),
+        n => format!("{n} done before (resumed)"),
+    };
     let pool = {
         let mut b = rayon::ThreadPoolBuilder::new();
         if let Some(j) = threads {
@@ -224,7 +228,7 @@ pub fn run_parts(
             write_runs_csv(&tmp, &rows)?;
             std::fs::rename(&tmp, &final_path)
                 .with_context(|| format!("saving {}", final_path.display()))?;
-            bar.inc("");
+            bar.inc(&note);
             Ok(())
         })
     })?;

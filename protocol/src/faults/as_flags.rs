@@ -5,10 +5,15 @@
 //! `FROM..` (open).
 
 use super::action::{FaultAction, FaultEvent, SensorFault};
+use super::flag::FlagText;
+use super::spec::{
+    AgentAt, AgentWindow, DEFAULT_OUTLIER_SIGMAS, FaultSpec, LossSpec, PartitionSpec, RangeSpec,
+    SensorSpec,
+};
 
 /// The events of a run, in order, each window written once at its start. Takes anything that
 /// says what happened when and from which entry: a plan's [`FaultEvent`]s, or the faults a
-/// world carried out.
+/// world carried out. The text is [`FlagText`]'s, the parser's own syntax.
 pub fn as_flags<'a>(
     events: impl IntoIterator<Item = (u64, usize, &'a FaultAction)>,
 ) -> Vec<String> {
@@ -22,42 +27,61 @@ pub fn as_flags<'a>(
         .collect();
     let mut out = Vec::new();
     for (i, e) in events.iter().enumerate() {
-        let until = || closing_step(&events[i + 1..], e);
-        let window = |from: u64| match until() {
-            Some(to) => format!("{from}..{to}"),
-            None => format!("{from}.."),
+        let until = closing_step(&events[i + 1..], e);
+        // Written with the action that opened the window.
+        let Some(spec) = as_spec(e, until.unwrap_or(e.step)) else {
+            continue;
         };
-        let flag = match &e.action {
-            FaultAction::Kill { agent } => format!("kill:{agent}@{}", e.step),
-            FaultAction::Restart { agent } => format!("restart:{agent}@{}", e.step),
-            FaultAction::SetLoss { loss } => format!("loss:{loss}@{}", e.step),
-            FaultAction::SetRange { range_m: Some(m) } => format!("range:{m}@{}", e.step),
-            FaultAction::SetRange { range_m: None } => format!("range:global@{}", e.step),
-            FaultAction::Pause { agent } => format!("pause:{agent}@{}", window(e.step)),
-            FaultAction::PartitionStart { groups, .. } => {
-                let groups: Vec<String> = groups
-                    .iter()
-                    .map(|g| g.iter().map(usize::to_string).collect::<Vec<_>>().join(","))
-                    .collect();
-                format!("partition:{}@{}", groups.join("|"), window(e.step))
-            }
-            FaultAction::SensorFault { agent, fault } => {
-                let (kind, value) = match *fault {
-                    SensorFault::Stuck(v) => ("stuck", v),
-                    SensorFault::Bias(b) => ("bias", b),
-                    SensorFault::NoiseFactor(f) => ("noise", f),
-                    SensorFault::Outliers { rate, .. } => ("outliers", rate),
-                };
-                format!("{kind}:{agent}={value}@{}", window(e.step))
-            }
-            // Written with the action that opened the window.
-            FaultAction::Resume { .. }
-            | FaultAction::PartitionHeal { .. }
-            | FaultAction::SensorClear { .. } => continue,
+        let text = FlagText {
+            spec: &spec,
+            open: until.is_none(),
         };
-        out.push(flag);
+        out.push(text.to_string());
     }
     out
+}
+
+/// The spec a user would write for event `e` (a window ending at `until`); `None` for an
+/// action that closes a window.
+fn as_spec(e: &FaultEvent, until: u64) -> Option<FaultSpec> {
+    let (from, at) = (e.step, e.step);
+    Some(match &e.action {
+        &FaultAction::Kill { agent } => FaultSpec::Kill(AgentAt { agent, at }),
+        &FaultAction::Restart { agent } => FaultSpec::Restart(AgentAt { agent, at }),
+        &FaultAction::SetLoss { loss } => FaultSpec::Loss(LossSpec { at, value: loss }),
+        &FaultAction::SetRange { range_m } => FaultSpec::Range(RangeSpec { at, range_m }),
+        &FaultAction::Pause { agent } => FaultSpec::Pause(AgentWindow { agent, from, until }),
+        FaultAction::PartitionStart { groups, .. } => FaultSpec::Partition(PartitionSpec {
+            groups: groups.clone(),
+            from,
+            until,
+        }),
+        &FaultAction::SensorFault { agent, fault } => {
+            let mut s = SensorSpec {
+                agent,
+                from,
+                until,
+                stuck: None,
+                bias: None,
+                noise_factor: None,
+                outliers: None,
+                outlier_sigmas: None,
+            };
+            match fault {
+                SensorFault::Stuck(v) => s.stuck = Some(v),
+                SensorFault::Bias(b) => s.bias = Some(b),
+                SensorFault::NoiseFactor(f) => s.noise_factor = Some(f),
+                SensorFault::Outliers { rate, sigmas } => {
+                    s.outliers = Some(rate);
+                    s.outlier_sigmas = (sigmas != DEFAULT_OUTLIER_SIGMAS).then_some(sigmas);
+                }
+            }
+            FaultSpec::Sensor(s)
+        }
+        FaultAction::Resume { .. }
+        | FaultAction::PartitionHeal { .. }
+        | FaultAction::SensorClear { .. } => return None,
+    })
 }
 
 /// The step of the first later event that closes the window `open` starts.
@@ -128,6 +152,7 @@ mod tests {
             "bias:4=0.2@0..500",
             "noise:5=3@0..500",
             "outliers:6=0.1@0..500",
+            "outliers:7=0.1@0..500+sigmas:6",
         ];
         let specs: Vec<_> = flags
             .iter()

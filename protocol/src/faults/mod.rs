@@ -16,7 +16,7 @@ pub mod spec;
 
 pub use action::{FaultAction, FaultEvent, SensorFault};
 pub use as_flags::as_flags;
-pub use flag::parse_fault_flag;
+pub use flag::{FlagText, parse_fault_flag};
 pub use plan::FaultPlan;
 pub use spec::{
     AgentAt, AgentWindow, FaultSpec, LossSpec, PartitionSpec, RandomKillSpec, RandomPauseSpec,
