@@ -5,7 +5,11 @@
 # - A Python venv with the ROS client test's packages (tests/tests/ros_client.rs): roslibpy (a
 #   rosbridge client), rosbags (ROS 2 message definitions) and websockets (the test's relay),
 #   at pinned versions, in $SWARMRANK_TEST_DEPS/venv (default ~/.cache/swarmrank/test-deps);
-#   needs python3 with venv and pip, and PyPI.
+#   needs python3 with venv and pip, and PyPI. The same venv has the official MCAP reader
+#   (`mcap`), for the recording's metadata test (tests/tests/recording_metadata.rs).
+# - The official npm Foxglove WebSocket client (@foxglove/ws-protocol, with ws for Node and
+#   protobufjs to decode what it receives, as the Foxglove app does) at pinned versions, in
+#   $SWARMRANK_TEST_DEPS/node, for tests/tests/foxglove_ws_protocol.rs; needs node and npm.
 # Without one of them the test that needs it says it was skipped — except under CI, where it
 # fails, so CI always runs it.
 set -euo pipefail
@@ -28,7 +32,7 @@ install_chromium() {
 }
 
 # Pinned: the versions the ROS client test was written against.
-PY_PACKAGES=(roslibpy==2.1.0 rosbags==0.11.9 websockets==17.4)
+PY_PACKAGES=(roslibpy==2.1.0 rosbags==0.11.9 websockets==17.4 mcap==1.6.0)
 
 install_python() {
   local dir="${SWARMRANK_TEST_DEPS:-$HOME/.cache/swarmrank/test-deps}"
@@ -50,5 +54,27 @@ install_python() {
   echo "${PY_PACKAGES[*]}" >"$stamp"
 }
 
+# Pinned: the versions the ws-protocol client test was written against.
+NPM_PACKAGES=(@foxglove/ws-protocol@0.8.0 ws@8.23.4 protobufjs@7.6.6)
+
+install_node() {
+  local dir="${SWARMRANK_TEST_DEPS:-$HOME/.cache/swarmrank/test-deps}/node"
+  local stamp="$dir/.swarmrank-packages"
+  if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "${NPM_PACKAGES[*]}" ]; then
+    return 0
+  fi
+  if ! command -v node >/dev/null 2>&1 || ! command -v npm >/dev/null 2>&1; then
+    echo "install-test-deps: no node and npm here; the ws-protocol client test needs them" >&2
+    return 0
+  fi
+  mkdir -p "$dir"
+  # A package.json of its own, so npm installs here and not into a parent project.
+  [ -f "$dir/package.json" ] || echo '{"private": true}' >"$dir/package.json"
+  npm install --prefix "$dir" --no-audit --no-fund --ignore-scripts --save-exact \
+    --loglevel=error "${NPM_PACKAGES[@]}"
+  echo "${NPM_PACKAGES[*]}" >"$stamp"
+}
+
 install_chromium
 install_python
+install_node

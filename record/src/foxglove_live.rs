@@ -13,6 +13,10 @@
 //! [`LiveServer::BACKLOG`] messages per client and drops the oldest beyond it, and the
 //! recorder's own queue in front of the server drops whole frames when full (the observer
 //! uses [`crate::RecorderThread::try_step`]).
+//!
+//! Clients connect to the [`crate::subprotocol_front`], which passes them to the crate's
+//! server on a private loopback port: that is how clients offering the protocol's first
+//! name, `foxglove.websocket.v1` (the npm `@foxglove/ws-protocol` client), are served too.
 
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 
@@ -21,6 +25,7 @@ use foxglove::{Context, PartialMetadata, RawChannel, Schema, WebSocketServerHand
 
 use crate::error::RecordError;
 use crate::sink::{MessageMeta, MessageSink};
+use crate::subprotocol_front::Front;
 
 /// One channel of the server and its last message (log time, bytes).
 struct Latched {
@@ -70,6 +75,7 @@ pub struct LiveServer {
     context: Arc<Context>,
     latch: Arc<Latch>,
     handle: Option<WebSocketServerHandle>,
+    front: Option<Front>,
     port: u16,
 }
 
@@ -85,17 +91,26 @@ impl LiveServer {
         let handle = context
             .websocket_server()
             .name(name)
-            .bind("127.0.0.1", port)
+            .bind("127.0.0.1", 0)
             .message_backlog_size(Self::BACKLOG)
             .listener(Arc::new(LatchListener(Arc::clone(&latch))))
             .start_blocking()
-            .map_err(|e| RecordError::Live(format!("serving on 127.0.0.1:{port}: {e}")))?;
-        let port = handle.port();
+            .map_err(|e| RecordError::Live(format!("serving on 127.0.0.1: {e}")))?;
+        let front = match Front::start(port, handle.port()) {
+            Ok(f) => f,
+            Err(e) => {
+                handle.stop().detach_all();
+                return Err(RecordError::Live(format!(
+                    "serving on 127.0.0.1:{port}: {e}"
+                )));
+            }
+        };
         Ok(LiveServer {
             context,
             latch,
             handle: Some(handle),
-            port,
+            port: front.port(),
+            front: Some(front),
         })
     }
 
@@ -135,6 +150,8 @@ impl std::fmt::Debug for LiveServer {
 
 impl Drop for LiveServer {
     fn drop(&mut self) {
+        // No new client first; the open ones end as the server closes them.
+        drop(self.front.take());
         if let Some(h) = self.handle.take() {
             // Clients are told the server is going; its tasks end on their own runtime.
             h.stop().detach_all();
@@ -186,6 +203,16 @@ impl MessageSink for FoxgloveSink {
             last: None,
         });
         Ok(id)
+    }
+
+    /// Foxglove's WebSocket protocol has no metadata records: a live client reads the same
+    /// facts from the scene's channel.
+    fn metadata(
+        &mut self,
+        _name: &str,
+        _entries: &std::collections::BTreeMap<String, String>,
+    ) -> Result<(), RecordError> {
+        Ok(())
     }
 
     fn message(&mut self, meta: &MessageMeta, data: &[u8]) -> Result<(), RecordError> {

@@ -19,8 +19,11 @@ pub mod mcap_reader;
 pub mod mcap_thread;
 pub mod mcap_writer;
 pub mod messages;
+pub mod metadata;
 pub mod scene;
 pub mod sink;
+#[cfg(feature = "live")]
+pub mod subprotocol_front;
 pub mod topics;
 pub mod values;
 
@@ -36,6 +39,7 @@ pub use mcap_file::McapFile;
 pub use mcap_reader::{Recording, parse_recording, read_recording};
 pub use mcap_thread::{FrameWriter, QUEUE_FRAMES, ThreadedRecorder, WriterPriority};
 pub use mcap_writer::{McapRecorder, RecordStats, Recorder};
+pub use metadata::{METADATA_NAME, recording_metadata};
 pub use scene::{SceneParams, scene_of_map};
 pub use sink::{McapSink, MessageMeta, MessageSink};
 pub use values::{estimator_frame, estimator_frame_after, order_by_mean, order_by_mean_hinted};

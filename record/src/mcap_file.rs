@@ -31,6 +31,12 @@ impl McapFile {
         })
     }
 
+    /// Puts the run's configuration (JSON) into the recording's metadata record.
+    pub fn with_config(mut self, config: serde_json::Value) -> Self {
+        self.rec = self.rec.with_config(config);
+        self
+    }
+
     pub fn path(&self) -> &Path {
         &self.path
     }

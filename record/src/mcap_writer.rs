@@ -79,6 +79,8 @@ pub struct Recorder<S: MessageSink> {
     last_nodes: Option<u64>,
     /// Per estimator index: the ranking last written.
     rankings: HashMap<u32, RankingKey>,
+    /// The run's configuration, for the metadata record ([`crate::metadata`]).
+    config: Option<serde_json::Value>,
 }
 
 /// The Foxglove scene views (`/robots` and `/nodes/*`) go into the recording at most once
@@ -134,7 +136,14 @@ impl<S: MessageSink> Recorder<S> {
             last_robots: None,
             last_nodes: None,
             rankings: HashMap::new(),
+            config: None,
         }
+    }
+
+    /// Puts the run's configuration (JSON) into the metadata record the scene writes.
+    pub fn with_config(mut self, config: serde_json::Value) -> Self {
+        self.config = Some(config);
+        self
     }
 
     /// Writes the scene views at most every `n` steps (at least 1).
@@ -276,6 +285,8 @@ impl<S: MessageSink> Recorder<S> {
         self.scene = Some(scene.clone());
         self.truth_range = fx::truth_range(scene);
         self.write_json(topics::SCENE, 0, scene)?;
+        let meta = crate::metadata::recording_metadata(scene, self.config.as_ref());
+        self.sink.metadata(crate::metadata::METADATA_NAME, &meta)?;
         if let Some(image) = &scene.image {
             self.write(topics::MAP, 0, &fx::map_grid(image, 0))?;
         }

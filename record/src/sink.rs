@@ -37,6 +37,13 @@ pub trait MessageSink {
         message_encoding: &str,
     ) -> Result<u16, RecordError>;
 
+    /// Puts a metadata record (`name`: key → value).
+    fn metadata(
+        &mut self,
+        name: &str,
+        entries: &BTreeMap<String, String>,
+    ) -> Result<(), RecordError>;
+
     /// Puts one encoded message.
     fn message(&mut self, meta: &MessageMeta, data: &[u8]) -> Result<(), RecordError>;
 
@@ -83,6 +90,18 @@ impl<W: Write + Seek> MessageSink for McapSink<W> {
         Ok(self
             .writer
             .add_channel(schema, topic, message_encoding, &BTreeMap::new())?)
+    }
+
+    fn metadata(
+        &mut self,
+        name: &str,
+        entries: &BTreeMap<String, String>,
+    ) -> Result<(), RecordError> {
+        let record = mcap::records::Metadata {
+            name: name.to_string(),
+            metadata: entries.clone(),
+        };
+        Ok(self.writer.write_metadata(&record)?)
     }
 
     fn message(&mut self, meta: &MessageMeta, data: &[u8]) -> Result<(), RecordError> {

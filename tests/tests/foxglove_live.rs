@@ -6,6 +6,8 @@
 //! * a client that connects after the run gets every channel's last message (the latch);
 //! * serving changes no result.
 
+mod foxglove_support;
+
 use std::collections::BTreeMap;
 use std::net::TcpStream;
 use std::path::Path;
@@ -13,6 +15,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use base64::Engine;
+use foxglove_support::{last_of, read_mcap};
 use swarmrank_coordinator::commands::run::run_watched;
 use swarmrank_coordinator::config::RunConfig;
 use swarmrank_coordinator::observe::WatchOptions;
@@ -38,45 +41,6 @@ fn config() -> RunConfig {
 
 /// A channel as advertised: topic, message encoding, schema name, schema bytes.
 type Advert = (String, String, String, Vec<u8>);
-
-/// (topic, log time) → the messages with that time, in file order.
-type Messages = BTreeMap<(String, u64), Vec<Vec<u8>>>;
-
-struct Recorded {
-    /// Topic → (message encoding, schema name or "", schema bytes).
-    channels: BTreeMap<String, (String, String, Vec<u8>)>,
-    messages: Messages,
-    /// Topic → its last message.
-    last: BTreeMap<String, (u64, Vec<u8>)>,
-}
-
-fn read_mcap(path: &Path) -> Recorded {
-    let bytes = std::fs::read(path).expect("the recording");
-    let mut rec = Recorded {
-        channels: BTreeMap::new(),
-        messages: BTreeMap::new(),
-        last: BTreeMap::new(),
-    };
-    for m in mcap::MessageStream::new(&bytes).expect("mcap") {
-        let m = m.expect("message");
-        let topic = m.channel.topic.clone();
-        let schema = m.channel.schema.as_ref();
-        rec.channels.entry(topic.clone()).or_insert_with(|| {
-            (
-                m.channel.message_encoding.clone(),
-                schema.map_or_else(String::new, |s| s.name.clone()),
-                schema.map_or_else(Vec::new, |s| s.data.to_vec()),
-            )
-        });
-        let data = m.data.to_vec();
-        rec.last.insert(topic.clone(), (m.log_time, data.clone()));
-        rec.messages
-            .entry((topic, m.log_time))
-            .or_default()
-            .push(data);
-    }
-    rec
-}
 
 /// A Foxglove WebSocket client that subscribes to every channel it is advertised.
 struct Client {
@@ -174,16 +138,7 @@ impl Client {
 
     /// Topic → the last message received on it.
     fn last(&self) -> BTreeMap<String, (u64, Vec<u8>)> {
-        let mut last = BTreeMap::new();
-        for (topic, t, data) in &self.got {
-            let newer = last
-                .get(topic)
-                .is_none_or(|(lt, _): &(u64, Vec<u8>)| *t >= *lt);
-            if newer {
-                last.insert(topic.clone(), (*t, data.clone()));
-            }
-        }
-        last
+        last_of(&self.got)
     }
 }
 

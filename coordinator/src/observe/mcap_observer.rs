@@ -79,16 +79,19 @@ pub struct McapObserver {
 
 impl McapObserver {
     /// Starts `path` (as `path.partial` until the run finished), its thread at `priority`
-    /// building frames with `builder`.
+    /// building frames with `builder`; `config` (the run's, as JSON) goes into the
+    /// recording's metadata.
     pub fn create(
         path: &Path,
         priority: WriterPriority,
         compression: ChunkCompression,
         builder: FrameBuilder,
+        config: serde_json::Value,
     ) -> Result<McapObserver> {
         let name = path.display().to_string();
         let file = McapFile::create(path, compression)
-            .with_context(|| format!("starting the recording {name}"))?;
+            .with_context(|| format!("starting the recording {name}"))?
+            .with_config(config);
         let (spare_tx, spare) = channel();
         let writer = SnapshotRecording {
             file,

@@ -185,7 +185,8 @@ impl WatchOptions {
         let builder = || FrameBuilder::new(run.bundle.graph.node_count(), self.cadence);
         let mut observers = Observers::default();
         if let Some(path) = &self.mcap {
-            let rec = McapObserver::create(path, writer, self.compression, builder())?;
+            let config = serde_json::to_value(&run.config).context("the run's configuration")?;
+            let rec = McapObserver::create(path, writer, self.compression, builder(), config)?;
             observers.recorder = Some(rec);
         }
         if let Some(server) = &self.foxglove {
