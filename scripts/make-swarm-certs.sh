@@ -6,7 +6,9 @@
 #                                    [--expired ID]... [--bin PATH]
 #
 #   DIR           where the files go: DIR/ca.pem, DIR/ca.key (mode 0600), and per rover
-#                 DIR/member-<id>.pem + DIR/member-<id>.key (mode 0600), ids 0..SIZE-1
+#                 DIR/member-<id>.pem + DIR/member-<id>.key (mode 0600), ids 0..SIZE-1,
+#                 DIR/member-<id>.sign (its own Ed25519 signing key, mode 0600) and
+#                 DIR/signers.toml (every member's public key, for every rover)
 #   --host ID=ADDR  an address (IP or DNS name) the other rovers dial rover ID at; connecting
 #                 rovers check it (server-name check), so give every rover's; repeatable
 #   --days N      rover certificates valid for N days (default 30); reissue before they run out
@@ -17,8 +19,9 @@
 #                 swarmrank-certs` when missing)
 #
 # An existing DIR/ca.pem + DIR/ca.key is reused (more rovers, or new rover certificates for
-# the same CA); delete them to start a new CA. Give each rover ca.pem, its own member-<id>.pem
-# and member-<id>.key, never ca.key.
+# the same CA); delete them to start a new CA. Give each rover ca.pem, signers.toml, its own
+# member-<id>.pem, member-<id>.key and member-<id>.sign, never ca.key. Reissuing a member
+# makes it a new signing key too: hand the new signers.toml to every rover.
 #
 # Revocation: zenoh 1.10's TLS link checks no revocation list (CRL) and no OCSP, so a
 # certificate cannot be revoked. Keep rover certificates short-lived (--days), and for a lost
@@ -27,7 +30,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-usage() { sed -n '2,26p' "$0" >&2; exit 2; }
+usage() { sed -n '2,29p' "$0" >&2; exit 2; }
 [ $# -ge 2 ] || usage
 dir=$1 size=$2
 shift 2
@@ -67,4 +70,5 @@ for ((id = 0; id < size; id++)); do
     done
     "$bin" member --ca "$dir" --member "$id" "${names[@]+"${names[@]}"}" "${validity[@]}" >/dev/null
 done
-echo "$dir: ca.pem, ca.key and member-0..$((size - 1)) (.pem, .key)"
+"$bin" signers --dir "$dir" >/dev/null
+echo "$dir: ca.pem, ca.key, member-0..$((size - 1)) (.pem, .key, .sign) and signers.toml"

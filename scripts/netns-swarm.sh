@@ -127,6 +127,10 @@ TOML
 ca = "$WORK/certs/ca.pem"
 cert = "$WORK/certs/member-$k.pem"
 key = "$WORK/certs/member-$k.key"
+
+[signing]
+key = "$WORK/certs/member-$k.sign"
+public_keys = "$WORK/certs/signers.toml"
 TOML
     else
       echo "insecure = true" >>"$dir/peers.toml"

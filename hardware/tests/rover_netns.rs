@@ -34,7 +34,7 @@ use std::time::{Duration, Instant};
 
 use netns::enter::{command_in, in_netns};
 use netns::{Topology, Unavailable, leftovers};
-use rover_common::config::{BridgeFile, peers_text, rover_tls};
+use rover_common::config::{BridgeFile, peers_text, rover_tls, swarm_signing};
 use rover_common::emulated::start_rover;
 use rover_common::procs::{agent_bin, bridge_bin};
 use rover_common::swarm::{Swarm, by_robot, per_node};
@@ -187,6 +187,7 @@ fn four_rovers_in_their_own_network_namespaces_rank_the_lobby_across_a_cut() {
     }
 
     let ca = SwarmCa::generate("rover netns test CA", 1).expect("swarm CA");
+    let signing = swarm_signing(&root.path().join("signing"));
     let epoch = Instant::now();
     for r in 0..ROVERS {
         let ns = net.topo.rover(r);
@@ -203,7 +204,7 @@ fn four_rovers_in_their_own_network_namespaces_rank_the_lobby_across_a_cut() {
         let tls = rover_tls(&dir, &ca, r, &[Topology::addr(r).to_string()]);
         std::fs::write(
             &peers,
-            peers_text(&listen, &connect, &key_prefix, &key_file, &tls),
+            peers_text(&listen, &connect, &key_prefix, &key_file, &tls, &signing[r]),
         )
         .unwrap();
         let cfg = dir.join("bridge.toml");

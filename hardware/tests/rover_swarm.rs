@@ -30,7 +30,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use rover_common::checks::Fusion;
-use rover_common::config::{BridgeFile, peers_text, rover_tls};
+use rover_common::config::{BridgeFile, RoverSigning, peers_text, rover_tls, swarm_signing};
 use rover_common::emulated::start_rover;
 use rover_common::procs::agent_bin;
 use rover_common::swarm::{Swarm, per_node};
@@ -71,13 +71,14 @@ fn loopback_peers(
     key_prefix: &str,
     key_file: &Path,
     tls: &ZenohTls,
+    signing: &RoverSigning,
 ) -> String {
     let connect: Vec<String> = ports[..robot]
         .iter()
         .map(|p| format!("tls/127.0.0.1:{p}"))
         .collect();
     let listen = [format!("tls/127.0.0.1:{}", ports[robot])];
-    peers_text(&listen, &connect, key_prefix, key_file, tls)
+    peers_text(&listen, &connect, key_prefix, key_file, tls, signing)
 }
 
 #[test]
@@ -125,6 +126,7 @@ fn patrol_the_lobby(peers: Peers, fusion: Fusion) {
     // A key others may read is refused: the swarm key is written owner-only.
     write_private(&key_file, SWARM_KEY_HEX.as_bytes()).unwrap();
     let ca = SwarmCa::generate("rover swarm test CA", 1).expect("swarm CA");
+    let signing = swarm_signing(&root.path().join("signing"));
     let mut swarm = Swarm::new(&prefix, root.path());
     let epoch = Instant::now();
     for r in 0..ROVERS {
@@ -139,7 +141,7 @@ fn patrol_the_lobby(peers: Peers, fusion: Fusion) {
                 let key_prefix = format!("swarmrank/{name}");
                 let loopback = LOOPBACK_HOSTS.map(String::from);
                 let tls = rover_tls(&dir, &ca, r, &loopback);
-                let text = loopback_peers(r, &ports, &key_prefix, &key_file, &tls);
+                let text = loopback_peers(r, &ports, &key_prefix, &key_file, &tls, &signing[r]);
                 std::fs::write(&f, text).unwrap();
                 f.display().to_string()
             }

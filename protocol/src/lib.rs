@@ -14,6 +14,8 @@
 //! * [`contact`]: how a world contacts one agent process (the hello gate, the re-sent visit
 //!   matched by step, the first visit of an incarnation), shared by the world core and the
 //!   rover bridge;
+//! * [`provenance`] (feature `zenoh`): each robot's own signature on the data others relay
+//!   for it, between rovers;
 //! * [`log_style`]: colour in log lines only for a terminal (and never with `NO_COLOR`);
 //! * [`table_chunks`]: how a statistics table travels in frames;
 //! * [`agent_process`]: the agent process's loop around the core's `AgentHost`, and
@@ -31,6 +33,8 @@ pub mod frames;
 pub mod holders;
 pub mod launch_spec;
 pub mod log_style;
+#[cfg(feature = "zenoh")]
+pub mod provenance;
 pub mod swarm_view;
 pub mod table_chunks;
 pub mod transport;

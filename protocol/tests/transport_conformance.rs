@@ -2,7 +2,8 @@
 //! a `Fabric`, run against every backend the build has: the in-memory transport always,
 //! iceoryx2 with feature `ipc` (default), zenoh with feature `zenoh` (peers on 127.0.0.1).
 //! Zenoh-only behaviour (swarm-key rejections, liveliness) is in `zenoh_only.rs`, TLS
-//! refusals (another CA, an expired certificate, the access control) in `zenoh_tls.rs`.
+//! refusals (another CA, an expired certificate, the access control) in `zenoh_tls.rs`, a
+//! forged relayed entry refused by its author's signature in `zenoh_provenance.rs`.
 //!
 //! `cargo test -p swarmrank-protocol --release --features zenoh --test transport_conformance`;
 //! add `-- --nocapture zenoh_loopback_latency` for the latency printout.
@@ -14,6 +15,9 @@ mod fabrics;
 #[cfg(feature = "zenoh")]
 #[path = "transport_conformance/zenoh_only.rs"]
 mod zenoh_only;
+#[cfg(feature = "zenoh")]
+#[path = "transport_conformance/zenoh_provenance.rs"]
+mod zenoh_provenance;
 #[cfg(feature = "zenoh")]
 #[path = "transport_conformance/zenoh_tls.rs"]
 mod zenoh_tls;

@@ -1,21 +1,23 @@
 //! The files a test rover's bridge reads: its bridge TOML and its zenoh peers file.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
+use swarmrank_protocol::provenance::{write_member_key, write_public_keys};
 use swarmrank_protocol::transport::zenoh::ZenohTls;
 use swarmrank_protocol::transport::zenoh::certs::{SwarmCa, Validity, tls_pair_for};
 
 use super::{KAPPA, ROVERS, SIGMA_DB};
 
 /// A zenoh peers file: listen and connect endpoints (`tls/ADDR:PORT`), the swarm's key
-/// prefix and swarm key, a 2 s lease, and the rover's certificate (`tls.members` left to the
-/// agent: the team), as a rover of a real swarm has them.
+/// prefix and swarm key, a 2 s lease, the rover's certificate (`tls.members` left to the
+/// agent: the team) and its signing keys, as a rover of a real swarm has them.
 pub fn peers_text(
     listen: &[String],
     connect: &[String],
     key_prefix: &str,
     key_file: &Path,
     tls: &ZenohTls,
+    signing: &RoverSigning,
 ) -> String {
     let list = |v: &[String]| {
         v.iter()
@@ -26,14 +28,38 @@ pub fn peers_text(
     format!(
         "key_prefix = \"{key_prefix}\"\nlisten = [{}]\nconnect = [{}]\n\
          lease_ms = 2000\nswarm_key_file = \"{}\"\n\n[tls]\nca = \"{}\"\ncert = \"{}\"\n\
-         key = \"{}\"\n",
+         key = \"{}\"\n\n[signing]\nkey = \"{}\"\npublic_keys = \"{}\"\n",
         list(listen),
         list(connect),
         key_file.display(),
         tls.ca.display(),
         tls.cert.display(),
         tls.key.display(),
+        signing.key.display(),
+        signing.public_keys.display(),
     )
+}
+
+/// One rover's `[signing]` files.
+pub struct RoverSigning {
+    pub key: PathBuf,
+    pub public_keys: PathBuf,
+}
+
+/// A signing key per rover and the public keys file, under `dir`, as `swarmrank-certs`
+/// makes them.
+pub fn swarm_signing(dir: &Path) -> Vec<RoverSigning> {
+    std::fs::create_dir_all(dir).expect("signing folder");
+    let keys: Vec<PathBuf> = (0..ROVERS)
+        .map(|r| write_member_key(dir, r as u16).expect("signing key").0)
+        .collect();
+    let (public_keys, _) = write_public_keys(dir).expect("public keys");
+    keys.into_iter()
+        .map(|key| RoverSigning {
+            key,
+            public_keys: public_keys.clone(),
+        })
+        .collect()
 }
 
 /// Rover `robot`'s certificate from `ca` for the addresses its peers dial (`hosts`),

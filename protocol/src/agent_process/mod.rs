@@ -11,6 +11,7 @@
 //! before acting, replays the journal on restart and de-duplicates re-sent visits (see
 //! [`swarmrank_agent::machine::host`]).
 
+use std::borrow::Cow;
 use std::time::Duration;
 
 use crate::frames::{
@@ -21,7 +22,7 @@ use crate::table_chunks::{chunk_len, chunks};
 use crate::transport::{LinkId, Received, Transport, Wake, monotonic_ns};
 use swarmrank_agent::journal::{Journal, JournalRecord};
 use swarmrank_agent::machine::{Agent, AgentHost, EstimatorKind, MeasurementLog};
-use swarmrank_agent::wire::encode;
+use swarmrank_agent::wire::{Envelope, encode};
 
 /// The longest pause between two hellos before the world answered.
 const HELLO_BACKOFF_MAX: Duration = Duration::from_secs(1);
@@ -29,6 +30,17 @@ const HELLO_BACKOFF_MAX: Duration = Duration::from_secs(1);
 /// How long an agent waits, after its final account, for the world's [`ToAgent::Release`]
 /// (a driver that never sends one costs this much at the end).
 pub const RELEASE_TIMEOUT: Duration = Duration::from_secs(2);
+
+/// What the shell does to the frames of the peers' `gbp` link besides sending and
+/// delivering them: nothing by default (simulation, and rovers without signing keys); on
+/// rovers with `[signing]` keys, [`crate::provenance::Provenance`]'s signatures.
+pub trait PeerSeal: Send {
+    /// The frame to send for `env`, encoded as `bytes`.
+    fn seal(&mut self, env: &Envelope, bytes: &[u8]) -> Vec<u8>;
+    /// The envelope bytes to deliver from a received `frame`; `None` drops it (counted by
+    /// the implementation).
+    fn open<'a>(&mut self, frame: &'a [u8]) -> Option<Cow<'a, [u8]>>;
+}
 
 /// The links the shell uses.
 #[derive(Debug, Clone, Copy)]
@@ -82,6 +94,8 @@ pub struct AgentShell {
     journal: Option<Journal>,
     /// Journal syncs that failed at the end.
     journal_errors: u64,
+    /// Signatures on the `gbp` link (see [`PeerSeal`]).
+    seal: Option<Box<dyn PeerSeal>>,
 }
 
 impl AgentShell {
@@ -106,7 +120,14 @@ impl AgentShell {
             pending: Vec::new(),
             journal: None,
             journal_errors: 0,
+            seal: None,
         }
+    }
+
+    /// Signs and checks what goes over the `gbp` link with `seal` from now on.
+    pub fn with_peer_seal(mut self, seal: Box<dyn PeerSeal>) -> Self {
+        self.seal = Some(seal);
+        self
     }
 
     /// Journals this robot's measurements from now on, after replaying `recovered` (the
@@ -288,7 +309,14 @@ impl AgentShell {
                     .push(monotonic_ns().saturating_sub(r.sent_at_ns));
             }
             let before = self.host.agent().counters().messages_received;
-            self.host.deliver_bytes(self.step, r.bytes);
+            let bytes = match &mut self.seal {
+                None => Cow::Borrowed(r.bytes),
+                Some(seal) => match seal.open(r.bytes) {
+                    Some(b) => b,
+                    None => return,
+                },
+            };
+            self.host.deliver_bytes(self.step, &bytes);
             if self.host.agent().counters().messages_received != before {
                 self.dirty = true;
             }
@@ -355,16 +383,28 @@ impl AgentShell {
             }
         };
         self.encoded.clear();
+        let mut sealed = Vec::new();
         for env in self.host.outbox() {
             match encode(env) {
-                Ok(b) => self.encoded.push(b),
+                Ok(b) => {
+                    if let Some(seal) = &mut self.seal {
+                        sealed.push(seal.seal(env, &b));
+                    }
+                    self.encoded.push(b);
+                }
                 Err(e) => tracing::warn!(agent = self.host.agent().id(), "not sent: {e}"),
             }
         }
         let realtime = self.links.gbp;
         if let Some(gbp) = realtime {
-            let n = self.encoded.len();
-            for (i, b) in self.encoded.drain(..).enumerate() {
+            let frames = if self.seal.is_some() {
+                self.encoded.clear();
+                sealed
+            } else {
+                std::mem::take(&mut self.encoded)
+            };
+            let n = frames.len();
+            for (i, b) in frames.into_iter().enumerate() {
                 self.pending.push((gbp, b, i + 1 == n));
             }
         }

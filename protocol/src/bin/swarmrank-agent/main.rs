@@ -62,9 +62,10 @@ swarmrank-agent --check-peers FILE --id N --team M
   --zenoh-config FILE, --peers FILE
                    realtime mode: talk to the other robots over zenoh (a TOML file with the
                    keys key_prefix, listen, connect, multicast_scouting, lease_ms,
-                   swarm_key_file, and a [tls] table: ca, cert, key, members, verify_name;
-                   member defaults to --id, tls.members to 0..team; without [tls] it needs
-                   `insecure = true`). Needs the `zenoh` feature.";
+                   swarm_key_file, a [tls] table: ca, cert, key, members, verify_name,
+                   and optionally [signing]: key, public_keys (relayed data signed by its
+                   robot); member defaults to --id, tls.members to 0..team; without [tls]
+                   it needs `insecure = true`). Needs the `zenoh` feature.";
 
 /// What this build supports, one word a line (`--capabilities`): a supervisor (the rover
 /// bridge) asks instead of reading `--help`, which lists options the build may lack.
@@ -93,6 +94,12 @@ fn check_peers(path: &std::path::Path, id: u16, team: u16) -> Result<()> {
         Security::Insecure => "insecure",
     };
     println!("security {word}");
+    let signing = if settings.signing.is_some() {
+        "on"
+    } else {
+        "off"
+    };
+    println!("signing {signing}");
     if let Some(w) = security.warning() {
         println!("warning {w}");
     }
@@ -222,6 +229,52 @@ fn peer_endpoint(
         tracing::warn!("{}: {w}", path.display());
     }
     ZenohEndpoint::open(cfg).with_context(|| format!("opening zenoh from {}", path.display()))
+}
+
+/// The signatures on the `gbp` link when the peers file has `[signing]` keys (see
+/// [`swarmrank_protocol::provenance`]); `None` without.
+#[cfg(feature = "zenoh")]
+fn peer_seal(
+    path: &std::path::Path,
+    id: usize,
+    team: usize,
+    run_id: u64,
+) -> Result<Option<Box<dyn swarmrank_protocol::agent_process::PeerSeal>>> {
+    use swarmrank_protocol::provenance::Provenance;
+    use swarmrank_protocol::transport::zenoh::ZenohSettings;
+    let settings = ZenohSettings::read_peers_file(path, id as u16, team as u16)
+        .with_context(|| format!("in zenoh config {}", path.display()))?;
+    let Some((key, keys)) = settings
+        .signing()
+        .with_context(|| format!("the signing keys named in {}", path.display()))?
+    else {
+        tracing::info!(
+            "{}: no [signing] keys: relayed entries are not signed by their robots",
+            path.display()
+        );
+        return Ok(None);
+    };
+    tracing::info!(
+        "{}: relayed data signed and checked ({} members' keys)",
+        path.display(),
+        keys.members().count()
+    );
+    Ok(Some(Box::new(Provenance::new(
+        settings.member,
+        run_id,
+        key,
+        keys,
+    ))))
+}
+
+#[cfg(not(feature = "zenoh"))]
+fn peer_seal(
+    _path: &std::path::Path,
+    _id: usize,
+    _team: usize,
+    _run_id: u64,
+) -> Result<Option<Box<dyn swarmrank_protocol::agent_process::PeerSeal>>> {
+    Ok(None)
 }
 
 /// Logs at info level to stderr; with zenoh also the [`RefusalLayer`] that counts the TLS
@@ -418,6 +471,11 @@ fn run() -> Result<ShellExit> {
         Some(dir) => with_journal(shell, dir, spec.run_id, args.fsync)?,
         None => shell,
     };
+    if let Some(path) = &args.zenoh_config
+        && let Some(seal) = peer_seal(path, args.id, spec.agents, spec.run_id)?
+    {
+        shell = shell.with_peer_seal(seal);
+    }
     let mut alive = || supervise::parent_alive(parent);
     let exit = match zenoh {
         None => {

@@ -4,11 +4,15 @@
 //! ```text
 //! swarmrank-certs ca --out DIR [--name NAME] [--days N]
 //! swarmrank-certs member --ca DIR --member ID [--host H]... [--out DIR] [--days N | --expired]
+//! swarmrank-certs signers --dir DIR
 //! ```
 //!
 //! `ca` writes `DIR/ca.pem` and `DIR/ca.key` (mode 0600; keep it off the rovers); `member`
 //! writes `member-ID.pem` and `member-ID.key` (CN `member-ID`) signed by the CA of `--ca`,
-//! into `--out` (default: the CA's folder). Default validity: CA 365 days, member 30 days.
+//! into `--out` (default: the CA's folder), and the member's own Ed25519 signing key
+//! `member-ID.sign` (mode 0600; the provenance of the data it originates, docs/rovers.md).
+//! `signers` writes `DIR/signers.toml`, every `member-*.sign`'s public key in DIR: the file
+//! every rover gets (the peers file's `[signing] public_keys`). Default validity: CA 365 days, member 30 days.
 //! `--host` (repeatable) adds an IP address or DNS name its peers dial it at: connecting
 //! rovers check it (server-name check), so a certificate without the rover's address is
 //! refused by them unless they set `tls.verify_name = false`.
@@ -19,10 +23,12 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
+use swarmrank_protocol::provenance::{write_member_key, write_public_keys};
 use swarmrank_protocol::transport::zenoh::certs::{SwarmCa, Validity};
 
 const USAGE: &str = "usage: swarmrank-certs ca --out DIR [--name NAME] [--days N]
-       swarmrank-certs member --ca DIR --member ID [--host H]... [--out DIR] [--days N | --expired]";
+       swarmrank-certs member --ca DIR --member ID [--host H]... [--out DIR] [--days N | --expired]
+       swarmrank-certs signers --dir DIR";
 
 #[derive(Default)]
 struct Args {
@@ -33,6 +39,7 @@ struct Args {
     member: Option<u16>,
     hosts: Vec<String>,
     expired: bool,
+    dir: Option<PathBuf>,
 }
 
 fn parse(rest: &[String]) -> Result<Args> {
@@ -49,6 +56,7 @@ fn parse(rest: &[String]) -> Result<Args> {
         match flag.as_str() {
             "--out" => a.out = Some(value.into()),
             "--ca" => a.ca = Some(value.into()),
+            "--dir" => a.dir = Some(value.into()),
             "--name" => a.name = Some(value.clone()),
             "--host" => a.hosts.push(value.clone()),
             "--days" => a.days = Some(value.parse().with_context(|| format!("--days {value}"))?),
@@ -99,7 +107,15 @@ fn run() -> Result<()> {
                 );
             }
             let (cert, key) = ca.write_member(&out, member, validity, &a.hosts)?;
-            println!("{}\n{}", cert.display(), key.display());
+            let (sign, _) = write_member_key(&out, member)?;
+            println!("{}\n{}\n{}", cert.display(), key.display(), sign.display());
+        }
+        "signers" => {
+            let dir = a
+                .dir
+                .with_context(|| format!("signers needs --dir DIR\n{USAGE}"))?;
+            let (path, _) = write_public_keys(&dir)?;
+            println!("{}", path.display());
         }
         _ => bail!("unknown command {verb}\n{USAGE}"),
     }

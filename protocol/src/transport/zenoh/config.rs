@@ -22,6 +22,7 @@ use serde::{Deserialize, Serialize};
 use super::ZenohError;
 use super::acl::access_control;
 use super::tls::{TlsError, TlsSettings, ZenohTls, json_string};
+use crate::provenance::{KeyFileError, MAX_SIGNED_FRAME, PublicKeys, SigningKey};
 use crate::transport::auth::{KeyError, SwarmKey};
 use swarmrank_agent::wire::MAX_MESSAGE_BYTES;
 
@@ -183,6 +184,20 @@ pub struct ZenohSettings {
     /// Plain `tcp/` without `[tls]`: must be said explicitly (see the module docs).
     #[serde(default)]
     pub insecure: bool,
+    /// `[signing]`: this member's own signing key and every member's public key, for the
+    /// provenance of relayed data ([`crate::provenance`]); `None`: nothing is signed.
+    #[serde(default)]
+    pub signing: Option<SigningSettings>,
+}
+
+/// `[signing]` of a peers file (made by `swarmrank-certs`, next to the certificates).
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SigningSettings {
+    /// `member-<id>.sign`: this member's Ed25519 key (owner-only).
+    pub key: PathBuf,
+    /// `signers.toml`: every member's public key.
+    pub public_keys: PathBuf,
 }
 
 /// How the links of a settings file are protected.
@@ -231,6 +246,8 @@ pub enum SettingsError {
     InsecureWithTls,
     #[error("{path}: {detail}")]
     File { path: String, detail: String },
+    #[error(transparent)]
+    Signing(#[from] KeyFileError),
 }
 
 fn default_lease_ms() -> u64 {
@@ -298,7 +315,44 @@ impl ZenohSettings {
             tls.check(self.member)?;
             c.tls = Some(tls);
         }
+        if self.signing()?.is_some() {
+            // Room for a signature per claim (see `crate::provenance`).
+            c.max_frame = c.max_frame.max(MAX_SIGNED_FRAME);
+        }
         Ok(c)
+    }
+
+    /// This member's signing key and the swarm's public keys, read and checked: the key
+    /// file owner-only, the public keys file listing this member with this key's public
+    /// half, and every `tls.members` id; `None` without `[signing]`.
+    pub fn signing(&self) -> Result<Option<(SigningKey, PublicKeys)>, SettingsError> {
+        let Some(s) = &self.signing else {
+            return Ok(None);
+        };
+        let key = SigningKey::from_file("signing.key", &s.key)?;
+        let keys = PublicKeys::from_file("signing.public_keys", &s.public_keys)?;
+        let invalid = |detail: String| KeyFileError::Invalid {
+            field: "signing.public_keys",
+            path: s.public_keys.display().to_string(),
+            detail,
+        };
+        if keys.get(self.member) != Some(&key.public()) {
+            return Err(invalid(format!(
+                "member {}'s public key is not the one of signing.key = {} (rerun                  `swarmrank-certs signers` and hand out the new file)",
+                self.member,
+                s.key.display()
+            ))
+            .into());
+        }
+        let members = self
+            .tls
+            .as_ref()
+            .map(|t| t.members.clone())
+            .unwrap_or_default();
+        if let Some(m) = members.iter().find(|&&m| keys.get(m).is_none()) {
+            return Err(invalid(format!("no public key for member {m}")).into());
+        }
+        Ok(Some((key, keys)))
     }
 }
 
@@ -363,6 +417,7 @@ mod tests {
             swarm_key_file: Some(path.clone()),
             tls: None,
             insecure: true,
+            signing: None,
         };
         let c = s.to_config().unwrap();
         assert_eq!(c.swarm_key, Some(SwarmKey::from_bytes([0xab; 32])));
@@ -374,6 +429,48 @@ mod tests {
         ));
         s.swarm_key_file = None;
         assert_eq!(s.to_config().unwrap().swarm_key, None);
+    }
+
+    /// `[signing]`: the rover's key must be the one the public keys file lists for it; the
+    /// frame bound grows to fit the signatures.
+    #[test]
+    fn signing_keys_are_checked_against_the_public_keys() {
+        use crate::provenance::{write_member_key, write_public_keys};
+        let dir = tempfile::tempdir().unwrap();
+        let (k0, _) = write_member_key(dir.path(), 0).unwrap();
+        let (k1, p1) = write_member_key(dir.path(), 1).unwrap();
+        let (public_keys, _) = write_public_keys(dir.path()).unwrap();
+        let mut s = ZenohSettings {
+            member: 1,
+            key_prefix: "swarmrank/lobby".into(),
+            listen: vec![],
+            connect: vec![],
+            multicast_scouting: false,
+            lease_ms: 2000,
+            swarm_key_file: None,
+            tls: None,
+            insecure: true,
+            signing: Some(SigningSettings {
+                key: k1,
+                public_keys: public_keys.clone(),
+            }),
+        };
+        let (key, keys) = s.signing().unwrap().unwrap();
+        assert_eq!((key.public(), keys.get(1)), (p1, Some(&p1)));
+        assert_eq!(s.to_config().unwrap().max_frame, MAX_SIGNED_FRAME);
+        s.signing = Some(SigningSettings {
+            key: k0,
+            public_keys,
+        });
+        match s.signing() {
+            Err(SettingsError::Signing(KeyFileError::Invalid { field, detail, .. })) => {
+                assert_eq!(field, "signing.public_keys");
+                assert!(detail.contains("member 1's public key"), "{detail}");
+            }
+            other => panic!("{other:?}"),
+        }
+        s.signing = None;
+        assert_eq!(s.to_config().unwrap().max_frame, 2 * MAX_MESSAGE_BYTES);
     }
 
     /// A peers file without [tls] is refused unless it says `insecure = true`; both at once

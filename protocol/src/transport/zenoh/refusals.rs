@@ -24,6 +24,8 @@
 //! * **Swarm key** ([`Refusal::SwarmKey`]): the member id the frame's key expression
 //!   claims (`member-<m>`): who it pretends to be, which is all a frame that fails its
 //!   check can say.
+//! * **Provenance** ([`Refusal::Provenance`]): the member that sent a message whose own
+//!   signature, or a relayed claim's author signature, failed ([`crate::provenance`]).
 
 use std::cell::RefCell;
 use std::collections::BTreeMap;
@@ -98,6 +100,9 @@ pub enum Refusal {
     TlsOutgoing(TlsReason),
     AccessDenied(AclMessage, Flow),
     SwarmKey(KeyReason),
+    /// A relayed claim or a message whose signature by its own author failed
+    /// ([`crate::provenance`]); the peer is the member that sent it.
+    Provenance(crate::provenance::Reason),
 }
 
 impl Refusal {
@@ -110,6 +115,7 @@ impl Refusal {
                 ("access-denied", format!("{}-{}", m.as_str(), f.as_str()))
             }
             Refusal::SwarmKey(r) => ("swarm-key", r.as_str().into()),
+            Refusal::Provenance(r) => ("provenance", r.as_str().into()),
         }
     }
 }
