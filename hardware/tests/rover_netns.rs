@@ -189,7 +189,7 @@ fn four_rovers_in_their_own_network_namespaces_rank_the_lobby_across_a_cut() {
     let ca = SwarmCa::generate("rover netns test CA", 1).expect("swarm CA");
     let signing = swarm_signing(&root.path().join("signing"));
     let epoch = Instant::now();
-    for r in 0..ROVERS {
+    for (r, rover_signing) in signing.iter().enumerate() {
         let ns = net.topo.rover(r);
         let rover = start_rover(r, &graph, &field, epoch, |cfg, pos| {
             in_netns(&ns, move || MockRosbridge::start_with_position(cfg, pos))?
@@ -204,7 +204,14 @@ fn four_rovers_in_their_own_network_namespaces_rank_the_lobby_across_a_cut() {
         let tls = rover_tls(&dir, &ca, r, &[Topology::addr(r).to_string()]);
         std::fs::write(
             &peers,
-            peers_text(&listen, &connect, &key_prefix, &key_file, &tls, &signing[r]),
+            peers_text(
+                &listen,
+                &connect,
+                &key_prefix,
+                &key_file,
+                &tls,
+                rover_signing,
+            ),
         )
         .unwrap();
         let cfg = dir.join("bridge.toml");

@@ -129,7 +129,7 @@ fn patrol_the_lobby(peers: Peers, fusion: Fusion) {
     let signing = swarm_signing(&root.path().join("signing"));
     let mut swarm = Swarm::new(&prefix, root.path());
     let epoch = Instant::now();
-    for r in 0..ROVERS {
+    for (r, rover_signing) in signing.iter().enumerate() {
         let rover = start_rover(r, &graph, &field, epoch, MockRosbridge::start_with_position);
         let dir = root.path().join(format!("r{r}"));
         std::fs::create_dir_all(&dir).unwrap();
@@ -141,7 +141,7 @@ fn patrol_the_lobby(peers: Peers, fusion: Fusion) {
                 let key_prefix = format!("swarmrank/{name}");
                 let loopback = LOOPBACK_HOSTS.map(String::from);
                 let tls = rover_tls(&dir, &ca, r, &loopback);
-                let text = loopback_peers(r, &ports, &key_prefix, &key_file, &tls, &signing[r]);
+                let text = loopback_peers(r, &ports, &key_prefix, &key_file, &tls, rover_signing);
                 std::fs::write(&f, text).unwrap();
                 f.display().to_string()
             }
