@@ -3,7 +3,9 @@
 //!
 //! Figures follow the axes: Figure 3 (metrics against mis-ordering) unless the experiment
 //! varies only the channel, and `comms-loss.png` / `comms-range.png` when `loss` / `range`
-//! take more than one value.
+//! take more than one value; when `fusion` varies, `fusion-modes.png` and `fusion-rule.csv`
+//! (where mode gbp is at least as accurate as the replica). `--fusion-rule DIR` re-checks
+//! that rule from a finished sweep's summary.csv.
 
 use anyhow::{Context, Result};
 use std::path::{Path, PathBuf};
@@ -11,18 +13,21 @@ use std::path::{Path, PathBuf};
 use crate::config::EvaluateAt;
 use crate::output::{lock_folder, write_whole};
 use crate::sweep::axis_figure::{FigureAxis, draw_axis_figure};
-use crate::sweep::fusion_figure;
 use crate::sweep::merge::read_shards;
 use crate::sweep::shard_manifest::MANIFEST_FILE;
 use crate::sweep::summary::{draw_figure3, write_summary_csv};
 use crate::sweep::{
     Experiment, Shard, SweepOptions, SweepRow, merge_shards, run_shard, run_sweep, summarise,
 };
+use crate::sweep::{fusion_figure, fusion_rule};
 
 #[derive(clap::Args, Debug)]
 pub struct SweepArgs {
     /// Experiment file (see experiments/paper.toml); not with --merge.
-    #[arg(required_unless_present = "merge", conflicts_with = "merge")]
+    #[arg(
+        required_unless_present_any = ["merge", "fusion_rule"],
+        conflicts_with_all = ["merge", "fusion_rule"]
+    )]
     pub experiment: Option<PathBuf>,
     /// Output directory; runs already completed there are skipped (resume). Default
     /// out/NAME (a shard: out/NAME-shard-K-of-N).
@@ -43,6 +48,11 @@ pub struct SweepArgs {
     /// summary.csv and figures the unsharded sweep writes, at --out.
     #[arg(long, value_name = "DIR", num_args = 1..)]
     pub merge: Vec<PathBuf>,
+    /// Re-check a finished sweep over fusion modes: print, from DIR/summary.csv, in which
+    /// conditions mode gbp is at least as accurate as the replica (the rule of
+    /// docs/fusion.md) and how many; runs nothing, writes nothing.
+    #[arg(long, value_name = "DIR", conflicts_with = "merge")]
+    pub fusion_rule: Option<PathBuf>,
 }
 
 /// When the figures were taken, for the channel figures' note.
@@ -60,6 +70,9 @@ fn evaluation_note(exp: &Experiment) -> String {
 
 pub fn run(args: SweepArgs) -> Result<()> {
     let started = std::time::Instant::now();
+    if let Some(dir) = &args.fusion_rule {
+        return fusion_rule::report_folder(dir);
+    }
     let Some(path) = &args.experiment else {
         return merge(&args, started);
     };
@@ -163,6 +176,14 @@ fn write_summary_and_figures(
             fusion_figure::draw_fusion_figure(p, &summary, &note)
         })?;
         figures.push(fusion_figure::FILE_NAME);
+        let verdicts = fusion_rule::judge(&summary);
+        write_whole(&out.join(fusion_rule::FILE_NAME), |p| {
+            let f =
+                std::fs::File::create(p).with_context(|| format!("creating {}", p.display()))?;
+            fusion_rule::write_rule_csv(std::io::BufWriter::new(f), &verdicts)
+        })?;
+        figures.push(fusion_rule::FILE_NAME);
+        println!("{}", fusion_rule::count_line(&verdicts));
     }
     Ok(figures)
 }

@@ -6,6 +6,7 @@ pub mod axis_figure;
 pub mod experiment;
 pub mod facet_series;
 pub mod fusion_figure;
+pub mod fusion_rule;
 pub mod merge;
 pub mod range_value;
 pub mod runner;

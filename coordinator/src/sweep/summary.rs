@@ -4,7 +4,7 @@
 //! columns (`loss`, `range_m`) included, so a channel sweep summarises per loss or range.
 
 use anyhow::{Context, Result};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -13,7 +13,7 @@ use super::sweep_row::SweepRow;
 use crate::figures::{Layout, XAxis, draw_panels_laid_out};
 use crate::output::RunsRow;
 
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct SummaryRow {
     pub map: String,
     pub patrol: String,
@@ -241,6 +241,16 @@ pub fn write_summary_csv(path: &Path, rows: &[SummaryRow]) -> Result<()> {
     Ok(())
 }
 
+/// Reads a sweep's `summary.csv` back (as [`write_summary_csv`] wrote it).
+pub fn read_summary_csv(path: &Path) -> Result<Vec<SummaryRow>> {
+    let mut r =
+        csv::Reader::from_path(path).with_context(|| format!("reading {}", path.display()))?;
+    r.deserialize()
+        .enumerate()
+        .map(|(i, row)| row.with_context(|| format!("{} line {}", path.display(), i + 2)))
+        .collect()
+}
+
 /// The paper's Figure 3 layout: consensus time, summed MSE and Spearman against the
 /// mis-ordering level (σ when no level was given), one row of panels per patrol (facet; see
 /// [`super::facet_series`]), one series per estimator and model variant.
@@ -309,6 +319,24 @@ mod tests {
         assert_eq!(quantile(&v, 0.75), Some(3.25));
         assert_eq!(quantile(&[], 0.5), None);
         assert_eq!(quantile(&[f64::NAN, 5.0], 0.5), Some(5.0));
+    }
+
+    #[test]
+    fn summary_csv_reads_back_what_was_written() {
+        use crate::sweep::facet_series::tests::rows;
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("summary.csv");
+        let mut written = rows(&["auto", "450"]);
+        written[0].range_m = Some(10.0);
+        written[1].misorder = None;
+        written[1].kendall_vs_centralised_mean_median = Some(0.1 + 0.2);
+        write_summary_csv(&path, &written).unwrap();
+        assert_eq!(read_summary_csv(&path).unwrap(), written);
+        // A damaged row is refused naming its line.
+        let text = std::fs::read_to_string(&path).unwrap();
+        std::fs::write(&path, text.replacen(",8,", ",eight,", 2)).unwrap();
+        let e = format!("{:#}", read_summary_csv(&path).unwrap_err());
+        assert!(e.contains("summary.csv line 2"), "{e}");
     }
 
     #[test]
