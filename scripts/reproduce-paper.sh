@@ -3,7 +3,8 @@
 # summary.csv and figure3.png into experiments/results/<name>/ (what docs/paper.md shows); then
 # the communication-limits sweeps (experiments/comms-*.toml), whose runs.csv, summary.csv and
 # comms-loss.png / comms-range.png go to experiments/results/comms/<loss|range|...>/; then the
-# learned-model sweeps (auto-kappa*, robust, pose: summary.csv and their figures, the ladder's runs.csv).
+# learned-model sweeps (auto-kappa*, robust, pose: summary.csv and their figures, the ladder's runs.csv);
+# then the fusion-mode sweeps (fusion-modes, fusion-modes-learned, paper-gbp).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release --bin swarmrank
@@ -43,5 +44,18 @@ rm -rf out/fusion-modes
 mkdir -p experiments/results/fusion-modes
 cp out/fusion-modes/runs.csv out/fusion-modes/summary.csv out/fusion-modes/fusion-modes.png \
     experiments/results/fusion-modes/
+# The same grid with the learned model in both modes, and its rule (fusion-rule.csv: where mode
+# gbp is at least as accurate as the replica; re-check with `swarmrank sweep --fusion-rule DIR`).
+rm -rf out/fusion-modes-learned
+./target/release/swarmrank sweep experiments/fusion-modes-learned.toml --out out/fusion-modes-learned "$@"
+mkdir -p experiments/results/fusion-modes-learned
+cp out/fusion-modes-learned/runs.csv out/fusion-modes-learned/summary.csv \
+    out/fusion-modes-learned/fusion-modes.png out/fusion-modes-learned/fusion-rule.csv \
+    experiments/results/fusion-modes-learned/
+# The paper's Table 1 in both fusion modes side by side.
+rm -rf out/paper-gbp
+./target/release/swarmrank sweep experiments/paper-gbp.toml --out out/paper-gbp "$@"
+mkdir -p experiments/results/paper-gbp
+cp out/paper-gbp/summary.csv out/paper-gbp/figure3.png experiments/results/paper-gbp/
 # Pose error on the RSSI field: synthetic trials replayed naive and pose-aware.
 bash scripts/pose-rssi.sh 10 >/dev/null
