@@ -124,6 +124,27 @@ mod zenoh {
         l.local_addr().expect("local addr").port()
     }
 
+    /// Opens `c` listening on a port that was free a moment ago. Between closing the probe
+    /// listener and zenoh's bind, the OS may hand the port to another socket (an outgoing
+    /// connection of a test running in parallel picks its local port from the same range):
+    /// then a fresh port is taken, a few times at most.
+    fn open_on_a_free_port(mut c: ZenohConfig, scheme: &str) -> (ZenohEndpoint, u16) {
+        let mut attempts = 0;
+        loop {
+            let port = free_port();
+            c.listen = vec![format!("{scheme}/127.0.0.1:{port}")];
+            match ZenohEndpoint::open(c.clone()) {
+                Ok(ep) => return (ep, port),
+                Err(ZenohError::Zenoh { detail, .. })
+                    if detail.contains("Address already in use") && attempts < 5 =>
+                {
+                    attempts += 1;
+                }
+                Err(e) => panic!("zenoh session: {e}"),
+            }
+        }
+    }
+
     static N: AtomicU32 = AtomicU32::new(0);
 
     /// Zenoh peers on loopback: endpoint i is member i, listens on its own port and
@@ -210,16 +231,14 @@ mod zenoh {
             let mut ports = Vec::new();
             let mut ts = Vec::new();
             for (i, spec) in specs.iter().enumerate() {
-                let port = free_port();
                 let mut c = self.config(i as u16, &prefix);
-                c.listen = vec![format!("{scheme}/127.0.0.1:{port}")];
                 c.connect = ports
                     .iter()
                     .map(|p| format!("{scheme}/127.0.0.1:{p}"))
                     .collect();
                 c.tls = certs.as_ref().map(|k| k.pair(i as u16, Validity::Days(1)));
+                let (mut ep, port) = open_on_a_free_port(c, scheme);
                 ports.push(port);
-                let mut ep = ZenohEndpoint::open(c).expect("zenoh session");
                 for (name, role) in spec.iter() {
                     ep.add_link(name, *role).expect("link");
                 }
@@ -259,8 +278,24 @@ mod zenoh {
                 .iter_mut()
                 .map(|t| t as &mut dyn Transport<Error = ZenohError>)
                 .collect();
-            check(&mut refs);
+            let outcome =
+                std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| check(&mut refs)));
             drop(refs);
+            if let Err(panic) = outcome {
+                // What each member saw of the others while the check ran says whether a
+                // link went down (a `Left` and a `Joined`) or frames went missing on a live
+                // one.
+                for t in swarm.ts.iter_mut() {
+                    eprintln!(
+                        "member {}: peers alive {:?}, events during the check {:?}, counters {:?}",
+                        t.member(),
+                        t.peers_alive(),
+                        t.peer_events(),
+                        t.counters()
+                    );
+                }
+                std::panic::resume_unwind(panic);
+            }
             for t in &swarm.ts {
                 assert_eq!(
                     t.counters().dropped(),

@@ -62,6 +62,18 @@ pub struct ZenohConfig {
     pub tls: Option<ZenohTls>,
 }
 
+/// Batches in each link's send queue for data (zenoh's default is 2, its maximum 16).
+///
+/// A publication that finds no free batch waits 1 ms and is then dropped, and the link
+/// drops every later one until a batch comes back. With 2 batches, a send thread held off
+/// the CPU for a few milliseconds (a loaded rover computer; the test machine running its
+/// suite) lost a whole step's frames to one peer: measured on the conformance check
+/// `broadcast_in_order` at load 9-14, about 1 run in 200 lost 14-40 of one sender's 40
+/// frames to one receiver, and with 1 batch most runs lost frames. Batches are allocated
+/// when first needed (zenoh's lazy mode), so an idle link costs nothing more; a congested
+/// one holds at most 16 x 64 KiB.
+pub const TX_QUEUE_BATCHES: usize = 16;
+
 impl ZenohConfig {
     /// Defaults: no endpoints, no multicast, a 5 s lease, no key, frames up to 8 KiB
     /// (twice the agent's message bound), 4096 queued frames.
@@ -124,6 +136,10 @@ impl ZenohConfig {
             ),
             ("transport/link/tx/lease", lease_ms.to_string()),
             ("transport/link/tx/keep_alive", "4".to_string()),
+            (
+                "transport/link/tx/queue/size/data",
+                TX_QUEUE_BATCHES.to_string(),
+            ),
         ];
         if let Some(tls) = &self.tls {
             settings.extend(tls.zenoh_settings());

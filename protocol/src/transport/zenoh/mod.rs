@@ -9,7 +9,9 @@
 //!   the access control can hold a member to its own keys (the frames are unchanged: the
 //!   seal's context is still `<key_prefix>/<name>`). Publications are reliable and, under
 //!   congestion, dropped rather than blocking the agent's loop (zenoh's default): like the
-//!   iceoryx2 backend's lossy services, a slow peer never stalls a sender.
+//!   iceoryx2 backend's lossy services, a slow peer never stalls a sender. The send queue
+//!   holds [`TX_QUEUE_BATCHES`] batches, not zenoh's 2, so a send thread briefly
+//!   off the CPU does not count as congestion.
 //! * **No loop-back.** Subscribers accept only remote publications
 //!   ([`Locality::Remote`]), so a process never receives its own frames (the in-memory and
 //!   iceoryx2 backends do deliver them to a `Both` endpoint; the agent ignores its own
@@ -59,7 +61,7 @@ use ::zenoh::pubsub::{Publisher, Subscriber};
 use ::zenoh::sample::{Locality, Sample, SampleKind};
 use ::zenoh::{Session, key_expr::KeyExpr};
 
-pub use config::{Security, SettingsError, ZenohConfig, ZenohSettings};
+pub use config::{Security, SettingsError, TX_QUEUE_BATCHES, ZenohConfig, ZenohSettings};
 pub use inbox::{PeerEvent, ZenohCounters};
 pub use tls::{TlsError, TlsSettings, ZenohTls};
 
