@@ -69,7 +69,8 @@ pub struct ZenohConfig {
 /// the CPU for a few milliseconds (a loaded rover computer; the test machine running its
 /// suite) lost a whole step's frames to one peer: measured on the conformance check
 /// `broadcast_in_order` at load 9-14, about 1 run in 200 lost 14-40 of one sender's 40
-/// frames to one receiver, and with 1 batch most runs lost frames. Batches are allocated
+/// frames to one receiver, with 1 batch most runs lost frames, and with 16 none of 500
+/// runs did (a rate that few runs bound only loosely). Batches are allocated
 /// when first needed (zenoh's lazy mode), so an idle link costs nothing more; a congested
 /// one holds at most 16 x 64 KiB.
 pub const TX_QUEUE_BATCHES: usize = 16;
