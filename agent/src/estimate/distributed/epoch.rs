@@ -104,6 +104,9 @@ pub struct Learner {
     wait: u32,
     quiet_streak: u32,
     wants: bool,
+    /// Components holding a measured node by the last switch's records (the mask of
+    /// [`next_model`]'s `N − c`): where an edge GBP has not reached yet still counts.
+    known: u64,
     /// The robots the last switch left out (suspected, no complete record), by id.
     left_out: Vec<u16>,
     /// The last switch left out a different set than the one before: publish at this epoch
@@ -204,6 +207,7 @@ impl Learner {
             wait: 0,
             quiet_streak: 0,
             wants: false,
+            known: 0,
             left_out: Vec::new(),
             republish: false,
         })
@@ -283,7 +287,7 @@ impl Learner {
         if self.quiet_streak < QUIET_BEFORE_PUBLISH && self.wait < MAX_WAIT {
             return;
         }
-        let mut stats = patch_stats(local, &self.base, &self.label);
+        let mut stats = patch_stats(local, &self.base, &self.label, self.known);
         let entries = own.iter().zip(&self.own_sq).map(|(r, &sq)| Entry {
             count: r.count,
             prec_sum: r.prec,
@@ -391,6 +395,7 @@ impl Learner {
             changed |= next.kappa != self.model.kappa || scales != self.scales;
             self.model = next;
             self.scales = scales;
+            self.known = stats.iter().fold(0u64, |m, s| m | s.mask);
             self.epoch = k + 1;
             self.wants = false;
             self.republish = left_out != self.left_out;

@@ -90,20 +90,41 @@ pub fn edge_expectation(w: f64, from_a: [f64; 2], from_b: [f64; 2]) -> Option<f6
 }
 
 /// The edge and node part of a robot's statistics from its patch: `base` the edge model's
-/// base weights by graph edge id, `label` every node's component.
-pub(super) fn patch_stats(local: &LocalGraph, base: &[f64], label: &[usize]) -> OwnerStats {
+/// base weights by graph edge id, `label` every node's component, `known` the components this
+/// robot knows to hold a measured node (the last switch's records; its own are added here).
+///
+/// An edge factor neither of whose incoming messages is informed yet still has a proper
+/// belief of the increment `x_i − x_j`: the factor's own, variance `1/w`, mean 0 (the limit of
+/// [`edge_expectation`] as both messages vanish). In a component that holds a measured node
+/// the M-step counts both its nodes in `N − c`, so its edge must count in `Q` too: left out,
+/// as it was, every edge GBP had not reached (a patch out of radio range of the data) took
+/// `1/κ` from `Q` and nothing from `N − c`, so `κ Q` stayed below `N − c` at every κ and EM
+/// had no fixed point (κ grew by the step clamp each epoch until the solve failed). In a
+/// component without a measured node the edge counts in neither.
+pub(super) fn patch_stats(
+    local: &LocalGraph,
+    base: &[f64],
+    label: &[usize],
+    known: u64,
+) -> OwnerStats {
     let mut s = OwnerStats::default();
-    for e in local.edges.iter().filter(|e| e.factor_here) {
-        if let Some(x) = edge_expectation(e.w, e.from_end[0], e.from_end[1]) {
-            s.q += base[e.edge as usize] * x;
-        }
-    }
     for v in &local.vars {
         let readings: u64 = v.rows.iter().map(|r| u64::from(r.count)).sum();
         if readings > 0 {
             s.mask |= 1u64 << label[v.node as usize];
         }
         s.held += readings;
+    }
+    let informed = known | s.mask;
+    for e in local.edges.iter().filter(|e| e.factor_here) {
+        let b = base[e.edge as usize];
+        match edge_expectation(e.w, e.from_end[0], e.from_end[1]) {
+            Some(x) => s.q += b * x,
+            None if informed & (1u64 << label[e.ends[0] as usize]) != 0 && e.w > 0.0 => {
+                s.q += b / e.w;
+            }
+            None => {}
+        }
     }
     s
 }
@@ -155,6 +176,7 @@ pub fn next_model(m: &EpochModel, stats: &[OwnerStats], sizes: &[usize]) -> (Epo
 
 #[cfg(test)]
 mod tests {
+    use super::super::local::{EdgeState, UnaryRow, Variable};
     use super::*;
 
     #[test]
@@ -199,5 +221,60 @@ mod tests {
         // A big step is clamped to a factor of 100.
         let (far, _) = next_model(&m, &[stats(1e-9)], &[9]);
         assert!((far.kappa - 200.0).abs() < 1e-9, "{}", far.kappa);
+    }
+
+    fn edge(edge: u32, ends: [u32; 2], w: f64, from_end: [[f64; 2]; 2]) -> EdgeState {
+        EdgeState {
+            edge,
+            w,
+            ends,
+            factor_here: true,
+            end_here: [true, true],
+            to_end: [[0.0; 2]; 2],
+            from_end,
+            to_stamp: [None, None],
+            from_stamp: [None, None],
+        }
+    }
+
+    #[test]
+    fn edges_gbp_has_not_reached_count_in_q_where_their_component_has_data() {
+        // Path 0 – 1 – 2 (node 0 measured) and an unmeasured component 3 – 4, κ = 10, base
+        // weights 1. GBP has reached edge (0, 1) from node 0 only, nothing else yet: the patch
+        // of a robot out of radio range of the data. Under the prior alone each increment of a
+        // tree has variance 1/κ, so the M-step must be neutral (κ Q = N − c = 2). Without the
+        // unreached edge κ Q was 1 < 2 at every κ: EM had no fixed point and κ diverged.
+        let kappa = 10.0;
+        let mut local = LocalGraph::empty();
+        local.vars.push(Variable {
+            node: 0,
+            rows: vec![UnaryRow {
+                robot: 0,
+                count: 1,
+                prec: 100.0,
+                sum: 30.0,
+            }],
+            weights: vec![1.0],
+            incident: Vec::new(),
+            belief: [0.0; 2],
+        });
+        local.edges = vec![
+            edge(0, [0, 1], kappa, [[30.0, 100.0], [0.0; 2]]),
+            edge(1, [1, 2], kappa, [[0.0; 2]; 2]),
+            edge(2, [3, 4], kappa, [[0.0; 2]; 2]),
+        ];
+        let (base, label) = ([1.0; 3], [0, 0, 0, 1, 1]);
+        let s = patch_stats(&local, &base, &label, 0);
+        assert_eq!(s.mask, 0b01);
+        assert!((s.q - 2.0 / kappa).abs() < 1e-15, "Q = {}", s.q);
+        let m = EpochModel {
+            settled: false,
+            ..EpochModel::initial(kappa)
+        };
+        let (next, _) = next_model(&m, &[s], &[3, 2]);
+        assert!((next.kappa - kappa).abs() < 1e-12, "κ' = {}", next.kappa);
+        // A component another robot's last record showed measured counts here too.
+        let known = patch_stats(&local, &base, &label, 0b10);
+        assert!((known.q - 3.0 / kappa).abs() < 1e-15, "Q = {}", known.q);
     }
 }
