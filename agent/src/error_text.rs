@@ -3,6 +3,7 @@
 //! Many errors print their source inside their own message (`grid world: {0}` with the grid
 //! error as `#[source]`), so printing the whole chain (`{:#}`) says the same text twice.
 //! [`describe`] walks the chain and leaves out a cause the text before it already says.
+//! [`number`] is how a number a user gave shows in a message.
 
 use std::error::Error;
 
@@ -24,9 +25,34 @@ pub fn describe(e: &(dyn Error + 'static)) -> String {
     out
 }
 
+/// `v` as a message quotes it: as Rust writes it for ordinary magnitudes (`0.5`, `450`,
+/// `100000000`), in scientific notation where that would print hundreds of digits or
+/// zeros (`1e300`, `1e-300`, which once showed as a 301-digit number and as `0.000`).
+pub fn number(v: f64) -> String {
+    let a = v.abs();
+    if v.is_finite() && a != 0.0 && !(1e-4..1e9).contains(&a) {
+        format!("{v:e}")
+    } else {
+        v.to_string()
+    }
+}
+
 #[cfg(test)]
 mod tests {
-    use super::describe;
+    use super::{describe, number};
+
+    #[test]
+    fn numbers_print_short_at_any_magnitude() {
+        assert_eq!(number(0.5), "0.5");
+        assert_eq!(number(1e8), "100000000");
+        assert_eq!(number(1e9), "1e9");
+        assert_eq!(number(1e300), "1e300");
+        assert_eq!(number(-1e308), "-1e308");
+        assert_eq!(number(1e-300), "1e-300");
+        assert_eq!(number(0.0), "0");
+        assert_eq!(number(f64::NAN), "NaN");
+        assert_eq!(number(f64::INFINITY), "inf");
+    }
 
     #[derive(Debug)]
     struct Outer(std::io::Error);

@@ -239,3 +239,53 @@ fn two_vertices_at_one_position_leave_a_setup_warning() {
         "{warnings:?}"
     );
 }
+
+/// A huge or tiny value is quoted as given (`1e50`, `1e-300`), not as a 51-digit number or
+/// `0.000`.
+#[test]
+fn huge_and_tiny_values_are_quoted_short() {
+    refused(
+        &["run", "--steps", "5", "--smoothness-kappa", "1e50"],
+        1,
+        &["`estimators.smoothness_kappa` = 1e50:"],
+    );
+    refused(
+        &["run", "--steps", "5", "--pose-sigma-m", "1e300"],
+        1,
+        &["`pose.sigma_m` = 1e300 m"],
+    );
+    refused(
+        &["run", "--steps", "5", "--cell-size", "1e-300"],
+        1,
+        &["a 1.000e-300 m cell", "`cell_size`"],
+    );
+}
+
+/// `estimate --measurement-sigma` whose precision 1/σ² a double cannot hold is refused as the
+/// flag, before the measurements are read (it once refused every reading, naming the file).
+#[test]
+fn a_measurement_sigma_without_a_precision_names_the_flag() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    std::fs::write(dir.path().join("m.csv"), "robot,node,value\n0,0,0.5\n").unwrap();
+    for sigma in ["1e300", "0"] {
+        let o = swarmrank(
+            dir.path(),
+            &[
+                "estimate",
+                "--map",
+                "cumberland",
+                "--measurements",
+                "m.csv",
+                "--measurement-sigma",
+                sigma,
+            ],
+        );
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{err}");
+        assert!(
+            err.contains(&format!("`--measurement-sigma` = {sigma}:")),
+            "{err}"
+        );
+        assert!(!err.contains("m.csv"), "{err}");
+    }
+}

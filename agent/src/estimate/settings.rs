@@ -249,7 +249,7 @@ fn positive(field: impl Fn(&str) -> String, key: &str, v: f64) -> Result<(), Set
     } else {
         Err(SettingsError {
             field: field(key),
-            value: v.to_string(),
+            value: crate::error_text::number(v),
             reason: "must be a finite number > 0".into(),
         })
     }
@@ -278,7 +278,7 @@ impl EstimatorSettings {
             KappaSetting::Fixed(k) if !(k.is_finite() && k > 0.0 && k <= MAX_KAPPA) => {
                 return Err(bad(
                     "smoothness_kappa",
-                    k.to_string(),
+                    crate::error_text::number(k),
                     format!(
                         "must be a number in (0, {MAX_KAPPA:e}] or \"auto\" (a larger κ leaves \
                          the data no weight a double can hold)"
@@ -322,7 +322,7 @@ impl EstimatorSettings {
         if !(self.damping.is_finite() && (0.0..1.0).contains(&self.damping)) {
             return Err(bad(
                 "damping",
-                self.damping.to_string(),
+                crate::error_text::number(self.damping),
                 "must be in [0, 1)".into(),
             ));
         }
@@ -332,7 +332,7 @@ impl EstimatorSettings {
         if !(self.gbp_tolerance.is_finite() && self.gbp_tolerance >= 0.0) {
             return Err(bad(
                 "gbp_tolerance",
-                self.gbp_tolerance.to_string(),
+                crate::error_text::number(self.gbp_tolerance),
                 "must be a finite number ≥ 0".into(),
             ));
         }

@@ -69,6 +69,10 @@ pub fn estimate(args: &EstimateArgs) -> Result<EstimateTable> {
     settings
         .validate(FieldNames::Flags, false, true)
         .map_err(|e| anyhow::anyhow!(e))?;
+    if args.measurement_sigma.is_some() {
+        // Before any work: the flag's σ is refused as itself, not as the file's.
+        resolve_sigma(args.measurement_sigma, None)?;
+    }
     let bundle =
         files::resolve(&args.map).with_context(|| format!("loading map `{}`", args.map))?;
     let graph = &bundle.graph;

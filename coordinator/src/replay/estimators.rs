@@ -9,8 +9,9 @@
 
 use anyhow::{Context, Result, bail};
 use swarmrank_agent::estimate::{
-    ConvergenceReport, Estimate, FitSettings, Fusion, GbpParams, KappaEstimate, Reading, Schedule,
-    StatsTable, StopReason, simple_means, variogram_kappa, visit_weighted_means,
+    ConvergenceReport, Estimate, FitSettings, Fusion, GbpParams, KappaEstimate,
+    MeasurementPrecision, Reading, Schedule, StatsTable, StopReason, simple_means, variogram_kappa,
+    visit_weighted_means,
 };
 use swarmrank_agent::map::PatrolGraph;
 
@@ -34,12 +35,19 @@ pub const UNTIL_CONVERGED_MAX_ITERS: u32 = 100_000;
 /// The measurement σ: `arg` if given (must be positive), else `pooled` (the pooled std of
 /// repeat measurements of one node by one robot), else 1.
 pub fn resolve_sigma(arg: Option<f64>, pooled: Option<f64>) -> Result<f64> {
+    // σ gives every reading the precision 1/σ²: a σ whose precision a double cannot hold
+    // (σ = 1e300 gives 0) would refuse every reading one by one.
+    let usable = |s: f64| s > 0.0 && MeasurementPrecision::InverseVariance.precision(s).is_some();
     match arg {
-        Some(s) if s.is_finite() && s > 0.0 => Ok(s),
-        Some(s) => bail!("--measurement-sigma must be positive, got {s}"),
+        Some(s) if usable(s) => Ok(s),
+        Some(s) => bail!(
+            "`--measurement-sigma` = {}: must be a positive number whose precision 1/σ² is a \
+             positive finite number (about 1e-150 to 1e150)",
+            swarmrank_agent::error_text::number(s)
+        ),
         None => match pooled {
             None => Ok(1.0),
-            Some(s) if s.is_finite() && s > 0.0 => Ok(s),
+            Some(s) if usable(s) => Ok(s),
             Some(s) => bail!(
                 "the readings' pooled σ (from repeat visits) is {s}: the values are too large \
                  or too spread to estimate it; rescale them or give --measurement-sigma"

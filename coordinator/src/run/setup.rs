@@ -5,6 +5,7 @@ use std::sync::Arc;
 
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
+use swarmrank_agent::error_text::number;
 use swarmrank_agent::machine::AgentParams;
 use swarmrank_agent::machine::params::TeamSettings;
 use swarmrank_agent::map::{MapBundle, NodeId, files};
@@ -134,7 +135,10 @@ pub fn resolve_with_sigma(config: &RunConfig, sigma: Option<f64>) -> Result<Reso
     // σ = 0 (0 % mis-ordering) would give infinite precision: exact readings are weighted as
     // readings with σ = SIGMA_FLOOR instead, which changes no mean (all readings are equal).
     let p = precision.precision(sigma.max(SIGMA_FLOOR)).with_context(|| {
-        format!("measurement precision 1/σ² is undefined for σ = {sigma}; set `estimators.measurement_precision` to a number")
+        format!(
+            "measurement precision 1/σ² is undefined for σ = {}; set `estimators.measurement_precision` to a number",
+            number(sigma)
+        )
     })?;
     let field = BetaFieldParams {
         alpha: config.field.alpha,
@@ -193,8 +197,9 @@ pub fn resolve_with_sigma(config: &RunConfig, sigma: Option<f64>) -> Result<Reso
     let asked = config.cell_size.unwrap_or(GridConfig::DEFAULT_CELL_M);
     if used != asked {
         warnings.push(format!(
-            "a {asked} m cell does not fit `{}` (a doorway closes, or nodes share or lack a \
+            "a {} m cell does not fit `{}` (a doorway closes, or nodes share or lack a \
              free cell): the grid uses {used} m cells",
+            number(asked),
             bundle.name
         ));
     }
@@ -230,8 +235,9 @@ fn check_pose_error(config: &RunConfig, bundle: &MapBundle) -> Result<()> {
     let sigma = config.pose.sigma_m;
     if extent > 0.0 && sigma > extent {
         bail!(
-            "`pose.sigma_m` = {sigma} m is more than the whole map `{}` ({extent:.1} m corner to \
+            "`pose.sigma_m` = {} m is more than the whole map `{}` ({extent:.1} m corner to \
              corner): every reading would be attributed to a node the robot may be nowhere near",
+            number(sigma),
             bundle.name
         );
     }

@@ -410,12 +410,14 @@ fn sensor_fault(i: usize, s: &SensorSpec) -> Result<SensorFault, String> {
             let sigmas = s.outlier_sigmas.unwrap_or(DEFAULT_OUTLIER_SIGMAS);
             if !(v > 0.0 && v <= 1.0) {
                 return Err(format!(
-                    "faults[{i}]: `outliers` is a share of readings in (0, 1], got {v}"
+                    "faults[{i}]: `outliers` is a share of readings in (0, 1], got {}",
+                    swarmrank_agent::error_text::number(v)
                 ));
             }
             if !(sigmas.is_finite() && sigmas > 0.0) {
                 return Err(format!(
-                    "faults[{i}]: `outlier_sigmas` must be a positive number, got {sigmas}"
+                    "faults[{i}]: `outlier_sigmas` must be a positive number, got {}",
+                    swarmrank_agent::error_text::number(sigmas)
                 ));
             }
             SensorFault::Outliers { rate: v, sigmas }

@@ -4,10 +4,11 @@ use swarmrank_agent::map::NodeId;
 
 use super::cell::Cell;
 
-/// A coordinate for a message: millimetres, or scientific notation where that would print
-/// hundreds of digits (a map with a coordinate of 1e300).
+/// A coordinate or size for a message: millimetres, or scientific notation where that would
+/// print hundreds of digits (a map with a coordinate of 1e300) or only zeros (a 1e-300 m cell
+/// once showed as `0.000`).
 fn metres(v: f64) -> String {
-    if v.abs() < 1e9 {
+    if v == 0.0 || (1e-3..1e9).contains(&v.abs()) || !v.is_finite() {
         format!("{v:.3}")
     } else {
         format!("{v:.3e}")

@@ -527,6 +527,7 @@ mod tests {
             .to_string();
         assert!(e.contains("`cell_size`"), "{e}");
         assert!(!e.contains("18446744073709551615"), "{e}");
+        assert!(e.contains("a 1.000e-300 m cell"), "{e}");
     }
 
     #[test]
