@@ -439,6 +439,15 @@ fn outside_kills_and_stops_are_reported_and_reconciled_with_the_plan() {
             && problems.contains("the ledger was not checked: no table from agents 2"),
         "{problems}"
     );
+    // No ledger, but the counters still reconcile with visits.csv: the visit handed to the
+    // stopped agent is unreported, not lost from the sum.
+    let visits = String::from_utf8(swarm.file("visits.csv")).expect("utf-8");
+    let handed = visits.lines().count() as u64 - 1;
+    let taken = rj["report"]["measurements_taken"].as_u64().expect("taken");
+    let unreported = rj["report"]["measurements_unreported"]
+        .as_u64()
+        .unwrap_or(0);
+    assert_eq!(taken + unreported, handed, "{}", rj["report"]);
     assert!(swarm.await_no_survivors(Duration::from_secs(5)).is_empty());
     assert_eq!(leftover_shm(&p), Vec::<String>::new());
 }

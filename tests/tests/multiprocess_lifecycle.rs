@@ -1,6 +1,6 @@
 //! The life of a run from start to result folder, under faults: a planned restart when every
-//! agent is down (every runtime alike), counters after outside deaths, a world that stops
-//! answering, a world that dies (its faults still listed), a restart in a run paced by the
+//! agent is down and a plan that kills every agent for good (every runtime alike), counters
+//! after outside deaths, a world that stops answering, a world that dies (its faults still listed), a restart in a run paced by the
 //! live view, user files below `--out` (never deleted) and the per-run folders of killed
 //! launchers (removed by the next launch). Every test checks that no process and no
 //! shared-memory file of its run remains.
@@ -98,6 +98,53 @@ fn a_planned_restart_comes_when_every_agent_is_down_in_every_runtime() {
     assert_eq!(rj["report"]["steps_run"], 200);
     assert_eq!(rj["report"]["faults"].as_array().map(Vec::len), Some(16));
     finish(&mut swarm, &p);
+}
+
+/// Every agent killed for good by the plan: both runtimes stop there, cleanly (exit 0: it is
+/// the plan), after the same settle phase, and a lockstep launch writes what `run` writes, in
+/// both fusion modes (the launch once exited 4, "every agent died", and skipped the settle).
+#[test]
+fn a_plan_that_kills_every_agent_for_good_ends_alike_in_every_runtime() {
+    let one: &[&str] = &[
+        "--agents",
+        "1",
+        "--map",
+        "lobby",
+        "--steps",
+        "200",
+        "--fault",
+        "kill:0@50",
+    ];
+    let eight_gbp: &[&str] = &[
+        "--agents",
+        "8",
+        "--steps",
+        "200",
+        "--fault",
+        "random-kill:8@50..60",
+        "--fusion",
+        "gbp",
+        "--smoothness-kappa",
+        "1",
+        "--robust",
+        "none",
+    ];
+    for (what, args) in [("one agent", one), ("eight, gbp", eight_gbp)] {
+        let reference = reference(args);
+        let p = prefix();
+        let mut swarm = Swarm::launch(&p, &[args, &["--lockstep"]].concat());
+        let status = swarm.wait(LIMIT);
+        let rj = swarm.run_json();
+        assert!(
+            status.success(),
+            "{what}: {status:?}: {}",
+            rj["launch"]["problems"]
+        );
+        assert_eq!(rj["launch"]["stop"], "all-agents-dead", "{what}");
+        assert!(rj["report"]["steps_run"].as_u64() < Some(61), "{what}");
+        assert_same_files(&swarm, &reference, what);
+        finish(&mut swarm, &p);
+    }
 }
 
 /// The agents' counters after outside SIGKILLs of every agent: each agent's last snapshot

@@ -56,9 +56,16 @@ impl Assembly<'_> {
         // An agent that died outside the plan and was restarted by it counts again (the
         // collector revived it); one that stayed dead does not.
         let alive_at_end: Vec<bool> = (0..n).map(|a| !collector.dead_now(a)).collect();
+        // Without a ledger (a table missing, the world dead) the visits.csv rows still count
+        // what was handed out.
+        let mut handed = collector.visits_handed;
         if let Some(d) = &s.done {
             let holders = crate::run::swarm::ledger_holders(&p.run);
-            report.set_ledger(faults::ledger(d, &s.tables, &alive_at_end, &holders));
+            let ledger = faults::ledger(d, &s.tables, &alive_at_end, &holders);
+            if let Some(l) = &ledger {
+                handed = l.measurements_taken;
+            }
+            report.set_ledger(ledger, handed);
             let finals: Vec<(usize, Telemetry)> = (0..n)
                 .filter(|&a| alive_at_end[a])
                 .filter_map(|a| Some((a, s.final_telemetry[a].clone()?)))
@@ -68,6 +75,7 @@ impl Assembly<'_> {
         } else {
             // The world died before its account: its records still told what it carried out.
             report.faults = faults::applied(&p.run.plan, collector.faults());
+            report.set_ledger(None, handed);
         }
         let paths = trace.finish()?;
         let mut info = self.info(&p, &s, &collector, &report, &alive_at_end, leftover);

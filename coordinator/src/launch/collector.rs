@@ -50,6 +50,8 @@ pub struct Collector {
     pub telemetry_malformed: u64,
     /// Steps at which some contacted agent did not answer in time.
     pub steps_with_missing_replies: u64,
+    /// Visits the records handed out (the rows of `visits.csv`).
+    pub visits_handed: u64,
     /// The plan, for the events a closed step reports.
     plan: FaultPlan,
     /// Deaths nobody planned, not yet reported with a closed step.
@@ -77,6 +79,7 @@ impl Collector {
             records_missing: 0,
             telemetry_malformed: 0,
             steps_with_missing_replies: 0,
+            visits_handed: 0,
             plan: run.plan.clone(),
             notes: Vec::new(),
             faults: Vec::new(),
@@ -135,6 +138,7 @@ impl Collector {
         }
         self.records_missing += rec.step - expected;
         self.faults.extend_from_slice(&rec.faults);
+        self.visits_handed += rec.visits.len() as u64;
         record_step(
             &mut self.monitor,
             self.metrics.central_mut(),

@@ -90,7 +90,11 @@ pub fn problems(info: &LaunchInfo, report: &RunReport) -> Vec<String> {
     }
     match info.stop {
         LaunchStop::StartTimeout => out.push("not every process was ready in time".into()),
-        LaunchStop::AllAgentsDead => out.push("every agent died: the run stopped early".into()),
+        // Every agent down for good by the plan is the plan (`run` ends there too, cleanly);
+        // a death outside it is the problem, and then so is the early end.
+        LaunchStop::AllAgentsDead if !info.dead_agents.is_empty() => {
+            out.push("every agent died: the run stopped early".into())
+        }
         LaunchStop::Unknown => out.push("the run ended without a known reason".into()),
         _ => {}
     }

@@ -157,9 +157,11 @@ pub struct RunReport {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ledger: Option<super::ledger::LedgerReport>,
     /// Visits the world handed out (its ledger, one row each in `visits.csv`) that no agent's
-    /// final account counts: handed to an agent that died outside the plan before it next
-    /// reported, so whether it measured them is unknown. `measurements_taken` plus this is the
-    /// ledger's count; absent when zero (always, without deaths outside the plan).
+    /// last account counts: handed to an agent that died or stopped answering outside the
+    /// plan before it next reported, so whether it measured them is unknown.
+    /// `measurements_taken` plus this is the number of rows of `visits.csv` (the ledger's
+    /// count when the ledger was checked); absent when zero (always, without faults from
+    /// outside the plan).
     #[serde(skip_serializing_if = "is_zero")]
     pub measurements_unreported: u64,
     /// Every fault of the plan as it happened, with its step.
@@ -172,12 +174,12 @@ fn is_zero(v: &u64) -> bool {
 }
 
 impl RunReport {
-    /// Sets the ledger check and what reconciles it with the agents' own counts: the visits
-    /// handed out that no final account counts ([`RunReport::measurements_unreported`]).
-    pub fn set_ledger(&mut self, ledger: Option<super::ledger::LedgerReport>) {
-        self.measurements_unreported = ledger.as_ref().map_or(0, |l| {
-            l.measurements_taken.saturating_sub(self.measurements_taken)
-        });
+    /// Sets the ledger check (`None`: it could not be made) and what reconciles the agents'
+    /// own counts with the `handed` visits the world handed out (the rows of `visits.csv`):
+    /// [`RunReport::measurements_unreported`]. The count does not need the ledger: a table
+    /// missing from a stopped agent leaves the ledger unchecked, not its visits uncounted.
+    pub fn set_ledger(&mut self, ledger: Option<super::ledger::LedgerReport>, handed: u64) {
+        self.measurements_unreported = handed.saturating_sub(self.measurements_taken);
         self.ledger = ledger;
     }
 }

@@ -23,7 +23,7 @@ use swarmrank_sim_world::faults::FaultEvent;
 use swarmrank_sim_world::world::{Measurement, World};
 use swarmrank_sim_world::world_core::{
     AgentInput, AppliedFault, Control, CoreConfig, Output, Reply, SettleRule, SettledAnswer,
-    StepEvent, WorldCore,
+    StepDeadline, StepEvent, WorldCore,
 };
 
 use super::evaluation::{RunReport, SeriesPoint};
@@ -167,6 +167,7 @@ pub fn core_config(run: &ResolvedRun) -> CoreConfig {
         steps: run.config.steps,
         trace_every: run.config.trace_every,
         step_timeout_ns: u64::MAX,
+        deadline: StepDeadline::Liveness,
         start_timeout_ns: u64::MAX,
         settle_timeout_ns: u64::MAX,
         settle_max_steps: run.config.settle_max_steps,
@@ -436,7 +437,9 @@ impl Swarm {
         // The figures are the stop's; the ledger check is the settled one.
         let mut report = self.report();
         self.settle(trace)?;
-        report.set_ledger(Some(self.ledger()));
+        let ledger = self.ledger();
+        let handed = ledger.measurements_taken;
+        report.set_ledger(Some(ledger), handed);
         report.fusion_after_settle = Some(self.after_settle());
         Ok(report)
     }
@@ -509,7 +512,9 @@ impl Swarm {
             self.monitor.metrics(),
             self.core.relay().stats(),
         );
-        report.set_ledger(Some(self.ledger()));
+        let ledger = self.ledger();
+        let handed = ledger.measurements_taken;
+        report.set_ledger(Some(ledger), handed);
         report.faults = self.core.applied_faults();
         report
     }

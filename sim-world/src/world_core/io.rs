@@ -20,6 +20,8 @@ pub struct CoreConfig {
     /// How long a step waits for the replies of the agents that arrived (nanoseconds of the
     /// driver's clock); then it closes and parks the robots that were not answered.
     pub step_timeout_ns: u64,
+    /// Whether that wait is counted from the last reply or from the step's opening.
+    pub deadline: StepDeadline,
     /// The same for step 0 (processes may still be warming up).
     pub start_timeout_ns: u64,
     /// The same for a settle step (after the patrol the tick rate no longer matters, and a
@@ -32,6 +34,18 @@ pub struct CoreConfig {
 }
 
 pub use swarmrank_protocol::world_plan::DEFAULT_SETTLE_MAX_STEPS;
+
+/// How a step's deadline moves while its replies come in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StepDeadline {
+    /// Each awaited reply moves it to `step_timeout_ns` after itself (lockstep): the timeout
+    /// is a liveness guard, and agents that are alive and busy are waited for.
+    Liveness,
+    /// Fixed when the step opens, its exchange rounds included (realtime: a step lasts its
+    /// tick, and an agent that stops answering holds each step for one timeout, not one per
+    /// round after the others' last reply).
+    Fixed,
+}
 
 /// One frame for one agent: handle `batch` in order, then `visit`; answer with
 /// [`WorldCore::handle_reply`](super::WorldCore::handle_reply) for `step`.

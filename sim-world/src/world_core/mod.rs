@@ -63,7 +63,7 @@ use crate::world::{Measurement, World};
 pub use holders::{Holders, SettleRule};
 pub use io::{
     AgentInput, AppliedFault, Control, CoreConfig, CoreCounters, DEFAULT_SETTLE_MAX_STEPS,
-    EventOutcome, Output, Reply, ReplyFate, SettleReport, SettledAnswer, StepEvent,
+    EventOutcome, Output, Reply, ReplyFate, SettleReport, SettledAnswer, StepDeadline, StepEvent,
 };
 use process::Process;
 pub use relay::{Batch, Relay, batch_budget};

@@ -23,7 +23,7 @@ use swarmrank_agent::wire::Envelope;
 use swarmrank_protocol::contact::VisitChannel;
 use swarmrank_protocol::frames::ControlRequest;
 
-use super::io::{Reply, ReplyFate};
+use super::io::{Reply, ReplyFate, StepDeadline};
 use super::{AgentInput, Batch, Output, Phase, WorldCore};
 use crate::faults::FaultAction;
 use crate::world::Measurement;
@@ -68,9 +68,11 @@ impl WorldCore {
             && open.replies[a].is_none()
         {
             open.replies[a] = Some(reply);
-            open.deadline = open
-                .deadline
-                .max(now.saturating_add(self.cfg.step_timeout_ns));
+            if self.cfg.deadline == StepDeadline::Liveness {
+                open.deadline = open
+                    .deadline
+                    .max(now.saturating_add(self.cfg.step_timeout_ns));
+            }
             self.try_close();
             return ReplyFate::Taken;
         }

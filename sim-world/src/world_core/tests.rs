@@ -44,6 +44,7 @@ fn core(flags: &[&str], comms: CommsConfig) -> WorldCore {
         steps: 400,
         trace_every: 10,
         step_timeout_ns: TIMEOUT,
+        deadline: StepDeadline::Liveness,
         start_timeout_ns: TIMEOUT,
         settle_timeout_ns: TIMEOUT,
         settle_max_steps: 300,
@@ -596,6 +597,7 @@ fn run_rounds(comms: CommsConfig, rounds: u32, last: u64) -> Vec<AgentInput> {
         steps: 400,
         trace_every: 10,
         step_timeout_ns: TIMEOUT,
+        deadline: StepDeadline::Liveness,
         start_timeout_ns: TIMEOUT,
         settle_timeout_ns: TIMEOUT,
         settle_max_steps: 0,
@@ -652,5 +654,65 @@ fn exchange_rounds_give_everyone_a_frame_each_round_and_hop_within_the_step() {
     };
     for i in run_rounds(slow, 3, 20) {
         assert!(i.batch.as_slice().iter().all(|e| e.header.step < i.step));
+    }
+}
+
+/// A fixed deadline (realtime): an agent that never answers holds a step of exchange rounds
+/// for one timeout from its opening, every round included; with the lockstep's liveness
+/// deadline each round's replies push it on (a SIGSTOPped agent slowed a 50 Hz gbp launch
+/// to 6 steps/s, one timeout per round).
+#[test]
+fn a_fixed_deadline_closes_a_step_and_all_its_rounds_one_timeout_after_it_opened() {
+    let silent = N - 1;
+    let answer = |c: &mut WorldCore, now: u64| {
+        while let Some(o) = c.poll() {
+            if let Output::Agent(input) = o
+                && input.agent != silent
+            {
+                let next = input.visit.map(|v| {
+                    let (Visit::Start { node, .. } | Visit::Arrive { node, .. }) = v;
+                    next_node(c, input.agent, node)
+                });
+                let reply = Reply {
+                    next,
+                    out: vec![marker(input.agent, input.step)],
+                };
+                c.handle_reply(now, input.agent, input.step, reply);
+            }
+        }
+    };
+    for deadline in [StepDeadline::Fixed, StepDeadline::Liveness] {
+        let plan = FaultPlan::resolve(&[], N, 400, 5).expect("plan");
+        let cfg = CoreConfig {
+            steps: 400,
+            trace_every: 10,
+            step_timeout_ns: TIMEOUT,
+            deadline,
+            start_timeout_ns: TIMEOUT,
+            settle_timeout_ns: TIMEOUT,
+            settle_max_steps: 0,
+        };
+        let mut c = WorldCore::new(world(), cfg, &CommsConfig::default(), plan, 5, N)
+            .with_rounds_per_step(4);
+        c.start(0, &[0, 2, 4, 6]);
+        // The start, its rounds included, closes at the latest a timeout after each round.
+        for k in 1..=8 {
+            answer(&mut c, (k - 1) * TIMEOUT);
+            c.handle_timeout(k * TIMEOUT);
+        }
+        assert!(c.is_closed(), "the start closed");
+        let opened = 10 * TIMEOUT;
+        c.advance(opened);
+        // The live agents answer every round just before the step's timeout runs out.
+        let now = opened + TIMEOUT - 1;
+        for _ in 0..8 {
+            answer(&mut c, now);
+            c.handle_timeout(opened + TIMEOUT);
+        }
+        assert_eq!(
+            c.is_closed(),
+            deadline == StepDeadline::Fixed,
+            "{deadline:?}: the step is closed one timeout after it opened"
+        );
     }
 }

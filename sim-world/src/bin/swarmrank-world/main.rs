@@ -32,7 +32,7 @@ use swarmrank_sim_world::field::{BetaFieldParams, Centre};
 use swarmrank_sim_world::pose_error::PoseErrorParams;
 use swarmrank_sim_world::world::{World, WorldParams};
 use swarmrank_sim_world::world_core::plan::{self, WorldPlan};
-use swarmrank_sim_world::world_core::{CoreConfig, WorldCore};
+use swarmrank_sim_world::world_core::{CoreConfig, StepDeadline, WorldCore};
 
 use stepper::{Stepper, WorldLinks};
 
@@ -151,10 +151,16 @@ fn run() -> Result<()> {
         ClockMode::Realtime { hz } => ((2000.0 / hz).max(50.0)) as u64,
         ClockMode::RealtimeRelayed { hz } => ((1000.0 / hz).max(1.0)) as u64,
     };
+    // Lockstep waits for agents that are alive and busy; realtime steps last their tick.
+    let deadline = match spec.clock {
+        ClockMode::Lockstep { .. } => StepDeadline::Liveness,
+        ClockMode::Realtime { .. } | ClockMode::RealtimeRelayed { .. } => StepDeadline::Fixed,
+    };
     let cfg = CoreConfig {
         steps: spec.steps,
         trace_every: spec.trace_every,
         step_timeout_ns: timeout_ms.saturating_mul(1_000_000),
+        deadline,
         start_timeout_ns: timeout_ms.max(5_000).saturating_mul(1_000_000),
         settle_timeout_ns: timeout_ms.max(1_000).saturating_mul(1_000_000),
         settle_max_steps: plan.settle_max_steps,

@@ -191,11 +191,14 @@ impl Stepper {
 
     pub fn run<T: Transport>(&mut self, t: &mut T) -> Result<()> {
         let mut outcome = self.run_inner(t);
-        let settle = matches!(
-            self.stop,
-            None | Some(StopReason::Requested | StopReason::Consensus)
-        ) && (self.stop.is_none() || self.finish)
-            && !self.spec.realtime();
+        // The ledger is checked after a settle phase wherever `run` has one: at the step
+        // limit, at consensus, and when every agent is down for good (then with nobody to
+        // wait for), so that `launch --lockstep` writes what `run` writes.
+        let settle = match self.stop {
+            None | Some(StopReason::NoAgents) => true,
+            Some(StopReason::Requested | StopReason::Consensus) => self.finish,
+            Some(_) => false,
+        } && !self.spec.realtime();
         if outcome.is_ok() && settle {
             outcome = self.settle(t);
         }
