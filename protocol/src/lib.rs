@@ -14,8 +14,10 @@
 //! * [`contact`]: how a world contacts one agent process (the hello gate, the re-sent visit
 //!   matched by step, the first visit of an incarnation), shared by the world core and the
 //!   rover bridge;
-//! * [`provenance`] (feature `zenoh`): each robot's own signature on the data others relay
+//! * `provenance` (feature `zenoh`): each robot's own signature on the data others relay
 //!   for it, between rovers;
+//! * [`key_hex`]: the hex text of every key file (the swarm key, signing keys);
+//! * [`setting_file`]: the error of a file a setting names (certificates, keys), naming both;
 //! * [`log_style`]: colour in log lines only for a terminal (and never with `NO_COLOR`);
 //! * [`table_chunks`]: how a statistics table travels in frames;
 //! * [`agent_process`]: the agent process's loop around the core's `AgentHost`, and
@@ -31,10 +33,12 @@ pub mod contact;
 pub mod faults;
 pub mod frames;
 pub mod holders;
+pub mod key_hex;
 pub mod launch_spec;
 pub mod log_style;
 #[cfg(feature = "zenoh")]
 pub mod provenance;
+pub mod setting_file;
 pub mod swarm_view;
 pub mod table_chunks;
 pub mod transport;

@@ -12,6 +12,8 @@ use std::path::{Path, PathBuf};
 use ring::rand::{SecureRandom, SystemRandom};
 use ring::signature::{ED25519, Ed25519KeyPair, KeyPair, UnparsedPublicKey};
 
+use crate::key_hex;
+use crate::setting_file::{self, SettingFileError};
 use crate::transport::secret_file::{SecretFileError, check_private, write_private};
 
 /// Bytes of an Ed25519 seed, a public key and a signature.
@@ -25,18 +27,9 @@ pub type Signature = [u8; SIGNATURE_BYTES];
 /// Why a signing key or the public keys could not be read or made.
 #[derive(Debug, thiserror::Error, PartialEq, Eq)]
 pub enum KeyFileError {
-    #[error("{field} = {path}: cannot read it: {detail}")]
-    Read {
-        field: &'static str,
-        path: String,
-        detail: String,
-    },
-    #[error("{field} = {path}: {detail}")]
-    Invalid {
-        field: &'static str,
-        path: String,
-        detail: String,
-    },
+    /// The key file or the public keys file cannot be read, or is not keys.
+    #[error(transparent)]
+    File(#[from] SettingFileError),
     #[error("{0}")]
     Readable(String),
     #[error("writing {path}: {detail}")]
@@ -60,7 +53,7 @@ pub struct SigningKey {
 
 impl std::fmt::Debug for SigningKey {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "SigningKey(public {})", to_hex(&self.public()))
+        write!(f, "SigningKey(public {})", key_hex::encode(&self.public()))
     }
 }
 
@@ -91,15 +84,9 @@ impl SigningKey {
             }
             Err(SecretFileError::Io { .. }) | Ok(()) => {}
         }
-        let text = std::fs::read_to_string(path).map_err(|e| KeyFileError::Read {
-            field,
-            path: path.display().to_string(),
-            detail: e.to_string(),
-        })?;
-        let seed = from_hex::<SEED_BYTES>(text.trim()).map_err(|detail| KeyFileError::Invalid {
-            field,
-            path: path.display().to_string(),
-            detail: format!("not an Ed25519 signing key: {detail}"),
+        let text = setting_file::read_to_string(field, path)?;
+        let seed = key_hex::decode::<SEED_BYTES>(&text).map_err(|e| {
+            SettingFileError::invalid(field, path, format!("not an Ed25519 signing key: {e}"))
         })?;
         Ok(SigningKey::from_seed(&seed))
     }
@@ -147,18 +134,14 @@ impl PublicKeys {
             "# Every swarm member's Ed25519 public key (provenance of relayed data; docs/rovers.md)\n",
         );
         for (m, k) in &self.0 {
-            out.push_str(&format!("{m} = \"{}\"\n", to_hex(k)));
+            out.push_str(&format!("{m} = \"{}\"\n", key_hex::encode(k)));
         }
         out
     }
 
     /// Parses [`PublicKeys::to_toml`]'s format; `field` and `path` name the file in errors.
     pub fn parse(field: &'static str, path: &Path, text: &str) -> Result<PublicKeys, KeyFileError> {
-        let invalid = |detail: String| KeyFileError::Invalid {
-            field,
-            path: path.display().to_string(),
-            detail,
-        };
+        let invalid = |detail: String| SettingFileError::invalid(field, path, detail);
         let table: BTreeMap<String, String> =
             toml::from_str(text).map_err(|e| invalid(e.to_string()))?;
         let mut keys = PublicKeys::default();
@@ -166,22 +149,18 @@ impl PublicKeys {
             let member: u16 = m
                 .parse()
                 .map_err(|_| invalid(format!("`{m}` is not a member id")))?;
-            let public = from_hex::<PUBLIC_BYTES>(hex.trim())
+            let public = key_hex::decode::<PUBLIC_BYTES>(&hex)
                 .map_err(|d| invalid(format!("member {member}: {d}")))?;
             keys.insert(member, public);
         }
         if keys.0.is_empty() {
-            return Err(invalid("no member's public key".into()));
+            return Err(invalid("no member's public key".into()).into());
         }
         Ok(keys)
     }
 
     pub fn from_file(field: &'static str, path: &Path) -> Result<PublicKeys, KeyFileError> {
-        let text = std::fs::read_to_string(path).map_err(|e| KeyFileError::Read {
-            field,
-            path: path.display().to_string(),
-            detail: e.to_string(),
-        })?;
+        let text = setting_file::read_to_string(field, path)?;
         PublicKeys::parse(field, path, &text)
     }
 }
@@ -194,7 +173,7 @@ pub fn write_member_key(
 ) -> Result<(PathBuf, [u8; PUBLIC_BYTES]), KeyFileError> {
     let (key, seed) = SigningKey::generate()?;
     let path = dir.join(member_sign_file(member));
-    write_private(&path, format!("{}\n", to_hex(&seed)).as_bytes()).map_err(|e| {
+    write_private(&path, format!("{}\n", key_hex::encode(&seed)).as_bytes()).map_err(|e| {
         KeyFileError::Write {
             path: path.display().to_string(),
             detail: e.to_string(),
@@ -205,11 +184,7 @@ pub fn write_member_key(
 
 /// The public keys of every `member-<id>.sign` in `dir`, written to `dir/signers.toml`.
 pub fn write_public_keys(dir: &Path) -> Result<(PathBuf, PublicKeys), KeyFileError> {
-    let read_err = |e: std::io::Error| KeyFileError::Read {
-        field: "--dir",
-        path: dir.display().to_string(),
-        detail: e.to_string(),
-    };
+    let read_err = |e: std::io::Error| SettingFileError::read("--dir", dir, e);
     let mut keys = PublicKeys::default();
     for entry in std::fs::read_dir(dir).map_err(read_err)? {
         let path = entry.map_err(read_err)?.path();
@@ -224,11 +199,7 @@ pub fn write_public_keys(dir: &Path) -> Result<(PathBuf, PublicKeys), KeyFileErr
         keys.insert(id, SigningKey::from_file("signing key", &path)?.public());
     }
     if keys.0.is_empty() {
-        return Err(KeyFileError::Invalid {
-            field: "--dir",
-            path: dir.display().to_string(),
-            detail: "no member-<id>.sign in it".into(),
-        });
+        return Err(SettingFileError::invalid("--dir", dir, "no member-<id>.sign in it").into());
     }
     let path = dir.join(PUBLIC_KEYS_FILE);
     std::fs::write(&path, keys.to_toml()).map_err(|e| KeyFileError::Write {
@@ -236,27 +207,6 @@ pub fn write_public_keys(dir: &Path) -> Result<(PathBuf, PublicKeys), KeyFileErr
         detail: e.to_string(),
     })?;
     Ok((path, keys))
-}
-
-pub fn to_hex(bytes: &[u8]) -> String {
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
-}
-
-fn from_hex<const N: usize>(text: &str) -> Result<[u8; N], String> {
-    if text.len() != 2 * N || !text.is_ascii() {
-        return Err(format!(
-            "{} hex digits expected, found {} characters",
-            2 * N,
-            text.chars().count()
-        ));
-    }
-    let mut out = [0u8; N];
-    for (i, pair) in text.as_bytes().chunks_exact(2).enumerate() {
-        let s = std::str::from_utf8(pair).map_err(|e| e.to_string())?;
-        out[i] = u8::from_str_radix(s, 16)
-            .map_err(|_| format!("bad hex digit near position {}", 2 * i))?;
-    }
-    Ok(out)
 }
 
 #[cfg(test)]
@@ -274,7 +224,7 @@ mod tests {
         assert!(!verify(&a.public(), b"entry", &sig[..63]));
         // Deterministic: the same key signs the same message the same way.
         assert_eq!(sig, SigningKey::from_seed(&[1; 32]).sign(b"entry"));
-        assert!(!format!("{a:?}").contains(&to_hex(&[1; 32])));
+        assert!(!format!("{a:?}").contains(&key_hex::encode(&[1; 32])));
     }
 
     #[test]
@@ -312,7 +262,7 @@ mod tests {
             assert!(
                 matches!(
                     PublicKeys::parse("signing.public_keys", &bad, text),
-                    Err(KeyFileError::Invalid { .. })
+                    Err(KeyFileError::File(SettingFileError::Invalid { .. }))
                 ),
                 "{text:?} accepted"
             );

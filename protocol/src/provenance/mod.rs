@@ -37,7 +37,7 @@ use swarmrank_agent::wire::{Envelope, decode, encode};
 
 pub use keys::{
     KeyFileError, PUBLIC_KEYS_FILE, PublicKeys, SIGNATURE_BYTES, Signature, SigningKey,
-    member_sign_file, to_hex, verify, write_member_key, write_public_keys,
+    member_sign_file, verify, write_member_key, write_public_keys,
 };
 
 use self::claims::{Found, claims, remove};

@@ -37,6 +37,8 @@ use hmac::{Hmac, KeyInit, Mac};
 use serde::Serialize;
 use sha2::{Digest, Sha256};
 
+use crate::key_hex::{self, HexError};
+
 /// Length of a swarm key in bytes.
 pub const KEY_BYTES: usize = 32;
 /// Sender id and counter in front of the payload.
@@ -75,21 +77,12 @@ impl SwarmKey {
 
     /// Parses 64 hex digits (either case); surrounding whitespace is ignored.
     pub fn from_hex(text: &str) -> Result<SwarmKey, KeyError> {
-        let text = text.trim();
-        if text.len() != 2 * KEY_BYTES || !text.is_ascii() {
-            return Err(KeyError::WrongLength {
-                found: text.chars().count(),
-            });
-        }
-        let mut key = [0u8; KEY_BYTES];
-        for (i, pair) in text.as_bytes().chunks_exact(2).enumerate() {
-            let hi = hex_digit(pair[0]).ok_or(KeyError::NotHex { position: 2 * i })?;
-            let lo = hex_digit(pair[1]).ok_or(KeyError::NotHex {
-                position: 2 * i + 1,
-            })?;
-            key[i] = (hi << 4) | lo;
-        }
-        Ok(SwarmKey(key))
+        key_hex::decode::<KEY_BYTES>(text)
+            .map(SwarmKey)
+            .map_err(|e| match e {
+                HexError::WrongLength { found, .. } => KeyError::WrongLength { found },
+                HexError::NotHex { position } => KeyError::NotHex { position },
+            })
     }
 
     /// Reads a key file holding the 64 hex digits (e.g. made with `umask 077; openssl rand
@@ -113,8 +106,7 @@ impl SwarmKey {
     /// First 4 bytes of SHA-256(key) in hex: tells in a log which key a member uses
     /// without revealing it.
     pub fn fingerprint(&self) -> String {
-        let digest = Sha256::digest(self.0);
-        digest[..4].iter().map(|b| format!("{b:02x}")).collect()
+        key_hex::encode(&Sha256::digest(self.0)[..4])
     }
 
     fn mac(&self) -> HmacSha256 {
@@ -129,15 +121,6 @@ impl SwarmKey {
 impl std::fmt::Debug for SwarmKey {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(f, "SwarmKey(fingerprint {})", self.fingerprint())
-    }
-}
-
-fn hex_digit(c: u8) -> Option<u8> {
-    match c {
-        b'0'..=b'9' => Some(c - b'0'),
-        b'a'..=b'f' => Some(c - b'a' + 10),
-        b'A'..=b'F' => Some(c - b'A' + 10),
-        _ => None,
     }
 }
 

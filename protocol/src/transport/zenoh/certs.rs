@@ -210,6 +210,7 @@ pub fn tls_pair_for(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::setting_file::SettingFileError;
     use crate::transport::zenoh::tls::TlsError;
 
     fn temp(name: &str) -> PathBuf {
@@ -231,11 +232,11 @@ mod tests {
         tls.check(3).unwrap();
         let cert = tls.cert.display().to_string();
         match tls.check(2) {
-            Err(TlsError::Invalid {
+            Err(TlsError::File(SettingFileError::Invalid {
                 field,
                 path,
                 detail,
-            }) => {
+            })) => {
                 assert_eq!((field, path.as_str()), ("tls.cert", cert.as_str()));
                 assert!(detail.contains("`member-2`"), "{detail}");
             }
@@ -243,24 +244,24 @@ mod tests {
         }
         let expired = tls_pair(&dir, &ca, 1, &[0, 1], Validity::Expired).unwrap();
         assert!(matches!(expired.check(1),
-            Err(TlsError::Invalid { field: "tls.cert", detail, .. }) if detail.starts_with("expired on")));
+            Err(TlsError::File(SettingFileError::Invalid { field: "tls.cert", detail, .. })) if detail.starts_with("expired on")));
         let mut missing = tls.clone();
         missing.key = dir.join("nope.key");
         assert!(matches!(
             missing.check(3),
-            Err(TlsError::Read {
+            Err(TlsError::File(SettingFileError::Read {
                 field: "tls.key",
                 ..
-            })
+            }))
         ));
         let mut not_ca = tls.clone();
         not_ca.ca = tls.cert.clone();
         assert!(matches!(
             not_ca.check(3),
-            Err(TlsError::Invalid {
+            Err(TlsError::File(SettingFileError::Invalid {
                 field: "tls.ca",
                 ..
-            })
+            }))
         ));
         assert!(matches!(tls.check(7), Err(TlsError::Members(_))));
         std::fs::remove_dir_all(&dir).unwrap();
@@ -268,7 +269,7 @@ mod tests {
 
     fn refusal(tls: &ZenohTls, member: u16) -> (&'static str, String) {
         match tls.check(member) {
-            Err(TlsError::Invalid { field, detail, .. }) => (field, detail),
+            Err(TlsError::File(SettingFileError::Invalid { field, detail, .. })) => (field, detail),
             other => panic!("{other:?}"),
         }
     }

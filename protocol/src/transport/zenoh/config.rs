@@ -23,6 +23,7 @@ use super::ZenohError;
 use super::acl::access_control;
 use super::tls::{TlsError, TlsSettings, ZenohTls, json_string};
 use crate::provenance::{KeyFileError, MAX_SIGNED_FRAME, PublicKeys, SigningKey};
+use crate::setting_file::SettingFileError;
 use crate::transport::auth::{KeyError, SwarmKey};
 use swarmrank_agent::wire::MAX_MESSAGE_BYTES;
 
@@ -331,14 +332,17 @@ impl ZenohSettings {
         };
         let key = SigningKey::from_file("signing.key", &s.key)?;
         let keys = PublicKeys::from_file("signing.public_keys", &s.public_keys)?;
-        let invalid = |detail: String| KeyFileError::Invalid {
-            field: "signing.public_keys",
-            path: s.public_keys.display().to_string(),
-            detail,
+        let invalid = |detail: String| {
+            KeyFileError::from(SettingFileError::invalid(
+                "signing.public_keys",
+                &s.public_keys,
+                detail,
+            ))
         };
         if keys.get(self.member) != Some(&key.public()) {
             return Err(invalid(format!(
-                "member {}'s public key is not the one of signing.key = {} (rerun                  `swarmrank-certs signers` and hand out the new file)",
+                "member {}'s public key is not the one of signing.key = {} (rerun \
+                 `swarmrank-certs signers` and hand out the new file)",
                 self.member,
                 s.key.display()
             ))
@@ -463,7 +467,11 @@ mod tests {
             public_keys,
         });
         match s.signing() {
-            Err(SettingsError::Signing(KeyFileError::Invalid { field, detail, .. })) => {
+            Err(SettingsError::Signing(KeyFileError::File(SettingFileError::Invalid {
+                field,
+                detail,
+                ..
+            }))) => {
                 assert_eq!(field, "signing.public_keys");
                 assert!(detail.contains("member 1's public key"), "{detail}");
             }

@@ -38,6 +38,7 @@ use rustls::pki_types::UnixTime;
 use serde::Deserialize;
 
 use super::verify::{verify_chain, verify_key_matches};
+use crate::setting_file::{SettingFileError, read_to_string};
 use crate::transport::secret_file::{SecretFileError, check_private};
 
 /// The certificate common name of member `member`.
@@ -94,18 +95,9 @@ impl TlsSettings {
 /// Why a TLS setting was refused; `field` is the settings key (`tls.ca`, …).
 #[derive(Debug, thiserror::Error, PartialEq, Eq)]
 pub enum TlsError {
-    #[error("{field} = {path}: cannot read it: {detail}")]
-    Read {
-        field: &'static str,
-        path: String,
-        detail: String,
-    },
-    #[error("{field} = {path}: {detail}")]
-    Invalid {
-        field: &'static str,
-        path: String,
-        detail: String,
-    },
+    /// A certificate or key file cannot be read or is refused.
+    #[error(transparent)]
+    File(#[from] SettingFileError),
     #[error("tls.members: {0}")]
     Members(String),
 }
@@ -124,7 +116,7 @@ impl ZenohTls {
                 self.members
             )));
         }
-        let ca = read("tls.ca", &self.ca)?;
+        let ca = read_to_string("tls.ca", &self.ca)?;
         let ca_facts = cert_facts("tls.ca", &self.ca, &ca)?;
         if !ca_facts.is_ca {
             return Err(invalid("tls.ca", &self.ca, "is not a CA certificate"));
@@ -136,7 +128,7 @@ impl ZenohTls {
                 &format!("the CA expired on {}", ca_facts.not_after),
             ));
         }
-        let cert = read("tls.cert", &self.cert)?;
+        let cert = read_to_string("tls.cert", &self.cert)?;
         let facts = cert_facts("tls.cert", &self.cert, &cert)?;
         let want = common_name(member);
         if facts.common_name.as_deref() != Some(want.as_str()) {
@@ -159,14 +151,12 @@ impl ZenohTls {
         verify_chain(ca.as_bytes(), cert.as_bytes(), member, UnixTime::now())
             .map_err(|e| invalid("tls.cert", &self.cert, &e.to_string()))?;
         check_private(&self.key).map_err(|e| match e {
-            SecretFileError::Io { detail, .. } => TlsError::Read {
-                field: "tls.key",
-                path: self.key.display().to_string(),
-                detail,
-            },
+            SecretFileError::Io { detail, .. } => {
+                SettingFileError::read("tls.key", &self.key, detail).into()
+            }
             readable => invalid("tls.key", &self.key, &readable.to_string()),
         })?;
-        let key = read("tls.key", &self.key)?;
+        let key = read_to_string("tls.key", &self.key)?;
         if !key.contains("PRIVATE KEY-----") {
             return Err(invalid("tls.key", &self.key, "holds no PEM private key"));
         }
@@ -195,19 +185,7 @@ impl ZenohTls {
 }
 
 fn invalid(field: &'static str, path: &Path, detail: &str) -> TlsError {
-    TlsError::Invalid {
-        field,
-        path: path.display().to_string(),
-        detail: detail.to_string(),
-    }
-}
-
-fn read(field: &'static str, path: &Path) -> Result<String, TlsError> {
-    std::fs::read_to_string(path).map_err(|e| TlsError::Read {
-        field,
-        path: path.display().to_string(),
-        detail: e.to_string(),
-    })
+    SettingFileError::invalid(field, path, detail).into()
 }
 
 /// What the checks need from a PEM certificate.
