@@ -113,6 +113,64 @@ impl GbpItem {
     }
 }
 
+/// A robot's measurement factor at one node as a message holds it: sent by the robot itself
+/// ([`GbpItem::Unary`]) or carried for it by another ([`GbpItem::Factor`]). Both are one
+/// factor to everyone who reads them (the owner's row, the held statistics, a signature).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MeasurementFactor {
+    /// The robot that measured.
+    pub robot: u16,
+    /// The sender that carried it for `robot`; `None` when `robot` sent it itself.
+    pub carrier: Option<u16>,
+    pub node: u16,
+    /// Readings in it, total precision and `Σ p z`.
+    pub count: u32,
+    pub prec: f64,
+    pub sum: f64,
+}
+
+impl GbpItem {
+    /// The measurement factor this item holds when `sender` sent it; `None` for the other
+    /// kinds.
+    pub fn measurement_factor(&self, sender: u16) -> Option<MeasurementFactor> {
+        match *self {
+            GbpItem::Unary {
+                node,
+                count,
+                prec,
+                sum,
+            } => Some(MeasurementFactor {
+                robot: sender,
+                carrier: None,
+                node,
+                count,
+                prec,
+                sum,
+            }),
+            GbpItem::Factor {
+                robot,
+                node,
+                count,
+                prec,
+                sum,
+            } => Some(MeasurementFactor {
+                robot,
+                carrier: Some(sender),
+                node,
+                count,
+                prec,
+                sum,
+            }),
+            GbpItem::ToFactor { .. }
+            | GbpItem::ToVariable { .. }
+            | GbpItem::Belief { .. }
+            | GbpItem::Heartbeat { .. }
+            | GbpItem::Digest { .. }
+            | GbpItem::ModelStat { .. } => None,
+        }
+    }
+}
+
 /// Cuts `items` into messages that fit [`super::MAX_MESSAGE_BYTES`] whatever their values, in
 /// order (greedy on each item's [`GbpItem::worst_len`]).
 pub fn chunk_items(items: &[GbpItem]) -> Vec<Vec<GbpItem>> {

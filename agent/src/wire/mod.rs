@@ -10,6 +10,6 @@ pub mod message;
 pub mod settle;
 
 pub use codec::{DecodeError, DropCounters, MAX_MESSAGE_BYTES, decode, encode, encoded_len};
-pub use gbp::{GBP_ITEMS_PER_MESSAGE, GbpItem, chunk_items};
+pub use gbp::{GBP_ITEMS_PER_MESSAGE, GbpItem, MeasurementFactor, chunk_items};
 pub use message::{Envelope, Header, PROTOCOL_VERSION, Payload, WireEntry};
 pub use settle::fold_counts;

@@ -55,41 +55,24 @@ fn claim_bytes(run_id: u64, claim: &Claim<'_>) -> Vec<u8> {
 
 /// The author and claim of a GBP item, if it carries one.
 fn item_claim(sender: u16, item: &GbpItem) -> Option<(u16, Claim<'_>)> {
+    // One claim for both ways a measurement factor travels: the carrier passes on the
+    // measurer's signature.
+    if let Some(f) = item.measurement_factor(sender) {
+        let claim = Claim::Factor {
+            robot: f.robot,
+            node: f.node,
+            count: f.count,
+            prec: f.prec,
+            sum: f.sum,
+        };
+        return Some((f.robot, claim));
+    }
     match *item {
-        GbpItem::Unary {
-            node,
-            count,
-            prec,
-            sum,
-        } => Some((
-            sender,
-            Claim::Factor {
-                robot: sender,
-                node,
-                count,
-                prec,
-                sum,
-            },
-        )),
-        GbpItem::Factor {
-            robot,
-            node,
-            count,
-            prec,
-            sum,
-        } => Some((
-            robot,
-            Claim::Factor {
-                robot,
-                node,
-                count,
-                prec,
-                sum,
-            },
-        )),
         GbpItem::Belief { owner, .. } => Some((owner, Claim::Item(item))),
         GbpItem::ModelStat { robot, .. } => Some((robot, Claim::Item(item))),
-        GbpItem::ToFactor { .. }
+        GbpItem::Unary { .. }
+        | GbpItem::Factor { .. }
+        | GbpItem::ToFactor { .. }
         | GbpItem::ToVariable { .. }
         | GbpItem::Heartbeat { .. }
         | GbpItem::Digest { .. } => None,

@@ -1,7 +1,7 @@
 //! One robot's distributed-GBP state: its own measurement factors, its patch of the factor
-//! graph ([`LocalGraph`]), the owners' beliefs it carries ([`Carried`]), who it believes
+//! graph (`LocalGraph`), the owners' beliefs it carries ([`Carried`]), who it believes
 //! alive ([`Membership`]) and so who owns what, the factors it keeps as a patch's backup, and
-//! what it owes its peers ([`Outbox`]). Sans I/O: items and steps in, items out.
+//! what it owes its peers (`Outbox`). Sans I/O: items and steps in, items out.
 
 #[path = "patch_model.rs"]
 mod patch_model;
@@ -106,7 +106,7 @@ pub struct DistributedGbp {
 impl DistributedGbp {
     /// Robot `me` of a team of `team` on `graph`. A learned κ and noise scale are learned by
     /// epochs ([`super::epoch`]); a robust kernel is applied by each node's owner
-    /// ([`super::reweight`]).
+    /// (`super::reweight`).
     pub fn new(
         graph: &PatrolGraph,
         me: u16,
@@ -381,7 +381,7 @@ impl DistributedGbp {
     }
 
     /// At most `max_due` of this robot's own items that moved by more than
-    /// [`ROUND_REL_TOL`] since last sent (beliefs, edge messages, its measurement factors),
+    /// `ROUND_REL_TOL` since last sent (beliefs, edge messages, its measurement factors),
     /// then `refresh` more round-robin, nothing else: an exchange round between
     /// announcements. Leaves the hello, the refresh cursor and the settle phase's `quiet`
     /// to [`DistributedGbp::take_items`].
@@ -599,37 +599,21 @@ impl DistributedGbp {
 
     fn on_item(&mut self, graph: &PatrolGraph, sender: u16, stamp: Stamp, item: &GbpItem) -> Fate {
         match *item {
-            GbpItem::Unary {
-                node,
-                count,
-                prec,
-                sum,
-            } => {
-                let row = UnaryRow {
-                    robot: sender,
-                    count,
-                    prec,
-                    sum,
-                };
-                self.on_factor(usize::from(node), row, None)
-            }
-            GbpItem::Factor {
-                robot,
-                node,
-                count,
-                prec,
-                sum,
-            } => {
-                if usize::from(robot) >= self.ownership.team() {
-                    return Fate::Refused;
+            GbpItem::Unary { .. } | GbpItem::Factor { .. } => {
+                match item.measurement_factor(sender) {
+                    // A carried factor's robot is only the message's word (the sender's id
+                    // was checked by `on_items`).
+                    Some(f) if usize::from(f.robot) < self.ownership.team() => {
+                        let row = UnaryRow {
+                            robot: f.robot,
+                            count: f.count,
+                            prec: f.prec,
+                            sum: f.sum,
+                        };
+                        self.on_factor(usize::from(f.node), row, f.carrier)
+                    }
+                    _ => Fate::Refused,
                 }
-                let row = UnaryRow {
-                    robot,
-                    count,
-                    prec,
-                    sum,
-                };
-                self.on_factor(usize::from(node), row, Some(sender))
             }
             GbpItem::ToFactor {
                 edge,

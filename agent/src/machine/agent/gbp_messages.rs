@@ -40,23 +40,10 @@ impl Agent {
         let nodes = g.stats.nodes();
         let mut baselines = Vec::new();
         for item in items {
-            let (robot, node, count, prec, sum) = match *item {
-                GbpItem::Unary {
-                    node,
-                    count,
-                    prec,
-                    sum,
-                } => (header.sender, node, count, prec, sum),
-                GbpItem::Factor {
-                    robot,
-                    node,
-                    count,
-                    prec,
-                    sum,
-                } => (robot, node, count, prec, sum),
-                _ => continue,
+            let Some(f) = item.measurement_factor(header.sender) else {
+                continue;
             };
-            let node = usize::from(node);
+            let (robot, node) = (f.robot, usize::from(f.node));
             if robot == me
                 || node >= nodes
                 || usize::from(robot) >= g.stats.robots()
@@ -65,12 +52,12 @@ impl Agent {
                 continue;
             }
             let entry = Entry {
-                count,
-                prec_sum: prec,
-                weighted_sum: sum,
+                count: f.count,
+                prec_sum: f.prec,
+                weighted_sum: f.sum,
                 sq_sum: 0.0,
                 pose_var_sum: 0.0,
-                stamp: u64::from(count),
+                stamp: u64::from(f.count),
             };
             // Refused entries were counted by the tally already.
             if let Ok(m) = g.stats.merge_one(usize::from(robot), node, &entry)
