@@ -4,6 +4,7 @@
 //!   (docs/model.md §10(b)); its node totals are the unary factors of the model.
 //! * [`sparse_stats`]: the non-empty entries a robot holds in fusion mode `gbp` (its own and,
 //!   at the nodes it owns, its peers'), for the baselines and the ledger.
+//!   Both tables refuse input by the same rules (`stats_checks`).
 //! * [`model`]: the scalar patrol-graph model's parameters (κ, damping, edge precision).
 //! * [`gbp`]: Gaussian belief propagation on the patrol graph (the paper's estimator).
 //! * [`gbp_message`]: its edge messages (cavity, through the edge factor, damping), shared
@@ -50,6 +51,7 @@ pub mod reading;
 pub mod robust;
 pub mod settings;
 pub mod sparse_stats;
+mod stats_checks;
 pub mod stats_table;
 pub mod value;
 

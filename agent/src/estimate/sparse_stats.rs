@@ -18,6 +18,7 @@
 //!
 //! [`StatsTable`]: super::stats_table::StatsTable
 
+use super::stats_checks;
 use super::stats_table::{Entry, MergeStats, RobotId, StatsError};
 use crate::map::NodeId;
 
@@ -99,22 +100,6 @@ impl SparseStats {
         ((node as u32) << 16) | robot as u32
     }
 
-    fn check(&self, robot: RobotId, node: NodeId) -> Result<(), StatsError> {
-        if robot >= self.robots {
-            return Err(StatsError::RobotOutOfRange {
-                robot,
-                robots: self.robots,
-            });
-        }
-        if node >= self.nodes {
-            return Err(StatsError::NodeOutOfRange {
-                node,
-                nodes: self.nodes,
-            });
-        }
-        Ok(())
-    }
-
     /// Where entry `(robot, node)` is, or where it would go.
     fn find(&self, robot: RobotId, node: NodeId) -> Result<usize, usize> {
         let key = Self::key(robot, node);
@@ -136,13 +121,9 @@ impl SparseStats {
         pose_var: f64,
     ) -> Result<(), StatsError> {
         let me = self.owner;
-        self.check(me, node)?;
-        if !(value.is_finite() && precision.is_finite() && precision > 0.0) {
-            return Err(StatsError::BadMeasurement { value, precision });
-        }
-        if !(pose_var.is_finite() && pose_var >= 0.0) {
-            return Err(StatsError::BadPoseVariance { pose_var });
-        }
+        stats_checks::robot_in_range(self.robots, me)?;
+        stats_checks::node_in_range(self.nodes, node)?;
+        stats_checks::reading(value, precision, pose_var)?;
         let i = match self.find(me, node) {
             Ok(i) => i,
             Err(i) => {
@@ -175,10 +156,7 @@ impl SparseStats {
         node: NodeId,
         incoming: &Entry,
     ) -> Result<MergeStats, StatsError> {
-        self.check(robot, node)?;
-        if !incoming.is_valid() {
-            return Err(StatsError::BadEntry { robot, node });
-        }
+        stats_checks::peer_entry(self.robots, self.nodes, robot, node, incoming)?;
         if incoming.count == 0 {
             return Ok(MergeStats::default());
         }

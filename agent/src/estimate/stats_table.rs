@@ -40,6 +40,7 @@
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use super::stats_checks;
 use crate::map::NodeId;
 
 /// Index of a robot, `0..R`.
@@ -244,25 +245,11 @@ impl StatsTable {
     }
 
     fn check_robot(&self, robot: RobotId) -> Result<(), StatsError> {
-        if robot < self.robots {
-            Ok(())
-        } else {
-            Err(StatsError::RobotOutOfRange {
-                robot,
-                robots: self.robots,
-            })
-        }
+        stats_checks::robot_in_range(self.robots, robot)
     }
 
     fn check_node(&self, node: usize) -> Result<(), StatsError> {
-        if node < self.nodes {
-            Ok(())
-        } else {
-            Err(StatsError::NodeOutOfRange {
-                node,
-                nodes: self.nodes,
-            })
-        }
+        stats_checks::node_in_range(self.nodes, node)
     }
 
     /// Adds one of robot `me`'s own measurements (value `z`, precision `p`) at `node`, taken
@@ -294,12 +281,7 @@ impl StatsTable {
         {
             return Err(StatsError::NotOwner { me, owner });
         }
-        if !(value.is_finite() && precision.is_finite() && precision > 0.0) {
-            return Err(StatsError::BadMeasurement { value, precision });
-        }
-        if !(pose_var.is_finite() && pose_var >= 0.0) {
-            return Err(StatsError::BadPoseVariance { pose_var });
-        }
+        stats_checks::reading(value, precision, pose_var)?;
         let version = self.versions[me] + 1;
         let e = &mut self.entries[me * self.nodes + node];
         e.count = e
@@ -431,11 +413,7 @@ impl StatsTable {
         node: NodeId,
         incoming: &Entry,
     ) -> Result<MergeStats, StatsError> {
-        self.check_robot(robot)?;
-        self.check_node(node)?;
-        if !incoming.is_valid() {
-            return Err(StatsError::BadEntry { robot, node });
-        }
+        stats_checks::peer_entry(self.robots, self.nodes, robot, node, incoming)?;
         Ok(self.merge_entry(robot, node, incoming))
     }
 
