@@ -10,7 +10,7 @@ use std::collections::BTreeMap;
 
 use super::error::MapError;
 use super::patrol_graph::{NodeId, PatrolGraph};
-use super::text::{clip, strip_comment};
+use super::text::{bad_value, clip, strip_comment};
 
 /// The parsed table: key → list of (x, y) positions in metres, one per robot.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -128,13 +128,7 @@ pub fn parse_initial_poses(text: &str, file: &str) -> Result<InitialPoses, MapEr
             return Err(syntax("empty key".to_owned()));
         }
         let value = value.trim();
-        let bad = |reason: &str| MapError::BadKeyValue {
-            file: file.to_owned(),
-            line: line_no,
-            key: key.to_owned(),
-            found: clip(value),
-            reason: reason.to_owned(),
-        };
+        let bad = |reason: &str| bad_value(file, line_no, key, value, reason);
         let inner = value
             .strip_prefix('[')
             .and_then(|v| v.strip_suffix(']'))

@@ -7,7 +7,7 @@
 //! to be: nested or multi-line values are refused with a line number.
 
 use super::error::MapError;
-use super::text::{clip, strip_comment};
+use super::text::{bad_value, clip, strip_comment};
 
 /// ROS map_server metadata (only the keys swarmrank uses).
 #[derive(Debug, Clone, PartialEq)]
@@ -115,13 +115,7 @@ pub fn parse_map_meta(text: &str, file: &str) -> Result<MapMeta, MapError> {
         };
         let key = key.trim();
         let value = value.trim();
-        let bad = |reason: &str| MapError::BadKeyValue {
-            file: file.to_owned(),
-            line: line_no,
-            key: key.to_owned(),
-            found: clip(value),
-            reason: reason.to_owned(),
-        };
+        let bad = |reason: &str| bad_value(file, line_no, key, value, reason);
         let slot_taken = match key {
             "image" => {
                 let name = unquote(value);

@@ -1,4 +1,5 @@
-//! Whitespace tokenizer with positions, shared by the text parsers of this module.
+//! Whitespace tokenizer with positions, and the helpers (quoting, comments, the bad-value
+//! error) shared by the text parsers of this module.
 //!
 //! The upstream `.graph` reader uses `fscanf`, so tokens are separated by any whitespace and
 //! line breaks carry no meaning; we still remember each token's line and index within its line
@@ -121,5 +122,17 @@ pub(crate) fn strip_comment(line: &str) -> &str {
     match line.find('#') {
         Some(i) => &line[..i],
         None => line,
+    }
+}
+
+/// The error of a line `key: value` of `file` whose value is refused for `reason` (the value
+/// quoted [`clip`]ped), as every line-oriented map file reports it.
+pub(crate) fn bad_value(file: &str, line: usize, key: &str, value: &str, reason: &str) -> MapError {
+    MapError::BadKeyValue {
+        file: file.to_owned(),
+        line,
+        key: key.to_owned(),
+        found: clip(value),
+        reason: reason.to_owned(),
     }
 }
