@@ -15,5 +15,6 @@ pub mod bridge;
 pub mod emulation;
 pub mod rosbridge;
 pub mod serial;
+mod stoppable;
 pub mod trial;
 pub mod xbee;

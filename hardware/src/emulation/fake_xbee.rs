@@ -18,11 +18,11 @@
 use std::io::{self, Read, Write};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
-use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use serialport::{SerialPort, TTYPort};
 
+use crate::stoppable::StoppableThread;
 use crate::xbee::{ApiMode, AtCommand, AtStatus, Decoder, Event, Frame, encode};
 
 /// RSSI at a position, in dBm; `None` when the packet is lost (below sensitivity).
@@ -105,9 +105,8 @@ pub struct FakeXbeeStats {
 
 /// A running fake radio thread.
 pub struct FakeXbee {
-    stop: Arc<AtomicBool>,
+    thread: StoppableThread<()>,
     stats: Arc<FakeXbeeStats>,
-    thread: Option<JoinHandle<()>>,
 }
 
 /// A connected pseudo-terminal pair: `(master, slave)`. The slave's `name()` is a `/dev/pts/N`
@@ -137,14 +136,8 @@ impl FakeXbee {
             db: 0,
             seq: 0,
         };
-        let thread = std::thread::Builder::new()
-            .name("fake-xbee".into())
-            .spawn(move || radio.run())?;
-        Ok(FakeXbee {
-            stop,
-            stats,
-            thread: Some(thread),
-        })
+        let thread = StoppableThread::spawn("fake-xbee", stop, move || radio.run())?;
+        Ok(FakeXbee { thread, stats })
     }
 
     pub fn stats(&self) -> &FakeXbeeStats {
@@ -153,20 +146,7 @@ impl FakeXbee {
 
     /// Stops the thread (it notices within a few ms).
     pub fn stop(mut self) {
-        self.shutdown();
-    }
-
-    fn shutdown(&mut self) {
-        self.stop.store(true, Ordering::Relaxed);
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
-        }
-    }
-}
-
-impl Drop for FakeXbee {
-    fn drop(&mut self) {
-        self.shutdown();
+        self.thread.stop();
     }
 }
 

@@ -11,7 +11,6 @@ use std::net::{TcpStream, ToSocketAddrs};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{self, Receiver, Sender};
-use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
@@ -24,6 +23,7 @@ use super::msg::{
     parse_server_message,
 };
 use super::timing::{Backoff, Freshness, StaleMonitor};
+use crate::stoppable::StoppableThread;
 
 /// What the client does on a connection besides publishing its [`RosbridgeConfig::advertise`]
 /// topics.
@@ -234,10 +234,9 @@ struct PublishCounters {
 
 /// A running client.
 pub struct RosbridgeClient {
+    thread: StoppableThread<()>,
     commands: Sender<Command>,
     events: Receiver<ClientEvent>,
-    stop: Arc<AtomicBool>,
-    thread: Option<JoinHandle<()>>,
     started: Instant,
     published: Arc<PublishCounters>,
 }
@@ -267,15 +266,12 @@ impl RosbridgeClient {
             attempts: 0,
             published: published.clone(),
         };
-        let thread = std::thread::Builder::new()
-            .name("rosbridge-client".into())
-            .spawn(move || worker.run())
+        let thread = StoppableThread::spawn("rosbridge-client", stop, move || worker.run())
             .map_err(|e| RosbridgeError::Thread(e.to_string()))?;
         Ok(RosbridgeClient {
+            thread,
             commands: ctx,
             events: erx,
-            stop,
-            thread: Some(thread),
             started,
             published,
         })
@@ -339,20 +335,7 @@ impl RosbridgeClient {
     }
 
     pub fn stop(mut self) {
-        self.shutdown();
-    }
-
-    fn shutdown(&mut self) {
-        self.stop.store(true, Ordering::Relaxed);
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
-        }
-    }
-}
-
-impl Drop for RosbridgeClient {
-    fn drop(&mut self) {
-        self.shutdown();
+        self.thread.stop();
     }
 }
 

@@ -13,13 +13,13 @@ use std::io::{self, Read, Write};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{self, Receiver, Sender};
 use std::sync::{Arc, Mutex};
-use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use serialport::SerialPort;
 use thiserror::Error;
 
 use super::tracker::{Action, RadioInfo, RssiReading, RssiTracker, TrackerConfig, TrackerStats};
+use crate::stoppable::StoppableThread;
 use crate::xbee::{
     ApiMode, DecodedFrame, Decoder, DecoderStats, EncodeError, Event, Frame, encode,
 };
@@ -155,12 +155,11 @@ type SharedPort = Arc<Mutex<Box<dyn SerialPort>>>;
 
 /// A running link: a reader thread plus a shared writer.
 pub struct XbeeLink {
+    thread: StoppableThread<LinkSummary>,
     port_name: String,
     mode: ApiMode,
     events: Receiver<LinkEvent>,
     writer: SharedPort,
-    stop: Arc<AtomicBool>,
-    thread: Option<JoinHandle<LinkSummary>>,
     started: Instant,
 }
 
@@ -226,20 +225,18 @@ impl XbeeLink {
             started,
             opened: Instant::now(),
         };
-        let thread = std::thread::Builder::new()
-            .name("xbee-reader".into())
-            .spawn(move || reader.run())
-            .map_err(|source| SerialError::Io {
+        let thread = StoppableThread::spawn("xbee-reader", stop, move || reader.run()).map_err(
+            |source| SerialError::Io {
                 port: config.port.clone(),
                 source,
-            })?;
+            },
+        )?;
         Ok(XbeeLink {
+            thread,
             port_name: config.port,
             mode: config.mode,
             events: rx,
             writer,
-            stop,
-            thread: Some(thread),
             started,
         })
     }
@@ -261,7 +258,7 @@ impl XbeeLink {
 
     /// Writes a frame to the radio.
     pub fn send(&self, frame: &Frame) -> Result<(), SerialError> {
-        if self.stop.load(Ordering::Relaxed) {
+        if self.thread.stopping() {
             return Err(SerialError::Stopped);
         }
         let bytes = encode(frame, self.mode)?;
@@ -273,21 +270,7 @@ impl XbeeLink {
 
     /// Stops the reader and returns its counters.
     pub fn stop(mut self) -> LinkSummary {
-        self.shutdown()
-    }
-
-    fn shutdown(&mut self) -> LinkSummary {
-        self.stop.store(true, Ordering::Relaxed);
-        self.thread
-            .take()
-            .and_then(|t| t.join().ok())
-            .unwrap_or_default()
-    }
-}
-
-impl Drop for XbeeLink {
-    fn drop(&mut self) {
-        self.shutdown();
+        self.thread.stop().unwrap_or_default()
     }
 }
 
