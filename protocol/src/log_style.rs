@@ -1,5 +1,5 @@
 //! How the project's binaries write their log lines: colour only for a person at a terminal.
-//! A log file, a pipe or a Slurm job gets plain text, and `NO_COLOR` (https://no-color.org)
+//! A log file, a pipe or a Slurm job gets plain text, and `NO_COLOR` (<https://no-color.org>)
 //! turns colour off everywhere.
 
 use std::io::IsTerminal;

@@ -12,7 +12,7 @@
 //! A slow client never slows the run: the server queues at most
 //! [`LiveServer::BACKLOG`] messages per client and drops the oldest beyond it, and the
 //! recorder's own queue in front of the server drops whole frames when full (the observer
-//! uses [`crate::RecorderThread::try_step`]).
+//! uses [`crate::ThreadedRecorder::try_step`]).
 //!
 //! Clients connect to the [`crate::subprotocol_front`], which passes them to the crate's
 //! server on a private loopback port: that is how clients offering the protocol's first

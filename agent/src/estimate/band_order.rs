@@ -15,7 +15,7 @@ pub struct BandOrder {
     pub order: Vec<usize>,
     /// `position[i]`: where node `i` sits.
     pub position: Vec<usize>,
-    /// max |position[a] − position[b]| over the edges (0 without edges).
+    /// max |position\[a\] − position\[b\]| over the edges (0 without edges).
     pub bandwidth: usize,
 }
 

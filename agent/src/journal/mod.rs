@@ -8,7 +8,7 @@
 //!
 //! * [`codec`]: the byte format and the scanner (pure, fuzzable).
 //! * [`policy`]: when appends are made durable ([`FsyncPolicy`]).
-//! * [`file`]: the file itself: open with recovery (torn tail truncated, another run's file
+//! * [`mod@file`]: the file itself: open with recovery (torn tail truncated, another run's file
 //!   set aside), append.
 
 pub mod codec;

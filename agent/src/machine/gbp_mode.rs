@@ -20,7 +20,7 @@ pub const GBP_REFRESH_PER_ANNOUNCEMENT: usize = 16;
 
 /// Exchange rounds per world step in fusion mode `gbp` (the world core's
 /// `with_rounds_per_step`): every round each robot sends the GBP items that moved since it
-/// last sent them ([`GbpMode::outgoing_due`]), so a change crosses this many patches per step
+/// last sent them (`GbpMode::outgoing_due`), so a change crosses this many patches per step
 /// while the robots move once (the radio is faster than the robots). Each round costs at
 /// most [`GBP_MESSAGES_PER_ANNOUNCEMENT`] messages per robot, and nothing once its items are
 /// still.

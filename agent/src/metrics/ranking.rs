@@ -6,7 +6,7 @@
 //!   of the ranks they span).
 //! * **Kendall τ-b** = `(n_c − n_d) / sqrt((n₀ − n₁)(n₀ − n₂))`, `n₀ = n(n−1)/2`, `n₁`, `n₂` the
 //!   pairs tied in the first / second argument. O(n log n) by Knight's algorithm
-//!   ([`super::kendall`]), which counts the same integers as the definition.
+//!   (`super::kendall`), which counts the same integers as the definition.
 //! * Both are `None` when undefined (fewer than 2 values, or one side constant).
 //! * **Top-k precision** = `|top-k by estimate ∩ top-k by truth| / k`, "top" meaning highest
 //!   value. Ties are broken by the lower node id, on both sides, so the sets are always exactly

@@ -33,7 +33,7 @@ pub const RELEASE_TIMEOUT: Duration = Duration::from_secs(2);
 
 /// What the shell does to the frames of the peers' `gbp` link besides sending and
 /// delivering them: nothing by default (simulation, and rovers without signing keys); on
-/// rovers with `[signing]` keys, [`crate::provenance::Provenance`]'s signatures.
+/// rovers with `[signing]` keys, `provenance::Provenance`'s signatures (feature `zenoh`).
 pub trait PeerSeal: Send {
     /// The frame to send for `env`, encoded as `bytes`.
     fn seal(&mut self, env: &Envelope, bytes: &[u8]) -> Vec<u8>;
@@ -140,7 +140,7 @@ impl AgentShell {
     }
 
     /// Moves the shell onto other link ids (the same links, renumbered by a composite
-    /// transport such as [`super::split::Split`]).
+    /// transport such as [`crate::transport::split::Split`]).
     pub fn relink(&mut self, links: ShellLinks) {
         self.links = links;
     }

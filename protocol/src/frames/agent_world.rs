@@ -52,7 +52,7 @@ pub enum FromAgent<'a> {
         /// Envelopes to relay (lockstep; empty in realtime, where they go on `gbp`).
         #[serde(borrow)]
         out: Vec<Bytes<'a>>,
-        /// An encoded [`Telemetry`]: the world forwards it without decoding.
+        /// An encoded [`Telemetry`](super::telemetry::Telemetry): the world forwards it without decoding.
         #[serde(borrow)]
         telemetry: Bytes<'a>,
     },
@@ -90,7 +90,7 @@ pub enum FromAgent<'a> {
         /// It had no news to send (fusion mode `gbp`; see `AgentHost::settle`).
         quiet: bool,
     },
-    /// The agent's [`Telemetry`] as the run left it (after the settle phase), just before its
+    /// The agent's [`Telemetry`](super::telemetry::Telemetry) as the run left it (after the settle phase), just before its
     /// end-of-run table: the estimates the report's after-settle figures are computed from.
     FinalTelemetry {
         agent: u16,

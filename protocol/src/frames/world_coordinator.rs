@@ -33,7 +33,7 @@ pub struct StepRecord<'a> {
     pub visits: Vec<VisitRecord>,
     /// Every robot's position, on traced steps only (else empty).
     pub positions: Vec<Position>,
-    /// (agent, encoded [`Telemetry`]) of the agents whose state changed, in agent order.
+    /// (agent, encoded [`Telemetry`](super::telemetry::Telemetry)) of the agents whose state changed, in agent order.
     #[serde(borrow)]
     pub telemetry: Vec<(u16, Bytes<'a>)>,
     /// Agents that were contacted this step and did not answer in time (lockstep).
@@ -153,7 +153,7 @@ pub enum ToCoordinator<'a> {
     /// Boxed: the summary is far larger than every other variant (postcard encodes a box
     /// as its contents, so the bytes are the same).
     Done(Box<WorldSummary>),
-    /// An agent's [`FromAgent::FinalTelemetry`], forwarded (before its table).
+    /// An agent's [`FromAgent::FinalTelemetry`](super::agent_world::FromAgent::FinalTelemetry), forwarded (before its table).
     FinalTelemetry {
         agent: u16,
         #[serde(borrow)]

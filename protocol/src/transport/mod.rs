@@ -11,7 +11,7 @@
 //! * [`split`]: two transports as one (the rover's agent: the bridge on iceoryx2, peers on zenoh);
 //! * [`iox`] (feature `ipc`): iceoryx2 0.10 shared memory, one pub-sub `[u8]` service plus an
 //!   event service of the same name per link, waited on with a `WaitSet`;
-//! * [`zenoh`] (feature `zenoh`): zenoh 1.x in peer mode across hosts (the rovers), one key
+//! * `zenoh` (feature `zenoh`): zenoh 1.x in peer mode across hosts (the rovers), one key
 //!   expression per link, liveliness tokens for peer death, frames optionally sealed with the
 //!   swarm key ([`auth`]: HMAC-SHA256, replay marks; pure and always built).
 //!

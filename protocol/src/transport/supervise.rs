@@ -1,7 +1,8 @@
 //! Process supervision helpers shared by the coordinator, the world and the agents (Linux).
 //!
 //! * [`install_stop_handler`]: SIGINT/SIGTERM/SIGHUP/SIGQUIT set a flag that [`stop_requested`] reads and
-//!   that makes [`super::iox::IoxTransport::wait`] return `Wake::Stop`.
+//!   that makes [`IoxTransport`](super::iox::IoxTransport)'s [`wait`](super::Transport::wait) return
+//!   `Wake::Stop`.
 //! * [`die_with_parent`]: `PR_SET_PDEATHSIG` so a child gets SIGTERM when its parent dies, plus
 //!   [`parent_alive`] for the periodic check that covers the race before the prctl.
 //! * [`resource_usage`]: CPU time, peak RSS and context switches of this process.

@@ -50,7 +50,7 @@
 //! Every item is soft state replacing the receiver's copy: duplicates are harmless, a lost
 //! item leaves the old one in place, a stale reordered one is refused by its version (the
 //! reading count for unary factors, the sender's `(step, seq)` [`Stamp`] for the rest). A
-//! robot sends what changed since it last sent it ([`outbox`]) plus a small round-robin
+//! robot sends what changed since it last sent it (`outbox`) plus a small round-robin
 //! refresh of everything, which is what repairs loss without acknowledgements. A robot that
 //! (re)starts says hello; its peers then resend all they owe it, and it rebuilds its own
 //! factors from its journal.
@@ -76,7 +76,7 @@
 //! Readings are attributed to their node as they are (pose-aware attribution is refused,
 //! [`DistributedError::UnsupportedFit`]: its widening needs the field's gradient from every
 //! robot's means). Robust kernels discount a robot only at the nodes where its rows disagree
-//! (no robot reliabilities, [`reweight`]). Cut-edge messages cross one radio hop only (they
+//! (no robot reliabilities, `reweight`). Cut-edge messages cross one radio hop only (they
 //! are not carried).
 
 pub mod carried;
