@@ -30,6 +30,7 @@ fn args(experiment: Option<&Path>, out: &Path) -> SweepArgs {
         no_exact: false,
         shard: None,
         merge: Vec::new(),
+        fusion_rule: None,
     }
 }
 
