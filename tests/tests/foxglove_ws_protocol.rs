@@ -12,10 +12,11 @@
 
 mod foxglove_support;
 mod multiprocess_support;
+mod test_deps;
 mod view_support;
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -25,40 +26,11 @@ use multiprocess_support::launcher;
 use prost::Message;
 use serde_json::Value;
 use swarmrank_record::messages::{Ranking, RobotStates};
+use test_deps::node_modules_or_skip;
 use view_support::free_port;
 
 const STEPS: u64 = 300;
 const AGENTS: usize = 4;
-
-/// The test dependencies' `node_modules`, or `None` (skipped) outside CI.
-fn node_modules_or_skip(test: &str) -> Option<PathBuf> {
-    let dir = std::env::var_os("SWARMRANK_TEST_DEPS")
-        .map(PathBuf::from)
-        .or_else(|| {
-            std::env::var_os("HOME").map(|h| Path::new(&h).join(".cache/swarmrank/test-deps"))
-        })
-        .map(|d| d.join("node/node_modules"))
-        .filter(|m| m.join("@foxglove/ws-protocol/package.json").is_file());
-    let node = Command::new("node")
-        .arg("--version")
-        .stdout(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success());
-    match dir {
-        Some(d) if node => Some(d),
-        _ if std::env::var_os("CI").is_some() => panic!(
-            "{test}: node or the npm test packages are missing under CI; \
-             scripts/install-test-deps.sh installs them"
-        ),
-        _ => {
-            eprintln!(
-                "SKIPPED {test}: no node or no npm test packages (scripts/install-test-deps.sh \
-                 installs them; CI runs this test)"
-            );
-            None
-        }
-    }
-}
 
 /// A child process ended (by pid) and reaped when dropped.
 struct Proc(Child);

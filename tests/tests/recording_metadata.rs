@@ -8,38 +8,29 @@
 //! under CI, where it fails.
 
 mod multiprocess_support;
+mod test_deps;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Stdio};
 
 use multiprocess_support::launcher;
 use serde_json::Value;
 use swarmrank_coordinator::observe::scene::STEP_PERIOD_NS;
 use swarmrank_record::metadata::{METADATA_NAME, TIME_ORIGIN};
+use test_deps::python_or_skip;
 
-fn python_or_skip(test: &str) -> Option<PathBuf> {
-    let py = std::env::var_os("SWARMRANK_TEST_DEPS")
-        .map(PathBuf::from)
-        .or_else(|| {
-            std::env::var_os("HOME").map(|h| Path::new(&h).join(".cache/swarmrank/test-deps"))
-        })
-        .map(|d| d.join("venv/bin/python"))
-        .filter(|p| p.is_file());
-    match py {
-        Some(p) => Some(p),
-        None if std::env::var_os("CI").is_some() => {
-            panic!(
-                "{test}: the test venv is missing under CI; scripts/install-test-deps.sh makes it"
-            )
-        }
-        None => {
-            eprintln!(
-                "SKIPPED {test}: no test venv (scripts/install-test-deps.sh makes it; CI runs \
-                 this test)"
-            );
-            None
-        }
-    }
+/// The test's run (seed 5, 120 steps, 3 agents, agent 1 killed at 30), recorded to `mcap`.
+fn record(mcap: &Path, out: &Path) {
+    let status = Command::new(launcher())
+        .args(["run", "--no-picture", "--seed", "5", "--steps", "120"])
+        .args(["--agents", "3", "--fault", "kill:1@30", "--mcap"])
+        .arg(mcap)
+        .arg("--out")
+        .arg(out)
+        .stdout(Stdio::null())
+        .status()
+        .expect("running swarmrank run");
+    assert!(status.success());
 }
 
 /// The metadata records of `mcap`, as the official reader sees them.
@@ -62,25 +53,7 @@ fn a_recording_says_its_time_origin_step_units_version_and_configuration() {
     };
     let dir = tempfile::tempdir().expect("temp dir");
     let (out, mcap) = (dir.path().join("run"), dir.path().join("run.mcap"));
-    let status = Command::new(launcher())
-        .args([
-            "run",
-            "--no-picture",
-            "--seed",
-            "5",
-            "--steps",
-            "120",
-            "--agents",
-            "3",
-        ])
-        .args(["--fault", "kill:1@30", "--mcap"])
-        .arg(&mcap)
-        .arg("--out")
-        .arg(&out)
-        .stdout(Stdio::null())
-        .status()
-        .expect("running swarmrank run");
-    assert!(status.success());
+    record(&mcap, &out);
     let read = read_metadata(&py, &mcap);
     assert_eq!(read["indexes"], 1, "{read}");
     let records = read["records"].as_array().expect("records");
@@ -108,25 +81,7 @@ fn a_recording_says_its_time_origin_step_units_version_and_configuration() {
 
     // The same run recorded again: the same metadata, byte for byte (no wall clock).
     let again = dir.path().join("again.mcap");
-    let status = Command::new(launcher())
-        .args([
-            "run",
-            "--no-picture",
-            "--seed",
-            "5",
-            "--steps",
-            "120",
-            "--agents",
-            "3",
-        ])
-        .args(["--fault", "kill:1@30", "--mcap"])
-        .arg(&again)
-        .arg("--out")
-        .arg(dir.path().join("again"))
-        .stdout(Stdio::null())
-        .status()
-        .expect("running swarmrank run");
-    assert!(status.success());
+    record(&again, &dir.path().join("again"));
     assert_eq!(read_metadata(&py, &again), read);
     assert!(std::fs::read(&mcap).expect("mcap") == std::fs::read(&again).expect("mcap"));
 }

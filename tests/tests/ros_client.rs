@@ -9,6 +9,7 @@
 //! they were skipped, except under CI, where they fail.
 
 mod multiprocess_support;
+mod test_deps;
 mod view_support;
 
 use std::collections::BTreeSet;
@@ -20,35 +21,10 @@ use std::time::{Duration, Instant};
 
 use multiprocess_support::{Swarm, launcher, prefix};
 use serde_json::Value;
+use test_deps::python_or_skip;
 use view_support::free_port;
 
 const AGENTS: u32 = 4;
-
-fn python_or_skip(test: &str) -> Option<PathBuf> {
-    let dir = std::env::var_os("SWARMRANK_TEST_DEPS")
-        .map(PathBuf::from)
-        .or_else(|| {
-            std::env::var_os("HOME").map(|h| Path::new(&h).join(".cache/swarmrank/test-deps"))
-        });
-    let py = dir
-        .map(|d| d.join("venv/bin/python"))
-        .filter(|p| p.is_file());
-    match py {
-        Some(p) => Some(p),
-        None if std::env::var_os("CI").is_some() => {
-            panic!(
-                "{test}: the ROS test venv is missing under CI; scripts/install-test-deps.sh makes it"
-            )
-        }
-        None => {
-            eprintln!(
-                "SKIPPED {test}: no ROS test venv (scripts/install-test-deps.sh makes it; CI \
-                 runs this test)"
-            );
-            None
-        }
-    }
-}
 
 fn support(file: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
