@@ -6,6 +6,7 @@
 use rand::{RngExt, SeedableRng};
 
 use super::carry_tests::nothing_of_lost;
+use super::epoch::PARTS;
 use super::membership::suspect_after;
 use super::tests::{Channel, Net};
 use crate::estimate::gbp::GbpState;
@@ -14,6 +15,7 @@ use crate::estimate::model_fit::{Calibration, FitSettings, ModelFit};
 use crate::estimate::stats_table::StatsTable;
 use crate::estimate::{Attribution, Estimate, exact_solve};
 use crate::rng::SimRng;
+use crate::wire::{GBP_ITEMS_PER_MESSAGE, GbpItem};
 
 fn learned() -> FitSettings {
     FitSettings {
@@ -230,6 +232,82 @@ fn a_lossy_channel_and_a_restart_still_agree_on_one_learned_model() {
     let (replica, _) = replica_kappa(&net);
     eprintln!(
         "lossy: κ {} (replica {replica}), epoch {epoch}",
+        learned.kappa
+    );
+    assert!(epoch > 1, "the swarm learned nothing");
+    assert!(
+        (learned.kappa / replica - 1.0).abs() < 0.05,
+        "κ {} vs {replica}",
+        learned.kappa
+    );
+    check_exact(&net, learned, &scales);
+}
+
+/// Exchange rounds between announcements relay new records but refresh none: once a
+/// learned team has settled, a round sends nothing at all (before, every round refreshed one
+/// complete record for the rest of the run, settled or not: a third of what mode `gbp` sent
+/// with a learned model), while an announcement still refreshes exactly one record, which is
+/// what repairs a lost one.
+#[test]
+fn a_settled_learned_team_refreshes_records_at_announcements_only() {
+    let mut net = Net::with_fit("cumberland", 8, GbpParams::default(), learned());
+    let truth = field(&net);
+    let mut rng = SimRng::seed_from_u64(61);
+    let mut ch = Channel::ideal();
+    for _ in 0..30 {
+        measure(&mut net, &truth, &mut rng, 20);
+        net.round(&mut ch, 0);
+    }
+    settle(&mut net, &mut ch, 0, 20_000);
+    let (learned, scales, epoch) = agreed(&net);
+    assert!(epoch > 1, "the swarm learned nothing");
+    check_exact(&net, learned, &scales);
+    let records = |items: &[GbpItem]| {
+        items
+            .iter()
+            .filter(|i| matches!(i, GbpItem::ModelStat { .. }))
+            .count()
+    };
+    for (r, p) in net.peers.iter_mut().enumerate() {
+        let round = p.take_due_items(4 * GBP_ITEMS_PER_MESSAGE, 0);
+        assert!(round.is_empty(), "robot {r}'s settled round sent {round:?}");
+        let (_, announcement) = p.take_items(4 * GBP_ITEMS_PER_MESSAGE, 0);
+        assert_eq!(records(&announcement), PARTS, "robot {r}'s announcement");
+    }
+}
+
+/// The world core's schedule (an announcement, then three exchange rounds that refresh no
+/// record) on a channel that loses 30 % and duplicates and reorders: the epochs still end
+/// on one model, κ within 5 % of the replica's refit of every reading, and the means the
+/// exact solve of that model.
+#[test]
+fn learning_over_rounds_without_a_records_refresh_still_agrees_on_one_model() {
+    let mut net = Net::with_fit("cumberland", 8, GbpParams::default(), learned());
+    let truth = field(&net);
+    let mut rng = SimRng::seed_from_u64(71);
+    let mut ch = Channel {
+        loss: 0.3,
+        duplicate: 0.2,
+        shuffle: true,
+        rng: SimRng::seed_from_u64(72),
+    };
+    let step = |net: &mut Net, ch: &mut Channel| {
+        net.round(ch, 8);
+        for _ in 0..3 {
+            net.due_round(ch);
+        }
+    };
+    for _ in 0..60 {
+        measure(&mut net, &truth, &mut rng, 20);
+        step(&mut net, &mut ch);
+    }
+    for _ in 0..3000 {
+        step(&mut net, &mut ch);
+    }
+    let (learned, scales, epoch) = agreed(&net);
+    let (replica, _) = replica_kappa(&net);
+    eprintln!(
+        "rounds: κ {} (replica {replica}), epoch {epoch}",
         learned.kappa
     );
     assert!(epoch > 1, "the swarm learned nothing");

@@ -31,6 +31,48 @@ pub(super) struct Outbox {
 /// peers end on is the same.
 pub const ROUND_REL_TOL: f64 = 1e-6;
 
+/// The tolerance of an owner's beliefs in an exchange round. A belief is sent for the
+/// receivers' rankings only: no message, factor or statistic is computed from it, so the
+/// tail of its convergence (a relative move of 1e-4 is a thousandth of a posterior standard
+/// deviation or less at these noise levels) need not go out every round. Announcements still
+/// send beliefs at [`SEND_REL_TOL`], so after the settle phase every robot holds the exact
+/// value.
+pub const BELIEF_ROUND_REL_TOL: f64 = 1e-4;
+
+/// What one message of a robot's own items sends: the tolerances below which a slot is not
+/// due, and whether it refreshes a learning record.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct SendRule {
+    /// Unary factors and edge messages.
+    pub tol: f64,
+    /// Owner beliefs.
+    pub belief_tol: f64,
+    /// Resend one complete learning record round-robin (records accepted or published since
+    /// the last message go out whatever this says).
+    pub refresh_records: bool,
+}
+
+impl SendRule {
+    /// An announcement (a visit, the settle phase): everything that moved at all, and the
+    /// records' refresh, which repairs a lost record.
+    pub const ANNOUNCEMENT: SendRule = SendRule {
+        tol: SEND_REL_TOL,
+        belief_tol: SEND_REL_TOL,
+        refresh_records: true,
+    };
+    /// An exchange round between announcements: what moved by more than [`ROUND_REL_TOL`]
+    /// ([`BELIEF_ROUND_REL_TOL`] for beliefs), new and relayed records, no records' refresh.
+    /// The refresh of one record every round (four a step, for the whole run, settled or not)
+    /// was a third of everything mode `gbp` sent with a learned model; new records are still
+    /// relayed the round they arrive, so on a channel that loses nothing the epochs switch at
+    /// the same rounds.
+    pub const ROUND: SendRule = SendRule {
+        tol: ROUND_REL_TOL,
+        belief_tol: BELIEF_ROUND_REL_TOL,
+        refresh_records: false,
+    };
+}
+
 /// Whether `new` differs enough from `old` (as last sent) to be sent again.
 pub(super) fn moved(new: [f64; 2], old: [f64; 2]) -> bool {
     moved_by(new, old, SEND_REL_TOL)

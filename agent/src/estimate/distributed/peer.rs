@@ -18,7 +18,7 @@ use super::custody::{CUSTODY_PER_ANNOUNCEMENT, Custody, IN_CONTACT_STEPS};
 use super::epoch::{Learner, PARTS, RecordFate};
 use super::local::{LocalGraph, UnaryRow};
 use super::membership::{HEARTBEATS_PER_ANNOUNCEMENT, Membership};
-use super::outbox::{Outbox, ROUND_REL_TOL, SEND_REL_TOL, moved_by};
+use super::outbox::{Outbox, SendRule, moved_by};
 use super::ownership::Ownership;
 use super::reweight::{Reweighting, reweight_all};
 use super::{DistributedError, Stamp};
@@ -357,7 +357,7 @@ impl DistributedGbp {
     pub fn take_items(&mut self, max_due: usize, refresh: usize) -> (bool, Vec<GbpItem>) {
         let hello = std::mem::replace(&mut self.hello, false);
         self.round += 1;
-        let mut items = self.take_own_items(hello, max_due, refresh, SEND_REL_TOL);
+        let mut items = self.take_own_items(hello, max_due, refresh, SendRule::ANNOUNCEMENT);
         for item in &items {
             self.note_published(item);
         }
@@ -380,17 +380,17 @@ impl DistributedGbp {
         (hello, items)
     }
 
-    /// At most `max_due` of this robot's own items that moved by more than
-    /// `ROUND_REL_TOL` since last sent (beliefs, edge messages, its measurement factors),
-    /// then `refresh` more round-robin, nothing else: an exchange round between
-    /// announcements. Leaves the hello, the refresh cursor and the settle phase's `quiet`
+    /// At most `max_due` of this robot's own items that moved since last sent by more than
+    /// the tolerances of [`SendRule::ROUND`] (edge messages and its measurement factors
+    /// finer than its beliefs), the learning records it has not sent yet, then `refresh`
+    /// more round-robin, nothing else: an exchange round between announcements. Leaves the hello, the refresh cursor and the settle phase's `quiet`
     /// to [`DistributedGbp::take_items`].
     pub fn take_due_items(&mut self, max_due: usize, refresh: usize) -> Vec<GbpItem> {
         let quiet = self.quiet;
         // A new publication round: a belief that moved gets a version no earlier one had
         // (versions are (step, round); several rounds share a step).
         self.round += 1;
-        let items = self.take_own_items(false, max_due, refresh, ROUND_REL_TOL);
+        let items = self.take_own_items(false, max_due, refresh, SendRule::ROUND);
         self.quiet = quiet;
         for item in &items {
             self.note_published(item);
@@ -398,13 +398,15 @@ impl DistributedGbp {
         items
     }
 
+    /// The own items of one message (see [`SendRule`]).
     fn take_own_items(
         &mut self,
         hello: bool,
         max_due: usize,
         refresh: usize,
-        tol: f64,
+        rule: SendRule,
     ) -> Vec<GbpItem> {
+        let beliefs_from = self.own.len() + 2 * self.local.edges.len();
         let slots = self.outbox.slots();
         let mut items = Vec::new();
         if slots == 0 && self.learn.is_none() {
@@ -418,6 +420,11 @@ impl DistributedGbp {
                 self.outbox.scan = k;
                 break;
             }
+            let tol = if k < beliefs_from {
+                rule.tol
+            } else {
+                rule.belief_tol
+            };
             if let Some((item, key)) = self.item(k)
                 && moved_by(key, self.outbox.last[k], tol)
             {
@@ -431,7 +438,8 @@ impl DistributedGbp {
             let switched = l.advance(self.membership.live());
             // Room for one refreshed record (its parts) after the due ones.
             let room = max_due.saturating_sub(items.len());
-            let (due, records) = l.take(room.saturating_sub(PARTS), usize::from(room >= PARTS));
+            let refresh_record = rule.refresh_records && room >= PARTS;
+            let (due, records) = l.take(room.saturating_sub(PARTS), usize::from(refresh_record));
             self.quiet &= due == 0 && !l.pending() && !switched;
             items.extend(records);
             if switched {
