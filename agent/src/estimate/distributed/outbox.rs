@@ -64,8 +64,7 @@ impl SendRule {
     /// ([`BELIEF_ROUND_REL_TOL`] for beliefs), new and relayed records, no records' refresh.
     /// The refresh of one record every round (four a step, for the whole run, settled or not)
     /// was a third of everything mode `gbp` sent with a learned model; new records are still
-    /// relayed the round they arrive, so on a channel that loses nothing the epochs switch at
-    /// the same rounds.
+    /// relayed the round they arrive, and a lost one is repaired at the next announcements.
     pub const ROUND: SendRule = SendRule {
         tol: ROUND_REL_TOL,
         belief_tol: BELIEF_ROUND_REL_TOL,
