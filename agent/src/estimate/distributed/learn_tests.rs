@@ -243,11 +243,10 @@ fn a_lossy_channel_and_a_restart_still_agree_on_one_learned_model() {
     check_exact(&net, learned, &scales);
 }
 
-/// Exchange rounds between announcements relay new records but refresh none: once a
-/// learned team has settled, a round sends nothing at all (before, every round refreshed one
-/// complete record for the rest of the run, settled or not: a third of what mode `gbp` sent
-/// with a learned model), while an announcement still refreshes exactly one record, which is
-/// what repairs a lost one.
+/// Exchange rounds of a settled learned team refresh no record: a round sends nothing at all
+/// (before, every round refreshed one complete record for the rest of the run, settled or
+/// not: a third of what mode `gbp` sent with a learned model), while an announcement still
+/// refreshes exactly one record, which is what repairs a lost one.
 #[test]
 fn a_settled_learned_team_refreshes_records_at_announcements_only() {
     let mut net = Net::with_fit("cumberland", 8, GbpParams::default(), learned());
@@ -276,12 +275,12 @@ fn a_settled_learned_team_refreshes_records_at_announcements_only() {
     }
 }
 
-/// The world core's schedule (an announcement, then three exchange rounds that refresh no
-/// record) on a channel that loses 30 % and duplicates and reorders: the epochs still end
+/// The world core's schedule (an announcement, then three exchange rounds, which refresh
+/// records only while a run of epochs is under way) on a channel that loses 30 % and duplicates and reorders: the epochs still end
 /// on one model, κ within 5 % of the replica's refit of every reading, and the means the
 /// exact solve of that model.
 #[test]
-fn learning_over_rounds_without_a_records_refresh_still_agrees_on_one_model() {
+fn learning_over_the_world_cores_rounds_on_a_lossy_channel_agrees_on_one_model() {
     let mut net = Net::with_fit("cumberland", 8, GbpParams::default(), learned());
     let truth = field(&net);
     let mut rng = SimRng::seed_from_u64(71);

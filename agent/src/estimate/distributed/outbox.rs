@@ -61,10 +61,12 @@ impl SendRule {
         refresh_records: true,
     };
     /// An exchange round between announcements: what moved by more than [`ROUND_REL_TOL`]
-    /// ([`BELIEF_ROUND_REL_TOL`] for beliefs), new and relayed records, no records' refresh.
-    /// The refresh of one record every round (four a step, for the whole run, settled or not)
-    /// was a third of everything mode `gbp` sent with a learned model; new records are still
-    /// relayed the round they arrive, and a lost one is repaired at the next announcements.
+    /// ([`BELIEF_ROUND_REL_TOL`] for beliefs), new and relayed records, and a records'
+    /// refresh only while a run of epochs is under way (the caller adds that). The refresh
+    /// of one record every round (four a step, for the whole run, settled or not) was a
+    /// third of everything mode `gbp` sent with a learned model; while learning it is also
+    /// what carries records between visits to robots out of range of their authors, so it
+    /// stays there, and a settled swarm repairs a lost record at its announcements.
     pub const ROUND: SendRule = SendRule {
         tol: ROUND_REL_TOL,
         belief_tol: BELIEF_ROUND_REL_TOL,

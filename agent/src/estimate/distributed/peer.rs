@@ -382,8 +382,9 @@ impl DistributedGbp {
 
     /// At most `max_due` of this robot's own items that moved since last sent by more than
     /// the tolerances of [`SendRule::ROUND`] (edge messages and its measurement factors
-    /// finer than its beliefs), the learning records it has not sent yet, then `refresh`
-    /// more round-robin, nothing else: an exchange round between announcements. Leaves the hello, the refresh cursor and the settle phase's `quiet`
+    /// finer than its beliefs), the learning records it has not sent yet (and one refreshed
+    /// while a run of epochs is under way), then `refresh` more round-robin, nothing else: an
+    /// exchange round between announcements. Leaves the hello, the refresh cursor and the settle phase's `quiet`
     /// to [`DistributedGbp::take_items`].
     pub fn take_due_items(&mut self, max_due: usize, refresh: usize) -> Vec<GbpItem> {
         let quiet = self.quiet;
@@ -438,7 +439,10 @@ impl DistributedGbp {
             let switched = l.advance(self.membership.live());
             // Room for one refreshed record (its parts) after the due ones.
             let room = max_due.saturating_sub(items.len());
-            let refresh_record = rule.refresh_records && room >= PARTS;
+            // A round refreshes a record only while a run of epochs is under way (see
+            // [`SendRule::ROUND`]).
+            let learning = !l.model().settled || l.pending();
+            let refresh_record = (rule.refresh_records || learning) && room >= PARTS;
             let (due, records) = l.take(room.saturating_sub(PARTS), usize::from(refresh_record));
             self.quiet &= due == 0 && !l.pending() && !switched;
             items.extend(records);
