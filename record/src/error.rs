@@ -9,6 +9,12 @@ pub enum RecordError {
         path: PathBuf,
         source: std::io::Error,
     },
+    #[error(
+        "{}: exists and is not a recording swarmrank wrote; it is left as it is: choose \
+         another file name, or move it away",
+        path.display()
+    )]
+    Foreign { path: PathBuf },
     #[error("writing the recording: {0}")]
     Write(std::io::Error),
     #[error("MCAP: {0}")]

@@ -6,6 +6,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::time_origin::TimeBase;
+
 /// Bumped when a field changes meaning; a recording of another version is refused.
 pub const FRAME_FORMAT: u32 = 1;
 
@@ -58,8 +60,13 @@ pub struct Scene {
     pub robots: u32,
     /// The step limit of the run.
     pub steps: u64,
-    /// Recording time of one step (log times are `step × step_period_ns`; no wall clock).
+    /// Recording time of one step (log times are `step × step_period_ns` after the time
+    /// origin).
     pub step_period_ns: u64,
+    /// What log time 0 is (`--time-origin`): fixed (step 0; the default of simulations, left
+    /// out of the JSON so their scene is as before) or the wall clock at the start.
+    #[serde(default, skip_serializing_if = "TimeBase::is_fixed")]
+    pub time_base: TimeBase,
     /// The unit of the measured values, the truth and the estimates. Recordings made before
     /// the field existed are all of simulated runs: severity.
     #[serde(default)]
@@ -118,6 +125,29 @@ pub struct StepFrame {
     pub metrics: Vec<MetricsFrame>,
     /// Faults and process events at this step.
     pub events: Vec<EventFrame>,
+    /// A rover's raw RSSI readings since the last frame (none in a simulation: left out of
+    /// the JSON there).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub readings: Vec<ReadingFrame>,
+}
+
+/// One raw RSSI reading of a rover's radio, before any fusion: what the visits' values are
+/// the dwell means of.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ReadingFrame {
+    /// When it was taken, in the recording's steps (on a rover a step is 1 ms of the
+    /// bridge's clock): its message's log time. At most the frame's step.
+    pub at_step: u64,
+    pub robot: u32,
+    /// Received signal strength, dBm.
+    pub dbm: f64,
+    /// The node the rover was at or dwelling at, if any.
+    pub node: Option<u32>,
+    /// The rover's last position (map frame, m), if it had one.
+    pub x: Option<f64>,
+    pub y: Option<f64>,
+    /// The radio's beacon packet it belongs to (counts packets seen).
+    pub packet: u64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -198,6 +228,7 @@ impl StepFrame {
             && self.estimates.is_empty()
             && self.metrics.is_empty()
             && self.events.is_empty()
+            && self.readings.is_empty()
     }
 }
 

@@ -22,6 +22,7 @@ pub mod messages;
 pub mod metadata;
 pub mod scene;
 pub mod sink;
+pub mod time_origin;
 #[cfg(feature = "live")]
 pub mod subprotocol_front;
 pub mod topics;
@@ -33,13 +34,14 @@ pub use error::RecordError;
 pub use foxglove_live::{FoxgloveSink, LiveServer};
 pub use frame::{
     EstimatorFrame, EventFrame, EventLevel, FRAME_FORMAT, MapImage, MetricsFrame, NodeValues,
-    RobotPose, RobotValues, Scene, SceneNode, StepFrame, ValueUnit, VisitFrame,
+    ReadingFrame, RobotPose, RobotValues, Scene, SceneNode, StepFrame, ValueUnit, VisitFrame,
 };
-pub use mcap_file::McapFile;
+pub use mcap_file::{McapFile, check_replaceable};
 pub use mcap_reader::{Recording, parse_recording, read_recording};
 pub use mcap_thread::{FrameWriter, QUEUE_FRAMES, ThreadedRecorder, WriterPriority};
 pub use mcap_writer::{McapRecorder, RecordStats, Recorder};
 pub use metadata::{METADATA_NAME, recording_metadata};
 pub use scene::{SceneParams, scene_of_map};
 pub use sink::{McapSink, MessageMeta, MessageSink};
+pub use time_origin::{TimeBase, TimeOrigin, UnknownTimeOrigin};
 pub use values::{estimator_frame, estimator_frame_after, order_by_mean, order_by_mean_hinted};

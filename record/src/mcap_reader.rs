@@ -5,6 +5,11 @@
 //! is an error naming its topic and index: a recording is our own output, so a bad message
 //! means a damaged file, not a peer to tolerate.
 //!
+//! Log times count from the scene's time origin (fixed or the wall clock at the start: the
+//! scene says which); the steps of log lines and raw readings, which have no step field of
+//! their own, are read from them. The collective estimate of recordings made before it had
+//! its own schema (a per-robot message marked robot 4294967295) is read as the collective.
+//!
 //! A ranking is written only when it changed (see [`crate::mcap_writer`]): a step with an
 //! estimator's estimate and no ranking message has the last ranking read for it.
 
@@ -16,10 +21,10 @@ use prost::Message as _;
 use crate::error::RecordError;
 use crate::foxglove_scene::event_of_log;
 use crate::frame::{
-    EstimatorFrame, FRAME_FORMAT, MetricsFrame, NodeValues, RobotPose, RobotValues, Scene,
-    StepFrame, VisitFrame,
+    EstimatorFrame, FRAME_FORMAT, MetricsFrame, NodeValues, ReadingFrame, RobotPose,
+    RobotValues, Scene, StepFrame, VisitFrame,
 };
-use crate::messages::{self as msg, COLLECTIVE, from_nan};
+use crate::messages::{self as msg, LEGACY_COLLECTIVE, LEGACY_COLLECTIVE_SCHEMA, from_nan};
 use crate::topics::{self, Topic};
 
 /// A whole recording.
@@ -50,23 +55,27 @@ pub fn parse_recording(bytes: &[u8]) -> Result<Recording, RecordError> {
         let m = m?;
         let topic = m.channel.topic.as_str();
         *r.counts.entry(topic.to_string()).or_default() += 1;
+        let schema = m.channel.schema.as_ref().map_or("", |s| s.name.as_str());
         if !r.channels.contains_key(topic) {
-            let schema = m
-                .channel
-                .schema
-                .as_ref()
-                .map_or(String::new(), |s| s.name.clone());
             let encoding = m.channel.message_encoding.clone();
-            r.channels.insert(topic.to_string(), (schema, encoding));
+            r.channels
+                .insert(topic.to_string(), (schema.to_string(), encoding));
         }
         let bad = |reason: String| RecordError::Decode {
             topic: topic.to_string(),
             index: index as u64,
             reason,
         };
-        r.take(topic, m.log_time, &m.data).map_err(bad)?;
+        r.take(topic, schema, m.log_time, &m.data).map_err(bad)?;
     }
     r.finish()
+}
+
+fn node_values(mean: &[f64], var: &[f64]) -> NodeValues {
+    NodeValues {
+        mean: mean.iter().map(|v| from_nan(*v)).collect(),
+        var: var.iter().map(|v| from_nan(*v)).collect(),
+    }
 }
 
 #[derive(Default)]
@@ -103,7 +112,20 @@ impl Reader {
         f.estimates.last_mut().expect("just pushed")
     }
 
-    fn take(&mut self, topic: &str, log_time: u64, data: &[u8]) -> Result<(), String> {
+    /// The step of a log time, on the scene's time origin.
+    fn step_at(&self, log_time: u64) -> u64 {
+        self.scene.as_ref().map_or(log_time, |s| {
+            s.time_base.step_of(log_time, s.step_period_ns)
+        })
+    }
+
+    fn take(
+        &mut self,
+        topic: &str,
+        schema: &str,
+        log_time: u64,
+        data: &[u8],
+    ) -> Result<(), String> {
         let e = |e: &dyn std::fmt::Display| e.to_string();
         match topics::classify(topic) {
             Topic::Scene => {
@@ -115,10 +137,21 @@ impl Reader {
             }
             Topic::Log => {
                 let log = foxglove::messages::Log::decode(data).map_err(|x| e(&x))?;
-                let period = self.scene.as_ref().map_or(1, |s| s.step_period_ns.max(1));
-                self.frame(log_time / period)
-                    .events
-                    .push(event_of_log(&log));
+                let step = self.step_at(log_time);
+                self.frame(step).events.push(event_of_log(&log));
+            }
+            Topic::Readings => {
+                let r = msg::RssiReading::decode(data).map_err(|x| e(&x))?;
+                let reading = ReadingFrame {
+                    at_step: self.step_at(log_time),
+                    robot: r.robot,
+                    dbm: r.rssi_dbm,
+                    node: r.at_node.then_some(r.node),
+                    x: from_nan(r.x_m),
+                    y: from_nan(r.y_m),
+                    packet: r.packet,
+                };
+                self.frame(r.step).readings.push(reading);
             }
             Topic::Visits => {
                 let v = msg::Visit::decode(data).map_err(|x| e(&x))?;
@@ -132,26 +165,28 @@ impl Reader {
             Topic::RobotStates => {
                 let s = msg::RobotStates::decode(data).map_err(|x| e(&x))?;
                 let n = s.robot.len();
-                if [s.x.len(), s.y.len(), s.target.len(), s.alive.len()] != [n; 4] {
+                if [s.x_m.len(), s.y_m.len(), s.target.len(), s.alive.len()] != [n; 4] {
                     return Err(format!("arrays of unequal lengths for {n} robots"));
                 }
                 let robots = (0..n).map(|i| RobotPose {
                     robot: s.robot[i],
-                    x: s.x[i],
-                    y: s.y[i],
+                    x: s.x_m[i],
+                    y: s.y_m[i],
                     target: s.target[i],
                     alive: s.alive[i],
                 });
                 self.frame(s.step).robots.extend(robots);
             }
+            Topic::Collective if schema != LEGACY_COLLECTIVE_SCHEMA => {
+                let m = msg::SwarmEstimates::decode(data).map_err(|x| e(&x))?;
+                let values = node_values(&m.mean, &m.var);
+                self.estimator(m.step, &m.estimator).collective = values;
+            }
             Topic::RobotEstimates | Topic::Collective => {
                 let m = msg::NodeEstimates::decode(data).map_err(|x| e(&x))?;
-                let values = NodeValues {
-                    mean: m.mean.iter().map(|v| from_nan(*v)).collect(),
-                    var: m.var.iter().map(|v| from_nan(*v)).collect(),
-                };
+                let values = node_values(&m.mean, &m.var);
                 let est = self.estimator(m.step, &m.estimator);
-                if m.robot == COLLECTIVE {
+                if m.robot == LEGACY_COLLECTIVE {
                     est.collective = values;
                 } else {
                     est.robots.push(RobotValues {

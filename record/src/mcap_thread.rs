@@ -271,6 +271,7 @@ mod tests {
             robots: 1,
             steps: 3,
             step_period_ns: 10,
+            time_base: crate::TimeBase::FIXED,
             unit: crate::frame::ValueUnit::Severity,
             estimators: vec!["gbp".into()],
             nodes: vec![SceneNode {

@@ -1,15 +1,18 @@
 //! Writes a run as MCAP: the scene once, then every step's frame, then the report.
 //!
-//! Log times are the step number × the scene's step period, never the wall clock, so the
-//! same seed gives the same bytes. Channels are created on first use (their ids follow the
+//! Log times are the step number × the scene's step period after the scene's time origin
+//! ([`crate::time_origin`]): with the fixed origin (a simulation's default) nothing comes from
+//! the clock, so the same seed gives the same bytes. Channels are created on first use (their ids follow the
 //! order of first use, which is itself deterministic). Chunks are LZ4-compressed unless the
 //! caller chooses otherwise ([`ChunkCompression`]: what each costs).
 //!
 //! What is written at every step, and what less often (the cost of a recording is mostly
 //! the number of messages and their bytes, through LZ4 and its checksum):
 //! * every frame: each robot's pose (`/robot/N/pose`, Foxglove draws its path from them),
-//!   all robots' states in one message (`/robots/state`), the visits, each estimator's collective estimate with its variance, the metrics
-//!   and events the frame has;
+//!   all robots' states in one message (`/robots/state`), the visits, each estimator's
+//!   collective estimate with its variance (`/estimates/E`, the swarm's own schema), the
+//!   metrics, events and a rover's raw RSSI readings (`/rssi`, each at the time it was
+//!   taken) the frame has;
 //! * a ranking (`/ranking/E`) when it differs from the last one written for that estimator
 //!   (most steps it does not): the reader carries the last one forward;
 //! * the two Foxglove scene views derived from the frame (`/robots`, cubes and labels, and
@@ -28,7 +31,7 @@ use crate::compression::ChunkCompression;
 use crate::error::RecordError;
 use crate::foxglove_scene as fx;
 use crate::frame::{EstimatorFrame, NodeValues, Scene, StepFrame};
-use crate::messages::{self as msg, COLLECTIVE, or_nan};
+use crate::messages::{self as msg, or_nan};
 use crate::sink::{McapSink, MessageMeta, MessageSink};
 use crate::topics;
 
@@ -52,6 +55,7 @@ enum TopicKey {
     Metrics(u32),
     Robots,
     Visits,
+    Readings,
     Log,
 }
 
@@ -81,6 +85,26 @@ pub struct Recorder<S: MessageSink> {
     rankings: HashMap<u32, RankingKey>,
     /// The run's configuration, for the metadata record ([`crate::metadata`]).
     config: Option<serde_json::Value>,
+    /// The units the messages name, from the scene.
+    units: Units,
+}
+
+/// The unit strings of the scene's values, as the messages carry them ([`crate::messages`]).
+#[derive(Debug, Clone, Default)]
+struct Units {
+    value: String,
+    squared: String,
+    difference: String,
+}
+
+impl Units {
+    fn of(unit: crate::frame::ValueUnit) -> Units {
+        Units {
+            value: unit.label().into(),
+            squared: unit.squared().into(),
+            difference: unit.difference().into(),
+        }
+    }
 }
 
 /// The Foxglove scene views (`/robots` and `/nodes/*`) go into the recording at most once
@@ -137,6 +161,7 @@ impl<S: MessageSink> Recorder<S> {
             last_nodes: None,
             rankings: HashMap::new(),
             config: None,
+            units: Units::default(),
         }
     }
 
@@ -162,8 +187,10 @@ impl<S: MessageSink> Recorder<S> {
     }
 
     fn log_time(&self, step: u64) -> u64 {
-        let period = self.scene.as_ref().map_or(1, |s| s.step_period_ns);
-        step.saturating_mul(period)
+        match &self.scene {
+            Some(s) => s.time_base.log_time(step, s.step_period_ns),
+            None => step,
+        }
     }
 
     fn channel(
@@ -280,17 +307,20 @@ impl<S: MessageSink> Recorder<S> {
         })
     }
 
-    /// The scene, the map and the graph, at time 0. Must come first.
+    /// The scene, the map and the graph, at step 0 (log time 0 with the fixed origin). Must
+    /// come first.
     pub fn scene(&mut self, scene: &Scene) -> Result<(), RecordError> {
         self.scene = Some(scene.clone());
+        self.units = Units::of(scene.unit);
         self.truth_range = fx::truth_range(scene);
-        self.write_json(topics::SCENE, 0, scene)?;
+        let t = self.log_time(0);
+        self.write_json(topics::SCENE, t, scene)?;
         let meta = crate::metadata::recording_metadata(scene, self.config.as_ref());
         self.sink.metadata(crate::metadata::METADATA_NAME, &meta)?;
         if let Some(image) = &scene.image {
-            self.write(topics::MAP, 0, &fx::map_grid(image, 0))?;
+            self.write(topics::MAP, t, &fx::map_grid(image, t))?;
         }
-        self.write(topics::GRAPH, 0, &fx::graph_scene(scene, 0))
+        self.write(topics::GRAPH, t, &fx::graph_scene(scene, t))
     }
 
     pub fn step(&mut self, f: &StepFrame) -> Result<(), RecordError> {
@@ -321,8 +351,23 @@ impl<S: MessageSink> Recorder<S> {
                 node: v.node,
                 value: v.value,
                 truth: v.truth,
+                unit: self.units.value.clone(),
             };
             self.write_own(TopicKey::Visits, || topics::VISITS.into(), t, &visit)?;
+        }
+        for r in &f.readings {
+            let reading = msg::RssiReading {
+                step: f.step,
+                robot: r.robot,
+                rssi_dbm: r.dbm,
+                at_node: r.node.is_some(),
+                node: r.node.unwrap_or(0),
+                x_m: or_nan(r.x),
+                y_m: or_nan(r.y),
+                packet: r.packet,
+            };
+            let at = self.log_time(r.at_step);
+            self.write_own(TopicKey::Readings, || topics::READINGS.into(), at, &reading)?;
         }
         let nodes = !f.estimates.is_empty() && self.due(self.last_nodes, f.step);
         if nodes {
@@ -342,6 +387,8 @@ impl<S: MessageSink> Recorder<S> {
                 spearman: or_nan(m.spearman),
                 kendall: or_nan(m.kendall),
                 topk_precision: or_nan(m.topk_precision),
+                max_std_unit: self.units.difference.clone(),
+                mse_sum_unit: self.units.squared.clone(),
             };
             let k = self.estimator_index(&m.estimator);
             self.write_own(
@@ -378,7 +425,14 @@ impl<S: MessageSink> Recorder<S> {
         nodes: bool,
     ) -> Result<(), RecordError> {
         let name = e.estimator.as_str();
-        let coll = node_estimates(step, COLLECTIVE, name, &e.collective);
+        let coll = msg::SwarmEstimates {
+            step,
+            estimator: name.to_string(),
+            mean: nan_for_unknown(&e.collective.mean),
+            var: nan_for_unknown(&e.collective.var),
+            unit: self.units.value.clone(),
+            var_unit: self.units.squared.clone(),
+        };
         self.write_own(
             TopicKey::Collective(k),
             || topics::collective(name),
@@ -404,7 +458,7 @@ impl<S: MessageSink> Recorder<S> {
             self.write_keyed(TopicKey::Nodes(k), || topics::nodes(name), t, &update)?;
         }
         for r in &e.robots {
-            let m = node_estimates(step, r.robot, name, &r.values);
+            let m = node_estimates(step, r.robot, name, &r.values, &self.units);
             let topic = || topics::robot_estimates(r.robot, name);
             self.write_own(TopicKey::RobotEstimates(r.robot, k), topic, t, &m)?;
         }
@@ -430,14 +484,26 @@ impl<S: MessageSink> Recorder<S> {
     }
 }
 
-fn node_estimates(step: u64, robot: u32, estimator: &str, v: &NodeValues) -> msg::NodeEstimates {
+fn node_estimates(
+    step: u64,
+    robot: u32,
+    estimator: &str,
+    v: &NodeValues,
+    units: &Units,
+) -> msg::NodeEstimates {
     msg::NodeEstimates {
         step,
         robot,
         estimator: estimator.to_string(),
-        mean: v.mean.iter().map(|m| or_nan(*m)).collect(),
-        var: v.var.iter().map(|m| or_nan(*m)).collect(),
+        mean: nan_for_unknown(&v.mean),
+        var: nan_for_unknown(&v.var),
+        unit: units.value.clone(),
+        var_unit: units.squared.clone(),
     }
+}
+
+fn nan_for_unknown(v: &[Option<f64>]) -> Vec<f64> {
+    v.iter().map(|m| or_nan(*m)).collect()
 }
 
 /// All robots of a frame in one message.
@@ -446,8 +512,8 @@ fn robot_states(f: &StepFrame) -> msg::RobotStates {
     msg::RobotStates {
         step: f.step,
         robot: r.iter().map(|p| p.robot).collect(),
-        x: r.iter().map(|p| p.x).collect(),
-        y: r.iter().map(|p| p.y).collect(),
+        x_m: r.iter().map(|p| p.x).collect(),
+        y_m: r.iter().map(|p| p.y).collect(),
         target: r.iter().map(|p| p.target).collect(),
         alive: r.iter().map(|p| p.alive).collect(),
     }

@@ -7,13 +7,19 @@
 //! foxglove derive numbers fields in order from 1), and a test encodes with one and decodes
 //! with the other. Unknown values are NaN: protobuf has no null in a repeated field, and NaN is
 //! what Foxglove's plots skip.
+//!
+//! **Units.** What a user of the Foxglove app or of a schema-reading tool sees of a message
+//! is its field names and values (a schema's comments do not reach them), so every value
+//! says its unit there: a fixed unit is in the field's name (`x_m`, `rssi_dbm`), and the unit
+//! of a measured value, which is the run's (`severity` in a simulation, `dBm` on a rover), is
+//! a string field beside it (`unit`, `var_unit`, ...: see [`crate::ValueUnit`]). Ids, steps
+//! and counts have none; Spearman's ρ, Kendall's τ and the top-k precision are ratios.
 
-/// One estimator's per-node means and variances: a robot's own, or the collective.
+/// One robot's own per-node means and variances of one estimator.
 #[derive(Clone, PartialEq, foxglove::Encode, prost::Message)]
 pub struct NodeEstimates {
     #[prost(uint64, tag = "1")]
     pub step: u64,
-    /// The robot, or [`COLLECTIVE`] for the mean over live robots.
     #[prost(uint32, tag = "2")]
     pub robot: u32,
     #[prost(string, tag = "3")]
@@ -22,10 +28,40 @@ pub struct NodeEstimates {
     pub mean: Vec<f64>,
     #[prost(double, repeated, tag = "5")]
     pub var: Vec<f64>,
+    /// The unit of `mean` (`severity`, `dBm`).
+    #[prost(string, tag = "6")]
+    pub unit: String,
+    /// The unit of `var` (`severity²`, `dBm²`).
+    #[prost(string, tag = "7")]
+    pub var_unit: String,
 }
 
-/// The `robot` of a collective estimate.
-pub const COLLECTIVE: u32 = u32::MAX;
+/// The swarm's collective estimate of one estimator: per node, the mean of the live robots'
+/// estimates (what the run's figures rank) and its variance. No robot: it is the swarm's.
+#[derive(Clone, PartialEq, foxglove::Encode, prost::Message)]
+pub struct SwarmEstimates {
+    #[prost(uint64, tag = "1")]
+    pub step: u64,
+    #[prost(string, tag = "2")]
+    pub estimator: String,
+    #[prost(double, repeated, tag = "3")]
+    pub mean: Vec<f64>,
+    #[prost(double, repeated, tag = "4")]
+    pub var: Vec<f64>,
+    /// The unit of `mean`.
+    #[prost(string, tag = "5")]
+    pub unit: String,
+    /// The unit of `var`.
+    #[prost(string, tag = "6")]
+    pub var_unit: String,
+}
+
+/// The `robot` that recordings made before [`SwarmEstimates`] gave a collective estimate (in
+/// a [`NodeEstimates`] on the collective topic); read back as the collective.
+pub const LEGACY_COLLECTIVE: u32 = u32::MAX;
+
+/// The schema name recordings made before [`SwarmEstimates`] used on the collective topic.
+pub const LEGACY_COLLECTIVE_SCHEMA: &str = "nodeestimates.NodeEstimates";
 
 /// The collective ranking of one estimator at one step.
 #[derive(Clone, PartialEq, foxglove::Encode, prost::Message)]
@@ -51,10 +87,11 @@ pub struct RobotStates {
     pub step: u64,
     #[prost(uint32, repeated, tag = "2")]
     pub robot: Vec<u32>,
+    /// Map frame, metres.
     #[prost(double, repeated, tag = "3")]
-    pub x: Vec<f64>,
+    pub x_m: Vec<f64>,
     #[prost(double, repeated, tag = "4")]
-    pub y: Vec<f64>,
+    pub y_m: Vec<f64>,
     #[prost(uint32, repeated, tag = "5")]
     pub target: Vec<u32>,
     #[prost(bool, repeated, tag = "6")]
@@ -74,6 +111,35 @@ pub struct Visit {
     pub value: f64,
     #[prost(double, tag = "5")]
     pub truth: f64,
+    /// The unit of `value` and `truth` (`severity`, `dBm`).
+    #[prost(string, tag = "6")]
+    pub unit: String,
+}
+
+/// One raw RSSI reading of a rover's radio (before the dwell means that `Visit`s carry). Its
+/// log time is when it was taken.
+#[derive(Clone, PartialEq, foxglove::Encode, prost::Message)]
+pub struct RssiReading {
+    /// The frame it was recorded in (on a rover, ms of the bridge's clock).
+    #[prost(uint64, tag = "1")]
+    pub step: u64,
+    #[prost(uint32, tag = "2")]
+    pub robot: u32,
+    #[prost(double, tag = "3")]
+    pub rssi_dbm: f64,
+    /// Whether the rover was at (or dwelling at) a node; `node` is that node.
+    #[prost(bool, tag = "4")]
+    pub at_node: bool,
+    #[prost(uint32, tag = "5")]
+    pub node: u32,
+    /// The rover's last position, map frame, metres (NaN before its first pose).
+    #[prost(double, tag = "6")]
+    pub x_m: f64,
+    #[prost(double, tag = "7")]
+    pub y_m: f64,
+    /// The radio's beacon packet it belongs to.
+    #[prost(uint64, tag = "8")]
+    pub packet: u64,
 }
 
 /// One estimator's consensus and error figures (a row of series.csv); NaN where undefined.
@@ -95,6 +161,12 @@ pub struct Metrics {
     pub kendall: f64,
     #[prost(double, tag = "8")]
     pub topk_precision: f64,
+    /// The unit of `max_std` (a standard deviation: `severity`, `dB`).
+    #[prost(string, tag = "9")]
+    pub max_std_unit: String,
+    /// The unit of `mse_sum` (`severity²`, `dBm²`).
+    #[prost(string, tag = "10")]
+    pub mse_sum_unit: String,
 }
 
 /// `None` as NaN, for the protobuf messages.
@@ -134,10 +206,30 @@ mod tests {
     fn foxglove_encoding_decodes_with_prost() {
         round_trip(NodeEstimates {
             step: 7,
-            robot: COLLECTIVE,
+            robot: 3,
             estimator: "gbp".into(),
             mean: vec![0.25, -1.5, 3.0],
             var: vec![0.5, 1e-9, 2.0],
+            unit: "severity".into(),
+            var_unit: "severity²".into(),
+        });
+        round_trip(SwarmEstimates {
+            step: 7,
+            estimator: "gbp".into(),
+            mean: vec![0.25, -1.5, 3.0],
+            var: vec![0.5, 1e-9, 2.0],
+            unit: "dBm".into(),
+            var_unit: "dBm²".into(),
+        });
+        round_trip(RssiReading {
+            step: 12,
+            robot: 1,
+            rssi_dbm: -61.0,
+            at_node: true,
+            node: 4,
+            x_m: 1.5,
+            y_m: f64::MAX,
+            packet: 9,
         });
         round_trip(Ranking {
             step: u64::MAX,
@@ -148,8 +240,8 @@ mod tests {
         round_trip(RobotStates {
             step: 1,
             robot: vec![4, 0],
-            x: vec![-2.5, 3.0],
-            y: vec![10.125, 0.0],
+            x_m: vec![-2.5, 3.0],
+            y_m: vec![10.125, 0.0],
             target: vec![9, u32::MAX],
             alive: vec![true, false],
         });
@@ -159,6 +251,7 @@ mod tests {
             node: 39,
             value: 0.75,
             truth: 0.5,
+            unit: "severity".into(),
         });
         round_trip(Metrics {
             step: 100,
@@ -169,6 +262,8 @@ mod tests {
             spearman: 0.9,
             kendall: -0.25,
             topk_precision: 1.0,
+            max_std_unit: "dB".into(),
+            mse_sum_unit: "dBm²".into(),
         });
     }
 

@@ -28,6 +28,7 @@ pub fn scene_of_map(bundle: &MapBundle, truth: impl Fn(usize) -> f64, p: ScenePa
         robots: id(p.robots),
         steps: p.steps,
         step_period_ns: p.step_period_ns,
+        time_base: crate::time_origin::TimeBase::FIXED,
         unit: p.unit,
         estimators: EstimatorKind::ALL
             .iter()

@@ -17,7 +17,7 @@ use crate::error::RecordError;
 pub struct MessageMeta {
     pub channel: u16,
     pub sequence: u32,
-    /// Nanoseconds: step × the scene's step period (never the wall clock).
+    /// Nanoseconds: step × the scene's step period after the scene's time origin.
     pub log_time: u64,
 }
 
@@ -67,6 +67,7 @@ impl<W: Write + Seek> McapSink<W> {
             // run's thread, and at most one core for the writer.
             .compression_threads(0)
             .profile("")
+            // What tells a recording of ours from another file (`mcap_file::check_replaceable`).
             .library(concat!("swarmrank-record ", env!("CARGO_PKG_VERSION")));
         Ok(McapSink {
             writer: options.create(out)?,

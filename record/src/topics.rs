@@ -8,6 +8,8 @@ pub const ROBOTS: &str = "/robots";
 /// Every robot's state of a frame, in one message.
 pub const ROBOT_STATES: &str = "/robots/state";
 pub const VISITS: &str = "/visits";
+/// A rover's raw RSSI readings, one message each.
+pub const READINGS: &str = "/rssi";
 pub const LOG: &str = "/log";
 
 pub fn robot_pose(robot: u32) -> String {
@@ -36,6 +38,7 @@ pub enum Topic<'a> {
     Report,
     Log,
     Visits,
+    Readings,
     RobotStates,
     RobotEstimates,
     Collective,
@@ -52,6 +55,7 @@ pub fn classify(topic: &str) -> Topic<'_> {
         REPORT => return Topic::Report,
         LOG => return Topic::Log,
         VISITS => return Topic::Visits,
+        READINGS => return Topic::Readings,
         ROBOT_STATES => return Topic::RobotStates,
         MAP | GRAPH | ROBOTS => return Topic::Display,
         _ => {}
@@ -75,6 +79,7 @@ mod tests {
     #[test]
     fn every_written_topic_is_classified() {
         assert_eq!(classify(ROBOT_STATES), Topic::RobotStates);
+        assert_eq!(classify(READINGS), Topic::Readings);
         assert_eq!(classify(&robot_pose(3)), Topic::Display);
         assert_eq!(classify(&robot_estimates(0, "gbp")), Topic::RobotEstimates);
         assert_eq!(classify(&collective("gbp")), Topic::Collective);

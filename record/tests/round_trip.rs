@@ -18,6 +18,7 @@ fn scene() -> Scene {
         robots: 2,
         steps: 10,
         step_period_ns: 1_000_000_000,
+        time_base: swarmrank_record::TimeBase::FIXED,
         unit: ValueUnit::Severity,
         estimators: vec!["simple".into(), "gbp".into()],
         nodes: (0..3)
@@ -166,4 +167,50 @@ fn a_file_without_scene_is_refused() {
     let (_, out) = rec.finish_into(None).expect("finish");
     let err = parse_recording(&out.into_inner()).expect_err("no scene");
     assert!(err.to_string().contains(topics::SCENE), "{err}");
+}
+
+/// A rover-style recording on the wall clock: every log time is the start plus the step's
+/// time, raw readings are at their own times on `/rssi`, and everything reads back.
+#[test]
+fn a_wall_clock_recording_with_raw_readings_comes_back_exactly() {
+    use swarmrank_record::{ReadingFrame, TimeBase, TimeOrigin};
+    let start = std::time::UNIX_EPOCH + std::time::Duration::from_nanos(1_766_000_000_250_000_000);
+    let mut s = scene();
+    s.step_period_ns = 1_000_000;
+    s.unit = ValueUnit::Dbm;
+    s.time_base = TimeBase::at(TimeOrigin::WallClock, start);
+    let mut f = frames();
+    let reading = |at_step, node, packet| ReadingFrame {
+        at_step,
+        robot: 0,
+        dbm: -61.0,
+        node,
+        x: Some(1.5),
+        y: Some(0.5),
+        packet,
+    };
+    f[1].readings = vec![reading(1, None, 7), reading(2, Some(2), 8)];
+    let bytes = write(&s, &f);
+    let rec = parse_recording(&bytes).expect("reads");
+    assert_eq!(rec.scene, s);
+    assert_eq!(rec.frames, f);
+    assert_eq!(rec.counts[topics::READINGS], 2);
+    assert_eq!(rec.channels[topics::READINGS].0, "rssireading.RssiReading");
+    assert_eq!(
+        rec.channels[&topics::collective("gbp")].0,
+        "swarmestimates.SwarmEstimates"
+    );
+    let t0 = 1_766_000_000_250_000_000u64;
+    let times: Vec<(String, u64)> = mcap::MessageStream::new(&bytes)
+        .expect("mcap")
+        .map(|m| m.expect("message"))
+        .map(|m| (m.channel.topic.clone(), m.log_time))
+        .collect();
+    let at = |topic: &str| -> Vec<u64> {
+        let t = times.iter().filter(|(x, _)| x == topic);
+        t.map(|(_, l)| *l).collect()
+    };
+    assert_eq!(at(topics::SCENE), [t0]);
+    assert_eq!(at(topics::READINGS), [t0 + 1_000_000, t0 + 2_000_000]);
+    assert_eq!(at(topics::LOG), [t0 + 3_000_000]);
 }

@@ -187,9 +187,9 @@ fn the_npm_ws_protocol_client_is_served_the_recordings_channels_and_decodes_its_
     let states = RobotStates::decode(rec.last["/robots/state"].1.as_slice()).expect("states");
     assert_eq!(states.robot.len(), AGENTS);
     let v = decoded(&report, "/robots/state");
-    assert_eq!(numbers(&v["x"]), states.x);
-    assert_eq!(numbers(&v["y"]), states.y);
-    for ((k, x), y) in states.robot.iter().zip(&states.x).zip(&states.y) {
+    assert_eq!(numbers(&v["x_m"]), states.x_m);
+    assert_eq!(numbers(&v["y_m"]), states.y_m);
+    for ((k, x), y) in states.robot.iter().zip(&states.x_m).zip(&states.y_m) {
         let p = &decoded(&report, &format!("/robot/{k}/pose"))["pose"]["position"];
         assert_eq!(
             (p["x"].as_f64(), p["y"].as_f64()),

@@ -263,3 +263,46 @@ fn view_plays_a_recording_to_its_report() {
         &last_frame[..80.min(last_frame.len())]
     );
 }
+
+/// `--mcap FILE` never overwrites a file swarmrank did not write: `run` and `launch` refuse
+/// it (or a foreign `FILE.partial`) before any work, naming it, and leave it as it was; a
+/// recording swarmrank wrote is replaced, as `--out` replaces a run's folder.
+#[test]
+fn mcap_refuses_a_file_it_did_not_write_and_replaces_its_own() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let cli = |verb: &str, mcap: &Path, out: &str| {
+        std::process::Command::new(launcher())
+            .args([verb, "--no-picture", "--seed", "3", "--steps", "20", "--mcap"])
+            .arg(mcap)
+            .arg("--out")
+            .arg(dir.path().join(out))
+            .stdout(std::process::Stdio::null())
+            .output()
+            .expect("swarmrank")
+    };
+    let notes = dir.path().join("notes.mcap");
+    std::fs::write(&notes, b"my notes").expect("write");
+    let fresh = dir.path().join("fresh.mcap");
+    std::fs::write(dir.path().join("fresh.mcap.partial"), b"mine too").expect("write");
+    for (verb, file, named) in [
+        ("run", &notes, "notes.mcap"),
+        ("launch", &notes, "notes.mcap"),
+        ("run", &fresh, "fresh.mcap.partial"),
+    ] {
+        let done = cli(verb, file, verb);
+        let err = String::from_utf8_lossy(&done.stderr);
+        assert!(!done.status.success(), "{verb} {}", file.display());
+        let says = err.contains(named) && err.contains("not a recording swarmrank wrote");
+        assert!(says, "{verb}: {err}");
+        assert!(!dir.path().join(verb).exists(), "{verb} did work first");
+    }
+    assert_eq!(std::fs::read(&notes).expect("notes"), b"my notes");
+    let partial = std::fs::read(dir.path().join("fresh.mcap.partial")).expect("partial");
+    assert_eq!(partial, b"mine too");
+
+    let own = dir.path().join("own.mcap");
+    assert!(cli("run", &own, "a").status.success());
+    let first = read_recording(&own).expect("recording");
+    assert!(cli("run", &own, "b").status.success(), "its own recording");
+    assert_eq!(read_recording(&own).expect("replaced").frames, first.frames);
+}

@@ -17,7 +17,7 @@ use crate::run::setup::SetupSummary;
 use crate::run::{RunReport, Swarm, resolve};
 use crate::view::{ViewSession, ViewSettings};
 use swarmrank_hardware::rosbridge::RosDistro;
-use swarmrank_record::{ChunkCompression, WriterPriority};
+use swarmrank_record::{ChunkCompression, TimeOrigin, WriterPriority};
 use swarmrank_sim_world::faults::{FaultSpec, as_flags, parse_fault_flag};
 
 /// Flags shared by `run` and `launch`: each overrides the same key of the TOML file (the
@@ -205,6 +205,11 @@ pub struct WatchFlags {
     /// (cheapest, about 4× the bytes of lz4).
     #[arg(long, value_name = "lz4|zstd|none", default_value_t = ChunkCompression::Lz4)]
     pub mcap_compression: ChunkCompression,
+    /// What the recording's log time 0 is (and the Foxglove feed's): fixed (step 0 at
+    /// 1970-01-01T00:00:00Z; the same seed gives the same bytes) or wall-clock (step 0 is the
+    /// start, on the wall clock, to line up with other logs). Steps stay one second each.
+    #[arg(long, value_name = "fixed|wall-clock", default_value_t = TimeOrigin::Fixed)]
+    pub time_origin: TimeOrigin,
     /// Watch the run in a browser: serves a page on 127.0.0.1 (the URL is printed) with play,
     /// pause and speed; the run starts at --view-speed.
     #[arg(long)]
@@ -307,6 +312,7 @@ impl WatchFlags {
                 rate_hz: self.rosbridge_rate_hz,
                 distro: self.ros_types,
             }),
+            time_origin: self.time_origin,
         }
     }
 }

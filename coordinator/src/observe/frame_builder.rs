@@ -68,6 +68,7 @@ impl FrameBuilder {
             estimates,
             metrics: s.metrics.clone(),
             events: s.events.clone(),
+            readings: Vec::new(),
         }
     }
 }

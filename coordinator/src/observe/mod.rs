@@ -21,7 +21,9 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use anyhow::{Context, Result};
-use swarmrank_record::{ChunkCompression, LiveServer, Scene, StepFrame, WriterPriority};
+use swarmrank_record::{
+    ChunkCompression, LiveServer, Scene, StepFrame, TimeBase, TimeOrigin, WriterPriority,
+};
 
 use crate::run::ResolvedRun;
 
@@ -144,13 +146,17 @@ pub struct WatchOptions {
     pub foxglove: Option<Arc<LiveServer>>,
     /// Publish the run to a rosbridge server.
     pub rosbridge: Option<RosSettings>,
+    /// What the recording's (and the Foxglove feed's) log time 0 is: fixed (step 0, the
+    /// default: the same seed gives the same bytes) or the wall clock at the start.
+    pub time_origin: TimeOrigin,
 }
 
 impl WatchOptions {
     /// Refuses a recording inside the result folder: the folder is replaced as a whole at
     /// the end of the run, and would either refuse or swallow a file it did not write.
     /// An existing folder of that name is refused too (the recording could never be moved
-    /// to its name, and only after the whole run).
+    /// to its name, and only after the whole run), and so is an existing file (or
+    /// `FILE.partial`) that is not a recording swarmrank wrote: it is never overwritten.
     pub fn check(&self, out: &Path) -> Result<()> {
         if let Some(r) = &self.rosbridge {
             r.check()?;
@@ -175,6 +181,7 @@ impl WatchOptions {
                 m.display(),
                 out.display()
             );
+            swarmrank_record::check_replaceable(m).context("--mcap")?;
         }
         Ok(())
     }
@@ -202,7 +209,9 @@ impl WatchOptions {
             observers.builder = Some(builder());
         }
         if !observers.is_empty() {
-            observers.scene(&scene_of(run))?;
+            let mut scene = scene_of(run);
+            scene.time_base = TimeBase::at(self.time_origin, std::time::SystemTime::now());
+            observers.scene(&scene)?;
         }
         Ok(observers)
     }

@@ -9,6 +9,7 @@ fn scene() -> Scene {
         robots: 2,
         steps: 10,
         step_period_ns: 1,
+        time_base: swarmrank_record::TimeBase::FIXED,
         unit: ValueUnit::Severity,
         estimators: vec!["simple".into(), "weighted".into(), "gbp".into()],
         nodes: (0..3)
@@ -49,6 +50,7 @@ fn frame(step: u64, xs: [f64; 2], alive: [bool; 2]) -> StepFrame {
         }],
         metrics: vec![],
         events: vec![],
+        readings: vec![],
     }
 }
 

@@ -5,9 +5,14 @@
 //! * **Time.** The bridge runs on wall time and its agent's steps (`agent.tick_hz`) are too
 //!   coarse to order what happens within a step, so a frame's `step` is **milliseconds since
 //!   the bridge started**, on the bridge's monotonic clock (the one readings, poses and the
-//!   trial CSVs use), and [`STEP_PERIOD_NS`] is one millisecond. Never a wall-clock date: a
-//!   recording made from the same inputs at the same bridge times is the same file. Two
-//!   frames in the same millisecond get consecutive steps (at most a few ms late).
+//!   trial CSVs use), and [`STEP_PERIOD_NS`] is one millisecond. By default the scene's time
+//!   origin is the wall clock at that start (`--time-origin wall-clock`): log times are Unix
+//!   times, and the recording lines up with a rosbag2 recording of the same rover; with the
+//!   fixed origin a recording made from the same inputs at the same bridge times is the same
+//!   file. Two frames in the same millisecond get consecutive steps (at most a few ms late).
+//! * **Raw readings.** Every RSSI reading of the radio goes into the frame after it, with its
+//!   own time, the node the rover was at or dwelling at and its last position: the recording
+//!   has the readings the visits' dwell means were made of (`/rssi`).
 //! * **Scene.** No ground truth on a rover (no survey file is configured in the bridge):
 //!   every node's truth is NaN, and so is every visit's.
 //! * **Estimates.** The "collective" of each estimator is this robot's own belief (its agent's
@@ -29,12 +34,13 @@ use swarmrank_agent::machine::EstimatorKind;
 use swarmrank_agent::map::MapBundle;
 use swarmrank_protocol::frames::Telemetry;
 use swarmrank_record::{
-    EventFrame, EventLevel, QUEUE_FRAMES, RecordError, RecordStats, RobotPose, Scene, SceneParams,
-    StepFrame, ThreadedRecorder, ValueUnit, VisitFrame, WriterPriority, estimator_frame,
-    scene_of_map,
+    EventFrame, EventLevel, QUEUE_FRAMES, ReadingFrame, RecordError, RecordStats, RobotPose,
+    Scene, SceneParams, StepFrame, ThreadedRecorder, ValueUnit, VisitFrame, WriterPriority,
+    estimator_frame, scene_of_map,
 };
 
 use super::arrival::Observation;
+use crate::serial::tracker::RssiReading;
 
 /// One recording step is one millisecond of the bridge's monotonic clock (module docs).
 pub const STEP_PERIOD_NS: u64 = 1_000_000;
@@ -65,6 +71,7 @@ pub struct FrameBuilder {
     pose_new: bool,
     target: Option<u32>,
     visits: Vec<VisitFrame>,
+    readings: Vec<ReadingFrame>,
     events: Vec<EventFrame>,
     /// The telemetry last put in a frame (agent step and bytes): unchanged is not repeated.
     last_telemetry: Option<(u64, Vec<u8>)>,
@@ -82,6 +89,7 @@ impl FrameBuilder {
             pose_new: false,
             target: None,
             visits: Vec::new(),
+            readings: Vec::new(),
             events: Vec::new(),
             last_telemetry: None,
             last_step: None,
@@ -109,6 +117,20 @@ impl FrameBuilder {
         }
     }
 
+    /// A raw reading of the radio, taken while the rover was at (or dwelling at) `node`, if
+    /// any; its position is the last one given.
+    pub fn on_reading(&mut self, r: &RssiReading, node: Option<usize>) {
+        self.readings.push(ReadingFrame {
+            at_step: r.t_ms,
+            robot: self.robot,
+            dbm: f64::from(r.dbm),
+            node: node.and_then(|n| u32::try_from(n).ok()),
+            x: self.pose.map(|p| p.0),
+            y: self.pose.map(|p| p.1),
+            packet: r.packet,
+        });
+    }
+
     /// The navigation target, for the pose's `target`.
     pub fn set_target(&mut self, target: Option<usize>) {
         self.target = target.and_then(|t| u32::try_from(t).ok());
@@ -126,6 +148,7 @@ impl FrameBuilder {
     /// Forgets what was collected (the recording stopped: nothing may pile up).
     pub fn discard(&mut self) {
         self.visits.clear();
+        self.readings.clear();
         self.events.clear();
         self.pose_new = false;
     }
@@ -138,7 +161,8 @@ impl FrameBuilder {
                 .as_ref()
                 .is_none_or(|(ls, lb)| ls != s || lb.as_slice() != *b)
         });
-        if fresh.is_none() && !self.pose_new && self.visits.is_empty() && self.events.is_empty() {
+        let quiet = self.visits.is_empty() && self.readings.is_empty() && self.events.is_empty();
+        if fresh.is_none() && !self.pose_new && quiet {
             return None;
         }
         let step = self.last_step.map_or(now_ms, |l| now_ms.max(l + 1));
@@ -146,6 +170,7 @@ impl FrameBuilder {
         let mut f = StepFrame {
             step,
             visits: std::mem::take(&mut self.visits),
+            readings: std::mem::take(&mut self.readings),
             events: std::mem::take(&mut self.events),
             ..StepFrame::default()
         };
@@ -338,6 +363,9 @@ mod tests {
         ]);
         b.set_target(Some(6));
         b.event(EventLevel::Warning, "agent 7 exited");
+        let raw = |t_ms, dbm, packet| RssiReading { t_ms, dbm, packet };
+        b.on_reading(&raw(6, -61, 1), Some(4));
+        b.on_reading(&raw(7, -62, 2), None);
         let t = blob(n, 4);
         let f = b.frame(20, Some((3, &t))).unwrap();
         assert_eq!(f.step, 20);
@@ -349,6 +377,19 @@ mod tests {
         assert_eq!(f.visits.len(), 1);
         assert_eq!((f.visits[0].node, f.visits[0].value), (4, -61.25));
         assert!(f.visits[0].truth.is_nan());
+        // The raw readings, each with its time, node and the last position.
+        let readings: Vec<(u64, f64, Option<u32>, Option<f64>, u64)> = f
+            .readings
+            .iter()
+            .map(|r| (r.at_step, r.dbm, r.node, r.x, r.packet))
+            .collect();
+        assert_eq!(
+            readings,
+            [
+                (6, -61.0, Some(4), Some(1.5), 1),
+                (7, -62.0, None, Some(1.5), 2)
+            ]
+        );
         assert_eq!(f.events[0].source, "process");
         let names: Vec<&str> = f.estimates.iter().map(|e| e.estimator.as_str()).collect();
         assert_eq!(names, ["simple", "weighted", "gbp"]);

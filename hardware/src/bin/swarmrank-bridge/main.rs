@@ -81,6 +81,11 @@ enum Command {
         /// folder).
         #[arg(long)]
         mcap: Option<PathBuf>,
+        /// What the recording's log time 0 is: wall-clock (the default: log times are Unix
+        /// times, so the recording lines up with a rosbag2 recording of the same rover) or
+        /// fixed (the bridge's start at 1970-01-01T00:00:00Z).
+        #[arg(long, value_name = "fixed|wall-clock", default_value_t = swarmrank_record::TimeOrigin::WallClock)]
+        time_origin: swarmrank_record::TimeOrigin,
     },
     /// Emulate a rover (mock rosbridge + fake XBee on a pty) until SIGINT/SIGTERM, and write
     /// a bridge configuration that drives it.
@@ -286,7 +291,11 @@ fn dispatch(cli: Cli) -> Result<()> {
             summary_only,
         } => decode(&file, ap, summary_only),
         Command::CheckConfig { file } => check_config(&file),
-        Command::Run { config, mcap } => run::run(&config, mcap),
+        Command::Run {
+            config,
+            mcap,
+            time_origin,
+        } => run::run(&config, mcap, time_origin),
         Command::Emulate {
             config_out,
             map,

@@ -43,7 +43,7 @@ use swarmrank_protocol::transport::iox::{
 };
 use swarmrank_protocol::transport::memory::LinkRole;
 use swarmrank_protocol::transport::{Transport, Wake, supervise};
-use swarmrank_record::EventLevel;
+use swarmrank_record::{EventLevel, TimeBase, TimeOrigin};
 
 use crate::agent_child::{AgentChild, AgentCommand, ChildEvent, agent_setup};
 
@@ -102,8 +102,11 @@ struct Counters {
     record_errors: u64,
 }
 
-pub fn run(config_path: &Path, mcap: Option<PathBuf>) -> Result<()> {
+pub fn run(config_path: &Path, mcap: Option<PathBuf>, time_origin: TimeOrigin) -> Result<()> {
     let config = BridgeConfig::load(config_path)?;
+    if let Some(m) = &mcap {
+        swarmrank_record::check_replaceable(m).context("--mcap")?;
+    }
     supervise::install_stop_handler().context("installing signal handlers")?;
     quiet_logs();
     let robot = config.patrol.robot;
@@ -145,9 +148,10 @@ pub fn run(config_path: &Path, mcap: Option<PathBuf>) -> Result<()> {
     // The peers' bus (`gbp`) is the agents' own: they open it with identical QoS.
     let mut t = ep.transport()?;
 
-    // One clock for readings, poses and the trial.
+    // One clock for readings, poses and the trial; the wall clock read once, at its epoch.
     let epoch = Instant::now();
-    let start_unix_ms = SystemTime::now()
+    let start_wall = SystemTime::now();
+    let start_unix_ms = start_wall
         .duration_since(UNIX_EPOCH)
         .map_or(0, |d| d.as_millis() as u64);
     let dir = trial_dir(&config, start_unix_ms);
@@ -173,7 +177,9 @@ pub fn run(config_path: &Path, mcap: Option<PathBuf>) -> Result<()> {
         .state_dir
         .then(|| std::fs::canonicalize(&dir).unwrap_or_else(|_| dir.clone()));
     let origin = RssiOrigin::from(config.serial.rssi);
-    let scene = bridge_scene(&bundle, config.swarm.size, config.swarm.seed);
+    let mut scene = bridge_scene(&bundle, config.swarm.size, config.swarm.seed);
+    // A recording step is a millisecond since `epoch`: on the wall clock, step 0 is then.
+    scene.time_base = TimeBase::at(time_origin, start_wall);
     let mut recording =
         BridgeRecorder::start(&mcap.unwrap_or_else(|| dir.join(RECORDING_FILE)), &scene);
     let mut frames = FrameBuilder::new(robot, graph.node_count());
@@ -278,6 +284,8 @@ pub fn run(config_path: &Path, mcap: Option<PathBuf>) -> Result<()> {
                 LinkEvent::Reading(r) => {
                     counts.readings += 1;
                     detector.on_rssi(r.t_ms, r.dbm);
+                    let node = detector.at_node().or(detector.dwelling_at());
+                    frames.on_reading(&r, node);
                     if recorder.reading(robot, &r, origin).is_err() {
                         counts.record_errors += 1;
                     }
