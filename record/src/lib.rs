@@ -22,9 +22,9 @@ pub mod messages;
 pub mod metadata;
 pub mod scene;
 pub mod sink;
-pub mod time_origin;
 #[cfg(feature = "live")]
 pub mod subprotocol_front;
+pub mod time_origin;
 pub mod topics;
 pub mod values;
 

@@ -178,7 +178,9 @@ mod tests {
         ] {
             let p = dir.path().join(name);
             std::fs::write(&p, &bytes).unwrap();
-            let err = McapFile::create(&p, ChunkCompression::None).err().expect("refused");
+            let err = McapFile::create(&p, ChunkCompression::None)
+                .err()
+                .expect("refused");
             assert!(err.to_string().contains(name), "{err}");
             assert_eq!(std::fs::read(&p).unwrap(), bytes);
             assert!(!partial_of(&p).exists());

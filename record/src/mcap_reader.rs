@@ -21,8 +21,8 @@ use prost::Message as _;
 use crate::error::RecordError;
 use crate::foxglove_scene::event_of_log;
 use crate::frame::{
-    EstimatorFrame, FRAME_FORMAT, MetricsFrame, NodeValues, ReadingFrame, RobotPose,
-    RobotValues, Scene, StepFrame, VisitFrame,
+    EstimatorFrame, FRAME_FORMAT, MetricsFrame, NodeValues, ReadingFrame, RobotPose, RobotValues,
+    Scene, StepFrame, VisitFrame,
 };
 use crate::messages::{self as msg, LEGACY_COLLECTIVE, LEGACY_COLLECTIVE_SCHEMA, from_nan};
 use crate::topics::{self, Topic};

@@ -272,7 +272,15 @@ fn mcap_refuses_a_file_it_did_not_write_and_replaces_its_own() {
     let dir = tempfile::tempdir().expect("tmp");
     let cli = |verb: &str, mcap: &Path, out: &str| {
         std::process::Command::new(launcher())
-            .args([verb, "--no-picture", "--seed", "3", "--steps", "20", "--mcap"])
+            .args([
+                verb,
+                "--no-picture",
+                "--seed",
+                "3",
+                "--steps",
+                "20",
+                "--mcap",
+            ])
             .arg(mcap)
             .arg("--out")
             .arg(dir.path().join(out))

@@ -32,7 +32,13 @@ const STEPS: u64 = 120;
 fn record(mcap: &Path, out: &Path, extra: &[&str]) {
     let status = Command::new(launcher())
         .args(["run", "--no-picture", "--seed", "5", "--steps", "120"])
-        .args(["--agents", "3", "--fault", "kill:1@30", "--no-stop-at-consensus"])
+        .args([
+            "--agents",
+            "3",
+            "--fault",
+            "kill:1@30",
+            "--no-stop-at-consensus",
+        ])
         .args(extra)
         .arg("--mcap")
         .arg(mcap)
@@ -45,7 +51,9 @@ fn record(mcap: &Path, out: &Path, extra: &[&str]) {
 }
 
 fn support(file: &str) -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/mcap_support").join(file)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/mcap_support")
+        .join(file)
 }
 
 /// The metadata records and the topics of `mcap`, as the official reader sees them.
@@ -75,7 +83,10 @@ fn field<'a>(m: &'a Value, k: &str) -> &'a str {
 
 fn log_times(read: &Value, topic: &str) -> (u64, u64) {
     let t = &read["topics"][topic];
-    let n = |k: &str| t[k].as_u64().unwrap_or_else(|| panic!("{topic}: no {k}: {t}"));
+    let n = |k: &str| {
+        t[k].as_u64()
+            .unwrap_or_else(|| panic!("{topic}: no {k}: {t}"))
+    };
     (n("first_log_time"), n("last_log_time"))
 }
 
@@ -143,21 +154,25 @@ fn a_wall_clock_recording_starts_at_the_run_s_start() {
     assert_eq!(field(m, "time_origin"), "wall-clock");
     assert_eq!(field(m, "log_time"), WALL_CLOCK_LOG_TIME);
     let start: u64 = field(m, "start_unix_ns").parse().expect("a number");
-    assert!((before..=after).contains(&start), "{before} {start} {after}");
+    assert!(
+        (before..=after).contains(&start),
+        "{before} {start} {after}"
+    );
     assert_eq!(log_times(&read, topics::SCENE), (start, start));
     assert_eq!(
         log_times(&read, topics::ROBOT_STATES),
         (start, start + STEPS * STEP_PERIOD_NS)
     );
     // The fault's log line at its step, on the same axis.
-    assert_eq!(
-        log_times(&read, topics::LOG).0,
-        start + 30 * STEP_PERIOD_NS
-    );
+    assert_eq!(log_times(&read, topics::LOG).0, start + 30 * STEP_PERIOD_NS);
     // swarmrank reads it back on its steps.
     let rec = swarmrank_record::read_recording(&mcap).expect("reads back");
     assert_eq!(rec.scene.time_base.start_unix_ns, start);
-    let kill = rec.frames.iter().find(|f| !f.events.is_empty()).expect("event");
+    let kill = rec
+        .frames
+        .iter()
+        .find(|f| !f.events.is_empty())
+        .expect("event");
     assert_eq!(kill.step, 30);
 }
 
@@ -193,7 +208,9 @@ fn every_value_of_our_own_messages_says_its_unit() {
     let decoded: Value = serde_json::from_slice(&done.stdout).expect("decode.js's JSON");
     let of = |topic: &str| -> (Vec<String>, &Value) {
         let t = &decoded[topic];
-        let fields = t["fields"].as_array().unwrap_or_else(|| panic!("{topic}: {t}"));
+        let fields = t["fields"]
+            .as_array()
+            .unwrap_or_else(|| panic!("{topic}: {t}"));
         let names = fields.iter().map(|f| f.as_str().expect("name").to_string());
         (names.collect(), &t["value"])
     };
@@ -208,7 +225,15 @@ fn every_value_of_our_own_messages_says_its_unit() {
         ),
         (
             &robot,
-            &["step", "robot", "estimator", "mean", "var", "unit", "var_unit"],
+            &[
+                "step",
+                "robot",
+                "estimator",
+                "mean",
+                "var",
+                "unit",
+                "var_unit",
+            ],
             &[("unit", "severity"), ("var_unit", "severity²")],
         ),
         (
@@ -245,6 +270,9 @@ fn every_value_of_our_own_messages_says_its_unit() {
             assert_eq!(value[k], *unit, "{topic}: {value}");
         }
     }
-    assert_eq!(read["topics"][&gbp]["schema"], "swarmestimates.SwarmEstimates");
+    assert_eq!(
+        read["topics"][&gbp]["schema"],
+        "swarmestimates.SwarmEstimates"
+    );
     assert_eq!(of(&gbp).1["mean"].as_array().map(Vec::len), Some(40));
 }

@@ -34,8 +34,8 @@ use swarmrank_agent::machine::EstimatorKind;
 use swarmrank_agent::map::MapBundle;
 use swarmrank_protocol::frames::Telemetry;
 use swarmrank_record::{
-    EventFrame, EventLevel, QUEUE_FRAMES, ReadingFrame, RecordError, RecordStats, RobotPose,
-    Scene, SceneParams, StepFrame, ThreadedRecorder, ValueUnit, VisitFrame, WriterPriority,
+    EventFrame, EventLevel, QUEUE_FRAMES, ReadingFrame, RecordError, RecordStats, RobotPose, Scene,
+    SceneParams, StepFrame, ThreadedRecorder, ValueUnit, VisitFrame, WriterPriority,
     estimator_frame, scene_of_map,
 };
 

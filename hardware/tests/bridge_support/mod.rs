@@ -14,6 +14,9 @@ use swarmrank_hardware::emulation::{
 use swarmrank_hardware::rosbridge::PoseMsgType;
 use swarmrank_protocol::transport::supervise::{process_running as alive, remove_shm_files};
 
+#[path = "../../../tests/tests/test_deps/mod.rs"]
+mod test_deps;
+
 pub fn bridge_bin() -> PathBuf {
     PathBuf::from(env!("CARGO_BIN_EXE_swarmrank-bridge"))
 }
@@ -102,6 +105,73 @@ pub fn check_recording(trials: &Path, node_count: usize, summary: &serde_json::V
         assert_eq!(e.collective.mean.len(), node_count, "{}", e.estimator);
         assert_eq!(e.robots.len(), 1);
     }
+    check_raw_readings(&dirs[0], &rec);
+}
+
+/// Every raw reading of `rssi.csv` is in the recording (`/rssi`), in order, with its dBm, at
+/// its own time on the wall clock: the trial's start (`trial.toml`) plus its `t_s`, so the
+/// recording lines up with anything else recorded on the rover's wall clock.
+fn check_raw_readings(trial: &Path, rec: &swarmrank_record::Recording) {
+    use swarmrank_hardware::trial::TrialReader;
+    let t = TrialReader::new().load_any(trial).unwrap();
+    let base = rec.scene.time_base;
+    assert_eq!(base.origin, swarmrank_record::TimeOrigin::WallClock);
+    assert_eq!(base.start_unix_ns / 1_000_000, t.meta.start_unix_ms);
+    assert!(!t.rssi.is_empty());
+    assert_eq!(rec.counts.get("/rssi").copied(), Some(t.rssi.len() as u64));
+    let readings: Vec<_> = rec.frames.iter().flat_map(|f| &f.readings).collect();
+    let recorded: Vec<(u64, f64)> = readings.iter().map(|r| (r.at_step, r.dbm)).collect();
+    let rows: Vec<(u64, f64)> = t
+        .rssi
+        .iter()
+        .map(|r| ((r.t_s * 1000.0).round() as u64, r.rssi_dbm))
+        .collect();
+    assert_eq!(recorded, rows);
+    // Each at or before its frame; the rover had a pose by the time it dwelled at a node.
+    for f in &rec.frames {
+        assert!(
+            f.readings
+                .iter()
+                .all(|r| r.at_step <= f.step && r.robot == 0)
+        );
+    }
+    assert!(readings.iter().any(|r| r.node.is_some() && r.x.is_some()));
+    check_with_official_reader(&trial.join("recording.mcap"), rec, &rows);
+}
+
+/// The recording as PyPI's `mcap` reads it (tests/tests/mcap_support/metadata.py): its
+/// metadata says wall clock from the scene's start, the scene is at that start and the raw
+/// readings (`rows`: ms since the start, dBm) at their own times.
+fn check_with_official_reader(mcap: &Path, rec: &swarmrank_record::Recording, rows: &[(u64, f64)]) {
+    let Some(py) = test_deps::python_or_skip("bridge_run (the official MCAP reader)") else {
+        return;
+    };
+    let script =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/tests/mcap_support/metadata.py");
+    let out = std::process::Command::new(py)
+        .arg(script)
+        .arg(mcap)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let read: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let m = &read["records"][0]["metadata"];
+    let start = rec.scene.time_base.start_unix_ns;
+    assert_eq!(m["time_origin"], "wall-clock", "{m}");
+    assert_eq!(m["start_unix_ns"], start.to_string(), "{m}");
+    assert_eq!(m["unit.value"], "dBm", "{m}");
+    let topic = |t: &str| &read["topics"][t];
+    assert_eq!(topic("/swarmrank/scene")["first_log_time"], start);
+    let rssi = topic("/rssi");
+    assert_eq!(rssi["schema"], "rssireading.RssiReading");
+    assert_eq!(rssi["count"], rows.len() as u64);
+    let ms = 1_000_000;
+    assert_eq!(rssi["first_log_time"], start + rows[0].0 * ms);
+    assert_eq!(rssi["last_log_time"], start + rows[rows.len() - 1].0 * ms);
 }
 
 /// Kills and reaps on drop.
