@@ -214,3 +214,48 @@ fn a_wall_clock_recording_with_raw_readings_comes_back_exactly() {
     assert_eq!(at(topics::READINGS), [t0 + 1_000_000, t0 + 2_000_000]);
     assert_eq!(at(topics::LOG), [t0 + 3_000_000]);
 }
+
+/// A recording made before the collective estimate had its own schema (a per-robot message
+/// marked robot 4294967295 on `/estimates/E`) still reads back with it as the collective.
+#[test]
+fn an_older_recording_s_collective_estimate_reads_as_the_collective() {
+    use foxglove::Encode;
+    use swarmrank_record::messages::{LEGACY_COLLECTIVE, LEGACY_COLLECTIVE_SCHEMA, NodeEstimates};
+    use swarmrank_record::{McapSink, MessageMeta, MessageSink};
+    let mut sink = McapSink::new(Cursor::new(Vec::new()), ChunkCompression::None).expect("sink");
+    let at = |channel, sequence| MessageMeta {
+        channel,
+        sequence,
+        log_time: 2_000_000_000,
+    };
+    let scene_channel = sink.add_channel(0, topics::SCENE, "json").expect("channel");
+    let scene_json = serde_json::to_vec(&scene()).expect("json");
+    sink.message(&at(scene_channel, 0), &scene_json)
+        .expect("scene");
+    let schema = NodeEstimates::get_schema().expect("schema");
+    assert_eq!(schema.name, LEGACY_COLLECTIVE_SCHEMA);
+    let id = sink
+        .add_schema(&schema.name, "protobuf", &schema.data)
+        .expect("schema");
+    let channel = sink
+        .add_channel(id, &topics::collective("gbp"), "protobuf")
+        .expect("channel");
+    let old = NodeEstimates {
+        step: 2,
+        robot: LEGACY_COLLECTIVE,
+        estimator: "gbp".into(),
+        mean: vec![0.5, f64::NAN, 1.0],
+        var: vec![0.25, f64::NAN, 0.5],
+        // Older messages had no unit fields: proto3 leaves empty strings out.
+        unit: String::new(),
+        var_unit: String::new(),
+    };
+    let bytes = prost::Message::encode_to_vec(&old);
+    sink.message(&at(channel, 1), &bytes).expect("message");
+    let file = sink.finish().expect("finish").into_inner();
+    let rec = parse_recording(&file).expect("reads");
+    let e = &rec.frames[0].estimates[0];
+    assert_eq!(e.collective.mean, [Some(0.5), None, Some(1.0)]);
+    assert_eq!(e.collective.var, [Some(0.25), None, Some(0.5)]);
+    assert!(e.robots.is_empty());
+}

@@ -378,17 +378,18 @@ mod tests {
         assert_eq!((f.visits[0].node, f.visits[0].value), (4, -61.25));
         assert!(f.visits[0].truth.is_nan());
         // The raw readings, each with its time, node and the last position.
-        let readings: Vec<(u64, f64, Option<u32>, Option<f64>, u64)> = f
-            .readings
-            .iter()
-            .map(|r| (r.at_step, r.dbm, r.node, r.x, r.packet))
-            .collect();
+        let reading = |at_step, dbm, node, packet| ReadingFrame {
+            at_step,
+            robot: 2,
+            dbm,
+            node,
+            x: Some(1.5),
+            y: Some(2.5),
+            packet,
+        };
         assert_eq!(
-            readings,
-            [
-                (6, -61.0, Some(4), Some(1.5), 1),
-                (7, -62.0, None, Some(1.5), 2)
-            ]
+            f.readings,
+            [reading(6, -61.0, Some(4), 1), reading(7, -62.0, None, 2)]
         );
         assert_eq!(f.events[0].source, "process");
         let names: Vec<&str> = f.estimates.iter().map(|e| e.estimator.as_str()).collect();
