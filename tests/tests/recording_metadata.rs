@@ -176,6 +176,9 @@ fn a_wall_clock_recording_starts_at_the_run_s_start() {
     assert_eq!(kill.step, 30);
 }
 
+/// A topic, its message's field names, and the unit fields with their values.
+type Expected<'a> = (&'a str, &'a [&'a str], &'a [(&'a str, &'a str)]);
+
 /// What the Foxglove app shows of each message of swarmrank's own schemas: every value says
 /// its unit, in its field's name or in a unit field beside it; the collective estimate is the
 /// swarm's, with no robot.
@@ -217,7 +220,7 @@ fn every_value_of_our_own_messages_says_its_unit() {
     let gbp = topics::collective("gbp");
     let metrics = topics::metrics("gbp");
     let robot = topics::robot_estimates(0, "gbp");
-    let expect: [(&str, &[&str], &[(&str, &str)]); 5] = [
+    let expect: [Expected; 5] = [
         (
             &gbp,
             &["step", "estimator", "mean", "var", "unit", "var_unit"],
