@@ -39,6 +39,30 @@ fn parse_every(v: &str) -> Result<Option<Duration>, String> {
     }
 }
 
+/// How fast a command goes and when it ends, when the units it counts are too coarse for
+/// it: a sweep counts runs, but its runs may each take minutes, so its rate and ETA come from
+/// the steps run (see `sweep/progress.rs`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pace {
+    /// `rate` `unit`s per second.
+    pub rate: f64,
+    pub unit: &'static str,
+    /// Time left (`None`: not known yet).
+    pub eta: Option<Duration>,
+}
+
+impl Pace {
+    /// The pace of `pos` of `total` `unit`s after `elapsed`.
+    pub fn of_units(unit: &'static str, pos: u64, total: u64, elapsed: Duration) -> Pace {
+        let secs = elapsed.as_secs_f64();
+        let rate = if secs > 0.0 { pos as f64 / secs } else { 0.0 };
+        let eta = (rate > 0.0 && total >= pos)
+            .then(|| Duration::try_from_secs_f64((total - pos) as f64 / rate).ok())
+            .flatten();
+        Pace { rate, unit, eta }
+    }
+}
+
 /// A command's progress: `pos` of `total` units (steps, runs, trials).
 pub struct Progress {
     what: String,
@@ -123,19 +147,38 @@ impl Progress {
         let Some(plain) = &self.plain else { return };
         let Ok(p) = plain.lock() else { return };
         if p.printed {
-            let line = plain_text(
-                &self.what,
-                self.unit,
-                pos,
-                self.total,
-                p.start.elapsed(),
-                "",
-            );
+            let pace = Pace::of_units(self.unit, pos, self.total, p.start.elapsed());
+            let line = plain_text(&self.what, self.unit, pos, self.total, pace, "");
             eprintln!("{line} (done)");
         }
     }
 
+    /// Moves to `pos` with a pace of the caller's own (computed only when a line is due,
+    /// from the time since the start); `note` as in [`Progress::set`].
+    pub fn set_paced(&self, pos: u64, pace: impl FnOnce(Duration) -> Pace, note: &str) {
+        self.bar.set_position(pos);
+        if !self.bar.is_hidden() {
+            self.bar.set_message(note.to_string());
+        }
+        self.line_with(pos, note, pace);
+    }
+
+    /// How often a caller with no natural moment to report should call
+    /// [`Progress::set_paced`] (a sweep's runs in flight): the plain lines' interval, a
+    /// second for a bar, `None` when nothing is shown.
+    pub fn tick_every(&self) -> Option<Duration> {
+        match &self.plain {
+            Some(p) => p.lock().ok().map(|p| p.every),
+            None => (!self.bar.is_hidden()).then_some(Duration::from_secs(1)),
+        }
+    }
+
     fn plain_line(&self, pos: u64, note: &str) {
+        let (unit, total) = (self.unit, self.total);
+        self.line_with(pos, note, |e| Pace::of_units(unit, pos, total, e));
+    }
+
+    fn line_with(&self, pos: u64, note: &str, pace: impl FnOnce(Duration) -> Pace) {
         let Some(plain) = &self.plain else { return };
         let Ok(mut p) = plain.lock() else { return };
         let now = Instant::now();
@@ -144,7 +187,8 @@ impl Progress {
         }
         p.next = now + p.every;
         p.printed = true;
-        let line = plain_text(&self.what, self.unit, pos, self.total, now - p.start, note);
+        let pace = pace(now - p.start);
+        let line = plain_text(&self.what, self.unit, pos, self.total, pace, note);
         eprintln!("{line}");
     }
 }
@@ -163,32 +207,24 @@ pub fn consensus_note(status: &[(swarmrank_agent::machine::EstimatorKind, Option
 }
 
 /// `run: 1200/30000 steps (4 %), 812 steps/s, eta 35 s, consensus …`.
-fn plain_text(
-    what: &str,
-    unit: &str,
-    pos: u64,
-    total: u64,
-    elapsed: Duration,
-    note: &str,
-) -> String {
-    let secs = elapsed.as_secs_f64();
-    let rate = if secs > 0.0 { pos as f64 / secs } else { 0.0 };
+fn plain_text(what: &str, unit: &str, pos: u64, total: u64, pace: Pace, note: &str) -> String {
     let pct = if total > 0 {
         100.0 * pos as f64 / total as f64
     } else {
         0.0
     };
-    let eta = if rate > 0.0 && total >= pos {
-        format!("{:.0} s", (total - pos) as f64 / rate)
-    } else {
-        "unknown".to_string()
+    let eta = match pace.eta {
+        Some(d) => format!("{:.0} s", d.as_secs_f64()),
+        None => "unknown".to_string(),
     };
-    let rate = if rate >= 10.0 {
-        format!("{rate:.0}")
+    let rate = if pace.rate >= 10.0 {
+        format!("{:.0}", pace.rate)
     } else {
-        format!("{rate:.2}")
+        format!("{:.2}", pace.rate)
     };
-    let mut s = format!("{what}: {pos}/{total} {unit} ({pct:.0} %), {rate} {unit}/s, eta {eta}");
+    let rate_unit = pace.unit;
+    let mut s =
+        format!("{what}: {pos}/{total} {unit} ({pct:.0} %), {rate} {rate_unit}/s, eta {eta}");
     if !note.is_empty() {
         s.push_str(", ");
         s.push_str(note);
@@ -202,14 +238,8 @@ mod tests {
 
     #[test]
     fn a_plain_line_says_where_how_fast_and_how_long() {
-        let line = plain_text(
-            "run",
-            "steps",
-            1200,
-            30_000,
-            Duration::from_secs(2),
-            "0 problems",
-        );
+        let pace = Pace::of_units("steps", 1200, 30_000, Duration::from_secs(2));
+        let line = plain_text("run", "steps", 1200, 30_000, pace, "0 problems");
         assert_eq!(
             line,
             "run: 1200/30000 steps (4 %), 600 steps/s, eta 48 s, 0 problems"
@@ -227,9 +257,11 @@ mod tests {
 
     #[test]
     fn a_slow_start_has_no_eta_and_two_decimals() {
-        let line = plain_text("launch", "steps", 0, 100, Duration::from_secs(3), "");
+        let pace = Pace::of_units("steps", 0, 100, Duration::from_secs(3));
+        let line = plain_text("launch", "steps", 0, 100, pace, "");
         assert_eq!(line, "launch: 0/100 steps (0 %), 0.00 steps/s, eta unknown");
-        let line = plain_text("sweep", "runs", 1, 10, Duration::from_secs(4), "");
+        let pace = Pace::of_units("runs", 1, 10, Duration::from_secs(4));
+        let line = plain_text("sweep", "runs", 1, 10, pace, "");
         assert_eq!(line, "sweep: 1/10 runs (10 %), 0.25 runs/s, eta 36 s");
     }
 }

@@ -36,15 +36,25 @@ fn stderr_lines(out: &Output) -> Vec<String> {
         .collect()
 }
 
+/// Every file under `dir` (a sweep's `parts/` too), by its path inside `dir`.
 fn files_of(dir: &Path) -> Vec<(String, Vec<u8>)> {
-    let mut files: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
-        .expect("result folder")
-        .map(|e| {
-            let e = e.expect("entry");
-            let name = e.file_name().to_string_lossy().into_owned();
-            (name, std::fs::read(e.path()).expect("readable"))
-        })
-        .collect();
+    let mut files = Vec::new();
+    let mut todo = vec![dir.to_path_buf()];
+    while let Some(d) = todo.pop() {
+        for e in std::fs::read_dir(&d).expect("result folder") {
+            let path = e.expect("entry").path();
+            if path.is_dir() {
+                todo.push(path);
+                continue;
+            }
+            let name = path
+                .strip_prefix(dir)
+                .expect("inside")
+                .display()
+                .to_string();
+            files.push((name, std::fs::read(&path).expect("readable")));
+        }
+    }
     files.sort();
     files
 }
@@ -149,4 +159,83 @@ fn replay_progress_and_warnings_are_plain_text() {
         progress.last().is_some_and(|l| l.ends_with("(done)")),
         "{progress:#?}"
     );
+}
+
+/// A sweep whose runs take long prints lines while its runs are in flight (not only when one
+/// ends): runs done of the total, the steps of the runs in flight, steps/s and an ETA; and
+/// its result files are the same as without progress. The interval is a microsecond, so
+/// every worker's poll (each 1 024 steps) prints: the lines do not depend on the timing.
+#[test]
+fn a_sweep_prints_lines_while_its_runs_are_in_flight_and_the_same_files() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let exp = dir.path().join("long.toml");
+    std::fs::write(
+        &exp,
+        "name = \"long\"\nruns = 2\n[base]\nmap = \"lobby\"\nagents = 4\nsteps = 5000\n\
+         [base.consensus]\nstop_at_consensus = false\n[axes]\npatrol = [\"cgg\"]\n",
+    )
+    .expect("experiment");
+    let sweep = |name: &str, every: &str| {
+        let out = dir.path().join(name);
+        let args = [
+            "sweep",
+            exp.to_str().expect("utf-8 path"),
+            "--jobs",
+            "1",
+            "--out",
+            out.to_str().expect("utf-8 path"),
+        ];
+        (stderr_lines(&swarmrank(&args, every)), out)
+    };
+    let (lines, with) = sweep("with", "0.000001");
+    let progress: Vec<&String> = lines.iter().filter(|l| l.starts_with("sweep: ")).collect();
+    // One worker, two runs of 5 000 steps: polls at 1 024 … 4 096 in each run.
+    let first: Vec<&&String> = progress
+        .iter()
+        .filter(|l| l.starts_with("sweep: 0/2 runs (0 %)") && l.contains("1 in flight at "))
+        .collect();
+    let second: Vec<&&String> = progress
+        .iter()
+        .filter(|l| l.starts_with("sweep: 1/2 runs (50 %)") && l.contains("1 in flight at "))
+        .collect();
+    assert!(
+        first.len() >= 4,
+        "lines during the first run: {progress:#?}"
+    );
+    assert!(
+        second.len() >= 4,
+        "lines during the second run: {progress:#?}"
+    );
+    for l in first.iter().chain(&second) {
+        assert!(l.contains(" steps/s, eta "), "{l}");
+    }
+    assert!(
+        first
+            .iter()
+            .any(|l| l.ends_with("1 in flight at 4096 steps"))
+            && second
+                .iter()
+                .any(|l| l.ends_with("1 in flight at 4096 steps")),
+        "the steps in flight: {progress:#?}"
+    );
+    assert!(
+        progress
+            .last()
+            .is_some_and(|l| l.starts_with("sweep: 2/2 runs (100 %)") && l.ends_with("(done)")),
+        "{progress:#?}"
+    );
+    let (quiet, without) = sweep("without", "off");
+    assert!(
+        quiet.iter().all(|l| !l.starts_with("sweep: ")),
+        "{quiet:#?}"
+    );
+    let (a, b) = (files_of(&with), files_of(&without));
+    assert!(a.iter().any(|(n, _)| n == "runs.csv"), "{:?}", a.len());
+    assert_eq!(
+        a.iter().map(|(n, _)| n).collect::<Vec<_>>(),
+        b.iter().map(|(n, _)| n).collect::<Vec<_>>()
+    );
+    for ((name, x), (_, y)) in a.iter().zip(&b) {
+        assert!(x == y, "{name} differs with progress lines");
+    }
 }

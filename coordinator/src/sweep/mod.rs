@@ -8,6 +8,7 @@ pub mod facet_series;
 pub mod fusion_figure;
 pub mod fusion_rule;
 pub mod merge;
+pub mod progress;
 pub mod range_value;
 pub mod runner;
 pub mod shard;

@@ -14,13 +14,13 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use super::experiment::{Condition, Experiment};
+use super::progress::SweepProgress;
 use super::shard::Shard;
 use super::shard_manifest::{ShardManifest, experiment_sha256};
 use super::sweep_row::{
     ChannelColumns, FusionColumns, PoseColumns, ScenarioColumn, SweepRow, write_sweep_runs_csv,
 };
 use crate::output::{RunsRow, runs_rows, write_runs_csv, write_whole};
-use crate::progress::Progress;
 use crate::run::setup::{resolve_with_sigma, sigma_for_misorder};
 use crate::run::{NoTrace, Swarm};
 
@@ -43,9 +43,10 @@ pub fn fusion_part_path(parts: &Path, key: &str) -> PathBuf {
 }
 
 /// σ per (map, mis-ordering level), calibrated once for the whole sweep.
-fn calibrate<'a>(
-    conditions: impl IntoIterator<Item = &'a Condition>,
-) -> Result<BTreeMap<(String, u64, u64, u64), f64>> {
+/// σ per (map, mis-ordering, α, β bits): the calibration of the conditions that need one.
+type Sigmas = BTreeMap<(String, u64, u64, u64), f64>;
+
+fn calibrate<'a>(conditions: impl IntoIterator<Item = &'a Condition>) -> Result<Sigmas> {
     let mut out = BTreeMap::new();
     let mut nodes: BTreeMap<String, usize> = BTreeMap::new();
     for c in conditions {
@@ -182,7 +183,6 @@ pub fn run_parts(
     let mut used: Vec<usize> = jobs.iter().map(|&(c, _)| c).collect();
     used.dedup();
     let sigmas = calibrate(used.iter().map(|&c| &conditions[c]))?;
-    let bar = Progress::new("sweep", "runs", pending.len() as u64, true);
     let note = match skipped {
         0 => String::new(),
         n => format!("{n} done before (resumed)"),
@@ -194,6 +194,29 @@ pub fn run_parts(
         }
         b.build().context("starting the worker pool")?
     };
+    let planned: Vec<u64> = pending
+        .iter()
+        .map(|&(c, _)| conditions[c].config.steps)
+        .collect();
+    let progress = SweepProgress::new(&planned, pool.current_num_threads(), note);
+    std::thread::scope(|scope| {
+        scope.spawn(|| progress.tick());
+        // Ends the ticker however the runs end (an error, a panic): the scope joins it.
+        let _end = progress.end_on_drop();
+        run_pending(&pool, &pending, conditions, &sigmas, parts, &progress)
+    })?;
+    Ok((pending.len(), skipped))
+}
+
+/// Runs `pending` on `pool`, each run's part file written whole.
+fn run_pending(
+    pool: &rayon::ThreadPool,
+    pending: &[(usize, u64)],
+    conditions: &[Condition],
+    sigmas: &Sigmas,
+    parts: &Path,
+    progress: &SweepProgress,
+) -> Result<()> {
     pool.install(|| {
         pending.par_iter().try_for_each(|&(c, seed)| -> Result<()> {
             let cond = &conditions[c];
@@ -216,7 +239,9 @@ pub fn run_parts(
             let resolved = resolve_with_sigma(&cfg, sigma).with_context(|| format!("run {key}"))?;
             let setup = resolved.summary();
             let mut swarm = Swarm::new(resolved)?;
-            let report = swarm.run_to_end(&mut NoTrace, |_| {})?;
+            progress.started();
+            let report = swarm.run_to_end(&mut NoTrace, |s| progress.at_step(s.step()))?;
+            progress.finished(cfg.steps, report.steps_run);
             let rows = runs_rows(&cfg, &setup, &report);
             let fusion_path = fusion_part_path(parts, &key);
             let fusion_tmp = fusion_path.with_extension("csv.tmp");
@@ -228,12 +253,9 @@ pub fn run_parts(
             write_runs_csv(&tmp, &rows)?;
             std::fs::rename(&tmp, &final_path)
                 .with_context(|| format!("saving {}", final_path.display()))?;
-            bar.inc(&note);
             Ok(())
         })
-    })?;
-    bar.finish();
-    Ok((pending.len(), skipped))
+    })
 }
 
 /// Reads the part files of `jobs` from `parts` in order into the sweep's rows and writes
