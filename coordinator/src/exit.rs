@@ -18,6 +18,20 @@ pub enum Exit {
     WorldFailed = 5,
 }
 
+impl Exit {
+    /// How a run with this end (`None`: clean) is called where people read it (the live
+    /// view's final state).
+    pub fn verdict(exit: Option<Exit>) -> &'static str {
+        match exit {
+            None => "clean",
+            Some(Exit::Degraded) => "degraded",
+            Some(Exit::Interrupted) => "interrupted",
+            Some(Exit::WorldFailed) => "world-failed",
+            Some(Exit::Failed) => "failed",
+        }
+    }
+}
+
 /// A command that ran to an end other than clean (its outputs are written).
 #[derive(Debug, thiserror::Error)]
 #[error("{summary}")]

@@ -139,11 +139,10 @@ fn a_browser_watches_a_paced_launch_pauses_reloads_and_ends_on_run_jsons_ranking
     ));
     assert_eq!(step(&mut b), 400);
     let shown = b.eval(RANKING);
+    // Planned faults are the experiment: the page says clean, as the exit code will.
+    assert_eq!(b.eval("document.body.dataset.outcome"), "clean");
     let png = b.screenshot();
     assert!(png.starts_with(b"\x89PNG\r\n\x1a\n") && png.len() > 10_000);
-    if let Some(dir) = std::env::var_os("SWARMRANK_SCREENSHOT_DIR") {
-        std::fs::write(std::path::Path::new(&dir).join("live-view.png"), &png).expect("screenshot");
-    }
     kill(swarm.pid(), multiprocess_support::SIGINT); // ends the hold
     let status = swarm.wait(Duration::from_secs(60));
     assert!(status.success(), "launch ended {status}");
@@ -155,4 +154,5 @@ fn a_browser_watches_a_paced_launch_pauses_reloads_and_ends_on_run_jsons_ranking
         .clone();
     assert_eq!(shown, gbp["nodes"], "page ranking against run.json");
     assert!(!shown.as_array().is_some_and(Vec::is_empty));
+    assert_eq!(run["launch"]["problems"], serde_json::json!([]));
 }

@@ -301,28 +301,13 @@ pub fn draw_map(path: &Path, pic: &MapPicture<'_>) -> anyhow::Result<()> {
     }
 
     // Nodes, coloured by severity, with ids.
-    let finite: Vec<f64> = pic
-        .severities
-        .iter()
-        .copied()
-        .filter(|v| v.is_finite())
-        .collect();
-    let (mut lo, mut hi) = finite
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| {
-            (l.min(v), h.max(v))
-        });
-    if !(lo.is_finite() && hi.is_finite()) {
-        (lo, hi) = (0.0, 1.0);
-    } else if hi <= lo {
-        (lo, hi) = (lo - 0.5, hi + 0.5);
-    }
+    let (lo, hi) = palette::severity_scale(pic.severities.iter().copied());
     let radius = (plot_w / 130).clamp(5, 9) as i32;
     for (n, &v) in graph.nodes().iter().zip(pic.severities) {
         let fill = if v.is_finite() {
             palette::severity(v, lo, hi)
         } else {
-            RGBColor(160, 160, 160)
+            palette::MISSING
         };
         chart.draw_series([
             Circle::new((n.x, n.y), radius, fill.filled()),

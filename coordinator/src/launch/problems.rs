@@ -134,10 +134,76 @@ fn list(ids: &[String]) -> String {
 
 /// The exit code of a launch that wrote its outputs (`None`: clean).
 pub fn exit_of(info: &LaunchInfo) -> Option<Exit> {
-    match info.stop {
+    exit_for(info.stop, !info.problems.is_empty())
+}
+
+/// The rule of [`exit_of`]: how the run stopped, and whether it had problems.
+fn exit_for(stop: LaunchStop, any_problems: bool) -> Option<Exit> {
+    match stop {
         LaunchStop::WorldDied | LaunchStop::WorldFailed => Some(Exit::WorldFailed),
         LaunchStop::Interrupted => Some(Exit::Interrupted),
-        _ if !info.problems.is_empty() => Some(Exit::Degraded),
+        _ if any_problems => Some(Exit::Degraded),
         _ => None,
+    }
+}
+
+/// How a run ended, read back from its run.json by [`exit_of`]'s rule (for the live view and
+/// a recording's report): the exit code and the problems.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct RunEnd {
+    /// `clean`, `degraded`, `interrupted` or `world-failed` ([`Exit::verdict`]).
+    pub verdict: &'static str,
+    pub exit_code: u8,
+    /// run.json's `launch.stop` (`None`: an in-process `run`, which has no launch section).
+    pub stop: Option<LaunchStop>,
+    /// run.json's `launch.problems`.
+    pub problems: Vec<String>,
+}
+
+/// [`RunEnd`] of a run.json. `swarmrank run` writes no `launch` section: it has no processes
+/// to lose and ends clean whenever it writes its outputs. A `launch` section that does not
+/// parse is an error naming the field.
+pub fn end_of_run_json(run: &serde_json::Value) -> Result<RunEnd, String> {
+    let Some(launch) = run.get("launch") else {
+        return Ok(RunEnd {
+            verdict: Exit::verdict(None),
+            exit_code: 0,
+            stop: None,
+            problems: Vec::new(),
+        });
+    };
+    let stop: LaunchStop = serde_json::from_value(launch["stop"].clone())
+        .map_err(|e| format!("run.json launch.stop: {e}"))?;
+    let problems: Vec<String> = serde_json::from_value(launch["problems"].clone())
+        .map_err(|e| format!("run.json launch.problems: {e}"))?;
+    let exit = exit_for(stop, !problems.is_empty());
+    Ok(RunEnd {
+        verdict: Exit::verdict(exit),
+        exit_code: exit.map_or(0, |e| e as u8),
+        stop: Some(stop),
+        problems,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn run_json_reads_back_to_the_exit_codes_rule() {
+        let launch = |stop: &str, problems: &[&str]| serde_json::json!({ "launch": { "stop": stop, "problems": problems } });
+        let end = end_of_run_json(&launch("step-limit", &[])).unwrap();
+        assert_eq!((end.verdict, end.exit_code), ("clean", 0));
+        let end = end_of_run_json(&launch("step-limit", &["agent 3 died"])).unwrap();
+        assert_eq!((end.verdict, end.exit_code), ("degraded", 4));
+        assert_eq!(end.problems, ["agent 3 died"]);
+        let end = end_of_run_json(&launch("interrupted", &[])).unwrap();
+        assert_eq!((end.verdict, end.exit_code), ("interrupted", 3));
+        let end = end_of_run_json(&launch("world-died", &["x"])).unwrap();
+        assert_eq!((end.verdict, end.exit_code), ("world-failed", 5));
+        let run = end_of_run_json(&serde_json::json!({ "report": {} })).unwrap();
+        assert_eq!((run.verdict, run.stop), ("clean", None));
+        let bad = end_of_run_json(&launch("sideways", &[])).unwrap_err();
+        assert!(bad.contains("launch.stop"), "{bad}");
     }
 }

@@ -1,6 +1,6 @@
 //! The `launch` section of a multi-process run.json: how the processes ran and ended.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use swarmrank_agent::machine::AgentCounters;
 use swarmrank_protocol::frames::{ProcessStats, WorldSummary};
 use swarmrank_protocol::launch_spec::ClockMode;
@@ -41,7 +41,7 @@ pub struct AgentProcess {
 }
 
 /// Why a launch ended (run.json's `launch.stop`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum LaunchStop {
     /// Every step ran.

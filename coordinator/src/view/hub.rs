@@ -7,6 +7,10 @@
 //! fit is dropped for that page; a history item that does not fit disconnects it, and the
 //! browser's EventSource reconnects and gets the whole state again. A page reload is the same
 //! path: scene, history, newest frame, status.
+//!
+//! What the page could not work out from sampled frames it gets from here: each node's visits
+//! so far (counted from every frame), the severity colour map `map.png` uses (with the scene),
+//! and how the run ended by the exit code's rule (with the report).
 
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
@@ -18,6 +22,8 @@ use swarmrank_record::{
 };
 
 use super::playback::{Playback, PlaybackState};
+use crate::figures::palette::ColourMap;
+use crate::launch::problems::{RunEnd, end_of_run_json};
 
 /// Frames sent to pages per second at most.
 pub const FLUSH_HZ: u64 = 30;
@@ -38,7 +44,27 @@ struct PageFrame<'a> {
     step: u64,
     robots: &'a [RobotPose],
     visits: &'a [VisitFrame],
+    /// Per node: measurements taken there up to this step.
+    visit_counts: &'a [u64],
     estimates: Vec<PageEstimates<'a>>,
+}
+
+/// The scene as the page gets it: with the colour map of its true values.
+#[derive(Serialize)]
+struct PageScene<'a> {
+    #[serde(flatten)]
+    scene: &'a Scene,
+    colour_map: ColourMap,
+}
+
+/// run.json as the page gets it: with how the run ended.
+#[derive(Serialize)]
+struct PageReport<'a> {
+    /// `None` when run.json's launch section does not read back (then `end_error` says why).
+    end: Option<RunEnd>,
+    end_error: Option<String>,
+    #[serde(flatten)]
+    run: &'a serde_json::Value,
 }
 
 #[derive(Serialize)]
@@ -70,6 +96,8 @@ struct State {
     scene: Option<Event>,
     /// The newest frame not sent yet.
     newest: Option<Arc<StepFrame>>,
+    /// Per node: visits in every frame pushed so far.
+    visit_counts: Vec<u64>,
     /// The newest frame as sent (for pages that connect later).
     last_sent: Option<Event>,
     history: Vec<Event>,
@@ -105,8 +133,13 @@ impl ViewHub {
     }
 
     pub fn set_scene(&self, scene: &Scene) {
-        let json = serde_json::to_string(scene).unwrap_or_else(|_| "null".into());
+        let page = PageScene {
+            scene,
+            colour_map: ColourMap::for_values(scene.nodes.iter().map(|n| n.truth)),
+        };
+        let json = serde_json::to_string(&page).unwrap_or_else(|_| "null".into());
         let mut s = self.lock();
+        s.visit_counts = vec![0; scene.nodes.len()];
         s.scene = Some(sse("scene", &json));
         let ev = s.scene.clone();
         broadcast_all(&mut s, ev);
@@ -123,6 +156,11 @@ impl ViewHub {
             sse("history", &serde_json::to_string(&h).unwrap_or_default())
         });
         let mut s = self.lock();
+        for v in &frame.visits {
+            if let Some(c) = s.visit_counts.get_mut(v.node as usize) {
+                *c += 1;
+            }
+        }
         s.newest = Some(Arc::clone(frame));
         if let Some(item) = item {
             s.history.push(item.clone());
@@ -134,7 +172,16 @@ impl ViewHub {
     /// page that cannot take it is disconnected and gets it again on reconnecting), then the
     /// report.
     pub fn finish(&self, report: &serde_json::Value) {
-        let json = serde_json::to_string(report).unwrap_or_default();
+        let (end, end_error) = match end_of_run_json(report) {
+            Ok(e) => (Some(e), None),
+            Err(e) => (None, Some(e)),
+        };
+        let page = PageReport {
+            end,
+            end_error,
+            run: report,
+        };
+        let json = serde_json::to_string(&page).unwrap_or_default();
         let _sending = self.sending.lock().unwrap_or_else(|p| p.into_inner());
         self.send_new(true);
         let mut s = self.lock();
@@ -154,8 +201,15 @@ impl ViewHub {
     /// [`Self::flush`]'s work; `reliable`: a page whose queue is full is disconnected rather
     /// than skipped (it reconnects and gets the whole state).
     fn send_new(&self, reliable: bool) {
-        let newest = self.lock().newest.take();
-        let frame = newest.map(|f| sse("frame", &page_frame_json(&f)));
+        let (newest, counts) = {
+            let mut s = self.lock();
+            let newest = s.newest.take();
+            let counts = newest.as_ref().map(|_| s.visit_counts.clone());
+            (newest, counts)
+        };
+        let frame = newest
+            .zip(counts)
+            .map(|(f, c)| sse("frame", &page_frame_json(&f, &c)));
         let mut s = self.lock();
         for item in std::mem::take(&mut s.pending) {
             broadcast_all(&mut s, Some(item));
@@ -260,12 +314,13 @@ fn broadcast_all(s: &mut State, ev: Option<Event>) {
     s.clients.retain(|c| c.try_send(ev.clone()).is_ok());
 }
 
-fn page_frame_json(f: &StepFrame) -> String {
+fn page_frame_json(f: &StepFrame, visit_counts: &[u64]) -> String {
     let estimates = f.estimates.iter().map(page_estimates).collect();
     let pf = PageFrame {
         step: f.step,
         robots: &f.robots,
         visits: &f.visits,
+        visit_counts,
         estimates,
     };
     serde_json::to_string(&pf).unwrap_or_default()
@@ -385,5 +440,61 @@ mod tests {
             hub.flush();
         }
         assert_eq!(hub.lock().clients.len(), 0);
+    }
+
+    #[test]
+    fn frames_carry_visits_so_far_and_the_report_how_the_run_ended() {
+        let hub = ViewHub::new(None);
+        let scene = Scene {
+            format: swarmrank_record::FRAME_FORMAT,
+            map: "t".into(),
+            seed: 1,
+            robots: 1,
+            steps: 10,
+            step_period_ns: 1,
+            unit: Default::default(),
+            estimators: vec![],
+            nodes: (0..3)
+                .map(|id| swarmrank_record::SceneNode {
+                    id,
+                    x: 0.0,
+                    y: 0.0,
+                    truth: f64::from(id) / 2.0,
+                })
+                .collect(),
+            edges: vec![],
+            image: None,
+        };
+        hub.set_scene(&scene);
+        let page = hub.connect();
+        let visit = |node| VisitFrame {
+            robot: 0,
+            node,
+            value: 0.0,
+            truth: 0.0,
+        };
+        for (step, nodes) in [(1, vec![0, 2]), (2, vec![2]), (3, vec![])] {
+            let visits = nodes.into_iter().map(visit).collect();
+            hub.push_frame(&Arc::new(StepFrame {
+                step,
+                visits,
+                ..StepFrame::default()
+            }));
+        }
+        hub.finish(&serde_json::json!({ "launch": { "stop": "step-limit", "problems": ["p"] } }));
+        let got = drain(&page);
+        assert!(
+            got[0].contains("\"colour_map\":{\"stops\":[[68,1,84]"),
+            "{}",
+            got[0]
+        );
+        assert!(got[0].contains("\"lo\":0.0,\"hi\":1.0"), "{}", got[0]);
+        let frame = got.iter().find(|e| e.starts_with("event: frame")).unwrap();
+        assert!(frame.contains("\"visit_counts\":[1,0,2]"), "{frame}");
+        let report = got.iter().find(|e| e.starts_with("event: report")).unwrap();
+        assert!(
+            report.contains("\"end\":{\"verdict\":\"degraded\",\"exit_code\":4"),
+            "{report}"
+        );
     }
 }

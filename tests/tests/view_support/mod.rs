@@ -195,6 +195,24 @@ impl Browser {
         false
     }
 
+    /// The page's viewport: `width` × `height` CSS pixels at scale 1 (what a 1400 × 900
+    /// browser window shows).
+    pub fn viewport(&mut self, width: u32, height: u32) {
+        self.call(
+            "Emulation.setDeviceMetricsOverride",
+            json!({ "width": width, "height": height, "deviceScaleFactor": 1, "mobile": false }),
+        );
+    }
+
+    /// Moves the mouse to (`x`, `y`) in CSS pixels of the viewport: the page gets real
+    /// `mousemove` events (hover).
+    pub fn mouse_move(&mut self, x: f64, y: f64) {
+        self.call(
+            "Input.dispatchMouseEvent",
+            json!({ "type": "mouseMoved", "x": x, "y": y }),
+        );
+    }
+
     /// A PNG of the page.
     pub fn screenshot(&mut self) -> Vec<u8> {
         use base64::Engine;
