@@ -22,7 +22,7 @@ use swarmrank_record::{
 };
 
 use super::playback::{Playback, PlaybackState};
-use crate::figures::palette::ColourMap;
+use crate::figures::palette::{self, ColourMap};
 use crate::launch::problems::{RunEnd, end_of_run_json};
 
 /// Frames sent to pages per second at most.
@@ -46,6 +46,9 @@ struct PageFrame<'a> {
     visits: &'a [VisitFrame],
     /// Per node: measurements taken there up to this step.
     visit_counts: &'a [u64],
+    /// The colour scale `[lo, hi]` of this frame's estimates, when the scene has no true
+    /// values to set it (a rover: no ground truth); `None`: the scene's colour map's.
+    colour_scale: Option<(f64, f64)>,
     estimates: Vec<PageEstimates<'a>>,
 }
 
@@ -98,6 +101,8 @@ struct State {
     newest: Option<Arc<StepFrame>>,
     /// Per node: visits in every frame pushed so far.
     visit_counts: Vec<u64>,
+    /// Whether the scene has a finite true value (then it sets the colour scale).
+    truth_known: bool,
     /// The newest frame as sent (for pages that connect later).
     last_sent: Option<Event>,
     history: Vec<Event>,
@@ -140,6 +145,7 @@ impl ViewHub {
         let json = serde_json::to_string(&page).unwrap_or_else(|_| "null".into());
         let mut s = self.lock();
         s.visit_counts = vec![0; scene.nodes.len()];
+        s.truth_known = scene.nodes.iter().any(|n| n.truth.is_finite());
         s.scene = Some(sse("scene", &json));
         let ev = s.scene.clone();
         broadcast_all(&mut s, ev);
@@ -201,15 +207,15 @@ impl ViewHub {
     /// [`Self::flush`]'s work; `reliable`: a page whose queue is full is disconnected rather
     /// than skipped (it reconnects and gets the whole state).
     fn send_new(&self, reliable: bool) {
-        let (newest, counts) = {
+        let (newest, counts, truth_known) = {
             let mut s = self.lock();
             let newest = s.newest.take();
             let counts = newest.as_ref().map(|_| s.visit_counts.clone());
-            (newest, counts)
+            (newest, counts, s.truth_known)
         };
         let frame = newest
             .zip(counts)
-            .map(|(f, c)| sse("frame", &page_frame_json(&f, &c)));
+            .map(|(f, c)| sse("frame", &page_frame_json(&f, &c, truth_known)));
         let mut s = self.lock();
         for item in std::mem::take(&mut s.pending) {
             broadcast_all(&mut s, Some(item));
@@ -314,13 +320,19 @@ fn broadcast_all(s: &mut State, ev: Option<Event>) {
     s.clients.retain(|c| c.try_send(ev.clone()).is_ok());
 }
 
-fn page_frame_json(f: &StepFrame, visit_counts: &[u64]) -> String {
+fn page_frame_json(f: &StepFrame, visit_counts: &[u64], truth_known: bool) -> String {
     let estimates = f.estimates.iter().map(page_estimates).collect();
+    // Without truth, every estimator's means on one scale (switching estimators keeps it).
+    let colour_scale = (!truth_known).then(|| {
+        let means = f.estimates.iter().flat_map(|e| e.collective.mean.iter());
+        palette::severity_scale(means.map(|m| m.unwrap_or(f64::NAN)))
+    });
     let pf = PageFrame {
         step: f.step,
         robots: &f.robots,
         visits: &f.visits,
         visit_counts,
+        colour_scale,
         estimates,
     };
     serde_json::to_string(&pf).unwrap_or_default()
@@ -491,10 +503,58 @@ mod tests {
         assert!(got[0].contains("\"lo\":0.0,\"hi\":1.0"), "{}", got[0]);
         let frame = got.iter().find(|e| e.starts_with("event: frame")).unwrap();
         assert!(frame.contains("\"visit_counts\":[1,0,2]"), "{frame}");
+        assert!(
+            frame.contains("\"colour_scale\":null"),
+            "truth sets it: {frame}"
+        );
         let report = got.iter().find(|e| e.starts_with("event: report")).unwrap();
         assert!(
             report.contains("\"end\":{\"verdict\":\"degraded\",\"exit_code\":4"),
             "{report}"
         );
+    }
+
+    #[test]
+    fn without_truth_the_estimates_set_the_colour_scale() {
+        let hub = ViewHub::new(None);
+        let node = |id| swarmrank_record::SceneNode {
+            id,
+            x: 0.0,
+            y: 0.0,
+            truth: f64::NAN,
+        };
+        hub.set_scene(&Scene {
+            format: swarmrank_record::FRAME_FORMAT,
+            map: "rover".into(),
+            seed: 0,
+            robots: 1,
+            steps: 1,
+            step_period_ns: 1,
+            unit: swarmrank_record::ValueUnit::Dbm,
+            estimators: vec!["gbp".into()],
+            nodes: vec![node(0), node(1), node(2)],
+            edges: vec![],
+            image: None,
+        });
+        let page = hub.connect();
+        let gbp = EstimatorFrame {
+            estimator: "gbp".into(),
+            collective: swarmrank_record::NodeValues {
+                mean: vec![Some(-71.0), None, Some(-52.5)],
+                var: vec![Some(1.0), None, Some(2.0)],
+            },
+            ranking: vec![2, 0],
+            unknown: vec![1],
+            robots: vec![],
+        };
+        hub.push_frame(&Arc::new(StepFrame {
+            step: 1,
+            estimates: vec![gbp],
+            ..StepFrame::default()
+        }));
+        hub.flush();
+        let got = drain(&page);
+        let frame = got.iter().find(|e| e.starts_with("event: frame")).unwrap();
+        assert!(frame.contains("\"colour_scale\":[-71.0,-52.5]"), "{frame}");
     }
 }
