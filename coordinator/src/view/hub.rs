@@ -17,13 +17,10 @@ use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::time::Duration;
 
 use serde::Serialize;
-use swarmrank_record::{
-    EstimatorFrame, EventFrame, MetricsFrame, RobotPose, Scene, StepFrame, VisitFrame,
-};
+use swarmrank_record::{Scene, StepFrame};
 
+use super::page_json;
 use super::playback::{Playback, PlaybackState};
-use crate::figures::palette::{self, ColourMap};
-use crate::launch::problems::{RunEnd, end_of_run_json};
 
 /// Frames sent to pages per second at most.
 pub const FLUSH_HZ: u64 = 30;
@@ -35,55 +32,6 @@ pub type Event = Arc<str>;
 
 fn sse(kind: &str, json: &str) -> Event {
     Arc::from(format!("event: {kind}\ndata: {json}\n\n"))
-}
-
-/// A frame as the page draws it: no per-robot estimates (the page shows the collective),
-/// metrics and events travel as history.
-#[derive(Serialize)]
-struct PageFrame<'a> {
-    step: u64,
-    robots: &'a [RobotPose],
-    visits: &'a [VisitFrame],
-    /// Per node: measurements taken there up to this step.
-    visit_counts: &'a [u64],
-    /// The colour scale `[lo, hi]` of this frame's estimates, when the scene has no true
-    /// values to set it (a rover: no ground truth); `None`: the scene's colour map's.
-    colour_scale: Option<(f64, f64)>,
-    estimates: Vec<PageEstimates<'a>>,
-}
-
-/// The scene as the page gets it: with the colour map of its true values.
-#[derive(Serialize)]
-struct PageScene<'a> {
-    #[serde(flatten)]
-    scene: &'a Scene,
-    colour_map: ColourMap,
-}
-
-/// run.json as the page gets it: with how the run ended.
-#[derive(Serialize)]
-struct PageReport<'a> {
-    /// `None` when run.json's launch section does not read back (then `end_error` says why).
-    end: Option<RunEnd>,
-    end_error: Option<String>,
-    #[serde(flatten)]
-    run: &'a serde_json::Value,
-}
-
-#[derive(Serialize)]
-struct PageEstimates<'a> {
-    estimator: &'a str,
-    mean: &'a [Option<f64>],
-    var: &'a [Option<f64>],
-    ranking: &'a [u32],
-    unknown: &'a [u32],
-}
-
-#[derive(Serialize)]
-struct HistoryItem<'a> {
-    step: u64,
-    metrics: &'a [MetricsFrame],
-    events: &'a [EventFrame],
 }
 
 #[derive(Serialize)]
@@ -138,11 +86,7 @@ impl ViewHub {
     }
 
     pub fn set_scene(&self, scene: &Scene) {
-        let page = PageScene {
-            scene,
-            colour_map: ColourMap::for_values(scene.nodes.iter().map(|n| n.truth)),
-        };
-        let json = serde_json::to_string(&page).unwrap_or_else(|_| "null".into());
+        let json = page_json::scene(scene);
         let mut s = self.lock();
         s.visit_counts = vec![0; scene.nodes.len()];
         s.truth_known = scene.nodes.iter().any(|n| n.truth.is_finite());
@@ -153,14 +97,8 @@ impl ViewHub {
 
     /// The run's newest frame (cheap: the page gets it at the next flush).
     pub fn push_frame(&self, frame: &Arc<StepFrame>) {
-        let item = (!frame.metrics.is_empty() || !frame.events.is_empty()).then(|| {
-            let h = HistoryItem {
-                step: frame.step,
-                metrics: &frame.metrics,
-                events: &frame.events,
-            };
-            sse("history", &serde_json::to_string(&h).unwrap_or_default())
-        });
+        let item = (!frame.metrics.is_empty() || !frame.events.is_empty())
+            .then(|| sse("history", &page_json::history(frame)));
         let mut s = self.lock();
         for v in &frame.visits {
             if let Some(c) = s.visit_counts.get_mut(v.node as usize) {
@@ -178,16 +116,7 @@ impl ViewHub {
     /// page that cannot take it is disconnected and gets it again on reconnecting), then the
     /// report.
     pub fn finish(&self, report: &serde_json::Value) {
-        let (end, end_error) = match end_of_run_json(report) {
-            Ok(e) => (Some(e), None),
-            Err(e) => (None, Some(e)),
-        };
-        let page = PageReport {
-            end,
-            end_error,
-            run: report,
-        };
-        let json = serde_json::to_string(&page).unwrap_or_default();
+        let json = page_json::report(report);
         let _sending = self.sending.lock().unwrap_or_else(|p| p.into_inner());
         self.send_new(true);
         let mut s = self.lock();
@@ -215,7 +144,7 @@ impl ViewHub {
         };
         let frame = newest
             .zip(counts)
-            .map(|(f, c)| sse("frame", &page_frame_json(&f, &c, truth_known)));
+            .map(|(f, c)| sse("frame", &page_json::frame(&f, &c, truth_known)));
         let mut s = self.lock();
         for item in std::mem::take(&mut s.pending) {
             broadcast_all(&mut s, Some(item));
@@ -320,37 +249,10 @@ fn broadcast_all(s: &mut State, ev: Option<Event>) {
     s.clients.retain(|c| c.try_send(ev.clone()).is_ok());
 }
 
-fn page_frame_json(f: &StepFrame, visit_counts: &[u64], truth_known: bool) -> String {
-    let estimates = f.estimates.iter().map(page_estimates).collect();
-    // Without truth, every estimator's means on one scale (switching estimators keeps it).
-    let colour_scale = (!truth_known).then(|| {
-        let means = f.estimates.iter().flat_map(|e| e.collective.mean.iter());
-        palette::severity_scale(means.map(|m| m.unwrap_or(f64::NAN)))
-    });
-    let pf = PageFrame {
-        step: f.step,
-        robots: &f.robots,
-        visits: &f.visits,
-        visit_counts,
-        colour_scale,
-        estimates,
-    };
-    serde_json::to_string(&pf).unwrap_or_default()
-}
-
-fn page_estimates(e: &EstimatorFrame) -> PageEstimates<'_> {
-    PageEstimates {
-        estimator: &e.estimator,
-        mean: &e.collective.mean,
-        var: &e.collective.var,
-        ranking: &e.ranking,
-        unknown: &e.unknown,
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use swarmrank_record::{EstimatorFrame, EventFrame, VisitFrame};
 
     fn frame(step: u64, with_event: bool) -> Arc<StepFrame> {
         let events = if with_event {

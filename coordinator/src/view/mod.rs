@@ -2,12 +2,13 @@
 //! `launch --view`) or plays a recording (`swarmrank view FILE.mcap`).
 //!
 //! Owns the hub (what every page gets, never blocking the run), the playback gate (play,
-//! pause, speed), the HTTP/server-sent-events server and the page itself (`page.html`, in the
-//! binary: no CDN, nothing fetched).
+//! pause, speed), the HTTP/server-sent-events server, what the page receives (`page_json`)
+//! and the page itself (`page.html`, in the binary: no CDN, nothing fetched).
 
 pub mod http;
 pub mod hub;
 pub mod observer;
+pub mod page_json;
 pub mod playback;
 pub mod replay;
 pub mod session;
