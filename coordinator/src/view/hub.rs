@@ -7,16 +7,19 @@
 //! fit is dropped for that page; a history item that does not fit disconnects it, and the
 //! browser's EventSource reconnects and gets the whole state again. A page reload is the same
 //! path: scene, history, newest frame, status.
+//!
+//! What the page could not work out from sampled frames it gets from here: each node's visits
+//! so far (counted from every frame), the severity colour map `map.png` uses (with the scene),
+//! and how the run ended by the exit code's rule (with the report).
 
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::time::Duration;
 
 use serde::Serialize;
-use swarmrank_record::{
-    EstimatorFrame, EventFrame, MetricsFrame, RobotPose, Scene, StepFrame, VisitFrame,
-};
+use swarmrank_record::{Scene, StepFrame};
 
+use super::page_json;
 use super::playback::{Playback, PlaybackState};
 
 /// Frames sent to pages per second at most.
@@ -29,32 +32,6 @@ pub type Event = Arc<str>;
 
 fn sse(kind: &str, json: &str) -> Event {
     Arc::from(format!("event: {kind}\ndata: {json}\n\n"))
-}
-
-/// A frame as the page draws it: no per-robot estimates (the page shows the collective),
-/// metrics and events travel as history.
-#[derive(Serialize)]
-struct PageFrame<'a> {
-    step: u64,
-    robots: &'a [RobotPose],
-    visits: &'a [VisitFrame],
-    estimates: Vec<PageEstimates<'a>>,
-}
-
-#[derive(Serialize)]
-struct PageEstimates<'a> {
-    estimator: &'a str,
-    mean: &'a [Option<f64>],
-    var: &'a [Option<f64>],
-    ranking: &'a [u32],
-    unknown: &'a [u32],
-}
-
-#[derive(Serialize)]
-struct HistoryItem<'a> {
-    step: u64,
-    metrics: &'a [MetricsFrame],
-    events: &'a [EventFrame],
 }
 
 #[derive(Serialize)]
@@ -70,6 +47,10 @@ struct State {
     scene: Option<Event>,
     /// The newest frame not sent yet.
     newest: Option<Arc<StepFrame>>,
+    /// Per node: visits in every frame pushed so far.
+    visit_counts: Vec<u64>,
+    /// Whether the scene has a finite true value (then it sets the colour scale).
+    truth_known: bool,
     /// The newest frame as sent (for pages that connect later).
     last_sent: Option<Event>,
     history: Vec<Event>,
@@ -105,8 +86,10 @@ impl ViewHub {
     }
 
     pub fn set_scene(&self, scene: &Scene) {
-        let json = serde_json::to_string(scene).unwrap_or_else(|_| "null".into());
+        let json = page_json::scene(scene);
         let mut s = self.lock();
+        s.visit_counts = vec![0; scene.nodes.len()];
+        s.truth_known = scene.nodes.iter().any(|n| n.truth.is_finite());
         s.scene = Some(sse("scene", &json));
         let ev = s.scene.clone();
         broadcast_all(&mut s, ev);
@@ -114,15 +97,14 @@ impl ViewHub {
 
     /// The run's newest frame (cheap: the page gets it at the next flush).
     pub fn push_frame(&self, frame: &Arc<StepFrame>) {
-        let item = (!frame.metrics.is_empty() || !frame.events.is_empty()).then(|| {
-            let h = HistoryItem {
-                step: frame.step,
-                metrics: &frame.metrics,
-                events: &frame.events,
-            };
-            sse("history", &serde_json::to_string(&h).unwrap_or_default())
-        });
+        let item = (!frame.metrics.is_empty() || !frame.events.is_empty())
+            .then(|| sse("history", &page_json::history(frame)));
         let mut s = self.lock();
+        for v in &frame.visits {
+            if let Some(c) = s.visit_counts.get_mut(v.node as usize) {
+                *c += 1;
+            }
+        }
         s.newest = Some(Arc::clone(frame));
         if let Some(item) = item {
             s.history.push(item.clone());
@@ -134,7 +116,7 @@ impl ViewHub {
     /// page that cannot take it is disconnected and gets it again on reconnecting), then the
     /// report.
     pub fn finish(&self, report: &serde_json::Value) {
-        let json = serde_json::to_string(report).unwrap_or_default();
+        let json = page_json::report(report);
         let _sending = self.sending.lock().unwrap_or_else(|p| p.into_inner());
         self.send_new(true);
         let mut s = self.lock();
@@ -154,8 +136,15 @@ impl ViewHub {
     /// [`Self::flush`]'s work; `reliable`: a page whose queue is full is disconnected rather
     /// than skipped (it reconnects and gets the whole state).
     fn send_new(&self, reliable: bool) {
-        let newest = self.lock().newest.take();
-        let frame = newest.map(|f| sse("frame", &page_frame_json(&f)));
+        let (newest, counts, truth_known) = {
+            let mut s = self.lock();
+            let newest = s.newest.take();
+            let counts = newest.as_ref().map(|_| s.visit_counts.clone());
+            (newest, counts, s.truth_known)
+        };
+        let frame = newest
+            .zip(counts)
+            .map(|(f, c)| sse("frame", &page_json::frame(&f, &c, truth_known)));
         let mut s = self.lock();
         for item in std::mem::take(&mut s.pending) {
             broadcast_all(&mut s, Some(item));
@@ -260,30 +249,10 @@ fn broadcast_all(s: &mut State, ev: Option<Event>) {
     s.clients.retain(|c| c.try_send(ev.clone()).is_ok());
 }
 
-fn page_frame_json(f: &StepFrame) -> String {
-    let estimates = f.estimates.iter().map(page_estimates).collect();
-    let pf = PageFrame {
-        step: f.step,
-        robots: &f.robots,
-        visits: &f.visits,
-        estimates,
-    };
-    serde_json::to_string(&pf).unwrap_or_default()
-}
-
-fn page_estimates(e: &EstimatorFrame) -> PageEstimates<'_> {
-    PageEstimates {
-        estimator: &e.estimator,
-        mean: &e.collective.mean,
-        var: &e.collective.var,
-        ranking: &e.ranking,
-        unknown: &e.unknown,
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use swarmrank_record::{EstimatorFrame, EventFrame, VisitFrame};
 
     fn frame(step: u64, with_event: bool) -> Arc<StepFrame> {
         let events = if with_event {
@@ -385,5 +354,109 @@ mod tests {
             hub.flush();
         }
         assert_eq!(hub.lock().clients.len(), 0);
+    }
+
+    #[test]
+    fn frames_carry_visits_so_far_and_the_report_how_the_run_ended() {
+        let hub = ViewHub::new(None);
+        let scene = Scene {
+            format: swarmrank_record::FRAME_FORMAT,
+            map: "t".into(),
+            seed: 1,
+            robots: 1,
+            steps: 10,
+            step_period_ns: 1,
+            unit: Default::default(),
+            estimators: vec![],
+            nodes: (0..3)
+                .map(|id| swarmrank_record::SceneNode {
+                    id,
+                    x: 0.0,
+                    y: 0.0,
+                    truth: f64::from(id) / 2.0,
+                })
+                .collect(),
+            edges: vec![],
+            image: None,
+        };
+        hub.set_scene(&scene);
+        let page = hub.connect();
+        let visit = |node| VisitFrame {
+            robot: 0,
+            node,
+            value: 0.0,
+            truth: 0.0,
+        };
+        for (step, nodes) in [(1, vec![0, 2]), (2, vec![2]), (3, vec![])] {
+            let visits = nodes.into_iter().map(visit).collect();
+            hub.push_frame(&Arc::new(StepFrame {
+                step,
+                visits,
+                ..StepFrame::default()
+            }));
+        }
+        hub.finish(&serde_json::json!({ "launch": { "stop": "step-limit", "problems": ["p"] } }));
+        let got = drain(&page);
+        assert!(
+            got[0].contains("\"colour_map\":{\"stops\":[[68,1,84]"),
+            "{}",
+            got[0]
+        );
+        assert!(got[0].contains("\"lo\":0.0,\"hi\":1.0"), "{}", got[0]);
+        let frame = got.iter().find(|e| e.starts_with("event: frame")).unwrap();
+        assert!(frame.contains("\"visit_counts\":[1,0,2]"), "{frame}");
+        assert!(
+            frame.contains("\"colour_scale\":null"),
+            "truth sets it: {frame}"
+        );
+        let report = got.iter().find(|e| e.starts_with("event: report")).unwrap();
+        assert!(
+            report.contains("\"end\":{\"verdict\":\"degraded\",\"exit_code\":4"),
+            "{report}"
+        );
+    }
+
+    #[test]
+    fn without_truth_the_estimates_set_the_colour_scale() {
+        let hub = ViewHub::new(None);
+        let node = |id| swarmrank_record::SceneNode {
+            id,
+            x: 0.0,
+            y: 0.0,
+            truth: f64::NAN,
+        };
+        hub.set_scene(&Scene {
+            format: swarmrank_record::FRAME_FORMAT,
+            map: "rover".into(),
+            seed: 0,
+            robots: 1,
+            steps: 1,
+            step_period_ns: 1,
+            unit: swarmrank_record::ValueUnit::Dbm,
+            estimators: vec!["gbp".into()],
+            nodes: vec![node(0), node(1), node(2)],
+            edges: vec![],
+            image: None,
+        });
+        let page = hub.connect();
+        let gbp = EstimatorFrame {
+            estimator: "gbp".into(),
+            collective: swarmrank_record::NodeValues {
+                mean: vec![Some(-71.0), None, Some(-52.5)],
+                var: vec![Some(1.0), None, Some(2.0)],
+            },
+            ranking: vec![2, 0],
+            unknown: vec![1],
+            robots: vec![],
+        };
+        hub.push_frame(&Arc::new(StepFrame {
+            step: 1,
+            estimates: vec![gbp],
+            ..StepFrame::default()
+        }));
+        hub.flush();
+        let got = drain(&page);
+        let frame = got.iter().find(|e| e.starts_with("event: frame")).unwrap();
+        assert!(frame.contains("\"colour_scale\":[-71.0,-52.5]"), "{frame}");
     }
 }
