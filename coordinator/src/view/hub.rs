@@ -366,6 +366,7 @@ mod tests {
             robots: 1,
             steps: 10,
             step_period_ns: 1,
+            time_base: Default::default(),
             unit: Default::default(),
             estimators: vec![],
             nodes: (0..3)
@@ -432,6 +433,7 @@ mod tests {
             robots: 1,
             steps: 1,
             step_period_ns: 1,
+            time_base: Default::default(),
             unit: swarmrank_record::ValueUnit::Dbm,
             estimators: vec!["gbp".into()],
             nodes: vec![node(0), node(1), node(2)],
