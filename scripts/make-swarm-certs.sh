@@ -20,8 +20,9 @@
 #
 # An existing DIR/ca.pem + DIR/ca.key is reused (more rovers, or new rover certificates for
 # the same CA); delete them to start a new CA. Give each rover ca.pem, signers.toml, its own
-# member-<id>.pem, member-<id>.key and member-<id>.sign, never ca.key. Reissuing a member
-# makes it a new signing key too: hand the new signers.toml to every rover.
+# member-<id>.pem, member-<id>.key and member-<id>.sign, never ca.key, all in one folder: a
+# rover signs by default with the .sign and signers.toml next to its certificate. Reissuing a
+# member makes it a new signing key too: hand the new signers.toml to every rover.
 #
 # Revocation: zenoh 1.10's TLS link checks no revocation list (CRL) and no OCSP, so a
 # certificate cannot be revoked. Keep rover certificates short-lived (--days), and for a lost
@@ -30,7 +31,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-usage() { sed -n '2,29p' "$0" >&2; exit 2; }
+usage() { sed -n '2,30p' "$0" >&2; exit 2; }
 [ $# -ge 2 ] || usage
 dir=$1 size=$2
 shift 2
@@ -68,7 +69,7 @@ for ((id = 0; id < size; id++)); do
     for h in "${hosts[@]+"${hosts[@]}"}"; do
         [ "${h%%=*}" = "$id" ] && names+=(--host "${h#*=}")
     done
+    # Each member also gets its signing key, and signers.toml is rewritten with its public key.
     "$bin" member --ca "$dir" --member "$id" "${names[@]+"${names[@]}"}" "${validity[@]}" >/dev/null
 done
-"$bin" signers --dir "$dir" >/dev/null
 echo "$dir: ca.pem, ca.key, member-0..$((size - 1)) (.pem, .key, .sign) and signers.toml"

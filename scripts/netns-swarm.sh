@@ -6,9 +6,13 @@
 # (which starts its agent) inside the namespace, and per link (rover i connecting to rover
 # j < i) a `swarmrank-bridge shape` relay inside rover j's namespace; zenoh listens on each
 # namespace's loopback, so every byte between rovers crosses the bridge and a relay.
-# The rovers talk zenoh TLS: `up` makes a swarm CA and a certificate per rover (for its
-# address) with scripts/make-swarm-certs.sh in $WORK/certs, and a swarm key (0600).
-# INSECURE=1 runs plain tcp instead (`insecure = true`: every bridge warns, trials record it).
+# The rovers talk zenoh TLS and sign what they originate: `up` makes a swarm CA, a
+# certificate per rover (for its address), its signing key and signers.toml with
+# scripts/make-swarm-certs.sh in $WORK/certs, and a swarm key (0600); the peers files name
+# no [signing] table (signing is on by default, with the files next to the certificate).
+# INSECURE=1 runs plain tcp instead (`insecure = true`: every bridge warns, trials record it;
+# still signed, the keys named in [signing]); SIGNING=0 turns signing off
+# (`[signing] enabled = false`: warned and recorded the same way).
 #
 # Usage (as root):
 #   scripts/netns-swarm.sh up [N]      start N rovers (default 4)
@@ -19,7 +23,7 @@
 #                                      delete the namespaces and the shared-memory files
 # Environment: BIN_DIR (target/release), WORK (/tmp/netns-swarm), NAME (srnet: the
 #   namespaces' prefix and the swarm name), DELAY_MS (20), JITTER_MS (10), LOSS (0.02),
-#   SPEED (2.0 m/s), INSECURE (0). Where `tc qdisc … netem` works, it shapes the veths instead
+#   SPEED (2.0 m/s), INSECURE (0), SIGNING (1). Where `tc qdisc … netem` works, it shapes the veths instead
 #   of the relays.
 # Build first: cargo build --release -p swarmrank-hardware --bins &&
 #   cargo build --release -p swarmrank-protocol --bins --features zenoh
@@ -33,6 +37,7 @@ JITTER_MS=${JITTER_MS:-10}
 LOSS=${LOSS:-0.02}
 SPEED=${SPEED:-2.0}
 INSECURE=${INSECURE:-0}
+SIGNING=${SIGNING:-1}
 BRIDGE="$BIN_DIR/swarmrank-bridge"
 AGENT="$BIN_DIR/swarmrank-agent"
 ZENOH_PORT=7447
@@ -53,7 +58,7 @@ up() {
   [[ $(id -u) == 0 ]] || die "needs root (network namespaces)"
   command -v ip >/dev/null || die "needs iproute2 (ip)"
   for b in "$BRIDGE" "$AGENT"; do [[ -x $b ]] || die "missing $b (build it first)"; done
-  [[ $INSECURE == 1 || -x $BIN_DIR/swarmrank-certs ]] ||
+  [[ -x $BIN_DIR/swarmrank-certs ]] ||
     die "missing $BIN_DIR/swarmrank-certs (cargo build --release -p swarmrank-protocol --bins --features zenoh)"
   "$AGENT" --capabilities | grep -q zenoh || die "$AGENT lacks zenoh (--features zenoh)"
   [[ -e $WORK/rovers ]] && die "already up (run down first): $WORK"
@@ -84,15 +89,11 @@ up() {
     echo "link shaping: user-space relays (no netem qdisc in this kernel)"
   fi
   (umask 077 && od -An -tx1 -N32 /dev/urandom | tr -d ' \n' >"$WORK/swarm.key")
-  local scheme=tls
-  if [[ $INSECURE == 1 ]]; then
-    scheme=tcp
-  else
-    local hosts=()
-    for ((k = 0; k < n; k++)); do hosts+=(--host "$k=$(addr $k)"); done
-    "$(dirname "$0")/make-swarm-certs.sh" "$WORK/certs" "$n" "${hosts[@]}" \
-      --bin "$BIN_DIR/swarmrank-certs"
-  fi
+  local scheme=tls hosts=()
+  [[ $INSECURE == 1 ]] && scheme=tcp
+  for ((k = 0; k < n; k++)); do hosts+=(--host "$k=$(addr $k)"); done
+  "$(dirname "$0")/make-swarm-certs.sh" "$WORK/certs" "$n" "${hosts[@]}" \
+    --bin "$BIN_DIR/swarmrank-certs"
   for ((i = 1; i < n; i++)); do
     for ((j = 0; j < i; j++)); do
       start "relay-$i-$j" ip netns exec "$(ns $j)" "$BRIDGE" shape \
@@ -127,13 +128,15 @@ TOML
 ca = "$WORK/certs/ca.pem"
 cert = "$WORK/certs/member-$k.pem"
 key = "$WORK/certs/member-$k.key"
-
-[signing]
-key = "$WORK/certs/member-$k.sign"
-public_keys = "$WORK/certs/signers.toml"
 TOML
     else
       echo "insecure = true" >>"$dir/peers.toml"
+    fi
+    if [[ $SIGNING == 0 ]]; then
+      printf '\n[signing]\nenabled = false\n' >>"$dir/peers.toml"
+    elif [[ $scheme == tcp ]]; then
+      printf '\n[signing]\nkey = "%s"\npublic_keys = "%s"\n' \
+        "$WORK/certs/member-$k.sign" "$WORK/certs/signers.toml" >>"$dir/peers.toml"
     fi
     cat >"$dir/bridge.toml" <<TOML
 [serial]

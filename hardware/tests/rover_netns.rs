@@ -201,17 +201,16 @@ fn four_rovers_in_their_own_network_namespaces_rank_the_lobby_across_a_cut() {
             .map(|to| format!("tls/{}:{}", Topology::addr(to), relay_port(r, to)))
             .collect();
         let peers = dir.join("peers.toml");
-        let tls = rover_tls(&dir, &ca, r, &[Topology::addr(r).to_string()]);
+        let tls = rover_tls(
+            &dir,
+            &ca,
+            r,
+            &[Topology::addr(r).to_string()],
+            rover_signing,
+        );
         std::fs::write(
             &peers,
-            peers_text(
-                &listen,
-                &connect,
-                &key_prefix,
-                &key_file,
-                &tls,
-                rover_signing,
-            ),
+            peers_text(&listen, &connect, &key_prefix, &key_file, &tls),
         )
         .unwrap();
         let cfg = dir.join("bridge.toml");
@@ -315,6 +314,7 @@ fn four_rovers_in_their_own_network_namespaces_rank_the_lobby_across_a_cut() {
     }
     checks::check_summaries(&summaries);
     checks::check_tls_summaries(&summaries);
+    checks::check_trial_protection(&trials);
     checks::check_outcome(&trials, &graph, &truth, patrol_s, checks::Fusion::Replica);
 
     let inodes = net.topo.inodes();

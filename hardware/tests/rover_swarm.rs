@@ -30,7 +30,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use rover_common::checks::Fusion;
-use rover_common::config::{BridgeFile, RoverSigning, peers_text, rover_tls, swarm_signing};
+use rover_common::config::{BridgeFile, peers_text, rover_tls, swarm_signing};
 use rover_common::emulated::start_rover;
 use rover_common::procs::agent_bin;
 use rover_common::swarm::{Swarm, per_node};
@@ -71,14 +71,13 @@ fn loopback_peers(
     key_prefix: &str,
     key_file: &Path,
     tls: &ZenohTls,
-    signing: &RoverSigning,
 ) -> String {
     let connect: Vec<String> = ports[..robot]
         .iter()
         .map(|p| format!("tls/127.0.0.1:{p}"))
         .collect();
     let listen = [format!("tls/127.0.0.1:{}", ports[robot])];
-    peers_text(&listen, &connect, key_prefix, key_file, tls, signing)
+    peers_text(&listen, &connect, key_prefix, key_file, tls)
 }
 
 #[test]
@@ -140,8 +139,8 @@ fn patrol_the_lobby(peers: Peers, fusion: Fusion) {
                 let f = dir.join("peers.toml");
                 let key_prefix = format!("swarmrank/{name}");
                 let loopback = LOOPBACK_HOSTS.map(String::from);
-                let tls = rover_tls(&dir, &ca, r, &loopback);
-                let text = loopback_peers(r, &ports, &key_prefix, &key_file, &tls, rover_signing);
+                let tls = rover_tls(&dir, &ca, r, &loopback, rover_signing);
+                let text = loopback_peers(r, &ports, &key_prefix, &key_file, &tls);
                 std::fs::write(&f, text).unwrap();
                 f.display().to_string()
             }
@@ -178,8 +177,95 @@ fn patrol_the_lobby(peers: Peers, fusion: Fusion) {
     checks::check_summaries(&summaries);
     if let Peers::Zenoh = peers {
         checks::check_tls_summaries(&summaries);
+        checks::check_trial_protection(&trials);
     }
     checks::check_outcome(&trials, &graph, &truth, patrol_s, fusion);
     drop(swarm);
     assert!(shm_files(&prefix).is_empty());
+}
+
+/// `check-config` checks the rover's signing key as the agent will at start (signing is on
+/// by default, with the files next to the certificate): it refuses a missing key, one
+/// others may read, one that is not a key, and one whose public key `signers.toml` does not
+/// list for this rover, naming the file and the reason; `[signing] enabled = false` passes
+/// with a warning.
+#[test]
+fn check_config_checks_the_signing_key_naming_the_file_and_reason() {
+    use std::os::unix::fs::PermissionsExt;
+    use std::process::Command;
+    use swarmrank_hardware::bridge::swarm_config::PEERS_EXAMPLE;
+    let root = tempfile::tempdir().expect("temp dir");
+    let ca = SwarmCa::generate("check-config test CA", 1).expect("swarm CA");
+    let signing = swarm_signing(&root.path().join("signing"));
+    let dir = root.path().join("r1");
+    let tls = rover_tls(&dir, &ca, 1, &LOOPBACK_HOSTS.map(String::from), &signing[1]);
+    let key_file = root.path().join("swarm.key");
+    write_private(&key_file, SWARM_KEY_HEX.as_bytes()).unwrap();
+    let peers = dir.join("peers.toml");
+    let base = loopback_peers(1, &[7447, 7448], "swarmrank/cc", &key_file, &tls);
+    std::fs::write(&peers, &base).unwrap();
+    let cfg = dir.join("bridge.toml");
+    let text = BridgeFile {
+        robot: 1,
+        port: "/dev/null",
+        url: "ws://127.0.0.1:9",
+        name: "cc",
+        prefix: "",
+        peers: &peers.display().to_string(),
+        root: root.path(),
+        agent: &agent_bin(),
+        fusion: "replica",
+    }
+    .text();
+    std::fs::write(&cfg, text).unwrap();
+    let check = || {
+        let out = Command::new(rover_common::procs::bridge_bin())
+            .arg("check-config")
+            .arg(&cfg)
+            .output()
+            .unwrap();
+        let said = String::from_utf8_lossy(&out.stdout).into_owned()
+            + &String::from_utf8_lossy(&out.stderr);
+        (out.status.success(), said)
+    };
+    let (ok, said) = check();
+    assert!(ok && said.contains("signing on"), "{said}");
+    assert!(!said.contains("signing.enabled"), "{said}");
+    assert!(PEERS_EXAMPLE.contains("enabled = false"));
+
+    let sign = tls.cert.parent().unwrap().join("member-1.sign");
+    let genuine = std::fs::read(&sign).unwrap();
+    let name = sign.display().to_string();
+    let refused = |why: &str, needles: &[&str]| {
+        let (ok, said) = check();
+        assert!(!ok, "{why}: passed check-config");
+        for n in needles {
+            assert!(said.contains(n), "{why}: no {n:?} in {said}");
+        }
+    };
+    std::fs::set_permissions(&sign, std::fs::Permissions::from_mode(0o644)).unwrap();
+    refused("readable by others", &["signing.key", &name, "chmod 600"]);
+    std::fs::set_permissions(&sign, std::fs::Permissions::from_mode(0o600)).unwrap();
+    std::fs::write(&sign, "not a key\n").unwrap();
+    refused(
+        "not a key",
+        &["signing.key", &name, "not an Ed25519 signing key"],
+    );
+    // Rover 0's key in rover 1's place: signers.toml lists another public key for rover 1.
+    std::fs::write(&sign, std::fs::read(&signing[0].key).unwrap()).unwrap();
+    refused(
+        "another rover's key",
+        &["signing.public_keys", "member 1's public key", &name],
+    );
+    std::fs::remove_file(&sign).unwrap();
+    refused(
+        "missing",
+        &["signing.key", &name, "not found", "enabled = false"],
+    );
+
+    std::fs::write(&peers, format!("{base}\n[signing]\nenabled = false\n")).unwrap();
+    let (ok, said) = check();
+    assert!(ok && said.contains("signing off"), "{said}");
+    assert!(said.contains("warning: signing.enabled = false"), "{said}");
+    write_private(&sign, &genuine).unwrap();
 }

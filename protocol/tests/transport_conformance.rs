@@ -3,7 +3,8 @@
 //! iceoryx2 with feature `ipc` (default), zenoh with feature `zenoh` (peers on 127.0.0.1).
 //! Zenoh-only behaviour (swarm-key rejections, liveliness) is in `zenoh_only.rs`, TLS
 //! refusals (another CA, an expired certificate, the access control) in `zenoh_tls.rs`, a
-//! forged relayed entry refused by its author's signature in `zenoh_provenance.rs`.
+//! forged relayed entry and a faked relayed heartbeat refused by their authors' signatures
+//! in `zenoh_provenance.rs`.
 //!
 //! `cargo test -p swarmrank-protocol --release --features zenoh --test transport_conformance`;
 //! add `-- --nocapture zenoh_loopback_latency` for the latency printout.

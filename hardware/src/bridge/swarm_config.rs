@@ -175,12 +175,13 @@ impl AgentSection {
 }
 
 /// A peers file for `agent.peers` (what `example-config` prints after the bridge's
-/// configuration, as comments): zenoh TLS with the swarm CA, the default between rovers.
-/// Plain `tcp/` endpoints need `insecure = true` instead of `[tls]` (warned at start and
-/// recorded in the trial).
+/// configuration, as comments): zenoh TLS with the swarm CA and signing, the defaults
+/// between rovers. Plain `tcp/` endpoints need `insecure = true` instead of `[tls]`, and
+/// signing off needs `[signing] enabled = false` (each warned at start and recorded in the
+/// trial).
 pub const PEERS_EXAMPLE: &str = "\
-# agent.peers names a zenoh peers file like this one (rover 1 of a swarm; TLS by default;
-# scripts/make-swarm-certs.sh DIR SIZE --host 1=192.168.1.11 ... makes the files):
+# agent.peers names a zenoh peers file like this one (rover 1 of a swarm; TLS and signing by
+# default; scripts/make-swarm-certs.sh DIR SIZE --host 1=192.168.1.11 ... makes the files):
 #
 #   key_prefix = \"swarmrank/lobby\"
 #   listen = [\"tls/0.0.0.0:7447\"]
@@ -194,9 +195,17 @@ pub const PEERS_EXAMPLE: &str = "\
 #   cert = \"/etc/swarmrank/member-1.pem\"
 #   key = \"/etc/swarmrank/member-1.key\"      # mode 0600, or the rover refuses it
 #
+#   # Optional: the rover signs what it originates (entries, factors, beliefs, model
+#   # records, its presence) and checks what others relay, with these files by default
+#   # (next to tls.cert, as swarmrank-certs writes them):
+#   # [signing]
+#   # key = \"/etc/swarmrank/member-1.sign\"  # mode 0600
+#   # public_keys = \"/etc/swarmrank/signers.toml\"
+#
 # Plain tcp/ endpoints instead need `insecure = true` and no [tls] table: anyone on the
-# network can then read and forge the rovers' traffic (warned at start, recorded in the
-# trial's trial.toml).
+# network can then read and forge the rovers' traffic; `[signing] enabled = false` lets any
+# member speak for any rover. Both are warned at start and recorded in the trial's
+# trial.toml.
 ";
 
 /// `[trial]`: where the recording goes.

@@ -51,12 +51,17 @@ pub struct TrialMeta {
 }
 
 /// `[peers]` of `trial.toml`: the peers file and how it protects the links, so a trial run
-/// with `insecure = true` says so in its own folder.
+/// with `insecure = true` or signing off says so in its own folder.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct PeerLinks {
     pub file: String,
     /// `tls`, `tls-no-name-check` or `insecure` (plain tcp).
     pub security: String,
+    /// `on`: the rover signed what it originated and checked what others relayed (the
+    /// default); `off`: `[signing] enabled = false`. Empty in trials recorded before it
+    /// was written.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub signing: String,
     /// The warnings printed at start for this setting.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub warnings: Vec<String>,
@@ -232,5 +237,25 @@ mod tests {
             e.contains("swarmrank_version") || e.contains("missing"),
             "{e}"
         );
+    }
+
+    /// How the links were protected, signing included, survives the file; a trial written
+    /// before `signing` was recorded still reads (empty).
+    #[test]
+    fn peer_links_record_the_protection_and_signing() {
+        let mut m = TrialMeta::new("lobby", vec![1], 0);
+        m.peers = Some(PeerLinks {
+            file: "/etc/swarmrank/peers.toml".into(),
+            security: "tls".into(),
+            signing: "off".into(),
+            warnings: vec!["signing.enabled = false: ...".into()],
+            refusals_file: "agent-1.refusals.csv".into(),
+        });
+        let text = m.to_toml_string().unwrap();
+        assert!(text.contains("signing = \"off\""), "{text}");
+        assert_eq!(TrialMeta::from_toml_str(&text, "t").unwrap(), m);
+        let old = text.replace("signing = \"off\"\n", "");
+        let back = TrialMeta::from_toml_str(&old, "t").unwrap();
+        assert_eq!(back.peers.unwrap().signing, "");
     }
 }

@@ -13,7 +13,7 @@ use swarmrank_agent::estimate::{
 };
 use swarmrank_agent::map::PatrolGraph;
 use swarmrank_agent::metrics::ranking::spearman;
-use swarmrank_hardware::trial::{TrialReader, read_agent_estimates};
+use swarmrank_hardware::trial::{TrialMeta, TrialReader, read_agent_estimates};
 
 use super::{KAPPA, ROVERS, SIGMA_DB};
 
@@ -71,12 +71,15 @@ pub fn check_summaries(summaries: &[serde_json::Value]) {
     }
 }
 
-/// Every rover ran zenoh TLS with server names checked, and its summary carries the agent's
-/// refusal counts (the rows of its `agent-<robot>.refusals.csv`); no swarm-key or
-/// access-control refusal between genuine rovers.
+/// Every rover ran zenoh TLS with server names checked and signing on (the defaults), its
+/// summary carries the agent's refusal counts (the rows of its
+/// `agent-<robot>.refusals.csv`), and no swarm-key, access-control or provenance refusal
+/// happened between genuine rovers (a relayed entry, factor, belief or heartbeat of one
+/// refused by another would be one).
 pub fn check_tls_summaries(summaries: &[serde_json::Value]) {
     for (r, s) in summaries.iter().enumerate() {
         assert_eq!(s["peers"]["security"], "tls", "rover {r}: {s}");
+        assert_eq!(s["peers"]["signing"], "on", "rover {r}: {s}");
         let rows = s["peers"]["refusals"]["rows"]
             .as_array()
             .unwrap_or_else(|| panic!("rover {r} has no refusal counts: {s}"));
@@ -88,6 +91,26 @@ pub fn check_tls_summaries(summaries: &[serde_json::Value]) {
             );
         }
     }
+}
+
+/// Every trial folder's `trial.toml` records TLS and signing on.
+pub fn check_trial_protection(trials: &Path) {
+    let mut seen = 0;
+    for dir in std::fs::read_dir(trials).unwrap().flatten() {
+        let path = dir.path().join("trial.toml");
+        let text = std::fs::read_to_string(&path).unwrap();
+        let meta = TrialMeta::from_toml_str(&text, &path.display().to_string()).unwrap();
+        let peers = meta.peers.expect("a [peers] table");
+        assert_eq!(
+            (peers.security.as_str(), peers.signing.as_str()),
+            ("tls", "on"),
+            "{}",
+            path.display()
+        );
+        assert!(peers.warnings.is_empty(), "{:?}", peers.warnings);
+        seen += 1;
+    }
+    assert_eq!(seen, ROVERS);
 }
 
 /// The recording and every agent's final table (see the module header); `patrol_s` only

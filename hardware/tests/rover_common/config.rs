@@ -2,22 +2,25 @@
 
 use std::path::{Path, PathBuf};
 
-use swarmrank_protocol::provenance::{write_member_key, write_public_keys};
+use swarmrank_protocol::provenance::{
+    PUBLIC_KEYS_FILE, member_sign_file, write_member_key, write_public_keys,
+};
+use swarmrank_protocol::transport::secret_file::write_private;
 use swarmrank_protocol::transport::zenoh::ZenohTls;
 use swarmrank_protocol::transport::zenoh::certs::{SwarmCa, Validity, tls_pair_for};
 
 use super::{KAPPA, ROVERS, SIGMA_DB};
 
 /// A zenoh peers file: listen and connect endpoints (`tls/ADDR:PORT`), the swarm's key
-/// prefix and swarm key, a 2 s lease, the rover's certificate (`tls.members` left to the
-/// agent: the team) and its signing keys, as a rover of a real swarm has them.
+/// prefix and swarm key, a 2 s lease and the rover's certificate (`tls.members` left to the
+/// agent: the team), as a rover of a real swarm has them. No `[signing]` table: the rover
+/// signs by default, with the files [`rover_tls`] put next to its certificate.
 pub fn peers_text(
     listen: &[String],
     connect: &[String],
     key_prefix: &str,
     key_file: &Path,
     tls: &ZenohTls,
-    signing: &RoverSigning,
 ) -> String {
     let list = |v: &[String]| {
         v.iter()
@@ -28,15 +31,13 @@ pub fn peers_text(
     format!(
         "key_prefix = \"{key_prefix}\"\nlisten = [{}]\nconnect = [{}]\n\
          lease_ms = 2000\nswarm_key_file = \"{}\"\n\n[tls]\nca = \"{}\"\ncert = \"{}\"\n\
-         key = \"{}\"\n\n[signing]\nkey = \"{}\"\npublic_keys = \"{}\"\n",
+         key = \"{}\"\n",
         list(listen),
         list(connect),
         key_file.display(),
         tls.ca.display(),
         tls.cert.display(),
         tls.key.display(),
-        signing.key.display(),
-        signing.public_keys.display(),
     )
 }
 
@@ -63,9 +64,16 @@ pub fn swarm_signing(dir: &Path) -> Vec<RoverSigning> {
 }
 
 /// Rover `robot`'s certificate from `ca` for the addresses its peers dial (`hosts`),
-/// written under `dir`.
-pub fn rover_tls(dir: &Path, ca: &SwarmCa, robot: usize, hosts: &[String]) -> ZenohTls {
-    tls_pair_for(
+/// written under `dir`, with its signing key and the public keys file next to it (as an
+/// operator hands out `swarmrank-certs`' files, where the rover looks for them by default).
+pub fn rover_tls(
+    dir: &Path,
+    ca: &SwarmCa,
+    robot: usize,
+    hosts: &[String],
+    signing: &RoverSigning,
+) -> ZenohTls {
+    let tls = tls_pair_for(
         &dir.join("tls"),
         ca,
         robot as u16,
@@ -73,7 +81,12 @@ pub fn rover_tls(dir: &Path, ca: &SwarmCa, robot: usize, hosts: &[String]) -> Ze
         Validity::Days(1),
         hosts,
     )
-    .expect("rover certificate")
+    .expect("rover certificate");
+    let beside = tls.cert.parent().expect("the certificate's folder");
+    let key = std::fs::read(&signing.key).expect("signing key");
+    write_private(&beside.join(member_sign_file(robot as u16)), &key).expect("signing key");
+    std::fs::copy(&signing.public_keys, beside.join(PUBLIC_KEYS_FILE)).expect("public keys");
+    tls
 }
 
 /// One rover's bridge.

@@ -32,8 +32,8 @@ const HELLO_BACKOFF_MAX: Duration = Duration::from_secs(1);
 pub const RELEASE_TIMEOUT: Duration = Duration::from_secs(2);
 
 /// What the shell does to the frames of the peers' `gbp` link besides sending and
-/// delivering them: nothing by default (simulation, and rovers without signing keys); on
-/// rovers with `[signing]` keys, `provenance::Provenance`'s signatures (feature `zenoh`).
+/// delivering them: nothing in simulation (and on rovers whose peers file says `[signing]
+/// enabled = false`); on rovers, `provenance::Provenance`'s signatures (feature `zenoh`).
 pub trait PeerSeal: Send {
     /// The frame to send for `env`, encoded as `bytes`.
     fn seal(&mut self, env: &Envelope, bytes: &[u8]) -> Vec<u8>;

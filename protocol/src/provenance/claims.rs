@@ -7,9 +7,14 @@
 //!   carried by others as `Factor { robot, .. }` (one claim for both, so a carrier passes on
 //!   the measurer's signature); a node's `Belief` by its `owner`; a learned-model record
 //!   (`ModelStat`) by its `robot`.
+//! * Presence (mode `gbp`): a relayed `Heartbeat { robot, step }` by that `robot`, and the
+//!   sender's own presence at its message's step ([`OWN_PRESENCE`]), which it signs with
+//!   every `gbp` message so that a receiver holds its signature to relay. Without this, a
+//!   member could relay fresh heartbeats of a dead robot and keep it looking alive, holding
+//!   off its takeover (docs/model.md §17).
 //!
-//! The rest of a message (visits, digests, edge messages, heartbeats) is the sender's own
-//! word, covered by the sender's signature over the whole message ([`super::Provenance`]).
+//! The rest of a message (visits, digests, edge messages) is the sender's own word, covered
+//! by the sender's signature over the whole message ([`super::Provenance`]).
 //! A claim's bytes are a domain tag, the run id and the claim's postcard encoding, so a
 //! signature made in one run, or for another kind of claim, verifies nowhere else.
 
@@ -31,7 +36,17 @@ enum Claim<'a> {
         sum: f64,
     },
     Item(&'a GbpItem),
+    /// `robot` was alive at its step `step` (last: the other variants' bytes stay as they
+    /// were).
+    Presence {
+        robot: u16,
+        step: u64,
+    },
 }
+
+/// The [`Found::index`] of a `gbp` message's own presence claim: not an item, never taken out
+/// (its sender's message signature already vouches for the header).
+pub const OWN_PRESENCE: usize = usize::MAX;
 
 /// One claim of a message: its position in the payload's list, its author and the bytes
 /// its author signs.
@@ -70,18 +85,19 @@ fn item_claim(sender: u16, item: &GbpItem) -> Option<(u16, Claim<'_>)> {
     match *item {
         GbpItem::Belief { owner, .. } => Some((owner, Claim::Item(item))),
         GbpItem::ModelStat { robot, .. } => Some((robot, Claim::Item(item))),
+        GbpItem::Heartbeat { robot, step } => Some((robot, Claim::Presence { robot, step })),
         GbpItem::Unary { .. }
         | GbpItem::Factor { .. }
         | GbpItem::ToFactor { .. }
         | GbpItem::ToVariable { .. }
-        | GbpItem::Heartbeat { .. }
         | GbpItem::Digest { .. } => None,
     }
 }
 
-/// Every claim of `env`, in payload order.
+/// Every claim of `env`, in payload order, a `gbp` message's own presence last.
 pub fn claims(env: &Envelope) -> Vec<Found> {
     let run_id = env.header.run_id;
+    let sender = env.header.sender;
     match &env.payload {
         Payload::Stats { entries } => entries
             .iter()
@@ -92,23 +108,36 @@ pub fn claims(env: &Envelope) -> Vec<Found> {
                 bytes: claim_bytes(run_id, &Claim::Entry(e)),
             })
             .collect(),
-        Payload::Gbp { items, .. } => items
-            .iter()
-            .enumerate()
-            .filter_map(|(index, item)| {
-                let (author, claim) = item_claim(env.header.sender, item)?;
-                Some(Found {
-                    index,
-                    author,
-                    bytes: claim_bytes(run_id, &claim),
+        Payload::Gbp { items, .. } => {
+            let mut found: Vec<Found> = items
+                .iter()
+                .enumerate()
+                .filter_map(|(index, item)| {
+                    let (author, claim) = item_claim(sender, item)?;
+                    Some(Found {
+                        index,
+                        author,
+                        bytes: claim_bytes(run_id, &claim),
+                    })
                 })
-            })
-            .collect(),
+                .collect();
+            let presence = Claim::Presence {
+                robot: sender,
+                step: env.header.step,
+            };
+            found.push(Found {
+                index: OWN_PRESENCE,
+                author: sender,
+                bytes: claim_bytes(run_id, &presence),
+            });
+            found
+        }
         Payload::Visit { .. } | Payload::Digest { .. } => Vec::new(),
     }
 }
 
-/// Removes the payload's entries or items at the positions in `drop` (ascending).
+/// Removes the payload's entries or items at the positions in `drop` (ascending;
+/// [`OWN_PRESENCE`] is none of them).
 pub fn remove(env: &mut Envelope, drop: &[usize]) {
     fn retain<T>(list: &mut Vec<T>, drop: &[usize]) {
         let mut i = 0;

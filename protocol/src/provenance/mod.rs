@@ -2,13 +2,15 @@
 //! and every receiver checks each claim against its author's public key, so a member holding
 //! the swarm's certificates and shared key still cannot speak for another robot.
 //!
-//! On the agents' `gbp` link between rovers (only where `[signing]` keys are configured;
-//! simulation never builds a [`Provenance`], so its bytes are unchanged) a frame is
+//! On the agents' `gbp` link between rovers (on by default, see
+//! [`crate::transport::zenoh::signing`]; simulation never builds a [`Provenance`], so its
+//! bytes are unchanged) a frame is
 //!
 //! ```text
 //! postcard(SignedFrame { envelope, signature, claims: [sig; n] })
 //! signature = Ed25519(sender's key, MESSAGE_DOMAIN || envelope)
-//! claims[i]  = Ed25519(author_i's key, claim_i)   (see [`claims`]: entries, factors, beliefs, model records)
+//! claims[i]  = Ed25519(author_i's key, claim_i)   (see [`claims`]: entries, factors, beliefs,
+//!                                                  model records, presence)
 //! ```
 //!
 //! * **Sign once at the origin.** A robot signs its own claims when it first sends them;
@@ -21,7 +23,8 @@
 //! * **Refused and counted.** A frame that does not parse, a sender that is not in the
 //!   public keys or whose message signature fails is dropped whole; a claim whose author is
 //!   unknown, whose signature is missing or does not verify is taken out of the message and
-//!   the rest delivered. Each is counted per sender and [`Reason`] (here and in the
+//!   the rest delivered (a relayed heartbeat too: faked presence is dropped). A sender's own
+//!   presence claim that fails is counted, and only not cached, so it is never relayed. Each is counted per sender and [`Reason`] (here and in the
 //!   process's [`RefusalLog`]: the trial's `refusals.csv`, the bridge's summary).
 //!
 //! [`RefusalLog`]: crate::transport::zenoh::refusals::RefusalLog
@@ -40,7 +43,7 @@ pub use keys::{
     member_sign_file, verify, write_member_key, write_public_keys,
 };
 
-use self::claims::{Found, claims, remove};
+use self::claims::{Found, OWN_PRESENCE, claims, remove};
 use crate::frames::Bytes;
 use crate::transport::zenoh::refusals::{Refusal, RefusalLog};
 
@@ -247,7 +250,9 @@ impl Provenance {
             let outcome = self.check_claim(&found, f.claims.get(i).map(|b| b.0));
             if let Err(reason) = outcome {
                 self.refuse(Some(sender), reason);
-                drop.push(found.index);
+                if found.index != OWN_PRESENCE {
+                    drop.push(found.index);
+                }
             }
         }
         if drop.is_empty() {
@@ -293,10 +298,11 @@ fn message_bytes(envelope: &[u8]) -> Vec<u8> {
 }
 
 /// The largest frame [`Provenance::seal`] makes from a message within the agent's bound:
-/// the message, its signature and one signature per item at most (a GBP message's 162).
+/// the message, its signature, one signature per item at most (a GBP message's 162) and the
+/// sender's presence.
 pub const MAX_SIGNED_FRAME: usize = swarmrank_agent::wire::MAX_MESSAGE_BYTES
     + 8
-    + (SIGNATURE_BYTES + 1) * (1 + swarmrank_agent::wire::GBP_ITEMS_PER_MESSAGE);
+    + (SIGNATURE_BYTES + 1) * (2 + swarmrank_agent::wire::GBP_ITEMS_PER_MESSAGE);
 
 #[cfg(test)]
 mod tests;

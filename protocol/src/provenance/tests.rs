@@ -189,9 +189,8 @@ fn belief(owner: u16, eta: f64) -> GbpItem {
     }
 }
 
-/// Mode gbp: a measurement sent as `Unary` and carried as `Factor`, and a carried belief,
-/// pass with their authors' signatures; an altered belief does not; edge messages and
-/// heartbeats are the sender's own word.
+/// Mode gbp: a measurement sent as `Unary` and carried as `Factor`, a carried belief and a
+/// relayed heartbeat pass with their authors' signatures; an altered belief does not.
 #[test]
 fn gbp_factors_and_beliefs_carry_their_authors_signatures() {
     let (mut a, mut b, mut c) = (robot(0), robot(1), robot(2));
@@ -245,16 +244,93 @@ fn gbp_factors_and_beliefs_carry_their_authors_signatures() {
         },
     );
     assert_eq!(delivered(&mut c, &honest), Some(accepted));
-    // Re-signed by robot 1: every one of robot 0's claims refused, the heartbeat kept.
+    // Re-signed by robot 1: every one of robot 0's claims refused, its heartbeat too.
     let forged = delivered(&mut c, &seal(&mut impostor, &relay)).unwrap();
     assert_eq!(
         forged.payload,
         Payload::Gbp {
             hello: false,
-            items: vec![GbpItem::Heartbeat { robot: 0, step: 40 }],
+            items: vec![],
         }
     );
-    assert_eq!(refusals(&c), vec![(1, Reason::BadSignature, 3)]);
+    // (The impostor, signing as robot 0, holds no signature of robot 1's own presence.)
+    assert_eq!(
+        refusals(&c),
+        vec![
+            (1, Reason::MissingSignature, 1),
+            (1, Reason::BadSignature, 4)
+        ]
+    );
+}
+
+fn gbp_at(sender: u16, step: u64, items: Vec<GbpItem>) -> Envelope {
+    let mut env = envelope(
+        sender,
+        Payload::Gbp {
+            hello: false,
+            items,
+        },
+    );
+    env.header.step = step;
+    env
+}
+
+/// A frame of `env` signed by its sender's key, with `claims` as the claims' signatures.
+fn frame_with(env: &Envelope, claims: &[Signature]) -> Vec<u8> {
+    let body = encode(env).unwrap();
+    let message = key(env.header.sender).sign(&message_bytes(&body));
+    postcard::to_allocvec(&SignedFrame {
+        envelope: Bytes(&body),
+        signature: Bytes(&message),
+        claims: claims.iter().map(|s| Bytes(&s[..])).collect(),
+    })
+    .unwrap()
+}
+
+/// Presence: robot 2's own heartbeat (its message at step 40) reaches robot 1, which relays
+/// it to robot 0 with robot 2's signature: accepted. Then robot 2 dies, and robot 1 tries to
+/// keep it looking alive with fresher heartbeats: withheld by an honest relay, and refused
+/// and counted against robot 1 when signed with its own key as robot 2's, sent with robot
+/// 2's old signature, or sent with none; robot 1's own presence stays valid throughout.
+#[test]
+fn faked_presence_is_refused_and_counted() {
+    let (mut a, mut b, mut c) = (robot(0), robot(1), robot(2));
+    let heartbeat = |step| GbpItem::Heartbeat { robot: 2, step };
+    let own = gbp_at(2, 40, vec![]);
+    assert_eq!(delivered(&mut b, &seal(&mut c, &own)), Some(own));
+    let relay = gbp_at(1, 41, vec![heartbeat(40)]);
+    assert_eq!(delivered(&mut a, &seal(&mut b, &relay)), Some(relay));
+    assert!(a.counts().is_empty());
+
+    let fake = gbp_at(1, 500, vec![heartbeat(499)]);
+    let honest = seal(&mut b, &fake);
+    assert_eq!(b.withheld(), 1, "robot 2 never signed step 499");
+    assert_eq!(delivered(&mut a, &honest), Some(gbp_at(1, 500, vec![])));
+
+    let found = claims(&fake);
+    let presence_1 = key(1).sign(&found[1].bytes);
+    let old = {
+        let frame = seal(&mut c, &gbp_at(2, 40, vec![]));
+        let parsed: SignedFrame<'_> = postcard::from_bytes(&frame).unwrap();
+        let mut s = [0u8; SIGNATURE_BYTES];
+        s.copy_from_slice(parsed.claims[0].0);
+        s
+    };
+    for sig in [key(1).sign(&found[0].bytes), old] {
+        let forged = frame_with(&fake, &[sig, presence_1]);
+        assert_eq!(delivered(&mut a, &forged), Some(gbp_at(1, 500, vec![])));
+    }
+    // No signature for the heartbeat: the list is one short, so robot 1's presence is read
+    // as the heartbeat's (refused) and its own presence has none.
+    let bare = frame_with(&fake, &[presence_1]);
+    assert_eq!(delivered(&mut a, &bare), Some(gbp_at(1, 500, vec![])));
+    assert_eq!(
+        refusals(&a),
+        vec![
+            (1, Reason::MissingSignature, 1),
+            (1, Reason::BadSignature, 3),
+        ]
+    );
 }
 
 /// A claim signed in one run verifies in no other, and frames stay within the bound the

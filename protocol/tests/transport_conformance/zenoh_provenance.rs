@@ -5,9 +5,12 @@
 //! key). Member 2 accepts the genuine relay as sent, takes the forged entry out of the
 //! other message, keeps member 1's own entry there, and counts the refusal against member 1
 //! with its reason in the process's refusal log (what a rover writes to `refusals.csv`).
+//! Faked presence the same way: member 2 relays member 1's genuine heartbeat, then, with
+//! member 1 stopped, fresher ones signed with its own key; member 0 accepts the first and
+//! drops and counts the others.
 
 use swarmrank_agent::wire::{
-    Envelope, Header, PROTOCOL_VERSION, Payload, WireEntry, decode, encode,
+    Envelope, GbpItem, Header, PROTOCOL_VERSION, Payload, WireEntry, decode, encode,
 };
 use swarmrank_protocol::provenance::{Provenance, PublicKeys, Reason, SigningKey};
 use swarmrank_protocol::transport::auth::SwarmKey;
@@ -125,4 +128,80 @@ fn a_forged_relayed_entry_is_refused_and_counted_an_untampered_one_accepted() {
     );
     let (kind, reason) = Refusal::Provenance(Reason::BadSignature).names();
     assert_eq!((kind, reason.as_str()), ("provenance", "bad-signature"));
+}
+
+fn gbp(sender: u16, seq: u64, step: u64, items: Vec<GbpItem>) -> Envelope {
+    Envelope {
+        header: Header {
+            version: PROTOCOL_VERSION,
+            run_id: RUN,
+            sender,
+            seq,
+            step,
+        },
+        payload: Payload::Gbp {
+            hello: false,
+            items,
+        },
+    }
+}
+
+#[test]
+fn a_faked_relayed_heartbeat_is_refused_and_counted() {
+    let fabric = Zenoh {
+        key: Some(SwarmKey::from_bytes([0x5b; 32])),
+        tls_members: Some(3),
+        ..Zenoh::default()
+    };
+    let both: Spec = &[("gbp", LinkRole::Both)];
+    let mut swarm = fabric.build(&[both, both, both]);
+    let (mut p0, mut p1, mut p2) = (provenance(0, 0), provenance(1, 1), provenance(2, 2));
+    // Member 2 signing as if it were member 1 (all it can do without member 1's key); the
+    // refusals are counted against member 2, so the entry test's count of member 1 is its own.
+    let mut forger = provenance(1, 2);
+    let heartbeat = |step| GbpItem::Heartbeat { robot: 1, step };
+
+    // Member 1 speaks at step 30 (its presence signed with the message), then stops.
+    send(&mut swarm.ts[1], &mut p1, &gbp(1, 0, 30, vec![]));
+    let at_2 = collect(&mut swarm.ts[2], 1);
+    p2.open(&at_2[0].1).expect("member 1's message");
+    drop(collect(&mut swarm.ts[0], 1));
+    let genuine = gbp(2, 0, 31, vec![heartbeat(30)]);
+    send(&mut swarm.ts[2], &mut p2, &genuine);
+    // Fresher heartbeats of the stopped member.
+    for (seq, step) in [(1, 400), (2, 800)] {
+        // The forger holds member 2's genuine signature of its own presence at this step
+        // (as member 2 does), so only the heartbeat is forged.
+        let own = gbp(2, seq, step + 1, vec![]);
+        forger
+            .open(&p2.seal(&own, &encode(&own).unwrap()))
+            .expect("member 2's own");
+        send(
+            &mut swarm.ts[2],
+            &mut forger,
+            &gbp(2, seq, step + 1, vec![heartbeat(step)]),
+        );
+    }
+    let counted =
+        || RefusalLog::global().count(Refusal::Provenance(Reason::BadSignature), "member-2");
+    let before = counted();
+    let at_0 = collect(&mut swarm.ts[0], 3);
+    let delivered: Vec<Envelope> = at_0
+        .iter()
+        .map(|(_, f)| decode(&p0.open(f).expect("not refused whole"), RUN).unwrap())
+        .collect();
+    assert_eq!(
+        delivered[0], genuine,
+        "the genuine heartbeat is relayed as sent"
+    );
+    for (d, (seq, step)) in delivered[1..].iter().zip([(1, 400), (2, 800)]) {
+        assert_eq!(
+            d,
+            &gbp(2, seq, step + 1, vec![]),
+            "the faked heartbeat is dropped"
+        );
+    }
+    let counts: Vec<_> = p0.counts().iter().map(|(&k, &n)| (k, n)).collect();
+    assert_eq!(counts, vec![((2, Reason::BadSignature), 2)]);
+    assert_eq!(counted() - before, 2);
 }

@@ -55,7 +55,10 @@ pub struct Peers {
     pub path: PathBuf,
     /// How the links are protected: `tls`, `tls-no-name-check` or `insecure`.
     pub security: String,
-    /// What to warn about at start (an insecure setting).
+    /// Whether the rover signs what it originates and checks what others relay: `on` (the
+    /// default) or `off` (`[signing] enabled = false`).
+    pub signing: String,
+    /// What to warn about at start (an insecure setting, signing off).
     pub warnings: Vec<String>,
 }
 
@@ -102,10 +105,13 @@ fn check_peers(agent: &Path, path: &Path, config: &BridgeConfig) -> Result<Peers
     }
     let text = String::from_utf8_lossy(&out.stdout);
     let mut security = None;
+    let mut signing = None;
     let mut warnings = Vec::new();
     for line in text.lines() {
         if let Some(s) = line.strip_prefix("security ") {
             security = Some(s.trim().to_string());
+        } else if let Some(s) = line.strip_prefix("signing ") {
+            signing = Some(s.trim().to_string());
         } else if let Some(w) = line.strip_prefix("warning ") {
             warnings.push(w.trim().to_string());
         }
@@ -114,6 +120,12 @@ fn check_peers(agent: &Path, path: &Path, config: &BridgeConfig) -> Result<Peers
         path: path.to_path_buf(),
         security: security.with_context(|| {
             format!("{} --check-peers said no `security` line", agent.display())
+        })?,
+        signing: signing.with_context(|| {
+            format!(
+                "{} --check-peers said no `signing` line (an agent older than this bridge?)",
+                agent.display()
+            )
         })?,
         warnings,
     })

@@ -240,7 +240,12 @@ fn check_config(file: &Path) -> Result<()> {
         map.graph.node_count(),
         agent_bin.display(),
         peers
-            .map(|p| format!(", peers {} ({})", p.path.display(), p.security))
+            .map(|p| format!(
+                ", peers {} ({}, signing {})",
+                p.path.display(),
+                p.security,
+                p.signing
+            ))
             .unwrap_or_default()
     );
     Ok(())

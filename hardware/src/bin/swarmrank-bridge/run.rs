@@ -159,6 +159,7 @@ pub fn run(config_path: &Path, mcap: Option<PathBuf>) -> Result<()> {
     meta.peers = peers.as_ref().map(|p| PeerLinks {
         file: p.path.display().to_string(),
         security: p.security.clone(),
+        signing: p.signing.clone(),
         warnings: p.warnings.clone(),
         refusals_file: if options.state_dir {
             refusals_file.clone()
@@ -222,7 +223,7 @@ pub fn run(config_path: &Path, mcap: Option<PathBuf>) -> Result<()> {
         },
         peers
             .as_ref()
-            .map(|p| format!(" and --peers ({})", p.security))
+            .map(|p| format!(" and --peers ({}, signing {})", p.security, p.signing))
             .unwrap_or_default(),
         dir.display()
     );
@@ -460,6 +461,7 @@ pub fn run(config_path: &Path, mcap: Option<PathBuf>) -> Result<()> {
         "rows": trial_meta.counts,
         "peers": peers.as_ref().map(|p| serde_json::json!({
             "security": p.security,
+            "signing": p.signing,
             "refusals": read_refusals(&dir.join(&refusals_file)),
         })),
     });

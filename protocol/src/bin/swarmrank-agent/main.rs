@@ -63,9 +63,11 @@ swarmrank-agent --check-peers FILE --id N --team M
                    realtime mode: talk to the other robots over zenoh (a TOML file with the
                    keys key_prefix, listen, connect, multicast_scouting, lease_ms,
                    swarm_key_file, a [tls] table: ca, cert, key, members, verify_name,
-                   and optionally [signing]: key, public_keys (relayed data signed by its
-                   robot); member defaults to --id, tls.members to 0..team; without [tls]
-                   it needs `insecure = true`). Needs the `zenoh` feature.";
+                   and [signing]: enabled, key, public_keys (what a robot originates is
+                   signed by its key: on by default, with member-<id>.sign and
+                   signers.toml next to tls.cert); member defaults to --id, tls.members to
+                   0..team; without [tls] it needs `insecure = true`). Needs the `zenoh`
+                   feature.";
 
 /// What this build supports, one word a line (`--capabilities`): a supervisor (the rover
 /// bridge) asks instead of reading `--help`, which lists options the build may lack.
@@ -79,9 +81,10 @@ fn capabilities() -> Vec<&'static str> {
 
 /// `--check-peers FILE --id N --team M`: every check opening the peers file makes (the
 /// file, `[tls]` or `insecure = true`, the swarm key's and TLS files, permissions, the
-/// certificate's chain, expiry, identity and key), without opening anything. Prints
-/// `security <tls|tls-no-name-check|insecure>` (and `warning <text>` lines) on success; the
-/// bridge's `check-config` and `run` ask this instead of linking zenoh themselves.
+/// certificate's chain, expiry, identity and key, the signing key and the public keys),
+/// without opening anything. Prints `security <tls|tls-no-name-check|insecure>`,
+/// `signing <on|off>` (and `warning <text>` lines) on success; the bridge's `check-config`
+/// and `run` ask this instead of linking zenoh themselves.
 #[cfg(feature = "zenoh")]
 fn check_peers(path: &std::path::Path, id: u16, team: u16) -> Result<()> {
     use swarmrank_protocol::transport::zenoh::{Security, ZenohSettings};
@@ -94,13 +97,9 @@ fn check_peers(path: &std::path::Path, id: u16, team: u16) -> Result<()> {
         Security::Insecure => "insecure",
     };
     println!("security {word}");
-    let signing = if settings.signing.is_some() {
-        "on"
-    } else {
-        "off"
-    };
-    println!("signing {signing}");
-    if let Some(w) = security.warning() {
+    let signing = settings.signing_mode();
+    println!("signing {}", signing.as_str());
+    for w in security.warning().into_iter().chain(signing.warning()) {
         println!("warning {w}");
     }
     Ok(())
@@ -222,17 +221,21 @@ fn peer_endpoint(
     use swarmrank_protocol::transport::zenoh::{ZenohEndpoint, ZenohSettings};
     let settings = ZenohSettings::read_peers_file(path, id as u16, team as u16)
         .with_context(|| format!("in zenoh config {}", path.display()))?;
-    let cfg = settings
-        .to_config()
-        .with_context(|| format!("the swarm key or TLS files named in {}", path.display()))?;
-    if let Some(w) = settings.security().warning() {
+    let cfg = settings.to_config().with_context(|| {
+        format!(
+            "the swarm key, TLS or signing files named in {}",
+            path.display()
+        )
+    })?;
+    let signing = settings.signing_mode().warning();
+    for w in settings.security().warning().into_iter().chain(signing) {
         tracing::warn!("{}: {w}", path.display());
     }
     ZenohEndpoint::open(cfg).with_context(|| format!("opening zenoh from {}", path.display()))
 }
 
-/// The signatures on the `gbp` link when the peers file has `[signing]` keys (see
-/// [`swarmrank_protocol::provenance`]); `None` without.
+/// The signatures on the `gbp` link (see [`swarmrank_protocol::provenance`]), on unless
+/// the peers file says `[signing] enabled = false`; `None` then.
 #[cfg(feature = "zenoh")]
 fn peer_seal(
     path: &std::path::Path,
@@ -248,10 +251,7 @@ fn peer_seal(
         .signing()
         .with_context(|| format!("the signing keys named in {}", path.display()))?
     else {
-        tracing::info!(
-            "{}: no [signing] keys: relayed entries are not signed by their robots",
-            path.display()
-        );
+        // `peer_endpoint` warned about it.
         return Ok(None);
     };
     tracing::info!(

@@ -9,10 +9,12 @@
 //!
 //! `ca` writes `DIR/ca.pem` and `DIR/ca.key` (mode 0600; keep it off the rovers); `member`
 //! writes `member-ID.pem` and `member-ID.key` (CN `member-ID`) signed by the CA of `--ca`,
-//! into `--out` (default: the CA's folder), and the member's own Ed25519 signing key
-//! `member-ID.sign` (mode 0600; the provenance of the data it originates, docs/rovers.md).
-//! `signers` writes `DIR/signers.toml`, every `member-*.sign`'s public key in DIR: the file
-//! every rover gets (the peers file's `[signing] public_keys`). Default validity: CA 365 days, member 30 days.
+//! into `--out` (default: the CA's folder), the member's own Ed25519 signing key
+//! `member-ID.sign` (mode 0600; the provenance of the data it originates, docs/rovers.md),
+//! and rewrites `signers.toml` there: every `member-*.sign`'s public key in that folder, the
+//! file every rover gets. A rover signs by default with these two files next to its
+//! certificate (the peers file's `[signing]`). `signers` rewrites `DIR/signers.toml` alone
+//! (after copying keys in from elsewhere). Default validity: CA 365 days, member 30 days.
 //! `--host` (repeatable) adds an IP address or DNS name its peers dial it at: connecting
 //! rovers check it (server-name check), so a certificate without the rover's address is
 //! refused by them unless they set `tls.verify_name = false`.
@@ -108,7 +110,14 @@ fn run() -> Result<()> {
             }
             let (cert, key) = ca.write_member(&out, member, validity, &a.hosts)?;
             let (sign, _) = write_member_key(&out, member)?;
-            println!("{}\n{}\n{}", cert.display(), key.display(), sign.display());
+            let (signers, _) = write_public_keys(&out)?;
+            println!(
+                "{}\n{}\n{}\n{}",
+                cert.display(),
+                key.display(),
+                sign.display(),
+                signers.display()
+            );
         }
         "signers" => {
             let dir = a

@@ -21,9 +21,9 @@ use serde::{Deserialize, Serialize};
 
 use super::ZenohError;
 use super::acl::access_control;
+use super::signing::SigningSettings;
 use super::tls::{TlsError, TlsSettings, ZenohTls, json_string};
-use crate::provenance::{KeyFileError, MAX_SIGNED_FRAME, PublicKeys, SigningKey};
-use crate::setting_file::SettingFileError;
+use crate::provenance::{KeyFileError, MAX_SIGNED_FRAME};
 use crate::transport::auth::{KeyError, SwarmKey};
 use swarmrank_agent::wire::MAX_MESSAGE_BYTES;
 
@@ -203,19 +203,10 @@ pub struct ZenohSettings {
     #[serde(default)]
     pub insecure: bool,
     /// `[signing]`: this member's own signing key and every member's public key, for the
-    /// provenance of relayed data ([`crate::provenance`]); `None`: nothing is signed.
+    /// provenance of relayed data ([`crate::provenance`]); on by default, absent or not
+    /// (see [`super::signing`]).
     #[serde(default)]
     pub signing: Option<SigningSettings>,
-}
-
-/// `[signing]` of a peers file (made by `swarmrank-certs`, next to the certificates).
-#[derive(Debug, Clone, PartialEq, Eq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SigningSettings {
-    /// `member-<id>.sign`: this member's Ed25519 key (owner-only).
-    pub key: PathBuf,
-    /// `signers.toml`: every member's public key.
-    pub public_keys: PathBuf,
 }
 
 /// How the links of a settings file are protected.
@@ -266,6 +257,20 @@ pub enum SettingsError {
     File { path: String, detail: String },
     #[error(transparent)]
     Signing(#[from] KeyFileError),
+    #[error(
+        "signing is on by default, and without [tls] there is no certificate to find its \
+         files next to: name [signing] key (this rover's member-<id>.sign) and public_keys \
+         (signers.toml), both made by swarmrank-certs, or say `[signing] enabled = false`"
+    )]
+    NoSigningFiles,
+    #[error("[signing] enabled = false and key or public_keys: choose one")]
+    SigningOffWithKeys,
+    #[error(
+        "{field} = {path}: not found (signing is on by default and looks for its files next \
+         to tls.cert, where swarmrank-certs member writes them): copy it there, name the \
+         file in [signing], or say `[signing] enabled = false`"
+    )]
+    DefaultSigningFile { field: &'static str, path: String },
 }
 
 fn default_lease_ms() -> u64 {
@@ -339,42 +344,6 @@ impl ZenohSettings {
         }
         Ok(c)
     }
-
-    /// This member's signing key and the swarm's public keys, read and checked: the key
-    /// file owner-only, the public keys file listing this member with this key's public
-    /// half, and every `tls.members` id; `None` without `[signing]`.
-    pub fn signing(&self) -> Result<Option<(SigningKey, PublicKeys)>, SettingsError> {
-        let Some(s) = &self.signing else {
-            return Ok(None);
-        };
-        let key = SigningKey::from_file("signing.key", &s.key)?;
-        let keys = PublicKeys::from_file("signing.public_keys", &s.public_keys)?;
-        let invalid = |detail: String| {
-            KeyFileError::from(SettingFileError::invalid(
-                "signing.public_keys",
-                &s.public_keys,
-                detail,
-            ))
-        };
-        if keys.get(self.member) != Some(&key.public()) {
-            return Err(invalid(format!(
-                "member {}'s public key is not the one of signing.key = {} (rerun \
-                 `swarmrank-certs signers` and hand out the new file)",
-                self.member,
-                s.key.display()
-            ))
-            .into());
-        }
-        let members = self
-            .tls
-            .as_ref()
-            .map(|t| t.members.clone())
-            .unwrap_or_default();
-        if let Some(m) = members.iter().find(|&&m| keys.get(m).is_none()) {
-            return Err(invalid(format!("no public key for member {m}")).into());
-        }
-        Ok(Some((key, keys)))
-    }
 }
 
 /// A JSON array of validated endpoint strings.
@@ -399,6 +368,7 @@ fn endpoint_list(endpoints: &[String]) -> Result<String, ZenohError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::setting_file::SettingFileError;
 
     #[test]
     fn keys_and_zenoh_config() {
@@ -438,7 +408,10 @@ mod tests {
             swarm_key_file: Some(path.clone()),
             tls: None,
             insecure: true,
-            signing: None,
+            signing: Some(SigningSettings {
+                enabled: false,
+                ..SigningSettings::default()
+            }),
         };
         let c = s.to_config().unwrap();
         assert_eq!(c.swarm_key, Some(SwarmKey::from_bytes([0xab; 32])));
@@ -472,16 +445,18 @@ mod tests {
             tls: None,
             insecure: true,
             signing: Some(SigningSettings {
-                key: k1,
-                public_keys: public_keys.clone(),
+                key: Some(k1),
+                public_keys: Some(public_keys.clone()),
+                enabled: true,
             }),
         };
         let (key, keys) = s.signing().unwrap().unwrap();
         assert_eq!((key.public(), keys.get(1)), (p1, Some(&p1)));
         assert_eq!(s.to_config().unwrap().max_frame, MAX_SIGNED_FRAME);
         s.signing = Some(SigningSettings {
-            key: k0,
-            public_keys,
+            key: Some(k0),
+            public_keys: Some(public_keys),
+            enabled: true,
         });
         match s.signing() {
             Err(SettingsError::Signing(KeyFileError::File(SettingFileError::Invalid {
@@ -494,7 +469,13 @@ mod tests {
             }
             other => panic!("{other:?}"),
         }
+        // On by default: no [signing] and no certificate to find the files next to.
         s.signing = None;
+        assert_eq!(s.to_config().unwrap_err(), SettingsError::NoSigningFiles);
+        s.signing = Some(SigningSettings {
+            enabled: false,
+            ..SigningSettings::default()
+        });
         assert_eq!(s.to_config().unwrap().max_frame, 2 * MAX_MESSAGE_BYTES);
     }
 
@@ -509,7 +490,7 @@ mod tests {
         let s = ZenohSettings::read_peers_file(&path, 2, 4).unwrap();
         assert_eq!((s.member, s.security()), (2, Security::Insecure));
         assert_eq!(s.to_config().unwrap_err(), SettingsError::NoTls);
-        write("key_prefix = \"s\"\ninsecure = true\n");
+        write("key_prefix = \"s\"\ninsecure = true\n[signing]\nenabled = false\n");
         let s = ZenohSettings::read_peers_file(&path, 2, 4).unwrap();
         assert!(s.to_config().is_ok());
         assert!(Security::Insecure.warning().unwrap().contains("plain tcp"));

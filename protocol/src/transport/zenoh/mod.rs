@@ -48,6 +48,7 @@ pub mod certs;
 mod config;
 pub mod inbox;
 pub mod refusals;
+pub mod signing;
 pub mod tls;
 pub mod verify;
 
@@ -63,6 +64,7 @@ use ::zenoh::{Session, key_expr::KeyExpr};
 
 pub use config::{Security, SettingsError, TX_QUEUE_BATCHES, ZenohConfig, ZenohSettings};
 pub use inbox::{PeerEvent, ZenohCounters};
+pub use signing::{SigningFiles, SigningMode, SigningSettings};
 pub use tls::{TlsError, TlsSettings, ZenohTls};
 
 use self::inbox::{FLAG_WAKE, FLAG_WAKE_ONLY, Frame, Inbox};
