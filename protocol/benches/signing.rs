@@ -1,7 +1,8 @@
 //! What signing costs between rovers (`crate::provenance`): Ed25519 sign and verify of one
 //! claim, sealing and opening one frame of typical size (fresh: every claim signed or
-//! verified; cached: a resend), and a small swarm in fusion mode `gbp` stepped with and
-//! without signatures, the unsigned run the baseline in the same `cargo bench`.
+//! verified; cached: a resend) with criterion, and a small swarm in fusion mode `gbp`
+//! stepped with and without signatures in interleaved pairs (printed: the unsigned run is
+//! the baseline, in the same `cargo bench`).
 //!
 //! The swarm: 4 robots on the embedded `cumberland` map, mode gbp, a hop every
 //! [`HOP_STEPS`] steps with a deterministic reading, every message delivered to every other
@@ -84,7 +85,7 @@ fn swarm(ctx: &Arc<PatrolContext>, signed: bool) -> (Traffic, Vec<Envelope>) {
         .map(|m| Provenance::new(m, RUN, key(m), public_keys()))
         .collect();
     let n = ctx.graph().node_count();
-    let mut targets = vec![0usize; TEAM];
+    let mut targets = [0usize; TEAM];
     let mut traffic = Traffic::default();
     let mut sample = Vec::new();
     for step in 0..STEPS {
@@ -198,13 +199,34 @@ fn bench(c: &mut Criterion) {
         b.iter(|| black_box(receiver.open(&sealed).map(|c| c.len())))
     });
 
-    let mut g = c.benchmark_group("swarm 4 robots x 400 steps, mode gbp");
-    g.sample_size(10);
-    g.bench_function("signing off", |b| {
-        b.iter(|| black_box(swarm(&ctx, false).0))
-    });
-    g.bench_function("signing on", |b| b.iter(|| black_box(swarm(&ctx, true).0)));
-    g.finish();
+    swarm_pairs(&ctx);
+}
+
+/// The whole swarm with signing off and on, in interleaved pairs (off, on, off, on, ...),
+/// so both see the same load; prints the medians and ranges per robot-step.
+fn swarm_pairs(ctx: &Arc<PatrolContext>) {
+    const PAIRS: usize = 5;
+    let robot_steps = (TEAM as u64 * STEPS) as f64;
+    let mut off = Vec::new();
+    let mut on = Vec::new();
+    for _ in 0..PAIRS {
+        for (signed, into) in [(false, &mut off), (true, &mut on)] {
+            let t = std::time::Instant::now();
+            black_box(swarm(ctx, signed));
+            into.push(t.elapsed().as_secs_f64() * 1e6 / robot_steps);
+        }
+    }
+    let (off_m, off_lo, off_hi) = median_range(&mut off);
+    let (on_m, on_lo, on_hi) = median_range(&mut on);
+    eprintln!(
+        "signing: swarm per robot-step, {PAIRS} interleaved pairs: off {off_m:.1} us \
+         [{off_lo:.1} - {off_hi:.1}], on {on_m:.1} us [{on_lo:.1} - {on_hi:.1}]"
+    );
+}
+
+fn median_range(v: &mut [f64]) -> (f64, f64, f64) {
+    v.sort_by(f64::total_cmp);
+    (v[v.len() / 2], v[0], v[v.len() - 1])
 }
 
 criterion_group!(benches, bench);
