@@ -100,15 +100,7 @@ fn a_long_run_prints_plain_progress_lines_and_the_same_files_as_without() {
         quiet.iter().all(|l| !l.starts_with("run: ")),
         "off prints none: {quiet:#?}"
     );
-    let (a, b) = (files_of(&with), files_of(&without));
-    assert!(a.iter().any(|(n, _)| n == "runs.csv"), "{:?}", a.len());
-    assert_eq!(
-        a.iter().map(|(n, _)| n).collect::<Vec<_>>(),
-        b.iter().map(|(n, _)| n).collect::<Vec<_>>()
-    );
-    for ((name, x), (_, y)) in a.iter().zip(&b) {
-        assert!(x == y, "{name} differs with progress lines");
-    }
+    assert_same_files(&with, &without);
 }
 
 /// `replay` shows its progress too, and a WARN log line on a non-terminal has no colour.
@@ -229,7 +221,13 @@ fn a_sweep_prints_lines_while_its_runs_are_in_flight_and_the_same_files() {
         quiet.iter().all(|l| !l.starts_with("sweep: ")),
         "{quiet:#?}"
     );
-    let (a, b) = (files_of(&with), files_of(&without));
+    assert_same_files(&with, &without);
+}
+
+/// The folders hold the same files (`runs.csv` among them), byte for byte: progress lines
+/// change no output.
+fn assert_same_files(with: &Path, without: &Path) {
+    let (a, b) = (files_of(with), files_of(without));
     assert!(a.iter().any(|(n, _)| n == "runs.csv"), "{:?}", a.len());
     assert_eq!(
         a.iter().map(|(n, _)| n).collect::<Vec<_>>(),

@@ -28,19 +28,22 @@ pub const MISSING: RGBColor = RGBColor(160, 160, 160);
 /// The scale `[lo, hi]` a set of values is coloured on: their finite range, widened by ±0.5
 /// when all are equal; `[0, 1]` when none is finite.
 pub fn severity_scale(values: impl IntoIterator<Item = f64>) -> (f64, f64) {
+    match finite_range(values) {
+        None => (0.0, 1.0),
+        Some((lo, hi)) if hi <= lo => (lo - 0.5, hi + 0.5),
+        Some(range) => range,
+    }
+}
+
+/// The smallest and largest finite value yielded; `None` when none is finite.
+pub fn finite_range(values: impl IntoIterator<Item = f64>) -> Option<(f64, f64)> {
     let (lo, hi) = values
         .into_iter()
         .filter(|v| v.is_finite())
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
             (l.min(v), h.max(v))
         });
-    if !(lo.is_finite() && hi.is_finite()) {
-        (0.0, 1.0)
-    } else if hi <= lo {
-        (lo - 0.5, hi + 0.5)
-    } else {
-        (lo, hi)
-    }
+    (lo.is_finite() && hi.is_finite()).then_some((lo, hi))
 }
 
 /// The severity map as the live view's page receives it: the stops, the scale of the run's

@@ -75,18 +75,13 @@ fn finite_points(s: &Series) -> Vec<(f64, f64, f64, f64)> {
 
 /// `[lo, hi]` padded by 5 % (or ±0.5 when flat), over all finite values yielded.
 fn padded_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
-    let (lo, hi) = values
-        .filter(|v| v.is_finite())
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
-            (l.min(v), h.max(v))
-        });
-    if !(lo.is_finite() && hi.is_finite()) {
-        (0.0, 1.0)
-    } else if hi <= lo {
-        (lo - 0.5, hi + 0.5)
-    } else {
-        let pad = 0.05 * (hi - lo);
-        (lo - pad, hi + pad)
+    match super::palette::finite_range(values) {
+        None => (0.0, 1.0),
+        Some((lo, hi)) if hi <= lo => (lo - 0.5, hi + 0.5),
+        Some((lo, hi)) => {
+            let pad = 0.05 * (hi - lo);
+            (lo - pad, hi + pad)
+        }
     }
 }
 

@@ -129,6 +129,24 @@ fn agreed(net: &Net) -> (GbpParams, Vec<f64>, u16) {
     (l0.params(), l0.scales().to_vec(), l0.epoch())
 }
 
+/// The live robots agree on one learned model after more than one epoch, its κ within 5 %
+/// of the replica's refit of every reading, and their means are its exact solve.
+fn learned_one_model_like_the_replica(net: &Net, what: &str) {
+    let (learned, scales, epoch) = agreed(net);
+    let (replica, _) = replica_kappa(net);
+    eprintln!(
+        "{what}: κ {} (replica {replica}), epoch {epoch}",
+        learned.kappa
+    );
+    assert!(epoch > 1, "the swarm learned nothing");
+    assert!(
+        (learned.kappa / replica - 1.0).abs() < 0.05,
+        "κ {} vs {replica}",
+        learned.kappa
+    );
+    check_exact(net, learned, &scales);
+}
+
 /// Every live robot's means against the exact solve of the learned model: κ, and every
 /// robot's readings (a dead robot's too) at its noise scale. Returns the largest
 /// |mean − exact|.
@@ -228,19 +246,7 @@ fn a_lossy_channel_and_a_restart_still_agree_on_one_learned_model() {
     for _ in 0..3000 {
         net.round(&mut ch, 8);
     }
-    let (learned, scales, epoch) = agreed(&net);
-    let (replica, _) = replica_kappa(&net);
-    eprintln!(
-        "lossy: κ {} (replica {replica}), epoch {epoch}",
-        learned.kappa
-    );
-    assert!(epoch > 1, "the swarm learned nothing");
-    assert!(
-        (learned.kappa / replica - 1.0).abs() < 0.05,
-        "κ {} vs {replica}",
-        learned.kappa
-    );
-    check_exact(&net, learned, &scales);
+    learned_one_model_like_the_replica(&net, "lossy");
 }
 
 /// Exchange rounds of a settled learned team refresh no record: a round sends nothing at all
@@ -303,19 +309,7 @@ fn learning_over_the_world_cores_rounds_on_a_lossy_channel_agrees_on_one_model()
     for _ in 0..3000 {
         step(&mut net, &mut ch);
     }
-    let (learned, scales, epoch) = agreed(&net);
-    let (replica, _) = replica_kappa(&net);
-    eprintln!(
-        "rounds: κ {} (replica {replica}), epoch {epoch}",
-        learned.kappa
-    );
-    assert!(epoch > 1, "the swarm learned nothing");
-    assert!(
-        (learned.kappa / replica - 1.0).abs() < 0.05,
-        "κ {} vs {replica}",
-        learned.kappa
-    );
-    check_exact(&net, learned, &scales);
+    learned_one_model_like_the_replica(&net, "rounds");
 }
 
 /// Records carry only what can be right: a robot outside the team, an unknown part, a κ

@@ -407,7 +407,7 @@ impl DistributedGbp {
         refresh: usize,
         rule: SendRule,
     ) -> Vec<GbpItem> {
-        let beliefs_from = self.own.len() + 2 * self.local.edges.len();
+        let beliefs_from = self.first_belief_slot();
         let slots = self.outbox.slots();
         let mut items = Vec::new();
         if slots == 0 && self.learn.is_none() {
@@ -466,10 +466,16 @@ impl DistributedGbp {
         items
     }
 
+    /// Slots are this robot's measurement factors (one per node), then its edge messages
+    /// (two per local edge), then its owner beliefs; the first belief's slot.
+    pub(super) fn first_belief_slot(&self) -> usize {
+        self.own.len() + 2 * self.local.edges.len()
+    }
+
     /// The item of slot `k` and its comparison key, if there is anything to send there.
     fn item(&self, k: usize) -> Option<(GbpItem, [f64; 2])> {
         let n = self.own.len();
-        let edge_slots = 2 * self.local.edges.len();
+        let beliefs_from = self.first_belief_slot();
         if k < n {
             let r = self.own[k];
             // At an owned node the factor goes to the patch's backup (any other live robot
@@ -500,7 +506,7 @@ impl DistributedGbp {
             // Sent again when its kind changes (in contact again: to the owner directly).
             return Some((item, [f64::from(r.count), f64::from(u8::from(!plain))]));
         }
-        if k < n + edge_slots {
+        if k < beliefs_from {
             let (le, end) = ((k - n) / 2, (k - n) % 2);
             let e = &self.local.edges[le];
             let node = e.ends[end] as u16;
@@ -526,7 +532,7 @@ impl DistributedGbp {
                 None
             };
         }
-        let v = &self.local.vars[k - n - edge_slots];
+        let v = &self.local.vars[k - beliefs_from];
         (v.belief[1] > 0.0).then(|| {
             (
                 self.own_belief(v.node as usize).item(v.node as u16),
@@ -563,8 +569,7 @@ impl DistributedGbp {
                 }
             }
         }
-        let beliefs = n + 2 * self.local.edges.len();
-        for k in beliefs..self.outbox.slots() {
+        for k in self.first_belief_slot()..self.outbox.slots() {
             self.outbox.clear(k);
         }
     }

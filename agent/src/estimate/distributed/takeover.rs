@@ -132,8 +132,7 @@ impl DistributedGbp {
                 self.backup_rows[node] = None;
             }
         }
-        self.outbox =
-            Outbox::new(self.own.len() + 2 * self.local.edges.len() + self.local.vars.len());
+        self.outbox = Outbox::new(self.first_belief_slot() + self.local.vars.len());
         self.all_changed = true;
         self.all_baselines_changed = true;
         self.view_changed = true;
