@@ -55,12 +55,21 @@ enum Peers {
     Zenoh,
 }
 
-/// A TCP port that was free a moment ago on 127.0.0.1.
+/// A TCP port that was free a moment ago on 127.0.0.1, below the kernel's ephemeral range
+/// (32768 and up by default). A port the kernel hands out for `bind(0)` is one it also hands
+/// out as the local end of outgoing connections, so the other rovers' zenoh connections can
+/// take it before this rover's agent listens there, for as long as they live. Each call
+/// tries the next port of this process's own run (distinct for the tests running at once).
 fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .expect("a free port")
-        .port()
+    use std::sync::atomic::{AtomicU32, Ordering};
+    const FIRST: u32 = 20_000;
+    const SPAN: u32 = 12_000;
+    static NEXT: AtomicU32 = AtomicU32::new(0);
+    let base = std::process::id() % SPAN;
+    (0..SPAN)
+        .map(|_| FIRST + (base + NEXT.fetch_add(1, Ordering::Relaxed)) % SPAN)
+        .find(|&p| std::net::TcpListener::bind(("127.0.0.1", p as u16)).is_ok())
+        .expect("a free port below the ephemeral range") as u16
 }
 
 /// Rover `robot`'s zenoh peers file: it listens on its own port and connects to the rovers
